@@ -52,7 +52,10 @@ def _add_flight_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--disturbance", metavar="NAME",
                    help="external disturbance schedule (thesis = Section 6.2.3)")
     p.add_argument("--mass", type=_positive_float, metavar="KG",
-                   help="TRUE vehicle mass; the controller keeps the nominal 0.65 kg")
+                   help="TRUE vehicle mass; the controller starts from the nominal 0.65 kg")
+    p.add_argument("--no-mass-estimate", action="store_true",
+                   help="fly the laws with the nominal mass throughout (no in-flight "
+                        "hover-thrust estimate, gains.toml [hover_thrust])")
     p.add_argument("--plant-rate", type=_positive_float, default=1000.0, metavar="HZ")
     p.add_argument("--outer-rate", type=_positive_float, metavar="HZ",
                    help="position-loop rate (default: gains.toml)")
@@ -102,7 +105,9 @@ def _spec(args: argparse.Namespace, controller: str):
                       scenario=args.scenario, duration_s=args.duration,
                       disturbance=args.disturbance, true_mass_kg=args.mass,
                       plant_rate_hz=args.plant_rate, inner_rate_hz=args.inner_rate,
-                      outer_rate_hz=args.outer_rate)
+                      outer_rate_hz=args.outer_rate,
+                      controller_options={"hover_thrust": False} if args.no_mass_estimate
+                      else {})
     try:
         spec = spec.resolved()
     except ValueError as exc:
@@ -128,6 +133,10 @@ def metrics_table(summary: dict[str, Any]) -> str:
             f"{summary['scenario'] or summary['trajectory']}: {summary['sim_time_s']:.1f} s "
             f"simulated in {summary['wall_time_s']:.2f} s wall"
             + (f" ({rt:.1f}x real time)" if rt else ""))
+    m_end = summary.get("final_mass_used_kg")
+    if m_end is not None and abs(m_end - summary["controller_mass_kg"]) > 1e-9:
+        head += (f"\nmass in the position loop: {summary['controller_mass_kg']:g} kg nominal -> "
+                 f"{m_end:.3f} kg estimated in flight (true {summary['true_mass_kg']:g} kg)")
     if summary.get("fault_ticks"):
         head += (f"\nWARNING: {summary['fault_ticks']} ticks held a safe output "
                  f"({summary['first_fault']})")

@@ -77,6 +77,7 @@ class FlightResult:
     spec: FlightSpec
     log: SimLog
     metrics: Metrics
+    controller: Any = None  # the controller as it ended the flight (its estimates, its gains)
 
     def summary(self) -> dict[str, Any]:
         """The `flightcore sim --json` object."""
@@ -96,6 +97,7 @@ class FlightResult:
                          "inner": log.meta["inner_rate_hz"]}
         d["fault_ticks"] = log.fault_ticks
         d["first_fault"] = log.first_fault
+        d["final_mass_used_kg"] = (float(log.mass_kg[-1]) if len(log.mass_kg) else None)
         return d
 
 
@@ -122,4 +124,4 @@ def fly(spec: FlightSpec, progress: bool | None = False) -> FlightResult:
                    inner_rate_hz=spec.inner_rate_hz, outer_rate_hz=spec.outer_rate_hz,
                    disturbance=disturbance, progress=progress, plant_name=spec.plant)
     metrics = compute_metrics(log.t, log.state6, log.ref6, log.u)
-    return FlightResult(spec, log, metrics)
+    return FlightResult(spec, log, metrics, controller)

@@ -35,6 +35,7 @@ CSV_BASE_COLUMNS: tuple[str, ...] = (
     "x_ref", "y_ref", "z_ref", "phi_ref", "theta_ref", "psi_ref",
     "u1", "u2", "u3", "u4", "omega1", "omega2", "omega3", "omega4")
 SLIDING_COLUMNS: tuple[str, ...] = ("s_x", "s_y", "s_z", "s_phi", "s_theta", "s_psi")
+MASS_COLUMN = "mass_kg"  # the mass the position loop used (estimated in flight, or nominal)
 
 
 @dataclass
@@ -47,7 +48,9 @@ class SimLog:
     every tick (the controller's held psi_d would lag the reference by up to one inner period
     and add that lag to every controller's psi ITAE);
     u: U1..U4 demanded; omega_cmd: rotor commands; omega: the rotor speeds the plant had;
-    virtual: Ux, Uy, Uz; gains: one column per `gain_names`; sliding: one per axis.
+    virtual: Ux, Uy, Uz; gains: one column per `gain_names`; sliding: one per axis;
+    mass_kg: the mass the position loop used (the in-flight estimate, or the nominal mass;
+    empty for a log written before it was recorded).
     """
 
     t: np.ndarray
@@ -71,6 +74,7 @@ class SimLog:
     first_fault: str | None = None
     wall_time_s: float = 0.0
     meta: dict = field(default_factory=dict)
+    mass_kg: np.ndarray = field(default_factory=lambda: np.empty(0))
 
     @property
     def sim_time_s(self) -> float:
@@ -90,12 +94,16 @@ class SimLog:
 
     @property
     def columns(self) -> tuple[str, ...]:
-        return CSV_BASE_COLUMNS + self.gain_names + SLIDING_COLUMNS
+        mass = (MASS_COLUMN,) if len(self.mass_kg) == len(self.t) else ()
+        return CSV_BASE_COLUMNS + self.gain_names + SLIDING_COLUMNS + mass
 
     def table(self) -> np.ndarray:
         """All CSV columns as one (N, C) array, in `columns` order."""
-        return np.hstack([self.t[:, None], self.position, self.euler, self.ref_position,
-                          self.ref_euler, self.u, self.omega_cmd, self.gains, self.sliding])
+        cols = [self.t[:, None], self.position, self.euler, self.ref_position, self.ref_euler,
+                self.u, self.omega_cmd, self.gains, self.sliding]
+        if len(self.mass_kg) == len(self.t):
+            cols.append(self.mass_kg[:, None])
+        return np.hstack(cols)
 
     def to_csv(self, path: str | Path) -> Path:
         """Write every tick with a header naming the columns (see `columns`).
@@ -306,6 +314,7 @@ def _to_log(controller: Controller, outs: list, ts: array, pos: array, vel: arra
         omega=_buf(rotor, 4), virtual=_arr([o.virtual_n for o in uniq], 3)[idx],
         gains=_gains_array([o.gains for o in uniq], len(gain_names))[idx],
         gain_names=gain_names, sliding=_arr([o.sliding for o in uniq], 6)[idx],
+        mass_kg=np.array([o.mass_kg for o in uniq], dtype=float)[idx],
         controller=getattr(controller, "name", type(controller).__name__), plant=plant_name,
         fault_ticks=fault_ticks, first_fault=first_fault, wall_time_s=wall,
         meta={"plant_rate_hz": rate, "inner_rate_hz": controller.inner_rate_hz,

@@ -57,6 +57,7 @@ PULSE_TAIL_S = 2.0  # the deviation window runs this long past each torque pulse
 DECIMATE = 10  # samples kept for the figures (1 kHz -> 100 Hz)
 MASS_KNOWN = "spiral-cylinder-1kg-known"  # diagnostic flight: controller told the true mass
 MEDIAN_FIXED = "stsmc@fuzzy-median"  # diagnostic: fixed STSMC at fuzzy-stsmc's median gains
+NO_ESTIMATE = "fuzzy-stsmc@nominal-mass"  # ablation: no in-flight mass estimate (thesis's laws)
 SEARCHED = ("smc@search", "stsmc@search", "pid@search")  # flightcore.control.tune.SEARCHED
 
 
@@ -102,13 +103,25 @@ class Flight:
     position: np.ndarray
     ref_position: np.ndarray
     u: np.ndarray
+    mass_kg: np.ndarray  # the mass the position loop used (estimated in flight, or nominal)
     disturbance: dict[str, float] | None = None
 
 
-def _keep(log: SimLog) -> tuple[np.ndarray, ...]:
+def _record(label: str, scenario: str, spec: FlightSpec, say, tag: str = "") -> tuple[Flight, SimLog]:
+    """Fly `spec` and keep it as the Flight `label` on `scenario`, with one progress line."""
+    t0 = time.perf_counter()
+    res = fly(spec)
+    log = res.log
     k = DECIMATE
-    return (log.t[::k], tracking_error(log.state6, log.ref6)[::k], log.position[::k],
-            log.ref_position[::k], log.u[::k])
+    dist = (disturbance_response(log.t, log.position, log.ref_position)
+            if scenario == "square-disturbed" else None)
+    flight = Flight(label, spec.plant, scenario, res.summary(), log.t[::k],
+                    tracking_error(log.state6, log.ref6)[::k], log.position[::k],
+                    log.ref_position[::k], log.u[::k], log.mass_kg[::k], dist)
+    say(f"{tag or '[  +  ]'} {spec.plant:6s} {scenario:22s} {label:12s} "
+        f"{log.sim_time_s:5.0f} s simulated in {time.perf_counter() - t0:5.1f} s"
+        f"{'' if log.fault_ticks == 0 else f'  ({log.fault_ticks} fault ticks)'}")
+    return flight, log
 
 
 # -- flying ---------------------------------------------------------------------------------
@@ -119,58 +132,43 @@ def fly_all(plants: tuple[str, ...], controllers: tuple[str, ...], scenarios: tu
     total = len(plants) * len(controllers) * len(scenarios)
     k = 0
     t_start = time.perf_counter()
+    comparison = [s for s in ("spiral-cylinder", "spiral-cylinder-heavy") if s in scenarios]
     for plant in plants:
         for scenario in scenarios:
             for controller in controllers:
                 k += 1
-                t0 = time.perf_counter()
-                res = fly(FlightSpec(controller=controller, plant=plant, scenario=scenario,
-                                     duration_s=duration_s))
-                log = res.log
-                t, err, pos, ref, u = _keep(log)
-                dist = (disturbance_response(log.t, log.position, log.ref_position)
-                        if scenario == "square-disturbed" else None)
-                flights.append(Flight(controller, plant, scenario, res.summary(), t, err, pos,
-                                      ref, u, dist))
+                flight, log = _record(controller, scenario, FlightSpec(
+                    controller=controller, plant=plant, scenario=scenario,
+                    duration_s=duration_s), say,
+                    f"[{k:2d}/{total}] (elapsed {time.perf_counter() - t_start:4.0f} s)")
+                flights.append(flight)
                 if controller == "fuzzy-stsmc" and scenario == "spiral-cylinder":
                     median_gains[plant] = _median_gains(log)
                 if controller == "fuzzy-stsmc" and scenario == "square":
                     _gain_figure(log, fig_dir / f"repro_gains_square_{plant}.png",
                                  f"fuzzy-stsmc, {plant} plant, square")
-                wall = time.perf_counter() - t0
-                say(f"[{k:2d}/{total}] {plant:6s} {scenario:22s} {controller:12s} "
-                    f"{log.sim_time_s:5.0f} s simulated in {wall:5.1f} s"
-                    f"{'' if log.fault_ticks == 0 else f'  ({log.fault_ticks} fault ticks)'}"
-                    f"   elapsed {time.perf_counter() - t_start:6.0f} s")
-                del log, res
+                del log
         if "spiral-cylinder-heavy" in scenarios and "fuzzy-stsmc" in controllers:
             # Diagnostic: the same 1.0 kg vehicle with a controller that KNOWS its mass. What
             # remains of the heavy/nominal ratio then is the airframe's lower thrust/weight,
             # not the controller's robustness.
-            t0 = time.perf_counter()
-            res = fly(FlightSpec(controller="fuzzy-stsmc", plant=plant,
-                                 scenario="spiral-cylinder", duration_s=duration_s,
-                                 params=VehicleParams().with_mass(1.0)))
-            t, err, pos, ref, u = _keep(res.log)
-            flights.append(Flight("fuzzy-stsmc", plant, MASS_KNOWN, res.summary(), t, err, pos,
-                                  ref, u))
-            say(f"[  +  ] {plant:6s} {MASS_KNOWN:22s} fuzzy-stsmc  "
-                f"{res.log.sim_time_s:5.0f} s simulated in {time.perf_counter() - t0:5.1f} s")
+            flights.append(_record("fuzzy-stsmc", MASS_KNOWN, FlightSpec(
+                controller="fuzzy-stsmc", plant=plant, scenario="spiral-cylinder",
+                duration_s=duration_s, params=VehicleParams().with_mass(1.0)), say)[0])
+            # Ablation: the thesis's laws as written, the nominal 0.65 kg throughout (no
+            # in-flight mass estimate): what the estimator contributes to the heavy result.
+            for scenario in comparison:
+                flights.append(_record(NO_ESTIMATE, scenario, FlightSpec(
+                    controller="fuzzy-stsmc", plant=plant, scenario=scenario,
+                    duration_s=duration_s, controller_options={"hover_thrust": False}),
+                    say)[0])
         if plant in median_gains:
             # Diagnostic: the fixed-gain STSMC at the gains fuzzy-stsmc used most (the median
             # of its logged gains on the spiral cylinder): what does the *scheduling* add?
-            for scenario in ("spiral-cylinder", "spiral-cylinder-heavy"):
-                if scenario not in scenarios:
-                    continue
-                t0 = time.perf_counter()
-                res = fly(FlightSpec(controller="stsmc", plant=plant, scenario=scenario,
-                                     duration_s=duration_s,
-                                     controller_options={"axis_gains": median_gains[plant]}))
-                t, err, pos, ref, u = _keep(res.log)
-                flights.append(Flight(MEDIAN_FIXED, plant, scenario, res.summary(), t, err, pos,
-                                      ref, u))
-                say(f"[  +  ] {plant:6s} {scenario:22s} {MEDIAN_FIXED}  "
-                    f"{res.log.sim_time_s:5.0f} s simulated in {time.perf_counter() - t0:5.1f} s")
+            for scenario in comparison:
+                flights.append(_record(MEDIAN_FIXED, scenario, FlightSpec(
+                    controller="stsmc", plant=plant, scenario=scenario, duration_s=duration_s,
+                    controller_options={"axis_gains": median_gains[plant]}), say)[0])
         # The baseline gain sets the shared search found, not the defaults (gains.toml step 4
         # says why): flown on the comparison cases so fuzzy-stsmc faces them too.
         from flightcore.control.tune import SEARCHED as SEARCHED_GAINS, controller_options
@@ -178,19 +176,11 @@ def fly_all(plants: tuple[str, ...], controllers: tuple[str, ...], scenarios: tu
             base = label.split("@")[0]
             if base not in controllers:
                 continue
-            for scenario in ("spiral-cylinder", "spiral-cylinder-heavy"):
-                if scenario not in scenarios:
-                    continue
-                t0 = time.perf_counter()
-                res = fly(FlightSpec(controller=base, plant=plant, scenario=scenario,
-                                     duration_s=duration_s,
-                                     controller_options=controller_options(
-                                         base, SEARCHED_GAINS[base])))
-                t, err, pos, ref, u = _keep(res.log)
-                flights.append(Flight(label, plant, scenario, res.summary(), t, err, pos,
-                                      ref, u))
-                say(f"[  +  ] {plant:6s} {scenario:22s} {label}  "
-                    f"{res.log.sim_time_s:5.0f} s simulated in {time.perf_counter() - t0:5.1f} s")
+            for scenario in comparison:
+                flights.append(_record(label, scenario, FlightSpec(
+                    controller=base, plant=plant, scenario=scenario, duration_s=duration_s,
+                    controller_options=controller_options(base, SEARCHED_GAINS[base])),
+                    say)[0])
     return flights
 
 
@@ -299,18 +289,24 @@ def fig_disturbance(flights: list[Flight], plant: str, path: Path) -> Path:
 
 
 def fig_heavy(flights: list[Flight], plant: str, path: Path) -> Path:
-    """Fig. 6.15: fuzzy-stsmc position errors at the nominal and at the 1.0 kg true mass."""
-    fig, axs = plt.subplots(3, 1, figsize=(10, 7), sharex=True)
-    for scenario, style in (("spiral-cylinder", "-"), ("spiral-cylinder-heavy", "--")):
-        f = _find(flights, plant, scenario, "fuzzy-stsmc")
+    """Fig. 6.15: fuzzy-stsmc position errors at the nominal and at the 1.0 kg true mass, with
+    and without the in-flight mass estimate, and the estimate itself."""
+    fig, axs = plt.subplots(4, 1, figsize=(10, 8.5), sharex=True)
+    cases = (("spiral-cylinder", "fuzzy-stsmc", "-", "0.65 kg (nominal)"),
+             ("spiral-cylinder-heavy", "fuzzy-stsmc", "--", "1.0 kg, mass estimated in flight"),
+             ("spiral-cylinder-heavy", NO_ESTIMATE, ":", "1.0 kg, laws keep 0.65 kg"))
+    for scenario, controller, style, label in cases:
+        f = _find(flights, plant, scenario, controller)
         if f is None:
             continue
         for i in range(3):
-            axs[i].plot(f.t, f.error[:, i], style, lw=0.9,
-                        label="0.65 kg (nominal)" if scenario == "spiral-cylinder" else "1.0 kg")
+            axs[i].plot(f.t, f.error[:, i], style, lw=0.9, label=label)
+        axs[3].plot(f.t, f.mass_kg, style, lw=1.0, label=label)
     for i, a in enumerate("xyz"):
         axs[i].set_ylabel(f"e_{a} (m)")
-        axs[i].grid(alpha=0.3)
+    axs[3].set_ylabel("mass used (kg)")
+    for ax in axs:
+        ax.grid(alpha=0.3)
     axs[0].legend(fontsize=8)
     axs[-1].set_xlabel("t (s)")
     fig.suptitle(f"fuzzy-stsmc, spiral cylinder, {plant} plant: mass variation")
@@ -393,7 +389,7 @@ def _heavy_table(flights: list[Flight], plant: str) -> str:
             continue
         rows.append([c, *(f"{_g(h.summary['itae'][a])} ({_g(h.summary['itae'][a] / n.summary['itae'][a])}x)"
                           for a in AXES)])
-    for c in SEARCHED + (MEDIAN_FIXED,):
+    for c in (NO_ESTIMATE,) + SEARCHED + (MEDIAN_FIXED,):
         n, h = (_find(flights, plant, sc, c) for sc in ("spiral-cylinder", "spiral-cylinder-heavy"))
         if n is not None and h is not None:
             rows.append([c, *(f"{_g(h.summary['itae'][a])} ({_g(h.summary['itae'][a] / n.summary['itae'][a])}x)"
@@ -472,7 +468,18 @@ def _verdicts(flights: list[Flight], plant: str) -> list[str]:
         over = [a for a, v in zip("xyz", r) if v > 2.0]
         out.append(f"With the 1.0 kg true mass the fuzzy-stsmc position ITAE is "
                    f"{', '.join(f'{v:.2g}' for v in r)} times its nominal value (x, y, z)"
-                   + (f"; more than twice in {', '.join(over)}." if over else ", within 2x."))
+                   + (f"; more than twice in {', '.join(over)}." if over else ", within 2x.")
+                   + f" The mass estimate ends at {h.summary['final_mass_used_kg']:.3f} kg.")
+        n0, h0 = (_find(flights, plant, sc, NO_ESTIMATE)
+                  for sc in ("spiral-cylinder", "spiral-cylinder-heavy"))
+        if n0 is not None and h0 is not None:
+            r0 = [h0.summary["itae"][a] / n0.summary["itae"][a] for a in "xyz"]
+            over0 = [a for a, v in zip("xyz", r0) if v > 2.0]
+            out.append(f"Without the mass estimate ({NO_ESTIMATE}: the thesis's laws with the "
+                       f"nominal mass) the ratios are {', '.join(f'{v:.2g}' for v in r0)}"
+                       + (f": more than twice in {', '.join(over0)}, so the 2x result above "
+                          "is the estimator's, not the fuzzy tuning's." if over0
+                          else ", also within 2x."))
     return out
 
 
@@ -514,7 +521,8 @@ def write_report(flights: list[Flight], plants: tuple[str, ...], out: Path, fig_
         "Generated by `make reproduce` (`python -m flightcore.reproduce`); do not edit by hand.",
         f"{len(flights)} flights, {wall_s:.0f} s wall time"
         + (" — QUICK RUN (flights cut to 12 s): not a result." if quick else "."),
-        "Controllers see the true state (no estimator), plant at 1 kHz, loop rates from "
+        "Controllers see the true state (no state estimator; the mass is estimated in flight, "
+        "see Mass variation), plant at 1 kHz, loop rates from "
         "`flightcore/control/gains.toml`; thesis numbers are quoted from Table 6.2 and "
         "Section 6.2.3.",
         "",
@@ -534,9 +542,13 @@ def write_report(flights: list[Flight], plants: tuple[str, ...], out: Path, fig_
                   _dist_table(flights, plant), "",
                   f"![disturbance]({fig_rel}/repro_disturbance_{plant}.png)", ""]
         lines += ["### Mass variation (Figs 6.15-6.16: true mass 1.0 kg, controller 0.65 kg)", "",
-                  "Each cell: ITAE at 1.0 kg (ratio to the same controller at 0.65 kg). The last "
-                  "row flies the 1.0 kg vehicle with a controller that is told its mass: what is "
-                  "left of the ratio there comes from the heavier airframe (thrust/weight "
+                  "Each cell: ITAE at 1.0 kg (ratio to the same controller at 0.65 kg). Every "
+                  "controller starts from the nominal 0.65 kg and estimates the mass in flight "
+                  "(`flightcore/control/hover_thrust.py`, PX4's hover thrust estimator, "
+                  f"gains.toml [hover_thrust]); the {NO_ESTIMATE} row flies fuzzy-stsmc without "
+                  "it, the thesis's laws with 0.65 kg throughout. The last row flies the 1.0 kg "
+                  "vehicle with a controller that is told its mass: what is left of the ratio "
+                  "there comes from the heavier airframe (thrust/weight "
                   f"{_tw(1.0):.2g} instead of {_tw(None):.2g} at the thrust limit), not from "
                   "the unknown mass.", "",
                   _heavy_table(flights, plant), "",
@@ -595,24 +607,26 @@ def _differences(flights: list[Flight], plants: tuple[str, ...]) -> str:
         "begin with a velocity error that dominates the early ITAE.")
     n = _find(flights, plants[0], "spiral-cylinder", "fuzzy-stsmc")
     h = _find(flights, plants[0], "spiral-cylinder-heavy", "fuzzy-stsmc")
+    n0 = _find(flights, plants[0], "spiral-cylinder", NO_ESTIMATE)
+    h0 = _find(flights, plants[0], "spiral-cylinder-heavy", NO_ESTIMATE)
     k = _find(flights, plants[0], MASS_KNOWN, "fuzzy-stsmc")
-    if n is not None and h is not None and k is not None:
-        rh = {a: h.summary["itae"][a] / n.summary["itae"][a] for a in "xyz"}
-        rk = {a: k.summary["itae"][a] / n.summary["itae"][a] for a in "xyz"}
-        over = [a for a, v in rh.items() if v > 2.0]
+    if None not in (n, h, n0, h0, k):
+        def ratios(heavy: Flight, nominal: Flight) -> str:
+            return ", ".join(f"{a} {heavy.summary['itae'][a] / nominal.summary['itae'][a]:.2g}x"
+                             for a in "xyz")
         items.append(
             "Mass variation: the thesis shows the 1.0 kg flight only as a figure (Figs 6.15-6.16, "
-            "'perfectly handles'); issue 3 asks for at most twice the nominal ITAE in x, y, z. "
-            f"On the {plants[0]} plant fuzzy-stsmc reaches "
-            + ", ".join(f"{a} {v:.2g}x" for a, v in rh.items())
-            + (f" — not met in {', '.join(over)}" if over else " — met")
-            + ". Told the true mass, the same controller gives "
-            + ", ".join(f"{a} {v:.2g}x" for a, v in rk.items())
-            + ": the rest is the price of learning a 35 % mass error through the super-twisting "
-            "integrals while the start-from-rest transient saturates the rotors. The fixed-gain "
-            "baselines lose the trajectory at that mass (table above); the scheduled k1, k2, "
-            "large when |S| is large, are what keeps fuzzy-stsmc on it (compare "
-            f"{MEDIAN_FIXED}).")
+            "'perfectly handles') and its laws use the nominal mass; issue 3 asks for at most "
+            "twice the nominal ITAE in x, y, z. With the laws as the thesis writes them "
+            f"({NO_ESTIMATE}) fuzzy-stsmc reaches {ratios(h0, n0)} on the {plants[0]} plant: "
+            "the 35 % mass error is a 35 % loss of every position loop's gain and feed-forward, "
+            "which the super-twisting integrals can only chase (and the start-from-rest "
+            "transient saturates the rotors while they do). We added what PX4 flies with, an "
+            "in-flight mass (hover-thrust) estimate used by every cascade, so the comparison "
+            f"stays like for like: fuzzy-stsmc then reaches {ratios(h, n)}; a controller told "
+            f"the true mass gives {ratios(k, n)}. The estimator is the reason the 2x bound "
+            "holds, not the fuzzy scheduling; the fixed-gain baselines gain from it as much "
+            "(table above).")
     if "full" in plants:
         items.append(
             "The full plant adds a 20 ms first-order rotor lag, quaternion attitude and Euler's "

@@ -388,6 +388,8 @@ class VehicleApp:
         dt = t_s - self._ref_t
         if dt > 0.0:
             ref = _extrapolate(ref, dt)
+        # The mass estimate must not learn while the ground still holds the vehicle up.
+        self.controller.set_landed(self.commander.landed_state == LANDED_ON_GROUND)
         out = self.controller.update(ref, self._estimate, t_s)
         if out.fault is not None:
             self.faults += 1
@@ -540,6 +542,7 @@ class VehicleApp:
             omega=arr(r.rotor, 4), virtual=arr([o.virtual_n if o else nan3 for o in outs], 3),
             gains=arr([o.gains if o else (math.nan,) * len(names) for o in outs], len(names)),
             gain_names=names, sliding=arr([o.sliding if o else (math.nan,) * 6 for o in outs], 6),
+            mass_kg=np.array([o.mass_kg if o else math.nan for o in outs], dtype=float),
             controller=getattr(ctrl, "name", type(ctrl).__name__), plant=self.config.plant,
             fault_ticks=self.faults,
             meta={"source": "sitl run", "log_rate_hz": self.config.log_rate_hz, "seed": self.config.seed,

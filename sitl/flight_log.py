@@ -18,7 +18,7 @@ from flightcore.loop import SimLog
 from mavlink_bridge.vehicle_api import FlightMode
 
 SIMLOG_ARRAYS = ("t", "position", "velocity", "euler", "euler_rate", "ref_position", "ref_velocity",
-                 "ref_euler", "u", "omega_cmd", "omega", "virtual", "gains", "sliding")
+                 "ref_euler", "u", "omega_cmd", "omega", "virtual", "gains", "sliding", "mass_kg")
 MODE_NAMES = tuple(m.name for m in FlightMode)
 
 
@@ -55,7 +55,7 @@ def load_flight_log(path: str | Path) -> dict[str, np.ndarray]:
 def read_simlog(path: str | Path) -> SimLog:
     """A .npz flight log back as a `flightcore.loop.SimLog` (for `flightcore.plots.plot_flight`)."""
     d = load_flight_log(path)
-    return SimLog(**{k: d[k] for k in SIMLOG_ARRAYS}, gain_names=tuple(str(n) for n in d["gain_names"]),
+    return SimLog(**{k: d[k] for k in SIMLOG_ARRAYS if k in d}, gain_names=tuple(str(n) for n in d["gain_names"]),
                   controller=str(d["controller"]), plant=str(d["plant"]), meta=d["meta"])
 
 

@@ -6,6 +6,11 @@ schedule: the outer (position) loop and the inner (attitude) loop each run only 
 their configured rates; on the other ticks the last output is returned unchanged (a zero-order
 hold, as a real autopilot's actuator output is). Inputs that are NaN or infinite are never
 propagated: the controller holds its last safe output and flags it (`ControlOutput.fault`).
+
+The mass the position loops use is estimated in flight when the gains file's [hover_thrust] is
+enabled (`hover_thrust.HoverThrustEstimator`, PX4's hover thrust estimator), shared here so every
+cascade (SMC, STSMC, fuzzy-STSMC, PID) gets the same one; `set_landed` tells it when the ground
+holds the vehicle up.
 """
 from __future__ import annotations
 
@@ -13,7 +18,8 @@ import math
 from dataclasses import dataclass, replace
 from typing import Protocol, runtime_checkable
 
-from flightcore.control.gains import AXES, StsmcAxisGains
+from flightcore.control.gains import AXES, HoverThrustConfig, StsmcAxisGains
+from flightcore.control.hover_thrust import HoverThrustEstimator
 from flightcore.mixer import Mixer
 from flightcore.params import VehicleParams
 from flightcore.types import Reference, Vec3, Vec4, VehicleState
@@ -44,7 +50,8 @@ class ControlOutput:
     desired_euler_rad: (phi_d, theta_d, psi_d) handed to the inner loop;
     virtual_n: (Ux, Uy, Uz) of eqs 3.56-3.61 (N); gains: per-axis gains, flattened in the
     order of the controller's `gain_names`; sliding: one sliding variable (or loop error) per axis
-    in AXES order; fault: None, or why the output is a held one.
+    in AXES order; fault: None, or why the output is a held one; mass_kg: the mass the
+    position loop used (the in-flight estimate, or the nominal mass).
     """
 
     t_s: float
@@ -55,6 +62,7 @@ class ControlOutput:
     gains: tuple[float, ...]
     sliding: tuple[float, ...]
     fault: str | None = None
+    mass_kg: float = math.nan
 
 
 @runtime_checkable
@@ -73,6 +81,11 @@ class Controller(Protocol):
                   inner_rate_hz: float | None = None) -> None: ...
 
     def update(self, ref: Reference, state: VehicleState, t_s: float) -> ControlOutput: ...
+
+    def set_landed(self, landed: bool) -> None:
+        """The land detector's verdict, before each update (a lockstep run from a hover never
+        calls it: in the air). Online estimates (the mass) learn only in the air."""
+        ...
 
 
 def _check_rate(name: str, value: float) -> float:
@@ -123,14 +136,23 @@ class ScheduledController:
     name = "base"
     gain_names: tuple[str, ...] = ()
 
-    def __init__(self, params: VehicleParams, outer_rate_hz: float, inner_rate_hz: float) -> None:
+    def __init__(self, params: VehicleParams, outer_rate_hz: float, inner_rate_hz: float,
+                 hover_thrust: HoverThrustConfig | None = None) -> None:
         if not isinstance(params, VehicleParams):
             raise TypeError(f"params: expected VehicleParams, got {type(params).__name__}")
+        if hover_thrust is not None and not isinstance(hover_thrust, HoverThrustConfig):
+            raise TypeError(f"hover_thrust: expected HoverThrustConfig or None, got "
+                            f"{type(hover_thrust).__name__}")
         self.params = params
         self.mixer = Mixer(params)
         self.outer_rate_hz = _check_rate("outer_rate_hz", outer_rate_hz)
         self.inner_rate_hz = _check_rate("inner_rate_hz", inner_rate_hz)
         self.fault_count = 0
+        # None: the position loops use the nominal mass (the thesis's laws as written).
+        self.hover_thrust: HoverThrustEstimator | None = (
+            HoverThrustEstimator(params.mass_kg, params.gravity_m_s2, hover_thrust)
+            if hover_thrust is not None and hover_thrust.enabled else None)
+        self.landed = False
         self.reset()
 
     # -- configuration --------------------------------------------------------------------
@@ -149,7 +171,8 @@ class ScheduledController:
         w = p.hover_omega_rad_s
         w = min(max(w, p.omega_min_rad_s), p.omega_max_rad_s)
         return ControlOutput(t_s, (p.weight_n, 0.0, 0.0, 0.0), (w, w, w, w), (0.0, 0.0, 0.0),
-                             (0.0, 0.0, 0.0), self._gains_flat(), (0.0,) * len(AXES))
+                             (0.0, 0.0, 0.0), self._gains_flat(), (0.0,) * len(AXES),
+                             mass_kg=p.mass_kg)
 
     def reset(self, state: VehicleState | None = None) -> None:
         """Clear integrators and the schedule: the next `update` runs both loops."""
@@ -157,12 +180,43 @@ class ScheduledController:
         self._next_inner = -math.inf
         self._last_outer_t: float | None = None
         self._last_inner_t: float | None = None
+        if self.hover_thrust is not None:
+            self.hover_thrust.reset()
         self._reset_laws()
         self._last = self.hover_output(0.0 if state is None else state.t_s)
 
     @property
     def last_output(self) -> ControlOutput:
         return self._last
+
+    def set_landed(self, landed: bool) -> None:
+        """The land detector's verdict (PX4's vehicle_land_detected.landed): while landed the
+        ground holds the vehicle up and the mass estimate must not learn from it."""
+        landed = bool(landed)
+        if landed and not self.landed and self.hover_thrust is not None:
+            self.hover_thrust.restart_filter()
+        self.landed = landed
+
+    @property
+    def mass_kg(self) -> float:
+        """The mass the position loops use now: estimated in flight, or the nominal one."""
+        est = self.hover_thrust
+        return self.params.mass_kg if est is None else est.mass_kg
+
+    def _outer_mass_kg(self, state: VehicleState, dt_s: float) -> float:
+        """Advance the mass estimate by one outer tick (in the air only) and return the mass."""
+        est = self.hover_thrust
+        if est is None:
+            return self.params.mass_kg
+        if self.landed:
+            return est.mass_kg
+        w = state.rotor_speed_rad_s
+        w2 = w[0] * w[0] + w[1] * w[1] + w[2] * w[2] + w[3] * w[3]
+        # eq. 3.27: U1 = kT sum(w^2) from the rotor speeds the state reports (a plant's, or the
+        # commands an estimator echoes); with none reported, the thrust last demanded.
+        u1 = self.params.k_thrust_n_s2 * w2 if w2 > 0.0 else self._last.u[0]
+        phi, th = state.euler_rad[0], state.euler_rad[1]
+        return est.update(state.velocity_m_s[2], u1 * math.cos(phi) * math.cos(th), dt_s)
 
     # -- the tick -------------------------------------------------------------------------
     def update(self, ref: Reference, state: VehicleState, t_s: float) -> ControlOutput:

@@ -28,8 +28,10 @@ from typing import Mapping
 
 from flightcore.control.attitude_target import thrust_and_attitude
 from flightcore.control.base import ControlOutput, GainSchedule, ScheduledController, wrap_pi
-from flightcore.control.gains import (AXES, CascadeLimits, GainError, GainSet, SmcAxisGains,
-                                      StsmcAxisGains, default_gains)
+from flightcore.control.gains import (AXES, CascadeLimits, GainError, GainSet,
+                                      HoverThrustConfig, SmcAxisGains, StsmcAxisGains,
+                                      default_gains)
+from flightcore.control.hover_thrust import resolve_hover_thrust
 from flightcore.control.smc import SmcAxis
 from flightcore.control.stsmc import StsmcAxis
 from flightcore.mixer import max_torques_nm
@@ -60,7 +62,10 @@ class CascadeController(ScheduledController):
 
     law: "smc" or "stsmc". gains: a `GainSet` (default: gains.toml). axis_gains: per-axis
     overrides ({"x": StsmcAxisGains(...), ...}) of the law's gains. gain_schedule: STSMC only.
-    Rates default to the gain file's [rates].
+    Rates default to the gain file's [rates]. hover_thrust: the in-flight mass estimate
+    (`hover_thrust.py`): None = the gain file's [hover_thrust], False = off (the nominal mass
+    throughout, the thesis's laws as written), True = on with the gain file's settings, or a
+    `HoverThrustConfig`.
     """
 
     def __init__(self, params: VehicleParams, law: str = "stsmc", *,
@@ -68,7 +73,9 @@ class CascadeController(ScheduledController):
                  axis_gains: Mapping[str, StsmcAxisGains | SmcAxisGains] | None = None,
                  gain_schedule: GainSchedule | None = None,
                  outer_rate_hz: float | None = None, inner_rate_hz: float | None = None,
-                 limits: CascadeLimits | None = None, name: str | None = None) -> None:
+                 limits: CascadeLimits | None = None,
+                 hover_thrust: HoverThrustConfig | bool | None = None,
+                 name: str | None = None) -> None:
         if law not in LAWS:
             raise ValueError(f"law: expected one of {', '.join(LAWS)}, got {law!r}")
         gs = gains if gains is not None else default_gains()
@@ -114,7 +121,8 @@ class CascadeController(ScheduledController):
         self._tau_rp_max, self._tau_y_max = max_torques_nm(p)
         super().__init__(params,
                          outer_rate_hz if outer_rate_hz is not None else gs.outer_rate_hz,
-                         inner_rate_hz if inner_rate_hz is not None else gs.inner_rate_hz)
+                         inner_rate_hz if inner_rate_hz is not None else gs.inner_rate_hz,
+                         resolve_hover_thrust(hover_thrust, gs))
 
     # -- state ----------------------------------------------------------------------------
     def _reset_laws(self) -> None:
@@ -122,6 +130,8 @@ class CascadeController(ScheduledController):
         self._axes = [cls(self.axis_limits[a]) for a in AXES]
         self._g = [self.base_gains[a] for a in AXES]
         self._flat = self._flatten(self._g)
+        self._m = self.params.mass_kg
+        self._mg = self._m * self.params.gravity_m_s2
         self._sat = [0.0] * 6
         self._virtual = (0.0, 0.0, 0.0)
         self._u1 = self._mg
@@ -174,12 +184,15 @@ class CascadeController(ScheduledController):
 
     # -- outer loop: position -> U1, phi_d, theta_d ---------------------------------------
     def _outer(self, ref: Reference, state: VehicleState, dt_s: float) -> None:
+        # m of eqs 4.19-4.53 / 4.111-4.123 and of m g in eq. 3.58: estimated in flight, or nominal
+        m = self._outer_mass_kg(state, dt_s)
+        self._m, self._mg = m, m * self.params.gravity_m_s2
         px, py, pz = state.position_m
         vx, vy, vz = state.velocity_m_s
         rx, ry, rz = ref.position_m
         rvx, rvy, rvz = ref.velocity_m_s
         ax, ay, az = ref.acceleration_m_s2
-        axes, sat, m = self._axes, self._sat, self._m
+        axes, sat = self._axes, self._sat
         ex, ey, ez = px - rx, py - ry, pz - rz  # eq. 4.8, 4.25, 4.42
         evx, evy, evz = vx - rvx, vy - rvy, vz - rvz  # eq. 4.9, 4.26, 4.43
         ux = axes[0].update(self._axis_gains(0, ex, evx), ex, evx, ax, 0.0, m, dt_s, sat[0])
@@ -255,4 +268,4 @@ class CascadeController(ScheduledController):
         return ControlOutput(
             t_s, (u1, u2, u3, u4), omega, (phi_d, theta_d, psi_d), self._virtual, self._flat,
             (axes[0].last_s, axes[1].last_s, axes[2].last_s, axes[3].last_s, axes[4].last_s,
-             axes[5].last_s))
+             axes[5].last_s), mass_kg=self._m)

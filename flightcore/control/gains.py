@@ -163,6 +163,50 @@ class CascadeLimits:
 
 
 @dataclass(frozen=True, slots=True)
+class HoverThrustConfig:
+    """Settings of the mass estimator (gains.toml [hover_thrust]; units in the names).
+
+    enabled: estimate the mass in flight (False: the laws use the nominal mass, as the thesis).
+    filter_tau_s: time constant of the regressor filter F(s) (seconds).
+    accel_noise_m_s2: standard deviation of the filtered vertical-acceleration measurement y.
+    inv_mass_walk_per_kg_sqrt_s: random-walk rate of 1/m (1/kg per sqrt(s)): how fast a real
+      mass change (a payload dropped, a 0.7 N push held for seconds) is followed.
+    initial_std_frac: standard deviation of 1/m at a reset, as a fraction of the nominal 1/m.
+    min_mass_frac, max_mass_frac: the estimate stays within these multiples of the nominal mass.
+    min_thrust_frac: no learning while Tz < this fraction of the estimated hover thrust.
+    innovation_clip_sigma: innovations are clipped to this many standard deviations.
+    """
+
+    enabled: bool = True
+    filter_tau_s: float = 0.05
+    accel_noise_m_s2: float = 0.22
+    inv_mass_walk_per_kg_sqrt_s: float = 0.01
+    initial_std_frac: float = 0.46
+    min_mass_frac: float = 0.5
+    max_mass_frac: float = 2.0
+    min_thrust_frac: float = 0.3
+    innovation_clip_sigma: float = 3.0
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.enabled, bool):
+            raise GainError(f"hover_thrust: enabled: expected true or false, got {self.enabled!r}")
+        numbers = [f.name for f in fields(self) if f.name != "enabled"]
+        for name in numbers:
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+                raise GainError(f"hover_thrust: {name}: expected a finite number, got {v!r}")
+            if v < 0.0 or (v == 0.0 and name not in ("inv_mass_walk_per_kg_sqrt_s",
+                                                      "min_thrust_frac")):
+                raise GainError(f"hover_thrust: {name}: must be > 0, got {v!r}")
+        if not self.min_thrust_frac < 1.0:
+            raise GainError(f"hover_thrust: min_thrust_frac: must be < 1, got "
+                            f"{self.min_thrust_frac!r}")
+        if not self.min_mass_frac <= 1.0 <= self.max_mass_frac:
+            raise GainError("hover_thrust: need min_mass_frac <= 1 <= max_mass_frac, got "
+                            f"{self.min_mass_frac!r}, {self.max_mass_frac!r}")
+
+
+@dataclass(frozen=True, slots=True)
 class GainSet:
     """Everything a cascade needs besides the vehicle: per-axis gains, limits, loop rates."""
 
@@ -173,6 +217,7 @@ class GainSet:
     limits: CascadeLimits
     outer_rate_hz: float
     inner_rate_hz: float
+    hover_thrust: HoverThrustConfig = HoverThrustConfig()
 
 
 def _table(data: Mapping[str, Any], key: str, where: str) -> Mapping[str, Any]:
@@ -214,7 +259,9 @@ def gains_from_mapping(data: Mapping[str, Any], where: str = "gains") -> GainSet
         stsmc=per_axis["stsmc"], smc=per_axis["smc"], axis_limits=per_axis["limits"],
         pid=_build(PidGains, data.get("pid", {}), f"{where} [pid]"),
         limits=_build(CascadeLimits, data.get("cascade", {}), f"{where} [cascade]"),
-        outer_rate_hz=float(outer), inner_rate_hz=float(inner))  # type: ignore[arg-type]
+        outer_rate_hz=float(outer), inner_rate_hz=float(inner),  # type: ignore[arg-type]
+        hover_thrust=_build(HoverThrustConfig, data.get("hover_thrust", {}),
+                            f"{where} [hover_thrust]"))
 
 
 def load_gains(path: str | Path | None = None) -> GainSet:

@@ -10,7 +10,9 @@ The structure and the gain names are PX4's multicopter stack (control_anchors.md
   low-pass (MPC_VELD_LP). Anti-windup: the integral is clamped (|.| <= g, PX4's z limit, used
   for every axis) and frozen while its axis is saturated in the same direction.
   The thrust vector m (a_sp + g e_z) goes through the same tilt / thrust limits and the same
-  yaw-frame attitude target as the SMC cascades (`attitude_target`, PX4's vertical priority).
+  yaw-frame attitude target as the SMC cascades (`attitude_target`, PX4's vertical priority);
+  m is the in-flight estimate when [hover_thrust] is on (PX4 scales a_sp by its hover thrust
+  estimate the same way), else the nominal mass.
 * inner loop (`inner_rate_hz`; PX4 attitude ~250 Hz, rates 400+ Hz): Euler-angle error times
   MC_{ROLL,PITCH,YAW}_P gives the Euler-rate set-point (+ yaw-rate feed-forward), mapped to
   body rates through eq. 3.3's T^-1 and clipped to MC_*RATE_MAX. PX4 computes the error on
@@ -29,7 +31,9 @@ import math
 
 from flightcore.control.attitude_target import thrust_and_attitude
 from flightcore.control.base import ControlOutput, ScheduledController, wrap_pi
-from flightcore.control.gains import CascadeLimits, GainError, GainSet, PidGains, default_gains
+from flightcore.control.gains import (CascadeLimits, GainError, GainSet, HoverThrustConfig,
+                                      PidGains, default_gains)
+from flightcore.control.hover_thrust import resolve_hover_thrust
 from flightcore.mixer import max_torques_nm
 from flightcore.params import VehicleParams
 from flightcore.types import Reference, VehicleState
@@ -50,6 +54,7 @@ class CascadePid(ScheduledController):
     def __init__(self, params: VehicleParams, *, gains: GainSet | None = None,
                  pid_gains: PidGains | None = None, outer_rate_hz: float | None = None,
                  inner_rate_hz: float | None = None, limits: CascadeLimits | None = None,
+                 hover_thrust: HoverThrustConfig | bool | None = None,
                  name: str = "pid") -> None:
         gs = gains if gains is not None else default_gains()
         self.name = name
@@ -71,7 +76,8 @@ class CascadePid(ScheduledController):
         self._tau_rp_max, self._tau_y_max = max_torques_nm(p)
         super().__init__(params,
                          outer_rate_hz if outer_rate_hz is not None else gs.outer_rate_hz,
-                         inner_rate_hz if inner_rate_hz is not None else gs.inner_rate_hz)
+                         inner_rate_hz if inner_rate_hz is not None else gs.inner_rate_hz,
+                         resolve_hover_thrust(hover_thrust, gs))
 
     def _reset_laws(self) -> None:
         self._vel_int = [0.0, 0.0, 0.0]
@@ -81,7 +87,8 @@ class CascadePid(ScheduledController):
         self._rate_int = [0.0, 0.0, 0.0]
         self._rate_d = [0.0, 0.0, 0.0]
         self._rate_prev: tuple[float, float, float] | None = None
-        self._u1 = self._m * self._g
+        self._mass = self.params.mass_kg
+        self._u1 = self._mass * self._g
         self._att_sp = (0.0, 0.0, 0.0)
         self._virtual = (0.0, 0.0, 0.0)
         self._err = [0.0] * 6
@@ -118,7 +125,7 @@ class CascadePid(ScheduledController):
             if sat[i] == 0.0 or sat[i] * e < 0.0:
                 vi[i] = _clamp(vi[i] + ki * e * dt_s, glim)
             acc[i] = kp * e + vi[i] - kd * am[i] + ra[i]
-        m = self._m
+        m = self._mass = self._outer_mass_kg(state, dt_s)  # in-flight estimate, or nominal
         ux, uy, uz = m * acc[0], m * acc[1], m * acc[2]
         self._virtual = (ux, uy, uz)
         u1, phi_d, theta_d, sx, sy, sz = thrust_and_attitude(
@@ -186,4 +193,4 @@ class CascadePid(ScheduledController):
         err = self._err
         err[3], err[4], err[5] = -e_phi, -e_th, -e_psi
         return ControlOutput(t_s, (u1, u2, u3, u4), omega, self._att_sp, self._virtual, (),
-                             tuple(err))
+                             tuple(err), mass_kg=self._mass)

@@ -7,6 +7,7 @@ from dataclasses import dataclass, field
 
 from flightcore.commander import Commander
 from flightcore.commander.geo import LocalFrame
+from flightcore.commander.landing import LANDED_ON_GROUND
 from flightcore.control.registry import make_controller
 from flightcore.estimation.ekf import NavigationEkf
 from flightcore.params import VehicleParams
@@ -69,6 +70,7 @@ class ClosedLoop:
             rotors = (0.0,) * 4 if not self.cmd.armed else (self.params.omega_min_rad_s,) * 4
             self.ctrl.reset(est)
         else:
+            self.ctrl.set_landed(self.cmd.landed_state == LANDED_ON_GROUND)
             rotors = self.ctrl.update(ref, est, self.t).rotor_cmd_rad_s
             if true.position_m[2] > 0.3:
                 self.trace.t.append(self.t)

@@ -44,7 +44,7 @@ def test_sim_table_log_and_plots(capsys, tmp_path):
     with open(log) as f:
         header = next(csv.reader(f))
     assert tuple(header[:21]) == CSV_BASE_COLUMNS
-    assert "k_x" in header and header[-1] == "s_psi"
+    assert "k_x" in header and header[-2:] == ["s_psi", "mass_kg"]
     pngs = sorted(p.name for p in (tmp_path / "png").glob("*.png"))
     assert pngs == ["control_inputs.png", "path_3d.png", "tracking.png", "virtual_inputs.png"]
 

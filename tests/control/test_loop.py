@@ -51,8 +51,10 @@ def test_csv_header_and_rows(tmp_path):
     header = rows[0]
     assert tuple(header[:len(CSV_BASE_COLUMNS)]) == CSV_BASE_COLUMNS
     assert header[21:25] == ["kp_x", "ki_x", "kd_x", "k_x"]
-    assert header[-6:] == ["s_x", "s_y", "s_z", "s_phi", "s_theta", "s_psi"]
+    assert header[-7:] == ["s_x", "s_y", "s_z", "s_phi", "s_theta", "s_psi", "mass_kg"]
     assert len(rows) == 1 + 500 and all(len(r) == len(header) for r in rows)
+    # hover at the nominal mass: the in-flight estimate stays at it
+    assert float(rows[-1][-1]) == pytest.approx(0.65, rel=1e-3)
     assert float(rows[2][0]) == pytest.approx(1e-3)
 
 

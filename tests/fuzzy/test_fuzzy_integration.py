@@ -113,12 +113,15 @@ def test_report_pipeline_on_short_flights(tmp_path):
     from flightcore import reproduce as r
     flights = r.fly_all(("thesis",), ("smc", "fuzzy-stsmc"), r.SCENARIO_ORDER, 1.0,
                         tmp_path / "figures", say=lambda m: None)
-    # + the three diagnostics, + smc@search (the searched SMC gains) on the two spiral cylinders
-    assert len(flights) == 2 * len(r.SCENARIO_ORDER) + 3 + 2
+    # + the five diagnostics (mass told, nominal-mass ablation x2, fuzzy-median gains x2),
+    # + smc@search (the searched SMC gains) on the two spiral cylinders
+    assert len(flights) == 2 * len(r.SCENARIO_ORDER) + 5 + 2
     assert sum(f.controller == "smc@search" for f in flights) == 2
+    assert sum(f.controller == r.NO_ESTIMATE for f in flights) == 2
+    assert all(len(f.mass_kg) == len(f.t) for f in flights)
     report = r.write_report(flights, ("thesis",), tmp_path, tmp_path / "figures", 1.0, True)
     text = report.read_text()
     assert "Table 6.2" in text and "ours fuzzy-stsmc" in text and "thesis smc" in text
     assert "10.4" in text  # the thesis's SMC X ITAE, quoted
-    assert "controller told 1.0 kg" in text
+    assert "controller told 1.0 kg" in text and r.NO_ESTIMATE in text
     assert (tmp_path / "figures" / "repro_gains_square_thesis.png").exists()

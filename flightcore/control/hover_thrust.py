@@ -1,0 +1,133 @@
+"""Online mass (hover-thrust) estimate for the position loops: PX4's hover thrust estimator
+(`mc_hover_thrust_estimator`, on by default since PX4 v1.12) in the form the thesis's model gives.
+
+Why: every outer-loop law divides its acceleration demand by the vehicle's mass (eqs 4.19, 4.36,
+4.53 and 4.111-4.123 multiply by m; eq. 3.58 adds m g). Flown with the wrong mass (the issue-3
+`spiral-cylinder-heavy` case: 1.0 kg flown as 0.65 kg) the hover thrust is 35 % short, which the
+z integrals must learn, and, worse, every horizontal and vertical acceleration the vehicle gets is
+0.65 of the one asked for: a persistent loss of loop gain and feed-forward that no integral
+removes. PX4 solves the same problem by estimating the hover thrust in flight and scaling its
+thrust setpoints by it; this is that estimator.
+
+Model (eq. 3.48, the thesis plant's vertical axis; the rigid-body plant adds drag):
+
+    z'' + g = theta * Tz,       Tz = U1 cos(phi) cos(theta_pitch)   (N),   theta = 1 / m   (1/kg)
+
+linear in the unknown theta. z'' is not measured; differentiating the velocity would amplify its
+noise, so both sides go through the same first-order filter F(s) = 1 / (tau s + 1) (a "filtered
+regressor"): y = F(s) s vz + g = (vz - F vz) / tau + g and h = F Tz, and y = theta h holds for
+the filtered signals as it does for the raw ones (theta is constant and F is linear), while the
+few-millisecond mismatch between the thrust the rotors made and the one the state reports is
+smoothed out. A scalar Kalman filter tracks theta as a random walk:
+
+    predict: P += q dt;   update: k = P h / (h^2 P + r),  theta += k * clip(y - theta h, 3 sigma),
+    P *= 1 - k h
+
+and the mass the laws use is m = 1 / theta, kept within [min_mass_frac, max_mass_frac] of the
+nominal mass. No update while the land detector says landed (the ground holds the vehicle up, so
+z'' + g = theta Tz does not hold; PX4's estimator also runs only in the air), while the thrust is
+below min_thrust_frac of the estimated hover thrust (idling, spooling up or cut), or on a
+non-finite input (the sample is dropped, the estimate is kept).
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import replace
+from flightcore.control.gains import GainError, GainSet, HoverThrustConfig
+
+
+class HoverThrustEstimator:
+    """Scalar Kalman filter on theta = 1/m (module docstring). `mass_kg` is what the laws use."""
+
+    __slots__ = ("config", "nominal_mass_kg", "gravity_m_s2", "_theta", "_var", "_theta_lo",
+                 "_theta_hi", "_vz_f", "_tz_f", "updates", "rejected")
+
+    def __init__(self, nominal_mass_kg: float, gravity_m_s2: float,
+                 config: HoverThrustConfig | None = None) -> None:
+        if not (math.isfinite(nominal_mass_kg) and nominal_mass_kg > 0.0):
+            raise ValueError(f"nominal_mass_kg: must be > 0, got {nominal_mass_kg!r}")
+        self.config = config if config is not None else HoverThrustConfig()
+        self.nominal_mass_kg = float(nominal_mass_kg)
+        self.gravity_m_s2 = float(gravity_m_s2)
+        self._theta_lo = 1.0 / (self.config.max_mass_frac * nominal_mass_kg)
+        self._theta_hi = 1.0 / (self.config.min_mass_frac * nominal_mass_kg)
+        self.reset()
+
+    def reset(self) -> None:
+        """Back to the nominal mass with the initial uncertainty (a new flight)."""
+        theta0 = 1.0 / self.nominal_mass_kg
+        self._theta = theta0
+        self._var = (self.config.initial_std_frac * theta0) ** 2
+        self._vz_f: float | None = None
+        self._tz_f = 0.0
+        self.updates = 0
+        self.rejected = 0
+
+    @property
+    def mass_kg(self) -> float:
+        return 1.0 / self._theta
+
+    @property
+    def hover_thrust_n(self) -> float:
+        return self.gravity_m_s2 / self._theta
+
+    @property
+    def mass_std_kg(self) -> float:
+        """1-sigma of the mass estimate (first order: sigma_theta / theta^2)."""
+        return math.sqrt(self._var) / (self._theta * self._theta)
+
+    def restart_filter(self) -> None:
+        """Forget the regressor filters (after a gap: landed, a held fault); keep the estimate."""
+        self._vz_f = None
+
+    def update(self, vz_m_s: float, thrust_vertical_n: float, dt_s: float) -> float:
+        """One sample: world vertical velocity (m/s, up) and the vertical thrust Tz (N) acting
+        now; returns the mass estimate (kg)."""
+        if not (math.isfinite(vz_m_s) and math.isfinite(thrust_vertical_n)
+                and math.isfinite(dt_s) and dt_s > 0.0):
+            self.rejected += 1
+            return self.mass_kg
+        cfg = self.config
+        tau = cfg.filter_tau_s
+        if self._vz_f is None:  # start the filters at the first sample: no start-up transient
+            self._vz_f, self._tz_f = vz_m_s, thrust_vertical_n
+            return self.mass_kg
+        a = dt_s / (tau + dt_s)  # backward-Euler step of F(s)
+        self._vz_f += a * (vz_m_s - self._vz_f)
+        self._tz_f += a * (thrust_vertical_n - self._tz_f)
+        if self._tz_f < cfg.min_thrust_frac * self.hover_thrust_n:
+            return self.mass_kg  # idling, cut or in free fall: eq. 3.48 tells nothing useful
+        y = (vz_m_s - self._vz_f) / tau + self.gravity_m_s2  # F(s) s vz + g
+        h = self._tz_f
+        walk = cfg.inv_mass_walk_per_kg_sqrt_s
+        var = self._var + walk * walk * dt_s
+        r = cfg.accel_noise_m_s2 * cfg.accel_noise_m_s2
+        s = h * h * var + r
+        innov = y - self._theta * h
+        lim = cfg.innovation_clip_sigma * math.sqrt(s)
+        innov = lim if innov > lim else (-lim if innov < -lim else innov)
+        k = var * h / s
+        theta = self._theta + k * innov
+        self._var = var * (1.0 - k * h)
+        lo, hi = self._theta_lo, self._theta_hi
+        self._theta = lo if theta < lo else (hi if theta > hi else theta)
+        self.updates += 1
+        return self.mass_kg
+
+
+def resolve_hover_thrust(option: HoverThrustConfig | bool | None,
+                         gains: GainSet) -> HoverThrustConfig | None:
+    """A controller's `hover_thrust` option: None = the gain file's [hover_thrust]; False = off;
+    True = on with the gain file's settings; or a `HoverThrustConfig`. None returned = off."""
+    if option is None:
+        cfg = gains.hover_thrust
+    elif option is True:
+        cfg = replace(gains.hover_thrust, enabled=True)
+    elif option is False:
+        return None
+    elif isinstance(option, HoverThrustConfig):
+        cfg = option
+    else:
+        raise GainError(f"hover_thrust: expected true, false or a HoverThrustConfig, got "
+                        f"{option!r}")
+    return cfg if cfg.enabled else None
