@@ -36,14 +36,14 @@ from typing import Callable, TextIO
 import numpy as np
 
 from flightcore.commander import Commander
-from flightcore.commander.landing import LANDED_ON_GROUND
+from flightcore.commander.landing import LANDED_LANDING, LANDED_ON_GROUND, LANDED_TAKEOFF
 from flightcore.control.base import ControlOutput
 from flightcore.control.gains import AXES, GainError, SmcAxisGains, StsmcAxisGains
 from flightcore.loop import SimLog
 from flightcore.params import ParameterError, VehicleParams
 from flightcore.ports import load_plant_class
 from flightcore.types import Reference, VehicleState
-from mavlink_bridge.params import REAL32, ParamDef, ParamError, ParamStore
+from mavlink_bridge.params import INT32, REAL32, ParamDef, ParamError, ParamStore
 from mavlink_bridge.vehicle_api import FlightMode
 from sitl.config import AppConfig
 from sitl.flight_log import log_arrays, write_flight_log
@@ -132,6 +132,11 @@ def _extrapolate(ref: Reference, dt: float) -> Reference:
                      ref.yaw_rad + ref.yaw_rate_rad_s * dt, ref.yaw_rate_rad_s, ref.yaw_acc_rad_s2)
 
 
+# Below this estimated height (m above home) while taking off or landing the ground may still be
+# touching the vehicle: the controller's mass estimate does not learn there (PX4's hover thrust
+# estimator waits for dist_bottom > 1 m).
+GROUND_CONTACT_HEIGHT_M = 1.0
+
 class TruthEstimator:
     """`--estimator truth`: the controller flies on the plant's true state (studies only)."""
 
@@ -153,8 +158,12 @@ class EkfEstimator:
     """`--estimator ekf`: simulated sensors (sitl.sensors) fused by flightcore's navigation EKF.
 
     `sense` runs at the IMU rate (each sensor emits when its own period is due, GPS with its
-    delay); `update` gives the estimate propagated to the current tick, with the rotor speeds
-    the flight controller commanded (it measures no rotor speeds)."""
+    delay); `update` gives the estimate propagated to the current tick, with the rotors' speeds
+    as ESC RPM telemetry reports them (PX4 SITL's simulated ESCs publish them too; DShot and
+    UAVCAN ESCs do on real vehicles). The commanded speeds would do for the gyroscopic term, but
+    not for the mass estimate: the lagged rotors make less thrust than noisy commands' squares
+    say, and learnt from commands the estimate ran 6-10 % heavy and tipped fuzzy-stsmc into
+    oscillation on the EKF in 3 of 6 seeds (tests/fuzzy/test_fuzzy_ekf.py)."""
 
     name = "ekf"
 
@@ -179,7 +188,7 @@ class EkfEstimator:
             self.last_gps = frame.gps[-1]
 
     def update(self, t_s: float, true_state: VehicleState, rotor_cmd_rad_s) -> VehicleState:
-        return self.ekf.state(t_s, rotor_cmd_rad_s)
+        return self.ekf.state(t_s, true_state.rotor_speed_rad_s)  # ESC telemetry
 
     def healthy(self, t_s: float) -> bool:
         return self.ekf.healthy(t_s)
@@ -262,6 +271,12 @@ class VehicleApp:
         self.controller = make_controller(config.controller, vehicle)
         self.store = ParamStore()
         self.store.register(*gain_param_defs(self.controller, self._on_gain_change))
+        if hasattr(self.controller, "set_mass_estimation"):
+            self.store.register(ParamDef(
+                "MPC_USE_HTE", 1.0 if self.controller.hover_thrust is not None else 0.0, INT32,
+                0, 1, "in-flight mass (hover thrust) estimate: 0 = nominal mass, 1 = estimate "
+                "(flightcore/control/hover_thrust.py)",
+                lambda _name, value: self.controller.set_mass_estimation(bool(value))))
         self.commander = Commander(vehicle, config.home.lat_deg, config.home.lon_deg, config.home.alt_amsl_m,
                                    parameters=self.store)
         try:
@@ -388,8 +403,15 @@ class VehicleApp:
         dt = t_s - self._ref_t
         if dt > 0.0:
             ref = _extrapolate(ref, dt)
-        # The mass estimate must not learn while the ground still holds the vehicle up.
-        self.controller.set_landed(self.commander.landed_state == LANDED_ON_GROUND)
+        # The mass estimate must not learn while the ground may still hold the vehicle up: landed,
+        # or taking off / landing below GROUND_CONTACT_HEIGHT_M (PX4's estimator waits for 1 m
+        # above ground after take-off for the same reason: the land detector's flag does not
+        # prove the vehicle is off the ground).
+        state = self.commander.landed_state
+        self.controller.set_landed(
+            state == LANDED_ON_GROUND
+            or (state in (LANDED_TAKEOFF, LANDED_LANDING)
+                and self._estimate.position_m[2] < GROUND_CONTACT_HEIGHT_M))
         out = self.controller.update(ref, self._estimate, t_s)
         if out.fault is not None:
             self.faults += 1

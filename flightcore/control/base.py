@@ -149,9 +149,10 @@ class ScheduledController:
         self.inner_rate_hz = _check_rate("inner_rate_hz", inner_rate_hz)
         self.fault_count = 0
         # None: the position loops use the nominal mass (the thesis's laws as written).
-        self.hover_thrust: HoverThrustEstimator | None = (
-            HoverThrustEstimator(params.mass_kg, params.gravity_m_s2, hover_thrust)
-            if hover_thrust is not None and hover_thrust.enabled else None)
+        self._hover_thrust_config = hover_thrust if hover_thrust is not None else \
+            HoverThrustConfig()
+        self.hover_thrust: HoverThrustEstimator | None = None
+        self.set_mass_estimation(hover_thrust is not None and hover_thrust.enabled)
         self.landed = False
         self.reset()
 
@@ -189,13 +190,20 @@ class ScheduledController:
     def last_output(self) -> ControlOutput:
         return self._last
 
+    def set_mass_estimation(self, enabled: bool) -> None:
+        """Turn the in-flight mass estimate on (from the nominal mass) or off (nominal mass from
+        the next outer tick on): PX4's MPC_USE_HTE."""
+        if not enabled:
+            self.hover_thrust = None
+        elif self.hover_thrust is None:
+            p = self.params
+            self.hover_thrust = HoverThrustEstimator(
+                p.mass_kg, p.gravity_m_s2, replace(self._hover_thrust_config, enabled=True))
+
     def set_landed(self, landed: bool) -> None:
         """The land detector's verdict (PX4's vehicle_land_detected.landed): while landed the
         ground holds the vehicle up and the mass estimate must not learn from it."""
-        landed = bool(landed)
-        if landed and not self.landed and self.hover_thrust is not None:
-            self.hover_thrust.restart_filter()
-        self.landed = landed
+        self.landed = bool(landed)
 
     @property
     def mass_kg(self) -> float:
@@ -209,6 +217,7 @@ class ScheduledController:
         if est is None:
             return self.params.mass_kg
         if self.landed:
+            est.restart_filter()  # learn again only a warm-up after lift-off
             return est.mass_kg
         w = state.rotor_speed_rad_s
         w2 = w[0] * w[0] + w[1] * w[1] + w[2] * w[2] + w[3] * w[3]

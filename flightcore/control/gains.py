@@ -168,6 +168,8 @@ class HoverThrustConfig:
 
     enabled: estimate the mass in flight (False: the laws use the nominal mass, as the thesis).
     filter_tau_s: time constant of the regressor filter F(s) (seconds).
+    warmup_s: no learning for this long after leaving the ground: the filters restart there
+      mid-acceleration and their start-up transient is not information.
     accel_noise_m_s2: standard deviation of the filtered vertical-acceleration measurement y.
     inv_mass_walk_per_kg_sqrt_s: random-walk rate of 1/m (1/kg per sqrt(s)): how fast a real
       mass change (a payload dropped, a 0.7 N push held for seconds) is followed.
@@ -179,6 +181,7 @@ class HoverThrustConfig:
 
     enabled: bool = True
     filter_tau_s: float = 0.05
+    warmup_s: float = 0.1
     accel_noise_m_s2: float = 0.22
     inv_mass_walk_per_kg_sqrt_s: float = 0.01
     initial_std_frac: float = 0.46
@@ -196,7 +199,7 @@ class HoverThrustConfig:
             if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
                 raise GainError(f"hover_thrust: {name}: expected a finite number, got {v!r}")
             if v < 0.0 or (v == 0.0 and name not in ("inv_mass_walk_per_kg_sqrt_s",
-                                                      "min_thrust_frac")):
+                                                      "min_thrust_frac", "warmup_s")):
                 raise GainError(f"hover_thrust: {name}: must be > 0, got {v!r}")
         if not self.min_thrust_frac < 1.0:
             raise GainError(f"hover_thrust: min_thrust_frac: must be < 1, got "

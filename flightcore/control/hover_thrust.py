@@ -25,7 +25,8 @@ smoothed out. A scalar Kalman filter tracks theta as a random walk:
 
 and the mass the laws use is m = 1 / theta, kept within [min_mass_frac, max_mass_frac] of the
 nominal mass. No update while the land detector says landed (the ground holds the vehicle up, so
-z'' + g = theta Tz does not hold; PX4's estimator also runs only in the air), while the thrust is
+z'' + g = theta Tz does not hold; PX4's estimator also runs only in the air) nor for `warmup_s`
+after leaving the ground (the filters restart there mid-acceleration), while the thrust is
 below min_thrust_frac of the estimated hover thrust (idling, spooling up or cut), or on a
 non-finite input (the sample is dropped, the estimate is kept).
 """
@@ -40,7 +41,7 @@ class HoverThrustEstimator:
     """Scalar Kalman filter on theta = 1/m (module docstring). `mass_kg` is what the laws use."""
 
     __slots__ = ("config", "nominal_mass_kg", "gravity_m_s2", "_theta", "_var", "_theta_lo",
-                 "_theta_hi", "_vz_f", "_tz_f", "updates", "rejected")
+                 "_theta_hi", "_vz_f", "_tz_f", "_warmup_left_s", "updates", "rejected")
 
     def __init__(self, nominal_mass_kg: float, gravity_m_s2: float,
                  config: HoverThrustConfig | None = None) -> None:
@@ -60,6 +61,9 @@ class HoverThrustEstimator:
         self._var = (self.config.initial_std_frac * theta0) ** 2
         self._vz_f: float | None = None
         self._tz_f = 0.0
+        # A reset takes the state it is handed as the start (the lockstep runs start at rest in
+        # equilibrium): the filters' start is consistent there and learning begins at once.
+        self._warmup_left_s = 0.0
         self.updates = 0
         self.rejected = 0
 
@@ -77,8 +81,12 @@ class HoverThrustEstimator:
         return math.sqrt(self._var) / (self._theta * self._theta)
 
     def restart_filter(self) -> None:
-        """Forget the regressor filters (after a gap: landed, a held fault); keep the estimate."""
+        """Forget the regressor filters and learn again only `warmup_s` after they restart; keep
+        the estimate. Called while landed: leaving the ground the vehicle is accelerating, and
+        filters started then begin as if it were not (y = theta h holds only once that start has
+        decayed)."""
         self._vz_f = None
+        self._warmup_left_s = self.config.warmup_s
 
     def update(self, vz_m_s: float, thrust_vertical_n: float, dt_s: float) -> float:
         """One sample: world vertical velocity (m/s, up) and the vertical thrust Tz (N) acting
@@ -89,12 +97,15 @@ class HoverThrustEstimator:
             return self.mass_kg
         cfg = self.config
         tau = cfg.filter_tau_s
-        if self._vz_f is None:  # start the filters at the first sample: no start-up transient
+        if self._vz_f is None:  # (re)start the filters at this sample
             self._vz_f, self._tz_f = vz_m_s, thrust_vertical_n
             return self.mass_kg
         a = dt_s / (tau + dt_s)  # backward-Euler step of F(s)
         self._vz_f += a * (vz_m_s - self._vz_f)
         self._tz_f += a * (thrust_vertical_n - self._tz_f)
+        if self._warmup_left_s > 0.0:  # after a restart_filter(): see there
+            self._warmup_left_s -= dt_s
+            return self.mass_kg
         if self._tz_f < cfg.min_thrust_frac * self.hover_thrust_n:
             return self.mass_kg  # idling, cut or in free fall: eq. 3.48 tells nothing useful
         y = (vz_m_s - self._vz_f) / tau + self.gravity_m_s2  # F(s) s vz + g

@@ -84,6 +84,10 @@ class EkfConfig:
     gate_sigma: float = 5.0  # EKF2_GPS_P_GATE / _V_GATE / EKF2_BARO_GATE
     heading_gate_sigma: float = 3.0  # EKF2_MAG_GATE
     mag_fusion_rate_hz: float = 15.0  # EKF2_MAG_RATE (maximum heading fusion rate)
+    # Plausible field strength (gauss): the Earth's is 0.22-0.67 G everywhere (WMM); outside this
+    # band a sample is interference or garbage and carries no heading (PX4: EKF2_MAG_CHECK).
+    mag_min_gauss: float = 0.05
+    mag_max_gauss: float = 2.0
     gyro_cutoff_hz: float = 30.0  # IMU_GYRO_CUTOFF (PX4 default 40 Hz)
     init_pos_sigma: float = 1.0
     init_vel_sigma: float = 0.5
@@ -290,6 +294,9 @@ class NavigationEkf:
     def _heading_from_mag(self, b: Vec3, phi: float, th: float) -> float | None:
         if not _finite3(b):
             return None
+        norm = math.sqrt(b[0] * b[0] + b[1] * b[1] + b[2] * b[2])
+        if not self.config.mag_min_gauss <= norm <= self.config.mag_max_gauss:
+            return None  # interference or garbage: no heading in it
         # Level the body field: R_level = Ry(theta) Rx(phi) applied to the body vector.
         cf, sf, ct, st = math.cos(phi), math.sin(phi), math.cos(th), math.sin(th)
         bx = ct * b[0] + st * sf * b[1] + st * cf * b[2]
@@ -308,7 +315,7 @@ class NavigationEkf:
         self._last_mag_t = m.t_s
         x = self.kf.x
         psi_m = self._heading_from_mag(m.field_flu_gauss, float(x[6, 0]), float(x[7, 0]))
-        if psi_m is None:  # NaN, or a zero-norm / vertical field: no heading in it
+        if psi_m is None:  # NaN, implausible strength, or a vertical field: no heading in it
             self.rejected["mag"] += 1
             return
         r = np.array([[self.config.heading_noise ** 2]])

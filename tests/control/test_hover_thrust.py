@@ -149,7 +149,7 @@ def test_controller_option_turns_it_on_and_off():
     assert CascadeController(p, "smc", hover_thrust=off).hover_thrust is None
     slow = HoverThrustConfig(inv_mass_walk_per_kg_sqrt_s=0.0)
     c = CascadeController(p, "smc", hover_thrust=slow)
-    assert c.hover_thrust is not None and c.hover_thrust.config is slow
+    assert c.hover_thrust is not None and c.hover_thrust.config == slow
     with pytest.raises(GainError, match="hover_thrust"):
         CascadeController(p, "stsmc", hover_thrust="yes")  # type: ignore[arg-type]
 

@@ -73,3 +73,16 @@ def test_on_ground_constraint_stops_the_estimate_sinking():
     assert ekf.fused["ground"] == 50
     ekf.fuse_on_ground(4.98 + 1e-3)  # rate-limited (on_ground_rate_hz)
     assert ekf.fused["ground"] == 50
+
+
+def test_implausible_field_strength_is_no_heading():
+    """A field far outside the Earth's 0.22-0.67 G (interference, a garbled sample) is rejected
+    whatever its direction (hypothesis once found (1e9, 1e30, 1e30) G passing the heading gate)."""
+    for field in ((1e9, 1e30, 1e30), (30.0, 0.0, 0.0), (0.01, 0.0, 0.0)):
+        ekf = _copy(_BASE)
+        before = ekf.rejected["mag"]
+        ekf.fuse_mag(MagSample(4.1, field))
+        assert ekf.rejected["mag"] == before + 1, field
+    ekf = _copy(_BASE)
+    ekf.fuse_mag(MagSample(4.1, (0.3, 0.0, -0.2)))  # plausible: judged by the heading gate
+    assert ekf.rejected["mag"] + ekf.fused["mag"] > _BASE.rejected["mag"] + _BASE.fused["mag"]

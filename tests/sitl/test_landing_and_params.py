@@ -134,3 +134,31 @@ def test_hostile_sensor_samples_are_rejected_and_the_vehicle_keeps_flying(seed):
     # 30 % of every sensor's samples lost: the hold drifts a little, it does not fall or fly off
     assert abs(st.position_m[2] - app.store["MIS_TAKEOFF_ALT"]) < 0.3 and math.hypot(*st.position_m[:2]) < 1.0
     assert app.faults == 0
+
+
+def test_mass_estimate_learns_in_the_air_only_and_mpc_use_hte_turns_it_off():
+    """The in-flight mass estimate (flightcore/control/hover_thrust.py) is frozen while the land
+    detector says landed (armed, spooling on the ground), learns the 0.65 kg vehicle in the air
+    (the EKF state echoes the commanded rotor speeds, so what it learns is the commanded thrust
+    that hovers: within 10 %), and PX4's MPC_USE_HTE = 0 flies the nominal mass."""
+    app = _app()
+    est = app.controller.hover_thrust
+    assert est is not None and app.store["MPC_USE_HTE"] == 1
+    app.run_until(2.0)
+    assert app.commander.arm().result == 0
+    app.run_for(1.0)  # armed, idling on the ground, no reference: nothing to learn
+    assert est.updates == 0
+    assert app.commander.takeoff().result == 0
+    _ = app.run_for(8.0)
+    est = app.controller.hover_thrust  # reset at take-off: a new estimate from the nominal mass
+    assert est is not None and est.updates > 500
+    assert abs(app.controller.mass_kg - 0.65) < 0.065
+    log = app.log_arrays()
+    assert np.nanmax(log["mass_kg"]) < 0.75 and np.nanmin(log["mass_kg"]) > 0.55
+    assert app.store.try_set("MPC_USE_HTE", 0) == ""
+    assert app.controller.hover_thrust is None and app.controller.mass_kg == 0.65
+    app.run_for(2.0)
+    assert abs(app.plant.state.position_m[2] - app.store["MIS_TAKEOFF_ALT"]) < 0.2
+    assert app.store.try_set("MPC_USE_HTE", 1) == ""
+    assert app.controller.hover_thrust is not None
+    assert app.store.try_set("MPC_USE_HTE", 2) != ""  # out of range: refused, named
