@@ -3,13 +3,13 @@
 The issue-3 report had fuzzy-stsmc unstable on the estimate (roll 0.5 rad rms, peaks 1.58 rad,
 yaw swinging +-2.8 rad in a 10 m square). On the current tree it flies the square bounded, but
 noisier than the fixed-gain STSMC (its attitude gains are several times larger and amplify the
-estimate's noise): measured with seed 0, 2 m/s wind, 6 m square, tilt max 0.52 rad, roll rms
-0.12 rad (STSMC 0.26, 0.07), yaw error max 0.16 rad (STSMC 0.02), position error max 0.25 m
-(STSMC 0.30); without the in-flight mass estimate tilt max was 0.50 rad. The estimate learns
-0.67-0.72 kg for the 0.65 kg vehicle: the EKF state reports the COMMANDED rotor speeds, and the
-lagged rotors make less thrust than the noisy commands' squares say, so the commanded thrust
-that hovers is what it learns (what the laws need; PX4's estimator learns its hover thrust
-set-point the same way). The bounds below are ~1.5x those, far below the reported failure.
+estimate's noise): measured with seed 0, 2 m/s wind, 6 m square, tilt max 0.46 rad, roll rms
+0.11 rad (STSMC 0.26, 0.07), yaw error max 0.24 rad (STSMC 0.02), position error max 0.24 m
+(STSMC 0.30). The in-flight mass estimate stays within 0.64-0.66 kg of the true 0.65 kg here;
+learnt from the commanded rotor speeds instead of the ESC telemetry the EKF state now carries,
+it ran 6-10 % heavy and tipped fuzzy-stsmc into oscillation (tilt 1.3-1.4 rad) in 3 of 6 seeds
+(sitl/app.py, EkfEstimator). The bounds below are ~1.5x the measured values, far below the
+reported failure.
 """
 from __future__ import annotations
 
@@ -43,9 +43,9 @@ def test_fuzzy_stsmc_flies_a_square_on_the_ekf_estimate():
     yaw_err = np.angle(np.exp(1j * (log["euler"][flying, 2] - log["ref_yaw"][flying])))
     pos_err = np.linalg.norm(log["position"][flying] - log["ref_position"][flying], axis=1)
     assert np.isfinite(log["u"][flying]).all()
-    assert max(np.abs(roll).max(), np.abs(pitch).max()) < 0.8  # rad (failure: 1.58)
-    assert math.sqrt(float(np.mean(roll ** 2))) < 0.18        # rad rms (failure: 0.5)
-    assert np.abs(yaw_err).max() < 0.25                       # rad (failure: +-2.8)
+    assert max(np.abs(roll).max(), np.abs(pitch).max()) < 0.7  # rad (failure: 1.58)
+    assert math.sqrt(float(np.mean(roll ** 2))) < 0.17        # rad rms (failure: 0.5)
+    assert np.abs(yaw_err).max() < 0.35                       # rad (failure: +-2.8)
     assert pos_err.max() < 0.4                                # m, true position vs reference
     mass = log["mass_kg"][flying]
-    assert 0.6 < np.nanmin(mass) and np.nanmax(mass) < 0.8     # kg: learnt near the true 0.65
+    assert 0.62 < np.nanmin(mass) and np.nanmax(mass) < 0.68   # kg: learnt near the true 0.65

@@ -138,9 +138,9 @@ def test_hostile_sensor_samples_are_rejected_and_the_vehicle_keeps_flying(seed):
 
 def test_mass_estimate_learns_in_the_air_only_and_mpc_use_hte_turns_it_off():
     """The in-flight mass estimate (flightcore/control/hover_thrust.py) is frozen while the land
-    detector says landed (armed, spooling on the ground), learns the 0.65 kg vehicle in the air
-    (the EKF state echoes the commanded rotor speeds, so what it learns is the commanded thrust
-    that hovers: within 10 %), and PX4's MPC_USE_HTE = 0 flies the nominal mass."""
+    detector says landed (armed, spooling on the ground) and below 1 m during the take-off,
+    learns the 0.65 kg vehicle in the air from the EKF state and the ESC-telemetry rotor speeds
+    (within 5 %), and PX4's MPC_USE_HTE = 0 flies the nominal mass."""
     app = _app()
     est = app.controller.hover_thrust
     assert est is not None and app.store["MPC_USE_HTE"] == 1
@@ -152,9 +152,11 @@ def test_mass_estimate_learns_in_the_air_only_and_mpc_use_hte_turns_it_off():
     _ = app.run_for(8.0)
     est = app.controller.hover_thrust  # reset at take-off: a new estimate from the nominal mass
     assert est is not None and est.updates > 500
-    assert abs(app.controller.mass_kg - 0.65) < 0.065
+    assert abs(app.controller.mass_kg - 0.65) < 0.0325
     log = app.log_arrays()
-    assert np.nanmax(log["mass_kg"]) < 0.75 and np.nanmin(log["mass_kg"]) > 0.55
+    assert np.nanmax(log["mass_kg"]) < 0.6825 and np.nanmin(log["mass_kg"]) > 0.6175
+    low = (log["position"][:, 2] < 0.9) & np.isfinite(log["mass_kg"])
+    assert np.all(log["mass_kg"][low] == 0.65)  # not learning on or near the ground
     assert app.store.try_set("MPC_USE_HTE", 0) == ""
     assert app.controller.hover_thrust is None and app.controller.mass_kg == 0.65
     app.run_for(2.0)
