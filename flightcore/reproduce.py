@@ -467,7 +467,7 @@ def _verdicts(flights: list[Flight], plant: str) -> list[str]:
         r = [h.summary["itae"][a] / it[a] for a in "xyz"]
         over = [a for a, v in zip("xyz", r) if v > 2.0]
         out.append(f"With the 1.0 kg true mass the fuzzy-stsmc position ITAE is "
-                   f"{', '.join(f'{v:.2g}' for v in r)} times its nominal value (x, y, z)"
+                   f"{', '.join(f'{v:.3g}' for v in r)} times its nominal value (x, y, z)"
                    + (f"; more than twice in {', '.join(over)}." if over else ", within 2x.")
                    + f" The mass estimate ends at {h.summary['final_mass_used_kg']:.3f} kg.")
         n0, h0 = (_find(flights, plant, sc, NO_ESTIMATE)
@@ -476,10 +476,12 @@ def _verdicts(flights: list[Flight], plant: str) -> list[str]:
             r0 = [h0.summary["itae"][a] / n0.summary["itae"][a] for a in "xyz"]
             over0 = [a for a, v in zip("xyz", r0) if v > 2.0]
             out.append(f"Without the mass estimate ({NO_ESTIMATE}: the thesis's laws with the "
-                       f"nominal mass) the ratios are {', '.join(f'{v:.2g}' for v in r0)}"
-                       + (f": more than twice in {', '.join(over0)}, so the 2x result above "
-                          "is the estimator's, not the fuzzy tuning's." if over0
-                          else ", also within 2x."))
+                       f"nominal mass) the ratios are {', '.join(f'{v:.3g}' for v in r0)}"
+                       + (f": more than twice in {', '.join(over0)}"
+                          + (", so the 2x result above is the estimator's, not the fuzzy "
+                             "tuning's." if not over else
+                             "; the estimator is what brings them down to the ratios above.")
+                          if over0 else ", also within 2x."))
     return out
 
 
@@ -612,7 +614,7 @@ def _differences(flights: list[Flight], plants: tuple[str, ...]) -> str:
     k = _find(flights, plants[0], MASS_KNOWN, "fuzzy-stsmc")
     if None not in (n, h, n0, h0, k):
         def ratios(heavy: Flight, nominal: Flight) -> str:
-            return ", ".join(f"{a} {heavy.summary['itae'][a] / nominal.summary['itae'][a]:.2g}x"
+            return ", ".join(f"{a} {heavy.summary['itae'][a] / nominal.summary['itae'][a]:.3g}x"
                              for a in "xyz")
         items.append(
             "Mass variation: the thesis shows the 1.0 kg flight only as a figure (Figs 6.15-6.16, "
