@@ -148,11 +148,12 @@ class ScheduledController:
         self.outer_rate_hz = _check_rate("outer_rate_hz", outer_rate_hz)
         self.inner_rate_hz = _check_rate("inner_rate_hz", inner_rate_hz)
         self.fault_count = 0
-        # None: the position loops use the nominal mass (the thesis's laws as written).
+        # hover_thrust None or not enabled: the position loops use the nominal mass (the thesis's
+        # laws as written) until set_mass_estimation(True).
         self._hover_thrust_config = hover_thrust if hover_thrust is not None else \
-            HoverThrustConfig()
+            HoverThrustConfig(enabled=False)
         self.hover_thrust: HoverThrustEstimator | None = None
-        self.set_mass_estimation(hover_thrust is not None and hover_thrust.enabled)
+        self.set_mass_estimation(self._hover_thrust_config.enabled)
         self.landed = False
         self.reset()
 

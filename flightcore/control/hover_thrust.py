@@ -34,6 +34,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import replace
+
 from flightcore.control.gains import GainError, GainSet, HoverThrustConfig
 
 
@@ -127,18 +128,14 @@ class HoverThrustEstimator:
 
 
 def resolve_hover_thrust(option: HoverThrustConfig | bool | None,
-                         gains: GainSet) -> HoverThrustConfig | None:
-    """A controller's `hover_thrust` option: None = the gain file's [hover_thrust]; False = off;
-    True = on with the gain file's settings; or a `HoverThrustConfig`. None returned = off."""
+                         gains: GainSet) -> HoverThrustConfig:
+    """A controller's `hover_thrust` option as a config (its `enabled` says on or off):
+    None = the gain file's [hover_thrust]; True / False = the gain file's settings, on / off (so
+    turning it on later, MPC_USE_HTE = 1, uses them); or a `HoverThrustConfig`."""
     if option is None:
-        cfg = gains.hover_thrust
-    elif option is True:
-        cfg = replace(gains.hover_thrust, enabled=True)
-    elif option is False:
-        return None
-    elif isinstance(option, HoverThrustConfig):
-        cfg = option
-    else:
-        raise GainError(f"hover_thrust: expected true, false or a HoverThrustConfig, got "
-                        f"{option!r}")
-    return cfg if cfg.enabled else None
+        return gains.hover_thrust
+    if option is True or option is False:
+        return replace(gains.hover_thrust, enabled=option)
+    if isinstance(option, HoverThrustConfig):
+        return option
+    raise GainError(f"hover_thrust: expected true, false or a HoverThrustConfig, got {option!r}")

@@ -15,7 +15,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from flightcore.control.cascade import CascadeController
-from flightcore.control.gains import GAINS_PATH, GainError, HoverThrustConfig, gains_from_mapping
+from flightcore.control.gains import (GAINS_PATH, GainError, HoverThrustConfig, default_gains,
+                                      gains_from_mapping)
 from flightcore.control.hover_thrust import HoverThrustEstimator
 from flightcore.control.pid import CascadePid
 from flightcore.experiment import FlightSpec, fly
@@ -152,6 +153,13 @@ def test_controller_option_turns_it_on_and_off():
     assert c.hover_thrust is not None and c.hover_thrust.config == slow
     with pytest.raises(GainError, match="hover_thrust"):
         CascadeController(p, "stsmc", hover_thrust="yes")  # type: ignore[arg-type]
+    # off, then on at run time (MPC_USE_HTE = 1): the gain file's settings, from the nominal mass
+    c = CascadeController(p, "stsmc", hover_thrust=False)
+    c.set_mass_estimation(True)
+    assert c.hover_thrust is not None and c.hover_thrust.config == default_gains().hover_thrust
+    assert c.mass_kg == NOMINAL_KG
+    c.set_mass_estimation(False)
+    assert c.hover_thrust is None
 
 
 @pytest.mark.parametrize("controller", ["stsmc", "smc", "pid"])
