@@ -137,6 +137,7 @@ def _extrapolate(ref: Reference, dt: float) -> Reference:
 # estimator waits for dist_bottom > 1 m).
 GROUND_CONTACT_HEIGHT_M = 1.0
 
+
 class TruthEstimator:
     """`--estimator truth`: the controller flies on the plant's true state (studies only)."""
 
