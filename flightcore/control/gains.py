@@ -25,9 +25,13 @@ class GainError(ValueError):
     """A gain is missing, not a finite number, or out of its range (e.g. Kd <= 0)."""
 
 
-def _check(obj: object, positive: tuple[str, ...], where: str = "") -> None:
+def _check(obj: object, positive: tuple[str, ...], where: str = "",
+           skip: tuple[str, ...] = ()) -> None:
+    """Every field (but `skip`) a finite number, > 0 if named in `positive`, else >= 0."""
     label = f"{where}: " if where else ""
     for f in fields(obj):  # type: ignore[arg-type]
+        if f.name in skip:
+            continue
         value = getattr(obj, f.name)
         if isinstance(value, bool) or not isinstance(value, (int, float)):
             raise GainError(f"{label}{f.name}: expected a number, got {value!r}")
@@ -193,14 +197,8 @@ class HoverThrustConfig:
     def __post_init__(self) -> None:
         if not isinstance(self.enabled, bool):
             raise GainError(f"hover_thrust: enabled: expected true or false, got {self.enabled!r}")
-        numbers = [f.name for f in fields(self) if f.name != "enabled"]
-        for name in numbers:
-            v = getattr(self, name)
-            if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
-                raise GainError(f"hover_thrust: {name}: expected a finite number, got {v!r}")
-            if v < 0.0 or (v == 0.0 and name not in ("inv_mass_walk_per_kg_sqrt_s",
-                                                      "min_thrust_frac", "warmup_s")):
-                raise GainError(f"hover_thrust: {name}: must be > 0, got {v!r}")
+        _check(self, ("filter_tau_s", "accel_noise_m_s2", "initial_std_frac", "min_mass_frac",
+                      "max_mass_frac", "innovation_clip_sigma"), "hover_thrust", skip=("enabled",))
         if not self.min_thrust_frac < 1.0:
             raise GainError(f"hover_thrust: min_thrust_frac: must be < 1, got "
                             f"{self.min_thrust_frac!r}")
