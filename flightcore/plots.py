@@ -27,6 +27,19 @@ def _stride(n: int) -> int:
     return max(1, n // _MAX_POINTS)
 
 
+def save_figure(fig, path: str | Path, title: str | None = None) -> Path:
+    """Title (if any), tight layout, write a 110 dpi PNG (folder created), close: every figure
+    of the project ends this way."""
+    path = Path(path)
+    if title:
+        fig.suptitle(title)
+    fig.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
 def plot_flight(log: SimLog, out_dir: str | Path, title: str = "") -> list[Path]:
     """Write the figures for `log` into out_dir (created); returns the paths written."""
     out = Path(out_dir)
@@ -37,13 +50,7 @@ def plot_flight(log: SimLog, out_dir: str | Path, title: str = "") -> list[Path]
     written: list[Path] = []
 
     def save(fig, name: str) -> None:
-        if title:
-            fig.suptitle(title)
-        fig.tight_layout()
-        path = out / name
-        fig.savefig(path, dpi=110)
-        plt.close(fig)
-        written.append(path)
+        written.append(save_figure(fig, out / name, title))
 
     fig, axs = plt.subplots(3, 2, figsize=(11, 8), sharex=True)
     for i, (name, unit) in enumerate(_AXES):
@@ -105,10 +112,4 @@ def plot_gains(log: SimLog, out_dir: str | Path, title: str = "") -> Path:
         ax.legend(loc="best", fontsize=7, ncol=5)
     for ax in axs[-1]:
         ax.set_xlabel("time (s)")
-    if title:
-        fig.suptitle(f"{title}: gains")
-    fig.tight_layout()
-    path = out / "gains.png"
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return save_figure(fig, out / "gains.png", f"{title}: gains" if title else None)

@@ -32,6 +32,7 @@ from flightcore.experiment import FlightSpec, fly  # noqa: E402
 from flightcore.loop import SimLog  # noqa: E402
 from flightcore.metrics import AXES, INPUTS, tracking_error  # noqa: E402
 from flightcore.params import VehicleParams  # noqa: E402
+from flightcore.plots import save_figure  # noqa: E402
 from flightcore.scenarios import SCENARIOS  # noqa: E402
 
 CONTROLLERS: tuple[str, ...] = ("smc", "stsmc", "fuzzy-stsmc", "pid")
@@ -234,11 +235,7 @@ def fig_errors(flights: list[Flight], plant: str, scenario: str, path: Path) -> 
     axs[0, 0].legend(fontsize=8, ncol=4)
     for ax in axs[-1]:
         ax.set_xlabel("t (s)")
-    fig.suptitle(f"{scenario}, {plant} plant: reference - actual (symlog)")
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return save_figure(fig, path, f"{scenario}, {plant} plant: reference - actual (symlog)")
 
 
 def fig_inputs(flights: list[Flight], plant: str, scenario: str, path: Path) -> Path:
@@ -255,11 +252,7 @@ def fig_inputs(flights: list[Flight], plant: str, scenario: str, path: Path) -> 
         axs[i].grid(alpha=0.3)
     axs[0].legend(fontsize=8)
     axs[-1].set_xlabel(f"t (s)  [every {DECIMATE}th 1 kHz sample]")
-    fig.suptitle(f"{scenario}, {plant} plant: control inputs")
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return save_figure(fig, path, f"{scenario}, {plant} plant: control inputs")
 
 
 def fig_disturbance(flights: list[Flight], plant: str, path: Path) -> Path:
@@ -281,11 +274,7 @@ def fig_disturbance(flights: list[Flight], plant: str, path: Path) -> Path:
         ax.grid(alpha=0.3)
     axs[0].legend(fontsize=8, ncol=5)
     axs[-1].set_xlabel("t (s)")
-    fig.suptitle(f"square-disturbed, {plant} plant")
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return save_figure(fig, path, f"square-disturbed, {plant} plant")
 
 
 def fig_heavy(flights: list[Flight], plant: str, path: Path) -> Path:
@@ -309,11 +298,7 @@ def fig_heavy(flights: list[Flight], plant: str, path: Path) -> Path:
         ax.grid(alpha=0.3)
     axs[0].legend(fontsize=8)
     axs[-1].set_xlabel("t (s)")
-    fig.suptitle(f"fuzzy-stsmc, spiral cylinder, {plant} plant: mass variation")
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return save_figure(fig, path, f"fuzzy-stsmc, spiral cylinder, {plant} plant: mass variation")
 
 
 # -- the report -------------------------------------------------------------------------------

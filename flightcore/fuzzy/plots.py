@@ -20,6 +20,7 @@ import numpy as np  # noqa: E402
 from flightcore.fuzzy.config import AXES, FuzzyConfig, MamdaniSpec, Variable, load_config  # noqa: E402
 from flightcore.fuzzy.fast import fast_schedulers  # noqa: E402
 from flightcore.fuzzy.systems import universe  # noqa: E402
+from flightcore.plots import save_figure  # noqa: E402
 
 UNITS = {"x": "m", "y": "m", "z": "m", "phi": "rad", "theta": "rad", "psi": "rad"}
 
@@ -56,11 +57,7 @@ def plot_system(spec: MamdaniSpec, cfg: FuzzyConfig, path: Path) -> Path:
     ax.set_xlabel(what)
     ax.grid(alpha=0.3)
     ax.legend(fontsize=7)
-    fig.tight_layout()
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return save_figure(fig, path)
 
 
 def plot_all(cfg: FuzzyConfig, out_dir: Path, axes: tuple[str, ...] = AXES) -> list[Path]:
