@@ -18,8 +18,8 @@ import math
 from dataclasses import dataclass, replace
 from typing import Protocol, runtime_checkable
 
-from flightcore.control.gains import AXES, HoverThrustConfig, StsmcAxisGains
-from flightcore.control.hover_thrust import HoverThrustEstimator
+from flightcore.control.gains import AXES, GainSet, HoverThrustConfig, StsmcAxisGains
+from flightcore.control.hover_thrust import HoverThrustEstimator, resolve_hover_thrust
 from flightcore.mixer import Mixer
 from flightcore.params import VehicleParams
 from flightcore.types import Reference, Vec3, Vec4, VehicleState
@@ -136,22 +136,23 @@ class ScheduledController:
     name = "base"
     gain_names: tuple[str, ...] = ()
 
-    def __init__(self, params: VehicleParams, outer_rate_hz: float, inner_rate_hz: float,
-                 hover_thrust: HoverThrustConfig | None = None) -> None:
+    def __init__(self, params: VehicleParams, gains: GainSet, outer_rate_hz: float | None = None,
+                 inner_rate_hz: float | None = None,
+                 hover_thrust: HoverThrustConfig | bool | None = None) -> None:
+        """Rates and the mass estimate default to the gain file's ([rates], [hover_thrust]);
+        hover_thrust as in `hover_thrust.resolve_hover_thrust`."""
         if not isinstance(params, VehicleParams):
             raise TypeError(f"params: expected VehicleParams, got {type(params).__name__}")
-        if hover_thrust is not None and not isinstance(hover_thrust, HoverThrustConfig):
-            raise TypeError(f"hover_thrust: expected HoverThrustConfig or None, got "
-                            f"{type(hover_thrust).__name__}")
         self.params = params
         self.mixer = Mixer(params)
-        self.outer_rate_hz = _check_rate("outer_rate_hz", outer_rate_hz)
-        self.inner_rate_hz = _check_rate("inner_rate_hz", inner_rate_hz)
+        self.outer_rate_hz = _check_rate(
+            "outer_rate_hz", gains.outer_rate_hz if outer_rate_hz is None else outer_rate_hz)
+        self.inner_rate_hz = _check_rate(
+            "inner_rate_hz", gains.inner_rate_hz if inner_rate_hz is None else inner_rate_hz)
         self.fault_count = 0
-        # hover_thrust None or not enabled: the position loops use the nominal mass (the thesis's
-        # laws as written) until set_mass_estimation(True).
-        self._hover_thrust_config = hover_thrust if hover_thrust is not None else \
-            HoverThrustConfig(enabled=False)
+        # Not enabled: the position loops use the nominal mass (the thesis's laws as written)
+        # until set_mass_estimation(True), which then uses these settings.
+        self._hover_thrust_config = resolve_hover_thrust(hover_thrust, gains)
         self.hover_thrust: HoverThrustEstimator | None = None
         self.set_mass_estimation(self._hover_thrust_config.enabled)
         self.landed = False

@@ -31,7 +31,6 @@ from flightcore.control.base import ControlOutput, GainSchedule, ScheduledContro
 from flightcore.control.gains import (AXES, CascadeLimits, GainError, GainSet,
                                       HoverThrustConfig, SmcAxisGains, StsmcAxisGains,
                                       default_gains)
-from flightcore.control.hover_thrust import resolve_hover_thrust
 from flightcore.control.smc import SmcAxis
 from flightcore.control.stsmc import StsmcAxis
 from flightcore.mixer import max_torques_nm
@@ -119,10 +118,7 @@ class CascadeController(ScheduledController):
                             f"{self._u1_max:.3f} N, not enough to hover {m} kg")
         self._tan_tilt = math.tan(math.radians(lim.tilt_max_deg))
         self._tau_rp_max, self._tau_y_max = max_torques_nm(p)
-        super().__init__(params,
-                         outer_rate_hz if outer_rate_hz is not None else gs.outer_rate_hz,
-                         inner_rate_hz if inner_rate_hz is not None else gs.inner_rate_hz,
-                         resolve_hover_thrust(hover_thrust, gs))
+        super().__init__(params, gs, outer_rate_hz, inner_rate_hz, hover_thrust)
 
     # -- state ----------------------------------------------------------------------------
     def _reset_laws(self) -> None:

@@ -33,7 +33,6 @@ from flightcore.control.attitude_target import thrust_and_attitude
 from flightcore.control.base import ControlOutput, ScheduledController, wrap_pi
 from flightcore.control.gains import (CascadeLimits, GainError, GainSet, HoverThrustConfig,
                                       PidGains, default_gains)
-from flightcore.control.hover_thrust import resolve_hover_thrust
 from flightcore.mixer import max_torques_nm
 from flightcore.params import VehicleParams
 from flightcore.types import Reference, VehicleState
@@ -74,10 +73,7 @@ class CascadePid(ScheduledController):
         tilt_deg = min(lim.tilt_max_deg, self.gains.mpc_tiltmax_air_deg)
         self._tan_tilt = math.tan(math.radians(tilt_deg))
         self._tau_rp_max, self._tau_y_max = max_torques_nm(p)
-        super().__init__(params,
-                         outer_rate_hz if outer_rate_hz is not None else gs.outer_rate_hz,
-                         inner_rate_hz if inner_rate_hz is not None else gs.inner_rate_hz,
-                         resolve_hover_thrust(hover_thrust, gs))
+        super().__init__(params, gs, outer_rate_hz, inner_rate_hz, hover_thrust)
 
     def _reset_laws(self) -> None:
         self._vel_int = [0.0, 0.0, 0.0]
