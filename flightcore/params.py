@@ -7,10 +7,11 @@ rotors 2 and 4 give +k_tau*omega^2 (eq. 3.29).
 from __future__ import annotations
 
 import math
-import tomllib
 from dataclasses import dataclass, fields, replace
 from pathlib import Path
 from typing import Any
+
+from flightcore.tomlfile import read_toml
 
 GRAVITY_M_S2 = 9.81  # the thesis's g: m*g = 0.650*9.81 = 6.3765 N (Section 3.2)
 
@@ -94,12 +95,6 @@ class VehicleParams:
     @classmethod
     def from_toml(cls, path: str | Path) -> "VehicleParams":
         """Load from a TOML file; keys are the field names, a `[vehicle]` table is optional."""
-        path = Path(path)
-        try:
-            data = tomllib.loads(path.read_text())
-        except FileNotFoundError:
-            raise ParameterError(f"{path}: vehicle parameter file not found") from None
-        except tomllib.TOMLDecodeError as exc:
-            raise ParameterError(f"{path}: not valid TOML: {exc}") from None
+        data = read_toml(path, ParameterError, "vehicle parameter file")
         data = data.get("vehicle", data)
         return cls.from_mapping(data)

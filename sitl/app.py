@@ -27,7 +27,6 @@ import signal
 import sys
 import threading
 import time
-import tomllib
 import traceback
 from dataclasses import dataclass, replace
 from pathlib import Path
@@ -42,6 +41,7 @@ from flightcore.control.gains import AXES, GainError, SmcAxisGains, StsmcAxisGai
 from flightcore.loop import SimLog
 from flightcore.params import ParameterError, VehicleParams
 from flightcore.ports import load_plant_class
+from flightcore.tomlfile import read_toml
 from flightcore.types import Reference, VehicleState
 from mavlink_bridge.params import INT32, REAL32, ParamDef, ParamError, ParamStore
 from mavlink_bridge.vehicle_api import FlightMode
@@ -87,10 +87,7 @@ def load_params_file(path: str | None) -> tuple[VehicleParams, dict[str, float],
         raise AppError(f"--params {path}: file not found")
     if p.suffix != ".toml":
         return VehicleParams(), {}, p  # loaded into the store once it exists
-    try:
-        data = tomllib.loads(p.read_text())
-    except tomllib.TOMLDecodeError as exc:
-        raise AppError(f"--params {path}: not valid TOML: {exc}") from None
+    data = read_toml(p, AppError, "parameter file", label=f"--params {path}")
     unknown = sorted(set(data) - {"vehicle", "parameters"})
     if unknown:
         raise AppError(f"--params {path}: unknown table(s) {', '.join(unknown)} "

@@ -25,10 +25,10 @@ import argparse
 import json
 import math
 import sys
-import tomllib
 from dataclasses import asdict, dataclass
-from pathlib import Path
 from typing import Iterable, Sequence
+
+from flightcore.tomlfile import read_toml
 from survey.subcommand import add_subcommand, run_standalone
 
 KG_M2_TO_T_HA = 10.0  # 1 kg/m² × 10,000 m²/ha / 1,000 kg/t
@@ -230,17 +230,11 @@ _TOML_KEYS = {"heads", "density", "area_m2", "kernels_per_head", "kernel_weight_
 
 def _apply_toml(args: argparse.Namespace) -> None:
     """Fill unset flags from a TOML file (flags given on the command line win)."""
-    path = Path(args.config)
-    try:
-        data = tomllib.loads(path.read_text())
-    except FileNotFoundError:
-        raise YieldInputError(f"{path}: no such file") from None
-    except tomllib.TOMLDecodeError as exc:
-        raise YieldInputError(f"{path}: not valid TOML ({exc})") from None
+    data = read_toml(args.config, YieldInputError, "yield config file")
     table = data.get("yield", data)
     unknown = set(table) - _TOML_KEYS
     if unknown:
-        raise YieldInputError(f"{path}: unknown keys {sorted(unknown)} (known: {sorted(_TOML_KEYS)})")
+        raise YieldInputError(f"{args.config}: unknown keys {sorted(unknown)} (known: {sorted(_TOML_KEYS)})")
     for key, value in table.items():
         if getattr(args, key, None) is None:
             if key in ("heads", "density") and not isinstance(value, list):

@@ -9,10 +9,11 @@ here once (NOTES.md rule 4) instead of at every tick.
 from __future__ import annotations
 
 import math
-import tomllib
 from dataclasses import dataclass, fields
 from pathlib import Path
 from typing import Any, Mapping
+
+from flightcore.tomlfile import read_toml
 
 AXES: tuple[str, ...] = ("x", "y", "z", "phi", "theta", "psi")
 OUTER_AXES: tuple[str, ...] = ("x", "y", "z")
@@ -268,13 +269,7 @@ def gains_from_mapping(data: Mapping[str, Any], where: str = "gains") -> GainSet
 def load_gains(path: str | Path | None = None) -> GainSet:
     """Load and validate a gains file (default: flightcore/control/gains.toml)."""
     path = Path(path) if path is not None else GAINS_PATH
-    try:
-        data = tomllib.loads(path.read_text())
-    except FileNotFoundError:
-        raise GainError(f"{path}: gains file not found") from None
-    except tomllib.TOMLDecodeError as exc:
-        raise GainError(f"{path}: not valid TOML: {exc}") from None
-    return gains_from_mapping(data, str(path))
+    return gains_from_mapping(read_toml(path, GainError, "gains file"), str(path))
 
 
 _DEFAULT: GainSet | None = None

@@ -19,10 +19,11 @@ from __future__ import annotations
 import hashlib
 import json
 import math
-import tomllib
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Mapping
+
+from flightcore.tomlfile import read_toml
 
 AXES: tuple[str, ...] = ("x", "y", "z", "phi", "theta", "psi")
 PID_LABELS: tuple[str, ...] = ("ZR", "PS", "PM", "PB")  # Table 4.1
@@ -173,11 +174,4 @@ def config_from_dict(data: Mapping[str, Any], source: str = "<dict>") -> FuzzyCo
 def load_config(path: str | Path | None = None) -> FuzzyConfig:
     """Load and validate `ranges.toml` (default: the one shipped with flightcore.fuzzy)."""
     p = Path(path) if path is not None else DEFAULT_RANGES_PATH
-    try:
-        with p.open("rb") as fh:
-            data = tomllib.load(fh)
-    except FileNotFoundError:
-        raise FuzzyConfigError(f"fuzzy ranges file not found: {p}") from None
-    except tomllib.TOMLDecodeError as exc:
-        raise FuzzyConfigError(f"{p}: not valid TOML: {exc}") from None
-    return config_from_dict(data, str(p))
+    return config_from_dict(read_toml(p, FuzzyConfigError, "fuzzy ranges file"), str(p))
