@@ -3,6 +3,7 @@
     sitl run                                  # PX4 SITL ports, thesis field, real time
     sitl run --speed 10 --tlog flight.tlog    # ten times faster than real time
     sitl run --instance 1                     # second vehicle: sysid 2, ports +1
+    sitl serve --simulator-api                # PX4 simulator API on tcp 127.0.0.1:4560 (HIL)
 
 Bad arguments give a one-line error naming the option and exit with status 2.
 """
@@ -129,11 +130,102 @@ def build_parser() -> argparse.ArgumentParser:
     logs.add_argument("--log-rate", type=_positive_float, default=100.0, metavar="HZ",
                       help="flight-core log rate (divides 1000 Hz)")
     logs.add_argument("--quiet", action="store_true", help="no status line on stderr")
+    _add_serve_parser(sub)
     plot = sub.add_parser("plot", help="plot a flight log (.npz from `sitl run --log`) to PNG files")
     plot.add_argument("log", metavar="LOG.npz")
     plot.add_argument("--out", default="out/sitl-plots", help="directory for the PNG files")
     plot.add_argument("--json", action="store_true", help="print the mission tracking error as JSON")
     return parser
+
+
+def _step_timeout(text: str) -> float | None:
+    if text.strip().lower() in ("none", "forever", "inf"):
+        return None
+    return _positive_float(text)
+
+
+def _add_serve_parser(sub) -> None:
+    serve = sub.add_parser(
+        "serve", help="serve the built-in plant and sensors on the PX4 simulator API (TCP 4560)",
+        description="The simulator's side of PX4's simulator MAVLink API (HIL): PX4 SITL "
+                    "(simulator_mavlink start -c 4560) or `flightcore hil` connects and flies "
+                    "the plant in lockstep. docs/hil.md.",
+        formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+    serve.add_argument("--simulator-api", action="store_true", required=True,
+                       help="serve PX4's simulator MAVLink API (the only protocol served so far)")
+    serve.add_argument("--port", type=_port, default=None, help="TCP port [4560 + instance]")
+    serve.add_argument("--instance", type=_non_negative_int, default=0)
+    serve.add_argument("--airframe", default="thesis", metavar="FILE|NAME",
+                       help="airframe TOML (or thesis, gazebo-classic-iris): the simulated vehicle "
+                            "and its motor command -> thrust curve")
+    serve.add_argument("--plant", choices=PLANTS, default="full")
+    serve.add_argument("--sensor-noise", choices=SENSOR_NOISE, default="px4-sitl")
+    serve.add_argument("--seed", type=_non_negative_int, default=0)
+    serve.add_argument("--home", type=_home, default=Home(), metavar="LAT,LON,ALT")
+    serve.add_argument("--rate", type=_positive_float, default=250.0, metavar="HZ",
+                       help="physics/HIL_SENSOR rate (PX4: 250 Hz)")
+    serve.add_argument("--step-timeout", type=_step_timeout, default=None, metavar="S|none",
+                       help="lockstep: after S wall seconds without HIL_ACTUATOR_CONTROLS step anyway "
+                            "(Gazebo-classic: 1); none = wait forever (jMAVSim)")
+    serve.add_argument("--no-free-run", action="store_true",
+                       help="lockstep from the first sample (it waits for its reply) instead of "
+                            "free-running until the first actuator message; repeatable runs")
+    serve.add_argument("--speed", type=_positive_float, default=1.0,
+                       help="free-run pace: simulated seconds per wall second")
+    serve.add_argument("--duration", type=_positive_float, default=math.inf, metavar="S",
+                       help="stop after S simulated seconds")
+    serve.add_argument("--start-trajectory", default=None, metavar="NAME",
+                       help="start at rest on this trajectory's first point and heading, rotors at "
+                            "hover speed (the lockstep studies' start); default: home, facing north, "
+                            "rotors stopped")
+    serve.add_argument("--log", default=None, metavar="FILE.npz", help="true state at every step")
+    serve.add_argument("--quiet", action="store_true")
+
+
+def serve_main(args: argparse.Namespace) -> int:
+    """`sitl serve --simulator-api`: build the simulated vehicle and serve it until done/SIGINT."""
+    import signal
+
+    from flightcore.airframe import AirframeError, load_airframe
+    from flightcore.commander.geo import LocalFrame
+    from mavlink_bridge.simulator_api import SimulatorLinkError
+    from sitl.simulator_server import SimulatedVehicle, SimulatorApiServer, start_state, write_truth_log
+
+    try:
+        airframe = load_airframe(args.airframe)
+        initial = start_state(airframe, args.start_trajectory)
+        frame = LocalFrame(args.home.lat_deg, args.home.lon_deg, args.home.alt_amsl_m)
+        vehicle = SimulatedVehicle(airframe, plant=args.plant, sensor_noise=args.sensor_noise,
+                                   seed=args.seed, frame=frame, rate_hz=args.rate,
+                                   initial_state=initial)
+    except (AirframeError, ValueError) as exc:
+        print(f"sitl serve: error: {exc}", file=sys.stderr)
+        return 2
+    port = args.port if args.port is not None else 4560 + args.instance
+    try:
+        server = SimulatorApiServer(vehicle, port=port, step_timeout_s=args.step_timeout,
+                                    free_run=not args.no_free_run, speed=args.speed,
+                                    record=args.log is not None,
+                                    status=None if args.quiet else sys.stderr)
+    except (SimulatorLinkError, ValueError) as exc:
+        print(f"sitl serve: error: {exc}", file=sys.stderr)
+        return 1
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, lambda *_: server.stop())
+    host, bound = server.address
+    print(f"sitl serve: simulator API on tcp:{host}:{bound} airframe={airframe.name} plant={args.plant} "
+          f"seed={args.seed}", file=sys.stderr, flush=True)
+    try:
+        server.serve(args.duration)
+    finally:
+        server.close()
+        if args.log is not None:
+            write_truth_log(server, args.log)
+    c = server.counters
+    print(f"sitl serve: stopped at t={server.time_us * 1e-6:.3f} s simulated; lockstep steps "
+          f"{c.lockstep_steps}, free-run {c.free_run_steps}, timeouts {c.timeout_steps}, "
+          f"bad frames {c.bad_frames}", file=sys.stderr, flush=True)
+    return 0
 
 
 def config_from_args(args: argparse.Namespace) -> AppConfig:
@@ -202,6 +294,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = parser.parse_args(argv)
     if args.command == "plot":
         return plot_main(args)
+    if args.command == "serve":
+        return serve_main(args)
     config = _config_or_exit(parser, args)
     from sitl.app import AppError, run_app  # late: --help must not import the flight stack
 
