@@ -1,7 +1,9 @@
-"""Deterministic lockstep closed loop: trajectory -> controller -> plant, one fixed tick at a time.
+"""Deterministic lockstep closed loop: trajectory -> flight stack -> plant, one fixed tick at a time.
 
 `simulate` drives anything that implements `flightcore.ports.Plant` (the SITL plants, or later a
-MAVLink-backed vehicle) with anything that implements `flightcore.control.base.Controller`. The
+MAVLink-backed vehicle) with a `flightcore.vehicle.FlightStack` built from anything that
+implements `flightcore.control.base.Controller`, flying the true state (`TruthEstimator`) along
+the trajectory (`TrajectoryGuidance`). The
 plant ticks at `plant_rate_hz` (>= 1 kHz); the controller keeps its own outer/inner schedule and
 holds its output between its ticks. Tick k is at t = k / plant_rate_hz (an integer count, never an
 accumulated float), so two runs with the same inputs give bit-identical logs.
@@ -29,6 +31,7 @@ import numpy as np
 from flightcore.control.base import Controller
 from flightcore.ports import Disturbance, Plant, Trajectory
 from flightcore.types import VehicleState
+from flightcore.vehicle import FlightStack, TrajectoryGuidance, TruthEstimator
 
 CSV_BASE_COLUMNS: tuple[str, ...] = (
     "t", "x", "y", "z", "phi", "theta", "psi",
@@ -227,7 +230,7 @@ def simulate(plant: Plant, controller: Controller, trajectory: Trajectory,
         plant.disturbance = disturbance  # type: ignore[attr-defined]
     state0 = initial_state if initial_state is not None else initial_state_for(trajectory, plant)
     plant.reset(state0)
-    controller.reset(state0)
+    stack = FlightStack(controller, TruthEstimator(), TrajectoryGuidance(trajectory))
     state = plant.state
     n = int(round(duration_s * rate))
     dt = 1.0 / rate
@@ -244,12 +247,10 @@ def simulate(plant: Plant, controller: Controller, trajectory: Trajectory,
     pos, vel, eul, eul_rate, rotor, rpos, rvel = (array("d") for _ in range(7))
     ryaw = array("d")
     outs: list = []
-    sample, update, step = trajectory.sample, controller.update, plant.step
+    fly, step = stack.step, plant.step
     a_ts, a_pos, a_vel, a_eul, a_er, a_rot = (ts.append, pos.extend, vel.extend, eul.extend,
                                               eul_rate.extend, rotor.extend)
     a_rpos, a_rvel, a_ryaw, a_out = rpos.extend, rvel.extend, ryaw.append, outs.append
-    fault_ticks = 0
-    first_fault: str | None = None
     report_every = max(1, int(rate))  # check the progress clock once per simulated second
     # The tick allocates only acyclic objects (tuples, frozen records): the cyclic garbage
     # collector has nothing to find, but its passes over the growing log cost ~20 % of a run.
@@ -259,12 +260,8 @@ def simulate(plant: Plant, controller: Controller, trajectory: Trajectory,
         wall0 = time.perf_counter()
         for k in range(n):
             t = k * dt
-            ref = sample(t)
-            out = update(ref, state, t)
-            if out.fault is not None:
-                fault_ticks += 1
-                if first_fault is None:
-                    first_fault = f"t={t:.3f} s: {out.fault}"
+            cmd = fly(t, None, state)
+            ref = stack.reference
             a_ts(t)
             a_pos(state.position_m)
             a_vel(state.velocity_m_s)
@@ -274,8 +271,8 @@ def simulate(plant: Plant, controller: Controller, trajectory: Trajectory,
             a_rpos(ref.position_m)
             a_rvel(ref.velocity_m_s)
             a_ryaw(ref.yaw_rad)
-            a_out(out)
-            state = step(out.rotor_cmd_rad_s, dt)
+            a_out(stack.output)
+            state = step(cmd, dt)
             if bar is not None and k % report_every == 0:
                 bar.update(t)
             if on_tick is not None:
@@ -284,7 +281,7 @@ def simulate(plant: Plant, controller: Controller, trajectory: Trajectory,
         if bar is not None:
             bar.done(n * dt)
         return _to_log(controller, outs, ts, pos, vel, eul, eul_rate, rotor, rpos, rvel,
-                       ryaw, fault_ticks, first_fault, wall, plant_name, rate, n * dt)
+                       ryaw, stack.fault_ticks, stack.first_fault, wall, plant_name, rate, n * dt)
     finally:
         # after the log owns only flat arrays (outs dropped), so re-enabling is cheap
         del outs

@@ -1,0 +1,205 @@
+"""The flight stack: one object that every loop drives (lockstep studies, `sitl run`, the commander
+tests, HIL, offboard). It owns the estimator, the guidance (commander or trajectory), the
+reference it holds between guidance ticks, the landed state the controller is told, the controller
+(with its mixer) and the motor policy; it takes a sensor sample and/or the true state and returns
+the rotor commands.
+
+    stack = FlightStack(controller, EkfEstimator(frame), commander, guidance_rate_hz=50.0,
+                        estimate_rate_hz=500.0)
+    rotor_cmd_rad_s = stack.step(t_s, sensors=frame_of_samples, truth=None)
+
+Per step, in causal order (the caller supplies the clock: t_s, seconds since boot, monotonic):
+
+    estimator   observe the samples that arrived (and the truth, if known)
+    estimate    when due (estimate_rate_hz; None = every step): the state at t_s
+    guidance    when due (guidance_rate_hz; None = every step): modes, failsafes, missions ->
+                the reference, or None (motors stopped or idling)
+    motors      the motor policy below -> rotor speeds (rad/s, the mixer's rotor order)
+
+Motor policy (the one place that decides it; PX4's: disarmed = stopped, armed on the ground
+without a setpoint = idle): no reference and disarmed -> 0; no reference and armed -> every rotor at
+omega_min (idle); a reference -> the controller's rotor speeds, after a reset on the first flying
+step of each flight (fresh integrators from the state at lift-off). The controller is told it is
+landed (the mass estimate must not learn from a ground that holds the vehicle up) when the land
+detector says ON_GROUND, or TAKEOFF/LANDING below GROUND_CONTACT_HEIGHT_M (PX4's hover thrust
+estimator waits for 1 m above ground after take-off for the same reason). The estimator fuses its
+on-ground constraint while the land detector says ON_GROUND and there is no reference.
+
+Between guidance ticks the reference is held as a second-order extrapolation (p + v dt + a dt^2/2):
+the controller's faster outer loop sees the smooth trajectory, not a 20 ms staircase.
+"""
+from __future__ import annotations
+
+import enum
+import math
+
+from flightcore.commander.landing import LANDED_LANDING, LANDED_ON_GROUND, LANDED_TAKEOFF
+from flightcore.control.base import ControlOutput, Controller
+from flightcore.estimation.samples import GpsSample, SensorFrame
+from flightcore.params import VehicleParams
+from flightcore.types import Reference, Vec4, VehicleState
+from flightcore.vehicle.estimator import Estimator
+from flightcore.vehicle.guidance import Guidance
+
+# Below this estimated height (m above home) while taking off or landing the ground may still be
+# touching the vehicle: the controller's mass estimate does not learn there.
+GROUND_CONTACT_HEIGHT_M = 1.0
+_EPS_T = 1e-9  # tolerance when deciding whether a periodic job is due (float step times)
+_STOPPED: Vec4 = (0.0, 0.0, 0.0, 0.0)
+
+
+class MotorState(enum.Enum):
+    STOPPED = "stopped"  # disarmed: every rotor at 0
+    IDLE = "idle"  # armed on the ground without a reference: every rotor at omega_min
+    FLYING = "flying"  # the controller's rotor speeds
+
+
+class _Every:
+    """Due at the first step at or after each multiple of 1 / rate_hz (None: every step); the
+    multiples are counted, not accumulated, so jittery step times (HIL) never drift the schedule."""
+
+    __slots__ = ("period", "next")
+
+    def __init__(self, rate_hz: float | None) -> None:
+        if rate_hz is not None and not (isinstance(rate_hz, (int, float)) and not isinstance(rate_hz, bool)
+                                        and math.isfinite(rate_hz) and rate_hz > 0.0):
+            raise ValueError(f"rate must be a positive number of Hz or None (every step), got {rate_hz!r}")
+        self.period = None if rate_hz is None else 1.0 / float(rate_hz)
+        self.next = -math.inf
+
+    def due(self, t_s: float) -> bool:
+        if t_s + _EPS_T < self.next:
+            return False
+        if self.period is not None:
+            self.next = (math.floor((t_s + _EPS_T) / self.period) + 1.0) * self.period
+        return True
+
+
+def extrapolate(ref: Reference, dt: float) -> Reference:
+    """The reference dt seconds after it was computed, along its own derivatives."""
+    p, v, a = ref.position_m, ref.velocity_m_s, ref.acceleration_m_s2
+    h = 0.5 * dt * dt
+    return Reference((p[0] + v[0] * dt + a[0] * h, p[1] + v[1] * dt + a[1] * h, p[2] + v[2] * dt + a[2] * h),
+                     (v[0] + a[0] * dt, v[1] + a[1] * dt, v[2] + a[2] * dt), a, ref.jerk_m_s3,
+                     ref.yaw_rad + ref.yaw_rate_rad_s * dt, ref.yaw_rate_rad_s, ref.yaw_acc_rad_s2)
+
+
+class FlightStack:
+    """Estimator -> guidance -> controller -> motor commands, stepped by the caller's clock.
+
+    controller: a `flightcore.control.base.Controller` (its `mixer`, if it has one, is the
+    stack's). estimator: an `Estimator` (EkfEstimator, TruthEstimator). guidance: a `Guidance`
+    (flightcore.commander.Commander, TrajectoryGuidance). params: the vehicle the motor policy
+    idles (omega_min); default the controller's. guidance_rate_hz / estimate_rate_hz: how often
+    the guidance runs and the estimate is refreshed (None: every step).
+    """
+
+    def __init__(self, controller: Controller, estimator: Estimator, guidance: Guidance, *,
+                 params: VehicleParams | None = None, guidance_rate_hz: float | None = None,
+                 estimate_rate_hz: float | None = None) -> None:
+        self.controller = controller
+        self.estimator = estimator
+        self.guidance = guidance
+        self.params = params if params is not None else controller.params
+        self._guidance_every = _Every(guidance_rate_hz)
+        self._estimate_every = _Every(estimate_rate_hz)
+        self.guidance_rate_hz = guidance_rate_hz
+        self.estimate_rate_hz = estimate_rate_hz
+        self._idle: Vec4 = (self.params.omega_min_rad_s,) * 4
+        self.estimate: VehicleState | None = None  # what the guidance and controller fly on
+        self.reference: Reference | None = None  # the guidance's, as of its last tick
+        self.reference_t_s = 0.0
+        self.output: ControlOutput | None = None  # the controller's, None while stopped/idle
+        self.rotor_cmd_rad_s: Vec4 = _STOPPED
+        self.motor_state = MotorState.STOPPED
+        self.rotor_speed_rad_s: Vec4 = _STOPPED  # as last reported (ESC, truth) or commanded
+        self.on_ground = False  # the estimator's on-ground constraint is on
+        self.landed: bool | None = None  # what the controller was last told
+        self.fault_ticks = 0
+        self.first_fault: str | None = None
+        self._gps: GpsSample | None = None  # newest fix since the last guidance tick
+
+    # -- views ----------------------------------------------------------------------------------
+    @property
+    def mixer(self):
+        return getattr(self.controller, "mixer", None)
+
+    @property
+    def commander(self):
+        """The guidance, when it is a commander (it has modes); else None."""
+        return self.guidance if hasattr(self.guidance, "mode") else None
+
+    @property
+    def armed(self) -> bool:
+        return self.guidance.armed
+
+    @property
+    def landed_state(self) -> int:
+        return self.guidance.landed_state
+
+    # -- the step -------------------------------------------------------------------------------
+    def step(self, t_s: float, sensors: SensorFrame | None = None,
+             truth: VehicleState | None = None) -> Vec4:
+        """Advance to t_s with what arrived since the previous step; return the rotor commands.
+
+        sensors: samples that arrived (None: nothing new); ESC telemetry in it reports the rotor
+        speeds. truth: the true state at t_s, if the caller has it (the truth estimator needs it)."""
+        if sensors is not None and sensors.esc is not None:
+            self.rotor_speed_rad_s = sensors.esc.rotor_speed_rad_s
+        elif truth is not None:
+            self.rotor_speed_rad_s = truth.rotor_speed_rad_s
+        else:  # no telemetry: the rotors are taken to turn as commanded
+            self.rotor_speed_rad_s = self.rotor_cmd_rad_s
+        if sensors is not None and sensors.gps:
+            self._gps = sensors.gps[-1]
+        est = self.estimator
+        est.observe(t_s, sensors, truth, self.on_ground)
+        if self._estimate_every.due(t_s):
+            self.estimate = est.state(t_s, self.rotor_speed_rad_s)
+        guidance = self.guidance
+        if self._guidance_every.due(t_s):
+            gps, self._gps = self._gps, None
+            self.reference = guidance.update(t_s, self.estimate, self.rotor_speed_rad_s, gps=gps,
+                                             estimator_healthy=est.healthy(t_s))
+            self.reference_t_s = t_s
+            # PX4 fuses a zero-velocity / on-ground constraint while the land detector says landed;
+            # only with no reference (motors idle or stopped): a takeoff must be free to climb.
+            self.on_ground = self.reference is None and guidance.landed_state == LANDED_ON_GROUND
+        return self._motors(t_s)
+
+    def _motors(self, t_s: float) -> Vec4:
+        ref = self.reference
+        if ref is None:
+            self.output = None
+            if self.guidance.armed:
+                self.motor_state = MotorState.IDLE
+                cmd = self._idle
+            else:
+                self.motor_state = MotorState.STOPPED
+                cmd = _STOPPED
+            self.rotor_cmd_rad_s = cmd
+            return cmd
+        est = self.estimate
+        ctrl = self.controller
+        if self.motor_state is not MotorState.FLYING:
+            # Take-off (or a new flight): fresh integrators from the state at lift-off.
+            ctrl.reset(est)
+            self.motor_state = MotorState.FLYING
+        dt = t_s - self.reference_t_s
+        if dt > 0.0:
+            ref = extrapolate(ref, dt)
+        state = self.guidance.landed_state
+        landed = state == LANDED_ON_GROUND or (
+            (state == LANDED_TAKEOFF or state == LANDED_LANDING)
+            and est.position_m[2] < GROUND_CONTACT_HEIGHT_M)
+        if landed is not self.landed:
+            ctrl.set_landed(landed)
+            self.landed = landed
+        out = ctrl.update(ref, est, t_s)
+        if out.fault is not None:
+            self.fault_ticks += 1
+            if self.first_fault is None:
+                self.first_fault = f"t={t_s:.3f} s: {out.fault}"
+        self.output = out
+        cmd = self.rotor_cmd_rad_s = out.rotor_cmd_rad_s
+        return cmd
