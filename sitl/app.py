@@ -1,5 +1,5 @@
-"""The `sitl run` vehicle: plant + sensors + estimator + commander + flight core + MAVLink server,
-on one deterministic lockstep clock (sitl.lockstep).
+"""The `sitl run` vehicle: plant + sensors + flight stack + MAVLink server, on one deterministic
+lockstep clock (sitl.lockstep).
 
     app = VehicleApp(AppConfig(speed=0, network=False), record=True)
     app.commander.set_mission(items); app.commander.start_mission()
@@ -9,10 +9,10 @@ on one deterministic lockstep clock (sitl.lockstep).
 Per 1 ms tick, in causal order (all due tasks of a tick see the plant state at that tick):
 
     sensors     sample the true state (IMU, GPS with delay, baro, mag)  [sitl.sensors]
-    estimator   fuse them into the state estimate (EKF), or pass the truth through
-    mavlink     every 4 ms: serve both links (mavlink_bridge.VehicleServer.poll)
-    commander   at the controller's outer rate: modes, failsafes, missions -> Reference
-    controller  every tick (it keeps its own outer/inner schedule) -> rotor speeds
+    mavlink     every 10 ms: serve both links (mavlink_bridge.VehicleServer.poll)
+    stack       the flight stack (flightcore.vehicle.FlightStack): the samples and the ESCs'
+                rotor speeds (or the truth) -> estimator -> commander at 50 Hz (modes, failsafes,
+                missions -> Reference) -> controller and motor policy -> rotor speeds
     log         at --log-rate: true state, estimate, reference, U1-U4, gains
     plant       integrate from t to t + 1 ms with the rotor command
 
@@ -35,14 +35,14 @@ from typing import Callable, TextIO
 import numpy as np
 
 from flightcore.commander import Commander
-from flightcore.commander.landing import LANDED_LANDING, LANDED_ON_GROUND, LANDED_TAKEOFF
-from flightcore.control.base import ControlOutput
 from flightcore.control.gains import AXES, GainError, SmcAxisGains, StsmcAxisGains
+from flightcore.estimation.samples import EscSample, SensorFrame
 from flightcore.loop import SimLog
 from flightcore.params import ParameterError, VehicleParams
 from flightcore.ports import load_plant_class
 from flightcore.tomlfile import read_toml
-from flightcore.types import Reference, VehicleState
+from flightcore.types import VehicleState
+from flightcore.vehicle import FlightStack, make_estimator
 from mavlink_bridge.params import INT32, REAL32, ParamDef, ParamError, ParamStore
 from mavlink_bridge.vehicle_api import FlightMode
 from sitl.config import AppConfig
@@ -51,9 +51,8 @@ from sitl.lockstep import LockstepScheduler, Pacer
 
 PLANT_RATE_HZ = 1000.0
 MAVLINK_RATE_HZ = 100.0  # poll every 10 ms: PX4's fastest onboard stream (ATTITUDE) is 100 Hz
-# PX4's navigator and position controller run at about 50 Hz. The commander's reference is held
-# between its ticks as a second-order extrapolation (p + v dt + a dt^2 / 2), so the controller's
-# faster outer loop sees the smooth trajectory, not a 20 ms staircase.
+# PX4's navigator and position controller run at about 50 Hz (the stack holds the commander's
+# reference between its ticks, extrapolated: flightcore.vehicle.stack).
 COMMANDER_RATE_HZ = 50.0
 # Start facing North (ENU psi = 90 deg = NED yaw 0), as PX4 SITL vehicles spawn.
 START_YAW_ENU_RAD = math.pi / 2.0
@@ -118,78 +117,6 @@ def make_controller(name: str, params: VehicleParams):
         from flightcore.control.cascade import CascadeController
         return CascadeController(params, name)
     raise AppError(f"--controller {name}: not available in this build (flightcore.control.registry missing)")
-
-
-def _extrapolate(ref: Reference, dt: float) -> Reference:
-    """The reference dt seconds after it was computed, along its own derivatives."""
-    p, v, a = ref.position_m, ref.velocity_m_s, ref.acceleration_m_s2
-    h = 0.5 * dt * dt
-    return Reference((p[0] + v[0] * dt + a[0] * h, p[1] + v[1] * dt + a[1] * h, p[2] + v[2] * dt + a[2] * h),
-                     (v[0] + a[0] * dt, v[1] + a[1] * dt, v[2] + a[2] * dt), a, ref.jerk_m_s3,
-                     ref.yaw_rad + ref.yaw_rate_rad_s * dt, ref.yaw_rate_rad_s, ref.yaw_acc_rad_s2)
-
-
-# Below this estimated height (m above home) while taking off or landing the ground may still be
-# touching the vehicle: the controller's mass estimate does not learn there (PX4's hover thrust
-# estimator waits for dist_bottom > 1 m).
-GROUND_CONTACT_HEIGHT_M = 1.0
-
-
-class TruthEstimator:
-    """`--estimator truth`: the controller flies on the plant's true state (studies only)."""
-
-    name = "truth"
-    last_gps = None
-    on_ground = False  # set by the app from the land detector (unused: the truth needs no help)
-
-    def sense(self, true_state: VehicleState) -> None:
-        pass
-
-    def update(self, t_s: float, true_state: VehicleState, rotor_cmd_rad_s) -> VehicleState:
-        return true_state
-
-    def healthy(self, t_s: float) -> bool:
-        return True
-
-
-class EkfEstimator:
-    """`--estimator ekf`: simulated sensors (sitl.sensors) fused by flightcore's navigation EKF.
-
-    `sense` runs at the IMU rate (each sensor emits when its own period is due, GPS with its
-    delay); `update` gives the estimate propagated to the current tick, with the rotors' speeds
-    as ESC RPM telemetry reports them (PX4 SITL's simulated ESCs publish them too; DShot and
-    UAVCAN ESCs do on real vehicles). The commanded speeds would do for the gyroscopic term, but
-    not for the mass estimate: the lagged rotors make less thrust than noisy commands' squares
-    say, and learnt from commands the estimate ran 6-10 % heavy and tipped fuzzy-stsmc into
-    oscillation on the EKF in 3 of 6 seeds (tests/fuzzy/test_fuzzy_ekf.py)."""
-
-    name = "ekf"
-
-    def __init__(self, frame, sensor_noise: str, seed: int) -> None:
-        from flightcore.estimation.ekf import NavigationEkf
-        from sitl.sensors import SensorConfig, SensorSuite
-
-        self.sensors = SensorSuite(SensorConfig.preset(sensor_noise), frame, seed=seed)
-        self.ekf = NavigationEkf(frame)
-        self.last_gps = None
-        self.imu_rate_hz = self.sensors.config.imu.rate_hz
-        # Landed with the motors idle or stopped (set by the app after each commander tick):
-        # the EKF then fuses its on-ground constraint (zero velocity, not below the ground).
-        self.on_ground = False
-
-    def sense(self, true_state: VehicleState) -> None:
-        frame = self.sensors.sample(true_state)
-        self.ekf.process(frame)
-        if self.on_ground:
-            self.ekf.fuse_on_ground(true_state.t_s)
-        if frame.gps:
-            self.last_gps = frame.gps[-1]
-
-    def update(self, t_s: float, true_state: VehicleState, rotor_cmd_rad_s) -> VehicleState:
-        return self.ekf.state(t_s, true_state.rotor_speed_rad_s)  # ESC telemetry
-
-    def healthy(self, t_s: float) -> bool:
-        return self.ekf.healthy(t_s)
 
 
 def gain_param_defs(controller, on_change: Callable[[str, float], None]) -> list[ParamDef]:
@@ -284,24 +211,23 @@ class VehicleApp:
                 self.store.load_file(params_file)
         except ParamError as exc:
             raise AppError(f"--params {config.params_path}: {exc}") from None
-        # -- sensors and estimator ---------------------------------------------------------------
-        self.estimator = self._make_estimator()
-        # -- MAVLink -------------------------------------------------------------------------------------
-        self.server = self._make_server() if config.network else None
         # -- the clock -----------------------------------------------------------------------------------
         self.scheduler = LockstepScheduler(1.0 / PLANT_RATE_HZ)
         self._dt = 1.0 / PLANT_RATE_HZ
-        self._estimate: VehicleState = self._true
-        self._ref_t = 0.0
-        self._ref: Reference | None = None
-        self._out: ControlOutput | None = None
+        # -- sensors and the flight stack ----------------------------------------------------------
+        # The simulated sensors feed the EKF; `--estimator truth` flies on the plant's state.
+        self.sensors = self._make_sensors() if config.estimator == "ekf" else None
+        self._frame: SensorFrame | None = None  # the samples of this tick, if the sensors ran
+        self.stack = FlightStack(self.controller, make_estimator(config.estimator, self.commander.frame),
+                                 self.commander, params=vehicle, guidance_rate_hz=COMMANDER_RATE_HZ,
+                                 estimate_rate_hz=self._estimate_rate_hz())
+        # -- MAVLink -------------------------------------------------------------------------------------
+        self.server = self._make_server() if config.network else None
         self._rotor_cmd = (0.0, 0.0, 0.0, 0.0)
-        self._was_flying = False
         self._rec = _Recorder.new()
         self._stop = threading.Event()
         self._opened = False
         self._closed = False
-        self.faults = 0
         self._build_schedule()
 
     # -- construction -------------------------------------------------------------------------------
@@ -316,10 +242,23 @@ class VehicleApp:
         # Drag needs the vehicle's velocity: the state at the start of the current plant step.
         self.plant.disturbance = lambda t_s: self.wind.wrench(t_s, self._true.velocity_m_s)
 
-    def _make_estimator(self):
-        if self.config.estimator == "truth":
-            return TruthEstimator()
-        return EkfEstimator(self.commander.frame, self.config.sensor_noise, self.config.seed)
+    def _make_sensors(self):
+        from sitl.sensors import SensorConfig, SensorSuite
+
+        return SensorSuite(SensorConfig.preset(self.config.sensor_noise), self.commander.frame,
+                           seed=self.config.seed)
+
+    def _estimate_rate_hz(self) -> float:
+        """The controller reads the estimate only on its loop ticks, so the estimate is refreshed
+        at its fastest loop's rate (inner, 500 Hz); an outer-loop tick between two refreshes
+        (200 Hz: every 5 ms) flies on an estimate 1 ms old, as an autopilot's would be. A rate
+        that does not divide the plant's: every tick."""
+        rate = max(self.controller.inner_rate_hz, self.controller.outer_rate_hz)
+        try:
+            self.scheduler.period_ticks(rate)
+        except ValueError:
+            return PLANT_RATE_HZ
+        return rate
 
     def _make_server(self):
         from mavlink_bridge.connection import px4_sitl_links
@@ -336,21 +275,11 @@ class VehicleApp:
 
     def _build_schedule(self) -> None:
         s = self.scheduler
-        if isinstance(self.estimator, EkfEstimator):
-            s.add("sensors", self.estimator.imu_rate_hz, self._sensor_task)
-        # The controller reads the estimate only on its loop ticks, so the estimate is refreshed
-        # at its fastest loop's rate (inner, 500 Hz); an outer-loop tick between two refreshes
-        # (200 Hz: every 5 ms) flies on an estimate 1 ms old, as an autopilot's would be.
-        est_rate = max(self.controller.inner_rate_hz, self.controller.outer_rate_hz)
-        try:
-            s.period_ticks(est_rate)
-        except ValueError:
-            est_rate = PLANT_RATE_HZ
-        s.add("estimator", est_rate, self._estimator_task)
+        if self.sensors is not None:
+            s.add("sensors", self.sensors.config.imu.rate_hz, self._sensor_task)
         if self.server is not None:
             s.add("mavlink", MAVLINK_RATE_HZ, self._mavlink_task)
-        s.add("commander", COMMANDER_RATE_HZ, self._commander_task)
-        s.add("controller", PLANT_RATE_HZ, self._controller_task)
+        s.add("stack", PLANT_RATE_HZ, self._stack_task)
         if self.recording:
             s.add("log", self.config.log_rate_hz, self._log_task)
         s.add("plant", PLANT_RATE_HZ, self._plant_task)
@@ -367,59 +296,23 @@ class VehicleApp:
 
     # -- tasks (one tick each) -----------------------------------------------------------------------------
     def _sensor_task(self, t_s: float) -> None:
-        self.estimator.sense(self._true)
-
-    def _estimator_task(self, t_s: float) -> None:
-        self._estimate = self.estimator.update(t_s, self._true, self._rotor_cmd)
+        self._frame = self.sensors.sample(self._true)
 
     def _mavlink_task(self, t_s: float) -> None:
         self.server.poll(t_s)
 
-    def _commander_task(self, t_s: float) -> None:
-        est = self._estimate
-        gps, self.estimator.last_gps = self.estimator.last_gps, None
-        self._ref = self.commander.update(t_s, est, self._true.rotor_speed_rad_s, gps=gps,
-                                          estimator_healthy=self.estimator.healthy(t_s))
-        self._ref_t = t_s
-        # PX4 fuses a zero-velocity / on-ground constraint while the land detector says landed.
-        # Only with no reference (motors idling or stopped): a takeoff must be free to climb.
-        self.estimator.on_ground = self._ref is None and self.commander.landed_state == LANDED_ON_GROUND
-
-    def _controller_task(self, t_s: float) -> None:
-        ref = self._ref
-        if ref is None:  # disarmed (stopped) or armed idling on the ground
-            if self._was_flying:
-                self._was_flying = False
-            p = self.vehicle_params
-            self._rotor_cmd = (p.omega_min_rad_s,) * 4 if self.commander.armed else (0.0,) * 4
-            self._out = None
-            return
-        if not self._was_flying:
-            # Take-off (or a new flight): fresh integrators from the state at lift-off.
-            self.controller.reset(self._estimate)
-            self._was_flying = True
-        dt = t_s - self._ref_t
-        if dt > 0.0:
-            ref = _extrapolate(ref, dt)
-        # The mass estimate must not learn while the ground may still hold the vehicle up: landed,
-        # or taking off / landing below GROUND_CONTACT_HEIGHT_M (PX4's estimator waits for 1 m
-        # above ground after take-off for the same reason: the land detector's flag does not
-        # prove the vehicle is off the ground).
-        state = self.commander.landed_state
-        self.controller.set_landed(
-            state == LANDED_ON_GROUND
-            or (state in (LANDED_TAKEOFF, LANDED_LANDING)
-                and self._estimate.position_m[2] < GROUND_CONTACT_HEIGHT_M))
-        out = self.controller.update(ref, self._estimate, t_s)
-        if out.fault is not None:
-            self.faults += 1
-        self._out = out
-        self._rotor_cmd = out.rotor_cmd_rad_s
+    def _stack_task(self, t_s: float) -> None:
+        frame, self._frame = self._frame, None
+        if self.sensors is not None:  # the simulated ESCs report the rotors' speeds every tick
+            esc = EscSample(t_s, self._true.rotor_speed_rad_s)
+            frame = SensorFrame(esc=esc) if frame is None else replace(frame, esc=esc)
+        self._rotor_cmd = self.stack.step(t_s, frame, self._true)
 
     def _log_task(self, t_s: float) -> None:
         r = self._rec
         st = self._true
-        est = self._estimate
+        stack = self.stack
+        est = stack.estimate
         r.t.append(t_s)
         r.pos.append(st.position_m)
         r.vel.append(st.velocity_m_s)
@@ -429,7 +322,7 @@ class VehicleApp:
         r.est_pos.append(est.position_m)
         r.est_vel.append(est.velocity_m_s)
         r.est_eul.append(est.euler_rad)
-        ref = self._ref
+        ref = stack.reference
         if ref is None:
             r.ref_pos.append((math.nan,) * 3)
             r.ref_vel.append((math.nan,) * 3)
@@ -438,12 +331,22 @@ class VehicleApp:
             r.ref_pos.append(ref.position_m)
             r.ref_vel.append(ref.velocity_m_s)
             r.ref_yaw.append(ref.yaw_rad)
-        r.outs.append(self._out)
+        r.outs.append(stack.output)
         r.mode.append(MODE_CODES[self.commander.mode])
         r.armed.append(self.commander.armed)
 
     def _plant_task(self, t_s: float) -> None:
         self._true = self.plant.step(self._rotor_cmd, self._dt)
+
+    # -- the flight stack's parts ---------------------------------------------------------------
+    @property
+    def estimator(self):
+        return self.stack.estimator
+
+    @property
+    def faults(self) -> int:
+        """Controller ticks that held a faulted output (ControlOutput.fault)."""
+        return self.stack.fault_ticks
 
     # -- running -----------------------------------------------------------------------------------
     @property

@@ -8,8 +8,8 @@ estimate's noise): measured with seed 0, 2 m/s wind, 6 m square, tilt max 0.46 r
 (STSMC 0.30). The in-flight mass estimate stays within 0.64-0.66 kg of the true 0.65 kg here;
 learnt from the commanded rotor speeds instead of the ESC telemetry the EKF state now carries,
 it ran 6-10 % heavy and tipped fuzzy-stsmc into oscillation (tilt 1.3-1.4 rad) in 3 of 6 seeds
-(sitl/app.py, EkfEstimator). The bounds below are ~1.5x the measured values, far below the
-reported failure.
+(flightcore/vehicle/estimator.py, EkfEstimator). The bounds below are ~1.5x the measured values,
+far below the reported failure.
 """
 from __future__ import annotations
 

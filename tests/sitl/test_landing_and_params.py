@@ -116,7 +116,7 @@ def _corrupt(frame: SensorFrame, rng: random.Random, p: float = 0.3) -> SensorFr
 def test_hostile_sensor_samples_are_rejected_and_the_vehicle_keeps_flying(seed):
     app = _app(seed=seed)
     _hover(app, 8.0)
-    sensors = app.estimator.sensors
+    sensors = app.sensors
     real = sensors.sample
     rng = random.Random(seed)
 
