@@ -5,6 +5,8 @@
                    --controller NAME [--duration S] [--plant {thesis,full}]
                    [--disturbance NAME] [--mass KG] [--json] [--plot DIR] [--log FILE.csv]
     flightcore compare --trajectory T | --scenario S --controllers a,b,... [--plant P] [--json]
+    flightcore hil --connect tcp:HOST:4560 --airframe FILE [--controller fuzzy-stsmc]
+                   [--estimator ekf|truth] [--trajectory T] [--log FILE.npz]
 
 Bad arguments (unknown controller, negative duration, NaN mass, ...) exit with status 2 and a
 message naming the problem; `sim` exits 1 if the controller had to hold a safe output on any
@@ -83,6 +85,8 @@ def _parser() -> argparse.ArgumentParser:
     _add_flight_args(cmp_)
     cmp_.add_argument("--controllers", required=True, metavar="A,B,...",
                       help="comma-separated controller names")
+    from flightcore.hil_command import add_parser as add_hil_parser
+    add_hil_parser(sub)
     return parser
 
 
@@ -197,13 +201,24 @@ def _cmd_compare(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_hil(args: argparse.Namespace) -> int:
+    from flightcore.hil import HilError
+    from flightcore.hil_command import run
+    try:
+        return run(args)
+    except HilError as exc:
+        print(f"flightcore hil: error: {exc}", file=sys.stderr)
+        return exc.exit_code
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     parser = _parser()
     try:
         args = parser.parse_args(argv)
     except SystemExit as exc:  # argparse already printed the message
         return int(exc.code) if isinstance(exc.code, int) else EXIT_USAGE
-    handlers = {"verify-model": _cmd_verify, "sim": _cmd_sim, "compare": _cmd_compare}
+    handlers = {"verify-model": _cmd_verify, "sim": _cmd_sim, "compare": _cmd_compare,
+                "hil": _cmd_hil}
     try:
         return handlers[args.command](args)
     except _UsageError as exc:

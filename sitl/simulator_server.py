@@ -363,3 +363,55 @@ def start_state(airframe: Airframe, trajectory: str | None) -> VehicleState:
     p = airframe.vehicle_params()
     w = min(max(p.hover_omega_rad_s, p.omega_min_rad_s), p.omega_max_rad_s)
     return VehicleState.at_rest(ref.position_m, ref.yaw_rad, 0.0, (w, w, w, w))
+
+
+class LoopbackPort:
+    """`flightcore.hil.SimulatorPort` in-process: the same `SimulatedVehicle`, the same sample
+    schedule and the same autopilot logic as over TCP, without MAVLink (float64 values, no
+    wire quantisation): the "same flight in-process" that HIL over TCP is compared with."""
+
+    def __init__(self, vehicle: SimulatedVehicle, ground_truth: bool = True,
+                 truth_interval_us: int = api.GROUND_TRUTH_INTERVAL_US) -> None:
+        self.vehicle = vehicle
+        self.ground_truth = ground_truth
+        self.truth_interval_us = truth_interval_us
+        self._next_truth_us = 0
+        self._outbox: list = []
+        self.connected = False
+        self._awaiting = False
+
+    def connect(self, timeout_s: float | None = None, armed: bool = False) -> None:
+        self.connected = True
+        self._queue_sample()
+
+    def _queue_sample(self) -> None:
+        from flightcore.hil import SimulatorGps, SimulatorSensors, SimulatorTruth
+        v = self.vehicle
+        t_us = v.steps * v.step_us
+        (accel, gyro, mag, p_pa, alt_m, temp_c, fields), fixes = v.sample()
+        for g in fixes:  # as hil_gps would encode it, without the integer rounding
+            vn, ve, vd = g.velocity_ned_m_s
+            self._outbox.append(SimulatorGps(t_us, g.lat_deg * 1e7, g.lon_deg * 1e7, g.alt_amsl_m * 1e3,
+                                             g.eph_m * 100.0, g.epv_m * 100.0, vn * 100.0, ve * 100.0,
+                                             vd * 100.0, g.fix_type, g.satellites))
+        if self.ground_truth and t_us >= self._next_truth_us:
+            self._next_truth_us += self.truth_interval_us
+            if self._next_truth_us <= t_us:
+                self._next_truth_us = t_us + self.truth_interval_us
+            s = v.state
+            self._outbox.append(SimulatorTruth(t_us, s.position_m, s.velocity_m_s, s.euler_rad,
+                                               s.body_rate_rad_s))
+        self._outbox.append(SimulatorSensors(t_us, fields, api.flu_to_frd(accel), api.flu_to_frd(gyro),
+                                             api.flu_to_frd(mag), p_pa / 100.0, alt_m, temp_c))
+
+    def receive(self, timeout_s: float) -> list:
+        out, self._outbox = self._outbox, []
+        return out
+
+    def send(self, cmd) -> None:
+        self.vehicle.command(cmd.controls, cmd.armed)
+        self.vehicle.step()
+        self._queue_sample()
+
+    def close(self) -> None:
+        self.connected = False
