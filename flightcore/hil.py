@@ -394,6 +394,35 @@ def run_hil(port: SimulatorPort, autopilot: HilAutopilot, *, duration_s: float =
             last_rx = time.monotonic()
 
 
+class SettledTrajectory:
+    """Guidance for a lockstep study flown on the EKF: armed and idling on the ground for
+    `settle_s` (the estimator converges: GPS fused, heading from the magnetometer, biases), then
+    the trajectory from its t = 0 (a study that starts on a 0.1 s old estimate measures the
+    estimator's start-up, not the controller). settle_s = 0: the trajectory from t = 0, in the
+    air (flightcore.vehicle.TrajectoryGuidance)."""
+
+    armed = True
+
+    def __init__(self, trajectory, settle_s: float) -> None:
+        if not (math.isfinite(settle_s) and settle_s >= 0.0):
+            raise ValueError(f"settle time must be >= 0 s, got {settle_s!r}")
+        self.trajectory = trajectory
+        self.settle_s = float(settle_s)
+        self._flying = settle_s == 0.0
+
+    @property
+    def landed_state(self) -> int:
+        from flightcore.commander.landing import LANDED_IN_AIR, LANDED_ON_GROUND
+        return LANDED_IN_AIR if self._flying else LANDED_ON_GROUND
+
+    def update(self, t_s: float, estimate, rotor_speed_rad_s=None, *, gps=None,
+               estimator_healthy: bool = True):
+        if t_s + 1e-9 < self.settle_s:
+            return None
+        self._flying = True
+        return self.trajectory.sample(t_s - self.settle_s)
+
+
 # ------------------------------------------------------------------------------------------------
 # Building the vehicle, and its log
 # ------------------------------------------------------------------------------------------------
@@ -433,13 +462,13 @@ class HilVehicle:
 
 
 def build_hil_vehicle(airframe, *, controller: str = "fuzzy-stsmc", estimator: str = "ekf",
-                      home: tuple[float, float, float], trajectory=None,
+                      home: tuple[float, float, float], trajectory=None, settle_s: float = 0.0,
                       say: Callable[[int, str], None] | None = None) -> HilVehicle:
     """One FlightStack for the airframe: the commander (missions, GCS) or a fixed trajectory
     from t = 0 (the lockstep studies), the estimator behind the sensor-loss watch."""
     from flightcore.commander import Commander
     from flightcore.control.registry import make_controller
-    from flightcore.vehicle import FlightStack, TrajectoryGuidance, make_estimator
+    from flightcore.vehicle import FlightStack, make_estimator
 
     params = airframe.vehicle_params()
     try:
@@ -459,7 +488,7 @@ def build_hil_vehicle(airframe, *, controller: str = "fuzzy-stsmc", estimator: s
     if trajectory is None:
         guidance, rate = commander, COMMANDER_RATE_HZ
     else:
-        guidance, rate, commander = TrajectoryGuidance(trajectory), None, None
+        guidance, rate, commander = SettledTrajectory(trajectory, settle_s), None, None
     stack = FlightStack(ctrl, est, guidance, params=params, guidance_rate_hz=rate)
 
     autopilot = HilAutopilot(stack, airframe, new_estimator, say=say)

@@ -32,7 +32,11 @@ def add_parser(sub) -> None:
     p.add_argument("--trajectory", default=None,
                    help="fly this reference from t = 0 instead of the commander (no GCS links)")
     p.add_argument("--duration", type=float, default=math.inf, metavar="S",
-                   help="stop after S seconds of simulator time")
+                   help="stop after S seconds of simulator time (with --trajectory: of the "
+                        "trajectory, after the settle time)")
+    p.add_argument("--settle", type=float, default=5.0, metavar="S",
+                   help="with --trajectory: idle on the ground S seconds (the EKF converges) "
+                        "before flying it; 0 = fly from t = 0 in the air")
     p.add_argument("--home", default=None, metavar="LAT,LON,ALT",
                    help="EKF origin [the thesis field; must match the simulator's home]")
     p.add_argument("--instance", type=int, default=0, help="GCS/API ports +N, system id N+1")
@@ -49,7 +53,6 @@ def add_parser(sub) -> None:
 
 def _home(text: str | None) -> tuple[float, float, float]:
     if text is None:
-        from flightcore.commander.geo import LocalFrame  # noqa: F401 - validated by the commander
         # the thesis field, as `sitl run` / `sitl serve` default to (sitl.config.Home)
         return (10.0 + 25.0 / 60.0 + 23.7084 / 3600.0, 37.0 + 53.0 / 60.0 + 17.4702 / 3600.0, 2450.0)
     try:
@@ -77,17 +80,16 @@ def run(args: argparse.Namespace) -> int:
         trajectory = None if args.trajectory is None else make_trajectory(
             args.trajectory, None if math.isinf(args.duration) else args.duration)
         vehicle = build_hil_vehicle(airframe, controller=args.controller, estimator=args.estimator,
-                                    home=_home(args.home), trajectory=trajectory, say=say)
-    except (AirframeError, ScenarioError) as exc:
+                                    home=_home(args.home), trajectory=trajectory,
+                                    settle_s=args.settle, say=say)
+    except (AirframeError, ScenarioError, ValueError) as exc:
         raise HilError(str(exc)) from None
     if airframe.geometry_asymmetry > 0.05 and not quiet:
         print(f"flightcore hil: airframe {airframe.name}: rotor arms differ by "
               f"{100 * airframe.geometry_asymmetry:.0f} % between roll and pitch; the symmetric-X "
               f"mixer uses their mean ({airframe.arm_length_m:.4f} m)", file=sys.stderr)
-    frame = vehicle.stack.estimator.inner.ekf.frame if hasattr(vehicle.stack.estimator.inner, "ekf") \
-        else None
     from flightcore.commander.geo import LocalFrame
-    frame = frame or LocalFrame(*_home(args.home))
+    frame = LocalFrame(*_home(args.home))
     try:
         port = load_link("simulator-client")(args.connect, frame)
     except ValueError as exc:
@@ -120,8 +122,9 @@ def run(args: argparse.Namespace) -> int:
         print(f"flightcore hil: connecting to {args.connect} (airframe {airframe.name}, "
               f"{args.controller}, estimator {args.estimator}, hover u = "
               f"{airframe.hover_command:.4f})", file=sys.stderr, flush=True)
+    duration = args.duration + (args.settle if trajectory is not None else 0.0)
     try:
-        run_hil(port, vehicle.autopilot, duration_s=args.duration, stall_s=args.stall,
+        run_hil(port, vehicle.autopilot, duration_s=duration, stall_s=args.stall,
                 reconnect_timeout_s=args.connect_timeout, on_step=on_step, stop=stop.is_set)
     except ConnectionError as exc:
         raise HilError(str(exc), exit_code=1) from None

@@ -170,8 +170,10 @@ def _add_serve_parser(sub) -> None:
     serve.add_argument("--no-free-run", action="store_true",
                        help="lockstep from the first sample (it waits for its reply) instead of "
                             "free-running until the first actuator message; repeatable runs")
-    serve.add_argument("--speed", type=_positive_float, default=1.0,
-                       help="free-run pace: simulated seconds per wall second")
+    serve.add_argument("--speed", type=_speed, default=1.0,
+                       help="simulated seconds per wall second (PX4_SIM_SPEED_FACTOR); lockstep is "
+                            "paced to it too; 0 or 'max' = lockstep as fast as the autopilot answers "
+                            "(free-run then at 1x)")
     serve.add_argument("--duration", type=_positive_float, default=math.inf, metavar="S",
                        help="stop after S simulated seconds")
     serve.add_argument("--start-trajectory", default=None, metavar="NAME",
@@ -179,6 +181,8 @@ def _add_serve_parser(sub) -> None:
                             "hover speed (the lockstep studies' start); default: home, facing north, "
                             "rotors stopped")
     serve.add_argument("--log", default=None, metavar="FILE.npz", help="true state at every step")
+    serve.add_argument("--once", action="store_true",
+                       help="stop when the (first) autopilot disconnects")
     serve.add_argument("--quiet", action="store_true")
 
 
@@ -197,15 +201,14 @@ def serve_main(args: argparse.Namespace) -> int:
         frame = LocalFrame(args.home.lat_deg, args.home.lon_deg, args.home.alt_amsl_m)
         vehicle = SimulatedVehicle(airframe, plant=args.plant, sensor_noise=args.sensor_noise,
                                    seed=args.seed, frame=frame, rate_hz=args.rate,
-                                   initial_state=initial)
+                                   initial_state=initial, record=args.log is not None)
     except (AirframeError, ValueError) as exc:
         print(f"sitl serve: error: {exc}", file=sys.stderr)
         return 2
     port = args.port if args.port is not None else 4560 + args.instance
     try:
         server = SimulatorApiServer(vehicle, port=port, step_timeout_s=args.step_timeout,
-                                    free_run=not args.no_free_run, speed=args.speed,
-                                    record=args.log is not None,
+                                    free_run=not args.no_free_run, speed=args.speed or None,
                                     status=None if args.quiet else sys.stderr)
     except (SimulatorLinkError, ValueError) as exc:
         print(f"sitl serve: error: {exc}", file=sys.stderr)
@@ -215,12 +218,14 @@ def serve_main(args: argparse.Namespace) -> int:
     host, bound = server.address
     print(f"sitl serve: simulator API on tcp:{host}:{bound} airframe={airframe.name} plant={args.plant} "
           f"seed={args.seed}", file=sys.stderr, flush=True)
+    if args.once:
+        server.stop_on_disconnect = True
     try:
         server.serve(args.duration)
     finally:
         server.close()
         if args.log is not None:
-            write_truth_log(server, args.log)
+            write_truth_log(vehicle, args.log)
     c = server.counters
     print(f"sitl serve: stopped at t={server.time_us * 1e-6:.3f} s simulated; lockstep steps "
           f"{c.lockstep_steps}, free-run {c.free_run_steps}, timeouts {c.timeout_steps}, "

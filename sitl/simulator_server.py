@@ -66,13 +66,24 @@ class ServerCounters:
 
 
 @dataclass
-class _TruthLog:
+class TruthLog:
+    """The simulated vehicle's true state after every step (time_us = simulator time), and the
+    motor commands it held over that step."""
+
     t_us: list = field(default_factory=list)
     pos: list = field(default_factory=list)
     vel: list = field(default_factory=list)
     eul: list = field(default_factory=list)
     rotor: list = field(default_factory=list)
     controls: list = field(default_factory=list)
+
+    def record(self, t_us: int, s: VehicleState, controls: Vec4) -> None:
+        self.t_us.append(t_us)
+        self.pos.append(s.position_m)
+        self.vel.append(s.velocity_m_s)
+        self.eul.append(s.euler_rad)
+        self.rotor.append(s.rotor_speed_rad_s)
+        self.controls.append(controls)
 
     def arrays(self) -> dict[str, np.ndarray]:
         n = len(self.t_us)
@@ -90,7 +101,8 @@ class SimulatedVehicle:
 
     def __init__(self, airframe: Airframe, *, plant: str = "full", sensor_noise: str = "px4-sitl",
                  seed: int = 0, frame: LocalFrame, rate_hz: float = DEFAULT_RATE_HZ,
-                 initial_state: VehicleState | None = None, disturbance=None) -> None:
+                 initial_state: VehicleState | None = None, disturbance=None,
+                 record: bool = False) -> None:
         self.airframe = airframe
         self.params = airframe.vehicle_params()
         self.plant = load_plant_class(plant)(self.params)
@@ -111,6 +123,14 @@ class SimulatedVehicle:
         self._last_gyro = (0.0, 0.0, 0.0)
         self._last_mag = (0.0, 0.0, 0.0)
         self._last_baro = (101325.0, 0.0, 15.0)
+        self.log = TruthLog() if record else None
+        if self.log is not None:
+            self.log.record(0, self.state, self.controls)
+
+    @property
+    def time_us(self) -> int:
+        """Simulator time since start: exactly `steps` steps."""
+        return self.steps * self.step_us
 
     def command(self, controls: Vec4, armed: bool) -> None:
         """Hold these motor commands from the next step on (PX4 order, [0, 1])."""
@@ -120,6 +140,8 @@ class SimulatedVehicle:
     def step(self) -> None:
         self.steps += 1
         self.state = self.plant.step(self.rotor_cmd, self.dt_s)
+        if self.log is not None:
+            self.log.record(self.time_us, self.state, self.controls)
 
     def sample(self) -> tuple[tuple, list[GpsSample]]:
         """The sensors at the current state: (HIL_SENSOR fields, GPS fixes delivered now)."""
@@ -141,12 +163,12 @@ class SimulatorApiServer:
 
     def __init__(self, vehicle: SimulatedVehicle, *, port: int = api.DEFAULT_PORT,
                  host: str = "127.0.0.1", step_timeout_s: float | None = None,
-                 free_run: bool = True, speed: float = 1.0, time_origin_us: int = 0,
-                 record: bool = False, status: TextIO | None = None) -> None:
+                 free_run: bool = True, speed: float | None = 1.0, time_origin_us: int = 0,
+                 status: TextIO | None = None) -> None:
         if step_timeout_s is not None and not (math.isfinite(step_timeout_s) and step_timeout_s > 0):
             raise ValueError(f"step timeout must be a positive number of seconds or None, got {step_timeout_s!r}")
-        if not (math.isfinite(speed) and speed > 0.0):
-            raise ValueError(f"speed must be > 0, got {speed!r}")
+        if speed is not None and not (math.isfinite(speed) and speed > 0.0):
+            raise ValueError(f"speed must be > 0 or None (lockstep as fast as possible), got {speed!r}")
         self.vehicle = vehicle
         self.listener = api.SimulatorListener(port, host)
         self.step_timeout_s = step_timeout_s
@@ -160,11 +182,11 @@ class SimulatorApiServer:
         self._next_heartbeat_us = 0
         self._conn: api.SimulatorConnection | None = None
         self._lockstep = False
+        self._pace_origin: tuple[float, int] | None = None
         self._pending: list = []  # messages received after the last step's actuator message
         self._stop = threading.Event()
-        self.log = _TruthLog() if record else None
+        self.stop_on_disconnect = False
         self.on_step: Callable[["SimulatorApiServer"], None] | None = None
-        self.drop_client_at_step: int | None = None  # tests: cut the link at this step
 
     @property
     def address(self) -> tuple[str, int]:
@@ -172,7 +194,7 @@ class SimulatorApiServer:
 
     @property
     def time_us(self) -> int:
-        return self.time_origin_us + self.vehicle.steps * self.vehicle.step_us
+        return self.time_origin_us + self.vehicle.time_us
 
     def stop(self) -> None:
         self._stop.set()
@@ -205,7 +227,13 @@ class SimulatorApiServer:
         if self._conn is not None:
             self.counters.bad_frames += self._conn.bad_frames
 
+    def disconnect(self) -> None:
+        """Drop the autopilot's connection (tests: a link that dies)."""
+        if self._conn is not None:
+            self._conn.close()
+
     def _lost(self) -> None:
+        self._pace_origin = None
         self.counters.disconnects += 1
         self.counters.bad_frames += self._conn.bad_frames
         self._conn = None
@@ -213,6 +241,8 @@ class SimulatorApiServer:
         # autopilot's first reply
         self.vehicle.command((0.0, 0.0, 0.0, 0.0), armed=False)
         self._say(f"autopilot disconnected at t={self.time_us * 1e-6:.3f} s: motors stopped")
+        if self.stop_on_disconnect:
+            self._stop.set()
 
     def _await_heartbeat(self) -> bool:
         while not self._stop.is_set():
@@ -241,23 +271,34 @@ class SimulatorApiServer:
                     self.counters.timeout_steps += 1
                     break
         else:  # free-run, paced by the wall clock (times speed)
-            period = self.vehicle.dt_s / self.speed
+            period = self.vehicle.dt_s / (self.speed or 1.0)
             if self._receive_until_actuator(period):
                 self._lockstep = True
             else:
                 if conn.closed:
                     return
                 self.counters.free_run_steps += 1
+        if self._lockstep and self.speed is not None:  # lockstep no faster than speed x real time
+            self._pace()
         self.vehicle.step()
         if self._lockstep:
             self.counters.lockstep_steps += 1
-        self._record()
         if self.on_step is not None:
             self.on_step(self)
-        if self.drop_client_at_step is not None and self.vehicle.steps == self.drop_client_at_step:
-            conn.close()
+        if conn.closed:
             return
         self._send_sample()
+
+    def _pace(self) -> None:
+        now = time.monotonic()
+        if self._pace_origin is None:
+            self._pace_origin = (now, self.vehicle.steps)
+        wall0, steps0 = self._pace_origin
+        due = wall0 + (self.vehicle.steps - steps0) * self.vehicle.dt_s / self.speed
+        if due > now:
+            time.sleep(due - now)
+        elif now - due > 0.5:  # far behind (a stall): do not race to catch up
+            self._pace_origin = (now, self.vehicle.steps)
 
     def _receive_until_actuator(self, timeout_s: float) -> bool:
         """Handle what arrives within timeout_s; True at the first HIL_ACTUATOR_CONTROLS (any
@@ -325,18 +366,6 @@ class SimulatorApiServer:
         self._send(api.hil_sensor(conn.mav, t_us, accel, gyro, mag, p_pa, alt_m, temp_c, fields))
         self.counters.sensor_messages += 1
 
-    def _record(self) -> None:
-        if self.log is None:
-            return
-        s = self.vehicle.state
-        lg = self.log
-        lg.t_us.append(self.time_us)
-        lg.pos.append(s.position_m)
-        lg.vel.append(s.velocity_m_s)
-        lg.eul.append(s.euler_rad)
-        lg.rotor.append(s.rotor_speed_rad_s)
-        lg.controls.append(self.vehicle.controls)
-
     def _say(self, text: str) -> None:
         if self.status is not None:
             try:
@@ -345,23 +374,23 @@ class SimulatorApiServer:
                 pass
 
 
-def write_truth_log(server: SimulatorApiServer, path: str) -> None:
-    if server.log is None:
-        raise ValueError("the server kept no log (record=True)")
-    np.savez_compressed(path, **server.log.arrays(), airframe=server.vehicle.airframe.name)
+def write_truth_log(vehicle: SimulatedVehicle, path: str) -> None:
+    if vehicle.log is None:
+        raise ValueError("the vehicle kept no log (record=True)")
+    np.savez_compressed(path, **vehicle.log.arrays(), airframe=vehicle.airframe.name)
 
 
 
-def start_state(airframe: Airframe, trajectory: str | None) -> VehicleState:
+def start_state(airframe: Airframe, trajectory: str | None, hover_rotors: bool = True) -> VehicleState:
     """Where the vehicle starts: home facing north with the rotors stopped, or at rest on a
-    trajectory's first point and heading with the rotors at hover speed (flightcore.loop's
-    lockstep start, `initial_state_for`)."""
+    trajectory's first point and heading, the rotors at hover speed (flightcore.loop's lockstep
+    start, `initial_state_for`) or stopped (a start that waits on the ground first)."""
     if trajectory is None:
         return VehicleState.at_rest((0.0, 0.0, 0.0), math.pi / 2.0)
     from flightcore.scenarios import make_trajectory
     ref = make_trajectory(trajectory).sample(0.0)
     p = airframe.vehicle_params()
-    w = min(max(p.hover_omega_rad_s, p.omega_min_rad_s), p.omega_max_rad_s)
+    w = min(max(p.hover_omega_rad_s, p.omega_min_rad_s), p.omega_max_rad_s) if hover_rotors else 0.0
     return VehicleState.at_rest(ref.position_m, ref.yaw_rad, 0.0, (w, w, w, w))
 
 
