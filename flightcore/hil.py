@@ -165,6 +165,7 @@ class HilCounters:
     rejected: dict = field(default_factory=dict)  # reason -> count
     resets: int = 0
     clock_restarts: int = 0
+    duplicates: int = 0
     stall_resends: int = 0
     connections: int = 0
     link_losses: int = 0
@@ -244,6 +245,11 @@ class HilAutopilot:
             return None
         self.counters.sensors += 1
         t_us = int(s.time_us)
+        if t_us == self._last_us:
+            # the same sample again (a simulator re-sends its current one to a reconnected
+            # autopilot): no time passed, so the stack does not step; the answer is its output
+            self.counters.duplicates += 1
+            return self._reply(t_us, self.stack.rotor_cmd_rad_s)
         if self._origin_us is None:
             self._origin_us, self._base_s = t_us, 0.0
         elif self._last_us is not None and not (0 < t_us - self._last_us <= MAX_TIME_STEP_S * 1e6):
@@ -299,6 +305,9 @@ class HilAutopilot:
             rotor_cmd = (0.0, 0.0, 0.0, 0.0)
         self._rotor_model.command(rotor_cmd)
         self._watch_imu(t_s)
+        return self._reply(t_us, rotor_cmd)
+
+    def _reply(self, t_us: int, rotor_cmd: Vec4) -> ActuatorCommand:
         armed = bool(self.stack.armed)
         cmd = ActuatorCommand(t_us, self.airframe.commands_from_rotor_speeds(rotor_cmd, armed),
                               armed, True)
