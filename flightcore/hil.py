@@ -100,11 +100,16 @@ class SimulatorPort(Protocol):
     def close(self) -> None: ...
 
 
-# What the simulated IMU/baro/mag can physically report (PX4's simulated FIFO ranges: 16 g,
-# 2000 deg/s; the Earth's field is below 0.7 gauss; 10-1200 hPa is a MS5611's range). Beyond
-# them a sample is corrupt, not a measurement.
-MAX_ACCEL_M_S2 = 16.0 * 9.80665
-MAX_GYRO_RAD_S = math.radians(2000.0)
+# PX4's simulated IMU FIFO (SimulatorMavlink.cpp) stores accel 0 in int16 of g/2048 (+-16 g) and
+# gyro 0 of 2000/32768 deg/s (+-2000 deg/s): beyond that range a real sensor saturates, so the
+# sample is clipped there (a touchdown on the simulator's rigid ground reads ~20 g for one sample)
+# and counted. Far beyond any airframe's physics (the EKF's own plausibility bounds, 100 g and
+# 100 rad/s) it is corrupt and rejected. The Earth's field is below 0.7 gauss; 10-1200 hPa is a
+# MS5611's range.
+FIFO_ACCEL_RANGE_M_S2 = 16.0 * 9.80665
+FIFO_GYRO_RANGE_RAD_S = math.radians(2000.0)
+MAX_ACCEL_M_S2 = 100.0 * 9.80665
+MAX_GYRO_RAD_S = 100.0
 MAX_MAG_GAUSS = 4.0
 PRESSURE_RANGE_HPA = (10.0, 1200.0)
 MAX_PRESSURE_STEP_HPA = 10.0  # ~100 m in one sample
@@ -166,6 +171,7 @@ class HilCounters:
     resets: int = 0
     clock_restarts: int = 0
     duplicates: int = 0
+    clipped: int = 0  # IMU samples beyond PX4's simulated FIFO range, saturated there
     stall_resends: int = 0
     connections: int = 0
     link_losses: int = 0
@@ -267,6 +273,7 @@ class HilAutopilot:
         else:
             why = self._reject_reason(s)
             if why is None:
+                s = self._clip_to_fifo_range(s)
                 # the IMU sample covers the time since the previous one (not since the previous
                 # message: a simulator may send baro- or mag-only messages in between)
                 imu_dt = t_s - self._last_imu_t_s if self._last_imu_t_s is not None else 0.0
@@ -330,6 +337,15 @@ class HilAutopilot:
         self._last_imu_t_s = None
         self.say(SEV_WARNING, f"{why}: estimator restarted")
 
+    def _clip_to_fifo_range(self, s: SimulatorSensors) -> SimulatorSensors:
+        a, g = s.accel_frd_m_s2, s.gyro_frd_rad_s
+        ra, rg = FIFO_ACCEL_RANGE_M_S2, FIFO_GYRO_RANGE_RAD_S
+        if max(abs(x) for x in a) <= ra and max(abs(x) for x in g) <= rg:
+            return s
+        self.counters.clipped += 1
+        return replace(s, accel_frd_m_s2=tuple(min(max(x, -ra), ra) for x in a),
+                       gyro_frd_rad_s=tuple(min(max(x, -rg), rg) for x in g))
+
     def _reject_reason(self, s: SimulatorSensors) -> str | None:
         f = s.fields_updated
         groups = []
@@ -343,7 +359,7 @@ class HilAutopilot:
             if not all(math.isfinite(x) for x in v):
                 return f"non-finite {name}"
             if max(abs(x) for x in v) > limit:
-                return f"{name} beyond sensor range"
+                return f"impossible {name}"
         if f & HIL_BARO == HIL_BARO:
             p = s.abs_pressure_hpa
             if not (math.isfinite(p) and math.isfinite(s.pressure_alt_m)

@@ -42,6 +42,8 @@ def add_parser(sub) -> None:
     p.add_argument("--instance", type=int, default=0, help="GCS/API ports +N, system id N+1")
     p.add_argument("--gcs-port", type=int, default=14550)
     p.add_argument("--api-port", type=int, default=None, help="[14540 + instance]")
+    p.add_argument("--gcs-bind-port", type=int, default=None, help="[18570 + instance; 0 = any]")
+    p.add_argument("--api-bind-port", type=int, default=None, help="[14580 + instance; 0 = any]")
     p.add_argument("--connect-timeout", type=float, default=30.0, metavar="S",
                    help="retry connecting (and reconnecting) for S seconds")
     p.add_argument("--stall", type=float, default=0.5, metavar="S",
@@ -96,15 +98,20 @@ def run(args: argparse.Namespace) -> int:
         raise HilError(str(exc)) from None
     server = None
     if vehicle.commander is not None:
-        api_port = args.api_port if args.api_port is not None else 14540 + args.instance
+        api_base = (args.api_port - args.instance) if args.api_port is not None else 14540
         server = load_link("vehicle-server")(vehicle.commander, instance=args.instance,
-                                             gcs_port=args.gcs_port, api_port=api_port, tlog=args.tlog)
+                                             gcs_port=args.gcs_port, api_port=api_base,
+                                             gcs_bind_port=args.gcs_bind_port,
+                                             api_bind_port=args.api_bind_port, tlog=args.tlog)
         try:
             server.open()
         except OSError as exc:
             raise HilError(f"{exc} (is `sitl run` or PX4 SITL already serving these ports? "
                            "try --instance N)", exit_code=1) from None
         server_box.append(server)
+        (gh, gp), (ah, ap) = server.link("gcs").local_address, server.link("api").local_address
+        print(f"flightcore hil: ready sysid={args.instance + 1} gcs={gh}:{gp}->127.0.0.1:{args.gcs_port} "
+              f"api={ah}:{ap}->127.0.0.1:{api_base + args.instance}", file=sys.stderr, flush=True)
     stop = threading.Event()
     for sig in (signal.SIGINT, signal.SIGTERM):
         signal.signal(sig, lambda *_: stop.set())

@@ -3,6 +3,8 @@ never imports mavlink_bridge (which imports flightcore's types): the simulator-A
 GCS/API vehicle server with PX4 SITL's port layout, as `sitl run` serves it."""
 from __future__ import annotations
 
+from dataclasses import replace
+
 from mavlink_bridge.connection import px4_sitl_links
 from mavlink_bridge.server import VehicleServer
 from mavlink_bridge.simulator_api import SimulatorClient
@@ -14,7 +16,14 @@ def simulator_client(url: str, frame, ground_truth: bool = True) -> SimulatorCli
 
 
 def vehicle_server(commander, *, instance: int = 0, gcs_port: int = 14550, api_port: int = 14540,
+                   gcs_bind_port: int | None = None, api_bind_port: int | None = None,
                    tlog=None) -> VehicleServer:
-    """The GCS (14550) and API (14540 + N) links of `sitl run`, serving `commander`."""
-    return VehicleServer(commander, px4_sitl_links(instance, gcs_port=gcs_port, api_port=api_port),
-                         tlog=tlog, system_id=instance + 1)
+    """The GCS and API links of `sitl run` for instance N, serving `commander`: they bind
+    18570 + N / 14580 + N (or the given ports; 0 = any free one) and push to gcs_port and
+    api_port + N (QGroundControl and MAVSDK listen there)."""
+    gcs, api = px4_sitl_links(instance, gcs_port=gcs_port, api_port=api_port)
+    if gcs_bind_port is not None:
+        gcs = replace(gcs, bind_port=gcs_bind_port)
+    if api_bind_port is not None:
+        api = replace(api, bind_port=api_bind_port)
+    return VehicleServer(commander, [gcs, api], tlog=tlog, system_id=instance + 1)

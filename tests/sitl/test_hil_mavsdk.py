@@ -1,0 +1,100 @@
+"""MAVSDK flies a mission on `flightcore hil` through its API link while the physics lives in
+`sitl serve --simulator-api` (two processes, TCP lockstep between them): arm, take off, four
+waypoints, Return, land, disarm, exactly as on `sitl run` (test_mavsdk.py)."""
+from __future__ import annotations
+
+import math
+import os
+import re
+import socket
+import subprocess
+import sys
+
+import pytest
+
+from sitl_harness import REPO, TEST_CONTROLLER, SitlProcess, mavsdk_system, square_latlon, wait_for
+
+mavsdk = pytest.importorskip("mavsdk")
+from mavsdk.plugins.action import Action  # noqa: E402
+from mavsdk.plugins.mission import Mission, MissionItem, MissionPlan  # noqa: E402
+from mavsdk.plugins.telemetry import FlightMode as MavsdkMode  # noqa: E402
+from mavsdk.plugins.telemetry import Telemetry  # noqa: E402
+
+SPEED = 3.0
+ALT_M = 5.0
+
+
+def _free_tcp_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+HIL_READY_RE = re.compile(r"flightcore hil: ready sysid=(\d+) gcs=([\d.]+):(\d+)->([\d.]+):(\d+) "
+                          r"api=([\d.]+):(\d+)->([\d.]+):(\d+)")
+
+
+class HilProcess(SitlProcess):
+    """`python -m flightcore.cli hil ...` (its ready line has sitl run's shape)."""
+
+    def _reader(self) -> None:
+        for line in self.proc.stdout:
+            with self._lock:
+                self.lines.append(line.rstrip("\n"))
+            if self.ready is None:
+                self.ready = HIL_READY_RE.search(line)
+
+    def __init__(self, sim_port: int, *extra: str) -> None:
+        super().__init__()
+        self.args = [sys.executable, "-m", "flightcore.cli", "hil", "--connect",
+                     f"tcp:127.0.0.1:{sim_port}", "--gcs-port", str(self.gcs_port), "--api-port",
+                     str(self.api_port), "--gcs-bind-port", "0", "--api-bind-port", "0", *extra]
+        self._env["PYTHONPATH"] = os.pathsep.join(filter(None, [str(REPO), os.environ.get("PYTHONPATH")]))
+
+
+def _wait(pred, timeout_s, what):
+    return wait_for(pred, timeout_s / SPEED + 10.0, 0.05, what)
+
+
+@pytest.mark.slow
+def test_mavsdk_mission_on_flightcore_hil():
+    sim_port = _free_tcp_port()
+    sim = subprocess.Popen([sys.executable, "-m", "sitl.cli", "serve", "--simulator-api", "--port",
+                            str(sim_port), "--speed", str(SPEED), "--seed", "3", "--quiet"],
+                           cwd=REPO, stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL,
+                           stderr=subprocess.PIPE, text=True)
+    try:
+        with HilProcess(sim_port, "--controller", TEST_CONTROLLER) as hil:
+            assert hil.ready.group(1) == "1"
+            with mavsdk_system(hil.api_port, timeout_s=20.0) as (_, system):
+                tel, action, mission = Telemetry(system), Action(system), Mission(system)
+                _wait(tel.health_all_ok, 30.0, "telemetry.health_all_ok")
+                action.set_takeoff_altitude(ALT_M)
+                action.set_return_to_launch_altitude(ALT_M)
+                action.arm()
+                _wait(tel.armed, 5.0, "armed")
+                action.takeoff()
+                _wait(lambda: tel.position().relative_altitude_m > ALT_M - 0.3, 30.0, "take-off to 5 m")
+                _wait(lambda: tel.flight_mode() == MavsdkMode.HOLD, 10.0, "Hold after take-off")
+                items = [MissionItem(latitude_deg=lat, longitude_deg=lon, relative_altitude_m=ALT_M,
+                                     speed_m_s=2.0, is_fly_through=False, acceptance_radius_m=1.0)
+                         for lat, lon in square_latlon(8.0)]
+                mission.set_return_to_launch_after_mission(False)
+                mission.upload_mission(MissionPlan(items))
+                assert len(mission.download_mission().mission_items) == 4
+                mission.start_mission()
+                _wait(lambda: tel.flight_mode() == MavsdkMode.MISSION, 5.0, "Mission mode")
+                _wait(mission.is_mission_finished, 90.0, "is_mission_finished")
+                action.return_to_launch()
+                _wait(lambda: tel.flight_mode() == MavsdkMode.RETURN_TO_LAUNCH, 5.0, "RTL mode")
+                _wait(lambda: not tel.in_air(), 60.0, "landed after RTL")
+                _wait(lambda: not tel.armed(), 20.0, "auto-disarm after landing")
+                home, pos = tel.home(), tel.position()
+                assert math.hypot((pos.latitude_deg - home.latitude_deg) * 111_000,
+                                  (pos.longitude_deg - home.longitude_deg) * 111_000
+                                  * math.cos(math.radians(10.4))) < 1.0
+            assert hil.stop() == 0
+            assert hil.grep(r"rejected 0 ")  # no sample was refused on the way
+    finally:
+        sim.terminate()
+        sim.wait(10)
