@@ -7,6 +7,13 @@ streams costs time). `realtime_factor` = simulated s / wall s (median of `repeat
 `realtime_factor_cpu` divides by this process's CPU time instead (what an idle core gives).
 `max_speed_ok` says whether `--speed 10` can be held (factor >= 10).
 
+The HIL rows fly the same mission with the physics behind the PX4 simulator API: `flightcore hil`
+(here, in this process: commander, EKF, controller at 250 Hz, GCS/API links) against
+`sitl serve --simulator-api --speed max` in its own process, lockstep over TCP on 127.0.0.1;
+and the same pair in one process through `LoopbackPort` (no sockets, no MAVLink), which
+separates the wire's cost from the 250 Hz stack's. Their realtime_factor_cpu counts only the
+autopilot's process.
+
     python -m sitl.bench            # table
     python -m sitl.bench --json     # for machines; flightcore.bench prints these rows too
 """
@@ -56,8 +63,83 @@ def fly_survey(controller: str, estimator: str, limit_s: float = MISSION_LIMIT_S
     return {"sim_s": sim, "wall_s": wall, "cpu_s": cpu, "finished": not app.commander.armed}
 
 
-def sitl_benchmark(quick: bool = False, repeats: int = 3) -> list[dict[str, Any]]:
-    """Rows for `make bench`: one per (controller, estimator)."""
+def fly_survey_hil(controller: str, estimator: str, limit_s: float = MISSION_LIMIT_S,
+                   transport: str = "tcp", seed: int = 0) -> dict[str, Any]:
+    """The survey mission flown by `flightcore hil` on `sitl serve --simulator-api`."""
+    import socket
+    import subprocess
+    import threading
+
+    from flightcore.airframe import load_airframe
+    from flightcore.commander.geo import LocalFrame
+    from flightcore.hil import build_hil_vehicle, run_hil
+    from sitl.config import Home
+    from sitl.missions import thesis_survey_mission
+    from sitl.simulator_server import LoopbackPort, SimulatedVehicle
+
+    home = Home()
+    home_t = (home.lat_deg, home.lon_deg, home.alt_amsl_m)
+    af = load_airframe("thesis")
+    hv = build_hil_vehicle(af, controller=controller, estimator=estimator, home=home_t)
+    cmd = hv.commander
+    proc = None
+    if transport == "tcp":
+        from mavlink_bridge.edges import simulator_client
+        with socket.socket() as sk:
+            sk.bind(("127.0.0.1", 0))
+            port_no = sk.getsockname()[1]
+        proc = subprocess.Popen([sys.executable, "-m", "sitl.cli", "serve", "--simulator-api",
+                                 "--port", str(port_no), "--speed", "max", "--no-free-run",
+                                 "--seed", str(seed), "--quiet", "--once"],
+                                stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL,
+                                stderr=subprocess.DEVNULL)
+        port = simulator_client(f"tcp:127.0.0.1:{port_no}", LocalFrame(*home_t))
+    else:
+        port = LoopbackPort(SimulatedVehicle(af, frame=LocalFrame(*home_t), seed=seed))
+    state = {"t0": None}
+
+    def on_step(ap) -> None:
+        if state["t0"] is None and ap.t_s >= 2.0:  # EKF alignment before the mission starts
+            cmd.set_mission(thesis_survey_mission(cmd.frame))
+            start = cmd.start_mission()
+            if start.result != 0:
+                raise RuntimeError(f"mission refused: {start.reason}")
+            state.update(t0=ap.t_s, wall0=time.perf_counter(), cpu0=time.process_time())
+
+    def done() -> bool:
+        return state["t0"] is not None and not cmd.armed
+    try:
+        run_hil(port, hv.autopilot, duration_s=limit_s, on_step=on_step, stop=done)
+        wall, cpu = time.perf_counter() - state["wall0"], time.process_time() - state["cpu0"]
+    finally:
+        port.close()
+        if proc is not None:
+            proc.wait(10)
+    return {"sim_s": hv.autopilot.t_s - state["t0"], "wall_s": wall, "cpu_s": cpu,
+            "finished": not cmd.armed}
+
+
+def hil_benchmark(quick: bool = False, repeats: int = 3) -> list[dict[str, Any]]:
+    """Rows for the HIL pair beside `sitl run`'s (same controller, estimator and mission)."""
+    rows = []
+    for transport, label in (("tcp", "flightcore hil <-TCP-> sitl serve --simulator-api"),
+                             ("loopback", "flightcore hil + simulator in one process (no wire)")):
+        runs = [fly_survey_hil(DEFAULT_CONTROLLER, "ekf", QUICK_S if quick else MISSION_LIMIT_S,
+                               transport) for _ in range(1 if quick else repeats)]
+        wall = statistics.median(r["wall_s"] for r in runs)
+        cpu = statistics.median(r["cpu_s"] for r in runs)
+        sim = statistics.median(r["sim_s"] for r in runs)
+        rows.append({"vehicle": f"{label}, --controller {DEFAULT_CONTROLLER} --estimator ekf",
+                     "mission": "Table 6.1 survey" + (" (first 20 s)" if quick else ""),
+                     "sim_s": round(sim, 1), "wall_s_median": round(wall, 2),
+                     "realtime_factor": round(sim / wall, 2), "realtime_factor_cpu": round(sim / cpu, 2),
+                     "max_speed_ok": sim / wall >= 10.0,
+                     "finished": all(r["finished"] for r in runs) if not quick else None})
+    return rows
+
+
+def sitl_benchmark(quick: bool = False, repeats: int = 3, hil: bool = True) -> list[dict[str, Any]]:
+    """Rows for `make bench`: one per (controller, estimator), then the HIL pair's."""
     rows = []
     for controller, estimator in _configs(quick):
         runs = [fly_survey(controller, estimator, QUICK_S if quick else MISSION_LIMIT_S)
@@ -71,7 +153,7 @@ def sitl_benchmark(quick: bool = False, repeats: int = 3) -> list[dict[str, Any]
                      "realtime_factor": round(sim / wall, 2), "realtime_factor_cpu": round(sim / cpu, 2),
                      "max_speed_ok": sim / wall >= 10.0,
                      "finished": all(r["finished"] for r in runs) if not quick else None})
-    return rows
+    return rows + (hil_benchmark(quick, repeats) if hil else [])
 
 
 def main(argv: list[str] | None = None) -> int:
