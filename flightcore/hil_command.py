@@ -16,8 +16,6 @@ import signal
 import sys
 import threading
 
-from flightcore.hil import (GCS_POLL_S, HilError, build_hil_vehicle, load_link, run_hil)
-
 
 def add_parser(sub) -> None:
     p = sub.add_parser("hil", help="fly a simulator over the PX4 simulator API (TCP 4560)",
@@ -54,6 +52,8 @@ def add_parser(sub) -> None:
 
 
 def _home(text: str | None) -> tuple[float, float, float]:
+    from flightcore.hil import HilError
+
     if text is None:
         # the thesis field, as `sitl run` / `sitl serve` default to (sitl.config.Home)
         return (10.0 + 25.0 / 60.0 + 23.7084 / 3600.0, 37.0 + 53.0 / 60.0 + 17.4702 / 3600.0, 2450.0)
@@ -65,7 +65,9 @@ def _home(text: str | None) -> tuple[float, float, float]:
 
 
 def run(args: argparse.Namespace) -> int:
+    """`flightcore hil` (late imports: `flightcore --help` must not load the flight stack)."""
     from flightcore.airframe import AirframeError, load_airframe
+    from flightcore.hil import GCS_POLL_S, HilError, build_hil_vehicle, load_link, run_hil
     from flightcore.scenarios import ScenarioError, make_trajectory
 
     quiet = args.quiet
@@ -93,7 +95,8 @@ def run(args: argparse.Namespace) -> int:
     from flightcore.commander.geo import LocalFrame
     frame = LocalFrame(*_home(args.home))
     try:
-        port = load_link("simulator-client")(args.connect, frame)
+        port = load_link("simulator-client")(args.connect, frame,
+                                             connect_timeout_s=args.connect_timeout)
     except ValueError as exc:
         raise HilError(str(exc)) from None
     server = None

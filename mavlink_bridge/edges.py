@@ -10,9 +10,10 @@ from mavlink_bridge.server import VehicleServer
 from mavlink_bridge.simulator_api import SimulatorClient
 
 
-def simulator_client(url: str, frame, ground_truth: bool = True) -> SimulatorClient:
+def simulator_client(url: str, frame, ground_truth: bool = True,
+                     connect_timeout_s: float = 30.0) -> SimulatorClient:
     """`--connect tcp:HOST:PORT`: the autopilot's side of the PX4 simulator API."""
-    return SimulatorClient(url, frame, ground_truth=ground_truth)
+    return SimulatorClient(url, frame, ground_truth=ground_truth, connect_timeout_s=connect_timeout_s)
 
 
 def vehicle_server(commander, *, instance: int = 0, gcs_port: int = 14550, api_port: int = 14540,

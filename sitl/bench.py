@@ -24,7 +24,7 @@ import json
 import statistics
 import sys
 import time
-from typing import Any
+from typing import Any, Callable
 
 from sitl.config import DEFAULT_CONTROLLER, AppConfig
 
@@ -119,40 +119,34 @@ def fly_survey_hil(controller: str, estimator: str, limit_s: float = MISSION_LIM
             "finished": not cmd.armed}
 
 
+def _row(vehicle: str, fly: Callable[[float], dict[str, Any]], quick: bool,
+         repeats: int) -> dict[str, Any]:
+    """One table row: the medians of `repeats` flights (one when quick)."""
+    runs = [fly(QUICK_S if quick else MISSION_LIMIT_S) for _ in range(1 if quick else repeats)]
+    wall = statistics.median(r["wall_s"] for r in runs)
+    cpu = statistics.median(r["cpu_s"] for r in runs)
+    sim = statistics.median(r["sim_s"] for r in runs)
+    return {"vehicle": vehicle, "mission": "Table 6.1 survey" + (" (first 20 s)" if quick else ""),
+            "sim_s": round(sim, 1), "wall_s_median": round(wall, 2),
+            "realtime_factor": round(sim / wall, 2), "realtime_factor_cpu": round(sim / cpu, 2),
+            "max_speed_ok": sim / wall >= 10.0,
+            "finished": all(r["finished"] for r in runs) if not quick else None}
+
+
 def hil_benchmark(quick: bool = False, repeats: int = 3) -> list[dict[str, Any]]:
     """Rows for the HIL pair beside `sitl run`'s (same controller, estimator and mission)."""
-    rows = []
-    for transport, label in (("tcp", "flightcore hil <-TCP-> sitl serve --simulator-api"),
-                             ("loopback", "flightcore hil + simulator in one process (no wire)")):
-        runs = [fly_survey_hil(DEFAULT_CONTROLLER, "ekf", QUICK_S if quick else MISSION_LIMIT_S,
-                               transport) for _ in range(1 if quick else repeats)]
-        wall = statistics.median(r["wall_s"] for r in runs)
-        cpu = statistics.median(r["cpu_s"] for r in runs)
-        sim = statistics.median(r["sim_s"] for r in runs)
-        rows.append({"vehicle": f"{label}, --controller {DEFAULT_CONTROLLER} --estimator ekf",
-                     "mission": "Table 6.1 survey" + (" (first 20 s)" if quick else ""),
-                     "sim_s": round(sim, 1), "wall_s_median": round(wall, 2),
-                     "realtime_factor": round(sim / wall, 2), "realtime_factor_cpu": round(sim / cpu, 2),
-                     "max_speed_ok": sim / wall >= 10.0,
-                     "finished": all(r["finished"] for r in runs) if not quick else None})
-    return rows
+    c = DEFAULT_CONTROLLER
+    return [_row(f"{label}, --controller {c} --estimator ekf",
+                 lambda limit, t=transport: fly_survey_hil(c, "ekf", limit, t), quick, repeats)
+            for transport, label in (("tcp", "flightcore hil <-TCP-> sitl serve --simulator-api"),
+                                     ("loopback", "flightcore hil + simulator in one process (no wire)"))]
 
 
 def sitl_benchmark(quick: bool = False, repeats: int = 3, hil: bool = True) -> list[dict[str, Any]]:
     """Rows for `make bench`: one per (controller, estimator), then the HIL pair's."""
-    rows = []
-    for controller, estimator in _configs(quick):
-        runs = [fly_survey(controller, estimator, QUICK_S if quick else MISSION_LIMIT_S)
-                for _ in range(1 if quick else repeats)]
-        wall = statistics.median(r["wall_s"] for r in runs)
-        cpu = statistics.median(r["cpu_s"] for r in runs)
-        sim = statistics.median(r["sim_s"] for r in runs)
-        rows.append({"vehicle": f"sitl run --controller {controller} --estimator {estimator}",
-                     "mission": "Table 6.1 survey" + (" (first 20 s)" if quick else ""),
-                     "sim_s": round(sim, 1), "wall_s_median": round(wall, 2),
-                     "realtime_factor": round(sim / wall, 2), "realtime_factor_cpu": round(sim / cpu, 2),
-                     "max_speed_ok": sim / wall >= 10.0,
-                     "finished": all(r["finished"] for r in runs) if not quick else None})
+    rows = [_row(f"sitl run --controller {c} --estimator {e}",
+                 lambda limit, c=c, e=e: fly_survey(c, e, limit), quick, repeats)
+            for c, e in _configs(quick)]
     return rows + (hil_benchmark(quick, repeats) if hil else [])
 
 

@@ -139,7 +139,8 @@ def test_disconnect_stops_the_motors_and_reconnect_resumes():
     c = f.ap.counters
     assert c.link_losses == 1 and c.connections == 2 and c.duplicates == 1
     assert c.clock_restarts == 0
-    assert f.server.counters.connections == 2 and f.server.counters.disconnects == 1
+    assert f.server.counters.connections == 2
+    assert f.server.counters.disconnects >= 1  # (+1 when the test closes the link at the end)
     assert any("link lost" in s for s in f.said) and any("link back" in s for s in f.said)
     # lockstep waiting forever: no simulated time passed without an autopilot, and the flight
     # resumed on the fresh link

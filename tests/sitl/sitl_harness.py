@@ -20,7 +20,8 @@ from typing import Callable, Iterator, Sequence
 
 from sitl.missions import mission_items
 
-__all__ = ["REPO", "RawGcs", "SitlProcess", "TEST_CONTROLLER", "free_udp_port", "home_frame", "mavsdk_system",
+__all__ = ["REPO", "RawGcs", "SitlProcess", "TEST_CONTROLLER", "fly_square_mission", "free_udp_port",
+           "home_frame", "mavsdk_system",
            "mission_items", "pymavlink_connection", "square_latlon", "wait_for"]
 
 REPO = Path(__file__).resolve().parents[2]
@@ -396,3 +397,41 @@ class RawGcs:
                 if left <= 0:
                     raise TimeoutError(f"none of {mtypes} within {timeout_s} s")
                 self._cond.wait(left)
+
+
+def fly_square_mission(tel, action, mission, wait: Callable, alt_m: float = 5.0,
+                       side_m: float = 8.0) -> None:
+    """With MAVSDK 4's Telemetry/Action/Mission: arm, take off to alt_m, fly a 4-waypoint square
+    (uploaded, downloaded and compared), Return, land, disarm, and end within 1 m of home.
+    wait(predicate, simulated_timeout_s, what) scales timeouts for the vehicle's speed."""
+    import pytest
+    from mavsdk.plugins.mission import MissionItem, MissionPlan
+    from mavsdk.plugins.telemetry import FlightMode as MavsdkMode
+
+    action.arm()
+    wait(tel.armed, 5.0, "armed")
+    action.takeoff()
+    wait(lambda: tel.position().relative_altitude_m > alt_m - 0.3, 30.0, f"take-off to {alt_m:g} m")
+    wait(lambda: tel.flight_mode() == MavsdkMode.HOLD, 10.0, "Hold after take-off")
+    items = [MissionItem(latitude_deg=lat, longitude_deg=lon, relative_altitude_m=alt_m, speed_m_s=2.0,
+                         is_fly_through=False, acceptance_radius_m=1.0)
+             for lat, lon in square_latlon(side_m)]
+    mission.set_return_to_launch_after_mission(False)
+    mission.upload_mission(MissionPlan(items))
+    downloaded = mission.download_mission()
+    assert len(downloaded.mission_items) == 4
+    for sent, got in zip(items, downloaded.mission_items):
+        assert got.latitude_deg == pytest.approx(sent.latitude_deg, abs=1e-7)
+        assert got.longitude_deg == pytest.approx(sent.longitude_deg, abs=1e-7)
+        assert got.relative_altitude_m == pytest.approx(alt_m)
+    mission.start_mission()
+    wait(lambda: tel.flight_mode() == MavsdkMode.MISSION, 5.0, "Mission mode")
+    wait(mission.is_mission_finished, 90.0, "is_mission_finished")
+    action.return_to_launch()
+    wait(lambda: tel.flight_mode() == MavsdkMode.RETURN_TO_LAUNCH, 5.0, "RTL mode")
+    wait(lambda: not tel.in_air(), 60.0, "landed after RTL")
+    wait(lambda: not tel.armed(), 20.0, "auto-disarm after landing")
+    home, pos = tel.home(), tel.position()
+    assert math.hypot((pos.latitude_deg - home.latitude_deg) * 111_000,
+                      (pos.longitude_deg - home.longitude_deg) * 111_000
+                      * math.cos(math.radians(home.latitude_deg))) < 1.0

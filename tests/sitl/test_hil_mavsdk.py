@@ -3,7 +3,6 @@
 waypoints, Return, land, disarm, exactly as on `sitl run` (test_mavsdk.py)."""
 from __future__ import annotations
 
-import math
 import os
 import re
 import socket
@@ -12,12 +11,11 @@ import sys
 
 import pytest
 
-from sitl_harness import REPO, TEST_CONTROLLER, SitlProcess, mavsdk_system, square_latlon, wait_for
+from sitl_harness import REPO, TEST_CONTROLLER, SitlProcess, fly_square_mission, mavsdk_system, wait_for
 
 mavsdk = pytest.importorskip("mavsdk")
 from mavsdk.plugins.action import Action  # noqa: E402
-from mavsdk.plugins.mission import Mission, MissionItem, MissionPlan  # noqa: E402
-from mavsdk.plugins.telemetry import FlightMode as MavsdkMode  # noqa: E402
+from mavsdk.plugins.mission import Mission  # noqa: E402
 from mavsdk.plugins.telemetry import Telemetry  # noqa: E402
 
 SPEED = 3.0
@@ -71,28 +69,7 @@ def test_mavsdk_mission_on_flightcore_hil():
                 _wait(tel.health_all_ok, 30.0, "telemetry.health_all_ok")
                 action.set_takeoff_altitude(ALT_M)
                 action.set_return_to_launch_altitude(ALT_M)
-                action.arm()
-                _wait(tel.armed, 5.0, "armed")
-                action.takeoff()
-                _wait(lambda: tel.position().relative_altitude_m > ALT_M - 0.3, 30.0, "take-off to 5 m")
-                _wait(lambda: tel.flight_mode() == MavsdkMode.HOLD, 10.0, "Hold after take-off")
-                items = [MissionItem(latitude_deg=lat, longitude_deg=lon, relative_altitude_m=ALT_M,
-                                     speed_m_s=2.0, is_fly_through=False, acceptance_radius_m=1.0)
-                         for lat, lon in square_latlon(8.0)]
-                mission.set_return_to_launch_after_mission(False)
-                mission.upload_mission(MissionPlan(items))
-                assert len(mission.download_mission().mission_items) == 4
-                mission.start_mission()
-                _wait(lambda: tel.flight_mode() == MavsdkMode.MISSION, 5.0, "Mission mode")
-                _wait(mission.is_mission_finished, 90.0, "is_mission_finished")
-                action.return_to_launch()
-                _wait(lambda: tel.flight_mode() == MavsdkMode.RETURN_TO_LAUNCH, 5.0, "RTL mode")
-                _wait(lambda: not tel.in_air(), 60.0, "landed after RTL")
-                _wait(lambda: not tel.armed(), 20.0, "auto-disarm after landing")
-                home, pos = tel.home(), tel.position()
-                assert math.hypot((pos.latitude_deg - home.latitude_deg) * 111_000,
-                                  (pos.longitude_deg - home.longitude_deg) * 111_000
-                                  * math.cos(math.radians(10.4))) < 1.0
+                fly_square_mission(tel, action, mission, _wait, ALT_M)
             assert hil.stop() == 0
             assert hil.grep(r"rejected 0 ")  # no sample was refused on the way
     finally:

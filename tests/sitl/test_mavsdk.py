@@ -14,11 +14,11 @@ import pytest
 
 from sitl.flight_log import load_flight_log, tracking_error
 from mavlink_bridge.vehicle_api import FlightMode
-from sitl_harness import TEST_CONTROLLER, SitlProcess, mavsdk_system, square_latlon, wait_for
+from sitl_harness import TEST_CONTROLLER, SitlProcess, fly_square_mission, mavsdk_system, wait_for
 
 mavsdk = pytest.importorskip("mavsdk")
 from mavsdk.plugins.action import Action  # noqa: E402
-from mavsdk.plugins.mission import Mission, MissionItem, MissionPlan  # noqa: E402
+from mavsdk.plugins.mission import Mission  # noqa: E402
 from mavsdk.plugins.offboard import Offboard, PositionNedYaw, VelocityNedYaw  # noqa: E402
 from mavsdk.plugins.telemetry import FlightMode as MavsdkMode  # noqa: E402
 from mavsdk.plugins.telemetry import Telemetry  # noqa: E402
@@ -46,35 +46,7 @@ def test_mavsdk_takeoff_mission_rtl_land(tmp_path):
             action.set_return_to_launch_altitude(ALT_M)
             assert action.get_return_to_launch_altitude() == pytest.approx(ALT_M)
 
-            action.arm()
-            _wait(tel.armed, 5.0, "armed")
-            action.takeoff()
-            _wait(lambda: tel.position().relative_altitude_m > ALT_M - 0.3, 30.0, "take-off to 5 m")
-            _wait(lambda: tel.flight_mode() == MavsdkMode.HOLD, 10.0, "Hold after take-off")
-
-            items = [MissionItem(latitude_deg=lat, longitude_deg=lon, relative_altitude_m=ALT_M, speed_m_s=2.0,
-                                 is_fly_through=False, acceptance_radius_m=1.0)
-                     for lat, lon in square_latlon(8.0)]
-            mission.set_return_to_launch_after_mission(False)
-            mission.upload_mission(MissionPlan(items))
-            downloaded = mission.download_mission()
-            assert len(downloaded.mission_items) == 4
-            for sent, got in zip(items, downloaded.mission_items):
-                assert got.latitude_deg == pytest.approx(sent.latitude_deg, abs=1e-7)
-                assert got.longitude_deg == pytest.approx(sent.longitude_deg, abs=1e-7)
-                assert got.relative_altitude_m == pytest.approx(ALT_M)
-            mission.start_mission()
-            _wait(lambda: tel.flight_mode() == MavsdkMode.MISSION, 5.0, "Mission mode")
-            _wait(mission.is_mission_finished, 90.0, "is_mission_finished")
-
-            action.return_to_launch()
-            _wait(lambda: tel.flight_mode() == MavsdkMode.RETURN_TO_LAUNCH, 5.0, "RTL mode")
-            _wait(lambda: not tel.in_air(), 60.0, "landed after RTL")
-            _wait(lambda: not tel.armed(), 20.0, "auto-disarm after landing")
-            home = tel.home()
-            pos = tel.position()
-            assert math.hypot((pos.latitude_deg - home.latitude_deg) * 111_000,
-                              (pos.longitude_deg - home.longitude_deg) * 111_000 * math.cos(math.radians(10.4))) < 1.0
+            fly_square_mission(tel, action, mission, _wait, ALT_M)
         assert vehicle.stop() == 0
     log = load_flight_log(log_path)
     err = tracking_error(log, FlightMode.AUTO_MISSION)
