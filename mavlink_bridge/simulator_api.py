@@ -418,9 +418,11 @@ class SimulatorClient:
         self.conn = connect_simulator(self.address.host, self.address.port,
                                       self.connect_timeout_s if timeout_s is None else timeout_s)
         self.connections += 1
-        self.conn.send(autopilot_heartbeat(self.conn.mav, armed))
+        # the interval request first: a simulator starts on the HEARTBEAT (TCP keeps the order),
+        # so the ground truth's schedule never depends on when the request happens to be read
         if self.ground_truth:
             self.conn.send(request_ground_truth(self.conn.mav))
+        self.conn.send(autopilot_heartbeat(self.conn.mav, armed))
 
     def receive(self, timeout_s: float) -> list:
         """SimulatorSensors / SimulatorGps / SimulatorTruth events, in arrival order."""

@@ -10,10 +10,11 @@ flight in-process, and the numbers docs/hil.md quotes.
   simulated vehicle, sample schedule, seed and autopilot logic, float64, no sockets). ITAE per
   axis from the simulator's true state at each sample time against the reference the autopilot
   flew at that sample (joined on time_usec).
-* iris hover: the Gazebo-classic iris airframe on both sides, 20 s hover at 5 m; the motor
-  command the controller settles at (median over 10-20 s, mean of the four rotors) against the
-  value the airframe's thrust curve implies for m g / 4 (Gazebo's formula, independently:
-  ((m g / 4 / 5.84e-6)^0.5 - 100) / 1000).
+* iris hover: the Gazebo-classic iris airframe on both sides, 20 s hover at 5 m; the collective
+  motor command the controller settles at (median over 10-20 s of the command whose thrust is
+  the four rotors' mean) against the value the thrust curve implies for m g / 4 (Gazebo's
+  formula, computed independently: ((m g / 4 / 5.84e-6)^0.5 - 100) / 1000), for several
+  controllers and estimators.
 * determinism: two TCP flights with one seed: the autopilot's log and the simulator's truth log
   compared array by array (bit-identical or not).
 """
@@ -141,21 +142,33 @@ def spiral_study(duration_s: float = 30.0, seed: int = 0) -> dict:
             "realtime_factor_tcp": tcp.realtime_factor}
 
 
-def iris_hover_study(duration_s: float = 20.0, seed: int = 0) -> dict:
+IRIS_CASES = (("fuzzy-stsmc", "truth"), ("pid", "ekf"), ("stsmc", "ekf"), ("fuzzy-stsmc", "ekf"))
+
+
+def iris_hover_study(duration_s: float = 20.0, seed: int = 0, cases=IRIS_CASES) -> dict:
+    """Hover at 5 m on the iris airframe over TCP (it starts there, rotors at hover speed): the
+    collective command the controller settles at, against the one the thrust curve implies."""
     af = load_airframe("gazebo-classic-iris")
-    f = fly(af, "hover", duration_s, transport="tcp", seed=seed)
-    t = f.client["t"]
-    window = (t >= duration_s / 2.0) & np.all(np.isfinite(f.client["controls"]), axis=1)
-    u = float(np.median(f.client["controls"][window].mean(axis=1)))
-    # Gazebo-classic's motor model, computed independently of flightcore.airframe
     m, g = af.mass_kg, af.gravity_m_s2
+    # Gazebo-classic's motor model, computed independently of flightcore.airframe
     implied = (math.sqrt(m * g / 4.0 / 5.84e-6) - 100.0) / 1000.0
-    err = tracking(f)["error"][:, :3]
-    tail = tracking(f)["t"] >= duration_s / 2.0
-    return {"airframe": af.name, "hover_command_median": u, "implied_by_curve": implied,
-            "airframe_hover_command": af.hover_command, "relative_error": u / implied - 1.0,
-            "within_2pct": abs(u / implied - 1.0) <= 0.02,
-            "position_rms_error_m": float(np.sqrt(np.mean(err[tail] ** 2))), "flight": f}
+    rows = []
+    for controller, estimator in cases:
+        f = fly(af, "hover", duration_s, transport="tcp", seed=seed, controller=controller,
+                estimator=estimator, settle_s=0.0)
+        t, u = f.client["t"], f.client["controls"]
+        w = (t >= duration_s / 2.0) & np.all(np.isfinite(u), axis=1)
+        thrust = np.vectorize(af.motor.thrust_n)(u[w]).mean(axis=1)
+        u_eq = float(np.median([af.motor.u_from_thrust(x) for x in thrust]))  # collective
+        tr = tracking(f)
+        tail = tr["t"] >= duration_s / 2.0
+        rows.append({"controller": controller, "estimator": estimator,
+                     "hover_u_collective": u_eq, "implied_by_curve": implied,
+                     "relative_error": u_eq / implied - 1.0,
+                     "within_2pct": abs(u_eq / implied - 1.0) <= 0.02,
+                     "u_std_per_rotor": float(u[w].std(axis=0).mean()),
+                     "position_rms_m": float(np.sqrt(np.mean(tr["error"][tail, :3] ** 2)))})
+    return {"airframe": af.name, "airframe_hover_command": af.hover_command, "rows": rows}
 
 
 def _digest(d: dict) -> str:
@@ -220,13 +233,14 @@ def main(argv: list[str] | None = None) -> int:
     det = determinism_study()
     result = {"spiral_itae": spiral["rows"], "spiral_counters_tcp": spiral["tcp_counters"],
               "spiral_server_counters": spiral["server_counters"],
-              "iris_hover": {k: v for k, v in hover.items() if k != "flight"},
+              "iris_hover": hover,
               "determinism": det}
     if args.json:
         print(json.dumps(result, indent=2, default=float))
     else:
         print("Spiral cylinder ITAE (fuzzy-stsmc, EKF, full plant):\n" + _table(spiral["rows"]))
-        print("\nIris hover:\n" + _table([result["iris_hover"]]))
+        print("\nIris hover (collective command at hover, median over 10-20 s):\n"
+              + _table(hover["rows"]))
         print("\nDeterminism:\n" + _table([{k: v for k, v in det.items()}]))
     if args.write_docs:
         docs = REPO / "docs"
@@ -237,7 +251,9 @@ def main(argv: list[str] | None = None) -> int:
               _table(spiral["rows"]), "",
               f"Autopilot counters over TCP: {spiral['tcp_counters']}", "",
               f"![spiral errors](figures/{fig.name})", "",
-              "### Gazebo-classic iris: hover command", "", _table([result["iris_hover"]]), "",
+              "### Gazebo-classic iris: hover command", "",
+              f"flightcore.airframe's inverse of the curve at m g / 4: "
+              f"{hover['airframe_hover_command']:.5f}", "", _table(hover["rows"]), "",
               "### Determinism (two TCP flights, one seed)", "", _table([det]), ""]
         (docs / "hil_results.md").write_text("\n".join(md))
         say(f"wrote docs/hil_results.md, docs/hil_results.json, {fig}")

@@ -333,7 +333,8 @@ class SimulatorApiServer:
             if int(m.param1) == api.HIL_STATE_QUATERNION_ID:
                 iv = int(m.param2)
                 self.truth_interval_us = None if iv < 0 else (iv or api.GROUND_TRUTH_INTERVAL_US)
-                self._next_truth_us = self.time_us
+                if self.truth_interval_us is not None:  # on multiples of the interval
+                    self._next_truth_us = -(-self.time_us // self.truth_interval_us) * self.truth_interval_us
                 result = api.M.MAV_RESULT_ACCEPTED
             self._send(self._conn.mav.command_ack_encode(m.command, result))
         return t
