@@ -198,11 +198,10 @@ def spiral_figure(study: dict, path: Path) -> Path:
 
     tcp, loop = tracking(study["tcp"]), tracking(study["loopback"])
     fig, axes = plt.subplots(2, 1, figsize=(8, 6), sharex=True)
-    for ax, name in zip(axes, ("tcp", "loop")):
-        pass
     for i, label in enumerate(("x", "y", "z")):
-        axes[0].plot(tcp["t"], tcp["error"][:, i], label=f"{label} over TCP")
-        axes[0].plot(loop["t"], loop["error"][:, i], "--", label=f"{label} in-process")
+        axes[0].plot(tcp["t"], tcp["error"][:, i], color=f"C{i}", label=f"{label} over TCP")
+        axes[0].plot(loop["t"], loop["error"][:, i], "--", color=f"C{i}", alpha=0.7,
+                     label=f"{label} in-process")
     axes[0].set_ylabel("position error (m)")
     axes[0].legend(ncol=3, fontsize=8)
     axes[1].plot(tcp["t"], np.degrees(tcp["error"][:, 3]), label="psi over TCP")
