@@ -2,9 +2,9 @@
 drives, its `Estimator` port (EKF, truth) and its `Guidance` port (commander, trajectory)."""
 from flightcore.vehicle.estimator import (ESTIMATORS, EkfEstimator, Estimator, TruthEstimator,
                                           make_estimator)
-from flightcore.vehicle.guidance import Guidance, TrajectoryGuidance
+from flightcore.vehicle.guidance import Guidance, NoGuidance, TrajectoryGuidance
 from flightcore.vehicle.stack import GROUND_CONTACT_HEIGHT_M, FlightStack, MotorState, extrapolate
 
 __all__ = ["ESTIMATORS", "EkfEstimator", "Estimator", "FlightStack", "GROUND_CONTACT_HEIGHT_M",
-           "Guidance", "MotorState", "TrajectoryGuidance", "TruthEstimator", "extrapolate",
+           "Guidance", "MotorState", "NoGuidance", "TrajectoryGuidance", "TruthEstimator", "extrapolate",
            "make_estimator"]

@@ -1,5 +1,6 @@
-"""Where the flight stack's reference comes from: the commander (modes, missions, offboard), or a
-fixed trajectory flown from t = 0 (the lockstep studies of Chapter 6).
+"""Where the flight stack's reference comes from: the commander (modes, missions, offboard), a
+fixed trajectory flown from t = 0 (the lockstep studies of Chapter 6), or none at all (a stack
+that only estimates: replays of a prescribed flight through the sensors and the EKF).
 
 A `Guidance` is advanced once per guidance tick with the estimate; it returns the reference to
 track, or None when the motors must stop (disarmed) or idle (armed on the ground), and reports
@@ -10,7 +11,7 @@ from __future__ import annotations
 
 from typing import Protocol, runtime_checkable
 
-from flightcore.commander.landing import LANDED_IN_AIR
+from flightcore.commander.landing import LANDED_IN_AIR, LANDED_UNDEFINED
 from flightcore.estimation.samples import GpsSample
 from flightcore.ports import Trajectory
 from flightcore.types import Reference, Vec4, VehicleState
@@ -44,3 +45,16 @@ class TrajectoryGuidance:
     def update(self, t_s: float, estimate: VehicleState, rotor_speed_rad_s: Vec4 | None = None, *,
                gps: GpsSample | None = None, estimator_healthy: bool = True) -> Reference:
         return self._sample(t_s)
+
+
+class NoGuidance:
+    """Never armed, never a reference, landed state unknown: the stack only estimates (a
+    prescribed flight replayed through the sensors, sitl.estimator_report). Unknown, not
+    ON_GROUND, so the estimator is never told the vehicle stands on the ground."""
+
+    armed = False
+    landed_state = LANDED_UNDEFINED
+
+    def update(self, t_s: float, estimate: VehicleState, rotor_speed_rad_s: Vec4 | None = None, *,
+               gps: GpsSample | None = None, estimator_healthy: bool = True) -> None:
+        return None

@@ -88,19 +88,23 @@ class FlightStack:
     """Estimator -> guidance -> controller -> motor commands, stepped by the caller's clock.
 
     controller: a `flightcore.control.base.Controller` (its `mixer`, if it has one, is the
-    stack's). estimator: an `Estimator` (EkfEstimator, TruthEstimator). guidance: a `Guidance`
-    (flightcore.commander.Commander, TrajectoryGuidance). params: the vehicle the motor policy
+    stack's); None for a stack whose guidance never gives a reference (`NoGuidance`). estimator: an `Estimator` (EkfEstimator, TruthEstimator). guidance: a `Guidance`
+    (flightcore.commander.Commander, TrajectoryGuidance, NoGuidance). params: the vehicle the motor policy
     idles (omega_min); default the controller's. guidance_rate_hz / estimate_rate_hz: how often
     the guidance runs and the estimate is refreshed (None: every step).
     """
 
-    def __init__(self, controller: Controller, estimator: Estimator, guidance: Guidance, *,
+    def __init__(self, controller: Controller | None, estimator: Estimator, guidance: Guidance, *,
                  params: VehicleParams | None = None, guidance_rate_hz: float | None = None,
                  estimate_rate_hz: float | None = None) -> None:
         self.controller = controller
         self.estimator = estimator
         self.guidance = guidance
-        self.params = params if params is not None else controller.params
+        if params is None:
+            if controller is None:
+                raise ValueError("a FlightStack without a controller needs params= (the vehicle)")
+            params = controller.params
+        self.params = params
         self._guidance_every = _Every(guidance_rate_hz)
         self._estimate_every = _Every(estimate_rate_hz)
         self.guidance_rate_hz = guidance_rate_hz
@@ -181,6 +185,9 @@ class FlightStack:
             return cmd
         est = self.estimate
         ctrl = self.controller
+        if ctrl is None:
+            raise RuntimeError(f"{type(self.guidance).__name__} gave a reference to a FlightStack "
+                               "without a controller")
         if self.motor_state is not MotorState.FLYING:
             # Take-off (or a new flight): fresh integrators from the state at lift-off.
             ctrl.reset(est)

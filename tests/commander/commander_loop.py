@@ -1,18 +1,19 @@
-"""A small lockstep closed loop for commander tests: plant -> (sensors -> EKF | truth) ->
-commander -> controller -> plant, all in simulated time (no sockets, no clocks)."""
+"""A small lockstep closed loop for commander tests: plant -> (sensors ->) the flight stack
+(flightcore.vehicle.FlightStack: EKF or truth, the commander, the controller, the motor policy)
+-> plant, all in simulated time (no sockets, no clocks)."""
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 from flightcore.commander import Commander
 from flightcore.commander.geo import LocalFrame
-from flightcore.commander.landing import LANDED_ON_GROUND
 from flightcore.control.registry import make_controller
-from flightcore.estimation.ekf import NavigationEkf
+from flightcore.estimation.samples import EscSample
 from flightcore.params import VehicleParams
 from flightcore.ports import load_plant_class
 from flightcore.types import VehicleState
+from flightcore.vehicle import FlightStack, make_estimator
 from sitl.sensors import SensorConfig, SensorSuite
 
 HOME = (10.4232523, 37.8881862, 2450.0)
@@ -41,45 +42,30 @@ class ClosedLoop:
         self.cmd = commander or Commander(self.params, *HOME)
         self.plant = load_plant_class("thesis")(self.params)
         self.plant.reset(VehicleState.at_rest(psi_rad=math.pi / 2))  # facing North, as PX4 SITL
-        self.ctrl = make_controller(controller, self.params)
         self.t = 0.0
-        self.estimator = estimator
         self.sensors = SensorSuite(SensorConfig.preset("px4-sitl"), self.frame, seed=seed) \
             if estimator == "ekf" else None
-        self.ekf = NavigationEkf(self.frame) if estimator == "ekf" else None
+        # Every part runs each step (dt_s): the commander and the estimate at the step rate.
+        self.stack = FlightStack(make_controller(controller, self.params),
+                                 make_estimator(estimator, self.frame), self.cmd, params=self.params)
         self.events: list = []
         self.trace = Trace()
-        self.gps = None
-
-    def estimate(self, true: VehicleState) -> VehicleState:
-        if self.ekf is None:
-            return true
-        frame = self.sensors.sample(true)
-        if frame.gps:
-            self.gps = frame.gps[-1]
-        self.ekf.process(frame)
-        return self.ekf.state(true.t_s, true.rotor_speed_rad_s)
 
     def step(self) -> None:
         true = self.plant.state
-        est = self.estimate(true)
-        healthy = True if self.ekf is None else self.ekf.healthy(self.t)
-        ref = self.cmd.update(self.t, est, true.rotor_speed_rad_s, gps=self.gps,
-                              estimator_healthy=healthy)
-        if ref is None:
-            rotors = (0.0,) * 4 if not self.cmd.armed else (self.params.omega_min_rad_s,) * 4
-            self.ctrl.reset(est)
-        else:
-            self.ctrl.set_landed(self.cmd.landed_state == LANDED_ON_GROUND)
-            rotors = self.ctrl.update(ref, est, self.t).rotor_cmd_rad_s
-            if true.position_m[2] > 0.3:
-                self.trace.t.append(self.t)
-                self.trace.err_xy.append(math.hypot(ref.position_m[0] - true.position_m[0],
-                                                    ref.position_m[1] - true.position_m[1]))
-                self.trace.err_z.append(ref.position_m[2] - true.position_m[2])
-                self.trace.est_err_xy.append(math.hypot(est.position_m[0] - true.position_m[0],
-                                                        est.position_m[1] - true.position_m[1]))
-                self.trace.est_err_z.append(est.position_m[2] - true.position_m[2])
+        frame = None
+        if self.sensors is not None:
+            frame = replace(self.sensors.sample(true), esc=EscSample(self.t, true.rotor_speed_rad_s))
+        rotors = self.stack.step(self.t, frame, true)
+        ref, est = self.stack.reference, self.stack.estimate
+        if ref is not None and true.position_m[2] > 0.3:
+            self.trace.t.append(self.t)
+            self.trace.err_xy.append(math.hypot(ref.position_m[0] - true.position_m[0],
+                                                ref.position_m[1] - true.position_m[1]))
+            self.trace.err_z.append(ref.position_m[2] - true.position_m[2])
+            self.trace.est_err_xy.append(math.hypot(est.position_m[0] - true.position_m[0],
+                                                    est.position_m[1] - true.position_m[1]))
+            self.trace.est_err_z.append(est.position_m[2] - true.position_m[2])
         self.trace.max_z = max(self.trace.max_z, true.position_m[2])
         self.plant.step(rotors, self.dt)
         self.t += self.dt
