@@ -41,13 +41,13 @@ from flightcore.commander.landing import LandDetectorConfig
 from flightcore.commander.mission import SUPPORTED_COMMANDS, check_mission, command_name
 from flightcore.commander.modes import arming_refusal_for_mode, ModeContext
 from flightcore.commander.params import COMMANDER_PARAMS, COMMANDER_PARAMS_BY_NAME
-from flightcore.estimation.ekf import N_STATES, EkfConfig, NavigationEkf
+from flightcore.estimation.ekf import N_STATES, EkfConfig
 from flightcore.params import GRAVITY_M_S2, VehicleParams
 from flightcore.types import VehicleState
 from mavlink_bridge.params import INT32, ParamDef
 from mavlink_bridge.vehicle_api import FlightMode, MissionItem, OffboardSetpoint
 from sitl import estimator_report as report
-from sitl.sensors import IRIS_LEGACY_IMU, PRESETS, SensorConfig, SensorSuite, pressure_at_altitude
+from sitl.sensors import IRIS_LEGACY_IMU, PRESETS, SensorConfig, pressure_at_altitude
 
 ROOT = Path(__file__).resolve().parent.parent
 COMMANDER_DOC = Path("docs") / "commander.md"
@@ -488,13 +488,15 @@ def commander_doc() -> str:
 `flightcore/commander/` is the vehicle logic of `sitl run`: PX4's flight modes, arming checks,
 landed-state detection and auto-disarm, a battery that drains with rotor power, failsafes,
 missions and camera triggering. It has no I/O. `Commander` implements
-`mavlink_bridge.vehicle_api.VehicleBackend` (the MAVLink services call it) and, once per control
-tick, turns the state estimate into the `Reference` the flight core tracks:
+`mavlink_bridge.vehicle_api.VehicleBackend` (the MAVLink services call it) and is the guidance of
+the flight stack (`flightcore.vehicle.FlightStack`, which every loop drives: `sitl run`, the
+lockstep runs, the tests). At each commander tick (50 Hz in `sitl run`) the stack turns the
+state estimate into the `Reference` the flight core tracks, and applies the one motor policy:
 
 ```
 ref = commander.update(t_s, estimate, rotor_speed_rad_s, gps=latest_gps_sample)
-ref is None  ->  motors stopped (disarmed) or idling (armed on the ground)
-otherwise    ->  controller.update(ref, estimate, t_s)
+ref is None  ->  motors stopped (disarmed) or idling at omega_min (armed on the ground)
+otherwise    ->  controller.update(ref held and extrapolated, estimate, t_s)
 ```
 
 Time is always an argument (seconds since boot), so the same logic runs in lockstep simulation
@@ -695,19 +697,16 @@ distance). Examples from `frames`:
 # =================================================================================================
 def trace(truth: Callable[[float], object], seconds: float, preset: str = "px4-sitl", seed: int = SEED,
           config: EkfConfig = EkfConfig(), dt_s: float = 0.004, every: int = 5) -> dict[str, np.ndarray]:
-    """Fly `truth` as `sitl.estimator_report.fly` does and keep every `every`-th sample of the true
-    and estimated state (fly keeps only the RMS errors; a test holds the two loops together)."""
-    sensors = SensorSuite(SensorConfig.preset(preset), report.FRAME, seed=seed)
-    ekf = NavigationEkf(report.FRAME, config)
+    """Replay `truth` through `sitl.estimator_report.Replay` (the loop `fly` uses) and keep every
+    `every`-th sample of the true and estimated state (fly keeps only the RMS errors)."""
+    replay = report.Replay(preset, seed, config)
+    sensors, ekf, stack = replay.sensors, replay.ekf, replay.stack
     cols: dict[str, list] = {k: [] for k in ("t", "p", "p_est", "v", "v_est", "e", "e_est",
                                              "ba", "ba_est", "bg", "bg_est")}
-    for k in range(1, int(round(seconds / dt_s)) + 1):
-        t = k * dt_s
-        s = truth(t)
-        ekf.process(sensors.sample(s))
+    for k, (t, s, _cpu) in enumerate(replay.run(truth, seconds, dt_s), start=1):
         if k % every or not ekf.aligned:  # before alignment the estimate is only its prior
             continue
-        est = ekf.state(t)
+        est = stack.estimate
         for key, val in (("t", t), ("p", s.position_m), ("p_est", est.position_m), ("v", s.velocity_m_s),
                          ("v_est", est.velocity_m_s), ("e", s.euler_rad), ("e_est", est.euler_rad),
                          ("ba", sensors.accel_bias), ("ba_est", ekf.accel_bias), ("bg", sensors.gyro_bias),
@@ -978,8 +977,9 @@ def cost_block(m: Measured) -> str:
         us = r["ekf_us_per_s_flight"]
         rows.append((f"`{r['sensors']}`", r["flight"], f"{us:.0f}", f"{us / 1e4:.2f}", f"{1e6 / us:.0f}"))
     med = float(np.median([r["ekf_us_per_s_flight"] for r in m.rows]))
-    return (f"{COST_BEGIN}\nMedian over {m.repeat} runs of each flight, CPU time of `process` + `state` "
-            f"(process time), on {m.machine}. Median over all flights: {med:.0f} us per second of flight, "
+    return (f"{COST_BEGIN}\nMedian over {m.repeat} runs of each flight, CPU time of the flight stack's step "
+            f"(EKF `process` + `state`; process time), on {m.machine}. Median over all flights: "
+            f"{med:.0f} us per second of flight, "
             f"{med / 1e4:.2f} % of one core.\n\n"
             + _md(rows, ("sensors", "flight", "EKF us / s of flight", "% of one core", "x real time (EKF alone)"))
             + f"\n{COST_END}")
@@ -1006,9 +1006,12 @@ def estimation_doc(m: Measured) -> str:
 {GENERATED_BY}
 
 `sitl run` flies on estimated state: `sitl.sensors.SensorSuite` turns the plant's true state into
-IMU, GPS, barometer and magnetometer samples with PX4-SITL-like noise, and
-`flightcore.estimation.ekf.NavigationEkf` (a 16-state filterpy `ExtendedKalmanFilter`) fuses them
-into the `VehicleState` the commander and the controller use. `--estimator truth` passes the true
+IMU, GPS, barometer and magnetometer samples with PX4-SITL-like noise (`SensorFrame`s, with the
+simulated ESCs' rotor speeds), and the flight stack's estimator (`flightcore.vehicle.EkfEstimator`:
+`flightcore.estimation.ekf.NavigationEkf`, a 16-state filterpy `ExtendedKalmanFilter`) fuses them
+into the `VehicleState` the commander and the controller use. The estimator knows nothing of
+where the samples come from: a HIL simulator's HIL_SENSOR / HIL_GPS map onto the same samples
+(`flightcore.estimation.samples.from_hil_sensor`). `--estimator truth` passes the true
 state through instead (for studies). `--sensor-noise` chooses the noise preset (default
 `{AppConfig().sensor_noise}`; `sitl run` offers {", ".join(f"`{p}`" for p in SENSOR_NOISE)}; the
 sensor models also have {", ".join(f"`{p}`" for p in not_in_cli) or "no other preset"}, used below by the

@@ -1,8 +1,9 @@
 """Estimator accuracy and cost on synthetic flights: `python -m sitl.estimator_report [--json]`.
 
 The flights are smooth, physically consistent true states (Euler rates and body rates agree
-through eq. 3.3), sampled at the IMU rate by `sitl.sensors` and fused by
-`flightcore.estimation.ekf.NavigationEkf`. The table gives RMS errors after the first 6 s
+through eq. 3.3), sampled at the IMU rate by `sitl.sensors` and fused by the flight stack's EKF
+(`flightcore.vehicle.FlightStack` with `EkfEstimator`, never armed: `NoGuidance`), the same
+object `sitl run` flies on. The table gives RMS errors after the first 6 s
 (alignment and climb) and the EKF's cost in microseconds of CPU time (process time, so other
 load on the machine inflates it less) per second of flight (median
 over `--repeat` runs). Targets (issue 4): < 0.5 m horizontal, < 0.3 m vertical, < 2 deg attitude.
@@ -11,13 +12,16 @@ from __future__ import annotations
 
 import math
 import time
+from typing import Callable, Iterator
 
 import numpy as np
 
 from flightcore.commander.geo import LocalFrame
 from flightcore.estimation.ekf import EkfConfig, NavigationEkf
 from flightcore.estimation.rotation import body_rates
+from flightcore.params import VehicleParams
 from flightcore.types import VehicleState
+from flightcore.vehicle import EkfEstimator, FlightStack, NoGuidance
 from sitl.sensors import SensorConfig, SensorSuite
 
 FRAME = LocalFrame(10.4232523, 37.8881862, 2450.0)
@@ -59,21 +63,45 @@ def circle(speed_m_s: float = 2.0, radius_m: float = 10.0):
     return f
 
 
+class Replay:
+    """A prescribed flight replayed through the simulated sensors into a flight stack that only
+    estimates (EKF, never armed): the one loop `fly` and `sitl.docs_estimation.trace` share."""
+
+    def __init__(self, preset: str = "px4-sitl", seed: int = 2, config: EkfConfig = EkfConfig()) -> None:
+        self.sensors = SensorSuite(SensorConfig.preset(preset), FRAME, seed=seed)
+        # NoGuidance has nothing to do: its tick (which asks the EKF for its health) once a second
+        # keeps the measured cost the filter's own.
+        self.stack = FlightStack(None, EkfEstimator(FRAME, config), NoGuidance(), params=VehicleParams(),
+                                 guidance_rate_hz=1.0)
+
+    @property
+    def ekf(self) -> NavigationEkf:
+        return self.stack.estimator.ekf
+
+    def run(self, truth: Callable[[float], VehicleState], seconds: float,
+            dt_s: float = 0.004) -> Iterator[tuple[float, VehicleState, float]]:
+        """(t, true state, CPU seconds the stack's step took) for t = dt_s, 2 dt_s, ... seconds;
+        the estimate is `self.stack.estimate`."""
+        step, sample = self.stack.step, self.sensors.sample
+        for k in range(1, int(round(seconds / dt_s)) + 1):
+            t = k * dt_s
+            s = truth(t)
+            frame = sample(s)
+            t0 = time.process_time()
+            step(t, frame)
+            yield t, s, time.process_time() - t0
+
+
 def fly(truth, seconds: float, preset: str = "px4-sitl", seed: int = 2, config: EkfConfig = EkfConfig(),
         dt_s: float = 0.004, skip_s: float = 6.0) -> dict:
-    """Run sensors + EKF over `truth`; RMS errors after `skip_s` and the EKF cost."""
-    sensors = SensorSuite(SensorConfig.preset(preset), FRAME, seed=seed)
-    ekf = NavigationEkf(FRAME, config)
+    """Replay `truth` through sensors + EKF; RMS errors after `skip_s` and the EKF cost."""
+    replay = Replay(preset, seed, config)
+    stack = replay.stack
     errs, cost = [], 0.0
-    for k in range(1, int(round(seconds / dt_s)) + 1):
-        t = k * dt_s
-        s = truth(t)
-        frame = sensors.sample(s)
-        t0 = time.process_time()
-        ekf.process(frame)
-        est = ekf.state(t)
-        cost += time.process_time() - t0
+    for t, s, dt_cpu in replay.run(truth, seconds, dt_s):
+        cost += dt_cpu
         if t >= skip_s:
+            est = stack.estimate
             de = [math.remainder(a - b, 2 * math.pi) for a, b in zip(est.euler_rad, s.euler_rad)]
             errs.append((math.hypot(est.position_m[0] - s.position_m[0], est.position_m[1] - s.position_m[1]),
                          est.position_m[2] - s.position_m[2], math.hypot(de[0], de[1]), de[2],
@@ -81,7 +109,7 @@ def fly(truth, seconds: float, preset: str = "px4-sitl", seed: int = 2, config: 
     e = np.array(errs)
     rms = np.sqrt((e ** 2).mean(axis=0))
     return {"h_m": rms[0], "v_m": rms[1], "tilt_deg": math.degrees(rms[2]), "yaw_deg": math.degrees(rms[3]),
-            "vel_m_s": rms[4], "us_per_s": cost / seconds * 1e6, "ekf": ekf, "sensors": sensors}
+            "vel_m_s": rms[4], "us_per_s": cost / seconds * 1e6, "ekf": replay.ekf, "sensors": replay.sensors}
 
 
 SCENARIOS = {"hover": hover, "circle 2 m/s": circle(2.0), "circle 5 m/s": circle(5.0, 15.0)}
