@@ -1,7 +1,10 @@
 """mavlink_bridge: the MAVLink side of a PX4-compatible vehicle, pure protocol on pymavlink.
 
-It imports nothing else of ours. The vehicle implements `vehicle_api.VehicleBackend`; the app
-builds a `server.VehicleServer` over UDP links and calls `poll(now_s)` from its own clock:
+It implements the wire for the flight core's vehicle port and parameter store (flightcore.api,
+the only thing of ours it imports; the flight core never imports the bridge). The vehicle
+implements `flightcore.api.vehicle.VehicleBackend` (split per protocol: each service takes the
+ports it uses); the app builds a `server.VehicleServer` over UDP links and calls `poll(now_s)`
+from its own clock:
 
     from mavlink_bridge.connection import px4_sitl_links
     from mavlink_bridge.server import VehicleServer
@@ -19,7 +22,7 @@ Modules, one concept each:
     telemetry   stream builders from VehicleTelemetry, PX4 default rates, AUTOPILOT_VERSION
     commands    COMMAND_LONG/INT + SET_MODE -> backend, one ACK each, retry de-duplication
     mission     mission upload/download/clear/set-current state machine (fence/rally empty)
-    params      ParamStore/ParamDef and the parameter protocol (PX4 byte-wise INT32)
+    params      the parameter protocol over flightcore's ParamStore (PX4 byte-wise INT32)
     offboard    SET_POSITION_TARGET_* / SET_ATTITUDE_TARGET -> OffboardSetpoint
     camera      camera component 100 (CAMERA_INFORMATION, CAMERA_IMAGE_CAPTURED, ...)
     tlog        .tlog writer (both directions, every link)

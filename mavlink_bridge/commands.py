@@ -1,4 +1,5 @@
-"""The command protocol: COMMAND_LONG / COMMAND_INT / SET_MODE -> VehicleBackend, one ACK each.
+"""The command protocol: COMMAND_LONG / COMMAND_INT / SET_MODE -> the vehicle's `CommandTarget`
+ports (flightcore.api.vehicle), one ACK each.
 
 PX4 semantics (contract §3; `Commander.cpp handle_command`):
 
@@ -26,7 +27,8 @@ from typing import Callable, Protocol
 
 from pymavlink.dialects.v20 import common as mavlink
 
-from mavlink_bridge.vehicle_api import GLOBAL_FRAMES, CommandResult, FlightMode, VehicleBackend
+from flightcore.api.vehicle import (GLOBAL_FRAMES, CameraPort, CommandPort, CommandResult, FlightMode,
+                                    ParameterPort, StatePort)
 
 M = mavlink
 ACCEPTED = M.MAV_RESULT_ACCEPTED
@@ -144,10 +146,16 @@ def _key(params: tuple[float, ...], frame: int | None) -> tuple:
     return tuple("nan" if math.isnan(p) else p for p in params) + (frame,)
 
 
-class CommandDispatcher:
-    """Executes autopilot commands against the backend and de-duplicates retries."""
+class CommandTarget(CommandPort, CameraPort, StatePort, ParameterPort, Protocol):
+    """The vehicle ports the command service uses: commands and camera commands, the telemetry
+    snapshot (does an accepted command's effect still hold, for retries; home altitude for
+    relative altitudes) and the parameters (MPC_XY_CRUISE, DO_CHANGE_SPEED's default)."""
 
-    def __init__(self, backend: VehicleBackend, requests: RequestHandler,
+
+class CommandDispatcher:
+    """Executes autopilot commands against the vehicle and de-duplicates retries."""
+
+    def __init__(self, backend: CommandTarget, requests: RequestHandler,
                  statustext: Callable[[str, int], None], retry_window_s: float = 3.0) -> None:
         self.backend = backend
         self.requests = requests

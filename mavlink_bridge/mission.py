@@ -11,7 +11,7 @@ Upload (GCS -> vehicle)::
   converted to the INT form (`MissionItem`: degE7 for global frames, metres x 1e4 for local);
 * a request unanswered for `retry_s` of app time is re-sent, up to `max_retries` times, then
   the upload is abandoned with STATUSTEXT (MAVSDK resends MISSION_COUNT, which restarts it);
-* after the last item the mission is validated with `VehicleBackend.check_mission`; a refusal is
+* after the last item the mission is validated with `MissionPort.check_mission`; a refusal is
   the MISSION_ACK error it returns (e.g. MAV_MISSION_UNSUPPORTED) plus a STATUSTEXT reason, and
   the old mission is kept. Accepted -> `set_mission`, ACK ACCEPTED, MISSION_CURRENT(0,
   NOT_STARTED) so MAVSDK's progress resets;
@@ -31,7 +31,7 @@ from typing import Callable
 
 from pymavlink.dialects.v20 import common as mavlink
 
-from mavlink_bridge.vehicle_api import GLOBAL_FRAMES, MissionCheck, MissionItem, VehicleBackend
+from flightcore.api.vehicle import GLOBAL_FRAMES, MissionCheck, MissionItem, MissionPort
 
 M = mavlink
 MISSION, FENCE, RALLY = M.MAV_MISSION_TYPE_MISSION, M.MAV_MISSION_TYPE_FENCE, M.MAV_MISSION_TYPE_RALLY
@@ -112,7 +112,7 @@ class MissionCounters:
 
 
 class MissionProtocol:
-    def __init__(self, backend: VehicleBackend, send: Callable, statustext: Callable,
+    def __init__(self, backend: MissionPort, send: Callable, statustext: Callable,
                  on_current: Callable[[int, int | None], None], retry_s: float = 1.0,
                  max_retries: int = 5) -> None:
         """`send(link, msg)`; `on_current(seq, mission_state_or_None)` announces MISSION_CURRENT."""

@@ -24,7 +24,7 @@ from dataclasses import dataclass
 
 from pymavlink.dialects.v20 import common as mavlink
 
-from mavlink_bridge.vehicle_api import OffboardSetpoint
+from flightcore.api.vehicle import OffboardSetpoint
 
 M = mavlink
 IGNORE_X, IGNORE_Y, IGNORE_Z = 1, 2, 4

@@ -38,9 +38,10 @@ from mavlink_bridge.commands import (ACCEPTED, CAMERA_COMMANDS, FAILED, LEGACY_R
 from mavlink_bridge.connection import (AUTOPILOT_COMPONENT_ID, SYSTEM_ID, Link, LinkConfig)
 from mavlink_bridge.heartbeat import HeartbeatScheduler, HeartbeatState, camera_heartbeat
 from mavlink_bridge.mission import MissionProtocol
-from mavlink_bridge.params import ParamProtocol, ParamStore
+from flightcore.api.parameters import ParamStore
+from mavlink_bridge.params import ParamProtocol
 from mavlink_bridge.tlog import TlogWriter
-from mavlink_bridge.vehicle_api import VehicleBackend, VehicleTelemetry
+from flightcore.api.vehicle import VehicleBackend, VehicleTelemetry
 
 M = mavlink
 STATUSTEXT_LEN = 50

@@ -23,7 +23,7 @@ from typing import Callable
 
 from pymavlink.dialects.v20 import common as mavlink
 
-from mavlink_bridge.vehicle_api import FlightMode, VehicleTelemetry
+from flightcore.api.vehicle import FlightMode, VehicleTelemetry
 
 M = mavlink
 UINT16_MAX = 65535

@@ -43,8 +43,8 @@ from flightcore.ports import load_plant_class
 from flightcore.tomlfile import read_toml
 from flightcore.types import VehicleState
 from flightcore.vehicle import FlightStack, make_estimator
-from mavlink_bridge.params import INT32, REAL32, ParamDef, ParamError, ParamStore
-from mavlink_bridge.vehicle_api import FlightMode
+from flightcore.api.parameters import INT32, REAL32, ParamDef, ParamError, ParamStore
+from flightcore.api.vehicle import FlightMode
 from sitl.config import AppConfig
 from sitl.flight_log import log_arrays, write_flight_log
 from sitl.lockstep import LockstepScheduler, Pacer

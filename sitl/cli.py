@@ -173,7 +173,7 @@ def plot_main(args: argparse.Namespace) -> int:
     from tabulate import tabulate
 
     from flightcore.plots import plot_flight
-    from mavlink_bridge.vehicle_api import FlightMode
+    from flightcore.api.vehicle import FlightMode
     from sitl.flight_log import load_flight_log, read_simlog, tracking_error
 
     try:

@@ -44,8 +44,8 @@ from flightcore.commander.params import COMMANDER_PARAMS, COMMANDER_PARAMS_BY_NA
 from flightcore.estimation.ekf import N_STATES, EkfConfig
 from flightcore.params import GRAVITY_M_S2, VehicleParams
 from flightcore.types import VehicleState
-from mavlink_bridge.params import INT32, ParamDef
-from mavlink_bridge.vehicle_api import FlightMode, MissionItem, OffboardSetpoint
+from flightcore.api.parameters import INT32, ParamDef
+from flightcore.api.vehicle import FlightMode, MissionItem, OffboardSetpoint
 from sitl import estimator_report as report
 from sitl.sensors import IRIS_LEGACY_IMU, PRESETS, SensorConfig, pressure_at_altitude
 
@@ -488,7 +488,7 @@ def commander_doc() -> str:
 `flightcore/commander/` is the vehicle logic of `sitl run`: PX4's flight modes, arming checks,
 landed-state detection and auto-disarm, a battery that drains with rotor power, failsafes,
 missions and camera triggering. It has no I/O. `Commander` implements
-`mavlink_bridge.vehicle_api.VehicleBackend` (the MAVLink services call it) and is the guidance of
+`flightcore.api.vehicle.VehicleBackend` (the MAVLink services call it) and is the guidance of
 the flight stack (`flightcore.vehicle.FlightStack`, which every loop drives: `sitl run`, the
 lockstep runs, the tests). At each commander tick (50 Hz in `sitl run`) the stack turns the
 state estimate into the `Reference` the flight core tracks, and applies the one motor policy:

@@ -15,7 +15,7 @@ from pathlib import Path
 import numpy as np
 
 from flightcore.loop import SimLog
-from mavlink_bridge.vehicle_api import FlightMode
+from flightcore.api.vehicle import FlightMode
 
 SIMLOG_ARRAYS = ("t", "position", "velocity", "euler", "euler_rate", "ref_position", "ref_velocity",
                  "ref_euler", "u", "omega_cmd", "omega", "virtual", "gains", "sliding", "mass_kg")

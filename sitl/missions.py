@@ -1,6 +1,6 @@
 """MAVLink missions the SITL tests, benchmark and docs fly (as a ground station would upload them).
 
-Items are `mavlink_bridge.vehicle_api.MissionItem`s in MAV_FRAME_GLOBAL_RELATIVE_ALT_INT (6), the
+Items are `flightcore.api.vehicle.MissionItem`s in MAV_FRAME_GLOBAL_RELATIVE_ALT_INT (6), the
 frame QGC and MAVSDK use: x/y latitude/longitude in degE7, z metres above home.
 
 `thesis_survey_mission` is Table 6.1 (the thesis's square-wave survey, flightcore.trajectory
@@ -16,7 +16,7 @@ from typing import Sequence
 
 from flightcore.commander.geo import LocalFrame
 from flightcore.trajectory import TABLE_6_1
-from mavlink_bridge.vehicle_api import MissionItem
+from flightcore.api.vehicle import MissionItem
 
 FRAME_GLOBAL_RELATIVE_ALT_INT = 6
 FRAME_MISSION = 2

@@ -16,8 +16,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from mavlink_bridge.vehicle_api import CommandResult, VehicleEvent
-from pymavlink.dialects.v20 import common as mavlink
+from flightcore.api.vehicle import CommandOutcome, CommandResult, VehicleEvent
 
 CMD_DO_DIGICAM_CONTROL = 203
 CMD_DO_SET_CAM_TRIGG_DIST = 206
@@ -67,7 +66,7 @@ class CameraTrigger:
         fin = [isinstance(v, (int, float)) and math.isfinite(v) for v in p[:7]]
         if command == CMD_DO_SET_CAM_TRIGG_DIST:
             if not fin[0]:
-                return CommandResult(mavlink.MAV_RESULT_DENIED, "DO_SET_CAM_TRIGG_DIST: distance is not a number")
+                return CommandResult(CommandOutcome.DENIED, "DO_SET_CAM_TRIGG_DIST: distance is not a number")
             if p[0] > 0.0:
                 self.distance_m = float(p[0])
                 self._last_xy = None  # first shot when the next position comes in
@@ -78,16 +77,16 @@ class CameraTrigger:
                 self._last_xy = None
             if fin[2] and p[2] > 0.0:
                 self._pending_now += 1
-            return CommandResult(mavlink.MAV_RESULT_ACCEPTED)
+            return CommandResult(CommandOutcome.ACCEPTED)
         if command == CMD_DO_DIGICAM_CONTROL:
             if fin[4] and round(p[4]) == 1:
                 self._pending_now += 1
-            return CommandResult(mavlink.MAV_RESULT_ACCEPTED)
+            return CommandResult(CommandOutcome.ACCEPTED)
         if command == CMD_IMAGE_START_CAPTURE:
             interval = p[1] if fin[1] else 0.0
             count = int(p[2]) if fin[2] else 1
             if interval < 0.0 or count < 0:
-                return CommandResult(mavlink.MAV_RESULT_DENIED,
+                return CommandResult(CommandOutcome.DENIED,
                                      f"IMAGE_START_CAPTURE: bad interval {interval} or count {count}")
             if interval <= 0.0 or count == 1:
                 self._pending_now += 1
@@ -96,12 +95,12 @@ class CameraTrigger:
                 self._interval_s = interval
                 self._remaining = None if count == 0 else count
                 self._next_t = -math.inf  # first shot at once
-            return CommandResult(mavlink.MAV_RESULT_ACCEPTED)
+            return CommandResult(CommandOutcome.ACCEPTED)
         if command == CMD_IMAGE_STOP_CAPTURE:
             self._next_t = None
             self._remaining = None
-            return CommandResult(mavlink.MAV_RESULT_ACCEPTED)
-        return CommandResult(mavlink.MAV_RESULT_UNSUPPORTED, f"camera command {command} not supported")
+            return CommandResult(CommandOutcome.ACCEPTED)
+        return CommandResult(CommandOutcome.UNSUPPORTED, f"camera command {command} not supported")
 
     def update(self, pose: CapturePose) -> list[VehicleEvent]:
         """Fire whatever is due at `pose`; returns the events for the shots taken."""

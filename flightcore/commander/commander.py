@@ -1,14 +1,12 @@
 """The commander: PX4's vehicle logic (modes, arming, landing, failsafes, missions, offboard) with
-no I/O. It implements `mavlink_bridge.vehicle_api.VehicleBackend` for the MAVLink services and,
-once per control tick, turns the state estimate into the `Reference` the flight core tracks.
-
-Per tick the SITL app calls
+no I/O and no MAVLink encoding. It implements `flightcore.api.vehicle.VehicleBackend` (every
+port the MAVLink services use) and is the guidance of the flight stack
+(`flightcore.vehicle.FlightStack`), which once per commander tick calls
 
     ref = commander.update(t_s, estimate, rotor_speed_rad_s, gps=latest_gps_sample)
-    if ref is None:   # disarmed (motors stopped) or armed idling on the ground
-        rotors = (0,)*4 if not commander.armed else (params.omega_min_rad_s,)*4
-    else:
-        rotors = controller.update(ref, estimate, t_s).rotor_speed_rad_s
+
+and applies the motor policy: no reference -> motors stopped (disarmed) or idling (armed on the
+ground), a reference -> the controller tracks it.
 
 Time is always an argument (`t_s`, seconds since boot); commands arriving between ticks act at the
 time of the last tick. Frames: ENU/FLU inside, with the local origin at home (z = 0 on the home
@@ -22,8 +20,6 @@ import math
 import threading
 from dataclasses import replace
 from typing import Iterable, Sequence
-
-from pymavlink.dialects.v20 import common as mavlink
 
 from flightcore.commander import frames
 from flightcore.commander.arming import ArmingContext, AutoDisarm, arming_failures
@@ -40,15 +36,15 @@ from flightcore.commander.params import COMMANDER_PARAMS, ensure_registered
 from flightcore.estimation.samples import GpsSample
 from flightcore.params import VehicleParams
 from flightcore.types import ZERO3, Reference, Vec3, Vec4, VehicleState
-from mavlink_bridge.params import ParamDef, ParamStore
-from mavlink_bridge.vehicle_api import (CommandResult, FlightMode, MissionCheck, MissionItem,
-                                        OffboardSetpoint, SensorHealth, VehicleEvent,
-                                        VehicleTelemetry)
+from flightcore.api.parameters import ParamDef, ParamStore
+from flightcore.api.vehicle import (CommandOutcome, CommandResult, CoordinateFrame, FlightMode,
+                                    MissionCheck, MissionItem, MissionOutcome, OffboardSetpoint,
+                                    SensorHealth, VehicleEvent, VehicleTelemetry)
 
-ACCEPTED = mavlink.MAV_RESULT_ACCEPTED
-TEMP_REJECTED = mavlink.MAV_RESULT_TEMPORARILY_REJECTED
-DENIED = mavlink.MAV_RESULT_DENIED
-UNSUPPORTED = mavlink.MAV_RESULT_UNSUPPORTED
+ACCEPTED = CommandOutcome.ACCEPTED
+TEMP_REJECTED = CommandOutcome.TEMPORARILY_REJECTED
+DENIED = CommandOutcome.DENIED
+UNSUPPORTED = CommandOutcome.UNSUPPORTED
 
 MAX_RANGE_M = 50_000.0  # farthest target from home a command may set (horizontal)
 MAX_HEIGHT_M = 10_000.0  # highest target above home
@@ -444,9 +440,9 @@ class Commander:
                 return f"setpoint component out of range in {g!r}"
         if sp.type_mask & _FORCE and sp.acceleration_ned_m_s2 is not None:
             return "force setpoints are not supported"
-        if sp.frame not in (mavlink.MAV_FRAME_LOCAL_NED, mavlink.MAV_FRAME_BODY_NED,
-                            mavlink.MAV_FRAME_GLOBAL_INT, mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT,
-                            mavlink.MAV_FRAME_GLOBAL_TERRAIN_ALT_INT):
+        if sp.frame not in (CoordinateFrame.LOCAL_NED, CoordinateFrame.BODY_NED,
+                            CoordinateFrame.GLOBAL_INT, CoordinateFrame.GLOBAL_RELATIVE_ALT_INT,
+                            CoordinateFrame.GLOBAL_TERRAIN_ALT_INT):
             return f"coordinate frame {sp.frame} unsupported"
         for v in (sp.yaw_rad, sp.yaw_rate_rad_s):
             if v is not None and isinstance(v, float) and math.isinf(v):
@@ -461,12 +457,12 @@ class Commander:
             try:
                 return check_mission(list(items), self.frame.home_alt_m)
             except Exception as exc:  # never raise into the protocol layer  # noqa: BLE001
-                return MissionCheck(mavlink.MAV_MISSION_ERROR, f"mission check failed: {exc}")
+                return MissionCheck(MissionOutcome.ERROR, f"mission check failed: {exc}")
 
     def set_mission(self, items: Sequence[MissionItem]) -> None:
         with self._lock:
             items = tuple(items)
-            if check_mission(items, self.frame.home_alt_m).result != mavlink.MAV_MISSION_ACCEPTED:
+            if check_mission(items, self.frame.home_alt_m).result != MissionOutcome.ACCEPTED:
                 self._say(SEV_WARNING, "Mission not stored: it did not pass the upload check")
                 return
             was_running = self._mode is FlightMode.AUTO_MISSION and self._armed
@@ -857,7 +853,7 @@ class Commander:
         yaw_rate = -sp.yaw_rate_rad_s if _given(sp.yaw_rate_rad_s) and not sp.type_mask & _YAW_RATE_IGN else None
 
         def to_enu(v: Vec3, frame: int) -> Vec3:
-            if frame == mavlink.MAV_FRAME_BODY_NED:  # rotate by heading only (PX4)
+            if frame == CoordinateFrame.BODY_NED:  # rotate by heading only (PX4)
                 yaw_ned = frames.euler_enu_to_ned(self._estimate.euler_rad)[2]
                 c, s = math.cos(yaw_ned), math.sin(yaw_ned)
                 v = (c * v[0] - s * v[1], s * v[0] + c * v[1], v[2])
@@ -882,13 +878,13 @@ class Commander:
             z = p0[2]
             if _given(sp.alt_m):
                 # Terrain-relative = home-relative over a flat field (no terrain model).
-                z = sp.alt_m if sp.frame in (mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT,
-                                             mavlink.MAV_FRAME_GLOBAL_TERRAIN_ALT_INT) else \
+                z = sp.alt_m if sp.frame in (CoordinateFrame.GLOBAL_RELATIVE_ALT_INT,
+                                             CoordinateFrame.GLOBAL_TERRAIN_ALT_INT) else \
                     sp.alt_m - self.frame.home_alt_m
             self._offboard_goto((x, y, max(z, 0.0)), yaw_cmd)
             return
-        pos = to_enu(sp.position_ned_m, mavlink.MAV_FRAME_LOCAL_NED) if sp.position_ned_m is not None \
-            and sp.frame != mavlink.MAV_FRAME_BODY_NED else None
+        pos = to_enu(sp.position_ned_m, CoordinateFrame.LOCAL_NED) if sp.position_ned_m is not None \
+            and sp.frame != CoordinateFrame.BODY_NED else None
         vel = to_enu(sp.velocity_ned_m_s, sp.frame) if sp.velocity_ned_m_s is not None else None
         acc = to_enu(sp.acceleration_ned_m_s2, sp.frame) if sp.acceleration_ned_m_s2 is not None else None
         if pos is not None and vel is not None:

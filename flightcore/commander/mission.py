@@ -27,12 +27,12 @@ import enum
 import math
 from typing import Protocol, Sequence
 
-from pymavlink.dialects.v20 import common as mavlink
-
+from flightcore.api.command_names import MAV_CMD_NAMES
+from flightcore.api.vehicle import (CommandOutcome, CoordinateFrame, MissionCheck, MissionItem,
+                                    MissionOutcome, MissionType)
 from flightcore.commander.camera import CAMERA_COMMANDS, CameraTrigger
 from flightcore.commander.geo import GeoError, LocalFrame
 from flightcore.types import Vec3
-from mavlink_bridge.vehicle_api import MissionCheck, MissionItem
 
 NAV_WAYPOINT = 16
 NAV_LOITER_UNLIM = 17
@@ -48,10 +48,10 @@ NAV_COMMANDS = frozenset({NAV_WAYPOINT, NAV_LOITER_UNLIM, NAV_LOITER_TIME, NAV_R
                           NAV_LAND, NAV_TAKEOFF, NAV_DELAY})
 SUPPORTED_COMMANDS = NAV_COMMANDS | {DO_JUMP, DO_CHANGE_SPEED} | CAMERA_COMMANDS
 _POSITIONED = frozenset({NAV_WAYPOINT, NAV_LOITER_UNLIM, NAV_LOITER_TIME, NAV_LAND, NAV_TAKEOFF})
-GLOBAL_FRAMES = frozenset({mavlink.MAV_FRAME_GLOBAL, mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT,
-                           mavlink.MAV_FRAME_GLOBAL_INT, mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT})
-RELATIVE_FRAMES = frozenset({mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT,
-                             mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT})
+GLOBAL_FRAMES = frozenset({CoordinateFrame.GLOBAL, CoordinateFrame.GLOBAL_RELATIVE_ALT,
+                           CoordinateFrame.GLOBAL_INT, CoordinateFrame.GLOBAL_RELATIVE_ALT_INT})
+RELATIVE_FRAMES = frozenset({CoordinateFrame.GLOBAL_RELATIVE_ALT,
+                             CoordinateFrame.GLOBAL_RELATIVE_ALT_INT})
 
 # MISSION_STATE (MAVLink common, MISSION_CURRENT.mission_state)
 MISSION_STATE_NO_MISSION = 1
@@ -62,8 +62,8 @@ MISSION_STATE_COMPLETE = 5
 
 
 def command_name(command: int) -> str:
-    entry = mavlink.enums["MAV_CMD"].get(command)
-    return entry.name if entry is not None else f"MAV_CMD {command}"
+    name = MAV_CMD_NAMES.get(command)
+    return name if name is not None else f"MAV_CMD {command}"
 
 
 def _finite(v: float) -> bool:
@@ -79,62 +79,62 @@ def check_mission(items: Sequence[MissionItem], home_alt_amsl_m: float | None = 
     n = len(items)
     for i, it in enumerate(items):
         if not isinstance(it, MissionItem):
-            return MissionCheck(mavlink.MAV_MISSION_ERROR, f"item {i}: not a mission item")
+            return MissionCheck(MissionOutcome.ERROR, f"item {i}: not a mission item")
         where = f"item {i} ({command_name(it.command)})"
         if it.seq != i:
-            return MissionCheck(mavlink.MAV_MISSION_INVALID_SEQUENCE, f"item {i}: has seq {it.seq}")
-        if it.mission_type != mavlink.MAV_MISSION_TYPE_MISSION:
-            return MissionCheck(mavlink.MAV_MISSION_UNSUPPORTED, f"{where}: mission_type {it.mission_type}")
+            return MissionCheck(MissionOutcome.INVALID_SEQUENCE, f"item {i}: has seq {it.seq}")
+        if it.mission_type != MissionType.MISSION:
+            return MissionCheck(MissionOutcome.UNSUPPORTED, f"{where}: mission_type {it.mission_type}")
         if it.command not in SUPPORTED_COMMANDS:
-            return MissionCheck(mavlink.MAV_MISSION_UNSUPPORTED,
+            return MissionCheck(MissionOutcome.UNSUPPORTED,
                                 f"{where}: command {it.command} is not supported by this vehicle")
         p = (it.param1, it.param2, it.param3, it.param4)
         if any(isinstance(v, (int, float)) and math.isinf(v) for v in (*p, it.z)):
-            return MissionCheck(mavlink.MAV_MISSION_INVALID, f"{where}: infinite parameter")
+            return MissionCheck(MissionOutcome.INVALID, f"{where}: infinite parameter")
         if it.command in _POSITIONED:
             if it.frame not in GLOBAL_FRAMES:
-                return MissionCheck(mavlink.MAV_MISSION_UNSUPPORTED_FRAME,
+                return MissionCheck(MissionOutcome.UNSUPPORTED_FRAME,
                                     f"{where}: frame {it.frame} not supported (use a global frame)")
             needs_pos = it.command in (NAV_WAYPOINT, NAV_LOITER_UNLIM)
             if needs_pos and not has_position(it):
-                return MissionCheck(mavlink.MAV_MISSION_INVALID_PARAM5_X, f"{where}: no latitude/longitude")
+                return MissionCheck(MissionOutcome.INVALID_PARAM5_X, f"{where}: no latitude/longitude")
             if not -900_000_000 <= it.x <= 900_000_000:
-                return MissionCheck(mavlink.MAV_MISSION_INVALID_PARAM5_X, f"{where}: latitude {it.x / 1e7} out of range")
+                return MissionCheck(MissionOutcome.INVALID_PARAM5_X, f"{where}: latitude {it.x / 1e7} out of range")
             if not -1_800_000_000 <= it.y <= 1_800_000_000:
-                return MissionCheck(mavlink.MAV_MISSION_INVALID_PARAM6_Y, f"{where}: longitude {it.y / 1e7} out of range")
+                return MissionCheck(MissionOutcome.INVALID_PARAM6_Y, f"{where}: longitude {it.y / 1e7} out of range")
             if _finite(it.z) and it.command != NAV_LAND:
                 rel = it.z if it.frame in RELATIVE_FRAMES else (
                     it.z - home_alt_amsl_m if home_alt_amsl_m is not None else 0.0)
                 if rel < 0.0:
-                    return MissionCheck(mavlink.MAV_MISSION_INVALID_PARAM7,
+                    return MissionCheck(MissionOutcome.INVALID_PARAM7,
                                         f"{where}: altitude {rel:.1f} m below home")
                 if rel > 10_000.0:
-                    return MissionCheck(mavlink.MAV_MISSION_INVALID_PARAM7,
+                    return MissionCheck(MissionOutcome.INVALID_PARAM7,
                                         f"{where}: altitude {rel:.1f} m above home is out of range")
         if it.command == NAV_WAYPOINT:
             if _finite(it.param1) and it.param1 < 0.0:
-                return MissionCheck(mavlink.MAV_MISSION_INVALID_PARAM1, f"{where}: negative hold time")
+                return MissionCheck(MissionOutcome.INVALID_PARAM1, f"{where}: negative hold time")
             if _finite(it.param2) and it.param2 < 0.0:
-                return MissionCheck(mavlink.MAV_MISSION_INVALID_PARAM2, f"{where}: negative acceptance radius")
+                return MissionCheck(MissionOutcome.INVALID_PARAM2, f"{where}: negative acceptance radius")
         if it.command in (NAV_LOITER_TIME, NAV_DELAY) and not (_finite(it.param1) and it.param1 >= 0.0):
-            return MissionCheck(mavlink.MAV_MISSION_UNSUPPORTED if it.command == NAV_DELAY
-                                else mavlink.MAV_MISSION_INVALID_PARAM1,
+            return MissionCheck(MissionOutcome.UNSUPPORTED if it.command == NAV_DELAY
+                                else MissionOutcome.INVALID_PARAM1,
                                 f"{where}: needs a delay in seconds >= 0 in param1 "
                                 f"(time-of-day delays are not supported)")
         if it.command == DO_JUMP:
             if not _finite(it.param1) or int(it.param1) != it.param1 or not 0 <= it.param1 < n \
                     or int(it.param1) == i:
-                return MissionCheck(mavlink.MAV_MISSION_INVALID_PARAM1,
+                return MissionCheck(MissionOutcome.INVALID_PARAM1,
                                     f"{where}: jump target {it.param1} is not another item of 0..{n - 1}")
             if not _finite(it.param2) or it.param2 < 0 or int(it.param2) != it.param2:
-                return MissionCheck(mavlink.MAV_MISSION_INVALID_PARAM2,
+                return MissionCheck(MissionOutcome.INVALID_PARAM2,
                                     f"{where}: repeat count {it.param2} must be an integer >= 0")
         if it.command in CAMERA_COMMANDS:
             r = CameraTrigger().command(it.command, (it.param1, it.param2, it.param3, it.param4,
                                                      float(it.x), float(it.y), it.z))
-            if r.result != mavlink.MAV_RESULT_ACCEPTED:
-                return MissionCheck(mavlink.MAV_MISSION_INVALID, f"{where}: {r.reason}")
-    return MissionCheck(mavlink.MAV_MISSION_ACCEPTED)
+            if r.result != CommandOutcome.ACCEPTED:
+                return MissionCheck(MissionOutcome.INVALID, f"{where}: {r.reason}")
+    return MissionCheck(MissionOutcome.ACCEPTED)
 
 
 class MissionHost(Protocol):

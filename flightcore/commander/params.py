@@ -6,7 +6,7 @@ Each definition says where its default comes from. "PX4" = the PX4-Autopilot par
 (`ROMFS/px4fmu_common/init.d/rc.mc_defaults`); "airframe" = a value chosen for the thesis's
 0.65 kg survey quad (PX4 airframe files override defaults the same way), with the reason.
 
-They are `mavlink_bridge.params.ParamDef`s, so the MAVLink parameter store serves them as they are
+They are `flightcore.api.parameters.ParamDef`s, so the MAVLink parameter protocol serves them as they are
 and the commander reads them back by name; the controller's gains and fuzzy ranges join the same
 store through `all_definitions(extra)`.
 """
@@ -15,7 +15,7 @@ from __future__ import annotations
 from dataclasses import fields, is_dataclass, replace
 from typing import Callable, Iterable, Mapping
 
-from mavlink_bridge.params import INT32, REAL32, ParamDef, ParamStore
+from flightcore.api.parameters import INT32, REAL32, ParamDef, ParamStore
 
 
 def _f(name, default, lo, hi, desc, unit="", source="PX4"):

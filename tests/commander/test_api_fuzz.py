@@ -7,7 +7,7 @@ from pymavlink.dialects.v20 import common as mavlink
 from flightcore.commander import Commander
 from flightcore.params import VehicleParams
 from flightcore.types import VehicleState
-from mavlink_bridge.vehicle_api import CommandResult, FlightMode, MissionItem, OffboardSetpoint
+from flightcore.api.vehicle import CommandResult, FlightMode, MissionItem, OffboardSetpoint
 
 HOME = (10.4232523, 37.8881862, 2450.0)
 num = st.one_of(st.floats(allow_nan=True, allow_infinity=True), st.none(), st.integers(-10**9, 10**9))

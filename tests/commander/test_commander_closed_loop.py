@@ -4,7 +4,7 @@ import pytest
 from pymavlink.dialects.v20 import common as mavlink
 
 from commander_loop import ClosedLoop
-from mavlink_bridge.vehicle_api import FlightMode
+from flightcore.api.vehicle import FlightMode
 
 
 @pytest.mark.parametrize("estimator", ["truth", "ekf"])

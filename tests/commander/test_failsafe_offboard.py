@@ -6,7 +6,7 @@ from pymavlink.dialects.v20 import common as mavlink
 
 from commander_loop import ClosedLoop
 from flightcore.commander.failsafe import Action, FailsafeInputs, FailsafeMonitor
-from mavlink_bridge.vehicle_api import FlightMode, OffboardSetpoint
+from flightcore.api.vehicle import FlightMode, OffboardSetpoint
 
 LOCAL = mavlink.MAV_FRAME_LOCAL_NED
 

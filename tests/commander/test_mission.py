@@ -8,7 +8,7 @@ from pymavlink.dialects.v20 import common as mavlink
 from commander_loop import HOME, ClosedLoop
 from flightcore.commander.geo import LocalFrame
 from flightcore.commander.mission import check_mission
-from mavlink_bridge.vehicle_api import FlightMode, MissionItem
+from flightcore.api.vehicle import FlightMode, MissionItem
 
 REL = mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT
 MIS = mavlink.MAV_FRAME_MISSION

@@ -9,7 +9,7 @@ from flightcore.commander.arming import AutoDisarm
 from flightcore.estimation.samples import GpsSample
 from flightcore.params import VehicleParams
 from flightcore.types import VehicleState
-from mavlink_bridge.vehicle_api import FlightMode, OffboardSetpoint, VehicleBackend
+from flightcore.api.vehicle import FlightMode, OffboardSetpoint, VehicleBackend
 
 HOME = (10.4232523, 37.8881862, 2450.0)
 ACC, TEMP, DEN, UNS = (mavlink.MAV_RESULT_ACCEPTED, mavlink.MAV_RESULT_TEMPORARILY_REJECTED,

@@ -5,7 +5,7 @@ from flightcore.commander import Commander
 from flightcore.commander.params import COMMANDER_PARAMS, all_definitions, dataclass_params
 from flightcore.control.gains import StsmcAxisGains, default_gains
 from flightcore.params import VehicleParams
-from mavlink_bridge.params import INT32, REAL32, ParamDef, ParamStore
+from flightcore.api.parameters import INT32, REAL32, ParamDef, ParamStore
 
 HOME = (10.4232523, 37.8881862, 2450.0)
 

@@ -7,10 +7,10 @@ import math
 
 from pymavlink.dialects.v20 import common as mavlink
 
-from mavlink_bridge.params import INT32, REAL32, ParamDef, ParamStore
-from mavlink_bridge.vehicle_api import (CommandResult, FlightMode, MissionCheck, MissionItem,
-                                        OffboardSetpoint, SensorHealth, VehicleEvent,
-                                        VehicleTelemetry)
+from flightcore.api.parameters import INT32, REAL32, ParamDef, ParamStore
+from flightcore.api.vehicle import (CommandResult, FlightMode, MissionCheck, MissionItem,
+                                    OffboardSetpoint, SensorHealth, VehicleEvent,
+                                    VehicleTelemetry)
 
 ACCEPTED = mavlink.MAV_RESULT_ACCEPTED
 HOME = (47.397742, 8.545594, 488.0)

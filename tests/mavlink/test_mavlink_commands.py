@@ -8,7 +8,7 @@ import pytest
 from mavlink_harness import command_long
 from pymavlink.dialects.v20 import common as mavlink
 
-from mavlink_bridge.vehicle_api import FlightMode
+from flightcore.api.vehicle import FlightMode
 
 M = mavlink
 NAN = math.nan
@@ -231,7 +231,7 @@ def test_camera_component_information_and_images(harness):
         assert m.get_srcComponent() == 100
         if reply == "CAMERA_INFORMATION":
             assert m.flags & M.CAMERA_CAP_FLAGS_CAPTURE_IMAGE and m.resolution_h == 5472
-    from mavlink_bridge.vehicle_api import VehicleEvent
+    from flightcore.api.vehicle import VehicleEvent
     harness.backend.events += [
         VehicleEvent("camera_trigger", {"seq": 0, "time_usec": 1234}),
         VehicleEvent("camera_image_captured", {"index": 0, "lat_deg": 47.1, "lon_deg": 8.2, "alt_amsl_m": 520.5,
@@ -251,7 +251,7 @@ def test_camera_component_information_and_images(harness):
 
 
 def test_events_statustext_chunks_and_item_reached(harness):
-    from mavlink_bridge.vehicle_api import VehicleEvent
+    from flightcore.api.vehicle import VehicleEvent
     c = harness.client("gcs")
     c.send(M.MAVLink_heartbeat_message(6, 8, 0, 0, 0, 3))
     long_text = "Failsafe: GCS connection lost, returning to launch at RTL_RETURN_ALT 60 m"

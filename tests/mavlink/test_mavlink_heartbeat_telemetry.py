@@ -9,7 +9,7 @@ from pymavlink.dialects.v20 import common as mavlink
 
 from mavlink_bridge.heartbeat import HeartbeatState, base_mode, system_status
 from mavlink_bridge.telemetry import CAPABILITIES, PRESENT_MASK, sys_status_bits
-from mavlink_bridge.vehicle_api import FlightMode, SensorHealth
+from flightcore.api.vehicle import FlightMode, SensorHealth
 
 M = mavlink
 

@@ -14,7 +14,7 @@ mavsdk = pytest.importorskip("mavsdk")
 from mavlink_harness import realtime_server  # noqa: E402
 
 from mavlink_bridge.connection import LinkConfig  # noqa: E402
-from mavlink_bridge.vehicle_api import FlightMode, VehicleEvent  # noqa: E402
+from flightcore.api.vehicle import FlightMode, VehicleEvent  # noqa: E402
 
 NAN = math.nan
 

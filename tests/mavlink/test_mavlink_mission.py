@@ -8,7 +8,7 @@ import pytest
 from pymavlink.dialects.v20 import common as mavlink
 
 from mavlink_bridge.mission import item_from_message
-from mavlink_bridge.vehicle_api import MissionItem
+from flightcore.api.vehicle import MissionItem
 
 M = mavlink
 NAN = math.nan

@@ -9,8 +9,8 @@ import pytest
 from hypothesis import given, strategies as st
 from pymavlink.dialects.v20 import common as mavlink
 
-from mavlink_bridge.params import (INT32, REAL32, ParamDef, ParamError, ParamStore, decode_wire,
-                                   encode_wire)
+from flightcore.api.parameters import INT32, REAL32, ParamDef, ParamError, ParamStore
+from mavlink_bridge.params import decode_wire, encode_wire
 
 M = mavlink
 

@@ -10,8 +10,9 @@ from mavlink_harness import realtime_server
 from pymavlink import mavutil
 
 from mavlink_bridge.connection import LinkConfig
-from mavlink_bridge.params import INT32, decode_wire
-from mavlink_bridge.vehicle_api import FlightMode
+from flightcore.api.parameters import INT32
+from mavlink_bridge.params import decode_wire
+from flightcore.api.vehicle import FlightMode
 
 
 def _realtime(links_for_port):

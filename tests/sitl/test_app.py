@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 from pymavlink import mavutil
 
-from mavlink_bridge.vehicle_api import FlightMode
+from flightcore.api.vehicle import FlightMode
 from sitl.app import AppError, VehicleApp, load_params_file
 from sitl.config import AppConfig
 from sitl.flight_log import load_flight_log

@@ -10,7 +10,7 @@ import time
 import numpy as np
 import pytest
 
-from mavlink_bridge.vehicle_api import FlightMode
+from flightcore.api.vehicle import FlightMode
 from sitl.flight_log import load_flight_log
 from sitl_harness import TEST_CONTROLLER, RawGcs, SitlProcess, mission_items, square_latlon
 

@@ -12,7 +12,7 @@ import pytest
 
 from flightcore.commander.landing import LANDED_ON_GROUND
 from flightcore.estimation.samples import SensorFrame
-from mavlink_bridge.vehicle_api import FlightMode
+from flightcore.api.vehicle import FlightMode
 from sitl.app import VehicleApp
 from sitl.config import AppConfig
 from sitl_harness import TEST_CONTROLLER

@@ -13,7 +13,7 @@ import time
 import pytest
 
 from sitl.flight_log import load_flight_log, tracking_error
-from mavlink_bridge.vehicle_api import FlightMode
+from flightcore.api.vehicle import FlightMode
 from sitl_harness import TEST_CONTROLLER, SitlProcess, mavsdk_system, square_latlon, wait_for
 
 mavsdk = pytest.importorskip("mavsdk")

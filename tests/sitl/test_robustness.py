@@ -14,7 +14,7 @@ import time
 import numpy as np
 import pytest
 
-from mavlink_bridge.vehicle_api import FlightMode
+from flightcore.api.vehicle import FlightMode
 from sitl.app import VehicleApp
 from sitl.config import AppConfig
 from sitl.flight_log import tracking_error

@@ -1,13 +1,21 @@
-"""The boundary between the MAVLink services and the vehicle they speak for.
+"""The vehicle port: what a ground-station / API protocol service may ask of the vehicle, and the
+value types it gets back. The flight core's commander implements it; `mavlink_bridge` (the wire:
+framing, signing, the command / mission / parameter / camera state machines, telemetry rates)
+drives it, so the bridge depends on this module and the flight core never on the bridge.
 
-`mavlink_bridge` owns the wire (framing, signing, the command / mission / parameter / camera protocol
-state machines, telemetry rates). The vehicle (flightcore's commander inside the SITL app, or a
-companion computer's autopilot adapter) implements `VehicleBackend`. Nothing here imports the flight
-core: flightcore depends on mavlink_bridge, never the other way.
+The port is split per protocol, as MAVSDK splits its server plugins, and each bridge service
+takes only the ports it uses: `CommandPort` (arm, modes, takeoff, land, ...), `MissionPort`
+(mission storage), `ParameterPort` (the parameter store), `OffboardPort` (setpoint streams),
+`CameraPort` (camera commands) and `StatePort` (telemetry snapshot, events, GCS liveness).
+`VehicleBackend` is all of them together.
 
-Units and frames are MAVLink's: local frame NED (metres), body FRD, angles in radians, global
-positions as float degrees and metres AMSL. Enum values (MAV_RESULT, MAV_LANDED_STATE, MAV_FRAME,
-MAV_CMD, MAV_MISSION_RESULT, MAV_SEVERITY) are pymavlink's `mavutil.mavlink` constants.
+Units and frames are PX4's external ones: local frame NED (metres), body FRD, angles in
+radians, global positions as float degrees and metres AMSL. The enumerations (`CommandOutcome`,
+`MissionOutcome`, `CoordinateFrame`, `MissionType`, landed states in
+flightcore.commander.landing, mission commands in flightcore.commander.mission) are the
+vehicle's own, numbered as MAVLink numbers them (MAV_RESULT, MAV_MISSION_RESULT, MAV_FRAME,
+MAV_CMD), as PX4's uORB vehicle_command / ack topics are: the bridge puts them on the wire as
+they are, and tests/mavlink/test_port_numbers.py checks every value against the MAVLink dialect.
 """
 from __future__ import annotations
 
@@ -16,7 +24,66 @@ from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Protocol, Sequence, runtime_checkable
 
 if TYPE_CHECKING:
-    from mavlink_bridge.params import ParamStore
+    from flightcore.api.parameters import ParamStore
+
+
+class CommandOutcome(enum.IntEnum):
+    """What a command did (MAV_RESULT numbering)."""
+
+    ACCEPTED = 0
+    TEMPORARILY_REJECTED = 1
+    DENIED = 2
+    UNSUPPORTED = 3
+    FAILED = 4
+    IN_PROGRESS = 5
+
+
+class MissionOutcome(enum.IntEnum):
+    """What a mission upload check decided (MAV_MISSION_RESULT numbering)."""
+
+    ACCEPTED = 0
+    ERROR = 1
+    UNSUPPORTED_FRAME = 2
+    UNSUPPORTED = 3
+    NO_SPACE = 4
+    INVALID = 5
+    INVALID_PARAM1 = 6
+    INVALID_PARAM2 = 7
+    INVALID_PARAM3 = 8
+    INVALID_PARAM4 = 9
+    INVALID_PARAM5_X = 10
+    INVALID_PARAM6_Y = 11
+    INVALID_PARAM7 = 12
+    INVALID_SEQUENCE = 13
+    DENIED = 14
+    OPERATION_CANCELLED = 15
+
+
+class CoordinateFrame(enum.IntEnum):
+    """Coordinate frames of mission items and setpoints (MAV_FRAME numbering)."""
+
+    GLOBAL = 0
+    LOCAL_NED = 1
+    MISSION = 2
+    GLOBAL_RELATIVE_ALT = 3
+    LOCAL_ENU = 4
+    GLOBAL_INT = 5
+    GLOBAL_RELATIVE_ALT_INT = 6
+    LOCAL_OFFSET_NED = 7
+    BODY_NED = 8
+    BODY_OFFSET_NED = 9
+    GLOBAL_TERRAIN_ALT = 10
+    GLOBAL_TERRAIN_ALT_INT = 11
+    BODY_FRD = 12
+
+
+class MissionType(enum.IntEnum):
+    """Which plan a mission item belongs to (MAV_MISSION_TYPE numbering)."""
+
+    MISSION = 0
+    FENCE = 1
+    RALLY = 2
+    ALL = 255
 
 
 class FlightMode(enum.Enum):
@@ -60,7 +127,7 @@ class FlightMode(enum.Enum):
 
 @dataclass(frozen=True, slots=True)
 class CommandResult:
-    """Outcome of a command: a MAV_RESULT value and an optional STATUSTEXT-worthy reason."""
+    """Outcome of a command (a `CommandOutcome`) and an optional STATUSTEXT-worthy reason."""
 
     result: int
     reason: str = ""
@@ -101,13 +168,14 @@ class MissionItem:
         return self.y * 1e-7
 
 
-# MAV_FRAME_GLOBAL, GLOBAL_RELATIVE_ALT, GLOBAL_INT, GLOBAL_RELATIVE_ALT_INT, GLOBAL_TERRAIN_ALT(_INT)
-GLOBAL_FRAMES = frozenset({0, 3, 5, 6, 10, 11})
+GLOBAL_FRAMES = frozenset({CoordinateFrame.GLOBAL, CoordinateFrame.GLOBAL_RELATIVE_ALT,
+                           CoordinateFrame.GLOBAL_INT, CoordinateFrame.GLOBAL_RELATIVE_ALT_INT,
+                           CoordinateFrame.GLOBAL_TERRAIN_ALT, CoordinateFrame.GLOBAL_TERRAIN_ALT_INT})
 
 
 @dataclass(frozen=True, slots=True)
 class MissionCheck:
-    """Result of validating an uploaded mission: MAV_MISSION_RESULT and the reason if refused."""
+    """Result of validating an uploaded mission (a `MissionOutcome`) and the reason if refused."""
 
     result: int
     reason: str = ""
@@ -177,7 +245,7 @@ class VehicleTelemetry:
     time_boot_ms: int
     armed: bool
     mode: FlightMode
-    landed_state: int  # MAV_LANDED_STATE
+    landed_state: int  # flightcore.commander.landing LANDED_* (MAV_LANDED_STATE numbering)
     # Local NED (origin = EKF origin / home), FRD body
     position_ned_m: tuple[float, float, float]
     velocity_ned_m_s: tuple[float, float, float]
@@ -220,26 +288,34 @@ class VehicleTelemetry:
 
 
 @runtime_checkable
-class VehicleBackend(Protocol):
-    """What the MAVLink services call. Every method returns quickly and never raises for bad
-    input: a refusal is a `CommandResult`/`MissionCheck` with a reason."""
+class ParameterPort(Protocol):
+    """The parameter store (flightcore.api.parameters.ParamStore): names, types, ranges and
+    values; the vehicle registers its PX4-named parameters and gains there and reads them back."""
 
-    # --- parameters: the store (mavlink_bridge.params.ParamStore) holds names, types, ranges and
-    # values; the vehicle registers its PX4-named parameters and gains there and reads them back.
     @property
     def parameters(self) -> "ParamStore": ...
 
-    # --- state -----------------------------------------------------------------------------
+
+@runtime_checkable
+class StatePort(Protocol):
+    """What the telemetry streams, the heartbeat and the event announcer read."""
+
     def telemetry(self) -> VehicleTelemetry: ...
 
     def drain_events(self) -> Sequence[VehicleEvent]:
         """Events since the last call (STATUSTEXT, item reached, camera)."""
         ...
 
-    # --- link liveness (for NAV_DLL_ACT and COM_OF_LOSS_T failsafes) ------------------------
-    def on_gcs_heartbeat(self, time_s: float) -> None: ...
+    def on_gcs_heartbeat(self, time_s: float) -> None:
+        """A ground station is alive (for the NAV_DLL_ACT and COM_OF_LOSS_T failsafes)."""
+        ...
 
-    # --- commands (COMMAND_LONG / COMMAND_INT / SET_MODE) -----------------------------------
+
+@runtime_checkable
+class CommandPort(Protocol):
+    """COMMAND_LONG / COMMAND_INT / SET_MODE: every method returns quickly and never raises for
+    bad input; a refusal is a `CommandResult` with a reason."""
+
     def arm(self, force: bool = False) -> CommandResult: ...
 
     def disarm(self, force: bool = False) -> CommandResult: ...
@@ -262,14 +338,24 @@ class VehicleBackend(Protocol):
 
     def change_speed(self, speed_m_s: float) -> CommandResult: ...
 
+
+@runtime_checkable
+class CameraPort(Protocol):
     def camera_command(self, command: int, params: tuple[float, ...]) -> CommandResult:
         """DO_SET_CAM_TRIGG_DIST, DO_DIGICAM_CONTROL, IMAGE_START_CAPTURE, IMAGE_STOP_CAPTURE."""
         ...
 
-    # --- offboard -----------------------------------------------------------------------------
+
+@runtime_checkable
+class OffboardPort(Protocol):
     def offboard_setpoint(self, setpoint: OffboardSetpoint) -> None: ...
 
-    # --- mission storage (mission_type 0; fence/rally are answered empty by the server) --------
+
+@runtime_checkable
+class MissionPort(Protocol):
+    """Mission storage (mission_type MISSION; fence/rally are answered empty by the bridge). A
+    refused upload is a `MissionCheck` with a reason."""
+
     def check_mission(self, items: Sequence[MissionItem]) -> MissionCheck: ...
 
     def set_mission(self, items: Sequence[MissionItem]) -> None: ...
@@ -277,3 +363,11 @@ class VehicleBackend(Protocol):
     def mission(self) -> Sequence[MissionItem]: ...
 
     def clear_mission(self) -> None: ...
+
+    def set_mission_current(self, seq: int) -> CommandResult: ...
+
+
+@runtime_checkable
+class VehicleBackend(ParameterPort, StatePort, CommandPort, CameraPort, OffboardPort, MissionPort,
+                     Protocol):
+    """Every port: what a whole vehicle (flightcore's Commander) offers the bridge's server."""
