@@ -54,25 +54,17 @@ class MotorState(enum.Enum):
     FLYING = "flying"  # the controller's rotor speeds
 
 
-class _Every:
-    """Due at the first step at or after each multiple of 1 / rate_hz (None: every step); the
-    multiples are counted, not accumulated, so jittery step times (HIL) never drift the schedule."""
+def _period_s(rate_hz: float | None) -> float | None:
+    if rate_hz is not None and not (isinstance(rate_hz, (int, float)) and not isinstance(rate_hz, bool)
+                                    and math.isfinite(rate_hz) and rate_hz > 0.0):
+        raise ValueError(f"rate must be a positive number of Hz or None (every step), got {rate_hz!r}")
+    return None if rate_hz is None else 1.0 / float(rate_hz)
 
-    __slots__ = ("period", "next")
 
-    def __init__(self, rate_hz: float | None) -> None:
-        if rate_hz is not None and not (isinstance(rate_hz, (int, float)) and not isinstance(rate_hz, bool)
-                                        and math.isfinite(rate_hz) and rate_hz > 0.0):
-            raise ValueError(f"rate must be a positive number of Hz or None (every step), got {rate_hz!r}")
-        self.period = None if rate_hz is None else 1.0 / float(rate_hz)
-        self.next = -math.inf
-
-    def due(self, t_s: float) -> bool:
-        if t_s + _EPS_T < self.next:
-            return False
-        if self.period is not None:
-            self.next = (math.floor((t_s + _EPS_T) / self.period) + 1.0) * self.period
-        return True
+def _next_due(t_s: float, period_s: float) -> float:
+    """The first multiple of period_s after t_s: a periodic job runs at the first step at or after
+    each multiple (counted, not accumulated, so jittery step times never drift the schedule)."""
+    return (math.floor((t_s + _EPS_T) / period_s) + 1.0) * period_s
 
 
 def extrapolate(ref: Reference, dt: float) -> Reference:
@@ -82,6 +74,9 @@ def extrapolate(ref: Reference, dt: float) -> Reference:
     return Reference((p[0] + v[0] * dt + a[0] * h, p[1] + v[1] * dt + a[1] * h, p[2] + v[2] * dt + a[2] * h),
                      (v[0] + a[0] * dt, v[1] + a[1] * dt, v[2] + a[2] * dt), a, ref.jerk_m_s3,
                      ref.yaw_rad + ref.yaw_rate_rad_s * dt, ref.yaw_rate_rad_s, ref.yaw_acc_rad_s2)
+
+
+_FLYING = MotorState.FLYING
 
 
 class FlightStack:
@@ -105,8 +100,9 @@ class FlightStack:
                 raise ValueError("a FlightStack without a controller needs params= (the vehicle)")
             params = controller.params
         self.params = params
-        self._guidance_every = _Every(guidance_rate_hz)
-        self._estimate_every = _Every(estimate_rate_hz)
+        self._guidance_period = _period_s(guidance_rate_hz)
+        self._estimate_period = _period_s(estimate_rate_hz)
+        self._next_guidance = self._next_estimate = -math.inf
         self.guidance_rate_hz = guidance_rate_hz
         self.estimate_rate_hz = estimate_rate_hz
         self._idle: Vec4 = (self.params.omega_min_rad_s,) * 4
@@ -148,27 +144,37 @@ class FlightStack:
 
         sensors: samples that arrived (None: nothing new); ESC telemetry in it reports the rotor
         speeds. truth: the true state at t_s, if the caller has it (the truth estimator needs it)."""
-        if sensors is not None and sensors.esc is not None:
-            self.rotor_speed_rad_s = sensors.esc.rotor_speed_rad_s
+        if sensors is not None:
+            esc = sensors.esc
+            if esc is not None:
+                self.rotor_speed_rad_s = esc.rotor_speed_rad_s
+            elif truth is not None:
+                self.rotor_speed_rad_s = truth.rotor_speed_rad_s
+            else:  # no telemetry: the rotors are taken to turn as commanded
+                self.rotor_speed_rad_s = self.rotor_cmd_rad_s
+            if sensors.gps:
+                self._gps = sensors.gps[-1]
         elif truth is not None:
             self.rotor_speed_rad_s = truth.rotor_speed_rad_s
-        else:  # no telemetry: the rotors are taken to turn as commanded
+        else:
             self.rotor_speed_rad_s = self.rotor_cmd_rad_s
-        if sensors is not None and sensors.gps:
-            self._gps = sensors.gps[-1]
         est = self.estimator
         est.observe(t_s, sensors, truth, self.on_ground)
-        if self._estimate_every.due(t_s):
+        if t_s + _EPS_T >= self._next_estimate:
+            if self._estimate_period is not None:
+                self._next_estimate = _next_due(t_s, self._estimate_period)
             self.estimate = est.state(t_s, self.rotor_speed_rad_s)
-        guidance = self.guidance
-        if self._guidance_every.due(t_s):
+        if t_s + _EPS_T >= self._next_guidance:
+            if self._guidance_period is not None:
+                self._next_guidance = _next_due(t_s, self._guidance_period)
+            guidance = self.guidance
             gps, self._gps = self._gps, None
-            self.reference = guidance.update(t_s, self.estimate, self.rotor_speed_rad_s, gps=gps,
-                                             estimator_healthy=est.healthy(t_s))
+            ref = self.reference = guidance.update(t_s, self.estimate, self.rotor_speed_rad_s, gps=gps,
+                                                   estimator_healthy=est.healthy(t_s))
             self.reference_t_s = t_s
             # PX4 fuses a zero-velocity / on-ground constraint while the land detector says landed;
             # only with no reference (motors idle or stopped): a takeoff must be free to climb.
-            self.on_ground = self.reference is None and guidance.landed_state == LANDED_ON_GROUND
+            self.on_ground = ref is None and guidance.landed_state == LANDED_ON_GROUND
         return self._motors(t_s)
 
     def _motors(self, t_s: float) -> Vec4:
@@ -185,13 +191,13 @@ class FlightStack:
             return cmd
         est = self.estimate
         ctrl = self.controller
-        if ctrl is None:
-            raise RuntimeError(f"{type(self.guidance).__name__} gave a reference to a FlightStack "
-                               "without a controller")
-        if self.motor_state is not MotorState.FLYING:
+        if self.motor_state is not _FLYING:
+            if ctrl is None:
+                raise RuntimeError(f"{type(self.guidance).__name__} gave a reference to a FlightStack "
+                                   "without a controller")
             # Take-off (or a new flight): fresh integrators from the state at lift-off.
             ctrl.reset(est)
-            self.motor_state = MotorState.FLYING
+            self.motor_state = _FLYING
         dt = t_s - self.reference_t_s
         if dt > 0.0:
             ref = extrapolate(ref, dt)
