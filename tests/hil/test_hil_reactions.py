@@ -17,7 +17,7 @@ from flightcore.commander.geo import LocalFrame
 from flightcore.hil import build_hil_vehicle, run_hil
 from mavlink_bridge import simulator_api as api
 from mavlink_bridge.edges import simulator_client
-from mavlink_bridge.vehicle_api import FlightMode
+from flightcore.api.vehicle import FlightMode
 from sitl.config import Home
 from sitl.simulator_server import SimulatedVehicle, SimulatorApiServer
 

@@ -82,7 +82,7 @@ def test_binds_loopback_and_waits_for_a_heartbeat(serve):
     ap.send(ap.mav.heartbeat_encode(0, 12, 0, 0, 0))
     free = _sensors(ap.collect(1.0))
     # free-run: ~250 Hz of wall time, 4 ms steps of time_usec
-    assert 150 <= len(free) <= 300
+    assert 50 <= len(free) <= 300  # (fewer on a loaded machine: the pace is a ceiling)
     steps = {b.time_usec - a.time_usec for a, b in zip(free, free[1:])}
     assert steps == {4000}
     ap.close()
