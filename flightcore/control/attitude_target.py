@@ -23,6 +23,60 @@ kept) to at most Fz tan(tilt_max) and to what is left of U1_max, sqrt(U1_max^2 -
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
+
+from flightcore.params import VehicleParams
+from flightcore.types import Vec3
+
+
+@dataclass(frozen=True, slots=True)
+class AttitudeSetpoint:
+    """What the position loop hands the attitude loop: PX4's vehicle_attitude_setpoint (or, with
+    `body_rate_rad_s`, vehicle_rates_setpoint). Frames: world ENU, body FLU, ZYX Euler angles.
+
+    thrust_n: collective thrust U1 (N, eq. 3.58); euler_rad: (phi_d, theta_d, psi_d);
+    yaw_rate_rad_s: yaw-rate feed-forward (psi_d'); body_rate_rad_s: desired body rates
+    (p, q, r) instead of an attitude (euler_rad is then ignored). An offboard SET_ATTITUDE_TARGET
+    arrives as one of these (`flightcore.commander`), and the companion's position loop produces
+    one per outer tick (`flightcore.offboard`).
+    """
+
+    thrust_n: float
+    euler_rad: Vec3 = (0.0, 0.0, 0.0)
+    yaw_rate_rad_s: float = 0.0
+    body_rate_rad_s: Vec3 | None = None
+
+    def finite(self) -> bool:
+        v = (self.thrust_n, *self.euler_rad, self.yaw_rate_rad_s, *(self.body_rate_rad_s or ()))
+        s = sum(v)
+        return s - s == 0.0
+
+
+def max_collective_thrust_n(params: VehicleParams) -> float:
+    """4 kT w_max^2 (eq. 3.27 with every rotor at w_max): what normalised thrust 1 means."""
+    return 4.0 * params.k_thrust_n_s2 * params.omega_max_rad_s ** 2
+
+
+def hover_thrust_normalised(params: VehicleParams) -> float:
+    """m g / (4 kT w_max^2): the normalised collective thrust that hovers this vehicle (PX4's
+    MPC_THR_HOVER for a perfectly linearised thrust curve)."""
+    return params.weight_n / max_collective_thrust_n(params)
+
+
+def thrust_from_normalised(thrust_norm: float, params: VehicleParams) -> float:
+    """The autopilot side of SET_ATTITUDE_TARGET.thrust: PX4 hands the normalised collective
+    thrust to its rate controller and mixer unchanged (vehicle_attitude_setpoint.thrust_body[2]
+    = -thrust), so U1 = thrust * 4 kT w_max^2 (our mixer is exact in thrust: w^2 from U1)."""
+    return thrust_norm * max_collective_thrust_n(params)
+
+
+def normalised_from_thrust(thrust_n: float, hover_thrust_n: float, hover_thrust_norm: float) -> float:
+    """The companion side: a thrust demand U1 (N) as PX4's normalised thrust, scaled so the
+    estimated hover thrust maps to the autopilot's hover throttle (PX4's own position controller
+    does the same with its hover-thrust estimate, `PositionControl::_hover_thrust`):
+    thrust = U1 / (m g) * hover_thrust_norm, clipped to [0, 1]."""
+    t = thrust_n / hover_thrust_n * hover_thrust_norm
+    return 0.0 if not t > 0.0 else (1.0 if t > 1.0 else t)
 
 
 def thrust_and_attitude(fx_n: float, fy_n: float, fz_n: float, psi_rad: float,

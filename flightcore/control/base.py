@@ -11,6 +11,12 @@ The mass the position loops use is estimated in flight when the gains file's [ho
 enabled (`hover_thrust.HoverThrustEstimator`, PX4's hover thrust estimator), shared here so every
 cascade (SMC, STSMC, fuzzy-STSMC, PID) gets the same one; `set_landed` tells it when the ground
 holds the vehicle up.
+
+The two halves of the cascade can also run alone, as they do when the loops live on two
+computers (PX4 offboard with attitude setpoints): `position_loop` runs only the outer loop and
+returns its `AttitudeSetpoint` (the companion's half), `attitude_loop` runs only the inner loop
+on a given setpoint (the autopilot's half; a body-rate setpoint is flown by integrating the rates
+into the attitude reference). `update` is the two in one.
 """
 from __future__ import annotations
 
@@ -18,13 +24,19 @@ import math
 from dataclasses import dataclass, replace
 from typing import Protocol, runtime_checkable
 
+from flightcore.control.attitude_target import AttitudeSetpoint
 from flightcore.control.gains import AXES, GainSet, HoverThrustConfig, StsmcAxisGains
 from flightcore.control.hover_thrust import HoverThrustEstimator, resolve_hover_thrust
 from flightcore.mixer import Mixer
 from flightcore.params import VehicleParams
+from flightcore.estimation.rotation import euler_rates
 from flightcore.types import Reference, Vec3, Vec4, VehicleState
 
 _EPS_T = 1e-9  # tolerance when deciding whether a loop is due (float tick times)
+# A body-rate setpoint is flown as an attitude reference integrated from the rates; the
+# reference may lead the measured attitude by at most this much (rad) per axis, so a rate the
+# vehicle cannot follow (saturated rotors, a push) does not wind the reference up.
+RATE_REF_MAX_LEAD_RAD = 0.3
 
 
 @runtime_checkable
@@ -150,6 +162,7 @@ class ScheduledController:
         self.inner_rate_hz = _check_rate(
             "inner_rate_hz", gains.inner_rate_hz if inner_rate_hz is None else inner_rate_hz)
         self.fault_count = 0
+        self.position_fault: str | None = None  # why the last position_loop() tick was skipped
         # Not enabled: the position loops use the nominal mass (the thesis's laws as written)
         # until set_mass_estimation(True), which then uses these settings.
         self._hover_thrust_config = resolve_hover_thrust(hover_thrust, gains)
@@ -183,10 +196,13 @@ class ScheduledController:
         self._next_inner = -math.inf
         self._last_outer_t: float | None = None
         self._last_inner_t: float | None = None
+        self._rate_ref: list[float] | None = None  # body-rate setpoints: integrated attitude
+        self._position_sp: AttitudeSetpoint | None = None  # position_loop's last output
         if self.hover_thrust is not None:
             self.hover_thrust.reset()
         self._reset_laws()
         self._last = self.hover_output(0.0 if state is None else state.t_s)
+        self._last_thrust_n = self._last.u[0]  # U1 last demanded (mass estimate's regressor)
 
     @property
     def last_output(self) -> ControlOutput:
@@ -225,7 +241,7 @@ class ScheduledController:
         w2 = w[0] * w[0] + w[1] * w[1] + w[2] * w[2] + w[3] * w[3]
         # eq. 3.27: U1 = kT sum(w^2) from the rotor speeds the state reports (a plant's, or the
         # commands an estimator echoes); with none reported, the thrust last demanded.
-        u1 = self.params.k_thrust_n_s2 * w2 if w2 > 0.0 else self._last.u[0]
+        u1 = self.params.k_thrust_n_s2 * w2 if w2 > 0.0 else self._last_thrust_n
         phi, th = state.euler_rad[0], state.euler_rad[1]
         return est.update(state.velocity_m_s[2], u1 * math.cos(phi) * math.cos(th), dt_s)
 
@@ -259,7 +275,87 @@ class ScheduledController:
         if s - s != 0.0:
             return self._hold("non-finite control output")
         self._last = out
+        self._last_thrust_n = u[0]
         return out
+
+    def position_loop(self, ref: Reference, state: VehicleState, t_s: float) -> AttitudeSetpoint:
+        """Only the outer loop (when due at `outer_rate_hz`): the attitude and thrust setpoint
+        for an attitude loop elsewhere (PX4 in offboard). A non-finite input or a failing law
+        keeps the last setpoint and says why in `position_fault` (counted in `fault_count`)."""
+        if t_s + _EPS_T >= self._next_outer:
+            problem = _nonfinite_input(ref, state, t_s)
+            if problem is None:
+                try:
+                    dt = self._dt(t_s, self._last_outer_t, self.outer_rate_hz)
+                    self._outer(ref, state, dt)
+                except (ArithmeticError, ValueError) as exc:
+                    problem = f"control law failed: {exc}"
+            if problem is None:
+                self._last_outer_t = t_s
+                self._next_outer = self._advance(self._next_outer, t_s, self.outer_rate_hz)
+                self._position_sp = self._attitude_setpoint(ref)
+                self._last_thrust_n = self._position_sp.thrust_n
+            else:
+                self.fault_count += 1
+            self.position_fault = problem
+        sp = self._position_sp
+        return sp if sp is not None else AttitudeSetpoint(self._last_thrust_n, (0.0, 0.0, ref.yaw_rad))
+
+    def attitude_loop(self, setpoint: AttitudeSetpoint, state: VehicleState,
+                      t_s: float) -> ControlOutput:
+        """Only the inner loop (when due at `inner_rate_hz`) and the mixer, on an attitude (or
+        body-rate) setpoint from elsewhere: an offboard SET_ATTITUDE_TARGET. Non-finite input
+        holds the last output, as `update` does."""
+        if not t_s + _EPS_T >= self._next_inner:
+            return self._last
+        if not isinstance(setpoint, AttitudeSetpoint) or not setpoint.finite():
+            return self._hold("non-finite attitude setpoint")
+        problem = _nonfinite_input(Reference(state.position_m), state, t_s)
+        if problem is not None:
+            return self._hold(problem)
+        dt = self._dt(t_s, self._last_inner_t, self.inner_rate_hz)
+        rates = setpoint.body_rate_rad_s
+        if rates is None:
+            self._rate_ref = None
+            euler_d, euler_rate_d = setpoint.euler_rad, None
+            yaw_rate = setpoint.yaw_rate_rad_s
+        else:
+            euler_d, euler_rate_d = self._integrate_rates(rates, state, dt)
+            yaw_rate = euler_rate_d[2]
+        try:
+            self._set_attitude_target(setpoint.thrust_n, euler_d, euler_rate_d, dt)
+            out = self._inner(Reference(state.position_m, yaw_rad=euler_d[2], yaw_rate_rad_s=yaw_rate),
+                              state, dt, t_s)
+        except (ArithmeticError, ValueError) as exc:
+            return self._hold(f"control law failed: {exc}")
+        self._last_inner_t = t_s
+        self._next_inner = self._advance(self._next_inner, t_s, self.inner_rate_hz)
+        u, w = out.u, out.rotor_cmd_rad_s
+        s = u[0] + u[1] + u[2] + u[3] + w[0] + w[1] + w[2] + w[3]
+        if s - s != 0.0:
+            return self._hold("non-finite control output")
+        self._last = out
+        self._last_thrust_n = u[0]
+        return out
+
+    def _integrate_rates(self, body_rate: Vec3, state: VehicleState,
+                         dt_s: float) -> tuple[Vec3, Vec3]:
+        """Desired body rates -> (attitude reference, its Euler rates): the reference starts at
+        the measured attitude and moves at the Euler rates of the commanded body rates (inverse
+        of eq. 3.3), at most RATE_REF_MAX_LEAD_RAD ahead of the measured attitude."""
+        meas = state.euler_rad
+        ref = self._rate_ref
+        if ref is None:
+            ref = self._rate_ref = [meas[0], meas[1], meas[2]]
+        rate = euler_rates(ref[0], ref[1], body_rate)
+        lim = RATE_REF_MAX_LEAD_RAD
+        for i in range(3):
+            v = ref[i] + rate[i] * dt_s
+            lead = wrap_pi(v - meas[i])
+            if lead > lim or lead < -lim:
+                v = meas[i] + (lim if lead > 0.0 else -lim)
+            ref[i] = wrap_pi(v) if i == 2 else v
+        return (ref[0], ref[1], ref[2]), rate
 
     @staticmethod
     def _dt(t_s: float, last_t: float | None, rate_hz: float) -> float:
@@ -297,4 +393,15 @@ class ScheduledController:
 
     def _inner(self, ref: Reference, state: VehicleState, dt_s: float,
                t_s: float) -> ControlOutput:
+        raise NotImplementedError
+
+    def _attitude_setpoint(self, ref: Reference) -> AttitudeSetpoint:
+        """What the last `_outer` tick handed the inner loop."""
+        raise NotImplementedError
+
+    def _set_attitude_target(self, thrust_n: float, euler_rad: Vec3, euler_rate_rad_s: Vec3 | None,
+                             dt_s: float) -> None:
+        """Put an outside setpoint where `_outer` would have put its own (thrust, phi_d,
+        theta_d; psi_d comes to `_inner` in its reference). euler_rate_rad_s: the desired Euler
+        rates when flying body rates, else None (the law derives them as after `_outer`)."""
         raise NotImplementedError

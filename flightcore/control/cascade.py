@@ -26,7 +26,7 @@ from __future__ import annotations
 import math
 from typing import Mapping
 
-from flightcore.control.attitude_target import thrust_and_attitude
+from flightcore.control.attitude_target import AttitudeSetpoint, thrust_and_attitude
 from flightcore.control.base import ControlOutput, GainSchedule, ScheduledController, wrap_pi
 from flightcore.control.gains import (AXES, CascadeLimits, GainError, GainSet,
                                       HoverThrustConfig, SmcAxisGains, StsmcAxisGains,
@@ -35,7 +35,7 @@ from flightcore.control.smc import SmcAxis
 from flightcore.control.stsmc import StsmcAxis
 from flightcore.mixer import max_torques_nm
 from flightcore.params import VehicleParams
-from flightcore.types import Reference, VehicleState
+from flightcore.types import Reference, Vec3, VehicleState
 
 LAWS = ("smc", "stsmc")
 _STSMC_FIELDS = ("kp", "ki", "kd", "k1", "k2")
@@ -199,6 +199,10 @@ class CascadeController(ScheduledController):
             ux, uy, uz + self._mg, state.euler_rad[2], self._u1_min, self._u1_max, self._tan_tilt)
         sat[0], sat[1], sat[2] = sx, sy, sz
         self._u1 = u1
+        self._track_attitude_reference(phi_d, theta_d, dt_s)
+
+    def _track_attitude_reference(self, phi_d: float, theta_d: float, dt_s: float) -> None:
+        """New phi_d, theta_d for the inner loop, with their filtered derivatives (step 2)."""
         lim = self.limits
         tau = lim.att_ref_tau_s
         if tau > 0.0:
@@ -211,6 +215,23 @@ class CascadeController(ScheduledController):
                     theta_d, tp, self._theta_rate, self._theta_acc, dt_s, tau, rmax, amax)
             self._att_prev = (phi_d, theta_d)
         self._phi_d, self._theta_d = phi_d, theta_d
+
+    def _attitude_setpoint(self, ref: Reference) -> AttitudeSetpoint:
+        return AttitudeSetpoint(self._u1, (self._phi_d, self._theta_d, ref.yaw_rad),
+                                ref.yaw_rate_rad_s)
+
+    def _set_attitude_target(self, thrust_n: float, euler_rad: Vec3,
+                             euler_rate_rad_s: Vec3 | None, dt_s: float) -> None:
+        # The autopilot applies the thrust it is sent (PX4 offboard: no thrust floor of its own
+        # beyond what the rotors can do; the mixer clips).
+        self._u1 = thrust_n if thrust_n > 0.0 else 0.0
+        if euler_rate_rad_s is None:
+            self._track_attitude_reference(euler_rad[0], euler_rad[1], dt_s)
+            return
+        self._phi_d, self._theta_d = euler_rad[0], euler_rad[1]
+        self._phi_rate, self._theta_rate = euler_rate_rad_s[0], euler_rate_rad_s[1]
+        self._phi_acc = self._theta_acc = 0.0
+        self._att_prev = (self._phi_d, self._theta_d)
 
     # -- inner loop: attitude -> U2, U3, U4 -> mixer --------------------------------------
     def _inner(self, ref: Reference, state: VehicleState, dt_s: float,

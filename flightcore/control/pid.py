@@ -29,13 +29,13 @@ from __future__ import annotations
 
 import math
 
-from flightcore.control.attitude_target import thrust_and_attitude
+from flightcore.control.attitude_target import AttitudeSetpoint, thrust_and_attitude
 from flightcore.control.base import ControlOutput, ScheduledController, wrap_pi
 from flightcore.control.gains import (CascadeLimits, GainError, GainSet, HoverThrustConfig,
                                       PidGains, default_gains)
 from flightcore.mixer import max_torques_nm
 from flightcore.params import VehicleParams
-from flightcore.types import Reference, VehicleState
+from flightcore.types import Reference, Vec3, VehicleState
 
 _VEL_D_CUTOFF_HZ = 5.0  # PX4 MPC_VELD_LP
 _RATE_D_CUTOFF_HZ = 30.0  # PX4 IMU_DGYRO_CUTOFF default
@@ -131,6 +131,16 @@ class CascadePid(ScheduledController):
         self._u1 = u1
         self._att_sp = (phi_d, theta_d, ref.yaw_rad)
         self._err[0], self._err[1], self._err[2] = -ex, -ey, -ez
+
+    def _attitude_setpoint(self, ref: Reference) -> AttitudeSetpoint:
+        return AttitudeSetpoint(self._u1, self._att_sp, ref.yaw_rate_rad_s)
+
+    def _set_attitude_target(self, thrust_n: float, euler_rad: Vec3,
+                             euler_rate_rad_s: Vec3 | None, dt_s: float) -> None:
+        # Body rates arrive as the integrated attitude reference; the attitude P loop follows it
+        # (PX4's rate loop would take them directly; this cascade has no separate entry there).
+        self._u1 = thrust_n if thrust_n > 0.0 else 0.0
+        self._att_sp = (euler_rad[0], euler_rad[1], euler_rad[2])
 
     # -- attitude P + rate PID (PX4 AttitudeControl + RateControl) -------------------------
     def _inner(self, ref: Reference, state: VehicleState, dt_s: float,
