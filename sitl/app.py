@@ -36,6 +36,7 @@ import numpy as np
 
 from flightcore.commander import Commander
 from flightcore.commander.landing import LANDED_LANDING, LANDED_ON_GROUND, LANDED_TAKEOFF
+from flightcore.control.attitude_target import hover_thrust_normalised
 from flightcore.control.base import ControlOutput
 from flightcore.control.gains import AXES, GainError, SmcAxisGains, StsmcAxisGains
 from flightcore.loop import SimLog
@@ -275,6 +276,12 @@ class VehicleApp:
                 0, 1, "in-flight mass (hover thrust) estimate: 0 = nominal mass, 1 = estimate "
                 "(flightcore/control/hover_thrust.py)",
                 lambda _name, value: self.controller.set_mass_estimation(bool(value))))
+        # PX4's hover throttle: what an offboard companion scales its normalised thrust by.
+        self.store.register(ParamDef(
+            "MPC_THR_HOVER", hover_thrust_normalised(vehicle), REAL32, 0.05, 0.95,
+            "normalised collective thrust that hovers this vehicle, m g / (4 kT w_max^2) "
+            "(what SET_ATTITUDE_TARGET thrust is scaled by; informational: this vehicle's own "
+            "position loop uses its mass estimate)"))
         self.commander = Commander(vehicle, config.home.lat_deg, config.home.lon_deg, config.home.alt_amsl_m,
                                    parameters=self.store)
         try:
@@ -410,7 +417,11 @@ class VehicleApp:
             state == LANDED_ON_GROUND
             or (state in (LANDED_TAKEOFF, LANDED_LANDING)
                 and self._estimate.position_m[2] < GROUND_CONTACT_HEIGHT_M))
-        out = self.controller.update(ref, self._estimate, t_s)
+        # OFFBOARD on SET_ATTITUDE_TARGET: the attitude loop flies the target, the position loop
+        # is bypassed (PX4's offboard attitude / body-rate modes).
+        att = self.commander.attitude_setpoint
+        out = (self.controller.attitude_loop(att, self._estimate, t_s) if att is not None
+               else self.controller.update(ref, self._estimate, t_s))
         if out.fault is not None:
             self.faults += 1
         self._out = out

@@ -37,6 +37,7 @@ from flightcore.commander.mission import (MISSION_STATE_NO_MISSION, MissionExecu
 from flightcore.commander.modes import ModeContext, arming_refusal_for_mode, mode_refusal
 from flightcore.commander.navigator import Hold, Kinematic, Leg, SpeedLimits, landing_speed
 from flightcore.commander.params import COMMANDER_PARAMS, ensure_registered
+from flightcore.control.attitude_target import AttitudeSetpoint, thrust_from_normalised
 from flightcore.estimation.samples import GpsSample
 from flightcore.params import VehicleParams
 from flightcore.types import ZERO3, Reference, Vec3, Vec4, VehicleState
@@ -57,8 +58,6 @@ LAND_OVERSHOOT_M = 0.5  # how far below the estimated home ground a landing refe
 # POSITION_TARGET_TYPEMASK bits (set = ignore)
 _PX, _PY, _PZ, _VX, _VY, _VZ, _AX, _AY, _AZ = (1, 2, 4, 8, 16, 32, 64, 128, 256)
 _FORCE, _YAW_IGN, _YAW_RATE_IGN = 512, 1024, 2048
-# ATTITUDE_TARGET_TYPEMASK
-_ATT_RATES_IGN, _ATT_THROTTLE_IGN, _ATT_IGN = 1 | 2 | 4, 64, 128
 
 
 def _finite(*values: object) -> bool:
@@ -155,6 +154,7 @@ class Commander:
         self._offboard: OffboardSetpoint | None = None
         self._offboard_rx_s: float | None = None  # commander time the last valid setpoint arrived
         self._offboard_applied: OffboardSetpoint | None = None
+        self._attitude_sp: AttitudeSetpoint | None = None  # offboard attitude / rate target (ENU)
         self._source: Leg | Kinematic | Hold | None = None
         self._intent = Intent.IDLE
         self._last_ref: Reference | None = None
@@ -193,6 +193,17 @@ class Commander:
     @property
     def mission_executor(self) -> MissionExecutor:
         return self._mission
+
+    @property
+    def attitude_setpoint(self) -> AttitudeSetpoint | None:
+        """In OFFBOARD on an attitude or body-rate target (SET_ATTITUDE_TARGET): the setpoint
+        the attitude loop flies, bypassing the position loop, as PX4 does (its mc_pos_control
+        is off in that offboard mode); else None. The reference `update` returns meanwhile
+        follows the estimate, so leaving OFFBOARD brakes and holds from the current motion."""
+        with self._lock:
+            if self._armed and self._mode is FlightMode.OFFBOARD:
+                return self._attitude_sp
+            return None
 
     def drain_events(self) -> Sequence[VehicleEvent]:
         with self._lock:
@@ -411,14 +422,24 @@ class Commander:
         if not isinstance(sp, OffboardSetpoint):
             return "not a setpoint"
         if sp.attitude_quaternion is not None or sp.body_rate_rad_s is not None or sp.thrust is not None:
-            if sp.attitude_quaternion is None or not _finite(*sp.attitude_quaternion):
-                return "body-rate-only attitude targets are not supported (send a quaternion)"
-            try:
-                frames.euler_from_quaternion(sp.attitude_quaternion)
-            except ValueError as exc:
-                return str(exc)
+            # SET_ATTITUDE_TARGET: attitude + thrust, or (attitude ignored) body rates + thrust;
+            # a rate axis the mask ignores is NaN (flown as 0 rad/s when only rates are given).
+            if sp.attitude_quaternion is not None:
+                if not _finite(*sp.attitude_quaternion):
+                    return "attitude quaternion is not finite"
+                try:
+                    frames.euler_from_quaternion(sp.attitude_quaternion)
+                except ValueError as exc:
+                    return str(exc)
+            elif sp.body_rate_rad_s is None or len(sp.body_rate_rad_s) != 3 or all(
+                    not _given(r) for r in sp.body_rate_rad_s):
+                return "attitude target with neither attitude nor body rates"
+            if sp.body_rate_rad_s is not None:
+                for r in sp.body_rate_rad_s:
+                    if not isinstance(r, (int, float)) or math.isinf(r) or (_given(r) and abs(r) > 100.0):
+                        return f"body rates {sp.body_rate_rad_s!r} out of range"
             if not (_finite(sp.thrust) and 0.0 <= sp.thrust <= 1.0):
-                return f"thrust {sp.thrust!r} must be in [0, 1]"
+                return f"thrust {sp.thrust!r} must be in [0, 1] (throttle may not be ignored)"
             return ""
         if sp.lat_deg is not None or sp.lon_deg is not None:
             if not (_finite(sp.lat_deg, sp.lon_deg) and -90 <= sp.lat_deg <= 90 and -180 <= sp.lon_deg <= 360):
@@ -655,6 +676,7 @@ class Commander:
     def _enter_mode(self, mode: FlightMode, force_restart: bool = False) -> None:
         previous = self._mode
         self._mode = mode
+        self._attitude_sp = None
         if previous is FlightMode.AUTO_MISSION and mode is not FlightMode.AUTO_MISSION:
             self._mission.pause()
         if mode is FlightMode.OFFBOARD:
@@ -849,6 +871,17 @@ class Commander:
 
     def _run_offboard(self) -> None:
         sp = self._offboard
+        if sp is not None and (sp.attitude_quaternion is not None or sp.body_rate_rad_s is not None):
+            if sp is not self._offboard_applied or self._attitude_sp is None:
+                self._offboard_applied = sp
+                self._attitude_sp = self._attitude_setpoint_of(sp)
+            # The position loop is bypassed; its reference follows the vehicle so that leaving
+            # OFFBOARD (Hold, a failsafe) brakes from the current motion, as PX4's does.
+            e = self._estimate
+            self._source = Hold(e.position_m, e.euler_rad[2], e.velocity_m_s)
+            self._intent = Intent.FLY
+            return
+        self._attitude_sp = None
         if sp is None or sp is self._offboard_applied:
             return
         self._offboard_applied = sp
@@ -863,17 +896,6 @@ class Commander:
                 v = (c * v[0] - s * v[1], s * v[0] + c * v[1], v[2])
             return frames.ned_to_enu(v)
 
-        if sp.attitude_quaternion is not None:
-            # Attitude + thrust -> the acceleration it produces (hover thrust 0.5, MPC_THR_HOVER).
-            roll, pitch, yaw_ned = frames.euler_from_quaternion(sp.attitude_quaternion)
-            phi, theta, psi = frames.euler_ned_to_enu((roll, pitch, yaw_ned))
-            g = self.vehicle.gravity_m_s2
-            a_thrust = g * sp.thrust / 0.5
-            ax = a_thrust * (math.cos(phi) * math.sin(theta) * math.cos(psi) + math.sin(phi) * math.sin(psi))
-            ay = a_thrust * (math.cos(phi) * math.sin(theta) * math.sin(psi) - math.sin(phi) * math.cos(psi))
-            az = a_thrust * math.cos(phi) * math.cos(theta) - g
-            self._kinematic_source().command(a_cmd=(ax, ay, az), yaw=psi)
-            return
         if sp.lat_deg is not None:
             try:
                 x, y, _ = self.frame.to_local(sp.lat_deg, sp.lon_deg, self.frame.home_alt_m)
@@ -902,6 +924,20 @@ class Commander:
             self._kinematic_source().command(v_cmd=vel, yaw=yaw_cmd, yaw_rate=yaw_rate)
         elif acc is not None:
             self._kinematic_source().command(a_cmd=acc, yaw=yaw_cmd, yaw_rate=yaw_rate)
+
+    def _attitude_setpoint_of(self, sp: OffboardSetpoint) -> AttitudeSetpoint:
+        """SET_ATTITUDE_TARGET (NED/FRD, normalised thrust) -> the attitude loop's setpoint (ENU/FLU,
+        N): thrust as PX4 hands it to its mixer (`thrust_from_normalised`); with an attitude, a
+        used body yaw rate is the yaw feed-forward (PX4's yaw_sp_move_rate); without one, the
+        body rates (an ignored axis: 0 rad/s)."""
+        u1 = thrust_from_normalised(float(sp.thrust), self.vehicle)
+        rates = sp.body_rate_rad_s
+        if sp.attitude_quaternion is not None:
+            euler = frames.euler_ned_to_enu(frames.euler_from_quaternion(sp.attitude_quaternion))
+            yaw_rate = -rates[2] if rates is not None and _given(rates[2]) else 0.0
+            return AttitudeSetpoint(u1, euler, yaw_rate)
+        p, q, r = (float(v) if _given(v) else 0.0 for v in rates)
+        return AttitudeSetpoint(u1, body_rate_rad_s=(p, -q, -r))  # FRD -> FLU
 
     def _offboard_goto(self, target: Vec3, yaw: float | None) -> None:
         s = self._source
