@@ -5,6 +5,8 @@
                    --controller NAME [--duration S] [--plant {thesis,full}]
                    [--disturbance NAME] [--mass KG] [--json] [--plot DIR] [--log FILE.csv]
     flightcore compare --trajectory T | --scenario S --controllers a,b,... [--plant P] [--json]
+    flightcore offboard --connect URL (--trajectory NAME | --plan FILE) [--controller fuzzy-stsmc]
+                   [--duration S] [--hover-thrust T] [--on-exit hold|land] [--then land|hold] [--json]
 
 Bad arguments (unknown controller, negative duration, NaN mass, ...) exit with status 2 and a
 message naming the problem; `sim` exits 1 if the controller had to hold a safe output on any
@@ -83,7 +85,76 @@ def _parser() -> argparse.ArgumentParser:
     _add_flight_args(cmp_)
     cmp_.add_argument("--controllers", required=True, metavar="A,B,...",
                       help="comma-separated controller names")
+    off = sub.add_parser("offboard", help="fly a trajectory on a PX4 autopilot in OFFBOARD: the "
+                         "position loop here, attitude setpoints to the autopilot")
+    off.add_argument("--connect", required=True, metavar="URL",
+                     help="udpin:0.0.0.0:14540 (PX4 SITL API link), serial:/dev/ttyAMA0:921600, "
+                          "tcp:HOST:PORT, or MAVSDK's udp://:14540")
+    from flightcore.scenarios import TRAJECTORIES
+    osrc = off.add_mutually_exclusive_group(required=True)
+    osrc.add_argument("--trajectory", choices=tuple(TRAJECTORIES))
+    osrc.add_argument("--plan", metavar="FILE",
+                      help="a trajectory table (survey plan ... --out X.trajectory.json/.csv)")
+    off.add_argument("--controller", default="fuzzy-stsmc",
+                     help="position-loop controller (default fuzzy-stsmc)")
+    off.add_argument("--duration", type=_positive_float, metavar="S",
+                     help="fly only the first S seconds of the trajectory")
+    off.add_argument("--hover-thrust", type=_positive_float, metavar="T",
+                     help="the autopilot's hover throttle (default: its MPC_THR_HOVER)")
+    off.add_argument("--on-exit", choices=("hold", "land"), default="hold",
+                     help="mode commanded on Ctrl-C, an error or a lost-then-regained link")
+    off.add_argument("--then", choices=("land", "hold"), default="land",
+                     help="mode commanded when the trajectory is done")
+    off.add_argument("--connect-timeout", type=_positive_float, default=30.0, metavar="S")
+    off.add_argument("--json", action="store_true", help="print the result as JSON")
     return parser
+
+
+def _cmd_offboard(args: argparse.Namespace) -> int:
+    """Exit 0: flown and `--then` commanded; 1: aborted in flight (the autopilot in control);
+    2: bad arguments or the vehicle was not ready (nothing flown)."""
+    from flightcore.control.registry import controller_names, has_controller, make_controller
+    from flightcore.offboard import (LinkError, OffboardRefused, OffboardSession, open_autopilot_link,
+                                     print_result)
+    from flightcore.params import VehicleParams
+    from flightcore.scenarios import make_trajectory
+    if not has_controller(args.controller):
+        raise _UsageError(f"unknown controller {args.controller!r}; available: "
+                          f"{', '.join(controller_names())}")
+    if args.hover_thrust is not None and not 0.05 <= args.hover_thrust <= 0.95:
+        raise _UsageError(f"--hover-thrust {args.hover_thrust}: expected a throttle in [0.05, 0.95]")
+    if args.plan:
+        from flightcore.trajectory import load_trajectory_file
+        try:
+            trajectory = load_trajectory_file(args.plan)
+        except ValueError as exc:
+            raise _UsageError(f"--plan: {exc}") from None
+    else:
+        trajectory = make_trajectory(args.trajectory, args.duration)
+    controller = make_controller(args.controller, VehicleParams())
+
+    def log(text: str) -> None:
+        print(text, file=sys.stderr, flush=True)
+    try:
+        link = open_autopilot_link(args.connect, args.connect_timeout)
+    except LinkError as exc:
+        raise _UsageError(str(exc)) from None
+    log(f"offboard: connected to {args.connect}")
+    try:
+        with OffboardSession(link, controller, hover_throttle=args.hover_thrust,
+                             on_exit=args.on_exit.upper(), then=args.then.upper(), log=log) as session:
+            try:
+                session.start()
+            except OffboardRefused as exc:
+                raise _UsageError(str(exc)) from None
+            result = session.fly(trajectory, args.duration)
+    finally:
+        link.close()
+    if args.json:
+        print(json.dumps(result.summary(), indent=2))
+    else:
+        print_result(result, sys.stdout)
+    return 0 if result.completed else 1
 
 
 def _spec(args: argparse.Namespace, controller: str):
@@ -203,7 +274,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         args = parser.parse_args(argv)
     except SystemExit as exc:  # argparse already printed the message
         return int(exc.code) if isinstance(exc.code, int) else EXIT_USAGE
-    handlers = {"verify-model": _cmd_verify, "sim": _cmd_sim, "compare": _cmd_compare}
+    handlers = {"verify-model": _cmd_verify, "sim": _cmd_sim, "compare": _cmd_compare,
+                "offboard": _cmd_offboard}
     try:
         return handlers[args.command](args)
     except _UsageError as exc:

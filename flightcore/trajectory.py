@@ -310,3 +310,38 @@ TABLE_6_1: tuple[tuple[float, float, float, float], ...] = (
 def square_survey() -> WaypointTrajectory:
     """The square-wave survey of Table 6.1 (Appendix E's preset), yaw 0."""
     return WaypointTrajectory(Waypoint(t, x, y, z, 0.0) for t, x, y, z in TABLE_6_1)
+
+
+WAYPOINT_TABLE_HEADER = ("t_s", "x_m", "y_m", "z_m", "yaw_rad")
+
+
+def load_trajectory_file(path) -> WaypointTrajectory:
+    """A `WaypointTrajectory` from a trajectory file (`survey plan` writes them): JSON with a
+    "waypoints" list of {t_s, x_m, y_m, z_m, yaw_rad}, or CSV whose first table has the header
+    t_s,x_m,y_m,z_m,yaw_rad (local ENU metres, seconds). ValueError names what is wrong."""
+    import csv
+    import json
+    from pathlib import Path
+
+    p = Path(path)
+    try:
+        text = p.read_text(encoding="utf-8")
+    except (OSError, UnicodeDecodeError) as exc:
+        raise ValueError(f"{p}: cannot read the trajectory file: {exc}") from None
+    try:
+        if p.suffix.lower() == ".json":
+            doc = json.loads(text)
+            rows = [(w["t_s"], w["x_m"], w["y_m"], w["z_m"], w.get("yaw_rad", 0.0))
+                    for w in doc["waypoints"]]
+        else:
+            lines = text.splitlines()
+            end = lines.index("") if "" in lines else len(lines)
+            table = list(csv.reader(lines[:end]))
+            if not table or tuple(c.strip() for c in table[0]) != WAYPOINT_TABLE_HEADER:
+                raise ValueError(f"first row must be {','.join(WAYPOINT_TABLE_HEADER)}")
+            rows = table[1:]
+        wps = [Waypoint(*(float(v) for v in row)) for row in rows]
+    except (json.JSONDecodeError, KeyError, TypeError, ValueError) as exc:
+        raise ValueError(f"{p}: not a trajectory file: {exc}") from None
+    return WaypointTrajectory(wps)
+

@@ -378,6 +378,7 @@ class VehicleApp:
 
     def _estimator_task(self, t_s: float) -> None:
         self._estimate = self.estimator.update(t_s, self._true, self._rotor_cmd)
+        self.commander.observe_estimate(t_s, self._estimate)  # telemetry from the latest estimate
 
     def _mavlink_task(self, t_s: float) -> None:
         self.server.poll(t_s)

@@ -136,6 +136,7 @@ class Commander:
         self._armed = False
         self._mode = initial_mode
         self._estimate = VehicleState.at_rest(t_s=self._t_s)
+        self._estimate_t_s = self._t_s  # time of _estimate (observe_estimate may be newer than _t_s)
         # Not ready until the first update() brings an estimator's word (PX4: no arming before
         # the EKF reports a valid attitude and position).
         self._estimator_healthy = False
@@ -215,6 +216,16 @@ class Commander:
             if _finite(time_s):
                 self._last_gcs_hb_s = max(float(time_s), self._last_gcs_hb_s or -math.inf)
 
+    def observe_estimate(self, t_s: float, estimate: VehicleState) -> None:
+        """A fresher estimate between `update` ticks, for telemetry only (PX4 streams
+        LOCAL_POSITION_NED / ATTITUDE from the estimator's latest output, not at the commander's
+        rate: an offboard companion's position loop flies on it). The vehicle logic still runs
+        on what `update` gets."""
+        with self._lock:
+            if self._state_ok(estimate) and _finite(t_s) and t_s >= self._estimate_t_s:
+                self._estimate = estimate
+                self._estimate_t_s = float(t_s)
+
     def telemetry(self) -> VehicleTelemetry:
         with self._lock:
             e = self._estimate
@@ -228,7 +239,7 @@ class Commander:
             ms = self._mission
             heading = int(round(math.degrees(rpy[2]))) % 360
             return VehicleTelemetry(
-                time_boot_ms=int(self._t_s * 1000.0), armed=self._armed, mode=self._mode,
+                time_boot_ms=int(max(self._t_s, self._estimate_t_s) * 1000.0), armed=self._armed, mode=self._mode,
                 landed_state=self._land.state, position_ned_m=pos_ned, velocity_ned_m_s=vel_ned,
                 attitude_rpy_rad=rpy, body_rate_frd_rad_s=frames.flu_to_frd(e.body_rate_rad_s),
                 attitude_quaternion=q, lat_deg=lat, lon_deg=lon, alt_amsl_m=alt,
@@ -417,6 +428,12 @@ class Commander:
                 return
             self._offboard = setpoint
             self._offboard_rx_s = self._t_s
+            if self._armed and self._mode is FlightMode.OFFBOARD and (
+                    setpoint.attitude_quaternion is not None or setpoint.body_rate_rad_s is not None):
+                # Straight to the attitude loop, not at the next commander tick (PX4 publishes
+                # the attitude setpoint as the message arrives): 20 ms less delay.
+                self._offboard_applied = setpoint
+                self._attitude_sp = self._attitude_setpoint_of(setpoint)
 
     def _offboard_problem(self, sp: OffboardSetpoint) -> str:
         if not isinstance(sp, OffboardSetpoint):
@@ -527,6 +544,7 @@ class Commander:
             self._t_s = max(self._t_s, float(t_s))
             if self._state_ok(estimate):
                 self._estimate = estimate
+                self._estimate_t_s = max(self._estimate_t_s, self._t_s)
                 self._estimator_healthy = bool(estimator_healthy)
             else:
                 self._estimator_healthy = False

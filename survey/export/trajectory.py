@@ -14,12 +14,13 @@ import json
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from flightcore.trajectory import Waypoint, WaypointTrajectory
+from flightcore.trajectory import (WAYPOINT_TABLE_HEADER, WaypointTrajectory,
+                                   load_trajectory_file)
 
 if TYPE_CHECKING:
     from survey.plan import SurveyPlan
 
-TABLE_HEADER = ("t_s", "x_m", "y_m", "z_m", "yaw_rad")
+TABLE_HEADER = WAYPOINT_TABLE_HEADER
 SEGMENT_HEADER = ("t0_s", "tf_s", "axis", "a0", "a1", "a2", "a3")
 
 
@@ -69,12 +70,11 @@ def write_trajectory_json(plan: "SurveyPlan", path: str | Path) -> None:
 
 
 def load_trajectory(path: str | Path) -> WaypointTrajectory:
-    """A `WaypointTrajectory` from a trajectory JSON written by `write_trajectory_json`."""
-    path = Path(path)
+    """A `WaypointTrajectory` from a trajectory JSON written by `write_trajectory_json`
+    (flightcore.trajectory.load_trajectory_file reads the CSV table too)."""
+    if Path(path).suffix.lower() != ".json":
+        raise ValueError(f"{path}: not a survey trajectory file: expected a .json trajectory")
     try:
-        doc = json.loads(path.read_text(encoding="utf-8"))
-        wps = [Waypoint(float(w["t_s"]), float(w["x_m"]), float(w["y_m"]), float(w["z_m"]),
-                        float(w.get("yaw_rad", 0.0))) for w in doc["waypoints"]]
-    except (OSError, UnicodeDecodeError, json.JSONDecodeError, KeyError, TypeError, ValueError) as exc:
-        raise ValueError(f"{path}: not a survey trajectory file: {exc}") from None
-    return WaypointTrajectory(wps)
+        return load_trajectory_file(path)
+    except ValueError as exc:
+        raise ValueError(f"not a survey trajectory file: {exc}") from None
