@@ -3,8 +3,8 @@ streams attitude + thrust setpoints to a PX4 autopilot, which runs its own attit
 (PX4 offboard mode with SET_ATTITUDE_TARGET; `flightcore offboard`).
 
 The MAVLink side is not here: an `AutopilotLink` (the port below; `mavlink_bridge.offboard_client`
-implements it for PX4, found through the `wheatcopter.autopilot_links` entry point by
-`open_autopilot_link`) gives the autopilot's state sample by sample on the autopilot's clock and
+implements it for PX4, found as `offboard-client` in the `wheatcopter.mavlink` entry-point group by
+`open_autopilot_link`, as `flightcore hil` finds its edges) gives the autopilot's state sample by sample on the autopilot's clock and
 takes setpoints and mode requests. This module holds the procedure and its safety rules:
 
 1. refuse to start without a position estimate (the link reports none: PX4 publishes
@@ -44,7 +44,8 @@ from flightcore.ports import Trajectory
 from flightcore.trajectory import Waypoint, WaypointTrajectory
 from flightcore.types import Reference, VehicleState
 
-ENTRY_POINT_GROUP = "wheatcopter.autopilot_links"
+ENTRY_POINT_GROUP = "wheatcopter.mavlink"  # the MAVLink edges of flightcore's commands
+ENTRY_POINT_NAME = "offboard-client"
 OFFBOARD, HOLD, LAND = "OFFBOARD", "HOLD", "LAND"
 END_MODES = (HOLD, LAND)
 # The autopilot's HEARTBEAT names modes by FlightMode name; what each request shows as.
@@ -107,9 +108,9 @@ class AutopilotLink(Protocol):
     def close(self) -> None: ...
 
 
-def open_autopilot_link(url: str, timeout_s: float = 30.0, kind: str = "mavlink") -> AutopilotLink:
-    """Connect through the link registered under `kind` in the `wheatcopter.autopilot_links`
-    entry-point group (mavlink_bridge registers "mavlink"; flightcore does not import it)."""
+def open_autopilot_link(url: str, timeout_s: float = 30.0, kind: str = ENTRY_POINT_NAME) -> AutopilotLink:
+    """Connect through the link registered as `kind` in the `wheatcopter.mavlink` entry-point
+    group (mavlink_bridge registers offboard-client; flightcore does not import it)."""
     from importlib.metadata import entry_points
 
     found = {ep.name: ep for ep in entry_points(group=ENTRY_POINT_GROUP)}
