@@ -21,7 +21,8 @@ takes setpoints and mode requests. This module holds the procedure and its safet
 Failures, each ending with the autopilot in control (never a silent stop in OFFBOARD):
 * the autopilot leaves OFFBOARD by itself (its COM_OF_LOSS_T failsafe, RC, a GCS): the companion
   stops streaming and does not fight it (`OffboardResult.reason`);
-* the link goes quiet (no telemetry for `link_timeout_s` of wall time, or no HEARTBEAT for 3 s):
+* the link goes quiet (no telemetry for `link_timeout_s` of wall time, 1 s like PX4's default
+  COM_OF_LOSS_T so both sides give up together, or no HEARTBEAT for 3 s):
   nothing can be commanded; PX4's COM_OF_LOSS_T failsafe takes over on its side, and if the
   link comes back within `recover_s` the companion commands `on_exit` (HOLD) itself;
 * Ctrl-C or any exception: `OffboardSession` (a context manager, like cflib's) commands `on_exit`
@@ -197,7 +198,7 @@ class OffboardSession:
 
     def __init__(self, link: AutopilotLink, controller, *, hover_throttle: float | None = None,
                  on_exit: str = HOLD, then: str = LAND, prime_s: float = 1.0,
-                 link_timeout_s: float = 0.5, recover_s: float = 10.0, mode_timeout_s: float = 8.0,
+                 link_timeout_s: float = 1.0, recover_s: float = 10.0, mode_timeout_s: float = 8.0,
                  exit_timeout_s: float = 5.0, estimate_timeout_s: float = 15.0,
                  takeoff_m: float = 2.5, takeoff_speed_m_s: float = 1.0, settle_s: float = 2.0,
                  log: Callable[[str], None] | None = None) -> None:
