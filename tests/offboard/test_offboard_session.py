@@ -1,5 +1,5 @@
 """The companion offboard procedure (flightcore.offboard) against an in-process `sitl run` vehicle
-(tests/offboard/app_link.py: simulated time, the bridge's SET_ATTITUDE_TARGET decoder, no
+(sitl.offboard_link: simulated time, the bridge's SET_ATTITUDE_TARGET decoder, no
 sockets), so the numbers are deterministic: the default fuzzy-stsmc flying the spiral and the
 square on attitude setpoints, the start-up rules, and every way out ending in HOLD or LAND."""
 from __future__ import annotations
@@ -8,7 +8,7 @@ import math
 
 import pytest
 
-from app_link import AppLink
+from sitl.offboard_link import InProcessAutopilotLink
 from flightcore.control.registry import make_controller
 from flightcore.offboard import AutopilotState, OffboardRefused, OffboardSession
 from flightcore.params import VehicleParams
@@ -27,7 +27,7 @@ def texts(link):
 
 
 def test_fuzzy_stsmc_flies_the_spiral_on_attitude_setpoints():
-    link = AppLink()
+    link = InProcessAutopilotLink()
     with session(link) as s:
         s.start()
         r = s.fly(make_trajectory("spiral-cylinder", 8.0), 8.0)
@@ -46,7 +46,7 @@ def test_fuzzy_stsmc_flies_the_spiral_on_attitude_setpoints():
 
 
 def test_square_on_attitude_setpoints():
-    link = AppLink()
+    link = InProcessAutopilotLink()
     with session(link) as s:
         s.start()
         r = s.fly(make_trajectory("square"), 24.0)  # climb 5 m, 18 m leg, 12 s of the 100 m leg
@@ -57,7 +57,7 @@ def test_square_on_attitude_setpoints():
     assert moved[1] == pytest.approx(18.0, abs=0.3) and moved[0] > 5.0  # 18 m leg, then along x
 
 
-class NoPosition(AppLink):
+class NoPosition(InProcessAutopilotLink):
     def next_state(self, timeout_s):
         st = super().next_state(timeout_s)
         return AutopilotState(st.time_s, None, st.armed, st.mode, st.landed_state, 0.0)
@@ -73,7 +73,7 @@ def test_refuses_to_start_without_a_position_estimate():
 
 
 def test_setpoints_stream_before_offboard_is_requested():
-    link = AppLink()
+    link = InProcessAutopilotLink()
     seen = []
     orig = link.request_mode
 
@@ -88,7 +88,7 @@ def test_setpoints_stream_before_offboard_is_requested():
     assert link.app.commander.mode is FlightMode.OFFBOARD and link.app.commander.armed
 
 
-class Interrupted(AppLink):
+class Interrupted(InProcessAutopilotLink):
     """Ctrl-C arrives while flying (KeyboardInterrupt out of the loop, as SIGINT raises it)."""
 
     def __init__(self, after_s, **kw):
@@ -123,7 +123,7 @@ def test_ctrl_c_commands_hold_or_land(on_exit, shown):
         assert not c.armed
 
 
-class Dropout(AppLink):
+class Dropout(InProcessAutopilotLink):
     """The link dies (no telemetry, setpoints lost) from `start_s` for `length_s` of vehicle time."""
 
     def __init__(self, start_s, length_s, **kw):
@@ -157,7 +157,7 @@ def test_link_loss_px4_failsafe_then_companion_holds(obl_act, px4_mode):
 
 
 def test_autopilot_leaving_offboard_is_not_fought():
-    link = AppLink()
+    link = InProcessAutopilotLink()
     requests = []
     orig = link.request_mode
     link.request_mode = lambda name: (requests.append(name), orig(name))

@@ -1,8 +1,16 @@
-"""An `AutopilotLink` straight onto an in-process `sitl run` vehicle (no sockets, simulated time):
-each `next_state` advances the vehicle one telemetry period and reports its telemetry the way
-LOCAL_POSITION_NED + ATTITUDE + HEARTBEAT would; setpoints go through the bridge's own
-SET_ATTITUDE_TARGET decoder (`mavlink_bridge.offboard.decode`). `delay_s` holds each setpoint
-back that long (the link's latency)."""
+"""An `AutopilotLink` (flightcore.offboard) straight onto an in-process `sitl run` vehicle: no
+sockets, simulated time, so offboard flights are deterministic (tests, `sitl.offboard_study`).
+
+Each `next_state` advances the vehicle one telemetry period (100 Hz: what `flightcore offboard`
+asks PX4 for) and reports the commander's telemetry as LOCAL_POSITION_NED + ATTITUDE + HEARTBEAT
+would; setpoints are packed as SET_ATTITUDE_TARGET and go through the bridge's own decoder
+(`mavlink_bridge.offboard.decode`, the type_mask rules), arriving `delay_s` later (the link's
+latency, rounded up to the telemetry period). `silent` = True drops the link both ways.
+
+    link = InProcessAutopilotLink(estimator="ekf")
+    with OffboardSession(link, make_controller("fuzzy-stsmc", VehicleParams())) as s:
+        s.start(); result = s.fly(make_trajectory("spiral-cylinder", 8.0))
+"""
 from __future__ import annotations
 
 import collections
@@ -20,7 +28,7 @@ from sitl.app import VehicleApp
 from sitl.config import AppConfig
 
 
-class AppLink:
+class InProcessAutopilotLink:
     def __init__(self, app: VehicleApp | None = None, rate_hz: float = 100.0, delay_s: float = 0.0,
                  **config) -> None:
         base = dict(speed=0.0, network=False, controller="stsmc", status_interval_s=0.0)
