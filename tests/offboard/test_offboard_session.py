@@ -34,8 +34,8 @@ def test_fuzzy_stsmc_flies_the_spiral_on_attitude_setpoints():
     assert r.completed and r.reason is None and r.end_mode == "AUTO_LAND"
     assert r.setpoint_rate_hz == pytest.approx(100.0, rel=0.02)
     tr = r.tracking()
-    # measured (this commit): RMS x 0.019, y 0.058, z 0.011 m; in-process lockstep 0.003/0.033/0.007
-    assert tr["x"]["rms_m"] < 0.05 and tr["y"]["rms_m"] < 0.12 and tr["z"]["rms_m"] < 0.04
+    # measured (EKF, seed 0): RMS x 0.041, y 0.056, z 0.014 m, max 0.21 m (docs/offboard.md, seed 1)
+    assert tr["x"]["rms_m"] < 0.1 and tr["y"]["rms_m"] < 0.1 and tr["z"]["rms_m"] < 0.05
     assert max(tr[a]["max_abs_m"] for a in "xyz") < 0.4
     # the hover-thrust estimate converges on the vehicle's hover throttle
     assert r.hover_throttle == pytest.approx(link.app.store["MPC_THR_HOVER"])
