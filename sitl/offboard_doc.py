@@ -95,8 +95,9 @@ the reference, over the trajectory (after the climb); "flown s" includes the cli
 {flight_table}
 
 Over UDP (`flightcore offboard` and `sitl run --speed 2` as two processes, pymavlink on both ends)
-the same flights are tested end to end in `tests/offboard/test_offboard_sitl.py` (STSMC, RMS < 0.5
-m) with Ctrl-C ending in HOLD and a frozen companion ending in PX4's `COM_OBL_RC_ACT` = Land.
+the same flights are tested end to end in `tests/offboard/test_offboard_sitl.py` (fuzzy-stsmc, RMS
+< 0.5 m; wall-clock latency on a shared machine) with Ctrl-C ending in HOLD and a frozen companion
+ending in PX4's `COM_OBL_RC_ACT` = Land.
 
 ![spiral]({fig_spiral})
 

@@ -1,10 +1,9 @@
 """End to end over UDP: `flightcore offboard` (a subprocess, pymavlink link) flies `sitl run` (a
-subprocess, --speed 2) on SET_ATTITUDE_TARGET, a pymavlink ground station watching; Ctrl-C and a
-frozen companion (offboard loss, PX4's COM_OF_LOSS_T side) each end in HOLD or LAND.
-
-The flights use the STSMC position loop: over a socket on a loaded CI machine the companion's
-loop delay varies, and fuzzy-stsmc's outer loop has the smaller delay margin (docs/offboard.md,
-`python -m flightcore.offboard_study`); its tracking is asserted in test_offboard_session.py."""
+subprocess, --speed 2) on SET_ATTITUDE_TARGET with its default fuzzy-stsmc position loop, a
+pymavlink ground station watching; Ctrl-C and a frozen companion (offboard loss, PX4's
+COM_OF_LOSS_T side) each end in HOLD or LAND. The tracking bound is loose (wall-clock latency on
+a shared machine; fuzzy-stsmc's delay margin is in docs/offboard.md); the tight ones are in
+test_offboard_session.py, in simulated time."""
 from __future__ import annotations
 
 import json
@@ -25,7 +24,7 @@ LAND_MODE = 100925440  # AUTO.LAND 4/6
 
 def companion(sitl, env, *args):
     cmd = [sys.executable, "-m", "flightcore.cli", "offboard", "--connect",
-           f"udpin:127.0.0.1:{sitl.api_port}", "--controller", "stsmc", "--json", *args]
+           f"udpin:127.0.0.1:{sitl.api_port}", "--json", *args]
     return subprocess.Popen(cmd, cwd=REPO, env={**os.environ, **env}, stdout=subprocess.PIPE,
                             stderr=subprocess.PIPE, text=True)
 
