@@ -176,3 +176,25 @@ def test_autopilot_leaving_offboard_is_not_fought():
     assert not r.completed and "left OFFBOARD (now AUTO_LOITER)" in r.reason
     assert requests == ["OFFBOARD"]  # nothing asked after the takeover
     assert link.app.commander.mode is FlightMode.AUTO_LOITER
+
+
+class SilentHeartbeat(InProcessAutopilotLink):
+    """Telemetry keeps coming but the autopilot's HEARTBEAT stops 8 s into the flight."""
+
+    def next_state(self, timeout_s):
+        st = super().next_state(timeout_s)
+        if st is not None and self.app.now_s > 8.0:
+            st = AutopilotState(st.time_s, st.estimate, st.armed, st.mode, st.landed_state,
+                                3.0 + (self.app.now_s - 8.0))
+        return st
+
+
+def test_heartbeat_loss_stops_the_stream_and_px4_fails_safe():
+    link = SilentHeartbeat()
+    with session(link) as s:
+        s.start()
+        r = s.fly(make_trajectory("spiral-cylinder", 8.0))
+    sent = link.sent
+    assert not r.completed and "no HEARTBEAT" in r.reason
+    link.app.run_for(2.0)  # nothing streams any more: PX4's COM_OF_LOSS_T failsafe takes over
+    assert link.sent == sent and link.app.commander.mode is FlightMode.POSCTL
