@@ -35,7 +35,7 @@ from flightcore.commander import frames
 from flightcore.estimation.rotation import euler_rates
 from flightcore.offboard import AutopilotState, LinkError
 from flightcore.types import VehicleState
-from mavlink_bridge.vehicle_api import FlightMode
+from flightcore.api.vehicle import FlightMode
 
 M = mavlink
 COMPANION_COMPONENT_ID = M.MAV_COMP_ID_ONBOARD_COMPUTER  # 191

@@ -13,7 +13,7 @@ from flightcore.control.registry import make_controller
 from flightcore.offboard import AutopilotState, OffboardRefused, OffboardSession
 from flightcore.params import VehicleParams
 from flightcore.scenarios import make_trajectory
-from mavlink_bridge.vehicle_api import FlightMode
+from flightcore.api.vehicle import FlightMode
 
 P = VehicleParams()
 

@@ -11,7 +11,7 @@ from pymavlink.dialects.v20 import common as mavlink
 
 from flightcore.commander import frames
 from mavlink_bridge.offboard import decode
-from mavlink_bridge.vehicle_api import FlightMode
+from flightcore.api.vehicle import FlightMode
 from sitl.app import VehicleApp
 from sitl.config import AppConfig
 from sitl_harness import TEST_CONTROLLER
