@@ -95,9 +95,12 @@ the reference, over the trajectory (after the climb); "flown s" includes the cli
 {flight_table}
 
 Over UDP (`flightcore offboard` and `sitl run --speed 2` as two processes, pymavlink on both ends)
-the same flights are tested end to end in `tests/offboard/test_offboard_sitl.py` (fuzzy-stsmc, RMS
-< 0.5 m; wall-clock latency on a shared machine) with Ctrl-C ending in HOLD and a frozen companion
-ending in PX4's `COM_OBL_RC_ACT` = Land.
+the flights are tested end to end in `tests/offboard/test_offboard_sitl.py` (the spiral with
+`--controller stsmc`, RMS < 0.5 m), with Ctrl-C ending in HOLD and a frozen companion ending in
+PX4's `COM_OBL_RC_ACT` = Land (fuzzy-stsmc). There the companion's loop delay is the machine's
+scheduling: when the companion gets the CPU promptly, fuzzy-stsmc tracks over UDP about as in the
+table above; on a heavily loaded machine (tens of ms of delay, doubled in vehicle time at
+`--speed 2`) it oscillates in x and y, as the delay study below predicts, and stsmc does not.
 
 ![spiral]({fig_spiral})
 

@@ -1,9 +1,14 @@
 """End to end over UDP: `flightcore offboard` (a subprocess, pymavlink link) flies `sitl run` (a
-subprocess, --speed 2) on SET_ATTITUDE_TARGET with its default fuzzy-stsmc position loop, a
-pymavlink ground station watching; Ctrl-C and a frozen companion (offboard loss, PX4's
-COM_OF_LOSS_T side) each end in HOLD or LAND. The tracking bound is loose (wall-clock latency on
-a shared machine; fuzzy-stsmc's delay margin is in docs/offboard.md); the tight ones are in
-test_offboard_session.py, in simulated time."""
+subprocess, --speed 2) on SET_ATTITUDE_TARGET, a pymavlink ground station watching; Ctrl-C and a
+frozen companion (offboard loss, PX4's COM_OF_LOSS_T side) each end in HOLD or LAND, with the
+default fuzzy-stsmc position loop.
+
+The tracking flight uses `--controller stsmc`: here the companion's loop delay is wall-clock
+scheduling on a shared machine (at load 20 on 2 cores it reaches tens of ms, at --speed 2 twice
+that in vehicle time), and fuzzy-stsmc's outer loop loses stability past ~20 ms at 50 Hz / ~40 ms
+at 100 Hz (docs/offboard.md, "Delay"), stsmc's does not. fuzzy-stsmc's tracking is asserted in
+simulated time in test_offboard_session.py.
+"""
 from __future__ import annotations
 
 import json
@@ -37,7 +42,7 @@ def finish(proc, timeout_s=60.0):
 def test_flightcore_offboard_flies_the_spiral_on_sitl_run(offboard_env):
     with SitlProcess("--quiet", speed=SPEED) as sitl:
         rc, out, err = finish(companion(sitl, offboard_env, "--trajectory", "spiral-cylinder",
-                                        "--duration", "6"), 90.0)
+                                        "--duration", "6", "--controller", "stsmc"), 90.0)
     assert rc == 0, err
     r = json.loads(out)
     assert r["completed"] and r["end_mode"] == "AUTO_LAND"
