@@ -35,6 +35,7 @@ from typing import Callable, TextIO
 import numpy as np
 
 from flightcore.commander import Commander
+from flightcore.control.attitude_target import hover_thrust_normalised
 from flightcore.control.gains import AXES, GainError, SmcAxisGains, StsmcAxisGains
 from flightcore.estimation.samples import EscSample, SensorFrame
 from flightcore.loop import SimLog
@@ -202,6 +203,12 @@ class VehicleApp:
                 0, 1, "in-flight mass (hover thrust) estimate: 0 = nominal mass, 1 = estimate "
                 "(flightcore/control/hover_thrust.py)",
                 lambda _name, value: self.controller.set_mass_estimation(bool(value))))
+        # PX4's hover throttle: what an offboard companion scales its normalised thrust by.
+        self.store.register(ParamDef(
+            "MPC_THR_HOVER", hover_thrust_normalised(vehicle), REAL32, 0.05, 0.95,
+            "normalised collective thrust that hovers this vehicle, m g / (4 kT w_max^2) "
+            "(what SET_ATTITUDE_TARGET thrust is scaled by; informational: this vehicle's own "
+            "position loop uses its mass estimate)"))
         self.commander = Commander(vehicle, config.home.lat_deg, config.home.lon_deg, config.home.alt_amsl_m,
                                    parameters=self.store)
         try:

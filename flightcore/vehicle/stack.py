@@ -16,6 +16,11 @@ Per step, in causal order (the caller supplies the clock: t_s, seconds since boo
                 the reference, or None (motors stopped or idling)
     motors      the motor policy below -> rotor speeds (rad/s, the mixer's rotor order)
 
+A guidance with an `attitude_setpoint` that is not None (the commander in OFFBOARD on
+SET_ATTITUDE_TARGET) has the controller's attitude loop fly it (`attitude_loop`), bypassing the
+position loop, as PX4 does; a guidance with `observe_estimate` is handed every fresh estimate (the
+commander's telemetry then streams the latest estimate, as PX4's does, not the guidance tick's).
+
 Motor policy (the one place that decides it; PX4's: disarmed = stopped, armed on the ground
 without a setpoint = idle): no reference and disarmed -> 0; no reference and armed -> every rotor at
 omega_min (idle); a reference -> the controller's rotor speeds, after a reset on the first flying
@@ -160,14 +165,17 @@ class FlightStack:
             self.rotor_speed_rad_s = self.rotor_cmd_rad_s
         est = self.estimator
         est.observe(t_s, sensors, truth, self.on_ground)
+        guidance = self.guidance
         if t_s + _EPS_T >= self._next_estimate:
             if self._estimate_period is not None:
                 self._next_estimate = _next_due(t_s, self._estimate_period)
             self.estimate = est.state(t_s, self.rotor_speed_rad_s)
+            observe = getattr(guidance, "observe_estimate", None)
+            if observe is not None:  # telemetry from the latest estimate, not the guidance tick's
+                observe(t_s, self.estimate)
         if t_s + _EPS_T >= self._next_guidance:
             if self._guidance_period is not None:
                 self._next_guidance = _next_due(t_s, self._guidance_period)
-            guidance = self.guidance
             gps, self._gps = self._gps, None
             ref = self.reference = guidance.update(t_s, self.estimate, self.rotor_speed_rad_s, gps=gps,
                                                    estimator_healthy=est.healthy(t_s))
@@ -208,7 +216,10 @@ class FlightStack:
         if landed is not self.landed:
             ctrl.set_landed(landed)
             self.landed = landed
-        out = ctrl.update(ref, est, t_s)
+        # OFFBOARD on SET_ATTITUDE_TARGET: the guidance's attitude (or body-rate) setpoint goes to
+        # the attitude loop alone, the position loop is bypassed (PX4's offboard attitude modes).
+        attitude = getattr(self.guidance, "attitude_setpoint", None)
+        out = ctrl.update(ref, est, t_s) if attitude is None else ctrl.attitude_loop(attitude, est, t_s)
         if out.fault is not None:
             self.fault_ticks += 1
             if self.first_fault is None:
