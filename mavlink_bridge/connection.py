@@ -33,7 +33,7 @@ from typing import Callable, Iterable
 
 from pymavlink.dialects.v20 import common as mavlink
 
-from mavlink_bridge.signing import SigningConfig, SigningCounters, apply_signing
+from mavlink_bridge.signing import ReplayGuard, SigningConfig, SigningCounters, apply_signing
 
 SYSTEM_ID = 1
 AUTOPILOT_COMPONENT_ID = mavlink.MAV_COMP_ID_AUTOPILOT1  # 1
@@ -125,7 +125,8 @@ class Link:
     """A bound UDP socket, its MAVLink encoder and the peers it has heard from."""
 
     def __init__(self, config: LinkConfig, tap: Callable[[float, bytes], None] | None = None,
-                 system_id: int = SYSTEM_ID) -> None:
+                 system_id: int = SYSTEM_ID, replay_guard: ReplayGuard | None = None) -> None:
+        """`replay_guard`: the vehicle's signing replay state, shared by all its links."""
         if not 1 <= system_id <= 255:
             raise ValueError(f"link {config.name}: system id {system_id} outside 1..255")
         self.config = config
@@ -134,7 +135,7 @@ class Link:
         self.counters = LinkCounters()
         self.mav = mavlink.MAVLink(_NullFile(), srcSystem=system_id, srcComponent=AUTOPILOT_COMPONENT_ID)
         self.mav.robust_parsing = True
-        apply_signing(self.mav, config.signing, self.counters.signing)
+        apply_signing(self.mav, config.signing, self.counters.signing, replay_guard)
         self._seq: dict[int, int] = {}
         self._peers: dict[Address, float] = {}
         self._tap = tap

@@ -39,6 +39,7 @@ from mavlink_bridge.connection import (AUTOPILOT_COMPONENT_ID, SYSTEM_ID, Link, 
 from mavlink_bridge.heartbeat import HeartbeatScheduler, HeartbeatState, camera_heartbeat
 from mavlink_bridge.mission import MissionProtocol
 from mavlink_bridge.params import ParamProtocol, ParamStore
+from mavlink_bridge.signing import ReplayGuard
 from mavlink_bridge.tlog import TlogWriter
 from mavlink_bridge.vehicle_api import VehicleBackend, VehicleTelemetry
 
@@ -80,7 +81,8 @@ class VehicleServer:
         self.tlog: TlogWriter | None = TlogWriter(tlog) if self._owns_tlog else tlog  # type: ignore[assignment]
         tap = self.tlog.write if self.tlog is not None else None
         self.system_id = system_id
-        self.links: list[Link] = [Link(c, tap, system_id) for c in links]
+        replay_guard = ReplayGuard()  # one replay state for the vehicle, across links (issue 16 #2)
+        self.links: list[Link] = [Link(c, tap, system_id, replay_guard) for c in links]
         self._schedules = {link.name: tm.StreamSchedule(link.config.stream_mode, stream_rate_scale)
                            for link in self.links}
         self.version = version

@@ -16,6 +16,8 @@ MAVProxy, which can sign) reject it.
 """
 from __future__ import annotations
 
+import hashlib
+import hmac
 import time
 from dataclasses import dataclass, field
 
@@ -80,9 +82,60 @@ class SigningCounters:
     rejected_bad_signature: int = 0
 
 
-def apply_signing(mav, config: SigningConfig | None, counters: SigningCounters) -> None:
-    """Configure a pymavlink `MAVLink` object's signing state for `config` (None = off)."""
+# A new stream is accepted if its timestamp is at most one minute behind ours (MAVLink signing
+# spec; pymavlink's 6000 * 1000 in 10 µs units).
+NEW_STREAM_MAX_AGE = 6_000_000
+SIGNATURE_BLOCK_LEN = 13
+
+
+class ReplayGuard:
+    """The vehicle's one replay state for signed frames, shared by all its links.
+
+    MAVLink signing spec (mavlink.io/en/guide/message_signing.html, "Accepting signed packets",
+    "Timestamp handling"): reject a packet whose 48-bit signature does not match, or whose timestamp
+    is not newer than the last of its logical stream (SystemID, ComponentID, LinkID); update the
+    stream's timestamp only after a correctly signed packet. pymavlink 2.4.50's `check_signature`
+    records the timestamp *before* it checks the signature, so one keyless frame with timestamp
+    2^48-1 locks the real sender out (issue 16 finding 1); and its state is per `MAVLink` object,
+    so a frame accepted on one link is accepted again on another (finding 2). `install` replaces the
+    check on one parser object (an instance attribute; pymavlink itself is not patched).
+    """
+
+    def __init__(self) -> None:
+        self.stream_timestamps: dict[tuple[int, int, int], int] = {}
+
+    def install(self, mav) -> None:
+        mav.check_signature = lambda msgbuf, src_system, src_component: self.check(
+            mav.signing, msgbuf, src_system, src_component)
+
+    def check(self, signing, msgbuf, src_system: int, src_component: int) -> bool:
+        """True if `msgbuf` (a whole signed frame) verifies under `signing.secret_key` and is newer
+        than its stream; only then are the stream's and the link's timestamps moved."""
+        if len(msgbuf) < SIGNATURE_BLOCK_LEN or signing.secret_key is None:
+            return False
+        expected = hashlib.sha256(bytes(signing.secret_key) + bytes(msgbuf[:-6])).digest()[:6]
+        if not hmac.compare_digest(expected, bytes(msgbuf[-6:])):
+            return False  # verify first: a forged frame never touches the replay state
+        link_id = msgbuf[-SIGNATURE_BLOCK_LEN]
+        timestamp = int.from_bytes(bytes(msgbuf[-12:-6]), "little")
+        key = (link_id, src_system, src_component)
+        last = self.stream_timestamps.get(key)
+        if last is not None:
+            if timestamp <= last:
+                return False  # replay (on this link or any other of the vehicle)
+        elif timestamp + NEW_STREAM_MAX_AGE < signing.timestamp:
+            return False  # a "new" stream more than a minute old
+        self.stream_timestamps[key] = timestamp
+        signing.timestamp = max(signing.timestamp, timestamp)
+        return True
+
+
+def apply_signing(mav, config: SigningConfig | None, counters: SigningCounters,
+                  guard: ReplayGuard | None = None) -> None:
+    """Configure a pymavlink `MAVLink` object's signing state for `config` (None = off); signed
+    frames are checked by `guard` (the vehicle's shared replay state; a private one if None)."""
     s = mav.signing
+    (guard or ReplayGuard()).install(mav)
     if config is None:
         s.secret_key = None
         s.sign_outgoing = False
