@@ -526,7 +526,8 @@ class Commander:
             self._land.update(self._t_s, self._armed, e.position_m[2], e.velocity_m_s[2],
                               math.hypot(e.velocity_m_s[0], e.velocity_m_s[1]), self._intent,
                               thrust_ratio=self._thrust_ratio_of(rotors) if self._armed else 0.0,
-                              ref_at_floor=at_floor)
+                              ref_at_floor=at_floor,
+                              ref_height_m=last.position_m[2] if last is not None else math.inf)
             if before != self._land.state and self._land.state == LANDED_ON_GROUND and self._armed:
                 self._say(SEV_INFO, "Landing detected")
             why = self._autodisarm.update(self._t_s, self._armed, self._land.state == LANDED_ON_GROUND,
@@ -805,6 +806,10 @@ class Commander:
         elif m in (FlightMode.AUTO_LOITER, FlightMode.POSCTL, FlightMode.AUTO_LAND) and landed \
                 and self._intent is not Intent.TAKEOFF:
             self._source, self._intent = None, Intent.IDLE
+        if landed and self._intent is Intent.FLY:
+            # Touchdown under a FLY reference (Hold or offboard put on the ground; issue 16 #3):
+            # PX4's mc_pos_control idles once landed, so drop it; COM_DISARM_LAND follows.
+            self._source, self._intent = None, Intent.IDLE
         if landed and self._intent is Intent.LAND:
             # Touchdown in any mode (AUTO_LAND, a mission's NAV_LAND, RTL's last phase): the
             # landing reference is dropped, so the motors idle (and auto-disarm follows after
@@ -908,6 +913,11 @@ class Commander:
         if isinstance(s, Leg) and max(abs(a - b) for a, b in zip(s.target, target)) < 0.01 and \
                 (yaw is None or abs(s.yaw_target - yaw) < 1e-3):
             return  # same target streamed again: keep the leg
+        if self._land.state == LANDED_ON_GROUND and target[2] < self._land.config.ground_height_m:
+            # On the ground and asked to stay there (or below): idle, no takeoff (PX4 takes off
+            # only for a setpoint above the vehicle, mc_pos_control's takeoff state machine).
+            self._source, self._intent = None, Intent.IDLE
+            return
         self._start_leg((target[0], target[1], max(target[2], 0.0)), yaw,
                         takeoff=self._land.state == LANDED_ON_GROUND)
 

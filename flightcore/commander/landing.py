@@ -22,6 +22,7 @@ takeoff.
 from __future__ import annotations
 
 import enum
+import math
 from dataclasses import dataclass
 
 # MAV_LANDED_STATE (MAVLink common)
@@ -74,9 +75,11 @@ class LandDetector:
         self._floor_since = None
 
     def update(self, t_s: float, armed: bool, height_m: float, vz_m_s: float, vxy_m_s: float,
-               intent: Intent, thrust_ratio: float = 1.0, ref_at_floor: bool = False) -> int:
+               intent: Intent, thrust_ratio: float = 1.0, ref_at_floor: bool = False,
+               ref_height_m: float = math.inf) -> int:
         """thrust_ratio: collective thrust / hover thrust (sum w_i^2 / 4 w_hover^2, eq. 3.5);
-        ref_at_floor: the landing reference has reached its lowest allowed height."""
+        ref_at_floor: the landing reference has reached its lowest allowed height;
+        ref_height_m: the height the current reference asks for (inf: unknown / not given)."""
         c = self.config
         if not armed:
             self.reset()
@@ -101,7 +104,8 @@ class LandDetector:
         # onto the ground in any mode, which is how a crash-landing also ends up ON_GROUND).
         still = abs(vz_m_s) < c.max_vz_m_s and vxy_m_s < c.max_vxy_m_s
         low_thrust = thrust_ratio < c.low_thrust_ratio  # NaN compares False: not low
-        if (height_m < c.ground_height_m or low_thrust) and still and intent in (Intent.LAND, Intent.IDLE):
+        if (height_m < c.ground_height_m or low_thrust) and still and \
+                (intent in (Intent.LAND, Intent.IDLE) or self._asked_to_ground(intent, ref_height_m)):
             if self._maybe_landed_since is None:
                 self._maybe_landed_since = t_s
             elif t_s - self._maybe_landed_since >= c.trigger_time_s:
@@ -117,6 +121,13 @@ class LandDetector:
         else:
             self._floor_since = None
         return self._state
+
+    def _asked_to_ground(self, intent: Intent, ref_height_m: float) -> bool:
+        """PX4's land detector runs in every mode (`MulticopterLandDetector.cpp`): a FLY reference
+        (Hold, reposition, offboard) that puts the vehicle on the ground (at or below
+        `ground_height_m`, like PX4's "commanded descent that does not move") lands it too.
+        A hover above `ground_height_m` never does."""
+        return intent is Intent.FLY and ref_height_m < self.config.ground_height_m
 
     def _touchdown(self) -> None:
         self._state = LANDED_ON_GROUND
