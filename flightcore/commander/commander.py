@@ -120,6 +120,10 @@ class _MissionPort:
     def finished(self, return_to_launch: bool) -> None:
         self._c._mission_finished(return_to_launch)
 
+    def abandoned(self, reason: str) -> None:
+        self._c._say(SEV_CRITICAL, reason)
+        self._c._set_mode_internal(FlightMode.AUTO_LOITER)
+
 
 class Commander:
     """PX4-like vehicle logic. See the module docstring for how the app drives it."""

@@ -12,7 +12,7 @@ number and command, never skipped in flight):
 | NAV_LAND | 21 | fly to the point (0/0 = here) at the current altitude, land; reached at touchdown |
 | NAV_TAKEOFF | 22 | climb vertically to z (NaN = MIS_TAKEOFF_ALT) |
 | NAV_DELAY | 93 | hold here p1 s (time-of-day delays, p1 < 0, are refused) |
-| DO_JUMP | 177 | jump to item p1, p2 times |
+| DO_JUMP | 177 | jump to item p1, p2 times; more than `MAX_JUMPS_WITHOUT_NAV` jumps with no navigation item completed in between: "DO JUMP is cycling, giving up", hold |
 | DO_CHANGE_SPEED | 178 | cruise speed p2 m/s (<= 0 or NaN: unchanged) |
 | DO_DIGICAM_CONTROL, DO_SET_CAM_TRIGG_DIST, IMAGE_START/STOP_CAPTURE | 203, 206, 2000, 2001 | camera (flightcore.commander.camera) |
 
@@ -43,6 +43,10 @@ NAV_TAKEOFF = 22
 NAV_DELAY = 93
 DO_JUMP = 177
 DO_CHANGE_SPEED = 178
+# PX4 `navigator/mission.cpp` read_mission_item follows at most 10 jumps before it says "DO JUMP
+# is cycling, giving up". Ours counts jumps since the last *navigation* item completed (DO items
+# complete instantly here, so a loop of DO items alone would spin inside one tick).
+MAX_JUMPS_WITHOUT_NAV = 10
 
 NAV_COMMANDS = frozenset({NAV_WAYPOINT, NAV_LOITER_UNLIM, NAV_LOITER_TIME, NAV_RETURN_TO_LAUNCH,
                           NAV_LAND, NAV_TAKEOFF, NAV_DELAY})
@@ -154,6 +158,7 @@ class MissionHost(Protocol):
     def camera_command(self, command: int, params: tuple[float, ...]) -> None: ...
     def reached(self, seq: int) -> None: ...
     def finished(self, return_to_launch: bool) -> None: ...
+    def abandoned(self, reason: str) -> None: ...
 
 
 class _Phase(enum.Enum):
@@ -179,6 +184,7 @@ class MissionExecutor:
         self.state = MISSION_STATE_NOT_STARTED if self.items else MISSION_STATE_NO_MISSION
         self._phase = _Phase.START
         self._jumps: dict[int, int] = {}
+        self._jumps_without_nav = 0
         self._hold_until = 0.0
         self._target: Vec3 = (0.0, 0.0, 0.0)
 
@@ -244,11 +250,19 @@ class MissionExecutor:
                 host.finished(return_to_launch=True)
                 return
             nxt = self.current + 1
+            if it.command in NAV_COMMANDS:
+                self._jumps_without_nav = 0
             if it.command == DO_JUMP:
                 done = self._jumps.get(self.current, 0)
                 if done < int(it.param2):
                     self._jumps[self.current] = done + 1
                     nxt = int(it.param1)
+                    self._jumps_without_nav += 1
+                    if self._jumps_without_nav > MAX_JUMPS_WITHOUT_NAV:
+                        self._jumps_without_nav = 0
+                        self.state = MISSION_STATE_PAUSED
+                        host.abandoned("DO JUMP is cycling, giving up")
+                        return
             self._phase = _Phase.START
             if nxt >= len(self.items):
                 self.state = MISSION_STATE_COMPLETE
