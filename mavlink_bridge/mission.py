@@ -68,6 +68,27 @@ def item_from_message(msg) -> MissionItem:
                        mission_type=msg.mission_type)
 
 
+def legacy_xy_problem(msg) -> MissionCheck | None:
+    """Why a legacy MISSION_ITEM's float x/y cannot become a MissionItem, or None.
+
+    In a global or local frame x/y are coordinates: an infinite one, or one NaN beside a number
+    (a NaN latitude would otherwise become latitude 0 deg, issue 16 #5), is refused with
+    MAV_MISSION_INVALID_PARAM5_X / _PARAM6_Y (MAVLink MAV_MISSION_RESULT). NaN in both means
+    "not given", the INT form's 0/0. Other frames (MAV_FRAME_MISSION) do not use x/y."""
+    if msg.get_type() != "MISSION_ITEM" or (msg.frame not in GLOBAL_FRAMES and msg.frame not in LOCAL_FRAMES):
+        return None
+    x, y = float(msg.x), float(msg.y)
+    if math.isnan(x) and math.isnan(y):
+        return None
+    what = "latitude" if msg.frame in GLOBAL_FRAMES else "x"
+    if not math.isfinite(x):
+        return MissionCheck(M.MAV_MISSION_INVALID_PARAM5_X, f"item {msg.seq}: {what} {x} is not a number")
+    if not math.isfinite(y):
+        return MissionCheck(M.MAV_MISSION_INVALID_PARAM6_Y,
+                            f"item {msg.seq}: {'longitude' if what == 'latitude' else 'y'} {y} is not a number")
+    return None
+
+
 def item_int_message(item: MissionItem, seq: int, target: tuple[int, int]):
     return M.MAVLink_mission_item_int_message(
         target[0], target[1], seq, item.frame, item.command, item.current, item.autocontinue,
@@ -162,6 +183,9 @@ class MissionProtocol:
                 and not up.received_any:
             self._request(link, up, now_s)  # a resent MISSION_COUNT: just ask again
             return
+        if up is not None and up.source != src:
+            self._refuse_busy(link, src, mtype, up)
+            return
         self._uploads.pop(link, None)
         self._finished.pop(link, None)
         if mtype in (FENCE, RALLY):
@@ -187,6 +211,15 @@ class MissionProtocol:
         self._uploads[link] = up
         self._request(link, up, now_s)
 
+    def _refuse_busy(self, link, src, mtype: int, up: _Upload) -> None:
+        """A second uploader on a link that is receiving a mission (issue 16 #8): PX4 answers
+        MISSION_ACK MAV_MISSION_ERROR ("WPM: REJ. CMD: Busy", `mavlink_mission.cpp
+        handle_mission_count`) and carries on with the transfer in progress, so both uploaders get
+        a definite answer. The newcomer may retry once the first upload ends (or times out)."""
+        self._ack(link, src, M.MAV_MISSION_ERROR, mtype)
+        self._statustext(f"Mission upload busy: receiving item {len(up.items)}/{up.count} from "
+                         f"{up.source[0]}/{up.source[1]}, refused {src[0]}/{src[1]}", M.MAV_SEVERITY_WARNING)
+
     def _on_mission_item_int(self, link, msg, src, now_s) -> None:
         self._on_item(link, msg, src, now_s)
 
@@ -209,6 +242,11 @@ class MissionProtocol:
         self.counters.items_received += 1
         up.received_any = True
         up.retries = 0
+        problem = legacy_xy_problem(msg)
+        if problem is not None:
+            del self._uploads[link]
+            self._answer(link, up, problem)
+            return
         up.items.append(item_from_message(msg))
         if len(up.items) < up.count:
             self._request(link, up, now_s)
@@ -228,6 +266,11 @@ class MissionProtocol:
             except Exception as exc:
                 result = M.MAV_MISSION_ERROR
                 check = MissionCheck(result, f"storing mission failed: {exc}")
+        self._answer(link, up, MissionCheck(result, check.reason if isinstance(check, MissionCheck) else ""))
+
+    def _answer(self, link, up: _Upload, check: MissionCheck) -> None:
+        """End an upload with one MISSION_ACK (the mission protocol's definite answer)."""
+        result = check.result
         if result == M.MAV_MISSION_ACCEPTED:
             self.counters.uploads_accepted += 1
         else:

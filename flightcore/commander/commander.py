@@ -33,7 +33,8 @@ from flightcore.commander.failsafe import (SEV_CRITICAL, SEV_INFO, SEV_NOTICE, S
                                            FailsafeInputs, FailsafeMonitor)
 from flightcore.commander.geo import GeoError, LocalFrame
 from flightcore.commander.landing import LANDED_ON_GROUND, Intent, LandDetector
-from flightcore.commander.mission import (MISSION_STATE_NO_MISSION, MissionExecutor, check_mission)
+from flightcore.commander.mission import (MISSION_STATE_NO_MISSION, MissionExecutor, check_distances,
+                                          check_mission)
 from flightcore.commander.modes import ModeContext, arming_refusal_for_mode, mode_refusal
 from flightcore.commander.navigator import Hold, Kinematic, Leg, SpeedLimits, landing_speed
 from flightcore.commander.params import COMMANDER_PARAMS, ensure_registered
@@ -463,14 +464,14 @@ class Commander:
     def check_mission(self, items: Sequence[MissionItem]) -> MissionCheck:
         with self._lock:
             try:
-                return check_mission(list(items), self.frame.home_alt_m)
+                return self._mission_check(list(items))
             except Exception as exc:  # never raise into the protocol layer  # noqa: BLE001
                 return MissionCheck(mavlink.MAV_MISSION_ERROR, f"mission check failed: {exc}")
 
     def set_mission(self, items: Sequence[MissionItem]) -> None:
         with self._lock:
             items = tuple(items)
-            if check_mission(items, self.frame.home_alt_m).result != mavlink.MAV_MISSION_ACCEPTED:
+            if self._mission_check(items).result != mavlink.MAV_MISSION_ACCEPTED:
                 self._say(SEV_WARNING, "Mission not stored: it did not pass the upload check")
                 return
             was_running = self._mode is FlightMode.AUTO_MISSION and self._armed
@@ -479,6 +480,14 @@ class Commander:
             if was_running:
                 self._say(SEV_NOTICE, "Mission changed in flight, holding")
                 self._set_mode_internal(FlightMode.AUTO_LOITER)
+
+    def _mission_check(self, items: Sequence[MissionItem]) -> MissionCheck:
+        """The upload check plus the waypoint-distance limits (MIS_DIST_1WP, MIS_DIST_WPS)."""
+        check = check_mission(items, self.frame.home_alt_m)
+        if check.result != mavlink.MAV_MISSION_ACCEPTED:
+            return check
+        return check_distances(items, self.frame, self._p("MIS_DIST_1WP"), self._p("MIS_DIST_WPS"),
+                               MAX_RANGE_M) or check
 
     def mission(self) -> Sequence[MissionItem]:
         with self._lock:

@@ -141,6 +141,41 @@ def check_mission(items: Sequence[MissionItem], home_alt_amsl_m: float | None = 
     return MissionCheck(mavlink.MAV_MISSION_ACCEPTED)
 
 
+def check_distances(items: Sequence[MissionItem], frame: LocalFrame, max_first_m: float,
+                    max_between_m: float, max_range_m: float) -> MissionCheck | None:
+    """Why a mission's waypoints are too far apart, or None (issue 16 #6).
+
+    PX4's MissionFeasibilityChecker refuses a mission whose first waypoint is more than
+    MIS_DIST_1WP from home ("First waypoint too far away") or two subsequent waypoints more than
+    MIS_DIST_WPS apart (PX4 1.12 `checkDistancesBetweenWaypoints`); a limit <= 0 is off. Any
+    waypoint beyond `max_range_m` (the farthest target a command may set) is always refused, so
+    nothing accepted here is cut short in flight."""
+    previous: tuple[int, float, float] | None = None
+    for i, it in enumerate(items):
+        if it.command not in _POSITIONED or not has_position(it):
+            continue
+        try:
+            x, y, _ = frame.to_local(it.x / 1e7, it.y / 1e7, frame.home_alt_m)
+        except GeoError as exc:
+            return MissionCheck(mavlink.MAV_MISSION_INVALID, f"item {i}: {exc}")
+        from_home = math.hypot(x, y)
+        where = f"item {i} ({command_name(it.command)})"
+        if from_home > max_range_m:
+            return MissionCheck(mavlink.MAV_MISSION_INVALID, f"{where}: waypoint too far away: "
+                                f"{from_home / 1000:.1f} km from home, {max_range_m / 1000:.0f} km max")
+        if previous is None and 0.0 < max_first_m < from_home:
+            return MissionCheck(mavlink.MAV_MISSION_INVALID, f"{where}: first waypoint too far away: "
+                                f"{from_home / 1000:.1f} km from home, MIS_DIST_1WP {max_first_m / 1000:.1f} km")
+        if previous is not None and max_between_m > 0.0:
+            gap = math.hypot(x - previous[1], y - previous[2])
+            if gap > max_between_m:
+                return MissionCheck(mavlink.MAV_MISSION_INVALID,
+                                    f"{where}: waypoint too far from item {previous[0]}: {gap / 1000:.1f} km, "
+                                    f"MIS_DIST_WPS {max_between_m / 1000:.1f} km")
+        previous = (i, x, y)
+    return None
+
+
 class MissionHost(Protocol):
     """What the executor needs from the commander (implemented by `Commander._MissionPort`)."""
 
