@@ -687,6 +687,11 @@ class Commander:
             z = self._takeoff_target_z
             if z is None:
                 z = (self._estimate.position_m[2] if flying else 0.0) + self._p("MIS_TAKEOFF_ALT")
+            if flying and z < self._estimate.position_m[2]:
+                # PX4 navigator/takeoff.cpp: never descend for a takeoff; the current altitude is
+                # the target, so the takeoff completes to Hold (issue 16 #7).
+                self._say(SEV_CRITICAL, "Already higher than takeoff altitude")
+                z = self._estimate.position_m[2]
             self._takeoff_target_z = z
             here = self._ref_position() if flying else self._estimate.position_m
             yaw = self._takeoff_yaw
