@@ -100,6 +100,7 @@ class LinkCounters:
     frames_out: int = 0
     send_errors: int = 0
     encode_errors: int = 0
+    peers_refused: int = 0  # datagrams from a new address while the peer table was full
     signing: SigningCounters = field(default_factory=SigningCounters)
 
 
@@ -138,6 +139,7 @@ class Link:
         apply_signing(self.mav, config.signing, self.counters.signing, replay_guard)
         self._seq: dict[int, int] = {}
         self._peers: dict[Address, float] = {}
+        self._signed_peers: set[Address] = set()
         self._tap = tap
         self._now_s = 0.0
         self.sock: socket.socket | None = None
@@ -193,7 +195,7 @@ class Link:
             self.counters.datagrams_in += 1
             msgs = self._parse_datagram(data)
             if msgs:
-                self._remember(addr, now_s)
+                self._remember(addr, now_s, any(getattr(m, "_signed", False) for m in msgs))
             for m in msgs:
                 out.append((m, addr))
         self._expire_peers(now_s)
@@ -247,16 +249,32 @@ class Link:
         self.counters.bad_frames += 1
         self.counters.bad_reasons[reason] += 1
 
-    def _remember(self, addr: Address, now_s: float) -> None:
-        if addr not in self._peers and len(self._peers) >= self.config.max_peers:
-            oldest = min(self._peers, key=self._peers.__getitem__)
-            del self._peers[oldest]
+    def _remember(self, addr: Address, now_s: float, signed: bool = False) -> None:
+        """Keep the partners that were there first (issue 16 #9): with the table full, a new
+        unsigned sender is served for what it asked but not added (no telemetry push), so a
+        flood of sockets cannot push an established GCS out; one that proves the key (a verified
+        signed frame) takes the place of the stalest unsigned peer. Silent peers still expire
+        after `peer_timeout_s`, which frees their place."""
+        if addr in self._peers:
+            self._peers[addr] = now_s
+            if signed:
+                self._signed_peers.add(addr)
+            return
+        if len(self._peers) >= self.config.max_peers:
+            unsigned = [a for a in self._peers if a not in self._signed_peers]
+            if not signed or not unsigned:
+                self.counters.peers_refused += 1
+                return
+            del self._peers[min(unsigned, key=self._peers.__getitem__)]
         self._peers[addr] = now_s
+        if signed:
+            self._signed_peers.add(addr)
 
     def _expire_peers(self, now_s: float) -> None:
         timeout = self.config.peer_timeout_s
         for addr in [a for a, t in self._peers.items() if now_s - t > timeout]:
             del self._peers[addr]
+            self._signed_peers.discard(addr)
 
     # --- send ---------------------------------------------------------------------------------
     def destinations(self) -> list[Address]:
