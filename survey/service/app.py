@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import math
 import secrets
+import threading
 from contextlib import asynccontextmanager
 from dataclasses import dataclass
 from pathlib import Path
@@ -24,7 +25,8 @@ from fastapi.responses import JSONResponse
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
 
 from survey.counting.detector import Detector, ImageReadError
-from survey.counting.imageio import decode_image_format
+from survey.counting.imageio import ImageTooLargeError, decode_image_format
+from survey.service.limits import BodySizeLimit
 from survey.service.store import CaptureStore, NewCapture
 from survey.service.worker import CountingWorker
 from survey.yield_model import YieldInputError, field_estimate
@@ -32,6 +34,11 @@ from survey.yield_model import YieldInputError, field_estimate
 _EXTENSIONS = {"JPEG": ".jpg", "MPO": ".jpg", "PNG": ".png", "TIFF": ".tif", "BMP": ".bmp",
                "WEBP": ".webp"}
 _M_PER_DEG_LAT = 111_320.0  # spherical approximation, good to ~0.5 % for footprint drawing
+# A photo's ground footprint larger than this is not a photo of a field plot (a 20 MP frame at
+# 120 m with a 1.2 cm GSD covers ~60 m): refused, so an area is always a finite product.
+MAX_FOOTPRINT_M = 10_000.0
+# RFC 8259 §6: integers beyond 2**53 - 1 are not interoperable in JSON (nor fit SQLite's INTEGER).
+MAX_JSON_INT = 2 ** 53 - 1
 
 
 @dataclass(frozen=True)
@@ -42,6 +49,12 @@ class ServiceConfig:
     images_dir: Path | None = None
     token: str | None = None
     max_upload_bytes: int = 40 * 1024 * 1024
+    # Decode budget (issue 16 #12): images above max_pixels are refused from their header (413);
+    # at most max_concurrent_decodes uploads are decoded at once, so validation needs at most
+    # about max_concurrent_decodes x max_pixels x 4 bytes (2 x 50 MP x 4 B = 0.4 GB) on top of the
+    # request bodies. 50 MP covers the cameras we fly (GoPro HERO: 27 MP) and full-frame 45 MP.
+    max_pixels: int = 50_000_000
+    max_concurrent_decodes: int = 2
     kernels_per_head: float | None = None
     kernel_weight_g: float | None = None
 
@@ -57,20 +70,34 @@ class CaptureMeta(BaseModel):
     lon: float | None = Field(default=None, ge=-180, le=180, description="degrees")
     altitude_m: float | None = Field(default=None, ge=-500, le=10_000)
     yaw_deg: float | None = Field(default=None, ge=-360, le=360, description="heading, from north")
-    capture_index: int | None = Field(default=None, ge=0)
+    capture_index: int | None = Field(default=None, ge=0, le=MAX_JSON_INT)
     gsd_mm_px: float | None = Field(default=None, gt=0, le=1000)
     footprint_m: tuple[float, float] | None = Field(default=None, description="ground width, height (m)")
 
     @model_validator(mode="after")
     def _positive_footprint(self) -> "CaptureMeta":
-        if self.footprint_m is not None and not all(v > 0 and math.isfinite(v) for v in self.footprint_m):
-            raise ValueError("footprint_m must be two positive numbers (m)")
+        if self.footprint_m is not None and not all(0 < v <= MAX_FOOTPRINT_M for v in self.footprint_m):
+            raise ValueError(f"footprint_m must be two positive numbers up to {MAX_FOOTPRINT_M:.0f} m")
+        if self.footprint_m is not None and not self.footprint_m[0] * self.footprint_m[1] > 0:
+            raise ValueError("footprint_m gives no area (its product underflows to 0 m²)")
         return self
 
 
+def _usable_area(record: dict) -> float | None:
+    """The row's ground area if it is a finite positive number, else None: an aggregate never
+    takes a non-finite row (issue 16 #10; rows stored before the validation are left out)."""
+    area = record.get("area_m2")
+    return area if isinstance(area, (int, float)) and math.isfinite(area) and area > 0 else None
+
+
+def _json_safe(value: Any) -> Any:
+    """JSON has no Infinity/NaN (RFC 8259 §6): such a stored float is shown as null."""
+    return None if isinstance(value, float) and not math.isfinite(value) else value
+
+
 def _public(record: dict) -> dict:
-    out = {k: v for k, v in record.items() if k not in ("image_path",)}
-    area, heads = record.get("area_m2"), record.get("heads")
+    out = {k: _json_safe(v) for k, v in record.items() if k not in ("image_path",)}
+    area, heads = _usable_area(record), record.get("heads")
     out["heads_per_m2"] = heads / area if (heads is not None and area) else None
     return out
 
@@ -78,6 +105,7 @@ def _public(record: dict) -> dict:
 def create_app(config: ServiceConfig, detector: Detector, start_worker: bool = True) -> FastAPI:
     store = CaptureStore(config.db_path, config.images_dir)
     worker = CountingWorker(store, detector)
+    decode_slots = threading.BoundedSemaphore(config.max_concurrent_decodes)
 
     @asynccontextmanager
     async def lifespan(app: FastAPI):
@@ -99,13 +127,10 @@ def create_app(config: ServiceConfig, detector: Detector, start_worker: bool = T
             raise HTTPException(401, "missing or wrong token (send 'Authorization: Bearer TOKEN')",
                                 headers={"WWW-Authenticate": "Bearer"})
 
-    @app.middleware("http")
-    async def limit_body(request: Request, call_next):
-        # Refuse an oversized upload from its Content-Length before reading it.
-        length = request.headers.get("content-length")
-        if length is not None and length.isdigit() and int(length) > config.max_upload_bytes + 65536:
-            return JSONResponse({"detail": f"upload larger than {config.max_upload_bytes} bytes"}, 413)
-        return await call_next(request)
+    # Refuse an oversized body from its Content-Length, or, without one (chunked), stop reading
+    # it at the limit (issue 16 #13); 64 kB of slack for the multipart headers and metadata.
+    app.add_middleware(BodySizeLimit, max_bytes=config.max_upload_bytes + 65536,
+                       detail=f"upload larger than {config.max_upload_bytes} bytes")
 
     @app.get("/healthz")
     def healthz() -> dict:
@@ -121,7 +146,11 @@ def create_app(config: ServiceConfig, detector: Detector, start_worker: bool = T
         if len(data) > config.max_upload_bytes:
             raise HTTPException(413, f"upload larger than {config.max_upload_bytes} bytes")
         try:
-            fmt, width, height = decode_image_format(data, image.filename or "upload")
+            with decode_slots:
+                fmt, width, height = decode_image_format(data, image.filename or "upload",
+                                                         max_pixels=config.max_pixels)
+        except ImageTooLargeError as exc:
+            raise HTTPException(413, str(exc)) from None
         except ImageReadError as exc:
             raise HTTPException(415 if exc.unsupported else 422, str(exc)) from None
         fw, fh = meta.footprint_m if meta.footprint_m else (None, None)
@@ -150,7 +179,7 @@ def create_app(config: ServiceConfig, detector: Detector, start_worker: bool = T
         kph = kernels_per_head if kernels_per_head is not None else config.kernels_per_head
         kw = kernel_weight_g if kernel_weight_g is not None else config.kernel_weight_g
         done = [r for r in rows if r["status"] == "done"]
-        with_area = [r for r in done if r["area_m2"]]
+        with_area = [r for r in done if _usable_area(r)]
         out: dict[str, Any] = {
             "mission_id": mission_id, "n_captures": len(rows), "n_counted": len(done),
             "n_pending": sum(r["status"] in ("queued", "counting") for r in rows),
@@ -159,13 +188,13 @@ def create_app(config: ServiceConfig, detector: Detector, start_worker: bool = T
         }
         notes = []
         if len(with_area) < len(done):
-            notes.append(f"{len(done) - len(with_area)} counted capture(s) have no GSD/footprint: "
-                         "not in the density")
+            notes.append(f"{len(done) - len(with_area)} counted capture(s) have no usable area "
+                         "(no GSD/footprint, or not a finite number): not in the density")
         if out["n_pending"]:
             notes.append(f"{out['n_pending']} capture(s) not counted yet")
         if not with_area:
             raise HTTPException(409, "no counted capture with a known area yet; " + "; ".join(notes))
-        densities = [r["heads"] / r["area_m2"] for r in with_area]
+        densities = [r["heads"] / _usable_area(r) for r in with_area]
         if kph is None or kw is None:
             raise HTTPException(422, "give kernels_per_head and kernel_weight_g (query parameters) "
                                      "or start the server with defaults")
@@ -185,16 +214,23 @@ def create_app(config: ServiceConfig, detector: Detector, start_worker: bool = T
         for r in rows:
             if r["lat"] is None or r["lon"] is None:
                 continue
-            props = {k: r[k] for k in ("id", "capture_index", "status", "heads", "area_m2", "time")}
-            props["heads_per_m2"] = _public(r)["heads_per_m2"]
+            pub = _public(r)
+            props = {k: pub[k] for k in ("id", "capture_index", "status", "heads", "area_m2", "time",
+                                         "heads_per_m2")}
             geom = {"type": "Point", "coordinates": [r["lon"], r["lat"]]}
-            if footprints and r["area_m2"]:
+            if footprints and _usable_area(r) and _footprint_finite(r):
                 geom = _footprint_polygon(r)
             feats.append({"type": "Feature", "geometry": geom, "properties": props})
         return JSONResponse({"type": "FeatureCollection", "features": feats},
                             media_type="application/geo+json")
 
     return app
+
+
+def _footprint_finite(r: dict) -> bool:
+    """Footprint sides (or GSD) are finite numbers, so the polygon is drawable."""
+    values = (r["footprint_w_m"], r["footprint_h_m"]) if r["footprint_w_m"] is not None else (r["gsd_mm_px"],)
+    return all(isinstance(v, (int, float)) and math.isfinite(v) for v in values)
 
 
 def _footprint_polygon(r: dict) -> dict:

@@ -135,6 +135,19 @@ class CaptureStore:
         if existing is not None:
             return existing, False
         path = self._write_image(cid, data, meta.extension)
+        try:
+            created = self._insert(cid, meta, path, len(data))
+        except BaseException:
+            # Nothing is left behind by a refused or failed request (issue 16 #11); a concurrent
+            # upload of the same bytes that committed keeps its file.
+            if self.get(cid) is None:
+                path.unlink(missing_ok=True)
+            raise
+        record = self.get(cid)
+        assert record is not None
+        return record, created
+
+    def _insert(self, cid: str, meta: NewCapture, path: Path, size: int) -> bool:
         with self._lock:
             cur = self._db.execute(
                 "INSERT OR IGNORE INTO captures (id, mission_id, capture_index, time, lat, lon, "
@@ -143,11 +156,8 @@ class CaptureStore:
                 "VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, 'queued', ?)",
                 (cid, meta.mission_id, meta.capture_index, meta.time, meta.lat, meta.lon,
                  meta.altitude_m, meta.yaw_deg, meta.gsd_mm_px, meta.footprint_w_m, meta.footprint_h_m,
-                 meta.width_px, meta.height_px, meta.area_m2, str(path), len(data), _now()))
-            created = cur.rowcount == 1
-        record = self.get(cid)
-        assert record is not None
-        return record, created
+                 meta.width_px, meta.height_px, meta.area_m2, str(path), size, _now()))
+            return cur.rowcount == 1
 
     # -- queries
 
