@@ -43,6 +43,9 @@ THESIS_ORIGIN_LON_DEG = 37.0 + 53.0 / 60.0 + 17.4702 / 3600.0
 MIN_FIELD_AREA_M2 = 25.0
 MAX_FIELD_AREA_M2 = 1000.0 * 10_000.0
 M2_PER_HA = 10_000.0
+# A boundary with more vertices than this is refused (simplify it first): far above a GPS-walked
+# boundary of a 1000 ha field (~13 km at 1 point per metre), and what `survey plan` handles in seconds.
+MAX_FIELD_VERTICES = 50_000
 MAX_ORIGIN_DISTANCE_M = 50_000.0  # a field, its frame origin and its take-off point are this close
 
 
@@ -185,6 +188,10 @@ def field_from_rings(exterior_lonlat: Sequence[Sequence[float]],
     Errors name the ring and the problem: too few positions, open ring, a coordinate out of range or
     apparently given as lat,lon, self-intersection, holes outside the shell, area out of bounds.
     """
+    n_vertices = _vertex_count(exterior_lonlat, holes_lonlat)
+    if n_vertices > MAX_FIELD_VERTICES:
+        raise FieldError(f"{where}: the boundary has {n_vertices} vertices, more than the {MAX_FIELD_VERTICES} "
+                         f"a field may have; simplify it (e.g. to 0.1 m) and plan again")
     ext = _clean_ring(exterior_lonlat, f"{where}: exterior ring")
     holes = tuple(_clean_ring(h, f"{where}: hole {i + 1}") for i, h in enumerate(holes_lonlat))
     lons = [p[0] for p in ext]
@@ -223,6 +230,13 @@ def field_from_rings(exterior_lonlat: Sequence[Sequence[float]],
         raise FieldError(f"{where}: area {area / M2_PER_HA:.4g} ha is too large for one mission "
                          f"(maximum {MAX_FIELD_AREA_M2 / M2_PER_HA:g} ha); split the field")
     return fld
+
+
+def _vertex_count(exterior: Any, holes: Any) -> int:
+    """Vertices in all rings (positions less the closing repeat), counted before they are checked
+    one by one (cheap, never raises)."""
+    rings = [exterior, *holes] if isinstance(holes, (list, tuple)) else [exterior]
+    return sum(max(0, len(r) - 1) for r in rings if isinstance(r, (list, tuple)))
 
 
 def _clean_ring(ring: Any, where: str) -> tuple[tuple[float, float], ...]:

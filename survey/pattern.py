@@ -28,6 +28,16 @@ from shapely import affinity
 from shapely.geometry import LineString, Polygon, box
 
 MODES = ("sample", "cover")
+# Refused up front, with the number (issue 16 #15): more lanes than a mission can carry (the vehicle
+# takes 10,000 items; each lane is 2 waypoints plus camera items) or more photos than a survey day
+# (200,000 photos at one per 2 s is 111 h of flight).
+MAX_LANES = 4_000
+MAX_PHOTOS = 200_000
+# Lane bearings tried when none is given: the hull is simplified to this fraction of the lane
+# spacing first (a wavy 10k-vertex boundary has thousands of hull edges, each one a full layout),
+# and only the few bearings whose width gives the fewest lanes are laid out in full.
+HULL_TOLERANCE_FRACTION = 0.01
+MAX_FULL_LAYOUTS = 8
 _EPS = 1e-9
 
 
@@ -247,11 +257,30 @@ def _assemble(track_lanes: list[_TrackLane], heading: float, spec: PatternSpec,
     return best[2]
 
 
+def check_size(field_m: Polygon, spec: PatternSpec, heading_deg: float) -> None:
+    """Refuse, before any grid is built, a layout with more than MAX_LANES lanes or MAX_PHOTOS
+    photos (bounding-box counts in track coordinates: an upper bound on lanes and on each lane's
+    grid, and the area over one grid cell for the photos)."""
+    amin, cmin, amax, cmax = _to_track(field_m, heading_deg % 180.0).bounds
+    lanes = (cmax - cmin) / spec.lane_spacing_m
+    if lanes > MAX_LANES:
+        raise PatternError(f"lane spacing {spec.lane_spacing_m:g} m makes {lanes:.3g} lanes across the field, "
+                           f"more than {MAX_LANES}; use a larger --spacing (or a higher altitude)")
+    per_lane = (amax - amin) / spec.photo_spacing_m
+    photos = field_m.area / (spec.lane_spacing_m * spec.photo_spacing_m)
+    if per_lane > MAX_PHOTOS or photos > MAX_PHOTOS:
+        raise PatternError(f"photo spacing {spec.photo_spacing_m:g} m x lane spacing {spec.lane_spacing_m:g} m "
+                           f"makes about {max(per_lane, photos):.3g} photos, more than {MAX_PHOTOS}; use a "
+                           f"larger --photo-spacing / --spacing (or a higher altitude)")
+
+
 def layout(field_m: Polygon, spec: PatternSpec, heading_deg: float,
            home_xy: tuple[float, float] = (0.0, 0.0)) -> Pattern:
     """The pattern at a given lane bearing."""
     heading = heading_deg % 180.0
+    check_size(field_m, spec, heading)
     tpoly = _to_track(field_m, heading)
+    shapely.prepare(tpoly)  # many point-in-polygon and chord queries against one polygon
     u, v = axes(heading)
     home_ac = (home_xy[0] * u[0] + home_xy[1] * u[1], home_xy[0] * v[0] + home_xy[1] * v[1])
     track_lanes = (_sample_lanes(tpoly, spec, home_ac) if spec.mode == "sample"
@@ -259,11 +288,16 @@ def layout(field_m: Polygon, spec: PatternSpec, heading_deg: float,
     return _assemble(track_lanes, heading, spec, home_xy)
 
 
-def candidate_headings(field_m: Polygon) -> list[float]:
+def candidate_headings(field_m: Polygon, tolerance_m: float = 0.0) -> list[float]:
     """East-West and North-South, then the bearing of every convex-hull edge (the minimum-width
-    direction, which gives the fewest lanes, is parallel to one of them)."""
+    direction, which gives the fewest lanes, is parallel to one of them), the hull simplified to
+    `tolerance_m` (which moves a width by at most 2 x tolerance)."""
     out = [90.0, 0.0]
-    hull = field_m.convex_hull.exterior.coords
+    hull_poly = field_m.convex_hull
+    if tolerance_m > 0.0:
+        simpler = hull_poly.simplify(tolerance_m)
+        hull_poly = simpler if isinstance(simpler, Polygon) and not simpler.is_empty else hull_poly
+    hull = hull_poly.exterior.coords
     for (x0, y0), (x1, y1) in zip(hull, hull[1:]):
         if math.hypot(x1 - x0, y1 - y0) < 1e-6:
             continue
@@ -271,6 +305,23 @@ def candidate_headings(field_m: Polygon) -> list[float]:
         if all(abs(b - o) > 1e-6 for o in out):
             out.append(b)
     return out
+
+
+def _fewest_lane_headings(field_m: Polygon, spec: PatternSpec) -> list[float]:
+    """The candidate bearings worth a full layout: by the lane count their cross-track width
+    gives (ceil(width / spacing)), the fewest first, at most MAX_FULL_LAYOUTS of them, East-West
+    and North-South kept among equals (issue 16 #14: one layout per hull edge was O(n^2))."""
+    candidates = candidate_headings(field_m, HULL_TOLERANCE_FRACTION * spec.lane_spacing_m)
+    hull = np.asarray(field_m.convex_hull.exterior.coords)
+    ranked = []
+    for order, b in enumerate(candidates):
+        _, v = axes(b)
+        across = hull @ np.asarray(v)
+        lanes = math.ceil((float(across.max() - across.min())) / spec.lane_spacing_m - _EPS)
+        ranked.append((lanes, order, b))
+    ranked.sort()
+    fewest = ranked[0][0]
+    return [b for lanes, _, b in ranked if lanes <= fewest + 1][:MAX_FULL_LAYOUTS]
 
 
 def plan_pattern(field_m: Polygon, spec: PatternSpec,
@@ -281,7 +332,7 @@ def plan_pattern(field_m: Polygon, spec: PatternSpec,
         pat = layout(field_m, spec, spec.heading_deg, home_xy)
     else:
         best: tuple[int, float, Pattern] | None = None
-        for b in candidate_headings(field_m):
+        for b in _fewest_lane_headings(field_m, spec):
             pat = layout(field_m, spec, b, home_xy)
             if not pat.lanes:
                 continue
