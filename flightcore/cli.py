@@ -88,7 +88,7 @@ def _parser() -> argparse.ArgumentParser:
 
 def _spec(args: argparse.Namespace, controller: str):
     from flightcore.control.registry import controller_names, has_controller
-    from flightcore.experiment import FlightSpec
+    from flightcore.experiment import FlightSpec, preflight
     from flightcore.scenarios import disturbance_names
     if not has_controller(controller):
         raise _UsageError(f"unknown controller {controller!r}; available: "
@@ -109,10 +109,36 @@ def _spec(args: argparse.Namespace, controller: str):
                       controller_options={"hover_thrust": False} if args.no_mass_estimate
                       else {})
     try:
-        spec = spec.resolved()
+        spec, _ = preflight(spec)  # every argument checked before anything flies (issue 16 #16)
     except ValueError as exc:
         raise _UsageError(str(exc)) from None
     return spec
+
+
+def _open_log(path: str | None):
+    """The --log CSV stream, opened before the flight (so a bad path is exit 2, not an OSError
+    after the whole flight); None without --log."""
+    if path is None:
+        return None
+    from flightcore.log_stream import CsvLogStream
+    try:
+        return CsvLogStream(path)
+    except OSError as exc:
+        raise _UsageError(f"--log {path}: cannot write the log there: {exc.strerror or exc}") from None
+
+
+def _check_plot_dir(path: str | None) -> None:
+    """--plot DIR must be (or become) a writable directory before the flight."""
+    if path is None:
+        return
+    import os
+    from pathlib import Path
+    try:
+        Path(path).mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise _UsageError(f"--plot {path}: cannot write figures there: {exc.strerror or exc}") from None
+    if not os.access(path, os.W_OK):
+        raise _UsageError(f"--plot {path}: the directory is not writable")
 
 
 def _fmt(v: float) -> str:
@@ -159,11 +185,16 @@ def _cmd_verify(args: argparse.Namespace) -> int:
 def _cmd_sim(args: argparse.Namespace) -> int:
     from flightcore.experiment import fly
     spec = _spec(args, args.controller)
-    result = fly(spec, progress=args.progress)
+    _check_plot_dir(args.plot)
+    log = _open_log(args.log)
+    try:
+        result = fly(spec, progress=args.progress, log_sink=log.write if log is not None else None)
+    finally:
+        if log is not None:
+            log.close()
     summary = result.summary()
-    if args.log:
-        path = result.log.to_csv(args.log)
-        print(f"log: {path} ({len(result.log.t)} rows)", file=sys.stderr)
+    if log is not None:
+        print(f"log: {log.path} ({log.rows} rows)", file=sys.stderr)
     if args.plot:
         from flightcore.plots import plot_flight
         written = plot_flight(result.log, args.plot, title=f"{spec.controller}, {spec.plant} "

@@ -8,17 +8,24 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, Callable
 
 from flightcore.control.registry import make_controller
-from flightcore.loop import SimLog, simulate
+from flightcore.loop import SimLog, check_loop_rates, simulate
 from flightcore.metrics import Metrics, compute_metrics
-from flightcore.params import VehicleParams
+from flightcore.params import ParameterError, VehicleParams
 from flightcore.ports import load_plant_class
 from flightcore.scenarios import (DEFAULT_DURATION_S, get_scenario, load_disturbance,
                                   make_trajectory)
 
 PLANTS = ("thesis", "full")
+# Up-front limits of one flight (issue 16 #16). The flight is held in memory for its metrics
+# (~1.1 kB per plant tick, measured with `/usr/bin/time -v flightcore sim`): at most MAX_SIM_TICKS
+# plant ticks (600 s at 1 kHz, ~0.7 GB); plant rates up to MAX_PLANT_RATE_HZ (100x the thesis's
+# 1 kHz). The CSV log is written every LOG_CHUNK_S of simulated time while flying.
+MAX_SIM_TICKS = 600_000
+MAX_PLANT_RATE_HZ = 100_000.0
+LOG_CHUNK_S = 10.0
 
 
 @dataclass(frozen=True)
@@ -52,6 +59,12 @@ class FlightSpec:
                                  f"got {v!r}")
         if self.plant not in PLANTS:
             load_plant_class(self.plant)  # raises with the list of registered plants
+        rate = self.plant_rate_hz
+        if isinstance(rate, bool) or not isinstance(rate, (int, float)) or not 0.0 < rate <= MAX_PLANT_RATE_HZ:
+            raise ValueError(f"plant rate {rate!r} Hz: must be a number in (0, {MAX_PLANT_RATE_HZ:g}] Hz")
+        return _check_ticks(self._with_defaults())
+
+    def _with_defaults(self) -> "FlightSpec":
         if self.scenario is not None:
             sc = get_scenario(self.scenario)
             return _replace(self, duration_s=self.duration_s or sc.duration_s,
@@ -65,6 +78,28 @@ class FlightSpec:
     @property
     def label(self) -> str:
         return self.scenario or self.trajectory or "?"
+
+
+def _check_ticks(spec: FlightSpec) -> FlightSpec:
+    ticks = spec.duration_s * spec.plant_rate_hz
+    if round(ticks) < 2:
+        raise ValueError(f"{spec.duration_s:g} s at {spec.plant_rate_hz:g} Hz is {ticks:.3g} plant ticks; the "
+                         f"metrics need at least 2: fly a longer --duration")
+    if ticks > MAX_SIM_TICKS:
+        raise ValueError(f"{spec.duration_s:g} s at {spec.plant_rate_hz:g} Hz is {ticks:.3g} plant ticks, "
+                         f"more than the {MAX_SIM_TICKS} one flight may have (~1.1 kB each in memory); "
+                         f"fly a shorter --duration or a lower --plant-rate")
+    return spec
+
+
+def preflight(spec: FlightSpec):
+    """Everything `fly` would refuse, refused now: the resolved spec, and (plant, controller,
+    trajectory, disturbance) built with the controller's rates set and checked against the plant
+    rate. Raises ValueError (ParameterError for an unflyable vehicle) naming the problem."""
+    spec = spec.resolved()
+    plant, controller, trajectory, disturbance = build(spec)
+    check_loop_rates(controller, spec.plant_rate_hz, spec.inner_rate_hz, spec.outer_rate_hz)
+    return spec, (plant, controller, trajectory, disturbance)
 
 
 def _replace(spec: FlightSpec, **changes: Any) -> FlightSpec:
@@ -104,7 +139,10 @@ class FlightResult:
 def build(spec: FlightSpec):
     """(plant, controller, trajectory, disturbance) for a resolved spec."""
     params = spec.params
-    true_params = params if spec.true_mass_kg is None else params.with_mass(spec.true_mass_kg)
+    try:
+        true_params = params if spec.true_mass_kg is None else params.with_mass(spec.true_mass_kg)
+    except ParameterError as exc:
+        raise ParameterError(f"true mass {spec.true_mass_kg:g} kg cannot be flown: {exc}") from None
     plant = load_plant_class(spec.plant)(true_params)
     options = dict(spec.controller_options)
     controller = make_controller(spec.controller, params, **options)
@@ -116,12 +154,14 @@ def build(spec: FlightSpec):
     return plant, controller, trajectory, disturbance
 
 
-def fly(spec: FlightSpec, progress: bool | None = False) -> FlightResult:
-    """Fly one spec and compute its metrics (metrics over the whole logged flight)."""
-    spec = spec.resolved()
-    plant, controller, trajectory, disturbance = build(spec)
+def fly(spec: FlightSpec, progress: bool | None = False,
+        log_sink: Callable[[SimLog], None] | None = None) -> FlightResult:
+    """Fly one spec and compute its metrics (metrics over the whole logged flight); `log_sink`
+    gets the log block by block (every LOG_CHUNK_S simulated) while it flies."""
+    spec, (plant, controller, trajectory, disturbance) = preflight(spec)
     log = simulate(plant, controller, trajectory, spec.duration_s, spec.plant_rate_hz,
                    inner_rate_hz=spec.inner_rate_hz, outer_rate_hz=spec.outer_rate_hz,
-                   disturbance=disturbance, progress=progress, plant_name=spec.plant)
+                   disturbance=disturbance, progress=progress, plant_name=spec.plant,
+                   on_chunk=log_sink, chunk_s=LOG_CHUNK_S)
     metrics = compute_metrics(log.t, log.state6, log.ref6, log.u)
     return FlightResult(spec, log, metrics, controller)

@@ -111,12 +111,10 @@ class SimLog:
         phi_ref, theta_ref are the controller's desired angles (held between its inner ticks);
         psi_ref is the trajectory's yaw at that tick (see the class docstring).
         """
-        path = Path(path)
-        if path.parent and not path.parent.exists():
-            path.parent.mkdir(parents=True, exist_ok=True)
-        np.savetxt(path, self.table(), delimiter=",", header=",".join(self.columns),
-                   comments="", fmt="%.9g")
-        return path
+        from flightcore.log_stream import CsvLogStream
+        with CsvLogStream(path) as stream:
+            stream.write(self)
+        return stream.path
 
 
 class _Progress:
@@ -152,6 +150,20 @@ def _check_rate(name: str, value: float) -> float:
             math.isfinite(value) and value > 0.0):
         raise ValueError(f"{name}: must be a positive number of Hz, got {value!r}")
     return float(value)
+
+
+def check_loop_rates(controller: Controller, plant_rate_hz: float, inner_rate_hz: float | None = None,
+                     outer_rate_hz: float | None = None) -> float:
+    """Set the controller's loop rates (if given) and check they fit the plant rate; the plant
+    rate in Hz. Raises ValueError naming the rates (a controller cannot tick faster than the plant)."""
+    rate = _check_rate("plant_rate_hz", plant_rate_hz)
+    if inner_rate_hz is not None or outer_rate_hz is not None:
+        controller.set_rates(outer_rate_hz=outer_rate_hz, inner_rate_hz=inner_rate_hz)
+    if max(controller.inner_rate_hz, controller.outer_rate_hz) > rate + 1e-9:
+        raise ValueError(f"controller rates ({controller.outer_rate_hz:g} Hz outer, "
+                         f"{controller.inner_rate_hz:g} Hz inner) exceed the plant rate "
+                         f"{rate:g} Hz")
+    return rate
 
 
 def _buf(values: array, width: int) -> np.ndarray:
@@ -202,25 +214,22 @@ def simulate(plant: Plant, controller: Controller, trajectory: Trajectory,
              inner_rate_hz: float | None = None, outer_rate_hz: float | None = None,
              disturbance: Disturbance | None = None, initial_state: VehicleState | None = None,
              progress: bool | None = None, progress_stream: TextIO | None = None,
-             plant_name: str = "", on_tick: Callable[[float], None] | None = None) -> SimLog:
+             plant_name: str = "", on_tick: Callable[[float], None] | None = None,
+             on_chunk: Callable[["SimLog"], None] | None = None, chunk_s: float = 10.0) -> SimLog:
     """Fly `trajectory` for `duration_s` (default: the trajectory's) and log every tick.
 
     inner/outer_rate_hz: override the controller's loop rates. disturbance: an external-wrench
     schedule given to the plant (plants that take one have a `disturbance` attribute).
     progress: None = a progress line on stderr only when stderr is a terminal.
+    on_chunk: called with the log of each `chunk_s` of simulated time as soon as it is flown (and
+    the rest at the end), so a long flight's CSV is written while it flies.
     """
-    rate = _check_rate("plant_rate_hz", plant_rate_hz)
     if duration_s is None:
         duration_s = trajectory.duration_s
     if isinstance(duration_s, bool) or not isinstance(duration_s, (int, float)) or not (
             math.isfinite(duration_s) and duration_s > 0.0):
         raise ValueError(f"duration_s: must be a positive number of seconds, got {duration_s!r}")
-    if inner_rate_hz is not None or outer_rate_hz is not None:
-        controller.set_rates(outer_rate_hz=outer_rate_hz, inner_rate_hz=inner_rate_hz)
-    if max(controller.inner_rate_hz, controller.outer_rate_hz) > rate + 1e-9:
-        raise ValueError(f"controller rates ({controller.outer_rate_hz:g} Hz outer, "
-                         f"{controller.inner_rate_hz:g} Hz inner) exceed the plant rate "
-                         f"{rate:g} Hz")
+    rate = check_loop_rates(controller, plant_rate_hz, inner_rate_hz, outer_rate_hz)
     if disturbance is not None:
         if not hasattr(plant, "disturbance"):
             raise TypeError(f"{type(plant).__name__} takes no disturbance schedule")
@@ -251,6 +260,8 @@ def simulate(plant: Plant, controller: Controller, trajectory: Trajectory,
     fault_ticks = 0
     first_fault: str | None = None
     report_every = max(1, int(rate))  # check the progress clock once per simulated second
+    chunk_ticks = max(1, int(round(chunk_s * rate)))
+    emitted = 0
     # The tick allocates only acyclic objects (tuples, frozen records): the cyclic garbage
     # collector has nothing to find, but its passes over the growing log cost ~20 % of a run.
     gc_was_enabled = gc.isenabled()
@@ -278,8 +289,14 @@ def simulate(plant: Plant, controller: Controller, trajectory: Trajectory,
             state = step(out.rotor_cmd_rad_s, dt)
             if bar is not None and k % report_every == 0:
                 bar.update(t)
+            if on_chunk is not None and (k + 1) % chunk_ticks == 0:
+                emitted = _emit_chunk(on_chunk, controller, emitted, k + 1, outs, ts, pos, vel, eul,
+                                      eul_rate, rotor, rpos, rvel, ryaw, plant_name, rate)
             if on_tick is not None:
                 on_tick(t)
+        if on_chunk is not None and emitted < n:
+            _emit_chunk(on_chunk, controller, emitted, n, outs, ts, pos, vel, eul, eul_rate, rotor,
+                        rpos, rvel, ryaw, plant_name, rate)
         wall = time.perf_counter() - wall0
         if bar is not None:
             bar.done(n * dt)
@@ -290,6 +307,20 @@ def simulate(plant: Plant, controller: Controller, trajectory: Trajectory,
         del outs
         if gc_was_enabled:
             gc.enable()
+
+
+def _emit_chunk(on_chunk: Callable[["SimLog"], None], controller: Controller, start: int, end: int,
+                outs: list, ts: array, pos: array, vel: array, eul: array, eul_rate: array,
+                rotor: array, rpos: array, rvel: array, ryaw: array, plant_name: str,
+                rate: float) -> int:
+    """Hand ticks start..end-1 to `on_chunk` as a SimLog (copies of those rows only); `end`."""
+    def rows(buf: array, width: int) -> array:
+        return buf[start * width:end * width]
+
+    on_chunk(_to_log(controller, outs[start:end], rows(ts, 1), rows(pos, 3), rows(vel, 3), rows(eul, 3),
+                     rows(eul_rate, 3), rows(rotor, 4), rows(rpos, 3), rows(rvel, 3), rows(ryaw, 1),
+                     0, None, 0.0, plant_name, rate, (end - start) / rate))
+    return end
 
 
 def _to_log(controller: Controller, outs: list, ts: array, pos: array, vel: array, eul: array,
