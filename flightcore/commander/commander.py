@@ -29,7 +29,8 @@ from flightcore.commander.failsafe import (SEV_CRITICAL, SEV_INFO, SEV_NOTICE, S
                                            FailsafeInputs, FailsafeMonitor)
 from flightcore.commander.geo import GeoError, LocalFrame
 from flightcore.commander.landing import LANDED_ON_GROUND, Intent, LandDetector
-from flightcore.commander.mission import (MISSION_STATE_NO_MISSION, MissionExecutor, check_mission)
+from flightcore.commander.mission import (MISSION_STATE_NO_MISSION, MissionExecutor, check_distances,
+                                          check_mission)
 from flightcore.commander.modes import ModeContext, arming_refusal_for_mode, mode_refusal
 from flightcore.commander.navigator import Hold, Kinematic, Leg, SpeedLimits, landing_speed
 from flightcore.commander.params import COMMANDER_PARAMS, ensure_registered
@@ -114,6 +115,10 @@ class _MissionPort:
 
     def finished(self, return_to_launch: bool) -> None:
         self._c._mission_finished(return_to_launch)
+
+    def abandoned(self, reason: str) -> None:
+        self._c._say(SEV_CRITICAL, reason)
+        self._c._set_mode_internal(FlightMode.AUTO_LOITER)
 
 
 class Commander:
@@ -493,14 +498,14 @@ class Commander:
     def check_mission(self, items: Sequence[MissionItem]) -> MissionCheck:
         with self._lock:
             try:
-                return check_mission(list(items), self.frame.home_alt_m)
+                return self._mission_check(list(items))
             except Exception as exc:  # never raise into the protocol layer  # noqa: BLE001
                 return MissionCheck(MissionOutcome.ERROR, f"mission check failed: {exc}")
 
     def set_mission(self, items: Sequence[MissionItem]) -> None:
         with self._lock:
             items = tuple(items)
-            if check_mission(items, self.frame.home_alt_m).result != MissionOutcome.ACCEPTED:
+            if self._mission_check(items).result != MissionOutcome.ACCEPTED:
                 self._say(SEV_WARNING, "Mission not stored: it did not pass the upload check")
                 return
             was_running = self._mode is FlightMode.AUTO_MISSION and self._armed
@@ -509,6 +514,14 @@ class Commander:
             if was_running:
                 self._say(SEV_NOTICE, "Mission changed in flight, holding")
                 self._set_mode_internal(FlightMode.AUTO_LOITER)
+
+    def _mission_check(self, items: Sequence[MissionItem]) -> MissionCheck:
+        """The upload check plus the waypoint-distance limits (MIS_DIST_1WP, MIS_DIST_WPS)."""
+        check = check_mission(items, self.frame.home_alt_m)
+        if check.result != MissionOutcome.ACCEPTED:
+            return check
+        return check_distances(items, self.frame, self._p("MIS_DIST_1WP"), self._p("MIS_DIST_WPS"),
+                               MAX_RANGE_M) or check
 
     def mission(self) -> Sequence[MissionItem]:
         with self._lock:
@@ -561,7 +574,8 @@ class Commander:
             self._land.update(self._t_s, self._armed, e.position_m[2], e.velocity_m_s[2],
                               math.hypot(e.velocity_m_s[0], e.velocity_m_s[1]), self._intent,
                               thrust_ratio=self._thrust_ratio_of(rotors) if self._armed else 0.0,
-                              ref_at_floor=at_floor)
+                              ref_at_floor=at_floor,
+                              ref_height_m=last.position_m[2] if last is not None else math.inf)
             if before != self._land.state and self._land.state == LANDED_ON_GROUND and self._armed:
                 self._say(SEV_INFO, "Landing detected")
             why = self._autodisarm.update(self._t_s, self._armed, self._land.state == LANDED_ON_GROUND,
@@ -709,6 +723,11 @@ class Commander:
             z = self._takeoff_target_z
             if z is None:
                 z = (self._estimate.position_m[2] if flying else 0.0) + self._p("MIS_TAKEOFF_ALT")
+            if flying and z < self._estimate.position_m[2]:
+                # PX4 navigator/takeoff.cpp: never descend for a takeoff; the current altitude is
+                # the target, so the takeoff completes to Hold (issue 16 #7).
+                self._say(SEV_CRITICAL, "Already higher than takeoff altitude")
+                z = self._estimate.position_m[2]
             self._takeoff_target_z = z
             here = self._ref_position() if flying else self._estimate.position_m
             yaw = self._takeoff_yaw
@@ -841,6 +860,10 @@ class Commander:
         elif m in (FlightMode.AUTO_LOITER, FlightMode.POSCTL, FlightMode.AUTO_LAND) and landed \
                 and self._intent is not Intent.TAKEOFF:
             self._source, self._intent = None, Intent.IDLE
+        if landed and self._intent is Intent.FLY:
+            # Touchdown under a FLY reference (Hold or offboard put on the ground; issue 16 #3):
+            # PX4's mc_pos_control idles once landed, so drop it; COM_DISARM_LAND follows.
+            self._source, self._intent = None, Intent.IDLE
         if landed and self._intent is Intent.LAND:
             # Touchdown in any mode (AUTO_LAND, a mission's NAV_LAND, RTL's last phase): the
             # landing reference is dropped, so the motors idle (and auto-disarm follows after
@@ -958,6 +981,11 @@ class Commander:
         if isinstance(s, Leg) and max(abs(a - b) for a, b in zip(s.target, target)) < 0.01 and \
                 (yaw is None or abs(s.yaw_target - yaw) < 1e-3):
             return  # same target streamed again: keep the leg
+        if self._land.state == LANDED_ON_GROUND and target[2] < self._land.config.ground_height_m:
+            # On the ground and asked to stay there (or below): idle, no takeoff (PX4 takes off
+            # only for a setpoint above the vehicle, mc_pos_control's takeoff state machine).
+            self._source, self._intent = None, Intent.IDLE
+            return
         self._start_leg((target[0], target[1], max(target[2], 0.0)), yaw,
                         takeoff=self._land.state == LANDED_ON_GROUND)
 
