@@ -24,17 +24,23 @@ M = mavlink
 
 @dataclass(frozen=True, slots=True)
 class CameraConfig:
-    """The camera's identity and optics, for CAMERA_INFORMATION."""
+    """The camera's identity and optics, for CAMERA_INFORMATION. The default is the thesis's
+    GoPro HERO9 Black with the Wide photo lens, as `survey.camera.GOPRO_HERO9_WIDE` models it:
+    5184 x 3888 photos on a nominal 1/2.3" 6.17 x 4.55 mm sensor, f = 2316.5 px = 2.757 mm
+    (gyroflow calibration; tests/capture checks the two agree). `firmware_version` packs
+    HD9.01.01.72 as MAVLink's (dev << 24 | patch << 16 | minor << 8 | major): 72.01.01 -> 0x48010101."""
 
-    vendor: str = "wheatcopter"
-    model: str = "survey-cam"
-    firmware_version: int = 1
-    focal_length_mm: float = 8.8
-    sensor_width_mm: float = 13.2
-    sensor_height_mm: float = 8.8
-    resolution_h_px: int = 5472
-    resolution_v_px: int = 3648
+    vendor: str = "GoPro"
+    model: str = "HERO9 Black"
+    firmware_version: int = 0x48_01_01_01
+    focal_length_mm: float = 2.757
+    sensor_width_mm: float = 6.17
+    sensor_height_mm: float = 4.55
+    resolution_h_px: int = 5184
+    resolution_v_px: int = 3888
     component_id: int = M.MAV_COMP_ID_CAMERA  # 100
+    lens_id: int = 0
+    cam_definition_uri: str = ""
 
 
 def _text(s: str, n: int) -> list[int]:
@@ -64,7 +70,7 @@ class CameraComponent:
         return M.MAVLink_camera_information_message(
             time_boot_ms & 0xFFFFFFFF, _text(c.vendor, 32), _text(c.model, 32), c.firmware_version,
             c.focal_length_mm, c.sensor_width_mm, c.sensor_height_mm, c.resolution_h_px,
-            c.resolution_v_px, 0, flags, 0, b"", 0, 0)
+            c.resolution_v_px, c.lens_id, flags, 0, c.cam_definition_uri.encode()[:140], 0, 0)
 
     def settings(self, time_boot_ms: int):
         return M.MAVLink_camera_settings_message(time_boot_ms & 0xFFFFFFFF, M.CAMERA_MODE_IMAGE,

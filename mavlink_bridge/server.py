@@ -24,7 +24,9 @@ from __future__ import annotations
 
 import math
 import struct
+import time
 from collections import Counter
+from dataclasses import replace
 from pathlib import Path
 from typing import Iterable, Sequence
 
@@ -93,6 +95,7 @@ class VehicleServer:
         self.params = ParamProtocol(self._param_store(), self._send_on, self.broadcast, self.statustext,
                                     param_rate_per_s)
         self._snap: VehicleTelemetry | None = None
+        self.unix_at_boot_usec = int(time.time() * 1e6)
         self._now_s = 0.0
         self._after_ack: list[tuple[Link, object, int]] = []
         self._last_current: tuple | None = None
@@ -183,7 +186,8 @@ class VehicleServer:
             self._counts["telemetry_errors"] += 1
             snap = None
         if snap is not None:
-            self._snap = snap
+            # SYSTEM_TIME: the vehicle's UTC is the wall clock at boot plus its own (simulated) time.
+            self._snap = replace(snap, time_unix_usec=self.unix_at_boot_usec + snap.time_boot_ms * 1000)
         self._events(now_s)
         if self._snap is not None:
             self._beat(now_s, self._snap)
@@ -264,6 +268,8 @@ class VehicleServer:
                     self.broadcast(camera_trigger(data))
                 elif ev.kind == "camera_image_captured":
                     cam = self.camera or CameraComponent()
+                    # time_utc is UTC (µs since 1970), as a real camera's; the event has boot time.
+                    data = {**data, "time_usec": self.unix_at_boot_usec + int(data.get("time_usec", 0))}
                     msg = cam.image_captured(data, t_ms)
                     compid = self.camera.config.component_id if self.camera else AUTOPILOT_COMPONENT_ID
                     self.broadcast(msg, compid)

@@ -65,6 +65,8 @@ DEFAULT_RATES_HZ: dict[int, tuple[float, float]] = {
     M.MAVLINK_MSG_ID_HOME_POSITION: (0.5, 0.5),
     M.MAVLINK_MSG_ID_VFR_HUD: (10.0, 4.0),
     M.MAVLINK_MSG_ID_MISSION_CURRENT: (1.0, 1.0),
+    M.MAVLINK_MSG_ID_SYSTEM_TIME: (1.0, 1.0),
+    M.MAVLINK_MSG_ID_HIL_STATE_QUATERNION: (0.0, 0.0),  # ground truth: on request only
 }
 
 
@@ -212,6 +214,24 @@ def mission_current(t: VehicleTelemetry, seq: int | None = None, state: int | No
         t.mission_state if state is None else state, mission_mode)
 
 
+def system_time(t: VehicleTelemetry):
+    return M.MAVLink_system_time_message(max(0, int(t.time_unix_usec)), t.time_boot_ms & 0xFFFFFFFF)
+
+
+def hil_state_quaternion(t: VehicleTelemetry):
+    """PX4's HIL_STATE_QUATERNION stream: the simulator's ground truth (lat/lon degE7, alt mm,
+    velocity cm/s NED); accelerations and airspeeds are not filled (0)."""
+    g = t.ground_truth
+    assert g is not None
+    vn, ve, vd = g.velocity_ned_m_s
+    rr, pr, yr = g.body_rate_frd_rad_s
+    return M.MAVLink_hil_state_quaternion_message(
+        t.time_boot_ms * 1000, [float(v) for v in g.attitude_quaternion], _f(rr), _f(pr), _f(yr),
+        _i(g.lat_deg * 1e7, -2**31, 2**31 - 1), _i(g.lon_deg * 1e7, -2**31, 2**31 - 1),
+        _i(g.alt_amsl_m * 1000.0, -2**31, 2**31 - 1), _i(vn * 100, -32768, 32767), _i(ve * 100, -32768, 32767),
+        _i(vd * 100, -32768, 32767), 0, 0, 0, 0, 0)
+
+
 BUILDERS: dict[int, Callable[[VehicleTelemetry], object]] = {
     M.MAVLINK_MSG_ID_SYS_STATUS: sys_status,
     M.MAVLINK_MSG_ID_EXTENDED_SYS_STATE: extended_sys_state,
@@ -225,6 +245,8 @@ BUILDERS: dict[int, Callable[[VehicleTelemetry], object]] = {
     M.MAVLINK_MSG_ID_BATTERY_STATUS: battery_status,
     M.MAVLINK_MSG_ID_HOME_POSITION: home_position,
     M.MAVLINK_MSG_ID_MISSION_CURRENT: mission_current,
+    M.MAVLINK_MSG_ID_SYSTEM_TIME: system_time,
+    M.MAVLINK_MSG_ID_HIL_STATE_QUATERNION: hil_state_quaternion,
 }
 
 
@@ -232,6 +254,10 @@ def available(msgid: int, t: VehicleTelemetry) -> bool:
     """PX4 only publishes position messages while the estimate is valid (so MAVSDK's
     is_local/global/home_position_ok mean something)."""
     h = t.health
+    if msgid == M.MAVLINK_MSG_ID_SYSTEM_TIME:
+        return t.time_unix_usec > 0
+    if msgid == M.MAVLINK_MSG_ID_HIL_STATE_QUATERNION:
+        return t.ground_truth is not None
     if msgid == M.MAVLINK_MSG_ID_GLOBAL_POSITION_INT:
         return h.global_position_ok
     if msgid == M.MAVLINK_MSG_ID_LOCAL_POSITION_NED:

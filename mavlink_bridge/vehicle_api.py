@@ -171,6 +171,19 @@ class SensorHealth:
 
 
 @dataclass(frozen=True, slots=True)
+class GroundTruth:
+    """A simulator's true state (PX4 SITL streams it as HIL_STATE_QUATERNION): degrees, metres,
+    NED velocity m/s, attitude quaternion w, x, y, z (NED/FRD), body rates FRD rad/s."""
+
+    lat_deg: float
+    lon_deg: float
+    alt_amsl_m: float
+    velocity_ned_m_s: tuple[float, float, float]
+    attitude_quaternion: tuple[float, float, float, float]
+    body_rate_frd_rad_s: tuple[float, float, float] = (0.0, 0.0, 0.0)
+
+
+@dataclass(frozen=True, slots=True)
 class VehicleTelemetry:
     """One snapshot of everything the telemetry streams report (taken once per server tick)."""
 
@@ -217,6 +230,10 @@ class VehicleTelemetry:
     heading_deg: int = 0
     # Added by mavlink_bridge (E1): armed in a failsafe -> HEARTBEAT system_status CRITICAL.
     failsafe: bool = False
+    # Added by mavlink_bridge: UTC of this snapshot (SYSTEM_TIME; 0 = unknown) and, from a simulator,
+    # its ground truth (HIL_STATE_QUATERNION, streamed only on request as PX4 SITL does).
+    time_unix_usec: int = 0
+    ground_truth: GroundTruth | None = None
 
 
 @runtime_checkable

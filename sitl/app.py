@@ -135,6 +135,34 @@ def _extrapolate(ref: Reference, dt: float) -> Reference:
 GROUND_CONTACT_HEIGHT_M = 1.0
 
 
+class GroundTruthBackend:
+    """The commander as the MAVLink server's backend, its telemetry carrying the plant's true state
+    (streamed as HIL_STATE_QUATERNION on request, as PX4 SITL streams its ground truth): what a
+    simulated camera photographs from (`survey capture --camera sim`)."""
+
+    def __init__(self, commander: Commander, true_state: Callable[[], VehicleState]) -> None:
+        self._commander = commander
+        self._true_state = true_state
+
+    def __getattr__(self, name: str):
+        return getattr(self._commander, name)
+
+    def telemetry(self):
+        from flightcore.commander import frames
+        from mavlink_bridge.vehicle_api import GroundTruth
+
+        snap = self._commander.telemetry()
+        st = self._true_state()
+        try:
+            lat, lon, alt = self._commander.frame.to_geodetic(st.position_m)
+        except ValueError:  # a non-finite state (a diverged plant): no truth this tick
+            return snap
+        q = frames.quaternion_from_euler(*frames.euler_enu_to_ned(st.euler_rad))
+        truth = GroundTruth(lat, lon, alt, frames.enu_to_ned(st.velocity_m_s), q,
+                            frames.flu_to_frd(st.body_rate_rad_s))
+        return replace(snap, ground_truth=truth)
+
+
 class TruthEstimator:
     """`--estimator truth`: the controller flies on the plant's true state (studies only)."""
 
@@ -332,7 +360,11 @@ class VehicleApp:
                                gcs_accept_unsigned=unsigned in ("gcs", "all"),
                                api_accept_unsigned=unsigned in ("api", "all"))
         links = [replace(links[0], bind_port=c.gcs_local_port), replace(links[1], bind_port=c.api_local_port)]
-        return VehicleServer(self.commander, links, tlog=c.tlog_path, system_id=c.system_id)
+        from mavlink_bridge.camera import CameraConfig
+
+        return VehicleServer(GroundTruthBackend(self.commander, lambda: self._true), links,
+                             camera=CameraConfig() if c.camera == "hero9" else None,
+                             tlog=c.tlog_path, system_id=c.system_id)
 
     def _build_schedule(self) -> None:
         s = self.scheduler

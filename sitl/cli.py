@@ -122,6 +122,9 @@ def build_parser() -> argparse.ArgumentParser:
     sim.add_argument("--seed", type=_non_negative_int, default=0, help="random seed (same seed, same log)")
     sim.add_argument("--duration", type=_positive_float, default=math.inf, metavar="S",
                      help="stop after S simulated seconds (default: run until SIGINT/SIGTERM)")
+    sim.add_argument("--camera", choices=("hero9", "none"), default="hero9",
+                     help="built-in MAVLink camera (component 100, a GoPro HERO9 Black): hero9, or none when "
+                          "a companion (`survey capture`) is the camera")
     logs = run.add_argument_group("logs")
     logs.add_argument("--tlog", default=None, metavar="FILE", help="telemetry log of every link (.tlog)")
     logs.add_argument("--log", default=None, metavar="FILE",
@@ -145,7 +148,7 @@ def config_from_args(args: argparse.Namespace) -> AppConfig:
         sensor_noise=args.sensor_noise, estimator=args.estimator, tlog_path=args.tlog, log_path=args.log,
         log_rate_hz=args.log_rate, signing_key=args.signing_key, allow_unsigned=args.allow_unsigned,
         params_path=args.params, seed=args.seed, duration_s=args.duration,
-        status_interval_s=0.0 if args.quiet else 1.0)
+        status_interval_s=0.0 if args.quiet else 1.0, camera=args.camera)
 
 
 def parse_config(argv: Sequence[str] | None = None) -> AppConfig:

@@ -140,6 +140,7 @@ class AppConfig:
     duration_s: float = math.inf  # simulated seconds; inf = until SIGINT/SIGTERM
     status_interval_s: float = 1.0  # wall seconds between console status lines; 0 = none
     network: bool = True  # False: no sockets (in-process studies of the flight stack)
+    camera: str = "hero9"  # the built-in MAVLink camera (component 100); "none" when a companion is one
 
     def __post_init__(self) -> None:
         if not isinstance(self.instance, int) or not 0 <= self.instance <= 255:

@@ -15,7 +15,7 @@ from __future__ import annotations
 import math
 import secrets
 from contextlib import asynccontextmanager
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
@@ -31,7 +31,9 @@ from survey.yield_model import YieldInputError, field_estimate
 
 _EXTENSIONS = {"JPEG": ".jpg", "MPO": ".jpg", "PNG": ".png", "TIFF": ".tif", "BMP": ".bmp",
                "WEBP": ".webp"}
-_M_PER_DEG_LAT = 111_320.0  # spherical approximation, good to ~0.5 % for footprint drawing
+_M_PER_DEG_LAT = 111_320.0
+PROVENANCE_FIELDS = ("camera_model", "camera_serial", "lens", "file_name", "trigger_seq", "geotag_source",
+                     "geotag_accuracy_h_m", "geotag_accuracy_v_m", "roll_deg", "pitch_deg")  # spherical approximation, good to ~0.5 % for footprint drawing
 
 
 @dataclass(frozen=True)
@@ -60,6 +62,21 @@ class CaptureMeta(BaseModel):
     capture_index: int | None = Field(default=None, ge=0)
     gsd_mm_px: float | None = Field(default=None, gt=0, le=1000)
     footprint_m: tuple[float, float] | None = Field(default=None, description="ground width, height (m)")
+    # Provenance (`survey capture`): the camera, its file, the trigger, the geotag and its quality.
+    camera_model: str | None = Field(default=None, max_length=64)
+    camera_serial: str | None = Field(default=None, max_length=64)
+    lens: str | None = Field(default=None, max_length=32, description="e.g. Wide, Linear")
+    file_name: str | None = Field(default=None, max_length=255, description="the camera's file name")
+    trigger_seq: int | None = Field(default=None, ge=0)
+    geotag_source: str | None = Field(default=None, max_length=300)
+    geotag_accuracy_h_m: float | None = Field(default=None, ge=0, le=100_000)
+    geotag_accuracy_v_m: float | None = Field(default=None, ge=0, le=100_000)
+    roll_deg: float | None = Field(default=None, ge=-180, le=180)
+    pitch_deg: float | None = Field(default=None, ge=-90, le=90)
+
+    def provenance(self) -> dict | None:
+        d = {k: getattr(self, k) for k in PROVENANCE_FIELDS if getattr(self, k) is not None}
+        return d or None
 
     @model_validator(mode="after")
     def _positive_footprint(self) -> "CaptureMeta":
@@ -128,6 +145,7 @@ def create_app(config: ServiceConfig, detector: Detector, start_worker: bool = T
         new = NewCapture(meta.mission_id, width, height, _EXTENSIONS[fmt], meta.capture_index,
                          meta.time, meta.lat, meta.lon, meta.altitude_m, meta.yaw_deg,
                          meta.gsd_mm_px, fw, fh)
+        new = replace(new, provenance=meta.provenance())
         record, created = store.add(data, new)
         if created:
             worker.notify()

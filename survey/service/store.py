@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import datetime as dt
 import hashlib
+import json
 import os
 import sqlite3
 import threading
@@ -83,6 +84,7 @@ class NewCapture:
     gsd_mm_px: float | None = None
     footprint_w_m: float | None = None
     footprint_h_m: float | None = None
+    provenance: dict | None = None  # camera, file, trigger, geotag source/accuracy, attitude
 
     @property
     def area_m2(self) -> float | None:
@@ -110,6 +112,13 @@ class CaptureStore:
         self._db.execute("PRAGMA journal_mode=WAL")
         self._db.execute("PRAGMA synchronous=FULL")
         self._db.executescript(SCHEMA)
+        self._migrate()
+
+    def _migrate(self) -> None:
+        """Columns added after the first release (an older database gains them, empty)."""
+        have = {r[1] for r in self._db.execute("PRAGMA table_info(captures)")}
+        if "provenance" not in have:
+            self._db.execute("ALTER TABLE captures ADD COLUMN provenance TEXT")
 
     def close(self) -> None:
         with self._lock:
@@ -139,11 +148,12 @@ class CaptureStore:
             cur = self._db.execute(
                 "INSERT OR IGNORE INTO captures (id, mission_id, capture_index, time, lat, lon, "
                 "altitude_m, yaw_deg, gsd_mm_px, footprint_w_m, footprint_h_m, width_px, height_px, "
-                "area_m2, image_path, bytes, status, received_at) "
-                "VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, 'queued', ?)",
+                "area_m2, image_path, bytes, status, received_at, provenance) "
+                "VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, 'queued', ?, ?)",
                 (cid, meta.mission_id, meta.capture_index, meta.time, meta.lat, meta.lon,
                  meta.altitude_m, meta.yaw_deg, meta.gsd_mm_px, meta.footprint_w_m, meta.footprint_h_m,
-                 meta.width_px, meta.height_px, meta.area_m2, str(path), len(data), _now()))
+                 meta.width_px, meta.height_px, meta.area_m2, str(path), len(data), _now(),
+                 json.dumps(meta.provenance) if meta.provenance else None))
             created = cur.rowcount == 1
         record = self.get(cid)
         assert record is not None
@@ -154,14 +164,14 @@ class CaptureStore:
     def get(self, cid: str) -> dict | None:
         with self._lock:
             row = self._db.execute("SELECT * FROM captures WHERE id = ?", (cid,)).fetchone()
-        return dict(row) if row else None
+        return _with_provenance(dict(row)) if row else None
 
     def mission(self, mission_id: str) -> list[dict]:
         with self._lock:
             rows = self._db.execute(
                 "SELECT * FROM captures WHERE mission_id = ? ORDER BY capture_index, received_at",
                 (mission_id,)).fetchall()
-        return [dict(r) for r in rows]
+        return [_with_provenance(dict(r)) for r in rows]
 
     def status_counts(self) -> dict[str, int]:
         with self._lock:
@@ -205,3 +215,10 @@ class CaptureStore:
         """Read-only query helper for reports and tests."""
         with self._lock:
             return [dict(r) for r in self._db.execute(sql, params).fetchall()]
+
+
+def _with_provenance(record: dict) -> dict:
+    """The provenance JSON column as a dict (None when the capture was posted without one)."""
+    raw = record.get("provenance")
+    record["provenance"] = json.loads(raw) if raw else None
+    return record

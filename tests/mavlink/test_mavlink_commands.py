@@ -230,7 +230,7 @@ def test_camera_component_information_and_images(harness):
         m = harness.wait(c, reply)
         assert m.get_srcComponent() == 100
         if reply == "CAMERA_INFORMATION":
-            assert m.flags & M.CAMERA_CAP_FLAGS_CAPTURE_IMAGE and m.resolution_h == 5472
+            assert m.flags & M.CAMERA_CAP_FLAGS_CAPTURE_IMAGE and m.resolution_h == 5184  # the HERO9
     from mavlink_bridge.vehicle_api import VehicleEvent
     harness.backend.events += [
         VehicleEvent("camera_trigger", {"seq": 0, "time_usec": 1234}),
