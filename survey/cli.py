@@ -21,6 +21,7 @@ EXTENSIONS: tuple[tuple[str, str, str], ...] = (
     ("yield", "survey.yield_model", "numpy"),
     ("serve", "survey.service.cli", "the vision extra (pip install -e '.[vision]')"),
     ("fly", "survey.fly", "pymavlink"),
+    ("capture", "survey.capture.cli", "pymavlink, piexif and httpx"),
     ("demo", "survey.field_demo", "the vision extra (pip install -e '.[vision]')"),
 )
 PLANNER_COMMANDS = ("plan", "show")

@@ -180,21 +180,12 @@ def track_from_tlog(path: Path, system_id: int = 1) -> list[tuple[float, float, 
 # ------------------------------------------------------------------------------------------------
 # Counting: through the capture service, or in-process
 # ------------------------------------------------------------------------------------------------
-def _post_and_wait(url: str, samples: list[dict], mission_id: str, timeout_s: float) -> dict:
+def _wait_counted(url: str, samples: list[dict], mission_id: str, timeout_s: float) -> dict:
+    """Wait until `survey serve` has counted the mission's captures (posted by `survey capture`);
+    fills each sample's heads_detected from its capture record."""
     import httpx
 
     with httpx.Client(base_url=url, timeout=30.0) as client:
-        for s in samples:
-            meta = {"mission_id": mission_id, "time": s["time_utc"], "lat": s["lat"], "lon": s["lon"],
-                    "altitude_m": s["relative_alt_m"], "yaw_deg": s["yaw_deg"] if math.isfinite(s["yaw_deg"]) else None,
-                    "capture_index": s["index"], "gsd_mm_px": s["sample_gsd_mm_px"]}
-            with open(s["image"], "rb") as f:
-                r = client.post("/captures", files={"image": (Path(s["image"]).name, f, "image/png")},
-                                data={"metadata": json.dumps(meta)})
-            if r.status_code not in (200, 201):
-                raise DemoError(f"POST /captures refused sample {s['index']}: {r.status_code} {r.text}")
-            s["capture_id"] = r.json()["id"]
-        say(f"count: posted {len(samples)} samples to {url}/captures; waiting for the worker ...")
         deadline = time.monotonic() + timeout_s
         last = None
         while time.monotonic() < deadline:
@@ -210,7 +201,7 @@ def _post_and_wait(url: str, samples: list[dict], mission_id: str, timeout_s: fl
                     last = body["n_counted"]
                     say(f"count: {body['n_counted']}/{body['n_captures']} counted")
             time.sleep(0.3)
-    raise DemoError(f"the capture service did not count {len(samples)} samples within {timeout_s:g} s")
+    raise DemoError(f"the capture service did not count {len(samples)} photos within {timeout_s:g} s")
 
 
 def _count_local(detector, samples: list[dict]) -> dict:
@@ -243,10 +234,7 @@ class DemoOptions:
 def run_demo(o: DemoOptions) -> dict:
     from survey.export import write_bundle
     from survey.field import parse_field
-    from survey.fly import FlyError, fly
     from survey.plan import make_plan, thesis_preset_options
-    from survey.synthetic import CanopySpec, generate_canopy, write_image
-    from survey.training import DEMO_GSD_MM_PX
 
     t_all = time.monotonic()
     out = o.out
@@ -274,77 +262,21 @@ def run_demo(o: DemoOptions) -> dict:
         if w.startswith("GSD"):
             say(f"      warning: {w}")
 
-    # 2. vehicle ----------------------------------------------------------------------------------
-    gcs_port, api_port = free_port(), free_port()
-    tlog = out / "vehicle.tlog"
-    if tlog.exists():
-        tlog.unlink()
-    args = [sys.executable, "-m", "sitl.cli", "run", "--gcs-port", str(gcs_port), "--api-port", str(api_port),
-            "--gcs-bind-port", "0", "--api-bind-port", "0", "--speed", f"{o.speed:g}",
-            "--controller", o.controller, "--estimator", "ekf", "--sensor-noise", "px4-sitl",
-            "--seed", str(o.seed), "--tlog", str(tlog), "--quiet"]
-    say(f"[2/6] vehicle: sitl run --controller {o.controller} --estimator ekf --sensor-noise px4-sitl "
-        f"--speed {o.speed:g} (GCS link -> udp 127.0.0.1:{gcs_port})")
-    vehicle = Child("sitl", args, out / "sitl.log", echo=lambda line: "error" in line.lower())
-    service = None
-    try:
-        vehicle.wait_for(READY_RE, 60.0)
-        # 3. fly ----------------------------------------------------------------------------------
-        say(f"[3/6] fly: survey fly {out / 'plan' / 'mission.plan'} --connect udpin:127.0.0.1:{gcs_port} "
-            f"--captures-out {out / 'captures.json'}")
-        t_fly = time.monotonic()
-        try:
-            report = fly(out / "plan" / "mission.plan", f"udpin:127.0.0.1:{gcs_port}", timeout_s=o.fly_timeout_s,
-                         mission_id=f"demo-{'quick' if o.quick else 'thesis'}-{time.strftime('%Y%m%dT%H%M%S')}",
-                         camera=plan.camera.name, crop_height_m=plan.options.crop_height_m,
-                         captures_out=out / "captures.json", progress_interval_s=3.0,
-                         log=lambda s: say("      " + s))
-        except FlyError as exc:
-            raise DemoError(f"the flight failed: {exc} (vehicle log: {out / 'sitl.log'})") from None
-        fly_wall = time.monotonic() - t_fly
-    finally:
-        vehicle.stop()
-    if not report.captures:
-        raise DemoError("the flight recorded no photos")
-    achieved = report.duration_s / fly_wall if fly_wall > 0 else math.nan
-
-    # 4. photos -----------------------------------------------------------------------------------
+    # 2. counting service (up before the flight: the companion posts while it flies) --------------
     w_m, h_m = _field_size(plan)
     density = DensityField(w_m, h_m)
     true_mean = density.field_mean()
-    sw, sh = (800, 600) if o.quick else o.sample_px
-    # Each detector sees samples at the GSD it was made for: the demo YOLO's training GSD, or the
-    # blob detector's tuning GSD (survey.counting.blob).
-    gsd = BLOB_TUNING_GSD_MM_PX if detector_kind == "blob" else DEMO_GSD_MM_PX
-    say(f"[4/6] photos: {len(report.captures)} samples of {sw} x {sh} px at {gsd:g} mm/px "
-        f"(the detector's training GSD; a real 4 m HERO9 photo is ~{ps['gsd_mm_px']:.1f} mm/px)")
-    for old in (out / "samples").glob("sample_*.png"):  # idempotent: no photos of an earlier run
-        old.unlink()
-    samples = []
-    planned = plan.captures_xy
-    located = [c for c in report.captures if math.isfinite(c.lat) and math.isfinite(c.lon)]
-    if len(located) < len(report.captures):
-        say(f"      warning: {len(report.captures) - len(located)} photo(s) without a vehicle position left out")
-    for c in located:
-        (x,), (y,) = fld.to_local([c.lon], [c.lat])
-        d_true = density.at(x, y)
-        spec = CanopySpec(width_px=sw, height_px=sh, gsd_mm_px=gsd, heads_per_m2=d_true)
-        img = generate_canopy(spec, seed=o.seed * 1000 + 30_000 + c.index)
-        path = write_image(out / "samples" / f"sample_{c.index:02d}.png", img.image_rgb)
-        miss = min(math.hypot(x - px, y - py) for px, py in planned)
-        samples.append({**c.to_dict(), "x_m": x, "y_m": y, "image": str(path), "true_heads_per_m2": d_true,
-                        "true_heads": img.count, "sample_area_m2": img.area_m2,
-                        "sample_gsd_mm_px": gsd, "distance_to_planned_m": miss})
-
-    # 5. count ------------------------------------------------------------------------------------
     weights = None
     if detector_kind == "yolo":
         from survey.training import demo_weights
 
-        say("[5/6] count: demo detector (trained on synthetic canopies once, then cached) ...")
+        say("[2/6] count: demo detector (trained on synthetic canopies once, then cached) ...")
         weights = demo_weights()
     else:
-        say("[5/6] count: colour-blob detector (no torch, no training)")
+        say("[2/6] count: colour-blob detector (no torch, no training)")
+    mission_id = f"demo-{'quick' if o.quick else 'thesis'}-{time.strftime('%Y%m%dT%H%M%S')}"
+    service = None
+    service_url = None
     if o.count == "service":
         port = free_port(socket.SOCK_STREAM)
         db = out / "captures.sqlite"
@@ -359,17 +291,35 @@ def run_demo(o: DemoOptions) -> dict:
             sargs += ["--weights", str(weights)]
         say(f"      survey serve --db {db} --port {port} --detector {detector_kind}")
         service = Child("serve", sargs, out / "serve.log", echo=lambda line: "error" in line.lower())
-        try:
-            _wait_http(f"http://127.0.0.1:{port}/healthz", service, 120.0)
-            est = _post_and_wait(f"http://127.0.0.1:{port}", samples, report.mission_id, 600.0)
-        finally:
-            service.stop()
-    else:
-        from survey.counting.factory import build_detector
+        service_url = f"http://127.0.0.1:{port}"
+    try:
+        if service is not None:
+            _wait_http(f"{service_url}/healthz", service, 120.0)
+        report, fly_wall, manifest = _fly_with_capture(o, out, plan, mission_id, service_url)
+        if not report.captures:
+            raise DemoError("the flight recorded no photos")
+        achieved = report.duration_s / fly_wall if fly_wall > 0 else math.nan
+        samples = _samples_from_manifest(manifest, plan, fld, density)
+        if not samples:
+            raise DemoError(f"survey capture produced no geotagged photo (log: {out / 'capture.log'})")
+        gsd = samples[0]["sample_gsd_mm_px"]
 
-        det = build_detector(detector_kind, weights, conf=0.25, tile_px=640, overlap_px=96,
-                             gsd_mm_px=gsd)
-        est = _count_local(det, samples)
+        # 5. count --------------------------------------------------------------------------------
+        if o.count == "service":
+            missing = [s["index"] for s in samples if not s.get("capture_id")]
+            if missing:
+                raise DemoError(f"photos {missing} were not posted by survey capture (log: {out / 'capture.log'})")
+            say(f"[5/6] count: {len(samples)} photos posted by survey capture; waiting for {service_url} ...")
+            est = _wait_counted(service_url, samples, mission_id, 1800.0)
+        else:
+            from survey.counting.factory import build_detector
+
+            det = build_detector(detector_kind, weights, conf=0.25, tile_px=640, overlap_px=96,
+                                 gsd_mm_px=gsd)
+            est = _count_local(det, samples)
+    finally:
+        if service is not None:
+            service.stop()
 
     # 6. report -----------------------------------------------------------------------------------
     from survey.yield_model import estimate_yield, field_estimate
@@ -398,20 +348,152 @@ def run_demo(o: DemoOptions) -> dict:
                                         "true_heads_per_m2", "true_heads", "heads_detected", "sample_area_m2",
                                         "distance_to_planned_m", "image")}
                     for s in samples],
+        "capture": _capture_summary(samples, manifest),
         "notes": [
-            f"samples are rendered at the detector's training GSD ({gsd:g} mm/px); a real HERO9 photo from "
-            f"4 m above the canopy is ~{ps['gsd_mm_px']:.2f} mm/px at nadir (survey plan warns)",
-            "photo positions: each CAMERA_TRIGGER paired with the vehicle's own position and attitude "
-            "(the HERO9 reports none; NOTES.md rule 10)",
+            f"photos: survey capture --camera sim rendered each from the vehicle's true pose at its trigger "
+            f"(HIL_STATE_QUATERNION) over the georeferenced synthetic field at the plan's GSD ({gsd:.2f} mm/px "
+            f"at nadir), JPEG + EXIF, geotagged and posted by the companion's queue",
+            "geotags: the vehicle's GLOBAL_POSITION_INT/ATTITUDE interpolated at each CAMERA_TRIGGER time "
+            "(the HERO9 reports no positions; NOTES.md rule 10); error = distance to the true position",
         ],
     }
+    tlog = out / "vehicle.tlog"
     track = track_from_tlog(tlog)
     map_path = write_map(out / "map.png", plan, fld, density, track, samples, summary)
     summary["map"] = str(map_path)
     summary["wall_s"] = time.monotonic() - t_all
     (out / "summary.json").write_text(json.dumps(summary, indent=2, default=_json_default) + "\n")
     _print_result(summary, out)
+    _print_capture(summary["capture"])
     return summary
+
+
+# ------------------------------------------------------------------------------------------------
+# The flight with the companion capture process (the real path)
+# ------------------------------------------------------------------------------------------------
+CAPTURE_READY_RE = re.compile(r"survey capture: ready")
+
+
+def _fly_with_capture(o: DemoOptions, out: Path, plan, mission_id: str, service_url: str | None):
+    """`sitl run` (no built-in camera) + `survey capture --camera sim` + `survey fly`; after the
+    landing the capture process finishes its queue (render, geotag, post) and writes its manifest."""
+    import shutil
+
+    from survey.fly import FlyError, fly
+
+    gcs_port, api_port = free_port(), free_port()
+    tlog = out / "vehicle.tlog"
+    if tlog.exists():
+        tlog.unlink()
+    args = [sys.executable, "-m", "sitl.cli", "run", "--gcs-port", str(gcs_port), "--api-port", str(api_port),
+            "--gcs-bind-port", "0", "--api-bind-port", "0", "--speed", f"{o.speed:g}",
+            "--controller", o.controller, "--estimator", "ekf", "--sensor-noise", "px4-sitl",
+            "--seed", str(o.seed), "--tlog", str(tlog), "--camera", "none", "--quiet"]
+    say(f"[3/6] vehicle: sitl run --controller {o.controller} --estimator ekf --sensor-noise px4-sitl "
+        f"--speed {o.speed:g} --camera none (GCS link -> udp 127.0.0.1:{gcs_port}, onboard -> {api_port})")
+    cap_out = out / "capture"
+    if cap_out.exists():
+        shutil.rmtree(cap_out)  # idempotent: no photos or queue of an earlier run
+    cargs = [sys.executable, "-m", "survey.capture.cli", "--connect", f"udpin:127.0.0.1:{api_port}",
+             "--camera", "sim", "--plan", str(out / "plan" / "plan.geojson"), "--mission-id", mission_id,
+             "--out", str(cap_out), "--crop-height", f"{plan.options.crop_height_m:g}", "--seed", str(o.seed)]
+    if service_url:
+        cargs += ["--service", service_url]
+    if o.quick:
+        cargs += ["--sim-frame", "1296x972"]  # a centre crop at the same GSD: the smoke test stays quick
+    say(f"      survey capture --connect udpin:127.0.0.1:{api_port} --camera sim --plan {out / 'plan' / 'plan.geojson'}"
+        + (f" --service {service_url}" if service_url else "") + (" --sim-frame 1296x972" if o.quick else ""))
+    vehicle = Child("sitl", args, out / "sitl.log", echo=lambda line: "error" in line.lower())
+    capture = Child("capture", cargs, out / "capture.log",
+                    echo=lambda line: "error" in line.lower() or "FAILED" in line)
+    try:
+        try:
+            vehicle.wait_for(READY_RE, 60.0)
+            capture.wait_for(CAPTURE_READY_RE, 60.0)
+            say(f"[4/6] fly: survey fly {out / 'plan' / 'mission.plan'} --connect udpin:127.0.0.1:{gcs_port} "
+                f"--captures-out {out / 'captures.json'}")
+            t_fly = time.monotonic()
+            try:
+                report = fly(out / "plan" / "mission.plan", f"udpin:127.0.0.1:{gcs_port}", timeout_s=o.fly_timeout_s,
+                             mission_id=mission_id, camera=plan.camera.name, crop_height_m=plan.options.crop_height_m,
+                             captures_out=out / "captures.json", progress_interval_s=3.0,
+                             log=lambda s: say("      " + s))
+            except FlyError as exc:
+                raise DemoError(f"the flight failed: {exc} (vehicle log: {out / 'sitl.log'})") from None
+            fly_wall = time.monotonic() - t_fly
+        finally:
+            vehicle.stop()
+        say(f"      photos: survey capture renders, geotags and posts the {len(report.captures)} photos ...")
+        capture.proc.send_signal(signal.SIGINT)  # stop taking photos, finish the queue, write the manifest
+        try:
+            capture.proc.wait(1800.0)
+        except subprocess.TimeoutExpired:
+            raise DemoError(f"survey capture did not finish its queue in 1800 s (log: {out / 'capture.log'})") from None
+    finally:
+        capture.stop()
+    manifest_path = cap_out / "captures.json"
+    if not manifest_path.is_file():
+        raise DemoError(f"survey capture wrote no manifest (log: {out / 'capture.log'}):\n"
+                        + "\n".join(capture.lines[-15:]))
+    return report, fly_wall, json.loads(manifest_path.read_text())
+
+
+def _samples_from_manifest(manifest: dict, plan, fld, density: DensityField) -> list[dict]:
+    """One sample per geotagged photo of `survey capture`'s manifest, with its ground truth and the
+    geotag's error against the vehicle's true position at the trigger (and the EXIF read back)."""
+    from survey.capture.exif import ExifError, read_gps
+
+    planned = plan.captures_xy
+    out = []
+    for row in manifest["captures"]:
+        g, shot = row.get("geotag") or {}, row.get("shot") or {}
+        extra = shot.get("extra") or {}
+        if row["state"] not in ("tagged", "posted") or g.get("lat") is None or "true_heads" not in extra:
+            continue
+        tp = extra["true_pose"]
+        (x, tx), (y, ty) = fld.to_local([g["lon"], tp["lon"]], [g["lat"], tp["lat"]])
+        try:
+            elat, elon, ealt = read_gps(Path(row["tagged_path"]))
+            (ex,), (ey,) = fld.to_local([elon], [elat])
+            exif_err = math.hypot(ex - x, ey - y)
+        except (ExifError, OSError, KeyError) as exc:
+            elat = elon = ealt = None
+            exif_err = f"unreadable: {exc}"
+        fw, fh = extra["frame_px"]
+        area = fw * fh * (g["gsd_mm_px"] / 1000.0) ** 2  # as the service computes it from the posted GSD
+        out.append({
+            "index": row["seq"], "lat": g["lat"], "lon": g["lon"], "x_m": x, "y_m": y,
+            "relative_alt_m": g["relative_alt_m"], "yaw_deg": g.get("yaw_deg", math.nan), "time_utc": g.get("utc"),
+            "image": row["tagged_path"], "capture_id": row.get("service_id"), "camera_file": row.get("camera_file"),
+            "true_heads_per_m2": density.at(tx, ty), "true_heads": extra["true_heads"], "sample_area_m2": area,
+            "sample_gsd_mm_px": g["gsd_mm_px"], "distance_to_planned_m": min(math.hypot(tx - px, ty - py)
+                                                                         for px, py in planned),
+            "geotag_error_h_m": math.hypot(x - tx, y - ty), "geotag_source": g.get("source"),
+            "exif_lat": elat, "exif_lon": elon, "exif_alt_m": ealt, "exif_vs_geotag_m": exif_err,
+            "frame_px": [fw, fh]})
+    return out
+
+
+def _capture_summary(samples: list[dict], manifest: dict) -> dict:
+    errs = [s["geotag_error_h_m"] for s in samples]
+    exif_ok = [isinstance(s["exif_vs_geotag_m"], float) and s["exif_vs_geotag_m"] < 0.01 for s in samples]
+    return {"camera": manifest.get("camera"), "queue": manifest.get("summary", {}).get("states"),
+            "photos_geotagged": len(samples), "photos_posted": sum(bool(s.get("capture_id")) for s in samples),
+            "geotag_error_h_m_max": max(errs) if errs else None,
+            "geotag_error_h_m_median": sorted(errs)[len(errs) // 2] if errs else None,
+            "exif_gps_read_back_by": "Pillow", "exif_gps_matches_geotag": all(exif_ok) and bool(exif_ok),
+            "photos": [{k: s[k] for k in ("index", "camera_file", "geotag_error_h_m", "exif_lat", "exif_lon",
+                                          "exif_vs_geotag_m", "frame_px", "geotag_source")} for s in samples]}
+
+
+def _print_capture(c: dict) -> None:
+    q = c.get("queue") or {}
+    err = c["geotag_error_h_m_max"]
+    print(f"capture: {c['photos_posted']}/{c['photos_geotagged']} geotagged photos posted by survey capture "
+          f"(queue: {', '.join(f'{k} {v}' for k, v in q.items() if v)}); geotag error vs true position "
+          f"max {err:.3f} m, median {c['geotag_error_h_m_median']:.3f} m; EXIF GPS read back by Pillow "
+          f"{'matches' if c['exif_gps_matches_geotag'] else 'DOES NOT match'} every geotag"
+          if err is not None else "capture: no geotagged photos")
 
 
 def _json_default(v):

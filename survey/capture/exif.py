@@ -13,6 +13,7 @@
 """
 from __future__ import annotations
 
+import io
 import math
 from dataclasses import dataclass
 from datetime import datetime, timezone
@@ -108,12 +109,12 @@ def write_geotagged_copy(original: Path, dest: Path, row: GeotagRow, unix_s: flo
     data = Path(original).read_bytes()
     if data[:2] != b"\xff\xd8":
         raise ExifError(f"{original}: not a JPEG (EXIF GPS needs a JPEG/MPO photo)")
-    out = bytearray()
+    out = io.BytesIO()
     try:
-        piexif.insert(exif_bytes(row, unix_s, identity), data, out)  # type: ignore[arg-type]
+        piexif.insert(exif_bytes(row, unix_s, identity), data, out)
     except Exception as exc:  # piexif raises bare ValueError/InvalidImageDataError on bad JPEGs
         raise ExifError(f"{original}: cannot insert EXIF: {exc}") from None
-    return write_atomically(Path(dest), bytes(out))
+    return write_atomically(Path(dest), out.getvalue())
 
 
 def read_gps(path: Path) -> tuple[float, float, float]:
