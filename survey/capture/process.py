@@ -456,7 +456,8 @@ class CaptureProcess:
             th.start()
         if self.uploader is not None:
             self.uploader.start()
-        self._work.set()  # resume: rows left by an earlier run
+        self._resume_interrupted()
+        self._work.set()  # resume: rows left by an earlier run (taken / fetched / tagged)
         last_beat = 0.0
         try:
             while not self._stop.is_set() and not (until and until()):
@@ -481,6 +482,20 @@ class CaptureProcess:
         finally:
             self._stop.set()
         return self._drain(threads)
+
+    def _resume_interrupted(self) -> None:
+        """Rows an earlier run left in `triggered`: it died between recording the trigger and the
+        camera's answer. A backend that can look for the photo on the card (`recover`) gets the
+        chance; otherwise the trigger is reported as failed (never silently dropped)."""
+        for row in self.queue.all(self.o.mission_id):
+            if row["state"] != "triggered":
+                continue
+            recover = getattr(self.camera, "recover", None)
+            shot = recover(row["seq"]) if recover is not None else None
+            if shot is None:
+                self.queue.record_failure(self.o.mission_id, row["seq"], "the companion stopped between the "
+                                          "trigger and the shutter: no photo for this trigger", None)
+                self.log(f"capture: #{row['seq']} lost: the companion stopped before its shutter")
 
     def _interval_shot(self, now: float) -> None:
         c = self.component
