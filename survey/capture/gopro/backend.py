@@ -207,6 +207,10 @@ class GoProCamera:
         self._request(gp.QUERY, gp.register_status(gp.STATUS_BUSY, gp.STATUS_ENCODING, gp.STATUS_SD,
                                                    gp.STATUS_REMAINING_PHOTOS, gp.STATUS_BATTERY_PCT),
                       "register status updates")
+        # Best practice (ble_2_0): nothing but status queries while busy or encoding (a reconnect
+        # after a drop mid-shot lands here while the photo is still encoding).
+        self._wait_status(lambda st: not st.get(gp.STATUS_BUSY) and not st.get(gp.STATUS_ENCODING),
+                          self.encoding_timeout_s, "camera ready (status 8 and 10 clear)")
         now = datetime.fromtimestamp(self.clock(), timezone.utc)
         r = self._request(gp.COMMAND, gp.set_date_time(now), "set date/time", must_succeed=False)
         self.clock_offset_s = 0.0 if r.ok else None  # unknown: EXIF times are not used for geotags anyway
