@@ -129,7 +129,7 @@ def build_camera(args, process_ref: list):
                            open_timeout_s=args.open_timeout)
     from survey.capture.mavlink_camera import MavlinkCamera
 
-    return MavlinkCamera(args.connect.replace("udpin:", "udpin:") + "", component_id=args.camera_component)
+    return MavlinkCamera(component_id=args.camera_component)
 
 
 def _handle(args: argparse.Namespace) -> int:
@@ -152,8 +152,9 @@ def _handle(args: argparse.Namespace) -> int:
                           queue_path=Path(args.queue) if args.queue else None, service_url=args.service,
                           token=args.token, gcs=args.gcs, trigger=args.trigger, capture_points=points,
                           radius_m=args.radius, crop_height_m=args.crop_height,
-                          component_id=100 if args.camera == "mavlink" else args.camera_component,
-                          want_truth=args.camera == "sim", drain_timeout_s=args.drain_timeout)
+                          component_id=191 if args.camera == "mavlink" else args.camera_component,
+                          want_truth=args.camera == "sim", drain_timeout_s=args.drain_timeout,
+                          advertise_camera=args.camera != "mavlink")
     proc = CaptureProcess(opts, camera, log=lambda s: print(s, file=sys.stderr, flush=True))
     ref.append(proc)
 
@@ -162,8 +163,14 @@ def _handle(args: argparse.Namespace) -> int:
 
     signal.signal(signal.SIGINT, on_signal)
     signal.signal(signal.SIGTERM, on_signal)
-    print(f"survey capture: ready mission={mission_id} camera={args.camera} connect={args.connect}",
-          file=sys.stderr, flush=True)
+    def announce_ready() -> None:  # once the camera is open: a flight may start
+        if proc.camera_ready.wait(args.open_timeout + 60.0):
+            print(f"survey capture: ready mission={mission_id} camera={args.camera} connect={args.connect}",
+                  file=sys.stderr, flush=True)
+
+    import threading
+
+    threading.Thread(target=announce_ready, daemon=True).start()
     try:
         summary = proc.run()
     except CameraError as exc:

@@ -59,6 +59,7 @@ class CaptureOptions:
     crop_height_m: float = 1.0
     component_id: int = 100
     want_truth: bool = False  # ask for HIL_STATE_QUATERNION (the sim camera's ground truth)
+    advertise_camera: bool = True  # be the MAVLink camera component (not when the camera is one itself)
     drain_timeout_s: float = 600.0
     geotag_wait_s: float = 0.5  # wait this long for a pose sample after the trigger time
 
@@ -97,6 +98,8 @@ class CaptureProcess:
         self._last_truth_mono = -math.inf
         self._last_trigger: tuple[str, float] | None = None
         self._camera_done = threading.Event()
+        self.camera_ready = threading.Event()
+        self.fatal: CameraError | None = None
         self._lock = threading.Lock()
         self._last_pose_mono = -math.inf
         self._timesync_sent: dict[int, float] = {}
@@ -105,6 +108,9 @@ class CaptureProcess:
         self._own_seq = max(self.queue.max_seq(options.mission_id) + 1, 0)
         self._heard_autopilot = False
         self.counts = {"triggers": 0, "duplicates_ignored": 0, "camera_errors": 0}
+        self._camera_feed = getattr(camera, "on_mavlink", None)
+        if hasattr(camera, "attach"):
+            camera.attach(self._to_autopilot)
 
     # -- MAVLink ---------------------------------------------------------------------------------------
     def _send(self, msg) -> None:
@@ -119,8 +125,12 @@ class CaptureProcess:
 
     def _beat(self) -> None:
         m = self.m
-        self._send(m.MAVLink_heartbeat_message(m.MAV_TYPE_CAMERA, m.MAV_AUTOPILOT_INVALID, 0, 0,
-                                               m.MAV_STATE_ACTIVE, 3))
+        if self.o.advertise_camera:
+            self._send(m.MAVLink_heartbeat_message(m.MAV_TYPE_CAMERA, m.MAV_AUTOPILOT_INVALID, 0, 0,
+                                                   m.MAV_STATE_ACTIVE, 3))
+        else:
+            self._to_autopilot(lambda mav: mav.heartbeat_send(m.MAV_TYPE_ONBOARD_CONTROLLER, m.MAV_AUTOPILOT_INVALID,
+                                                              0, 0, m.MAV_STATE_ACTIVE))
         now = time.monotonic()
         ns = int(now * 1e9)
         self._timesync_sent[ns] = now
@@ -171,6 +181,8 @@ class CaptureProcess:
                 if t not in ("COMMAND_LONG", "COMMAND_INT") or target_comp not in (0, self.o.component_id):
                     return
         src_comp = msg.get_srcComponent()
+        if self._camera_feed is not None and not from_gcs:
+            self._camera_feed(msg)
         if not from_gcs and src_comp == 1:
             self._heard_autopilot = True
             self.system_id = msg.get_srcSystem()
@@ -202,7 +214,7 @@ class CaptureProcess:
                 self.clock.add_timesync(sent, now, msg.tc1 / 1e9)
         elif t == "CAMERA_TRIGGER" and src_comp == 1 and self.o.trigger == "autopilot":
             self._trigger(int(msg.seq), "CAMERA_TRIGGER", msg.time_usec / 1e6)
-        elif t in ("COMMAND_LONG", "COMMAND_INT"):
+        elif t in ("COMMAND_LONG", "COMMAND_INT") and self.o.advertise_camera:
             if msg.target_component in (0, self.o.component_id):
                 self._command(msg)
 
@@ -307,6 +319,14 @@ class CaptureProcess:
 
     def _camera_loop(self) -> None:
         try:
+            # Opened here, with the MAVLink loop already running: a MAVLink camera answers through it.
+            try:
+                self.camera.configure()
+            except CameraError as exc:
+                self.fatal = exc
+                self._stop.set()
+                return
+            self.camera_ready.set()
             while not self._stop.is_set() or not self._shots.empty():
                 try:
                     seq, source, boot_s, unix = self._shots.get(timeout=0.2)
@@ -371,6 +391,8 @@ class CaptureProcess:
                 "gsd_mm_px": geom.gsd_mm_px(h) if h > 0 else None}
 
     def _announce(self, seq: int, file_url: str, geotag: dict) -> None:
+        if not self.o.advertise_camera:
+            return
         ok = geotag.get("lat") is not None
         data = {"index": seq, "time_usec": int(geotag.get("unix_s", time.time()) * 1e6),
                 "lat_deg": geotag["lat"] if ok else 0.0, "lon_deg": geotag["lon"] if ok else 0.0,
@@ -449,7 +471,6 @@ class CaptureProcess:
     # -- running -----------------------------------------------------------------------------------------
     def run(self, until: Callable[[], bool] | None = None) -> dict:
         """Serve until `stop()` (or `until()` is true), then drain the queue; returns the summary."""
-        self.camera.configure()
         threads = [threading.Thread(target=self._camera_loop, name="capture-camera", daemon=True),
                    threading.Thread(target=self._work_loop, name="capture-work", daemon=True)]
         for th in threads:
@@ -481,7 +502,10 @@ class CaptureProcess:
                 time.sleep(0.005)
         finally:
             self._stop.set()
-        return self._drain(threads)
+        summary = self._drain(threads)
+        if self.fatal is not None:
+            raise self.fatal
+        return summary
 
     def _resume_interrupted(self) -> None:
         """Rows an earlier run left in `triggered`: it died between recording the trigger and the

@@ -150,3 +150,65 @@ def capture_cmd(port: int, plan: Path, out: Path, mission: str, service: str | N
     if service:
         args += ["--service", service]
     return args
+
+
+class FakeAutopilotWithCamera(FakeAutopilot):
+    """The autopilot plus a Camera Protocol v2 component 100 on the same link (as mavlink-router would
+    merge them): CAMERA_INFORMATION, IMAGE_START_CAPTURE -> ACK + CAMERA_IMAGE_CAPTURED with a local
+    file URL; the first image message is "lost" so the client must re-request it."""
+
+    def __init__(self, port: int, lat0: float, lon0: float, photo_dir: Path, **kw) -> None:
+        super().__init__(port, lat0, lon0, **kw)
+        self.photo_dir = photo_dir
+        self.images: dict[int, object] = {}
+        self.dropped_first = False
+        self.re_requests = 0
+
+    def _as_camera(self, fn) -> None:
+        self.conn.mav.srcComponent = 100
+        try:
+            fn(self.conn.mav)
+        finally:
+            self.conn.mav.srcComponent = 1
+
+    def _run(self) -> None:
+        orig = self.conn.recv_match
+
+        def recv_match(*a, **kw):
+            msg = orig(*a, **kw)
+            if msg is not None and msg.get_type() == "COMMAND_LONG" and msg.target_component == 100:
+                self._camera_command(msg)
+            return msg
+
+        self.conn.recv_match = recv_match
+        super()._run()
+
+    def _camera_command(self, msg) -> None:
+        ms = int(self.boot_s() * 1000)
+        if msg.command == 512 and int(msg.param1) == 259:
+            self._as_camera(lambda mav: mav.command_ack_send(512, 0))
+            self._as_camera(lambda mav: mav.camera_information_send(
+                ms, b"GoPro".ljust(32, b"\0"), b"HERO9 Black".ljust(32, b"\0"), 0x48010101, 2.757, 6.17, 4.55,
+                5184, 3888, 0, 2, 0, b""))
+        elif msg.command == 512 and int(msg.param1) == 263:
+            self.re_requests += 1
+            self._as_camera(lambda mav: mav.command_ack_send(512, 0))
+            m = self.images.get(int(msg.param2))
+            if m is not None:
+                self._as_camera(lambda mav: mav.send(m))
+        elif msg.command == 2000:
+            self._as_camera(lambda mav: mav.command_ack_send(2000, 0))
+            index = len(self.images)
+            path = self.photo_dir / f"IMG_{index:04d}.JPG"
+            from PIL import Image
+
+            Image.new("RGB", (64, 48), (index * 20 % 255, 100, 50)).save(path, "JPEG")
+            lat, lon = self.true_latlon(self.boot_s())
+            m = M.MAVLink_camera_image_captured_message(ms, int((self.unix0 + self.boot_s()) * 1e6), 0,
+                                                        int(lat * 1e7), int(lon * 1e7), 505000, 5000, [1, 0, 0, 0],
+                                                        index, 1, str(path).encode())
+            self.images[index] = m
+            if not self.dropped_first:
+                self.dropped_first = True  # lost on the link
+                return
+            self._as_camera(lambda mav: mav.send(m))

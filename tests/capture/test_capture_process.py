@@ -157,3 +157,32 @@ def test_geotag_is_interpolated_at_the_trigger_time(tmp_path):
     sidecar = (out / "geo.txt").read_text().splitlines()
     assert sidecar[0] == "EPSG:4326" and len(sidecar) == 4
     assert (out / "geotags_pix4d.csv").read_text().startswith("imagename,latitude,longitude,altitude")
+
+
+def test_mavlink_camera_backend_takes_re_requests_and_fetches(tmp_path):
+    """--camera mavlink: IMAGE_START_CAPTURE to component 100 on each CAMERA_TRIGGER, the lost first
+    CAMERA_IMAGE_CAPTURED re-requested by index, the file fetched from its URL, geotagged."""
+    from capture_helpers import FakeAutopilotWithCamera
+
+    plan_path, plan = write_plan(tmp_path / "plan")
+    port = free_port()
+    out, log = tmp_path / "cap", tmp_path / "capture.log"
+    (tmp_path / "cam").mkdir()
+    lon0, lat0 = (v[0] for v in plan.field.to_lonlat([6.0], [2.0]))
+    with FakeAutopilotWithCamera(port, lat0, lon0, tmp_path / "cam") as ap:
+        args = capture_cmd(port, plan_path, out, "mav", None)
+        args[args.index("--camera") + 1] = "mavlink"
+        proc = _start(args, log)
+        _wait_log(log, "survey capture: ready", 1, 30)
+        time.sleep(1.0)
+        for _ in range(2):
+            ap.trigger()
+            time.sleep(0.3)
+        _wait_log(log, "capture: #1 ", 1, 20)
+        proc.send_signal(signal.SIGINT)
+        assert proc.wait(60) == 0, log.read_text()[-2000:]
+    rows = _queue_rows(out)
+    assert [r["state"] for r in rows] == ["tagged", "tagged"]
+    assert ap.re_requests >= 1
+    assert [r["shot"]["extra"]["image_index"] for r in rows] == [0, 1]
+    assert rows[0]["shot"]["camera_model"] == "HERO9 Black"
