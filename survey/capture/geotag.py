@@ -184,12 +184,18 @@ def _interp_att(ts: list[float], vals: list, t: float):
 
 
 class ClockMap:
-    """Companion monotonic clock <-> autopilot boot clock (TIMESYNC) and boot -> UTC (SYSTEM_TIME)."""
+    """Companion monotonic clock <-> autopilot boot clock (TIMESYNC) and boot -> UTC (SYSTEM_TIME).
 
-    WINDOW = 20  # keep the best of the last N TIMESYNC exchanges
+    boot = boot_ref + rate * (mono - mono_ref): the reference is the recent exchange with the shortest
+    round trip; `rate` is fitted between the best early and the best recent exchange of the window
+    (1.0 for a real autopilot; a lockstep simulator at --speed 3 runs its clock 3x as fast)."""
+
+    WINDOW = 40  # TIMESYNC exchanges kept (one a second)
+    MIN_SPAN_S = 3.0  # companion seconds between the two exchanges a rate is fitted from
 
     def __init__(self) -> None:
-        self._samples: list[tuple[float, float]] = []  # (round trip s, offset s = boot - mono)
+        self._samples: list[tuple[float, float, float]] = []  # (mono mid s, boot s, round trip s)
+        self._last_boot: tuple[float, float] | None = None
         self.boot_to_unix_s: float | None = None
         self.utc_source = "companion clock (no SYSTEM_TIME from the autopilot yet)"
 
@@ -197,13 +203,16 @@ class ClockMap:
         rtt = received_mono_s - sent_mono_s
         if rtt < 0 or not math.isfinite(autopilot_boot_s):
             return
-        self._samples.append((rtt, autopilot_boot_s - 0.5 * (sent_mono_s + received_mono_s)))
+        self._samples.append((0.5 * (sent_mono_s + received_mono_s), autopilot_boot_s, rtt))
         del self._samples[: max(0, len(self._samples) - self.WINDOW)]
 
     def add_boot_sample(self, mono_s: float, autopilot_boot_s: float) -> None:
-        """A message with time_boot_ms received at `mono_s`: an upper bound on the offset (it was
-        sent before it arrived), used until TIMESYNC answers. Counted as a 50 ms round trip."""
-        if not self._samples or self._samples[-1][0] >= 0.05:
+        """A message stamped `autopilot_boot_s` received at `mono_s` (50 Hz GLOBAL_POSITION_INT): the
+        freshest anchor for "the autopilot's time now" (off by the one-way link latency, ~1 ms on a
+        companion's UDP link, ~10 ms on 57600 baud serial); TIMESYNC supplies the rate and the fallback."""
+        if self._last_boot is None or autopilot_boot_s >= self._last_boot[1]:
+            self._last_boot = (mono_s, autopilot_boot_s)
+        if not self._samples or self._samples[-1][2] >= 0.05:
             self.add_timesync(mono_s - 0.05, mono_s, autopilot_boot_s + 0.025)
 
     def add_system_time(self, time_unix_usec: int, time_boot_ms: int) -> None:
@@ -217,12 +226,30 @@ class ClockMap:
 
     @property
     def uncertainty_s(self) -> float:
-        return 0.5 * min(r for r, _ in self._samples) if self._samples else math.inf
+        return 0.5 * min(r for _, _, r in self._samples) if self._samples else math.inf
+
+    def _fit(self) -> tuple[float, float, float]:
+        s = self._samples
+        k = max(1, min(5, len(s) // 4))
+        ref = min(s[-k:], key=lambda x: x[2])
+        early = min(s[:k], key=lambda x: x[2])
+        span = ref[0] - early[0]
+        rate = (ref[1] - early[1]) / span if span >= self.MIN_SPAN_S else 1.0
+        if not 0.01 < rate < 1000.0:
+            rate = 1.0
+        return ref[0], ref[1], rate
+
+    @property
+    def rate(self) -> float:
+        return self._fit()[2] if self._samples else 1.0
 
     def boot_of_mono(self, mono_s: float) -> float:
         if not self._samples:
             return math.nan
-        return mono_s + min(self._samples)[1]
+        m0, b0, rate = self._fit()
+        if self._last_boot is not None and abs(mono_s - self._last_boot[0]) < 0.5:
+            m0, b0 = self._last_boot
+        return b0 + rate * (mono_s - m0)
 
     def unix_of_boot(self, boot_s: float, fallback_unix_s: float) -> float:
         if self.boot_to_unix_s is None:
