@@ -229,6 +229,7 @@ class DemoOptions:
     sample_px: tuple[int, int] = (1280, 960)
     fly_timeout_s: float = 900.0
     seed: int = 0
+    sim_frame: str | None = None  # survey capture --sim-frame WxH (None: the full 5184 x 3888; --quick: 1296x972)
 
 
 def run_demo(o: DemoOptions) -> dict:
@@ -270,10 +271,10 @@ def run_demo(o: DemoOptions) -> dict:
     if detector_kind == "yolo":
         from survey.training import demo_weights
 
-        say("[2/6] count: demo detector (trained on synthetic canopies once, then cached) ...")
+        say("      count: demo detector (trained on synthetic canopies once, then cached) ...")
         weights = demo_weights()
     else:
-        say("[2/6] count: colour-blob detector (no torch, no training)")
+        say("      count: colour-blob detector (no torch, no training)")
     mission_id = f"demo-{'quick' if o.quick else 'thesis'}-{time.strftime('%Y%m%dT%H%M%S')}"
     service = None
     service_url = None
@@ -289,7 +290,7 @@ def run_demo(o: DemoOptions) -> dict:
                  "--overlap", "96"]
         if weights is not None:
             sargs += ["--weights", str(weights)]
-        say(f"      survey serve --db {db} --port {port} --detector {detector_kind}")
+        say(f"      count: survey serve --db {db} --port {port} --detector {detector_kind} (up before the flight)")
         service = Child("serve", sargs, out / "serve.log", echo=lambda line: "error" in line.lower())
         service_url = f"http://127.0.0.1:{port}"
     try:
@@ -346,7 +347,8 @@ def run_demo(o: DemoOptions) -> dict:
         "truth_in_ci95": bool(ci and ci[0] <= truth.yield_t_ha <= ci[1]),
         "samples": [{k: s[k] for k in ("index", "lat", "lon", "x_m", "y_m", "relative_alt_m", "yaw_deg",
                                         "true_heads_per_m2", "true_heads", "heads_detected", "sample_area_m2",
-                                        "distance_to_planned_m", "image")}
+                                        "distance_to_planned_m", "image", "true_x_m", "true_y_m",
+                                        "geotag_error_h_m", "camera_file")}
                     for s in samples],
         "capture": _capture_summary(samples, manifest),
         "notes": [
@@ -389,7 +391,7 @@ def _fly_with_capture(o: DemoOptions, out: Path, plan, mission_id: str, service_
             "--gcs-bind-port", "0", "--api-bind-port", "0", "--speed", f"{o.speed:g}",
             "--controller", o.controller, "--estimator", "ekf", "--sensor-noise", "px4-sitl",
             "--seed", str(o.seed), "--tlog", str(tlog), "--camera", "none", "--quiet"]
-    say(f"[3/6] vehicle: sitl run --controller {o.controller} --estimator ekf --sensor-noise px4-sitl "
+    say(f"[2/6] vehicle: sitl run --controller {o.controller} --estimator ekf --sensor-noise px4-sitl "
         f"--speed {o.speed:g} --camera none (GCS link -> udp 127.0.0.1:{gcs_port}, onboard -> {api_port})")
     cap_out = out / "capture"
     if cap_out.exists():
@@ -399,10 +401,11 @@ def _fly_with_capture(o: DemoOptions, out: Path, plan, mission_id: str, service_
              "--out", str(cap_out), "--crop-height", f"{plan.options.crop_height_m:g}", "--seed", str(o.seed)]
     if service_url:
         cargs += ["--service", service_url]
-    if o.quick:
-        cargs += ["--sim-frame", "1296x972"]  # a centre crop at the same GSD: the smoke test stays quick
+    frame = o.sim_frame or ("1296x972" if o.quick else None)  # a centre crop at the same GSD keeps --quick quick
+    if frame:
+        cargs += ["--sim-frame", frame]
     say(f"      survey capture --connect udpin:127.0.0.1:{api_port} --camera sim --plan {out / 'plan' / 'plan.geojson'}"
-        + (f" --service {service_url}" if service_url else "") + (" --sim-frame 1296x972" if o.quick else ""))
+        + (f" --service {service_url}" if service_url else "") + (f" --sim-frame {frame}" if frame else ""))
     vehicle = Child("sitl", args, out / "sitl.log", echo=lambda line: "error" in line.lower())
     capture = Child("capture", cargs, out / "capture.log",
                     echo=lambda line: "error" in line.lower() or "FAILED" in line)
@@ -410,7 +413,7 @@ def _fly_with_capture(o: DemoOptions, out: Path, plan, mission_id: str, service_
         try:
             vehicle.wait_for(READY_RE, 60.0)
             capture.wait_for(CAPTURE_READY_RE, 60.0)
-            say(f"[4/6] fly: survey fly {out / 'plan' / 'mission.plan'} --connect udpin:127.0.0.1:{gcs_port} "
+            say(f"[3/6] fly: survey fly {out / 'plan' / 'mission.plan'} --connect udpin:127.0.0.1:{gcs_port} "
                 f"--captures-out {out / 'captures.json'}")
             t_fly = time.monotonic()
             try:
@@ -423,7 +426,7 @@ def _fly_with_capture(o: DemoOptions, out: Path, plan, mission_id: str, service_
             fly_wall = time.monotonic() - t_fly
         finally:
             vehicle.stop()
-        say(f"      photos: survey capture renders, geotags and posts the {len(report.captures)} photos ...")
+        say(f"[4/6] photos: survey capture renders, geotags and posts the {len(report.captures)} photos ...")
         capture.proc.send_signal(signal.SIGINT)  # stop taking photos, finish the queue, write the manifest
         try:
             capture.proc.wait(1800.0)
@@ -465,7 +468,7 @@ def _samples_from_manifest(manifest: dict, plan, fld, density: DensityField) -> 
             "index": row["seq"], "lat": g["lat"], "lon": g["lon"], "x_m": x, "y_m": y,
             "relative_alt_m": g["relative_alt_m"], "yaw_deg": g.get("yaw_deg", math.nan), "time_utc": g.get("utc"),
             "image": row["tagged_path"], "capture_id": row.get("service_id"), "camera_file": row.get("camera_file"),
-            "true_heads_per_m2": density.at(tx, ty), "true_heads": extra["true_heads"], "sample_area_m2": area,
+            "true_x_m": tx, "true_y_m": ty, "true_heads_per_m2": density.at(tx, ty), "true_heads": extra["true_heads"], "sample_area_m2": area,
             "sample_gsd_mm_px": g["gsd_mm_px"], "distance_to_planned_m": min(math.hypot(tx - px, ty - py)
                                                                          for px, py in planned),
             "geotag_error_h_m": math.hypot(x - tx, y - ty), "geotag_source": g.get("source"),
@@ -611,6 +614,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--detector", choices=("yolo", "blob"), default=None,
                    help="yolo (the cached demo model; default) or blob (default with --quick)")
     p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--sim-frame", metavar="WxH", default=None,
+                   help="photos: a W x H centre crop of the simulated HERO9 frame, at the same GSD (default: "
+                        "the full 5184 x 3888; 1296x972 with --quick)")
     p.set_defaults(func=_handle)
 
 
@@ -619,7 +625,7 @@ def _handle(args: argparse.Namespace) -> int:
         print(f"survey demo: error: --speed must be >= 10 (got {args.speed!r})", file=sys.stderr)
         return 2
     o = DemoOptions(out=Path(args.out), speed=args.speed, quick=args.quick, controller=args.controller,
-                    count=args.count, detector=args.detector, seed=args.seed)
+                    count=args.count, detector=args.detector, seed=args.seed, sim_frame=args.sim_frame)
     try:
         run_demo(o)
     except DemoError as exc:

@@ -311,7 +311,11 @@ class CaptureProcess:
         g = self.truth.at(boot_s)
         if g is None:
             return None
-        rel = g.pose.alt_amsl_m - self._home_alt_m if self._home_alt_m is not None else math.nan
+        home = self._home_alt_m
+        if home is None:  # no HOME_POSITION yet: GLOBAL_POSITION_INT's alt - relative_alt is home's altitude
+            est = self.poses.at(boot_s)
+            home = est.pose.alt_amsl_m - est.pose.relative_alt_m if est is not None else math.nan
+        rel = g.pose.alt_amsl_m - home
         return Pose(boot_s, g.pose.lat_deg, g.pose.lon_deg, g.pose.alt_amsl_m, rel, g.pose.q_wxyz)
 
     _taking_boot_s = math.nan

@@ -186,3 +186,24 @@ def test_mavlink_camera_backend_takes_re_requests_and_fetches(tmp_path):
     assert ap.re_requests >= 1
     assert [r["shot"]["extra"]["image_index"] for r in rows] == [0, 1]
     assert rows[0]["shot"]["camera_model"] == "HERO9 Black"
+
+
+def test_plan_trigger_hover_and_capture_at_the_plans_points(tmp_path):
+    """--trigger plan: the companion fires once per plan capture point when the vehicle hovers there
+    (within --radius, slower than 0.3 m/s); flying past a point fast does not fire."""
+    plan_path, plan = write_plan(tmp_path / "plan")
+    (px, py) = plan.captures_xy[0]
+    lon0, lat0 = (v[0] for v in plan.field.to_lonlat([px], [py]))
+    port = free_port()
+    out, log = tmp_path / "cap", tmp_path / "capture.log"
+    with FakeAutopilot(port, lat0, lon0, speed_m_s=0.0) as ap:
+        proc = _start(capture_cmd(port, plan_path, out, "plan", None, "--trigger", "plan", "--sim-frame", "160x120"),
+                      log)
+        _wait_log(log, "survey capture: ready", 1, 30)
+        _wait_log(log, "capture: #0 ", 1, 15)
+        time.sleep(1.0)  # still hovering there: no second photo of the same point
+        proc.send_signal(signal.SIGINT)
+        proc.wait(60)
+    rows = _queue_rows(out)
+    assert [(r["seq"], r["trigger_source"]) for r in rows] == [(0, "plan capture point 0")]
+    assert rows[0]["state"] == "tagged"

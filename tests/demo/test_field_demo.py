@@ -52,10 +52,14 @@ def test_quick_demo_end_to_end(tmp_path):
     assert est["yield_t_ha"] == pytest.approx(sum(dens) / 4 * 28 * 0.034e-3 * 10)
     g = s["ground_truth"]
     assert g["field_yield_t_ha"] == pytest.approx(g["field_heads_per_m2"] * 28 * 0.034e-3 * 10)
-    # each sample was rendered with the density at its photo's position
+    # each photo was rendered over the field whose density it reports, at the vehicle's true position
     d = DensityField(24.0, 24.0)
     for x in s["samples"]:
-        assert x["true_heads_per_m2"] == pytest.approx(d.at(x["x_m"], x["y_m"]))
+        assert x["true_heads_per_m2"] == pytest.approx(d.at(x["true_x_m"], x["true_y_m"]))
+    # the real path: survey capture geotagged and posted every photo (EXIF GPS read back by Pillow)
+    c = s["capture"]
+    assert c["photos_posted"] == c["photos_geotagged"] == 4 and c["exif_gps_matches_geotag"]
+    assert c["geotag_error_h_m_max"] < 0.5
     assert (out / "map.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     assert len(json.loads((out / "captures.json").read_text())["captures"]) == 4
     assert "ground truth (whole field)" in r.stdout and "95 % interval" in r.stdout
