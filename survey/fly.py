@@ -507,8 +507,12 @@ def _fly_mission(gcs: GroundStation, report: FlightReport, cam, crop_height_m: f
                 _attach_camera(shots, msg.time_usec, camera_msgs.pop(msg.time_usec))
             recorded()
         elif t == "CAMERA_IMAGE_CAPTURED":
-            # Matched to its trigger by timestamp (both carry the trigger's time on this vehicle); an
+            # Matched to its trigger by timestamp: time_utc is UTC (µs) from a real camera and from
+            # `sitl run`, mapped back to the vehicle's boot clock with SYSTEM_TIME (within 2 ms); an
             # unmatched one (another clock) is left out: our pairing does not depend on it.
+            key = _boot_usec_of(msg.time_utc, boot_to_unix, shots)
+            if key is not None and key != msg.time_utc:
+                msg.time_utc = key
             if msg.time_utc in shots:
                 _attach_camera(shots, msg.time_utc, msg)
                 recorded()
@@ -592,6 +596,15 @@ def _fly_mission(gcs: GroundStation, report: FlightReport, cam, crop_height_m: f
     report.reached.sort()
     say(f"fly: landed and disarmed after {report.duration_s:.1f} s vehicle time; "
         f"{len(report.captures)} photos recorded (plan expects {report.expected_photos})")
+
+
+def _boot_usec_of(time_utc_us: int, boot_to_unix: list[float], shots: dict[int, Capture]) -> int | None:
+    """The trigger time (boot µs) a UTC camera time belongs to, or the time itself when it is not UTC."""
+    if time_utc_us < 10**15 or not boot_to_unix:  # before 2001: a boot-clock time, not UTC
+        return time_utc_us
+    boot_us = time_utc_us - int(round(boot_to_unix[0] * 1e6))
+    near = [u for u in shots if abs(u - boot_us) <= 2000]
+    return min(near, key=lambda u: abs(u - boot_us)) if near else boot_us
 
 
 def _attach_camera(shots: dict[int, Capture], usec: int, msg) -> None:
