@@ -6,14 +6,14 @@
           9 photos on the 36 m grid, 5 m altitude, 2 m/s; `.plan` and friends into OUT/plan/;
 2. vehicle `sitl run` as a child process on free loopback ports (PX4 SITL layout: the vehicle pushes
           its GCS link to our UDP port), EKF on PX4-SITL-like sensor noise, lockstep --speed F;
-3. fly    `survey fly` against it (upload, arm, AUTO.MISSION, progress, land, disarm): every photo
-          recorded with the vehicle's position and attitude (OUT/captures.json);
-4. photos for each capture, a sample of what the photo shows, rendered by `survey.synthetic` at
-          the detector's training GSD (1.0 mm/px) from a head density that varies smoothly over the
-          field (so the map shows something). Real 4 m HERO9 photos are ~1.7 mm/px at nadir, 2.8x
-          coarser than the GWHD images detectors learn from; `survey plan` warns about it;
-5. count  post each sample with its metadata to a `survey serve` instance (child process on
-          loopback; `--count local` counts in-process instead) and read the mission's yield: mean
+3. fly    `survey fly` against it (upload, arm, AUTO.MISSION, progress, land, disarm), while
+          `survey capture --camera sim` (the companion, on the vehicle's onboard link; `sitl run
+          --camera none`) takes each photo on its CAMERA_TRIGGER (OUT/captures.json is the GCS's list);
+4. photos `survey capture` renders each from the vehicle's true pose over the georeferenced synthetic
+          field at the plan's GSD (~1.7 mm/px at 4 m), geotags it at the trigger time (EXIF GPS,
+          Pix4D/ODM sidecars) and posts it to `survey serve` from its durable queue (OUT/capture/);
+5. count  `survey serve` (child process on loopback, started before the flight; `--count local`
+          counts the geotagged photos in-process instead) counts them; read the mission's yield: mean
           density, its SE and 95 % interval (Section 6.3.2 with 28 kernels/head, 0.034 g/kernel);
 6. report the estimate beside the synthetic field's ground truth, a PNG map (flight track from the
           vehicle's tlog, capture points coloured by detected density over the true density) and
@@ -226,7 +226,6 @@ class DemoOptions:
     controller: str = "stsmc"
     count: str = "service"  # or "local"
     detector: str | None = None  # None: yolo (demo weights), blob with --quick
-    sample_px: tuple[int, int] = (1280, 960)
     fly_timeout_s: float = 900.0
     seed: int = 0
     sim_frame: str | None = None  # survey capture --sim-frame WxH (None: the full 5184 x 3888; --quick: 1296x972)
