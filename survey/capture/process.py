@@ -301,7 +301,7 @@ class CaptureProcess:
             self.counts["duplicates_ignored"] += 1
             return
         self.counts["triggers"] += 1
-        self._shots.put((seq, source, boot_s, unix))
+        self._shots.put((seq, source, boot_s, unix, mono))
 
     def true_pose_now(self) -> Pose | None:
         """The simulator's true pose at the trigger being taken (for `SimCamera`)."""
@@ -333,10 +333,10 @@ class CaptureProcess:
             self.camera_ready.set()
             while not self._stop.is_set() or not self._shots.empty():
                 try:
-                    seq, source, boot_s, unix = self._shots.get(timeout=0.2)
+                    seq, source, boot_s, unix, mono = self._shots.get(timeout=0.2)
                 except queue_mod.Empty:
                     continue
-                self._take(seq, source, boot_s, unix)
+                self._take(seq, source, boot_s, unix, mono)
         finally:
             self._camera_done.set()
 
@@ -348,7 +348,7 @@ class CaptureProcess:
             while time.monotonic() < deadline and self.truth.last_time_s < boot_s:
                 time.sleep(0.01)
 
-    def _take(self, seq: int, source: str, boot_s: float, unix: float) -> None:
+    def _take(self, seq: int, source: str, boot_s: float, unix: float, received_mono_s: float) -> None:
         mid = self.o.mission_id
         if math.isfinite(boot_s):
             self._wait_pose_after(boot_s)
@@ -365,7 +365,11 @@ class CaptureProcess:
                     "trigger_mono_s": shot.trigger_mono_s, "ack_mono_s": shot.ack_mono_s,
                     "taken_mono_s": shot.taken_mono_s, "protocol": list(shot.protocol), "extra": shot.extra,
                     "camera_model": self.camera.identity.model, "camera_serial": self.camera.identity.serial,
-                    "lens": self.camera.identity.lens, "trigger_source": source}
+                    "lens": self.camera.identity.lens, "trigger_source": source,
+                    # trigger heard -> shutter command sent / acknowledged: the latency that shows as an
+                    # along-track offset (speed x latency) when the vehicle does not hover
+                    "trigger_to_shutter_s": shot.trigger_mono_s - received_mono_s,
+                    "trigger_to_ack_s": shot.ack_mono_s - received_mono_s}
         self.queue.record_shot(mid, seq, shot.camera_file, shot_doc, geotag)
         self._announce(seq, shot.camera_file, geotag)
         self.log(f"capture: #{seq} {shot.camera_file} at {geotag['lat']:.7f}, {geotag['lon']:.7f} "
