@@ -10,7 +10,7 @@ from commander_loop import HOME
 from flightcore.commander import Commander
 from flightcore.params import VehicleParams
 from flightcore.types import VehicleState
-from mavlink_bridge.vehicle_api import FlightMode, MissionItem
+from flightcore.api.vehicle import FlightMode, MissionItem
 
 MIS = mavlink.MAV_FRAME_MISSION
 REL = mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT

@@ -15,7 +15,7 @@ from pymavlink.dialects.v20 import common as mavlink
 
 from commander_loop import ClosedLoop
 from flightcore.commander.landing import LANDED_ON_GROUND
-from mavlink_bridge.vehicle_api import FlightMode, OffboardSetpoint
+from flightcore.api.vehicle import FlightMode, OffboardSetpoint
 
 
 def _airborne(alt_m: float = 3.0) -> ClosedLoop:
