@@ -25,7 +25,7 @@ $(STAMP_BASE): pyproject.toml
 # torch/torchvision first, by exact version, so pip takes the wheels that lie on this disk.
 $(STAMP_VISION): $(STAMP_BASE) pyproject.toml
 	$(PIP) install -q torch==2.14.1 torchvision==0.29.1
-	$(PIP) install -q -e '.[vision,dev]'
+	$(PIP) install -q -e '.[vision,dev,scale]'
 	# SAHI (only for `python -m survey.counting.evaluate`'s slicer comparison) pins the GUI
 	# opencv-python: install it without dependencies, plus its two pure-Python needs.
 	$(PIP) install -q --no-deps 'sahi>=0.12.8' && $(PIP) install -q click fire

@@ -5,6 +5,8 @@
                    --controller NAME [--duration S] [--plant {thesis,full}]
                    [--disturbance NAME] [--mass KG] [--json] [--plot DIR] [--log FILE.csv]
     flightcore compare --trajectory T | --scenario S --controllers a,b,... [--plant P] [--json]
+    flightcore sweep --scenario S --controllers a,b,... --runs N [--vary mass=0.5:1.2,...]
+                     [--engine serial|ray]   (Monte-Carlo sweep: flightcore.sweep_cli)
 
 Bad arguments (unknown controller, negative duration, NaN mass, ...) exit with status 2 and a
 message naming the problem; `sim` exits 1 if the controller had to hold a safe output on any
@@ -83,6 +85,8 @@ def _parser() -> argparse.ArgumentParser:
     _add_flight_args(cmp_)
     cmp_.add_argument("--controllers", required=True, metavar="A,B,...",
                       help="comma-separated controller names")
+    from flightcore import sweep_cli
+    sweep_cli.add_arguments(sub.add_parser("sweep", help="Monte-Carlo sweep over varied conditions"))
     return parser
 
 
@@ -203,7 +207,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         args = parser.parse_args(argv)
     except SystemExit as exc:  # argparse already printed the message
         return int(exc.code) if isinstance(exc.code, int) else EXIT_USAGE
-    handlers = {"verify-model": _cmd_verify, "sim": _cmd_sim, "compare": _cmd_compare}
+    from flightcore import sweep_cli
+    handlers = {"verify-model": _cmd_verify, "sim": _cmd_sim, "compare": _cmd_compare,
+                "sweep": sweep_cli.run}
     try:
         return handlers[args.command](args)
     except _UsageError as exc:

@@ -90,3 +90,12 @@ class WindModel:
         speed = math.sqrt(rel[0] ** 2 + rel[1] ** 2 + rel[2] ** 2)
         k = self.params.linear_drag_n_s_m + self.params.quadratic_drag_n_s2_m2 * speed
         return Wrench((k * rel[0], k * rel[1], k * rel[2]))
+
+
+def plant_wind(plant, speed_m_s: float = 0.0, from_deg: float = 0.0, gust_m_s: float = 0.0,
+               seed: int = 0):
+    """A `flightcore.ports.Disturbance` (t_s -> Wrench) of this wind on `plant`: drag from the
+    air velocity relative to the plant's current velocity. Registered as entry point
+    `wheatcopter.wind` / `dryden`, so `flightcore sweep` can vary wind without importing sitl."""
+    wind = WindModel.from_config(speed_m_s, from_deg, gust_m_s, seed=seed)
+    return lambda t_s: wind.wrench(t_s, plant.state.velocity_m_s)
