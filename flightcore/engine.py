@@ -12,6 +12,7 @@ suite's one-per-session cluster) and shuts down only one it started.
 """
 from __future__ import annotations
 
+import logging
 import os
 from collections.abc import Callable, Iterable, Iterator
 from contextlib import contextmanager
@@ -59,6 +60,9 @@ def ray_session(address: str | None = None, num_cpus: int | None = None,
     for k, v in RAY_ENV_DEFAULTS.items():
         os.environ.setdefault(k, v)
     address = address or os.environ.get("RAY_ADDRESS") or None
+    if address is None:  # a throw-away local cluster: no token to keep (docs/scale.md)
+        os.environ.setdefault("RAY_AUTH_MODE", "disabled")
+    logging.getLogger("ray.data").setLevel(logging.WARNING)
     kwargs: dict[str, Any] = {"include_dashboard": False, "log_to_driver": False,
                               "configure_logging": False}
     if address is None:  # a local cluster: its size is ours to fix

@@ -18,6 +18,7 @@ from typing import Iterable
 EXTENSIONS: tuple[tuple[str, str, str], ...] = (
     ("train", "survey.training", "the vision extra (pip install -e '.[vision]')"),
     ("count", "survey.counting.cli", "the vision extra (pip install -e '.[vision]')"),
+    ("count-batch", "survey.batch.cli", "the vision extra (and '.[scale]' for --engine ray)"),
     ("yield", "survey.yield_model", "numpy"),
     ("serve", "survey.service.cli", "the vision extra (pip install -e '.[vision]')"),
     ("fly", "survey.fly", "pymavlink"),
