@@ -82,20 +82,25 @@ def cluster_cpus(ray: Any) -> int:
     return max(1, int(ray.cluster_resources().get("CPU", 1)))
 
 
+def _apply(fn: Callable[[T], R], item: T) -> R:
+    return fn(item)
+
+
 def ray_map_unordered(ray: Any, fn: Callable[[T], R], items: Iterable[T], window: int | None = None,
                       max_retries: int = 3) -> Iterator[tuple[T, R]]:
     """(item, fn(item)) as each Ray task finishes, at most `window` in flight (default 4x the
     cluster's CPUs): bounded memory for any number of items. A task whose worker dies is retried
     up to `max_retries` times by Ray (system failures; exceptions raised by `fn` are not retried
     and propagate)."""
-    remote = ray.remote(num_cpus=1, max_retries=max_retries)(fn)
+    remote = ray.remote(num_cpus=1, max_retries=max_retries)(_apply)
+    fn_ref = ray.put(fn)  # shipped once, not with every task
     window = window or 4 * cluster_cpus(ray)
     it = iter(items)
     pending: dict[Any, T] = {}
 
     def submit(n: int) -> None:
         for item in islice(it, n):
-            pending[remote.remote(item)] = item
+            pending[remote.remote(fn_ref, item)] = item
 
     submit(window)
     while pending:

@@ -403,8 +403,10 @@ def _check_folder(config: SweepConfig, out: Path) -> None:
 
 def run_sweep(config: SweepConfig, out: str | Path, engine: str = "serial",
               address: str | None = None, cpus: int | None = None,
-              progress: bool | None = None) -> SweepResult:
-    """Fly every case not yet in `out`/rows.csv on `engine`, then write the tables."""
+              progress: bool | None = None,
+              worker: Callable[[FlightCase], dict[str, Any]] = fly_case) -> SweepResult:
+    """Fly every case not yet in `out`/rows.csv on `engine`, then write the tables.
+    `worker`: the function that flies one case (`fly_case`; a wrapper of it in tests)."""
     from flightcore.engine import check_engine, cluster_cpus, ray_map_unordered, ray_session
     check_engine(engine)
     out = Path(out)
@@ -419,12 +421,12 @@ def run_sweep(config: SweepConfig, out: str | Path, engine: str = "serial",
     try:
         if engine == "serial":
             for case in todo:
-                journal.add(fly_case(case))
+                journal.add(worker(case))
                 bar.update(1)
         elif todo:
             with ray_session(address, num_cpus=cpus) as ray:
                 workers = cluster_cpus(ray)
-                for _, row in ray_map_unordered(ray, fly_case, todo):
+                for _, row in ray_map_unordered(ray, worker, todo):
                     journal.add(row)
                     bar.update(1)
     finally:
