@@ -17,7 +17,8 @@ from survey.batch.synthetic import write_synthetic_survey
 
 ray_tests = pytest.mark.xdist_group("ray")
 # 320 px canopies in 256 px tiles (64 px overlap): 4 tiles each, cheap for the untrained net.
-YOLO = DetectorConfig("yolo", "yolov8n.yaml", conf=0.01, tile_px=256, overlap_px=64, threads=1)
+# Its scores are ~1e-4, so a tiny threshold leaves boxes to count.
+TILING = dict(conf=2e-5, tile_px=256, overlap_px=64, threads=1)
 
 
 def _vision() -> bool:
@@ -40,11 +41,23 @@ def survey4(tmp_path_factory):
 
 
 @pytest.fixture(scope="module")
-def serial_yolo(survey4, tmp_path_factory):
+def yolo_config(tmp_path_factory):
+    """yolov8n.yaml with random weights, saved once: every worker loads the same weights file
+    (the production path; a config name would draw new random weights in each process)."""
+    if not _vision():
+        pytest.skip("vision extra not installed")
+    from survey.counting.yolo import load_yolo
+    path = tmp_path_factory.mktemp("w") / "untrained.pt"
+    load_yolo("yolov8n.yaml").save(str(path))
+    return DetectorConfig("yolo", str(path), **TILING)
+
+
+@pytest.fixture(scope="module")
+def serial_yolo(survey4, yolo_config, tmp_path_factory):
     _, rows, _ = survey4
     db = tmp_path_factory.mktemp("serial") / "counts.sqlite"
     with BatchStore(db) as store:
-        report = count_batch(rows, store, YOLO, "serial", batch_size=2, progress=False)
+        report = count_batch(rows, store, yolo_config, "serial", batch_size=2, progress=False)
         return report, store.images(), store.tiles()
 
 
@@ -82,7 +95,7 @@ def test_yolo_graph_serial_per_tile_rows_and_resume(survey4, serial_yolo, tmp_pa
     assert report.counted == 4 and report.failed == 0
     assert all(i["n_tiles"] == 4 and i["width_px"] == 320 for i in images)
     assert len(tiles) == 16
-    # conf 0.01: the untrained net still reports boxes, so the engines' equality means something
+    # the untrained net still reports boxes, so the engines' equality below means something
     assert sum(i["heads"] for i in images) > 0
     for img in images:  # the tiles' heads add up to the image's
         assert sum(t["heads"] for t in tiles if t["image"] == img["image"]) == img["heads"]
@@ -94,11 +107,12 @@ def test_yolo_graph_serial_per_tile_rows_and_resume(survey4, serial_yolo, tmp_pa
 
 @ray_tests
 @vision
-def test_yolo_through_the_ray_actor_pool_same_rows(ray_cluster, survey4, serial_yolo, tmp_path):
+def test_yolo_through_the_ray_actor_pool_same_rows(ray_cluster, survey4, yolo_config,
+                                                   serial_yolo, tmp_path):
     _, rows, _ = survey4
     _, images, tiles = serial_yolo
     with BatchStore(tmp_path / "ray.sqlite") as store:
-        rep = count_batch(rows, store, YOLO, "ray", workers=1, batch_size=2, progress=False)
+        rep = count_batch(rows, store, yolo_config, "ray", workers=1, batch_size=2, progress=False)
         assert rep.engine == "ray" and rep.counted == 4
         assert store.images() == images and store.tiles() == tiles
 
