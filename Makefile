@@ -49,11 +49,18 @@ demo-yield: $(STAMP_VISION)
 test: $(STAMP_VISION)
 	$(PY) -m pytest -n 2 -q
 
+# Flight core and per-package sections, then the scale-out engines (benchmarks/scale.py:
+# sweep flights/min and batch-counting images/s, serial vs Ray, peak memory).
 bench: $(STAMP_VISION)
 	$(PY) -m flightcore.bench
+	$(PY) -m benchmarks.scale
 
+# The report, then its robustness section (a 4-controller Monte-Carlo sweep, >= 200 flights each,
+# resumable in out/robustness): ROBUSTNESS_ARGS="--engine ray" after `make setup-vision`.
+ROBUSTNESS_ARGS ?=
 reproduce: $(STAMP_BASE)
 	$(PY) -m flightcore.reproduce
+	$(PY) -m flightcore.robustness $(ROBUSTNESS_ARGS)
 
 clean:
 	rm -rf $(VENV) $(OUT) .pytest_cache

@@ -390,15 +390,18 @@ class SweepResult:
 
 
 def _check_folder(config: SweepConfig, out: Path) -> None:
+    """One sweep per folder; the same settings with another number of runs extend or cut it
+    (run r's conditions do not depend on the number of runs)."""
     meta = out / "sweep.json"
     want = config.to_json()
     if meta.exists():
         have = json.loads(meta.read_text())
-        if have != want:
+        if {**have, "runs": 0} != {**want, "runs": 0}:
             raise SweepError(f"{out} holds another sweep ({meta}: {have}); use a new --out "
                              "or the same settings to resume")
-    else:
-        meta.write_text(json.dumps(want, indent=1))
+        if have["runs"] >= want["runs"]:
+            return
+    meta.write_text(json.dumps(want, indent=1))
 
 
 def run_sweep(config: SweepConfig, out: str | Path, engine: str = "serial",
@@ -433,7 +436,8 @@ def run_sweep(config: SweepConfig, out: str | Path, engine: str = "serial",
         bar.close()
         journal.close()
     wall = time.perf_counter() - t0
-    rows = sorted_rows(journal.rows.values(), config.controllers)
+    rows = sorted_rows((r for r in journal.rows.values() if r["run_id"] < config.runs),
+                       config.controllers)
     files = write_tables(rows, out)
     return SweepResult(config, rows, len(todo), wall, engine, workers, files)
 

@@ -82,6 +82,9 @@ def test_resume_flies_only_the_missing_rows(serial_sweep, tmp_path):
     assert again.flown == 15
     assert rows_equal(again.rows, serial_rows)
     assert run_sweep(CONFIG, tmp_path, "serial", progress=False).flown == 0
+    from dataclasses import replace  # fewer runs: a cut of the same sweep, nothing flown
+    fewer = run_sweep(replace(CONFIG, runs=4), tmp_path, "serial", progress=False)
+    assert fewer.flown == 0 and rows_equal(fewer.rows, serial_rows[:8])
     assert len(read_rows(journal)) == 20
     with pytest.raises(SweepError, match="another sweep"):
         run_sweep(SweepConfig("spiral-cylinder", ("stsmc",), 2), tmp_path, "serial")
