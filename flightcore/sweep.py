@@ -171,6 +171,13 @@ class SweepConfig:
             raise SweepError(f"a controller is listed twice: {self.controllers}")
         if isinstance(self.runs, bool) or not isinstance(self.runs, int) or self.runs < 1:
             raise SweepError(f"runs must be a positive integer, got {self.runs!r}")
+        from flightcore.params import VehicleParams
+        for v in self.vary:
+            if v.name == "mass":
+                try:  # the airframe must be able to hover at the heaviest mass drawn
+                    VehicleParams().with_mass(v.high)
+                except ValueError as exc:
+                    raise SweepError(f"--vary mass up to {v.high:g} kg: {exc}") from None
 
     def resolved_duration_s(self) -> float:
         from flightcore.scenarios import get_scenario
@@ -230,11 +237,16 @@ def fly_case(case: FlightCase) -> dict[str, Any]:
     if case.wind_m_s > 0.0 or case.gust_m_s > 0.0:
         wind = load_wind(plant, case.wind_m_s, case.wind_from_deg, case.gust_m_s, case.wind_seed)
         disturbance = wind if disturbance is None else _sum_disturbances(disturbance, wind)
-    log = simulate(plant, controller, trajectory, spec.duration_s, spec.plant_rate_hz,
-                   disturbance=disturbance, progress=False, plant_name=case.plant)
     row: dict[str, Any] = {k: getattr(case, k) for k in ROW_COLUMNS if hasattr(case, k)}
     row["mass_kg"] = case.mass_kg if case.mass_kg is not None else spec.params.mass_kg
     nan = {c: math.nan for c in METRIC_COLUMNS}
+    try:
+        log = simulate(plant, controller, trajectory, spec.duration_s, spec.plant_rate_hz,
+                       disturbance=disturbance, progress=False, plant_name=case.plant)
+    except ArithmeticError as exc:  # a diverged plant overflowing: this flight crashed
+        row.update(nan, crashed=True, failsafe=False, fault_ticks=0,
+                   outcome=f"diverged: {type(exc).__name__}: {exc}")
+        return {k: row[k] for k in ROW_COLUMNS}
     finite = bool(np.all(np.isfinite(log.state6)) and np.all(np.isfinite(log.u)))
     outcome = "ok"
     if not finite:

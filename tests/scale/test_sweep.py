@@ -40,6 +40,8 @@ def test_vary_parsing_names_the_problem():
                       ("mass=0.5:1,mass=1:2", "twice")):
         with pytest.raises(SweepError, match=word):
             parse_vary(bad)
+    with pytest.raises(SweepError, match="not enough to hover"):
+        SweepConfig("spiral-cylinder", ("pid",), 1, parse_vary("mass=0.5:5"))
 
 
 def test_conditions_are_seeded_per_run_and_per_parameter():
