@@ -64,3 +64,27 @@ def test_scale_doc_splice_needs_markers(tmp_path):
 def test_sweep_cli_errors_name_the_problem(args, message, tmp_path, capsys):
     rc = flightcore_main(["sweep", "--scenario", "spiral-cylinder", "--out", str(tmp_path), *args])
     assert rc == 2 and message in capsys.readouterr().err
+
+
+def test_serial_sweep_runs_without_ray_and_flightcore_imports_no_sitl(tmp_path):
+    import json
+    import os
+    import subprocess
+    import sys
+    code = (
+        "import sys\n"
+        "import flightcore.engine, flightcore.sweep, flightcore.sweep_cli, flightcore.robustness\n"
+        "bad = sorted({m.split('.')[0] for m in sys.modules} & {'sitl', 'survey', 'ray'})\n"
+        "assert not bad, f'flightcore imported {bad}'\n"
+        "from flightcore.cli import main\n"
+        "rc = main(sys.argv[1:])\n"
+        "assert 'ray' not in sys.modules, 'the serial engine imported ray'\n"
+        "sys.exit(rc)\n")
+    proc = subprocess.run(
+        [sys.executable, "-c", code, "sweep", "--scenario", "spiral-cylinder", "--controllers",
+         "pid", "--runs", "2", "--duration", "1", "--vary", "wind=0:3", "--out", str(tmp_path),
+         "--json"], capture_output=True, text=True, timeout=120,
+        env={**os.environ, "PYTHONPATH": os.getcwd()})
+    assert proc.returncode == 0, proc.stderr
+    out = json.loads(proc.stdout)
+    assert out["timing"]["flown"] == 2 and out["summary"][0]["flights"] == 2
