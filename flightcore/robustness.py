@@ -12,6 +12,7 @@ rows live in --work (default out/robustness), so a killed run continues where it
 from __future__ import annotations
 
 import argparse
+import json
 import sys
 import time
 from pathlib import Path
@@ -26,7 +27,18 @@ DEFAULT_RUNS = 200
 START, END = "<!-- robustness:start -->", "<!-- robustness:end -->"
 
 
-def section(config: SweepConfig, rows: list[dict], fig_rel: str, wall_s: float, engine: str,
+def record_timing(work: Path, engine: str, flown: int, wall_s: float) -> list[dict]:
+    """Append this call's flights and wall time to work/timing.json (when it flew any); return
+    every call's record, so the report states what the whole sweep cost."""
+    path = work / "timing.json"
+    calls = json.loads(path.read_text()) if path.exists() else []
+    if flown:
+        calls.append({"engine": engine, "flown": flown, "wall_s": wall_s})
+        path.write_text(json.dumps(calls, indent=1))
+    return calls
+
+
+def section(config: SweepConfig, rows: list[dict], fig_rel: str, calls: list[dict],
             full_runs: int) -> str:
     summary = summarize(rows, config.controllers)
     crashed = {s["controller"]: round(s["crashed_pct"] * s["flights"] / 100) for s in summary}
@@ -41,8 +53,9 @@ def section(config: SweepConfig, rows: list[dict], fig_rel: str, wall_s: float, 
         f"the {config.scenario} scenario ({config.resolved_duration_s():.0f} s, "
         f"{config.plant} plant, 1 kHz), seed {config.seed}; each run draws uniformly: "
         f"{ranges} (the controllers start from the nominal 0.65 kg and estimate the mass in "
-        "flight); every controller flies the same conditions in each run. "
-        f"{wall_s:.0f} s wall on the {engine} engine for the flights flown in the last call.",
+        "flight); every controller flies the same conditions in each run. Flown in "
+        + ("; ".join(f"{c['flown']} flights, {c['wall_s']:.0f} s wall on the {c['engine']} "
+                     "engine" for c in calls) or "(no timing recorded)") + ".",
         "",
     ]
     if config.runs < full_runs:
@@ -86,13 +99,13 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--work", type=Path, default=Path("out/robustness"))
     args = ap.parse_args(argv)
     config = SweepConfig(SCENARIO, CONTROLLERS, args.runs, parse_vary(VARY), args.seed)
+    work = args.work / f"seed{args.seed}"
     t0 = time.perf_counter()
-    result = run_sweep(config, args.work / f"seed{args.seed}", args.engine,
-                       cpus=args.cpus, progress=True)
+    result = run_sweep(config, work, args.engine, cpus=args.cpus, progress=True)
+    calls = record_timing(work, args.engine, result.flown, time.perf_counter() - t0)
     fig_dir = args.doc.parent / "figures"
     plot_sweep(result.rows, config, fig_dir, prefix="robustness")
-    splice(args.doc, section(config, result.rows, fig_dir.name, time.perf_counter() - t0,
-                             args.engine, DEFAULT_RUNS))
+    splice(args.doc, section(config, result.rows, fig_dir.name, calls, DEFAULT_RUNS))
     print(f"robustness: {len(result.rows)} flights ({result.flown} flown now), section written "
           f"into {args.doc}", file=sys.stderr)
     return 0

@@ -529,8 +529,17 @@ def plot_sweep(rows: Sequence[dict[str, Any]], config: SweepConfig, out_dir: str
                                f"{config.runs} runs (whiskers p5-p95)"))
     cols = [v.column for v in config.vary if v.high > v.low][:2]
     if cols:
+        from matplotlib.colors import LogNorm
         n = len(config.controllers)
-        fig, axs = plt.subplots(1, n, figsize=(3.6 * n, 3.6), squeeze=False, sharey=True)
+        fig, axs = plt.subplots(1, n + 1, figsize=(3.6 * n + 1.0, 3.6), squeeze=False,
+                                gridspec_kw={"width_ratios": [1.0] * n + [0.05]})
+        cax, axs = axs[0][n], axs[:, :n]
+        for ax in axs[0][1:]:
+            ax.sharey(axs[0][0])
+        up = [r["itae_x"] + r["itae_y"] + r["itae_z"] for r in rows if not r["crashed"]]
+        up = [v for v in up if v > 0] or [1.0]
+        norm = LogNorm(min(up), max(max(up), min(up) * 1.01))
+        sc = None
         for ax, c in zip(axs[0], config.controllers):
             mine = [r for r in rows if r["controller"] == c]
             x = np.array([r[cols[0]] for r in mine])
@@ -538,13 +547,21 @@ def plot_sweep(rows: Sequence[dict[str, Any]], config: SweepConfig, out_dir: str
             crash = np.array([r["crashed"] for r in mine], dtype=bool)
             fs = np.array([r["failsafe"] and not r["crashed"] for r in mine], dtype=bool)
             good = ~crash & ~fs
-            ax.scatter(x[good], y[good], s=8, c="tab:green", label="ok")
+            # flights that stayed up, coloured by their summed position ITAE (one scale for all
+            # panels): where a controller degrades before it fails
+            pos = np.array([r["itae_x"] + r["itae_y"] + r["itae_z"] for r in mine])
+            sc = ax.scatter(x[good], y[good], s=10, c=pos[good], cmap="viridis", norm=norm,
+                            label="flew (colour: ITAE x+y+z)")
             ax.scatter(x[fs], y[fs], s=14, c="tab:orange", marker="s", label="failsafe")
             ax.scatter(x[crash], y[crash], s=18, c="tab:red", marker="x", label="crashed")
             ax.set_title(f"{c}: {int(crash.sum())}/{len(mine)} crashed", fontsize=9)
             ax.set_xlabel(cols[0])
         axs[0][0].set_ylabel(cols[1] if len(cols) > 1 else "")
         axs[0][-1].legend(fontsize=7, loc="upper right")
+        if sc is not None:
+            fig.colorbar(sc, cax=cax, label="ITAE x+y+z")
+        else:
+            cax.set_visible(False)
         written.append(save_figure(fig, out / f"{prefix}_failures.png", "failure map"))
     return written
 

@@ -29,10 +29,11 @@ def _rows(config: SweepConfig) -> list[dict]:
 def test_robustness_section_replaces_its_markers_only(tmp_path):
     config = SweepConfig("spiral-cylinder", ("stsmc", "pid"), 4, parse_vary("mass=0.5:1.2,wind=0:6"))
     rows = _rows(config)
-    text = section(config, rows, "figures", 12.0, "serial", 200)
+    text = section(config, rows, "figures", [{"engine": "serial", "flown": 8, "wall_s": 12.0}],
+                   200)
     assert text.startswith(START) and text.endswith(END)
     assert "4 runs x 2 controllers = 8 flights" in text and "instead of 200" in text
-    assert "pid 1" in text and "| stsmc" in text
+    assert "pid 1" in text and "| stsmc" in text and "8 flights, 12 s wall on the serial" in text
     doc = tmp_path / "reproduction.md"
     doc.write_text("# Report\n\nbody\n")
     splice(doc, text)
