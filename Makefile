@@ -25,7 +25,7 @@ $(STAMP_BASE): pyproject.toml
 # torch/torchvision first, by exact version, so pip takes the wheels that lie on this disk.
 $(STAMP_VISION): $(STAMP_BASE) pyproject.toml
 	$(PIP) install -q torch==2.14.1 torchvision==0.29.1
-	$(PIP) install -q -e '.[vision,dev]'
+	$(PIP) install -q -e '.[vision,dev,scale]'
 	# SAHI (only for `python -m survey.counting.evaluate`'s slicer comparison) pins the GUI
 	# opencv-python: install it without dependencies, plus its two pure-Python needs.
 	$(PIP) install -q --no-deps 'sahi>=0.12.8' && $(PIP) install -q click fire
@@ -49,11 +49,18 @@ demo-yield: $(STAMP_VISION)
 test: $(STAMP_VISION)
 	$(PY) -m pytest -n 2 -q
 
+# Flight core and per-package sections, then the scale-out engines (benchmarks/scale.py:
+# sweep flights/min and batch-counting images/s, serial vs Ray, peak memory).
 bench: $(STAMP_VISION)
 	$(PY) -m flightcore.bench
+	$(PY) -m benchmarks.scale
 
+# The report, then its robustness section (a 4-controller Monte-Carlo sweep, >= 200 flights each,
+# resumable in out/robustness): ROBUSTNESS_ARGS="--engine ray" after `make setup-vision`.
+ROBUSTNESS_ARGS ?=
 reproduce: $(STAMP_BASE)
 	$(PY) -m flightcore.reproduce
+	$(PY) -m flightcore.robustness $(ROBUSTNESS_ARGS)
 
 clean:
 	rm -rf $(VENV) $(OUT) .pytest_cache

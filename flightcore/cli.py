@@ -9,6 +9,8 @@
                    [--estimator ekf|truth] [--trajectory T] [--log FILE.npz]
     flightcore offboard --connect URL (--trajectory NAME | --plan FILE) [--controller fuzzy-stsmc]
                    [--duration S] [--hover-thrust T] [--on-exit hold|land] [--then land|hold] [--json]
+    flightcore sweep --scenario S --controllers a,b,... --runs N [--vary mass=0.5:1.2,...]
+                     [--engine serial|ray]   (Monte-Carlo sweep: flightcore.sweep_cli)
 
 Bad arguments (unknown controller, negative duration, NaN mass, ...) exit with status 2 and a
 message naming the problem; `sim` exits 1 if the controller had to hold a safe output on any
@@ -111,6 +113,8 @@ def _parser() -> argparse.ArgumentParser:
                      help="mode commanded when the trajectory is done")
     off.add_argument("--connect-timeout", type=_positive_float, default=30.0, metavar="S")
     off.add_argument("--json", action="store_true", help="print the result as JSON")
+    from flightcore import sweep_cli
+    sweep_cli.add_arguments(sub.add_parser("sweep", help="Monte-Carlo sweep over varied conditions"))
     return parser
 
 
@@ -319,8 +323,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         args = parser.parse_args(argv)
     except SystemExit as exc:  # argparse already printed the message
         return int(exc.code) if isinstance(exc.code, int) else EXIT_USAGE
+    from flightcore import sweep_cli
     handlers = {"verify-model": _cmd_verify, "sim": _cmd_sim, "compare": _cmd_compare,
-                "hil": _cmd_hil, "offboard": _cmd_offboard}
+                "hil": _cmd_hil, "offboard": _cmd_offboard,
+                "sweep": sweep_cli.run}
     try:
         return handlers[args.command](args)
     except _UsageError as exc:
