@@ -30,6 +30,7 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from flightcore.commander.geo import LocalFrame
+from flightcore.estimation.atmosphere import altitude_at_pressure, pressure_at_altitude
 from flightcore.estimation.rotation import rotation_matrix, world_to_body
 from flightcore.estimation.samples import BaroSample, GpsSample, ImuSample, MagSample, SensorFrame
 from flightcore.params import GRAVITY_M_S2
@@ -126,26 +127,6 @@ class SensorConfig:
 
 
 PRESETS = ("none", "px4-sitl", "px4-sitl-biased")
-
-# ISA troposphere (for pressure <-> altitude)
-_P0_PA, _T0_K, _L_K_M, _R_AIR, _M_AIR = 101325.0, 288.15, 0.0065, 8.31446, 0.0289644
-
-
-# A barometer reports within its range, like a real MS5611 (10-1200 mbar): clamping keeps the ISA
-# power law real-valued however far a diverged simulation carries the vehicle.
-_BARO_MIN_PA, _BARO_MAX_PA = 1000.0, 120000.0
-
-
-def pressure_at_altitude(alt_m: float) -> float:
-    base = max(1.0 - _L_K_M * alt_m / _T0_K, 1e-6)
-    p = _P0_PA * base ** (GRAVITY_M_S2 * _M_AIR / (_R_AIR * _L_K_M))
-    return min(max(p, _BARO_MIN_PA), _BARO_MAX_PA)
-
-
-def altitude_at_pressure(p_pa: float) -> float:
-    p = min(max(p_pa, _BARO_MIN_PA), _BARO_MAX_PA)
-    return _T0_K / _L_K_M * (1.0 - (p / _P0_PA) ** (_R_AIR * _L_K_M / (GRAVITY_M_S2 * _M_AIR)))
-
 
 def earth_field_enu(mag: MagNoise) -> Vec3:
     d, i = math.radians(mag.declination_deg), math.radians(mag.inclination_deg)

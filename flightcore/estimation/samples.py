@@ -10,7 +10,8 @@ valid `delay` earlier, which the estimator accounts for (EKF2_GPS_DELAY). ESC te
 the rotors' speeds in rad/s, in the mixer's rotor order (flightcore.mixer).
 
 HIL (PX4 simulator API, docs/reference px4_simulator_api.md section 1.3) reports the body in FRD
-and the barometer in hPa; `from_hil_sensor` converts (FRD -> FLU: y and z change sign) and keeps
+and the barometer in hPa; `from_hil_sensor` converts (FRD -> FLU: y and z change sign, the baro
+altitude from the pressure by the ISA) and keeps
 only the field groups `fields_updated` marks complete, as PX4's SimulatorMavlink does.
 """
 from __future__ import annotations
@@ -18,6 +19,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+from flightcore.estimation.atmosphere import altitude_at_pressure
 from flightcore.types import Vec3, Vec4
 
 
@@ -96,15 +98,20 @@ def from_hil_sensor(t_s: float, dt_s: float, fields_updated: int, accel_frd_m_s2
                     pressure_alt_m: float, temperature_c: float) -> SensorFrame:
     """One HIL_SENSOR message as a SensorFrame: t_s = time_usec * 1e-6, dt_s = time since the
     previous one. IMU only when both the ACCEL and GYRO groups are complete (the filter predicts
-    from both), mag and baro when their groups are; a RESET-flagged message carries nothing."""
+    from both), mag and baro when their groups are; a RESET-flagged message carries nothing.
+    The baro altitude is the ISA altitude of abs_pressure, as PX4 computes it: pressure_alt_m
+    (the message's field, taken so callers pass the message as it is) is not used, so a
+    simulator's own pressure_alt convention cannot shift the height."""
     if fields_updated & HIL_RESET:
         return SensorFrame()
     imu: tuple[ImuSample, ...] = ()
     if fields_updated & HIL_ACCEL == HIL_ACCEL and fields_updated & HIL_GYRO == HIL_GYRO:
         imu = (ImuSample(t_s, dt_s, frd_to_flu(accel_frd_m_s2), frd_to_flu(gyro_frd_rad_s)),)
     mag = (MagSample(t_s, frd_to_flu(mag_frd_gauss)),) if fields_updated & HIL_MAG == HIL_MAG else ()
-    baro = (BaroSample(t_s, abs_pressure_hpa * 100.0, pressure_alt_m, temperature_c),) \
-        if fields_updated & HIL_BARO == HIL_BARO else ()
+    baro: tuple[BaroSample, ...] = ()
+    if fields_updated & HIL_BARO == HIL_BARO:
+        p_pa = abs_pressure_hpa * 100.0
+        baro = (BaroSample(t_s, p_pa, altitude_at_pressure(p_pa), temperature_c),)
     return SensorFrame(imu=imu, baro=baro, mag=mag)
 
 

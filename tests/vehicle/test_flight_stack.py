@@ -182,10 +182,13 @@ def test_fault_ticks_and_first_fault_are_counted():
 def test_hil_sensor_maps_frd_hpa_and_field_groups():
     full = 0x1BFF
     f = from_hil_sensor(1.0, 0.004, full, (0.1, 0.2, -9.81), (0.01, 0.02, 0.03), (0.2, 0.01, 0.43),
-                        955.99, 488.0, 20.0)
+                        955.99, 0.0, 20.0)
     assert f.imu[0].accel_flu_m_s2 == (0.1, -0.2, 9.81) and f.imu[0].gyro_flu_rad_s == (0.01, -0.02, -0.03)
     assert f.mag[0].field_flu_gauss == (0.2, -0.01, -0.43)
-    assert f.baro[0].pressure_pa == pytest.approx(95599.0) and f.baro[0].altitude_amsl_m == 488.0
+    # altitude from the pressure by the ISA, as PX4 (jMAVSim measured 955.99 hPa at 488 m AMSL,
+    # px4_simulator_api.md 1.6), not from the message's pressure_alt (sent here as 0)
+    assert f.baro[0].pressure_pa == pytest.approx(95599.0)
+    assert f.baro[0].altitude_amsl_m == pytest.approx(488.0, abs=1.0)
     imu_only = from_hil_sensor(1.0, 0.004, 0b111111, (0.0, 0.0, -9.81), (0.0,) * 3, (0.0,) * 3, 0.0, 0.0, 0.0)
     assert imu_only.imu and not imu_only.mag and not imu_only.baro
     partial_baro = from_hil_sensor(1.0, 0.004, HIL_BARO & ~(1 << 12), (0.0,) * 3, (0.0,) * 3, (0.0,) * 3,
