@@ -108,6 +108,7 @@ class Flight:
         return float(np.max(np.abs(z[w] - self.z_fault)))
 
 
+@pytest.mark.slow
 def test_a_missed_reply_is_resent_and_the_flight_goes_on():
     class DropOne:
         def __init__(self, port):
@@ -134,6 +135,7 @@ def test_a_missed_reply_is_resent_and_the_flight_goes_on():
     assert f.altitude_excursion(3.0) < 0.2
 
 
+@pytest.mark.slow
 def test_disconnect_stops_the_motors_and_reconnect_resumes():
     f = Flight(14.0, lambda f: f.server.disconnect())
     c = f.ap.counters
@@ -148,6 +150,7 @@ def test_disconnect_stops_the_motors_and_reconnect_resumes():
     assert f.altitude_excursion(3.0) < 0.2
 
 
+@pytest.mark.slow
 def test_nan_and_impossible_samples_are_rejected_counted_and_flown_through():
     def fault(f):
         f.vehicle.faults.update({k: "nan" for k in range(f.step + 5, f.step + 15)})
@@ -162,6 +165,7 @@ def test_nan_and_impossible_samples_are_rejected_counted_and_flown_through():
     assert f.altitude_excursion(3.0) < 0.2
 
 
+@pytest.mark.slow
 def test_sustained_sensor_loss_lands_like_px4_and_motors_stay_off_on_the_ground():
     def fault(f):  # 3 s without a valid IMU sample
         f.vehicle.faults.update({k: "nan" for k in range(f.step + 1, f.step + 750)})

@@ -9,6 +9,7 @@ import pytest
 from sitl.hil_study import fly, itae_by_axis
 
 
+@pytest.mark.slow
 def test_tcp_tracking_within_10_percent_of_in_process():
     tcp = fly("thesis", "spiral-cylinder", 8.0, transport="tcp", controller="stsmc", settle_s=2.0)
     loop = fly("thesis", "spiral-cylinder", 8.0, transport="loopback", controller="stsmc", settle_s=2.0)
@@ -20,6 +21,7 @@ def test_tcp_tracking_within_10_percent_of_in_process():
     assert tcp.server_counters["lockstep_steps"] == 2501 and tcp.server_counters["timeout_steps"] == 0
 
 
+@pytest.mark.slow
 def test_two_tcp_flights_with_one_seed_are_bit_identical():
     a = fly("thesis", "spiral-cylinder", 2.0, transport="tcp", controller="stsmc", seed=5, settle_s=1.0)
     b = fly("thesis", "spiral-cylinder", 2.0, transport="tcp", controller="stsmc", seed=5, settle_s=1.0)
