@@ -23,7 +23,6 @@ from flightcore.offboard import AutopilotState
 from flightcore.types import VehicleState
 from mavlink_bridge.offboard import decode
 from mavlink_bridge.offboard_client import ATTITUDE_WITH_YAW_RATE_MASK, MODE_NAMES
-from flightcore.api.vehicle import FlightMode
 from sitl.app import VehicleApp
 from sitl.config import AppConfig
 

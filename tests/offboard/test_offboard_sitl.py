@@ -17,7 +17,6 @@ import signal
 import subprocess
 import sys
 
-import pytest
 
 from sitl_harness import REPO, RawGcs, SitlProcess
 
