@@ -13,7 +13,7 @@ takes setpoints and mode requests. This module holds the procedure and its safet
    switch only with a setpoint younger than COM_OF_LOSS_T, its docs ask for > 2 Hz for over a
    second); ask again every second until the HEARTBEAT shows OFFBOARD; then arm if disarmed;
 3. fly: one `position_loop` tick and one setpoint per telemetry sample (the link's position
-   stream, asked for at 100 Hz), the trajectory placed at the vehicle's position and heading when it starts;
+   stream, asked for at 100 Hz), the trajectory placed at the vehicle's position and heading;
    normalised thrust = U1 / (m g) x hover throttle (`attitude_target.normalised_from_thrust`), so
    the controller's in-flight mass estimate is the hover-thrust estimate (reported);
 4. end with `then` (LAND or HOLD), streaming a level hover setpoint until the autopilot shows it.
