@@ -26,9 +26,9 @@ def attitude_target(mask, roll=0.0, pitch=0.0, yaw=0.0, rates=(0.0, 0.0, 0.0), t
     return mavlink.MAVLink_set_attitude_target_message(0, 1, 1, mask, q, *rates, thrust)
 
 
-@pytest.fixture(scope="module")
+@pytest.fixture
 def hovering():
-    """One vehicle taken off to 6 m; each test continues its flight (the order is the file's)."""
+    """A vehicle taken off to 6 m, holding (each test its own: xdist may split the file)."""
     app = VehicleApp(AppConfig(speed=0.0, network=False, controller=TEST_CONTROLLER,
                                estimator="truth", status_interval_s=0.0), status_stream=None)
     c = app.commander
@@ -55,16 +55,21 @@ def test_hover_throttle_parameter_is_the_vehicles(hovering):
         p.mass_kg * p.gravity_m_s2 / (4 * p.k_thrust_n_s2 * p.omega_max_rad_s ** 2), rel=1e-6)
 
 
+def enter_offboard(app):
+    """Level hover setpoints streamed before and after the switch (PX4 needs them first)."""
+    yaw_ned = frames.euler_enu_to_ned(app.plant.state.euler_rad)[2]
+    level = attitude_target(ATTITUDE, yaw=yaw_ned, thrust=app.store["MPC_THR_HOVER"])
+    stream(app, level, 0.3)
+    assert app.commander.set_mode(FlightMode.OFFBOARD).result == ACCEPTED
+    stream(app, level, 2.0)
+    assert app.commander.attitude_setpoint is not None
+    return level, yaw_ned
+
+
 def test_attitude_and_thrust_fly_without_the_position_loop(hovering):
     app = hovering
-    c = app.commander
     t_hover = app.store["MPC_THR_HOVER"]
-    yaw_ned = frames.euler_enu_to_ned(app.plant.state.euler_rad)[2]
-    level = attitude_target(ATTITUDE, yaw=yaw_ned, thrust=t_hover)
-    stream(app, level, 0.3)  # setpoints before the switch, as PX4 requires
-    assert c.set_mode(FlightMode.OFFBOARD).result == ACCEPTED
-    stream(app, level, 2.0)
-    assert c.attitude_setpoint is not None
+    level, yaw_ned = enter_offboard(app)
     assert abs(app.plant.state.velocity_m_s[2]) < 0.15  # the hover throttle holds height
     # nose down 8 deg (NED pitch -8 deg) facing north, thrust so the vertical part still hovers
     pitch = math.radians(-8.0)
@@ -77,12 +82,11 @@ def test_attitude_and_thrust_fly_without_the_position_loop(hovering):
     a_north = (st.velocity_m_s[1] - v0[1]) / 2.0
     assert a_north == pytest.approx(9.81 * math.tan(-pitch), rel=0.2)
     assert abs(st.velocity_m_s[0]) < 0.2 and abs(st.velocity_m_s[2]) < 0.3
-    stream(app, level, 1.0)
 
 
 def test_body_rates_and_thrust(hovering):
     app = hovering
-    assert app.commander.mode is FlightMode.OFFBOARD
+    enter_offboard(app)
     t_hover = app.store["MPC_THR_HOVER"]
     spin = attitude_target(RATES, rates=(0.0, 0.0, 0.6), thrust=t_hover)  # FRD yaw rate: clockwise
     psi0 = app.plant.state.euler_rad[2]
@@ -101,6 +105,7 @@ def test_body_rates_and_thrust(hovering):
 def test_throttle_ignored_is_refused_and_loss_brakes_and_holds(hovering):
     app = hovering
     c = app.commander
+    enter_offboard(app)
     t0 = app.now_s
     before = c.attitude_setpoint
     c.offboard_setpoint(decode(attitude_target(ATTITUDE | 64, thrust=0.9), app.now_s))
