@@ -108,6 +108,9 @@ class FlightStack:
         self._guidance_period = _period_s(guidance_rate_hz)
         self._estimate_period = _period_s(estimate_rate_hz)
         self._next_guidance = self._next_estimate = -math.inf
+        # Optional guidance hooks (the commander has both), looked up once, not per step.
+        self._observe_estimate = getattr(guidance, "observe_estimate", None)
+        self._offboard_attitude = hasattr(type(guidance), "attitude_setpoint")
         self.guidance_rate_hz = guidance_rate_hz
         self.estimate_rate_hz = estimate_rate_hz
         self._idle: Vec4 = (self.params.omega_min_rad_s,) * 4
@@ -170,7 +173,7 @@ class FlightStack:
             if self._estimate_period is not None:
                 self._next_estimate = _next_due(t_s, self._estimate_period)
             self.estimate = est.state(t_s, self.rotor_speed_rad_s)
-            observe = getattr(guidance, "observe_estimate", None)
+            observe = self._observe_estimate
             if observe is not None:  # telemetry from the latest estimate, not the guidance tick's
                 observe(t_s, self.estimate)
         if t_s + _EPS_T >= self._next_guidance:
@@ -218,7 +221,7 @@ class FlightStack:
             self.landed = landed
         # OFFBOARD on SET_ATTITUDE_TARGET: the guidance's attitude (or body-rate) setpoint goes to
         # the attitude loop alone, the position loop is bypassed (PX4's offboard attitude modes).
-        attitude = getattr(self.guidance, "attitude_setpoint", None)
+        attitude = self.guidance.attitude_setpoint if self._offboard_attitude else None
         out = ctrl.update(ref, est, t_s) if attitude is None else ctrl.attitude_loop(attitude, est, t_s)
         if out.fault is not None:
             self.fault_ticks += 1
