@@ -118,3 +118,84 @@ def test_f08_interleaved_upload_every_uploader_gets_a_definite_answer(vehicle):
     a_ack = _wait_any(vehicle, a, ("MISSION_ACK",), steps=50)
     assert a_ack is not None and a_ack.type == M.MAV_MISSION_ACCEPTED
     assert len(vehicle.backend.mission()) == 2
+
+
+# --- the rest of the classes: other fields with NaN/inf, other far items, other interleavings --------
+_FIELDS = {"x": 6, "y": 7, "z": 8, "p1": 2, "p2": 3, "p4": 5}
+
+
+@pytest.mark.parametrize("value", [NAN, INF, -INF], ids=["nan", "inf", "-inf"])
+@pytest.mark.parametrize("field", sorted(_FIELDS))
+def test_hostile_legacy_item_fields_never_stored_silently_changed(vehicle, field, value):
+    """Same sources as finding 5: every upload gets one MISSION_ACK; an accepted item keeps the
+    position it was sent with (none turned into latitude/longitude 0) and lies within 50 km."""
+    c = vehicle.client("gcs", sysid=255, compid=190)
+    item = list(wp(lat=HOME[0] + 0.001, lon=HOME[1] + 0.001))
+    item[_FIELDS[field]] = value
+    ack = legacy_upload(vehicle, c, [tuple(item)])
+    stored = vehicle.backend.mission()
+    if ack.type == M.MAV_MISSION_ACCEPTED:
+        it = stored[0]
+        assert abs(it.x / 1e7 - (HOME[0] + 0.001)) < 1e-5 and abs(it.y / 1e7 - (HOME[1] + 0.001)) < 1e-5
+    else:
+        assert len(stored) == 0
+
+
+_D = 1 / 111_320  # degrees of latitude per metre
+
+
+@pytest.mark.parametrize("name,items,accepted", [
+    ("first_wp_11km", [wp(lat=HOME[0] + 11_000 * _D)], False),
+    ("first_wp_9km", [wp(lat=HOME[0] + 9_000 * _D)], True),
+    ("wp_60km", [wp(lat=HOME[0] + 60_000 * _D)], False),
+    ("north_pole", [wp(lat=89.9)], False),
+    ("gap_12km_near_home", [wp(lat=HOME[0] + 6_000 * _D), wp(lat=HOME[0] - 6_000 * _D)], False),
+    ("land_far", [wp(), wp(lat=HOME[0] + 20_000 * _D, command=21)], False),
+    ("takeoff_far", [wp(lat=HOME[0] + 20_000 * _D, command=22)], False),
+    ("loiter_time_far", [wp(), (REL, 19, 5.0, 0.0, 0.0, NAN, HOME[0] + 20_000 * _D, HOME[1], 10.0)], False),
+])
+def test_hostile_far_items_refused_at_upload(vehicle, name, items, accepted):
+    """Same sources as finding 6 (PX4 MIS_DIST_1WP / MIS_DIST_WPS, the 50 km command limit)."""
+    c = vehicle.client("gcs", sysid=255, compid=190)
+    ack = legacy_upload(vehicle, c, items)
+    assert (ack.type == M.MAV_MISSION_ACCEPTED) is accepted
+    assert len(vehicle.backend.mission()) == (len(items) if accepted else 0)
+
+
+def _int_item(seq, lat=HOME[0], lon=HOME[1]):
+    frame, command, p1, p2, p3, p4, _, _, z = wp()
+    return M.MAVLink_mission_item_int_message(1, 1, seq, frame, command, int(seq == 0), 1, p1, p2, p3, p4,
+                                              round(lat * 1e7), round(lon * 1e7), z, 0)
+
+
+@pytest.mark.parametrize("intrusion", ["count_before_any_item", "count_mid_upload", "item_without_count",
+                                       "cancel_ack", "clear_all", "count_on_other_link"])
+def test_hostile_second_gcs_never_costs_the_first_its_answer(vehicle, intrusion):
+    """Same source as finding 8: whatever B does while A uploads, A's upload ends with one ACCEPTED
+    and its mission stored; B, if it started an upload, gets a definite ACK too."""
+    a = vehicle.client("gcs", sysid=255, compid=190)
+    b = vehicle.client("api" if intrusion == "count_on_other_link" else "gcs", sysid=254, compid=190)
+    a.send(M.MAVLink_mission_count_message(1, 1, 3, 0))
+    assert _wait_any(vehicle, a, ("MISSION_REQUEST_INT",)).seq == 0
+    if intrusion != "count_before_any_item":
+        a.send(_int_item(0))
+        assert _wait_any(vehicle, a, ("MISSION_REQUEST_INT",)).seq == 1
+    b_uploads = intrusion in ("count_before_any_item", "count_mid_upload", "count_on_other_link")
+    b.send({"item_without_count": _int_item(1, lon=HOME[1] + 0.01),
+            "cancel_ack": M.MAVLink_mission_ack_message(1, 1, M.MAV_MISSION_OPERATION_CANCELLED, 0),
+            "clear_all": M.MAVLink_mission_clear_all_message(1, 1, 0)}.get(
+        intrusion, M.MAVLink_mission_count_message(1, 1, 1, 0)))
+    vehicle.step(3)
+    if b_uploads:
+        got = _wait_any(vehicle, b, ("MISSION_ACK", "MISSION_REQUEST_INT"), steps=50)
+        assert got is not None, "B got no answer"
+        if got.get_type() == "MISSION_REQUEST_INT":  # B's own upload on its own link proceeds
+            b.send(_int_item(0, lon=HOME[1] + 0.002))
+            assert _wait_any(vehicle, b, ("MISSION_ACK",), steps=50) is not None
+    for seq in range(0 if intrusion == "count_before_any_item" else 1, 3):
+        a.send(_int_item(seq, lon=HOME[1] + 0.0001 * seq))
+        got = _wait_any(vehicle, a, ("MISSION_REQUEST_INT", "MISSION_ACK"), steps=50)
+        assert got is not None
+    assert got.get_type() == "MISSION_ACK" and got.type == M.MAV_MISSION_ACCEPTED
+    assert [round(it.y / 1e3) for it in vehicle.backend.mission()] == [round((HOME[1] + 0.0001 * s) * 1e4)
+                                                                       for s in range(3)]
