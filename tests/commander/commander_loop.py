@@ -103,3 +103,16 @@ class ClosedLoop:
     def settle(self, seconds: float = 1.0) -> None:
         """Let the estimator align and get its first GPS fixes on the ground."""
         self.run(seconds)
+
+
+def airborne(alt_m: float = 5.0, dt_s: float = 0.004) -> ClosedLoop:
+    """A truth-estimator closed loop armed, taken off to `alt_m` and holding (AUTO.LOITER)."""
+    from mavlink_bridge.vehicle_api import FlightMode
+
+    cl = ClosedLoop(dt_s=dt_s)
+    cl.cmd.parameters.set("MIS_TAKEOFF_ALT", alt_m)
+    cl.settle(0.2)
+    assert cl.cmd.arm().result == 0
+    cl.cmd.takeoff()
+    assert cl.run_until(lambda: cl.cmd.mode is FlightMode.AUTO_LOITER, 15.0)
+    return cl

@@ -6,7 +6,7 @@ import math
 import pytest
 from pymavlink.dialects.v20 import common as mavlink
 
-from commander_loop import HOME
+from commander_loop import HOME, airborne
 from flightcore.commander import Commander
 from flightcore.params import VehicleParams
 from flightcore.types import VehicleState
@@ -76,24 +76,13 @@ def test_do_jump_around_a_navigation_item_still_repeats_exactly():
     assert not any("cycling" in t for t in _texts(events))
 
 
-def _airborne_loop(alt_m=5.0):
-    from commander_loop import ClosedLoop
-    cl = ClosedLoop(dt_s=0.004)
-    cl.cmd.parameters.set("MIS_TAKEOFF_ALT", alt_m)
-    cl.settle(0.2)
-    assert cl.cmd.arm().result == 0
-    cl.cmd.takeoff()
-    assert cl.run_until(lambda: cl.cmd.mode is FlightMode.AUTO_LOITER, 15.0)
-    return cl
-
-
 @pytest.mark.parametrize("rel_alt_m", [2.0, 0.0, 4.9])
 def test_f07_in_air_takeoff_below_current_height_completes_to_hold(rel_alt_m):
     """Finding 7: NAV_TAKEOFF in the air to below the current height. PX4
     (`src/modules/navigator/takeoff.cpp set_takeoff_position`: "Already higher than takeoff
     altitude") does not go down: it takes the current altitude as the target, so the takeoff
     completes at once and the vehicle holds (AUTO.LOITER), never AUTO.TAKEOFF forever."""
-    cl = _airborne_loop(5.0)
+    cl = airborne(5.0)
     z0 = cl.plant.state.position_m[2]
     assert cl.cmd.takeoff(altitude_amsl_m=cl.cmd.frame.home_alt_m + rel_alt_m).result == 0
     assert cl.run_until(lambda: cl.cmd.mode is FlightMode.AUTO_LOITER, 5.0), cl.cmd.mode

@@ -13,19 +13,13 @@ import math
 import pytest
 from pymavlink.dialects.v20 import common as mavlink
 
-from commander_loop import ClosedLoop
+from commander_loop import ClosedLoop, airborne
 from flightcore.commander.landing import LANDED_ON_GROUND
 from mavlink_bridge.vehicle_api import FlightMode, OffboardSetpoint
 
 
 def _airborne(alt_m: float = 3.0) -> ClosedLoop:
-    cl = ClosedLoop(dt_s=0.004)
-    cl.cmd.parameters.set("MIS_TAKEOFF_ALT", alt_m)
-    cl.settle(0.2)
-    assert cl.cmd.arm().result == 0
-    cl.cmd.takeoff()
-    assert cl.run_until(lambda: cl.cmd.mode is FlightMode.AUTO_LOITER, 15.0)
-    return cl
+    return airborne(alt_m)
 
 
 def _ground_contact_then_disarm(cl: ClosedLoop, limit_s: float) -> tuple[float, float]:
