@@ -46,10 +46,9 @@ COMMANDER_PARAMS: tuple[ParamDef, ...] = (
        "PX4 MC (rc.mc_defaults sets 2 m; the generic default is 10 m)"),
     _f("NAV_MC_ALT_RAD", 0.8, 0.05, 200.0, "Altitude acceptance radius for multicopters", "m"),
     _f("MIS_DIST_1WP", 10_000.0, -1.0, 50_000.0, "Farthest first waypoint from home; a mission beyond it "
-       "is refused at upload (<= 0: only the 50 km command limit)", "m"),
+       "is refused at upload (<= 0: only the 50 km limit)", "m", "PX4 (there a warning only)"),
     _f("MIS_DIST_WPS", 10_000.0, -1.0, 50_000.0, "Farthest distance between two subsequent waypoints; a "
-       "mission beyond it is refused at upload (<= 0: off)", "m",
-       "PX4 1.12 MissionFeasibilityChecker (default 900 m there; 10 km here as PX4's MIS_DIST_1WP)"),
+       "mission beyond it is refused at upload (<= 0: off)", "m", "PX4 1.12 (900 m there; 10 km here)"),
     # --- return to launch ------------------------------------------------------------------
     _f("RTL_RETURN_ALT", 15.0, 0.0, 150.0, "Return altitude above home", "m",
        "airframe (PX4 default 60 m; the survey flies at 5 m over open fields)"),
