@@ -397,7 +397,8 @@ def _fly_with_capture(o: DemoOptions, out: Path, plan, mission_id: str, service_
         shutil.rmtree(cap_out)  # idempotent: no photos or queue of an earlier run
     cargs = [sys.executable, "-m", "survey.capture.cli", "--connect", f"udpin:127.0.0.1:{api_port}",
              "--camera", "sim", "--plan", str(out / "plan" / "plan.geojson"), "--mission-id", mission_id,
-             "--out", str(cap_out), "--crop-height", f"{plan.options.crop_height_m:g}", "--seed", str(o.seed)]
+             "--out", str(cap_out), "--crop-height", f"{plan.options.crop_height_m:g}", "--seed", str(o.seed),
+             "--drain-timeout", "3600"]
     if service_url:
         cargs += ["--service", service_url]
     frame = o.sim_frame or ("1296x972" if o.quick else None)  # a centre crop at the same GSD keeps --quick quick
@@ -428,9 +429,12 @@ def _fly_with_capture(o: DemoOptions, out: Path, plan, mission_id: str, service_
         say(f"[4/6] photos: survey capture renders, geotags and posts the {len(report.captures)} photos ...")
         capture.proc.send_signal(signal.SIGINT)  # stop taking photos, finish the queue, write the manifest
         try:
-            capture.proc.wait(1800.0)
+            rc = capture.proc.wait(3700.0)
         except subprocess.TimeoutExpired:
-            raise DemoError(f"survey capture did not finish its queue in 1800 s (log: {out / 'capture.log'})") from None
+            raise DemoError(f"survey capture did not finish its queue in 3700 s (log: {out / 'capture.log'})") from None
+        if rc != 0:
+            raise DemoError(f"survey capture exited {rc}: not every photo was taken and posted:\n"
+                            + "\n".join(capture.lines[-8:]))
     finally:
         capture.stop()
     manifest_path = cap_out / "captures.json"
