@@ -154,9 +154,19 @@ def sweep_rows(cpus: int, runs: int, duration_s: float) -> list[dict]:
 
 
 def _season(images: int) -> tuple[Path, Path]:
-    """The cached synthetic season (manifest) and untrained weights."""
+    """The cached synthetic season (manifest) and untrained weights; a larger cached season is
+    cut to its first `images` photos rather than rendered again."""
     d = _work_dir(f"season-{images}")
     manifest = d / "manifest.csv"
+    larger = sorted((p for p in d.parent.glob("season-*/manifest.csv")
+                     if int(p.parent.name.split("-")[1]) > images),
+                    key=lambda p: int(p.parent.name.split("-")[1]))
+    if not manifest.exists() and larger:
+        from dataclasses import replace
+
+        from survey.batch.manifest import read_manifest, write_manifest
+        write_manifest([replace(r, image=r.path) for r in read_manifest(larger[0])[:images]],
+                       manifest)
     if not manifest.exists():
         from survey.batch.synthetic import write_synthetic_survey
         print(f"  rendering {images} synthetic photos into {d} (once) ...", file=sys.stderr,
@@ -215,7 +225,7 @@ def _table(rows: list[dict]) -> str:
 def render(result: dict) -> str:
     lines = [f"Measured by `python -m benchmarks.scale{result['args']}` (part of `make bench`) "
              f"on {result['cpu_count']} CPUs, load average {result['load_average_1min']:.1f} "
-             f"at the start, Python {result['python']}, ray {result.get('ray', '-')}; "
+             f"at the start, Python {result['python']}, ray {result['ray_version']}; "
              "wall times include each engine's start-up.", ""]
     if "sweep" in result:
         lines += ["**Sweep** (spiral cylinder, stsmc and pid, mass/wind/gust varied):", "",
@@ -262,7 +272,7 @@ def main(argv: list[str] | None = None) -> int:
     shown = " ".join(a for a in (argv if argv is not None else sys.argv[1:]) if a != "--json")
     result: dict[str, Any] = {"args": f" {shown}" if shown else "", "cpu_count": os.cpu_count(),
                               "load_average_1min": os.getloadavg()[0],
-                              "python": sys.version.split()[0], "ray": ray.__version__}
+                              "python": sys.version.split()[0], "ray_version": ray.__version__}
     say = (lambda m: print(m, file=sys.stderr, flush=True))
     if args.only in (None, "ray"):
         say("scale: empty Ray cluster ...")
@@ -274,6 +284,7 @@ def main(argv: list[str] | None = None) -> int:
     if args.only in (None, "counting"):
         say(f"scale: batch counting, {images} photos, serial vs Ray ...")
         result["counting"] = counting_rows(args.cpus, images)
+    (_work_dir("results") / "last.json").write_text(json.dumps(result, indent=1))
     if args.json:
         print(json.dumps(result, indent=1))
     else:
