@@ -251,10 +251,10 @@ class Link:
 
     def _remember(self, addr: Address, now_s: float, signed: bool = False) -> None:
         """Keep the partners that were there first (issue 16 #9): with the table full, a new
-        unsigned sender is served for what it asked but not added (no telemetry push), so a
-        flood of sockets cannot push an established GCS out; one that proves the key (a verified
-        signed frame) takes the place of the stalest unsigned peer. Silent peers still expire
-        after `peer_timeout_s`, which frees their place."""
+        unsigned sender's frames are still acted on, but it is not added, so nothing is sent to
+        it (no telemetry, no replies) until a place frees; a flood of sockets therefore cannot
+        push an established GCS out. A sender that proves the key (a verified signed frame) takes
+        the place of the stalest unsigned peer. Silent peers expire after `peer_timeout_s`."""
         if addr in self._peers:
             self._peers[addr] = now_s
             if signed:
