@@ -6,7 +6,8 @@
                    [--disturbance NAME] [--mass KG] [--json] [--plot DIR] [--log FILE.csv]
     flightcore compare --trajectory T | --scenario S --controllers a,b,... [--plant P] [--json]
     flightcore offboard --connect URL (--trajectory NAME | --plan FILE) [--controller fuzzy-stsmc]
-                   [--duration S] [--hover-thrust T] [--on-exit hold|land] [--then land|hold] [--json]
+                   [--duration S] [--hover-thrust T] [--on-exit hold|land] [--then land|hold]
+                   [--max-error M] [--json]
 
 Bad arguments (unknown controller, negative duration, NaN mass, ...) exit with status 2 and a
 message naming the problem; `sim` exits 1 if the controller had to hold a safe output on any
@@ -105,6 +106,8 @@ def _parser() -> argparse.ArgumentParser:
                      help="mode commanded on Ctrl-C, an error or a lost-then-regained link")
     off.add_argument("--then", choices=("land", "hold"), default="land",
                      help="mode commanded when the trajectory is done")
+    off.add_argument("--max-error", type=_positive_float, default=3.0, metavar="M",
+                     help="position error that aborts the flight into --on-exit (default 3 m)")
     off.add_argument("--connect-timeout", type=_positive_float, default=30.0, metavar="S")
     off.add_argument("--json", action="store_true", help="print the result as JSON")
     return parser
@@ -142,7 +145,8 @@ def _cmd_offboard(args: argparse.Namespace) -> int:
     log(f"offboard: connected to {args.connect}")
     try:
         with OffboardSession(link, controller, hover_throttle=args.hover_thrust,
-                             on_exit=args.on_exit.upper(), then=args.then.upper(), log=log) as session:
+                             on_exit=args.on_exit.upper(), then=args.then.upper(),
+                             max_error_m=args.max_error, log=log) as session:
             try:
                 session.start()
             except OffboardRefused as exc:

@@ -25,6 +25,8 @@ Failures, each ending with the autopilot in control (never a silent stop in OFFB
   COM_OF_LOSS_T so both sides give up together, or no HEARTBEAT for 3 s):
   nothing can be commanded; PX4's COM_OF_LOSS_T failsafe takes over on its side, and if the
   link comes back within `recover_s` the companion commands `on_exit` (HOLD) itself;
+* the position error exceeds `max_error_m` (3 m; the loop is diverging, e.g. on a link too slow
+  for it): the companion commands `on_exit` (HOLD) and stops;
 * Ctrl-C or any exception: `OffboardSession` (a context manager, like cflib's) commands `on_exit`
   and streams the hover setpoint until the autopilot shows it, then re-raises.
 """
@@ -201,7 +203,7 @@ class OffboardSession:
                  link_timeout_s: float = 1.0, recover_s: float = 10.0, mode_timeout_s: float = 8.0,
                  exit_timeout_s: float = 5.0, estimate_timeout_s: float = 15.0,
                  takeoff_m: float = 2.5, takeoff_speed_m_s: float = 1.0, settle_s: float = 2.0,
-                 log: Callable[[str], None] | None = None) -> None:
+                 max_error_m: float = 3.0, log: Callable[[str], None] | None = None) -> None:
         for name, mode in (("on_exit", on_exit), ("then", then)):
             if mode not in END_MODES:
                 raise ValueError(f"{name}: expected one of {', '.join(END_MODES)}, got {mode!r}")
@@ -218,6 +220,9 @@ class OffboardSession:
         if not (takeoff_m > 0.0 and takeoff_speed_m_s > 0.0 and settle_s >= 0.0):
             raise ValueError("takeoff_m and takeoff_speed_m_s must be > 0, settle_s >= 0")
         self.takeoff_m, self.takeoff_speed_m_s, self.settle_s = takeoff_m, takeoff_speed_m_s, settle_s
+        if not max_error_m > 0.0:
+            raise ValueError(f"max_error_m: must be > 0, got {max_error_m!r}")
+        self.max_error_m = max_error_m
         self._log = log or (lambda _text: None)
         self.state: AutopilotState | None = None
         self.exit_mode: str | None = None  # what the safe exit commanded, if it ran
@@ -367,6 +372,14 @@ class OffboardSession:
                     ref = Reference((p[0] + off[0], p[1] + off[1], p[2] + off[2]), r.velocity_m_s,
                                     r.acceleration_m_s2, r.jerk_m_s3, r.yaw_rad + dyaw, r.yaw_rate_rad_s,
                                     r.yaw_acc_rad_s2)
+                err = math.dist(ref.position_m, est.position_m)
+                if err > self.max_error_m:  # diverging (a link too slow for this loop, a push)
+                    reason = (f"position error {err:.1f} m > {self.max_error_m:g} m; "
+                              f"commanding {self.on_exit}")
+                    self._log(f"offboard: {reason}")
+                    self.exit_mode = self.on_exit
+                    self._switch(self.on_exit, self.exit_timeout_s)
+                    break
                 ctrl.set_landed(_landed(st))
                 sp = ctrl.position_loop(ref, est, st.time_s)
                 q, thrust, yaw_rate = attitude_target(sp, self._hover_thrust_n, self.hover_throttle)

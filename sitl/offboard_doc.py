@@ -12,7 +12,8 @@ OFFBOARD mode.
 
 ```
 flightcore offboard --connect URL (--trajectory NAME | --plan FILE) [--controller fuzzy-stsmc]
-                    [--duration S] [--hover-thrust T] [--on-exit hold|land] [--then land|hold] [--json]
+                    [--duration S] [--hover-thrust T] [--on-exit hold|land] [--then land|hold]
+                    [--max-error M] [--json]
 ```
 
 | URL | link |
@@ -63,6 +64,7 @@ vehicle and applies `U1 = thrust x 4 kT w_max^2`.
 | Ctrl-C, or any exception in the loop | `--on-exit` (HOLD by default) is commanded and a level hover setpoint streamed until the HEARTBEAT shows it; then exit 130 / the error |
 | the autopilot leaves OFFBOARD (its `COM_OF_LOSS_T` failsafe, RC, a GCS) | the companion stops streaming and does not ask for OFFBOARD again (exit 1) |
 | no telemetry for 1 s (= PX4's default `COM_OF_LOSS_T`), or no HEARTBEAT for 3 s | companion-side link loss: nothing can be commanded, PX4's offboard-loss failsafe acts on its side; if the link comes back within 10 s the companion commands `--on-exit` itself (exit 1) |
+| position error above `--max-error` (3 m) | the loop is diverging (a link too slow for it, a push): `--on-exit` is commanded (exit 1) |
 | trajectory done | `--then` (LAND by default) |
 
 ## On `sitl run`: PX4's SET_ATTITUDE_TARGET rules
@@ -100,7 +102,8 @@ the flights are tested end to end in `tests/offboard/test_offboard_sitl.py` (the
 PX4's `COM_OBL_RC_ACT` = Land (fuzzy-stsmc). There the companion's loop delay is the machine's
 scheduling: when the companion gets the CPU promptly, fuzzy-stsmc tracks over UDP about as in the
 table above; on a heavily loaded machine (tens of ms of delay, doubled in vehicle time at
-`--speed 2`) it oscillates in x and y, as the delay study below predicts, and stsmc does not.
+`--speed 2`) it oscillates and can diverge in x and y, as the delay study below predicts, and
+stsmc does not; `--max-error` then stops the flight into HOLD.
 
 ![spiral]({fig_spiral})
 

@@ -183,8 +183,9 @@ def main(argv: list[str] | None = None) -> int:
     plot_spiral(flights[("fuzzy-stsmc", "spiral-cylinder")], a.root / FIG_SPIRAL)
     plot_delay(rows, a.root / FIG_DELAY)
     from sitl.offboard_doc import render
-    (a.root / DOC).write_text(render(flight_table=ft, delay_table=dt, fig_spiral=FIG_SPIRAL.name,
-                                     fig_delay=FIG_DELAY.name, seconds=time.monotonic() - t0))
+    figs = {"fig_spiral": FIG_SPIRAL.relative_to("docs").as_posix(),
+            "fig_delay": FIG_DELAY.relative_to("docs").as_posix()}
+    (a.root / DOC).write_text(render(flight_table=ft, delay_table=dt, seconds=time.monotonic() - t0, **figs))
     print(f"wrote {DOC}, {FIG_SPIRAL}, {FIG_DELAY} ({time.monotonic() - t0:.0f} s)", file=sys.stderr)
     return 0
 

@@ -198,3 +198,12 @@ def test_heartbeat_loss_stops_the_stream_and_px4_fails_safe():
     assert not r.completed and "no HEARTBEAT" in r.reason
     link.app.run_for(2.0)  # nothing streams any more: PX4's COM_OF_LOSS_T failsafe takes over
     assert link.sent == sent and link.app.commander.mode is FlightMode.POSCTL
+
+
+def test_diverging_flight_is_stopped_into_hold():
+    link = InProcessAutopilotLink()
+    with session(link, max_error_m=0.05) as s:  # tighter than the spiral's start transient
+        s.start()
+        r = s.fly(make_trajectory("spiral-cylinder", 8.0))
+    assert not r.completed and "position error" in r.reason and s.exit_mode == "HOLD"
+    assert link.app.commander.mode is FlightMode.AUTO_LOITER and link.app.commander.armed
