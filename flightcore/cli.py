@@ -8,7 +8,8 @@
     flightcore hil --connect tcp:HOST:4560 --airframe FILE [--controller fuzzy-stsmc]
                    [--estimator ekf|truth] [--trajectory T] [--log FILE.npz]
     flightcore offboard --connect URL (--trajectory NAME | --plan FILE) [--controller fuzzy-stsmc]
-                   [--duration S] [--hover-thrust T] [--on-exit hold|land] [--then land|hold] [--json]
+                   [--duration S] [--hover-thrust T] [--on-exit hold|land] [--then land|hold]
+                   [--max-error M] [--json]
     flightcore sweep --scenario S --controllers a,b,... --runs N [--vary mass=0.5:1.2,...]
                      [--engine serial|ray]   (Monte-Carlo sweep: flightcore.sweep_cli)
 
@@ -111,6 +112,8 @@ def _parser() -> argparse.ArgumentParser:
                      help="mode commanded on Ctrl-C, an error or a lost-then-regained link")
     off.add_argument("--then", choices=("land", "hold"), default="land",
                      help="mode commanded when the trajectory is done")
+    off.add_argument("--max-error", type=_positive_float, default=3.0, metavar="M",
+                     help="position error that aborts the flight into --on-exit (default 3 m)")
     off.add_argument("--connect-timeout", type=_positive_float, default=30.0, metavar="S")
     off.add_argument("--json", action="store_true", help="print the result as JSON")
     from flightcore import sweep_cli
@@ -150,7 +153,8 @@ def _cmd_offboard(args: argparse.Namespace) -> int:
     log(f"offboard: connected to {args.connect}")
     try:
         with OffboardSession(link, controller, hover_throttle=args.hover_thrust,
-                             on_exit=args.on_exit.upper(), then=args.then.upper(), log=log) as session:
+                             on_exit=args.on_exit.upper(), then=args.then.upper(),
+                             max_error_m=args.max_error, log=log) as session:
             try:
                 session.start()
             except OffboardRefused as exc:
