@@ -12,7 +12,8 @@ Sections (medians of `--repeats` timed runs, each on one core, this process only
 * hooks: other packages add sections by providing a module below with a function returning a
   list of row dicts (printed as a table, keys as headers) — `flightcore.fuzzy.bench`
   (`fuzzy_benchmark`), `sitl.bench` (`sitl_benchmark`: `sitl run --speed` real-time factor),
-  `survey.counting.bench` (`counting_benchmark`: images/s). Missing modules are skipped; a
+  `survey.counting.bench` (`counting_benchmark`: images/s; `onnx_benchmark`: the shipped detector
+  on a 20 MP frame through PyTorch and ONNX Runtime side by side, target >= 2x). Missing modules are skipped; a
   hook that fails is reported as a failed row, never hides the others.
 
 `--quick` flies 20 s instead of 200 s, once: a smoke run, not a number to quote.
@@ -36,6 +37,7 @@ HOOKS: tuple[tuple[str, str, str], ...] = (
     ("fuzzy", "flightcore.fuzzy.bench", "fuzzy_benchmark"),
     ("sitl", "sitl.bench", "sitl_benchmark"),
     ("counting", "survey.counting.bench", "counting_benchmark"),
+    ("counting-onnx", "survey.counting.bench", "onnx_benchmark"),
 )
 
 

@@ -19,6 +19,8 @@ EXTENSIONS: tuple[tuple[str, str, str], ...] = (
     ("train", "survey.training", "the vision extra (pip install -e '.[vision]')"),
     ("count", "survey.counting.cli", "the vision extra (pip install -e '.[vision]')"),
     ("yield", "survey.yield_model", "numpy"),
+    ("calibrate", "survey.calibration", "numpy"),
+    ("export-model", "survey.counting.onnx_detector", "the vision extra and onnxruntime"),
     ("serve", "survey.service.cli", "the vision extra (pip install -e '.[vision]')"),
     ("fly", "survey.fly", "pymavlink"),
     ("demo", "survey.field_demo", "the vision extra (pip install -e '.[vision]')"),

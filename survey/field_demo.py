@@ -9,19 +9,22 @@
 3. fly    `survey fly` against it (upload, arm, AUTO.MISSION, progress, land, disarm): every photo
           recorded with the vehicle's position and attitude (OUT/captures.json);
 4. photos for each capture, a sample of what the photo shows, rendered by `survey.synthetic` at
-          the detector's training GSD (1.0 mm/px) from a head density that varies smoothly over the
-          field (so the map shows something). Real 4 m HERO9 photos are ~1.7 mm/px at nadir, 2.8x
-          coarser than the GWHD images detectors learn from; `survey plan` warns about it;
+          the plan's nadir GSD (HERO9 at the thesis altitude, ~1.7 mm/px) from a head density that
+          varies smoothly over the field (so the map shows something);
 5. count  post each sample with its metadata to a `survey serve` instance (child process on
-          loopback; `--count local` counts in-process instead) and read the mission's yield: mean
-          density, its SE and 95 % interval (Section 6.3.2 with 28 kernels/head, 0.034 g/kernel);
-6. report the estimate beside the synthetic field's ground truth, a PNG map (flight track from the
-          vehicle's tlog, capture points coloured by detected density over the true density) and
-          OUT/summary.json.
+          loopback; `--count local` counts in-process instead) and read the mission's yield; then
+          "hand count" 3 photos (every head in the photo's area, from the synthetic truth) into
+          OUT/quadrats.csv, `survey calibrate` the mission with it, and read the yield again:
+          raw and calibrated, the calibrated 95 % interval carrying sampling, calibration and the
+          agronomic inputs' uncertainty (28 ± 2 kernels/head, 0.034 ± 0.002 g/kernel);
+6. report raw and calibrated estimates beside the synthetic field's ground truth, a PNG map (flight
+          track from the vehicle's tlog, capture points coloured by detected density over the true
+          density) and OUT/summary.json.
 
-The detector is the cached demo YOLOv8n (`survey.training.demo_weights`: trained on synthetic
-canopies once, ~6 min on 2 cores, then reused). `--quick` is the smoke test: a 24 x 24 m field on a
-12 m grid (4 photos), the colour-blob detector (`survey.counting.blob`, no torch, no training).
+The detector is the one shipped in survey/models/ (YOLOv8n, `survey train --preset hero9`, checked
+against its model card's SHA-256): nothing is trained or downloaded. `--quick` is the smoke test:
+a 24 x 24 m field on a 12 m grid (4 photos), the colour-blob detector (`survey.counting.blob`, no
+torch, no training).
 """
 from __future__ import annotations
 
@@ -44,6 +47,10 @@ from survey.subcommand import add_subcommand, run_standalone
 REPO = Path(__file__).resolve().parents[1]
 KERNELS_PER_HEAD = 28.0  # thesis Section 6.3.2 case study
 KERNEL_WEIGHT_G = 0.034  # 150 kernels = 5.1 g
+# Their uncertainty as a field team would give it (a few heads threshed, one 150-kernel sample).
+KERNELS_PER_HEAD_SD = 2.0
+KERNEL_WEIGHT_G_SD = 0.002
+N_HAND_COUNTED = 3  # photos "hand counted" (from the synthetic truth) to calibrate the detector
 BLOB_TUNING_GSD_MM_PX = 0.5  # survey.counting.blob.BlobDetector's defaults are tuned here
 READY_RE = re.compile(r"sitl: ready sysid=\d+ gcs=[\d.]+:(\d+)->")
 
@@ -224,6 +231,52 @@ def _count_local(detector, samples: list[dict]) -> dict:
     return field_estimate(dens, KERNELS_PER_HEAD, KERNEL_WEIGHT_G).to_dict()
 
 
+def hand_counted(samples: list[dict], n: int = N_HAND_COUNTED) -> list[dict]:
+    """The photos a person counts: ``n`` spread over the flight (first, middle(s), last)."""
+    if len(samples) <= n:
+        return list(samples)
+    idx = sorted({round(k * (len(samples) - 1) / (n - 1)) for k in range(n)})
+    return [samples[i] for i in idx]
+
+
+def write_quadrats_csv(path: Path, quadrats: list[dict]) -> Path:
+    """``capture,hand_heads``: the 'hand counts' (every head in the photo's ground area, from the
+    synthetic truth) in the file format `survey calibrate --counts` reads."""
+    lines = ["capture,hand_heads"] + [f"{q['index']},{q['true_heads_in_area']}" for q in quadrats]
+    path.write_text("\n".join(lines) + "\n")
+    return path
+
+
+def _calibrate_local(samples: list[dict], quadrats_csv: Path, est: dict) -> dict:
+    """In-process equivalent of `survey calibrate` + the service's calibrated yield."""
+    from survey.calibration import calibrate_against, capture_aliases, read_hand_counts
+    from survey.yield_model import Agronomy, calibrated_field_yield
+
+    cal = calibrate_against(read_hand_counts(quadrats_csv),
+                            capture_aliases([{"capture_index": s["index"], "heads": s["heads_detected"]}
+                                             for s in samples]), str(quadrats_csv))
+    agro = Agronomy(KERNELS_PER_HEAD, KERNEL_WEIGHT_G, KERNELS_PER_HEAD_SD, KERNEL_WEIGHT_G_SD)
+    dens = [s["heads_detected"] / s["sample_area_m2"] for s in samples]
+    return {**est, "calibration": cal.to_dict(), "calibrated": calibrated_field_yield(dens, agro, cal).to_dict()}
+
+
+def _calibrate_service(url: str, mission_id: str, quadrats_csv: Path) -> dict:
+    """`survey calibrate --server URL` (the library call), then the mission's yield again."""
+    import httpx
+
+    from survey.calibration import CalibrationError, _calibrate_server, read_hand_counts
+
+    try:
+        _calibrate_server(url, mission_id, read_hand_counts(quadrats_csv), None)
+    except CalibrationError as exc:
+        raise DemoError(f"calibration failed: {exc}") from None
+    r = httpx.get(f"{url}/missions/{mission_id}/yield", timeout=30.0,
+                  params={"kernels_per_head_sd": KERNELS_PER_HEAD_SD, "kernel_weight_g_sd": KERNEL_WEIGHT_G_SD})
+    if r.status_code != 200:
+        raise DemoError(f"GET /missions/{mission_id}/yield after calibration: {r.status_code} {r.text}")
+    return r.json()
+
+
 # ------------------------------------------------------------------------------------------------
 # The demo
 # ------------------------------------------------------------------------------------------------
@@ -246,7 +299,6 @@ def run_demo(o: DemoOptions) -> dict:
     from survey.fly import FlyError, fly
     from survey.plan import make_plan, thesis_preset_options
     from survey.synthetic import CanopySpec, generate_canopy, write_image
-    from survey.training import DEMO_GSD_MM_PX
 
     t_all = time.monotonic()
     out = o.out
@@ -313,11 +365,11 @@ def run_demo(o: DemoOptions) -> dict:
     density = DensityField(w_m, h_m)
     true_mean = density.field_mean()
     sw, sh = (800, 600) if o.quick else o.sample_px
-    # Each detector sees samples at the GSD it was made for: the demo YOLO's training GSD, or the
-    # blob detector's tuning GSD (survey.counting.blob).
-    gsd = BLOB_TUNING_GSD_MM_PX if detector_kind == "blob" else DEMO_GSD_MM_PX
+    # The YOLO detector counts at the GSD of the plan that was flown (it is trained over the HERO9
+    # presets' 1.2-2.2 mm/px); the blob baseline only works at its tuning GSD (survey.counting.blob).
+    gsd = BLOB_TUNING_GSD_MM_PX if detector_kind == "blob" else round(float(ps["gsd_mm_px"]), 3)
     say(f"[4/6] photos: {len(report.captures)} samples of {sw} x {sh} px at {gsd:g} mm/px "
-        f"(the detector's training GSD; a real 4 m HERO9 photo is ~{ps['gsd_mm_px']:.1f} mm/px)")
+        + ("(the blob baseline's tuning GSD)" if detector_kind == "blob" else "(the plan's nadir GSD)"))
     for old in (out / "samples").glob("sample_*.png"):  # idempotent: no photos of an earlier run
         old.unlink()
     samples = []
@@ -333,18 +385,31 @@ def run_demo(o: DemoOptions) -> dict:
         path = write_image(out / "samples" / f"sample_{c.index:02d}.png", img.image_rgb)
         miss = min(math.hypot(x - px, y - py) for px, py in planned)
         samples.append({**c.to_dict(), "x_m": x, "y_m": y, "image": str(path), "true_heads_per_m2": d_true,
-                        "true_heads": img.count, "sample_area_m2": img.area_m2,
+                        "true_heads": img.count, "true_heads_in_area": len(img.heads),
+                        "sample_area_m2": img.area_m2,
                         "sample_gsd_mm_px": gsd, "distance_to_planned_m": miss})
 
     # 5. count ------------------------------------------------------------------------------------
     weights = None
+    tiling = ["--tile", "640", "--overlap", "96"]  # the blob baseline's; YOLO takes its model card's
     if detector_kind == "yolo":
-        from survey.training import demo_weights
+        from survey.counting.detector import CountingError
+        from survey.counting.model_card import shipped_weights
 
-        say("[5/6] count: demo detector (trained on synthetic canopies once, then cached) ...")
-        weights = demo_weights()
+        try:
+            weights, card = shipped_weights()
+        except CountingError as exc:
+            raise DemoError(str(exc)) from None
+        lo, hi = card.inference.gsd_mm_px_range
+        say(f"[5/6] count: shipped detector {weights.name} (SHA-256 {card.sha256[:12]}…, trained at {lo:g}-{hi:g} "
+            f"mm/px by `{card.command}`; conf {card.inference.conf:g}, tiles {card.inference.tile_px} px)")
+        if not lo <= gsd <= hi:
+            say(f"      warning: the plan's GSD {gsd:g} mm/px is outside the detector's training range")
+        tiling = []
     else:
         say("[5/6] count: colour-blob detector (no torch, no training)")
+    quadrats = hand_counted(samples)
+    quadrats_csv = write_quadrats_csv(out / "quadrats.csv", quadrats)
     if o.count == "service":
         port = free_port(socket.SOCK_STREAM)
         db = out / "captures.sqlite"
@@ -353,8 +418,7 @@ def run_demo(o: DemoOptions) -> dict:
                 p.unlink()
         sargs = [sys.executable, "-m", "survey.service.cli", "--db", str(db), "--port", str(port),
                  "--host", "127.0.0.1", "--detector", detector_kind, "--kernels-per-head", str(KERNELS_PER_HEAD),
-                 "--kernel-weight-g", str(KERNEL_WEIGHT_G), "--log-level", "warning", "--tile", "640",
-                 "--overlap", "96"]
+                 "--kernel-weight-g", str(KERNEL_WEIGHT_G), "--log-level", "warning", *tiling]
         if weights is not None:
             sargs += ["--weights", str(weights)]
         say(f"      survey serve --db {db} --port {port} --detector {detector_kind}")
@@ -362,22 +426,26 @@ def run_demo(o: DemoOptions) -> dict:
         try:
             _wait_http(f"http://127.0.0.1:{port}/healthz", service, 120.0)
             est = _post_and_wait(f"http://127.0.0.1:{port}", samples, report.mission_id, 600.0)
+            say(f"      survey calibrate --counts {quadrats_csv} --server http://127.0.0.1:{port} "
+                f"--mission {report.mission_id}   # {len(quadrats)} photos hand counted")
+            est = _calibrate_service(f"http://127.0.0.1:{port}", report.mission_id, quadrats_csv)
         finally:
             service.stop()
     else:
         from survey.counting.factory import build_detector
 
-        det = build_detector(detector_kind, weights, conf=0.25, tile_px=640, overlap_px=96,
-                             gsd_mm_px=gsd)
-        est = _count_local(det, samples)
+        det = (build_detector("yolo", weights) if detector_kind == "yolo"
+               else build_detector(detector_kind, None, tile_px=640, overlap_px=96, gsd_mm_px=gsd))
+        est = _calibrate_local(samples, quadrats_csv, _count_local(det, samples))
 
     # 6. report -----------------------------------------------------------------------------------
     from survey.yield_model import estimate_yield, field_estimate
 
     truth = estimate_yield(true_mean, KERNELS_PER_HEAD, KERNEL_WEIGHT_G)
-    sample_truth = field_estimate([s["true_heads"] / s["sample_area_m2"] for s in samples],
+    sample_truth = field_estimate([s["true_heads_in_area"] / s["sample_area_m2"] for s in samples],
                                   KERNELS_PER_HEAD, KERNEL_WEIGHT_G)
-    ci = est.get("yield_t_ha_ci95")
+    cal = est.get("calibrated")
+    ci = cal["yield_t_ha_ci95"] if cal else est.get("yield_t_ha_ci95")
     summary = {
         "plan": {"field": field_spec, "preset": "thesis", **{k: ps[k] for k in (
             "area_m2", "lanes", "captures", "path_length_m", "altitude_m", "gsd_mm_px", "footprint_m")}},
@@ -387,7 +455,11 @@ def run_demo(o: DemoOptions) -> dict:
                    "items_reached": len(report.reached), "items": report.items,
                    "max_distance_to_planned_capture_m": max(s["distance_to_planned_m"] for s in samples)},
         "detector": {"kind": detector_kind, "weights": str(weights) if weights else None,
-                     "counted_by": "survey serve" if o.count == "service" else "in-process"},
+                     "counted_by": "survey serve" if o.count == "service" else "in-process",
+                     "gsd_mm_px": gsd},
+        "hand_counts": {"file": str(quadrats_csv), "captures": [q["index"] for q in quadrats],
+                        "kernels_per_head": f"{KERNELS_PER_HEAD:g} ± {KERNELS_PER_HEAD_SD:g}",
+                        "kernel_weight_g": f"{KERNEL_WEIGHT_G:g} ± {KERNEL_WEIGHT_G_SD:g}"},
         "estimate": est,
         "ground_truth": {"field_heads_per_m2": true_mean, "field_yield_t_ha": truth.yield_t_ha,
                          "samples_true_heads_per_m2": sample_truth.heads_per_m2,
@@ -395,12 +467,15 @@ def run_demo(o: DemoOptions) -> dict:
                          "kernels_per_head": KERNELS_PER_HEAD, "kernel_weight_g": KERNEL_WEIGHT_G},
         "truth_in_ci95": bool(ci and ci[0] <= truth.yield_t_ha <= ci[1]),
         "samples": [{k: s[k] for k in ("index", "lat", "lon", "x_m", "y_m", "relative_alt_m", "yaw_deg",
-                                        "true_heads_per_m2", "true_heads", "heads_detected", "sample_area_m2",
+                                        "true_heads_per_m2", "true_heads", "true_heads_in_area", "heads_detected",
+                                        "sample_area_m2",
                                         "distance_to_planned_m", "image")}
                     for s in samples],
         "notes": [
-            f"samples are rendered at the detector's training GSD ({gsd:g} mm/px); a real HERO9 photo from "
-            f"4 m above the canopy is ~{ps['gsd_mm_px']:.2f} mm/px at nadir (survey plan warns)",
+            f"samples are rendered at {gsd:g} mm/px ("
+            + ("the blob baseline's tuning GSD" if detector_kind == "blob" else "the plan's nadir GSD") + ")",
+            "truth_in_ci95 tests the calibrated interval (raw interval: estimate.yield_t_ha_ci95); true heads in a "
+            "photo's area include heads hidden under leaves, as a hand count of the quadrat would",
             "photo positions: each CAMERA_TRIGGER paired with the vehicle's own position and attitude "
             "(the HERO9 reports none; NOTES.md rule 10)",
         ],
@@ -493,24 +568,37 @@ def write_map(path: Path, plan, fld, density: DensityField, track, samples: list
 def _print_result(s: dict, out: Path) -> None:
     from tabulate import tabulate
 
+    hand = set(s.get("hand_counts", {}).get("captures", ()))
     rows = [(x["index"], f"{x['x_m']:.1f}", f"{x['y_m']:.1f}", f"{x['distance_to_planned_m']:.2f}",
-             f"{x['true_heads_per_m2']:.0f}", x["true_heads"], x["heads_detected"],
-             f"{x['heads_detected'] / x['sample_area_m2']:.0f}") for x in s["samples"]]
+             f"{x['true_heads_per_m2']:.0f}", x["true_heads_in_area"], x["heads_detected"],
+             f"{x['heads_detected'] / x['sample_area_m2']:.0f}", "yes" if x["index"] in hand else "")
+            for x in s["samples"]]
     print(tabulate(rows, headers=("photo", "x (m)", "y (m)", "off plan (m)", "true heads/m²", "true heads",
-                                  "detected", "detected heads/m²"), disable_numparse=True))
+                                  "detected", "detected heads/m²", "hand counted"), disable_numparse=True))
     e, g, f = s["estimate"], s["ground_truth"], s["flight"]
     ci = e.get("yield_t_ha_ci95")
+    c = e.get("calibrated")
     rows = [
-        ("detected (this detector)", f"{e['heads_per_m2']:.0f}", f"{e['yield_t_ha']:.2f}",
-         f"{ci[0]:.2f} - {ci[1]:.2f}" if ci else "-"),
+        ("raw (detector counts)", f"{e['heads_per_m2']:.0f}", f"{e['yield_t_ha']:.2f}",
+         f"{ci[0]:.2f} - {ci[1]:.2f} (sampling only)" if ci else "-"),
+    ]
+    if c:
+        k = e["calibration"]
+        rows.append((f"calibrated (x{k['ratio']:.3f} from {k['n_quadrats']} hand counts)", f"{c['heads_per_m2']:.0f}",
+                     f"{c['yield_t_ha']:.2f}", f"{c['yield_t_ha_ci95'][0]:.2f} - {c['yield_t_ha_ci95'][1]:.2f}"))
+    rows += [
         ("true labels of the samples", f"{g['samples_true_heads_per_m2']:.0f}", f"{g['samples_true_yield_t_ha']:.2f}", ""),
         ("ground truth (whole field)", f"{g['field_heads_per_m2']:.0f}", f"{g['field_yield_t_ha']:.2f}", ""),
     ]
     print()
     print(tabulate(rows, headers=("yield", "heads/m²", "t/ha", "95 % interval (t/ha)"), disable_numparse=True))
+    if c:
+        print(f"calibrated interval: sampling CV {100 * c['cv_sampling']:.1f} %, calibration CV "
+              f"{100 * c['cv_calibration']:.1f} %, kernels/head CV {100 * c['cv_kernels_per_head']:.1f} %, "
+              f"kernel weight CV {100 * c['cv_kernel_weight']:.1f} % (delta method, {c['dof']:.0f} dof)")
     print(f"\nflight: {f['photos']}/{f['photos_planned']} photos, {f['flight_s']:.0f} s flown in {f['wall_s']:.0f} s "
           f"(x{f['achieved_speed']:.1f}), photos within {f['max_distance_to_planned_capture_m']:.2f} m of the plan; "
-          f"truth {'inside' if s['truth_in_ci95'] else 'OUTSIDE'} the 95 % interval")
+          f"truth {'inside' if s['truth_in_ci95'] else 'OUTSIDE'} the {'calibrated ' if c else ''}95 % interval")
     print(f"wrote {out / 'summary.json'}, {out / 'map.png'}, {out / 'captures.json'}, {out / 'plan'}/")
 
 
@@ -527,7 +615,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--count", choices=("service", "local"), default="service",
                    help="count through `survey serve` (default) or in this process")
     p.add_argument("--detector", choices=("yolo", "blob"), default=None,
-                   help="yolo (the cached demo model; default) or blob (default with --quick)")
+                   help="yolo (the shipped detector; default) or blob (default with --quick)")
     p.add_argument("--seed", type=int, default=0)
     p.set_defaults(func=_handle)
 

@@ -91,11 +91,14 @@ def train(
     seed: int = 0,
     workers: int = 0,
     patience: int = 100,
+    augment: dict | None = None,
 ) -> TrainResult:
     """Train, validate, and write ``out_dir/best.pt`` and ``out_dir/metrics.json``.
 
     Plots are off (they would fetch a font and cost time); the Ultralytics run folder is kept in
-    ``out_dir/run`` (results.csv has the per-epoch losses and metrics).
+    ``out_dir/run`` (results.csv has the per-epoch losses and metrics; weights/last.pt and best.pt
+    are saved every epoch). ``augment`` passes Ultralytics augmentation settings (``scale``,
+    ``flipud``, ``mosaic`` …) through.
     """
     from survey.counting.yolo import load_yolo
 
@@ -109,7 +112,8 @@ def train(
     t0 = time.perf_counter()
     yolo.train(data=str(data_yaml), epochs=epochs, imgsz=imgsz, batch=batch, device=device,
                workers=workers, seed=seed, deterministic=True, plots=False, amp=False,
-               project=str(out_dir), name="run", exist_ok=True, verbose=False, patience=patience)
+               project=str(out_dir), name="run", exist_ok=True, verbose=False, patience=patience,
+               **(augment or {}))
     seconds = time.perf_counter() - t0
     trainer = yolo.trainer
     best = Path(trainer.best if Path(trainer.best).is_file() else trainer.last)
@@ -222,11 +226,195 @@ def demo_weights(cache_dir: Path | None = None, recipe: DemoRecipe = DemoRecipe(
     return weights
 
 
+# ------------------------------------------------------------------ presets: the shipped detector
+
+
+@dataclass(frozen=True)
+class TrainPreset:
+    """A complete, seeded recipe: synthetic data spec, training settings, validation photos.
+
+    The data are ``n_train + n_val`` tiles of ``tile_px`` drawn by
+    `survey.synthetic.canopy.randomized_spec` (GSD, density and appearance all randomised; image
+    seeds ``seed + index``). After training, the confidence threshold is chosen on
+    ``n_select_photos`` separate validation photos (seeds from ``select_seed0``; never the test
+    fields of `survey.yield_validation`) so that the tiled count is unbiased against the heads in
+    each photo's area.
+    """
+
+    name: str
+    n_train: int
+    n_val: int
+    tile_px: int
+    epochs: int
+    batch: int
+    seed: int = 0
+    scale_aug: float = 0.25  # Ultralytics random scale ±25 %: widens the GSD range seen
+    flipud: float = 0.5  # a nadir photo has no "up"
+    close_mosaic: int = 3
+    torch_threads: int = 2
+    overlap_px: int = 96  # ≥ the longest head (95 mm) at the finest GSD (1.2 mm/px) = 79 px
+    n_select_photos: int = 32
+    select_photo_px: tuple[int, int] = (960, 720)
+    select_seed0: int = 700_000
+
+    def data_spec(self) -> dict:
+        from survey.synthetic.canopy import Randomisation
+
+        return {"generator": "survey.synthetic.canopy.randomized_spec", "tile_px": self.tile_px,
+                "n_train": self.n_train, "n_val": self.n_val, "image_seeds": f"{self.seed}..{self.seed + self.n_train + self.n_val - 1}",
+                "randomisation": asdict(Randomisation()),
+                "labels": "heads with >= 30 % of their area visible (GWHD rule), box = visible pixels"}
+
+
+PRESETS: dict[str, TrainPreset] = {
+    # The shipped detector: 2,000 tiles at 1.2–2.2 mm/px, 10 epochs; about an hour on 2 CPU cores.
+    "hero9": TrainPreset("hero9", n_train=1800, n_val=200, tile_px=320, epochs=10, batch=16),
+    # Seconds, for tests of the pipeline (not a usable detector).
+    "smoke": TrainPreset("smoke", n_train=8, n_val=4, tile_px=128, epochs=1, batch=4, overlap_px=48,
+                         n_select_photos=2, select_photo_px=(256, 192)),
+}
+
+
+def preset_dataset(preset: TrainPreset, root: Path, progress: bool = True) -> Path:
+    """Render the preset's synthetic dataset into ``root`` (same preset, same images)."""
+    import numpy as np
+
+    from survey.synthetic.canopy import randomized_spec
+    from survey.synthetic.dataset import write_yolo_dataset
+
+    bar = None
+    if progress:
+        from tqdm import tqdm
+
+        bar = tqdm(total=preset.n_train + preset.n_val, desc="rendering tiles", unit="img")
+
+    def sampler(rng: np.random.Generator):
+        return randomized_spec(rng, preset.tile_px, preset.tile_px)
+
+    data = write_yolo_dataset(root, preset.n_train, preset.n_val, seed=preset.seed, spec_sampler=sampler,
+                              progress=(lambda d, n: bar.update(1)) if bar is not None else None)
+    if bar is not None:
+        bar.close()
+    return data
+
+
+def selection_photos(preset: TrainPreset):
+    """The validation photos the confidence threshold is chosen on: (image, heads in its area, GSD)."""
+    import numpy as np
+
+    from survey.synthetic.canopy import generate_canopy, randomized_spec
+
+    rng = np.random.default_rng(preset.select_seed0)
+    w, h = preset.select_photo_px
+    for i in range(preset.n_select_photos):
+        spec = randomized_spec(rng, w, h)
+        c = generate_canopy(spec, seed=preset.select_seed0 + 1 + i)
+        yield c.image_rgb, len(c.heads), spec.gsd_mm_px
+
+
+def choose_conf(weights: Path, preset: TrainPreset, grid: tuple[float, float, float] = (0.05, 0.7, 0.01)) -> dict:
+    """The confidence threshold at which the tiled count over the selection photos is unbiased.
+
+    Counts every photo once at the lowest threshold, keeping scores, then evaluates the pooled
+    bias (detected − true heads) / true at each threshold of the grid and takes the one closest
+    to zero. The truth is the heads whose centre lies in the photo (what a hand count of the
+    photo's ground area finds), so occlusion losses are part of what the threshold corrects.
+    """
+    import numpy as np
+
+    from survey.counting.tiling import TiledDetector
+    from survey.counting.yolo import YoloDetector
+
+    lo, hi, step = grid
+    det = TiledDetector(YoloDetector.load(weights, conf=lo, imgsz=preset.tile_px), preset.tile_px,
+                        preset.overlap_px)
+    scores, truth = [], []
+    for img, n_true, _ in selection_photos(preset):
+        scores.append(det.detect(img).scores)
+        truth.append(n_true)
+    t = np.asarray(truth, float)
+    rows = []
+    for c in np.arange(lo, hi + 1e-9, step):
+        pred = np.array([(s > c).sum() for s in scores], float)
+        rows.append((float(c), float((pred.sum() - t.sum()) / t.sum()), float(np.abs(pred - t).mean())))
+    best = min(rows, key=lambda r: abs(r[1]))
+    return {"conf": round(best[0], 3), "pooled_bias": round(best[1], 4), "mae_heads": round(best[2], 2),
+            "photos": preset.n_select_photos, "photo_px": list(preset.select_photo_px),
+            "seeds": f"{preset.select_seed0}..", "grid": list(grid)}
+
+
+def write_card(weights: Path, preset: TrainPreset, result: TrainResult, selection: dict, command: str) -> Path:
+    """Write ``NAME.card.json`` beside ``weights`` (SHA-256, data spec, epochs, metrics, settings)."""
+    from survey.counting.model_card import InferenceSettings, ModelCard, card_path_for, sha256_file
+    from survey.synthetic.canopy import Randomisation
+
+    card = ModelCard(
+        name=weights.stem, weights_file=weights.name, sha256=sha256_file(weights),
+        architecture="YOLOv8n (ultralytics yolov8n.yaml, random init, 1 class: wheat_head)",
+        command=command, preset=asdict(preset), data=preset.data_spec(), epochs=result.epochs,
+        imgsz=result.imgsz, train_seconds=result.seconds,
+        validation={"tiles": {k: round(getattr(result, k), 4) for k in ("precision", "recall", "map50", "map50_95")},
+                    "conf_selection": selection},
+        inference=InferenceSettings(conf=selection["conf"], tile_px=preset.tile_px, overlap_px=preset.overlap_px,
+                                    gsd_mm_px_range=Randomisation().gsd_mm_px),
+        size_bytes=weights.stat().st_size,
+        notes=("validation numbers are on the preset's own validation tiles and selection photos; the "
+               "held-out test fields are in docs/yield.md (python -m survey.yield_validation)",),
+    )
+    return card.write(card_path_for(weights))
+
+
+def train_preset(name: str, out_dir: str | Path, ship: bool = False, skip_train: bool = False) -> Path:
+    """`survey train --preset NAME`: data → training → threshold on validation photos → card.
+
+    ``skip_train`` re-uses ``out_dir/best.pt`` and ``metrics.json`` (e.g. to redo the threshold
+    and card). ``ship`` copies the weights and card into ``survey/models/`` under the shipped name.
+    """
+    import torch
+
+    from survey.counting.model_card import MODELS_DIR, SHIPPED_NAME, card_path_for
+
+    if name not in PRESETS:
+        raise TrainingError(f"unknown preset {name!r} (choose from {', '.join(PRESETS)})")
+    preset = PRESETS[name]
+    out = Path(out_dir).resolve()
+    torch.set_num_threads(preset.torch_threads)
+    if skip_train:
+        metrics = out / "metrics.json"
+        if not metrics.is_file():
+            raise TrainingError(f"--skip-train: {metrics} not found (train first)")
+        result = TrainResult(**json.loads(metrics.read_text()))
+    else:
+        data = preset_dataset(preset, out / "data")
+        result = train(data, out, model="yolov8n.yaml", epochs=preset.epochs, imgsz=preset.tile_px,
+                       batch=preset.batch, seed=preset.seed,
+                       augment={"scale": preset.scale_aug, "flipud": preset.flipud,
+                                "close_mosaic": preset.close_mosaic})
+    weights = Path(result.weights)
+    selection = choose_conf(weights, preset)
+    card = write_card(weights, preset, result, selection, f"survey train --preset {name} --out {out_dir}")
+    if ship:
+        MODELS_DIR.mkdir(parents=True, exist_ok=True)
+        shipped = MODELS_DIR / f"{SHIPPED_NAME}.pt"
+        shutil.copyfile(weights, shipped)
+        c = json.loads(card.read_text())
+        c.update(name=SHIPPED_NAME, weights_file=shipped.name)
+        card_path_for(shipped).write_text(json.dumps(c, indent=2) + "\n")
+        return shipped
+    return weights
+
+
 # ------------------------------------------------------------------ `survey train`
 
 
 def _handle(args: argparse.Namespace) -> int:
     try:
+        if args.preset:
+            w = train_preset(args.preset, args.out, ship=args.ship, skip_train=args.skip_train)
+            from survey.counting.model_card import card_path_for
+
+            print(card_path_for(w).read_text())
+            return 0
         if args.demo:
             w = demo_weights(retrain=args.retrain)
             print(Path(w).with_name("metrics.json").read_text())
@@ -260,6 +448,11 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--device", default="cpu", help="cpu, or a CUDA index such as 0")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--out", default="runs/train", help="output folder for best.pt and metrics.json")
+    p.add_argument("--preset", choices=sorted(PRESETS),
+                   help="a complete seeded recipe (data, training, threshold, model card); hero9 = the shipped detector")
+    p.add_argument("--ship", action="store_true", help="with --preset: copy weights + card into survey/models/")
+    p.add_argument("--skip-train", action="store_true",
+                   help="with --preset: reuse OUT/best.pt, redo the threshold choice and the card")
     p.add_argument("--demo", action="store_true", help="train (once) and cache the small synthetic demo model")
     p.add_argument("--retrain", action="store_true", help="with --demo: train again even if cached")
     p.add_argument("--json", action="store_true")

@@ -201,6 +201,103 @@ def field_estimate(densities_per_m2: Sequence[float], kernels_per_head: float,
     return FieldEstimate(n, mean, se, ci, est, (kg[0] * KG_M2_TO_T_HA, kg[1] * KG_M2_TO_T_HA), kg)
 
 
+@dataclass(frozen=True)
+class Agronomy:
+    """Kernels per head and grams per kernel, each as value ± standard deviation (sd 0 = known)."""
+
+    kernels_per_head: float
+    kernel_weight_g: float
+    kernels_per_head_sd: float = 0.0
+    kernel_weight_g_sd: float = 0.0
+
+    def __post_init__(self) -> None:
+        for name in ("kernels_per_head_sd", "kernel_weight_g_sd"):
+            v = getattr(self, name)
+            if not (math.isfinite(v) and v >= 0):
+                raise YieldInputError(f"{name} = {v!r} must be a number >= 0")
+        if self.kernels_per_head_sd > 0.5 * self.kernels_per_head or self.kernel_weight_g_sd > 0.5 * self.kernel_weight_g:
+            raise YieldInputError("an sd above half its value: the delta-method interval would not hold; "
+                                  "check the units of the sd (same as the value)")
+
+
+@dataclass(frozen=True)
+class YieldInterval:
+    """A field's yield with a 95 % interval from every source of error (delta method, below).
+
+    ``cv_*`` are the relative standard errors of the factors of
+    ``yield = ratio × mean detected density × kernels per head × kernel weight``; ``dof`` is the
+    Welch–Satterthwaite degrees of freedom of their sum.
+    """
+
+    n_photos: int
+    detected_heads_per_m2: float
+    heads_per_m2: float
+    yield_t_ha: float
+    yield_t_ha_se: float
+    yield_t_ha_ci95: tuple[float, float]
+    dof: float
+    cv_sampling: float
+    cv_calibration: float
+    cv_kernels_per_head: float
+    cv_kernel_weight: float
+    calibration_ratio: float | None
+    raw_yield_t_ha: float
+    warnings: tuple[str, ...] = ()
+
+    def to_dict(self) -> dict:
+        d = asdict(self)
+        d["yield_t_ha_ci95"] = list(self.yield_t_ha_ci95)
+        d["warnings"] = list(self.warnings)
+        return d
+
+
+def calibrated_field_yield(detected_densities_per_m2: Sequence[float], agronomy: Agronomy,
+                           calibration=None) -> YieldInterval:
+    """Field yield from detected densities, a `survey.calibration.RatioCalibration` (or None) and
+    agronomic inputs with their sd.
+
+    Delta method on the product of independent factors: the relative variances add,
+
+        CV²(Y) = CV²(d̄) + CV²(R̂) + CV²(K) + CV²(W),
+
+    with CV(d̄) = s/(√n d̄) from the between-photo spread (n − 1 dof), CV(R̂) from the hand
+    counts (m − 1 dof), and CV(K), CV(W) = sd/value (taken as known: ∞ dof). The 95 % interval is
+    Y ± t(ν)·SE with ν the Welch–Satterthwaite dof of that sum, so 2–3 quadrats widen it as they
+    should. (R̂ and d̄ share the quadrat photos; their covariance is neglected: R̂ measures the
+    detector's error on a photo, d̄ the field's spatial spread.) `tests/yield/test_yield_interval.py`
+    checks SE and coverage against a Monte Carlo of the whole sampling process.
+    """
+    xs = [float(x) for x in detected_densities_per_m2]
+    n = len(xs)
+    if n < 2:
+        raise YieldInputError(f"{n} photo(s): a field interval needs at least 2 counted photos")
+    d_mean = sum(xs) / n
+    if not d_mean > 0:
+        raise YieldInputError("no heads detected in any photo: no yield to estimate")
+    s2 = sum((x - d_mean) ** 2 for x in xs) / (n - 1)
+    cv_d2 = s2 / n / d_mean ** 2
+    ratio = 1.0 if calibration is None else float(calibration.ratio)
+    cv_r2 = 0.0 if calibration is None else float(calibration.ratio_cv) ** 2
+    cv_k2 = (agronomy.kernels_per_head_sd / agronomy.kernels_per_head) ** 2
+    cv_w2 = (agronomy.kernel_weight_g_sd / agronomy.kernel_weight_g) ** 2
+    total = cv_d2 + cv_r2 + cv_k2 + cv_w2
+    finite = cv_d2 ** 2 / (n - 1) + (cv_r2 ** 2 / calibration.dof if calibration is not None and cv_r2 > 0 else 0.0)
+    dof = total ** 2 / finite if finite > 0 else math.inf  # Welch–Satterthwaite
+    density = ratio * d_mean
+    est = estimate_yield(density, agronomy.kernels_per_head, agronomy.kernel_weight_g)
+    raw = estimate_yield(d_mean, agronomy.kernels_per_head, agronomy.kernel_weight_g)
+    se = est.yield_t_ha * math.sqrt(total)
+    t = t_quantile_975(dof) if math.isfinite(dof) else 1.959963984540054
+    ci = (max(0.0, est.yield_t_ha - t * se), est.yield_t_ha + t * se)
+    warnings = list(est.warnings)
+    if calibration is None:
+        warnings.append("not calibrated: the detector's own bias is not corrected nor in the interval "
+                        "(hand-count 2-3 photos and run `survey calibrate`)")
+    return YieldInterval(n, d_mean, density, est.yield_t_ha, se, ci, dof, math.sqrt(cv_d2), math.sqrt(cv_r2),
+                         math.sqrt(cv_k2), math.sqrt(cv_w2), None if calibration is None else ratio,
+                         raw.yield_t_ha, tuple(warnings))
+
+
 # ---------------------------------------------------------------- `survey yield` command line
 
 

@@ -2,14 +2,20 @@
 
 ``counting_benchmark()`` returns one row per detector: the median seconds per 5184 x 3888 frame
 (over ``repeats`` runs, the first warm-up run not counted) and images per second. The YOLO row
-uses the cached demo weights when present, else an untrained ``yolov8n.yaml`` (same network, same
+uses the shipped detector when present, else an untrained ``yolov8n.yaml`` (same network, same
 cost per tile; it simply finds nothing) so no training is needed to benchmark.
+
+``onnx_benchmark()`` times the shipped detector on one 20 MP frame at 1.7 mm/px through PyTorch
+(Ultralytics, tile by tile) and through ONNX Runtime (`survey.counting.onnx_detector`, tiles in
+batches), same tiles, same threads, alternating runs, and reports both, their ratio and how far
+the ONNX detections are from PyTorch's (count difference and one-to-one IoU ≥ 0.5 agreement).
 """
 
 from __future__ import annotations
 
 import statistics
 import time
+from pathlib import Path
 
 FRAME_W_PX, FRAME_H_PX = 5184, 3888
 
@@ -42,8 +48,11 @@ def counting_benchmark(repeats: int = 3, include_yolo: bool = True,
             from survey.counting.offline import project_cache_dir
             from survey.counting.yolo import YoloDetector
 
+            from survey.counting.model_card import MODELS_DIR, SHIPPED_NAME
+
+            shipped = MODELS_DIR / f"{SHIPPED_NAME}.pt"
             cached = sorted((project_cache_dir() / "demo_model").glob("*/best.pt"))
-            weights = cached[-1] if cached else "yolov8n.yaml"
+            weights = shipped if shipped.is_file() else (cached[-1] if cached else "yolov8n.yaml")
             return TiledDetector(YoloDetector.load(weights, imgsz=640), 640, 96), weights
         cases.append(("YOLOv8n, tiles 640/96", yolo))
     for name, make in cases:
@@ -60,6 +69,58 @@ def counting_benchmark(repeats: int = 3, include_yolo: bool = True,
     return rows
 
 
+ONNX_FRAME_GSD_MM_PX = 1.7
+
+
+def onnx_benchmark(repeats: int = 3, frame_px: tuple[int, int] = (FRAME_W_PX, FRAME_H_PX),
+                   threads: int = 2, weights: Path | None = None, quick: bool = False) -> list[dict]:
+    """PyTorch vs ONNX Runtime on one frame, side by side (module docstring). Exports if needed.
+
+    ``quick``: one timed run each (a smoke run, not a number to quote)."""
+    repeats = 1 if quick else repeats
+    import numpy as np
+    import torch
+
+    from survey.counting.detections import match_to_truth
+    from survey.counting.factory import build_detector
+    from survey.counting.model_card import shipped_weights, verified_weights
+    from survey.counting.onnx_detector import export_onnx, matching_onnx
+    from survey.synthetic.canopy import generate_canopy, randomized_spec
+
+    torch.set_num_threads(threads)
+    w, card = verified_weights(weights) if weights is not None else shipped_weights()
+    if matching_onnx(w) is None:
+        export_onnx(w, imgsz=card.inference.tile_px if card else 320)
+    w_px, h_px = frame_px
+    spec = randomized_spec(np.random.default_rng(2026), w_px, h_px, gsd_mm_px=ONNX_FRAME_GSD_MM_PX,
+                           heads_per_m2=450.0)
+    frame = generate_canopy(spec, seed=2026).image_rgb
+    dets = {"pytorch (ultralytics)": build_detector("yolo", w, backend="torch"),
+            "onnxruntime": build_detector("yolo", w, backend="onnx")}
+    out = {name: d.detect(frame) for name, d in dets.items()}  # warm-up, and the detections compared
+    times: dict[str, list[float]] = {name: [] for name in dets}
+    for _ in range(repeats):  # alternate, so a load spike on the shared machine hits both
+        for name, d in dets.items():
+            t0 = time.perf_counter()
+            d.detect(frame)
+            times[name].append(time.perf_counter() - t0)
+    ref = out["pytorch (ultralytics)"]
+    rows = []
+    base_s = statistics.median(times["pytorch (ultralytics)"])
+    for name, d in dets.items():
+        med = statistics.median(times[name])
+        o = out[name]
+        tp, _, _ = match_to_truth(o.boxes_xyxy[np.argsort(-o.scores)], ref.boxes_xyxy, 0.5)
+        rows.append({"name": f"count {w_px * h_px / 1e6:.0f} MP frame at {ONNX_FRAME_GSD_MM_PX} mm/px: {name}",
+                     "median_s": round(med, 3), "images_per_s": round(1.0 / med, 3),
+                     "speedup_vs_pytorch": round(base_s / med, 2), "heads": len(o),
+                     "count_diff_vs_pytorch_pct": round(100.0 * (len(o) - len(ref)) / max(1, len(ref)), 2),
+                     "matched_to_pytorch_pct": round(100.0 * tp / max(1, len(ref)), 2),
+                     "tiles": len(d.tiles(w_px, h_px)), "threads": threads, "repeats": repeats,
+                     "weights": w.name})
+    return rows
+
+
 def main() -> int:
     import argparse
 
@@ -68,8 +129,9 @@ def main() -> int:
     p = argparse.ArgumentParser(prog="python -m survey.counting.bench")
     p.add_argument("--repeats", type=int, default=3)
     p.add_argument("--no-yolo", action="store_true")
+    p.add_argument("--onnx", action="store_true", help="PyTorch vs ONNX Runtime on a 20 MP frame instead")
     a = p.parse_args()
-    rows = counting_benchmark(a.repeats, include_yolo=not a.no_yolo)
+    rows = onnx_benchmark(a.repeats) if a.onnx else counting_benchmark(a.repeats, include_yolo=not a.no_yolo)
     print(tabulate(rows, headers="keys"))
     return 0
 

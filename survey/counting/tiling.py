@@ -108,8 +108,7 @@ class TiledDetector:
         h, w = img.shape[:2]
         tiles = self.tiles(w, h)
         parts, tile_of = [], []
-        for k, t in enumerate(tiles, start=1):
-            d = self.detector.detect(np.ascontiguousarray(img[t.y0:t.y1, t.x0:t.x1]))
+        for k, (t, d) in enumerate(zip(tiles, self._detect_tiles(img, tiles)), start=1):
             if self.drop_edge_boxes and len(d):
                 d = d.select(~_interior_edge_mask(d.boxes_xyxy, t, w, h, self.edge_margin_px))
             parts.append(d.shifted(t.x0, t.y0))
@@ -120,6 +119,18 @@ class TiledDetector:
         groups = np.concatenate(tile_of) if tile_of else np.zeros(0, int)
         # Only boxes from different tiles can be duplicates (see greedy_nms).
         return greedy_nms(merged, self.merge_iou, self.metric, groups=groups)
+
+
+    def _detect_tiles(self, img: np.ndarray, tiles: list[Tile]):
+        """Each tile's detections, in order; through ``detect_batch`` when the detector has one."""
+        batch = getattr(self.detector, "detect_batch", None)
+        if batch is None:
+            for t in tiles:
+                yield self.detector.detect(np.ascontiguousarray(img[t.y0:t.y1, t.x0:t.x1]))
+            return
+        n = max(1, int(getattr(self.detector, "batch", 8)))
+        for k in range(0, len(tiles), n):
+            yield from batch([img[t.y0:t.y1, t.x0:t.x1] for t in tiles[k:k + n]])
 
 
 def resize_rgb(image_rgb: np.ndarray, width_px: int, height_px: int) -> np.ndarray:

@@ -5,6 +5,12 @@
 ``GET /captures/{id}``        the record: status (queued, counting, done, failed), heads, density.
 ``GET /missions/{id}/yield``  mean density, its SE and 95 % interval, yield (needs kernels per head
                               and kernel weight: query parameters or the server's defaults).
+``PUT /missions/{id}/calibration``  JSON ``{"hand_counts": {capture: heads, ...}}`` (capture index or
+                              id): fits the ratio calibration (`survey.calibration`) on those captures'
+                              detector counts and stores it with the mission; 422 on bad counts.
+``GET /missions/{id}/yield``  with a stored calibration: calibrated density and yield beside the raw
+                              ones, and a 95 % interval with sampling, calibration and agronomic
+                              (``kernels_per_head_sd``, ``kernel_weight_g_sd``) uncertainty.
 ``GET /missions/{id}/map.geojson``  one Point per capture (density, heads); with
                               ``?footprints=true`` the ground footprint polygons instead.
 ``GET /healthz``              queue counts (no token needed).
@@ -27,7 +33,9 @@ from survey.counting.detector import Detector, ImageReadError
 from survey.counting.imageio import decode_image_format
 from survey.service.store import CaptureStore, NewCapture
 from survey.service.worker import CountingWorker
-from survey.yield_model import YieldInputError, field_estimate
+from survey.calibration import (CalibrationError, RatioCalibration, calibrate_against, capture_aliases,
+                                whole_count)
+from survey.yield_model import Agronomy, YieldInputError, calibrated_field_yield, field_estimate
 
 _EXTENSIONS = {"JPEG": ".jpg", "MPO": ".jpg", "PNG": ".png", "TIFF": ".tif", "BMP": ".bmp",
                "WEBP": ".webp"}
@@ -44,6 +52,16 @@ class ServiceConfig:
     max_upload_bytes: int = 40 * 1024 * 1024
     kernels_per_head: float | None = None
     kernel_weight_g: float | None = None
+    kernels_per_head_sd: float = 0.0
+    kernel_weight_g_sd: float = 0.0
+
+
+class CalibrationBody(BaseModel):
+    """Hand counts of a mission's photos: capture (index or id) → heads counted by a person."""
+
+    model_config = ConfigDict(extra="forbid")
+
+    hand_counts: dict[str, Any]
 
 
 class CaptureMeta(BaseModel):
@@ -143,7 +161,9 @@ def create_app(config: ServiceConfig, detector: Detector, start_worker: bool = T
 
     @app.get("/missions/{mission_id}/yield", dependencies=[Depends(require_token)])
     def mission_yield(mission_id: str, kernels_per_head: float | None = Query(None),
-                      kernel_weight_g: float | None = Query(None)) -> dict:
+                      kernel_weight_g: float | None = Query(None),
+                      kernels_per_head_sd: float | None = Query(None, ge=0),
+                      kernel_weight_g_sd: float | None = Query(None, ge=0)) -> dict:
         rows = store.mission(mission_id)
         if not rows:
             raise HTTPException(404, f"no captures for mission {mission_id}")
@@ -171,10 +191,31 @@ def create_app(config: ServiceConfig, detector: Detector, start_worker: bool = T
                                      "or start the server with defaults")
         try:
             est = field_estimate(densities, kph, kw).to_dict()
-        except YieldInputError as exc:
+            stored = store.calibration(mission_id)
+            if stored is not None and len(densities) >= 2:
+                agro = Agronomy(kph, kw, kernels_per_head_sd if kernels_per_head_sd is not None
+                                else config.kernels_per_head_sd,
+                                kernel_weight_g_sd if kernel_weight_g_sd is not None else config.kernel_weight_g_sd)
+                cal = RatioCalibration.from_dict(stored)
+                est["calibrated"] = calibrated_field_yield(densities, agro, cal).to_dict()
+                est["calibration"] = cal.to_dict()
+        except (YieldInputError, CalibrationError) as exc:
             raise HTTPException(422, str(exc)) from None
         est["warnings"] = notes + est["warnings"]
         return out | est
+
+    @app.put("/missions/{mission_id}/calibration", dependencies=[Depends(require_token)])
+    def put_calibration(mission_id: str, body: CalibrationBody) -> dict:
+        rows = store.mission(mission_id)
+        if not rows:
+            raise HTTPException(404, f"no captures for mission {mission_id}")
+        try:
+            hand = {str(k): whole_count(v, f"capture {k!r}") for k, v in body.hand_counts.items()}
+            cal = calibrate_against(hand, capture_aliases(rows), f"mission {mission_id}")
+        except CalibrationError as exc:
+            raise HTTPException(422, str(exc)) from None
+        store.set_calibration(mission_id, cal.to_dict())
+        return {"mission_id": mission_id, "calibration": cal.to_dict()}
 
     @app.get("/missions/{mission_id}/map.geojson", dependencies=[Depends(require_token)])
     def mission_map(mission_id: str, footprints: bool = False) -> JSONResponse:

@@ -57,6 +57,15 @@ CREATE INDEX IF NOT EXISTS captures_status ON captures (status, received_at);
 
 STATUSES = ("queued", "counting", "done", "failed")
 
+# One detector calibration per mission (`survey calibrate`): JSON of a RatioCalibration.
+CALIBRATION_SCHEMA = """
+CREATE TABLE IF NOT EXISTS calibrations (
+    mission_id    TEXT PRIMARY KEY,
+    calibration   TEXT NOT NULL,
+    created_at    TEXT NOT NULL
+);
+"""
+
 
 def _now() -> str:
     return dt.datetime.now(dt.timezone.utc).isoformat(timespec="milliseconds")
@@ -110,6 +119,7 @@ class CaptureStore:
         self._db.execute("PRAGMA journal_mode=WAL")
         self._db.execute("PRAGMA synchronous=FULL")
         self._db.executescript(SCHEMA)
+        self._db.executescript(CALIBRATION_SCHEMA)
 
     def close(self) -> None:
         with self._lock:
@@ -200,6 +210,26 @@ class CaptureStore:
             self._db.execute(
                 "UPDATE captures SET status = 'failed', error = ?, counted_at = ? "
                 "WHERE id = ? AND status = 'counting'", (error, _now(), cid))
+
+    # -- calibration (hand counts → detector ratio), one per mission
+
+    def set_calibration(self, mission_id: str, calibration: dict) -> None:
+        """Store (replace) the mission's calibration; every later yield of the mission uses it."""
+        import json
+
+        with self._lock:
+            self._db.execute(
+                "INSERT INTO calibrations (mission_id, calibration, created_at) VALUES (?, ?, ?) "
+                "ON CONFLICT (mission_id) DO UPDATE SET calibration = excluded.calibration, "
+                "created_at = excluded.created_at", (mission_id, json.dumps(calibration), _now()))
+
+    def calibration(self, mission_id: str) -> dict | None:
+        import json
+
+        with self._lock:
+            row = self._db.execute("SELECT calibration FROM calibrations WHERE mission_id = ?",
+                                   (mission_id,)).fetchone()
+        return json.loads(row[0]) if row else None
 
     def raw(self, sql: str, params: tuple[Any, ...] = ()) -> list[dict]:
         """Read-only query helper for reports and tests."""

@@ -7,7 +7,13 @@ The picture is built in layers, as a nadir camera sees a heading wheat crop:
 3. heads (ellipses with a spikelet texture, green to golden by maturity), planted along crop rows,
    drawn in random depth order so that heads occlude each other in dense stands;
 4. a few leaves drawn over the heads (occlusion);
-5. lighting (gain, a sun gradient and cloud shadow), optical blur and sensor noise.
+5. lighting (gain, a sun gradient and cloud shadow, a colour cast), optical and motion blur,
+   sensor noise and JPEG compression.
+
+With the sun off nadir (``sun_elevation_deg`` < 90) every head and leaf casts a darkened copy of
+itself on what lies below it, offset away from the sun by its height above that layer, and is
+lit on its sunward side. `randomized_spec` draws all of these at random (domain randomisation) so
+a detector trained on such images still counts a field it has never seen.
 
 Every size is given in millimetres and converted with the ground sampling distance (GSD), so the
 same spec can be drawn at 0.5 mm/px (GWHD-like) or at a drone's 1.7 mm/px (NOTES.md rule 9).
@@ -66,6 +72,16 @@ class CanopySpec:
     brightness: tuple[float, float] = (0.8, 1.15)
     noise_sigma: float = 0.015
     min_visible_fraction: float = 0.3
+    # Domain-randomisation knobs; the defaults draw the original, neutral canopy.
+    soil_rgb: tuple[float, float, float] = (0.42, 0.33, 0.24)
+    colour_cast: tuple[float, float, float] = (1.0, 1.0, 1.0)  # white-balance gain per channel
+    sun_elevation_deg: float = 90.0  # 90 = overhead: no cast shadows
+    sun_azimuth_deg: float = 0.0  # direction the light comes from, image x axis = 0°
+    shadow_strength: float = 0.45  # fraction of light removed in a shadow
+    head_height_mm: float = 60.0  # heads above the leaf layer (shadow offset)
+    motion_blur_px: float = 0.0  # length of a linear motion-blur streak
+    motion_blur_angle_deg: float = 0.0
+    jpeg_quality: int | None = None  # None = no compression artefacts
 
     def __post_init__(self) -> None:
         if not (16 <= self.width_px <= 20000 and 16 <= self.height_px <= 20000):
@@ -87,6 +103,14 @@ class CanopySpec:
             raise CanopySpecError("min_visible_fraction must be in 0..1")
         if self.row_spacing_mm <= 0 or self.noise_sigma < 0:
             raise CanopySpecError("row_spacing_mm must be > 0 and noise_sigma >= 0")
+        if not all(0.0 <= c <= 1.0 for c in self.soil_rgb) or not all(0.3 <= c <= 3.0 for c in self.colour_cast):
+            raise CanopySpecError("soil_rgb needs 0..1 per channel and colour_cast 0.3..3")
+        if not (5.0 <= self.sun_elevation_deg <= 90.0) or not (0.0 <= self.shadow_strength < 1.0):
+            raise CanopySpecError("sun_elevation_deg must be in 5..90 and shadow_strength in 0..1")
+        if not (0.0 <= self.motion_blur_px <= 50.0) or self.head_height_mm < 0:
+            raise CanopySpecError("motion_blur_px must be in 0..50 and head_height_mm >= 0")
+        if self.jpeg_quality is not None and not (5 <= self.jpeg_quality <= 100):
+            raise CanopySpecError(f"jpeg_quality={self.jpeg_quality}: need 5..100 or None")
 
     @property
     def area_m2(self) -> float:
@@ -182,9 +206,43 @@ def _draw_leaf(
     owner[rows, cols][mask] = 0
 
 
+@dataclass(frozen=True)
+class _Sun:
+    """Light direction in the image plane and the shadow a head casts (px), from a `CanopySpec`."""
+
+    dir_x: float
+    dir_y: float
+    side_light: float  # brightening of the sunward flank (0 with the sun overhead)
+    shadow_dx_px: float
+    shadow_dy_px: float
+    shadow_keep: float  # light left in a shadow
+
+    @classmethod
+    def of(cls, spec: "CanopySpec") -> "_Sun":
+        az, el = math.radians(spec.sun_azimuth_deg), math.radians(spec.sun_elevation_deg)
+        # A point h above the layer below it casts its shadow h / tan(elevation) away from the sun.
+        reach_px = spec.head_height_mm / math.tan(el) / spec.gsd_mm_px if el < math.radians(89.9) else 0.0
+        return cls(math.cos(az), math.sin(az), 0.35 * math.cos(el), -reach_px * math.cos(az),
+                   -reach_px * math.sin(az), 1.0 - spec.shadow_strength)
+
+    @property
+    def casts_shadow(self) -> bool:
+        return abs(self.shadow_dx_px) + abs(self.shadow_dy_px) >= 0.5
+
+
+def _cast_shadow(img: np.ndarray, sun: _Sun, cx: float, cy: float, a: float, b: float, angle: float) -> None:
+    """Darken the ground/leaves under an object's shadow (the object itself is drawn after)."""
+    patch = _ellipse_patch(img.shape[:2], cx + sun.shadow_dx_px, cy + sun.shadow_dy_px, a, b, angle)
+    if patch is not None:
+        rows, cols, mask, _, _ = patch
+        img[rows, cols][mask] *= sun.shadow_keep
+
+
 def _draw_head(img: np.ndarray, owner: np.ndarray, head: HeadPlacement, head_id: int,
-               rng: np.random.Generator) -> None:
+               rng: np.random.Generator, sun: _Sun | None = None) -> None:
     a, b = head.length_px / 2.0, head.width_px / 2.0
+    if sun is not None and sun.casts_shadow:
+        _cast_shadow(img, sun, head.x_px, head.y_px, a, b, head.angle_rad)
     patch = _ellipse_patch(img.shape[:2], head.x_px, head.y_px, a, b, head.angle_rad)
     if patch is None:
         return
@@ -196,6 +254,11 @@ def _draw_head(img: np.ndarray, owner: np.ndarray, head: HeadPlacement, head_id:
     phase = rng.random() * 2 * math.pi
     spikelets = 1.0 + 0.13 * np.sin(n_spikelets * math.pi * un + phase + math.pi * (vn > 0))
     shade = (1.0 - 0.35 * (vn * vn)) * (1.0 - 0.2 * un * un) * spikelets
+    if sun is not None and sun.side_light > 0:
+        # Surface normal's horizontal part ~ (un, vn) in the head frame; brighter facing the sun.
+        ca, sa = math.cos(head.angle_rad), math.sin(head.angle_rad)
+        gx, gy = un * ca - vn * sa, un * sa + vn * ca
+        shade = shade * (1.0 + sun.side_light * (gx * sun.dir_x + gy * sun.dir_y))
     region = img[rows, cols]
     region[mask] = colour[None, :] * shade[mask][:, None]
     owner[rows, cols][mask] = head_id
@@ -245,6 +308,42 @@ def _leaves(spec: CanopySpec, rng: np.random.Generator, cover: float) -> np.ndar
     return out
 
 
+def _lower_sun(sun: _Sun, height_fraction: float) -> _Sun:
+    """The same sun for an object ``height_fraction`` as high (leaves over heads sit lower)."""
+    return _Sun(sun.dir_x, sun.dir_y, sun.side_light, sun.shadow_dx_px * height_fraction,
+                sun.shadow_dy_px * height_fraction, sun.shadow_keep)
+
+
+def _motion_blur(img: np.ndarray, length_px: float, angle_deg: float) -> np.ndarray:
+    """Linear motion blur: the mean of the image over a streak of ``length_px`` (bilinear kernel)."""
+    n = int(math.ceil(length_px)) | 1
+    k = np.zeros((n, n), dtype=np.float32)
+    c = (n - 1) / 2.0
+    t = math.radians(angle_deg)
+    for s in np.linspace(-length_px / 2.0, length_px / 2.0, 4 * n):
+        x, y = c + s * math.cos(t), c + s * math.sin(t)
+        x0, y0 = int(math.floor(x)), int(math.floor(y))
+        fx, fy = x - x0, y - y0
+        for dy, wy in ((0, 1 - fy), (1, fy)):
+            for dx, wx in ((0, 1 - fx), (1, fx)):
+                if 0 <= y0 + dy < n and 0 <= x0 + dx < n:
+                    k[y0 + dy, x0 + dx] += wx * wy
+    k /= k.sum()
+    return np.stack([ndimage.convolve(img[..., ch], k, mode="reflect") for ch in range(3)], axis=-1)
+
+
+def _jpeg_roundtrip(image_rgb: np.ndarray, quality: int) -> np.ndarray:
+    """Encode and decode as JPEG at ``quality`` (the camera's compression artefacts)."""
+    import io
+
+    from PIL import Image
+
+    buf = io.BytesIO()
+    Image.fromarray(image_rgb).save(buf, format="JPEG", quality=int(quality))
+    buf.seek(0)
+    return np.asarray(Image.open(buf).convert("RGB"), dtype=np.uint8)
+
+
 def generate_canopy(
     spec: CanopySpec,
     seed: int | np.random.Generator = 0,
@@ -263,7 +362,7 @@ def generate_canopy(
     scale = 50.0 / spec.gsd_mm_px  # 5 cm mottling
 
     img = np.empty((h, w, 3), dtype=np.float32)
-    img[:] = _SOIL_RGB * rng.uniform(0.85, 1.15)
+    img[:] = np.asarray(spec.soil_rgb, dtype=np.float32) * rng.uniform(0.85, 1.15)
     img *= (1.0 + 0.12 * _smooth_noise(rng, h, w, scale))[..., None]
     owner = np.zeros((h, w), dtype=np.int32)
 
@@ -274,12 +373,15 @@ def generate_canopy(
     rng.shuffle(placed)  # random depth order: later heads hide earlier ones
     full_area = np.empty(len(placed) + 1)
     full_area[0] = 1.0
+    sun = _Sun.of(spec) if spec.sun_elevation_deg < 90.0 else None
     for i, head in enumerate(placed, start=1):
         full_area[i] = math.pi * head.length_px * head.width_px / 4.0
-        _draw_head(img, owner, head, i, rng)
+        _draw_head(img, owner, head, i, rng, sun)
 
     over = spec.leaf_cover * spec.occluding_leaf_fraction
     for cx, cy, a, b, t in _leaves(spec, rng, over):
+        if sun is not None and sun.casts_shadow:
+            _cast_shadow(img, _lower_sun(sun, 0.3), cx, cy, a, b, t)
         _draw_leaf(img, owner, rng, cx, cy, a, b, t)
 
     # Lighting: overall gain, a sun gradient across the frame, soft cloud shadow.
@@ -288,12 +390,18 @@ def generate_canopy(
     ramp = 1.0 + gx * (np.arange(w, dtype=np.float32) / max(w - 1, 1) - 0.5)
     light = gain * ramp[None, :] * (1.0 + 0.06 * _smooth_noise(rng, h, w, 4 * scale))
     img *= light[..., None]
+    if spec.colour_cast != (1.0, 1.0, 1.0):
+        img *= np.asarray(spec.colour_cast, dtype=np.float32)
     sigma = rng.uniform(*spec.blur_sigma_px)
     if sigma > 0.05:
         img = ndimage.gaussian_filter(img, sigma=(sigma, sigma, 0), truncate=3.0)
+    if spec.motion_blur_px >= 1.0:
+        img = _motion_blur(img, spec.motion_blur_px, spec.motion_blur_angle_deg)
     if spec.noise_sigma > 0:
         img += rng.normal(0.0, spec.noise_sigma, img.shape).astype(np.float32)
     image_rgb = (np.clip(img, 0.0, 1.0) * 255.0 + 0.5).astype(np.uint8)
+    if spec.jpeg_quality is not None:
+        image_rgb = _jpeg_roundtrip(image_rgb, spec.jpeg_quality)
 
     # Labels: visible pixels per head; keep heads with >= min_visible_fraction of their area.
     visible = np.bincount(owner.ravel(), minlength=len(placed) + 1).astype(float)
@@ -306,3 +414,83 @@ def generate_canopy(
         boxes.append((xs.start, ys.start, xs.stop, ys.stop))
     boxes_xyxy = np.asarray(boxes, dtype=np.float64).reshape(-1, 4)
     return SyntheticImage(image_rgb, boxes_xyxy, spec.gsd_mm_px, tuple(placed))
+
+
+@dataclass(frozen=True)
+class Randomisation:
+    """Ranges `randomized_spec` draws from (uniform unless said). Each is (low, high).
+
+    Wide on purpose (domain randomisation): a field the detector never saw should still look like
+    one draw from these. The GSD range is what the planner gives for the HERO9 presets (≈1.2–2.2
+    mm/px), the density range the one agronomists meet (150–700 heads/m²).
+    """
+
+    gsd_mm_px: tuple[float, float] = (1.2, 2.2)
+    heads_per_m2: tuple[float, float] = (150.0, 700.0)
+    leaf_cover: tuple[float, float] = (0.3, 0.8)
+    occluding_leaf_fraction: tuple[float, float] = (0.04, 0.25)
+    maturity_centre: tuple[float, float] = (0.05, 1.0)
+    gain: tuple[float, float] = (0.6, 1.35)
+    colour_cast: tuple[float, float] = (0.88, 1.12)
+    sun_elevation_deg: tuple[float, float] = (25.0, 90.0)
+    shadow_strength: tuple[float, float] = (0.15, 0.6)
+    head_height_mm: tuple[float, float] = (30.0, 120.0)
+    head_length_lo_mm: tuple[float, float] = (30.0, 50.0)  # apparent length: lean foreshortens
+    head_length_span_mm: tuple[float, float] = (25.0, 50.0)
+    head_width_lo_mm: tuple[float, float] = (9.5, 13.0)
+    row_spacing_mm: tuple[float, float] = (150.0, 250.0)
+    blur_sigma_hi_px: tuple[float, float] = (0.2, 1.2)
+    motion_blur_probability: float = 0.35
+    motion_blur_px: tuple[float, float] = (1.0, 4.0)
+    jpeg_probability: float = 0.7
+    jpeg_quality: tuple[int, int] = (55, 95)
+    noise_sigma: tuple[float, float] = (0.004, 0.03)
+
+
+# Soil colours mixed at random: dark loam, pale dry soil, red (Ethiopian nitisol-like) earth.
+_SOIL_ENDMEMBERS = np.array([[0.30, 0.22, 0.15], [0.62, 0.53, 0.41], [0.52, 0.31, 0.20]], dtype=np.float64)
+
+
+def randomized_spec(
+    rng: np.random.Generator,
+    width_px: int,
+    height_px: int,
+    gsd_mm_px: float | None = None,
+    heads_per_m2: float | None = None,
+    ranges: Randomisation = Randomisation(),
+) -> CanopySpec:
+    """A `CanopySpec` with every appearance setting drawn from ``ranges`` (domain randomisation).
+
+    ``gsd_mm_px`` / ``heads_per_m2`` fix those two instead of drawing them.
+    """
+    r = ranges
+
+    def u(lo_hi: tuple[float, float]) -> float:
+        return float(rng.uniform(*lo_hi))
+
+    mix = rng.dirichlet((1.0, 1.0, 1.0))
+    soil = tuple(float(c) for c in np.clip(mix @ _SOIL_ENDMEMBERS, 0.0, 1.0))
+    gain = u(r.gain)
+    m = u(r.maturity_centre)
+    length_lo = u(r.head_length_lo_mm)
+    width_lo = u(r.head_width_lo_mm)
+    motion = u(r.motion_blur_px) if rng.random() < r.motion_blur_probability else 0.0
+    quality = int(rng.integers(r.jpeg_quality[0], r.jpeg_quality[1] + 1)) if rng.random() < r.jpeg_probability else None
+    return CanopySpec(
+        width_px=width_px, height_px=height_px,
+        gsd_mm_px=float(gsd_mm_px) if gsd_mm_px is not None else u(r.gsd_mm_px),
+        heads_per_m2=float(heads_per_m2) if heads_per_m2 is not None else u(r.heads_per_m2),
+        head_length_mm=(length_lo, length_lo + u(r.head_length_span_mm)),
+        head_width_mm=(width_lo, width_lo + float(rng.uniform(2.0, 5.0))),
+        row_spacing_mm=u(r.row_spacing_mm),
+        maturity=(max(0.0, m - 0.2), min(1.0, m + 0.2)),
+        leaf_cover=u(r.leaf_cover), occluding_leaf_fraction=u(r.occluding_leaf_fraction),
+        blur_sigma_px=(0.0, u(r.blur_sigma_hi_px)),
+        brightness=(gain * 0.94, gain * 1.06),
+        noise_sigma=u(r.noise_sigma),
+        soil_rgb=soil,  # type: ignore[arg-type]
+        colour_cast=tuple(u(r.colour_cast) for _ in range(3)),  # type: ignore[arg-type]
+        sun_elevation_deg=u(r.sun_elevation_deg), sun_azimuth_deg=u((0.0, 360.0)),
+        shadow_strength=u(r.shadow_strength), head_height_mm=u(r.head_height_mm),
+        motion_blur_px=motion, motion_blur_angle_deg=u((0.0, 180.0)), jpeg_quality=quality,
+    )

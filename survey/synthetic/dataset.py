@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import dataclasses
 from pathlib import Path
+from typing import Callable
 
 import numpy as np
 from PIL import Image
@@ -46,22 +47,30 @@ def write_yolo_dataset(
     spec: CanopySpec | None = None,
     seed: int = 0,
     density_range_per_m2: tuple[float, float] | None = (150.0, 700.0),
+    spec_sampler: Callable[[np.random.Generator], CanopySpec] | None = None,
+    progress: Callable[[int, int], None] | None = None,
 ) -> Path:
     """Render ``n_train + n_val`` canopies into ``root`` and return the path of ``data.yaml``.
 
     Each image gets its own head density drawn uniformly from ``density_range_per_m2`` (None keeps
     ``spec.heads_per_m2``) so a counter is trained and judged over sparse and dense stands.
     Images are seeded ``seed + index``: the same call writes the same dataset.
+    ``spec_sampler(rng)``, when given, draws each image's whole spec instead (domain randomisation,
+    e.g. `survey.synthetic.canopy.randomized_spec`; its GSD and density come from it too).
+    ``progress(done, total)`` is called after each image.
     """
     if n_train < 1 or n_val < 1:
         raise ValueError(f"need at least one train and one val image (got {n_train}, {n_val})")
     spec = spec or CanopySpec(width_px=640, height_px=640)
     root = Path(root).resolve()
     rng = np.random.default_rng(seed)
+    done, total = 0, n_train + n_val
     for split, n, offset in (("train", n_train, 0), ("val", n_val, n_train)):
         for i in range(n):
             s = spec
-            if density_range_per_m2 is not None:
+            if spec_sampler is not None:
+                s = spec_sampler(rng)
+            elif density_range_per_m2 is not None:
                 s = dataclasses.replace(spec, heads_per_m2=float(rng.uniform(*density_range_per_m2)))
             canopy = generate_canopy(s, seed=seed + offset + i)
             write_image(root / "images" / split / f"{i:04d}.png", canopy.image_rgb)
@@ -69,9 +78,13 @@ def write_yolo_dataset(
             label.parent.mkdir(parents=True, exist_ok=True)
             label.write_text("\n".join(yolo_label_lines(canopy.boxes_xyxy, s.width_px, s.height_px))
                              + "\n")
+            done += 1
+            if progress is not None:
+                progress(done, total)
     data_yaml = root / "data.yaml"
     data_yaml.write_text(
-        f"# synthetic wheat canopy, GSD {spec.gsd_mm_px} mm/px (survey.synthetic)\n"
+        f"# synthetic wheat canopy, GSD {'randomised' if spec_sampler else spec.gsd_mm_px} mm/px "
+        "(survey.synthetic)\n"
         f"path: {root}\ntrain: images/train\nval: images/val\nnames:\n  0: {CLASS_NAME}\n"
     )
     return data_yaml

@@ -1,0 +1,1 @@
+"""Shipped model weights and their cards (`survey.counting.model_card`); data only."""
