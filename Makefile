@@ -41,7 +41,7 @@ demo: $(STAMP_VISION)
 demo-flight: $(STAMP_BASE)
 	$(PY) -m flightcore.cli sim --trajectory square --controller stsmc --plant full --progress --plot $(OUT)/demo-flight
 
-# Yield chain on synthetic photos: trains the small demo detector once (cached in .cache/), counts, yield.
+# Yield chain on synthetic photos with the shipped detector (survey/models/): counts, yield.
 .PHONY: demo-yield
 demo-yield: $(STAMP_VISION)
 	$(PY) -m survey.counting.demo --out $(OUT)/yield-demo

@@ -250,8 +250,13 @@ class TrainPreset:
     seed: int = 0
     scale_aug: float = 0.25  # Ultralytics random scale ±25 %: widens the GSD range seen
     flipud: float = 0.5  # a nadir photo has no "up"
-    close_mosaic: int = 3
+    close_mosaic: int = 2
+    warmup_epochs: float = 1.0
+    cache: bool = True  # decoded tiles in RAM (no PNG decode per epoch)
     torch_threads: int = 2
+    # Inference: the network is fully convolutional, so it counts on larger tiles than it was
+    # trained on (same GSD, same head size in px); 640-px tiles waste less on overlap.
+    infer_tile_px: int = 640
     overlap_px: int = 96  # ≥ the longest head (95 mm) at the finest GSD (1.2 mm/px) = 79 px
     n_select_photos: int = 32
     select_photo_px: tuple[int, int] = (960, 720)
@@ -267,11 +272,12 @@ class TrainPreset:
 
 
 PRESETS: dict[str, TrainPreset] = {
-    # The shipped detector: 2,000 tiles at 1.2–2.2 mm/px, 10 epochs; about an hour on 2 CPU cores.
-    "hero9": TrainPreset("hero9", n_train=1800, n_val=200, tile_px=320, epochs=10, batch=16),
+    # The shipped detector: 1,100 tiles of 256 px at 1.2–2.2 mm/px, 8 epochs — sized for a shared
+    # 2-core CPU (about an hour); a GPU could afford far more.
+    "hero9": TrainPreset("hero9", n_train=1000, n_val=100, tile_px=256, epochs=8, batch=16),
     # Seconds, for tests of the pipeline (not a usable detector).
-    "smoke": TrainPreset("smoke", n_train=8, n_val=4, tile_px=128, epochs=1, batch=4, overlap_px=48,
-                         n_select_photos=2, select_photo_px=(256, 192)),
+    "smoke": TrainPreset("smoke", n_train=8, n_val=4, tile_px=128, epochs=1, batch=4, infer_tile_px=128,
+                         overlap_px=48, n_select_photos=2, select_photo_px=(256, 192)),
 }
 
 
@@ -326,7 +332,7 @@ def choose_conf(weights: Path, preset: TrainPreset, grid: tuple[float, float, fl
     from survey.counting.yolo import YoloDetector
 
     lo, hi, step = grid
-    det = TiledDetector(YoloDetector.load(weights, conf=lo, imgsz=preset.tile_px), preset.tile_px,
+    det = TiledDetector(YoloDetector.load(weights, conf=lo, imgsz=preset.infer_tile_px), preset.infer_tile_px,
                         preset.overlap_px)
     scores, truth = [], []
     for img, n_true, _ in selection_photos(preset):
@@ -355,7 +361,7 @@ def write_card(weights: Path, preset: TrainPreset, result: TrainResult, selectio
         imgsz=result.imgsz, train_seconds=result.seconds,
         validation={"tiles": {k: round(getattr(result, k), 4) for k in ("precision", "recall", "map50", "map50_95")},
                     "conf_selection": selection},
-        inference=InferenceSettings(conf=selection["conf"], tile_px=preset.tile_px, overlap_px=preset.overlap_px,
+        inference=InferenceSettings(conf=selection["conf"], tile_px=preset.infer_tile_px, overlap_px=preset.overlap_px,
                                     gsd_mm_px_range=Randomisation().gsd_mm_px),
         size_bytes=weights.stat().st_size,
         notes=("validation numbers are on the preset's own validation tiles and selection photos; the "
@@ -389,7 +395,8 @@ def train_preset(name: str, out_dir: str | Path, ship: bool = False, skip_train:
         result = train(data, out, model="yolov8n.yaml", epochs=preset.epochs, imgsz=preset.tile_px,
                        batch=preset.batch, seed=preset.seed,
                        augment={"scale": preset.scale_aug, "flipud": preset.flipud,
-                                "close_mosaic": preset.close_mosaic})
+                                "close_mosaic": preset.close_mosaic, "warmup_epochs": preset.warmup_epochs,
+                                "cache": preset.cache})
     weights = Path(result.weights)
     selection = choose_conf(weights, preset)
     card = write_card(weights, preset, result, selection, f"survey train --preset {name} --out {out_dir}")

@@ -99,17 +99,23 @@ def evaluate(weights: Path, n_test: int, gsd_mm_px: float, conf: float, frame_de
     yolo = YoloDetector.load(weights, conf=conf, imgsz=640)
     blob = BlobDetector.for_gsd(gsd_mm_px)
     rng = np.random.default_rng(TEST_SEED0)
-    truth, by_det = [], {"YOLOv8n (demo)": [], "blob baseline": []}
+    truth, by_det = [], {"YOLOv8n": [], "blob baseline": []}
     for i in range(n_test):
         spec = CanopySpec(width_px=640, height_px=640, gsd_mm_px=gsd_mm_px,
                           heads_per_m2=float(rng.uniform(150, 700)))
         c = generate_canopy(spec, seed=TEST_SEED0 + i)
         truth.append(c.count)
-        by_det["YOLOv8n (demo)"].append(len(yolo.detect(c.image_rgb)))
+        by_det["YOLOv8n"].append(len(yolo.detect(c.image_rgb)))
         by_det["blob baseline"].append(len(blob.detect(c.image_rgb)))
     counting = {name: count_metrics(pred, truth) for name, pred in by_det.items()}
+    from survey.counting.model_card import card_path_for, read_card
+
     summary = Path(weights).with_name("metrics.json")
     training = json.loads(summary.read_text()) if summary.is_file() else None
+    if card_path_for(weights).is_file():
+        card = read_card(card_path_for(weights))
+        training = {**card.validation["tiles"], "epochs": card.epochs, "imgsz": card.imgsz,
+                    "seconds": card.train_seconds}
     if training:
         training = {k: training[k] for k in ("precision", "recall", "map50", "map50_95", "epochs",
                                              "imgsz", "seconds") if k in training}
@@ -156,7 +162,7 @@ def to_markdown(res: dict) -> str:
     md = ""
     if res.get("training"):
         t = {k: round(v, 3) if isinstance(v, float) else v for k, v in res["training"].items()}
-        md += ("Demo detector, validation split of its synthetic training set (`survey train`'s "
+        md += ("Detector, validation split of its synthetic training set (its model card / `survey train`'s "
                "metrics.json):\n\n" + tabulate([t], headers="keys", tablefmt="github") + "\n\n")
     md += (f"Held-out synthetic images (640 px, {res['gsd_mm_px']} mm/px, conf {res['conf']}):\n\n"
           + tabulate(c_rows, headers="keys", tablefmt="github") + "\n")
@@ -178,12 +184,13 @@ def write_docs(path: Path, md: str) -> None:
 
 
 def main() -> int:
-    from survey.training import DEMO_GSD_MM_PX, demo_weights
+    from survey.counting.model_card import shipped_weights, verified_weights
 
     p = argparse.ArgumentParser(prog="python -m survey.counting.evaluate")
-    p.add_argument("--weights", help="default: the cached demo model (trained on first use)")
+    p.add_argument("--weights", help="default: the shipped detector (survey/models/)")
     p.add_argument("--n-test", type=int, default=20)
-    p.add_argument("--conf", type=float, default=0.25)
+    p.add_argument("--conf", type=float, default=None, help="default: the model card's threshold, else 0.25")
+    p.add_argument("--gsd-mm-px", type=float, default=1.7, help="GSD of the test images (default 1.7, HERO9 at 4 m)")
     p.add_argument("--frame-density", type=float, default=400.0)
     p.add_argument("--json", metavar="FILE", help="also write the results as JSON")
     p.add_argument("--write-docs", metavar="FILE.md")
@@ -192,8 +199,9 @@ def main() -> int:
     if a.from_json:
         res = json.loads(Path(a.from_json).read_text())
     else:
-        weights = Path(a.weights) if a.weights else demo_weights()
-        res = evaluate(weights, a.n_test, DEMO_GSD_MM_PX, a.conf, a.frame_density)
+        weights, card = verified_weights(Path(a.weights)) if a.weights else shipped_weights()
+        conf = a.conf if a.conf is not None else (card.inference.conf if card else 0.25)
+        res = evaluate(weights, a.n_test, a.gsd_mm_px, conf, a.frame_density)
     md = to_markdown(res)
     print(md)
     if a.json:

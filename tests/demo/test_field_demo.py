@@ -41,7 +41,7 @@ def test_quick_demo_end_to_end(tmp_path):
     s = json.loads((out / "summary.json").read_text())
     assert s["flight"]["photos"] == s["flight"]["photos_planned"] == 4
     assert s["flight"]["max_distance_to_planned_capture_m"] < 1.5
-    assert s["detector"] == {"kind": "blob", "weights": None, "counted_by": "survey serve"}
+    assert s["detector"] == {"kind": "blob", "weights": None, "counted_by": "survey serve", "gsd_mm_px": 0.5}
     est = s["estimate"]
     assert est["n_samples"] == est["n_counted"] == 4 and est["n_pending"] == 0
     lo, hi = est["yield_t_ha_ci95"]
@@ -59,4 +59,14 @@ def test_quick_demo_end_to_end(tmp_path):
     assert (out / "map.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     assert len(json.loads((out / "captures.json").read_text())["captures"]) == 4
     assert "ground truth (whole field)" in r.stdout and "95 % interval" in r.stdout
+    # 3 photos "hand counted" from the truth, the mission calibrated with them, raw + calibrated printed
+    hand = [x for x in s["samples"] if x["index"] in s["hand_counts"]["captures"]]
+    assert len(hand) == 3
+    k = est["calibration"]
+    assert k["hand_heads"] == [x["true_heads_in_area"] for x in hand]
+    assert k["ratio"] == pytest.approx(sum(k["hand_heads"]) / sum(x["heads_detected"] for x in hand))
+    c = est["calibrated"]
+    assert c["yield_t_ha"] == pytest.approx(k["ratio"] * est["yield_t_ha"])
+    assert s["truth_in_ci95"] == (c["yield_t_ha_ci95"][0] <= g["field_yield_t_ha"] <= c["yield_t_ha_ci95"][1])
+    assert "raw (detector counts)" in r.stdout and "calibrated (x" in r.stdout
     assert math.isfinite(s["flight"]["achieved_speed"])

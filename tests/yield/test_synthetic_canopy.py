@@ -72,3 +72,40 @@ def test_yolo_dataset_layout_and_labels(tmp_path):
     assert rows, "expected some heads"
     arr = np.array(rows)
     assert np.all(arr[:, 0] == 0) and np.all((arr[:, 1:] > 0) & (arr[:, 1:] <= 1))
+
+
+def test_randomized_spec_stays_in_its_ranges_and_is_seeded():
+    import numpy as np
+
+    from survey.synthetic.canopy import Randomisation, randomized_spec
+
+    r = Randomisation()
+    specs = [randomized_spec(np.random.default_rng(s), 64, 64) for s in range(200)]
+    assert randomized_spec(np.random.default_rng(3), 64, 64) == specs[3]
+    gsd = [s.gsd_mm_px for s in specs]
+    dens = [s.heads_per_m2 for s in specs]
+    assert r.gsd_mm_px[0] <= min(gsd) and max(gsd) <= r.gsd_mm_px[1] and max(gsd) - min(gsd) > 0.8
+    assert r.heads_per_m2[0] <= min(dens) and max(dens) <= r.heads_per_m2[1]
+    assert any(s.jpeg_quality is None for s in specs) and any(s.jpeg_quality for s in specs)
+    assert any(s.motion_blur_px > 0 for s in specs) and any(s.sun_elevation_deg < 40 for s in specs)
+    fixed = randomized_spec(np.random.default_rng(0), 64, 64, gsd_mm_px=1.7, heads_per_m2=300)
+    assert (fixed.gsd_mm_px, fixed.heads_per_m2) == (1.7, 300)
+
+
+def test_sun_shadows_jpeg_and_motion_blur_change_pixels_not_labels():
+    import dataclasses
+
+    import numpy as np
+
+    base = CanopySpec(width_px=160, height_px=120, gsd_mm_px=1.7, heads_per_m2=500)
+    plain = generate_canopy(base, seed=4)
+    for change in ({"sun_elevation_deg": 30.0, "sun_azimuth_deg": 45.0}, {"jpeg_quality": 40},
+                   {"motion_blur_px": 4.0, "motion_blur_angle_deg": 30.0}, {"colour_cast": (1.1, 1.0, 0.9)}):
+        other = generate_canopy(dataclasses.replace(base, **change), seed=4)
+        assert np.abs(other.image_rgb.astype(int) - plain.image_rgb).mean() > 0.5, change
+        np.testing.assert_array_equal(other.boxes_xyxy, plain.boxes_xyxy)
+    # shadows fall away from the sun: the soil/leaves on the far side of the heads get darker
+    sunny = generate_canopy(dataclasses.replace(base, sun_elevation_deg=30.0, shadow_strength=0.6), seed=4)
+    assert sunny.image_rgb.mean() < plain.image_rgb.mean()
+    with pytest.raises(CanopySpecError):
+        CanopySpec(jpeg_quality=2)
