@@ -365,7 +365,10 @@ def write_card(weights: Path, preset: TrainPreset, result: TrainResult, selectio
                                     gsd_mm_px_range=Randomisation().gsd_mm_px),
         size_bytes=weights.stat().st_size,
         notes=("validation numbers are on the preset's own validation tiles and selection photos; the "
-               "held-out test fields are in docs/yield.md (python -m survey.yield_validation)",),
+               "held-out test fields are in docs/yield.md (python -m survey.yield_validation)",)
+        + ((f"training was stopped after {result.epochs} of the preset's {preset.epochs} epochs (time limit of "
+            "the session); the best checkpoint by Ultralytics' fitness was shipped (--skip-train), so the "
+            "learning rate had not decayed to its final value",) if result.epochs < preset.epochs else ()),
     )
     return card.write(card_path_for(weights))
 
