@@ -233,12 +233,9 @@ def to_markdown(res: dict, figures_rel: str = "figures") -> str:
 
 
 def write_docs(path: Path, md: str) -> None:
-    text = path.read_text()
-    if BEGIN not in text or END not in text:
-        raise SystemExit(f"{path}: markers {BEGIN} / {END} not found")
-    head, rest = text.split(BEGIN, 1)
-    _, tail = rest.split(END, 1)
-    path.write_text(f"{head}{BEGIN}\n<!-- written by `python -m survey.yield_validation` -->\n\n{md}\n{END}{tail}")
+    from survey.counting.evaluate import replace_between
+
+    replace_between(path, BEGIN, END, f"<!-- written by `python -m survey.yield_validation` -->\n\n{md}\n")
 
 
 def main(argv: Sequence[str] | None = None) -> int:

@@ -130,9 +130,18 @@ def main() -> int:
     p.add_argument("--repeats", type=int, default=3)
     p.add_argument("--no-yolo", action="store_true")
     p.add_argument("--onnx", action="store_true", help="PyTorch vs ONNX Runtime on a 20 MP frame instead")
+    p.add_argument("--write-docs", metavar="FILE.md",
+                   help="with --onnx: put the table between <!-- bench:begin --> and <!-- bench:end --> in FILE")
     a = p.parse_args()
     rows = onnx_benchmark(a.repeats) if a.onnx else counting_benchmark(a.repeats, include_yolo=not a.no_yolo)
     print(tabulate(rows, headers="keys"))
+    if a.write_docs and a.onnx:
+        from survey.counting.evaluate import replace_between
+
+        md = tabulate([{k: v for k, v in r.items() if k != "weights"} for r in rows], headers="keys",
+                      tablefmt="github")
+        replace_between(Path(a.write_docs), "<!-- bench:begin -->", "<!-- bench:end -->",
+                        f"<!-- written by `python -m survey.counting.bench --onnx --write-docs` -->\n\n{md}\n")
     return 0
 
 

@@ -173,14 +173,19 @@ def to_markdown(res: dict) -> str:
             + tabulate(f["rows"], headers="keys", tablefmt="github") + "\n")
 
 
-def write_docs(path: Path, md: str) -> None:
+def replace_between(path: Path, begin: str, end: str, body: str) -> None:
+    """Replace the text between two marker lines of a document (the markers stay)."""
     text = path.read_text()
-    begin, end = "<!-- eval:begin -->", "<!-- eval:end -->"
     if begin not in text or end not in text:
         raise SystemExit(f"{path}: markers {begin} / {end} not found")
     head, rest = text.split(begin, 1)
     _, tail = rest.split(end, 1)
-    path.write_text(f"{head}{begin}\n<!-- written by `python -m survey.counting.evaluate` -->\n\n{md}\n{end}{tail}")
+    path.write_text(f"{head}{begin}\n{body}{end}{tail}")
+
+
+def write_docs(path: Path, md: str) -> None:
+    replace_between(path, "<!-- eval:begin -->", "<!-- eval:end -->",
+                    f"<!-- written by `python -m survey.counting.evaluate` -->\n\n{md}\n")
 
 
 def main() -> int:
