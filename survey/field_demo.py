@@ -587,7 +587,7 @@ def _print_result(s: dict, out: Path) -> None:
         rows.append((f"calibrated (x{k['ratio']:.3f} from {k['n_quadrats']} hand counts)", f"{c['heads_per_m2']:.0f}",
                      f"{c['yield_t_ha']:.2f}", f"{c['yield_t_ha_ci95'][0]:.2f} - {c['yield_t_ha_ci95'][1]:.2f}"))
     rows += [
-        ("true labels of the samples", f"{g['samples_true_heads_per_m2']:.0f}", f"{g['samples_true_yield_t_ha']:.2f}", ""),
+        ("true heads of the samples", f"{g['samples_true_heads_per_m2']:.0f}", f"{g['samples_true_yield_t_ha']:.2f}", ""),
         ("ground truth (whole field)", f"{g['field_heads_per_m2']:.0f}", f"{g['field_yield_t_ha']:.2f}", ""),
     ]
     print()

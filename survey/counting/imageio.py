@@ -37,7 +37,9 @@ def _decode(data: bytes, name: str) -> tuple[str, np.ndarray]:
             rgb = ImageOps.exif_transpose(im).convert("RGB")
     except ImageReadError:
         raise
-    except UnidentifiedImageError:
+    except (UnidentifiedImageError, ImportError):
+        # ImportError: once Ultralytics is imported it patches Image.open to retry unknown content
+        # as HEIF, which needs pi_heif (not installed, never auto-installed here): same meaning.
         raise ImageReadError(f"{name}: not an image (unrecognised content)", unsupported=True) from None
     except (OSError, ValueError, SyntaxError, Image.DecompressionBombError) as exc:
         raise ImageReadError(f"{name}: corrupt or truncated image ({exc})") from None
