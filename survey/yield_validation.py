@@ -145,6 +145,8 @@ def summarise(fields: Sequence[dict], images: Sequence[dict]) -> dict:
             "image_mean_true_heads": round(float(true.mean()), 1),
             "image_mae_rel": round(float(np.abs(det - true).mean() / true.mean()), 4),
             "image_bias_heads": round(float((det - true).mean()), 2),
+            "calibrated_density_error_mean": round(float(np.mean([f["ratio"] * f["raw_heads_per_m2"]
+                                                                  / f["true_heads_per_m2"] - 1 for f in fields])), 4),
             "calibrated_yield_error_mean": round(float(err.mean()), 4),
             "calibrated_yield_error_mean_abs": round(float(np.abs(err).mean()), 4),
             "raw_yield_error_mean": round(float(np.mean([f["raw_yield_t_ha"] / f["true_yield_t_ha"] - 1
@@ -215,7 +217,9 @@ def to_markdown(res: dict, figures_rel: str = "figures") -> str:
                                   f"({100 * s['image_mae_rel']:.1f} %)"),
         ("per-image bias (heads)", f"{s['image_bias_heads']:+.1f}"),
         ("raw yield error, mean", f"{100 * s['raw_yield_error_mean']:+.1f} %"),
-        ("calibrated yield error, mean", f"{100 * s['calibrated_yield_error_mean']:+.1f} %"),
+        ("calibrated head-density error, mean", f"{100 * s['calibrated_density_error_mean']:+.1f} %"),
+        ("calibrated yield error, mean (truth uses each field's drawn K, W)",
+         f"{100 * s['calibrated_yield_error_mean']:+.1f} %"),
         ("calibrated yield error, mean absolute", f"{100 * s['calibrated_yield_error_mean_abs']:.1f} %"),
         ("truth inside the 95 % interval", f"{s['truth_in_ci95']} / {s['fields']}"),
     ]
@@ -253,6 +257,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     a = p.parse_args(argv)
     if a.from_json:
         res = json.loads(Path(a.from_json).read_text())
+        res["summary"] = summarise(res["fields"], res["images"])
     else:
         from survey.counting.factory import build_detector
 
