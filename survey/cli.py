@@ -20,6 +20,8 @@ EXTENSIONS: tuple[tuple[str, str, str], ...] = (
     ("count", "survey.counting.cli", "the vision extra (pip install -e '.[vision]')"),
     ("count-batch", "survey.batch.cli", "the vision extra (and '.[scale]' for --engine ray)"),
     ("yield", "survey.yield_model", "numpy"),
+    ("calibrate", "survey.calibration", "numpy"),
+    ("export-model", "survey.counting.onnx_detector", "the vision extra and onnxruntime"),
     ("serve", "survey.service.cli", "the vision extra (pip install -e '.[vision]')"),
     ("fly", "survey.fly", "pymavlink"),
     ("capture", "survey.capture.cli", "pymavlink, piexif and httpx"),

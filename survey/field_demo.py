@@ -13,15 +13,19 @@
           field at the plan's GSD (~1.7 mm/px at 4 m), geotags it at the trigger time (EXIF GPS,
           Pix4D/ODM sidecars) and posts it to `survey serve` from its durable queue (OUT/capture/);
 5. count  `survey serve` (child process on loopback, started before the flight; `--count local`
-          counts the geotagged photos in-process instead) counts them; read the mission's yield: mean
-          density, its SE and 95 % interval (Section 6.3.2 with 28 kernels/head, 0.034 g/kernel);
-6. report the estimate beside the synthetic field's ground truth, a PNG map (flight track from the
-          vehicle's tlog, capture points coloured by detected density over the true density) and
-          OUT/summary.json.
+          counts the geotagged photos in-process instead) counts them and gives the mission's yield;
+          then "hand count" 3 photos (every head in the photo's area, from the synthetic truth) into
+          OUT/quadrats.csv, `survey calibrate` the mission with it, and read the yield again: raw and
+          calibrated, the calibrated 95 % interval carrying sampling, calibration and the agronomic
+          inputs' uncertainty (28 ± 2 kernels/head, 0.034 ± 0.002 g/kernel);
+6. report raw and calibrated estimates beside the synthetic field's ground truth, a PNG map (flight
+          track from the vehicle's tlog, capture points coloured by detected density over the true
+          density) and OUT/summary.json.
 
-The detector is the cached demo YOLOv8n (`survey.training.demo_weights`: trained on synthetic
-canopies once, ~6 min on 2 cores, then reused). `--quick` is the smoke test: a 24 x 24 m field on a
-12 m grid (4 photos), the colour-blob detector (`survey.counting.blob`, no torch, no training).
+The detector is the one shipped in survey/models/ (YOLOv8n, `survey train --preset hero9`, checked
+against its model card's SHA-256): nothing is trained or downloaded. `--quick` is the smoke test:
+a 24 x 24 m field on a 12 m grid (4 photos), the colour-blob detector (`survey.counting.blob`, no
+torch, no training).
 """
 from __future__ import annotations
 
@@ -44,7 +48,10 @@ from survey.subcommand import add_subcommand, run_standalone
 REPO = Path(__file__).resolve().parents[1]
 KERNELS_PER_HEAD = 28.0  # thesis Section 6.3.2 case study
 KERNEL_WEIGHT_G = 0.034  # 150 kernels = 5.1 g
-BLOB_TUNING_GSD_MM_PX = 0.5  # survey.counting.blob.BlobDetector's defaults are tuned here
+# Their uncertainty as a field team would give it (a few heads threshed, one 150-kernel sample).
+KERNELS_PER_HEAD_SD = 2.0
+KERNEL_WEIGHT_G_SD = 0.002
+N_HAND_COUNTED = 3  # photos "hand counted" (from the synthetic truth) to calibrate the detector
 READY_RE = re.compile(r"sitl: ready sysid=\d+ gcs=[\d.]+:(\d+)->")
 
 
@@ -215,6 +222,52 @@ def _count_local(detector, samples: list[dict]) -> dict:
     return field_estimate(dens, KERNELS_PER_HEAD, KERNEL_WEIGHT_G).to_dict()
 
 
+def hand_counted(samples: list[dict], n: int = N_HAND_COUNTED) -> list[dict]:
+    """The photos a person counts: ``n`` spread over the flight (first, middle(s), last)."""
+    if len(samples) <= n:
+        return list(samples)
+    idx = sorted({round(k * (len(samples) - 1) / (n - 1)) for k in range(n)})
+    return [samples[i] for i in idx]
+
+
+def write_quadrats_csv(path: Path, quadrats: list[dict]) -> Path:
+    """``capture,hand_heads``: the 'hand counts' (every head in the photo's ground area, from the
+    synthetic truth) in the file format `survey calibrate --counts` reads."""
+    lines = ["capture,hand_heads"] + [f"{q['index']},{q['true_heads_in_area']}" for q in quadrats]
+    path.write_text("\n".join(lines) + "\n")
+    return path
+
+
+def _calibrate_local(samples: list[dict], quadrats_csv: Path, est: dict) -> dict:
+    """In-process equivalent of `survey calibrate` + the service's calibrated yield."""
+    from survey.calibration import calibrate_against, capture_aliases, read_hand_counts
+    from survey.yield_model import Agronomy, calibrated_field_yield
+
+    cal = calibrate_against(read_hand_counts(quadrats_csv),
+                            capture_aliases([{"capture_index": s["index"], "heads": s["heads_detected"]}
+                                             for s in samples]), str(quadrats_csv))
+    agro = Agronomy(KERNELS_PER_HEAD, KERNEL_WEIGHT_G, KERNELS_PER_HEAD_SD, KERNEL_WEIGHT_G_SD)
+    dens = [s["heads_detected"] / s["sample_area_m2"] for s in samples]
+    return {**est, "calibration": cal.to_dict(), "calibrated": calibrated_field_yield(dens, agro, cal).to_dict()}
+
+
+def _calibrate_service(url: str, mission_id: str, quadrats_csv: Path) -> dict:
+    """`survey calibrate --server URL` (the library call), then the mission's yield again."""
+    import httpx
+
+    from survey.calibration import CalibrationError, _calibrate_server, read_hand_counts
+
+    try:
+        _calibrate_server(url, mission_id, read_hand_counts(quadrats_csv), None)
+    except CalibrationError as exc:
+        raise DemoError(f"calibration failed: {exc}") from None
+    r = httpx.get(f"{url}/missions/{mission_id}/yield", timeout=30.0,
+                  params={"kernels_per_head_sd": KERNELS_PER_HEAD_SD, "kernel_weight_g_sd": KERNEL_WEIGHT_G_SD})
+    if r.status_code != 200:
+        raise DemoError(f"GET /missions/{mission_id}/yield after calibration: {r.status_code} {r.text}")
+    return r.json()
+
+
 # ------------------------------------------------------------------------------------------------
 # The demo
 # ------------------------------------------------------------------------------------------------
@@ -266,12 +319,23 @@ def run_demo(o: DemoOptions) -> dict:
     w_m, h_m = _field_size(plan)
     density = DensityField(w_m, h_m)
     true_mean = density.field_mean()
+    gsd = round(float(ps["gsd_mm_px"]), 3)  # the plan's nadir GSD: what the photos are rendered at
     weights = None
+    tiling = ["--tile", "640", "--overlap", "96"]  # the blob baseline's; YOLO takes its model card's
     if detector_kind == "yolo":
-        from survey.training import demo_weights
+        from survey.counting.detector import CountingError
+        from survey.counting.model_card import shipped_weights
 
-        say("      count: demo detector (trained on synthetic canopies once, then cached) ...")
-        weights = demo_weights()
+        try:
+            weights, card = shipped_weights()
+        except CountingError as exc:
+            raise DemoError(str(exc)) from None
+        lo, hi = card.inference.gsd_mm_px_range
+        say(f"      count: shipped detector {weights.name} (SHA-256 {card.sha256[:12]}…, trained at {lo:g}-{hi:g} "
+            f"mm/px by `{card.command}`; conf {card.inference.conf:g}, tiles {card.inference.tile_px} px)")
+        if not lo <= gsd <= hi:
+            say(f"      warning: the plan's GSD {gsd:g} mm/px is outside the detector's training range")
+        tiling = []
     else:
         say("      count: colour-blob detector (no torch, no training)")
     mission_id = f"demo-{'quick' if o.quick else 'thesis'}-{time.strftime('%Y%m%dT%H%M%S')}"
@@ -285,8 +349,7 @@ def run_demo(o: DemoOptions) -> dict:
                 p.unlink()
         sargs = [sys.executable, "-m", "survey.service.cli", "--db", str(db), "--port", str(port),
                  "--host", "127.0.0.1", "--detector", detector_kind, "--kernels-per-head", str(KERNELS_PER_HEAD),
-                 "--kernel-weight-g", str(KERNEL_WEIGHT_G), "--log-level", "warning", "--tile", "640",
-                 "--overlap", "96"]
+                 "--kernel-weight-g", str(KERNEL_WEIGHT_G), "--log-level", "warning", *tiling]
         if weights is not None:
             sargs += ["--weights", str(weights)]
         say(f"      count: survey serve --db {db} --port {port} --detector {detector_kind} (up before the flight)")
@@ -303,6 +366,8 @@ def run_demo(o: DemoOptions) -> dict:
         if not samples:
             raise DemoError(f"survey capture produced no geotagged photo (log: {out / 'capture.log'})")
         gsd = samples[0]["sample_gsd_mm_px"]
+        quadrats = hand_counted(samples)
+        quadrats_csv = write_quadrats_csv(out / "quadrats.csv", quadrats)
 
         # 5. count --------------------------------------------------------------------------------
         if o.count == "service":
@@ -310,13 +375,17 @@ def run_demo(o: DemoOptions) -> dict:
             if missing:
                 raise DemoError(f"photos {missing} were not posted by survey capture (log: {out / 'capture.log'})")
             say(f"[5/6] count: {len(samples)} photos posted by survey capture; waiting for {service_url} ...")
-            est = _wait_counted(service_url, samples, mission_id, 1800.0)
+            _wait_counted(service_url, samples, mission_id, 1800.0)
+            say(f"      survey calibrate --counts {quadrats_csv} --server {service_url} "
+                f"--mission {mission_id}   # {len(quadrats)} photos hand counted")
+            est = _calibrate_service(service_url, mission_id, quadrats_csv)
         else:
             from survey.counting.factory import build_detector
 
-            det = build_detector(detector_kind, weights, conf=0.25, tile_px=640, overlap_px=96,
-                                 gsd_mm_px=gsd)
-            est = _count_local(det, samples)
+            say(f"[5/6] count: {len(samples)} photos in this process ...")
+            det = (build_detector("yolo", weights) if detector_kind == "yolo"
+                   else build_detector(detector_kind, None, tile_px=640, overlap_px=96, gsd_mm_px=gsd))
+            est = _calibrate_local(samples, quadrats_csv, _count_local(det, samples))
     finally:
         if service is not None:
             service.stop()
@@ -325,9 +394,10 @@ def run_demo(o: DemoOptions) -> dict:
     from survey.yield_model import estimate_yield, field_estimate
 
     truth = estimate_yield(true_mean, KERNELS_PER_HEAD, KERNEL_WEIGHT_G)
-    sample_truth = field_estimate([s["true_heads"] / s["sample_area_m2"] for s in samples],
+    sample_truth = field_estimate([s["true_heads_in_area"] / s["sample_area_m2"] for s in samples],
                                   KERNELS_PER_HEAD, KERNEL_WEIGHT_G)
-    ci = est.get("yield_t_ha_ci95")
+    cal = est.get("calibrated")
+    ci = cal["yield_t_ha_ci95"] if cal else est.get("yield_t_ha_ci95")
     summary = {
         "plan": {"field": field_spec, "preset": "thesis", **{k: ps[k] for k in (
             "area_m2", "lanes", "captures", "path_length_m", "altitude_m", "gsd_mm_px", "footprint_m")}},
@@ -337,7 +407,11 @@ def run_demo(o: DemoOptions) -> dict:
                    "items_reached": len(report.reached), "items": report.items,
                    "max_distance_to_planned_capture_m": max(s["distance_to_planned_m"] for s in samples)},
         "detector": {"kind": detector_kind, "weights": str(weights) if weights else None,
-                     "counted_by": "survey serve" if o.count == "service" else "in-process"},
+                     "counted_by": "survey serve" if o.count == "service" else "in-process",
+                     "gsd_mm_px": gsd},
+        "hand_counts": {"file": str(quadrats_csv), "captures": [q["index"] for q in quadrats],
+                        "kernels_per_head": f"{KERNELS_PER_HEAD:g} ± {KERNELS_PER_HEAD_SD:g}",
+                        "kernel_weight_g": f"{KERNEL_WEIGHT_G:g} ± {KERNEL_WEIGHT_G_SD:g}"},
         "estimate": est,
         "ground_truth": {"field_heads_per_m2": true_mean, "field_yield_t_ha": truth.yield_t_ha,
                          "samples_true_heads_per_m2": sample_truth.heads_per_m2,
@@ -345,8 +419,8 @@ def run_demo(o: DemoOptions) -> dict:
                          "kernels_per_head": KERNELS_PER_HEAD, "kernel_weight_g": KERNEL_WEIGHT_G},
         "truth_in_ci95": bool(ci and ci[0] <= truth.yield_t_ha <= ci[1]),
         "samples": [{k: s[k] for k in ("index", "lat", "lon", "x_m", "y_m", "relative_alt_m", "yaw_deg",
-                                        "true_heads_per_m2", "true_heads", "heads_detected", "sample_area_m2",
-                                        "distance_to_planned_m", "image", "true_x_m", "true_y_m",
+                                        "true_heads_per_m2", "true_heads", "true_heads_in_area", "heads_detected",
+                                        "sample_area_m2", "distance_to_planned_m", "image", "true_x_m", "true_y_m",
                                         "geotag_error_h_m", "camera_file")}
                     for s in samples],
         "capture": _capture_summary(samples, manifest),
@@ -356,6 +430,8 @@ def run_demo(o: DemoOptions) -> dict:
             f"at nadir), JPEG + EXIF, geotagged and posted by the companion's queue",
             "geotags: the vehicle's GLOBAL_POSITION_INT/ATTITUDE interpolated at each CAMERA_TRIGGER time "
             "(the HERO9 reports no positions; NOTES.md rule 10); error = distance to the true position",
+            "truth_in_ci95 tests the calibrated interval (raw interval: estimate.yield_t_ha_ci95); true heads in a "
+            "photo's area include heads hidden under leaves, as a hand count of the quadrat would",
         ],
     }
     tlog = out / "vehicle.tlog"
@@ -471,7 +547,8 @@ def _samples_from_manifest(manifest: dict, plan, fld, density: DensityField) -> 
             "index": row["seq"], "lat": g["lat"], "lon": g["lon"], "x_m": x, "y_m": y,
             "relative_alt_m": g["relative_alt_m"], "yaw_deg": g.get("yaw_deg", math.nan), "time_utc": g.get("utc"),
             "image": row["tagged_path"], "capture_id": row.get("service_id"), "camera_file": row.get("camera_file"),
-            "true_x_m": tx, "true_y_m": ty, "true_heads_per_m2": density.at(tx, ty), "true_heads": extra["true_heads"], "sample_area_m2": area,
+            "true_x_m": tx, "true_y_m": ty, "true_heads_per_m2": density.at(tx, ty), "true_heads": extra["true_heads"],
+            "true_heads_in_area": extra["true_heads_in_frame"], "sample_area_m2": area,
             "sample_gsd_mm_px": g["gsd_mm_px"], "distance_to_planned_m": min(math.hypot(tx - px, ty - py)
                                                                          for px, py in planned),
             "geotag_error_h_m": math.hypot(x - tx, y - ty), "geotag_source": g.get("source"),
@@ -581,24 +658,37 @@ def write_map(path: Path, plan, fld, density: DensityField, track, samples: list
 def _print_result(s: dict, out: Path) -> None:
     from tabulate import tabulate
 
+    hand = set(s.get("hand_counts", {}).get("captures", ()))
     rows = [(x["index"], f"{x['x_m']:.1f}", f"{x['y_m']:.1f}", f"{x['distance_to_planned_m']:.2f}",
-             f"{x['true_heads_per_m2']:.0f}", x["true_heads"], x["heads_detected"],
-             f"{x['heads_detected'] / x['sample_area_m2']:.0f}") for x in s["samples"]]
+             f"{x['true_heads_per_m2']:.0f}", x["true_heads_in_area"], x["heads_detected"],
+             f"{x['heads_detected'] / x['sample_area_m2']:.0f}", "yes" if x["index"] in hand else "")
+            for x in s["samples"]]
     print(tabulate(rows, headers=("photo", "x (m)", "y (m)", "off plan (m)", "true heads/m²", "true heads",
-                                  "detected", "detected heads/m²"), disable_numparse=True))
+                                  "detected", "detected heads/m²", "hand counted"), disable_numparse=True))
     e, g, f = s["estimate"], s["ground_truth"], s["flight"]
     ci = e.get("yield_t_ha_ci95")
+    c = e.get("calibrated")
     rows = [
-        ("detected (this detector)", f"{e['heads_per_m2']:.0f}", f"{e['yield_t_ha']:.2f}",
-         f"{ci[0]:.2f} - {ci[1]:.2f}" if ci else "-"),
-        ("true labels of the samples", f"{g['samples_true_heads_per_m2']:.0f}", f"{g['samples_true_yield_t_ha']:.2f}", ""),
+        ("raw (detector counts)", f"{e['heads_per_m2']:.0f}", f"{e['yield_t_ha']:.2f}",
+         f"{ci[0]:.2f} - {ci[1]:.2f} (sampling only)" if ci else "-"),
+    ]
+    if c:
+        k = e["calibration"]
+        rows.append((f"calibrated (x{k['ratio']:.3f} from {k['n_quadrats']} hand counts)", f"{c['heads_per_m2']:.0f}",
+                     f"{c['yield_t_ha']:.2f}", f"{c['yield_t_ha_ci95'][0]:.2f} - {c['yield_t_ha_ci95'][1]:.2f}"))
+    rows += [
+        ("true heads of the samples", f"{g['samples_true_heads_per_m2']:.0f}", f"{g['samples_true_yield_t_ha']:.2f}", ""),
         ("ground truth (whole field)", f"{g['field_heads_per_m2']:.0f}", f"{g['field_yield_t_ha']:.2f}", ""),
     ]
     print()
     print(tabulate(rows, headers=("yield", "heads/m²", "t/ha", "95 % interval (t/ha)"), disable_numparse=True))
+    if c:
+        print(f"calibrated interval: sampling CV {100 * c['cv_sampling']:.1f} %, calibration CV "
+              f"{100 * c['cv_calibration']:.1f} %, kernels/head CV {100 * c['cv_kernels_per_head']:.1f} %, "
+              f"kernel weight CV {100 * c['cv_kernel_weight']:.1f} % (delta method, {c['dof']:.0f} dof)")
     print(f"\nflight: {f['photos']}/{f['photos_planned']} photos, {f['flight_s']:.0f} s flown in {f['wall_s']:.0f} s "
           f"(x{f['achieved_speed']:.1f}), photos within {f['max_distance_to_planned_capture_m']:.2f} m of the plan; "
-          f"truth {'inside' if s['truth_in_ci95'] else 'OUTSIDE'} the 95 % interval")
+          f"truth {'inside' if s['truth_in_ci95'] else 'OUTSIDE'} the {'calibrated ' if c else ''}95 % interval")
     print(f"wrote {out / 'summary.json'}, {out / 'map.png'}, {out / 'captures.json'}, {out / 'plan'}/")
 
 
@@ -615,7 +705,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--count", choices=("service", "local"), default="service",
                    help="count through `survey serve` (default) or in this process")
     p.add_argument("--detector", choices=("yolo", "blob"), default=None,
-                   help="yolo (the cached demo model; default) or blob (default with --quick)")
+                   help="yolo (the shipped detector; default) or blob (default with --quick)")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--sim-frame", metavar="WxH", default=None,
                    help="photos: a W x H centre crop of the simulated HERO9 frame, at the same GSD (default: "

@@ -54,7 +54,9 @@ def _decoding(name: str):
         yield
     except ImageReadError:
         raise
-    except UnidentifiedImageError:
+    except (UnidentifiedImageError, ImportError):
+        # ImportError: once Ultralytics is imported it patches Image.open to retry unknown content
+        # as HEIF, which needs pi_heif (not installed, never auto-installed here): same meaning.
         raise ImageReadError(f"{name}: not an image (unrecognised content)", unsupported=True) from None
     except Image.DecompressionBombError as exc:  # Pillow's own header check, above 2 x its limit
         raise ImageTooLargeError(f"{name}: {exc}") from None
