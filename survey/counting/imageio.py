@@ -39,6 +39,10 @@ def _decode(data: bytes, name: str) -> tuple[str, np.ndarray]:
         raise
     except UnidentifiedImageError:
         raise ImageReadError(f"{name}: not an image (unrecognised content)", unsupported=True) from None
+    except ImportError:
+        # Once ultralytics is imported it wraps PIL.Image.open: an unidentified file makes it try
+        # to import pi_heif (HEIF support), which is not installed -> ModuleNotFoundError.
+        raise ImageReadError(f"{name}: not an image (unrecognised content)", unsupported=True) from None
     except (OSError, ValueError, SyntaxError, Image.DecompressionBombError) as exc:
         raise ImageReadError(f"{name}: corrupt or truncated image ({exc})") from None
     return fmt, np.asarray(rgb, dtype=np.uint8)

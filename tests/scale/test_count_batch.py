@@ -131,7 +131,7 @@ class DieOnceCounter(TileCounter):
 
 @ray_tests
 def test_actor_killed_mid_batch_every_image_once(ray_cluster, survey4, tmp_path):
-    from conftest import register_by_value
+    from scale_helpers import register_by_value
     register_by_value(__name__)
     _, rows, _ = survey4
     marker = tmp_path / "killed"
@@ -167,3 +167,17 @@ def test_unreadable_image_is_recorded_and_cli_exit_1(survey4, tmp_path):
     with BatchStore(tmp_path / "c.sqlite") as store:
         errs = [i for i in store.images() if i["error"]]
     assert len(errs) == 1 and "bad.jpg" in errs[0]["error"]
+
+
+@vision
+def test_non_image_is_an_error_row_after_ultralytics_is_imported(tmp_path):
+    """Ultralytics wraps PIL.Image.open on import (it then wants pi_heif for unknown files): a
+    non-image must still be that image's error, not a failed detector worker."""
+    from survey.batch.manifest import ManifestRow
+    from survey.batch.pipeline import decode_batch, manifest_batch
+    from survey.counting.offline import import_ultralytics
+    import_ultralytics()
+    bad = tmp_path / "x.jpg"
+    bad.write_bytes(b"not an image")
+    out = decode_batch(manifest_batch([ManifestRow("f", "1", "x.jpg", str(bad))]))
+    assert "not an image" in out["error"][0]
