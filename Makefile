@@ -52,8 +52,10 @@ test: $(STAMP_VISION)
 bench: $(STAMP_VISION)
 	$(PY) -m flightcore.bench
 
+# docs/reproduction.md: the EKF flights of `sitl run` first (JSON), then every flight-core flight.
 reproduce: $(STAMP_BASE)
-	$(PY) -m flightcore.reproduce
+	$(PY) -m sitl.controller_report --out docs/reproduction_ekf.json
+	$(PY) -m flightcore.reproduce --ekf docs/reproduction_ekf.json
 
 clean:
 	rm -rf $(VENV) $(OUT) .pytest_cache

@@ -33,8 +33,14 @@ A demand whose squared speeds all lie inside the limits is passed through unchan
    rise at low throttle to keep roll/pitch authority; with False (PX4's default
    ``MC_AIRMODE=0``) it may only be lowered, and at low throttle the rotors are clipped at
    w_min (roll/pitch torque is then lost, not thrust added).
+   With ``yaw_reserve_frac`` = f > 0 the thrust step must instead keep a yaw term of at least
+   min(|y|, f * span/2) (span/2 = the largest yaw term a hovering X quad can make), so the
+   collective is lowered to make room for that much yaw: a yaw reserve, the yaw-first part of
+   PX4's ``MC_AIRMODE=2`` (yaw airmode) limited to a share of the range. Roll/pitch still come
+   first: if they leave no room for the reserve, it is dropped (f = 0 behaviour). f = 0 is the
+   strict roll/pitch > thrust > yaw order of PX4's default.
 3. Yaw: y is clipped to the interval that fits at that thrust (roll, pitch and thrust are not
-   touched to make room for yaw).
+   touched to make room for yaw beyond the reserve).
 4. Every squared speed is finally clipped to [s_min, s_max] (a no-op after 1-3 except for
    ``allow_thrust_increase=False`` at low throttle) and the square root taken.
 
@@ -76,13 +82,18 @@ def _sanitise(x: float) -> tuple[float, bool]:
 class Mixer:
     """Forward and inverse X-frame mixer for one vehicle's nominal parameters."""
 
-    __slots__ = ("params", "allow_thrust_increase", "_kt", "_kd", "_c_rp", "_inv_t", "_inv_rp",
+    __slots__ = ("params", "allow_thrust_increase", "yaw_reserve_frac", "_kt", "_kd", "_c_rp", "_inv_t", "_inv_rp",
                  "_inv_y", "_s_min", "_s_max", "_w_min", "_w_max",
                  "last_saturated", "last_invalid", "last_achieved_u")
 
-    def __init__(self, params: VehicleParams, allow_thrust_increase: bool = True) -> None:
+    def __init__(self, params: VehicleParams, allow_thrust_increase: bool = True,
+                 yaw_reserve_frac: float = 0.0) -> None:
+        if not (isinstance(yaw_reserve_frac, (int, float)) and not isinstance(yaw_reserve_frac, bool)
+                and 0.0 <= yaw_reserve_frac <= 1.0):
+            raise ValueError(f"yaw_reserve_frac: must be a number in [0, 1], got {yaw_reserve_frac!r}")
         self.params = params
         self.allow_thrust_increase = allow_thrust_increase
+        self.yaw_reserve_frac = float(yaw_reserve_frac)
         kt, kd, l = params.k_thrust_n_s2, params.k_drag_nm_s2, params.arm_length_m
         self._kt = kt
         self._kd = kd
@@ -180,8 +191,15 @@ class Mixer:
         y_lo, y_hi = (y, 0.0) if y < 0.0 else (0.0, y)  # yaw may shrink towards 0, not flip
         # 2. thrust: the nearest t for which some yaw in [y_lo, y_hi] keeps all rotors inside
         #    (the projection of the feasible (t, y) polygon on t; it contains y = 0 solutions).
-        t_lo = max(s_min - ep_min - y_hi, s_min - em_min + y_lo, s_min - 0.5 * (ep_min + em_min))
-        t_hi = min(s_max - em_max + y_hi, s_max - ep_max - y_lo, s_max - 0.5 * (em_max + ep_max))
+        #    With a yaw reserve, the yaw kept while choosing t is at least min(|y|, reserve).
+        t_lo, t_hi = self._thrust_interval(ep_min, ep_max, em_min, em_max, y_lo, y_hi)
+        reserve = self.yaw_reserve_frac * 0.5 * span
+        if reserve > 0.0 and y != 0.0:
+            keep = min(abs(y), reserve)
+            k_lo, k_hi = (y_lo, -keep) if y < 0.0 else (keep, y_hi)
+            r_lo, r_hi = self._thrust_interval(ep_min, ep_max, em_min, em_max, k_lo, k_hi)
+            if r_lo <= r_hi:  # roll/pitch leave room for the reserve: choose t with it
+                t_lo, t_hi = r_lo, r_hi
         if t > t_hi:
             t = t_hi
         elif t < t_lo and self.allow_thrust_increase:
@@ -198,6 +216,14 @@ class Mixer:
                 s_min if s2 < s_min else (s_max if s2 > s_max else s2),
                 s_min if s3 < s_min else (s_max if s3 > s_max else s3),
                 s_min if s4 < s_min else (s_max if s4 > s_max else s4))
+
+    def _thrust_interval(self, ep_min: float, ep_max: float, em_min: float, em_max: float,
+                         y_lo: float, y_hi: float) -> tuple[float, float]:
+        """[t_lo, t_hi]: the collectives for which some yaw in [y_lo, y_hi] keeps every rotor in
+        [s_min, s_max] (rotors 2, 4 get t + e + y, rotors 1, 3 get t + e - y)."""
+        s_min, s_max = self._s_min, self._s_max
+        return (max(s_min - ep_min - y_hi, s_min - em_min + y_lo, s_min - 0.5 * (ep_min + em_min)),
+                min(s_max - em_max + y_hi, s_max - ep_max - y_lo, s_max - 0.5 * (em_max + ep_max)))
 
     def inverse_u(self, u: Vec4) -> Vec4:
         """`inverse` taking a U1..U4 tuple."""

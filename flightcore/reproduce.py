@@ -205,6 +205,240 @@ def _gain_figure(log: SimLog, path: Path, title: str) -> None:
         shutil.move(str(written), path)
 
 
+# -- held-out set (issue 13) -------------------------------------------------------------------
+HELD_OUT_CONTROLLERS: tuple[str, ...] = CONTROLLERS + SEARCHED
+
+
+def fly_held_out(controllers: tuple[str, ...], say=print) -> list[dict[str, Any]]:
+    """Every controller on every `flightcore.evalset.HELD_OUT` case (never flown by a search)."""
+    from flightcore.control.tune import SEARCHED as SEARCHED_GAINS, controller_options
+    from flightcore.evalset import HELD_OUT, case_summary, fly_case
+
+    rows = []
+    labels = [c for c in HELD_OUT_CONTROLLERS if c.split("@")[0] in controllers]
+    total, k, t0 = len(labels) * len(HELD_OUT), 0, time.perf_counter()
+    for case in HELD_OUT:
+        for label in labels:
+            base = label.split("@")[0]
+            opts = controller_options(base, SEARCHED_GAINS[base]) if "@" in label else {}
+            k += 1
+            t1 = time.perf_counter()
+            s = case_summary(fly_case(base, opts, case))
+            rows.append({"controller": label, "case": case.name, "plant": case.plant,
+                         "describe": case.describe(), **s})
+            say(f"[held-out {k:2d}/{total}] {case.name:32s} {label:12s} "
+                f"{time.perf_counter() - t1:5.1f} s (elapsed {time.perf_counter() - t0:4.0f} s)")
+    return rows
+
+
+def held_out_stats(rows: list[dict[str, Any]], plant: str) -> dict[str, dict[str, Any]]:
+    """Per controller: median and 95th percentile of each axis's ITAE over the plant's cases,
+    median TV/s per input, and the fault count."""
+    out: dict[str, dict[str, Any]] = {}
+    for c in dict.fromkeys(r["controller"] for r in rows):
+        sel = [r for r in rows if r["controller"] == c and r["plant"] == plant]
+        if not sel:
+            continue
+        out[c] = {"median": {a: float(np.median([r["itae"][a] for r in sel])) for a in AXES},
+                  "p95": {a: float(np.percentile([r["itae"][a] for r in sel], 95)) for a in AXES},
+                  "tv_median": {u: float(np.median([r["tv_per_s"][u] for r in sel]))
+                                for u in INPUTS},
+                  "faults": sum(r["fault_ticks"] for r in sel), "cases": len(sel)}
+    return out
+
+
+def _held_out_section(rows: list[dict[str, Any]], plant: str) -> list[str]:
+    st = held_out_stats(rows, plant)
+    if "fuzzy-stsmc" not in st:
+        return []
+    table = tabulate(
+        [[c, *(f"{_g(v['median'][a])} / {_g(v['p95'][a])}" for a in AXES),
+          *(_g(v["tv_median"][u]) for u in INPUTS), v["faults"]] for c, v in st.items()],
+        headers=["median / p95 ITAE", *AXES, *(f"TV/s {u}" for u in INPUTS), "fault ticks"],
+        tablefmt="github")
+    fz = st["fuzzy-stsmc"]
+    lines = [table, ""]
+    for c, v in st.items():
+        if c == "fuzzy-stsmc":
+            continue
+        lose = [f"{a} {q} {fz[q][a]:.3g} vs {v[q][a]:.3g}" for q in ("median", "p95")
+                for a in AXES if fz[q][a] > v[q][a]]
+        lines.append(f"- Against {c}: " + (
+            "fuzzy-stsmc's median and p95 ITAE are at or below it on every axis."
+            if not lose else f"fuzzy-stsmc is above it in {len(lose)} of 12 (axis, statistic) "
+            f"cells: {'; '.join(lose)}."))
+    return lines + [""]
+
+
+def _must_show(flights: list[Flight], held_out: list[dict[str, Any]] | None,
+               ekf: dict[str, Any] | None) -> list[str]:
+    """Issue 13's must-show points, each HOLDS or NOT MET with the numbers (generated)."""
+    def verdict(ok: bool) -> str:
+        return "HOLDS" if ok else "NOT MET"
+
+    out = []
+    fz = _find(flights, "thesis", "spiral-cylinder", "fuzzy-stsmc")
+    if fz is not None:
+        it = fz.summary["itae"]
+        half = {a: 0.5 * THESIS_ITAE["fuzzy-stsmc"][a] for a in AXES}
+        bad = [a for a in AXES if it[a] > half[a]]
+        out.append(f"Thesis plant, spiral cylinder, fuzzy-stsmc ITAE <= 1/2 Table 6.2 on every "
+                   f"axis: {verdict(not bad)} ("
+                   + ", ".join(f"{a} {it[a]:.3g} vs {half[a]:.3g}" for a in AXES) + ").")
+        for base in ("stsmc", "stsmc@search"):
+            b = _find(flights, "thesis", "spiral-cylinder", base)
+            if b is None:
+                continue
+            bi = b.summary["itae"]
+            bad = [a for a in AXES if it[a] > bi[a]]
+            out.append(f"... and <= fixed-gain {base}'s on every axis: {verdict(not bad)} ("
+                       + ", ".join(f"{a} {it[a]:.3g} vs {bi[a]:.3g}" for a in AXES) + ").")
+        smc = _find(flights, "thesis", "spiral-cylinder", "smc")
+        if smc is not None:
+            rel = {i: fz.summary["chattering"][i]["tv_per_s"]
+                   / smc.summary["chattering"][i]["tv_per_s"] for i in INPUTS}
+            out.append(f"... chattering TV/s <= 1/10 of SMC's on each of U1-U4: "
+                       f"{verdict(all(r <= 0.1 for r in rel.values()))} ("
+                       + ", ".join(f"{i} {r:.3g}x" for i, r in rel.items()) + ").")
+    v = (ekf or {}).get("survey_verdict", {})
+    if v.get("per_seed"):
+        n = len(v["per_seed"])
+        rms_ok = v["rms_median"]["fuzzy"] <= v["rms_median"]["stsmc"]
+        tv_ok = all(a <= b for a, b in zip(v["tv_median"]["fuzzy"], v["tv_median"]["stsmc"]))
+        out.append(f"Full plant, EKF, px4-sitl noise, Table 6.1 survey, {n} seeds: median RMS "
+                   f"<= fixed STSMC's: {verdict(rms_ok)} ({v['rms_median']['fuzzy']:.3g} vs "
+                   f"{v['rms_median']['stsmc']:.3g} m; lower or equal in {v['rms_wins']} of "
+                   f"{n} seeds); median chattering <= fixed STSMC's on U1-U4: {verdict(tv_ok)} ("
+                   + ", ".join(f"{a:.3g} vs {b:.3g}" for a, b in zip(v["tv_median"]["fuzzy"],
+                                                                    v["tv_median"]["stsmc"]))
+                   + ").")
+    for plant in PLANTS:
+        n = _find(flights, plant, "spiral-cylinder", "fuzzy-stsmc")
+        h = _find(flights, plant, "spiral-cylinder-heavy", "fuzzy-stsmc")
+        if n is None or h is None:
+            continue
+        r = {a: h.summary["itae"][a] / n.summary["itae"][a] for a in AXES}
+        ok = all(r[a] <= 2.0 for a in "xyz") and r["psi"] <= 3.0
+        out.append(f"Heavy (1.0 kg), {plant} plant: x, y, z <= 2x and psi <= 3x nominal ITAE: "
+                   f"{verdict(ok)} (" + ", ".join(f"{a} {r[a]:.3g}x" for a in
+                                                  ("x", "y", "z", "psi")) + ").")
+    if held_out:
+        for plant in PLANTS:
+            st = held_out_stats(held_out, plant)
+            if "fuzzy-stsmc" not in st:
+                continue
+            fz_st = st.pop("fuzzy-stsmc")
+            cells = [(c, q, a) for c, v in st.items() for q in ("median", "p95") for a in AXES
+                     if fz_st[q][a] > v[q][a]]
+            out.append(f"Held-out, {plant} plant: fuzzy-stsmc's median and p95 ITAE <= every "
+                       f"baseline's ({', '.join(st)}) on every axis: {verdict(not cells)}"
+                       + (f" ({len(cells)} of {len(st) * 12} cells above; by baseline: "
+                          + ", ".join(f"{c} {sum(1 for x in cells if x[0] == c)}"
+                                      for c in st) + "; the cells are listed below)."
+                          if cells else "."))
+    return out
+
+
+YAW_RESERVES = (0.0, 0.15, 0.3)  # gains.toml [cascade] yaw_reserve_frac values compared
+
+
+def fly_yaw_reserve(plants: tuple[str, ...], say=print) -> list[dict[str, Any]]:
+    """fuzzy-stsmc and stsmc on spiral-cylinder and -heavy with several mixer yaw reserves."""
+    from dataclasses import replace
+
+    from flightcore.control.gains import default_gains
+
+    gs = default_gains()
+    rows = []
+    for plant in plants:
+        for c in ("fuzzy-stsmc", "stsmc"):
+            for f in YAW_RESERVES:
+                g = replace(gs, limits=replace(gs.limits, yaw_reserve_frac=f))
+                it = {}
+                for sc in ("spiral-cylinder", "spiral-cylinder-heavy"):
+                    res = fly(FlightSpec(controller=c, plant=plant, scenario=sc,
+                                         controller_options={"gains": g}))
+                    it[sc] = dict(res.metrics.itae)
+                rows.append({"plant": plant, "controller": c, "yaw_reserve_frac": f,
+                             "nominal": it["spiral-cylinder"],
+                             "heavy": it["spiral-cylinder-heavy"]})
+                say(f"[yaw reserve] {plant:6s} {c:12s} f={f:g}")
+    return rows
+
+
+def _yaw_reserve_section(rows: list[dict[str, Any]]) -> list[str]:
+    from flightcore.control.gains import default_gains
+
+    f0 = default_gains().limits.yaw_reserve_frac
+    table = tabulate(
+        [[r["plant"], r["controller"], f"{r['yaw_reserve_frac']:g}",
+          *(f"{_g(r['heavy'][a])} ({_g(r['heavy'][a] / r['nominal'][a])}x)"
+            for a in ("x", "y", "z", "psi")), _g(r["nominal"]["psi"])] for r in rows],
+        headers=["plant", "controller", "yaw_reserve_frac", "heavy x (ratio)", "heavy y",
+                 "heavy z", "heavy psi", "nominal psi"], tablefmt="github")
+    return ["### Yaw reserve (the mixer at saturation)", "",
+            "Heavy (1.0 kg) ITAE and its ratio to the same controller at 0.65 kg, for several "
+            "shares of the yaw range the mixer keeps when the collective saturates "
+            f"(`flightcore/mixer.py`; the shipped gains.toml value is {f0:g}).", "", table, ""]
+
+
+def _cases_table() -> str:
+    from flightcore.evalset import HELD_OUT, TRAINING
+
+    rows = [["training", c.name, c.describe()] for c in TRAINING]
+    rows += [["held-out", c.name, c.describe()] for c in HELD_OUT]
+    return tabulate(rows, headers=["set", "case", "what"], tablefmt="github")
+
+
+def _ekf_section(ekf: dict[str, Any]) -> list[str]:
+    """The `sitl run` EKF flights (sitl.controller_report's JSON)."""
+    lines = ["## On the EKF estimate of `sitl run` (full vehicle: px4-sitl sensor noise, EKF, "
+             "commander)", "",
+             "Generated from `python -m sitl.controller_report` (its docstring says what is "
+             "flown); tracking error = true position vs the mission reference while flying the "
+             f"mission, chattering = TV/s of U1-U4 logged at {ekf['log_rate_hz']:g} Hz"
+             + (" — QUICK RUN, not a result." if ekf.get("quick") else "."), ""]
+    v = ekf.get("survey_verdict", {})
+    if v.get("per_seed"):
+        lines += ["### Table 6.1 survey, full plant, fuzzy-stsmc vs fixed-gain STSMC", ""]
+        rows = [[p["seed"], _g(p["rms_fuzzy"]), _g(p["rms_stsmc"]),
+                 " ".join(_g(x) for x in p["tv_fuzzy"]), " ".join(_g(x) for x in p["tv_stsmc"])]
+                for p in v["per_seed"]]
+        lines += [tabulate(rows, headers=["seed", "RMS fuzzy (m)", "RMS stsmc (m)",
+                                          "TV/s U1-U4 fuzzy", "TV/s U1-U4 stsmc"],
+                           tablefmt="github"), ""]
+        n = len(v["per_seed"])
+        lines.append(
+            f"- Over {n} seeds: median RMS {v['rms_median']['fuzzy']:.3g} m (fuzzy-stsmc) vs "
+            f"{v['rms_median']['stsmc']:.3g} m (stsmc); fuzzy-stsmc's RMS is at or below "
+            f"stsmc's in {v['rms_wins']} of {n} seeds. Chattering, median TV/s U1-U4: "
+            + ", ".join(f"{a:.3g} vs {b:.3g}" for a, b in zip(v["tv_median"]["fuzzy"],
+                                                             v["tv_median"]["stsmc"]))
+            + f"; at or below stsmc's in {', '.join(str(w) for w in v['tv_wins'])} of {n} seeds "
+            "(U1-U4).")
+        lines.append("")
+    held = [r for r in ekf["flights"] if r["mission"] == "square"]
+    if held:
+        w = ekf["held_out_wind"]
+        lines += [f"### Held-out: 6 m square at 2 m/s, wind {w['speed_m_s']:g} m/s from "
+                  f"{w['from_deg']:g} deg (gusts {w['gust_m_s']:g} m/s rms), seeds "
+                  f"{', '.join(str(s) for s in ekf['held_out_seeds'])}", ""]
+        rows = []
+        for plant in ("thesis", "full"):
+            for c in dict.fromkeys(r["controller"] for r in held):
+                sel = [r for r in held if r["controller"] == c and r["plant"] == plant]
+                if not sel:
+                    continue
+                rows.append([plant, c, _g(float(np.median([r["rms_m"] for r in sel]))),
+                             _g(float(np.max([r["max_m"] for r in sel]))),
+                             *(_g(float(np.median([r["tv_per_s"][i] for r in sel])))
+                               for i in range(4))])
+        lines += [tabulate(rows, headers=["plant", "controller", "median RMS (m)", "max (m)",
+                                          *(f"TV/s {u}" for u in INPUTS)], tablefmt="github"),
+                  ""]
+    return lines
+
+
 # -- figures ----------------------------------------------------------------------------------
 _COLORS = {"smc": "tab:red", "stsmc": "tab:orange", "fuzzy-stsmc": "tab:blue", "pid": "tab:green"}
 _UNITS = ("m", "m", "m", "rad", "rad", "rad")
@@ -500,7 +734,9 @@ def _gains_section() -> str:
 
 
 def write_report(flights: list[Flight], plants: tuple[str, ...], out: Path, fig_dir: Path,
-                 wall_s: float, quick: bool) -> Path:
+                 wall_s: float, quick: bool, held_out: list[dict[str, Any]] | None = None,
+                 ekf: dict[str, Any] | None = None,
+                 yaw_rows: list[dict[str, Any]] | None = None) -> Path:
     fig_rel = Path(fig_dir.name)
     lines: list[str] = [
         "# Reproduction of the thesis's Chapter 6",
@@ -514,6 +750,8 @@ def write_report(flights: list[Flight], plants: tuple[str, ...], out: Path, fig_
         "Section 6.2.3.",
         "",
     ]
+    lines += ["## Issue 13: what must hold, and whether it does", ""]
+    lines += [f"- {v}" for v in _must_show(flights, held_out, ekf)] + [""]
     for plant in plants:
         lines += [f"## {plant} plant", "",
                   "### Table 6.2: ITAE over 30 s, spiral cylinder", "",
@@ -543,6 +781,21 @@ def write_report(flights: list[Flight], plants: tuple[str, ...], out: Path, fig_
         lines += ["### Every scenario", "", _all_table(flights, plant), "",
                   f"Fuzzy gains over the square mission (Fig. 6.7): "
                   f"![gains]({fig_rel}/repro_gains_square_{plant}.png)", ""]
+    if held_out:
+        lines += ["## Held-out set: fuzzy-stsmc against every baseline (issue 13)", "",
+                  "The searches (`python -m flightcore.fuzzy.tune`, `python -m "
+                  "flightcore.control.tune stsmc --objective evalset`) flew only the training "
+                  "cases; the held-out cases differ in trajectory, mass, wind, estimate-noise "
+                  "seed and disturbance (`flightcore/evalset.py`; 'estimate noise' is the "
+                  "EKF-shaped noise model there, true state otherwise). Each cell: median / 95th "
+                  "percentile over the plant's held-out cases of that axis's ITAE; TV/s: median "
+                  "chattering per input.", "", _cases_table(), ""]
+        for plant in plants:
+            lines += [f"### {plant} plant", ""] + _held_out_section(held_out, plant)
+    if ekf:
+        lines += _ekf_section(ekf)
+    if yaw_rows:
+        lines += _yaw_reserve_section(yaw_rows)
     lines += ["## How the gains were chosen", "", _gains_section(), ""]
     lines += ["## Where we differ from the thesis, and why", "",
               _differences(flights, plants), ""]
@@ -621,12 +874,14 @@ def _differences(flights: list[Flight], plants: tuple[str, ...]) -> str:
     return "\n".join(f"- {s}" for s in items)
 
 
-def _json_dump(flights: list[Flight], path: Path) -> None:
+def _json_dump(flights: list[Flight], path: Path,
+               held_out: list[dict[str, Any]] | None = None) -> None:
     data = [{"controller": f.controller, "plant": f.plant, "scenario": f.scenario,
              "summary": f.summary, "disturbance": f.disturbance} for f in flights]
     path.write_text(json.dumps({"thesis_itae": THESIS_ITAE,
                                 "thesis_disturbance": THESIS_DISTURBANCE,
-                                "flights": data}, indent=1, default=float))
+                                "flights": data, "held_out": held_out or []},
+                               indent=1, default=float))
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -636,6 +891,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--plants", default=",".join(PLANTS))
     ap.add_argument("--controllers", default=",".join(CONTROLLERS))
     ap.add_argument("--quick", action="store_true", help="12 s flights: a smoke run")
+    ap.add_argument("--no-held-out", action="store_true", help="skip the held-out set")
+    ap.add_argument("--ekf", type=Path, default=None,
+                    help="JSON of `python -m sitl.controller_report` to report (the EKF flights)")
     args = ap.parse_args(argv)
     plants = tuple(p for p in args.plants.split(",") if p)
     controllers = tuple(c for c in args.controllers.split(",") if c)
@@ -643,6 +901,13 @@ def main(argv: list[str] | None = None) -> int:
     if unknown:
         print(f"reproduce: scenarios missing from flightcore.scenarios: {unknown}", file=sys.stderr)
         return 2
+    ekf = None
+    if args.ekf is not None:
+        try:
+            ekf = json.loads(args.ekf.read_text())
+        except (OSError, ValueError) as exc:
+            print(f"reproduce: --ekf {args.ekf}: not readable JSON ({exc})", file=sys.stderr)
+            return 2
     out: Path = args.out
     fig_dir = out / "figures"
     fig_dir.mkdir(parents=True, exist_ok=True)
@@ -655,6 +920,8 @@ def main(argv: list[str] | None = None) -> int:
         f"{len(controllers)} controllers")
     flights = fly_all(plants, controllers, SCENARIO_ORDER, 12.0 if args.quick else None,
                       fig_dir, say)
+    held_out = None if args.no_held_out else fly_held_out(controllers, say)
+    yaw_rows = None if args.no_held_out or args.quick else fly_yaw_reserve(plants, say)
     from flightcore.fuzzy.config import load_config
     from flightcore.fuzzy.plots import plot_all
 
@@ -667,8 +934,9 @@ def main(argv: list[str] | None = None) -> int:
         fig_disturbance(flights, plant, fig_dir / f"repro_disturbance_{plant}.png")
         fig_heavy(flights, plant, fig_dir / f"repro_heavy_{plant}.png")
     wall = time.perf_counter() - t0
-    report = write_report(flights, plants, out, fig_dir, wall, args.quick)
-    _json_dump(flights, out / "reproduction.json")
+    report = write_report(flights, plants, out, fig_dir, wall, args.quick, held_out, ekf,
+                          yaw_rows)
+    _json_dump(flights, out / "reproduction.json", held_out)
     say(f"wrote {report}, {out / 'reproduction.json'} and figures in {fig_dir} "
         f"({wall:.0f} s)")
     return 0

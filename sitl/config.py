@@ -15,6 +15,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
+from flightcore.control.registry import DEFAULT_CONTROLLER as REGISTRY_DEFAULT_CONTROLLER
+
 # The thesis field near Yebokla, Ethiopia (Section 1, Figure 1.1): 10°25'23.7084" N,
 # 37°53'17.4702" E. The thesis gives no elevation. 2450 m AMSL is an assumption: the highland
 # plateau around Debre Markos, about 20 km south-west of the field, lies at about 2400-2500 m.
@@ -30,7 +32,7 @@ PX4_API_REMOTE_PORT = 14540
 PX4_API_LOCAL_PORT = 14580
 
 CONTROLLERS = ("fuzzy-stsmc", "stsmc", "smc", "pid")
-DEFAULT_CONTROLLER = "stsmc"
+DEFAULT_CONTROLLER = REGISTRY_DEFAULT_CONTROLLER  # fuzzy-stsmc (issue 13)
 PLANTS = ("full", "thesis")
 SENSOR_NOISE = ("none", "px4-sitl")
 ESTIMATORS = ("ekf", "truth")

@@ -144,7 +144,7 @@ class ScheduledController:
         if not isinstance(params, VehicleParams):
             raise TypeError(f"params: expected VehicleParams, got {type(params).__name__}")
         self.params = params
-        self.mixer = Mixer(params)
+        self.mixer = Mixer(params, yaw_reserve_frac=gains.limits.yaw_reserve_frac)
         self.outer_rate_hz = _check_rate(
             "outer_rate_hz", gains.outer_rate_hz if outer_rate_hz is None else outer_rate_hz)
         self.inner_rate_hz = _check_rate(

@@ -148,6 +148,8 @@ class CascadeLimits:
     0.12; the max leaves headroom for torque).
     att_ref_tau_s: time constant of the filter that differentiates the desired roll and pitch
     (their first and second derivatives feed eqs 4.70/4.87); 0 means use zero derivatives.
+    yaw_reserve_frac: share of the rotors' yaw range the mixer keeps for yaw when the thrust
+    saturates (`flightcore.mixer.Mixer`, yaw_reserve_frac; 0 = yaw strictly last).
     """
 
     tilt_max_deg: float = 45.0
@@ -156,10 +158,13 @@ class CascadeLimits:
     att_ref_tau_s: float = 0.02
     att_rate_ref_max_rad_s: float = 4.0
     att_acc_ref_max_rad_s2: float = 60.0
+    yaw_reserve_frac: float = 0.0
 
     def __post_init__(self) -> None:
         _check(self, ("tilt_max_deg", "thrust_max_frac", "att_rate_ref_max_rad_s",
                       "att_acc_ref_max_rad_s2"), "limits")
+        if not self.yaw_reserve_frac <= 1.0:
+            raise GainError(f"limits: yaw_reserve_frac must be in [0, 1], got {self.yaw_reserve_frac!r}")
         if not self.tilt_max_deg < 89.0:
             raise GainError(f"limits: tilt_max_deg must be < 89, got {self.tilt_max_deg!r}")
         if not self.thrust_min_frac < self.thrust_max_frac <= 1.0:

@@ -19,6 +19,10 @@ from flightcore.params import VehicleParams
 
 Factory = Callable[..., Controller]
 
+# The controller a vehicle flies unless told otherwise (`sitl run`, and the flight core's own
+# vehicle entry points): the thesis's cascaded fuzzy STSMC (issue 13, docs/fuzzy.md).
+DEFAULT_CONTROLLER = "fuzzy-stsmc"
+
 # Optional modules that register controllers on import (missing ones are simply skipped).
 PLUGIN_MODULES: tuple[str, ...] = ("flightcore.fuzzy",)
 

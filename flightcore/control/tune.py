@@ -1,6 +1,6 @@
 """How the baseline gains in gains.toml were found, and the search every tuned gain set shares.
 
-    python -m flightcore.control.tune {smc,stsmc,pid} [--budget N] [--json]
+    python -m flightcore.control.tune {smc,stsmc,pid} [--budget N] [--objective O] [--json]
 
 `coordinate_search` is the one search routine of the project: the fuzzy ranges
 (`flightcore.fuzzy.tune`) and the SMC, STSMC and PID gains are all tuned by it, so the baselines
@@ -18,6 +18,10 @@ fuzzy ITAE, our SMC's ITAE, a fifth of SMC's chattering, STSMC's full-plant ITAE
 baseline run used its shape instead (sum of 0.3 log ITAE + the heavy/nominal > 1.8 penalty):
 that rewards a worse nominal flight (it lowers the ratio) and a 4x smaller psi ITAE as much
 as a 4x smaller x ITAE, and it found sets 100x worse in nominal x, y; not kept.
+
+`--objective evalset` scores `flightcore.evalset.training_score` on `flightcore.evalset.TRAINING`
+instead (issue 13: the objective and the training flights the fuzzy ranges' search uses too,
+with equal budgets; held-out flights judge both).
 
 Parameters searched (Kd = 1 fixes the scale of S, as the fuzzy search keeps Kd in [1, 1.3]):
   smc:   kp, ki, k per group (x/y, z, phi/theta, psi)      12 numbers
@@ -48,12 +52,15 @@ PID_KEYS = ("mpc_xy_p", "mpc_z_p", "mpc_xy_vel_p_acc", "mpc_xy_vel_i_acc", "mpc_
             "mc_rollrate_i", "mc_rollrate_d", "mc_yawrate_p", "mc_yawrate_i")
 
 
-# The sets the search found (`python -m flightcore.control.tune C --budget 80`, from gains.toml;
-# objective smc 336.6 -> 68.6, stsmc 119.2 -> 23.5, pid 128.9 -> 44.9). NOT the defaults yet
-# (gains.toml step 4 says why); `make reproduce` flies them as "C@search".
+# The sets the search found, from gains.toml. smc, pid: `python -m flightcore.control.tune C
+# --budget 80` (issue 3's sum-of-ITAE objective: smc 336.6 -> 68.6, pid 128.9 -> 44.9). stsmc:
+# `python -m flightcore.control.tune stsmc --objective evalset --budget 48` (issue 13: the
+# objective, training set, start and budget of the fuzzy ranges' search; 0 -> -4.70, where the
+# fuzzy ranges reached -5.84). NOT the defaults (gains.toml step 4); `make reproduce` flies them
+# as "C@search".
 SEARCHED: dict[str, Flat] = {
     "smc": {"pos.kp": 10.976, "pos.ki": 21.513, "pos.k": 0.0185934, "z.kp": 16.464, "z.ki": 48.4042, "z.k": 0.98, "att.kp": 14.2857, "att.ki": 100.0, "att.k": 4.2, "psi.kp": 16.8, "psi.ki": 70.56, "psi.k": 1.4},
-    "stsmc": {"pos.kp": 10.976, "pos.ki": 15.3664, "pos.k1": 0.588, "pos.k2": 0.0780925, "z.kp": 16.464, "z.ki": 24.696, "z.k1": 1.96, "z.k2": 1.96, "att.kp": 54.88, "att.ki": 71.4286, "att.k1": 3.21429, "att.k2": 5.10204, "psi.kp": 12.0, "psi.ki": 36.0, "psi.k1": 4.76, "psi.k2": 5.0},
+    "stsmc": {"pos.kp": 2.857143, "pos.ki": 5.6, "pos.k1": 0.3, "pos.k2": 0.153061, "z.kp": 6.0, "z.ki": 6.428571, "z.k1": 1.0, "z.k2": 1.0, "att.kp": 20.0, "att.ki": 71.428571, "att.k1": 4.5, "att.k2": 7.142857, "psi.kp": 12.0, "psi.ki": 36.0, "psi.k1": 3.4, "psi.k2": 3.571429},
     "pid": {"mpc_xy_p": 3.92, "mpc_z_p": 5.7624, "mpc_xy_vel_p_acc": 13.72, "mpc_xy_vel_i_acc": 2.0, "mpc_xy_vel_d_acc": 0.2, "mpc_z_vel_p_acc": 3.06122, "mpc_z_vel_i_acc": 2.8, "mc_roll_p": 6.5, "mc_yaw_p": 15.3664, "mc_rollrate_p": 0.15, "mc_rollrate_i": 0.76832, "mc_rollrate_d": 0.00109329, "mc_yawrate_p": 0.5488, "mc_yawrate_i": 0.2744},
 }
 
@@ -150,14 +157,25 @@ def baseline_score(controller: str, p: Mapping[str, float]) -> tuple[float, dict
     return j, info
 
 
+OBJECTIVES = ("sum-itae", "evalset")
+
+
 def tune(controller: str, budget: int, step: float = 1.4,
-         say: Callable[[str], None] = print) -> dict[str, Any]:
+         say: Callable[[str], None] = print, objective: str = "sum-itae") -> dict[str, Any]:
     start = start_point(controller)
-    j0, info0 = baseline_score(controller, start)
+    if objective == "evalset":
+        from flightcore.evalset import reference_summaries, training_score
+        refs = reference_summaries()
+
+        def score(p: Flat) -> tuple[float, Any]:
+            return training_score(controller, controller_options(controller, p), refs)
+    else:
+        def score(p: Flat) -> tuple[float, Any]:
+            return baseline_score(controller, p)
+    j0, info0 = score(start)
     t0 = time.perf_counter()
-    best, j, info, used = coordinate_search(start, lambda p: baseline_score(controller, p),
-                                            budget, step, say=say)
-    return {"controller": controller, "budget": budget, "scored": used,
+    best, j, info, used = coordinate_search(start, score, budget, step, say=say)
+    return {"controller": controller, "objective": objective, "budget": budget, "scored": used,
             "wall_s": time.perf_counter() - t0, "start": start, "start_score": j0,
             "start_info": info0, "best": best, "score": j, "info": info}
 
@@ -168,13 +186,15 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("controller", choices=("smc", "stsmc", "pid"))
     ap.add_argument("--budget", type=int, default=120, help="scored candidates (3 flights each)")
     ap.add_argument("--step", type=float, default=1.4)
+    ap.add_argument("--objective", choices=OBJECTIVES, default="sum-itae",
+                    help="sum-itae: the issue-3 objective; evalset: flightcore.evalset's")
     ap.add_argument("--json", action="store_true")
     args = ap.parse_args(argv)
     if args.budget < 1:
         print("tune: --budget must be >= 1", file=sys.stderr)
         return 2
     res = tune(args.controller, args.budget, args.step,
-               say=lambda m: print(m, file=sys.stderr, flush=True))
+               say=lambda m: print(m, file=sys.stderr, flush=True), objective=args.objective)
     if args.json:
         print(json.dumps(res, indent=1))
     else:

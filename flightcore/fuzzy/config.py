@@ -10,6 +10,12 @@ shoulders (a == b, b == c) on the ends of the universe [p[0], p[-1]]. So a varia
 [0, 0.02, 0.08, 0.3] has ZR = (0, 0, 0.02), PS = (0, 0.02, 0.08), PM = (0.02, 0.08, 0.3),
 PB = (0.08, 0.3, 0.3).
 
+An optional `[scheduling]` table sets the noise-aware input filter (`SchedulingFilter`): the
+schedulers see |LP(e)| and |LP(S)|, first-order low-passes of the SIGNED error and surface,
+taken before the magnitude. Zero-mean estimation noise then averages out instead of being
+rectified into a positive |e|, |S| that lifts the gains above their ZR/VS sets (the magnitude of
+white noise has a mean of 0.8 sigma, which a filter after the magnitude keeps).
+
 Rule 4 of NOTES.md (every control law divides by Kd): the lowest Kd set must lie above zero, so
 its first peak must be > 0. A clipped-consequent centroid never leaves the output universe, so
 then Kd >= kd[0] > 0 for every input.
@@ -86,10 +92,28 @@ class AxisRanges:
 
 
 @dataclass(frozen=True, slots=True)
+class SchedulingFilter:
+    """Time constants (s) of the low-pass on the signed scheduling inputs e and S, per loop
+    (outer: x, y, z; inner: phi, theta, psi). 0 = no filter (the raw |e|, |S| of this tick)."""
+
+    outer_tau_s: float = 0.0
+    inner_tau_s: float = 0.0
+
+    def __post_init__(self) -> None:
+        for name in ("outer_tau_s", "inner_tau_s"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not (
+                    math.isfinite(v) and 0.0 <= v <= 1.0):
+                raise FuzzyConfigError(f"[scheduling].{name}: must be a number of seconds in "
+                                       f"[0, 1], got {v!r}")
+
+
+@dataclass(frozen=True, slots=True)
 class FuzzyConfig:
     axes: Mapping[str, AxisRanges]
     universe_points: int = DEFAULT_UNIVERSE_POINTS
     source: str = "<dict>"
+    scheduling: SchedulingFilter = SchedulingFilter()
 
     def systems(self) -> tuple[MamdaniSpec, ...]:
         """All 12 systems, PID then ST per axis, in AXES order."""
@@ -99,6 +123,8 @@ class FuzzyConfig:
         """Stable hash of everything that determines the fuzzy surfaces (for caches and logs)."""
         blob = {s.name: [s.input.peaks] + [o.peaks for o in s.outputs] for s in self.systems()}
         blob["universe_points"] = self.universe_points
+        if self.scheduling != SchedulingFilter():
+            blob["scheduling"] = [self.scheduling.outer_tau_s, self.scheduling.inner_tau_s]
         return hashlib.sha256(json.dumps(blob, sort_keys=True).encode()).hexdigest()[:16]
 
 
@@ -158,7 +184,7 @@ def config_from_dict(data: Mapping[str, Any], source: str = "<dict>") -> FuzzyCo
     """Validate a parsed ranges table; every problem names the axis and the key."""
     if not isinstance(data, Mapping):
         raise FuzzyConfigError(f"{source}: expected a table, got {type(data).__name__}")
-    unknown = sorted(set(data) - set(AXES) - {"universe_points"})
+    unknown = sorted(set(data) - set(AXES) - {"universe_points", "scheduling"})
     if unknown:
         raise FuzzyConfigError(f"{source}: unknown tables {unknown}; expected axes {list(AXES)}")
     points = data.get("universe_points", DEFAULT_UNIVERSE_POINTS)
@@ -166,9 +192,20 @@ def config_from_dict(data: Mapping[str, Any], source: str = "<dict>") -> FuzzyCo
         raise FuzzyConfigError(f"{source}: universe_points must be an integer >= 11, got {points!r}")
     try:
         axes = {a: _axis(a, data.get(a)) for a in AXES}
+        scheduling = _scheduling(data.get("scheduling", {}))
     except FuzzyConfigError as exc:
         raise FuzzyConfigError(f"{source}: {exc}") from None
-    return FuzzyConfig(axes, points, source)
+    return FuzzyConfig(axes, points, source, scheduling)
+
+
+def _scheduling(table: Any) -> SchedulingFilter:
+    if not isinstance(table, Mapping):
+        raise FuzzyConfigError(f"[scheduling]: expected a table, got {table!r}")
+    known = {"outer_tau_s", "inner_tau_s"}
+    unknown = sorted(set(table) - known)
+    if unknown:
+        raise FuzzyConfigError(f"[scheduling]: unknown keys {unknown}; expected {sorted(known)}")
+    return SchedulingFilter(**table)
 
 
 def load_config(path: str | Path | None = None) -> FuzzyConfig:

@@ -1,32 +1,37 @@
-"""How the shipped fuzzy ranges were chosen: a coordinate search over a small parametrisation,
-scored on the issue-3 scenarios, that writes a ranges TOML.
+"""How the shipped fuzzy ranges were chosen: the shared coordinate search over a small
+parametrisation of the membership design, scored by the shared objective on the training set,
+that writes a ranges TOML.
 
-    python -m flightcore.fuzzy.tune [--start FILE.json] [--budget N] [--out ranges.toml]
+    python -m flightcore.fuzzy.tune --start FILE.json [--budget N] [--out ranges.toml]
 
-Parametrisation (10 numbers per group; groups: pos = x and y, z, att = phi and theta, psi):
-  |e| peaks = e_max * (0, 1/9, 1/3, 1)            (ZR PS PM PB, denser near zero)
-  |S| peaks = s_max * (0, 1/27, 1/9, 1/3, 1)      (VS S M L VL)
-  Kp, Ki, k1, k2 peaks evenly spaced in [lo, lo * ratio]; Kd peaks evenly spaced in [1, 1.3]
-  (Kd > 0 always, NOTES.md rule 4; Kd = 1 fixes the scale of S, as the baselines do).
-Score (lower is better), from 30 s flights of spiral-cylinder on the thesis plant (nominal and
-heavy) and on the full plant, against SMC on the thesis plant and STSMC on the full plant:
-  sum over axes of 0.3 log(ITAE / T) + a steep penalty above 0.85 T, T = min(thesis fuzzy ITAE,
-  our SMC's ITAE); + 10 log(heavy/nominal / 1.8) where the heavy ratio exceeds 1.8;
-  + 10 log(TV / (0.7 SMC TV / 5)) where an input's chattering exceeds 70 % of its allowance;
-  + full plant: sum over axes of 0.3 log(ITAE / STSMC's) + 5 log(ITAE / STSMC's) above it
-  (without this term the search found ranges that limit-cycle through the full plant's rotor
-  lag; `--thesis-only` drops it).
-Search: `flightcore.control.tune.coordinate_search`, the routine that tuned the SMC, STSMC and
+Parametrisation (8 numbers per group; groups: pos = x and y, z, att = phi and theta, psi):
+  kp, ki, k1, k2  the ZR / VS output sets (the gains at zero error and surface): the same four
+                  numbers per group as the fixed-gain STSMC's search moves, so both start from
+                  the same gains.toml values;
+  rp, rs          how far the gains rise: Kp, Ki peaks kp * rp^(i/3), ki * rp^(i/3) (ZR..PB),
+                  k1, k2 peaks k1 * rs^(i/4), k2 * rs^(i/4) (VS..VL): geometric, so every set
+                  is the same factor above the one below (a gain that spans a ratio is resolved
+                  evenly in that ratio, and near zero error the gains move little);
+  e_max, s_max    the input universes: |e| peaks e_max * (0, 1/9, 1/3, 1) (ZR PS PM PB),
+                  |S| peaks s_max * (0, 1/27, 1/9, 1/3, 1) (VS S M L VL), denser near zero
+                  where the flight spends its time after the transient;
+  Kd peaks 1..1.3 evenly (Kd > 0 always, NOTES.md rule 4; Kd = 1 at ZR fixes the scale of S,
+  as the fixed-gain STSMC's Kd = 1 does).
+The scheduler inputs are filtered (ranges.toml [scheduling], `SCHEDULING` below; chosen from
+the loops' bandwidths, not searched; flightcore/fuzzy/controller.py says why).
+Score: `flightcore.evalset.training_score` on `flightcore.evalset.TRAINING` (the same objective
+and flights as `python -m flightcore.control.tune stsmc --objective evalset`).
+Search: `flightcore.control.tune.coordinate_search`, the routine that tunes the SMC, STSMC and
 PID baselines too: multiply one number at a time by `step` or 1/`step`, keep the first that
 lowers the score, cycle through all, shrink the step after each sweep; `budget` candidates.
-The square-disturbed requirements are checked afterwards (tests/fuzzy), not scored.
+Order: the scheduling numbers (rp, rs) first, then the ZR/VS gains, then the universes, each
+key across the four groups.
 """
 from __future__ import annotations
 
 import argparse
 import copy
 import json
-import math
 import sys
 from pathlib import Path
 from typing import Any, Callable
@@ -39,7 +44,11 @@ GROUPS = {"pos": ("x", "y"), "z": ("z",), "att": ("phi", "theta"), "psi": ("psi"
 E_SHAPE = (0.0, 1.0 / 9.0, 1.0 / 3.0, 1.0)
 S_SHAPE = (0.0, 1.0 / 27.0, 1.0 / 9.0, 1.0 / 3.0, 1.0)
 KD_RANGE = (1.0, 1.3)
-KEYS = ("e_max", "kp", "kpr", "ki", "kir", "s_max", "k1", "k1r", "k2", "k2r")
+KEYS = ("rp", "rs", "kp", "ki", "k1", "k2", "e_max", "s_max")
+# Low-pass time constants (s) of the schedulers' signed inputs: the outer loop's errors move on
+# its ~0.3 s closed-loop time scale and the inner loop's on ~0.07-0.1 s (wn 10-15 rad/s); cut-offs
+# of 3 Hz (outer) and 8 Hz (inner) sit 3-5x above those and far below the 250 Hz EKF noise.
+SCHEDULING = {"outer_tau_s": 0.05, "inner_tau_s": 0.02}
 Params = dict[str, dict[str, float]]
 RANGES_HEADER = """\
 # Membership ranges of the fuzzy gain schedulers (thesis Section 4.4.2, Tables 4.1 and 4.2).
@@ -62,16 +71,20 @@ def _lin(lo: float, hi: float, n: int) -> list[float]:
     return [lo + (hi - lo) * i / (n - 1) for i in range(n)]
 
 
+def _geo(lo: float, ratio: float, n: int) -> list[float]:
+    return [lo * ratio ** (i / (n - 1)) for i in range(n)]
+
+
 def axis_table(v: dict[str, float]) -> dict[str, list[float]]:
-    """One axis's ranges.toml table from the 10 numbers of its group."""
+    """One axis's ranges.toml table from the 8 numbers of its group."""
     return {
         "abs_error": [v["e_max"] * f for f in E_SHAPE],
-        "kp": _lin(v["kp"], v["kp"] * v["kpr"], 4),
-        "ki": _lin(v["ki"], v["ki"] * v["kir"], 4),
+        "kp": _geo(v["kp"], v["rp"], 4),
+        "ki": _geo(v["ki"], v["rp"], 4),
         "kd": _lin(*KD_RANGE, 4),
         "abs_surface": [v["s_max"] * f for f in S_SHAPE],
-        "k1": _lin(v["k1"], v["k1"] * v["k1r"], 5),
-        "k2": _lin(v["k2"], v["k2"] * v["k2r"], 5),
+        "k1": _geo(v["k1"], v["rs"], 5),
+        "k2": _geo(v["k2"], v["rs"], 5),
     }
 
 
@@ -80,8 +93,8 @@ def tables(params: Params) -> dict[str, Any]:
 
 
 def config(params: Params, universe_points: int = 1001) -> FuzzyConfig:
-    return config_from_dict({"universe_points": universe_points, **tables(params)},
-                            "<tune>")
+    return config_from_dict({"universe_points": universe_points, "scheduling": SCHEDULING,
+                             **tables(params)}, "<tune>")
 
 
 def to_toml(params: Params, universe_points: int = 1001, header: str = "") -> str:
@@ -89,8 +102,9 @@ def to_toml(params: Params, universe_points: int = 1001, header: str = "") -> st
     def fmt(xs: list[float]) -> str:
         return "[" + ", ".join(f"{x:.6g}" for x in xs) + "]"
 
-    out = [header.rstrip(), f"universe_points = {universe_points}", ""] if header else [
-        f"universe_points = {universe_points}", ""]
+    out = [header.rstrip()] if header else []
+    out += [f"universe_points = {universe_points}", "", "[scheduling]"]
+    out += [f"{k} = {v:g}" for k, v in SCHEDULING.items()] + [""]
     tb = tables(params)
     for axis in AXES:
         out.append(f"[{axis}]")
@@ -100,50 +114,27 @@ def to_toml(params: Params, universe_points: int = 1001, header: str = "") -> st
     return "\n".join(out)
 
 
-def _fly(controller: str, scenario: str, options: dict[str, Any] | None = None,
-         plant: str = "thesis"):
-    from flightcore.experiment import FlightSpec, fly
+def start_params() -> Params:
+    """The common start: ZR/VS gains = the gains.toml STSMC's (what its search starts from too),
+    gains rising 2x (Kp, Ki) and 3x (k1, k2) across the sets, universes from the first ranges."""
+    from flightcore.control.gains import default_gains
 
-    return fly(FlightSpec(controller=controller, plant=plant, scenario=scenario,
-                          controller_options=options or {}))
-
-
-def score(params: Params, smc_metrics, full_ref=None) -> tuple[float, dict[str, Any]]:
-    """full_ref: STSMC's metrics on the full plant (None: thesis plant only)."""
-    cfg = config(params)
-    nom = _fly("fuzzy-stsmc", "spiral-cylinder", {"fuzzy_ranges": cfg}).metrics
-    heavy = _fly("fuzzy-stsmc", "spiral-cylinder-heavy", {"fuzzy_ranges": cfg}).metrics
-    j = 0.0
-    full_itae = None
-    if full_ref is not None:
-        full = _fly("fuzzy-stsmc", "spiral-cylinder", {"fuzzy_ranges": cfg}, "full").metrics
-        full_itae = dict(full.itae)
-        for a in AXES:
-            r = full.itae[a] / full_ref.itae[a]
-            j += 0.3 * max(math.log(r), -3.0) + 5.0 * max(0.0, math.log(r))
-    for a in AXES:
-        target = min(THESIS_FUZZY_ITAE[a], smc_metrics.itae[a])
-        j += 0.3 * max(math.log(nom.itae[a] / target), -4.0)
-        j += 20.0 * max(0.0, math.log(nom.itae[a] / (0.85 * target)))
-    ratio = {a: heavy.itae[a] / nom.itae[a] for a in ("x", "y", "z")}
-    j += sum(10.0 * max(0.0, math.log(r / 1.8)) for r in ratio.values())
-    for u, ch in nom.chattering.items():
-        allowance = smc_metrics.chattering[u]["tv_per_s"] / 5.0
-        j += 10.0 * max(0.0, math.log(ch["tv_per_s"] / (0.7 * allowance)))
-    return j, {"itae": dict(nom.itae), "full_itae": full_itae,
-               "heavy_itae": {a: heavy.itae[a] for a in ratio},
-               "heavy_ratio": ratio,
-               "tv_per_s": {u: ch["tv_per_s"] for u, ch in nom.chattering.items()}}
+    st = default_gains().stsmc
+    e_max = {"pos": 0.108, "z": 0.1183, "att": 0.1, "psi": 0.07}
+    s_max = {"pos": 3.817, "z": 0.7143, "att": 2.24, "psi": 0.7}
+    return {g: {"rp": 2.0, "rs": 3.0, "kp": st[axes[0]].kp, "ki": st[axes[0]].ki,
+                "k1": st[axes[0]].k1, "k2": st[axes[0]].k2, "e_max": e_max[g], "s_max": s_max[g]}
+            for g, axes in GROUPS.items()}
 
 
-def search(start: Params, budget: int, step: float = 1.4, full_plant: bool = True,
-           say: Callable[[str], None] = print) -> tuple[Params, float, dict[str, Any]]:
+def search(start: Params, budget: int, step: float = 1.4,
+           say: Callable[[str], None] = print) -> tuple[Params, float, dict[str, Any], int]:
     """The shared coordinate search (flightcore.control.tune.coordinate_search, the same
-    routine that tuned the baselines) over the 10 numbers of each group, key-major order."""
+    routine and objective that tune the fixed-gain STSMC) over the 8 numbers of each group."""
     from flightcore.control.tune import coordinate_search
+    from flightcore.evalset import reference_summaries, training_score
 
-    smc = _fly("smc", "spiral-cylinder").metrics
-    full_ref = _fly("stsmc", "spiral-cylinder", plant="full").metrics if full_plant else None
+    refs = reference_summaries()
     flat = {f"{g}.{k}": float(start[g][k]) for k in KEYS for g in GROUPS}
 
     def nest(p: dict[str, float]) -> Params:
@@ -153,27 +144,28 @@ def search(start: Params, budget: int, step: float = 1.4, full_plant: bool = Tru
             out[g][k] = v
         return out
 
-    def valid(p: dict[str, float]) -> bool:  # keep hi > lo on every output range
-        return all(v >= 1.05 for key, v in p.items() if key.endswith("r"))
+    def valid(p: dict[str, float]) -> bool:  # keep the sets strictly increasing
+        return all(v >= 1.05 for key, v in p.items() if key.split(".")[1] in ("rp", "rs"))
 
-    best, best_j, info, _ = coordinate_search(
-        flat, lambda p: score(nest(p), smc, full_ref), budget, step, valid=valid, say=say)
-    return nest(best), best_j, info
+    def score(p: dict[str, float]) -> tuple[float, Any]:
+        return training_score("fuzzy-stsmc", {"fuzzy_ranges": config(nest(p))}, refs)
+
+    best, best_j, info, used = coordinate_search(flat, score, budget, step, valid=valid, say=say)
+    return nest(best), best_j, info, used
 
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="python -m flightcore.fuzzy.tune",
                                  description=__doc__.splitlines()[0])
-    ap.add_argument("--start", type=Path, required=True,
-                    help="JSON {group: {key: value}} to start from (groups pos, z, att, psi)")
-    ap.add_argument("--budget", type=int, default=100,
-                    help="scored flight pairs (0: only write --out from --start)")
+    ap.add_argument("--start", type=Path, default=None,
+                    help="JSON {group: {key: value}} to start from (groups pos, z, att, psi; "
+                         "default: the common start, `start_params`)")
+    ap.add_argument("--budget", type=int, default=48,
+                    help="scored candidates (0: only write --out from --start)")
     ap.add_argument("--step", type=float, default=1.4)
     ap.add_argument("--out", type=Path, default=None, help="write the ranges TOML here")
-    ap.add_argument("--thesis-only", action="store_true",
-                    help="score on the thesis plant only (no full-plant term)")
     args = ap.parse_args(argv)
-    start = json.loads(args.start.read_text())
+    start = json.loads(args.start.read_text()) if args.start else start_params()
     missing = [f"{g}.{k}" for g in GROUPS for k in KEYS if k not in start.get(g, {})]
     if missing:
         print(f"tune: --start lacks {', '.join(missing)}", file=sys.stderr)
@@ -182,9 +174,9 @@ def main(argv: list[str] | None = None) -> int:
     if args.budget <= 0:  # just write the ranges of the start point
         best = start
     else:
-        best, j, info = search(start, args.budget, args.step, not args.thesis_only,
-                               say=lambda m: print(m, file=sys.stderr, flush=True))
-        print(json.dumps({"score": j, "params": best, **info}, indent=1))
+        best, j, info, used = search(start, args.budget, args.step,
+                                     say=lambda m: print(m, file=sys.stderr, flush=True))
+        print(json.dumps({"score": j, "scored": used, "params": best, "info": info}, indent=1))
     if args.out:
         args.out.write_text(to_toml(best, header=RANGES_HEADER))
         print(f"wrote {args.out}", file=sys.stderr)

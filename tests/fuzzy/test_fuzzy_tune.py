@@ -17,15 +17,24 @@ def test_to_toml_round_trips_into_a_valid_config():
     params = json.loads(PARAMS_PATH.read_text())
     text = tune.to_toml(params, header="# test")
     cfg = config_from_dict(tomllib.loads(text))
+    assert (cfg.scheduling.outer_tau_s, cfg.scheduling.inner_tau_s) == (
+        tune.SCHEDULING["outer_tau_s"], tune.SCHEDULING["inner_tau_s"])
     for g, axes in tune.GROUPS.items():
+        v = params[g]
         for a in axes:
             ax = cfg.axes[a]
-            assert ax.pid.input.hi == pytest.approx(params[g]["e_max"], rel=1e-5)
-            assert ax.st.input.hi == pytest.approx(params[g]["s_max"], rel=1e-5)
-            kp = ax.pid.outputs[0]
-            assert (kp.lo, kp.hi) == pytest.approx((params[g]["kp"],
-                                                     params[g]["kp"] * params[g]["kpr"]), rel=1e-5)
-            assert ax.pid.outputs[2].lo == tune.KD_RANGE[0] > 0.0
+            assert ax.pid.input.hi == pytest.approx(v["e_max"], rel=1e-5)
+            assert ax.st.input.hi == pytest.approx(v["s_max"], rel=1e-5)
+            kp, ki, kd = ax.pid.outputs
+            k1, k2 = ax.st.outputs
+            # geometric sets: ZR/VS at the group's gain, each set the same factor higher
+            assert kp.peaks == pytest.approx([v["kp"] * v["rp"] ** (i / 3) for i in range(4)],
+                                             rel=1e-5)
+            assert ki.hi == pytest.approx(v["ki"] * v["rp"], rel=1e-5)
+            assert k1.peaks == pytest.approx([v["k1"] * v["rs"] ** (i / 4) for i in range(5)],
+                                             rel=1e-5)
+            assert k2.lo == pytest.approx(v["k2"], rel=1e-5)
+            assert kd.lo == tune.KD_RANGE[0] > 0.0
 
 
 def test_shipped_ranges_are_the_tuned_parameters():
@@ -44,16 +53,18 @@ def test_missing_start_key_is_reported(tmp_path, capsys):
     assert "lacks" in capsys.readouterr().err
 
 
-def test_score_of_the_shipped_parameters_meets_the_nominal_targets():
-    """The search's score on the shipped point: finite, and the nominal ITAE it sees is under
-    the targets it scores against (what tests/fuzzy/test_fuzzy_closed_loop.py asserts too)."""
-    params = json.loads(PARAMS_PATH.read_text())
-    smc = tune._fly("smc", "spiral-cylinder").metrics
-    j, info = tune.score(params, smc)
-    assert j == j and j < 1e3
-    for a, v in info["itae"].items():
-        assert v <= min(tune.THESIS_FUZZY_ITAE[a], smc.itae[a])
-    assert set(info["heavy_ratio"]) == {"x", "y", "z"}
+def test_search_starts_where_the_fixed_gain_stsmc_search_starts():
+    """Fair start: the fuzzy ZR/VS sets are the gains.toml STSMC gains, the point the fixed-gain
+    STSMC's search (flightcore.control.tune.start_point) starts from; and both score the one
+    shared objective (flightcore.evalset.training_score)."""
+    from flightcore.control import tune as ctune
+
+    start, fixed = tune.start_params(), ctune.start_point("stsmc")
+    for g in tune.GROUPS:
+        for k in ("kp", "ki", "k1", "k2"):
+            assert start[g][k] == fixed[f"{g}.{k}"]
+    assert "training_score" in tune.search.__code__.co_names
+    assert "coordinate_search" in tune.search.__code__.co_names
 
 
 def test_coordinate_search_is_shared_and_finds_a_known_minimum():
@@ -76,7 +87,6 @@ def test_coordinate_search_is_shared_and_finds_a_known_minimum():
     ctune.coordinate_search({"a": 1.0, "b": 1.0}, bowl, budget=5, valid=lambda p: p["b"] >= 1.0,
                             say=lambda m: None)
     assert len(calls) == 5 and all(c["b"] >= 1.0 for c in calls)
-    assert "coordinate_search" in tune.search.__code__.co_names
 
 
 def test_baseline_parameter_vectors_round_trip_into_controller_options():

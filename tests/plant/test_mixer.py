@@ -180,3 +180,20 @@ def test_priorities_property(u):
             assert got[0] == pytest.approx(u[0], rel=1e-9, abs=tol)
     assert got[3] * u[3] >= -1e-15
     assert abs(got[3]) <= abs(u[3]) + tol
+
+
+def test_yaw_reserve_lowers_thrust_to_keep_some_yaw():
+    """yaw_reserve_frac f: with the collective at its limit, the yaw kept is at least
+    min(|y|, f * span/2) (thrust gives way), roll/pitch untouched; f = 0 is the strict order."""
+    u = (0.95 * 4 * P.k_thrust_n_s2 * W_MAX ** 2, 0.0, 0.0, 0.05)  # thrust near the top
+    strict = Mixer(P)
+    strict.inverse(*u)
+    reserved = Mixer(P, yaw_reserve_frac=0.2)
+    reserved.inverse(*u)
+    a0, a1 = strict.last_achieved_u, reserved.last_achieved_u
+    y_full = 0.5 * (W_MAX ** 2 - W_MIN ** 2) * 4 * P.k_drag_nm_s2  # U4 of the span/2 yaw term
+    assert abs(a1[3]) >= min(abs(u[3]), 0.2 * y_full) - 1e-9 > abs(a0[3])
+    assert a1[0] < a0[0]  # thrust made the room
+    assert a1[3] * u[3] > 0.0 and abs(a1[3]) <= abs(u[3]) + 1e-12
+    with pytest.raises(ValueError, match="yaw_reserve_frac"):
+        Mixer(P, yaw_reserve_frac=1.5)

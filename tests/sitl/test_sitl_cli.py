@@ -24,7 +24,7 @@ def test_defaults_are_px4_sitl_instance_0_at_the_thesis_field():
     assert THESIS_FIELD_LAT_DEG == pytest.approx(10.423252333, abs=1e-9)
     assert THESIS_FIELD_LON_DEG == pytest.approx(37.888186167, abs=1e-9)
     assert cfg.home == Home()
-    assert cfg.speed == 1.0 and cfg.controller == "stsmc" and cfg.estimator == "ekf"
+    assert cfg.speed == 1.0 and cfg.controller == "fuzzy-stsmc" and cfg.estimator == "ekf"
     assert math.isinf(cfg.duration_s)
 
 
