@@ -67,10 +67,12 @@ def fly_mission(controller: str, plant: str, seed: int, mission: str,
     err = tracking_error(log, FlightMode.AUTO_MISSION)
     names = [str(n) for n in log["mode_names"]]
     sel = log["mode"] == names.index(FlightMode.AUTO_MISSION.name)
-    tv = total_variation_per_s(log["t"][sel], log["u"][sel])
+    finite = np.isfinite(log["u"]).all(axis=1)
+    tv = total_variation_per_s(log["t"][sel & finite], log["u"][sel & finite])
     return {"controller": controller, "plant": plant, "seed": seed, "mission": mission,
             "rms_m": err.rms_m,
             "max_m": err.max_m, "tv_per_s": [float(v) for v in tv],
+            "nonfinite_u_rows": int((sel & ~finite).sum()),
             "finished": not app.commander.armed, "cpu_s": time.process_time() - t0}
 
 
