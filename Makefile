@@ -54,7 +54,7 @@ bench: $(STAMP_VISION)
 
 # docs/reproduction.md: the EKF flights of `sitl run` first (JSON), then every flight-core flight.
 reproduce: $(STAMP_BASE)
-	$(PY) -m sitl.controller_report --out docs/reproduction_ekf.json
+	$(PY) -m sitl.controller_report --jobs 4 --out docs/reproduction_ekf.json
 	$(PY) -m flightcore.reproduce --ekf docs/reproduction_ekf.json
 
 clean:

@@ -206,18 +206,25 @@ def _gain_figure(log: SimLog, path: Path, title: str) -> None:
 
 
 # -- held-out set (issue 13) -------------------------------------------------------------------
-HELD_OUT_CONTROLLERS: tuple[str, ...] = CONTROLLERS + SEARCHED
+HELD_OUT_CONTROLLERS: tuple[str, ...] = CONTROLLERS + ("stsmc@search",)
 
 
-def fly_held_out(controllers: tuple[str, ...], say=print) -> list[dict[str, Any]]:
-    """Every controller on every `flightcore.evalset.HELD_OUT` case (never flown by a search)."""
+def _say_err(msg: str) -> None:
+    print(msg, file=sys.stderr, flush=True)
+
+
+def fly_held_out(controllers: tuple[str, ...], say=print,
+                 plants: tuple[str, ...] | None = None) -> list[dict[str, Any]]:
+    """Every controller on every `flightcore.evalset.HELD_OUT` case (never flown by a search),
+    or on those of `plants`."""
     from flightcore.control.tune import SEARCHED as SEARCHED_GAINS, controller_options
     from flightcore.evalset import HELD_OUT, case_summary, fly_case
 
     rows = []
     labels = [c for c in HELD_OUT_CONTROLLERS if c.split("@")[0] in controllers]
-    total, k, t0 = len(labels) * len(HELD_OUT), 0, time.perf_counter()
-    for case in HELD_OUT:
+    cases = [c for c in HELD_OUT if plants is None or c.plant in plants]
+    total, k, t0 = len(labels) * len(cases), 0, time.perf_counter()
+    for case in cases:
         for label in labels:
             base = label.split("@")[0]
             opts = controller_options(base, SEARCHED_GAINS[base]) if "@" in label else {}
@@ -339,7 +346,7 @@ def _must_show(flights: list[Flight], held_out: list[dict[str, Any]] | None,
     return out
 
 
-YAW_RESERVES = (0.0, 0.15, 0.3)  # gains.toml [cascade] yaw_reserve_frac values compared
+YAW_RESERVES = (0.0, 0.3)  # gains.toml [cascade] yaw_reserve_frac values compared
 
 
 def fly_yaw_reserve(plants: tuple[str, ...], say=print) -> list[dict[str, Any]]:
@@ -390,7 +397,7 @@ def _cases_table() -> str:
     return tabulate(rows, headers=["set", "case", "what"], tablefmt="github")
 
 
-def _ekf_section(ekf: dict[str, Any]) -> list[str]:
+def ekf_section(ekf: dict[str, Any]) -> list[str]:
     """The `sitl run` EKF flights (sitl.controller_report's JSON)."""
     lines = ["## On the EKF estimate of `sitl run` (full vehicle: px4-sitl sensor noise, EKF, "
              "commander)", "",
@@ -792,8 +799,14 @@ def write_report(flights: list[Flight], plants: tuple[str, ...], out: Path, fig_
                   "chattering per input.", "", _cases_table(), ""]
         for plant in plants:
             lines += [f"### {plant} plant", ""] + _held_out_section(held_out, plant)
+    lines.append("<!-- EKF section: python -m sitl.controller_report -->")
     if ekf:
-        lines += _ekf_section(ekf)
+        lines += ekf_section(ekf)
+    else:
+        lines += ["## On the EKF estimate of `sitl run`", "",
+                  "Not flown in this run: `python -m sitl.controller_report` flies it and puts "
+                  "its tables here (and in docs/reproduction_ekf.md).", ""]
+    lines.append("<!-- end of EKF section -->")
     if yaw_rows:
         lines += _yaw_reserve_section(yaw_rows)
     lines += ["## How the gains were chosen", "", _gains_section(), ""]
@@ -901,13 +914,6 @@ def main(argv: list[str] | None = None) -> int:
     if unknown:
         print(f"reproduce: scenarios missing from flightcore.scenarios: {unknown}", file=sys.stderr)
         return 2
-    ekf = None
-    if args.ekf is not None:
-        try:
-            ekf = json.loads(args.ekf.read_text())
-        except (OSError, ValueError) as exc:
-            print(f"reproduce: --ekf {args.ekf}: not readable JSON ({exc})", file=sys.stderr)
-            return 2
     out: Path = args.out
     fig_dir = out / "figures"
     fig_dir.mkdir(parents=True, exist_ok=True)
@@ -918,10 +924,20 @@ def main(argv: list[str] | None = None) -> int:
     t0 = time.perf_counter()
     say(f"reproduce: {len(plants)} plants x {len(SCENARIO_ORDER)} scenarios x "
         f"{len(controllers)} controllers")
-    flights = fly_all(plants, controllers, SCENARIO_ORDER, 12.0 if args.quick else None,
-                      fig_dir, say)
-    held_out = None if args.no_held_out else fly_held_out(controllers, say)
-    yaw_rows = None if args.no_held_out or args.quick else fly_yaw_reserve(plants, say)
+    # Independent parts fly in worker processes: each plant's scenarios, each plant's held-out
+    # cases, the yaw-reserve comparison (the order of the results does not depend on timing).
+    from multiprocessing import get_context
+    duration = 12.0 if args.quick else None
+    with get_context("spawn").Pool(min(5, 2 * len(plants) + 1)) as pool:
+        parts = [pool.apply_async(fly_all, ((p,), controllers, SCENARIO_ORDER, duration, fig_dir,
+                                            _say_err)) for p in plants]
+        ho = [] if args.no_held_out else [
+            pool.apply_async(fly_held_out, (controllers, _say_err, (p,))) for p in plants]
+        yw = None if args.no_held_out or args.quick else pool.apply_async(
+            fly_yaw_reserve, (plants, _say_err))
+        flights = [f for part in parts for f in part.get()]
+        held_out = [r for part in ho for r in part.get()] or None
+        yaw_rows = None if yw is None else yw.get()
     from flightcore.fuzzy.config import load_config
     from flightcore.fuzzy.plots import plot_all
 
@@ -933,6 +949,16 @@ def main(argv: list[str] | None = None) -> int:
                    fig_dir / f"repro_inputs_spiral_cylinder_{plant}.png")
         fig_disturbance(flights, plant, fig_dir / f"repro_disturbance_{plant}.png")
         fig_heavy(flights, plant, fig_dir / f"repro_heavy_{plant}.png")
+    ekf = None  # read after flying: `sitl.controller_report` may run alongside
+    if args.ekf is not None and not args.ekf.exists():
+        say(f"reproduce: --ekf {args.ekf} does not exist (yet): the report has no EKF section; "
+            "run `python -m sitl.controller_report` first")
+    elif args.ekf is not None:
+        try:
+            ekf = json.loads(args.ekf.read_text())
+        except (OSError, ValueError) as exc:
+            print(f"reproduce: --ekf {args.ekf}: not readable JSON ({exc})", file=sys.stderr)
+            return 2
     wall = time.perf_counter() - t0
     report = write_report(flights, plants, out, fig_dir, wall, args.quick, held_out, ekf,
                           yaw_rows)

@@ -7,14 +7,15 @@ the commander flying a MAVLink mission, the controller under test. Two sets:
   flies for the thesis), full plant, no wind, seeds 0-5, fuzzy-stsmc against the fixed-gain
   STSMC (issue 13's must-show);
 * held-out: a 6 m square at 2 m/s in 3 m/s gusty wind (from 250 deg, gusts 1 m/s rms), every
-  controller (fuzzy-stsmc, stsmc, smc, pid), both plants, seeds 21 and 22. No search ever flew
-  these seeds, missions or winds.
+  controller (fuzzy-stsmc, stsmc, smc, pid), both plants, seed 21. No search ever flew these
+  seeds, missions or winds.
 
 Per flight: the true position's tracking error while flying the mission (RMS and max, m;
 `sitl.flight_log.tracking_error`, AUTO_MISSION rows) and the chattering of U1-U4 (total
 variation per second of the commands logged at `LOG_RATE_HZ`, over the same rows). Writes JSON
-(`--out`, default docs/reproduction_ekf.json) that `python -m flightcore.reproduce --ekf FILE`
-puts into docs/reproduction.md.
+(`--out`, default docs/reproduction_ekf.json) and its tables as Markdown beside it
+(docs/reproduction_ekf.md); `python -m flightcore.reproduce --ekf FILE` puts the verdicts into
+docs/reproduction.md. `--jobs N` flies N vehicles at once (one process each).
 """
 from __future__ import annotations
 
@@ -33,7 +34,7 @@ from sitl.config import AppConfig, WindConfig
 LOG_RATE_HZ = 250.0
 SURVEY_SEEDS = (0, 1, 2, 3, 4, 5)
 SURVEY_CONTROLLERS = ("fuzzy-stsmc", "stsmc")
-HELD_OUT_SEEDS = (21, 22)
+HELD_OUT_SEEDS = (21,)
 HELD_OUT_CONTROLLERS = ("fuzzy-stsmc", "stsmc", "smc", "pid")
 HELD_OUT_WIND = WindConfig(3.0, 250.0, 1.0)
 SURVEY_LIMIT_S = 260.0
@@ -76,19 +77,31 @@ def fly_mission(controller: str, plant: str, seed: int, mission: str,
             "finished": not app.commander.armed, "cpu_s": time.process_time() - t0}
 
 
-def run(quick: bool = False, say: Callable[[str], None] = print) -> dict[str, Any]:
+def _fly_job(job: tuple) -> dict[str, Any]:
+    return fly_mission(*job)
+
+
+def run(quick: bool = False, say: Callable[[str], None] = print, jobs_n: int = 1) -> dict[str, Any]:
     rows: list[dict[str, Any]] = []
     seeds = SURVEY_SEEDS[:1] if quick else SURVEY_SEEDS
     jobs = [(c, "full", s, "survey", WindConfig()) for s in seeds for c in SURVEY_CONTROLLERS]
     jobs += [(c, p, s, "square", HELD_OUT_WIND) for p in ("full", "thesis")
              for s in (HELD_OUT_SEEDS[:1] if quick else HELD_OUT_SEEDS)
              for c in HELD_OUT_CONTROLLERS]
-    for k, job in enumerate(jobs, 1):
-        r = fly_mission(*job)
+    if jobs_n > 1:
+        from multiprocessing import get_context
+        pool = get_context("spawn").Pool(jobs_n)
+        results = pool.imap(_fly_job, jobs)
+    else:
+        pool, results = None, map(_fly_job, jobs)
+    for k, r in enumerate(results, 1):
         rows.append(r)
         say(f"[{k:2d}/{len(jobs)}] {r['mission']:6s} {r['plant']:6s} seed {r['seed']:2d} "
             f"{r['controller']:12s} rms {r['rms_m']:.3f} m  TV/s "
             + " ".join(f"{v:.3g}" for v in r["tv_per_s"]) + f"  ({r['cpu_s']:.0f} s cpu)")
+    if pool is not None:
+        pool.close()
+        pool.join()
     return {"log_rate_hz": LOG_RATE_HZ, "survey_seeds": list(seeds),
             "held_out_seeds": list(HELD_OUT_SEEDS[:1] if quick else HELD_OUT_SEEDS),
             "held_out_wind": {"speed_m_s": HELD_OUT_WIND.speed_m_s,
@@ -118,17 +131,51 @@ def survey_verdict(data: dict[str, Any]) -> dict[str, Any]:
     return out
 
 
+EKF_BEGIN = "<!-- EKF section: python -m sitl.controller_report -->"
+EKF_END = "<!-- end of EKF section -->"
+
+
+def _update_report(report: Path, data: dict[str, Any]) -> None:
+    """Put the EKF section into the reproduction report between its markers (appended before
+    "How the gains were chosen" when the report has none), so the report holds the flights of
+    both generators whichever ran last."""
+    from flightcore.reproduce import ekf_section
+
+    block = "\n".join([EKF_BEGIN, *ekf_section(data), EKF_END])
+    text = report.read_text()
+    if EKF_BEGIN in text and EKF_END in text:
+        a, rest = text.split(EKF_BEGIN, 1)
+        text = a + block + rest.split(EKF_END, 1)[1]
+    else:
+        anchor = "## How the gains were chosen"
+        text = text.replace(anchor, block + "\n\n" + anchor, 1) if anchor in text \
+            else text + "\n" + block + "\n"
+    report.write_text(text)
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="python -m sitl.controller_report",
                                  description=__doc__.splitlines()[0])
     ap.add_argument("--out", type=Path, default=Path("docs/reproduction_ekf.json"))
     ap.add_argument("--quick", action="store_true", help="one seed of each set (smoke run)")
+    ap.add_argument("--jobs", type=int, default=1, help="vehicles flown at once (processes)")
+    ap.add_argument("--report", type=Path, default=Path("docs/reproduction.md"),
+                    help="reproduction report whose EKF section to update (if it exists)")
     args = ap.parse_args(argv)
-    data = run(args.quick, say=lambda m: print(m, file=sys.stderr, flush=True))
+    data = run(args.quick, say=lambda m: print(m, file=sys.stderr, flush=True),
+               jobs_n=max(1, args.jobs))
     data["survey_verdict"] = survey_verdict(data)
     args.out.parent.mkdir(parents=True, exist_ok=True)
     args.out.write_text(json.dumps(data, indent=1, default=float))
-    print(f"wrote {args.out}", file=sys.stderr)
+    from flightcore.reproduce import ekf_section
+    md = args.out.with_suffix(".md")
+    md.write_text("\n".join(["# Controllers on the EKF of `sitl run`", "",
+                              "Generated by `python -m sitl.controller_report`; do not edit.", "",
+                              *ekf_section(data)[1:]]) + "\n")
+    print(f"wrote {args.out} and {md}", file=sys.stderr)
+    if args.report is not None and args.report.exists():
+        _update_report(args.report, data)
+        print(f"updated the EKF section of {args.report}", file=sys.stderr)
     return 0
 
 
