@@ -55,11 +55,13 @@ bench: $(STAMP_VISION)
 	$(PY) -m flightcore.bench
 	$(PY) -m benchmarks.scale
 
-# The report, then its robustness section (a 4-controller Monte-Carlo sweep, >= 200 flights each,
-# resumable in out/robustness): ROBUSTNESS_ARGS="--engine ray" after `make setup-vision`.
+# docs/reproduction.md: the EKF flights of `sitl run` first (JSON), then every flight-core flight,
+# then its robustness section (a 4-controller Monte-Carlo sweep, >= 200 flights each, resumable in
+# out/robustness): ROBUSTNESS_ARGS="--engine ray" after `make setup-vision`.
 ROBUSTNESS_ARGS ?=
 reproduce: $(STAMP_BASE)
-	$(PY) -m flightcore.reproduce
+	$(PY) -m sitl.controller_report --jobs 4 --out docs/reproduction_ekf.json
+	$(PY) -m flightcore.reproduce --ekf docs/reproduction_ekf.json
 	$(PY) -m flightcore.robustness $(ROBUSTNESS_ARGS)
 
 clean:
