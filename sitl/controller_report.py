@@ -44,7 +44,7 @@ def fly_mission(controller: str, plant: str, seed: int, mission: str,
                 wind: WindConfig = WindConfig()) -> dict[str, Any]:
     """One in-process flight; returns its tracking error and chattering (module docstring)."""
     from flightcore.metrics import total_variation_per_s
-    from mavlink_bridge.vehicle_api import FlightMode
+    from flightcore.api.vehicle import FlightMode
     from sitl.app import VehicleApp
     from sitl.flight_log import tracking_error
     from sitl.missions import square_mission, thesis_survey_mission

@@ -860,7 +860,11 @@ class Commander:
         elif m in (FlightMode.AUTO_LOITER, FlightMode.POSCTL, FlightMode.AUTO_LAND) and landed \
                 and self._intent is not Intent.TAKEOFF:
             self._source, self._intent = None, Intent.IDLE
-        if landed and self._intent is Intent.FLY:
+        # OFFBOARD on an attitude target flies the companion's thrust, not a position reference
+        # (PX4's mc_pos_control is off there): landed then means low commanded thrust, and the
+        # companion's takeoff from the ground must not be idled away.
+        attitude_offboard = m is FlightMode.OFFBOARD and self._attitude_sp is not None
+        if landed and self._intent is Intent.FLY and not attitude_offboard:
             # Touchdown under a FLY reference (Hold or offboard put on the ground; issue 16 #3):
             # PX4's mc_pos_control idles once landed, so drop it; COM_DISARM_LAND follows.
             self._source, self._intent = None, Intent.IDLE

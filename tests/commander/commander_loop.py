@@ -93,7 +93,7 @@ class ClosedLoop:
 
 def airborne(alt_m: float = 5.0, dt_s: float = 0.004) -> ClosedLoop:
     """A truth-estimator closed loop armed, taken off to `alt_m` and holding (AUTO.LOITER)."""
-    from mavlink_bridge.vehicle_api import FlightMode
+    from flightcore.api.vehicle import FlightMode
 
     cl = ClosedLoop(dt_s=dt_s)
     cl.cmd.parameters.set("MIS_TAKEOFF_ALT", alt_m)

@@ -41,7 +41,11 @@ def test_quick_demo_end_to_end(tmp_path):
     s = json.loads((out / "summary.json").read_text())
     assert s["flight"]["photos"] == s["flight"]["photos_planned"] == 4
     assert s["flight"]["max_distance_to_planned_capture_m"] < 1.5
-    assert s["detector"] == {"kind": "blob", "weights": None, "counted_by": "survey serve", "gsd_mm_px": 0.5}
+    # the real path has one GSD, the plan's: survey capture renders every photo at it
+    det = s["detector"]
+    assert {k: det[k] for k in ("kind", "weights", "counted_by")} == {
+        "kind": "blob", "weights": None, "counted_by": "survey serve"}
+    assert det["gsd_mm_px"] == pytest.approx(s["plan"]["gsd_mm_px"], rel=0.01)
     est = s["estimate"]
     assert est["n_samples"] == est["n_counted"] == 4 and est["n_pending"] == 0
     lo, hi = est["yield_t_ha_ci95"]

@@ -34,8 +34,10 @@ def test_fuzzy_stsmc_flies_the_spiral_on_attitude_setpoints():
     assert r.completed and r.reason is None and r.end_mode == "AUTO_LAND"
     assert r.setpoint_rate_hz == pytest.approx(100.0, rel=0.02)
     tr = r.tracking()
-    # measured (EKF, seed 0): RMS x 0.041, y 0.056, z 0.014 m, max 0.21 m (docs/offboard.md, seed 1)
-    assert tr["x"]["rms_m"] < 0.1 and tr["y"]["rms_m"] < 0.1 and tr["z"]["rms_m"] < 0.05
+    # measured (EKF, seed 0): RMS x 0.041, y 0.056, z 0.014 m, max 0.21 m with the issue-3 fuzzy
+    # ranges; with the issue-13 ranges (noise-aware scheduling, retuned for the EKF) x 0.063,
+    # y 0.123 m: the retune trades y on this spiral (docs/reproduction.md says where fixed gains win)
+    assert tr["x"]["rms_m"] < 0.1 and tr["y"]["rms_m"] < 0.15 and tr["z"]["rms_m"] < 0.05
     assert max(tr[a]["max_abs_m"] for a in "xyz") < 0.4
     # the hover-thrust estimate converges on the vehicle's hover throttle
     assert r.hover_throttle == pytest.approx(link.app.store["MPC_THR_HOVER"])
