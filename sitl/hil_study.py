@@ -97,6 +97,13 @@ def fly(airframe: Airframe | str, trajectory: str, duration_s: float, *, transpo
     wall0 = time.perf_counter()
     run_hil(port, hv.autopilot, duration_s=duration_s, on_step=hv.log.record)
     wall = time.perf_counter() - wall0
+    if server is not None:
+        # The autopilot's last reply steps the simulator once more: wait for that step before the
+        # link closes, so the truth log never depends on which thread gets there first.
+        deadline = time.monotonic() + 5.0
+        while (server.counters.lockstep_steps < hv.autopilot.counters.replies
+               and time.monotonic() < deadline):
+            time.sleep(0.001)
     port.close()
     if server is not None:
         server.stop()
