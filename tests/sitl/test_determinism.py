@@ -83,11 +83,9 @@ def test_survey_mission_at_speed_10_over_mavlink(tmp_path):
     print(f"\nsurvey at --speed 10: {flight_s:.1f} s simulated in {wall_s:.1f} s wall "
           f"({flight_s / wall_s:.1f}x), vehicle CPU {cpu_s:.1f} s, machine load {load:.1f} per core")
     assert flight_s > 200.0
-    # The vehicle's own work fits in 30 s of one core; the wall-clock bound is checked when the
-    # machine is not oversubscribed (on a shared, overloaded machine nothing can hold 10x).
-    assert cpu_s <= 30.0
-    if load < 1.0:
-        assert wall_s <= 30.0
+    # Speed is not this test's claim (the brief: speed targets are benchmarks, not timed tests):
+    # `make bench` measures sitl run's real-time factor on this survey (sitl/bench.py); a CPU-time
+    # bound here failed a fresh-clone CI run at 31.7 s vs 30 s with nothing wrong in the flight.
 
     # The lockstep reference: no network, as fast as possible, mission started on the tick the
     # command was served (the MAVLink poll runs before the commander within a tick). The log is
