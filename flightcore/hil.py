@@ -467,8 +467,9 @@ class HilError(Exception):
 def load_link(name: str):
     """The MAVLink edge registered as `name` in `wheatcopter.mavlink` (mavlink_bridge provides
     `simulator-client` and `vehicle-server`): flightcore never imports mavlink_bridge."""
-    from importlib.metadata import entry_points
-    found = {ep.name: ep for ep in entry_points(group=LINK_GROUP)}
+    from flightcore.ports import registered
+
+    found = registered(LINK_GROUP)
     if name not in found:
         raise HilError(f"no MAVLink edge {name!r} registered in entry-point group {LINK_GROUP} "
                        "(install the wheatcopter package: pip install -e .)", exit_code=1)

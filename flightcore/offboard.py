@@ -114,9 +114,9 @@ class AutopilotLink(Protocol):
 def open_autopilot_link(url: str, timeout_s: float = 30.0, kind: str = ENTRY_POINT_NAME) -> AutopilotLink:
     """Connect through the link registered as `kind` in the `wheatcopter.mavlink` entry-point
     group (mavlink_bridge registers offboard-client; flightcore does not import it)."""
-    from importlib.metadata import entry_points
+    from flightcore.ports import registered
 
-    found = {ep.name: ep for ep in entry_points(group=ENTRY_POINT_GROUP)}
+    found = registered(ENTRY_POINT_GROUP)
     if kind not in found:
         raise LinkError(f"no autopilot link {kind!r} registered (entry points {ENTRY_POINT_GROUP}: "
                         f"{', '.join(sorted(found)) or 'none'}); reinstall the project: pip install -e .")

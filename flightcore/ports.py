@@ -41,11 +41,17 @@ class Trajectory(Protocol):
 
 
 
-def load_plant_class(name: str) -> type:
-    """Find a plant registered under entry-point group `wheatcopter.plants` (e.g. thesis, full)."""
+def registered(group: str) -> dict:
+    """The entry points of `group`, by name: how flightcore finds what lives in the packages that
+    depend on it (plants, winds, its MAVLink edges) without importing them."""
     from importlib.metadata import entry_points
 
-    found = {ep.name: ep for ep in entry_points(group="wheatcopter.plants")}
+    return {ep.name: ep for ep in entry_points(group=group)}
+
+
+def load_plant_class(name: str) -> type:
+    """Find a plant registered under entry-point group `wheatcopter.plants` (e.g. thesis, full)."""
+    found = registered("wheatcopter.plants")
     if name not in found:
         raise ValueError(f"unknown plant {name!r}; registered plants: {', '.join(sorted(found)) or 'none'}")
     return found[name].load()

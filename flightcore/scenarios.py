@@ -91,14 +91,14 @@ def make_trajectory(name: str, duration_s: float | None = None) -> Trajectory:
 
 
 def disturbance_names() -> tuple[str, ...]:
-    from importlib.metadata import entry_points
-    return tuple(sorted(ep.name for ep in entry_points(group=DISTURBANCE_GROUP)))
+    from flightcore.ports import registered
+    return tuple(sorted(registered(DISTURBANCE_GROUP)))
 
 
 def load_disturbance(name: str) -> Disturbance:
     """The disturbance schedule registered as `name` (entry point returning t_s -> Wrench)."""
-    from importlib.metadata import entry_points
-    found = {ep.name: ep for ep in entry_points(group=DISTURBANCE_GROUP)}
+    from flightcore.ports import registered
+    found = registered(DISTURBANCE_GROUP)
     if name not in found:
         raise ScenarioError(f"unknown disturbance {name!r}; registered: "
                             f"{', '.join(sorted(found)) or 'none'}")
