@@ -26,7 +26,7 @@ $(STAMP_BASE): pyproject.toml
 $(STAMP_VISION): $(STAMP_BASE) pyproject.toml
 	$(PIP) install -q torch==2.14.1 torchvision==0.29.1
 	$(PIP) install -q -e '.[vision,dev,scale]'
-	# SAHI (only for `python -m survey.counting.evaluate`'s slicer comparison) pins the GUI
+	# SAHI (only for `python -m tools.reports.count_evaluate`'s slicer comparison) pins the GUI
 	# opencv-python: install it without dependencies, plus its two pure-Python needs.
 	$(PIP) install -q --no-deps 'sahi>=0.12.8' && $(PIP) install -q click fire
 	@touch $@
@@ -44,7 +44,7 @@ demo-flight: $(STAMP_BASE)
 # Yield chain on synthetic photos with the shipped detector (survey/models/): counts, yield.
 .PHONY: demo-yield
 demo-yield: $(STAMP_VISION)
-	$(PY) -m survey.counting.demo --out $(OUT)/yield-demo
+	$(PY) -m tools.demo.yield_demo --out $(OUT)/yield-demo
 
 test: $(STAMP_VISION)
 	$(PY) -m pytest -n 2 -q
@@ -52,7 +52,7 @@ test: $(STAMP_VISION)
 # Flight core and per-package sections, then the scale-out engines (benchmarks/scale.py:
 # sweep flights/min and batch-counting images/s, serial vs Ray, peak memory).
 bench: $(STAMP_VISION)
-	$(PY) -m flightcore.bench
+	$(PY) -m benchmarks.suite
 	$(PY) -m benchmarks.scale
 
 # docs/reproduction.md: the EKF flights of `sitl run` first (JSON), then every flight-core flight,
@@ -60,9 +60,9 @@ bench: $(STAMP_VISION)
 # out/robustness): ROBUSTNESS_ARGS="--engine ray" after `make setup-vision`.
 ROBUSTNESS_ARGS ?=
 reproduce: $(STAMP_BASE)
-	$(PY) -m sitl.controller_report --jobs 4 --out docs/reproduction_ekf.json
-	$(PY) -m flightcore.reproduce --ekf docs/reproduction_ekf.json
-	$(PY) -m flightcore.robustness $(ROBUSTNESS_ARGS)
+	$(PY) -m tools.reports.controller_report --jobs 4 --out docs/reproduction_ekf.json
+	$(PY) -m tools.reports.reproduce --ekf docs/reproduction_ekf.json
+	$(PY) -m tools.reports.robustness $(ROBUSTNESS_ARGS)
 
 clean:
 	rm -rf $(VENV) $(OUT) .pytest_cache

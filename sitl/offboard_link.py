@@ -1,5 +1,5 @@
 """An `AutopilotLink` (flightcore.offboard) straight onto an in-process `sitl run` vehicle: no
-sockets, simulated time, so offboard flights are deterministic (tests, `sitl.offboard_study`).
+sockets, simulated time, so offboard flights are deterministic (tests, `tools.reports.offboard_study`).
 
 Each `next_state` advances the vehicle one telemetry period (100 Hz: what `flightcore offboard`
 asks PX4 for) and reports the commander's telemetry as LOCAL_POSITION_NED + ATTITUDE + HEARTBEAT

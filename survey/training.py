@@ -237,7 +237,7 @@ class TrainPreset:
     `survey.synthetic.canopy.randomized_spec` (GSD, density and appearance all randomised; image
     seeds ``seed + index``). After training, the confidence threshold is chosen on
     ``n_select_photos`` separate validation photos (seeds from ``select_seed0``; never the test
-    fields of `survey.yield_validation`) so that the tiled count is unbiased against the heads in
+    fields of `tools.reports.yield_validation`) so that the tiled count is unbiased against the heads in
     each photo's area.
     """
 
@@ -365,7 +365,7 @@ def write_card(weights: Path, preset: TrainPreset, result: TrainResult, selectio
                                     gsd_mm_px_range=Randomisation().gsd_mm_px),
         size_bytes=weights.stat().st_size,
         notes=("validation numbers are on the preset's own validation tiles and selection photos; the "
-               "held-out test fields are in docs/yield.md (python -m survey.yield_validation)",)
+               "held-out test fields are in docs/yield.md (python -m tools.reports.yield_validation)",)
         + ((f"training was stopped after {result.epochs} of the preset's {preset.epochs} epochs (time limit of "
             "the session); the best checkpoint by Ultralytics' fitness was shipped (--skip-train), so the "
             "learning rate had not decayed to its final value",) if result.epochs < preset.epochs else ()),

@@ -57,7 +57,7 @@ _P, _V, _E, _BA, _BG, _BB = 0, 3, 6, 9, 12, 15
 N_STATES = 16
 # Flight-controller IMUs read at most +-32 g and +-4000 deg/s full scale (ICM-42688-P: 16 g,
 # 2000 deg/s); a sample far beyond that (100 g, 100 rad/s) is corrupt, not a measurement. The
-# margin keeps simulated truths with velocity steps (sitl.estimator_report.hover: 65 g for one
+# margin keeps simulated truths with velocity steps (tools.reports.estimator_report.hover: 65 g for one
 # sample) integrable.
 MAX_ACCEL_M_S2 = 100.0 * GRAVITY_M_S2
 MAX_GYRO_RAD_S = 100.0

@@ -49,7 +49,7 @@ class TrajectoryGuidance:
 
 class NoGuidance:
     """Never armed, never a reference, landed state unknown: the stack only estimates (a
-    prescribed flight replayed through the sensors, sitl.estimator_report). Unknown, not
+    prescribed flight replayed through the sensors, tools.reports.estimator_report). Unknown, not
     ON_GROUND, so the estimator is never told the vehicle stands on the ground."""
 
     armed = False

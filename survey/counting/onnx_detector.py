@@ -10,7 +10,7 @@ a stale export of other weights is ignored, never silently used.
 0..1 NCHW, pad to a multiple of 32 with grey 114 (bottom/right), confidence filter, class-agnostic
 NMS at IoU ``iou`` (one class), boxes clipped to the image, at most ``max_det``. `detect_batch`
 runs several tiles in one call, which `TiledDetector` uses; that batching plus ONNX Runtime's
-CPU kernels is where the speed comes from (measured by `make bench`, survey.counting.bench).
+CPU kernels is where the speed comes from (measured by `make bench`, benchmarks.counting).
 """
 
 from __future__ import annotations

@@ -5,7 +5,7 @@ import math
 import numpy as np
 import pytest
 
-from sitl.estimator_report import FRAME, circle, fly, hover
+from tools.reports.estimator_report import FRAME, circle, fly, hover
 from flightcore.estimation.ekf import EkfConfig, NavigationEkf, _propagate
 from flightcore.estimation.samples import BaroSample, GpsSample, ImuSample, MagSample
 

@@ -7,7 +7,7 @@ from hypothesis import HealthCheck, given, settings, strategies as st
 
 from flightcore.estimation.ekf import NavigationEkf
 from flightcore.estimation.samples import BaroSample, GpsSample, ImuSample, MagSample
-from sitl.estimator_report import FRAME, fly, hover
+from tools.reports.estimator_report import FRAME, fly, hover
 
 _BASE = fly(hover, 4.0, skip_s=3.0)["ekf"]  # a converged filter at hover (5 m), t = 4 s
 BAD = st.sampled_from([math.nan, math.inf, -math.inf, 1e30, -1e30, 1e9])

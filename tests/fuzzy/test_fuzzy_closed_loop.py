@@ -14,7 +14,7 @@ import pytest
 
 from flightcore.experiment import FlightSpec, fly
 from flightcore.metrics import AXES, INPUTS
-from flightcore.reproduce import THESIS_ITAE, disturbance_response
+from tools.reports.reproduce import THESIS_ITAE, disturbance_response
 
 
 @pytest.fixture(scope="module")

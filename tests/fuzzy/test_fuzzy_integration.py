@@ -14,7 +14,7 @@ from flightcore.fuzzy.config import AXES, load_config
 from flightcore.fuzzy.fast import exact_outputs
 from flightcore.fuzzy.schedule import FuzzyGainSchedule
 from flightcore.params import VehicleParams
-from flightcore.reproduce import disturbance_response
+from tools.reports.reproduce import disturbance_response
 
 BASE = StsmcAxisGains(1.0, 1.0, 1.0, 1.0, 1.0)
 
@@ -70,7 +70,7 @@ def test_custom_ranges_file_is_used(tmp_path):
 
 
 def test_membership_figures_written(tmp_path):
-    from flightcore.fuzzy.plots import main
+    from tools.docs.fuzzy_plots import main
     assert main(["--out", str(tmp_path), "--axis", "psi"]) == 0  # all six: make reproduce
     pngs = sorted(p.name for p in tmp_path.glob("fuzzy_*.png"))
     assert pngs == ["fuzzy_psi_pid.png", "fuzzy_psi_st.png"]
@@ -78,7 +78,7 @@ def test_membership_figures_written(tmp_path):
 
 
 def test_benchmark_rows_side_by_side():
-    from flightcore.fuzzy.bench import fuzzy_benchmark
+    from benchmarks.fuzzy import fuzzy_benchmark
     rows = fuzzy_benchmark(repeats=1, n_skfuzzy=5, n_ours=2000)
     assert {r["skfuzzy_universe_points"] for r in rows} == {1001, 101}
     for r in rows:
@@ -110,7 +110,7 @@ def test_disturbance_response_on_a_synthetic_flight():
 
 
 def test_report_pipeline_on_short_flights(tmp_path):
-    from flightcore import reproduce as r
+    from tools.reports import reproduce as r
     flights = r.fly_all(("thesis",), ("smc", "fuzzy-stsmc"), r.SCENARIO_ORDER, 1.0,
                         tmp_path / "figures", say=lambda m: None)
     # + the five diagnostics (mass told, nominal-mass ablation x2, fuzzy-median gains x2),

@@ -51,6 +51,6 @@ def test_flight_core_imports_neither_pymavlink_nor_the_bridge():
 
 
 def test_command_name_table_is_pymavlinks():
-    from mavlink_bridge.gen_command_names import TARGET, table_source
+    from tools.gen_command_names import TARGET, table_source
 
-    assert TARGET.read_text() == table_source(), "run python -m mavlink_bridge.gen_command_names"
+    assert TARGET.read_text() == table_source(), "run python -m tools.gen_command_names"

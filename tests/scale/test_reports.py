@@ -7,7 +7,7 @@ import math
 import pytest
 
 from flightcore.cli import main as flightcore_main
-from flightcore.robustness import END, START, section, splice
+from tools.reports.robustness import END, START, section, splice
 from flightcore.sweep import ROW_COLUMNS, SweepConfig, parse_vary, plot_sweep
 
 
@@ -74,7 +74,7 @@ def test_serial_sweep_runs_without_ray_and_flightcore_imports_no_sitl(tmp_path):
     import sys
     code = (
         "import sys\n"
-        "import flightcore.engine, flightcore.sweep, flightcore.sweep_cli, flightcore.robustness\n"
+        "import flightcore.engine, flightcore.sweep, flightcore.sweep_cli, tools.reports.robustness\n"
         "bad = sorted({m.split('.')[0] for m in sys.modules} & {'sitl', 'survey', 'ray'})\n"
         "assert not bad, f'flightcore imported {bad}'\n"
         "from flightcore.cli import main\n"

@@ -84,7 +84,7 @@ def test_survey_mission_at_speed_10_over_mavlink(tmp_path):
           f"({flight_s / wall_s:.1f}x), vehicle CPU {cpu_s:.1f} s, machine load {load:.1f} per core")
     assert flight_s > 200.0
     # Speed is not this test's claim (the brief: speed targets are benchmarks, not timed tests):
-    # `make bench` measures sitl run's real-time factor on this survey (sitl/bench.py); a CPU-time
+    # `make bench` measures sitl run's real-time factor on this survey (benchmarks/sitl_run.py); a CPU-time
     # bound here failed a fresh-clone CI run at 31.7 s vs 30 s with nothing wrong in the flight.
 
     # The lockstep reference: no network, as fast as possible, mission started on the tick the

@@ -108,8 +108,8 @@ def test_planner_never_imports_torch():
 
 
 def test_docs_are_generated_from_the_code():
-    from survey.docs import DOC, render
-    assert DOC.read_text() == render(), "docs/survey.md is stale: run python -m survey.docs"
+    from tools.docs.survey_doc import DOC, render
+    assert DOC.read_text() == render(), "docs/survey.md is stale: run python -m tools.docs.survey_doc"
 
 
 def test_vehicle_file_scales_hover_energy(tmp_path, capsys):

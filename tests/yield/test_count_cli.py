@@ -79,7 +79,7 @@ def test_no_images_found(tmp_path, capsys):
 
 
 def test_counting_benchmark_rows_on_a_small_frame():
-    from survey.counting.bench import counting_benchmark
+    from benchmarks.counting import counting_benchmark
 
     rows = counting_benchmark(repeats=1, include_yolo=False, frame_px=(1300, 700))
     assert len(rows) == 1

@@ -27,7 +27,7 @@ def test_register_functions_add_subcommands_with_handlers():
 
 def test_importing_the_cli_modules_does_not_import_torch():
     code = ("import sys; import survey.training, survey.yield_model, survey.counting.cli, "
-            "survey.service.cli, survey.synthetic, survey.counting.bench; "
+            "survey.service.cli, survey.synthetic, benchmarks.counting; "
             "bad = [m for m in ('torch', 'ultralytics', 'cv2') if m in sys.modules]; "
             "assert not bad, bad")
     subprocess.run([sys.executable, "-c", code], check=True, timeout=60)

@@ -1,9 +1,9 @@
 """Benchmark: fuzzy evaluations per second, ours (`fast.FastScheduler`) against scikit-fuzzy's
 `ControlSystemSimulation`, measured side by side in one run on the same systems and inputs.
 
-    python -m flightcore.fuzzy.bench [--json]
+    python -m benchmarks.fuzzy [--json]
 
-`flightcore.bench` (make bench) imports `fuzzy_benchmark()` and prints its rows with the rest.
+`benchmarks.suite` (make bench) imports `fuzzy_benchmark()` and prints its rows with the rest.
 Inputs are fresh uniform random floats over the whole universe, so skfuzzy's cache never hits
 (a control loop never repeats an input exactly). Each figure is the median of `repeats` timings.
 """

@@ -1,4 +1,4 @@
-"""Estimator accuracy and cost on synthetic flights: `python -m sitl.estimator_report [--json]`.
+"""Estimator accuracy and cost on synthetic flights: `python -m tools.reports.estimator_report [--json]`.
 
 The flights are smooth, physically consistent true states (Euler rates and body rates agree
 through eq. 3.3), sampled at the IMU rate by `sitl.sensors` and fused by the flight stack's EKF
@@ -65,7 +65,7 @@ def circle(speed_m_s: float = 2.0, radius_m: float = 10.0):
 
 class Replay:
     """A prescribed flight replayed through the simulated sensors into a flight stack that only
-    estimates (EKF, never armed): the one loop `fly` and `sitl.docs_estimation.trace` share."""
+    estimates (EKF, never armed): the one loop `fly` and `tools.docs.estimation_doc.trace` share."""
 
     def __init__(self, preset: str = "px4-sitl", seed: int = 2, config: EkfConfig = EkfConfig()) -> None:
         self.sensors = SensorSuite(SensorConfig.preset(preset), FRAME, seed=seed)
@@ -137,7 +137,7 @@ def main(argv: list[str] | None = None) -> int:
 
     from tabulate import tabulate
 
-    ap = argparse.ArgumentParser(prog="python -m sitl.estimator_report", description=__doc__.splitlines()[0])
+    ap = argparse.ArgumentParser(prog="python -m tools.reports.estimator_report", description=__doc__.splitlines()[0])
     ap.add_argument("--seconds", type=float, default=40.0, help="length of each flight (s)")
     ap.add_argument("--repeat", type=int, default=3, help="runs per flight for the cost median")
     ap.add_argument("--seed", type=int, default=2)

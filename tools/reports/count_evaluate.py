@@ -1,7 +1,7 @@
 """Measure the detector on synthetic canopies: counting error, and slicers on a 20 MP frame.
 
-    python -m survey.counting.evaluate [--weights W] [--json FILE] [--write-docs docs/yield.md]
-    python -m survey.counting.evaluate --from-json FILE --write-docs docs/yield.md
+    python -m tools.reports.count_evaluate [--weights W] [--json FILE] [--write-docs docs/yield.md]
+    python -m tools.reports.count_evaluate --from-json FILE --write-docs docs/yield.md
 
 1. **Counting on held-out images**: ``--n-test`` synthetic 640-px images (seeds never used in
    training, densities 150–700 heads/m²): MAE, signed bias, RMSE, rRMSE in heads per image and
@@ -185,13 +185,13 @@ def replace_between(path: Path, begin: str, end: str, body: str) -> None:
 
 def write_docs(path: Path, md: str) -> None:
     replace_between(path, "<!-- eval:begin -->", "<!-- eval:end -->",
-                    f"<!-- written by `python -m survey.counting.evaluate` -->\n\n{md}\n")
+                    f"<!-- written by `python -m tools.reports.count_evaluate` -->\n\n{md}\n")
 
 
 def main() -> int:
     from survey.counting.model_card import shipped_weights, verified_weights
 
-    p = argparse.ArgumentParser(prog="python -m survey.counting.evaluate")
+    p = argparse.ArgumentParser(prog="python -m tools.reports.count_evaluate")
     p.add_argument("--weights", help="default: the shipped detector (survey/models/)")
     p.add_argument("--n-test", type=int, default=20)
     p.add_argument("--conf", type=float, default=None, help="default: the model card's threshold, else 0.25")

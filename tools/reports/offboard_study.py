@@ -1,6 +1,6 @@
 """Offboard study: the numbers and figures of docs/offboard.md.
 
-    python -m sitl.offboard_study [--quick]
+    python -m tools.reports.offboard_study [--quick]
 
 1. Offboard flights: `flightcore.offboard` (the companion's position loop, SET_ATTITUDE_TARGET at
    100 Hz) against the in-process `sitl run` vehicle (`sitl.offboard_link`: EKF on simulated
@@ -10,7 +10,7 @@
    its setpoint reaching the attitude loop 0-40 ms late, per controller: why the link's latency
    matters more for fuzzy-stsmc than for stsmc.
 
-Writes docs/offboard.md (from the template below), docs/figures/offboard_spiral.png and
+Writes docs/offboard.md (from docs/templates/offboard.md), docs/figures/offboard_spiral.png and
 docs/figures/offboard_delay.png, and prints the tables.
 """
 from __future__ import annotations
@@ -36,7 +36,7 @@ from flightcore.scenarios import make_trajectory
 from flightcore.trajectory import SpiralCylinder
 from sitl.offboard_link import InProcessAutopilotLink
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 DOC = Path("docs/offboard.md")
 FIG_SPIRAL = Path("docs/figures/offboard_spiral.png")
 FIG_DELAY = Path("docs/figures/offboard_delay.png")
@@ -161,7 +161,7 @@ def _delay_table(rows: list[dict]) -> str:
 
 
 def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(prog="python -m sitl.offboard_study", description=__doc__.splitlines()[0])
+    ap = argparse.ArgumentParser(prog="python -m tools.reports.offboard_study", description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="fuzzy-stsmc only, no delay sweep (a smoke run)")
     ap.add_argument("--root", type=Path, default=ROOT, help=argparse.SUPPRESS)
     a = ap.parse_args(argv)
@@ -182,10 +182,10 @@ def main(argv: list[str] | None = None) -> int:
         return 0
     plot_spiral(flights[("fuzzy-stsmc", "spiral-cylinder")], a.root / FIG_SPIRAL)
     plot_delay(rows, a.root / FIG_DELAY)
-    from sitl.offboard_doc import render
+    from tools.templates import render
     figs = {"fig_spiral": FIG_SPIRAL.relative_to("docs").as_posix(),
             "fig_delay": FIG_DELAY.relative_to("docs").as_posix()}
-    (a.root / DOC).write_text(render(flight_table=ft, delay_table=dt, seconds=time.monotonic() - t0, **figs))
+    (a.root / DOC).write_text(render("offboard.md", flight_table=ft, delay_table=dt, seconds=time.monotonic() - t0, **figs))
     print(f"wrote {DOC}, {FIG_SPIRAL}, {FIG_DELAY} ({time.monotonic() - t0:.0f} s)", file=sys.stderr)
     return 0
 

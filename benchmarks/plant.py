@@ -1,8 +1,8 @@
 """Plant step cost: `plant_step_benchmark()` -> steps per wall second for both plants.
 
 Each plant hovers at 5 m with a slightly uneven command (so no term is trivially zero) and takes
-1 ms steps; the figure is the median of `repeats` timed runs. `flightcore.bench` prints it
-(`make bench`); run this module directly for the plants alone: `python -m sitl.plant.bench`.
+1 ms steps; the figure is the median of `repeats` timed runs. `benchmarks.suite` prints it
+(`make bench`); run this module directly for the plants alone: `python -m benchmarks.plant`.
 """
 from __future__ import annotations
 

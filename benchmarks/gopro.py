@@ -1,6 +1,6 @@
 """What goes over the wire per photo with a HERO9, and how long a photo takes, against the fake HERO9.
 
-    python -m survey.capture.gopro.bench [--shots 5] [--encoding 0.5] [--json] [--out docs/capture_gopro_bench.md]
+    python -m benchmarks.gopro [--shots 5] [--encoding 0.5] [--json] [--out docs/capture_gopro_bench.md]
 
 Drives `GoProCamera` (the `--camera gopro` backend) through `configure` and N shots + downloads on the
 loopback fake (`survey.capture.gopro.fake`). Prints, for one shot, every BLE packet written and
@@ -73,14 +73,14 @@ def to_markdown(r: dict, command: str) -> str:
 
 
 def main(argv=None) -> int:
-    p = argparse.ArgumentParser(prog="python -m survey.capture.gopro.bench", description=__doc__.split("\n\n")[0])
+    p = argparse.ArgumentParser(prog="python -m benchmarks.gopro", description=__doc__.split("\n\n")[0])
     p.add_argument("--shots", type=int, default=5)
     p.add_argument("--encoding", type=float, default=0.5, metavar="S", help="the fake's encoding time (0.5 s)")
     p.add_argument("--json", action="store_true")
     p.add_argument("--out", metavar="FILE.md", help="also write the Markdown table here")
     a = p.parse_args(argv)
     r = run(a.shots, a.encoding)
-    cmd = "python -m survey.capture.gopro.bench" + (f" --shots {a.shots}" if a.shots != 5 else "") + \
+    cmd = "python -m benchmarks.gopro" + (f" --shots {a.shots}" if a.shots != 5 else "") + \
         (f" --encoding {a.encoding:g}" if a.encoding != 0.5 else "") + (f" --out {a.out}" if a.out else "")
     md = to_markdown(r, cmd)
     if a.out:

@@ -126,7 +126,7 @@ def main() -> int:
 
     from tabulate import tabulate
 
-    p = argparse.ArgumentParser(prog="python -m survey.counting.bench")
+    p = argparse.ArgumentParser(prog="python -m benchmarks.counting")
     p.add_argument("--repeats", type=int, default=3)
     p.add_argument("--no-yolo", action="store_true")
     p.add_argument("--onnx", action="store_true", help="PyTorch vs ONNX Runtime on a 20 MP frame instead")
@@ -136,12 +136,12 @@ def main() -> int:
     rows = onnx_benchmark(a.repeats) if a.onnx else counting_benchmark(a.repeats, include_yolo=not a.no_yolo)
     print(tabulate(rows, headers="keys"))
     if a.write_docs and a.onnx:
-        from survey.counting.evaluate import replace_between
+        from tools.reports.count_evaluate import replace_between
 
         md = tabulate([{k: v for k, v in r.items() if k != "weights"} for r in rows], headers="keys",
                       tablefmt="github")
         replace_between(Path(a.write_docs), "<!-- bench:begin -->", "<!-- bench:end -->",
-                        f"<!-- written by `python -m survey.counting.bench --onnx --write-docs` -->\n\n{md}\n")
+                        f"<!-- written by `python -m benchmarks.counting --onnx --write-docs` -->\n\n{md}\n")
     return 0
 
 

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from survey.counting.detections import Detections
-from survey.counting.evaluate import count_metrics, frame_scores
+from tools.reports.count_evaluate import count_metrics, frame_scores
 
 
 def test_count_metrics_known_values():

@@ -1,5 +1,5 @@
 """plant_step_benchmark runs and reports both plants (no timing thresholds here)."""
-from sitl.plant.bench import plant_step_benchmark
+from benchmarks.plant import plant_step_benchmark
 
 
 def test_benchmark_reports_both_plants():

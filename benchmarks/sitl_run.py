@@ -14,8 +14,8 @@ and the same pair in one process through `LoopbackPort` (no sockets, no MAVLink)
 separates the wire's cost from the 250 Hz stack's. Their realtime_factor_cpu counts only the
 autopilot's process.
 
-    python -m sitl.bench            # table
-    python -m sitl.bench --json     # for machines; flightcore.bench prints these rows too
+    python -m benchmarks.sitl_run            # table
+    python -m benchmarks.sitl_run --json     # for machines; benchmarks.suite prints these rows too
 """
 from __future__ import annotations
 
@@ -151,7 +151,7 @@ def sitl_benchmark(quick: bool = False, repeats: int = 3, hil: bool = True) -> l
 
 
 def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(prog="python -m sitl.bench", description=__doc__.split("\n\n")[0])
+    ap = argparse.ArgumentParser(prog="python -m benchmarks.sitl_run", description=__doc__.split("\n\n")[0])
     ap.add_argument("--quick", action="store_true", help="20 s of the mission, once (smoke run)")
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--json", action="store_true")

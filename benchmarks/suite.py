@@ -1,27 +1,26 @@
-"""`make bench` / `python -m flightcore.bench`: the speed targets, measured side by side in one run.
+"""`make bench` / `python -m benchmarks.suite`: the speed targets, measured side by side in one run.
 
 Sections (medians of `--repeats` timed runs, each on one core, this process only):
 
-* plant: steps per wall second of both plants at a 1 ms step (`sitl.plant.bench`);
+* plant: steps per wall second of both plants at a 1 ms step (`benchmarks.plant`);
 * closed loop: simulated seconds per wall second for the 200 s square mission (Table 6.1) at a
   1 kHz plant, for every registered controller (stsmc, smc, pid, and fuzzy-stsmc once
   registered), on each plant; target >= 20x real time;
   `realtime_factor` is simulated s per wall s (the target); `realtime_factor_cpu` divides by
   this process's CPU time instead, which is what an idle core would give: on a shared machine
   the two differ by the load, and both are printed so a reader can tell;
-* hooks: other packages add sections by providing a module below with a function returning a
-  list of row dicts (printed as a table, keys as headers) — `flightcore.fuzzy.bench`
-  (`fuzzy_benchmark`), `sitl.bench` (`sitl_benchmark`: `sitl run --speed` real-time factor),
-  `survey.counting.bench` (`counting_benchmark`: images/s; `onnx_benchmark`: the shipped detector
-  on a 20 MP frame through PyTorch and ONNX Runtime side by side, target >= 2x). Missing modules are skipped; a
-  hook that fails is reported as a failed row, never hides the others.
+* sections from the other modules of `benchmarks/`, each a function returning a list of row
+  dicts (printed as a table, keys as headers) — `benchmarks.fuzzy`
+  (`fuzzy_benchmark`), `benchmarks.sitl_run` (`sitl_benchmark`: `sitl run --speed` real-time factor),
+  `benchmarks.counting` (`counting_benchmark`: images/s; `onnx_benchmark`: the shipped detector
+  on a 20 MP frame through PyTorch and ONNX Runtime side by side, target >= 2x). A section whose optional extra is not
+  installed is reported as skipped; one that fails is reported as a failed row, never hides the others.
 
 `--quick` flies 20 s instead of 200 s, once: a smoke run, not a number to quote.
 """
 from __future__ import annotations
 
 import argparse
-import importlib
 import inspect
 import json
 import statistics
@@ -29,22 +28,27 @@ import sys
 import time
 from typing import Any, Callable
 
+from benchmarks.counting import counting_benchmark, onnx_benchmark
+from benchmarks.fuzzy import fuzzy_benchmark
+from benchmarks.plant import plant_step_benchmark
+from benchmarks.sitl_run import sitl_benchmark
+
 TARGET_REALTIME = 20.0
 SQUARE_S = 200.0
 
-# (module, function) pairs other owners provide; each returns list[dict] rows.
-HOOKS: tuple[tuple[str, str, str], ...] = (
-    ("fuzzy", "flightcore.fuzzy.bench", "fuzzy_benchmark"),
-    ("sitl", "sitl.bench", "sitl_benchmark"),
-    ("counting", "survey.counting.bench", "counting_benchmark"),
-    ("counting-onnx", "survey.counting.bench", "onnx_benchmark"),
+# Sections from the other benchmark modules (each function returns list[dict] rows). They are
+# imported here, statically: benchmarks sit above every runtime package, so nothing loads by name.
+HOOKS: tuple[tuple[str, Callable[..., list[dict[str, Any]]]], ...] = (
+    ("fuzzy", fuzzy_benchmark),
+    ("sitl", sitl_benchmark),
+    ("counting", counting_benchmark),
+    ("counting-onnx", onnx_benchmark),
 )
 
 
 def plant_rows(quick: bool) -> list[dict[str, Any]]:
     """Plant steps/s, from the simulator's own benchmark (a benchmark script, not core code)."""
-    mod = importlib.import_module("sitl.plant.bench")
-    res = mod.plant_step_benchmark(steps=5_000 if quick else 20_000, repeats=1 if quick else 5)
+    res = plant_step_benchmark(steps=5_000 if quick else 20_000, repeats=1 if quick else 5)
     return [{"plant": name, "steps_per_s": rate, "us_per_step": 1e6 / rate,
              "realtime_at_1khz": rate / 1000.0} for name, rate in res.items()]
 
@@ -82,23 +86,15 @@ def closed_loop_rows(controllers: list[str], plants: list[str], duration_s: floa
 
 def hook_rows(quick: bool) -> dict[str, list[dict[str, Any]]]:
     out: dict[str, list[dict[str, Any]]] = {}
-    for section, module, func in HOOKS:
-        try:
-            mod = importlib.import_module(module)
-        except ModuleNotFoundError as exc:
-            if exc.name is not None and module.startswith(exc.name):
-                continue  # that package has no benchmark (yet)
-            out[section] = [{"error": f"import {module}: {exc}"}]
-            continue
-        fn = getattr(mod, func, None)
-        if not callable(fn):
-            out[section] = [{"error": f"{module} has no {func}()"}]
-            continue
+    for section, fn in HOOKS:
+        name = f"{fn.__module__}.{fn.__name__}"
         try:
             kwargs = {"quick": quick} if "quick" in inspect.signature(fn).parameters else {}
             out[section] = list(fn(**kwargs))
-        except Exception as exc:  # a hook must not take the whole benchmark down
-            out[section] = [{"error": f"{module}.{func}: {type(exc).__name__}: {exc}"}]
+        except ImportError as exc:  # an optional extra (torch, onnxruntime) is not installed
+            out[section] = [{"skipped": f"{name}: {exc}"}]
+        except Exception as exc:  # a section must not take the whole benchmark down
+            out[section] = [{"error": f"{name}: {type(exc).__name__}: {exc}"}]
     return out
 
 
@@ -120,7 +116,7 @@ def _table(rows: list[dict[str, Any]]) -> str:
 
 
 def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(prog="python -m flightcore.bench",
+    ap = argparse.ArgumentParser(prog="python -m benchmarks.suite",
                                  description=__doc__.split("\n")[0])
     ap.add_argument("--quick", action="store_true", help="20 s flights, one repeat (smoke run)")
     ap.add_argument("--json", action="store_true", help="print one JSON object")
@@ -156,7 +152,7 @@ def main(argv: list[str] | None = None) -> int:
     print(f"\nPlant step cost (1 ms step):\n{_table(result['plant'])}")
     print(f"\nClosed loop, {duration:.0f} s square mission, 1 kHz plant "
           f"(target >= {TARGET_REALTIME:.0f}x real time):\n{_table(result['closed_loop'])}")
-    for section in [s for s, _, _ in HOOKS if s in result]:
+    for section in [s for s, _ in HOOKS if s in result]:
         print(f"\n{section}:\n{_table(result[section])}")
     if "load_average_1min" in result:
         print(f"\n(load average {result['load_average_1min']:.1f} on {result['cpu_count']} cores "

@@ -1,6 +1,6 @@
 """Figures of the fuzzy schedulers, like the thesis's Appendix G: every input and output set.
 
-    python -m flightcore.fuzzy.plots [--ranges FILE] [--out docs/figures]
+    python -m tools.docs.fuzzy_plots [--ranges FILE] [--out docs/figures]
 
 writes, per axis, `fuzzy_<axis>_pid.png` (|e| sets; Kp, Ki, Kd sets; the resulting gain curves)
 and `fuzzy_<axis>_st.png` (|S| sets; k1, k2 sets; curves). The scheduled gains of a flight

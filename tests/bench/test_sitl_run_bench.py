@@ -1,7 +1,7 @@
-"""sitl.bench rows (the speed itself is measured by `make bench`, not asserted here)."""
+"""benchmarks.sitl_run rows (the speed itself is measured by `make bench`, not asserted here)."""
 from __future__ import annotations
 
-from sitl.bench import fly_survey, fly_survey_hil, sitl_benchmark
+from benchmarks.sitl_run import fly_survey, fly_survey_hil, sitl_benchmark
 
 
 def test_quick_benchmark_row_has_the_table_columns():

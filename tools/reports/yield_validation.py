@@ -1,8 +1,8 @@
 """Validation of counting, calibration and the yield interval on held-out synthetic fields.
 
-    python -m survey.yield_validation [--fields 20] [--json docs/yield_validation.json] \
+    python -m tools.reports.yield_validation [--fields 20] [--json docs/yield_validation.json] \
         [--write-docs docs/yield.md] [--figures docs/figures]
-    python -m survey.yield_validation --from-json docs/yield_validation.json --write-docs docs/yield.md
+    python -m tools.reports.yield_validation --from-json docs/yield_validation.json --write-docs docs/yield.md
 
 Each field is what a survey of one farm would give, drawn from seeds (``FIELD_SEED0 + k``) and a
 generator setting (`randomized_spec` drawn once per field from the field's own seed, GSD fixed at
@@ -237,13 +237,13 @@ def to_markdown(res: dict, figures_rel: str = "figures") -> str:
 
 
 def write_docs(path: Path, md: str) -> None:
-    from survey.counting.evaluate import replace_between
+    from tools.reports.count_evaluate import replace_between
 
-    replace_between(path, BEGIN, END, f"<!-- written by `python -m survey.yield_validation` -->\n\n{md}\n")
+    replace_between(path, BEGIN, END, f"<!-- written by `python -m tools.reports.yield_validation` -->\n\n{md}\n")
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    p = argparse.ArgumentParser(prog="python -m survey.yield_validation", description=__doc__.split("\n\n")[0])
+    p = argparse.ArgumentParser(prog="python -m tools.reports.yield_validation", description=__doc__.split("\n\n")[0])
     p.add_argument("--weights", help="default: the shipped detector (survey/models/)")
     p.add_argument("--backend", default="auto", choices=("auto", "torch", "onnx"))
     p.add_argument("--fields", type=int, default=20)

@@ -1,6 +1,6 @@
 """End-to-end yield demo on synthetic photos: the shipped detector → count (tiled) → yield.
 
-    python -m survey.counting.demo [--out out/yield-demo] [--photos 4]
+    python -m tools.demo.yield_demo [--out out/yield-demo] [--photos 4]
 
 Renders ``--photos`` synthetic 1280 x 960 canopies at the HERO9's 1.7 mm/px (3.55 m² each), counts
 them with the shipped YOLOv8n (survey/models/, nothing trained or downloaded), writes annotated
@@ -26,7 +26,7 @@ GSD_MM_PX = 1.7  # HERO9 at 4 m, nadir
 
 
 def main(argv: list[str] | None = None) -> int:
-    p = argparse.ArgumentParser(prog="python -m survey.counting.demo")
+    p = argparse.ArgumentParser(prog="python -m tools.demo.yield_demo")
     p.add_argument("--out", default="out/yield-demo")
     p.add_argument("--photos", type=int, default=4)
     a = p.parse_args(argv)

@@ -1,0 +1,1 @@
+"""Demos run from a checkout (`make demo-yield`)."""

@@ -1,0 +1,1 @@
+"""Docs generators: each writes a docs/ page (or its figures) from the code it describes."""

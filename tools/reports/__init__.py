@@ -1,0 +1,1 @@
+"""Report generators: each flies or measures something and writes the numbers a docs/ page quotes."""
