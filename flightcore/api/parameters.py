@@ -57,6 +57,10 @@ class ParamDef:
     max: float = math.inf
     description: str = ""
     on_change: OnChange | None = field(default=None, compare=False)
+    # SI unit of the value ("" for counts, enums and ratios) and where the default comes from
+    # ("PX4", "PX4 MC", "airframe: why"); docs/commander.md's parameter table prints both.
+    unit: str = ""
+    source: str = ""
 
     def __post_init__(self) -> None:
         if not _NAME_RE.match(self.name):

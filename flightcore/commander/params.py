@@ -18,14 +18,14 @@ from typing import Callable, Iterable, Mapping
 from flightcore.api.parameters import INT32, REAL32, ParamDef, ParamStore
 
 
-def _f(name, default, lo, hi, desc, unit="", source="PX4"):
-    text = f"{desc}{f' [{unit}]' if unit else ''} (default: {source})"
-    return ParamDef(name, float(default), REAL32, float(lo), float(hi), text)
+def _f(name: str, default: float, lo: float, hi: float, desc: str, unit: str = "",
+       source: str = "PX4") -> ParamDef:
+    return ParamDef(name, float(default), REAL32, float(lo), float(hi), desc, unit=unit, source=source)
 
 
-def _i(name, default, lo, hi, desc, unit="", source="PX4"):
-    text = f"{desc}{f' [{unit}]' if unit else ''} (default: {source})"
-    return ParamDef(name, int(default), INT32, int(lo), int(hi), text)
+def _i(name: str, default: int, lo: int, hi: int, desc: str, unit: str = "",
+       source: str = "PX4") -> ParamDef:
+    return ParamDef(name, int(default), INT32, int(lo), int(hi), desc, unit=unit, source=source)
 
 
 COMMANDER_PARAMS: tuple[ParamDef, ...] = (

@@ -4,6 +4,7 @@ Short flights only (the full flights run in `python -m tools.docs.estimation_doc
 import math
 import re
 
+import numpy as np
 import pytest
 
 import tools.docs.estimation_doc as d
@@ -27,7 +28,7 @@ def test_committed_commander_doc_is_current_and_has_every_parameter():
         r = d.param_row(p)
         assert any(ln.startswith(f"| `{p.name}`") and f"| {r.default} " in ln and f"| {r.range} " in ln
                    for ln in rows), p.name
-    # values come from the definitions, and the description parser splits unit and source
+    # values, units and sources come from the definitions' own fields (no parsing of descriptions)
     assert d.param_row(d.COMMANDER_PARAMS_BY_NAME["MPC_XY_CRUISE"]) == d.ParamRow(
         "MPC_XY_CRUISE", "REAL32", "5", "0.5 .. 20", "m/s", "Default horizontal speed in auto modes", "PX4")
 
@@ -54,13 +55,18 @@ def test_committed_estimation_doc_holds_the_configuration_tables_and_figures():
         assert f"figures/{f}" in text
 
 
-def test_trace_is_the_estimator_reports_flight(small):
-    """`trace` repeats `estimator_report.fly`'s loop to keep the time series: same errors."""
-    tr = d.trace(report.circle(2.0), 9.0, every=1)
-    mine, theirs = d.trace_rms(tr), report.fly(report.circle(2.0), 9.0)
-    for k in ("h_m", "tilt_deg", "yaw_deg", "vel_m_s"):
-        assert mine[k] == pytest.approx(abs(float(theirs[k])), rel=1e-9), k
-    assert mine["v_m"] == pytest.approx(abs(float(theirs["v_m"])), rel=1e-9)
+def test_errors_wrap_yaw_across_pi_and_combine_tilt():
+    """`estimator_report.errors` (the one error definition behind `fly` and the figures), against
+    values worked by hand: yaw 179 deg vs -179 deg is 2 deg apart, not 358; tilt is the hypotenuse
+    of the roll and pitch errors; horizontal error is the distance in the ENU x-y plane."""
+    deg = math.radians
+    tr = {"p": np.array([[0.0, 0.0, 5.0]]), "p_est": np.array([[3.0, 4.0, 4.5]]),
+          "v": np.array([[1.0, 0.0, 0.0]]), "v_est": np.array([[1.0, 2.0, 0.0]]),
+          "e": np.array([[0.0, 0.0, deg(-179.0)]]), "e_est": np.array([[deg(3.0), deg(4.0), deg(179.0)]])}
+    e = report.errors(tr)
+    assert e["h_m"][0] == pytest.approx(5.0) and e["v_m"][0] == pytest.approx(-0.5)
+    assert e["tilt_deg"][0] == pytest.approx(5.0) and e["yaw_deg"][0] == pytest.approx(-2.0)
+    assert e["vel_m_s"][0] == pytest.approx(2.0)
 
 
 def test_check_passes_on_current_pages_and_catches_stale_ones(small, tmp_path, monkeypatch):

@@ -106,9 +106,6 @@ def _params(overrides: dict[str, float] | None = None) -> Callable[[str], float]
 # =================================================================================================
 # Parameters
 # =================================================================================================
-_DESC_RE = re.compile(r"^(?P<desc>.*?)(?: \[(?P<unit>[^\]]*)\])? \(default: (?P<source>.*)\)$", re.S)
-
-
 @dataclass(frozen=True)
 class ParamRow:
     name: str
@@ -121,10 +118,8 @@ class ParamRow:
 
 
 def param_row(d: ParamDef) -> ParamRow:
-    m = _DESC_RE.match(d.description)
-    desc, unit, source = (m["desc"], m["unit"] or "", m["source"]) if m else (d.description, "", "")
     return ParamRow(d.name, "INT32" if d.type == INT32 else "REAL32", _g(d.default),
-                    f"{_g(d.min)} .. {_g(d.max)}", unit, desc, source)
+                    f"{_g(d.min)} .. {_g(d.max)}", d.unit, d.description, d.source)
 
 
 def parameter_table(defs: Iterable[ParamDef] = COMMANDER_PARAMS) -> str:
@@ -695,37 +690,14 @@ distance). Examples from `frames`:
 # =================================================================================================
 # Estimation: time series of a flight (for the figures)
 # =================================================================================================
-def trace(truth: Callable[[float], object], seconds: float, preset: str = "px4-sitl", seed: int = SEED,
+def trace(truth: Callable[[float], VehicleState], seconds: float, preset: str = "px4-sitl", seed: int = SEED,
           config: EkfConfig = EkfConfig(), dt_s: float = 0.004, every: int = 5) -> dict[str, np.ndarray]:
-    """Replay `truth` through `tools.reports.estimator_report.Replay` (the loop `fly` uses) and keep every
-    `every`-th sample of the true and estimated state (fly keeps only the RMS errors)."""
-    replay = report.Replay(preset, seed, config)
-    sensors, ekf, stack = replay.sensors, replay.ekf, replay.stack
-    cols: dict[str, list] = {k: [] for k in ("t", "p", "p_est", "v", "v_est", "e", "e_est",
-                                             "ba", "ba_est", "bg", "bg_est")}
-    for k, (t, s, _cpu) in enumerate(replay.run(truth, seconds, dt_s), start=1):
-        if k % every or not ekf.aligned:  # before alignment the estimate is only its prior
-            continue
-        est = stack.estimate
-        for key, val in (("t", t), ("p", s.position_m), ("p_est", est.position_m), ("v", s.velocity_m_s),
-                         ("v_est", est.velocity_m_s), ("e", s.euler_rad), ("e_est", est.euler_rad),
-                         ("ba", sensors.accel_bias), ("ba_est", ekf.accel_bias), ("bg", sensors.gyro_bias),
-                         ("bg_est", ekf.gyro_bias)):
-            cols[key].append(val)
-    return {k: np.asarray(v, dtype=float) for k, v in cols.items()}
+    """Every `every`-th sample of `estimator_report.trace` (the flight `fly` measures)."""
+    return report.trace(truth, seconds, preset, seed, config, dt_s, every)
 
 
-def trace_errors(tr: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
-    """Errors as `estimator_report.fly` defines them: horizontal distance, vertical, tilt, yaw, velocity."""
-    dp = tr["p_est"] - tr["p"]
-    de = np.remainder(tr["e_est"] - tr["e"] + math.pi, 2 * math.pi) - math.pi
-    return {"h_m": np.hypot(dp[:, 0], dp[:, 1]), "v_m": dp[:, 2], "tilt_deg": np.degrees(np.hypot(de[:, 0], de[:, 1])),
-            "yaw_deg": np.degrees(de[:, 2]), "vel_m_s": np.linalg.norm(tr["v_est"] - tr["v"], axis=1)}
-
-
-def trace_rms(tr: dict[str, np.ndarray], skip_s: float = SKIP_S) -> dict[str, float]:
-    keep = tr["t"] >= skip_s
-    return {k: float(np.sqrt(np.mean(v[keep] ** 2))) for k, v in trace_errors(tr).items()}
+trace_errors = report.errors
+trace_rms = report.rms
 
 
 def _figure():

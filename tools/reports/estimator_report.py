@@ -65,7 +65,8 @@ def circle(speed_m_s: float = 2.0, radius_m: float = 10.0):
 
 class Replay:
     """A prescribed flight replayed through the simulated sensors into a flight stack that only
-    estimates (EKF, never armed): the one loop `fly` and `tools.docs.estimation_doc.trace` share."""
+    estimates (EKF, never armed): the one loop behind `record`, so `fly` (RMS errors, cost) and
+    `trace` (the time series docs/estimation.md plots) are the same flight."""
 
     def __init__(self, preset: str = "px4-sitl", seed: int = 2, config: EkfConfig = EkfConfig()) -> None:
         self.sensors = SensorSuite(SensorConfig.preset(preset), FRAME, seed=seed)
@@ -92,24 +93,59 @@ class Replay:
             yield t, s, time.process_time() - t0
 
 
+def record(replay: Replay, truth: Callable[[float], VehicleState], seconds: float, dt_s: float = 0.004,
+           every: int = 1, aligned_only: bool = True) -> dict[str, np.ndarray]:
+    """Run `replay` on `truth` and keep every `every`-th sample of the true and estimated state and
+    biases (`aligned_only`: from the EKF's alignment on, before which the estimate is only its
+    prior); "cpu_s" is the stack's CPU time over the whole flight, every step counted."""
+    sensors, ekf, stack = replay.sensors, replay.ekf, replay.stack
+    cols: dict[str, list] = {k: [] for k in ("t", "p", "p_est", "v", "v_est", "e", "e_est",
+                                             "ba", "ba_est", "bg", "bg_est")}
+    cpu_s = 0.0
+    for k, (t, s, dt_cpu) in enumerate(replay.run(truth, seconds, dt_s), start=1):
+        cpu_s += dt_cpu
+        if k % every or (aligned_only and not ekf.aligned):
+            continue
+        est = stack.estimate
+        for key, val in (("t", t), ("p", s.position_m), ("p_est", est.position_m), ("v", s.velocity_m_s),
+                         ("v_est", est.velocity_m_s), ("e", s.euler_rad), ("e_est", est.euler_rad),
+                         ("ba", sensors.accel_bias), ("ba_est", ekf.accel_bias), ("bg", sensors.gyro_bias),
+                         ("bg_est", ekf.gyro_bias)):
+            cols[key].append(val)
+    out = {k: np.asarray(v, dtype=float) for k, v in cols.items()}
+    out["cpu_s"] = np.asarray(cpu_s)
+    return out
+
+
+def trace(truth: Callable[[float], VehicleState], seconds: float, preset: str = "px4-sitl", seed: int = 2,
+          config: EkfConfig = EkfConfig(), dt_s: float = 0.004, every: int = 1) -> dict[str, np.ndarray]:
+    """The time series of one flight from the EKF's alignment on (`record` on a fresh `Replay`)."""
+    return record(Replay(preset, seed, config), truth, seconds, dt_s, every)
+
+
+def errors(tr: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+    """The estimate's errors per sample: horizontal distance and vertical offset (m), tilt (roll and
+    pitch combined) and yaw (deg, wrapped to [-180, 180)), velocity (m/s)."""
+    dp = tr["p_est"] - tr["p"]
+    de = np.remainder(tr["e_est"] - tr["e"] + math.pi, 2 * math.pi) - math.pi
+    return {"h_m": np.hypot(dp[:, 0], dp[:, 1]), "v_m": dp[:, 2], "tilt_deg": np.degrees(np.hypot(de[:, 0], de[:, 1])),
+            "yaw_deg": np.degrees(de[:, 2]), "vel_m_s": np.linalg.norm(tr["v_est"] - tr["v"], axis=1)}
+
+
+def rms(tr: dict[str, np.ndarray], skip_s: float = 6.0) -> dict[str, float]:
+    """RMS of each error from `skip_s` on (alignment and climb excluded)."""
+    keep = tr["t"] >= skip_s
+    return {k: float(np.sqrt(np.mean(v[keep] ** 2))) for k, v in errors(tr).items()}
+
+
 def fly(truth, seconds: float, preset: str = "px4-sitl", seed: int = 2, config: EkfConfig = EkfConfig(),
         dt_s: float = 0.004, skip_s: float = 6.0) -> dict:
     """Replay `truth` through sensors + EKF; RMS errors after `skip_s` and the EKF cost."""
     replay = Replay(preset, seed, config)
-    stack = replay.stack
-    errs, cost = [], 0.0
-    for t, s, dt_cpu in replay.run(truth, seconds, dt_s):
-        cost += dt_cpu
-        if t >= skip_s:
-            est = stack.estimate
-            de = [math.remainder(a - b, 2 * math.pi) for a, b in zip(est.euler_rad, s.euler_rad)]
-            errs.append((math.hypot(est.position_m[0] - s.position_m[0], est.position_m[1] - s.position_m[1]),
-                         est.position_m[2] - s.position_m[2], math.hypot(de[0], de[1]), de[2],
-                         math.dist(est.velocity_m_s, s.velocity_m_s)))
-    e = np.array(errs)
-    rms = np.sqrt((e ** 2).mean(axis=0))
-    return {"h_m": rms[0], "v_m": rms[1], "tilt_deg": math.degrees(rms[2]), "yaw_deg": math.degrees(rms[3]),
-            "vel_m_s": rms[4], "us_per_s": cost / seconds * 1e6, "ekf": replay.ekf, "sensors": replay.sensors}
+    tr = record(replay, truth, seconds, dt_s, aligned_only=False)
+    r: dict = rms(tr, skip_s)
+    r.update(us_per_s=float(tr["cpu_s"]) / seconds * 1e6, ekf=replay.ekf, sensors=replay.sensors)
+    return r
 
 
 SCENARIOS = {"hover": hover, "circle 2 m/s": circle(2.0), "circle 5 m/s": circle(5.0, 15.0)}
