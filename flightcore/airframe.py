@@ -3,7 +3,7 @@
 The controller and the mixer work in rotor speeds (eqs 3.5, 3.27-3.29: thrust k_T w^2, yaw
 torque k_D w^2). A simulator or an ESC takes a normalised motor command u in [0, 1] instead
 (PX4's HIL_ACTUATOR_CONTROLS, `pwm_out_sim`), and each simulator maps u to thrust its own way
-(px4_simulator_api.md section 1.4): Gazebo-classic w = 1000 u + 100 rad/s and thrust
+(docs/references.md H1.4): Gazebo-classic w = 1000 u + 100 rad/s and thrust
 5.84e-6 w^2 (quadratic in u, with offset); jMAVSim thrust = 4.0 u N (linear). An airframe file
 says which, so the mixer's rotor speeds are converted to u through the inverse of that curve.
 

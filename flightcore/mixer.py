@@ -1,6 +1,6 @@
 """X-frame mixer: rotor speeds <-> thrust and body torques (U1..U4).
 
-Forward map (NOTES.md rule 1: eqs 3.27-3.29 and 3.52-3.55 are the mixer; eq. 3.21 is a slip)::
+Forward map (docs/thesis.md slip 1: eqs 3.27-3.29 and 3.52-3.55 are the mixer; eq. 3.21 is a slip)::
 
     U1 = k_T (w1^2 + w2^2 + w3^2 + w4^2)                      # eq. 3.5
     U2 = (l k_T / sqrt 2) (w1^2 + w2^2 - w3^2 - w4^2)        # eq. 3.27, roll torque (body x)
@@ -9,7 +9,7 @@ Forward map (NOTES.md rule 1: eqs 3.27-3.29 and 3.52-3.55 are the mixer; eq. 3.2
 
 so, in the FLU body frame, rotor 1 sits rear-left, 2 front-left, 3 front-right, 4 rear-right;
 rotors 1 and 3 spin counter-clockwise seen from above (their drag torque is -z), 2 and 4 clockwise.
-For U4 > 0, w2 and w4 rise (eqs 3.52-3.55; NOTES.md rule 2 — the Section 3.2 text says w1, w3).
+For U4 > 0, w2 and w4 rise (eqs 3.52-3.55; docs/thesis.md slip 2 — the Section 3.2 text says w1, w3).
 
 Inverse (eqs 3.52-3.55) in squared speeds, s_i = w_i^2::
 

@@ -2,7 +2,7 @@
 
 Each case sets U1..U4 as the thesis does, turns them into rotor speeds with the mixer
 (eqs 3.52-3.55), holds those speeds on a plant for 1 s and reports how each axis moved.
-Expected directions follow eqs 3.46-3.55 (NOTES.md rule 2: for U4 > 0 rotors 2 and 4 speed up,
+Expected directions follow eqs 3.46-3.55 (docs/thesis.md slip 2: for U4 > 0 rotors 2 and 4 speed up,
 not 1 and 3 as the Section 3.2 text says):
 
 * hover (U1 = mg, from 5 m): nothing moves; w = 225.7 rad/s.

@@ -33,7 +33,7 @@ class VehicleParams:
     rotor_inertia_kg_m2: float = 6e-5  # J_r, Table 3.1
     arm_length_m: float = 0.23  # l, Table 3.1
     gravity_m_s2: float = GRAVITY_M_S2
-    # Not in the thesis (NOTES.md rule 8: the motor table mixes units). Documented defaults:
+    # Not in the thesis (docs/thesis.md slip 8: the motor table mixes units). Documented defaults:
     # omega_max gives T/W = 4*k_T*w^2/(m g) ~ 2.9 (a typical survey quad); omega_min keeps
     # the ESCs spinning (PX4's idle) and is well below hover (225.7 rad/s).
     omega_min_rad_s: float = 50.0

@@ -251,7 +251,7 @@ class WaypointTrajectory:
         """Time a path (stop at every point) from a cruise speed.
 
         `speed_m_s` is the MEAN speed of each leg (length / duration) by default — Table 6.1's
-        "2 m/s" (NOTES.md rule 6). A zero-end-velocity cubic peaks at 1.5x its mean speed
+        "2 m/s" (docs/thesis.md slip 6). A zero-end-velocity cubic peaks at 1.5x its mean speed
         mid-leg; pass speed_kind="peak" to make `speed_m_s` that peak instead (duration = 1.5 L/v).
         `vertical_speed_m_s` (same kind), if given, bounds the climb/descent part of a leg:
         duration = max(horizontal / speed, vertical / vertical_speed). Repeated points are skipped.
@@ -293,7 +293,7 @@ class WaypointTrajectory:
 
 
 # Table 6.1 (Chapter 6.2.2): time (s), X, Y, Z (m). Flown at 2 m/s mean speed (18 m in 9 s,
-# 100 m in 50 s) although the text says 0.5 m/s (NOTES.md rule 6).
+# 100 m in 50 s) although the text says 0.5 m/s (docs/thesis.md slip 6).
 TABLE_6_1: tuple[tuple[float, float, float, float], ...] = (
     (0.0, 0.0, 0.0, 0.0),
     (2.5, 0.0, 0.0, 5.0),

@@ -1,4 +1,4 @@
-"""The survey camera as a MAVLink camera component (contract §3b "Camera").
+"""The survey camera as a MAVLink camera component (docs/references.md P3b "Camera").
 
 What worked with MAVSDK [E]: a separate **component 100** on the same socket and system that
 beats HEARTBEAT MAV_TYPE_CAMERA / autopilot INVALID, answers REQUEST_MESSAGE for

@@ -1,10 +1,10 @@
 """The command protocol: COMMAND_LONG / COMMAND_INT / SET_MODE -> the vehicle's `CommandTarget`
 ports (flightcore.api.vehicle), one ACK each.
 
-PX4 semantics (contract §3; `Commander.cpp handle_command`):
+PX4 semantics (docs/references.md P3; `Commander.cpp handle_command`):
 
 * exactly one COMMAND_ACK per command, from the addressed component, with `target_system` /
-  `target_component` = the *sender's* header ids (pitfall 4);
+  `target_component` = the *sender's* header ids (docs/references.md P7.4);
 * commands addressed to system 1 (or 0 = broadcast) and component 1 or 0 are the autopilot's;
 * retries are idempotent: MAVSDK resends the very same packet after 0.5 s (confirmation stays 0)
   up to 3 times, so a command equal to the sender's previous one (same id, same params,
@@ -16,7 +16,7 @@ PX4 semantics (contract §3; `Commander.cpp handle_command`):
 * anything we do not implement -> UNSUPPORTED.
 
 Message requests (REQUEST_MESSAGE 512, SET/GET_MESSAGE_INTERVAL 511/510 and the legacy
-REQUEST_* commands MAVSDK alternates with, contract §2c) are served by a `RequestHandler`
+REQUEST_* commands MAVSDK alternates with, docs/references.md P2c) are served by a `RequestHandler`
 (the server), never de-duplicated: a retry means the reply got lost, so it is sent again.
 """
 from __future__ import annotations
@@ -271,7 +271,7 @@ class CommandDispatcher:
         self.executed += 1
         return self._HANDLERS[cmd.command](self, cmd)
 
-    # Each handler: PX4 semantics of contract §3b.
+    # Each handler: PX4 semantics of docs/references.md P3b.
     def _arm_disarm(self, cmd: Command) -> CommandResult:
         if not math.isfinite(cmd.p(1)):
             return self._deny(DENIED, "ARM_DISARM: param1 (arm) is NaN")

@@ -1,6 +1,6 @@
 """UDP links laid out like PX4 SITL's, each with its own MAVLink encoder.
 
-PX4 SITL (contract §0; `ROMFS/px4fmu_common/init.d-posix/px4-rc.mavlink`), instance N:
+PX4 SITL (docs/references.md P0; `ROMFS/px4fmu_common/init.d-posix/px4-rc.mavlink`), instance N:
 
     link   vehicle binds        vehicle first sends to     stream mode
     GCS    UDP 18570 + N        127.0.0.1:14550            normal   (QGC, MAVProxy listen here)
@@ -11,11 +11,11 @@ to those default remotes; clients that connect the other way (`udpout://127.0.0.
 pymavlink `udpout:`) are served because every link replies to whatever address a datagram came
 from. A link remembers every peer it heard from (for `peer_timeout_s` of app time) and sends to
 all of them plus the default remote, always from its one bound socket (never change the source
-port: MAVSDK forgets a remote after 10 s of silence, pitfall 10).
+port: MAVSDK forgets a remote after 10 s of silence, docs/references.md P7.10).
 
 Each link has its own pymavlink `MAVLink` object (MAVLink 2, sysid 1), so sequence numbers are
 contiguous per link and per component, signing state is per link, and nothing is forwarded
-between links (contract §0). Sockets are non-blocking; `receive()` returns what has arrived and
+between links (docs/references.md P0). Sockets are non-blocking; `receive()` returns what has arrived and
 never waits, so the app's clock (lockstep `--speed`) drives everything.
 
 Robustness: each UDP datagram is parsed on its own (the parser buffer is reset in between, so a

@@ -1,8 +1,8 @@
-"""HEARTBEAT encoding as PX4 sends it (contract §1; PX4 `streams/HEARTBEAT.hpp`).
+"""HEARTBEAT encoding as PX4 sends it (docs/references.md P1; PX4 `streams/HEARTBEAT.hpp`).
 
 `custom_mode = (main << 16) | (sub << 24)` (FlightMode.custom_mode), low 16 bits zero so QGC's
-whole-word lookup never shows "Unknown" (pitfall 7). `base_mode` follows PX4's
-vehicle_control_mode flags as pymavlink's `px4_map` lists them (pitfall 8):
+whole-word lookup never shows "Unknown" (docs/references.md P7.7). `base_mode` follows PX4's
+vehicle_control_mode flags as pymavlink's `px4_map` lists them (docs/references.md P7.8):
 
     MANUAL, STABILIZED, ALTCTL, POSCTL   CUSTOM | MANUAL_INPUT | STABILIZE          = 81
     ACRO                                 CUSTOM | MANUAL_INPUT                      = 65
@@ -60,7 +60,7 @@ class HeartbeatState:
 
 
 def camera_heartbeat() -> mavlink.MAVLink_heartbeat_message:
-    """The camera component's beat: MAV_TYPE_CAMERA, autopilot INVALID (contract §3b [E])."""
+    """The camera component's beat: MAV_TYPE_CAMERA, autopilot INVALID (docs/references.md P3b, observed with MAVSDK)."""
     return mavlink.MAVLink_heartbeat_message(
         mavlink.MAV_TYPE_CAMERA, mavlink.MAV_AUTOPILOT_INVALID, 0, 0, mavlink.MAV_STATE_ACTIVE, 3)
 

@@ -1,4 +1,4 @@
-"""The mission protocol (contract §4): upload, download, clear, set current.
+"""The mission protocol (docs/references.md P4): upload, download, clear, set current.
 
 Upload (GCS -> vehicle)::
 

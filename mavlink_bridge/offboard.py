@@ -1,6 +1,6 @@
 """Offboard setpoints: SET_POSITION_TARGET_LOCAL_NED / _GLOBAL_INT and SET_ATTITUDE_TARGET.
 
-PX4 does not match whole type_mask values (contract §5; `mavlink_receiver.cpp`): each ignore
+PX4 does not match whole type_mask values (docs/references.md P5; `mavlink_receiver.cpp`): each ignore
 bit makes its field "not set", and position / velocity / acceleration control follow from which
 groups have fields set. We do the same, so every mask MAVSDK sends works:
 

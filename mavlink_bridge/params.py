@@ -1,6 +1,6 @@
 """The MAVLink parameter protocol over the vehicle's parameter store (flightcore.api.parameters).
 
-Wire encoding (contract §6): PX4 parameters are REAL32 or INT32, and INT32 values travel
+Wire encoding (docs/references.md P6): PX4 parameters are REAL32 or INT32, and INT32 values travel
 *byte-wise*: the int32's four bytes are put in PARAM_VALUE.param_value's float32 as they are
 (MAVSDK `ParamValue::Conversion::Bitwise`, MAVProxy `handle_px4_param_value`). `encode_wire` /
 `decode_wire` implement that (signalling-NaN patterns do not survive it: `ParamDef` refuses

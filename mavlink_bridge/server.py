@@ -315,7 +315,7 @@ class VehicleServer:
             if msg.target_system == self.system_id:
                 self._ftp_nak(link, msg)
         elif t == "REQUEST_DATA_STREAM":
-            self._counts["request_data_stream_ignored"] += 1  # PX4 ignores it too (contract §2c)
+            self._counts["request_data_stream_ignored"] += 1  # PX4 ignores it too (docs/references.md P2c)
 
     def _command(self, link: Link, cmd: Command, now_s: float) -> None:
         if cmd.target_system not in (0, self.system_id):
@@ -372,7 +372,7 @@ class VehicleServer:
 
     def _ftp_nak(self, link: Link, msg) -> None:
         """NAK every MAVFTP request: we have no file system. MAVProxy then stops waiting for
-        @PARAM/param.pck and falls back to PARAM_REQUEST_LIST (contract §6)."""
+        @PARAM/param.pck and falls back to PARAM_REQUEST_LIST (docs/references.md P6)."""
         payload = bytes(msg.payload)
         if len(payload) < 12:
             return

@@ -7,7 +7,7 @@ policy: `accept_unsigned=True` lets them through (counted), `False` drops them (
 dropped, whatever the policy: pymavlink alone would hand wrongly signed frames to the
 allow-unsigned callback too, which would let a forger in on an unsigned-accepting link.
 
-**MAVSDK cannot sign** (MAVSDK 4.1 has no signing code in `cpp/src/mavsdk/core`; contract §6):
+**MAVSDK cannot sign** (MAVSDK 4.1 has no signing code in `cpp/src/mavsdk/core`; docs/references.md P6):
 it accepts signed frames without checking them, but its own frames are unsigned. So a link that
 MAVSDK uses must have signing off or `accept_unsigned=True`; with `accept_unsigned=False` MAVSDK
 still sees telemetry but every command and mission upload times out. `px4_sitl_links` therefore

@@ -1,6 +1,6 @@
 """PX4's simulator MAVLink API (HIL): the message mapping and the TCP transport, both sides.
 
-The contract (px4_simulator_api.md, from PX4 `SimulatorMavlink.cpp`, jMAVSim and Gazebo-classic):
+The contract (docs/references.md H, from PX4 `SimulatorMavlink.cpp`, jMAVSim and Gazebo-classic):
 the **simulator is the TCP server** (127.0.0.1:4560 + instance), the **autopilot the client**
 (connect with retry, TCP_NODELAY). The simulator sends HIL_SENSOR (250 Hz), HIL_GPS and, on
 request (MAV_CMD_SET_MESSAGE_INTERVAL 511 for msg 115), HIL_STATE_QUATERNION; the autopilot sends

@@ -1,6 +1,6 @@
 """Telemetry streams: PX4's default rates and the messages built from a `VehicleTelemetry`.
 
-Rates are PX4's `configure_streams_to_default` (contract §2a), "onboard" for the API link and
+Rates are PX4's `configure_streams_to_default` (docs/references.md P2a), "onboard" for the API link and
 "normal" for the GCS link, in Hz of *app* time (so `--speed 10` streams ten times as many
 messages per wall second, as PX4 lockstep SITL does). SET_MESSAGE_INTERVAL changes one link's
 schedule: -1 stops, 0 restores the default, >0 sets the interval in µs.
@@ -10,7 +10,7 @@ connect; honouring it would let MAVProxy override the GCS link's rates). The leg
 *commands* (REQUEST_AUTOPILOT_CAPABILITIES 520, REQUEST_PROTOCOL_VERSION 519, GET_HOME_POSITION
 410, REQUEST_CAMERA_* ...) are answered like REQUEST_MESSAGE (mavlink_bridge.commands).
 
-Units are the MAVLink ones that MAVSDK decodes exactly (contract §2a): degE7, mm, cm/s, cdeg,
+Units are the MAVLink ones that MAVSDK decodes exactly (docs/references.md P2a): degE7, mm, cm/s, cdeg,
 mV, cA. Every integer field is clamped to its wire type so that a wild value (NaN, an
 estimator blow-up) yields a sentinel instead of a struct.error.
 """
@@ -29,7 +29,7 @@ M = mavlink
 UINT16_MAX = 65535
 INT16_MAX = 32767
 
-# MAV_SYS_STATUS_SENSOR bits we report present/enabled (contract §2b "recommended masks").
+# MAV_SYS_STATUS_SENSOR bits we report present/enabled (docs/references.md P2b "recommended masks").
 SENSOR_GYRO = M.MAV_SYS_STATUS_SENSOR_3D_GYRO  # 0x1
 SENSOR_ACCEL = M.MAV_SYS_STATUS_SENSOR_3D_ACCEL  # 0x2
 SENSOR_MAG = M.MAV_SYS_STATUS_SENSOR_3D_MAG  # 0x4
@@ -42,7 +42,7 @@ SENSOR_EXTENSION_USED = 0x80000000  # MAV_SYS_STATUS_EXTENSION_USED, as PX4 sets
 PRESENT_MASK = (SENSOR_GYRO | SENSOR_ACCEL | SENSOR_MAG | SENSOR_BARO | SENSOR_GPS | SENSOR_AHRS
                 | SENSOR_BATTERY | SENSOR_PREARM)  # 0x1220002F
 
-# Capability bits we honour (contract §2c): no FTP, FENCE or RALLY (QGC would download plans).
+# Capability bits we honour (docs/references.md P2c): no FTP, FENCE or RALLY (QGC would download plans).
 CAPABILITIES = (M.MAV_PROTOCOL_CAPABILITY_MISSION_FLOAT | M.MAV_PROTOCOL_CAPABILITY_PARAM_FLOAT
                 | M.MAV_PROTOCOL_CAPABILITY_MISSION_INT | M.MAV_PROTOCOL_CAPABILITY_COMMAND_INT
                 | M.MAV_PROTOCOL_CAPABILITY_PARAM_ENCODE_BYTEWISE
@@ -98,7 +98,7 @@ def _cdeg_heading(yaw_rad: float) -> int:
 
 
 def sys_status_bits(t: VehicleTelemetry) -> tuple[int, int, int]:
-    """(present, enabled, health) per contract §2b."""
+    """(present, enabled, health) per docs/references.md P2b."""
     h = t.health
     health = 0
     for ok, bit in ((h.gyro, SENSOR_GYRO), (h.accel, SENSOR_ACCEL), (h.mag, SENSOR_MAG),
@@ -205,7 +205,7 @@ def home_position(t: VehicleTelemetry):
 
 
 def mission_current(t: VehicleTelemetry, seq: int | None = None, state: int | None = None):
-    """MISSION_CURRENT with mission_state (MAVLink 2 extension; pitfall 6)."""
+    """MISSION_CURRENT with mission_state (MAVLink 2 extension; docs/references.md P7.6)."""
     count = t.mission_count
     total = UINT16_MAX if count <= 0 else min(count, UINT16_MAX - 1)
     mission_mode = 1 if t.mode is FlightMode.AUTO_MISSION else (2 if count > 0 else 0)
@@ -296,7 +296,7 @@ def autopilot_version(info: VersionInfo):
 
 
 class MAVLink_protocol_version_message(M.MAVLink_message):
-    """PROTOCOL_VERSION (300), which pymavlink 2.4.50's v20 dialects lack (contract §2c):
+    """PROTOCOL_VERSION (300), which pymavlink 2.4.50's v20 dialects lack (docs/references.md P2c):
     payload `<HHH8s8s` (version, min, max, spec hash, library hash), CRC_EXTRA 217."""
 
     id = 300

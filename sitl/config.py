@@ -3,7 +3,7 @@
 The CLI (sitl.cli) parses arguments into an `AppConfig`; tests build one directly. Nothing here opens
 a socket or a file: `sitl.app.VehicleApp` does that from the config.
 
-Port layout (PX4 SITL, `ROMFS/px4fmu_common/init.d-posix/px4-rc.mavlink`; contract §0), for
+Port layout (PX4 SITL, `ROMFS/px4fmu_common/init.d-posix/px4-rc.mavlink`; docs/references.md P0), for
 instance N:
   GCS link   binds 18570 + N and sends to 127.0.0.1:14550 (the GCS port, not offset: QGC listens
              on 14550 and tells vehicles apart by system id)

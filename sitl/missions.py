@@ -7,7 +7,7 @@ frame QGC and MAVSDK use: x/y latitude/longitude in degE7, z metres above home.
 .TABLE_6_1) as a mission: take off to 5 m, DO_CHANGE_SPEED, the six survey corners, land. The
 commander joins waypoints with rest-to-rest cubics (Appendix E's segments) whose PEAK speed is the
 cruise speed, 1.5x the mean (flightcore.commander.navigator); Table 6.1 flies a 2 m/s mean
-(NOTES.md rule 6), so the mission asks for 3 m/s: 18 m in 9 s, 100 m in 50 s, as the table.
+(docs/thesis.md slip 6), so the mission asks for 3 m/s: 18 m in 9 s, 100 m in 50 s, as the table.
 """
 from __future__ import annotations
 

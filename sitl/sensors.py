@@ -5,7 +5,7 @@ measures specific force f = R^T (a - g) (at rest on the ground: (0, 0, +9.81)). 
 is the change of the plant's velocity over the IMU interval divided by it, i.e. exactly the mean
 acceleration a delta-velocity IMU integrates (ground contact included).
 
-Noise models (control_anchors.md section 5, with the sources named there):
+Noise models (docs/references.md C5.3, with its sources):
 - IMU (Gazebo-classic `gazebo_imu_plugin`): white noise sigma = N * sqrt(rate) per sample
   (current plugin defaults: no bias). Optionally ("px4-sitl-biased") a first-order Gauss-Markov
   bias (random walk, correlation time) started from a turn-on bias, discretised exactly

@@ -1,6 +1,6 @@
 """`sitl serve --simulator-api`: the built-in plant and sensors as a PX4 simulator-API server.
 
-The simulator's side of px4_simulator_api.md (the jMAVSim / Gazebo-classic role), so a PX4 SITL
+The simulator's side of PX4's simulator API (docs/references.md H) (the jMAVSim / Gazebo-classic role), so a PX4 SITL
 binary (`simulator_mavlink start -c 4560`) or `flightcore hil` can fly the thesis quadcopter:
 
 1. listen on 127.0.0.1:4560 (+ instance), accept one autopilot at a time;

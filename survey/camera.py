@@ -9,7 +9,7 @@ at height H above the canopy:
   rectangle with those half-sizes lies inside the photo, so it is the conservative footprint);
 - GSD at nadir = H / f_px (pinhole near the axis; a fisheye's GSD grows towards the edges).
 
-Presets (survey_anchors.md section 3, NOTES.md rule 9):
+Presets (docs/references.md S3, docs/thesis.md slip 9):
 - ``gopro-hero9-thesis``: the thesis's assumption, 155 deg read as the diagonal of a distortion-free lens
   and used as the side of a square: 2 * 4 m * tan(77.5 deg) = 36.09 m at 4 m. Its GSD is that of the
   Wide lens the thesis flies (the 36 m square is not something the sensor's pixels resolve).
@@ -29,7 +29,7 @@ GWHD_GSD_RANGE_MM_PX = (0.10, 0.62)
 HEAD_WIDTH_M = 0.015  # a wheat head is about 1.5 cm wide (GWHD summary)
 MIN_HEAD_WIDTH_PX = 10.0  # heuristic: below ~10 px a small detector sees texture, not heads
 
-# HERO9 Black photos (survey_anchors.md 3.1, commonly reported, unconfirmed): 5184 x 3888 px on a
+# HERO9 Black photos (docs/references.md S3.1, commonly reported, unconfirmed): 5184 x 3888 px on a
 # nominal 1/2.3" (6.17 x 4.55 mm) sensor.
 HERO9_IMAGE_PX = (5184, 3888)
 HERO9_SENSOR_MM = (6.17, 4.55)

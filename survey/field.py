@@ -33,7 +33,7 @@ from shapely.geometry import Polygon
 from shapely.geometry.polygon import orient
 from shapely.validation import explain_validity
 
-# Thesis field near Yebokla (NOTES.md "Survey"): 10 deg 25' 23.7084" N, 37 deg 53' 17.4702" E.
+# Thesis field near Yebokla (thesis.md "Survey and yield"): 10 deg 25' 23.7084" N, 37 deg 53' 17.4702" E.
 THESIS_ORIGIN_LAT_DEG = 10.0 + 25.0 / 60.0 + 23.7084 / 3600.0
 THESIS_ORIGIN_LON_DEG = 37.0 + 53.0 / 60.0 + 17.4702 / 3600.0
 

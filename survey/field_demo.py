@@ -45,7 +45,6 @@ from pathlib import Path
 from typing import Callable, Iterable, Sequence
 from survey.subcommand import add_subcommand, run_standalone
 
-REPO = Path(__file__).resolve().parents[1]
 KERNELS_PER_HEAD = 28.0  # thesis Section 6.3.2 case study
 KERNEL_WEIGHT_G = 0.034  # 150 kernels = 5.1 g
 # Their uncertainty as a field team would give it (a few heads threshed, one 150-kernel sample).
@@ -113,8 +112,11 @@ class Child:
         self.lines: list[str] = []
         self.log_path = log_path
         self._echo = echo
+        # The children are this interpreter's `-m` modules (sitl.cli, survey.service.cli, ...), run in
+        # the caller's working directory: an installed package finds them in site-packages, a
+        # checkout on PYTHONPATH through the inherited environment; no source tree is assumed.
         env = {**os.environ, "PYTHONUNBUFFERED": "1"}
-        self.proc = subprocess.Popen(list(args), cwd=REPO, env=env, stdin=subprocess.DEVNULL,
+        self.proc = subprocess.Popen(list(args), env=env, stdin=subprocess.DEVNULL,
                                      stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
         self._log = open(log_path, "w")
         self._thread = threading.Thread(target=self._read, daemon=True)
@@ -429,7 +431,7 @@ def run_demo(o: DemoOptions) -> dict:
             f"(HIL_STATE_QUATERNION) over the georeferenced synthetic field at the plan's GSD ({gsd:.2f} mm/px "
             f"at nadir), JPEG + EXIF, geotagged and posted by the companion's queue",
             "geotags: the vehicle's GLOBAL_POSITION_INT/ATTITUDE interpolated at each CAMERA_TRIGGER time "
-            "(the HERO9 reports no positions; NOTES.md rule 10); error = distance to the true position",
+            "(the HERO9 reports no positions; docs/thesis.md slip 10); error = distance to the true position",
             "truth_in_ci95 tests the calibrated interval (raw interval: estimate.yield_t_ha_ci95); true heads in a "
             "photo's area include heads hidden under leaves, as a hand count of the quadrat would",
         ],

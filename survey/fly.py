@@ -13,7 +13,7 @@ The ground-station side of a survey flight, on pymavlink, as QGroundControl does
 5. while it flies, print a progress line (current item, position, speed, battery, photos) and
    record every photo: CAMERA_TRIGGER (the autopilot's trigger, time and sequence only) paired with
    the vehicle's own GLOBAL_POSITION_INT and ATTITUDE at that moment. That pairing is the point:
-   the thesis's GoPro HERO9 reports no positions (it is not a MAVLink camera; NOTES.md rule 10), so
+   the thesis's GoPro HERO9 reports no positions (it is not a MAVLink camera; docs/thesis.md slip 10), so
    the companion pairs each shot with the vehicle's position itself. Where a MAVLink camera also
    sends CAMERA_IMAGE_CAPTURED (``sitl run``'s camera component does), its position is kept beside
    ours as a cross-check;
@@ -164,7 +164,7 @@ class FlightReport:
             "completed": self.completed, "error": self.error,
             "position_source": "each shot paired with the vehicle's GLOBAL_POSITION_INT and ATTITUDE at "
                                "its CAMERA_TRIGGER (or, from a camera-only vehicle, CAMERA_IMAGE_CAPTURED): "
-                               "the HERO9 reports no positions (NOTES.md rule 10)",
+                               "the HERO9 reports no positions (docs/thesis.md slip 10)",
             "captures": [c.to_dict() for c in self.captures],
             "statustext": self.statustext[-50:],
         }

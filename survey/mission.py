@@ -2,7 +2,7 @@
 `survey show` reads back.
 
 Commands and parameters follow MAVLink common.xml and QGC's survey expansion
-(survey_anchors.md section 2): take-off, a ground-speed change, per lane the entry waypoint, camera
+(docs/references.md S2): take-off, a ground-speed change, per lane the entry waypoint, camera
 start/stop at the capture runs, the exit waypoint, then LAND at the last lane end (as Table 6.1 does) or
 RTL. Three trigger styles:
 

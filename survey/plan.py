@@ -308,7 +308,7 @@ def _with_holds(traj: WaypointTrajectory, holds: dict[int, float]) -> WaypointTr
 # --- thesis preset --------------------------------------------------------------------------------
 
 THESIS_TEXT_SPEED_M_S = 0.5  # Section 5.2 / 6.2.2 text
-THESIS_TABLE_SPEED_M_S = 2.0  # Table 6.1: 18 m in 9 s, 100 m in 50 s (NOTES.md rule 6)
+THESIS_TABLE_SPEED_M_S = 2.0  # Table 6.1: 18 m in 9 s, 100 m in 50 s (docs/thesis.md slip 6)
 THESIS_PHOTOS_PER_HA = 10  # Section 5.2
 THESIS_OVERLAP_M = 0.04  # Section 5.2
 THESIS_INTERVAL_S = 72.0  # Section 5.2
@@ -326,7 +326,7 @@ def thesis_preset_options(**overrides: Any) -> PlanOptions:
 
 
 def thesis_comparison(plan: SurveyPlan) -> list[dict[str, str]]:
-    """Rows: quantity, what the thesis says, what the geometry gives (NOTES.md rules 6, 7, 9)."""
+    """Rows: quantity, what the thesis says, what the geometry gives (docs/thesis.md slips 6, 7, 9)."""
     o = plan.options
     w, h = plan.footprint_m
     spec = plan.pattern.spec

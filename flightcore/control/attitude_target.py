@@ -13,10 +13,10 @@ so  phi_d   = asin(-F'y / U1) = asin((Fx s psi - Fy c psi) / U1)      (this is e
     theta_d = atan2(F'x, F'z) = atan2(c psi Fx + s psi Fy, Fz)
 
 (cos phi > 0 cancels in the ratio). Appendix D derives eq. 3.63 the same way, but gets theta_d by
-dividing by cos(phi) cos(psi) (eq. 3.62), singular at psi = +-90 deg (NOTES.md rule 3); the atan2
+dividing by cos(phi) cos(psi) (eq. 3.62), singular at psi = +-90 deg (docs/thesis.md slip 3); the atan2
 form holds for every yaw and agrees with eq. 3.62 wherever that is defined.
 
-Limits, applied to F before the angles (PX4's order, control_anchors.md section 1.3: vertical
+Limits, applied to F before the angles (PX4's order, docs/references.md C1.3: vertical
 has priority): Fz is clamped to [U1_min, U1_max]; the horizontal part is scaled down (direction
 kept) to at most Fz tan(tilt_max) and to what is left of U1_max, sqrt(U1_max^2 - Fz^2).
 """

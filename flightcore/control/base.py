@@ -46,7 +46,7 @@ class GainSchedule(Protocol):
     Called every time an axis's law runs, for each axis in ('x','y','z','phi','theta','psi'):
     abs_error = |e| (m or rad), abs_surface = |S| with this tick's error and the gains in force
     (the previous tick's), base = the axis's fixed gains. Must return gains with kd > 0
-    (NOTES.md rule 4); the controller flags and holds its last output otherwise.
+    (docs/thesis.md slip 4); the controller flags and holds its last output otherwise.
     """
 
     def gains(self, axis: str, abs_error: float, abs_surface: float,

@@ -7,7 +7,7 @@ One control tick (`CascadeController.update`):
    axis law gives the virtual inputs Ux, Uy, Uz (eqs 4.19/4.36/4.53 or 4.111/4.117/4.123) with
    the controller's NOMINAL mass;
 2. `attitude_target.thrust_and_attitude`: U1 = |(Ux, Uy, Uz + m g)| (eq. 3.58) and phi_d, theta_d
-   in the yaw-frame form valid for every heading (NOTES.md rule 3), after the tilt and thrust
+   in the yaw-frame form valid for every heading (docs/thesis.md slip 3), after the tilt and thrust
    limits; psi_d comes from the reference. The first and second derivatives of phi_d and theta_d
    that eqs 4.70/4.87 use come from a first-order filtered difference (time constant
    `CascadeLimits.att_ref_tau_s`, clamped), or are zero if that is 0;
@@ -173,7 +173,7 @@ class CascadeController(ScheduledController):
         axis = AXES[i]
         s_prev = self._axes[i].surface_preview(self._g[i], e, e_dot)
         g = sched.gains(axis, abs(e), abs(s_prev), self.base_gains[axis])
-        if not g.kd > 0.0:  # NOTES.md rule 4: every law divides by Kd
+        if not g.kd > 0.0:  # docs/thesis.md slip 4: every law divides by Kd
             raise ValueError(f"gain schedule gave kd = {g.kd!r} for axis {axis} (must be > 0)")
         self._g[i] = g
         return g

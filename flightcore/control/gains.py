@@ -2,7 +2,7 @@
 
 Axis names are the thesis's six controlled variables: x, y, z (outer, position loop) and phi,
 theta, psi (inner, attitude loop). Every law divides by Kd (eqs 4.19-4.144), so Kd > 0 is checked
-here once (NOTES.md rule 4) instead of at every tick.
+here once (docs/thesis.md slip 4) instead of at every tick.
 
 `gains.toml` beside this module holds the defaults, and, next to each set, how it was tuned.
 """
@@ -96,7 +96,7 @@ class AxisLimits:
 
 @dataclass(frozen=True, slots=True)
 class PidGains:
-    """PX4-style cascade gains (names follow PX4 parameters, control_anchors.md section 1.2).
+    """PX4-style cascade gains (names follow PX4 parameters, docs/references.md C1.2).
 
     Position P (1/s) -> velocity PID (m/s^2 per m/s) -> attitude P (1/s) -> body-rate PID.
     Rate-loop gains are in PX4's normalised torque units; `CascadePid` scales them by the

@@ -1,6 +1,6 @@
 """PX4-style cascaded PID baseline: position P -> velocity PID -> attitude P -> body-rate PID.
 
-The structure and the gain names are PX4's multicopter stack (control_anchors.md section 1):
+The structure and the gain names are PX4's multicopter stack (docs/references.md C1):
 
 * outer loop (`outer_rate_hz`, PX4 mc_pos_control runs at 50 Hz):
   v_sp = MPC_XY_P (p_d - p) + v_d (velocity feed-forward), horizontal norm <= MPC_XY_VEL_MAX,
@@ -20,7 +20,7 @@ The structure and the gain names are PX4's multicopter stack (control_anchors.md
   same law to first order, and it keeps this baseline comparable with the thesis's Euler-angle
   controllers. The rate PID, torque = K (P e + I int e - D dOmega/dt) with K = 1 (parallel
   form), is PX4's; its output is PX4's normalised torque, scaled here to N m by the airframe's
-  unit torque (control_anchors.md 1.2: 2 l T_max for roll/pitch, 4 (k_D/k_T) T_max for yaw,
+  unit torque (docs/references.md C1.2: 2 l T_max for roll/pitch, 4 (k_D/k_T) T_max for yaw,
   T_max = k_T w_max^2). Rate integrals are clamped to MC_RR_INT_LIM / MC_YR_INT_LIM.
 
 Gains: PX4's defaults, except where gains.toml says otherwise and why.

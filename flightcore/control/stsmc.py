@@ -5,7 +5,7 @@ super-twisting reaching law in place of -Q sign(S):
 
     S' = -k1 |S|^(1/2) sign(S) - nu,      nu = int k2 sign(S) dt
 
-NOTES.md rule 5: the thesis writes the second term k2 int sign(S) dt (k2 outside the integral).
+docs/thesis.md slip 5: the thesis writes the second term k2 int sign(S) dt (k2 outside the integral).
 We use nu = int k2 sign(S) dt — k2 inside — which is the same for fixed gains and the usual form
 when k2 changes in time (the fuzzy tuner changes it every tick): a change of k2 then changes the
 rate at which nu moves, never makes nu jump. nu is kept bounded two ways, like the surface

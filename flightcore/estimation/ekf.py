@@ -1,6 +1,6 @@
 """Navigation EKF: IMU-driven strapdown prediction with GPS, barometer and magnetometer updates.
 
-Built on filterpy's `ExtendedKalmanFilter` (the sketch in control_anchors.md section 5.2), in
+Built on filterpy's `ExtendedKalmanFilter` (the sketch in docs/references.md C5.2), in
 our frames: world ENU, body FLU, ZYX Euler angles (the thesis's 12-state attitude, eq. 3.1).
 
 State x (16): position p (3, m, ENU from home), velocity v (3, m/s), Euler angles e = (phi,
@@ -66,7 +66,7 @@ MAX_GYRO_RAD_S = 100.0
 @dataclass(frozen=True, slots=True)
 class EkfConfig:
     """Noise and timing the filter assumes (EKF2 names in comments; defaults from
-    control_anchors.md section 5.1 unless said otherwise)."""
+    docs/references.md C5.1 unless said otherwise)."""
 
     accel_noise: float = 0.35  # EKF2_ACC_NOISE, m/s^2
     gyro_noise: float = 0.015  # EKF2_GYR_NOISE, rad/s

@@ -9,7 +9,7 @@ receivers and MAVLink do, stamped with the time it was RECEIVED (`t_s`); the mea
 valid `delay` earlier, which the estimator accounts for (EKF2_GPS_DELAY). ESC telemetry reports
 the rotors' speeds in rad/s, in the mixer's rotor order (flightcore.mixer).
 
-HIL (PX4 simulator API, docs/reference px4_simulator_api.md section 1.3) reports the body in FRD
+HIL (PX4 simulator API, docs/references.md H1.3) reports the body in FRD
 and the barometer in hPa; `from_hil_sensor` converts (FRD -> FLU: y and z change sign, the baro
 altitude from the pressure by the ISA) and keeps
 only the field groups `fields_updated` marks complete, as PX4's SimulatorMavlink does.

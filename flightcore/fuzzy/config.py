@@ -16,7 +16,7 @@ taken before the magnitude. Zero-mean estimation noise then averages out instead
 rectified into a positive |e|, |S| that lifts the gains above their ZR/VS sets (the magnitude of
 white noise has a mean of 0.8 sigma, which a filter after the magnitude keeps).
 
-Rule 4 of NOTES.md (every control law divides by Kd): the lowest Kd set must lie above zero, so
+Slip 4 of docs/thesis.md (every control law divides by Kd): the lowest Kd set must lie above zero, so
 its first peak must be > 0. A clipped-consequent centroid never leaves the output universe, so
 then Kd >= kd[0] > 0 for every input.
 """
@@ -168,10 +168,10 @@ def _axis(axis: str, table: Any) -> AxisRanges:
     st_out = tuple(var(k, ST_LABELS) for k in ST_OUTPUTS)
     for v in pid_out + st_out:
         if v.name == "kd":
-            if v.lo <= 0.0:  # NOTES.md rule 4: every control law divides by Kd
+            if v.lo <= 0.0:  # docs/thesis.md slip 4: every control law divides by Kd
                 raise FuzzyConfigError(
                     f"[{axis}].kd: the lowest Kd set (ZR) must stay above zero because every "
-                    f"control law divides by Kd (NOTES.md rule 4); first peak is {v.lo!r}")
+                    f"control law divides by Kd (docs/thesis.md slip 4); first peak is {v.lo!r}")
         elif v.lo < 0.0:
             raise FuzzyConfigError(
                 f"[{axis}].{v.name}: gains must be non-negative, first peak is {v.lo!r}")

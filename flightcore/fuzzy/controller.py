@@ -67,7 +67,7 @@ class FuzzyStsmcController(CascadeController):
             s_lp = self._s_lp[i] + a * (s - self._s_lp[i])
         self._e_lp[i], self._s_lp[i] = e_lp, s_lp
         g = self.gain_schedule.gains(axis, abs(e_lp), abs(s_lp), self.base_gains[axis])
-        if not g.kd > 0.0:  # NOTES.md rule 4: every law divides by Kd
+        if not g.kd > 0.0:  # docs/thesis.md slip 4: every law divides by Kd
             raise ValueError(f"gain schedule gave kd = {g.kd!r} for axis {axis} (must be > 0)")
         self._g[i] = g
         return g

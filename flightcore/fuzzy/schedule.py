@@ -6,7 +6,7 @@ controller calls `gains(axis, |e|, |S|, base)`; we return
     (k1, k2)     = ST scheduler of the axis at |S|    (Table 4.2)
 through the tabulated exact evaluators of `fast.py` (well under a microsecond each). The fixed
 `base` gains are not used: the fuzzy outputs are the gains, as in the thesis. Kd > 0 always
-(NOTES.md rule 4): the config loader rejects a Kd set at or below zero, and a centroid never
+(docs/thesis.md slip 4): the config loader rejects a Kd set at or below zero, and a centroid never
 leaves its output universe. A NaN input raises ValueError naming the axis (the controller then
 holds its last output and flags the fault).
 """

@@ -15,7 +15,7 @@ Parametrisation (8 numbers per group; groups: pos = x and y, z, att = phi and th
   e_max, s_max    the input universes: |e| peaks e_max * (0, 1/9, 1/3, 1) (ZR PS PM PB),
                   |S| peaks s_max * (0, 1/27, 1/9, 1/3, 1) (VS S M L VL), denser near zero
                   where the flight spends its time after the transient;
-  Kd peaks 1..1.3 evenly (Kd > 0 always, NOTES.md rule 4; Kd = 1 at ZR fixes the scale of S,
+  Kd peaks 1..1.3 evenly (Kd > 0 always, docs/thesis.md slip 4; Kd = 1 at ZR fixes the scale of S,
   as the fixed-gain STSMC's Kd = 1 does).
 The scheduler inputs are filtered (ranges.toml [scheduling], `SCHEDULING` below; chosen from
 the loops' bandwidths, not searched; flightcore/fuzzy/controller.py says why).
@@ -63,7 +63,7 @@ RANGES_HEADER = """\
 #   kp, ki, kd  -> sets ZR PS PM PB  (rule i -> i, Table 4.1)
 #   abs_surface -> sets VS S M L VL  (|S|: units of the sliding variable, Kd = 1 scale)
 #   k1, k2      -> sets VS S M L VL  (rule i -> i, Table 4.2)
-# kd's first peak must be > 0 (NOTES.md rule 4: every control law divides by Kd).
+# kd's first peak must be > 0 (docs/thesis.md slip 4: every control law divides by Kd).
 """
 
 

@@ -82,7 +82,7 @@ class SumDisturbance(_Composable):
 
 
 def thesis_disturbance() -> PulseDisturbance:
-    """Section 6.2.3 / Fig. 6.8 (NOTES.md): 0.7 N along -Z 15-22 s, -0.099 N m pitch 65-70 s,
+    """Section 6.2.3 / Fig. 6.8 (docs/thesis.md): 0.7 N along -Z 15-22 s, -0.099 N m pitch 65-70 s,
     -0.1 N m roll 90-98 s."""
     return PulseDisturbance([
         (15.0, 22.0, Wrench(force_world_n=(0.0, 0.0, -0.7))),

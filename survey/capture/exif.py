@@ -1,7 +1,7 @@
 """Geotag outputs: EXIF GPS in a copy of the photo (no re-encoding) and photogrammetry sidecars.
 
 - EXIF: `piexif.insert` replaces the APP1 segment of the JPEG and leaves the compressed scan data
-  byte-identical (gopro_capture.md §5.5); the camera's original stays untouched for audit. Written:
+  byte-identical (docs/references.md G5.5); the camera's original stays untouched for audit. Written:
   GPSLatitude/Longitude(+Ref), GPSAltitude (MSL), GPSTimeStamp/GPSDateStamp (UTC of the trigger),
   GPSHPositioningError (the geotag's horizontal accuracy), GPSImgDirection (heading, true north),
   GPSMapDatum WGS-84, DateTimeOriginal + SubSecTimeOriginal + OffsetTimeOriginal (UTC), and the

@@ -1,4 +1,4 @@
-"""QGroundControl `.plan` (JSON) writer and reader (survey_anchors.md section 1).
+"""QGroundControl `.plan` (JSON) writer and reader (docs/references.md S1).
 
 Layout written (QGC's current format): top level fileType "Plan", version 1, groundStation, mission
 (version 2, firmwareType 12 = PX4, vehicleType 2 = quadrotor, hoverSpeed, plannedHomePosition

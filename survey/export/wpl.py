@@ -1,4 +1,4 @@
-"""Plain-text ``QGC WPL 110`` waypoint file (survey_anchors.md 1.6).
+"""Plain-text ``QGC WPL 110`` waypoint file (docs/references.md S1.6).
 
 One line per item, 12 tab-separated fields: index, current, frame, command, p1..p4, p5 = latitude,
 p6 = longitude, p7 = altitude, autocontinue. Line (seq) 0 is the planned home (QGC and ArduPilot read

@@ -16,7 +16,7 @@ lit on its sunward side. `randomized_spec` draws all of these at random (domain 
 a detector trained on such images still counts a field it has never seen.
 
 Every size is given in millimetres and converted with the ground sampling distance (GSD), so the
-same spec can be drawn at 0.5 mm/px (GWHD-like) or at a drone's 1.7 mm/px (NOTES.md rule 9).
+same spec can be drawn at 0.5 mm/px (GWHD-like) or at a drone's 1.7 mm/px (docs/thesis.md slip 9).
 
 Labels follow the GWHD 2020 rule (Fig. 2 caption): a head with less than 30 % of its area visible —
 hidden by leaves, other heads or the image border — is not labelled. A label box is the bounding

@@ -50,7 +50,7 @@ def test_px4_sitl_noise_levels_and_gps_delay():
     frames = run(s, [rest(k * 0.001) for k in range(20001)])  # 20 s at rest
     gyro = np.array([i.gyro_flu_rad_s for f in frames for i in f.imu])
     acc = np.array([i.accel_flu_m_s2 for f in frames for i in f.imu])
-    # white part: sigma = N sqrt(f) (control_anchors 5.3: ~0.0138 rad/s, ~0.10 m/s^2 at 250 Hz)
+    # white part: sigma = N sqrt(f) (docs/references.md C5.3: ~0.0138 rad/s, ~0.10 m/s^2 at 250 Hz)
     assert np.std(np.diff(gyro, axis=0), axis=0) / math.sqrt(2) == pytest.approx([0.0138] * 3, rel=0.1)
     assert np.std(np.diff(acc, axis=0), axis=0) / math.sqrt(2) == pytest.approx([0.1007] * 3, rel=0.1)
     gps = [g for f in frames for g in f.gps]

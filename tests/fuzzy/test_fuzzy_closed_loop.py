@@ -70,7 +70,7 @@ def test_gains_are_scheduled_logged_and_kd_positive(nominal):
         for g in ("kp", "ki", "kd", "k1", "k2"):
             assert f"{g}_{a}" in names
         kd = log.gains[:, names.index(f"kd_{a}")]
-        assert kd.min() > 0.0  # NOTES.md rule 4
+        assert kd.min() > 0.0  # docs/thesis.md slip 4
         # the schedule is live: the gains move during the flight
         assert np.ptp(log.gains[:, names.index(f"kp_{a}")]) > 0.0
     assert "kd_x" in log.columns

@@ -26,7 +26,7 @@ def test_shipped_ranges_load_and_define_twelve_systems():
         assert ax.pid.output_names == ("kp", "ki", "kd")
         assert ax.st.output_names == ("k1", "k2")
         kd = ax.pid.outputs[2]
-        assert kd.lo > 0.0  # NOTES.md rule 4
+        assert kd.lo > 0.0  # docs/thesis.md slip 4
 
 
 def test_triangles_form_a_strong_partition_with_shoulders():

@@ -102,7 +102,7 @@ def test_outputs_bounded_and_kd_positive_for_any_input(idx, x):
     for v, y in zip(spec.outputs, out):
         assert math.isfinite(y) and v.lo <= y <= v.hi
     if spec.name.endswith("-pid"):
-        assert out[2] >= spec.outputs[2].lo > 0.0  # Kd never reaches 0 (NOTES.md rule 4)
+        assert out[2] >= spec.outputs[2].lo > 0.0  # Kd never reaches 0 (docs/thesis.md slip 4)
 
 
 def test_table_resolution_is_not_the_accuracy_limit():

@@ -23,7 +23,7 @@ def test_iris_numbers_from_gazebo_formula():
     assert (p.omega_min_rad_s, p.omega_max_rad_s) == (100.0, 1100.0)  # 1000 u + 100
     # Gazebo motor model at u = 0.5: w = 600 rad/s, thrust 5.84e-6 * 600^2
     assert af.motor.thrust_n(0.5) == pytest.approx(5.84e-6 * 600.0 ** 2, rel=1e-12)
-    # hover: 1.545 kg * 9.80665 / 4 = k (1000 u + 100)^2 -> u (px4_simulator_api.md: ~0.70)
+    # hover: 1.545 kg * 9.80665 / 4 = k (1000 u + 100)^2 -> u (docs/references.md H1.4: ~0.70)
     u_h = (math.sqrt(1.545 * 9.80665 / 4.0 / 5.84e-6) - 100.0) / 1000.0
     assert af.hover_command == pytest.approx(u_h, rel=1e-12)
     assert 0.69 < af.hover_command < 0.71

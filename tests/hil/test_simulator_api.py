@@ -1,5 +1,5 @@
 """The simulator-API mapping against the stock pymavlink dialect and PX4's reading of the fields
-(px4_simulator_api.md, SimulatorMavlink.cpp): our bytes decoded by a fresh pymavlink parser."""
+(docs/references.md H, SimulatorMavlink.cpp): our bytes decoded by a fresh pymavlink parser."""
 from __future__ import annotations
 
 import math

@@ -1,5 +1,5 @@
-"""`sitl serve --simulator-api` against the contract, driven by a bare socket and the stock
-pymavlink parser (not our client): heartbeat gate, free-run, lockstep one step per actuator
+"""`sitl serve --simulator-api` against PX4's simulator API (docs/references.md H), driven by a bare
+socket and the stock pymavlink parser (not our client): heartbeat gate, free-run, lockstep one step per actuator
 message, wait-forever vs step-timeout, ground truth on request, the armed bit, loopback bind."""
 from __future__ import annotations
 

@@ -2,7 +2,7 @@
 dial-in client out of a link's peer table.
 
 Expected behaviour: PX4 (`src/modules/mavlink/mavlink_main.cpp`, UDP) keeps one remote partner per
-instance and does not switch on every new sender; contract §0 / pitfall 10 (MAVSDK forgets a
+instance and does not switch on every new sender; docs/references.md P0, P7.10 (MAVSDK forgets a
 remote after 10 s, and a vehicle must keep serving the GCSs it has). So the peers that were there
 first keep their place until they fall silent for `peer_timeout_s`, and a peer that proves the key
 (a verified signed frame) always gets one.

@@ -1,4 +1,4 @@
-"""The command protocol (contract §3): one ACK per command to the sender's ids, PX4 parameter
+"""The command protocol (docs/references.md P3): one ACK per command to the sender's ids, PX4 parameter
 semantics, idempotent retries, NaN refusals, SET_MODE, camera commands."""
 from __future__ import annotations
 
@@ -39,7 +39,7 @@ def test_arm_disarm_force(harness, params, call):
 
 
 def test_ack_goes_to_sender_ids_and_from_addressed_component(harness):
-    # pymavlink defaults: 255/0 and target_component 0 (broadcast) are accepted (contract §3a).
+    # pymavlink defaults: 255/0 and target_component 0 (broadcast) are accepted (docs/references.md P3a).
     c = harness.client("gcs", sysid=255, compid=0)
     c.send(command_long(client_target=(1, 0), command=400, params=(1,)))
     ack = _ack(harness, c, 400)

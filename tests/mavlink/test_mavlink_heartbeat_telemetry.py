@@ -1,4 +1,4 @@
-"""HEARTBEAT encoding (contract §1), the extra beat, telemetry streams and rates (§2)."""
+"""HEARTBEAT encoding (docs/references.md P1), the extra beat, telemetry streams and rates (P2)."""
 from __future__ import annotations
 
 import math
@@ -13,7 +13,7 @@ from flightcore.api.vehicle import FlightMode, SensorHealth
 
 M = mavlink
 
-# The contract's table (§1): custom_mode of each PX4 mode, decimal.
+# PX4's mode table (docs/references.md P1): custom_mode of each PX4 mode, decimal.
 CUSTOM_MODES = {
     FlightMode.MANUAL: 65536, FlightMode.ALTCTL: 131072, FlightMode.POSCTL: 196608,
     FlightMode.AUTO_READY: 17039360, FlightMode.AUTO_TAKEOFF: 33816576,

@@ -1,5 +1,5 @@
 """MAVSDK 4 (the native C++ core in the `mavsdk` wheel) against the server with a scripted
-vehicle: what the contract says MAVSDK needs (health bits, ACK ids, AUTOPILOT_VERSION with
+vehicle: what docs/references.md (P) says MAVSDK needs (health bits, ACK ids, AUTOPILOT_VERSION with
 MISSION_INT, MISSION_CURRENT/ITEM_REACHED, OFFBOARD in the heartbeat, MIS_TAKEOFF_ALT) is
 checked by MAVSDK itself, not by our reading of it. The real vehicle's flights are tests/sitl."""
 from __future__ import annotations
@@ -78,7 +78,7 @@ def test_mavsdk_health_commands_params_mission_offboard(mavsdk_vehicle):
     assert _until(mis.is_mission_finished)
 
     off.set_position_ned(PositionNedYaw(1.0, 2.0, -5.0, 90.0))
-    off.start()  # needs the heartbeat to show OFFBOARD (contract §5)
+    off.start()  # needs the heartbeat to show OFFBOARD (docs/references.md P5)
     assert backend.mode is FlightMode.OFFBOARD
     off.set_velocity_ned(VelocityNedYaw(1.0, 0.0, 0.0, 0.0))
     assert _until(lambda: backend.setpoints and backend.setpoints[-1].type_mask == 2503)

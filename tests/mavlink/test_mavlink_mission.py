@@ -1,4 +1,4 @@
-"""The mission protocol (contract §4): upload (INT and legacy), download round trip, clear,
+"""The mission protocol (docs/references.md P4): upload (INT and legacy), download round trip, clear,
 set current, fence/rally empty, refusal via check_mission, retries and timeouts."""
 from __future__ import annotations
 

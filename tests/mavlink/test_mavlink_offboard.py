@@ -1,4 +1,4 @@
-"""Offboard setpoint decoding with the masks MAVSDK sends (contract §5)."""
+"""Offboard setpoint decoding with the masks MAVSDK sends (docs/references.md P5)."""
 from __future__ import annotations
 
 import math

@@ -1,4 +1,4 @@
-"""ParamStore and the parameter protocol (contract §6): list (paced), read by name/index, set
+"""ParamStore and the parameter protocol (docs/references.md P6): list (paced), read by name/index, set
 with range/type checks, PX4 byte-wise INT32 encoding."""
 from __future__ import annotations
 

@@ -1,6 +1,6 @@
 """A stock pymavlink `mavutil` ground station against the server (threaded, real-time clock):
 it must see a PX4 vehicle (mode names, MAVLink 2 switch), arm, change mode by name, and fetch
-parameters - the contract's pitfalls 1, 7, 8 and 9."""
+parameters - the client quirks P7.1, P7.7, P7.8 and P7.9 of docs/references.md."""
 from __future__ import annotations
 
 import time
@@ -49,7 +49,7 @@ def test_mavutil_sees_px4_arms_sets_mode_and_fetches_params(realtime_vehicle):
     ack = conn.recv_match(type="COMMAND_ACK", blocking=True, timeout=3)
     assert ack.command == 400 and ack.result == 0 and ack.target_system == 255
     conn.motors_armed_wait()  # from the heartbeat's SAFETY_ARMED bit
-    conn.set_mode("TAKEOFF")  # a string: the workaround for MAVProxy's px4_map bug (pitfall 9)
+    conn.set_mode("TAKEOFF")  # a string: the workaround for MAVProxy's px4_map bug (docs/references.md P7.9)
     ack = conn.recv_match(type="COMMAND_ACK", blocking=True, timeout=3)
     assert ack.command == 176 and ack.result == 0
     deadline = time.monotonic() + 3

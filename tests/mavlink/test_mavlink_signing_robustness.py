@@ -1,4 +1,4 @@
-"""Signing policy per link (contract §6), malformed-datagram robustness (fuzz), and .tlog."""
+"""Signing policy per link (docs/references.md P6), malformed-datagram robustness (fuzz), and .tlog."""
 from __future__ import annotations
 
 import random
@@ -86,7 +86,7 @@ def test_px4_sitl_links_layout_and_signing_policy():
 
 
 def test_vehicle_pushes_to_default_remote_before_anyone_speaks():
-    # QGC/MAVSDK udpin: the client binds, the vehicle sends first (contract §0)
+    # QGC/MAVSDK udpin: the client binds, the vehicle sends first (docs/references.md P0)
     import socket
     listener = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     listener.bind(("127.0.0.1", 0))

@@ -64,7 +64,7 @@ def test_controller_gains_are_mavlink_parameters():
     assert app.store["FC_KP_Z"] == pytest.approx(kp_z)
     assert app.store.try_set("FC_KP_Z", 7.5) == ""
     assert app.controller.base_gains["z"].kp == 7.5
-    # The gain type validates: Kd must stay > 0 (NOTES.md rule 4), the old value is kept.
+    # The gain type validates: Kd must stay > 0 (docs/thesis.md slip 4), the old value is kept.
     problem = app.store.try_set("FC_KD_Z", 0.0)
     assert "refused" in problem and app.store["FC_KD_Z"] == app.controller.base_gains["z"].kd > 0.0
 

@@ -34,7 +34,7 @@ def _start_mission(gcs: RawGcs, items) -> None:
     m = gcs.mavlink
     gcs.wait_armable()
     assert gcs.upload_mission(items) == m.MAV_MISSION_ACCEPTED
-    # MISSION_START arms and switches to AUTO.MISSION (PX4 Commander.cpp, contract §3b).
+    # MISSION_START arms and switches to AUTO.MISSION (PX4 Commander.cpp, docs/references.md P3b).
     assert gcs.command(m.MAV_CMD_MISSION_START, 0, len(items) - 1) == m.MAV_RESULT_ACCEPTED
     _mode(gcs, FlightMode.AUTO_MISSION, 5.0)
 

@@ -1,7 +1,7 @@
 """MAVProxy 1.8 connects to `sitl run` on the GCS port and shows PX4 mode names, the parameters
 and the mission. Driven through its interactive shell on a pipe (as a user would type).
 
-Its `mode NAME` command is broken for PX4 with pymavlink 2.4.50 (contract §7 pitfall 9, a client
+Its `mode NAME` command is broken for PX4 with pymavlink 2.4.50 (docs/references.md P7.9, a client
 bug), so the mode change uses MAVProxy's own workaround: `long DO_SET_MODE 1 4 2` (AUTO.TAKEOFF).
 """
 from __future__ import annotations

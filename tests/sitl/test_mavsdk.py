@@ -1,7 +1,7 @@
 """MAVSDK-Python 4 (the native binding; its C++ core ships in the wheel) flies `sitl run` over UDP.
 
 The client binds udpin://127.0.0.1:<api port> and the vehicle pushes to it, as MAVSDK does with
-PX4 SITL's API link (contract §0). MAVSDK keeps wall-clock timeouts (3 s heartbeat, 0.5 s command
+PX4 SITL's API link (docs/references.md P0). MAVSDK keeps wall-clock timeouts (3 s heartbeat, 0.5 s command
 retries, 20 Hz offboard stream), so these flights run at --speed 3: fast enough for CI, slow
 enough that every MAVSDK timer still sees PX4-like timing.
 """
@@ -40,7 +40,7 @@ def test_mavsdk_takeoff_mission_rtl_land(tmp_path):
         with mavsdk_system(vehicle.api_port, timeout_s=20.0) as (_, system):
             tel, action, mission = Telemetry(system), Action(system), Mission(system)
             _wait(tel.health_all_ok, 30.0, "telemetry.health_all_ok")
-            # set_takeoff_altitude is PARAM_SET MIS_TAKEOFF_ALT + read-back (contract §3b).
+            # set_takeoff_altitude is PARAM_SET MIS_TAKEOFF_ALT + read-back (docs/references.md P3b).
             action.set_takeoff_altitude(ALT_M)
             assert action.get_takeoff_altitude() == pytest.approx(ALT_M)
             action.set_return_to_launch_altitude(ALT_M)

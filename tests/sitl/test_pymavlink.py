@@ -49,7 +49,7 @@ def test_pymavlink_raw_messages_full_flight(tmp_path):
         echo = gcs.param_set("RTL_RETURN_ALT", 6.0)
         assert echo.param_value == 6.0
         echo = gcs.param_set("COM_DISARM_LAND", 1.0)
-        # INT32 parameters travel byte-wise (contract §6).
+        # INT32 parameters travel byte-wise (docs/references.md P6).
         since = gcs.mark()
         gcs.conn.mav.param_request_read_send(1, 1, b"NAV_DLL_ACT", -1)
         v = gcs.wait("PARAM_VALUE", lambda p: p.param_id == "NAV_DLL_ACT", since=since)

@@ -1,4 +1,4 @@
-"""Camera geometry against independent numbers (survey_anchors.md 3-4, NOTES.md rule 9, QGC formulas)."""
+"""Camera geometry against independent numbers (docs/references.md S3-S4, docs/thesis.md slip 9, QGC formulas)."""
 from __future__ import annotations
 
 import math
@@ -16,7 +16,7 @@ def test_thesis_footprint_is_155_deg_read_as_a_diagonal():
 
 
 def test_wide_lens_matches_the_gyroflow_calibration():
-    # gyroflow HERO9 Wide 4:3: H ~ 120.6 deg, V ~ 92.8 deg; 14.0 x 8.4 m at 4 m (NOTES.md rule 9)
+    # gyroflow HERO9 Wide 4:3: H ~ 120.6 deg, V ~ 92.8 deg; 14.0 x 8.4 m at 4 m (docs/thesis.md slip 9)
     assert GOPRO_HERO9_WIDE.hfov_deg == pytest.approx(120.6, abs=0.1)
     assert GOPRO_HERO9_WIDE.vfov_deg == pytest.approx(92.8, abs=0.1)
     w, h = GOPRO_HERO9_WIDE.footprint_m(4.0)
@@ -52,7 +52,7 @@ def test_custom_camera_is_qgc_pinhole():
     cam = custom_camera(6.17, 4.55, 3.0, 5184, 3888)
     density_cm = 4.0 * 6.17 * 100 / (5184 * 3.0)
     assert cam.gsd_mm_px(4.0) == pytest.approx(density_cm * 10.0)
-    assert cam.gsd_mm_px(4.0) == pytest.approx(1.59, abs=0.005)  # survey_anchors.md 4
+    assert cam.gsd_mm_px(4.0) == pytest.approx(1.59, abs=0.005)  # docs/references.md S4
     w, h = cam.footprint_m(4.0)
     assert w == pytest.approx(5184 * density_cm / 100) and h == pytest.approx(3888 * density_cm / 100 * (4.55 / 6.17) / (3888 / 5184))
     assert (w, h) == pytest.approx((4 * 6.17 / 3.0, 4 * 4.55 / 3.0))

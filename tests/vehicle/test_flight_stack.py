@@ -186,7 +186,7 @@ def test_hil_sensor_maps_frd_hpa_and_field_groups():
     assert f.imu[0].accel_flu_m_s2 == (0.1, -0.2, 9.81) and f.imu[0].gyro_flu_rad_s == (0.01, -0.02, -0.03)
     assert f.mag[0].field_flu_gauss == (0.2, -0.01, -0.43)
     # altitude from the pressure by the ISA, as PX4 (jMAVSim measured 955.99 hPa at 488 m AMSL,
-    # px4_simulator_api.md 1.6), not from the message's pressure_alt (sent here as 0)
+    # docs/references.md H1.6), not from the message's pressure_alt (sent here as 0)
     assert f.baro[0].pressure_pa == pytest.approx(95599.0)
     assert f.baro[0].altitude_amsl_m == pytest.approx(488.0, abs=1.0)
     imu_only = from_hil_sensor(1.0, 0.004, 0b111111, (0.0, 0.0, -9.81), (0.0,) * 3, (0.0,) * 3, 0.0, 0.0, 0.0)

@@ -696,7 +696,7 @@ def sensor_table() -> str:
 
 
 # EKF2's parameter and default for each EkfConfig field (PX4 `src/modules/ekf2/*.yaml`, as
-# collected in shared/reference/control_anchors.md section 5.1); "" = no EKF2 counterpart.
+# collected in docs/references.md C5.1); "" = no EKF2 counterpart.
 _EKF2 = {
     "accel_noise": ("EKF2_ACC_NOISE", 0.35), "gyro_noise": ("EKF2_GYR_NOISE", 0.015),
     "accel_bias_noise": ("EKF2_ACC_B_NOISE", 3e-3), "gyro_bias_noise": ("EKF2_GYR_B_NOISE", 1e-3),

@@ -49,7 +49,7 @@ THESIS_ITAE = {
 # Section 6.2.3 (text of Figs 6.8-6.10): effect of the disturbance on the fuzzy STSMC.
 THESIS_DISTURBANCE = {"dip_m": 0.2, "recover_s": 2.5, "x_pitch_pulse_m": 0.02,
                       "y_roll_pulse_m": 0.1}
-# The pulses of the `thesis` disturbance (NOTES.md; sitl.plant.disturbance.thesis_disturbance).
+# The pulses of the `thesis` disturbance (docs/thesis.md; sitl.plant.disturbance.thesis_disturbance).
 PUSH_S = (15.0, 22.0)
 PITCH_PULSE_S = (65.0, 70.0)
 ROLL_PULSE_S = (90.0, 98.0)
@@ -836,10 +836,10 @@ def _differences(flights: list[Flight], plants: tuple[str, ...]) -> str:
         "which reference it used. psi is measured against the trajectory's yaw at every "
         "plant tick (not the controller's held psi_d, which lags it between inner ticks).")
     items.append(
-        "The super-twisting integral is nu = int k2 sign(S) dt (k2 inside the integral, NOTES.md "
-        "rule 5), bounded by clamping and conditional integration; the thesis writes k2 outside.")
+        "The super-twisting integral is nu = int k2 sign(S) dt (k2 inside the integral, thesis.md "
+        "slip 5), bounded by clamping and conditional integration; the thesis writes k2 outside.")
     items.append(
-        "The fuzzy membership ranges are ours (Appendix G's figures are missing, NOTES.md), "
+        "The fuzzy membership ranges are ours (Appendix G's figures are missing, thesis.md), "
         "found by a coordinate search (`python -m flightcore.fuzzy.tune`, docs/fuzzy.md) that "
         "flew several hundred candidate range sets over successive runs. The SMC, STSMC and "
         "PID gains were then searched by the same routine (`coordinate_search`, "
@@ -854,7 +854,7 @@ def _differences(flights: list[Flight], plants: tuple[str, ...]) -> str:
         "levels the fuzzy search reached, which separates the search's contribution from the "
         "scheduling's.")
     items.append(
-        "The thesis's square survey is flown at 2 m/s (Table 6.1; NOTES.md rule 6) and starts "
+        "The thesis's square survey is flown at 2 m/s (Table 6.1; thesis.md slip 6) and starts "
         "from rest on the ground; every flight here starts at rest on the reference's start "
         "point, so the spiral trajectories (whose reference starts moving at 1 m/s in y and z) "
         "begin with a velocity error that dominates the early ITAE.")

@@ -2,7 +2,7 @@
 commands over BLE, media over the camera's Wi-Fi AP (HTTP, http://10.5.5.9:8080).
 
 Why not `open_gopro.WirelessGoPro` itself: its 0.22.0 `open()` waits for a COHN status that pre-COHN
-cameras (HERO9-11) may never send (gopro/OpenGoPro #927; gopro_capture.md §3.4.1 reproduced it against a
+cameras (HERO9-11) may never send (gopro/OpenGoPro #927; docs/references.md G3.4 reproduced it against a
 fake: no return in 60-150 s), its `download_file` writes straight into the target (no temp file, no
 size check, no fsync) and it runs blocking HTTP inside its event loop. So this backend speaks the ~10
 documented messages itself (`protocol`), over a `BleTransport` (bleak, which the `gopro` extra

@@ -1,5 +1,5 @@
 """Open GoPro BLE messages and packet framing, as documented for HERO9 Black and later
-(gopro/OpenGoPro `docs/specs/ble_versions/ble_2_0.md` at 1a37cfd8; gopro_capture.md §2.1-2.3).
+(gopro/OpenGoPro `docs/specs/ble_versions/ble_2_0.md` at 1a37cfd8; docs/references.md G2.1-G2.3).
 
 Characteristics are `b5f9XXXX-aa8d-11e3-9046-0002a5d5c51b` ("GP-XXXX"). A message is split into
 packets of at most 20 bytes (the default ATT MTU): the first packet carries a general header
