@@ -15,7 +15,7 @@ not 1 and 3 as the Section 3.2 text says):
 Rotor speeds against the Section 3.2 text: pitch gives w1 = w4 = 225.689, w2 = w3 = 225.667 rad/s
 (text: 225.69 and 225.665). Roll gives w1 = w2 = 225.689, w3 = w4 = 225.667 (text: 225.690 and
 225.695 — above hover, which cannot lower the thrust on that side: a slip). Yaw gives
-w2 = w4 = 225.752, w1 = w3 = 225.604 (text: 225.76 and 225.6 with the pairs swapped, rule 2).
+w2 = w4 = 225.752, w1 = w3 = 225.604 (text: 225.76 and 225.6 with the pairs swapped, docs/thesis.md slip 2).
 
 The plant is found by entry point (`flightcore.ports.load_plant_class`): flightcore never imports
 the simulator. An axis counts as moved when |change| > `MOVE_THRESHOLD` (1e-9 m or rad; the

@@ -5,8 +5,8 @@
 * `lockstep` — the deterministic integer-tick clock and the wall-clock pacer (`--speed`).
 * `config`, `cli` — what `sitl run` is asked to simulate (PX4 SITL port layout) and its arguments.
 * `app` — the vehicle: plant + sensors + EKF + commander + controller + `mavlink_bridge.VehicleServer`.
-* `flight_log`, `missions`, `bench` — the flight-core log, missions the tests and benchmark fly, and
-  the real-time factor reached (`make bench`).
+* `flight_log`, `missions` — the flight-core log and the missions the tests and benchmarks fly
+  (`benchmarks.sitl_run` measures the real-time factor `sitl run` reaches, for `make bench`).
 
 Dependencies point one way: sitl -> flightcore, mavlink_bridge (flightcore never imports sitl).
 """

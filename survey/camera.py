@@ -72,7 +72,7 @@ class Camera:
         """(width, height) of the ground footprint in metres; width runs across the image width."""
         h = _positive_height(height_above_canopy_m)
         if self.projection == "thesis-diagonal":
-            # Section 5.2: "155 deg ... at a height of 4 meters, it can cover 36 m by 36 m" (NOTES 9).
+            # Section 5.2: "155 deg ... at a height of 4 meters, it can cover 36 m by 36 m" (docs/thesis.md slip 9).
             side = 2.0 * h * math.tan(math.radians(self.hfov_deg) / 2.0)
             return side, side
         return (2.0 * h * math.tan(math.radians(self.hfov_deg) / 2.0),

@@ -14,6 +14,7 @@ ROOT = Path(__file__).resolve().parents[1]
 # The same alternatives as the issue's must-show grep.
 OUTSIDE = re.compile("|".join((
     "NOTES" r"\.md",
+    r"\bNOTES" r" (rule )?[0-9]",
     "_anchors" r"\.md",
     "px4_sitl" "_contract",
     "px4_simulator" "_api",
@@ -63,7 +64,7 @@ def test_the_repository_points_only_at_its_own_documents() -> None:
 def test_the_check_finds_each_kind_of_outside_reference(tmp_path: Path) -> None:
     """The scan is not vacuous: each pattern is caught, in each kind of file it reads, and the
     skipped folders are skipped."""
-    bad = ["see NOTES" ".md rule 4", "control_anchors" ".md section 1.2", "contract " "§3b",
+    bad = ["see NOTES" ".md rule 4", "control_anchors" ".md section 1.2", "contract " "§3b", "(NOTES" " rule 6)",
            "(pitfall" " 9)", "/" "work/shared/thesis", "../" "shared/reference", "px4_simulator" "_api.md"]
     for i, line in enumerate(bad):
         (tmp_path / f"m{i}.py").write_text(f"x = 1\n# {line}\n", encoding="utf-8")

@@ -49,9 +49,9 @@ def _check(obj: object, positive: tuple[str, ...], where: str = "",
 class StsmcAxisGains:
     """Super-twisting SMC on a PID surface, one axis (eqs 4.109-4.144).
 
-    kp, ki, kd: surface S = kp e + ki int(e) + kd de/dt (eq. 4.11); kd > 0 (NOTES rule 4).
+    kp, ki, kd: surface S = kp e + ki int(e) + kd de/dt (eq. 4.11); kd > 0 (docs/thesis.md slip 4).
     k1: gain of -k1 |S|^(1/2) sign(S); k2: rate of the super-twisting integral, nu' = k2 sign(S)
-    (NOTES rule 5). Units: k1 in [S]^(1/2)/s, k2 in [S]/s^2, where [S] is the unit of kd*de/dt.
+    (docs/thesis.md slip 5). Units: k1 in [S]^(1/2)/s, k2 in [S]/s^2, where [S] is the unit of kd*de/dt.
     """
 
     kp: float

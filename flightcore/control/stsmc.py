@@ -55,7 +55,7 @@ class StsmcAxis:
         # eq. 4.111: u = m/Kd (-k1 |S|^1/2 sign(S) - int k2 sign(S) dt + Kd qdd_d - Kp e' - Ki e)
         u = inertia / kd * (-g.k1 * math.sqrt(abs(s)) * sgn - nu + kd * (acc_ref - drift)
                             - g.kp * e_dot - g.ki * e)
-        # nu' = k2 sign(S) (rule 5), explicit Euler after use; clamped, frozen into saturation.
+        # nu' = k2 sign(S) (docs/thesis.md slip 5), explicit Euler after use; clamped, frozen into saturation.
         if saturation_dir == 0.0 or saturation_dir * sgn > 0.0:
             nu += g.k2 * sgn * dt_s
             lim = self.nu_limit

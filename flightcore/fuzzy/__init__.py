@@ -1,13 +1,13 @@
 """Fuzzy gain scheduling of the super-twisting SMC (thesis Section 4.4, Tables 4.1 and 4.2).
 
 Modules:
-  config    -- membership ranges (ranges.toml), validated at load (Kd's lowest set > 0, rule 4)
+  config    -- membership ranges (ranges.toml), validated at load (Kd's lowest set > 0, docs/thesis.md slip 4)
   systems   -- the 12 Mamdani systems defined with scikit-fuzzy (the reference definition)
   fast      -- exact evaluation tabulated for the 1 kHz loop (checked against scikit-fuzzy)
   schedule  -- FuzzyGainSchedule, the control.base.GainSchedule the STSMC calls every tick
   controller-- the 'fuzzy-stsmc' controller (STSMC cascade + FuzzyGainSchedule)
-  plots     -- membership-function figures (Appendix G) and gain histories (Fig. 6.7)
-  bench     -- evaluations/s, ours against ControlSystemSimulation
+(The membership-function figures are drawn by `tools.docs.fuzzy_plots`, the evaluations/s against
+ControlSystemSimulation measured by `benchmarks.fuzzy`: neither is runtime code.)
 
 Importing this package does not import scikit-fuzzy (only `systems` needs it, lazily).
 """

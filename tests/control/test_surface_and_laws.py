@@ -88,7 +88,7 @@ def test_stsmc_matches_eq_4_111_and_nu_is_int_k2_sign():
         s = g.kp * e + g.ki * integral + g.kd * ed
         sg = math.copysign(1.0, s)
         want = m / g.kd * (-g.k1 * math.sqrt(abs(s)) * sg - nu + g.kd * acc - g.kp * ed
-                           - g.ki * e)  # eq. 4.111 with nu = int k2 sign(S) dt (rule 5)
+                           - g.ki * e)  # eq. 4.111 with nu = int k2 sign(S) dt (docs/thesis.md slip 5)
         assert ax.update(g, e, ed, acc, 0.0, m, dt, 0.0) == pytest.approx(want, rel=1e-12)
         nu += g.k2 * sg * dt
         assert ax.nu == pytest.approx(nu)

@@ -43,7 +43,7 @@ def test_triangles_form_a_strong_partition_with_shoulders():
 def test_kd_zero_set_at_zero_is_rejected_naming_axis_and_rule(axis):
     raw = _raw()
     raw[axis]["kd"][0] = 0.0
-    with pytest.raises(FuzzyConfigError, match=rf"\[{axis}\]\.kd.*rule 4"):
+    with pytest.raises(FuzzyConfigError, match=rf"\[{axis}\]\.kd.*slip 4"):
         config_from_dict(raw)
 
 

@@ -39,7 +39,7 @@ def test_direction_of_each_input():
     assert w[0] == w[1] > w[2] == w[3]
     w = MIX.inverse(h, 0.0, 1e-4, 0.0)  # pitch: rotors 1, 4 up
     assert w[0] == w[3] > w[1] == w[2]
-    w = MIX.inverse(h, 0.0, 0.0, 1e-4)  # yaw: rotors 2, 4 up (NOTES rule 2)
+    w = MIX.inverse(h, 0.0, 0.0, 1e-4)  # yaw: rotors 2, 4 up (docs/thesis.md slip 2)
     assert w[1] == w[3] > w[0] == w[2]
 
 

@@ -35,7 +35,7 @@ def test_directions_follow_the_equations(results):
         "yaw": dict(x="0", y="0", z="0", phi="0", theta="0", psi="+"),
     }
     assert all(r["as_expected"] for r in results.values())
-    w = results["yaw"]["rotor_speeds_rad_s"]  # NOTES rule 2: w2, w4 rise for U4 > 0
+    w = results["yaw"]["rotor_speeds_rad_s"]  # docs/thesis.md slip 2: w2, w4 rise for U4 > 0
     assert w[1] == w[3] > w[0] == w[2]
 
 

@@ -55,7 +55,7 @@ def test_square_survey_hits_table_6_1_at_rest():
         r = tr.sample(t)
         assert r.position_m == pytest.approx((x, y, z), abs=1e-9)
         assert r.velocity_m_s == pytest.approx((0.0, 0.0, 0.0), abs=1e-9)
-    # NOTES rule 6: 2 m/s mean on the 100 m legs, so a 3 m/s peak mid-leg
+    # docs/thesis.md slip 6: 2 m/s mean on the 100 m legs, so a 3 m/s peak mid-leg
     assert tr.sample(36.5).velocity_m_s[0] == pytest.approx(3.0)
     assert tr.sample(250.0).position_m == (100.0, 90.0, 0.0)
     assert tr.sample(-1.0).position_m == (0.0, 0.0, 0.0)
