@@ -46,3 +46,20 @@ def test_controller_gains_as_parameters():
         all_definitions(defs + defs)
     with pytest.raises(ValueError, match="16 characters"):
         dataclass_params("FC_VERYLONGPREFIX", default_gains().stsmc["z"], applied.append)
+
+
+def test_every_commander_parameter_has_a_unit_field_and_names_its_source():
+    """Units and sources are fields of the definition (docs/commander.md prints them), not text
+    inside the description: every definition says where its default comes from, its unit is one
+    of the SI-style units used, and no description still carries a bracketed unit or a
+    "(default: ...)" suffix."""
+    units = {"", "m", "m/s", "m/s^2", "s", "deg/s", "V", "Ohm", "mAh"}
+    for p in COMMANDER_PARAMS:
+        assert p.source.startswith(("PX4", "airframe", "wheatcopter")), (p.name, p.source)
+        assert p.unit in units, (p.name, p.unit)
+        assert "(default:" not in p.description and not p.description.endswith("]"), p.name
+    by_name = {p.name: p for p in COMMANDER_PARAMS}
+    assert (by_name["MPC_XY_CRUISE"].unit, by_name["MPC_XY_CRUISE"].source) == ("m/s", "PX4")
+    assert by_name["BAT1_N_CELLS"].unit == "" and by_name["BAT1_N_CELLS"].source.startswith("airframe")
+    # the fields are optional for other definitions and default to empty
+    assert (ParamDef("X", 1.0).unit, ParamDef("X", 1.0).source) == ("", "")
