@@ -185,7 +185,8 @@ def main(argv: list[str] | None = None) -> int:
     from tools.templates import render
     figs = {"fig_spiral": FIG_SPIRAL.relative_to("docs").as_posix(),
             "fig_delay": FIG_DELAY.relative_to("docs").as_posix()}
-    (a.root / DOC).write_text(render("offboard.md", flight_table=ft, delay_table=dt, seconds=time.monotonic() - t0, **figs))
+    (a.root / DOC).write_text(render("offboard.md", flight_table=ft, delay_table=dt,
+                                     seconds=time.monotonic() - t0, **figs))
     print(f"wrote {DOC}, {FIG_SPIRAL}, {FIG_DELAY} ({time.monotonic() - t0:.0f} s)", file=sys.stderr)
     return 0
 
