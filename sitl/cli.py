@@ -4,6 +4,7 @@
     sitl run --speed 10 --tlog flight.tlog    # ten times faster than real time
     sitl run --instance 1                     # second vehicle: sysid 2, ports +1
     sitl serve --simulator-api                # PX4 simulator API on tcp 127.0.0.1:4560 (HIL)
+    sitl serve --ardupilot-json               # ArduPilot's JSON SITL interface on udp 127.0.0.1:9002
 
 Bad arguments give a one-line error naming the option and exit with status 2.
 """
@@ -154,9 +155,16 @@ def _add_serve_parser(sub) -> None:
                     "(simulator_mavlink start -c 4560) or `flightcore hil` connects and flies "
                     "the plant in lockstep. docs/hil.md.",
         formatter_class=argparse.ArgumentDefaultsHelpFormatter)
-    serve.add_argument("--simulator-api", action="store_true", required=True,
-                       help="serve PX4's simulator MAVLink API (the only protocol served so far)")
-    serve.add_argument("--port", type=_port, default=None, help="TCP port [4560 + instance]")
+    proto = serve.add_mutually_exclusive_group(required=True)
+    proto.add_argument("--simulator-api", action="store_true",
+                       help="serve PX4's simulator MAVLink API (HIL_SENSOR/HIL_GPS, TCP)")
+    proto.add_argument("--ardupilot-json", action="store_true",
+                       help="serve ArduPilot's JSON SITL interface (servo packets in, JSON state "
+                            "out, UDP; ArduPilot SITL --model JSON:127.0.0.1); the sensor, rate "
+                            "and lockstep options below are the simulator API's (ArduPilot models "
+                            "its own sensors and sets the step)")
+    serve.add_argument("--port", type=_port, default=None,
+                       help="TCP port [4560 + instance]; UDP [9002 + instance] with --ardupilot-json")
     serve.add_argument("--instance", type=_non_negative_int, default=0)
     serve.add_argument("--airframe", default="thesis", metavar="FILE|NAME",
                        help="airframe TOML (or thesis, gazebo-classic-iris): the simulated vehicle "
@@ -192,6 +200,9 @@ def _add_serve_parser(sub) -> None:
 def serve_main(args: argparse.Namespace) -> int:
     """`sitl serve --simulator-api`: build the simulated vehicle and serve it until done/SIGINT."""
     import signal
+
+    if args.ardupilot_json:
+        return _serve_ardupilot_json(args)
 
     from flightcore.airframe import AirframeError, load_airframe
     from flightcore.commander.geo import LocalFrame
@@ -294,6 +305,47 @@ def plot_main(args: argparse.Namespace) -> int:
     else:
         print(tabulate(rows, headers="keys", floatfmt=".3f"))
         print("\n".join(f"wrote {p}" for p in paths))
+    return 0
+
+
+def _serve_ardupilot_json(args: argparse.Namespace) -> int:
+    """`sitl serve --ardupilot-json`: the plant behind ArduPilot's JSON interface (UDP 9002)."""
+    import signal
+
+    from flightcore.airframe import AirframeError, load_airframe
+    from sitl import ardupilot_json as aj
+    from sitl.simulator_server import start_state
+
+    try:
+        airframe = load_airframe(args.airframe)
+        backend = aj.ArduPilotJsonBackend(airframe, plant=args.plant,
+                                          initial_state=start_state(airframe, args.start_trajectory))
+    except (AirframeError, ValueError) as exc:
+        print(f"sitl serve: error: {exc}", file=sys.stderr)
+        return 2
+    port = args.port if args.port is not None else aj.DEFAULT_PORT + args.instance
+    try:
+        server = aj.ArduPilotJsonServer(backend, port=port)
+    except OSError as exc:
+        print(f"sitl serve: error: {exc}", file=sys.stderr)
+        return 1
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        try:
+            signal.signal(sig, lambda *_: server.stop())
+        except ValueError:  # not the main thread (embedded use): stop() still works
+            pass
+    host, bound = server.address
+    print(f"sitl serve: ArduPilot JSON on udp:{host}:{bound} airframe={airframe.name} "
+          f"plant={args.plant}", file=sys.stderr, flush=True)
+    try:
+        server.serve(args.duration)
+    finally:
+        server.close()
+    c = backend.counters
+    if not args.quiet:
+        print(f"sitl serve: stopped at t={backend.t_s:.3f} s simulated; steps {c.steps}, "
+              f"duplicates {c.duplicates}, lost frames {c.lost_frames}, resets {c.resets}, "
+              f"bad packets {dict(c.bad_packets)}", file=sys.stderr, flush=True)
     return 0
 
 
