@@ -101,9 +101,9 @@ the flights are tested end to end in `tests/offboard/test_offboard_sitl.py` (the
 `--controller stsmc`, RMS < 0.5 m), with Ctrl-C ending in HOLD and a frozen companion ending in
 PX4's `COM_OBL_RC_ACT` = Land (fuzzy-stsmc). There the companion's loop delay is the machine's
 scheduling: when the companion gets the CPU promptly, fuzzy-stsmc tracks over UDP about as in the
-table above; on a heavily loaded machine (tens of ms of delay, doubled in vehicle time at
-`--speed 2`) it oscillates and can diverge in x and y, as the delay study below predicts, and
-stsmc does not; `--max-error` then stops the flight into HOLD.
+table above; on a heavily loaded machine the delay can grow to tens of ms (doubled in vehicle time
+at `--speed 2`), beyond the margins of the delay study below, and a flight that diverges is
+stopped into HOLD by `--max-error`.
 
 ![spiral]({fig_spiral})
 
@@ -116,13 +116,12 @@ at 50 or 100 Hz, its setpoint reaching the attitude loop 0-40 ms late.
 
 ![delay]({fig_delay})
 
-The STSMC position loop tolerates 40 ms at 50 Hz; the fuzzy STSMC's scheduled gains (high Kp/Ki
-at large errors, Section 4.4) leave it less phase margin: at 50 Hz, 20 ms of delay already costs
-it its stability in x and y. Hence 100 Hz telemetry and setpoints, samples dropped rather than
-queued, setpoints applied on arrival — and over a loaded or slow link, `--controller stsmc`.
-Budget for a real vehicle: serial TELEM2 at 921600 baud carries `LOCAL_POSITION_NED` (36 B) +
-`ATTITUDE` (28 B) at 100 Hz and `SET_ATTITUDE_TARGET` (39 B) at 100 Hz with room to spare; a
-companion on Wi-Fi should not run the fuzzy position loop.
+{delay_summary} A late setpoint costs the position loop phase margin, and a position loop
+at a lower rate adds its own hold delay, so: 100 Hz telemetry and setpoints, samples dropped
+rather than queued, setpoints applied on arrival, and a link whose delay stays inside the margin
+measured above. Budget for a real vehicle: serial TELEM2 at 921600 baud carries
+`LOCAL_POSITION_NED` (36 B) + `ATTITUDE` (28 B) at 100 Hz and `SET_ATTITUDE_TARGET` (39 B) at
+100 Hz with room to spare; a Wi-Fi link's delay spikes can exceed that margin.
 
 ## Connecting a real PX4
 

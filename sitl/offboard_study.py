@@ -160,6 +160,31 @@ def _delay_table(rows: list[dict]) -> str:
                     tablefmt="github")
 
 
+def delay_summary(rows: list[dict], factor: float = 2.0) -> str:
+    """One sentence from the delay sweep: per position loop and rate, the largest delay measured
+    at which the horizontal RMS error stays within `factor` times its undelayed value."""
+    parts = []
+    for name in ("fuzzy-stsmc", "stsmc"):
+        per_rate = []
+        for rate in RATES_HZ:
+            pts = sorted((r["delay_ms"], math.hypot(r["rms_x_m"], r["rms_y_m"])) for r in rows
+                         if r["controller"] == name and r["rate_hz"] == rate)
+            if not pts or pts[0][0] != 0.0:
+                continue
+            base, ok = pts[0][1], 0.0
+            for d, e in pts:
+                if e > factor * base:
+                    break
+                ok = d
+            per_rate.append(f"{ok:.0f} ms at {rate:.0f} Hz")
+        if per_rate:
+            parts.append(f"{name} up to {' and '.join(per_rate)}")
+    if not parts:
+        return ""
+    return (f"Measured: the horizontal RMS error stays within {factor:g}x its undelayed value for "
+            f"{'; '.join(parts)} (of the delays swept, {', '.join(f'{d * 1e3:.0f}' for d in DELAYS_S)} ms).")
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="python -m sitl.offboard_study", description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="fuzzy-stsmc only, no delay sweep (a smoke run)")
@@ -185,7 +210,7 @@ def main(argv: list[str] | None = None) -> int:
     from sitl.offboard_doc import render
     figs = {"fig_spiral": FIG_SPIRAL.relative_to("docs").as_posix(),
             "fig_delay": FIG_DELAY.relative_to("docs").as_posix()}
-    (a.root / DOC).write_text(render(flight_table=ft, delay_table=dt, seconds=time.monotonic() - t0, **figs))
+    (a.root / DOC).write_text(render(flight_table=ft, delay_table=dt, delay_summary=delay_summary(rows), seconds=time.monotonic() - t0, **figs))
     print(f"wrote {DOC}, {FIG_SPIRAL}, {FIG_DELAY} ({time.monotonic() - t0:.0f} s)", file=sys.stderr)
     return 0
 

@@ -71,3 +71,17 @@ def test_bad_url_exits_2(offboard_env):
 def test_no_autopilot_exits_2(offboard_env):
     r = _cli(offboard_env, "--connect", "udpin:127.0.0.1:0", "--trajectory", "hover", "--connect-timeout", "1")
     assert r.returncode == 2 and "no autopilot HEARTBEAT" in r.stderr, r.stderr
+
+
+def test_delay_summary_reads_the_margin_off_the_sweep():
+    from sitl.offboard_study import delay_summary
+
+    rows = [{"controller": "fuzzy-stsmc", "rate_hz": 50.0, "delay_ms": d, "rms_x_m": x, "rms_y_m": 0.0}
+            for d, x in ((0.0, 0.02), (10.0, 0.03), (20.0, 0.9), (40.0, 0.04))]
+    rows += [{"controller": "stsmc", "rate_hz": 100.0, "delay_ms": d, "rms_x_m": 0.01, "rms_y_m": 0.01}
+             for d in (0.0, 10.0, 20.0, 40.0)]
+    s = delay_summary(rows)
+    # the first delay past 2x ends the margin, even if a longer one happens to look better
+    assert "fuzzy-stsmc up to 10 ms at 50 Hz" in s
+    assert "stsmc up to 40 ms at 100 Hz" in s
+    assert delay_summary([]) == ""

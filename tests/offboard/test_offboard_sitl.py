@@ -5,9 +5,9 @@ default fuzzy-stsmc position loop.
 
 The tracking flight uses `--controller stsmc`: here the companion's loop delay is wall-clock
 scheduling on a shared machine (at load 20 on 2 cores it reaches tens of ms, at --speed 2 twice
-that in vehicle time), and fuzzy-stsmc's outer loop loses stability past ~20 ms at 50 Hz / ~40 ms
-at 100 Hz (docs/offboard.md, "Delay"), stsmc's does not. fuzzy-stsmc's tracking is asserted in
-simulated time in test_offboard_session.py.
+that in vehicle time), beyond the delay margins docs/offboard.md ("Delay") measures for the
+position loops; stsmc is the one that was seen to keep tracking under that load. fuzzy-stsmc's
+tracking is asserted in simulated time in test_offboard_session.py.
 """
 from __future__ import annotations
 
