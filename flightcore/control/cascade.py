@@ -24,6 +24,7 @@ The STSMC accepts a `GainSchedule` (the fuzzy tuner's hook): asked every time an
 from __future__ import annotations
 
 import math
+from operator import attrgetter
 from typing import Mapping
 
 from flightcore.control.attitude_target import AttitudeSetpoint, thrust_and_attitude
@@ -98,6 +99,7 @@ class CascadeController(ScheduledController):
         fields = _STSMC_FIELDS if law == "stsmc" else _SMC_FIELDS
         self.gain_names = tuple(f"{f}_{a}" for a in AXES for f in fields)
         self._fields = fields
+        self._get_fields = attrgetter(*fields)  # one C call per axis in _flatten (fuzzy: every tick)
         p = params
         m, g = p.mass_kg, p.gravity_m_s2
         self._m = m
@@ -136,8 +138,9 @@ class CascadeController(ScheduledController):
         self._phi_rate = self._phi_acc = self._theta_rate = self._theta_acc = 0.0
 
     def _flatten(self, gains: list) -> tuple[float, ...]:
-        fields = self._fields
-        return tuple(getattr(g, f) for g in gains for f in fields)
+        get = self._get_fields
+        g0, g1, g2, g3, g4, g5 = gains
+        return get(g0) + get(g1) + get(g2) + get(g3) + get(g4) + get(g5)
 
     def _gains_flat(self) -> tuple[float, ...]:
         return self._flat

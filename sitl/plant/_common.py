@@ -25,14 +25,17 @@ def clip_rotor_command(cmd_rad_s: Vec4, params: VehicleParams) -> Vec4:
     if len(cmd_rad_s) != 4:
         raise ValueError(f"rotor command must have 4 speeds, got {len(cmd_rad_s)}")
     lo, hi = params.omega_min_rad_s, params.omega_max_rad_s
-    out = []
-    for i, c in enumerate(cmd_rad_s):
-        c = float(c)
-        if c - c != 0.0:  # NaN or +-inf
-            raise ValueError(f"rotor command {i + 1} is {c!r}: the controller must give a finite "
-                             "speed (flightcore.mixer.Mixer.inverse never returns NaN)")
-        out.append(0.0 if c == 0.0 else (lo if c < lo else (hi if c > hi else c)))
-    return (out[0], out[1], out[2], out[3])
+    c1, c2, c3, c4 = float(cmd_rad_s[0]), float(cmd_rad_s[1]), float(cmd_rad_s[2]), float(cmd_rad_s[3])
+    if (c1 + c2 + c3 + c4) - (c1 + c2 + c3 + c4) != 0.0:  # some NaN or +-inf (a sum of finite
+        # speeds this size cannot overflow); unrolled: the plant calls this every tick
+        for i, c in enumerate((c1, c2, c3, c4)):
+            if c - c != 0.0:
+                raise ValueError(f"rotor command {i + 1} is {c!r}: the controller must give a "
+                                 "finite speed (flightcore.mixer.Mixer.inverse never returns NaN)")
+    return (0.0 if c1 == 0.0 else (lo if c1 < lo else (hi if c1 > hi else c1)),
+            0.0 if c2 == 0.0 else (lo if c2 < lo else (hi if c2 > hi else c2)),
+            0.0 if c3 == 0.0 else (lo if c3 < lo else (hi if c3 > hi else c3)),
+            0.0 if c4 == 0.0 else (lo if c4 < lo else (hi if c4 > hi else c4)))
 
 
 def substeps(dt_s: float, max_step_s: float) -> tuple[int, float]:

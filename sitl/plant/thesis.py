@@ -29,6 +29,7 @@ from __future__ import annotations
 
 import math
 
+from flightcore.jit import kernel
 from flightcore.mixer import Mixer
 from flightcore.params import VehicleParams
 from flightcore.ports import Disturbance
@@ -116,66 +117,77 @@ class ThesisPlant:
 
     def _rk4(self, h: float, u1: float, u2: float, u3: float, u4: float, wr: float,
              fx: float, fy: float, fz: float) -> None:
-        x, vx, y, vy, z, vz, phi, dphi, th, dth, psi, dpsi = self._s
         m1 = self._inv_m
-        tm = u1 * m1
-        fxm, fym, fzm = fx * m1, fy * m1, fz * m1 - self._g
-        a1, a3, a5 = self._a1, self._a3, self._a5
-        c2, c3, c4 = u2 * self._b1, u3 * self._b2, u4 * self._b3
-        g2, g3 = self._jx * wr, self._jy * wr
-        sin, cos = math.sin, math.cos
-        hh = 0.5 * h
+        s = self._s
+        x, vx, y, vy, z, vz, phi, dphi, th, dth, psi, dpsi = rk4_step(
+            h, s[0], s[1], s[2], s[3], s[4], s[5], s[6], s[7], s[8], s[9], s[10], s[11], u1 * m1, fx * m1, fy * m1, fz * m1 - self._g, self._a1, self._a3, self._a5,
+            u2 * self._b1, u3 * self._b2, u4 * self._b3, self._jx * wr, self._jy * wr)
+        self._s = [x, vx, y, vy, z, vz, phi, dphi, th, dth, psi, dpsi]
 
-        # stage 1
-        sp, cp, st, ct, ss, cs = sin(phi), cos(phi), sin(th), cos(th), sin(psi), cos(psi)
-        ax1 = (cp * st * cs + sp * ss) * tm + fxm  # eq. 3.46
-        ay1 = (cp * st * ss - sp * cs) * tm + fym  # eq. 3.47
-        az1 = cp * ct * tm + fzm  # eq. 3.48
-        pp1 = c2 + a1 * dth * dpsi + g2 * dth  # eq. 3.49
-        tt1 = c3 + a3 * dphi * dpsi - g3 * dphi  # eq. 3.50
-        ss1 = c4 + a5 * dphi * dth  # eq. 3.51
-        # stage 2
-        vx2, vy2, vz2 = vx + hh * ax1, vy + hh * ay1, vz + hh * az1
-        dp2, dt2, ds2 = dphi + hh * pp1, dth + hh * tt1, dpsi + hh * ss1
-        p2, t2, s2 = phi + hh * dphi, th + hh * dth, psi + hh * dpsi
-        sp, cp, st, ct, ss, cs = sin(p2), cos(p2), sin(t2), cos(t2), sin(s2), cos(s2)
-        ax2 = (cp * st * cs + sp * ss) * tm + fxm
-        ay2 = (cp * st * ss - sp * cs) * tm + fym
-        az2 = cp * ct * tm + fzm
-        pp2 = c2 + a1 * dt2 * ds2 + g2 * dt2
-        tt2 = c3 + a3 * dp2 * ds2 - g3 * dp2
-        ss2 = c4 + a5 * dp2 * dt2
-        # stage 3
-        vx3, vy3, vz3 = vx + hh * ax2, vy + hh * ay2, vz + hh * az2
-        dp3, dt3, ds3 = dphi + hh * pp2, dth + hh * tt2, dpsi + hh * ss2
-        p3, t3, s3 = phi + hh * dp2, th + hh * dt2, psi + hh * ds2
-        sp, cp, st, ct, ss, cs = sin(p3), cos(p3), sin(t3), cos(t3), sin(s3), cos(s3)
-        ax3 = (cp * st * cs + sp * ss) * tm + fxm
-        ay3 = (cp * st * ss - sp * cs) * tm + fym
-        az3 = cp * ct * tm + fzm
-        pp3 = c2 + a1 * dt3 * ds3 + g2 * dt3
-        tt3 = c3 + a3 * dp3 * ds3 - g3 * dp3
-        ss3 = c4 + a5 * dp3 * dt3
-        # stage 4
-        vx4, vy4, vz4 = vx + h * ax3, vy + h * ay3, vz + h * az3
-        dp4, dt4, ds4 = dphi + h * pp3, dth + h * tt3, dpsi + h * ss3
-        p4, t4, s4 = phi + h * dp3, th + h * dt3, psi + h * ds3
-        sp, cp, st, ct, ss, cs = sin(p4), cos(p4), sin(t4), cos(t4), sin(s4), cos(s4)
-        ax4 = (cp * st * cs + sp * ss) * tm + fxm
-        ay4 = (cp * st * ss - sp * cs) * tm + fym
-        az4 = cp * ct * tm + fzm
-        pp4 = c2 + a1 * dt4 * ds4 + g2 * dt4
-        tt4 = c3 + a3 * dp4 * ds4 - g3 * dp4
-        ss4 = c4 + a5 * dp4 * dt4
 
-        h6 = h / 6.0
-        self._s = [
-            x + h6 * (vx + 2.0 * (vx2 + vx3) + vx4), vx + h6 * (ax1 + 2.0 * (ax2 + ax3) + ax4),
-            y + h6 * (vy + 2.0 * (vy2 + vy3) + vy4), vy + h6 * (ay1 + 2.0 * (ay2 + ay3) + ay4),
-            z + h6 * (vz + 2.0 * (vz2 + vz3) + vz4), vz + h6 * (az1 + 2.0 * (az2 + az3) + az4),
-            phi + h6 * (dphi + 2.0 * (dp2 + dp3) + dp4),
-            dphi + h6 * (pp1 + 2.0 * (pp2 + pp3) + pp4),
-            th + h6 * (dth + 2.0 * (dt2 + dt3) + dt4), dth + h6 * (tt1 + 2.0 * (tt2 + tt3) + tt4),
-            psi + h6 * (dpsi + 2.0 * (ds2 + ds3) + ds4),
-            dpsi + h6 * (ss1 + 2.0 * (ss2 + ss3) + ss4),
-        ]
+@kernel
+def rk4_step(h: float, x: float, vx: float, y: float, vy: float, z: float, vz: float,
+             phi: float, dphi: float, th: float, dth: float, psi: float, dpsi: float,
+             tm: float, fxm: float, fym: float, fzm: float, a1: float, a3: float, a5: float,
+             c2: float, c3: float, c4: float, g2: float,
+             g3: float) -> tuple[float, float, float, float, float, float, float, float, float,
+                                 float, float, float]:
+    """One classical RK4 step of eqs 3.46-3.51 over h with the inputs held: the state after it.
+
+    tm = U1/m; f*m = F/m (fzm with -g); c2..c4 = (U2..U4 + torque)/I; g2, g3 = J wr / Ixx, Iyy.
+    The one implementation of the thesis plant's dynamics (compiled by `flightcore.jit`)."""
+    sin, cos = math.sin, math.cos
+    hh = 0.5 * h
+    # stage 1
+    sp, cp, st, ct, ss, cs = sin(phi), cos(phi), sin(th), cos(th), sin(psi), cos(psi)
+    ax1 = (cp * st * cs + sp * ss) * tm + fxm  # eq. 3.46
+    ay1 = (cp * st * ss - sp * cs) * tm + fym  # eq. 3.47
+    az1 = cp * ct * tm + fzm  # eq. 3.48
+    pp1 = c2 + a1 * dth * dpsi + g2 * dth  # eq. 3.49
+    tt1 = c3 + a3 * dphi * dpsi - g3 * dphi  # eq. 3.50
+    ss1 = c4 + a5 * dphi * dth  # eq. 3.51
+    # stage 2
+    vx2, vy2, vz2 = vx + hh * ax1, vy + hh * ay1, vz + hh * az1
+    dp2, dt2, ds2 = dphi + hh * pp1, dth + hh * tt1, dpsi + hh * ss1
+    p2, t2, s2 = phi + hh * dphi, th + hh * dth, psi + hh * dpsi
+    sp, cp, st, ct, ss, cs = sin(p2), cos(p2), sin(t2), cos(t2), sin(s2), cos(s2)
+    ax2 = (cp * st * cs + sp * ss) * tm + fxm
+    ay2 = (cp * st * ss - sp * cs) * tm + fym
+    az2 = cp * ct * tm + fzm
+    pp2 = c2 + a1 * dt2 * ds2 + g2 * dt2
+    tt2 = c3 + a3 * dp2 * ds2 - g3 * dp2
+    ss2 = c4 + a5 * dp2 * dt2
+    # stage 3
+    vx3, vy3, vz3 = vx + hh * ax2, vy + hh * ay2, vz + hh * az2
+    dp3, dt3, ds3 = dphi + hh * pp2, dth + hh * tt2, dpsi + hh * ss2
+    p3, t3, s3 = phi + hh * dp2, th + hh * dt2, psi + hh * ds2
+    sp, cp, st, ct, ss, cs = sin(p3), cos(p3), sin(t3), cos(t3), sin(s3), cos(s3)
+    ax3 = (cp * st * cs + sp * ss) * tm + fxm
+    ay3 = (cp * st * ss - sp * cs) * tm + fym
+    az3 = cp * ct * tm + fzm
+    pp3 = c2 + a1 * dt3 * ds3 + g2 * dt3
+    tt3 = c3 + a3 * dp3 * ds3 - g3 * dp3
+    ss3 = c4 + a5 * dp3 * dt3
+    # stage 4
+    vx4, vy4, vz4 = vx + h * ax3, vy + h * ay3, vz + h * az3
+    dp4, dt4, ds4 = dphi + h * pp3, dth + h * tt3, dpsi + h * ss3
+    p4, t4, s4 = phi + h * dp3, th + h * dt3, psi + h * ds3
+    sp, cp, st, ct, ss, cs = sin(p4), cos(p4), sin(t4), cos(t4), sin(s4), cos(s4)
+    ax4 = (cp * st * cs + sp * ss) * tm + fxm
+    ay4 = (cp * st * ss - sp * cs) * tm + fym
+    az4 = cp * ct * tm + fzm
+    pp4 = c2 + a1 * dt4 * ds4 + g2 * dt4
+    tt4 = c3 + a3 * dp4 * ds4 - g3 * dp4
+    ss4 = c4 + a5 * dp4 * dt4
+
+    h6 = h / 6.0
+    return (
+        x + h6 * (vx + 2.0 * (vx2 + vx3) + vx4), vx + h6 * (ax1 + 2.0 * (ax2 + ax3) + ax4),
+        y + h6 * (vy + 2.0 * (vy2 + vy3) + vy4), vy + h6 * (ay1 + 2.0 * (ay2 + ay3) + ay4),
+        z + h6 * (vz + 2.0 * (vz2 + vz3) + vz4), vz + h6 * (az1 + 2.0 * (az2 + az3) + az4),
+        phi + h6 * (dphi + 2.0 * (dp2 + dp3) + dp4),
+        dphi + h6 * (pp1 + 2.0 * (pp2 + pp3) + pp4),
+        th + h6 * (dth + 2.0 * (dt2 + dt3) + dt4), dth + h6 * (tt1 + 2.0 * (tt2 + tt3) + tt4),
+        psi + h6 * (dpsi + 2.0 * (ds2 + ds3) + ds4),
+        dpsi + h6 * (ss1 + 2.0 * (ss2 + ss3) + ss4),
+    )
