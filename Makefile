@@ -49,10 +49,12 @@ demo-yield: $(STAMP_VISION)
 test: $(STAMP_VISION)
 	$(PY) -m pytest -n 2 -q
 
-# Flight core and per-package sections, then the scale-out engines (benchmarks/scale.py:
+# Flight core and per-package sections, the flight core before/after its compiled kernels
+# (benchmarks/flight_core.py, side by side), then the scale-out engines (benchmarks/scale.py:
 # sweep flights/min and batch-counting images/s, serial vs Ray, peak memory).
 bench: $(STAMP_VISION)
 	$(PY) -m flightcore.bench
+	$(PY) -m benchmarks.flight_core
 	$(PY) -m benchmarks.scale
 
 # docs/reproduction.md: the EKF flights of `sitl run` first (JSON), then every flight-core flight,

@@ -50,7 +50,7 @@ def main(argv: list[str] | None = None) -> int:
         for name in CONTROLLERS:
             arrays[f"{name}@{plant}"] = sampled_table(fly(name, plant))
     args.out.parent.mkdir(parents=True, exist_ok=True)
-    np.savez_compressed(args.out, **arrays)
+    np.savez_compressed(args.out, allow_pickle=False, **arrays)
     print(f"wrote {len(arrays)} reference logs to {args.out} "
           f"({args.out.stat().st_size / 1024:.0f} KiB)")
     return 0

@@ -14,10 +14,12 @@ machine pays the compile (about a second per kernel).
 from __future__ import annotations
 
 import os
-from typing import Callable, TypeVar
+from collections.abc import Callable
+from typing import Any, TypeVar, cast
 
 F = TypeVar("F", bound=Callable[..., object])
 
+_njit: Any
 try:  # numba is optional: without it every kernel runs as the plain Python it is written in
     from numba import njit as _njit
 except ImportError:  # pragma: no cover - exercised only where numba is not installed
@@ -31,5 +33,4 @@ def kernel(fn: F) -> F:
     `fn` itself when compiling is off (module docstring)."""
     if not JIT_ENABLED or _njit is None:
         return fn
-    compiled: F = _njit(cache=True, fastmath=False, nogil=True)(fn)
-    return compiled
+    return cast(F, _njit(cache=True, fastmath=False, nogil=True)(fn))

@@ -23,7 +23,7 @@ from typing import Any
 from flightcore.control.cascade import CascadeController
 from flightcore.control.gains import AXES
 from flightcore.fuzzy.config import FuzzyConfig, SchedulingFilter
-from flightcore.fuzzy.schedule import FuzzyGainSchedule
+from flightcore.fuzzy.schedule import FuzzyGainSchedule, make_gains
 from flightcore.params import VehicleParams
 
 NAME = "fuzzy-stsmc"
@@ -53,6 +53,11 @@ class FuzzyStsmcController(CascadeController):
         self._alpha = [a_out if i < _OUTER else a_in for i in range(len(AXES))]
         self._e_lp: list[float | None] = [None] * len(AXES)  # starts at the first sample
         self._s_lp = [0.0] * len(AXES)
+        # The schedulers of each axis, looked up once instead of in `FuzzyGainSchedule.gains`
+        # every tick; any other schedule (a subclass, a test's recorder) is asked through gains.
+        sched = self.gain_schedule
+        self._evaluators = ([sched.evaluators(a) for a in AXES]
+                            if type(sched) is FuzzyGainSchedule else None)
 
     def _axis_gains(self, i: int, e: float, e_dot: float):
         """Gains for axis i this tick from |LP(e)| and |LP(S)| (module docstring)."""
@@ -66,7 +71,13 @@ class FuzzyStsmcController(CascadeController):
             e_lp += a * (e - e_lp)
             s_lp = self._s_lp[i] + a * (s - self._s_lp[i])
         self._e_lp[i], self._s_lp[i] = e_lp, s_lp
-        g = self.gain_schedule.gains(axis, abs(e_lp), abs(s_lp), self.base_gains[axis])
+        if self._evaluators is not None:  # = gain_schedule.gains(axis, |e_lp|, |s_lp|, ...)
+            pid, st = self._evaluators[i]
+            kp, ki, kd = pid(abs(e_lp))
+            k1, k2 = st(abs(s_lp))
+            g = make_gains(kp, ki, kd, k1, k2)
+        else:
+            g = self.gain_schedule.gains(axis, abs(e_lp), abs(s_lp), self.base_gains[axis])
         if not g.kd > 0.0:  # NOTES.md rule 4: every law divides by Kd
             raise ValueError(f"gain schedule gave kd = {g.kd!r} for axis {axis} (must be > 0)")
         self._g[i] = g

@@ -23,7 +23,7 @@ _new = object.__new__
 _set = object.__setattr__
 
 
-def _gains(kp: float, ki: float, kd: float, k1: float, k2: float) -> StsmcAxisGains:
+def make_gains(kp: float, ki: float, kd: float, k1: float, k2: float) -> StsmcAxisGains:
     """StsmcAxisGains without re-running its field checks (~4 us, 6 times a tick): every value
     here comes from a validated fuzzy surface, finite, >= 0, with kd > 0."""
     g = _new(StsmcAxisGains)
@@ -56,7 +56,17 @@ class FuzzyGainSchedule:
                              f"expected one of {AXES}") from None
         kp, ki, kd = pid(abs_error)
         k1, k2 = st(abs_surface)
-        return _gains(kp, ki, kd, k1, k2)
+        return make_gains(kp, ki, kd, k1, k2)
+
+    def evaluators(self, axis: str) -> tuple[Callable[[float], tuple[float, float, float]],
+                                             Callable[[float], tuple[float, float]]]:
+        """(|e| -> (Kp, Ki, Kd), |S| -> (k1, k2)) of one axis: what `gains` calls, for a
+        controller that looks them up once instead of every tick."""
+        try:
+            return self._pid[axis], self._st[axis]
+        except KeyError:
+            raise ValueError(f"fuzzy gain schedule: unknown axis {axis!r}; "
+                             f"expected one of {AXES}") from None
 
     def describe(self) -> str:
         return f"fuzzy ranges {self.config.source} (digest {self.config.digest()})"
