@@ -16,7 +16,7 @@ from dataclasses import dataclass, field, replace
 from typing import Callable, Protocol, runtime_checkable
 
 from flightcore.commander.failsafe import SEV_CRITICAL, SEV_INFO, SEV_WARNING
-from flightcore.estimation.rotation import euler_rates
+from flightcore.rotations import euler_rates
 from flightcore.estimation.samples import (HIL_ACCEL, HIL_BARO, HIL_GYRO, HIL_MAG, HIL_RESET,
                                            EscSample, SensorFrame, from_hil_sensor, gps_from_hil)
 from flightcore.types import Vec3, Vec4, VehicleState

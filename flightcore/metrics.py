@@ -25,6 +25,8 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from flightcore.rotations import wrap_angle_array
+
 AXES = ("x", "y", "z", "phi", "theta", "psi")
 ANGLE_AXES = ("phi", "theta", "psi")
 INPUTS = ("u1", "u2", "u3", "u4")
@@ -54,14 +56,6 @@ def _as_signal(name: str, x: ArrayLike, n: int) -> FloatArray:
     return a
 
 
-def wrap_to_pi(a_rad: ArrayLike) -> FloatArray:
-    """Angles wrapped to (-pi, pi]."""
-    a = np.asarray(a_rad, dtype=float)
-    w = np.mod(a + np.pi, 2.0 * np.pi)
-    w = np.where(w == 0.0, 2.0 * np.pi, w)
-    return w - np.pi
-
-
 def tracking_error(actual: ArrayLike, reference: ArrayLike) -> FloatArray:
     """reference - actual, N x 6 (x, y, z, phi, theta, psi); angle columns wrapped."""
     act = np.asarray(actual, dtype=float)
@@ -70,7 +64,7 @@ def tracking_error(actual: ArrayLike, reference: ArrayLike) -> FloatArray:
         raise ValueError(
             f"actual and reference must both be N x 6, got {act.shape} and {ref.shape}")
     e = ref - act
-    e[:, 3:] = wrap_to_pi(e[:, 3:])
+    e[:, 3:] = wrap_angle_array(e[:, 3:])
     return e
 
 

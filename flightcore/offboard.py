@@ -40,6 +40,7 @@ from typing import Callable, Protocol, TextIO, runtime_checkable
 import numpy as np
 
 from flightcore.commander import frames
+from flightcore import rotations
 from flightcore.commander.landing import LANDED_LANDING, LANDED_ON_GROUND, LANDED_TAKEOFF
 from flightcore.control.attitude_target import AttitudeSetpoint, normalised_from_thrust
 from flightcore.metrics import itae
@@ -132,7 +133,7 @@ def attitude_target(sp: AttitudeSetpoint, hover_thrust_n: float, hover_throttle:
     normalised thrust, body yaw rate FRD rad/s). hover_thrust_n: the U1 that hovers the
     controller's nominal model (m g); hover_throttle: the autopilot's hover throttle."""
     roll, pitch, yaw = frames.euler_enu_to_ned(sp.euler_rad)
-    q = frames.quaternion_from_euler(roll, pitch, yaw)
+    q = rotations.quaternion_from_euler(roll, pitch, yaw)
     thrust = normalised_from_thrust(sp.thrust_n, hover_thrust_n, hover_throttle)
     return q, thrust, -sp.yaw_rate_rad_s  # ENU yaw rate (CCW) -> FRD body z rate (CW)
 

@@ -21,6 +21,7 @@ from typing import Literal
 
 import numpy as np
 
+from flightcore.rotations import wrap_angle
 from flightcore.types import Reference, Vec3
 
 Cubic = tuple[float, float, float, float]  # (a0, a1, a2, a3): p(t) = a0 + a1 t + a2 t^2 + a3 t^3
@@ -37,14 +38,6 @@ def _check_duration(duration_s: float) -> float:
     if duration_s <= 0.0:
         raise ValueError(f"duration_s: must be > 0, got {duration_s!r}")
     return float(duration_s)
-
-
-def wrap_angle(a_rad: float) -> float:
-    """Angle wrapped to (-pi, pi]."""
-    w = math.fmod(a_rad + math.pi, 2.0 * math.pi)
-    if w <= 0.0:
-        w += 2.0 * math.pi
-    return w - math.pi
 
 
 # -- simple references -------------------------------------------------------------------------

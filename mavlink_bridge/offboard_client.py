@@ -32,7 +32,7 @@ from pymavlink import mavutil
 from pymavlink.dialects.v20 import common as mavlink
 
 from flightcore.commander import frames
-from flightcore.estimation.rotation import euler_rates
+from flightcore.rotations import euler_rates
 from flightcore.offboard import AutopilotState, LinkError
 from flightcore.types import VehicleState
 from flightcore.api.vehicle import FlightMode

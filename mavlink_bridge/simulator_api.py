@@ -115,7 +115,7 @@ def _quaternion_to_matrix(q) -> tuple[Vec3, Vec3, Vec3]:
 def quaternion_ned_frd(euler_enu_flu_rad: Vec3) -> tuple[float, float, float, float]:
     """Attitude quaternion body FRD -> NED (HIL_STATE_QUATERNION) from our ZYX Euler angles
     (body FLU -> ENU, eq. 3.1): R_ned_frd = P R Q with P = ENU->NED, Q = FRD->FLU."""
-    from flightcore.estimation.rotation import rotation_matrix
+    from flightcore.rotations import rotation_matrix
     r = rotation_matrix(*euler_enu_flu_rad)
     # P swaps the first two rows and negates the third; Q negates the 2nd and 3rd columns
     rows = (r[1], r[0], tuple(-c for c in r[2]))

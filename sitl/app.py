@@ -47,6 +47,7 @@ from flightcore.vehicle import FlightStack, make_estimator
 from flightcore.api.parameters import INT32, REAL32, ParamDef, ParamError, ParamStore
 from flightcore.api.vehicle import FlightMode, GroundTruth
 from flightcore.commander import frames
+from flightcore import rotations
 from sitl.config import AppConfig
 from sitl.flight_log import log_arrays, write_flight_log
 from sitl.lockstep import LockstepScheduler, Pacer
@@ -140,7 +141,7 @@ class GroundTruthBackend:
             lat, lon, alt = self._commander.frame.to_geodetic(st.position_m)
         except ValueError:  # a non-finite state (a diverged plant): no truth this tick
             return snap
-        q = frames.quaternion_from_euler(*frames.euler_enu_to_ned(st.euler_rad))
+        q = rotations.quaternion_from_euler(*frames.euler_enu_to_ned(st.euler_rad))
         truth = GroundTruth(lat, lon, alt, frames.enu_to_ned(st.velocity_m_s), q,
                             frames.flu_to_frd(st.body_rate_rad_s))
         return replace(snap, ground_truth=truth)

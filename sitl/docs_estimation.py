@@ -42,6 +42,7 @@ from flightcore.commander.mission import SUPPORTED_COMMANDS, check_mission, comm
 from flightcore.commander.modes import arming_refusal_for_mode, ModeContext
 from flightcore.commander.params import COMMANDER_PARAMS, COMMANDER_PARAMS_BY_NAME
 from flightcore.estimation.ekf import N_STATES, EkfConfig
+from flightcore.rotations import wrap_angle_array
 from flightcore.params import GRAVITY_M_S2, VehicleParams
 from flightcore.types import VehicleState
 from flightcore.api.parameters import INT32, ParamDef
@@ -718,7 +719,7 @@ def trace(truth: Callable[[float], object], seconds: float, preset: str = "px4-s
 def trace_errors(tr: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
     """Errors as `estimator_report.fly` defines them: horizontal distance, vertical, tilt, yaw, velocity."""
     dp = tr["p_est"] - tr["p"]
-    de = np.remainder(tr["e_est"] - tr["e"] + math.pi, 2 * math.pi) - math.pi
+    de = wrap_angle_array(tr["e_est"] - tr["e"])
     return {"h_m": np.hypot(dp[:, 0], dp[:, 1]), "v_m": dp[:, 2], "tilt_deg": np.degrees(np.hypot(de[:, 0], de[:, 1])),
             "yaw_deg": np.degrees(de[:, 2]), "vel_m_s": np.linalg.norm(tr["v_est"] - tr["v"], axis=1)}
 

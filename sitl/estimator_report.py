@@ -18,7 +18,7 @@ import numpy as np
 
 from flightcore.commander.geo import LocalFrame
 from flightcore.estimation.ekf import EkfConfig, NavigationEkf
-from flightcore.estimation.rotation import body_rates
+from flightcore.rotations import body_rates, wrap_angle
 from flightcore.params import VehicleParams
 from flightcore.types import VehicleState
 from flightcore.vehicle import EkfEstimator, FlightStack, NoGuidance
@@ -102,7 +102,7 @@ def fly(truth, seconds: float, preset: str = "px4-sitl", seed: int = 2, config: 
         cost += dt_cpu
         if t >= skip_s:
             est = stack.estimate
-            de = [math.remainder(a - b, 2 * math.pi) for a, b in zip(est.euler_rad, s.euler_rad)]
+            de = [wrap_angle(a - b) for a, b in zip(est.euler_rad, s.euler_rad)]
             errs.append((math.hypot(est.position_m[0] - s.position_m[0], est.position_m[1] - s.position_m[1]),
                          est.position_m[2] - s.position_m[2], math.hypot(de[0], de[1]), de[2],
                          math.dist(est.velocity_m_s, s.velocity_m_s)))

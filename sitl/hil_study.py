@@ -35,7 +35,8 @@ import numpy as np
 from flightcore.airframe import Airframe, load_airframe
 from flightcore.commander.geo import LocalFrame
 from flightcore.hil import build_hil_vehicle, run_hil
-from flightcore.metrics import itae, wrap_to_pi
+from flightcore.metrics import itae
+from flightcore.rotations import wrap_angle_array
 from flightcore.scenarios import make_trajectory
 from sitl.config import Home
 from sitl.simulator_server import LoopbackPort, SimulatedVehicle, SimulatorApiServer, start_state
@@ -124,7 +125,7 @@ def tracking(f: HilFlight) -> dict[str, np.ndarray]:
     ok = np.all(np.isfinite(ref), axis=1)
     ci, ti, ref = ci[ok], ti[ok], ref[ok]
     pos = f.truth["position"][ti]
-    psi_err = wrap_to_pi(f.truth["euler"][ti, 2] - f.client["ref_yaw"][ci])
+    psi_err = wrap_angle_array(f.truth["euler"][ti, 2] - f.client["ref_yaw"][ci])
     err = np.column_stack([pos - ref, psi_err])
     # trajectory time (ITAE weights time from the trajectory's start)
     return {"t": f.client["t"][ci] - f.settle_s, "error": err, "position": pos, "reference": ref}

@@ -18,7 +18,7 @@ import collections
 from pymavlink.dialects.v20 import common as mavlink
 
 from flightcore.commander import frames
-from flightcore.estimation.rotation import euler_rates
+from flightcore.rotations import euler_rates
 from flightcore.offboard import AutopilotState
 from flightcore.types import VehicleState
 from mavlink_bridge.offboard import decode

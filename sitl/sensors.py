@@ -31,7 +31,7 @@ import numpy as np
 
 from flightcore.commander.geo import LocalFrame
 from flightcore.estimation.atmosphere import altitude_at_pressure, pressure_at_altitude
-from flightcore.estimation.rotation import rotation_matrix, world_to_body
+from flightcore.rotations import rotation_matrix, world_to_body
 from flightcore.estimation.samples import BaroSample, GpsSample, ImuSample, MagSample, SensorFrame
 from flightcore.params import GRAVITY_M_S2
 from flightcore.types import Vec3, VehicleState

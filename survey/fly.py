@@ -196,15 +196,6 @@ def default_mission_id(plan_path: str | Path, now: datetime | None = None) -> st
     return f"{stem}-{now:%Y%m%dT%H%M%SZ}"
 
 
-def euler_deg_from_quaternion(q: Iterable[float]) -> tuple[float, float, float]:
-    """(roll, pitch, yaw) degrees, ZYX, from a w, x, y, z quaternion (MAVLink NED/FRD)."""
-    w, x, y, z = q
-    roll = math.atan2(2 * (w * x + y * z), 1 - 2 * (x * x + y * y))
-    pitch = math.asin(max(-1.0, min(1.0, 2 * (w * y - z * x))))
-    yaw = math.atan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
-    return math.degrees(roll), math.degrees(pitch), math.degrees(yaw)
-
-
 # ------------------------------------------------------------------------------------------------
 # The ground station
 # ------------------------------------------------------------------------------------------------

@@ -22,6 +22,7 @@ from dataclasses import replace
 from typing import Iterable, Sequence
 
 from flightcore.commander import frames
+from flightcore import rotations
 from flightcore.commander.arming import ArmingContext, AutoDisarm, arming_failures
 from flightcore.commander.battery import Battery, BatteryParams
 from flightcore.commander.camera import CAMERA_COMMANDS, CameraTrigger, CapturePose
@@ -233,7 +234,7 @@ class Commander:
             pos_ned = frames.enu_to_ned(e.position_m)
             vel_ned = frames.enu_to_ned(e.velocity_m_s)
             rpy = frames.euler_enu_to_ned(e.euler_rad)
-            q = frames.quaternion_from_euler(*rpy)
+            q = rotations.quaternion_from_euler(*rpy)
             lat, lon, alt = self._geodetic(e.position_m)
             g = self._gps
             b = self._battery.state
@@ -446,7 +447,7 @@ class Commander:
                 if not _finite(*sp.attitude_quaternion):
                     return "attitude quaternion is not finite"
                 try:
-                    frames.euler_from_quaternion(sp.attitude_quaternion)
+                    rotations.euler_from_quaternion(sp.attitude_quaternion)
                 except ValueError as exc:
                     return str(exc)
             elif sp.body_rate_rad_s is None or len(sp.body_rate_rad_s) != 3 or all(
@@ -974,7 +975,7 @@ class Commander:
         u1 = thrust_from_normalised(float(sp.thrust), self.vehicle)
         rates = sp.body_rate_rad_s
         if sp.attitude_quaternion is not None:
-            euler = frames.euler_ned_to_enu(frames.euler_from_quaternion(sp.attitude_quaternion))
+            euler = frames.euler_ned_to_enu(rotations.euler_from_quaternion(sp.attitude_quaternion))
             yaw_rate = -rates[2] if rates is not None and _given(rates[2]) else 0.0
             return AttitudeSetpoint(u1, euler, yaw_rate)
         p, q, r = (float(v) if _given(v) else 0.0 for v in rates)
@@ -1033,5 +1034,5 @@ class Commander:
         lat, lon, alt = self._geodetic(e.position_m)
         rpy = frames.euler_enu_to_ned(e.euler_rad)
         pose = CapturePose(self._t_s, e.position_m[0], e.position_m[1], lat, lon, alt,
-                           alt - self.frame.home_alt_m, frames.quaternion_from_euler(*rpy))
+                           alt - self.frame.home_alt_m, rotations.quaternion_from_euler(*rpy))
         self._events.extend(self._camera.update(pose))

@@ -29,7 +29,7 @@ from flightcore.control.gains import AXES, GainSet, HoverThrustConfig, StsmcAxis
 from flightcore.control.hover_thrust import HoverThrustEstimator, resolve_hover_thrust
 from flightcore.mixer import Mixer
 from flightcore.params import VehicleParams
-from flightcore.estimation.rotation import euler_rates
+from flightcore.rotations import euler_rates, wrap_angle
 from flightcore.types import Reference, Vec3, Vec4, VehicleState
 
 _EPS_T = 1e-9  # tolerance when deciding whether a loop is due (float tick times)
@@ -126,11 +126,6 @@ def _nonfinite_input(ref: Reference, state: VehicleState, t_s: float) -> str | N
     if s - s != 0.0:
         return "non-finite reference"
     return None
-
-
-def wrap_pi(angle_rad: float) -> float:
-    """Angle wrapped into [-pi, pi) (yaw errors: the short way round)."""
-    return (angle_rad + math.pi) % (2.0 * math.pi) - math.pi
 
 
 def sign(x: float) -> float:
@@ -351,10 +346,10 @@ class ScheduledController:
         lim = RATE_REF_MAX_LEAD_RAD
         for i in range(3):
             v = ref[i] + rate[i] * dt_s
-            lead = wrap_pi(v - meas[i])
+            lead = wrap_angle(v - meas[i])
             if lead > lim or lead < -lim:
                 v = meas[i] + (lim if lead > 0.0 else -lim)
-            ref[i] = wrap_pi(v) if i == 2 else v
+            ref[i] = wrap_angle(v) if i == 2 else v
         return (ref[0], ref[1], ref[2]), rate
 
     @staticmethod

@@ -27,7 +27,7 @@ import math
 from typing import Mapping
 
 from flightcore.control.attitude_target import AttitudeSetpoint, thrust_and_attitude
-from flightcore.control.base import ControlOutput, GainSchedule, ScheduledController, wrap_pi
+from flightcore.control.base import ControlOutput, GainSchedule, ScheduledController
 from flightcore.control.gains import (AXES, CascadeLimits, GainError, GainSet,
                                       HoverThrustConfig, SmcAxisGains, StsmcAxisGains,
                                       default_gains)
@@ -35,6 +35,7 @@ from flightcore.control.smc import SmcAxis
 from flightcore.control.stsmc import StsmcAxis
 from flightcore.mixer import max_torques_nm
 from flightcore.params import VehicleParams
+from flightcore.rotations import wrap_angle
 from flightcore.types import Reference, Vec3, VehicleState
 
 LAWS = ("smc", "stsmc")
@@ -244,7 +245,7 @@ class CascadeController(ScheduledController):
         phi_d, theta_d, psi_d = self._phi_d, self._theta_d, ref.yaw_rad
         e_phi = phi - phi_d  # eq. 4.59
         e_th = th - theta_d  # eq. 4.76
-        e_psi = wrap_pi(psi - psi_d)  # eq. 4.93, the short way round
+        e_psi = wrap_angle(psi - psi_d)  # eq. 4.93, the short way round
         ed_phi = dphi - self._phi_rate  # eq. 4.60
         ed_th = dth - self._theta_rate  # eq. 4.77
         ed_psi = dpsi - ref.yaw_rate_rad_s  # eq. 4.94

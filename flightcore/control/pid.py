@@ -30,11 +30,12 @@ from __future__ import annotations
 import math
 
 from flightcore.control.attitude_target import AttitudeSetpoint, thrust_and_attitude
-from flightcore.control.base import ControlOutput, ScheduledController, wrap_pi
+from flightcore.control.base import ControlOutput, ScheduledController
 from flightcore.control.gains import (CascadeLimits, GainError, GainSet, HoverThrustConfig,
                                       PidGains, default_gains)
 from flightcore.mixer import max_torques_nm
 from flightcore.params import VehicleParams
+from flightcore.rotations import wrap_angle
 from flightcore.types import Reference, Vec3, VehicleState
 
 _VEL_D_CUTOFF_HZ = 5.0  # PX4 MPC_VELD_LP
@@ -148,7 +149,7 @@ class CascadePid(ScheduledController):
         g = self.gains
         phi, th, psi = state.euler_rad
         phi_d, th_d, psi_d = self._att_sp
-        e_phi, e_th, e_psi = phi_d - phi, th_d - th, wrap_pi(psi_d - psi)
+        e_phi, e_th, e_psi = phi_d - phi, th_d - th, wrap_angle(psi_d - psi)
         dphi = g.mc_roll_p * e_phi
         dth = g.mc_pitch_p * e_th
         dpsi = g.mc_yaw_p * e_psi + ref.yaw_rate_rad_s

@@ -47,7 +47,7 @@ import numpy as np
 from filterpy.kalman import ExtendedKalmanFilter
 
 from flightcore.commander.geo import GeoError, LocalFrame
-from flightcore.estimation.rotation import body_to_world, euler_rates, rotation_matrix
+from flightcore.rotations import body_to_world, euler_rates, rotation_matrix
 from flightcore.estimation.samples import BaroSample, GpsSample, ImuSample, MagSample, SensorFrame
 from flightcore.params import GRAVITY_M_S2
 from flightcore.trajectory import wrap_angle

@@ -26,26 +26,10 @@ import math
 from flightcore.mixer import Mixer
 from flightcore.params import VehicleParams
 from flightcore.ports import Disturbance
+from flightcore.rotations import euler_from_unit_quaternion, quaternion_from_euler, yaw_from_unit_quaternion
 from flightcore.types import Vec3, Vec4, VehicleState
 
 from sitl.plant._common import check_max_step, clip_rotor_command, substeps
-
-def euler_to_quaternion(phi: float, theta: float, psi: float) -> tuple[float, float, float, float]:
-    """ZYX Euler angles (eq. 3.1) -> unit quaternion (w, x, y, z), body -> world."""
-    cr, sr = math.cos(0.5 * phi), math.sin(0.5 * phi)
-    cp, sp = math.cos(0.5 * theta), math.sin(0.5 * theta)
-    cy, sy = math.cos(0.5 * psi), math.sin(0.5 * psi)
-    return (cr * cp * cy + sr * sp * sy, sr * cp * cy - cr * sp * sy,
-            cr * sp * cy + sr * cp * sy, cr * cp * sy - sr * sp * cy)
-
-
-def quaternion_to_euler(qw: float, qx: float, qy: float, qz: float) -> Vec3:
-    """Unit quaternion -> ZYX Euler angles (phi, theta, psi) matching eq. 3.1's R."""
-    phi = math.atan2(2.0 * (qw * qx + qy * qz), 1.0 - 2.0 * (qx * qx + qy * qy))
-    s = 2.0 * (qw * qy - qz * qx)  # = -R31 = sin(theta)
-    theta = math.asin(1.0 if s > 1.0 else (-1.0 if s < -1.0 else s))
-    psi = math.atan2(2.0 * (qw * qz + qx * qy), 1.0 - 2.0 * (qy * qy + qz * qz))
-    return (phi, theta, psi)
 
 
 class RigidBodyPlant:
@@ -80,7 +64,7 @@ class RigidBodyPlant:
         w_max = self.params.omega_max_rad_s
         rot = [min(max(float(w), 0.0), w_max) for w in state.rotor_speed_rad_s]
         self._s = [*map(float, state.position_m), *map(float, state.velocity_m_s),
-                   *euler_to_quaternion(*state.euler_rad), *map(float, state.body_rate_rad_s),
+                   *quaternion_from_euler(*state.euler_rad), *map(float, state.body_rate_rad_s),
                    *rot]
         self._t = float(state.t_s)
         self._rest_if_grounded()
@@ -92,7 +76,7 @@ class RigidBodyPlant:
     @property
     def state(self) -> VehicleState:
         s = self._s
-        phi, th, psi = quaternion_to_euler(s[6], s[7], s[8], s[9])
+        phi, th, psi = euler_from_unit_quaternion(s[6], s[7], s[8], s[9])
         p, q, r = s[10], s[11], s[12]
         sp, cp = math.sin(phi), math.cos(phi)
         ct = math.cos(th)
@@ -133,8 +117,7 @@ class RigidBodyPlant:
     def _rest_if_grounded(self) -> None:
         s = self._s
         if s[2] <= 0.0 and s[5] <= 0.0:  # ground contact: _common module docstring
-            qw, qx, qy, qz = s[6], s[7], s[8], s[9]
-            psi = math.atan2(2.0 * (qw * qz + qx * qy), 1.0 - 2.0 * (qy * qy + qz * qz))
+            psi = yaw_from_unit_quaternion(s[6], s[7], s[8], s[9])
             s[2] = s[3] = s[4] = s[5] = 0.0
             s[6], s[7], s[8], s[9] = math.cos(0.5 * psi), 0.0, 0.0, math.sin(0.5 * psi)
             s[10] = s[11] = s[12] = 0.0

@@ -22,6 +22,8 @@ import math
 from dataclasses import dataclass
 from datetime import datetime, timezone
 
+from flightcore.rotations import euler_from_unit_quaternion, quaternion_from_euler
+
 # Horizontal speed bound used to widen the accuracy of a pose extrapolated over a gap (m/s); a
 # survey multicopter flies at 2-5 m/s.
 GAP_SPEED_BOUND_M_S = 5.0
@@ -59,20 +61,8 @@ class Geotag:
 
 def euler_deg(q: tuple[float, float, float, float]) -> tuple[float, float, float]:
     """(roll, pitch, yaw) degrees, ZYX, yaw in [0, 360) clockwise from North, from w, x, y, z."""
-    w, x, y, z = q
-    roll = math.atan2(2 * (w * x + y * z), 1 - 2 * (x * x + y * y))
-    pitch = math.asin(max(-1.0, min(1.0, 2 * (w * y - z * x))))
-    yaw = math.atan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
+    roll, pitch, yaw = euler_from_unit_quaternion(*q)
     return math.degrees(roll), math.degrees(pitch), math.degrees(yaw) % 360.0
-
-
-def quaternion_from_euler(roll: float, pitch: float, yaw: float) -> tuple[float, float, float, float]:
-    """w, x, y, z from ZYX Euler angles (radians)."""
-    cr, sr = math.cos(roll / 2), math.sin(roll / 2)
-    cp, sp = math.cos(pitch / 2), math.sin(pitch / 2)
-    cy, sy = math.cos(yaw / 2), math.sin(yaw / 2)
-    return (cr * cp * cy + sr * sp * sy, sr * cp * cy - cr * sp * sy,
-            cr * sp * cy + sr * cp * sy, cr * cp * sy - sr * sp * cy)
 
 
 def slerp(a: tuple[float, ...], b: tuple[float, ...], u: float) -> tuple[float, float, float, float]:

@@ -8,8 +8,9 @@ from hypothesis import given, settings, strategies as st
 from pyproj import Transformer
 
 from flightcore.commander import frames
+from flightcore import rotations
 from flightcore.commander.geo import GeoError, LocalFrame, ecef_to_geodetic, geodetic_to_ecef
-from flightcore.estimation.rotation import rotation_matrix
+from flightcore.rotations import rotation_matrix
 
 _TO_ECEF = Transformer.from_crs("EPSG:4979", "EPSG:4978", always_xy=True)
 
@@ -82,8 +83,8 @@ def test_euler_enu_to_ned_is_the_same_rotation(phi, theta, psi):
     rpy = frames.euler_enu_to_ned((phi, theta, psi))
     assert np.allclose(_r_ned_from_rpy(*rpy), expected, atol=1e-9)
     assert np.allclose(frames.euler_ned_to_enu(rpy)[:2], (phi, theta), atol=1e-9)
-    q = frames.quaternion_from_euler(*rpy)
-    assert np.allclose(frames.euler_from_quaternion(q), rpy, atol=1e-7) or abs(abs(rpy[2]) - math.pi) < 1e-6
+    q = rotations.quaternion_from_euler(*rpy)
+    assert np.allclose(rotations.euler_from_quaternion(q), rpy, atol=1e-7) or abs(abs(rpy[2]) - math.pi) < 1e-6
 
 
 def test_yaw_convention():
@@ -92,4 +93,4 @@ def test_yaw_convention():
     assert frames.euler_enu_to_ned((0, 0, math.pi / 2))[2] == pytest.approx(0.0)
     assert frames.enu_to_ned((1.0, 2.0, 3.0)) == (2.0, 1.0, -3.0)
     with pytest.raises(ValueError):
-        frames.euler_from_quaternion((0.0, 0.0, 0.0, 0.0))
+        rotations.euler_from_quaternion((0.0, 0.0, 0.0, 0.0))

@@ -14,7 +14,7 @@ from survey.export import write_file
 from survey.field import parse_field
 from survey.field_demo import READY_RE, Child, free_port
 from survey.fly import (EXIT_ARM_REFUSED, EXIT_BAD_INPUT, EXIT_MISSION_REFUSED, EXIT_NO_VEHICLE,
-                        euler_deg_from_quaternion, read_captures, wire_items)
+                        read_captures, wire_items)
 from survey.mission import MissionItem
 from survey.plan import make_plan, thesis_preset_options
 
@@ -59,13 +59,6 @@ def test_capture_list_writes_missing_values_as_null(tmp_path):
                    tmp_path / "c.json")
     got = read_captures(tmp_path / "c.json")["captures"][0]
     assert got["roll_deg"] is None and got["lat"] == 10.4 and got["footprint_m"] == [36.1, 36.1]
-
-
-def test_euler_from_quaternion():
-    assert euler_deg_from_quaternion((1, 0, 0, 0)) == pytest.approx((0, 0, 0))
-    h = math.sqrt(0.5)
-    assert euler_deg_from_quaternion((h, 0, 0, h)) == pytest.approx((0, 0, 90))  # yaw East
-    assert euler_deg_from_quaternion((h, h, 0, 0)) == pytest.approx((90, 0, 0))
 
 
 def test_missing_plan_is_a_clear_error(tmp_path):

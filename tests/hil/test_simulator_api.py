@@ -8,7 +8,7 @@ import pytest
 from pymavlink.dialects.v20 import common as mavlink
 
 from flightcore.commander.geo import LocalFrame
-from flightcore.estimation.rotation import rotation_matrix
+from flightcore.rotations import rotation_matrix
 from flightcore.estimation.samples import GpsSample, from_hil_sensor
 from flightcore.hil import ActuatorCommand
 from mavlink_bridge import simulator_api as api

@@ -6,16 +6,17 @@ import pytest
 from flightcore.params import VehicleParams
 from flightcore.types import VehicleState, Wrench
 from sitl.plant.disturbance import PulseDisturbance
-from sitl.plant.rigid_body import RigidBodyPlant, euler_to_quaternion, quaternion_to_euler
+from flightcore.rotations import euler_from_unit_quaternion, quaternion_from_euler
+from sitl.plant.rigid_body import RigidBodyPlant
 
 P = VehicleParams()
 
 
 def test_quaternion_euler_round_trip_and_eq_3_1():
     phi, th, psi = 0.3, -0.2, 2.5
-    q = euler_to_quaternion(phi, th, psi)
+    q = quaternion_from_euler(phi, th, psi)
     assert math.fsum(c * c for c in q) == pytest.approx(1.0)
-    assert quaternion_to_euler(*q) == pytest.approx((phi, th, psi))
+    assert euler_from_unit_quaternion(*q) == pytest.approx((phi, th, psi))
     qw, qx, qy, qz = q
     # third column of R(q) equals eq. 3.1's third column
     col = (2 * (qx * qz + qw * qy), 2 * (qy * qz - qw * qx), 1 - 2 * (qx * qx + qy * qy))

@@ -10,6 +10,7 @@ import pytest
 from pymavlink.dialects.v20 import common as mavlink
 
 from flightcore.commander import frames
+from flightcore import rotations
 from mavlink_bridge.offboard import decode
 from flightcore.api.vehicle import FlightMode
 from sitl.app import VehicleApp
@@ -22,7 +23,7 @@ RATES = 0b10000000  # MAVSDK set_attitude_rate: ignore the attitude
 
 
 def attitude_target(mask, roll=0.0, pitch=0.0, yaw=0.0, rates=(0.0, 0.0, 0.0), thrust=0.5):
-    q = frames.quaternion_from_euler(roll, pitch, yaw)
+    q = rotations.quaternion_from_euler(roll, pitch, yaw)
     return mavlink.MAVLink_set_attitude_target_message(0, 1, 1, mask, q, *rates, thrust)
 
 

@@ -6,7 +6,8 @@ import pytest
 
 from flightcore.metrics import (AXES, INPUTS, Metrics, compute_metrics, hf_power_share, iae,
                                 integral_abs, integral_square, itae, max_abs_error, rmse,
-                                total_variation_per_s, tracking_error, wrap_to_pi)
+                                total_variation_per_s, tracking_error)
+from flightcore.rotations import wrap_angle_array
 
 T_END, DT = 10.0, 1e-3
 T = np.linspace(0.0, T_END, round(T_END / DT) + 1)
@@ -36,7 +37,7 @@ def test_itae_time_from_first_sample():
 
 
 def test_angle_errors_wrap():
-    assert wrap_to_pi(np.array([math.pi, -math.pi, 3 * math.pi / 2]))\
+    assert wrap_angle_array(np.array([math.pi, -math.pi, 3 * math.pi / 2]))\
         == pytest.approx([math.pi, math.pi, -math.pi / 2])
     act = np.zeros((3, 6))
     ref = np.zeros((3, 6))

@@ -5,7 +5,8 @@ import pytest
 
 from flightcore.ports import Trajectory
 from flightcore.trajectory import (TABLE_6_1, Hover, SpiralCylinder, SpiralInfinity, Step,
-                                   Waypoint, WaypointTrajectory, square_survey, wrap_angle)
+                                   Waypoint, WaypointTrajectory, square_survey)
+from flightcore.rotations import wrap_angle
 
 ALL = [Hover(), Step(), SpiralInfinity(), SpiralCylinder(), square_survey()]
 
@@ -108,9 +109,3 @@ def test_step_and_hover():
     assert s.sample(1.99).position_m == (0, 0, 1) and s.sample(2.0).position_m == (1, 2, 3)
     assert s.sample(2.0).yaw_rad == 0.5 and s.sample(0.0).yaw_rad == 0.0
     assert Hover((1.0, 2.0, 3.0), 0.3).sample(5.0).position_m == (1.0, 2.0, 3.0)
-
-
-def test_wrap_angle():
-    assert wrap_angle(math.pi) == pytest.approx(math.pi)
-    assert wrap_angle(-math.pi) == pytest.approx(math.pi)
-    assert wrap_angle(3 * math.pi / 2) == pytest.approx(-math.pi / 2)
