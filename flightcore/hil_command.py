@@ -16,6 +16,8 @@ import signal
 import sys
 import threading
 
+from flightcore.api.ready_line import ReadyLine
+
 
 def add_parser(sub) -> None:
     p = sub.add_parser("hil", help="fly a simulator over the PX4 simulator API (TCP 4560)",
@@ -112,9 +114,10 @@ def run(args: argparse.Namespace) -> int:
             raise HilError(f"{exc} (is `sitl run` or PX4 SITL already serving these ports? "
                            "try --instance N)", exit_code=1) from None
         server_box.append(server)
-        (gh, gp), (ah, ap) = server.link("gcs").local_address, server.link("api").local_address
-        print(f"flightcore hil: ready sysid={args.instance + 1} gcs={gh}:{gp}->127.0.0.1:{args.gcs_port} "
-              f"api={ah}:{ap}->127.0.0.1:{api_base + args.instance}", file=sys.stderr, flush=True)
+        ready = ReadyLine("flightcore hil", args.instance + 1, server.link("gcs").local_address,
+                          ("127.0.0.1", args.gcs_port), server.link("api").local_address,
+                          ("127.0.0.1", api_base + args.instance))
+        print(ready.format(), file=sys.stderr, flush=True)
     stop = threading.Event()
     for sig in (signal.SIGINT, signal.SIGTERM):
         signal.signal(sig, lambda *_: stop.set())

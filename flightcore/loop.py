@@ -28,7 +28,7 @@ from typing import Callable, TextIO
 
 import numpy as np
 
-from flightcore.control.base import Controller
+from flightcore.control.base import Controller, check_rate_hz
 from flightcore.ports import Disturbance, Plant, Trajectory
 from flightcore.types import VehicleState
 from flightcore.vehicle import FlightStack, TrajectoryGuidance, TruthEstimator
@@ -148,18 +148,11 @@ class _Progress:
         self.stream.flush()
 
 
-def _check_rate(name: str, value: float) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float)) or not (
-            math.isfinite(value) and value > 0.0):
-        raise ValueError(f"{name}: must be a positive number of Hz, got {value!r}")
-    return float(value)
-
-
 def check_loop_rates(controller: Controller, plant_rate_hz: float, inner_rate_hz: float | None = None,
                      outer_rate_hz: float | None = None) -> float:
     """Set the controller's loop rates (if given) and check they fit the plant rate; the plant
     rate in Hz. Raises ValueError naming the rates (a controller cannot tick faster than the plant)."""
-    rate = _check_rate("plant_rate_hz", plant_rate_hz)
+    rate = check_rate_hz("plant_rate_hz", plant_rate_hz)
     if inner_rate_hz is not None or outer_rate_hz is not None:
         controller.set_rates(outer_rate_hz=outer_rate_hz, inner_rate_hz=inner_rate_hz)
     if max(controller.inner_rate_hz, controller.outer_rate_hz) > rate + 1e-9:

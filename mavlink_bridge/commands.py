@@ -27,15 +27,10 @@ from typing import Callable, Protocol
 
 from pymavlink.dialects.v20 import common as mavlink
 
-from flightcore.api.vehicle import (GLOBAL_FRAMES, CameraPort, CommandPort, CommandResult, FlightMode,
-                                    ParameterPort, StatePort)
+from flightcore.api.vehicle import (GLOBAL_FRAMES, CameraPort, CommandOutcome, CommandPort, CommandResult,
+                                    FlightMode, ParameterPort, StatePort)
 
 M = mavlink
-ACCEPTED = M.MAV_RESULT_ACCEPTED
-DENIED = M.MAV_RESULT_DENIED
-UNSUPPORTED = M.MAV_RESULT_UNSUPPORTED
-FAILED = M.MAV_RESULT_FAILED
-TEMPORARILY_REJECTED = M.MAV_RESULT_TEMPORARILY_REJECTED
 FORCE_MAGIC = 21196  # COMPONENT_ARM_DISARM param2: skip checks / disarm in flight
 INT32_MAX = 2**31 - 1
 
@@ -173,13 +168,13 @@ class CommandDispatcher:
         if request is not None:
             return request
         if cmd.command not in self._HANDLERS:
-            return CommandResult(UNSUPPORTED, f"command {cmd.command} unsupported")
+            return CommandResult(CommandOutcome.UNSUPPORTED, f"command {cmd.command} unsupported")
         slot = (cmd.source[0], cmd.source[1], cmd.target_component)
         key = _key(cmd.params, cmd.frame)
         last = self._last.get(slot)
         if (last is not None and last.command == cmd.command and last.key == key
                 and cmd.confirmation >= last.confirmation and now_s - last.time_s <= self.retry_window_s
-                and last.result.result == ACCEPTED and self._still_holds(last)):
+                and last.result.result == CommandOutcome.ACCEPTED and self._still_holds(last)):
             self.duplicates += 1
             last.confirmation = cmd.confirmation
             return last.result
@@ -216,7 +211,7 @@ class CommandDispatcher:
     def handle_set_mode(self, msg) -> CommandResult:
         """The legacy SET_MODE message (#11): base_mode must have CUSTOM_MODE_ENABLED."""
         if not msg.base_mode & M.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED:
-            return self._deny(UNSUPPORTED, f"SET_MODE without custom mode (base_mode {msg.base_mode})")
+            return self._deny(CommandOutcome.UNSUPPORTED, f"SET_MODE without custom mode (base_mode {msg.base_mode})")
         try:
             mode = FlightMode.from_custom_mode(msg.custom_mode)
         except ValueError:
@@ -224,7 +219,7 @@ class CommandDispatcher:
             if main == 4 and sub == 0:
                 mode = FlightMode.AUTO_MISSION
             else:
-                return self._deny(UNSUPPORTED, f"unknown PX4 mode {main}/{sub}")
+                return self._deny(CommandOutcome.UNSUPPORTED, f"unknown PX4 mode {main}/{sub}")
         return self._call(self.backend.set_mode, mode)
 
     # --- internals ---------------------------------------------------------------------------------
@@ -232,19 +227,19 @@ class CommandDispatcher:
         c = cmd.command
         if c == M.MAV_CMD_REQUEST_MESSAGE:
             if not math.isfinite(cmd.p(1)):
-                return self._deny(DENIED, "REQUEST_MESSAGE: param1 (message id) is NaN")
+                return self._deny(CommandOutcome.DENIED, "REQUEST_MESSAGE: param1 (message id) is NaN")
             return CommandResult(self.requests.request_message(link, int(cmd.p(1)), cmd.params, cmd))
         if c in LEGACY_REQUESTS:
             if c == M.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES and cmd.p(1) == 0.0:
-                return CommandResult(ACCEPTED)  # param1 0 = "do not send" (spec)
+                return CommandResult(CommandOutcome.ACCEPTED)  # param1 0 = "do not send" (spec)
             return CommandResult(self.requests.request_message(link, LEGACY_REQUESTS[c], cmd.params, cmd))
         if c == M.MAV_CMD_SET_MESSAGE_INTERVAL:
             if not (math.isfinite(cmd.p(1)) and math.isfinite(cmd.p(2))):
-                return self._deny(DENIED, "SET_MESSAGE_INTERVAL: message id or interval is NaN")
+                return self._deny(CommandOutcome.DENIED, "SET_MESSAGE_INTERVAL: message id or interval is NaN")
             return CommandResult(self.requests.set_message_interval(link, int(cmd.p(1)), cmd.p(2)))
         if c == M.MAV_CMD_GET_MESSAGE_INTERVAL:
             if not math.isfinite(cmd.p(1)):
-                return self._deny(DENIED, "GET_MESSAGE_INTERVAL: message id is NaN")
+                return self._deny(CommandOutcome.DENIED, "GET_MESSAGE_INTERVAL: message id is NaN")
             return CommandResult(self.requests.get_message_interval(link, int(cmd.p(1))))
         return None
 
@@ -259,11 +254,11 @@ class CommandDispatcher:
             self.backend_errors += 1
             self.statustext(f"{getattr(fn, '__name__', 'command')} failed: {type(exc).__name__}: {exc}"[:150],
                             M.MAV_SEVERITY_ERROR)
-            return CommandResult(FAILED, str(exc))
+            return CommandResult(CommandOutcome.FAILED, str(exc))
         if not isinstance(out, CommandResult):
             self.backend_errors += 1
-            return CommandResult(FAILED, f"backend returned {out!r}")
-        if out.result != ACCEPTED and out.reason:
+            return CommandResult(CommandOutcome.FAILED, f"backend returned {out!r}")
+        if out.result != CommandOutcome.ACCEPTED and out.reason:
             self.statustext(out.reason, M.MAV_SEVERITY_WARNING)
         return out
 
@@ -274,24 +269,25 @@ class CommandDispatcher:
     # Each handler: PX4 semantics of contract §3b.
     def _arm_disarm(self, cmd: Command) -> CommandResult:
         if not math.isfinite(cmd.p(1)):
-            return self._deny(DENIED, "ARM_DISARM: param1 (arm) is NaN")
+            return self._deny(CommandOutcome.DENIED, "ARM_DISARM: param1 (arm) is NaN")
         force = math.isfinite(cmd.p(2)) and round(cmd.p(2)) == FORCE_MAGIC
         arm = round(cmd.p(1))
         if arm == 1:
             return self._call(self.backend.arm, force=force)
         if arm == 0:
             return self._call(self.backend.disarm, force=force)
-        return self._deny(DENIED, f"ARM_DISARM: param1 {cmd.p(1)} is not 0 or 1")
+        return self._deny(CommandOutcome.DENIED, f"ARM_DISARM: param1 {cmd.p(1)} is not 0 or 1")
 
     def _do_set_mode(self, cmd: Command) -> CommandResult:
         if not (math.isfinite(cmd.p(1)) and math.isfinite(cmd.p(2))):
-            return self._deny(DENIED, "DO_SET_MODE: base mode or main mode is NaN")
+            return self._deny(CommandOutcome.DENIED, "DO_SET_MODE: base mode or main mode is NaN")
         # The SAFETY_ARMED bit of param1 is ignored (MAVSDK sends 129, pymavlink 81 or 29).
         if not int(cmd.p(1)) & M.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED:
-            return self._deny(UNSUPPORTED, f"DO_SET_MODE: base mode {cmd.p(1):g} lacks CUSTOM_MODE_ENABLED")
+            return self._deny(CommandOutcome.UNSUPPORTED,
+                              f"DO_SET_MODE: base mode {cmd.p(1):g} lacks CUSTOM_MODE_ENABLED")
         mode = _px4_mode(cmd.p(2), cmd.p(3))
         if mode is None:
-            return self._deny(UNSUPPORTED, f"DO_SET_MODE: unknown PX4 mode {cmd.p(2):g}/{cmd.p(3):g}")
+            return self._deny(CommandOutcome.UNSUPPORTED, f"DO_SET_MODE: unknown PX4 mode {cmd.p(2):g}/{cmd.p(3):g}")
         return self._call(self.backend.set_mode, mode)
 
     def _takeoff(self, cmd: Command) -> CommandResult:
@@ -310,16 +306,17 @@ class CommandDispatcher:
         first = int(cmd.p(1)) if math.isfinite(cmd.p(1)) else 0
         last = int(cmd.p(2)) if math.isfinite(cmd.p(2)) else -1
         if first < -1:
-            return self._deny(DENIED, f"MISSION_START: first item {first} < -1")
+            return self._deny(CommandOutcome.DENIED, f"MISSION_START: first item {first} < -1")
         return self._call(self.backend.start_mission, first_seq=max(first, 0), last_seq=last)
 
     def _reposition(self, cmd: Command) -> CommandResult:
         flags = int(cmd.p(2)) if math.isfinite(cmd.p(2)) else 0
         if flags != M.MAV_DO_REPOSITION_FLAGS_CHANGE_MODE:
-            return self._deny(UNSUPPORTED, f"DO_REPOSITION: flags {flags} (only CHANGE_MODE=1 supported)")
+            return self._deny(CommandOutcome.UNSUPPORTED,
+                              f"DO_REPOSITION: flags {flags} (only CHANGE_MODE=1 supported)")
         if cmd.is_int and cmd.frame not in (M.MAV_FRAME_GLOBAL, M.MAV_FRAME_GLOBAL_INT,
                                              M.MAV_FRAME_GLOBAL_RELATIVE_ALT, M.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT):
-            return self._deny(UNSUPPORTED, f"DO_REPOSITION: frame {cmd.frame} unsupported")
+            return self._deny(CommandOutcome.UNSUPPORTED, f"DO_REPOSITION: frame {cmd.frame} unsupported")
         speed = cmd.p(1)
         return self._call(self.backend.reposition, _nan_or(cmd.p(5)), _nan_or(cmd.p(6)),
                           self._amsl(cmd, cmd.p(7)), yaw_rad=_nan_or(cmd.p(4)),
@@ -338,27 +335,27 @@ class CommandDispatcher:
 
     def _set_mission_current(self, cmd: Command) -> CommandResult:
         if not math.isfinite(cmd.p(1)):
-            return self._deny(DENIED, "DO_SET_MISSION_CURRENT: param1 (seq) is NaN")
+            return self._deny(CommandOutcome.DENIED, "DO_SET_MISSION_CURRENT: param1 (seq) is NaN")
         return self._call(self.backend.set_mission_current, int(cmd.p(1)))
 
     def _change_speed(self, cmd: Command) -> CommandResult:
         speed = cmd.p(2)
         if not math.isfinite(speed):
-            return self._deny(DENIED, "DO_CHANGE_SPEED: param2 (speed) is NaN")
+            return self._deny(CommandOutcome.DENIED, "DO_CHANGE_SPEED: param2 (speed) is NaN")
         if speed == -1.0:
-            return CommandResult(ACCEPTED)  # -1 = no change
+            return CommandResult(CommandOutcome.ACCEPTED)  # -1 = no change
         if speed == -2.0:  # -2 = back to the default cruise speed
             default = self.backend.parameters.get("MPC_XY_CRUISE")
             if default is None:
-                return self._deny(DENIED, "DO_CHANGE_SPEED: no MPC_XY_CRUISE default")
+                return self._deny(CommandOutcome.DENIED, "DO_CHANGE_SPEED: no MPC_XY_CRUISE default")
             speed = float(default)
         if speed < 0:
-            return self._deny(DENIED, f"DO_CHANGE_SPEED: speed {speed} < 0")
+            return self._deny(CommandOutcome.DENIED, f"DO_CHANGE_SPEED: speed {speed} < 0")
         return self._call(self.backend.change_speed, speed)
 
     def _camera(self, cmd: Command) -> CommandResult:
         if cmd.command == M.MAV_CMD_DO_SET_CAM_TRIGG_DIST and not math.isfinite(cmd.p(1)):
-            return self._deny(DENIED, "DO_SET_CAM_TRIGG_DIST: param1 (distance) is NaN")
+            return self._deny(CommandOutcome.DENIED, "DO_SET_CAM_TRIGG_DIST: param1 (distance) is NaN")
         return self._call(self.backend.camera_command, cmd.command, cmd.params)
 
     _HANDLERS = {
@@ -373,6 +370,6 @@ class CommandDispatcher:
         M.MAV_CMD_DO_CHANGE_SPEED: _change_speed,
         **dict.fromkeys(CAMERA_COMMANDS, _camera),
     }
-    # Every command id this dispatcher answers other than UNSUPPORTED.
+    # Every command id this dispatcher answers other than CommandOutcome.UNSUPPORTED.
     HANDLED = frozenset(_HANDLERS) | frozenset(LEGACY_REQUESTS) | frozenset({
         M.MAV_CMD_REQUEST_MESSAGE, M.MAV_CMD_SET_MESSAGE_INTERVAL, M.MAV_CMD_GET_MESSAGE_INTERVAL})

@@ -35,8 +35,8 @@ from pymavlink.dialects.v20 import common as mavlink
 from mavlink_bridge import offboard as offboard_mod
 from mavlink_bridge import telemetry as tm
 from mavlink_bridge.camera import CameraComponent, CameraConfig, camera_trigger
-from mavlink_bridge.commands import (ACCEPTED, CAMERA_COMMANDS, FAILED, LEGACY_REQUESTS, UNSUPPORTED,
-                                     Command, CommandDispatcher, command_ack, decode_command)
+from mavlink_bridge.commands import (CAMERA_COMMANDS, LEGACY_REQUESTS, Command, CommandDispatcher, command_ack,
+                                     decode_command)
 from mavlink_bridge.connection import (AUTOPILOT_COMPONENT_ID, SYSTEM_ID, Link, LinkConfig)
 from mavlink_bridge.heartbeat import HeartbeatScheduler, HeartbeatState, camera_heartbeat
 from mavlink_bridge.mission import MissionProtocol
@@ -44,7 +44,7 @@ from flightcore.api.parameters import ParamStore
 from mavlink_bridge.params import ParamProtocol
 from mavlink_bridge.signing import ReplayGuard
 from mavlink_bridge.tlog import TlogWriter
-from flightcore.api.vehicle import VehicleBackend, VehicleTelemetry
+from flightcore.api.vehicle import CommandOutcome, VehicleBackend, VehicleTelemetry
 
 M = mavlink
 STATUSTEXT_LEN = 50
@@ -330,20 +330,20 @@ class VehicleServer:
         self._counts["commands"] += 1
         try:
             if compid == cam_id and not self._camera_accepts(cmd.command):
-                result = UNSUPPORTED
+                result = CommandOutcome.UNSUPPORTED
             else:
                 result = self.commands.handle(cmd, link, now_s).result
                 if cmd.command in CAMERA_COMMANDS and self.camera is not None:
-                    self.camera.note_command(cmd.command, cmd.params, result == ACCEPTED)
+                    self.camera.note_command(cmd.command, cmd.params, result == CommandOutcome.ACCEPTED)
         except Exception as exc:  # still exactly one ACK, even if something inside broke
             self._counts["handler_errors"] += 1
             self._counts[f"handler_error {type(exc).__name__}"] += 1
             self._after_ack.clear()
-            result = FAILED
+            result = CommandOutcome.FAILED
         link.send(command_ack(cmd, result), compid)
         known = cmd.command in CommandDispatcher.HANDLED or cmd.command in LEGACY_REQUESTS
         self._counts[f"ack {cmd.command if known else 'other'} {result}"] += 1
-        if cmd.command == M.MAV_CMD_DO_SET_MISSION_CURRENT and result == ACCEPTED:
+        if cmd.command == M.MAV_CMD_DO_SET_MISSION_CURRENT and result == CommandOutcome.ACCEPTED:
             self._announce_current(int(cmd.p(1)), None)  # MAVSDK waits for MISSION_CURRENT.seq
 
     @staticmethod
@@ -392,9 +392,9 @@ class VehicleServer:
         if cam_id is not None and cmd.target_component == cam_id:
             reply = self.camera.message_for(msgid, t_ms, params[1])
             if reply is None:
-                return UNSUPPORTED
+                return CommandOutcome.UNSUPPORTED
             self._after_ack.append((link, reply, cam_id))
-            return ACCEPTED
+            return CommandOutcome.ACCEPTED
         reply = None
         if msgid == M.MAVLINK_MSG_ID_AUTOPILOT_VERSION:
             reply = tm.autopilot_version(self.version)
@@ -405,23 +405,26 @@ class VehicleServer:
         elif msgid in tm.BUILDERS and t is not None and tm.available(msgid, t):
             reply = self._build(msgid, t)
         elif msgid in _CAMERA_ONLY_REQUESTS:
-            return UNSUPPORTED  # component 1 is not a camera (MAVSDK asks every component)
+            return CommandOutcome.UNSUPPORTED  # component 1 is not a camera (MAVSDK asks every component)
         if reply is None:
-            return UNSUPPORTED if msgid not in tm.BUILDERS else M.MAV_RESULT_TEMPORARILY_REJECTED
+            if msgid not in tm.BUILDERS:
+                return CommandOutcome.UNSUPPORTED
+            return CommandOutcome.TEMPORARILY_REJECTED
         self._after_ack.append((link, reply, AUTOPILOT_COMPONENT_ID))
-        return ACCEPTED
+        return CommandOutcome.ACCEPTED
 
     def set_message_interval(self, link: Link, msgid: int, interval_us: float) -> int:
-        return ACCEPTED if self._schedules[link.name].set_interval_us(msgid, interval_us) else FAILED
+        ok = self._schedules[link.name].set_interval_us(msgid, interval_us)
+        return CommandOutcome.ACCEPTED if ok else CommandOutcome.FAILED
 
     def get_message_interval(self, link: Link, msgid: int) -> int:
         sched = self._schedules[link.name]
         if not sched.streamable(msgid) and msgid != M.MAVLINK_MSG_ID_HEARTBEAT:
-            return FAILED
+            return CommandOutcome.FAILED
         us = int(self._heartbeat.interval_s * 1e6) if msgid == M.MAVLINK_MSG_ID_HEARTBEAT \
             else sched.interval_us(msgid)
         self._after_ack.append((link, M.MAVLink_message_interval_message(msgid, us), AUTOPILOT_COMPONENT_ID))
-        return ACCEPTED
+        return CommandOutcome.ACCEPTED
 
     def stream_interval_us(self, link_name: str, msgid: int) -> int:
         return self._schedules[link_name].interval_us(msgid)

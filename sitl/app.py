@@ -44,6 +44,7 @@ from flightcore.ports import load_plant_class
 from flightcore.tomlfile import read_toml
 from flightcore.types import VehicleState
 from flightcore.vehicle import FlightStack, make_estimator
+from flightcore.api.ready_line import ReadyLine
 from flightcore.api.parameters import INT32, REAL32, ParamDef, ParamError, ParamStore
 from flightcore.api.vehicle import FlightMode, GroundTruth
 from flightcore.commander import frames
@@ -404,11 +405,10 @@ class VehicleApp:
     def ready_line(self) -> str:
         c = self.config
         if self.server is None:
-            return f"sitl: ready sysid={c.system_id} (no network)"
+            return ReadyLine("sitl", c.system_id).format()
         g, a = self.server.link("gcs"), self.server.link("api")
-        (gh, gp), (ah, ap) = g.local_address, a.local_address
-        return (f"sitl: ready sysid={c.system_id} gcs={gh}:{gp}->{c.remote_address}:{c.gcs_remote_port} "
-                f"api={ah}:{ap}->{c.remote_address}:{c.api_remote_port}")
+        return ReadyLine("sitl", c.system_id, g.local_address, (c.remote_address, c.gcs_remote_port),
+                         a.local_address, (c.remote_address, c.api_remote_port)).format()
 
     def request_stop(self) -> None:
         """Ask the run loop to stop at the next chunk boundary (thread- and signal-safe)."""

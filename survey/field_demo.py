@@ -43,6 +43,8 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Callable, Iterable, Sequence
+
+from flightcore.api.ready_line import READY_RE
 from survey.subcommand import add_subcommand, run_standalone
 
 REPO = Path(__file__).resolve().parents[1]
@@ -52,7 +54,6 @@ KERNEL_WEIGHT_G = 0.034  # 150 kernels = 5.1 g
 KERNELS_PER_HEAD_SD = 2.0
 KERNEL_WEIGHT_G_SD = 0.002
 N_HAND_COUNTED = 3  # photos "hand counted" (from the synthetic truth) to calibrate the detector
-READY_RE = re.compile(r"sitl: ready sysid=\d+ gcs=[\d.]+:(\d+)->")
 
 
 class DemoError(Exception):

@@ -38,27 +38,31 @@ from datetime import datetime, timezone
 from pathlib import Path
 from typing import Any, Callable, Iterable, TextIO
 
+from pymavlink.dialects.v20 import common as M
+
 from survey.camera import PRESETS, CameraError, camera_by_name
-from survey.mission import FRAME_GLOBAL, FRAME_GLOBAL_RELATIVE_ALT, MissionError, MissionItem
+from survey.mission import MissionError, MissionItem
 from survey.subcommand import add_subcommand, run_standalone
 
 EXIT_BAD_INPUT, EXIT_NO_VEHICLE, EXIT_MISSION_REFUSED, EXIT_ARM_REFUSED, EXIT_TIMEOUT = 2, 3, 4, 5, 6
 
-GCS_SYSTEM_ID, GCS_COMPONENT_ID = 255, 190  # QGC's ids
-AUTOPILOT = 1
+GCS_SYSTEM_ID, GCS_COMPONENT_ID = 255, M.MAV_COMP_ID_MISSIONPLANNER  # QGC's ids (255, 190)
+AUTOPILOT = M.MAV_COMP_ID_AUTOPILOT1
 # MAV_FRAME of a survey item -> the _INT frame MISSION_ITEM_INT carries (x/y in degE7).
-INT_FRAMES = {FRAME_GLOBAL: 5, FRAME_GLOBAL_RELATIVE_ALT: 6, 10: 11}
-MISSION_STATE_COMPLETE = 5  # MISSION_CURRENT.mission_state
-LANDED_ON_GROUND = 1  # MAV_LANDED_STATE_ON_GROUND
-PREARM_BIT = 0x10000000  # MAV_SYS_STATUS_PREARM_CHECK
-ARMED_FLAG = 128  # MAV_MODE_FLAG_SAFETY_ARMED
+INT_FRAMES = {M.MAV_FRAME_GLOBAL: M.MAV_FRAME_GLOBAL_INT,
+              M.MAV_FRAME_GLOBAL_RELATIVE_ALT: M.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT,
+              M.MAV_FRAME_GLOBAL_TERRAIN_ALT: M.MAV_FRAME_GLOBAL_TERRAIN_ALT_INT}
 LINK_LOST_S = 15.0  # wall seconds without a message from the vehicle: give up
-MISSION_RESULTS = {0: "ACCEPTED", 1: "ERROR", 2: "UNSUPPORTED_FRAME", 3: "UNSUPPORTED", 4: "NO_SPACE",
-                   5: "INVALID", 6: "INVALID_PARAM1", 7: "INVALID_PARAM2", 8: "INVALID_PARAM3",
-                   9: "INVALID_PARAM4", 10: "INVALID_PARAM5_X", 11: "INVALID_PARAM6_Y",
-                   12: "INVALID_PARAM7", 13: "INVALID_SEQUENCE", 14: "DENIED", 15: "OPERATION_CANCELLED"}
-COMMAND_RESULTS = {0: "ACCEPTED", 1: "TEMPORARILY_REJECTED", 2: "DENIED", 3: "UNSUPPORTED", 4: "FAILED",
-                   5: "IN_PROGRESS", 6: "CANCELLED"}
+
+
+def enum_name(enum: str, value: int) -> str:
+    """`value`'s name in pymavlink's MAVLink enum table `enum`, prefix dropped ("?" if unknown),
+    e.g. enum_name("MAV_RESULT", 2) == "DENIED"."""
+    entry = M.enums[enum].get(value)
+    if entry is None or entry.name.endswith("_ENUM_END"):
+        return "?"
+    prefix = "MAV_MISSION_" if enum == "MAV_MISSION_RESULT" else enum + "_"
+    return entry.name.removeprefix(prefix)
 
 
 class FlyError(Exception):
@@ -392,7 +396,7 @@ def fly(plan_path: str | Path, connect: str, *, timeout_s: float = 1800.0, heart
         say(f"fly: uploading {len(items)} mission items ({plan_path.name}) ...")
         result = gcs.upload(items)
         if result != 0:
-            raise FlyError(f"mission refused: MISSION_ACK {MISSION_RESULTS.get(result, '?')} ({result})"
+            raise FlyError(f"mission refused: MISSION_ACK {enum_name('MAV_MISSION_RESULT', result)} ({result})"
                            + _texts(gcs, 5), EXIT_MISSION_REFUSED)
         say("fly: mission accepted")
         _fly_mission(gcs, report, cam, crop_height_m, timeout_s - (time.monotonic() - t_wall0),
@@ -424,7 +428,7 @@ def _wait_ready(gcs: GroundStation, timeout_s: float, say: Callable[[str], None]
     while time.monotonic() < deadline:
         gcs.pump(0.1)
         st = gcs.latest.get("SYS_STATUS")
-        if "HOME_POSITION" in gcs.latest and st is not None and st.onboard_control_sensors_health & PREARM_BIT:
+        if "HOME_POSITION" in gcs.latest and st is not None and st.onboard_control_sensors_health & M.MAV_SYS_STATUS_PREARM_CHECK:
             say("fly: vehicle ready to fly (home set, pre-arm checks pass)")
             return
         if not announced:
@@ -519,13 +523,13 @@ def _fly_mission(gcs: GroundStation, report: FlightReport, cam, crop_height_m: f
         elif t == "MISSION_ITEM_REACHED":
             if msg.seq not in report.reached:
                 report.reached.append(msg.seq)
-        elif t == "MISSION_CURRENT" and getattr(msg, "mission_state", 0) == MISSION_STATE_COMPLETE:
+        elif t == "MISSION_CURRENT" and getattr(msg, "mission_state", 0) == M.MISSION_STATE_COMPLETE:
             state["completed"] = True
         elif t == "EXTENDED_SYS_STATE":
-            if msg.landed_state not in (0, LANDED_ON_GROUND):
+            if msg.landed_state not in (M.MAV_LANDED_STATE_UNDEFINED, M.MAV_LANDED_STATE_ON_GROUND):
                 state["airborne"] = True
         elif t == "HEARTBEAT" and msg.get_srcComponent() == AUTOPILOT:
-            if not msg.base_mode & ARMED_FLAG:
+            if not msg.base_mode & M.MAV_MODE_FLAG_SAFETY_ARMED:
                 state["disarmed_after_flight" if state["airborne"] else "disarmed_on_ground"] = True
             else:
                 state["disarmed_on_ground"] = False
@@ -535,7 +539,7 @@ def _fly_mission(gcs: GroundStation, report: FlightReport, cam, crop_height_m: f
     result = gcs.command(m.MAV_CMD_COMPONENT_ARM_DISARM, 1)
     if result != m.MAV_RESULT_ACCEPTED:
         gcs.pump(0.3)  # the STATUSTEXT that says why follows the ACK
-        raise FlyError(f"arming refused: COMMAND_ACK {COMMAND_RESULTS.get(result, '?')} ({result})"
+        raise FlyError(f"arming refused: COMMAND_ACK {enum_name('MAV_RESULT', result)} ({result})"
                        + _texts(gcs, 5, n_texts), EXIT_ARM_REFUSED)
     say("fly: armed")
     n_texts = len(gcs.statustext)
@@ -543,7 +547,7 @@ def _fly_mission(gcs: GroundStation, report: FlightReport, cam, crop_height_m: f
     result = gcs.command(m.MAV_CMD_MISSION_START, 0, report.items - 1)
     if result != m.MAV_RESULT_ACCEPTED:
         gcs.pump(0.3)
-        raise FlyError(f"mission start refused: COMMAND_ACK {COMMAND_RESULTS.get(result, '?')} ({result})"
+        raise FlyError(f"mission start refused: COMMAND_ACK {enum_name('MAV_RESULT', result)} ({result})"
                        + _texts(gcs, 5, n_texts), EXIT_ARM_REFUSED)
     say("fly: mission started (AUTO.MISSION)")
     t0 = time.monotonic()

@@ -44,18 +44,13 @@ from flightcore.api.vehicle import (CommandOutcome, CommandResult, CoordinateFra
                                     MissionCheck, MissionItem, MissionOutcome, OffboardSetpoint,
                                     SensorHealth, VehicleEvent, VehicleTelemetry)
 
-ACCEPTED = CommandOutcome.ACCEPTED
-TEMP_REJECTED = CommandOutcome.TEMPORARILY_REJECTED
-DENIED = CommandOutcome.DENIED
-UNSUPPORTED = CommandOutcome.UNSUPPORTED
 
 MAX_RANGE_M = 50_000.0  # farthest target from home a command may set (horizontal)
 MAX_HEIGHT_M = 10_000.0  # highest target above home
 LAND_OVERSHOOT_M = 0.5  # how far below the estimated home ground a landing reference may go
 
-# POSITION_TARGET_TYPEMASK bits (set = ignore)
-_PX, _PY, _PZ, _VX, _VY, _VZ, _AX, _AY, _AZ = (1, 2, 4, 8, 16, 32, 64, 128, 256)
-_FORCE, _YAW_IGN, _YAW_RATE_IGN = 512, 1024, 2048
+# The POSITION_TARGET_TYPEMASK bits the commander reads itself (the bridge decodes the others)
+_FORCE, _YAW_IGN, _YAW_RATE_IGN = 512, 1024, 2048  # afx..afz are a force; ignore yaw; ignore yaw rate
 
 
 def _finite(*values: object) -> bool:
@@ -108,7 +103,7 @@ class _MissionPort:
 
     def camera_command(self, command: int, params: tuple[float, ...]) -> None:
         r = self._c._camera.command(command, params)
-        if r.result != ACCEPTED:
+        if r.result != CommandOutcome.ACCEPTED:
             self._c._say(SEV_WARNING, f"Mission camera item refused: {r.reason}")
 
     def reached(self, seq: int) -> None:
@@ -265,44 +260,44 @@ class Commander:
     def arm(self, force: bool = False) -> CommandResult:
         with self._lock:
             if self._armed:
-                return CommandResult(ACCEPTED)
+                return CommandResult(CommandOutcome.ACCEPTED)
             if not force:
                 failures = self._arming_failures()
                 if failures:
                     for f in failures:
                         self._say(SEV_CRITICAL, f)
-                    return CommandResult(TEMP_REJECTED, "; ".join(failures))
+                    return CommandResult(CommandOutcome.TEMPORARILY_REJECTED, "; ".join(failures))
             self._do_arm(forced=force)
-            return CommandResult(ACCEPTED)
+            return CommandResult(CommandOutcome.ACCEPTED)
 
     def disarm(self, force: bool = False) -> CommandResult:
         with self._lock:
             if not self._armed:
-                return CommandResult(ACCEPTED)
+                return CommandResult(CommandOutcome.ACCEPTED)
             if not force and self._land.state != LANDED_ON_GROUND:
                 reason = "Disarming denied: not landed"
                 self._say(SEV_CRITICAL, reason)
-                return CommandResult(TEMP_REJECTED, reason)
+                return CommandResult(CommandOutcome.TEMPORARILY_REJECTED, reason)
             self._do_disarm("Disarmed by external command" + (" (forced)" if force else ""))
-            return CommandResult(ACCEPTED)
+            return CommandResult(CommandOutcome.ACCEPTED)
 
     def set_mode(self, mode: FlightMode) -> CommandResult:
         with self._lock:
             if not isinstance(mode, FlightMode):
-                return CommandResult(DENIED, f"not a flight mode: {mode!r}")
+                return CommandResult(CommandOutcome.DENIED, f"not a flight mode: {mode!r}")
             if mode is self._mode:
-                return CommandResult(ACCEPTED)
+                return CommandResult(CommandOutcome.ACCEPTED)
             problem = mode_refusal(mode, self._mode_context())
             if problem:
                 self._say(SEV_CRITICAL, problem)
-                code = TEMP_REJECTED if mode in (FlightMode.POSCTL, FlightMode.AUTO_TAKEOFF,
+                code = CommandOutcome.TEMPORARILY_REJECTED if mode in (FlightMode.POSCTL, FlightMode.AUTO_TAKEOFF,
                                                  FlightMode.AUTO_LOITER, FlightMode.AUTO_MISSION,
                                                  FlightMode.AUTO_RTL, FlightMode.AUTO_LAND,
-                                                 FlightMode.OFFBOARD) else UNSUPPORTED
+                                                 FlightMode.OFFBOARD) else CommandOutcome.UNSUPPORTED
                 return CommandResult(code, problem)
             self._failsafe_active = False
             self._enter_mode(mode)
-            return CommandResult(ACCEPTED)
+            return CommandResult(CommandOutcome.ACCEPTED)
 
     def takeoff(self, altitude_amsl_m: float | None = None, yaw_rad: float | None = None,
                 lat_deg: float | None = None, lon_deg: float | None = None) -> CommandResult:
@@ -310,7 +305,7 @@ class Commander:
             for name, v in (("altitude", altitude_amsl_m), ("yaw", yaw_rad), ("latitude", lat_deg),
                             ("longitude", lon_deg)):
                 if v is not None and (not isinstance(v, (int, float)) or math.isinf(v)):
-                    return CommandResult(DENIED, f"takeoff: {name} {v!r} is not a number")
+                    return CommandResult(CommandOutcome.DENIED, f"takeoff: {name} {v!r} is not a number")
             here_z = self._estimate.position_m[2]
             if _given(altitude_amsl_m):
                 target_z = float(altitude_amsl_m) - self.frame.home_alt_m
@@ -320,20 +315,20 @@ class Commander:
                 base = 0.0 if self._land.state == LANDED_ON_GROUND else here_z
                 target_z = base + self._p("MIS_TAKEOFF_ALT")
             if not 0.0 <= target_z <= MAX_HEIGHT_M:
-                return CommandResult(DENIED, f"takeoff: altitude {target_z:.1f} m above home is out of "
+                return CommandResult(CommandOutcome.DENIED, f"takeoff: altitude {target_z:.1f} m above home is out of "
                                              f"range [0, {MAX_HEIGHT_M:.0f}]")
             if target_z < here_z + 0.5 and self._land.state == LANDED_ON_GROUND:
                 reason = f"Takeoff denied: target {target_z:.1f} m is not above the vehicle ({here_z:.1f} m)"
                 self._say(SEV_CRITICAL, reason)
-                return CommandResult(DENIED, reason)
+                return CommandResult(CommandOutcome.DENIED, reason)
             problem = mode_refusal(FlightMode.AUTO_TAKEOFF, self._mode_context())
             if problem:
                 self._say(SEV_CRITICAL, problem)
-                return CommandResult(TEMP_REJECTED, problem)
+                return CommandResult(CommandOutcome.TEMPORARILY_REJECTED, problem)
             self._takeoff_target_z = target_z
             self._takeoff_yaw = frames.yaw_ned_to_enu(yaw_rad) if _given(yaw_rad) else None
             self._enter_mode(FlightMode.AUTO_TAKEOFF, force_restart=True)
-            return CommandResult(ACCEPTED)
+            return CommandResult(CommandOutcome.ACCEPTED)
 
     def land(self) -> CommandResult:
         return self.set_mode(FlightMode.AUTO_LAND)
@@ -346,27 +341,27 @@ class Commander:
             if not self._mission.valid:
                 reason = "Mission start denied: no valid mission"
                 self._say(SEV_CRITICAL, reason)
-                return CommandResult(DENIED, reason)
+                return CommandResult(CommandOutcome.DENIED, reason)
             if _finite(first_seq) and 0 <= int(first_seq) < len(self._mission_items):
                 self._mission.set_current(int(first_seq))
             if self._mode is not FlightMode.AUTO_MISSION:
                 r = self.set_mode(FlightMode.AUTO_MISSION)
-                if r.result != ACCEPTED:
+                if r.result != CommandOutcome.ACCEPTED:
                     return r
             if not self._armed:  # PX4's MISSION_START arms (contract section 3b)
                 r = self.arm()
-                if r.result != ACCEPTED:
+                if r.result != CommandOutcome.ACCEPTED:
                     return r
-            return CommandResult(ACCEPTED)
+            return CommandResult(CommandOutcome.ACCEPTED)
 
     def set_mission_current(self, seq: int) -> CommandResult:
         with self._lock:
             if not _finite(seq) or not self._mission.set_current(int(seq)):
-                return CommandResult(DENIED, f"mission item {seq!r} does not exist "
+                return CommandResult(CommandOutcome.DENIED, f"mission item {seq!r} does not exist "
                                              f"({len(self._mission_items)} items)")
             if self._mode is FlightMode.AUTO_MISSION and self._armed:
                 self._mission.start()
-            return CommandResult(ACCEPTED)
+            return CommandResult(CommandOutcome.ACCEPTED)
 
     def reposition(self, lat_deg: float | None, lon_deg: float | None, alt_amsl_m: float | None,
                    yaw_rad: float | None = None, ground_speed_m_s: float | None = None) -> CommandResult:
@@ -374,49 +369,51 @@ class Commander:
             for name, v in (("latitude", lat_deg), ("longitude", lon_deg), ("altitude", alt_amsl_m),
                             ("yaw", yaw_rad), ("speed", ground_speed_m_s)):
                 if v is not None and (not isinstance(v, (int, float)) or math.isinf(v)):
-                    return CommandResult(DENIED, f"reposition: {name} {v!r} is not a number")
+                    return CommandResult(CommandOutcome.DENIED, f"reposition: {name} {v!r} is not a number")
             if not self._armed or self._land.state == LANDED_ON_GROUND:
-                return CommandResult(TEMP_REJECTED, "Reposition denied: vehicle not flying")
+                return CommandResult(CommandOutcome.TEMPORARILY_REJECTED, "Reposition denied: vehicle not flying")
             here = self._ref_position()
             x, y, z = here
             if _given(lat_deg) and _given(lon_deg):
                 try:
                     x, y, _ = self.frame.to_local(float(lat_deg), float(lon_deg), self.frame.home_alt_m)
                 except GeoError as exc:
-                    return CommandResult(DENIED, f"reposition: {exc}")
+                    return CommandResult(CommandOutcome.DENIED, f"reposition: {exc}")
             if _given(alt_amsl_m):
                 z = float(alt_amsl_m) - self.frame.home_alt_m
                 if not 0.0 <= z <= MAX_HEIGHT_M:
-                    return CommandResult(DENIED, f"reposition: altitude {alt_amsl_m} m AMSL is below home "
-                                                 f"or more than {MAX_HEIGHT_M:.0f} m above it")
+                    return CommandResult(CommandOutcome.DENIED,
+                                         f"reposition: altitude {alt_amsl_m} m AMSL is below home "
+                                         f"or more than {MAX_HEIGHT_M:.0f} m above it")
             if math.hypot(x, y) > MAX_RANGE_M:
-                return CommandResult(DENIED, f"reposition: target {math.hypot(x, y) / 1000:.1f} km from home "
-                                             f"is beyond {MAX_RANGE_M / 1000:.0f} km")
+                return CommandResult(CommandOutcome.DENIED,
+                                     f"reposition: target {math.hypot(x, y) / 1000:.1f} km from home "
+                                     f"is beyond {MAX_RANGE_M / 1000:.0f} km")
             yaw = frames.yaw_ned_to_enu(yaw_rad) if _given(yaw_rad) else None
             if self._mode is not FlightMode.AUTO_LOITER:
                 self._set_mode_internal(FlightMode.AUTO_LOITER)
             speed = float(ground_speed_m_s) if _given(ground_speed_m_s) and ground_speed_m_s > 0 else None
             self._start_leg((x, y, z), yaw, speed_override=speed)
-            return CommandResult(ACCEPTED)
+            return CommandResult(CommandOutcome.ACCEPTED)
 
     def change_speed(self, speed_m_s: float) -> CommandResult:
         with self._lock:
             if not _finite(speed_m_s):
-                return CommandResult(DENIED, f"change speed: {speed_m_s!r} is not a number")
+                return CommandResult(CommandOutcome.DENIED, f"change speed: {speed_m_s!r} is not a number")
             if speed_m_s <= 0.0:  # -1: back to the default
                 self._cruise_override = None
             else:
                 self._cruise_override = min(float(speed_m_s), self._p("MPC_XY_VEL_MAX"))
-            return CommandResult(ACCEPTED)
+            return CommandResult(CommandOutcome.ACCEPTED)
 
     def camera_command(self, command: int, params: tuple[float, ...]) -> CommandResult:
         with self._lock:
             try:
                 values = tuple(float(v) if v is not None else math.nan for v in params)
             except (TypeError, ValueError):
-                return CommandResult(DENIED, f"camera command {command}: parameters are not numbers")
+                return CommandResult(CommandOutcome.DENIED, f"camera command {command}: parameters are not numbers")
             if command not in CAMERA_COMMANDS:
-                return CommandResult(UNSUPPORTED, f"camera command {command} not supported")
+                return CommandResult(CommandOutcome.UNSUPPORTED, f"camera command {command} not supported")
             return self._camera.command(command, values)
 
     # ==========================================================================================

@@ -100,7 +100,8 @@ class Controller(Protocol):
         ...
 
 
-def _check_rate(name: str, value: float) -> float:
+def check_rate_hz(name: str, value: float) -> float:
+    """`value` as a float if it is a finite positive rate (Hz); else ValueError naming `name`."""
     if isinstance(value, bool) or not isinstance(value, (int, float)) or not (
             math.isfinite(value) and value > 0.0):
         raise ValueError(f"{name}: must be a positive number of Hz, got {value!r}")
@@ -152,9 +153,9 @@ class ScheduledController:
             raise TypeError(f"params: expected VehicleParams, got {type(params).__name__}")
         self.params = params
         self.mixer = Mixer(params, yaw_reserve_frac=gains.limits.yaw_reserve_frac)
-        self.outer_rate_hz = _check_rate(
+        self.outer_rate_hz = check_rate_hz(
             "outer_rate_hz", gains.outer_rate_hz if outer_rate_hz is None else outer_rate_hz)
-        self.inner_rate_hz = _check_rate(
+        self.inner_rate_hz = check_rate_hz(
             "inner_rate_hz", gains.inner_rate_hz if inner_rate_hz is None else inner_rate_hz)
         self.fault_count = 0
         self.position_fault: str | None = None  # why the last position_loop() tick was skipped
@@ -171,9 +172,9 @@ class ScheduledController:
                   inner_rate_hz: float | None = None) -> None:
         """Change loop rates (before a run; resets the schedule and the loop states)."""
         if outer_rate_hz is not None:
-            self.outer_rate_hz = _check_rate("outer_rate_hz", outer_rate_hz)
+            self.outer_rate_hz = check_rate_hz("outer_rate_hz", outer_rate_hz)
         if inner_rate_hz is not None:
-            self.inner_rate_hz = _check_rate("inner_rate_hz", inner_rate_hz)
+            self.inner_rate_hz = check_rate_hz("inner_rate_hz", inner_rate_hz)
         self.reset()
 
     def hover_output(self, t_s: float = 0.0) -> ControlOutput:

@@ -14,7 +14,7 @@ from survey.export import write_file
 from survey.field import parse_field
 from survey.field_demo import READY_RE, Child, free_port
 from survey.fly import (EXIT_ARM_REFUSED, EXIT_BAD_INPUT, EXIT_MISSION_REFUSED, EXIT_NO_VEHICLE,
-                        read_captures, wire_items)
+                        enum_name, read_captures, wire_items)
 from survey.mission import MissionItem
 from survey.plan import make_plan, thesis_preset_options
 
@@ -59,6 +59,14 @@ def test_capture_list_writes_missing_values_as_null(tmp_path):
                    tmp_path / "c.json")
     got = read_captures(tmp_path / "c.json")["captures"][0]
     assert got["roll_deg"] is None and got["lat"] == 10.4 and got["footprint_m"] == [36.1, 36.1]
+
+
+def test_result_names_come_from_pymavlinks_tables():
+    assert enum_name("MAV_RESULT", 2) == "DENIED"
+    assert enum_name("MAV_RESULT", 1) == "TEMPORARILY_REJECTED"
+    assert enum_name("MAV_MISSION_RESULT", 15) == "OPERATION_CANCELLED"
+    assert enum_name("MAV_MISSION_RESULT", 2) == "UNSUPPORTED_FRAME"
+    assert enum_name("MAV_RESULT", 200) == "?"
 
 
 def test_missing_plan_is_a_clear_error(tmp_path):

@@ -18,6 +18,7 @@ import time
 from pathlib import Path
 from typing import Callable, Iterator, Sequence
 
+from flightcore.api.ready_line import ReadyLine, parse_ready_line
 from sitl.missions import mission_items
 
 __all__ = ["REPO", "RawGcs", "SitlProcess", "TEST_CONTROLLER", "fly_square_mission", "free_udp_port",
@@ -25,7 +26,6 @@ __all__ = ["REPO", "RawGcs", "SitlProcess", "TEST_CONTROLLER", "fly_square_missi
            "mission_items", "pymavlink_connection", "square_latlon", "wait_for"]
 
 REPO = Path(__file__).resolve().parents[2]
-READY_RE = re.compile(r"sitl: ready sysid=(\d+) gcs=([\d.]+):(\d+)->([\d.]+):(\d+) api=([\d.]+):(\d+)->([\d.]+):(\d+)")
 
 
 def free_udp_port() -> int:
@@ -63,7 +63,7 @@ class SitlProcess:
                      "--api-port", str(self.api_port), "--gcs-bind-port", "0", "--api-bind-port", "0",
                      "--speed", str(speed), *extra_args]
         self.lines: list[str] = []
-        self.ready: re.Match | None = None
+        self.ready: ReadyLine | None = None
         self._lock = threading.Lock()
         self._env = {**os.environ, "PYTHONUNBUFFERED": "1", **(env or {})}
         self.proc: subprocess.Popen | None = None
@@ -88,19 +88,19 @@ class SitlProcess:
             with self._lock:
                 self.lines.append(line.rstrip("\n"))
             if self.ready is None:
-                m = READY_RE.search(line)
-                if m:
-                    self.ready = m
+                self.ready = parse_ready_line(line)
 
     @property
     def gcs_vehicle_port(self) -> int:
         assert self.ready is not None
-        return int(self.ready.group(3))
+        assert self.ready.gcs_local is not None
+        return self.ready.gcs_local[1]
 
     @property
     def api_vehicle_port(self) -> int:
         assert self.ready is not None
-        return int(self.ready.group(7))
+        assert self.ready.api_local is not None
+        return self.ready.api_local[1]
 
     def output(self) -> str:
         with self._lock:

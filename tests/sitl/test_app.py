@@ -12,6 +12,7 @@ import pytest
 from pymavlink import mavutil
 
 from flightcore.api.vehicle import FlightMode
+from flightcore.api.ready_line import parse_ready_line
 from sitl.app import AppError, VehicleApp, load_params_file
 from sitl.config import AppConfig
 from sitl.flight_log import load_flight_log
@@ -124,6 +125,10 @@ def test_instance_n_binds_px4_ports_plus_n():
         assert app.server.link("gcs").local_address[1] == 18577
         assert app.server.link("api").local_address[1] == 14587
         assert "sysid=8 gcs=127.0.0.1:18577" in app.ready_line()
+        ready = parse_ready_line(app.ready_line())  # the parser the harnesses and the demo use
+        assert ready is not None and ready.program == "sitl" and ready.system_id == 8
+        assert ready.gcs_local == ("127.0.0.1", 18577) and ready.api_local == ("127.0.0.1", 14587)
+        assert ready.gcs_remote == ("127.0.0.1", gcs_port)
         assert app.server.system_id == 8  # PX4: MAV_SYS_ID = instance + 1
 
 

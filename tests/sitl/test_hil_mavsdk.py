@@ -4,7 +4,7 @@ waypoints, Return, land, disarm, exactly as on `sitl run` (test_mavsdk.py)."""
 from __future__ import annotations
 
 import os
-import re
+
 import socket
 import subprocess
 import sys
@@ -28,19 +28,10 @@ def _free_tcp_port() -> int:
         return s.getsockname()[1]
 
 
-HIL_READY_RE = re.compile(r"flightcore hil: ready sysid=(\d+) gcs=([\d.]+):(\d+)->([\d.]+):(\d+) "
-                          r"api=([\d.]+):(\d+)->([\d.]+):(\d+)")
 
 
 class HilProcess(SitlProcess):
     """`python -m flightcore.cli hil ...` (its ready line has sitl run's shape)."""
-
-    def _reader(self) -> None:
-        for line in self.proc.stdout:
-            with self._lock:
-                self.lines.append(line.rstrip("\n"))
-            if self.ready is None:
-                self.ready = HIL_READY_RE.search(line)
 
     def __init__(self, sim_port: int, *extra: str) -> None:
         super().__init__()
@@ -63,7 +54,7 @@ def test_mavsdk_mission_on_flightcore_hil():
                            stderr=subprocess.PIPE, text=True)
     try:
         with HilProcess(sim_port, "--controller", TEST_CONTROLLER) as hil:
-            assert hil.ready.group(1) == "1"
+            assert hil.ready.program == "flightcore hil" and hil.ready.system_id == 1
             with mavsdk_system(hil.api_port, timeout_s=20.0) as (_, system):
                 tel, action, mission = Telemetry(system), Action(system), Mission(system)
                 _wait(tel.health_all_ok, 30.0, "telemetry.health_all_ok")
