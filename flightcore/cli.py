@@ -279,6 +279,8 @@ def _cmd_sim(args: argparse.Namespace) -> int:
     if log is not None:
         print(f"log: {log.path} ({log.rows} rows)", file=sys.stderr)
     if args.plot:
+        import matplotlib
+        matplotlib.use("Agg")  # files only, no window (the entry point decides, not the library)
         from flightcore.plots import plot_flight
         written = plot_flight(result.log, args.plot, title=f"{spec.controller}, {spec.plant} "
                               f"plant, {spec.label}")

@@ -28,7 +28,6 @@ from numpy.typing import ArrayLike, NDArray
 from flightcore.rotations import wrap_angle_array
 
 AXES = ("x", "y", "z", "phi", "theta", "psi")
-ANGLE_AXES = ("phi", "theta", "psi")
 INPUTS = ("u1", "u2", "u3", "u4")
 HF_CUTOFF_HZ = 10.0
 

@@ -224,7 +224,3 @@ class Mixer:
         s_min, s_max = self._s_min, self._s_max
         return (max(s_min - ep_min - y_hi, s_min - em_min + y_lo, s_min - 0.5 * (ep_min + em_min)),
                 min(s_max - em_max + y_hi, s_max - ep_max - y_lo, s_max - 0.5 * (em_max + ep_max)))
-
-    def inverse_u(self, u: Vec4) -> Vec4:
-        """`inverse` taking a U1..U4 tuple."""
-        return self.inverse(u[0], u[1], u[2], u[3])

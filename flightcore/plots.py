@@ -11,13 +11,10 @@ from __future__ import annotations
 
 from pathlib import Path
 
-import matplotlib
+import matplotlib.pyplot as plt
+import numpy as np
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-
-from flightcore.loop import SimLog  # noqa: E402
+from flightcore.loop import SimLog
 
 _AXES = (("x", "m"), ("y", "m"), ("z", "m"), ("phi", "rad"), ("theta", "rad"), ("psi", "rad"))
 _MAX_POINTS = 20000  # plotted samples per line: the eye cannot see more, the file stays small

@@ -22,18 +22,16 @@ from pathlib import Path
 from typing import Any
 
 import matplotlib
+import matplotlib.pyplot as plt
+import numpy as np
+from tabulate import tabulate
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-from tabulate import tabulate  # noqa: E402
-
-from flightcore.experiment import FlightSpec, fly  # noqa: E402
-from flightcore.loop import SimLog  # noqa: E402
-from flightcore.metrics import AXES, INPUTS, tracking_error  # noqa: E402
-from flightcore.params import VehicleParams  # noqa: E402
-from flightcore.plots import save_figure  # noqa: E402
-from flightcore.scenarios import SCENARIOS  # noqa: E402
+from flightcore.experiment import FlightSpec, fly
+from flightcore.loop import SimLog
+from flightcore.metrics import AXES, INPUTS, tracking_error
+from flightcore.params import VehicleParams
+from flightcore.plots import save_figure
+from flightcore.scenarios import SCENARIOS
 
 CONTROLLERS: tuple[str, ...] = ("smc", "stsmc", "fuzzy-stsmc", "pid")
 PLANTS: tuple[str, ...] = ("thesis", "full")
@@ -908,6 +906,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--ekf", type=Path, default=None,
                     help="JSON of `python -m sitl.controller_report` to report (the EKF flights)")
     args = ap.parse_args(argv)
+    matplotlib.use("Agg")  # files only: the entry point picks the backend, not the module import
     plants = tuple(p for p in args.plants.split(",") if p)
     controllers = tuple(c for c in args.controllers.split(",") if c)
     unknown = [s for s in SCENARIO_ORDER if s not in SCENARIOS]

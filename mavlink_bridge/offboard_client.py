@@ -213,10 +213,6 @@ class PX4OffboardLink:
                 return f"{word} refused ({name})" + (f": {texts}" if texts else "")
         return None
 
-    def drain_statustext(self) -> list[str]:
-        out, self._seen.statustext = self._seen.statustext, []
-        return out
-
     # -- internals --------------------------------------------------------------------------------
     def _command(self, command: int, *params: float) -> None:
         p = list(params) + [0.0] * (7 - len(params))

@@ -134,9 +134,6 @@ class VehicleServer:
     def __exit__(self, *exc) -> None:
         self.close()
 
-    def sockets(self) -> list:
-        return [link.sock for link in self.links if link.sock is not None]
-
     def link(self, name: str) -> Link:
         for link in self.links:
             if link.name == name:

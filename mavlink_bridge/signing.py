@@ -69,10 +69,6 @@ class SigningConfig:
         if not 0 <= self.link_id <= 255:
             raise SigningKeyError(f"link_id {self.link_id} outside 0..255")
 
-    @classmethod
-    def from_hex(cls, key_hex: str, **kwargs) -> "SigningConfig":
-        return cls(key=parse_key(key_hex), **kwargs)
-
 
 @dataclass
 class SigningCounters:

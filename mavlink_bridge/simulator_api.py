@@ -34,7 +34,6 @@ import select
 import socket
 import time
 from dataclasses import dataclass
-from typing import Iterable
 
 from pymavlink.dialects.v20 import common as mavlink
 
@@ -455,6 +454,3 @@ def sensor_fields(imu: bool, mag: bool, baro: bool) -> int:
     """fields_updated for a sample with these groups fresh (as Gazebo-classic sets them)."""
     return (ACCEL_BITS | GYRO_BITS if imu else 0) | (MAG_BITS if mag else 0) | (BARO_BITS if baro else 0)
 
-
-def message_names(msgs: Iterable) -> list[str]:
-    return [m.get_type() for m in msgs]

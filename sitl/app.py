@@ -36,6 +36,7 @@ import numpy as np
 
 from flightcore.commander import Commander
 from flightcore.control.attitude_target import hover_thrust_normalised
+from flightcore.control.registry import make_controller as registry_make_controller
 from flightcore.control.gains import AXES, GainError, SmcAxisGains, StsmcAxisGains
 from flightcore.estimation.samples import EscSample, SensorFrame
 from flightcore.loop import SimLog
@@ -107,20 +108,11 @@ def load_params_file(path: str | None) -> tuple[VehicleParams, dict[str, float],
 
 
 def make_controller(name: str, params: VehicleParams):
-    """The flight core's controller by CLI name (flightcore.control.registry when present)."""
+    """The flight core's controller by CLI name (flightcore.control.registry)."""
     try:
-        from flightcore.control.registry import make_controller as registry_make
-    except ImportError:
-        registry_make = None
-    if registry_make is not None:
-        try:
-            return registry_make(name, params)
-        except (KeyError, ValueError) as exc:
-            raise AppError(f"--controller {name}: {exc}") from None
-    if name in ("smc", "stsmc"):
-        from flightcore.control.cascade import CascadeController
-        return CascadeController(params, name)
-    raise AppError(f"--controller {name}: not available in this build (flightcore.control.registry missing)")
+        return registry_make_controller(name, params)
+    except (KeyError, ValueError) as exc:
+        raise AppError(f"--controller {name}: {exc}") from None
 
 
 class GroundTruthBackend:

@@ -144,13 +144,6 @@ def head_density(heads: float, area_m2: float) -> float:
     return heads / area_m2
 
 
-def area_from_gsd(width_px: int, height_px: int, gsd_mm_px: float) -> float:
-    """Ground area (m²) of a nadir photo: pixels × (GSD in m)²."""
-    if not (gsd_mm_px > 0):
-        raise YieldInputError(f"GSD = {gsd_mm_px!r} mm/px must be positive")
-    return width_px * height_px * (gsd_mm_px / 1000.0) ** 2
-
-
 def t_quantile_975(dof: int) -> float:
     """Two-sided 95 % Student-t quantile (scipy), for the interval on the mean density."""
     from scipy import stats

@@ -12,15 +12,13 @@ import argparse
 from pathlib import Path
 
 import matplotlib
+import matplotlib.pyplot as plt
+import numpy as np
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-
-from flightcore.fuzzy.config import AXES, FuzzyConfig, MamdaniSpec, Variable, load_config  # noqa: E402
-from flightcore.fuzzy.fast import fast_schedulers  # noqa: E402
-from flightcore.fuzzy.systems import universe  # noqa: E402
-from flightcore.plots import save_figure  # noqa: E402
+from flightcore.fuzzy.config import AXES, FuzzyConfig, MamdaniSpec, Variable, load_config
+from flightcore.fuzzy.fast import fast_schedulers
+from flightcore.fuzzy.systems import universe
+from flightcore.plots import save_figure
 
 UNITS = {"x": "m", "y": "m", "z": "m", "phi": "rad", "theta": "rad", "psi": "rad"}
 
@@ -76,6 +74,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--axis", action="append", choices=AXES,
                     help="only this axis (repeatable; default: all six)")
     args = ap.parse_args(argv)
+    matplotlib.use("Agg")  # files only: the entry point picks the backend, not the module import
     for p in plot_all(load_config(args.ranges), args.out, tuple(args.axis or AXES)):
         print(p)
     return 0

@@ -71,8 +71,3 @@ class SkfuzzyScheduler:
             warnings.simplefilter("ignore", DeprecationWarning)
             self.sim.compute()
         return tuple(float(self.sim.output[n]) for n in self.spec.output_names)
-
-
-def build_all(config: FuzzyConfig) -> dict[str, SkfuzzyScheduler]:
-    """All 12 schedulers keyed by name ("x-pid", "x-st", ...)."""
-    return {s.name: SkfuzzyScheduler(s, config.universe_points) for s in config.systems()}
