@@ -50,6 +50,7 @@ from flightcore.api.parameters import INT32, REAL32, ParamDef, ParamError, Param
 from flightcore.api.vehicle import FlightMode, GroundTruth
 from flightcore.commander import frames
 from flightcore import rotations
+from sitl.battery import SimulatedBattery
 from sitl.config import AppConfig
 from sitl.flight_log import log_arrays, write_flight_log
 from sitl.lockstep import LockstepScheduler, Pacer
@@ -229,8 +230,10 @@ class VehicleApp:
             "normalised collective thrust that hovers this vehicle, m g / (4 kT w_max^2) "
             "(what SET_ATTITUDE_TARGET thrust is scaled by; informational: this vehicle's own "
             "position loop uses its mass estimate)"))
+        # The simulated pack: stepped by the "battery" task, read by the commander through its port.
+        self.battery = SimulatedBattery(self.store, vehicle.k_drag_nm_s2)
         self.commander = Commander(vehicle, config.home.lat_deg, config.home.lon_deg, config.home.alt_amsl_m,
-                                   parameters=self.store)
+                                   parameters=self.store, battery=self.battery)
         try:
             for name, value in param_values.items():
                 self.store.set(name, value)
@@ -310,6 +313,7 @@ class VehicleApp:
             s.add("sensors", self.sensors.config.imu.rate_hz, self._sensor_task)
         if self.server is not None:
             s.add("mavlink", MAVLINK_RATE_HZ, self._mavlink_task)
+        s.add("battery", COMMANDER_RATE_HZ, self._battery_task)  # before the commander reads it
         s.add("stack", PLANT_RATE_HZ, self._stack_task)
         if self.recording:
             s.add("log", self.config.log_rate_hz, self._log_task)
@@ -331,6 +335,9 @@ class VehicleApp:
 
     def _mavlink_task(self, t_s: float) -> None:
         self.server.poll(t_s)
+
+    def _battery_task(self, t_s: float) -> None:
+        self.battery.step(t_s, self._true.rotor_speed_rad_s, self.commander.armed)
 
     def _stack_task(self, t_s: float) -> None:
         frame, self._frame = self._frame, None

@@ -32,7 +32,7 @@ from tabulate import tabulate
 
 from flightcore.commander import Commander, frames
 from flightcore.commander.arming import ArmingContext, arming_failures
-from flightcore.commander.battery import Battery, BatteryParams, open_circuit_cell_voltage, rotor_shaft_power_w
+from sitl.battery import Battery, BatteryParams, open_circuit_cell_voltage, rotor_shaft_power_w
 from flightcore.commander.camera import (CMD_DO_DIGICAM_CONTROL, CMD_DO_SET_CAM_TRIGG_DIST,
                                          CMD_IMAGE_START_CAPTURE, CMD_IMAGE_STOP_CAPTURE, CameraTrigger,
                                          CapturePose)

@@ -1,6 +1,7 @@
 """Pre-arm checks and the automatic disarm timers (PX4 `HealthAndArmingChecks`, COM_DISARM_*)."""
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 
@@ -12,7 +13,7 @@ class ArmingContext:
     gps_fix_type: int  # GPS_FIX_TYPE: 3 = 3D fix
     gps_required: bool  # COM_ARM_WO_GPS == 0
     home_set: bool
-    battery_remaining: float  # 0..1
+    battery_remaining: float  # 0..1, NaN = not measured
     battery_min: float  # fraction below which arming is refused
     landed: bool
     mode_can_arm: bool
@@ -30,7 +31,8 @@ def arming_failures(ctx: ArmingContext) -> list[str]:
         out.append(f"Preflight Fail: GPS fix too low (fix type {ctx.gps_fix_type}, need 3D)")
     if not ctx.home_set:
         out.append("Preflight Fail: home position not set")
-    if ctx.battery_remaining < ctx.battery_min:
+    # NaN = not measured (flightcore.commander.battery): no check, as PX4 with no battery configured
+    if not math.isnan(ctx.battery_remaining) and ctx.battery_remaining < ctx.battery_min:
         out.append(f"Preflight Fail: battery low ({ctx.battery_remaining * 100:.0f}% < "
                    f"{ctx.battery_min * 100:.0f}%)")
     if not ctx.mode_can_arm:

@@ -24,7 +24,7 @@ from typing import Iterable, Sequence
 from flightcore.commander import frames
 from flightcore import rotations
 from flightcore.commander.arming import ArmingContext, AutoDisarm, arming_failures
-from flightcore.commander.battery import Battery, BatteryParams
+from flightcore.commander.battery import BatteryPort, BatteryReading, NotMeasured
 from flightcore.commander.camera import CAMERA_COMMANDS, CameraTrigger, CapturePose
 from flightcore.commander.failsafe import (SEV_CRITICAL, SEV_INFO, SEV_NOTICE, SEV_WARNING, Action,
                                            FailsafeInputs, FailsafeMonitor)
@@ -122,7 +122,7 @@ class Commander:
 
     def __init__(self, vehicle: VehicleParams, home_lat_deg: float, home_lon_deg: float,
                  home_alt_amsl_m: float, *, parameters: ParamStore | None = None,
-                 extra_params: Iterable[ParamDef] = (), battery_remaining: float = 1.0,
+                 extra_params: Iterable[ParamDef] = (), battery: BatteryPort | None = None,
                  start_time_s: float = 0.0, initial_mode: FlightMode = FlightMode.AUTO_LOITER) -> None:
         self.vehicle = vehicle
         self.frame = LocalFrame(home_lat_deg, home_lon_deg, home_alt_amsl_m)
@@ -143,7 +143,9 @@ class Commander:
         self._autodisarm = AutoDisarm()
         self._failsafe = FailsafeMonitor()
         self._camera = CameraTrigger()
-        self._battery = Battery(self._battery_params(), vehicle.k_drag_nm_s2, battery_remaining)
+        # The battery is measured, never simulated here (flightcore.commander.battery).
+        self._battery_port: BatteryPort = battery if battery is not None else NotMeasured()
+        self._battery = BatteryReading(self._t_s)
         self._events: list[VehicleEvent] = []
         self._mission_items: tuple[MissionItem, ...] = ()
         self._mission = MissionExecutor((), self.frame)
@@ -164,6 +166,7 @@ class Commander:
         self._takeoff_yaw: float | None = None
         self._said_once: set[str] = set()
         self._failsafe_active = False
+        self._battery = self._read_battery()
 
     # ==========================================================================================
     # VehicleBackend: parameters, state, events
@@ -185,7 +188,8 @@ class Commander:
         return self._land.state
 
     @property
-    def battery(self) -> Battery:
+    def battery(self) -> BatteryReading:
+        """The battery reading the last update() took (NaN fields: not measured)."""
         return self._battery
 
     @property
@@ -232,7 +236,7 @@ class Commander:
             q = rotations.quaternion_from_euler(*rpy)
             lat, lon, alt = self._geodetic(e.position_m)
             g = self._gps
-            b = self._battery.state
+            b = self._battery
             ms = self._mission
             heading = int(round(math.degrees(rpy[2]))) % 360
             return VehicleTelemetry(
@@ -246,7 +250,7 @@ class Commander:
                 gps_lat_deg=g.lat_deg if g else lat, gps_lon_deg=g.lon_deg if g else lon,
                 gps_alt_amsl_m=g.alt_amsl_m if g else alt, gps_eph_m=g.eph_m if g else 0.9,
                 gps_epv_m=g.epv_m if g else 1.78, battery_voltage_v=b.voltage_v,
-                battery_current_a=b.current_a, battery_remaining_pct=int(round(b.remaining * 100.0)),
+                battery_current_a=b.current_a, battery_remaining_pct=int(round(b.remaining * 100.0)) if b.measured else -1,
                 battery_consumed_mah=b.consumed_mah, throttle_pct=int(round(self._throttle * 100.0)),
                 health=self._health_now(), mission_current_seq=ms.current,
                 mission_count=len(self._mission_items),
@@ -541,13 +545,13 @@ class Commander:
         """Advance the vehicle logic to `t_s` with the latest estimate; return the reference to
         track now, or None when the motors should stop (disarmed) or idle (armed on the ground).
 
-        `rotor_speed_rad_s`: the rotors' actual speeds (drain the battery; default: the estimate's).
+        `rotor_speed_rad_s`: the rotors' actual speeds (throttle, land detector; default: the
+        estimate's). The battery is read from the port given at construction.
         `gps`: the newest receiver fix (raw GPS telemetry, arming check), if one came in.
         """
         with self._lock:
             if not _finite(t_s):
                 return self._last_ref if self._armed else None
-            dt = max(0.0, float(t_s) - self._t_s)
             self._t_s = max(self._t_s, float(t_s))
             if self._state_ok(estimate):
                 self._estimate = estimate
@@ -560,8 +564,7 @@ class Commander:
             if health is not None:
                 self._health = health
             rotors = rotor_speed_rad_s if rotor_speed_rad_s is not None else self._estimate.rotor_speed_rad_s
-            self._refresh_battery_params()
-            self._battery.step(rotors, dt, self._armed)
+            self._battery = self._read_battery()
             self._throttle = self._throttle_of(rotors) if self._armed else 0.0
 
             e = self._estimate
@@ -636,7 +639,7 @@ class Commander:
             estimator_healthy=self._estimator_healthy and self._estimate_finite(),
             gps_fix_type=self._gps.fix_type if self._gps else 3,
             gps_required=int(self._p("COM_ARM_WO_GPS")) == 0, home_set=True,
-            battery_remaining=self._battery.state.remaining,
+            battery_remaining=self._battery.remaining,
             battery_min=max(self._p("COM_ARM_BAT_MIN"), self._p("BAT_LOW_THR")),
             landed=self._land.state == LANDED_ON_GROUND, mode_can_arm=mode_problem is None,
             mode_reason=mode_problem or ""))
@@ -657,15 +660,19 @@ class Commander:
             return 0.0
         return min(1.0, max(0.0, (mean - lo) / (hi - lo))) if math.isfinite(mean) else 0.0
 
-    def _battery_params(self) -> BatteryParams:
-        return BatteryParams(cells=int(self._p("BAT1_N_CELLS")), capacity_mah=self._p("BAT1_CAPACITY"),
-                             r_internal_ohm_per_cell=self._p("BAT1_R_INTERNAL"))
-
-    def _refresh_battery_params(self) -> None:
-        bp = self._battery.params
-        if (bp.cells, bp.capacity_mah, bp.r_internal_ohm_per_cell) != (
-                int(self._p("BAT1_N_CELLS")), self._p("BAT1_CAPACITY"), self._p("BAT1_R_INTERNAL")):
-            self._battery.set_params(self._battery_params())
+    def _read_battery(self) -> BatteryReading:
+        """The port's reading now; one that is not a reading, or names no usable charge, counts
+        as not measured (a broken power module must not trip a failsafe nor crash the tick)."""
+        try:
+            r = self._battery_port.read(self._t_s)
+        except (ArithmeticError, LookupError, OSError, TypeError, ValueError) as exc:  # reported, not raised
+            self._say(SEV_WARNING, f"battery read failed: {exc}", once_key="battery-read")
+            return BatteryReading(self._t_s)
+        if not isinstance(r, BatteryReading):
+            return BatteryReading(self._t_s)
+        if not r.measured and not math.isnan(r.remaining):  # e.g. 1.7 or -inf: not a charge
+            return replace(r, remaining=math.nan)
+        return r
 
     def _mode_context(self) -> ModeContext:
         age = None if self._offboard_rx_s is None else self._t_s - self._offboard_rx_s
@@ -1005,7 +1012,7 @@ class Commander:
     def _run_failsafes(self) -> None:
         x = FailsafeInputs(self._t_s, self._armed, self._land.state == LANDED_ON_GROUND, self._mode,
                            self._last_gcs_hb_s, self._offboard_rx_s, self._estimate.position_m,
-                           self._battery.state.remaining, self._estimator_healthy and self._estimate_finite())
+                           self._battery.remaining, self._estimator_healthy and self._estimate_finite())
         for d in self._failsafe.update(x, self._p):
             self._say(d.severity, d.text)
             self._apply_failsafe(d.action)

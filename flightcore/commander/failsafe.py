@@ -61,7 +61,7 @@ class FailsafeInputs:
     last_gcs_heartbeat_s: float | None  # None: no GCS heard yet
     last_offboard_setpoint_s: float | None
     position_rel_home_m: Vec3  # ENU from home
-    battery_remaining: float
+    battery_remaining: float  # 0..1, NaN = not measured (no battery failsafe)
     estimator_healthy: bool = True
 
 
@@ -169,6 +169,8 @@ class FailsafeMonitor:
 
         # --- battery ---------------------------------------------------------------------
         rem = x.battery_remaining
+        if math.isnan(rem):  # not measured (flightcore.commander.battery): no battery failsafe,
+            return out       # and the level reached so far is kept until a reading comes back
         level = (3 if rem < param("BAT_EMERGEN_THR") else 2 if rem < param("BAT_CRIT_THR")
                  else 1 if rem < param("BAT_LOW_THR") else 0)
         if level > self._battery_level:

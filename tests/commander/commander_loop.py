@@ -7,13 +7,16 @@ import math
 from dataclasses import dataclass, field, replace
 
 from flightcore.commander import Commander
+from flightcore.api.parameters import ParamStore
 from flightcore.commander.geo import LocalFrame
+from flightcore.commander.params import ensure_registered
 from flightcore.control.registry import make_controller
 from flightcore.estimation.samples import EscSample
 from flightcore.params import VehicleParams
 from flightcore.ports import load_plant_class
 from flightcore.types import VehicleState
 from flightcore.vehicle import FlightStack, make_estimator
+from sitl.battery import SimulatedBattery
 from sitl.sensors import SensorConfig, SensorSuite
 
 HOME = (10.4232523, 37.8881862, 2450.0)
@@ -39,7 +42,10 @@ class ClosedLoop:
         self.params = params or VehicleParams()
         self.dt = dt_s
         self.frame = LocalFrame(*HOME)
-        self.cmd = commander or Commander(self.params, *HOME)
+        # The simulated pack (sitl's model) the commander reads through its battery port.
+        store = ensure_registered(ParamStore())
+        self.battery = SimulatedBattery(store, self.params.k_drag_nm_s2)
+        self.cmd = commander or Commander(self.params, *HOME, parameters=store, battery=self.battery)
         self.plant = load_plant_class("thesis")(self.params)
         self.plant.reset(VehicleState.at_rest(psi_rad=math.pi / 2))  # facing North, as PX4 SITL
         self.t = 0.0
@@ -56,6 +62,7 @@ class ClosedLoop:
         frame = None
         if self.sensors is not None:
             frame = replace(self.sensors.sample(true), esc=EscSample(self.t, true.rotor_speed_rad_s))
+        self.battery.step(self.t, true.rotor_speed_rad_s, self.cmd.armed)
         rotors = self.stack.step(self.t, frame, true)
         ref, est = self.stack.reference, self.stack.estimate
         if ref is not None and true.position_m[2] > 0.3:

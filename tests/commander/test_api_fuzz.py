@@ -58,5 +58,6 @@ def test_backend_never_raises(ops):
             assert r.result == mavlink.MAV_RESULT_ACCEPTED or r.reason
         c.update(t, VehicleState.at_rest(t_s=t))
         tel = c.telemetry()
-        assert math.isfinite(tel.lat_deg) and math.isfinite(tel.battery_voltage_v)
+        assert math.isfinite(tel.lat_deg)
+        assert tel.battery_remaining_pct == -1 and math.isnan(tel.battery_voltage_v)  # no port: not measured
         c.drain_events()

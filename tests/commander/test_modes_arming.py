@@ -6,6 +6,7 @@ from pymavlink.dialects.v20 import common as mavlink
 
 from flightcore.commander import Commander
 from flightcore.commander.arming import AutoDisarm
+from flightcore.commander.battery import BatteryReading
 from flightcore.estimation.samples import GpsSample
 from flightcore.params import VehicleParams
 from flightcore.types import VehicleState
@@ -14,6 +15,16 @@ from flightcore.api.vehicle import FlightMode, OffboardSetpoint, VehicleBackend
 HOME = (10.4232523, 37.8881862, 2450.0)
 ACC, TEMP, DEN, UNS = (mavlink.MAV_RESULT_ACCEPTED, mavlink.MAV_RESULT_TEMPORARILY_REJECTED,
                        mavlink.MAV_RESULT_DENIED, mavlink.MAV_RESULT_UNSUPPORTED)
+
+
+class Reads:
+    """A battery port that always reads `remaining` (a power module's report)."""
+
+    def __init__(self, remaining: float) -> None:
+        self.remaining = remaining
+
+    def read(self, t_s: float) -> BatteryReading:
+        return BatteryReading(t_s, 11.1, 1.0, 100.0, self.remaining)
 
 
 def make(**kw):
@@ -112,7 +123,7 @@ def test_takeoff_nan_uses_mis_takeoff_alt_and_is_allowed_disarmed():
 
 
 def test_arming_checks():
-    c = make(battery_remaining=0.1)
+    c = make(battery=Reads(0.1))
     r = c.arm()
     assert r.result == TEMP and "battery low" in r.reason
     c = make()

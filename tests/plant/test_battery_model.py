@@ -1,7 +1,7 @@
 """Battery drains with rotor power (P = sum k_D w^3 / eta), numbers checked by hand."""
 import pytest
 
-from flightcore.commander.battery import Battery, BatteryParams, open_circuit_cell_voltage, rotor_shaft_power_w
+from sitl.battery import Battery, BatteryParams, open_circuit_cell_voltage, rotor_shaft_power_w
 from flightcore.params import VehicleParams
 
 
@@ -48,3 +48,32 @@ def test_ocv_curve_monotonic_and_bounds():
     assert vs[0] == pytest.approx(3.3) and vs[-1] == pytest.approx(4.2)
     with pytest.raises(ValueError):
         BatteryParams(capacity_mah=0.0)
+
+
+def test_simulated_battery_follows_the_bat1_parameters_and_reads_as_a_port():
+    from flightcore.api.parameters import ParamStore
+    from flightcore.commander.battery import BatteryReading
+    from flightcore.commander.params import ensure_registered
+    from sitl.battery import SimulatedBattery
+
+    p = VehicleParams()
+    store = ensure_registered(ParamStore())
+    sim = SimulatedBattery(store, p.k_drag_nm_s2)
+    full = sim.read(0.0)
+    assert isinstance(full, BatteryReading) and full.measured and full.remaining == 1.0
+    assert full.voltage_v == pytest.approx(int(store["BAT1_N_CELLS"]) * 4.2)
+    w = (p.hover_omega_rad_s,) * 4
+    for k in range(1, 101):  # 10 s of hover in 0.1 s steps
+        sim.step(0.1 * k, w, armed=True)
+    r = sim.read(10.0)
+    assert r.t_s == pytest.approx(10.0) and r.current_a > 0.0
+    assert r.consumed_mah == pytest.approx(r.current_a * 10.0 / 3.6, rel=0.01)  # A s -> mAh
+    store.set("BAT1_CAPACITY", float(store["BAT1_CAPACITY"]) / 2)  # a GCS halves the pack
+    sim.step(10.1, w, armed=True)
+    assert sim.model.params.capacity_mah == pytest.approx(float(store["BAT1_CAPACITY"]))
+    assert sim.read(10.1).remaining == pytest.approx(r.remaining, abs=1e-3)  # the fraction is kept
+    before = sim.read(10.1).consumed_mah
+    sim.step(10.1, w, armed=True)  # time did not move: nothing drains
+    assert sim.read(10.1).consumed_mah == before
+    with pytest.raises(ValueError, match="initial_remaining"):
+        SimulatedBattery(store, p.k_drag_nm_s2, initial_remaining=1.5)
