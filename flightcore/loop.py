@@ -28,9 +28,9 @@ from typing import Callable, TextIO
 
 import numpy as np
 
-from flightcore.control.base import Controller, check_rate_hz
+from flightcore.control.base import ControlOutput, Controller, check_rate_hz
 from flightcore.ports import Disturbance, Plant, Trajectory
-from flightcore.types import VehicleState
+from flightcore.types import Reference, VehicleState
 from flightcore.vehicle import FlightStack, TrajectoryGuidance, TruthEstimator
 
 CSV_BASE_COLUMNS: tuple[str, ...] = (
@@ -175,11 +175,14 @@ def _arr(rows: list, width: int) -> np.ndarray:
     return np.fromiter(chain.from_iterable(rows), dtype=float, count=n * width).reshape(n, width)
 
 
+_NOTHING = object()
+
+
 def _dedupe(items: list) -> tuple[list, np.ndarray]:
     """(distinct consecutive objects, index of each item's object): identity, not equality."""
     uniq: list = []
     idx: list[int] = []
-    last = None
+    last: object = _NOTHING  # not None: None is an item too (a tick without a controller output)
     j = -1
     push_u, push_i = uniq.append, idx.append
     for it in items:
@@ -242,17 +245,10 @@ def simulate(plant: Plant, controller: Controller, trajectory: Trajectory,
     bar = _Progress(n * dt, progress_stream or sys.stderr,
                     f"{getattr(controller, 'name', 'controller')}") if progress else None
 
-    # Per-tick signals go straight into flat float buffers (array.extend of the tuples the state
-    # and reference already hold: no per-float objects kept, no conversion pass at the end);
-    # controller outputs are kept by reference and converted once per distinct object.
-    ts = array("d")
-    pos, vel, eul, eul_rate, rotor, rpos, rvel = (array("d") for _ in range(7))
-    ryaw = array("d")
-    outs: list = []
+    # One row per tick into the flight recorder (flat float buffers; outputs kept by reference).
+    rec = FlightRecorder()
+    record = rec.append
     fly, step = stack.step, plant.step
-    a_ts, a_pos, a_vel, a_eul, a_er, a_rot = (ts.append, pos.extend, vel.extend, eul.extend,
-                                              eul_rate.extend, rotor.extend)
-    a_rpos, a_rvel, a_ryaw, a_out = rpos.extend, rvel.extend, ryaw.append, outs.append
     report_every = max(1, int(rate))  # check the progress clock once per simulated second
     chunk_ticks = max(1, int(round(chunk_s * rate)))
     emitted = 0
@@ -265,78 +261,113 @@ def simulate(plant: Plant, controller: Controller, trajectory: Trajectory,
         for k in range(n):
             t = k * dt
             cmd = fly(t, None, state)
-            ref = stack.reference
-            a_ts(t)
-            a_pos(state.position_m)
-            a_vel(state.velocity_m_s)
-            a_eul(state.euler_rad)
-            a_er(state.euler_rate_rad_s)
-            a_rot(state.rotor_speed_rad_s)
-            a_rpos(ref.position_m)
-            a_rvel(ref.velocity_m_s)
-            a_ryaw(ref.yaw_rad)
-            a_out(stack.output)
+            record(t, state, stack.reference, stack.output)
             state = step(cmd, dt)
             if bar is not None and k % report_every == 0:
                 bar.update(t)
             if on_chunk is not None and (k + 1) % chunk_ticks == 0:
-                emitted = _emit_chunk(on_chunk, controller, emitted, k + 1, outs, ts, pos, vel, eul,
-                                      eul_rate, rotor, rpos, rvel, ryaw, plant_name, rate)
+                on_chunk(rec.log(controller, start=emitted, end=k + 1, plant_name=plant_name,
+                                 plant_rate_hz=rate))
+                emitted = k + 1
             if on_tick is not None:
                 on_tick(t)
         if on_chunk is not None and emitted < n:
-            _emit_chunk(on_chunk, controller, emitted, n, outs, ts, pos, vel, eul, eul_rate, rotor,
-                        rpos, rvel, ryaw, plant_name, rate)
+            on_chunk(rec.log(controller, start=emitted, end=n, plant_name=plant_name, plant_rate_hz=rate))
         wall = time.perf_counter() - wall0
         if bar is not None:
             bar.done(n * dt)
-        return _to_log(controller, outs, ts, pos, vel, eul, eul_rate, rotor, rpos, rvel,
-                       ryaw, stack.fault_ticks, stack.first_fault, wall, plant_name, rate, n * dt)
+        return rec.log(controller, plant_name=plant_name, plant_rate_hz=rate, fault_ticks=stack.fault_ticks,
+                       first_fault=stack.first_fault, wall_time_s=wall, share=True,
+                       meta=_loop_meta(controller, rate, n * dt))
     finally:
-        # after the log owns only flat arrays (outs dropped), so re-enabling is cheap
-        del outs
+        # after the log owns only flat arrays (the outputs dropped), so re-enabling is cheap
+        rec.clear_outputs()
         if gc_was_enabled:
             gc.enable()
 
 
-def _emit_chunk(on_chunk: Callable[["SimLog"], None], controller: Controller, start: int, end: int,
-                outs: list, ts: array, pos: array, vel: array, eul: array, eul_rate: array,
-                rotor: array, rpos: array, rvel: array, ryaw: array, plant_name: str,
-                rate: float) -> int:
-    """Hand ticks start..end-1 to `on_chunk` as a SimLog (copies of those rows only); `end`."""
-    def rows(buf: array, width: int) -> array:
-        return buf[start * width:end * width]
-
-    on_chunk(_to_log(controller, outs[start:end], rows(ts, 1), rows(pos, 3), rows(vel, 3), rows(eul, 3),
-                     rows(eul_rate, 3), rows(rotor, 4), rows(rpos, 3), rows(rvel, 3), rows(ryaw, 1),
-                     0, None, 0.0, plant_name, rate, (end - start) / rate))
-    return end
+_NAN3 = (math.nan,) * 3
 
 
-def _to_log(controller: Controller, outs: list, ts: array, pos: array, vel: array, eul: array,
-            eul_rate: array, rotor: array, rpos: array, rvel: array, ryaw: array,
-            fault_ticks: int,
-            first_fault: str | None, wall: float, plant_name: str, rate: float,
-            duration_s: float) -> SimLog:
+def _loop_meta(controller: Controller, plant_rate_hz: float, duration_s: float) -> dict:
+    return {"plant_rate_hz": plant_rate_hz, "inner_rate_hz": controller.inner_rate_hz,
+            "outer_rate_hz": controller.outer_rate_hz, "duration_s": duration_s}
 
-    gain_names = tuple(controller.gain_names)
-    # The controller returns the same output object between its ticks, and a fixed-gain
-    # controller the same gains tuple on every tick: convert each distinct object once.
-    uniq, idx = _dedupe(outs)
-    ref_euler = _arr([o.desired_euler_rad for o in uniq], 3)[idx]
-    ref_euler[:, 2] = _buf(ryaw, 1).reshape(-1)  # psi_ref: the trajectory's, every tick
-    return SimLog(
-        t=_buf(ts, 1).reshape(-1), position=_buf(pos, 3), velocity=_buf(vel, 3),
-        euler=_buf(eul, 3), euler_rate=_buf(eul_rate, 3), ref_position=_buf(rpos, 3),
-        ref_velocity=_buf(rvel, 3),
-        ref_euler=ref_euler,
-        u=_arr([o.u for o in uniq], 4)[idx],
-        omega_cmd=_arr([o.rotor_cmd_rad_s for o in uniq], 4)[idx],
-        omega=_buf(rotor, 4), virtual=_arr([o.virtual_n for o in uniq], 3)[idx],
-        gains=_gains_array([o.gains for o in uniq], len(gain_names))[idx],
-        gain_names=gain_names, sliding=_arr([o.sliding for o in uniq], 6)[idx],
-        mass_kg=np.array([o.mass_kg for o in uniq], dtype=float)[idx],
-        controller=getattr(controller, "name", type(controller).__name__), plant=plant_name,
-        fault_ticks=fault_ticks, first_fault=first_fault, wall_time_s=wall,
-        meta={"plant_rate_hz": rate, "inner_rate_hz": controller.inner_rate_hz,
-              "outer_rate_hz": controller.outer_rate_hz, "duration_s": duration_s})
+
+class FlightRecorder:
+    """The flight log's recorder, one row per tick: time, the true state, the reference (None: no
+    reference, e.g. disarmed) and the controller output (None: the controller did not run). The
+    one recorder behind `simulate` and `sitl run`'s flight log.
+
+    `append` extends flat float buffers with the tuples the state and reference already hold (no
+    per-float objects, no numpy in the tick) and keeps outputs by reference; `log` converts each
+    distinct output object once (a controller returns the same one between its ticks)."""
+
+    def __init__(self) -> None:
+        self._t = array("d")
+        self._pos, self._vel, self._eul, self._eul_rate = array("d"), array("d"), array("d"), array("d")
+        self._rotor, self._rpos, self._rvel, self._ryaw = array("d"), array("d"), array("d"), array("d")
+        self._outs: list[ControlOutput | None] = []
+
+    def __len__(self) -> int:
+        return len(self._t)
+
+    def append(self, t_s: float, state: VehicleState, reference: Reference | None,
+               output: ControlOutput | None) -> None:
+        self._t.append(t_s)
+        self._pos.extend(state.position_m)
+        self._vel.extend(state.velocity_m_s)
+        self._eul.extend(state.euler_rad)
+        self._eul_rate.extend(state.euler_rate_rad_s)
+        self._rotor.extend(state.rotor_speed_rad_s)
+        if reference is None:
+            self._rpos.extend(_NAN3)
+            self._rvel.extend(_NAN3)
+            self._ryaw.append(math.nan)
+        else:
+            self._rpos.extend(reference.position_m)
+            self._rvel.extend(reference.velocity_m_s)
+            self._ryaw.append(reference.yaw_rad)
+        self._outs.append(output)
+
+    def clear_outputs(self) -> None:
+        """Drop the kept output objects (after the last `log`): only flat buffers stay."""
+        self._outs = []
+
+    def log(self, controller: Controller, *, start: int = 0, end: int | None = None,
+            plant_name: str = "", plant_rate_hz: float | None = None, fault_ticks: int = 0,
+            first_fault: str | None = None, wall_time_s: float = 0.0,
+            meta: dict | None = None, share: bool = False) -> SimLog:
+        """Rows start..end-1 (default: all) as a SimLog; rows without an output are NaN in the
+        output columns. meta: default the loop rates and the duration (plant_rate_hz given).
+        share: the log's arrays view the recorder's buffers (no copy of a long flight; the
+        recorder must take no more rows after that) instead of copying them."""
+        end = len(self._t) if end is None else end
+        whole = share and start == 0 and end == len(self._t)
+
+        def rows(buf: array, width: int) -> np.ndarray:
+            return _buf(buf if whole else buf[start * width:end * width], width)
+
+        gain_names = tuple(controller.gain_names)
+        width_g = len(gain_names)
+        uniq, idx = _dedupe(self._outs[start:end])
+        nan4, nan6, nang = (math.nan,) * 4, (math.nan,) * 6, (math.nan,) * width_g
+        ref_euler = _arr([o.desired_euler_rad if o is not None else _NAN3 for o in uniq], 3)[idx]
+        ref_euler[:, 2] = rows(self._ryaw, 1).reshape(-1)  # psi_ref: the reference's, every tick
+        if meta is None:
+            meta = {} if plant_rate_hz is None else _loop_meta(controller, plant_rate_hz,
+                                                               (end - start) / plant_rate_hz)
+        return SimLog(
+            t=rows(self._t, 1).reshape(-1), position=rows(self._pos, 3), velocity=rows(self._vel, 3),
+            euler=rows(self._eul, 3), euler_rate=rows(self._eul_rate, 3), ref_position=rows(self._rpos, 3),
+            ref_velocity=rows(self._rvel, 3),
+            ref_euler=ref_euler,
+            u=_arr([o.u if o is not None else nan4 for o in uniq], 4)[idx],
+            omega_cmd=_arr([o.rotor_cmd_rad_s if o is not None else nan4 for o in uniq], 4)[idx],
+            omega=rows(self._rotor, 4),
+            virtual=_arr([o.virtual_n if o is not None else _NAN3 for o in uniq], 3)[idx],
+            gains=_gains_array([o.gains if o is not None else nang for o in uniq], width_g)[idx],
+            gain_names=gain_names, sliding=_arr([o.sliding if o is not None else nan6 for o in uniq], 6)[idx],
+            mass_kg=np.array([o.mass_kg if o is not None else math.nan for o in uniq], dtype=float)[idx],
+            controller=getattr(controller, "name", type(controller).__name__), plant=plant_name,
+            fault_ticks=fault_ticks, first_fault=first_fault, wall_time_s=wall_time_s, meta=meta)

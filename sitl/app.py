@@ -28,7 +28,7 @@ import sys
 import threading
 import time
 import traceback
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Callable, TextIO
 
@@ -39,7 +39,7 @@ from flightcore.control.attitude_target import hover_thrust_normalised
 from flightcore.control.registry import make_controller as registry_make_controller
 from flightcore.control.gains import AXES, GainError, SmcAxisGains, StsmcAxisGains
 from flightcore.estimation.samples import EscSample, SensorFrame
-from flightcore.loop import SimLog
+from flightcore.loop import FlightRecorder, SimLog
 from flightcore.params import ParameterError, VehicleParams
 from flightcore.ports import load_plant_class
 from flightcore.tomlfile import read_toml
@@ -165,28 +165,15 @@ def gain_param_defs(controller, on_change: Callable[[str, float], None]) -> list
 
 
 @dataclass
-class _Recorder:
-    """Column lists for the flight log (references to existing tuples; arrays built at the end)."""
+class _Extras:
+    """The flight log's sitl-only columns beside flightcore's recorder: the estimate, the mode."""
 
-    t: list
-    pos: list
-    vel: list
-    eul: list
-    eul_rate: list
-    rotor: list
-    est_pos: list
-    est_vel: list
-    est_eul: list
-    ref_pos: list
-    ref_vel: list
-    ref_yaw: list
-    outs: list
-    mode: list
-    armed: list
-
-    @classmethod
-    def new(cls) -> "_Recorder":
-        return cls(*([] for _ in range(15)))
+    est_pos: list = field(default_factory=list)
+    est_vel: list = field(default_factory=list)
+    est_eul: list = field(default_factory=list)
+    ref_yaw: list = field(default_factory=list)
+    mode: list = field(default_factory=list)
+    armed: list = field(default_factory=list)
 
 
 # ------------------------------------------------------------------------------------------------
@@ -254,7 +241,8 @@ class VehicleApp:
         # -- MAVLink -------------------------------------------------------------------------------------
         self.server = self._make_server() if config.network else None
         self._rotor_cmd = (0.0, 0.0, 0.0, 0.0)
-        self._rec = _Recorder.new()
+        self._rec = FlightRecorder()
+        self._extras = _Extras()
         self._stop = threading.Event()
         self._opened = False
         self._closed = False
@@ -347,31 +335,16 @@ class VehicleApp:
         self._rotor_cmd = self.stack.step(t_s, frame, self._true)
 
     def _log_task(self, t_s: float) -> None:
-        r = self._rec
-        st = self._true
         stack = self.stack
-        est = stack.estimate
-        r.t.append(t_s)
-        r.pos.append(st.position_m)
-        r.vel.append(st.velocity_m_s)
-        r.eul.append(st.euler_rad)
-        r.eul_rate.append(st.euler_rate_rad_s)
-        r.rotor.append(st.rotor_speed_rad_s)
-        r.est_pos.append(est.position_m)
-        r.est_vel.append(est.velocity_m_s)
-        r.est_eul.append(est.euler_rad)
         ref = stack.reference
-        if ref is None:
-            r.ref_pos.append((math.nan,) * 3)
-            r.ref_vel.append((math.nan,) * 3)
-            r.ref_yaw.append(math.nan)
-        else:
-            r.ref_pos.append(ref.position_m)
-            r.ref_vel.append(ref.velocity_m_s)
-            r.ref_yaw.append(ref.yaw_rad)
-        r.outs.append(stack.output)
-        r.mode.append(MODE_CODES[self.commander.mode])
-        r.armed.append(self.commander.armed)
+        self._rec.append(t_s, self._true, ref, stack.output)
+        x, est = self._extras, stack.estimate
+        x.est_pos.append(est.position_m)
+        x.est_vel.append(est.velocity_m_s)
+        x.est_eul.append(est.euler_rad)
+        x.ref_yaw.append(math.nan if ref is None else ref.yaw_rad)
+        x.mode.append(MODE_CODES[self.commander.mode])
+        x.armed.append(self.commander.armed)
 
     def _plant_task(self, t_s: float) -> None:
         self._true = self.plant.step(self._rotor_cmd, self._dt)
@@ -482,45 +455,24 @@ class VehicleApp:
         """The flight-core log so far as a `flightcore.loop.SimLog` (true state at log rate)."""
         if not self.recording:
             raise AppError("this vehicle keeps no flight log (build it with record=True or --log)")
-        r = self._rec
-        n = len(r.t)
-        ctrl = self.controller
-        names = tuple(ctrl.gain_names)
-
-        def arr(rows, width):
-            return np.array(rows, dtype=float).reshape(n, width)
-
-        nan3, nan4 = (math.nan,) * 3, (math.nan,) * 4
-        outs = r.outs
-        return SimLog(
-            t=np.array(r.t, dtype=float), position=arr(r.pos, 3), velocity=arr(r.vel, 3),
-            euler=arr(r.eul, 3), euler_rate=arr(r.eul_rate, 3), ref_position=arr(r.ref_pos, 3),
-            ref_velocity=arr(r.ref_vel, 3),
-            ref_euler=arr([o.desired_euler_rad if o else nan3 for o in outs], 3),
-            u=arr([o.u if o else nan4 for o in outs], 4),
-            omega_cmd=arr([o.rotor_cmd_rad_s if o else nan4 for o in outs], 4),
-            omega=arr(r.rotor, 4), virtual=arr([o.virtual_n if o else nan3 for o in outs], 3),
-            gains=arr([o.gains if o else (math.nan,) * len(names) for o in outs], len(names)),
-            gain_names=names, sliding=arr([o.sliding if o else (math.nan,) * 6 for o in outs], 6),
-            mass_kg=np.array([o.mass_kg if o else math.nan for o in outs], dtype=float),
-            controller=getattr(ctrl, "name", type(ctrl).__name__), plant=self.config.plant,
-            fault_ticks=self.faults,
-            meta={"source": "sitl run", "log_rate_hz": self.config.log_rate_hz, "seed": self.config.seed,
-                  "estimator": self.config.estimator, "sensor_noise": self.config.sensor_noise,
-                  "home": (self.config.home.lat_deg, self.config.home.lon_deg, self.config.home.alt_amsl_m)})
+        c = self.config
+        return self._rec.log(
+            self.controller, plant_name=c.plant, fault_ticks=self.faults,
+            meta={"source": "sitl run", "log_rate_hz": c.log_rate_hz, "seed": c.seed, "estimator": c.estimator,
+                  "sensor_noise": c.sensor_noise, "home": (c.home.lat_deg, c.home.lon_deg, c.home.alt_amsl_m)})
 
     def log_arrays(self) -> dict[str, np.ndarray]:
         """The flight log as name -> array, as `sitl.flight_log.load_flight_log` reads it back."""
         return log_arrays(self.flight_log(), self._extra_columns())
 
     def _extra_columns(self) -> dict[str, np.ndarray]:
-        r = self._rec
-        n = len(r.t)
-        return {"est_position": np.array(r.est_pos, dtype=float).reshape(n, 3),
-                "est_velocity": np.array(r.est_vel, dtype=float).reshape(n, 3),
-                "est_euler": np.array(r.est_eul, dtype=float).reshape(n, 3),
-                "ref_yaw": np.array(r.ref_yaw, dtype=float),
-                "mode": np.array(r.mode, dtype=np.int16), "armed": np.array(r.armed, dtype=bool)}
+        x = self._extras
+        n = len(x.mode)
+        return {"est_position": np.array(x.est_pos, dtype=float).reshape(n, 3),
+                "est_velocity": np.array(x.est_vel, dtype=float).reshape(n, 3),
+                "est_euler": np.array(x.est_eul, dtype=float).reshape(n, 3),
+                "ref_yaw": np.array(x.ref_yaw, dtype=float),
+                "mode": np.array(x.mode, dtype=np.int16), "armed": np.array(x.armed, dtype=bool)}
 
     def link_counters(self) -> dict:
         return self.server.counters() if self.server is not None else {}

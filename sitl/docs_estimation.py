@@ -487,7 +487,7 @@ def commander_doc() -> str:
 {GENERATED_BY}
 
 `flightcore/commander/` is the vehicle logic of `sitl run`: PX4's flight modes, arming checks,
-landed-state detection and auto-disarm, a battery that drains with rotor power, failsafes,
+landed-state detection and auto-disarm, the battery read through a port, failsafes,
 missions and camera triggering. It has no I/O. `Commander` implements
 `flightcore.api.vehicle.VehicleBackend` (the MAVLink services call it) and is the guidance of
 the flight stack (`flightcore.vehicle.FlightStack`, which every loop drives: `sitl run`, the
@@ -652,7 +652,9 @@ on its altitude estimate; the land reference works the same way).
 
 ## Battery model
 
-`battery.Battery` drains with the power the rotors absorb: each rotor's drag torque times its
+The commander never simulates its battery: it reads a `flightcore.commander.battery.BatteryPort`
+(a measured `BatteryReading`; NaN = not measured, as in HIL: no battery check or failsafe then).
+In `sitl run` the port is the simulated pack, `sitl.battery.SimulatedBattery`: `sitl.battery.Battery` drains with the power the rotors absorb: each rotor's drag torque times its
 speed, k_D w^3 (k_D from eq. 3.29's drag torque k_D w^2), divided by the motor+ESC efficiency,
 plus the avionics. The current solves P = V I with V = V_oc(SoC) - I R; the remaining charge is
 coulomb counting (as PX4 once `BAT1_CAPACITY` is set) and the voltage follows a LiPo open-circuit
