@@ -32,7 +32,7 @@ from pymavlink import mavutil
 from pymavlink.dialects.v20 import common as mavlink
 
 from flightcore.commander import frames
-from flightcore.estimation.rotation import euler_rates
+from flightcore.rotations import euler_rates
 from flightcore.offboard import AutopilotState, LinkError
 from flightcore.types import VehicleState
 from flightcore.api.vehicle import FlightMode
@@ -212,10 +212,6 @@ class PX4OffboardLink:
                 texts = "; ".join(self._seen.statustext[-2:])
                 return f"{word} refused ({name})" + (f": {texts}" if texts else "")
         return None
-
-    def drain_statustext(self) -> list[str]:
-        out, self._seen.statustext = self._seen.statustext, []
-        return out
 
     # -- internals --------------------------------------------------------------------------------
     def _command(self, command: int, *params: float) -> None:

@@ -28,7 +28,7 @@ import sys
 import threading
 import time
 import traceback
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Callable, TextIO
 
@@ -36,17 +36,21 @@ import numpy as np
 
 from flightcore.commander import Commander
 from flightcore.control.attitude_target import hover_thrust_normalised
+from flightcore.control.registry import make_controller as registry_make_controller
 from flightcore.control.gains import AXES, GainError, SmcAxisGains, StsmcAxisGains
 from flightcore.estimation.samples import EscSample, SensorFrame
-from flightcore.loop import SimLog
+from flightcore.loop import FlightRecorder, SimLog
 from flightcore.params import ParameterError, VehicleParams
 from flightcore.ports import load_plant_class
 from flightcore.tomlfile import read_toml
 from flightcore.types import VehicleState
 from flightcore.vehicle import FlightStack, make_estimator
+from flightcore.api.ready_line import ReadyLine
 from flightcore.api.parameters import INT32, REAL32, ParamDef, ParamError, ParamStore
 from flightcore.api.vehicle import FlightMode, GroundTruth
 from flightcore.commander import frames
+from flightcore import rotations
+from sitl.battery import SimulatedBattery
 from sitl.config import AppConfig
 from sitl.flight_log import log_arrays, write_flight_log
 from sitl.lockstep import LockstepScheduler, Pacer
@@ -105,20 +109,11 @@ def load_params_file(path: str | None) -> tuple[VehicleParams, dict[str, float],
 
 
 def make_controller(name: str, params: VehicleParams):
-    """The flight core's controller by CLI name (flightcore.control.registry when present)."""
+    """The flight core's controller by CLI name (flightcore.control.registry)."""
     try:
-        from flightcore.control.registry import make_controller as registry_make
-    except ImportError:
-        registry_make = None
-    if registry_make is not None:
-        try:
-            return registry_make(name, params)
-        except (KeyError, ValueError) as exc:
-            raise AppError(f"--controller {name}: {exc}") from None
-    if name in ("smc", "stsmc"):
-        from flightcore.control.cascade import CascadeController
-        return CascadeController(params, name)
-    raise AppError(f"--controller {name}: not available in this build (flightcore.control.registry missing)")
+        return registry_make_controller(name, params)
+    except (KeyError, ValueError) as exc:
+        raise AppError(f"--controller {name}: {exc}") from None
 
 
 class GroundTruthBackend:
@@ -140,7 +135,7 @@ class GroundTruthBackend:
             lat, lon, alt = self._commander.frame.to_geodetic(st.position_m)
         except ValueError:  # a non-finite state (a diverged plant): no truth this tick
             return snap
-        q = frames.quaternion_from_euler(*frames.euler_enu_to_ned(st.euler_rad))
+        q = rotations.quaternion_from_euler(*frames.euler_enu_to_ned(st.euler_rad))
         truth = GroundTruth(lat, lon, alt, frames.enu_to_ned(st.velocity_m_s), q,
                             frames.flu_to_frd(st.body_rate_rad_s))
         return replace(snap, ground_truth=truth)
@@ -170,28 +165,15 @@ def gain_param_defs(controller, on_change: Callable[[str, float], None]) -> list
 
 
 @dataclass
-class _Recorder:
-    """Column lists for the flight log (references to existing tuples; arrays built at the end)."""
+class _Extras:
+    """The flight log's sitl-only columns beside flightcore's recorder: the estimate, the mode."""
 
-    t: list
-    pos: list
-    vel: list
-    eul: list
-    eul_rate: list
-    rotor: list
-    est_pos: list
-    est_vel: list
-    est_eul: list
-    ref_pos: list
-    ref_vel: list
-    ref_yaw: list
-    outs: list
-    mode: list
-    armed: list
-
-    @classmethod
-    def new(cls) -> "_Recorder":
-        return cls(*([] for _ in range(15)))
+    est_pos: list = field(default_factory=list)
+    est_vel: list = field(default_factory=list)
+    est_eul: list = field(default_factory=list)
+    ref_yaw: list = field(default_factory=list)
+    mode: list = field(default_factory=list)
+    armed: list = field(default_factory=list)
 
 
 # ------------------------------------------------------------------------------------------------
@@ -235,8 +217,10 @@ class VehicleApp:
             "normalised collective thrust that hovers this vehicle, m g / (4 kT w_max^2) "
             "(what SET_ATTITUDE_TARGET thrust is scaled by; informational: this vehicle's own "
             "position loop uses its mass estimate)"))
+        # The simulated pack: stepped by the "battery" task, read by the commander through its port.
+        self.battery = SimulatedBattery(self.store, vehicle.k_drag_nm_s2)
         self.commander = Commander(vehicle, config.home.lat_deg, config.home.lon_deg, config.home.alt_amsl_m,
-                                   parameters=self.store)
+                                   parameters=self.store, battery=self.battery)
         try:
             for name, value in param_values.items():
                 self.store.set(name, value)
@@ -257,7 +241,8 @@ class VehicleApp:
         # -- MAVLink -------------------------------------------------------------------------------------
         self.server = self._make_server() if config.network else None
         self._rotor_cmd = (0.0, 0.0, 0.0, 0.0)
-        self._rec = _Recorder.new()
+        self._rec = FlightRecorder()
+        self._extras = _Extras()
         self._stop = threading.Event()
         self._opened = False
         self._closed = False
@@ -316,6 +301,7 @@ class VehicleApp:
             s.add("sensors", self.sensors.config.imu.rate_hz, self._sensor_task)
         if self.server is not None:
             s.add("mavlink", MAVLINK_RATE_HZ, self._mavlink_task)
+        s.add("battery", COMMANDER_RATE_HZ, self._battery_task)  # before the commander reads it
         s.add("stack", PLANT_RATE_HZ, self._stack_task)
         if self.recording:
             s.add("log", self.config.log_rate_hz, self._log_task)
@@ -338,6 +324,9 @@ class VehicleApp:
     def _mavlink_task(self, t_s: float) -> None:
         self.server.poll(t_s)
 
+    def _battery_task(self, t_s: float) -> None:
+        self.battery.step(t_s, self._true.rotor_speed_rad_s, self.commander.armed)
+
     def _stack_task(self, t_s: float) -> None:
         frame, self._frame = self._frame, None
         if self.sensors is not None:  # the simulated ESCs report the rotors' speeds every tick
@@ -346,31 +335,16 @@ class VehicleApp:
         self._rotor_cmd = self.stack.step(t_s, frame, self._true)
 
     def _log_task(self, t_s: float) -> None:
-        r = self._rec
-        st = self._true
         stack = self.stack
-        est = stack.estimate
-        r.t.append(t_s)
-        r.pos.append(st.position_m)
-        r.vel.append(st.velocity_m_s)
-        r.eul.append(st.euler_rad)
-        r.eul_rate.append(st.euler_rate_rad_s)
-        r.rotor.append(st.rotor_speed_rad_s)
-        r.est_pos.append(est.position_m)
-        r.est_vel.append(est.velocity_m_s)
-        r.est_eul.append(est.euler_rad)
         ref = stack.reference
-        if ref is None:
-            r.ref_pos.append((math.nan,) * 3)
-            r.ref_vel.append((math.nan,) * 3)
-            r.ref_yaw.append(math.nan)
-        else:
-            r.ref_pos.append(ref.position_m)
-            r.ref_vel.append(ref.velocity_m_s)
-            r.ref_yaw.append(ref.yaw_rad)
-        r.outs.append(stack.output)
-        r.mode.append(MODE_CODES[self.commander.mode])
-        r.armed.append(self.commander.armed)
+        self._rec.append(t_s, self._true, ref, stack.output)
+        x, est = self._extras, stack.estimate
+        x.est_pos.append(est.position_m)
+        x.est_vel.append(est.velocity_m_s)
+        x.est_eul.append(est.euler_rad)
+        x.ref_yaw.append(math.nan if ref is None else ref.yaw_rad)
+        x.mode.append(MODE_CODES[self.commander.mode])
+        x.armed.append(self.commander.armed)
 
     def _plant_task(self, t_s: float) -> None:
         self._true = self.plant.step(self._rotor_cmd, self._dt)
@@ -403,11 +377,10 @@ class VehicleApp:
     def ready_line(self) -> str:
         c = self.config
         if self.server is None:
-            return f"sitl: ready sysid={c.system_id} (no network)"
+            return ReadyLine("sitl", c.system_id).format()
         g, a = self.server.link("gcs"), self.server.link("api")
-        (gh, gp), (ah, ap) = g.local_address, a.local_address
-        return (f"sitl: ready sysid={c.system_id} gcs={gh}:{gp}->{c.remote_address}:{c.gcs_remote_port} "
-                f"api={ah}:{ap}->{c.remote_address}:{c.api_remote_port}")
+        return ReadyLine("sitl", c.system_id, g.local_address, (c.remote_address, c.gcs_remote_port),
+                         a.local_address, (c.remote_address, c.api_remote_port)).format()
 
     def request_stop(self) -> None:
         """Ask the run loop to stop at the next chunk boundary (thread- and signal-safe)."""
@@ -482,45 +455,24 @@ class VehicleApp:
         """The flight-core log so far as a `flightcore.loop.SimLog` (true state at log rate)."""
         if not self.recording:
             raise AppError("this vehicle keeps no flight log (build it with record=True or --log)")
-        r = self._rec
-        n = len(r.t)
-        ctrl = self.controller
-        names = tuple(ctrl.gain_names)
-
-        def arr(rows, width):
-            return np.array(rows, dtype=float).reshape(n, width)
-
-        nan3, nan4 = (math.nan,) * 3, (math.nan,) * 4
-        outs = r.outs
-        return SimLog(
-            t=np.array(r.t, dtype=float), position=arr(r.pos, 3), velocity=arr(r.vel, 3),
-            euler=arr(r.eul, 3), euler_rate=arr(r.eul_rate, 3), ref_position=arr(r.ref_pos, 3),
-            ref_velocity=arr(r.ref_vel, 3),
-            ref_euler=arr([o.desired_euler_rad if o else nan3 for o in outs], 3),
-            u=arr([o.u if o else nan4 for o in outs], 4),
-            omega_cmd=arr([o.rotor_cmd_rad_s if o else nan4 for o in outs], 4),
-            omega=arr(r.rotor, 4), virtual=arr([o.virtual_n if o else nan3 for o in outs], 3),
-            gains=arr([o.gains if o else (math.nan,) * len(names) for o in outs], len(names)),
-            gain_names=names, sliding=arr([o.sliding if o else (math.nan,) * 6 for o in outs], 6),
-            mass_kg=np.array([o.mass_kg if o else math.nan for o in outs], dtype=float),
-            controller=getattr(ctrl, "name", type(ctrl).__name__), plant=self.config.plant,
-            fault_ticks=self.faults,
-            meta={"source": "sitl run", "log_rate_hz": self.config.log_rate_hz, "seed": self.config.seed,
-                  "estimator": self.config.estimator, "sensor_noise": self.config.sensor_noise,
-                  "home": (self.config.home.lat_deg, self.config.home.lon_deg, self.config.home.alt_amsl_m)})
+        c = self.config
+        return self._rec.log(
+            self.controller, plant_name=c.plant, fault_ticks=self.faults,
+            meta={"source": "sitl run", "log_rate_hz": c.log_rate_hz, "seed": c.seed, "estimator": c.estimator,
+                  "sensor_noise": c.sensor_noise, "home": (c.home.lat_deg, c.home.lon_deg, c.home.alt_amsl_m)})
 
     def log_arrays(self) -> dict[str, np.ndarray]:
         """The flight log as name -> array, as `sitl.flight_log.load_flight_log` reads it back."""
         return log_arrays(self.flight_log(), self._extra_columns())
 
     def _extra_columns(self) -> dict[str, np.ndarray]:
-        r = self._rec
-        n = len(r.t)
-        return {"est_position": np.array(r.est_pos, dtype=float).reshape(n, 3),
-                "est_velocity": np.array(r.est_vel, dtype=float).reshape(n, 3),
-                "est_euler": np.array(r.est_eul, dtype=float).reshape(n, 3),
-                "ref_yaw": np.array(r.ref_yaw, dtype=float),
-                "mode": np.array(r.mode, dtype=np.int16), "armed": np.array(r.armed, dtype=bool)}
+        x = self._extras
+        n = len(x.mode)
+        return {"est_position": np.array(x.est_pos, dtype=float).reshape(n, 3),
+                "est_velocity": np.array(x.est_vel, dtype=float).reshape(n, 3),
+                "est_euler": np.array(x.est_eul, dtype=float).reshape(n, 3),
+                "ref_yaw": np.array(x.ref_yaw, dtype=float),
+                "mode": np.array(x.mode, dtype=np.int16), "armed": np.array(x.armed, dtype=bool)}
 
     def link_counters(self) -> dict:
         return self.server.counters() if self.server is not None else {}

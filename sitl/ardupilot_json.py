@@ -42,7 +42,7 @@ from dataclasses import dataclass, field
 from typing import Protocol
 
 from flightcore.airframe import PX4_TO_MIXER, Airframe
-from flightcore.estimation.rotation import rotation_matrix, world_to_body
+from flightcore.rotations import rotation_matrix, world_to_body
 from flightcore.ports import load_plant_class
 from flightcore.types import Vec3, Vec4, VehicleState
 from mavlink_bridge.simulator_api import enu_to_ned, flu_to_frd, quaternion_ned_frd

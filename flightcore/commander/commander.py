@@ -22,8 +22,9 @@ from dataclasses import replace
 from typing import Iterable, Sequence
 
 from flightcore.commander import frames
+from flightcore import rotations
 from flightcore.commander.arming import ArmingContext, AutoDisarm, arming_failures
-from flightcore.commander.battery import Battery, BatteryParams
+from flightcore.commander.battery import BatteryPort, BatteryReading, NotMeasured
 from flightcore.commander.camera import CAMERA_COMMANDS, CameraTrigger, CapturePose
 from flightcore.commander.failsafe import (SEV_CRITICAL, SEV_INFO, SEV_NOTICE, SEV_WARNING, Action,
                                            FailsafeInputs, FailsafeMonitor)
@@ -43,18 +44,13 @@ from flightcore.api.vehicle import (CommandOutcome, CommandResult, CoordinateFra
                                     MissionCheck, MissionItem, MissionOutcome, OffboardSetpoint,
                                     SensorHealth, VehicleEvent, VehicleTelemetry)
 
-ACCEPTED = CommandOutcome.ACCEPTED
-TEMP_REJECTED = CommandOutcome.TEMPORARILY_REJECTED
-DENIED = CommandOutcome.DENIED
-UNSUPPORTED = CommandOutcome.UNSUPPORTED
 
 MAX_RANGE_M = 50_000.0  # farthest target from home a command may set (horizontal)
 MAX_HEIGHT_M = 10_000.0  # highest target above home
 LAND_OVERSHOOT_M = 0.5  # how far below the estimated home ground a landing reference may go
 
-# POSITION_TARGET_TYPEMASK bits (set = ignore)
-_PX, _PY, _PZ, _VX, _VY, _VZ, _AX, _AY, _AZ = (1, 2, 4, 8, 16, 32, 64, 128, 256)
-_FORCE, _YAW_IGN, _YAW_RATE_IGN = 512, 1024, 2048
+# The POSITION_TARGET_TYPEMASK bits the commander reads itself (the bridge decodes the others)
+_FORCE, _YAW_IGN, _YAW_RATE_IGN = 512, 1024, 2048  # afx..afz are a force; ignore yaw; ignore yaw rate
 
 
 def _finite(*values: object) -> bool:
@@ -107,7 +103,7 @@ class _MissionPort:
 
     def camera_command(self, command: int, params: tuple[float, ...]) -> None:
         r = self._c._camera.command(command, params)
-        if r.result != ACCEPTED:
+        if r.result != CommandOutcome.ACCEPTED:
             self._c._say(SEV_WARNING, f"Mission camera item refused: {r.reason}")
 
     def reached(self, seq: int) -> None:
@@ -126,7 +122,7 @@ class Commander:
 
     def __init__(self, vehicle: VehicleParams, home_lat_deg: float, home_lon_deg: float,
                  home_alt_amsl_m: float, *, parameters: ParamStore | None = None,
-                 extra_params: Iterable[ParamDef] = (), battery_remaining: float = 1.0,
+                 extra_params: Iterable[ParamDef] = (), battery: BatteryPort | None = None,
                  start_time_s: float = 0.0, initial_mode: FlightMode = FlightMode.AUTO_LOITER) -> None:
         self.vehicle = vehicle
         self.frame = LocalFrame(home_lat_deg, home_lon_deg, home_alt_amsl_m)
@@ -147,7 +143,9 @@ class Commander:
         self._autodisarm = AutoDisarm()
         self._failsafe = FailsafeMonitor()
         self._camera = CameraTrigger()
-        self._battery = Battery(self._battery_params(), vehicle.k_drag_nm_s2, battery_remaining)
+        # The battery is measured, never simulated here (flightcore.commander.battery).
+        self._battery_port: BatteryPort = battery if battery is not None else NotMeasured()
+        self._battery = BatteryReading(self._t_s)
         self._events: list[VehicleEvent] = []
         self._mission_items: tuple[MissionItem, ...] = ()
         self._mission = MissionExecutor((), self.frame)
@@ -168,6 +166,7 @@ class Commander:
         self._takeoff_yaw: float | None = None
         self._said_once: set[str] = set()
         self._failsafe_active = False
+        self._battery = self._read_battery()
 
     # ==========================================================================================
     # VehicleBackend: parameters, state, events
@@ -189,7 +188,8 @@ class Commander:
         return self._land.state
 
     @property
-    def battery(self) -> Battery:
+    def battery(self) -> BatteryReading:
+        """The battery reading the last update() took (NaN fields: not measured)."""
         return self._battery
 
     @property
@@ -233,10 +233,10 @@ class Commander:
             pos_ned = frames.enu_to_ned(e.position_m)
             vel_ned = frames.enu_to_ned(e.velocity_m_s)
             rpy = frames.euler_enu_to_ned(e.euler_rad)
-            q = frames.quaternion_from_euler(*rpy)
+            q = rotations.quaternion_from_euler(*rpy)
             lat, lon, alt = self._geodetic(e.position_m)
             g = self._gps
-            b = self._battery.state
+            b = self._battery
             ms = self._mission
             heading = int(round(math.degrees(rpy[2]))) % 360
             return VehicleTelemetry(
@@ -250,7 +250,7 @@ class Commander:
                 gps_lat_deg=g.lat_deg if g else lat, gps_lon_deg=g.lon_deg if g else lon,
                 gps_alt_amsl_m=g.alt_amsl_m if g else alt, gps_eph_m=g.eph_m if g else 0.9,
                 gps_epv_m=g.epv_m if g else 1.78, battery_voltage_v=b.voltage_v,
-                battery_current_a=b.current_a, battery_remaining_pct=int(round(b.remaining * 100.0)),
+                battery_current_a=b.current_a, battery_remaining_pct=int(round(b.remaining * 100.0)) if b.measured else -1,
                 battery_consumed_mah=b.consumed_mah, throttle_pct=int(round(self._throttle * 100.0)),
                 health=self._health_now(), mission_current_seq=ms.current,
                 mission_count=len(self._mission_items),
@@ -264,44 +264,44 @@ class Commander:
     def arm(self, force: bool = False) -> CommandResult:
         with self._lock:
             if self._armed:
-                return CommandResult(ACCEPTED)
+                return CommandResult(CommandOutcome.ACCEPTED)
             if not force:
                 failures = self._arming_failures()
                 if failures:
                     for f in failures:
                         self._say(SEV_CRITICAL, f)
-                    return CommandResult(TEMP_REJECTED, "; ".join(failures))
+                    return CommandResult(CommandOutcome.TEMPORARILY_REJECTED, "; ".join(failures))
             self._do_arm(forced=force)
-            return CommandResult(ACCEPTED)
+            return CommandResult(CommandOutcome.ACCEPTED)
 
     def disarm(self, force: bool = False) -> CommandResult:
         with self._lock:
             if not self._armed:
-                return CommandResult(ACCEPTED)
+                return CommandResult(CommandOutcome.ACCEPTED)
             if not force and self._land.state != LANDED_ON_GROUND:
                 reason = "Disarming denied: not landed"
                 self._say(SEV_CRITICAL, reason)
-                return CommandResult(TEMP_REJECTED, reason)
+                return CommandResult(CommandOutcome.TEMPORARILY_REJECTED, reason)
             self._do_disarm("Disarmed by external command" + (" (forced)" if force else ""))
-            return CommandResult(ACCEPTED)
+            return CommandResult(CommandOutcome.ACCEPTED)
 
     def set_mode(self, mode: FlightMode) -> CommandResult:
         with self._lock:
             if not isinstance(mode, FlightMode):
-                return CommandResult(DENIED, f"not a flight mode: {mode!r}")
+                return CommandResult(CommandOutcome.DENIED, f"not a flight mode: {mode!r}")
             if mode is self._mode:
-                return CommandResult(ACCEPTED)
+                return CommandResult(CommandOutcome.ACCEPTED)
             problem = mode_refusal(mode, self._mode_context())
             if problem:
                 self._say(SEV_CRITICAL, problem)
-                code = TEMP_REJECTED if mode in (FlightMode.POSCTL, FlightMode.AUTO_TAKEOFF,
+                code = CommandOutcome.TEMPORARILY_REJECTED if mode in (FlightMode.POSCTL, FlightMode.AUTO_TAKEOFF,
                                                  FlightMode.AUTO_LOITER, FlightMode.AUTO_MISSION,
                                                  FlightMode.AUTO_RTL, FlightMode.AUTO_LAND,
-                                                 FlightMode.OFFBOARD) else UNSUPPORTED
+                                                 FlightMode.OFFBOARD) else CommandOutcome.UNSUPPORTED
                 return CommandResult(code, problem)
             self._failsafe_active = False
             self._enter_mode(mode)
-            return CommandResult(ACCEPTED)
+            return CommandResult(CommandOutcome.ACCEPTED)
 
     def takeoff(self, altitude_amsl_m: float | None = None, yaw_rad: float | None = None,
                 lat_deg: float | None = None, lon_deg: float | None = None) -> CommandResult:
@@ -309,7 +309,7 @@ class Commander:
             for name, v in (("altitude", altitude_amsl_m), ("yaw", yaw_rad), ("latitude", lat_deg),
                             ("longitude", lon_deg)):
                 if v is not None and (not isinstance(v, (int, float)) or math.isinf(v)):
-                    return CommandResult(DENIED, f"takeoff: {name} {v!r} is not a number")
+                    return CommandResult(CommandOutcome.DENIED, f"takeoff: {name} {v!r} is not a number")
             here_z = self._estimate.position_m[2]
             if _given(altitude_amsl_m):
                 target_z = float(altitude_amsl_m) - self.frame.home_alt_m
@@ -319,20 +319,20 @@ class Commander:
                 base = 0.0 if self._land.state == LANDED_ON_GROUND else here_z
                 target_z = base + self._p("MIS_TAKEOFF_ALT")
             if not 0.0 <= target_z <= MAX_HEIGHT_M:
-                return CommandResult(DENIED, f"takeoff: altitude {target_z:.1f} m above home is out of "
+                return CommandResult(CommandOutcome.DENIED, f"takeoff: altitude {target_z:.1f} m above home is out of "
                                              f"range [0, {MAX_HEIGHT_M:.0f}]")
             if target_z < here_z + 0.5 and self._land.state == LANDED_ON_GROUND:
                 reason = f"Takeoff denied: target {target_z:.1f} m is not above the vehicle ({here_z:.1f} m)"
                 self._say(SEV_CRITICAL, reason)
-                return CommandResult(DENIED, reason)
+                return CommandResult(CommandOutcome.DENIED, reason)
             problem = mode_refusal(FlightMode.AUTO_TAKEOFF, self._mode_context())
             if problem:
                 self._say(SEV_CRITICAL, problem)
-                return CommandResult(TEMP_REJECTED, problem)
+                return CommandResult(CommandOutcome.TEMPORARILY_REJECTED, problem)
             self._takeoff_target_z = target_z
             self._takeoff_yaw = frames.yaw_ned_to_enu(yaw_rad) if _given(yaw_rad) else None
             self._enter_mode(FlightMode.AUTO_TAKEOFF, force_restart=True)
-            return CommandResult(ACCEPTED)
+            return CommandResult(CommandOutcome.ACCEPTED)
 
     def land(self) -> CommandResult:
         return self.set_mode(FlightMode.AUTO_LAND)
@@ -345,27 +345,27 @@ class Commander:
             if not self._mission.valid:
                 reason = "Mission start denied: no valid mission"
                 self._say(SEV_CRITICAL, reason)
-                return CommandResult(DENIED, reason)
+                return CommandResult(CommandOutcome.DENIED, reason)
             if _finite(first_seq) and 0 <= int(first_seq) < len(self._mission_items):
                 self._mission.set_current(int(first_seq))
             if self._mode is not FlightMode.AUTO_MISSION:
                 r = self.set_mode(FlightMode.AUTO_MISSION)
-                if r.result != ACCEPTED:
+                if r.result != CommandOutcome.ACCEPTED:
                     return r
             if not self._armed:  # PX4's MISSION_START arms (contract section 3b)
                 r = self.arm()
-                if r.result != ACCEPTED:
+                if r.result != CommandOutcome.ACCEPTED:
                     return r
-            return CommandResult(ACCEPTED)
+            return CommandResult(CommandOutcome.ACCEPTED)
 
     def set_mission_current(self, seq: int) -> CommandResult:
         with self._lock:
             if not _finite(seq) or not self._mission.set_current(int(seq)):
-                return CommandResult(DENIED, f"mission item {seq!r} does not exist "
+                return CommandResult(CommandOutcome.DENIED, f"mission item {seq!r} does not exist "
                                              f"({len(self._mission_items)} items)")
             if self._mode is FlightMode.AUTO_MISSION and self._armed:
                 self._mission.start()
-            return CommandResult(ACCEPTED)
+            return CommandResult(CommandOutcome.ACCEPTED)
 
     def reposition(self, lat_deg: float | None, lon_deg: float | None, alt_amsl_m: float | None,
                    yaw_rad: float | None = None, ground_speed_m_s: float | None = None) -> CommandResult:
@@ -373,49 +373,51 @@ class Commander:
             for name, v in (("latitude", lat_deg), ("longitude", lon_deg), ("altitude", alt_amsl_m),
                             ("yaw", yaw_rad), ("speed", ground_speed_m_s)):
                 if v is not None and (not isinstance(v, (int, float)) or math.isinf(v)):
-                    return CommandResult(DENIED, f"reposition: {name} {v!r} is not a number")
+                    return CommandResult(CommandOutcome.DENIED, f"reposition: {name} {v!r} is not a number")
             if not self._armed or self._land.state == LANDED_ON_GROUND:
-                return CommandResult(TEMP_REJECTED, "Reposition denied: vehicle not flying")
+                return CommandResult(CommandOutcome.TEMPORARILY_REJECTED, "Reposition denied: vehicle not flying")
             here = self._ref_position()
             x, y, z = here
             if _given(lat_deg) and _given(lon_deg):
                 try:
                     x, y, _ = self.frame.to_local(float(lat_deg), float(lon_deg), self.frame.home_alt_m)
                 except GeoError as exc:
-                    return CommandResult(DENIED, f"reposition: {exc}")
+                    return CommandResult(CommandOutcome.DENIED, f"reposition: {exc}")
             if _given(alt_amsl_m):
                 z = float(alt_amsl_m) - self.frame.home_alt_m
                 if not 0.0 <= z <= MAX_HEIGHT_M:
-                    return CommandResult(DENIED, f"reposition: altitude {alt_amsl_m} m AMSL is below home "
-                                                 f"or more than {MAX_HEIGHT_M:.0f} m above it")
+                    return CommandResult(CommandOutcome.DENIED,
+                                         f"reposition: altitude {alt_amsl_m} m AMSL is below home "
+                                         f"or more than {MAX_HEIGHT_M:.0f} m above it")
             if math.hypot(x, y) > MAX_RANGE_M:
-                return CommandResult(DENIED, f"reposition: target {math.hypot(x, y) / 1000:.1f} km from home "
-                                             f"is beyond {MAX_RANGE_M / 1000:.0f} km")
+                return CommandResult(CommandOutcome.DENIED,
+                                     f"reposition: target {math.hypot(x, y) / 1000:.1f} km from home "
+                                     f"is beyond {MAX_RANGE_M / 1000:.0f} km")
             yaw = frames.yaw_ned_to_enu(yaw_rad) if _given(yaw_rad) else None
             if self._mode is not FlightMode.AUTO_LOITER:
                 self._set_mode_internal(FlightMode.AUTO_LOITER)
             speed = float(ground_speed_m_s) if _given(ground_speed_m_s) and ground_speed_m_s > 0 else None
             self._start_leg((x, y, z), yaw, speed_override=speed)
-            return CommandResult(ACCEPTED)
+            return CommandResult(CommandOutcome.ACCEPTED)
 
     def change_speed(self, speed_m_s: float) -> CommandResult:
         with self._lock:
             if not _finite(speed_m_s):
-                return CommandResult(DENIED, f"change speed: {speed_m_s!r} is not a number")
+                return CommandResult(CommandOutcome.DENIED, f"change speed: {speed_m_s!r} is not a number")
             if speed_m_s <= 0.0:  # -1: back to the default
                 self._cruise_override = None
             else:
                 self._cruise_override = min(float(speed_m_s), self._p("MPC_XY_VEL_MAX"))
-            return CommandResult(ACCEPTED)
+            return CommandResult(CommandOutcome.ACCEPTED)
 
     def camera_command(self, command: int, params: tuple[float, ...]) -> CommandResult:
         with self._lock:
             try:
                 values = tuple(float(v) if v is not None else math.nan for v in params)
             except (TypeError, ValueError):
-                return CommandResult(DENIED, f"camera command {command}: parameters are not numbers")
+                return CommandResult(CommandOutcome.DENIED, f"camera command {command}: parameters are not numbers")
             if command not in CAMERA_COMMANDS:
-                return CommandResult(UNSUPPORTED, f"camera command {command} not supported")
+                return CommandResult(CommandOutcome.UNSUPPORTED, f"camera command {command} not supported")
             return self._camera.command(command, values)
 
     # ==========================================================================================
@@ -446,7 +448,7 @@ class Commander:
                 if not _finite(*sp.attitude_quaternion):
                     return "attitude quaternion is not finite"
                 try:
-                    frames.euler_from_quaternion(sp.attitude_quaternion)
+                    rotations.euler_from_quaternion(sp.attitude_quaternion)
                 except ValueError as exc:
                     return str(exc)
             elif sp.body_rate_rad_s is None or len(sp.body_rate_rad_s) != 3 or all(
@@ -543,13 +545,13 @@ class Commander:
         """Advance the vehicle logic to `t_s` with the latest estimate; return the reference to
         track now, or None when the motors should stop (disarmed) or idle (armed on the ground).
 
-        `rotor_speed_rad_s`: the rotors' actual speeds (drain the battery; default: the estimate's).
+        `rotor_speed_rad_s`: the rotors' actual speeds (throttle, land detector; default: the
+        estimate's). The battery is read from the port given at construction.
         `gps`: the newest receiver fix (raw GPS telemetry, arming check), if one came in.
         """
         with self._lock:
             if not _finite(t_s):
                 return self._last_ref if self._armed else None
-            dt = max(0.0, float(t_s) - self._t_s)
             self._t_s = max(self._t_s, float(t_s))
             if self._state_ok(estimate):
                 self._estimate = estimate
@@ -562,8 +564,7 @@ class Commander:
             if health is not None:
                 self._health = health
             rotors = rotor_speed_rad_s if rotor_speed_rad_s is not None else self._estimate.rotor_speed_rad_s
-            self._refresh_battery_params()
-            self._battery.step(rotors, dt, self._armed)
+            self._battery = self._read_battery()
             self._throttle = self._throttle_of(rotors) if self._armed else 0.0
 
             e = self._estimate
@@ -638,7 +639,7 @@ class Commander:
             estimator_healthy=self._estimator_healthy and self._estimate_finite(),
             gps_fix_type=self._gps.fix_type if self._gps else 3,
             gps_required=int(self._p("COM_ARM_WO_GPS")) == 0, home_set=True,
-            battery_remaining=self._battery.state.remaining,
+            battery_remaining=self._battery.remaining,
             battery_min=max(self._p("COM_ARM_BAT_MIN"), self._p("BAT_LOW_THR")),
             landed=self._land.state == LANDED_ON_GROUND, mode_can_arm=mode_problem is None,
             mode_reason=mode_problem or ""))
@@ -659,15 +660,19 @@ class Commander:
             return 0.0
         return min(1.0, max(0.0, (mean - lo) / (hi - lo))) if math.isfinite(mean) else 0.0
 
-    def _battery_params(self) -> BatteryParams:
-        return BatteryParams(cells=int(self._p("BAT1_N_CELLS")), capacity_mah=self._p("BAT1_CAPACITY"),
-                             r_internal_ohm_per_cell=self._p("BAT1_R_INTERNAL"))
-
-    def _refresh_battery_params(self) -> None:
-        bp = self._battery.params
-        if (bp.cells, bp.capacity_mah, bp.r_internal_ohm_per_cell) != (
-                int(self._p("BAT1_N_CELLS")), self._p("BAT1_CAPACITY"), self._p("BAT1_R_INTERNAL")):
-            self._battery.set_params(self._battery_params())
+    def _read_battery(self) -> BatteryReading:
+        """The port's reading now; one that is not a reading, or names no usable charge, counts
+        as not measured (a broken power module must not trip a failsafe nor crash the tick)."""
+        try:
+            r = self._battery_port.read(self._t_s)
+        except (ArithmeticError, LookupError, OSError, TypeError, ValueError) as exc:  # reported, not raised
+            self._say(SEV_WARNING, f"battery read failed: {exc}", once_key="battery-read")
+            return BatteryReading(self._t_s)
+        if not isinstance(r, BatteryReading):
+            return BatteryReading(self._t_s)
+        if not r.measured and not math.isnan(r.remaining):  # e.g. 1.7 or -inf: not a charge
+            return replace(r, remaining=math.nan)
+        return r
 
     def _mode_context(self) -> ModeContext:
         age = None if self._offboard_rx_s is None else self._t_s - self._offboard_rx_s
@@ -974,7 +979,7 @@ class Commander:
         u1 = thrust_from_normalised(float(sp.thrust), self.vehicle)
         rates = sp.body_rate_rad_s
         if sp.attitude_quaternion is not None:
-            euler = frames.euler_ned_to_enu(frames.euler_from_quaternion(sp.attitude_quaternion))
+            euler = frames.euler_ned_to_enu(rotations.euler_from_quaternion(sp.attitude_quaternion))
             yaw_rate = -rates[2] if rates is not None and _given(rates[2]) else 0.0
             return AttitudeSetpoint(u1, euler, yaw_rate)
         p, q, r = (float(v) if _given(v) else 0.0 for v in rates)
@@ -1007,7 +1012,7 @@ class Commander:
     def _run_failsafes(self) -> None:
         x = FailsafeInputs(self._t_s, self._armed, self._land.state == LANDED_ON_GROUND, self._mode,
                            self._last_gcs_hb_s, self._offboard_rx_s, self._estimate.position_m,
-                           self._battery.state.remaining, self._estimator_healthy and self._estimate_finite())
+                           self._battery.remaining, self._estimator_healthy and self._estimate_finite())
         for d in self._failsafe.update(x, self._p):
             self._say(d.severity, d.text)
             self._apply_failsafe(d.action)
@@ -1033,5 +1038,5 @@ class Commander:
         lat, lon, alt = self._geodetic(e.position_m)
         rpy = frames.euler_enu_to_ned(e.euler_rad)
         pose = CapturePose(self._t_s, e.position_m[0], e.position_m[1], lat, lon, alt,
-                           alt - self.frame.home_alt_m, frames.quaternion_from_euler(*rpy))
+                           alt - self.frame.home_alt_m, rotations.quaternion_from_euler(*rpy))
         self._events.extend(self._camera.update(pose))

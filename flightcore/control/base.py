@@ -29,7 +29,7 @@ from flightcore.control.gains import AXES, GainSet, HoverThrustConfig, StsmcAxis
 from flightcore.control.hover_thrust import HoverThrustEstimator, resolve_hover_thrust
 from flightcore.mixer import Mixer
 from flightcore.params import VehicleParams
-from flightcore.estimation.rotation import euler_rates
+from flightcore.rotations import euler_rates, wrap_angle
 from flightcore.types import Reference, Vec3, Vec4, VehicleState
 
 _EPS_T = 1e-9  # tolerance when deciding whether a loop is due (float tick times)
@@ -100,7 +100,8 @@ class Controller(Protocol):
         ...
 
 
-def _check_rate(name: str, value: float) -> float:
+def check_rate_hz(name: str, value: float) -> float:
+    """`value` as a float if it is a finite positive rate (Hz); else ValueError naming `name`."""
     if isinstance(value, bool) or not isinstance(value, (int, float)) or not (
             math.isfinite(value) and value > 0.0):
         raise ValueError(f"{name}: must be a positive number of Hz, got {value!r}")
@@ -128,11 +129,6 @@ def _nonfinite_input(ref: Reference, state: VehicleState, t_s: float) -> str | N
     return None
 
 
-def wrap_pi(angle_rad: float) -> float:
-    """Angle wrapped into [-pi, pi) (yaw errors: the short way round)."""
-    return (angle_rad + math.pi) % (2.0 * math.pi) - math.pi
-
-
 def sign(x: float) -> float:
     """sign() of the thesis's reaching laws, with sign(0) = 0."""
     return 1.0 if x > 0.0 else (-1.0 if x < 0.0 else 0.0)
@@ -157,9 +153,9 @@ class ScheduledController:
             raise TypeError(f"params: expected VehicleParams, got {type(params).__name__}")
         self.params = params
         self.mixer = Mixer(params, yaw_reserve_frac=gains.limits.yaw_reserve_frac)
-        self.outer_rate_hz = _check_rate(
+        self.outer_rate_hz = check_rate_hz(
             "outer_rate_hz", gains.outer_rate_hz if outer_rate_hz is None else outer_rate_hz)
-        self.inner_rate_hz = _check_rate(
+        self.inner_rate_hz = check_rate_hz(
             "inner_rate_hz", gains.inner_rate_hz if inner_rate_hz is None else inner_rate_hz)
         self.fault_count = 0
         self.position_fault: str | None = None  # why the last position_loop() tick was skipped
@@ -176,9 +172,9 @@ class ScheduledController:
                   inner_rate_hz: float | None = None) -> None:
         """Change loop rates (before a run; resets the schedule and the loop states)."""
         if outer_rate_hz is not None:
-            self.outer_rate_hz = _check_rate("outer_rate_hz", outer_rate_hz)
+            self.outer_rate_hz = check_rate_hz("outer_rate_hz", outer_rate_hz)
         if inner_rate_hz is not None:
-            self.inner_rate_hz = _check_rate("inner_rate_hz", inner_rate_hz)
+            self.inner_rate_hz = check_rate_hz("inner_rate_hz", inner_rate_hz)
         self.reset()
 
     def hover_output(self, t_s: float = 0.0) -> ControlOutput:
@@ -351,10 +347,10 @@ class ScheduledController:
         lim = RATE_REF_MAX_LEAD_RAD
         for i in range(3):
             v = ref[i] + rate[i] * dt_s
-            lead = wrap_pi(v - meas[i])
+            lead = wrap_angle(v - meas[i])
             if lead > lim or lead < -lim:
                 v = meas[i] + (lim if lead > 0.0 else -lim)
-            ref[i] = wrap_pi(v) if i == 2 else v
+            ref[i] = wrap_angle(v) if i == 2 else v
         return (ref[0], ref[1], ref[2]), rate
 
     @staticmethod

@@ -18,7 +18,7 @@ import numpy as np
 
 from flightcore.commander.geo import LocalFrame
 from flightcore.estimation.ekf import EkfConfig, NavigationEkf
-from flightcore.estimation.rotation import body_rates
+from flightcore.rotations import body_rates, wrap_angle_array
 from flightcore.params import VehicleParams
 from flightcore.types import VehicleState
 from flightcore.vehicle import EkfEstimator, FlightStack, NoGuidance
@@ -125,9 +125,9 @@ def trace(truth: Callable[[float], VehicleState], seconds: float, preset: str = 
 
 def errors(tr: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
     """The estimate's errors per sample: horizontal distance and vertical offset (m), tilt (roll and
-    pitch combined) and yaw (deg, wrapped to [-180, 180)), velocity (m/s)."""
+    pitch combined) and yaw (deg, wrapped to (-180, 180]), velocity (m/s)."""
     dp = tr["p_est"] - tr["p"]
-    de = np.remainder(tr["e_est"] - tr["e"] + math.pi, 2 * math.pi) - math.pi
+    de = wrap_angle_array(tr["e_est"] - tr["e"])
     return {"h_m": np.hypot(dp[:, 0], dp[:, 1]), "v_m": dp[:, 2], "tilt_deg": np.degrees(np.hypot(de[:, 0], de[:, 1])),
             "yaw_deg": np.degrees(de[:, 2]), "vel_m_s": np.linalg.norm(tr["v_est"] - tr["v"], axis=1)}
 
