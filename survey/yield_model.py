@@ -203,21 +203,63 @@ def field_estimate(densities_per_m2: Sequence[float], kernels_per_head: float,
 
 @dataclass(frozen=True)
 class Agronomy:
-    """Kernels per head and grams per kernel, each as value ± standard deviation (sd 0 = known)."""
+    """Kernels per head and grams per kernel, each as value ± standard deviation (sd 0 = known).
+
+    An sd that is a standard error measured from a small sample carries its degrees of freedom
+    (``*_dof``; ∞ = the sd is known), so the interval's Student-t widens for it; `from_samples`
+    builds one from the field's own ground samples.
+    """
 
     kernels_per_head: float
     kernel_weight_g: float
     kernels_per_head_sd: float = 0.0
     kernel_weight_g_sd: float = 0.0
+    kernels_per_head_dof: float = math.inf
+    kernel_weight_g_dof: float = math.inf
 
     def __post_init__(self) -> None:
         for name in ("kernels_per_head_sd", "kernel_weight_g_sd"):
             v = getattr(self, name)
             if not (math.isfinite(v) and v >= 0):
                 raise YieldInputError(f"{name} = {v!r} must be a number >= 0")
+        for name in ("kernels_per_head_dof", "kernel_weight_g_dof"):
+            v = getattr(self, name)
+            if not (isinstance(v, (int, float)) and v >= 1):
+                raise YieldInputError(f"{name} = {v!r} must be >= 1 (or inf: the sd is known)")
         if self.kernels_per_head_sd > 0.5 * self.kernels_per_head or self.kernel_weight_g_sd > 0.5 * self.kernel_weight_g:
             raise YieldInputError("an sd above half its value: the delta-method interval would not hold; "
                                   "check the units of the sd (same as the value)")
+
+    @classmethod
+    def from_samples(cls, kernels_per_sampled_head: Sequence[float], lot_weights_g: Sequence[float],
+                     kernels_per_lot: int) -> Agronomy:
+        """The field's agronomy from its ground samples, as the thesis takes it (Section 6.3.2).
+
+        ``kernels_per_sampled_head``: kernels counted on each of n threshed heads; the field's
+        kernels per head is their mean, its sd the standard error s/√n (n − 1 dof).
+        ``lot_weights_g``: the weights of m lots of ``kernels_per_lot`` kernels each (the
+        thousand-kernel-weight practice of weighing replicate lots of 100); the kernel weight is
+        the mean lot weight over ``kernels_per_lot``, its sd the lots' standard error (m − 1 dof).
+        """
+        ks = [float(k) for k in kernels_per_sampled_head]
+        ws = [float(w) for w in lot_weights_g]
+        if len(ks) < 2 or len(ws) < 2:
+            raise YieldInputError(f"{len(ks)} sampled head(s), {len(ws)} weighed lot(s): each needs at least "
+                                  "2 for a standard error")
+        if not (isinstance(kernels_per_lot, int) and kernels_per_lot >= 1):
+            raise YieldInputError(f"kernels_per_lot = {kernels_per_lot!r} must be a whole number >= 1")
+        if any(not (math.isfinite(k) and k >= 0) for k in ks) or any(not (math.isfinite(w) and w > 0) for w in ws):
+            raise YieldInputError("kernel counts must be >= 0 and lot weights > 0")
+
+        def mean_se(xs: list[float]) -> tuple[float, float]:
+            m = sum(xs) / len(xs)
+            return m, math.sqrt(sum((x - m) ** 2 for x in xs) / (len(xs) - 1) / len(xs))
+
+        k, k_se = mean_se(ks)
+        w, w_se = mean_se([x / kernels_per_lot for x in ws])
+        if not k > 0:
+            raise YieldInputError("no kernels on any sampled head")
+        return cls(k, w, k_se, w_se, float(len(ks) - 1), float(len(ws) - 1))
 
 
 @dataclass(frozen=True)
@@ -261,7 +303,8 @@ def calibrated_field_yield(detected_densities_per_m2: Sequence[float], agronomy:
         CV²(Y) = CV²(d̄) + CV²(R̂) + CV²(K) + CV²(W),
 
     with CV(d̄) = s/(√n d̄) from the between-photo spread (n − 1 dof), CV(R̂) from the hand
-    counts (m − 1 dof), and CV(K), CV(W) = sd/value (taken as known: ∞ dof). The 95 % interval is
+    counts (m − 1 dof), and CV(K), CV(W) = sd/value (with the agronomy's dof: ∞ when the sd is
+    known, n − 1 when it is a standard error of the field's own samples). The 95 % interval is
     Y ± t(ν)·SE with ν the Welch–Satterthwaite dof of that sum, so 2–3 quadrats widen it as they
     should. (R̂ and d̄ share the quadrat photos; their covariance is neglected: R̂ measures the
     detector's error on a photo, d̄ the field's spatial spread.) `tests/yield/test_yield_interval.py`
@@ -281,7 +324,8 @@ def calibrated_field_yield(detected_densities_per_m2: Sequence[float], agronomy:
     cv_k2 = (agronomy.kernels_per_head_sd / agronomy.kernels_per_head) ** 2
     cv_w2 = (agronomy.kernel_weight_g_sd / agronomy.kernel_weight_g) ** 2
     total = cv_d2 + cv_r2 + cv_k2 + cv_w2
-    finite = cv_d2 ** 2 / (n - 1) + (cv_r2 ** 2 / calibration.dof if calibration is not None and cv_r2 > 0 else 0.0)
+    finite = (cv_d2 ** 2 / (n - 1) + (cv_r2 ** 2 / calibration.dof if calibration is not None and cv_r2 > 0 else 0.0)
+              + cv_k2 ** 2 / agronomy.kernels_per_head_dof + cv_w2 ** 2 / agronomy.kernel_weight_g_dof)
     dof = total ** 2 / finite if finite > 0 else math.inf  # Welch–Satterthwaite
     density = ratio * d_mean
     est = estimate_yield(density, agronomy.kernels_per_head, agronomy.kernel_weight_g)
