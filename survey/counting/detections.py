@@ -138,23 +138,52 @@ def greedy_nms(dets: Detections, threshold: float, metric: MatchMetric = MatchMe
     return dets.select(order[np.asarray(keep, dtype=int)])
 
 
-def match_to_truth(pred_xyxy: np.ndarray, true_xyxy: np.ndarray, iou_threshold: float = 0.5
-                   ) -> tuple[int, int, int]:
+# A 20 MP frame at 1.7 mm/px holds ~23,000 heads: one dense (N, M) float matrix of them is 4 GB
+# and IoU needs several, so the evaluations below work on blocks of rows of at most this many pairs.
+MAX_PAIRS_PER_BLOCK = 1 << 22
+
+
+def _row_blocks(n_rows: int, n_cols: int, max_pairs: int) -> range:
+    return range(0, n_rows, max(1, max_pairs // max(1, n_cols)))
+
+
+def match_to_truth(pred_xyxy: np.ndarray, true_xyxy: np.ndarray, iou_threshold: float = 0.5,
+                   max_pairs: int = MAX_PAIRS_PER_BLOCK) -> tuple[int, int, int]:
     """One-to-one greedy matching at IoU >= threshold: returns (TP, FP, FN).
 
-    Predictions are taken in the given order (pass them sorted by score).
+    Predictions are taken in the given order (pass them sorted by score). The IoU matrix is built
+    a block of rows at a time (``max_pairs`` entries), so memory stays bounded on a whole frame.
     """
     pred = np.asarray(pred_xyxy, dtype=np.float64).reshape(-1, 4)
     true = np.asarray(true_xyxy, dtype=np.float64).reshape(-1, 4)
     if pred.shape[0] == 0 or true.shape[0] == 0:
         return 0, pred.shape[0], true.shape[0]
-    iou = pairwise_iou(pred, true)
     taken = np.zeros(true.shape[0], dtype=bool)
     tp = 0
-    for i in range(pred.shape[0]):
-        row = np.where(taken, -1.0, iou[i])
-        j = int(np.argmax(row))
-        if row[j] >= iou_threshold:
-            taken[j] = True
-            tp += 1
+    step = _row_blocks(pred.shape[0], true.shape[0], max_pairs).step
+    for start in range(0, pred.shape[0], step):
+        iou = pairwise_iou(pred[start:start + step], true)
+        for row_iou in iou:
+            row = np.where(taken, -1.0, row_iou)
+            j = int(np.argmax(row))
+            if row[j] >= iou_threshold:
+                taken[j] = True
+                tp += 1
     return tp, pred.shape[0] - tp, true.shape[0] - tp
+
+
+def count_fragment_pairs(boxes_xyxy: np.ndarray, ios_min: float = 0.8, iou_max: float = 0.5,
+                         max_pairs: int = MAX_PAIRS_PER_BLOCK) -> int:
+    """Pairs of boxes where one lies almost inside the other (IoS >= ``ios_min``) but they are not
+    the same box (IoU < ``iou_max``): a head cut by a tile edge reported beside the whole head.
+    Counted a block of rows at a time (bounded memory)."""
+    b = np.asarray(boxes_xyxy, dtype=np.float64).reshape(-1, 4)
+    n = b.shape[0]
+    total = 0
+    blocks = _row_blocks(n, n, max_pairs)
+    for start in blocks:
+        blk = b[start:start + blocks.step]
+        hit = (pairwise_ios(blk, b) >= ios_min) & (pairwise_iou(blk, b) < iou_max)
+        rows = np.arange(start, start + blk.shape[0])[:, None]
+        total += int((hit & (np.arange(n)[None, :] > rows)).sum())  # each pair once (j > i)
+    return total

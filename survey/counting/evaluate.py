@@ -25,7 +25,7 @@ from pathlib import Path
 
 import numpy as np
 
-from survey.counting.detections import Detections, match_to_truth, pairwise_ios, pairwise_iou
+from survey.counting.detections import Detections, count_fragment_pairs, match_to_truth
 from survey.counting.tiling import ResizedDetector, TiledDetector
 from survey.synthetic import CanopySpec, generate_canopy
 
@@ -52,9 +52,7 @@ def frame_scores(dets: Detections, truth: np.ndarray) -> dict:
     """
     order = np.argsort(-dets.scores)
     tp, fp, fn = match_to_truth(dets.boxes_xyxy[order], truth, 0.5)
-    ios = pairwise_ios(dets.boxes_xyxy, dets.boxes_xyxy)
-    iou = pairwise_iou(dets.boxes_xyxy, dets.boxes_xyxy)
-    frag = int(np.triu((ios >= 0.8) & (iou < 0.5), k=1).sum())
+    frag = count_fragment_pairs(dets.boxes_xyxy, 0.8, 0.5)
     return {"heads": len(dets), "count_error_pct": round(100.0 * (len(dets) - len(truth)) / len(truth), 1),
             "recall": round(tp / max(1, len(truth)), 3), "precision": round(tp / max(1, tp + fp), 3),
             "fragment_pairs": frag}

@@ -161,3 +161,30 @@ def test_20mp_frame_tiling_vs_1024_crops_vs_single_resized_pass():
     assert r_tiled >= r_crops
     assert r_resized < 0.5 * r_tiled
     assert len(resized) < 0.5 * len(tiled)
+
+
+def _random_boxes(rng: np.random.Generator, n: int, extent: float = 400.0) -> np.ndarray:
+    xy = rng.uniform(0, extent, (n, 2))
+    wh = rng.uniform(5, 40, (n, 2))
+    return np.hstack([xy, xy + wh])
+
+
+@pytest.mark.parametrize("max_pairs", [1, 37, 10_000, 1 << 22])
+def test_blockwise_matching_and_fragments_equal_the_dense_computation(max_pairs: int) -> None:
+    from survey.counting.detections import count_fragment_pairs
+
+    rng = np.random.default_rng(7)
+    pred, true = _random_boxes(rng, 180), _random_boxes(rng, 150)
+    pred = np.vstack([pred, pred[:20] * [1, 1, 1, 1] + [0, 0, -8, -8]])  # fragments inside whole boxes
+    # dense references, written out independently of the block code
+    iou = pairwise_iou(pred, true)
+    taken, tp = np.zeros(len(true), bool), 0
+    for i in range(len(pred)):
+        cand = np.where(~taken & (iou[i] >= 0.5))[0]
+        if cand.size:
+            taken[cand[np.argmax(iou[i, cand])]] = True
+            tp += 1
+    assert match_to_truth(pred, true, 0.5, max_pairs=max_pairs) == (tp, len(pred) - tp, len(true) - tp)
+    dense = int(np.triu((pairwise_ios(pred, pred) >= 0.8) & (pairwise_iou(pred, pred) < 0.5), k=1).sum())
+    assert dense > 0
+    assert count_fragment_pairs(pred, 0.8, 0.5, max_pairs=max_pairs) == dense
