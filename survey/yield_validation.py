@@ -298,7 +298,7 @@ def write_figures(res: dict[str, Any], out_dir: Path) -> list[Path]:
     x = np.arange(len(fields))
 
     def rel(v: float, f: dict[str, Any]) -> float:
-        return 100 * (v / f["true_yield_t_ha"] - 1)
+        return 100.0 * (v / float(f["true_yield_t_ha"]) - 1.0)
 
     lo = np.array([rel(f["ci95_lo"], f) for f in fields])
     hi = np.array([rel(f["ci95_hi"], f) for f in fields])
