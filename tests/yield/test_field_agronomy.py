@@ -17,7 +17,7 @@ from typing import Any
 import numpy as np
 import pytest
 
-from survey import yield_validation as yv
+from tools.reports import yield_validation as yv
 from survey.calibration import fit_ratio
 from survey.yield_model import Agronomy, YieldInputError, calibrated_field_yield
 
