@@ -8,6 +8,13 @@ Semantics follow PX4's `camera_trigger` driver and the MAVLink camera protocol:
   when interval > 0); the first shot is taken at once.
 - IMAGE_STOP_CAPTURE (2001): stops a timed sequence.
 Distance is measured on the ground plane from the last shot, as PX4 does.
+At most one shot per update (per position): PX4's driver schedules every shot of a cycle on one
+shutter callout (`shoot_once` re-arms the same timer), so a distance trigger's first shot and a
+"trigger once" in the same cycle (QGC's DO_SET_CAM_TRIGG_DIST [d, 0, 1] at each transect entry)
+make one CAMERA_TRIGGER, not two at the same time_usec. A shot asked for while distance triggering
+is paused (DO_SET_CAM_TRIGG_DIST [0, 0, 1], what QGC sends at each transect exit, or
+DO_DIGICAM_CONTROL) is not taken, as PX4's `shoot_once` does nothing while paused; Camera
+Protocol v2 captures (IMAGE_START_CAPTURE) do not go through that driver and are not gated.
 Each shot becomes two events: `camera_trigger` (CAMERA_TRIGGER, autopilot) and
 `camera_image_captured` (CAMERA_IMAGE_CAPTURED, from the camera component) with position.
 """
@@ -43,6 +50,7 @@ class CapturePose:
 class CameraTrigger:
     def __init__(self) -> None:
         self.distance_m = 0.0  # > 0: distance triggering on
+        self._paused = False  # DO_SET_CAM_TRIGG_DIST 0 pauses; > 0 resumes (PX4 `_trigger_paused`)
         self._last_xy: tuple[float, float] | None = None
         self._interval_s = 0.0
         self._remaining: int | None = None  # None = unlimited
@@ -69,17 +77,19 @@ class CameraTrigger:
                 return CommandResult(CommandOutcome.DENIED, "DO_SET_CAM_TRIGG_DIST: distance is not a number")
             if p[0] > 0.0:
                 self.distance_m = float(p[0])
+                self._paused = False
                 self._last_xy = None  # first shot when the next position comes in
             elif p[0] == 0.0:
                 self.distance_m = 0.0  # pause
+                self._paused = True
             else:
                 self.distance_m = 0.0
                 self._last_xy = None
-            if fin[2] and p[2] > 0.0:
+            if fin[2] and p[2] > 0.0 and not self._paused:
                 self._pending_now += 1
             return CommandResult(CommandOutcome.ACCEPTED)
         if command == CMD_DO_DIGICAM_CONTROL:
-            if fin[4] and round(p[4]) == 1:
+            if fin[4] and round(p[4]) == 1 and not self._paused:
                 self._pending_now += 1
             return CommandResult(CommandOutcome.ACCEPTED)
         if command == CMD_IMAGE_START_CAPTURE:
@@ -122,7 +132,7 @@ class CameraTrigger:
                     self._next_t = None
                     self._remaining = None
         events: list[VehicleEvent] = []
-        for _ in range(shots):
+        for _ in range(min(shots, 1)):  # one shutter per position (see the module docstring)
             self.trigger_seq += 1
             self.image_index += 1
             usec = int(round(pose.t_s * 1e6))
