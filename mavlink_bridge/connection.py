@@ -126,13 +126,18 @@ class Link:
     """A bound UDP socket, its MAVLink encoder and the peers it has heard from."""
 
     def __init__(self, config: LinkConfig, tap: Callable[[float, bytes], None] | None = None,
-                 system_id: int = SYSTEM_ID, replay_guard: ReplayGuard | None = None) -> None:
-        """`replay_guard`: the vehicle's signing replay state, shared by all its links."""
+                 system_id: int = SYSTEM_ID, replay_guard: ReplayGuard | None = None,
+                 own_component_ids: Iterable[int] = (AUTOPILOT_COMPONENT_ID, CAMERA_COMPONENT_ID)) -> None:
+        """`replay_guard`: the vehicle's signing replay state, shared by all its links.
+        `own_component_ids`: the components this vehicle sends from; a frame from (system_id, one of
+        them) is our own echoed back. A vehicle without its own camera leaves the camera's id out, so a
+        companion camera (component 100 on the same system, `survey capture`) is heard."""
         if not 1 <= system_id <= 255:
             raise ValueError(f"link {config.name}: system id {system_id} outside 1..255")
         self.config = config
         self.name = config.name
         self.system_id = system_id
+        self.own_component_ids = frozenset(own_component_ids)
         self.counters = LinkCounters()
         self.mav = mavlink.MAVLink(_NullFile(), srcSystem=system_id, srcComponent=AUTOPILOT_COMPONENT_ID)
         self.mav.robust_parsing = True
@@ -229,7 +234,7 @@ class Link:
                 unknown[msgid if msgid in unknown or len(unknown) < 64 else -1] += 1  # bounded
                 continue
             hdr = m.get_header()
-            if hdr.srcSystem == self.system_id and hdr.srcComponent in (AUTOPILOT_COMPONENT_ID, CAMERA_COMPONENT_ID):
+            if hdr.srcSystem == self.system_id and hdr.srcComponent in self.own_component_ids:
                 # Our own frames echoed back (a forwarding GCS): never act on them.
                 self.counters.bad_reasons["own frame echoed"] += 1
                 continue

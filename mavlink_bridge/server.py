@@ -85,7 +85,10 @@ class VehicleServer:
         tap = self.tlog.write if self.tlog is not None else None
         self.system_id = system_id
         replay_guard = ReplayGuard()  # one replay state for the vehicle, across links (issue 16 #2)
-        self.links: list[Link] = [Link(c, tap, system_id, replay_guard) for c in links]
+        # Our own components: the autopilot, and the camera only if this vehicle has one; without it a
+        # companion's camera component (100, same system) is a peer, not an echo of ours.
+        own = (AUTOPILOT_COMPONENT_ID,) + ((camera.component_id,) if camera is not None else ())
+        self.links: list[Link] = [Link(c, tap, system_id, replay_guard, own_component_ids=own) for c in links]
         self._schedules = {link.name: tm.StreamSchedule(link.config.stream_mode, stream_rate_scale)
                            for link in self.links}
         self.version = version
