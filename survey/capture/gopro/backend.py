@@ -1,12 +1,13 @@
 """`--camera gopro`: a GoPro HERO9 Black (or later) driven the way GoPro documents it for HERO9:
 commands over BLE, media over the camera's Wi-Fi AP (HTTP, http://10.5.5.9:8080).
 
-Why not `open_gopro.WirelessGoPro` itself: its 0.22.0 `open()` waits for a COHN status that pre-COHN
-cameras (HERO9-11) may never send (gopro/OpenGoPro #927; gopro_capture.md §3.4.1 reproduced it against a
-fake: no return in 60-150 s), its `download_file` writes straight into the target (no temp file, no
-size check, no fsync) and it runs blocking HTTP inside its event loop. So this backend speaks the ~10
-documented messages itself (`protocol`), over a `BleTransport` (bleak, which the `gopro` extra
-installs with open-gopro, on a real companion; the loopback fake in tests) and httpx for the HTTP side.
+Why not `open_gopro.WirelessGoPro` itself (docs/capture.md, "Why not the open-gopro SDK"): 0.22.0, the
+newest on PyPI, pins packaging 25 / protobuf 6 / rich 14 (it would downgrade the project's install), its
+`open()` did not complete against the loopback HERO9 through its own BLE seam (pre-COHN cameras hang it,
+gopro/OpenGoPro #927), and its `download_file` writes straight into the target (no temp file, no size
+check, no fsync). So this backend speaks the ~10 documented messages itself (`protocol`), over a
+`BleTransport` (bleak, which the `gopro` extra installs, on a real companion; the loopback fake in
+tests) and httpx for the HTTP side.
 
 Per flight (`configure`): connect (bounded by `open_timeout_s`), register for status pushes 8 busy,
 10 encoding, 33 SD, 34 remaining photos, 70 battery; set the date/time (0x0D, 1 s, UTC); check API
