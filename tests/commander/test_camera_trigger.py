@@ -5,8 +5,13 @@ from __future__ import annotations
 
 import math
 
-from flightcore.commander.camera import (CMD_DO_DIGICAM_CONTROL, CMD_DO_SET_CAM_TRIGG_DIST,
-                                         CMD_IMAGE_START_CAPTURE, CameraTrigger, CapturePose)
+from flightcore.commander.camera import (
+    CMD_DO_DIGICAM_CONTROL,
+    CMD_DO_SET_CAM_TRIGG_DIST,
+    CMD_IMAGE_START_CAPTURE,
+    CameraTrigger,
+    CapturePose,
+)
 
 
 def _pose(t_s: float, x_m: float, y_m: float = 0.0) -> CapturePose:
@@ -38,7 +43,7 @@ def test_a_survey_of_three_transects_gives_one_trigger_per_capture_point():
     cam, t, seqs, pitch = CameraTrigger(), 0.0, [], 36.0
     for run in range(3):
         cam.command(CMD_DO_SET_CAM_TRIGG_DIST, (pitch, 0.0, 1.0))
-        for i in range(0, 73):  # 0..72 m along the run, 1 m steps
+        for i in range(73):  # 0..72 m along the run, 1 m steps
             t += 0.5
             seqs += [e["seq"] for e in _triggers(cam, [_pose(t, float(i), 100.0 * run)])]
         cam.command(CMD_DO_SET_CAM_TRIGG_DIST, (0.0, 0.0, 0.0))

@@ -3,10 +3,9 @@ peer when the vehicle has no camera of its own (`sitl run --camera none`), and a
 frames when it has one (then only the vehicle itself speaks as 1/100)."""
 from __future__ import annotations
 
-from pymavlink.dialects.v20 import common as M
-
 from fake_backend import FakeBackend
 from mavlink_harness import Harness, command_long, make_links
+from pymavlink.dialects.v20 import common as M
 
 from mavlink_bridge.server import VehicleServer
 
