@@ -289,8 +289,8 @@ class CaptureProcess:
         mono = time.monotonic()
         if (math.isfinite(boot_s) and self._last_trigger is not None and self._last_trigger[0] == source
                 and abs(boot_s - self._last_trigger[1]) < 0.005):
-            # A second trigger at the very same autopilot instant (a distance trigger's first shot and a
-            # "trigger once" together): one photo. Counted, not taken twice.
+            # A second trigger at the very same autopilot instant: one photo, counted, not taken twice.
+            # Neither PX4 nor `sitl run` sends one (one shutter per cycle); a relayed duplicate could.
             self.counts["same_instant_triggers"] = self.counts.get("same_instant_triggers", 0) + 1
             return
         self._last_trigger = (source, boot_s)
