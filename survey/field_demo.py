@@ -560,7 +560,10 @@ def _samples_from_manifest(manifest: dict, plan, fld, density: DensityField) -> 
 def _capture_summary(samples: list[dict], manifest: dict) -> dict:
     errs = [s["geotag_error_h_m"] for s in samples]
     exif_ok = [isinstance(s["exif_vs_geotag_m"], float) and s["exif_vs_geotag_m"] < 0.01 for s in samples]
-    return {"camera": manifest.get("camera"), "queue": manifest.get("summary", {}).get("states"),
+    summary = manifest.get("summary", {})
+    return {"camera": manifest.get("camera"), "queue": summary.get("states"),
+            # one trigger per photo: the autopilot never fires twice at one instant (PX4 camera_trigger)
+            "triggers": summary.get("triggers"), "same_instant_triggers": summary.get("same_instant_triggers", 0),
             "photos_geotagged": len(samples), "photos_posted": sum(bool(s.get("capture_id")) for s in samples),
             "geotag_error_h_m_max": max(errs) if errs else None,
             "geotag_error_h_m_median": sorted(errs)[len(errs) // 2] if errs else None,

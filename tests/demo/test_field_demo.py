@@ -63,6 +63,7 @@ def test_quick_demo_end_to_end(tmp_path):
     # the real path: survey capture geotagged and posted every photo (EXIF GPS read back by Pillow)
     c = s["capture"]
     assert c["photos_posted"] == c["photos_geotagged"] == 4 and c["exif_gps_matches_geotag"]
+    assert c["triggers"] == 4 and c["same_instant_triggers"] == 0  # one CAMERA_TRIGGER per capture point
     assert c["geotag_error_h_m_max"] < 0.5
     assert (out / "map.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     assert len(json.loads((out / "captures.json").read_text())["captures"]) == 4
