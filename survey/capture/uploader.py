@@ -66,12 +66,20 @@ class Uploader:
         self._wake = threading.Event()
         self._thread: threading.Thread | None = None
         self._rng = random.Random(0)
+        # One pass at a time: the uploader thread and a draining caller (`survey capture` at exit) would
+        # otherwise both read the same due rows and post each twice (harmless at the service, 200
+        # "already known", but two requests where one is due).
+        self._pass = threading.Lock()
 
     def notify(self) -> None:
         self._wake.set()
 
     def run_once(self) -> int:
-        """Post every due row once; returns how many were posted."""
+        """Post every due row once; returns how many were posted. Passes never overlap."""
+        with self._pass:
+            return self._run_once()
+
+    def _run_once(self) -> int:
         import httpx
 
         done = 0

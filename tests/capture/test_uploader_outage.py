@@ -92,3 +92,26 @@ def test_a_trigger_seen_twice_is_one_capture(tmp_path):
     assert q.record_trigger("m", 4, "CAMERA_TRIGGER", 1.0, None, 1.0)
     assert not q.record_trigger("m", 4, "CAMERA_TRIGGER", 1.0, None, 1.1)
     assert q.counts()["triggered"] == 1
+
+
+def test_uploader_thread_and_a_draining_caller_post_each_capture_once(tmp_path):
+    """`survey capture` drains the queue from its main thread while the uploader thread still runs (at
+    exit): with a slow service both used to read the same due rows and post each twice."""
+    import threading
+    import time
+
+    class SlowService(FakeService):
+        def __call__(self, request: httpx.Request) -> httpx.Response:
+            time.sleep(0.05)  # the service is counting: answers are slow
+            return super().__call__(request)
+
+    svc = SlowService(time.time, up_at_s=0.0)
+    q = _queue_with_captures(tmp_path, 6)
+    up = Uploader(q, "http://svc", client=httpx.Client(base_url="http://svc", transport=httpx.MockTransport(svc)))
+    threads = [threading.Thread(target=up.run_once) for _ in range(2)]
+    for th in threads:
+        th.start()
+    for th in threads:
+        th.join(30.0)
+    assert q.counts()["posted"] == 6
+    assert svc.requests == 6 and up.duplicates == 0  # one request per capture, none "already known"
