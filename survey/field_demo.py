@@ -153,7 +153,10 @@ class Child:
                 self.proc.wait(timeout_s)
             except subprocess.TimeoutExpired:
                 self.proc.kill()
-                self.proc.wait(5)
+                try:
+                    self.proc.wait(60)  # a killed process on a loaded machine can take a while to go
+                except subprocess.TimeoutExpired:
+                    say(f"{self.name}: did not exit after SIGKILL within 60 s (pid {self.proc.pid})")
         self._thread.join(2.0)
         self._log.close()
         return self.proc.returncode
@@ -195,20 +198,30 @@ def _wait_counted(url: str, samples: list[dict], mission_id: str, timeout_s: flo
     with httpx.Client(base_url=url, timeout=30.0) as client:
         deadline = time.monotonic() + timeout_s
         last = None
+        unanswered = 0
         while time.monotonic() < deadline:
-            r = client.get(f"/missions/{mission_id}/yield")
-            if r.status_code == 200:
-                body = r.json()
-                if body["n_pending"] == 0:
+            try:
+                r = client.get(f"/missions/{mission_id}/yield")
+                if r.status_code == 200 and r.json()["n_pending"] == 0:
+                    body = r.json()
                     for s in samples:
                         rec = client.get(f"/captures/{s['capture_id']}").json()
                         s["heads_detected"] = rec.get("heads")
                     return body
+            except httpx.TransportError:
+                # A service busy counting full frames on a loaded machine can be slow to answer: keep
+                # polling until the deadline rather than fail the demo on one slow status request.
+                unanswered += 1
+                time.sleep(0.3)
+                continue
+            if r.status_code == 200:
+                body = r.json()
                 if body["n_counted"] != last:
                     last = body["n_counted"]
                     say(f"count: {body['n_counted']}/{body['n_captures']} counted")
             time.sleep(0.3)
-    raise DemoError(f"the capture service did not count {len(samples)} photos within {timeout_s:g} s")
+    raise DemoError(f"the capture service did not count {len(samples)} photos within {timeout_s:g} s"
+                    + (f" ({unanswered} status requests unanswered)" if unanswered else ""))
 
 
 def _count_local(detector, samples: list[dict]) -> dict:
