@@ -156,7 +156,10 @@ class Child:
                 self.proc.wait(timeout_s)
             except subprocess.TimeoutExpired:
                 self.proc.kill()
-                self.proc.wait(5)
+                try:
+                    self.proc.wait(60)  # a killed process on a loaded machine can take a while to go
+                except subprocess.TimeoutExpired:
+                    say(f"{self.name}: did not exit after SIGKILL within 60 s (pid {self.proc.pid})")
         self._thread.join(2.0)
         self._log.close()
         return self.proc.returncode
@@ -198,20 +201,30 @@ def _wait_counted(url: str, samples: list[dict], mission_id: str, timeout_s: flo
     with httpx.Client(base_url=url, timeout=30.0) as client:
         deadline = time.monotonic() + timeout_s
         last = None
+        unanswered = 0
         while time.monotonic() < deadline:
-            r = client.get(f"/missions/{mission_id}/yield")
-            if r.status_code == 200:
-                body = r.json()
-                if body["n_pending"] == 0:
+            try:
+                r = client.get(f"/missions/{mission_id}/yield")
+                if r.status_code == 200 and r.json()["n_pending"] == 0:
+                    body = r.json()
                     for s in samples:
                         rec = client.get(f"/captures/{s['capture_id']}").json()
                         s["heads_detected"] = rec.get("heads")
                     return body
+            except httpx.TransportError:
+                # A service busy counting full frames on a loaded machine can be slow to answer: keep
+                # polling until the deadline rather than fail the demo on one slow status request.
+                unanswered += 1
+                time.sleep(0.3)
+                continue
+            if r.status_code == 200:
+                body = r.json()
                 if body["n_counted"] != last:
                     last = body["n_counted"]
                     say(f"count: {body['n_counted']}/{body['n_captures']} counted")
             time.sleep(0.3)
-    raise DemoError(f"the capture service did not count {len(samples)} photos within {timeout_s:g} s")
+    raise DemoError(f"the capture service did not count {len(samples)} photos within {timeout_s:g} s"
+                    + (f" ({unanswered} status requests unanswered)" if unanswered else ""))
 
 
 def _count_local(detector, samples: list[dict]) -> dict:
@@ -563,7 +576,10 @@ def _samples_from_manifest(manifest: dict, plan, fld, density: DensityField) -> 
 def _capture_summary(samples: list[dict], manifest: dict) -> dict:
     errs = [s["geotag_error_h_m"] for s in samples]
     exif_ok = [isinstance(s["exif_vs_geotag_m"], float) and s["exif_vs_geotag_m"] < 0.01 for s in samples]
-    return {"camera": manifest.get("camera"), "queue": manifest.get("summary", {}).get("states"),
+    summary = manifest.get("summary", {})
+    return {"camera": manifest.get("camera"), "queue": summary.get("states"),
+            # one trigger per photo: the autopilot never fires twice at one instant (PX4 camera_trigger)
+            "triggers": summary.get("triggers"), "same_instant_triggers": summary.get("same_instant_triggers", 0),
             "photos_geotagged": len(samples), "photos_posted": sum(bool(s.get("capture_id")) for s in samples),
             "geotag_error_h_m_max": max(errs) if errs else None,
             "geotag_error_h_m_median": sorted(errs)[len(errs) // 2] if errs else None,
