@@ -26,8 +26,8 @@ def clip_rotor_command(cmd_rad_s: Vec4, params: VehicleParams) -> Vec4:
         raise ValueError(f"rotor command must have 4 speeds, got {len(cmd_rad_s)}")
     lo, hi = params.omega_min_rad_s, params.omega_max_rad_s
     c1, c2, c3, c4 = float(cmd_rad_s[0]), float(cmd_rad_s[1]), float(cmd_rad_s[2]), float(cmd_rad_s[3])
-    if (c1 + c2 + c3 + c4) - (c1 + c2 + c3 + c4) != 0.0:  # some NaN or +-inf (a sum of finite
-        # speeds this size cannot overflow); unrolled: the plant calls this every tick
+    if (c1 + c2 + c3 + c4) - (c1 + c2 + c3 + c4) != 0.0:  # a NaN or +-inf among them (or finite
+        # speeds whose sum overflows: the loop then finds none to reject); unrolled for the tick
         for i, c in enumerate((c1, c2, c3, c4)):
             if c - c != 0.0:
                 raise ValueError(f"rotor command {i + 1} is {c!r}: the controller must give a "
