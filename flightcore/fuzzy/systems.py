@@ -19,7 +19,7 @@ import warnings
 
 import numpy as np
 
-from flightcore.fuzzy.config import FuzzyConfig, MamdaniSpec, Variable
+from flightcore.fuzzy.config import MamdaniSpec, Variable
 
 
 def universe(var: Variable, points: int) -> np.ndarray:

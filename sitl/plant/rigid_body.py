@@ -27,7 +27,7 @@ from flightcore.mixer import Mixer
 from flightcore.params import VehicleParams
 from flightcore.ports import Disturbance
 from flightcore.rotations import euler_from_unit_quaternion, quaternion_from_euler, yaw_from_unit_quaternion
-from flightcore.types import Vec3, Vec4, VehicleState
+from flightcore.types import Vec4, VehicleState
 
 from sitl.plant._common import check_max_step, clip_rotor_command, substeps
 

@@ -22,7 +22,7 @@ import math
 from dataclasses import dataclass
 from datetime import datetime, timezone
 
-from flightcore.rotations import euler_from_unit_quaternion, quaternion_from_euler
+from flightcore.rotations import euler_from_unit_quaternion
 
 # Horizontal speed bound used to widen the accuracy of a pose extrapolated over a gap (m/s); a
 # survey multicopter flies at 2-5 m/s.

@@ -196,7 +196,7 @@ class CaptureProcess:
         elif t == "ATTITUDE_QUATERNION":
             self.poses.add_attitude(msg.time_boot_ms / 1e3, (msg.q1, msg.q2, msg.q3, msg.q4))
         elif t == "ATTITUDE":
-            from survey.capture.geotag import quaternion_from_euler
+            from flightcore.rotations import quaternion_from_euler
 
             self.poses.add_attitude(msg.time_boot_ms / 1e3, quaternion_from_euler(msg.roll, msg.pitch, msg.yaw))
         elif t == "HIL_STATE_QUATERNION":

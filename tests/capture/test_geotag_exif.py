@@ -9,7 +9,8 @@ import numpy as np
 import pytest
 
 from survey.capture.exif import GeotagRow, odm_geo_txt, pix4d_csv, read_gps, write_geotagged_copy
-from survey.capture.geotag import ClockMap, PoseHistory, euler_deg, quaternion_from_euler, slerp
+from flightcore.rotations import quaternion_from_euler
+from survey.capture.geotag import ClockMap, PoseHistory, euler_deg, slerp
 from survey.capture.port import HERO9_WIDE_IDENTITY
 
 
