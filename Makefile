@@ -8,7 +8,7 @@ STAMP_BASE   := $(VENV)/.stamp-base
 STAMP_VISION := $(VENV)/.stamp-vision
 OUT ?= out
 
-.PHONY: demo test bench reproduce setup setup-vision clean
+.PHONY: demo test lint bench reproduce setup setup-vision clean
 
 setup: $(STAMP_BASE)
 setup-vision: $(STAMP_VISION)
@@ -46,7 +46,16 @@ demo-flight: $(STAMP_BASE)
 demo-yield: $(STAMP_VISION)
 	$(PY) -m survey.counting.demo --out $(OUT)/yield-demo
 
-test: $(STAMP_VISION)
+# The house rules, executable (CI runs them through `make test`): ruff lint and format (rules in
+# pyproject's [tool.ruff]), the layer contracts of docs/architecture.md (lint-imports,
+# [tool.importlinter]; tests/test_import_contracts.py covers imports by name). One line per tool;
+# each must pass. The same tools run as pre-commit hooks (.pre-commit-config.yaml).
+lint: $(STAMP_BASE)
+	$(PY) -m ruff check .
+	$(PY) -m ruff format --check .
+	$(VENV)/bin/lint-imports
+
+test: lint $(STAMP_VISION)
 	$(PY) -m pytest -n 2 -q
 
 # Flight core and per-package sections, then the scale-out engines (benchmarks/scale.py:
