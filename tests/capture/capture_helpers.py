@@ -13,7 +13,7 @@ from pathlib import Path
 from typing import Iterator
 
 os.environ.setdefault("MAVLINK20", "1")
-from pymavlink import mavutil  # noqa: E402
+from pymavlink import mavutil  # noqa: E402 - pymavlink reads MAVLINK20 when it is imported
 
 M = mavutil.mavlink
 REPO = Path(__file__).resolve().parents[2]

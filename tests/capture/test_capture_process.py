@@ -13,7 +13,7 @@ from pathlib import Path
 import httpx
 import pytest
 
-from capture_helpers import REPO, FakeAutopilot, capture_cmd, capture_service, free_port, write_plan
+from .capture_helpers import REPO, FakeAutopilot, capture_cmd, capture_service, free_port, write_plan
 
 pytestmark = pytest.mark.slow
 
@@ -162,7 +162,7 @@ def test_geotag_is_interpolated_at_the_trigger_time(tmp_path):
 def test_mavlink_camera_backend_takes_re_requests_and_fetches(tmp_path):
     """--camera mavlink: IMAGE_START_CAPTURE to component 100 on each CAMERA_TRIGGER, the lost first
     CAMERA_IMAGE_CAPTURED re-requested by index, the file fetched from its URL, geotagged."""
-    from capture_helpers import FakeAutopilotWithCamera
+    from .capture_helpers import FakeAutopilotWithCamera
 
     plan_path, plan = write_plan(tmp_path / "plan")
     port = free_port()

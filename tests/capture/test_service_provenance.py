@@ -9,7 +9,7 @@ import sqlite3
 import httpx
 from PIL import Image
 
-from capture_helpers import capture_service
+from .capture_helpers import capture_service
 
 
 def _jpeg(seed: int) -> bytes:

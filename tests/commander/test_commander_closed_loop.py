@@ -3,7 +3,7 @@ on the true state and on the EKF with px4-sitl sensor noise."""
 import pytest
 from pymavlink.dialects.v20 import common as mavlink
 
-from commander_loop import ClosedLoop
+from .commander_loop import ClosedLoop
 from flightcore.api.vehicle import FlightMode
 
 

@@ -4,7 +4,7 @@ import math
 import pytest
 from pymavlink.dialects.v20 import common as mavlink
 
-from commander_loop import ClosedLoop
+from .commander_loop import ClosedLoop
 from flightcore.commander.failsafe import Action, FailsafeInputs, FailsafeMonitor
 from flightcore.api.vehicle import FlightMode, OffboardSetpoint
 

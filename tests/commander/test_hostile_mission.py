@@ -6,7 +6,7 @@ import math
 import pytest
 from pymavlink.dialects.v20 import common as mavlink
 
-from commander_loop import HOME, airborne
+from .commander_loop import HOME, airborne
 from flightcore.commander import Commander
 from flightcore.params import VehicleParams
 from flightcore.types import VehicleState

@@ -13,7 +13,7 @@ import math
 import pytest
 from pymavlink.dialects.v20 import common as mavlink
 
-from commander_loop import ClosedLoop, airborne
+from .commander_loop import ClosedLoop, airborne
 from flightcore.commander.landing import LANDED_ON_GROUND
 from flightcore.api.vehicle import FlightMode, OffboardSetpoint
 

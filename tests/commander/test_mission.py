@@ -5,7 +5,7 @@ import math
 import pytest
 from pymavlink.dialects.v20 import common as mavlink
 
-from commander_loop import HOME, ClosedLoop
+from .commander_loop import HOME, ClosedLoop
 from flightcore.commander.geo import LocalFrame
 from flightcore.commander.mission import check_mission
 from flightcore.api.vehicle import FlightMode, MissionItem

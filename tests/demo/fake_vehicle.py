@@ -7,7 +7,7 @@ import threading
 import time
 
 os.environ.setdefault("MAVLINK20", "1")
-from pymavlink import mavutil  # noqa: E402
+from pymavlink import mavutil  # noqa: E402 - pymavlink reads MAVLINK20 when it is imported
 
 M = mavutil.mavlink
 

@@ -18,9 +18,9 @@ from survey.fly import (EXIT_ARM_REFUSED, EXIT_BAD_INPUT, EXIT_MISSION_REFUSED, 
 from survey.mission import MissionItem
 from survey.plan import make_plan, thesis_preset_options
 
+from .fake_vehicle import M, FakeVehicle
+
 REPO = Path(__file__).resolve().parents[2]
-sys.path.insert(0, str(Path(__file__).parent))
-from fake_vehicle import M, FakeVehicle  # noqa: E402
 
 
 def survey_fly(*args: str, timeout_s: float = 120.0) -> subprocess.CompletedProcess:

@@ -1,17 +1,12 @@
 """Fixtures for the MAVLink protocol tests (helpers live in mavlink_harness.py)."""
 from __future__ import annotations
 
-import sys
-from pathlib import Path
-
 import pytest
 
-sys.path.insert(0, str(Path(__file__).parent))
+from mavlink_bridge.server import VehicleServer
 
-from fake_backend import FakeBackend  # noqa: E402
-from mavlink_harness import Harness, make_links  # noqa: E402
-
-from mavlink_bridge.server import VehicleServer  # noqa: E402
+from .fake_backend import FakeBackend
+from .mavlink_harness import Harness, make_links
 
 
 @pytest.fixture

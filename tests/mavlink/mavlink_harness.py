@@ -6,18 +6,15 @@ from __future__ import annotations
 
 import contextlib
 import socket
-import sys
 import threading
 import time
-from pathlib import Path
 
 from pymavlink.dialects.v20 import common as mavlink
 
-sys.path.insert(0, str(Path(__file__).parent))
+from mavlink_bridge.connection import LinkConfig
+from mavlink_bridge.server import VehicleServer
 
-from fake_backend import FakeBackend  # noqa: E402
-from mavlink_bridge.connection import LinkConfig  # noqa: E402
-from mavlink_bridge.server import VehicleServer  # noqa: E402
+from .fake_backend import FakeBackend
 
 
 class _Null:

@@ -11,7 +11,7 @@ from __future__ import annotations
 import math
 
 import pytest
-from mavlink_harness import Harness, make_links
+from .mavlink_harness import Harness, make_links
 from pymavlink.dialects.v20 import common as mavlink
 
 from flightcore.commander import Commander

@@ -12,8 +12,8 @@ from __future__ import annotations
 import socket
 
 import pytest
-from mavlink_harness import Harness, _Null
-from fake_backend import FakeBackend
+from .mavlink_harness import Harness, _Null
+from .fake_backend import FakeBackend
 from pymavlink.dialects.v20 import common as mavlink
 
 from mavlink_bridge.connection import LinkConfig

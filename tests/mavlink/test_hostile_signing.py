@@ -10,8 +10,8 @@ replay state is the vehicle's (a frame accepted once is a replay on any of its l
 from __future__ import annotations
 
 import pytest
-from mavlink_harness import Harness, command_long
-from fake_backend import FakeBackend
+from .mavlink_harness import Harness, command_long
+from .fake_backend import FakeBackend
 from pymavlink.dialects.v20 import common as mavlink
 
 from mavlink_bridge.connection import LinkConfig

@@ -5,7 +5,7 @@ from __future__ import annotations
 import math
 
 import pytest
-from mavlink_harness import command_long
+from .mavlink_harness import command_long
 from pymavlink.dialects.v20 import common as mavlink
 
 from flightcore.api.vehicle import FlightMode
@@ -307,8 +307,8 @@ def test_set_mission_current_command_announces_mission_current(harness):
 
 
 def test_second_instance_system_id():
-    from mavlink_harness import Harness, make_links
-    from fake_backend import FakeBackend
+    from .mavlink_harness import Harness, make_links
+    from .fake_backend import FakeBackend
     from mavlink_bridge.server import VehicleServer
     backend = FakeBackend()
     h = Harness(VehicleServer(backend, make_links(), system_id=2).open(), backend)

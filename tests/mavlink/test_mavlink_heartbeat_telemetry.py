@@ -4,7 +4,7 @@ from __future__ import annotations
 import math
 
 import pytest
-from mavlink_harness import command_long
+from .mavlink_harness import command_long
 from pymavlink.dialects.v20 import common as mavlink
 
 from mavlink_bridge.heartbeat import HeartbeatState, base_mode, system_status
@@ -123,7 +123,7 @@ def test_sys_status_health_bits_as_mavsdk_reads_them():
 
 
 def _snap(health):
-    from fake_backend import FakeBackend
+    from .fake_backend import FakeBackend
     b = FakeBackend()
     b.health = health
     return b.telemetry()

@@ -6,7 +6,7 @@ from __future__ import annotations
 import time
 
 import pytest
-from mavlink_harness import realtime_server
+from .mavlink_harness import realtime_server
 from pymavlink import mavutil
 
 from mavlink_bridge.connection import LinkConfig

@@ -4,11 +4,14 @@ from __future__ import annotations
 import random
 
 import pytest
-from mavlink_harness import Harness, command_long
-from fake_backend import FakeBackend
+from .mavlink_harness import Harness, command_long
+from .fake_backend import FakeBackend
 from pymavlink.dialects.v20 import common as mavlink
 
-from mavlink_bridge.connection import LinkConfig, px4_sitl_links
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from mavlink_bridge.connection import Link, LinkConfig, px4_sitl_links
 from mavlink_bridge.server import VehicleServer
 from mavlink_bridge.signing import SigningConfig, SigningKeyError, parse_key
 
@@ -200,10 +203,6 @@ def test_tlog_readable_by_mavutil_both_directions(tmp_path):
     assert "BAD_DATA" not in types
     assert stamps == sorted(stamps) and stamps[-1] - stamps[0] == pytest.approx(1.5, abs=0.05)
 
-
-from hypothesis import given, settings, strategies as st  # noqa: E402
-
-from mavlink_bridge.connection import Link  # noqa: E402
 
 
 @settings(max_examples=300, deadline=None)

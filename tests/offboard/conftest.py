@@ -1,18 +1,16 @@
-"""Fixtures for the offboard tests: the sitl harness on the path, and the `offboard-client`
-entry point for subprocesses."""
+"""Fixtures for the offboard tests: the `offboard-client` entry point for subprocesses (the
+sitl harness is imported as tests.sitl.sitl_harness)."""
 from __future__ import annotations
 
 import os
-import sys
 from importlib.metadata import entry_points
 from pathlib import Path
 
 import pytest
 
-HERE = Path(__file__).parent
-sys.path.insert(0, str(HERE.parent / "sitl"))  # sitl_harness (SitlProcess, RawGcs)
+from flightcore.offboard import ENTRY_POINT_GROUP, ENTRY_POINT_NAME
 
-from flightcore.offboard import ENTRY_POINT_GROUP, ENTRY_POINT_NAME  # noqa: E402
+HERE = Path(__file__).parent
 
 
 @pytest.fixture(scope="session")

@@ -10,7 +10,7 @@ import pytest
 from flightcore.offboard import LinkError
 from flightcore.trajectory import load_trajectory_file
 from mavlink_bridge.offboard_client import mavutil_address
-from sitl_harness import REPO
+from tests.sitl.sitl_harness import REPO
 
 
 @pytest.mark.parametrize("url, want", [

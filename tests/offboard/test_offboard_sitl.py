@@ -18,7 +18,7 @@ import subprocess
 import sys
 
 
-from sitl_harness import REPO, RawGcs, SitlProcess
+from tests.sitl.sitl_harness import REPO, RawGcs, SitlProcess
 
 SPEED = 2.0
 OFFBOARD_MODE = 393216  # PX4 custom_mode 6/0

@@ -3,6 +3,7 @@ the serial loop and the Ray Data actor pool with the same stored rows, resume, u
 an actor killed mid-batch."""
 from __future__ import annotations
 
+import importlib.util
 import os
 import subprocess
 import sys
@@ -22,12 +23,7 @@ TILING = dict(conf=2e-5, tile_px=256, overlap_px=64, threads=1)
 
 
 def _vision() -> bool:
-    try:
-        import torch  # noqa: F401
-        import ultralytics  # noqa: F401
-    except ImportError:
-        return False
-    return True
+    return all(importlib.util.find_spec(name) is not None for name in ("torch", "ultralytics"))
 
 
 vision = pytest.mark.skipif(not _vision(), reason="vision extra not installed")
@@ -131,7 +127,7 @@ class DieOnceCounter(TileCounter):
 
 @ray_tests
 def test_actor_killed_mid_batch_every_image_once(ray_cluster, survey4, tmp_path):
-    from scale_helpers import register_by_value
+    from .scale_helpers import register_by_value
     register_by_value(__name__)
     _, rows, _ = survey4
     marker = tmp_path / "killed"

@@ -110,7 +110,7 @@ def die_once(case: FlightCase, marker: str) -> dict:
 
 @ray_tests
 def test_worker_killed_mid_task_every_row_once(ray_cluster, serial_rows, tmp_path):
-    from scale_helpers import register_by_value
+    from .scale_helpers import register_by_value
     register_by_value(__name__)
     marker = tmp_path / "killed"
     res = run_sweep(CONFIG, tmp_path / "out", "ray", progress=False,
@@ -128,7 +128,7 @@ def slow_fly(case: FlightCase) -> dict:
 
 @ray_tests
 def test_node_removed_mid_job(ray_cluster, serial_rows, tmp_path):
-    from scale_helpers import register_by_value
+    from .scale_helpers import register_by_value
     register_by_value(__name__)
     node = ray_cluster.add_node(num_cpus=1)
     ray_cluster.wait_for_nodes()

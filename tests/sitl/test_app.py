@@ -15,7 +15,7 @@ from flightcore.api.vehicle import FlightMode
 from sitl.app import AppError, VehicleApp, load_params_file
 from sitl.config import AppConfig
 from sitl.flight_log import load_flight_log
-from sitl_harness import REPO, TEST_CONTROLLER, SitlProcess, free_udp_port, wait_for
+from .sitl_harness import REPO, TEST_CONTROLLER, SitlProcess, free_udp_port, wait_for
 
 
 def _cfg(**kw) -> AppConfig:

@@ -14,7 +14,7 @@ from sitl.app import VehicleApp
 from sitl.config import AppConfig
 from sitl.flight_log import load_flight_log, tracking_error
 from sitl.missions import square_mission, thesis_survey_mission
-from sitl_harness import TEST_CONTROLLER, RawGcs, SitlProcess, free_udp_port, home_frame
+from .sitl_harness import TEST_CONTROLLER, RawGcs, SitlProcess, free_udp_port, home_frame
 
 START_S = 3.0
 

@@ -12,7 +12,7 @@ import pytest
 
 from flightcore.api.vehicle import FlightMode
 from sitl.flight_log import load_flight_log
-from sitl_harness import TEST_CONTROLLER, RawGcs, SitlProcess, mission_items, square_latlon
+from .sitl_harness import TEST_CONTROLLER, RawGcs, SitlProcess, mission_items, square_latlon
 
 SPEED = 5.0
 pytestmark = pytest.mark.slow

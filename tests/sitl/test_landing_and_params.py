@@ -15,7 +15,7 @@ from flightcore.estimation.samples import SensorFrame
 from flightcore.api.vehicle import FlightMode
 from sitl.app import VehicleApp
 from sitl.config import AppConfig
-from sitl_harness import TEST_CONTROLLER
+from .sitl_harness import TEST_CONTROLLER
 
 
 def _app(**kw) -> VehicleApp:

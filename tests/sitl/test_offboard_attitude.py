@@ -14,7 +14,7 @@ from mavlink_bridge.offboard import decode
 from flightcore.api.vehicle import FlightMode
 from sitl.app import VehicleApp
 from sitl.config import AppConfig
-from sitl_harness import TEST_CONTROLLER
+from .sitl_harness import TEST_CONTROLLER
 
 ACCEPTED = mavlink.MAV_RESULT_ACCEPTED
 ATTITUDE = 0b00000111  # MAVSDK set_attitude: ignore the three body rates

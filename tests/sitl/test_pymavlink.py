@@ -9,7 +9,7 @@ import pytest
 
 from flightcore.api.vehicle import FlightMode
 from sitl.flight_log import load_flight_log, tracking_error
-from sitl_harness import TEST_CONTROLLER, RawGcs, SitlProcess, mission_items, square_latlon
+from .sitl_harness import TEST_CONTROLLER, RawGcs, SitlProcess, mission_items, square_latlon
 
 SPEED = 4.0
 

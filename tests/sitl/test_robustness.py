@@ -18,8 +18,8 @@ from flightcore.api.vehicle import FlightMode
 from sitl.app import VehicleApp
 from sitl.config import AppConfig
 from sitl.flight_log import tracking_error
-from sitl_harness import TEST_CONTROLLER, free_udp_port, mission_items, square_latlon
-import fuzz_datagrams
+from .sitl_harness import TEST_CONTROLLER, free_udp_port, mission_items, square_latlon
+from . import fuzz_datagrams
 
 N_DATAGRAMS = 100_000
 WINDOW = 64

@@ -2,7 +2,7 @@
 API link also takes unsigned ones (MAVSDK cannot sign); everything the vehicle sends is signed."""
 from __future__ import annotations
 
-from sitl_harness import TEST_CONTROLLER, RawGcs, SitlProcess
+from .sitl_harness import TEST_CONTROLLER, RawGcs, SitlProcess
 
 KEY = bytes(range(32))
 REQUEST_MESSAGE, AUTOPILOT_VERSION = 512, 148

@@ -9,7 +9,7 @@ import pytest
 
 from sitl.cli import parse_config
 from sitl.config import THESIS_FIELD_LAT_DEG, THESIS_FIELD_LON_DEG, AppConfig, ConfigError, Home
-from sitl_harness import REPO
+from .sitl_harness import REPO
 
 
 def parse(*argv: str) -> AppConfig:

@@ -16,7 +16,7 @@ from survey.mission import (DO_CHANGE_SPEED, DO_SET_CAM_TRIGG_DIST, IMAGE_START_
                             NAV_LAND, NAV_RETURN_TO_LAUNCH, NAV_TAKEOFF, NAV_WAYPOINT)
 from survey.plan import PlanOptions, make_plan
 
-from survey_helpers import field_from_local
+from .survey_helpers import field_from_local
 
 
 def _items_equal(a, b):

@@ -10,7 +10,7 @@ from pyproj import Geod
 from survey.field import (MAX_FIELD_AREA_M2, MIN_FIELD_AREA_M2, THESIS_ORIGIN, FieldError, LatLon,
                           load_field_file, local_crs_for, parse_field, parse_lat_lon, parse_size)
 
-from survey_helpers import field_from_local
+from .survey_helpers import field_from_local
 
 GEOD = Geod(ellps="WGS84")
 

@@ -16,7 +16,7 @@ from survey.field import LatLon, field_from_rings, parse_field
 from survey.pattern import PatternError, PatternSpec, axes, candidate_headings, plan_pattern
 from survey.plan import PlanError, PlanOptions, make_plan
 
-from survey_helpers import field_from_local, uncovered_area_m2
+from .survey_helpers import field_from_local, uncovered_area_m2
 
 
 def _rotated_rect(w, h, deg, cx=60.0, cy=40.0):

@@ -13,7 +13,7 @@ from survey.camera import GOPRO_HERO9_LINEAR, GOPRO_HERO9_WIDE
 from survey.field import LatLon
 from survey.plan import PlanOptions, make_plan
 
-from survey_helpers import field_from_local, uncovered_area_m2
+from .survey_helpers import field_from_local, uncovered_area_m2
 
 SETTINGS = settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 

@@ -39,17 +39,17 @@ def no_network(monkeypatch: pytest.MonkeyPatch) -> list[str]:
             attempts.append(str(host))
             raise NetworkAttempt(f"network access to {host!r} attempted")
 
-    def connect(self, addr):  # noqa: ANN001
+    def connect(self: socket.socket, addr: object) -> object:
         if self.family in (socket.AF_INET, socket.AF_INET6):
             guard(addr)
         return real_connect(self, addr)
 
-    def connect_ex(self, addr):  # noqa: ANN001
+    def connect_ex(self: socket.socket, addr: object) -> object:
         if self.family in (socket.AF_INET, socket.AF_INET6):
             guard(addr)
         return real_connect_ex(self, addr)
 
-    def getaddrinfo(host, *args, **kwargs):  # noqa: ANN001
+    def getaddrinfo(host: str | bytes | None, *args: object, **kwargs: object) -> object:
         h = host.decode() if isinstance(host, bytes) else host
         if h is not None and not _is_loopback(h):
             attempts.append(str(h))

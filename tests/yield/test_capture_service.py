@@ -43,7 +43,7 @@ class Server:
     def start(self) -> "Server":
         port = _free_port()
         self.url = f"http://127.0.0.1:{port}"
-        env = dict(os.environ, PYTHONPATH=os.pathsep.join([str(HERE), *sys.path]))
+        env = dict(os.environ, PYTHONPATH=os.pathsep.join(sys.path))
         self.proc = subprocess.Popen(
             [sys.executable, str(HERE / "service_runner.py"), str(self.db), str(port), TOKEN,
              str(self.delay_s), str(self.log)], env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)

@@ -13,7 +13,7 @@ from survey.counting.detections import (
 )
 from survey.counting.tiling import ResizedDetector, TiledDetector, tile_grid
 from survey.synthetic import CanopySpec, HeadPlacement, generate_canopy
-from yield_helpers import clean_spec
+from .yield_helpers import clean_spec
 
 
 def test_iou_and_ios_known_values():

@@ -23,13 +23,15 @@ import numpy as np
 import pytest
 from PIL import Image
 
+from survey.counting.blob import BlobDetector
+from survey.synthetic import CanopySpec, generate_canopy
+
+# after importorskip, so that a missing vision extra skips these tests instead of failing them
 pytest.importorskip("fastapi")
 from fastapi.testclient import TestClient  # noqa: E402
 
-from survey.counting.blob import BlobDetector  # noqa: E402
 from survey.service import app as service_app  # noqa: E402
 from survey.service.app import ServiceConfig, create_app  # noqa: E402
-from survey.synthetic import CanopySpec, generate_canopy  # noqa: E402
 
 pytestmark = pytest.mark.vision
 

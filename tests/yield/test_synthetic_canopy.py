@@ -7,7 +7,7 @@ import pytest
 
 from survey.synthetic import CanopySpec, HeadPlacement, generate_canopy, write_yolo_dataset
 from survey.synthetic.canopy import CanopySpecError
-from yield_helpers import clean_spec
+from .yield_helpers import clean_spec
 
 
 def test_same_seed_same_image_different_seed_different_image():

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from survey.counting.detector import WeightsNotFoundError
-from yield_helpers import vision_available
+from .yield_helpers import vision_available
 
 pytestmark = [pytest.mark.vision,
               pytest.mark.skipif(not vision_available(), reason="vision extra not installed")]

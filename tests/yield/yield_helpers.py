@@ -1,4 +1,4 @@
-"""Helpers shared by the yield/counting tests (imported by name: tests/yield is on sys.path)."""
+"""Helpers shared by the yield/counting tests (imported relatively, `from .yield_helpers import ...`: `yield` is a keyword, so tests.yield cannot be spelt in an import statement)."""
 
 from __future__ import annotations
 

@@ -14,9 +14,10 @@ import pytest
 
 from sitl.flight_log import load_flight_log, tracking_error
 from flightcore.api.vehicle import FlightMode
-from sitl_harness import TEST_CONTROLLER, SitlProcess, fly_square_mission, mavsdk_system, wait_for
+from tests.sitl.sitl_harness import TEST_CONTROLLER, SitlProcess, fly_square_mission, mavsdk_system, wait_for
 
 mavsdk = pytest.importorskip("mavsdk")
+# after importorskip, so that a missing MAVSDK skips these tests instead of failing them
 from mavsdk.plugins.action import Action  # noqa: E402
 from mavsdk.plugins.mission import Mission  # noqa: E402
 from mavsdk.plugins.offboard import Offboard, PositionNedYaw, VelocityNedYaw  # noqa: E402

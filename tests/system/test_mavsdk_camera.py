@@ -13,11 +13,10 @@ from pathlib import Path
 
 import pytest
 
-mavsdk = pytest.importorskip("mavsdk")
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "sitl"))
-from sitl_harness import SitlProcess, mavsdk_system, wait_for  # noqa: E402
+from tests.capture.capture_helpers import REPO, free_port, write_plan
+from tests.sitl.sitl_harness import SitlProcess, mavsdk_system, wait_for
 
-from capture_helpers import REPO, free_port, write_plan  # noqa: E402
+mavsdk = pytest.importorskip("mavsdk")
 
 pytestmark = pytest.mark.slow
 SPEED = 3.0

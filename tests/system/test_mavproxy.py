@@ -15,7 +15,7 @@ from pathlib import Path
 
 import pytest
 
-from sitl_harness import TEST_CONTROLLER, RawGcs, SitlProcess, mission_items, square_latlon
+from tests.sitl.sitl_harness import TEST_CONTROLLER, RawGcs, SitlProcess, mission_items, square_latlon
 
 MAVPROXY = Path(sys.executable).with_name("mavproxy.py")
 pytestmark = [pytest.mark.slow,

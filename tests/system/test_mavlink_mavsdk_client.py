@@ -11,7 +11,7 @@ import pytest
 
 mavsdk = pytest.importorskip("mavsdk")
 
-from mavlink_harness import realtime_server  # noqa: E402
+from tests.mavlink.mavlink_harness import realtime_server  # noqa: E402
 
 from mavlink_bridge.connection import LinkConfig  # noqa: E402
 from flightcore.api.vehicle import FlightMode, VehicleEvent  # noqa: E402
