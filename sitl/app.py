@@ -28,7 +28,7 @@ import sys
 import threading
 import time
 import traceback
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, fields, is_dataclass, replace
 from pathlib import Path
 from typing import Callable, TextIO
 
@@ -36,7 +36,7 @@ import numpy as np
 
 from flightcore.commander import Commander
 from flightcore.control.attitude_target import hover_thrust_normalised
-from flightcore.control.gains import AXES, GainError, SmcAxisGains, StsmcAxisGains
+from flightcore.control.gains import AXES, GainError
 from flightcore.estimation.samples import EscSample, SensorFrame
 from flightcore.loop import SimLog
 from flightcore.params import ParameterError, VehicleParams
@@ -146,26 +146,53 @@ class GroundTruthBackend:
         return replace(snap, ground_truth=truth)
 
 
+# PX4-style short names for gain fields whose own name would not fit MAVLink's 16 characters
+# in FC_<GAIN>_<AXIS> (FC_BOUNDARY_LAYER_THETA is 23). Short names have no underscore, so the
+# parameter name splits back into (gain, axis) unambiguously.
+GAIN_PARAM_SHORT: dict[str, str] = {"boundary_layer": "blayer"}
+_GAIN_FIELD_BY_SHORT = {short: f for f, short in GAIN_PARAM_SHORT.items()}
+
+
+def gain_param_name(field: str, axis: str) -> str:
+    """FC_<GAIN>_<AXIS>, upper case: kp on x -> FC_KP_X, boundary_layer on theta -> FC_BLAYER_THETA."""
+    return f"FC_{GAIN_PARAM_SHORT.get(field, field)}_{axis}".upper()
+
+
+def gain_param_field(name: str) -> tuple[str, str]:
+    """(gain field, axis) of a gain parameter name, the inverse of gain_param_name."""
+    _, short, axis = name.split("_", 2)
+    short = short.lower()
+    return _GAIN_FIELD_BY_SHORT.get(short, short), axis.lower()
+
+
 def gain_param_defs(controller, on_change: Callable[[str, float], None]) -> list[ParamDef]:
-    """The controller's per-axis gains as MAVLink parameters FC_<GAIN>_<AXIS> (REAL32)."""
+    """The controller's per-axis gains as MAVLink parameters FC_<GAIN>_<AXIS> (REAL32).
+
+    Every numeric field of every axis's gains becomes a parameter; a name that MAVLink cannot
+    carry (over 16 characters, or a character outside [A-Za-z0-9_]) raises ParamError naming
+    it, so a new gain field never goes missing from the ground station silently.
+    """
     base = getattr(controller, "base_gains", None)
     if not isinstance(base, dict):
         return []
     defs = []
     for axis in AXES:
         g = base.get(axis)
-        if not isinstance(g, (StsmcAxisGains, SmcAxisGains)):
+        if not is_dataclass(g) or isinstance(g, type):
             continue
-        for f in type(g).__dataclass_fields__:
-            value = getattr(g, f)
+        for f in fields(g):
+            value = getattr(g, f.name)
             if isinstance(value, bool) or not isinstance(value, (int, float)):
                 continue
-            name = f"FC_{f}_{axis}".upper()
-            if len(name) > 16:
-                continue
-            defs.append(ParamDef(name, float(value), REAL32, 0.0, 1e6,
-                                 f"{controller.name} gain {f} on axis {axis} (flightcore/control/gains.toml)",
-                                 on_change))
+            name = gain_param_name(f.name, axis)
+            try:
+                defs.append(ParamDef(name, float(value), REAL32, 0.0, 1e6,
+                                     f"{controller.name} gain {f.name} on axis {axis} "
+                                     "(flightcore/control/gains.toml)", on_change))
+            except ParamError as exc:
+                raise ParamError(f"{controller.name} gain {f.name!r} on axis {axis!r} cannot be a MAVLink "
+                                 f"parameter: {exc} (give it a short name in sitl.app.GAIN_PARAM_SHORT)"
+                                 ) from None
     return defs
 
 
@@ -222,7 +249,10 @@ class VehicleApp:
         # -- flight core ---------------------------------------------------------------------------
         self.controller = make_controller(config.controller, vehicle)
         self.store = ParamStore()
-        self.store.register(*gain_param_defs(self.controller, self._on_gain_change))
+        try:
+            self.store.register(*gain_param_defs(self.controller, self._on_gain_change))
+        except ParamError as exc:
+            raise AppError(f"--controller {config.controller}: {exc}") from None
         if hasattr(self.controller, "set_mass_estimation"):
             self.store.register(ParamDef(
                 "MPC_USE_HTE", 1.0 if self.controller.hover_thrust is not None else 0.0, INT32,
@@ -323,8 +353,7 @@ class VehicleApp:
 
     def _on_gain_change(self, name: str, value: float) -> None:
         """PARAM_SET FC_<GAIN>_<AXIS>: new base gains for that axis (validated by the gain type)."""
-        _, field, axis = name.split("_", 2)
-        field, axis = field.lower(), axis.lower()
+        field, axis = gain_param_field(name)
         base = self.controller.base_gains
         try:
             base[axis] = replace(base[axis], **{field: value})
