@@ -469,7 +469,8 @@ class VehicleApp:
 
         def maybe_print() -> None:
             counter[0] += 1
-            if counter[0] % 25:  # look at the wall clock every 100 ms of simulated time
+            # called once per chunk (one MAVLink poll, 10 ms): the wall clock every 250 ms simulated
+            if counter[0] % 25:
                 return
             now = time.monotonic()
             if now - last[0] < interval:

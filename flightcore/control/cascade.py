@@ -5,7 +5,8 @@ One control tick (`CascadeController.update`):
 
 1. outer loop (x, y, z; `outer_rate_hz`): errors e = p - p_d, e' = v - v_d (eq. 4.8-4.9), the
    axis law gives the virtual inputs Ux, Uy, Uz (eqs 4.19/4.36/4.53 or 4.111/4.117/4.123) with
-   the controller's NOMINAL mass;
+   the mass m of the in-flight estimate (`hover_thrust.py`, eq. 3.48; held while landed), or
+   the nominal mass when the estimate is off (gains.toml [hover_thrust]);
 2. `attitude_target.thrust_and_attitude`: U1 = |(Ux, Uy, Uz + m g)| (eq. 3.58) and phi_d, theta_d
    in the yaw-frame form valid for every heading (NOTES.md rule 3), after the tilt and thrust
    limits; psi_d comes from the reference. The first and second derivatives of phi_d and theta_d

@@ -27,7 +27,10 @@ def test_sim_json_keys(capsys):
     d = json.loads(out)
     for key in ("itae", "iae", "rmse", "max_error"):
         assert sorted(d[key]) == sorted(AXES)
-        assert all(v >= 0 for v in d[key].values())
+    for a in AXES:  # how the four error integrals bound each other over a 2 s flight (t <= 2 s)
+        assert 0.0 < d["rmse"][a] <= d["max_error"][a]
+        assert d["iae"][a] <= 2.0 * d["max_error"][a] * (1 + 1e-9)
+        assert d["itae"][a] <= 2.0 * d["iae"][a] * (1 + 1e-9)
     for key in ("chattering", "effort", "sim_time_s", "wall_time_s"):
         assert key in d
     assert d["sim_time_s"] == pytest.approx(2.0)

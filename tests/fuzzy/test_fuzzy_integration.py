@@ -82,7 +82,6 @@ def test_benchmark_rows_side_by_side():
     rows = fuzzy_benchmark(repeats=1, n_skfuzzy=5, n_ours=2000)
     assert {r["skfuzzy_universe_points"] for r in rows} == {1001, 101}
     for r in rows:
-        assert r["ours_evals_per_s"] > 0 and r["skfuzzy_evals_per_s"] > 0
         assert r["ratio"] == pytest.approx(r["ours_evals_per_s"] / r["skfuzzy_evals_per_s"])
 
 

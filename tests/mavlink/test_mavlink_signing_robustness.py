@@ -209,11 +209,17 @@ def test_tlog_readable_by_mavutil_both_directions(tmp_path):
 @given(st.lists(st.binary(min_size=0, max_size=300), min_size=1, max_size=5))
 def test_parser_never_raises_and_counts_property(datagrams):
     link = Link(LinkConfig("x", remote=None))
+    returned = 0
     for d in datagrams:
         msgs = link._parse_datagram(d)
         assert all(m.get_type() not in ("BAD_DATA",) for m in msgs)
+        if not {0xFD, 0xFE} & set(d):  # no MAVLink start byte: nothing can be a frame
+            assert msgs == []
+        returned += len(msgs)
     c = link.counters
-    assert c.bad_frames >= 0 and c.frames_in == sum(c.messages_in.values())
+    # every frame handed on is counted once, by type; every refused one once, with its reason
+    assert c.frames_in == returned == sum(c.messages_in.values())
+    assert c.bad_frames == sum(c.bad_reasons.values())
 
 
 def test_replies_reach_every_peer_that_spoke(harness):

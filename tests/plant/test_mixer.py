@@ -149,8 +149,8 @@ def test_low_throttle_thrust_increase_option():
     assert px4_default.last_achieved_u[1] < 0.05  # roll torque lost instead
 
 
-def test_fast_enough_smoke():
-    # behaviour, not timing: many calls give identical answers (no state leaks between calls)
+def test_repeated_calls_give_identical_answers():
+    # no state leaks between calls (the mixer's speed is make bench's, not a unit test's)
     first = MIX.inverse(7.0, 0.01, 0.02, 0.001)
     for _ in range(1000):
         assert MIX.inverse(7.0, 0.01, 0.02, 0.001) == first

@@ -1,10 +1,7 @@
 """Lockstep determinism: the same seed gives the same flight log at any --speed, and the 200 s
-thesis survey flown at --speed 10 over MAVLink completes within 30 s of wall time on the same
-track as the lockstep reference."""
+thesis survey flown at --speed 10 over MAVLink is the same flight as the lockstep reference. How
+fast sitl run flies it is `make bench`'s measurement (sitl/bench.py), not these tests'."""
 from __future__ import annotations
-
-import os
-import time
 
 import numpy as np
 import pytest
@@ -17,12 +14,6 @@ from sitl.missions import square_mission, thesis_survey_mission
 from .sitl_harness import TEST_CONTROLLER, RawGcs, SitlProcess, free_udp_port, home_frame
 
 START_S = 3.0
-
-
-def _cpu_s(pid: int) -> float:
-    """User + system CPU seconds of a process so far (Linux /proc)."""
-    fields = open(f"/proc/{pid}/stat").read().rsplit(")", 1)[1].split()
-    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
 
 
 def _flight(speed: float, seed: int, duration_s: float, mission, network: bool = True,
@@ -45,7 +36,9 @@ def _flight(speed: float, seed: int, duration_s: float, mission, network: bool =
 
 
 def test_same_seed_same_log_at_different_speeds():
-    square = lambda frame: square_mission(frame, 6.0)  # noqa: E731
+    def square(frame):
+        return square_mission(frame, 6.0)
+
     _, fast = _flight(0.0, seed=4, duration_s=12.0, mission=square)           # as fast as possible
     _, paced = _flight(4.0, seed=4, duration_s=12.0, mission=square)          # paced at 4x wall time
     _, other = _flight(0.0, seed=5, duration_s=12.0, mission=square)          # another seed
@@ -70,22 +63,14 @@ def test_survey_mission_at_speed_10_over_mavlink(tmp_path):
         gcs.wait_armable()
         items = thesis_survey_mission(home_frame())
         assert gcs.upload_mission(items) == m.MAV_MISSION_ACCEPTED
-        wall0, cpu0 = time.monotonic(), _cpu_s(v.proc.pid)
         assert gcs.command(m.MAV_CMD_MISSION_START, 0, len(items) - 1) == m.MAV_RESULT_ACCEPTED
         gcs.wait("HEARTBEAT", lambda h: h.get_srcComponent() == 1 and h.base_mode & 128, 5.0)
         gcs.wait("HEARTBEAT", lambda h: h.get_srcComponent() == 1 and not h.base_mode & 128, 90.0)
-        wall_s, cpu_s = time.monotonic() - wall0, _cpu_s(v.proc.pid) - cpu0
         assert v.stop() == 0
     log = load_flight_log(log_path)
     armed, t = log["armed"], log["t"]
     flight_s = t[armed][-1] - t[armed][0]
-    load = os.getloadavg()[0] / (os.cpu_count() or 1)
-    print(f"\nsurvey at --speed 10: {flight_s:.1f} s simulated in {wall_s:.1f} s wall "
-          f"({flight_s / wall_s:.1f}x), vehicle CPU {cpu_s:.1f} s, machine load {load:.1f} per core")
     assert flight_s > 200.0
-    # Speed is not this test's claim (the brief: speed targets are benchmarks, not timed tests):
-    # `make bench` measures sitl run's real-time factor on this survey (sitl/bench.py); a CPU-time
-    # bound here failed a fresh-clone CI run at 31.7 s vs 30 s with nothing wrong in the flight.
 
     # The lockstep reference: no network, as fast as possible, mission started on the tick the
     # command was served (the MAVLink poll runs before the commander within a tick). The log is

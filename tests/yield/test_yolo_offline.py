@@ -47,7 +47,12 @@ def test_untrained_model_through_the_tiler_and_count_cli(untrained_weights, tmp_
                    "--overlap", "96", "--conf", "0.001", "--json", "--no-progress", "--gsd-mm-px", "0.5"])
     out = json.loads(capsys.readouterr().out)
     assert rc == 0 and out["n_counted"] == 1 and out["images"][0]["width_px"] == 700
-    assert out["images"][0]["heads"] >= 0 and no_network == []
+    img = out["images"][0]
+    # an untrained model counts whatever it counts; the row's arithmetic is checked independently:
+    # 700 x 500 px at 0.5 mm/px is 0.0875 m², the density is heads over that area
+    assert img["area_m2"] == pytest.approx(700 * 500 * 0.0005**2)
+    assert isinstance(img["heads"], int) and img["heads_per_m2"] == pytest.approx(img["heads"] / img["area_m2"])
+    assert no_network == []
 
 
 def test_offline_environment_is_set(untrained_weights):
