@@ -273,7 +273,9 @@ def main(argv: list[str] | None = None) -> int:
     result: dict[str, Any] = {"args": f" {shown}" if shown else "", "cpu_count": os.cpu_count(),
                               "load_average_1min": os.getloadavg()[0],
                               "python": sys.version.split()[0], "ray_version": ray.__version__}
-    say = (lambda m: print(m, file=sys.stderr, flush=True))
+    def say(m: str) -> None:
+        print(m, file=sys.stderr, flush=True)
+
     if args.only in (None, "ray"):
         say("scale: empty Ray cluster ...")
         result["ray"] = ray_idle_rows(args.cpus)

@@ -15,7 +15,8 @@
 
 Bad arguments (unknown controller, negative duration, NaN mass, ...) exit with status 2 and a
 message naming the problem; `sim` exits 1 if the controller had to hold a safe output on any
-tick (non-finite input), after printing the metrics and a warning. Tables are printed with tabulate; --json prints one JSON object.
+tick (non-finite input), after printing the metrics and a warning. Tables are printed with
+tabulate; --json prints one JSON object.
 """
 from __future__ import annotations
 

@@ -94,12 +94,12 @@ class Mixer:
         self.params = params
         self.allow_thrust_increase = allow_thrust_increase
         self.yaw_reserve_frac = float(yaw_reserve_frac)
-        kt, kd, l = params.k_thrust_n_s2, params.k_drag_nm_s2, params.arm_length_m
+        kt, kd, arm_m = params.k_thrust_n_s2, params.k_drag_nm_s2, params.arm_length_m
         self._kt = kt
         self._kd = kd
-        self._c_rp = l * kt / _SQRT2  # eqs 3.27-3.28 factor l k_T / sqrt 2
+        self._c_rp = arm_m * kt / _SQRT2  # eqs 3.27-3.28 factor l k_T / sqrt 2
         self._inv_t = 1.0 / (4.0 * kt)  # eqs 3.52-3.55: U1/(4 k_T)
-        self._inv_rp = _SQRT2 / (4.0 * kt * l)  # sqrt 2 U2/(4 k_T l)
+        self._inv_rp = _SQRT2 / (4.0 * kt * arm_m)  # sqrt 2 U2/(4 k_T l)
         self._inv_y = 1.0 / (4.0 * kd)  # U4/(4 k_tau)
         self._w_min = params.omega_min_rad_s
         self._w_max = params.omega_max_rad_s

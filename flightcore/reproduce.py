@@ -465,7 +465,7 @@ def fig_errors(flights: list[Flight], plant: str, scenario: str, path: Path) -> 
         f = _find(flights, plant, scenario, c)
         if f is None:
             continue
-        for i, a in enumerate(AXES):
+        for i in range(len(AXES)):
             ax = axs[i % 3, i // 3]
             ax.plot(f.t, f.error[:, i], lw=0.8, color=_COLORS[c], label=c)
     for i, a in enumerate(AXES):

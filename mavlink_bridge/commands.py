@@ -23,7 +23,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Callable, Protocol
+from typing import Callable, ClassVar, Protocol
 
 from pymavlink.dialects.v20 import common as mavlink
 
@@ -361,7 +361,7 @@ class CommandDispatcher:
             return self._deny(DENIED, "DO_SET_CAM_TRIGG_DIST: param1 (distance) is NaN")
         return self._call(self.backend.camera_command, cmd.command, cmd.params)
 
-    _HANDLERS = {
+    _HANDLERS: ClassVar[dict[int, Callable]] = {
         M.MAV_CMD_COMPONENT_ARM_DISARM: _arm_disarm,
         M.MAV_CMD_DO_SET_MODE: _do_set_mode,
         M.MAV_CMD_NAV_TAKEOFF: _takeoff,

@@ -141,7 +141,7 @@ class VehicleServer:
         for link in self.links:
             if link.name == name:
                 return link
-        raise KeyError(f"no link named {name!r}; links are {[l.name for l in self.links]}")
+        raise KeyError(f"no link named {name!r}; links are {[lk.name for lk in self.links]}")
 
     def _param_store(self) -> ParamStore:
         try:
@@ -175,7 +175,7 @@ class VehicleServer:
     def poll(self, now_s: float) -> None:
         self._now_s = now_s
         for link in self.links:
-            for msg, addr in link.receive(now_s):
+            for msg, _addr in link.receive(now_s):
                 try:
                     self._dispatch(link, msg, now_s)
                 except Exception as exc:  # never let one bad message stop the vehicle's link
@@ -437,8 +437,8 @@ class VehicleServer:
         for link in self.links:
             c = link.counters
             per_link[link.name] = {
-                "local": "%s:%d" % link.local_address if link.sock is not None else None,
-                "peers": ["%s:%d" % p for p in link.peers()],
+                "local": "{}:{}".format(*link.local_address) if link.sock is not None else None,
+                "peers": [f"{host}:{port}" for host, port in link.peers()],
                 "datagrams_in": c.datagrams_in, "frames_in": c.frames_in, "frames_out": c.frames_out,
                 "bad_frames": c.bad_frames, "bad_reasons": dict(c.bad_reasons),
                 "unknown_msgids": {str(k): v for k, v in c.unknown_msgids.items()},

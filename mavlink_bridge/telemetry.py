@@ -19,7 +19,7 @@ from __future__ import annotations
 import math
 import struct
 from dataclasses import dataclass
-from typing import Callable
+from typing import Callable, ClassVar
 
 from pymavlink.dialects.v20 import common as mavlink
 
@@ -295,13 +295,14 @@ def autopilot_version(info: VersionInfo):
         [0] * 8, [0] * 8, 0, 0, info.uid, uid2)
 
 
-class MAVLink_protocol_version_message(M.MAVLink_message):
+# named as pymavlink names its generated message classes (MAVLink_<name>_message)
+class MAVLink_protocol_version_message(M.MAVLink_message):  # noqa: N801
     """PROTOCOL_VERSION (300), which pymavlink 2.4.50's v20 dialects lack (contract §2c):
     payload `<HHH8s8s` (version, min, max, spec hash, library hash), CRC_EXTRA 217."""
 
     id = 300
     msgname = "PROTOCOL_VERSION"
-    fieldnames = ["version", "min_version", "max_version", "spec_version_hash", "library_version_hash"]
+    fieldnames: ClassVar[list[str]] = ["version", "min_version", "max_version", "spec_version_hash", "library_version_hash"]
     ordered_fieldnames = fieldnames
     crc_extra = 217
     unpacker = struct.Struct("<HHH8s8s")

@@ -293,7 +293,9 @@ def failsafe_tables() -> dict[str, str]:
     loss = _default("COM_DL_LOSS_T")
     rows = []
     for v in _value_range("NAV_DLL_ACT"):
-        seq = lambda mode: [_fs_inputs(0.0, mode=mode), _fs_inputs(loss + 1.0, mode=mode)]  # noqa: E731
+        def seq(mode: FlightMode) -> list:
+            return [_fs_inputs(0.0, mode=mode), _fs_inputs(loss + 1.0, mode=mode)]
+
         rows.append((str(v), _fs_cell(_fire(seq(FlightMode.AUTO_MISSION), {"NAV_DLL_ACT": v})),
                      _fs_cell(_fire(seq(FlightMode.AUTO_RTL), {"NAV_DLL_ACT": v}))))
     out["gcs"] = _md(rows, ("`NAV_DLL_ACT`", f"in AUTO_MISSION, no GCS HEARTBEAT for {_g(loss + 1.0)} s",
@@ -1036,7 +1038,7 @@ repeat sample for sample.
 
 Sources:
 
-{_md([(k, v) for k, v in _SENSOR_SOURCE.items()], ("sensor", "values from"))}
+{_md(list(_SENSOR_SOURCE.items()), ("sensor", "values from"))}
 
 ## The EKF
 

@@ -230,7 +230,9 @@ def main(argv: list[str] | None = None) -> int:
                     help="write docs/hil_results.md, docs/hil_results.json, docs/figures/hil_spiral.png")
     ap.add_argument("--json", action="store_true")
     args = ap.parse_args(argv)
-    say = (lambda m: print(m, file=sys.stderr, flush=True))
+    def say(m: str) -> None:
+        print(m, file=sys.stderr, flush=True)
+
     say("spiral cylinder, 30 s, over TCP and in-process ...")
     spiral = spiral_study()
     say("iris hover, 20 s ...")
@@ -247,7 +249,7 @@ def main(argv: list[str] | None = None) -> int:
         print("Spiral cylinder ITAE (fuzzy-stsmc, EKF, full plant):\n" + _table(spiral["rows"]))
         print("\nIris hover (collective command at hover, median over 10-20 s):\n"
               + _table(hover["rows"]))
-        print("\nDeterminism:\n" + _table([{k: v for k, v in det.items()}]))
+        print("\nDeterminism:\n" + _table([dict(det)]))
     if args.write_docs:
         docs = REPO / "docs"
         (docs / "hil_results.json").write_text(json.dumps(result, indent=2, default=float) + "\n")

@@ -75,7 +75,7 @@ def field_photos(field: FieldSpec, photo_px: tuple[int, int]):
     rng = np.random.default_rng([field.seed, 1])
     base = randomized_spec(rng, photo_px[0], photo_px[1], gsd_mm_px=GSD_MM_PX)
     sigma = math.sqrt(math.log(1 + field.spatial_cv ** 2))
-    for i in range(field.n_photos):
+    for _ in range(field.n_photos):
         d = field.heads_per_m2 * float(rng.lognormal(-sigma ** 2 / 2, sigma))
         # the same field on each photo, with the sun moving a little and the light changing
         spec = dataclasses.replace(base, heads_per_m2=min(d, 1400.0),
@@ -182,7 +182,10 @@ def write_figures(res: dict, out_dir: Path) -> list[Path]:
     fields = res["fields"]
     fig, ax = plt.subplots(figsize=(9, 4.8))
     x = np.arange(len(fields))
-    rel = lambda v, f: 100 * (v / f["true_yield_t_ha"] - 1)  # noqa: E731
+
+    def rel(v: float, f: dict) -> float:
+        return 100 * (v / f["true_yield_t_ha"] - 1)
+
     lo = np.array([rel(f["ci95_lo"], f) for f in fields])
     hi = np.array([rel(f["ci95_hi"], f) for f in fields])
     mid = np.array([rel(f["yield_t_ha"], f) for f in fields])

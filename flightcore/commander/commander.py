@@ -499,7 +499,7 @@ class Commander:
         with self._lock:
             try:
                 return self._mission_check(list(items))
-            except Exception as exc:  # never raise into the protocol layer  # noqa: BLE001
+            except Exception as exc:  # never raise into the protocol layer
                 return MissionCheck(MissionOutcome.ERROR, f"mission check failed: {exc}")
 
     def set_mission(self, items: Sequence[MissionItem]) -> None:

@@ -5,16 +5,23 @@ number and command, never skipped in flight):
 
 | MAV_CMD | id | what the executor does |
 |---|---|---|
-| NAV_WAYPOINT | 16 | cubic leg to the point (p4 yaw deg, NaN keeps yaw; NaN z keeps altitude), reached inside p2 (or NAV_ACC_RAD) horizontally and NAV_MC_ALT_RAD vertically, then hold p1 s |
+| NAV_WAYPOINT | 16 | cubic leg to the point, then hold p1 s (reached: see below) |
 | NAV_LOITER_UNLIM | 17 | go there and hold until the mission is changed |
 | NAV_LOITER_TIME | 19 | go there (0/0 = here) and hold p1 s |
 | NAV_RETURN_TO_LAUNCH | 20 | ends the mission and switches to AUTO.RTL |
 | NAV_LAND | 21 | fly to the point (0/0 = here) at the current altitude, land; reached at touchdown |
 | NAV_TAKEOFF | 22 | climb vertically to z (NaN = MIS_TAKEOFF_ALT) |
 | NAV_DELAY | 93 | hold here p1 s (time-of-day delays, p1 < 0, are refused) |
-| DO_JUMP | 177 | jump to item p1, p2 times; more than `MAX_JUMPS_WITHOUT_NAV` jumps with no navigation item completed in between: "DO JUMP is cycling, giving up", hold |
+| DO_JUMP | 177 | jump to item p1, p2 times (a cycle without navigation: see below) |
 | DO_CHANGE_SPEED | 178 | cruise speed p2 m/s (<= 0 or NaN: unchanged) |
-| DO_DIGICAM_CONTROL, DO_SET_CAM_TRIGG_DIST, IMAGE_START/STOP_CAPTURE | 203, 206, 2000, 2001 | camera (flightcore.commander.camera) |
+| DO_DIGICAM_CONTROL | 203 | camera (flightcore.commander.camera) |
+| DO_SET_CAM_TRIGG_DIST | 206 | camera |
+| IMAGE_START_CAPTURE, IMAGE_STOP_CAPTURE | 2000, 2001 | camera |
+
+NAV_WAYPOINT: p4 is the yaw in degrees (NaN keeps the yaw), a NaN z keeps the altitude; the point
+is reached inside p2 (or NAV_ACC_RAD) horizontally and NAV_MC_ALT_RAD vertically. DO_JUMP: more
+than `MAX_JUMPS_WITHOUT_NAV` jumps with no navigation item completed in between end in "DO JUMP is
+cycling, giving up" and a hold.
 
 A navigation item that needs a position must use a global frame (GLOBAL, GLOBAL_RELATIVE_ALT and
 their _INT forms); local and terrain frames are refused (MAV_MISSION_UNSUPPORTED_FRAME).

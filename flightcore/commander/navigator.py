@@ -42,7 +42,7 @@ class Leg:
 
     def __init__(self, t0_s: float, p0: Vec3, v0: Vec3, pf: Vec3, yaw0: float, yawf: float,
                  limits: SpeedLimits, min_duration_s: float = 0.5) -> None:
-        dx, dy, dz = pf[0] - p0[0], pf[1] - p0[1], pf[2] - p0[2]
+        dz = pf[2] - p0[2]
         dyaw = wrap_angle(yawf - yaw0)
         vz_lim = limits.up_m_s if dz >= 0.0 else limits.down_m_s
         # Starting while moving: time to brake at acc_m_s2, then plan from the stopping point.

@@ -105,7 +105,7 @@ class EkfConfig:
 class _Filter(ExtendedKalmanFilter):
     """filterpy EKF with the strapdown mechanisation as its state transition."""
 
-    def predict_x(self, u=None):  # noqa: D401 - filterpy hook
+    def predict_x(self, u=None):  # filterpy's hook: the state prediction of ExtendedKalmanFilter.predict
         dt, f, w = u
         self.x = _propagate(self.x, dt, f, w)
 
@@ -240,7 +240,7 @@ class NavigationEkf:
         """F = d(propagate)/dx, analytic (R = Rz Ry Rx differentiated factor by factor)."""
         phi, th, psi, bax, bay, baz, bgx, bgy, bgz = x[6:15].tolist()
         fx, fy, fz = f[0] - bax, f[1] - bay, f[2] - baz
-        p, q, r_ = w[0] - bgx, w[1] - bgy, w[2] - bgz
+        q, r_ = w[1] - bgy, w[2] - bgz  # the roll rate p does not enter F
         sf, cf, st, ct, sp, cp = (math.sin(phi), math.cos(phi), math.sin(th), math.cos(th),
                                   math.sin(psi), math.cos(psi))
         if abs(ct) < 1e-6:
@@ -248,7 +248,7 @@ class NavigationEkf:
         tt = st / ct
         # u = Rx f, v = Ry u, R f = Rz v
         ux, uy, uz = fx, cf * fy - sf * fz, sf * fy + cf * fz
-        vx, vy, vz = ct * ux + st * uz, uy, -st * ux + ct * uz
+        vx, vy = ct * ux + st * uz, uy  # v = Ry u; its z component does not enter F
         dux = (0.0, -sf * fy - cf * fz, cf * fy - sf * fz)  # dRx/dphi f
         d_phi_v = (ct * dux[0] + st * dux[2], dux[1], -st * dux[0] + ct * dux[2])
         d_phi = (cp * d_phi_v[0] - sp * d_phi_v[1], sp * d_phi_v[0] + cp * d_phi_v[1], d_phi_v[2])

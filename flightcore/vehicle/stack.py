@@ -88,9 +88,10 @@ class FlightStack:
     """Estimator -> guidance -> controller -> motor commands, stepped by the caller's clock.
 
     controller: a `flightcore.control.base.Controller` (its `mixer`, if it has one, is the
-    stack's); None for a stack whose guidance never gives a reference (`NoGuidance`). estimator: an `Estimator` (EkfEstimator, TruthEstimator). guidance: a `Guidance`
-    (flightcore.commander.Commander, TrajectoryGuidance, NoGuidance). params: the vehicle the motor policy
-    idles (omega_min); default the controller's. guidance_rate_hz / estimate_rate_hz: how often
+    stack's); None for a stack whose guidance never gives a reference (`NoGuidance`).
+    estimator: an `Estimator` (EkfEstimator, TruthEstimator). guidance: a `Guidance`
+    (flightcore.commander.Commander, TrajectoryGuidance, NoGuidance). params: the vehicle the
+    motor policy idles (omega_min); default the controller's. guidance_rate_hz / estimate_rate_hz: how often
     the guidance runs and the estimate is refreshed (None: every step).
     """
 
@@ -214,7 +215,7 @@ class FlightStack:
             ref = extrapolate(ref, dt)
         state = self.guidance.landed_state
         landed = state == LANDED_ON_GROUND or (
-            (state == LANDED_TAKEOFF or state == LANDED_LANDING)
+            state in (LANDED_TAKEOFF, LANDED_LANDING)
             and est.position_m[2] < GROUND_CONTACT_HEIGHT_M)
         if landed is not self.landed:
             ctrl.set_landed(landed)

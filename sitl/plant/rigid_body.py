@@ -12,9 +12,10 @@ q = (w, x, y, z) rotating body FLU -> world, body rates (p, q, r) rad/s, rotor s
 
 The motor lag is linear with the command held over a step, so it is integrated exactly
 (w_i(t) = c_i + (w_i0 - c_i) exp(-t/tau)); RK4 integrates the rest, with U1..U4 — the forward
-mixer (eqs 3.5, 3.27-3.29) of the rotor speeds — taken at each stage's time. Unlike the thesis plant there is no small-angle step: body rates are integrated
-(Euler's equations) and the Euler angles/rates in the returned state come from the quaternion
-(ZYX, eq. 3.1) and the transfer matrix T (eq. 3.3; cos theta floored at 1e-9 at +-90 deg).
+mixer (eqs 3.5, 3.27-3.29) of the rotor speeds — taken at each stage's time. Unlike the thesis
+plant there is no small-angle step: body rates are integrated (Euler's equations) and the Euler
+angles/rates in the returned state come from the quaternion (ZYX, eq. 3.1) and the transfer
+matrix T (eq. 3.3; cos theta floored at 1e-9 at +-90 deg).
 The quaternion is renormalised after each RK4 substep. Drag coefficients come from
 `VehicleParams.linear_drag_n_s_m` / `rotational_drag_nm_s_rad` (0 = off).
 Ground contact: see `sitl.plant._common` (resting keeps the heading, levels the attitude).

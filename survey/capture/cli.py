@@ -103,7 +103,10 @@ def build_camera(args, process_ref: list):
             value = float(args.sim_density)
             if not math.isfinite(value) or not 0 <= value <= 5000:
                 raise ValueError(f"--sim-density must be demo or 0..5000 heads/m², got {args.sim_density!r}")
-            dens = lambda x, y: value  # noqa: E731
+
+            def dens(x: float, y: float) -> float:  # uniform: the same density everywhere
+                return value
+
         scene = FieldScene(dens, poly.bounds, seed=args.seed, inside=lambda x, y: poly.contains(Point(x, y)))
         frame = None
         if args.sim_frame:

@@ -137,7 +137,7 @@ class MavlinkCamera:
             try:
                 r = httpx.get(url, timeout=30.0)
             except httpx.HTTPError as exc:
-                raise CameraError(f"mavlink camera: download of {url} failed: {exc}")
+                raise CameraError(f"mavlink camera: download of {url} failed: {exc}") from exc
             if r.status_code != 200:
                 raise CameraError(f"mavlink camera: {url}: HTTP {r.status_code}", retryable=r.status_code != 404)
             length = r.headers.get("content-length")

@@ -196,7 +196,7 @@ def test_plan_trigger_hover_and_capture_at_the_plans_points(tmp_path):
     lon0, lat0 = (v[0] for v in plan.field.to_lonlat([px], [py]))
     port = free_port()
     out, log = tmp_path / "cap", tmp_path / "capture.log"
-    with FakeAutopilot(port, lat0, lon0, speed_m_s=0.0) as ap:
+    with FakeAutopilot(port, lat0, lon0, speed_m_s=0.0):
         proc = _start(capture_cmd(port, plan_path, out, "plan", None, "--trigger", "plan", "--sim-frame", "160x120"),
                       log)
         _wait_log(log, "survey capture: ready", 1, 30)

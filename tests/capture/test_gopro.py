@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import time
 
+import httpx
+
 import pytest
 
 from survey.capture.gopro import protocol as gp
@@ -64,9 +66,9 @@ def test_http_down_while_encoding_is_waited_out(tmp_path):
         # the backend waits for the encoding edge; a media list while encoding is refused, then retried
         shot = cam.trigger(0)
         assert shot.camera_file.endswith("GOPR0003.JPG")
-        r = __import__("httpx").Client(base_url=fake.url)
+        r = httpx.Client(base_url=fake.url)
         fake._set_status(gp.STATUS_ENCODING, 1)
-        with pytest.raises(Exception):
+        with pytest.raises(httpx.HTTPError):
             r.get("/gopro/media/list", timeout=1.0)
         fake._set_status(gp.STATUS_ENCODING, 0)
         assert fake.http_refused_while_encoding >= 1
@@ -156,7 +158,7 @@ def test_open_timeout_is_a_clear_error():
 
     cam = GoProCamera(Hanging(), "http://127.0.0.1:9", open_timeout_s=0.3)
     t = time.monotonic()
-    with pytest.raises(CameraError, match="did not finish within 0.3 s"):
+    with pytest.raises(CameraError, match=r"did not finish within 0\.3 s"):
         cam.configure()
     assert time.monotonic() - t < 2.0
 

@@ -53,7 +53,10 @@ def test_f03_offboard_target_underground_lands_and_disarms():
     """An offboard position 50 m below the ground: clamped to the ground, touchdown detected in
     OFFBOARD, motors idle, auto-disarm."""
     cl = _airborne()
-    sp = lambda: OffboardSetpoint(cl.t, 2552, mavlink.MAV_FRAME_LOCAL_NED, position_ned_m=(0.0, 0.0, 50.0))
+
+    def sp() -> OffboardSetpoint:
+        return OffboardSetpoint(cl.t, 2552, mavlink.MAV_FRAME_LOCAL_NED, position_ned_m=(0.0, 0.0, 50.0))
+
     cl.cmd.offboard_setpoint(sp())
     assert cl.cmd.set_mode(FlightMode.OFFBOARD).result == 0
     t0 = cl.t

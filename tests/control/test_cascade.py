@@ -46,7 +46,10 @@ def test_hover_at_rest_gives_hover_speeds(name):
 
 finite = st.floats(allow_nan=False, allow_infinity=False)
 angle = st.floats(-math.radians(60), math.radians(60))
-vec3 = lambda lo, hi: st.tuples(*(st.floats(lo, hi),) * 3)  # noqa: E731
+
+
+def vec3(lo: float, hi: float) -> st.SearchStrategy:
+    return st.tuples(*(st.floats(lo, hi),) * 3)
 
 
 @given(name=st.sampled_from(BUILT_IN), pos=vec3(-200, 200), vel=vec3(-15, 15),

@@ -133,7 +133,7 @@ def test_the_gains_file_enables_it_and_a_bad_value_is_named():
         gains_from_mapping(data)
     data = _gains_data()
     data["hover_thrust"]["tau"] = 0.1
-    with pytest.raises(GainError, match="unknown key.*tau"):
+    with pytest.raises(GainError, match=r"unknown key.*tau"):
         gains_from_mapping(data)
     for bad in ({"enabled": 1}, {"min_mass_frac": 1.5}, {"min_thrust_frac": 1.0},
                 {"accel_noise_m_s2": math.nan}):

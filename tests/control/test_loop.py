@@ -72,7 +72,9 @@ def test_rates_can_be_overridden_and_are_checked():
 
 
 def test_disturbance_reaches_the_plant():
-    push = lambda t: Wrench((0.0, 0.0, -3.0)) if t >= 1.0 else Wrench()  # noqa: E731
+    def push(t: float) -> Wrench:
+        return Wrench((0.0, 0.0, -3.0)) if t >= 1.0 else Wrench()
+
     calm = fly(traj=Hover((0.0, 0.0, 5.0), 0.0, 3.0), duration=3.0)
     hit = fly(traj=Hover((0.0, 0.0, 5.0), 0.0, 3.0), duration=3.0, disturbance=push)
     assert np.abs(calm.position[:, 2] - 5.0).max() < 1e-6

@@ -36,7 +36,10 @@ def test_filtering_before_the_magnitude_removes_the_rectified_noise():
     rng = random.Random(0)
     noise = [rng.gauss(0.0, 0.01) for _ in range(2000)]
     raw, filtered = _inputs(0.0, noise), _inputs(0.02, noise)
-    mean = lambda xs: sum(xs[500:]) / len(xs[500:])  # noqa: E731
+
+    def mean(xs: list) -> float:  # after the first 500 samples (the filter's settling)
+        return sum(xs[500:]) / len(xs[500:])
+
     # |S| of white noise averages ~0.8 sigma (times Kp); |LP(S)| is several times smaller
     assert mean(filtered) < 0.3 * mean(raw)
 

@@ -303,7 +303,7 @@ def test_set_mission_current_command_announces_mission_current(harness):
     got = harness.collect(c, 1)
     types = [m.get_type() for m in got]
     assert types.index("COMMAND_ACK") < types.index("MISSION_CURRENT")
-    assert [m.seq for m in got if m.get_type() == "MISSION_CURRENT"][0] == 3
+    assert next(m.seq for m in got if m.get_type() == "MISSION_CURRENT") == 3
 
 
 def test_second_instance_system_id():

@@ -61,7 +61,7 @@ def test_heartbeat_on_every_link_at_1hz_from_comp1(harness):
         gcs.drain()
         api.drain()
     msgs = {gcs: gcs.inbox, api: api.inbox}
-    for c, got in msgs.items():
+    for got in msgs.values():
         beats = [m for m in got if m.get_type() == "HEARTBEAT" and m.get_srcComponent() == 1]
         assert 5 <= len(beats) <= 6
         hb = beats[-1]
@@ -139,7 +139,10 @@ def test_default_streams_units_and_rates(harness):
         gcs.drain()
         api.drain()
     got, gcs_got = api.inbox, gcs.inbox
-    count = lambda ms, t: sum(1 for m in ms if m.get_type() == t)
+
+    def count(ms: list, t: str) -> int:
+        return sum(1 for m in ms if m.get_type() == t)
+
     # onboard rates: GLOBAL_POSITION_INT 50 Hz, ATTITUDE 100 Hz (capped by the 100 Hz tick), SYS_STATUS 5 Hz
     assert 190 <= count(got, "GLOBAL_POSITION_INT") <= 205
     assert 380 <= count(got, "ATTITUDE") <= 405
@@ -214,7 +217,7 @@ def test_request_autopilot_version_new_and_legacy(harness):
     for cmd, params in ((M.MAV_CMD_REQUEST_MESSAGE, (148,) + (math.nan,) * 6),
                         (M.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES, (1,))):
         api.send(command_long(command=cmd, params=params))
-        ack = harness.wait(api, "COMMAND_ACK", lambda m: m.command == cmd)
+        ack = harness.wait(api, "COMMAND_ACK", lambda m, cmd=cmd: m.command == cmd)
         assert ack.result == M.MAV_RESULT_ACCEPTED
         av = harness.wait(api, "AUTOPILOT_VERSION")
         assert av.get_srcComponent() == 1

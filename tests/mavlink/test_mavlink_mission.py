@@ -99,7 +99,10 @@ def test_legacy_float_items_round_trip(harness):
     c = harness.client("gcs", sysid=255, compid=190)
     # legacy MISSION_ITEM carries degrees as float32: use float32-exact values
     import struct
-    f32 = lambda v: struct.unpack("<f", struct.pack("<f", v))[0]
+
+    def f32(v: float) -> float:
+        return struct.unpack("<f", struct.pack("<f", v))[0]
+
     lat, lon = f32(47.3977419), f32(8.5455938)
     legacy = [MissionItem(0, 3, 22, 1, 1, 0, 0, 0, NAN, lat, lon, 10.0),
               MissionItem(1, 3, 16, 0, 1, 2, 1, 0, 0, f32(lat + 1e-4), lon, 12.0),

@@ -96,7 +96,7 @@ def test_attitude_target_masks():
 
 def test_server_forwards_valid_counts_invalid_and_announces_once(harness):
     c = harness.client("api")
-    for i in range(20):  # 20 Hz MAVSDK stream for 1 s
+    for _ in range(20):  # 20 Hz MAVSDK stream for 1 s
         c.send(local(2552))
         c.send(local(2552, pos=(NAN, 0, 0)))
         harness.step(5)

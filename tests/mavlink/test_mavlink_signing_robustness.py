@@ -49,7 +49,7 @@ def test_signed_link_policy(accept_unsigned):
     try:
         good = h.client("gcs", signing_key=KEY)
         assert _arm_acked(h, good)
-        ack = [m for m in good.inbox if m.get_type() == "COMMAND_ACK"][0]
+        ack = next(m for m in good.inbox if m.get_type() == "COMMAND_ACK")
         assert ack._signed and ack.get_header().incompat_flags & 1  # the vehicle signs outgoing
         unsigned = h.client("gcs", sysid=246)   # like MAVSDK: cannot sign
         assert _arm_acked(h, unsigned) is accept_unsigned
@@ -135,7 +135,7 @@ def test_fuzz_10k_datagrams_counted_survived_and_good_traffic_still_served(harne
             c.pack(M.MAVLink_set_position_target_local_ned_message(0, 1, 1, 1, 2552, 1, 2, 3, 0, 0, 0, 0, 0, 0, 0, 0))]
     rng = random.Random(1234)
     sent = 0
-    for batch_start in range(0, 10_000, 200):
+    for _batch in range(10_000 // 200):
         for d in _mutations(rng, good, 200):
             c.send_raw(d)
             sent += 1

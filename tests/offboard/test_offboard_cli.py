@@ -28,7 +28,7 @@ def test_connection_urls(url, want):
 
 @pytest.mark.parametrize("url", ["", "udp:nohost", "http://x:1", "serial:"])
 def test_bad_urls_are_named(url):
-    with pytest.raises(LinkError, match="not understood|empty"):
+    with pytest.raises(LinkError, match=r"not understood|empty"):
         mavutil_address(url)
 
 

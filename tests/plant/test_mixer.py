@@ -45,9 +45,9 @@ def test_direction_of_each_input():
 
 def test_inverse_unclipped_is_eqs_3_52_to_3_55_squared():
     u = (7.0, 0.02, -0.01, 0.003)
-    kt, kd, l = 3.13e-5, 7.5e-7, 0.23
+    kt, kd, arm_m = 3.13e-5, 7.5e-7, 0.23
     a = u[0] / (4 * kt)
-    b, c = math.sqrt(2) * u[1] / (4 * kt * l), math.sqrt(2) * u[2] / (4 * kt * l)
+    b, c = math.sqrt(2) * u[1] / (4 * kt * arm_m), math.sqrt(2) * u[2] / (4 * kt * arm_m)
     d = u[3] / (4 * kd)
     expected = (a + b + c - d, a + b - c + d, a - b - c - d, a - b + c + d)
     assert MIX.inverse_unclipped(u) == pytest.approx(expected, rel=1e-13)
@@ -168,9 +168,9 @@ def test_priorities_property(u):
     MIX.inverse(*u)
     got = MIX.last_achieved_u
     s_min, s_max = W_MIN ** 2, W_MAX ** 2
-    kt, l = P.k_thrust_n_s2, P.arm_length_m
-    r = math.sqrt(2) * u[1] / (4 * kt * l)
-    p = math.sqrt(2) * u[2] / (4 * kt * l)
+    kt, arm_m = P.k_thrust_n_s2, P.arm_length_m
+    r = math.sqrt(2) * u[1] / (4 * kt * arm_m)
+    p = math.sqrt(2) * u[2] / (4 * kt * arm_m)
     half = abs(r) + abs(p)
     tol = 1e-9
     if 2 * half <= (s_max - s_min) * (1 - 1e-12):

@@ -61,7 +61,7 @@ def test_manifest_errors_name_the_problem(tmp_path):
     with pytest.raises(ManifestError, match="not found"):
         read_manifest(tmp_path / "none.csv")
     (tmp_path / "m.csv").write_text("field,image\nf,a.jpg\n")
-    with pytest.raises(ManifestError, match="missing column.*flight"):
+    with pytest.raises(ManifestError, match=r"missing column.*flight"):
         read_manifest(tmp_path / "m.csv")
     (tmp_path / "m.csv").write_text("field,flight,image\nf,1,a.jpg\nf,1,a.jpg\n")
     with pytest.raises(ManifestError, match="listed twice"):

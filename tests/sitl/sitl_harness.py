@@ -122,7 +122,7 @@ class SitlProcess:
             except subprocess.TimeoutExpired:
                 self.proc.kill()
                 self.proc.wait(5)
-                raise RuntimeError(f"sitl did not exit within {timeout_s} s of signal {sig}:\n{self.output()}")
+                raise RuntimeError(f"sitl did not exit within {timeout_s} s of signal {sig}:\n{self.output()}") from None
         return self.proc.returncode
 
     def __enter__(self) -> "SitlProcess":
@@ -379,7 +379,7 @@ class RawGcs:
         for seq in range(count):
             since = self.mark()
             self.conn.mav.mission_request_int_send(1, 1, seq, m.MAV_MISSION_TYPE_MISSION)
-            out.append(self.wait("MISSION_ITEM_INT", lambda x: x.seq == seq, timeout_s, since))
+            out.append(self.wait("MISSION_ITEM_INT", lambda x, seq=seq: x.seq == seq, timeout_s, since))
         self.conn.mav.mission_ack_send(1, 1, m.MAV_MISSION_ACCEPTED, m.MAV_MISSION_TYPE_MISSION)
         return out
 

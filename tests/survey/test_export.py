@@ -79,7 +79,10 @@ def test_validation_catches_what_qgc_would_reject(thesis_plan):
 
     assert "fileType" in broken(lambda d: d.update(fileType="Mission"))
     assert "version" in broken(lambda d: d.update(version=2))
-    sub = lambda d: d["mission"]["items"][2]["TransectStyleComplexItem"]["Items"]
+
+    def sub(d: dict) -> list:
+        return d["mission"]["items"][2]["TransectStyleComplexItem"]["Items"]
+
     assert "exactly 7 params" in broken(lambda d: sub(d)[0]["params"].pop())
     assert "missing 'command'" in broken(lambda d: sub(d)[0].pop("command"))
     assert "doJumpId values repeat" in broken(lambda d: sub(d)[1].update(doJumpId=1))

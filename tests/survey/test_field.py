@@ -155,7 +155,7 @@ def test_swapped_lat_lon_far_from_the_origin_is_caught(tmp_path):
     # [lat, lon] that still reads as a valid [lon, lat] (a place in Tunisia): caught by the distance
     # from the stated origin
     coords = [[[10.423, 37.888], [10.424, 37.888], [10.424, 37.889], [10.423, 37.888]]]
-    with pytest.raises(FieldError, match="km from the origin .* check the coordinate order"):
+    with pytest.raises(FieldError, match=r"km from the origin .* check the coordinate order"):
         load_field_file(_write(tmp_path, coords), THESIS_ORIGIN)
 
 

@@ -127,7 +127,7 @@ def test_sample_mode_captures_inside_the_field_on_the_pitch(name, spacing):
 def test_sample_grid_on_the_thesis_square_is_18_54_90():
     plan = make_plan(parse_field("1ha"), PlanOptions(camera=GOPRO_HERO9_THESIS))
     assert plan.pattern.heading_deg == 90.0  # ties between E-W and N-S go to the thesis's E-W lanes
-    assert [round(l.start_xy[1], 6) for l in plan.pattern.lanes] == [18.0, 54.0, 90.0]
+    assert [round(lane.start_xy[1], 6) for lane in plan.pattern.lanes] == [18.0, 54.0, 90.0]
     xs = sorted({round(c[0], 6) for c in plan.captures_xy})
     assert xs == [18.0, 54.0, 90.0]
     assert plan.pattern.lanes[0].start_xy == pytest.approx((0.0, 18.0), abs=1e-6)

@@ -54,7 +54,7 @@ def test_section_5_2_numbers(thesis_plan):
     s = thesis_plan.summary()
     assert set(s) == set(SUMMARY_KEYS)
     assert s["lanes"] == 3 and s["captures"] == 9  # the geometry's 9, not the text's 10
-    assert [l.start_xy[1] for l in thesis_plan.pattern.lanes] == pytest.approx([18, 54, 90], abs=1e-6)
+    assert [lane.start_xy[1] for lane in thesis_plan.pattern.lanes] == pytest.approx([18, 54, 90], abs=1e-6)
     assert s["altitude_m"] == 5.0 and s["trigger_distance_m"] == 36.0
     assert s["trigger_interval_s"] == pytest.approx(18.0)  # at Table 6.1's 2 m/s (72 s at 0.5 m/s)
     assert s["path_length_m"] == pytest.approx(400.0, abs=1e-6)

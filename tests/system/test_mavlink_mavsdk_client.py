@@ -1,7 +1,7 @@
 """MAVSDK 4 (the native C++ core in the `mavsdk` wheel) against the server with a scripted
 vehicle: what the contract says MAVSDK needs (health bits, ACK ids, AUTOPILOT_VERSION with
 MISSION_INT, MISSION_CURRENT/ITEM_REACHED, OFFBOARD in the heartbeat, MIS_TAKEOFF_ALT) is
-checked by MAVSDK itself, not by our reading of it. The real vehicle's flights are tests/sitl."""
+checked by MAVSDK itself, not by our reading of it. The real vehicle's flights are tests/system/test_mavsdk.py."""
 from __future__ import annotations
 
 import math
@@ -9,12 +9,11 @@ import time
 
 import pytest
 
+from flightcore.api.vehicle import FlightMode, VehicleEvent
+from mavlink_bridge.connection import LinkConfig
+from tests.mavlink.mavlink_harness import realtime_server
+
 mavsdk = pytest.importorskip("mavsdk")
-
-from tests.mavlink.mavlink_harness import realtime_server  # noqa: E402
-
-from mavlink_bridge.connection import LinkConfig  # noqa: E402
-from flightcore.api.vehicle import FlightMode, VehicleEvent  # noqa: E402
 
 NAN = math.nan
 
@@ -22,7 +21,10 @@ NAN = math.nan
 @pytest.fixture
 def mavsdk_vehicle():
     from mavsdk import ComponentType, Configuration, ConnectionResult, Mavsdk
-    links = lambda port: [LinkConfig("api", "127.0.0.1", 0, ("127.0.0.1", port), "onboard")]  # noqa: E731
+
+    def links(port: int) -> list[LinkConfig]:
+        return [LinkConfig("api", "127.0.0.1", 0, ("127.0.0.1", port), "onboard")]
+
     with realtime_server(links) as (port, _, backend, server):
         sdk = Mavsdk(Configuration.create_with_component_type(ComponentType.GROUND_STATION))
         try:

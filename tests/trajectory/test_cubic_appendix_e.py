@@ -85,8 +85,13 @@ def test_constant_axes(i):
 
 def test_boundary_conditions_general():
     a = cubic_coefficients(3.0, 7.0, -2.0, 5.0, v0=1.5, vf=-0.5)
-    p = lambda t: a[0] + a[1] * t + a[2] * t ** 2 + a[3] * t ** 3
-    v = lambda t: a[1] + 2 * a[2] * t + 3 * a[3] * t ** 2
+
+    def p(t: float) -> float:
+        return a[0] + a[1] * t + a[2] * t ** 2 + a[3] * t ** 3
+
+    def v(t: float) -> float:
+        return a[1] + 2 * a[2] * t + 3 * a[3] * t ** 2
+
     assert (p(3.0), v(3.0), p(7.0), v(7.0)) == pytest.approx((-2.0, 1.5, 5.0, -0.5))
 
 

@@ -49,8 +49,11 @@ def test_heads_mostly_outside_the_frame_are_not_labelled():
 def test_gsd_scales_head_size():
     fine = generate_canopy(CanopySpec(width_px=512, height_px=512, gsd_mm_px=0.5), seed=1)
     coarse = generate_canopy(CanopySpec(width_px=512, height_px=512, gsd_mm_px=1.0), seed=1)
-    size = lambda c: np.median(np.maximum(c.boxes_xyxy[:, 2] - c.boxes_xyxy[:, 0],  # noqa: E731
-                                          c.boxes_xyxy[:, 3] - c.boxes_xyxy[:, 1]))
+
+    def size(c) -> float:  # median box side, px
+        return float(np.median(np.maximum(c.boxes_xyxy[:, 2] - c.boxes_xyxy[:, 0],
+                                          c.boxes_xyxy[:, 3] - c.boxes_xyxy[:, 1])))
+
     assert size(fine) / size(coarse) == pytest.approx(2.0, rel=0.3)
 
 

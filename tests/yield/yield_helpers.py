@@ -1,4 +1,5 @@
-"""Helpers shared by the yield/counting tests (imported relatively, `from .yield_helpers import ...`: `yield` is a keyword, so tests.yield cannot be spelt in an import statement)."""
+"""Helpers shared by the yield/counting tests, imported relatively (`from .yield_helpers import ...`):
+`yield` is a keyword, so `tests.yield` cannot be spelt in an import statement."""
 
 from __future__ import annotations
 

@@ -114,7 +114,7 @@ class GoProCamera:
                 try:
                     self.ble.write(uuid, pkt)
                 except Exception as exc:
-                    raise CameraError(f"GoPro: BLE write of {what} failed: {exc} (camera asleep or out of range?)")
+                    raise CameraError(f"GoPro: BLE write of {what} failed: {exc} (camera asleep or out of range?)") from exc
             deadline = time.monotonic() + timeout_s
             with self._cv:
                 while True:
@@ -201,7 +201,7 @@ class GoProCamera:
         try:
             self.ble.connect(self.open_timeout_s)
         except Exception as exc:
-            raise CameraError(f"GoPro: BLE connect failed: {exc}")
+            raise CameraError(f"GoPro: BLE connect failed: {exc}") from exc
         for uuid in gp.RESPONSE_OF.values():
             self.ble.start_notify(uuid, self._on_notify)
         self._request(gp.QUERY, gp.register_status(gp.STATUS_BUSY, gp.STATUS_ENCODING, gp.STATUS_SD,
@@ -355,7 +355,7 @@ class GoProCamera:
         try:
             r = self.http.get(path)
         except httpx.HTTPError as exc:
-            raise CameraError(f"GoPro: download of {shot.camera_file} failed: {exc}")
+            raise CameraError(f"GoPro: download of {shot.camera_file} failed: {exc}") from exc
         if r.status_code != 200:
             raise CameraError(f"GoPro: download of {shot.camera_file}: HTTP {r.status_code}",
                               retryable=r.status_code != 404)

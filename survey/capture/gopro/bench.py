@@ -30,7 +30,7 @@ def run(shots: int = 5, encoding_s: float = 0.5) -> dict:
         t = time.monotonic()
         cam.configure()
         out["open_s"] = time.monotonic() - t
-        out["open_wire"] = [w for w in cam.wire]
+        out["open_wire"] = list(cam.wire)
         for i in range(shots):
             n0 = len(cam.wire)
             t0 = time.monotonic()

@@ -6,7 +6,8 @@ import asyncio
 import threading
 from typing import Callable
 
-import bleak  # noqa: F401  (ImportError here tells the CLI the extra is missing)
+# imported for its ImportError alone: that tells the CLI the `gopro` extra is missing
+import bleak  # noqa: F401
 
 
 class BleakTransport:
