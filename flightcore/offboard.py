@@ -5,7 +5,8 @@ streams attitude + thrust setpoints to a PX4 autopilot, which runs its own attit
 The MAVLink side is not here: an `AutopilotLink` (the port below; `mavlink_bridge.offboard_client`
 implements it for PX4, found as `offboard-client` in the `wheatcopter.mavlink` entry-point group by
 `open_autopilot_link`, as `flightcore hil` finds its edges) gives the autopilot's state sample by
-sample on the autopilot's clock and takes setpoints and mode requests. This module holds the procedure and its safety rules:
+sample on the autopilot's clock and takes setpoints and mode requests. This module holds the
+procedure and its safety rules:
 
 1. refuse to start without a position estimate (the link reports none: PX4 publishes
    LOCAL_POSITION_NED only while its local position is valid) or without the hover throttle;

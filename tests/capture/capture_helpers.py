@@ -12,8 +12,9 @@ import time
 from pathlib import Path
 from typing import Iterator
 
+# before the import: pymavlink reads MAVLINK20 when it is imported
 os.environ.setdefault("MAVLINK20", "1")
-from pymavlink import mavutil  # noqa: E402 - pymavlink reads MAVLINK20 when it is imported
+from pymavlink import mavutil
 
 M = mavutil.mavlink
 REPO = Path(__file__).resolve().parents[2]

@@ -6,8 +6,9 @@ import os
 import threading
 import time
 
+# before the import: pymavlink reads MAVLINK20 when it is imported
 os.environ.setdefault("MAVLINK20", "1")
-from pymavlink import mavutil  # noqa: E402 - pymavlink reads MAVLINK20 when it is imported
+from pymavlink import mavutil
 
 M = mavutil.mavlink
 

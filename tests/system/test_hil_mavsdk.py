@@ -13,11 +13,11 @@ import pytest
 
 from tests.sitl.sitl_harness import REPO, TEST_CONTROLLER, SitlProcess, fly_square_mission, mavsdk_system, wait_for
 
-mavsdk = pytest.importorskip("mavsdk")
+pytest.importorskip("mavsdk")
 # after importorskip, so that a missing MAVSDK skips these tests instead of failing them
-from mavsdk.plugins.action import Action  # noqa: E402
-from mavsdk.plugins.mission import Mission  # noqa: E402
-from mavsdk.plugins.telemetry import Telemetry  # noqa: E402
+from mavsdk.plugins.action import Action
+from mavsdk.plugins.mission import Mission
+from mavsdk.plugins.telemetry import Telemetry
 
 SPEED = 3.0
 ALT_M = 5.0

@@ -16,13 +16,13 @@ from sitl.flight_log import load_flight_log, tracking_error
 from flightcore.api.vehicle import FlightMode
 from tests.sitl.sitl_harness import TEST_CONTROLLER, SitlProcess, fly_square_mission, mavsdk_system, wait_for
 
-mavsdk = pytest.importorskip("mavsdk")
+pytest.importorskip("mavsdk")
 # after importorskip, so that a missing MAVSDK skips these tests instead of failing them
-from mavsdk.plugins.action import Action  # noqa: E402
-from mavsdk.plugins.mission import Mission  # noqa: E402
-from mavsdk.plugins.offboard import Offboard, PositionNedYaw, VelocityNedYaw  # noqa: E402
-from mavsdk.plugins.telemetry import FlightMode as MavsdkMode  # noqa: E402
-from mavsdk.plugins.telemetry import Telemetry  # noqa: E402
+from mavsdk.plugins.action import Action
+from mavsdk.plugins.mission import Mission
+from mavsdk.plugins.offboard import Offboard, PositionNedYaw, VelocityNedYaw
+from mavsdk.plugins.telemetry import FlightMode as MavsdkMode
+from mavsdk.plugins.telemetry import Telemetry
 
 SPEED = 3.0
 ALT_M = 5.0

@@ -28,10 +28,10 @@ from survey.synthetic import CanopySpec, generate_canopy
 
 # after importorskip, so that a missing vision extra skips these tests instead of failing them
 pytest.importorskip("fastapi")
-from fastapi.testclient import TestClient  # noqa: E402
+from fastapi.testclient import TestClient
 
-from survey.service import app as service_app  # noqa: E402
-from survey.service.app import ServiceConfig, create_app  # noqa: E402
+from survey.service import app as service_app
+from survey.service.app import ServiceConfig, create_app
 
 pytestmark = pytest.mark.vision
 

@@ -106,7 +106,7 @@ class FakeHero9:
             def log_message(self, *a) -> None:  # quiet
                 pass
 
-            def do_GET(self) -> None:  # noqa: N802 - http.server dispatches to do_<METHOD>
+            def do_GET(self) -> None:  # http.server dispatches to do_<METHOD>
                 fake._http(self)
 
         self._httpd = ThreadingHTTPServer(("127.0.0.1", 0), Handler)
