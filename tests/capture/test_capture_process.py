@@ -13,7 +13,7 @@ from pathlib import Path
 import httpx
 import pytest
 
-from capture_helpers import REPO, FakeAutopilot, capture_cmd, capture_service, free_port, write_plan
+from .capture_helpers import REPO, FakeAutopilot, capture_cmd, capture_service, free_port, write_plan
 
 pytestmark = pytest.mark.slow
 
@@ -162,7 +162,7 @@ def test_geotag_is_interpolated_at_the_trigger_time(tmp_path):
 def test_mavlink_camera_backend_takes_re_requests_and_fetches(tmp_path):
     """--camera mavlink: IMAGE_START_CAPTURE to component 100 on each CAMERA_TRIGGER, the lost first
     CAMERA_IMAGE_CAPTURED re-requested by index, the file fetched from its URL, geotagged."""
-    from capture_helpers import FakeAutopilotWithCamera
+    from .capture_helpers import FakeAutopilotWithCamera
 
     plan_path, plan = write_plan(tmp_path / "plan")
     port = free_port()
@@ -196,7 +196,7 @@ def test_plan_trigger_hover_and_capture_at_the_plans_points(tmp_path):
     lon0, lat0 = (v[0] for v in plan.field.to_lonlat([px], [py]))
     port = free_port()
     out, log = tmp_path / "cap", tmp_path / "capture.log"
-    with FakeAutopilot(port, lat0, lon0, speed_m_s=0.0) as ap:
+    with FakeAutopilot(port, lat0, lon0, speed_m_s=0.0):
         proc = _start(capture_cmd(port, plan_path, out, "plan", None, "--trigger", "plan", "--sim-frame", "160x120"),
                       log)
         _wait_log(log, "survey capture: ready", 1, 30)

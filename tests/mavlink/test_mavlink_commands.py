@@ -5,7 +5,7 @@ from __future__ import annotations
 import math
 
 import pytest
-from mavlink_harness import command_long
+from .mavlink_harness import command_long
 from pymavlink.dialects.v20 import common as mavlink
 
 from flightcore.api.vehicle import FlightMode
@@ -303,12 +303,12 @@ def test_set_mission_current_command_announces_mission_current(harness):
     got = harness.collect(c, 1)
     types = [m.get_type() for m in got]
     assert types.index("COMMAND_ACK") < types.index("MISSION_CURRENT")
-    assert [m.seq for m in got if m.get_type() == "MISSION_CURRENT"][0] == 3
+    assert next(m.seq for m in got if m.get_type() == "MISSION_CURRENT") == 3
 
 
 def test_second_instance_system_id():
-    from mavlink_harness import Harness, make_links
-    from fake_backend import FakeBackend
+    from .mavlink_harness import Harness, make_links
+    from .fake_backend import FakeBackend
     from mavlink_bridge.server import VehicleServer
     backend = FakeBackend()
     h = Harness(VehicleServer(backend, make_links(), system_id=2).open(), backend)

@@ -4,11 +4,14 @@ from __future__ import annotations
 import random
 
 import pytest
-from mavlink_harness import Harness, command_long
-from fake_backend import FakeBackend
+from .mavlink_harness import Harness, command_long
+from .fake_backend import FakeBackend
 from pymavlink.dialects.v20 import common as mavlink
 
-from mavlink_bridge.connection import LinkConfig, px4_sitl_links
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from mavlink_bridge.connection import Link, LinkConfig, px4_sitl_links
 from mavlink_bridge.server import VehicleServer
 from mavlink_bridge.signing import SigningConfig, SigningKeyError, parse_key
 
@@ -46,7 +49,7 @@ def test_signed_link_policy(accept_unsigned):
     try:
         good = h.client("gcs", signing_key=KEY)
         assert _arm_acked(h, good)
-        ack = [m for m in good.inbox if m.get_type() == "COMMAND_ACK"][0]
+        ack = next(m for m in good.inbox if m.get_type() == "COMMAND_ACK")
         assert ack._signed and ack.get_header().incompat_flags & 1  # the vehicle signs outgoing
         unsigned = h.client("gcs", sysid=246)   # like MAVSDK: cannot sign
         assert _arm_acked(h, unsigned) is accept_unsigned
@@ -132,7 +135,7 @@ def test_fuzz_10k_datagrams_counted_survived_and_good_traffic_still_served(harne
             c.pack(M.MAVLink_set_position_target_local_ned_message(0, 1, 1, 1, 2552, 1, 2, 3, 0, 0, 0, 0, 0, 0, 0, 0))]
     rng = random.Random(1234)
     sent = 0
-    for batch_start in range(0, 10_000, 200):
+    for _batch in range(10_000 // 200):
         for d in _mutations(rng, good, 200):
             c.send_raw(d)
             sent += 1
@@ -201,20 +204,22 @@ def test_tlog_readable_by_mavutil_both_directions(tmp_path):
     assert stamps == sorted(stamps) and stamps[-1] - stamps[0] == pytest.approx(1.5, abs=0.05)
 
 
-from hypothesis import given, settings, strategies as st  # noqa: E402
-
-from mavlink_bridge.connection import Link  # noqa: E402
-
 
 @settings(max_examples=300, deadline=None)
 @given(st.lists(st.binary(min_size=0, max_size=300), min_size=1, max_size=5))
 def test_parser_never_raises_and_counts_property(datagrams):
     link = Link(LinkConfig("x", remote=None))
+    returned = 0
     for d in datagrams:
         msgs = link._parse_datagram(d)
         assert all(m.get_type() not in ("BAD_DATA",) for m in msgs)
+        if not {0xFD, 0xFE} & set(d):  # no MAVLink start byte: nothing can be a frame
+            assert msgs == []
+        returned += len(msgs)
     c = link.counters
-    assert c.bad_frames >= 0 and c.frames_in == sum(c.messages_in.values())
+    # every frame handed on is counted once, by type; every refused one once, with its reason
+    assert c.frames_in == returned == sum(c.messages_in.values())
+    assert c.bad_frames == sum(c.bad_reasons.values())
 
 
 def test_replies_reach_every_peer_that_spoke(harness):

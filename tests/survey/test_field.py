@@ -10,7 +10,7 @@ from pyproj import Geod
 from survey.field import (MAX_FIELD_AREA_M2, MIN_FIELD_AREA_M2, THESIS_ORIGIN, FieldError, LatLon,
                           load_field_file, local_crs_for, parse_field, parse_lat_lon, parse_size)
 
-from survey_helpers import field_from_local
+from .survey_helpers import field_from_local
 
 GEOD = Geod(ellps="WGS84")
 
@@ -155,7 +155,7 @@ def test_swapped_lat_lon_far_from_the_origin_is_caught(tmp_path):
     # [lat, lon] that still reads as a valid [lon, lat] (a place in Tunisia): caught by the distance
     # from the stated origin
     coords = [[[10.423, 37.888], [10.424, 37.888], [10.424, 37.889], [10.423, 37.888]]]
-    with pytest.raises(FieldError, match="km from the origin .* check the coordinate order"):
+    with pytest.raises(FieldError, match=r"km from the origin .* check the coordinate order"):
         load_field_file(_write(tmp_path, coords), THESIS_ORIGIN)
 
 

@@ -290,7 +290,9 @@ def failsafe_tables() -> dict[str, str]:
     loss = _default("COM_DL_LOSS_T")
     rows = []
     for v in _value_range("NAV_DLL_ACT"):
-        seq = lambda mode: [_fs_inputs(0.0, mode=mode), _fs_inputs(loss + 1.0, mode=mode)]  # noqa: E731
+        def seq(mode: FlightMode) -> list:
+            return [_fs_inputs(0.0, mode=mode), _fs_inputs(loss + 1.0, mode=mode)]
+
         rows.append((str(v), _fs_cell(_fire(seq(FlightMode.AUTO_MISSION), {"NAV_DLL_ACT": v})),
                      _fs_cell(_fire(seq(FlightMode.AUTO_RTL), {"NAV_DLL_ACT": v}))))
     out["gcs"] = _md(rows, ("`NAV_DLL_ACT`", f"in AUTO_MISSION, no GCS HEARTBEAT for {_g(loss + 1.0)} s",
@@ -803,7 +805,7 @@ def estimation_doc(m: Measured) -> str:
                   cli_presets=", ".join(f"`{p}`" for p in SENSOR_NOISE),
                   presets_not_in_cli=", ".join(f"`{p}`" for p in not_in_cli) or "no other preset",
                   sensor_table=sensor_table(),
-                  sensor_source_table=_md([(k, v) for k, v in _SENSOR_SOURCE.items()], ("sensor", "values from")),
+                  sensor_source_table=_md(list(_SENSOR_SOURCE.items()), ("sensor", "values from")),
                   ekf_state_table=ekf_state_table(),
                   rates_table=rates_table(),
                   ekf_config_table=ekf_config_table(),
