@@ -13,13 +13,26 @@ from __future__ import annotations
 import math
 import time
 from dataclasses import dataclass, field, replace
-from typing import Callable, Protocol, runtime_checkable
+from pathlib import Path
+from typing import TYPE_CHECKING, Any, Callable, Protocol, runtime_checkable
 
 from flightcore.commander.failsafe import SEV_CRITICAL, SEV_INFO, SEV_WARNING
 from flightcore.estimation.rotation import euler_rates
 from flightcore.estimation.samples import (HIL_ACCEL, HIL_BARO, HIL_GYRO, HIL_MAG, HIL_RESET,
                                            EscSample, SensorFrame, from_hil_sensor, gps_from_hil)
-from flightcore.types import Vec3, Vec4, VehicleState
+from flightcore.types import Reference, Vec3, Vec4, VehicleState
+
+if TYPE_CHECKING:
+    import numpy as np
+    import numpy.typing as npt
+
+    from flightcore.airframe import Airframe
+    from flightcore.estimation.samples import GpsSample, SensorFrame
+    from flightcore.commander import Commander
+    from flightcore.ports import Trajectory
+    from flightcore.vehicle import FlightStack
+    from flightcore.vehicle.estimator import Estimator
+    from flightcore.vehicle.guidance import Guidance
 
 
 @dataclass(frozen=True, slots=True)
@@ -91,7 +104,7 @@ class SimulatorPort(Protocol):
         """(Re)connect, send the HEARTBEAT and the ground-truth request; raise ConnectionError."""
         ...
 
-    def receive(self, timeout_s: float) -> list:
+    def receive(self, timeout_s: float) -> list[SimulatorSensors | SimulatorGps | SimulatorTruth]:
         """SimulatorSensors / SimulatorGps / SimulatorTruth that arrived (waits up to timeout_s)."""
         ...
 
@@ -122,18 +135,19 @@ class SensorLossEstimator:
     (rejected or missing HIL_SENSOR data), so the commander's position-loss failsafe (PX4's
     COM_POS_FS_DELAY -> Land; disarmed on the ground: arming refused) takes over."""
 
-    def __init__(self, inner, loss_s: float = IMU_LOSS_S) -> None:
+    def __init__(self, inner: Estimator, loss_s: float = IMU_LOSS_S) -> None:
         self.inner = inner
         self.name = inner.name
         self.loss_s = loss_s
         self.last_imu_t_s: float | None = None
 
-    def observe(self, t_s, sensors, truth, on_ground) -> None:
+    def observe(self, t_s: float, sensors: SensorFrame | None, truth: VehicleState | None,
+                on_ground: bool) -> None:
         if sensors is not None and sensors.imu:
             self.last_imu_t_s = t_s
         self.inner.observe(t_s, sensors, truth, on_ground)
 
-    def state(self, t_s, rotor_speed_rad_s):
+    def state(self, t_s: float, rotor_speed_rad_s: Vec4) -> VehicleState:
         return self.inner.state(t_s, rotor_speed_rad_s)
 
     def imu_lost(self, t_s: float) -> bool:
@@ -167,7 +181,7 @@ class RotorLag:
 class HilCounters:
     sensors: int = 0
     replies: int = 0
-    rejected: dict = field(default_factory=dict)  # reason -> count
+    rejected: dict[str, int] = field(default_factory=dict)  # reason -> count
     resets: int = 0
     clock_restarts: int = 0
     duplicates: int = 0
@@ -179,7 +193,7 @@ class HilCounters:
     truth: int = 0
     ignored_other_ids: int = 0
 
-    def as_dict(self) -> dict:
+    def as_dict(self) -> dict[str, int | dict[str, int]]:
         return {k: (dict(v) if isinstance(v, dict) else v) for k, v in self.__dict__.items()}
 
 
@@ -198,7 +212,7 @@ class HilAutopilot:
     the simulator never deadlocks. The RESET bit (1 << 31) restarts the estimator.
     """
 
-    def __init__(self, stack, airframe, make_estimator: Callable[[], object], *,
+    def __init__(self, stack: FlightStack, airframe: Airframe, make_estimator: Callable[[], Estimator], *,
                  say: Callable[[int, str], None] | None = None) -> None:
         self.stack = stack
         self.airframe = airframe
@@ -211,7 +225,7 @@ class HilAutopilot:
         self._last_t_s = 0.0
         self._last_pressure_hpa: float | None = None
         self._last_imu_t_s: float | None = None
-        self._gps: list = []
+        self._gps: list[SimulatorGps] = []
         self.truth: VehicleState | None = None
         self.t_s = 0.0
         self.last_command: ActuatorCommand | None = None
@@ -343,8 +357,10 @@ class HilAutopilot:
         if max(abs(x) for x in a) <= ra and max(abs(x) for x in g) <= rg:
             return s
         self.counters.clipped += 1
-        return replace(s, accel_frd_m_s2=tuple(min(max(x, -ra), ra) for x in a),
-                       gyro_frd_rad_s=tuple(min(max(x, -rg), rg) for x in g))
+        return replace(s, accel_frd_m_s2=(min(max(a[0], -ra), ra), min(max(a[1], -ra), ra),
+                                          min(max(a[2], -ra), ra)),
+                       gyro_frd_rad_s=(min(max(g[0], -rg), rg), min(max(g[1], -rg), rg),
+                                       min(max(g[2], -rg), rg)))
 
     def _reject_reason(self, s: SimulatorSensors) -> str | None:
         f = s.fields_updated
@@ -428,7 +444,7 @@ class SettledTrajectory:
 
     armed = True
 
-    def __init__(self, trajectory, settle_s: float) -> None:
+    def __init__(self, trajectory: Trajectory, settle_s: float) -> None:
         if not (math.isfinite(settle_s) and settle_s >= 0.0):
             raise ValueError(f"settle time must be >= 0 s, got {settle_s!r}")
         self.trajectory = trajectory
@@ -440,8 +456,8 @@ class SettledTrajectory:
         from flightcore.commander.landing import LANDED_IN_AIR, LANDED_ON_GROUND
         return LANDED_IN_AIR if self._flying else LANDED_ON_GROUND
 
-    def update(self, t_s: float, estimate, rotor_speed_rad_s=None, *, gps=None,
-               estimator_healthy: bool = True):
+    def update(self, t_s: float, estimate: VehicleState, rotor_speed_rad_s: Vec4 | None = None, *,
+               gps: GpsSample | None = None, estimator_healthy: bool = True) -> Reference | None:
         if t_s + 1e-9 < self.settle_s:
             return None
         self._flying = True
@@ -464,7 +480,7 @@ class HilError(Exception):
         self.exit_code = exit_code
 
 
-def load_link(name: str):
+def load_link(name: str) -> Any:
     """The MAVLink edge registered as `name` in `wheatcopter.mavlink` (mavlink_bridge provides
     `simulator-client` and `vehicle-server`): flightcore never imports mavlink_bridge."""
     from flightcore.ports import registered
@@ -481,14 +497,14 @@ class HilVehicle:
     """What `flightcore hil` flies: the stack, the autopilot logic, the commander (None when a
     fixed trajectory is flown) and the log."""
 
-    stack: object
+    stack: FlightStack
     autopilot: HilAutopilot
-    commander: object | None
+    commander: Commander | None
     log: "HilLog"
 
 
-def build_hil_vehicle(airframe, *, controller: str = "fuzzy-stsmc", estimator: str = "ekf",
-                      home: tuple[float, float, float], trajectory=None, settle_s: float = 0.0,
+def build_hil_vehicle(airframe: Airframe, *, controller: str = "fuzzy-stsmc", estimator: str = "ekf",
+                      home: tuple[float, float, float], trajectory: Trajectory | None = None, settle_s: float = 0.0,
                       say: Callable[[int, str], None] | None = None) -> HilVehicle:
     """One FlightStack for the airframe: the commander (missions, GCS) or a fixed trajectory
     from t = 0 (the lockstep studies), the estimator behind the sensor-loss watch."""
@@ -504,21 +520,24 @@ def build_hil_vehicle(airframe, *, controller: str = "fuzzy-stsmc", estimator: s
     commander = Commander(params, *home)
     frame = commander.frame
 
-    def new_estimator():
+    def new_estimator() -> SensorLossEstimator:
         return SensorLossEstimator(make_estimator(estimator, frame))
 
     try:
         est = new_estimator()
     except ValueError as exc:
         raise HilError(f"--estimator {estimator}: {exc}") from None
+    guidance: Guidance
+    rate: float | None
+    hil_commander: Commander | None = commander
     if trajectory is None:
         guidance, rate = commander, COMMANDER_RATE_HZ
     else:
-        guidance, rate, commander = SettledTrajectory(trajectory, settle_s), None, None
+        guidance, rate, hil_commander = SettledTrajectory(trajectory, settle_s), None, None
     stack = FlightStack(ctrl, est, guidance, params=params, guidance_rate_hz=rate)
 
     autopilot = HilAutopilot(stack, airframe, new_estimator, say=say)
-    return HilVehicle(stack, autopilot, commander, HilLog())
+    return HilVehicle(stack, autopilot, hil_commander, HilLog())
 
 
 @dataclass
@@ -526,18 +545,18 @@ class HilLog:
     """One row per reply: clock, truth (HIL_STATE_QUATERNION, NaN before the first), estimate,
     reference, motor commands, mode and armed state."""
 
-    t: list = field(default_factory=list)
-    time_us: list = field(default_factory=list)
-    truth_pos: list = field(default_factory=list)
-    truth_eul: list = field(default_factory=list)
-    est_pos: list = field(default_factory=list)
-    est_eul: list = field(default_factory=list)
-    ref_pos: list = field(default_factory=list)
-    ref_yaw: list = field(default_factory=list)
-    controls: list = field(default_factory=list)
-    rotor_cmd: list = field(default_factory=list)
-    armed: list = field(default_factory=list)
-    mode: list = field(default_factory=list)
+    t: list[float] = field(default_factory=list)
+    time_us: list[int] = field(default_factory=list)
+    truth_pos: list[tuple[float, ...]] = field(default_factory=list)
+    truth_eul: list[tuple[float, ...]] = field(default_factory=list)
+    est_pos: list[tuple[float, ...]] = field(default_factory=list)
+    est_eul: list[tuple[float, ...]] = field(default_factory=list)
+    ref_pos: list[tuple[float, ...]] = field(default_factory=list)
+    ref_yaw: list[float] = field(default_factory=list)
+    controls: list[tuple[float, ...]] = field(default_factory=list)
+    rotor_cmd: list[tuple[float, ...]] = field(default_factory=list)
+    armed: list[bool] = field(default_factory=list)
+    mode: list[int] = field(default_factory=list)
 
     def record(self, ap: HilAutopilot, mode_code: int = -1) -> None:
         stack = ap.stack
@@ -558,11 +577,11 @@ class HilLog:
         self.armed.append(bool(stack.armed))
         self.mode.append(mode_code)
 
-    def arrays(self) -> dict:
+    def arrays(self) -> dict[str, npt.NDArray[Any]]:
         import numpy as np
         n = len(self.t)
 
-        def a(rows, w):
+        def a(rows: list[tuple[float, ...]], w: int) -> npt.NDArray[np.float64]:
             return np.array(rows, dtype=float).reshape(n, w)
         return {"t": np.array(self.t), "time_us": np.array(self.time_us, dtype=np.int64),
                 "truth_position": a(self.truth_pos, 3), "truth_euler": a(self.truth_eul, 3),
@@ -571,6 +590,7 @@ class HilLog:
                 "controls": a(self.controls, 4), "omega_cmd": a(self.rotor_cmd, 4),
                 "armed": np.array(self.armed, dtype=bool), "mode": np.array(self.mode, dtype=np.int16)}
 
-    def save(self, path) -> None:
+    def save(self, path: str | Path) -> None:
         import numpy as np
-        np.savez_compressed(path, **self.arrays())
+        # allow_pickle named: numpy's stubs would otherwise read the first array as that flag
+        np.savez_compressed(path, allow_pickle=False, **self.arrays())

@@ -24,11 +24,11 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from array import array
 from itertools import chain
-from typing import Callable, TextIO
+from typing import Any, Callable, Sequence, TextIO, TypeVar
 
 import numpy as np
 
-from flightcore.control.base import Controller
+from flightcore.control.base import ControlOutput, Controller
 from flightcore.ports import Disturbance, Plant, Trajectory
 from flightcore.types import VehicleState
 from flightcore.vehicle import FlightStack, TrajectoryGuidance, TruthEstimator
@@ -76,7 +76,7 @@ class SimLog:
     fault_ticks: int = 0
     first_fault: str | None = None
     wall_time_s: float = 0.0
-    meta: dict = field(default_factory=dict)
+    meta: dict[str, Any] = field(default_factory=dict)
     mass_kg: np.ndarray = field(default_factory=lambda: np.empty(0))
 
     @property
@@ -169,12 +169,15 @@ def check_loop_rates(controller: Controller, plant_rate_hz: float, inner_rate_hz
     return rate
 
 
-def _buf(values: array, width: int) -> np.ndarray:
+_T = TypeVar("_T")
+
+
+def _buf(values: array[float], width: int) -> np.ndarray:
     """(N, width) view of a flat float buffer (no copy; numpy keeps the buffer alive)."""
     return np.frombuffer(values, dtype=float).reshape(-1, width)
 
 
-def _arr(rows: list, width: int) -> np.ndarray:
+def _arr(rows: Sequence[Sequence[float]], width: int) -> np.ndarray:
     """(len(rows), width) float array from a list of equal-length tuples (fast path)."""
     n = len(rows)
     if n == 0 or width == 0:
@@ -182,11 +185,11 @@ def _arr(rows: list, width: int) -> np.ndarray:
     return np.fromiter(chain.from_iterable(rows), dtype=float, count=n * width).reshape(n, width)
 
 
-def _dedupe(items: list) -> tuple[list, np.ndarray]:
+def _dedupe(items: list[_T]) -> tuple[list[_T], np.ndarray]:
     """(distinct consecutive objects, index of each item's object): identity, not equality."""
-    uniq: list = []
+    uniq: list[_T] = []
     idx: list[int] = []
-    last = None
+    last: _T | None = None
     j = -1
     push_u, push_i = uniq.append, idx.append
     for it in items:
@@ -198,10 +201,11 @@ def _dedupe(items: list) -> tuple[list, np.ndarray]:
     return uniq, np.array(idx, dtype=np.intp)
 
 
-def _gains_array(rows: list, width: int) -> np.ndarray:
+def _gains_array(rows: list[tuple[float, ...]], width: int) -> np.ndarray:
     """Like _arr, converting each distinct gains tuple once (fixed gains: one row)."""
     uniq, idx = _dedupe(rows)
-    return _arr(uniq, width)[idx]
+    out: np.ndarray = _arr(uniq, width)[idx]
+    return out
 
 
 def initial_state_for(trajectory: Trajectory, plant: Plant) -> VehicleState:
@@ -236,7 +240,7 @@ def simulate(plant: Plant, controller: Controller, trajectory: Trajectory,
     if disturbance is not None:
         if not hasattr(plant, "disturbance"):
             raise TypeError(f"{type(plant).__name__} takes no disturbance schedule")
-        plant.disturbance = disturbance  # type: ignore[attr-defined]
+        plant.disturbance = disturbance
     state0 = initial_state if initial_state is not None else initial_state_for(trajectory, plant)
     plant.reset(state0)
     stack = FlightStack(controller, TruthEstimator(), TrajectoryGuidance(trajectory))
@@ -255,7 +259,7 @@ def simulate(plant: Plant, controller: Controller, trajectory: Trajectory,
     ts = array("d")
     pos, vel, eul, eul_rate, rotor, rpos, rvel = (array("d") for _ in range(7))
     ryaw = array("d")
-    outs: list = []
+    outs: list[ControlOutput] = []
     fly, step = stack.step, plant.step
     a_ts, a_pos, a_vel, a_eul, a_er, a_rot = (ts.append, pos.extend, vel.extend, eul.extend,
                                               eul_rate.extend, rotor.extend)
@@ -272,7 +276,8 @@ def simulate(plant: Plant, controller: Controller, trajectory: Trajectory,
         for k in range(n):
             t = k * dt
             cmd = fly(t, None, state)
-            ref = stack.reference
+            ref, out = stack.reference, stack.output
+            assert ref is not None and out is not None  # TrajectoryGuidance: always in flight
             a_ts(t)
             a_pos(state.position_m)
             a_vel(state.velocity_m_s)
@@ -282,7 +287,7 @@ def simulate(plant: Plant, controller: Controller, trajectory: Trajectory,
             a_rpos(ref.position_m)
             a_rvel(ref.velocity_m_s)
             a_ryaw(ref.yaw_rad)
-            a_out(stack.output)
+            a_out(out)
             state = step(cmd, dt)
             if bar is not None and k % report_every == 0:
                 bar.update(t)
@@ -307,11 +312,11 @@ def simulate(plant: Plant, controller: Controller, trajectory: Trajectory,
 
 
 def _emit_chunk(on_chunk: Callable[["SimLog"], None], controller: Controller, start: int, end: int,
-                outs: list, ts: array, pos: array, vel: array, eul: array, eul_rate: array,
-                rotor: array, rpos: array, rvel: array, ryaw: array, plant_name: str,
+                outs: list[ControlOutput], ts: array[float], pos: array[float], vel: array[float], eul: array[float], eul_rate: array[float],
+                rotor: array[float], rpos: array[float], rvel: array[float], ryaw: array[float], plant_name: str,
                 rate: float) -> int:
     """Hand ticks start..end-1 to `on_chunk` as a SimLog (copies of those rows only); `end`."""
-    def rows(buf: array, width: int) -> array:
+    def rows(buf: array[float], width: int) -> array[float]:
         return buf[start * width:end * width]
 
     on_chunk(_to_log(controller, outs[start:end], rows(ts, 1), rows(pos, 3), rows(vel, 3), rows(eul, 3),
@@ -320,8 +325,8 @@ def _emit_chunk(on_chunk: Callable[["SimLog"], None], controller: Controller, st
     return end
 
 
-def _to_log(controller: Controller, outs: list, ts: array, pos: array, vel: array, eul: array,
-            eul_rate: array, rotor: array, rpos: array, rvel: array, ryaw: array,
+def _to_log(controller: Controller, outs: list[ControlOutput], ts: array[float], pos: array[float], vel: array[float], eul: array[float],
+            eul_rate: array[float], rotor: array[float], rpos: array[float], rvel: array[float], ryaw: array[float],
             fault_ticks: int,
             first_fault: str | None, wall: float, plant_name: str, rate: float,
             duration_s: float) -> SimLog:

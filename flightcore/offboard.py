@@ -35,7 +35,8 @@ from __future__ import annotations
 import math
 import time
 from dataclasses import dataclass, field
-from typing import Callable, Protocol, TextIO, runtime_checkable
+from types import TracebackType
+from typing import Any, Callable, Literal, Protocol, TextIO, runtime_checkable
 
 import numpy as np
 
@@ -120,7 +121,8 @@ def open_autopilot_link(url: str, timeout_s: float = 30.0, kind: str = ENTRY_POI
     if kind not in found:
         raise LinkError(f"no autopilot link {kind!r} registered (entry points {ENTRY_POINT_GROUP}: "
                         f"{', '.join(sorted(found)) or 'none'}); reinstall the project: pip install -e .")
-    return found[kind].load()(url, timeout_s)
+    link: AutopilotLink = found[kind].load()(url, timeout_s)
+    return link
 
 
 # ------------------------------------------------------------------------------------------------
@@ -175,7 +177,7 @@ class OffboardResult:
                        "max_abs_m": float(np.max(np.abs(e[:, i]))),
                        "itae": float(itae(t, e[:, i]))} for i, axis in enumerate("xyz")}
 
-    def summary(self) -> dict:
+    def summary(self) -> dict[str, Any]:
         return {"completed": self.completed, "reason": self.reason, "end_mode": self.end_mode,
                 "samples": self.samples, "flown_s": round(self.flown_s, 3),
                 "setpoint_rate_hz": round(self.setpoint_rate_hz, 2),
@@ -198,7 +200,10 @@ class OffboardSession:
             result = s.fly(trajectory)
     """
 
-    def __init__(self, link: AutopilotLink, controller, *, hover_throttle: float | None = None,
+    # controller: a cascade controller (`flightcore.control.base.ScheduledController`: position_loop,
+    # mass_kg), as `make_controller` builds it; typed Any because that returns the narrower
+    # `Controller` protocol.
+    def __init__(self, link: AutopilotLink, controller: Any, *, hover_throttle: float | None = None,
                  on_exit: str = HOLD, then: str = LAND, prime_s: float = 1.0,
                  link_timeout_s: float = 1.0, recover_s: float = 10.0, mode_timeout_s: float = 8.0,
                  exit_timeout_s: float = 5.0, estimate_timeout_s: float = 15.0,
@@ -233,7 +238,8 @@ class OffboardSession:
     def __enter__(self) -> "OffboardSession":
         return self
 
-    def __exit__(self, exc_type, exc, tb) -> bool:
+    def __exit__(self, exc_type: type[BaseException] | None, exc: BaseException | None,
+                 tb: TracebackType | None) -> Literal[False]:
         if exc_type is not None and self.state is not None and self.state.mode == "OFFBOARD":
             why = "Ctrl-C" if exc_type is KeyboardInterrupt else f"{exc_type.__name__}: {exc}"
             self._log(f"offboard: {why}; commanding {self.on_exit}")
@@ -296,6 +302,7 @@ class OffboardSession:
                 raise OffboardRefused(
                     "no position estimate from the autopilot (no LOCAL_POSITION_NED with ATTITUDE within "
                     f"{self.estimate_timeout_s:.0f} s): refusing to start offboard")
+        assert self.state is not None  # the loop above waited for one
         if self.hover_throttle is None:
             self.hover_throttle = self._read_hover_throttle()
         self._log(f"offboard: position estimate ok, hover throttle {self.hover_throttle:.3f}; "
@@ -342,7 +349,7 @@ class OffboardSession:
         vehicle first climbs `takeoff_m` (a cubic leg, then a short hover: `_takeoff_leg`), and the
         trajectory starts from that hover point; in the air it starts where the vehicle is."""
         st = self.state
-        if st is None or st.estimate is None or st.mode != "OFFBOARD":
+        if st is None or st.estimate is None or st.mode != "OFFBOARD" or self.hover_throttle is None:
             raise OffboardRefused("fly() before a successful start()")
         duration = trajectory.duration_s if duration_s is None else min(duration_s, trajectory.duration_s)
         ctrl = self.controller
@@ -365,6 +372,7 @@ class OffboardSession:
             est = st.estimate
             if est is not None:
                 if t < 0.0:
+                    assert pre is not None  # t < 0 only during a take-off leg
                     ref = pre.sample(t + t_pre)
                 else:
                     r = trajectory.sample(t)
@@ -408,6 +416,7 @@ class OffboardSession:
             self._switch(self.then, self.exit_timeout_s)
         flown = (sent_t[-1] - sent_t[0]) if len(sent_t) > 1 else 0.0
         m_nom = ctrl.params.mass_kg
+        assert self.state is not None  # set before fly() began, never cleared
         return OffboardResult(
             completed=completed, reason=reason, end_mode=self.state.mode, samples=len(sent_t),
             flown_s=flown, setpoint_rate_hz=(len(sent_t) - 1) / flown if flown > 0 else math.nan,
@@ -433,10 +442,11 @@ class OffboardSession:
                   "the autopilot's offboard-loss failsafe (COM_OF_LOSS_T) takes over")
         deadline = time.monotonic() + self.recover_s
         while time.monotonic() < deadline:
-            if self._next() is not None:
-                self._log(f"offboard: link back (autopilot in {self.state.mode}); commanding {self.on_exit}")
+            back = self._next()
+            if back is not None:
+                self._log(f"offboard: link back (autopilot in {back.mode}); commanding {self.on_exit}")
                 self.exit_mode = self.on_exit
-                if self.state.mode == "OFFBOARD":
+                if back.mode == "OFFBOARD":
                     self._switch(self.on_exit, self.exit_timeout_s)
                 else:
                     self.link.request_mode(self.on_exit)

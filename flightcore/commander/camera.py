@@ -137,4 +137,4 @@ class CameraTrigger:
         return events
 
     def reset(self) -> None:
-        self.__init__()
+        CameraTrigger.__init__(self)

@@ -19,7 +19,7 @@ from __future__ import annotations
 import math
 import threading
 from dataclasses import replace
-from typing import Iterable, Sequence
+from typing import Iterable, Sequence, TypeGuard
 
 from flightcore.commander import frames
 from flightcore.commander.arming import ArmingContext, AutoDisarm, arming_failures
@@ -62,7 +62,7 @@ def _finite(*values: object) -> bool:
                for v in values)
 
 
-def _given(v: object) -> bool:
+def _given(v: object) -> TypeGuard[float]:
     """MAVLink 'not set' is NaN (or None from the decoder)."""
     return v is not None and isinstance(v, (int, float)) and not math.isnan(v)
 
@@ -456,11 +456,12 @@ class Commander:
                 for r in sp.body_rate_rad_s:
                     if not isinstance(r, (int, float)) or math.isinf(r) or (_given(r) and abs(r) > 100.0):
                         return f"body rates {sp.body_rate_rad_s!r} out of range"
-            if not (_finite(sp.thrust) and 0.0 <= sp.thrust <= 1.0):
+            if not (sp.thrust is not None and _finite(sp.thrust) and 0.0 <= sp.thrust <= 1.0):
                 return f"thrust {sp.thrust!r} must be in [0, 1] (throttle may not be ignored)"
             return ""
         if sp.lat_deg is not None or sp.lon_deg is not None:
-            if not (_finite(sp.lat_deg, sp.lon_deg) and -90 <= sp.lat_deg <= 90 and -180 <= sp.lon_deg <= 360):
+            if not (sp.lat_deg is not None and sp.lon_deg is not None and _finite(sp.lat_deg, sp.lon_deg)
+                    and -90 <= sp.lat_deg <= 90 and -180 <= sp.lon_deg <= 360):
                 return f"global setpoint lat/lon {sp.lat_deg!r}, {sp.lon_deg!r} invalid"
             if sp.alt_m is not None and not (isinstance(sp.alt_m, (int, float)) and
                                              (math.isnan(sp.alt_m) or abs(sp.alt_m) < MAX_RANGE_M)):
@@ -937,12 +938,12 @@ class Commander:
                 v = (c * v[0] - s * v[1], s * v[0] + c * v[1], v[2])
             return frames.ned_to_enu(v)
 
-        if sp.lat_deg is not None:
+        if sp.lat_deg is not None and sp.lon_deg is not None:  # both or neither (validated)
             try:
                 x, y, _ = self.frame.to_local(sp.lat_deg, sp.lon_deg, self.frame.home_alt_m)
             except GeoError:
                 return
-            z = p0[2]
+            z: float = p0[2]
             if _given(sp.alt_m):
                 # Terrain-relative = home-relative over a flat field (no terrain model).
                 z = sp.alt_m if sp.frame in (CoordinateFrame.GLOBAL_RELATIVE_ALT_INT,
@@ -971,12 +972,14 @@ class Commander:
         N): thrust as PX4 hands it to its mixer (`thrust_from_normalised`); with an attitude, a
         used body yaw rate is the yaw feed-forward (PX4's yaw_sp_move_rate); without one, the
         body rates (an ignored axis: 0 rad/s)."""
+        assert sp.thrust is not None  # the setpoint check refuses a target without thrust
         u1 = thrust_from_normalised(float(sp.thrust), self.vehicle)
         rates = sp.body_rate_rad_s
         if sp.attitude_quaternion is not None:
             euler = frames.euler_ned_to_enu(frames.euler_from_quaternion(sp.attitude_quaternion))
             yaw_rate = -rates[2] if rates is not None and _given(rates[2]) else 0.0
             return AttitudeSetpoint(u1, euler, yaw_rate)
+        assert rates is not None  # the setpoint check refuses neither attitude nor body rates
         p, q, r = (float(v) if _given(v) else 0.0 for v in rates)
         return AttitudeSetpoint(u1, body_rate_rad_s=(p, -q, -r))  # FRD -> FLU
 

@@ -179,8 +179,10 @@ def check_distances(items: Sequence[MissionItem], frame: LocalFrame, max_first_m
 class MissionHost(Protocol):
     """What the executor needs from the commander (implemented by `Commander._MissionPort`)."""
 
-    t_s: float
-    landed: bool
+    @property
+    def t_s(self) -> float: ...
+    @property
+    def landed(self) -> bool: ...
 
     def position(self) -> Vec3: ...
     def yaw(self) -> float: ...
@@ -253,6 +255,8 @@ class MissionExecutor:
     # -- item geometry ---------------------------------------------------------------------
     def item_position(self, it: MissionItem, here: Vec3) -> Vec3:
         """Local ENU target of a positioned item; 0/0 lat/lon = here, NaN z = current altitude."""
+        lat: float | None
+        lon: float | None
         if has_position(it):
             lat, lon = it.x / 1e7, it.y / 1e7
         else:
@@ -261,7 +265,7 @@ class MissionExecutor:
             alt = it.z + self.frame.home_alt_m if it.frame in RELATIVE_FRAMES else it.z
         else:
             alt = None
-        if lat is None:
+        if lat is None or lon is None:  # both or neither
             x, y = here[0], here[1]
         else:
             try:

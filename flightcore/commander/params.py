@@ -18,12 +18,14 @@ from typing import Callable, Iterable, Mapping
 from flightcore.api.parameters import INT32, REAL32, ParamDef, ParamStore
 
 
-def _f(name, default, lo, hi, desc, unit="", source="PX4"):
+def _f(name: str, default: float, lo: float, hi: float, desc: str, unit: str = "",
+       source: str = "PX4") -> ParamDef:
     text = f"{desc}{f' [{unit}]' if unit else ''} (default: {source})"
     return ParamDef(name, float(default), REAL32, float(lo), float(hi), text)
 
 
-def _i(name, default, lo, hi, desc, unit="", source="PX4"):
+def _i(name: str, default: int, lo: int, hi: int, desc: str, unit: str = "",
+       source: str = "PX4") -> ParamDef:
     text = f"{desc}{f' [{unit}]' if unit else ''} (default: {source})"
     return ParamDef(name, int(default), INT32, int(lo), int(hi), text)
 
@@ -132,7 +134,7 @@ def dataclass_params(prefix: str, obj: object, apply: Callable[[object], None],
 
     Example: `dataclass_params("FC_Z", gains.z, lambda g: controller.set_axis_gains("z", g))`.
     """
-    if not is_dataclass(obj):
+    if not is_dataclass(obj) or isinstance(obj, type):
         raise TypeError(f"dataclass_params: {obj!r} is not a dataclass instance")
     holder = {"obj": obj}
     out = []

@@ -37,6 +37,7 @@ from __future__ import annotations
 
 import enum
 import math
+from typing import TYPE_CHECKING, Any, Protocol, cast
 
 from flightcore.commander.landing import LANDED_LANDING, LANDED_ON_GROUND, LANDED_TAKEOFF
 from flightcore.control.base import ControlOutput, Controller
@@ -46,11 +47,29 @@ from flightcore.types import Reference, Vec4, VehicleState
 from flightcore.vehicle.estimator import Estimator
 from flightcore.vehicle.guidance import Guidance
 
+if TYPE_CHECKING:
+    from flightcore.control.attitude_target import AttitudeSetpoint
+    from flightcore.mixer import Mixer
+
 # Below this estimated height (m above home) while taking off or landing the ground may still be
 # touching the vehicle: the controller's mass estimate does not learn there.
 GROUND_CONTACT_HEIGHT_M = 1.0
 _EPS_T = 1e-9  # tolerance when deciding whether a periodic job is due (float step times)
 _STOPPED: Vec4 = (0.0, 0.0, 0.0, 0.0)
+
+
+class _AttitudeGuidance(Protocol):
+    """A guidance with an offboard attitude setpoint (the commander)."""
+
+    @property
+    def attitude_setpoint(self) -> AttitudeSetpoint | None: ...
+
+
+class _AttitudeLoop(Protocol):
+    """A controller whose attitude loop can be driven alone (the cascade controllers)."""
+
+    def attitude_loop(self, setpoint: AttitudeSetpoint, state: VehicleState,
+                      t_s: float) -> ControlOutput: ...
 
 
 class MotorState(enum.Enum):
@@ -129,11 +148,11 @@ class FlightStack:
 
     # -- views ----------------------------------------------------------------------------------
     @property
-    def mixer(self):
+    def mixer(self) -> Mixer | None:
         return getattr(self.controller, "mixer", None)
 
     @property
-    def commander(self):
+    def commander(self) -> Any:
         """The guidance, when it is a commander (it has modes); else None."""
         return self.guidance if hasattr(self.guidance, "mode") else None
 
@@ -180,6 +199,7 @@ class FlightStack:
             if self._guidance_period is not None:
                 self._next_guidance = _next_due(t_s, self._guidance_period)
             gps, self._gps = self._gps, None
+            assert self.estimate is not None  # refreshed on the first step (due at -inf)
             ref = self.reference = guidance.update(t_s, self.estimate, self.rotor_speed_rad_s, gps=gps,
                                                    estimator_healthy=est.healthy(t_s))
             self.reference_t_s = t_s
@@ -209,6 +229,7 @@ class FlightStack:
             # Take-off (or a new flight): fresh integrators from the state at lift-off.
             ctrl.reset(est)
             self.motor_state = _FLYING
+        assert ctrl is not None and est is not None  # checked at take-off; estimated before any reference
         dt = t_s - self.reference_t_s
         if dt > 0.0:
             ref = extrapolate(ref, dt)
@@ -221,8 +242,9 @@ class FlightStack:
             self.landed = landed
         # OFFBOARD on SET_ATTITUDE_TARGET: the guidance's attitude (or body-rate) setpoint goes to
         # the attitude loop alone, the position loop is bypassed (PX4's offboard attitude modes).
-        attitude = self.guidance.attitude_setpoint if self._offboard_attitude else None
-        out = ctrl.update(ref, est, t_s) if attitude is None else ctrl.attitude_loop(attitude, est, t_s)
+        attitude = cast(_AttitudeGuidance, self.guidance).attitude_setpoint if self._offboard_attitude else None
+        out = ctrl.update(ref, est, t_s) if attitude is None else \
+            cast(_AttitudeLoop, ctrl).attitude_loop(attitude, est, t_s)
         if out.fault is not None:
             self.fault_ticks += 1
             if self.first_fault is None:
