@@ -180,7 +180,7 @@ class Airframe:
 # ------------------------------------------------------------------------------------------------
 # Loading and validation
 # ------------------------------------------------------------------------------------------------
-def _number(table: dict, key: str, where: str, *, positive: bool = False,
+def _number(table: dict[str, Any], key: str, where: str, *, positive: bool = False,
             non_negative: bool = False, default: float | None = None) -> float:
     if key not in table:
         if default is not None:
@@ -196,7 +196,7 @@ def _number(table: dict, key: str, where: str, *, positive: bool = False,
     return float(v)
 
 
-def _numbers(table: dict, key: str, where: str, n_min: int, n_max: int) -> tuple[float, ...]:
+def _numbers(table: dict[str, Any], key: str, where: str, n_min: int, n_max: int) -> tuple[float, ...]:
     v = table.get(key)
     if not isinstance(v, list) or not n_min <= len(v) <= n_max:
         raise AirframeError(f"{where}.{key}: expected a list of {n_min}"
@@ -209,21 +209,21 @@ def _numbers(table: dict, key: str, where: str, n_min: int, n_max: int) -> tuple
     return tuple(out)
 
 
-def _unknown(table: dict, allowed: set[str], where: str) -> None:
+def _unknown(table: dict[str, Any], allowed: set[str], where: str) -> None:
     extra = sorted(set(table) - allowed)
     if extra:
         raise AirframeError(f"{where}: unknown key(s) {', '.join(extra)} "
                             f"(allowed: {', '.join(sorted(allowed))})")
 
 
-def _table(data: dict, key: str, where: str) -> dict:
+def _table(data: dict[str, Any], key: str, where: str) -> dict[str, Any]:
     t = data.get(key)
     if not isinstance(t, dict):
         raise AirframeError(f"{where}: missing [{key}] table")
     return t
 
 
-def _geometry(g: dict, where: str) -> tuple[float, float]:
+def _geometry(g: dict[str, Any], where: str) -> tuple[float, float]:
     """(symmetric-X arm length, asymmetry) from [geometry]."""
     _unknown(g, {"arm_length_m", "rotor"}, where)
     if ("arm_length_m" in g) == ("rotor" in g):
@@ -257,7 +257,7 @@ def _geometry(g: dict, where: str) -> tuple[float, float]:
     return math.sqrt(2.0) * mean, abs(roll_arm - pitch_arm) / (2.0 * mean)
 
 
-def _motor(m: dict, where: str) -> tuple[MotorCurve, float, float, float]:
+def _motor(m: dict[str, Any], where: str) -> tuple[MotorCurve, float, float, float]:
     curve = m.get("curve")
     common = {"curve", "time_constant_up_s", "time_constant_down_s", "rotor_inertia_kg_m2",
               "u_idle", "u_max", "moment_constant_m"}

@@ -23,11 +23,16 @@ import argparse
 import json
 import math
 import sys
-from typing import Any, Sequence
+from typing import TYPE_CHECKING, Any, Sequence
 
 from tabulate import tabulate
 
 from flightcore.metrics import AXES, INPUTS
+
+if TYPE_CHECKING:
+    from flightcore.experiment import FlightSpec
+    from flightcore.log_stream import CsvLogStream
+    from flightcore.ports import Trajectory
 
 EXIT_USAGE = 2
 
@@ -134,6 +139,7 @@ def _cmd_offboard(args: argparse.Namespace) -> int:
                           f"{', '.join(controller_names())}")
     if args.hover_thrust is not None and not 0.05 <= args.hover_thrust <= 0.95:
         raise _UsageError(f"--hover-thrust {args.hover_thrust}: expected a throttle in [0.05, 0.95]")
+    trajectory: Trajectory
     if args.plan:
         from flightcore.trajectory import load_trajectory_file
         try:
@@ -169,7 +175,7 @@ def _cmd_offboard(args: argparse.Namespace) -> int:
     return 0 if result.completed else 1
 
 
-def _spec(args: argparse.Namespace, controller: str):
+def _spec(args: argparse.Namespace, controller: str) -> FlightSpec:
     from flightcore.control.registry import controller_names, has_controller
     from flightcore.experiment import FlightSpec, preflight
     from flightcore.scenarios import disturbance_names
@@ -198,7 +204,7 @@ def _spec(args: argparse.Namespace, controller: str):
     return spec
 
 
-def _open_log(path: str | None):
+def _open_log(path: str | None) -> CsvLogStream | None:
     """The --log CSV stream, opened before the flight (so a bad path is exit 2, not an OSError
     after the whole flight); None without --log."""
     if path is None:

@@ -21,10 +21,15 @@ from __future__ import annotations
 import math
 import random
 from dataclasses import dataclass, replace
-from typing import Any, Mapping
+from typing import TYPE_CHECKING, Any, Mapping, cast
 
 from flightcore.metrics import AXES, Metrics, compute_metrics
-from flightcore.types import Reference, VehicleState, Wrench
+from flightcore.types import Reference, Vec3, VehicleState, Wrench
+
+if TYPE_CHECKING:
+    from flightcore.control.base import ControlOutput
+    from flightcore.experiment import FlightResult
+    from flightcore.ports import Disturbance
 
 
 @dataclass(frozen=True, slots=True)
@@ -76,7 +81,7 @@ class NoisyStateController:
         self._att = [_GaussMarkov(n.attitude_sigma_rad, n.attitude_tau_s, dt, rng) for _ in range(3)]
         self._rng = rng
         self._next_t = -math.inf
-        self._cur = (0.0,) * 15
+        self._cur: tuple[float, ...] = (0.0,) * 15
 
     def __getattr__(self, name: str) -> Any:
         return getattr(self._inner, name)
@@ -85,7 +90,7 @@ class NoisyStateController:
         self._start()
         self._inner.reset(state)
 
-    def update(self, ref: Reference, state: VehicleState, t_s: float):
+    def update(self, ref: Reference, state: VehicleState, t_s: float) -> ControlOutput:
         if t_s >= self._next_t:
             g, s = self._rng.gauss, self._noise.rate_sigma_rad_s
             self._cur = (*(f.step() for f in self._pos), *(f.step() for f in self._vel),
@@ -99,7 +104,8 @@ class NoisyStateController:
                        euler_rad=(e[0] + c[6], e[1] + c[7], e[2] + c[8]),
                        euler_rate_rad_s=(er[0] + c[9], er[1] + c[10], er[2] + c[11]),
                        body_rate_rad_s=(br[0] + c[12], br[1] + c[13], br[2] + c[14]))
-        return self._inner.update(ref, seen, t_s)
+        out: ControlOutput = self._inner.update(ref, seen, t_s)
+        return out
 
 
 class GustWind:
@@ -178,7 +184,7 @@ def _held_out(plant: str) -> tuple[Case, ...]:
 HELD_OUT: tuple[Case, ...] = _held_out("thesis") + _held_out("full")
 
 
-def fly_case(controller: str, options: Mapping[str, Any], case: Case):
+def fly_case(controller: str, options: Mapping[str, Any], case: Case) -> FlightResult:
     """Fly one case; returns the FlightResult (metrics over the whole flight)."""
     from flightcore.experiment import FlightResult, FlightSpec, build
     from flightcore.loop import simulate
@@ -197,10 +203,10 @@ def fly_case(controller: str, options: Mapping[str, Any], case: Case):
     if len(winds) == 1:
         disturbance = winds[0]
     elif winds:
-        def disturbance(t_s: float, _w=tuple(winds)) -> Wrench:
+        def disturbance(t_s: float, _w: tuple[Disturbance, ...] = tuple(winds)) -> Wrench:
             fs = [w(t_s) for w in _w]
-            return Wrench(tuple(sum(f.force_world_n[i] for f in fs) for i in range(3)),
-                          tuple(sum(f.torque_body_nm[i] for f in fs) for i in range(3)))
+            return Wrench(cast(Vec3, tuple(sum(f.force_world_n[i] for f in fs) for i in range(3))),
+                          cast(Vec3, tuple(sum(f.torque_body_nm[i] for f in fs) for i in range(3))))
     flown = ctrl if case.noise_seed is None else NoisyStateController(
         ctrl, EstimateNoise(), case.noise_seed)
     log = simulate(plant, flown, trajectory, case.duration_s, spec.plant_rate_hz,
@@ -208,7 +214,7 @@ def fly_case(controller: str, options: Mapping[str, Any], case: Case):
     return FlightResult(spec, log, compute_metrics(log.t, log.state6, log.ref6, log.u), ctrl)
 
 
-def case_summary(res) -> dict[str, Any]:
+def case_summary(res: FlightResult) -> dict[str, Any]:
     m: Metrics = res.metrics
     return {"itae": dict(m.itae), "tv_per_s": {u: c["tv_per_s"] for u, c in m.chattering.items()},
             "fault_ticks": res.log.fault_ticks}

@@ -10,11 +10,12 @@ import math
 from dataclasses import dataclass, field
 from typing import Any, Callable
 
+from flightcore.control.base import Controller
 from flightcore.control.registry import make_controller
 from flightcore.loop import SimLog, check_loop_rates, simulate
 from flightcore.metrics import Metrics, compute_metrics
 from flightcore.params import ParameterError, VehicleParams
-from flightcore.ports import load_plant_class
+from flightcore.ports import Disturbance, Plant, Trajectory, load_plant_class
 from flightcore.scenarios import (DEFAULT_DURATION_S, get_scenario, load_disturbance,
                                   make_trajectory)
 
@@ -73,6 +74,7 @@ class FlightSpec:
                             true_mass_kg=self.true_mass_kg if self.true_mass_kg is not None
                             else sc.true_mass_kg)
         make_trajectory(self.trajectory)  # type: ignore[arg-type]  # raises if unknown
+        assert self.trajectory is not None  # refused just above
         return _replace(self, duration_s=self.duration_s or DEFAULT_DURATION_S[self.trajectory])
 
     @property
@@ -80,7 +82,12 @@ class FlightSpec:
         return self.scenario or self.trajectory or "?"
 
 
+# (plant, controller, trajectory, disturbance) of a resolved spec
+Built = tuple[Plant, Controller, Trajectory, Disturbance | None]
+
+
 def _check_ticks(spec: FlightSpec) -> FlightSpec:
+    assert spec.duration_s is not None  # filled in by _with_defaults
     ticks = spec.duration_s * spec.plant_rate_hz
     if round(ticks) < 2:
         raise ValueError(f"{spec.duration_s:g} s at {spec.plant_rate_hz:g} Hz is {ticks:.3g} plant ticks; the "
@@ -92,7 +99,7 @@ def _check_ticks(spec: FlightSpec) -> FlightSpec:
     return spec
 
 
-def preflight(spec: FlightSpec):
+def preflight(spec: FlightSpec) -> tuple[FlightSpec, Built]:
     """Everything `fly` would refuse, refused now: the resolved spec, and (plant, controller,
     trajectory, disturbance) built with the controller's rates set and checked against the plant
     rate. Raises ValueError (ParameterError for an unflyable vehicle) naming the problem."""
@@ -136,7 +143,7 @@ class FlightResult:
         return d
 
 
-def build(spec: FlightSpec):
+def build(spec: FlightSpec) -> Built:
     """(plant, controller, trajectory, disturbance) for a resolved spec."""
     params = spec.params
     try:

@@ -15,9 +15,13 @@ import math
 import signal
 import sys
 import threading
+from typing import TYPE_CHECKING, Any
+
+if TYPE_CHECKING:
+    from flightcore.hil import HilAutopilot
 
 
-def add_parser(sub) -> None:
+def add_parser(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     p = sub.add_parser("hil", help="fly a simulator over the PX4 simulator API (TCP 4560)",
                        description=__doc__.split("\n\n")[0])
     p.add_argument("--connect", default="tcp:127.0.0.1:4560", metavar="tcp:HOST:PORT",
@@ -71,7 +75,7 @@ def run(args: argparse.Namespace) -> int:
     from flightcore.scenarios import ScenarioError, make_trajectory
 
     quiet = args.quiet
-    server_box: list = []
+    server_box: list[Any] = []  # the vehicle server (mavlink_bridge, found by entry point)
 
     def say(severity: int, text: str) -> None:
         if not quiet:
@@ -121,12 +125,14 @@ def run(args: argparse.Namespace) -> int:
     next_poll = [0.0]
     modes = None if vehicle.commander is None else list(type(vehicle.commander.mode))
 
-    def on_step(ap) -> None:
+    commander = vehicle.commander
+
+    def on_step(ap: HilAutopilot) -> None:
         if server is not None and ap.t_s >= next_poll[0]:
             next_poll[0] = ap.t_s + GCS_POLL_S
             server.poll(ap.t_s)
         if args.log:
-            vehicle.log.record(ap, modes.index(vehicle.commander.mode) if modes else -1)
+            vehicle.log.record(ap, modes.index(commander.mode) if modes and commander is not None else -1)
 
     if not quiet:
         print(f"flightcore hil: connecting to {args.connect} (airframe {airframe.name}, "

@@ -46,5 +46,5 @@ class CsvLogStream:
     def __enter__(self) -> "CsvLogStream":
         return self
 
-    def __exit__(self, *exc) -> None:
+    def __exit__(self, *exc: object) -> None:
         self.close()

@@ -69,7 +69,7 @@ def tracking_error(actual: ArrayLike, reference: ArrayLike) -> FloatArray:
     if act.ndim != 2 or act.shape[1] != 6 or ref.shape != act.shape:
         raise ValueError(
             f"actual and reference must both be N x 6, got {act.shape} and {ref.shape}")
-    e = ref - act
+    e: FloatArray = ref - act
     e[:, 3:] = wrap_to_pi(e[:, 3:])
     return e
 
@@ -190,12 +190,13 @@ def compute_metrics(t_s: ArrayLike, actual: ArrayLike, reference: ArrayLike, u: 
         raise ValueError(f"u must be N x 4 (U1..U4), got {uu.shape}")
     e = tracking_error(act, ref)
 
-    def per_axis(v: FloatArray) -> dict[str, float]:
-        return {a: float(x) for a, x in zip(AXES, v)}
+    def per_axis(v: FloatArray | float) -> dict[str, float]:
+        return {a: float(x) for a, x in zip(AXES, np.atleast_1d(v))}
 
-    tv = total_variation_per_s(t, uu)
-    sq = integral_square(t, uu)
-    ab = integral_abs(t, uu)
+    # 2-D signals: every metric is per column (np.atleast_1d only says so to the type checker)
+    tv = np.atleast_1d(total_variation_per_s(t, uu))
+    sq = np.atleast_1d(integral_square(t, uu))
+    ab = np.atleast_1d(integral_abs(t, uu))
     chattering = {name: {"tv_per_s": float(tv[i]),
                          "hf_power_share": hf_power_share(t, uu[:, i], hf_cutoff_hz)}
                   for i, name in enumerate(INPUTS)}

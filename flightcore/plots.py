@@ -10,6 +10,7 @@
 from __future__ import annotations
 
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import matplotlib
 
@@ -19,6 +20,9 @@ import numpy as np  # noqa: E402
 
 from flightcore.loop import SimLog  # noqa: E402
 
+if TYPE_CHECKING:
+    from matplotlib.figure import Figure
+
 _AXES = (("x", "m"), ("y", "m"), ("z", "m"), ("phi", "rad"), ("theta", "rad"), ("psi", "rad"))
 _MAX_POINTS = 20000  # plotted samples per line: the eye cannot see more, the file stays small
 
@@ -27,7 +31,7 @@ def _stride(n: int) -> int:
     return max(1, n // _MAX_POINTS)
 
 
-def save_figure(fig, path: str | Path, title: str | None = None) -> Path:
+def save_figure(fig: Figure, path: str | Path, title: str | None = None) -> Path:
     """Title (if any), tight layout, write a 110 dpi PNG (folder created), close: every figure
     of the project ends this way."""
     path = Path(path)
@@ -49,7 +53,7 @@ def plot_flight(log: SimLog, out_dir: str | Path, title: str = "") -> list[Path]
     act, ref = log.state6[::k], log.ref6[::k]
     written: list[Path] = []
 
-    def save(fig, name: str) -> None:
+    def save(fig: Figure, name: str) -> None:
         written.append(save_figure(fig, out / name, title))
 
     fig, axs = plt.subplots(3, 2, figsize=(11, 8), sharex=True)

@@ -5,10 +5,13 @@ MAVLink endpoint. It takes rotor-speed commands and returns the state after `dt_
 """
 from __future__ import annotations
 
-from typing import Callable, Protocol, runtime_checkable
+from typing import TYPE_CHECKING, Callable, Protocol, runtime_checkable
 
 from flightcore.params import VehicleParams
 from flightcore.types import Reference, Vec4, VehicleState, Wrench
+
+if TYPE_CHECKING:
+    from importlib.metadata import EntryPoint
 
 # Disturbance schedule: time (s) -> external wrench. Pure, so lockstep runs are deterministic.
 Disturbance = Callable[[float], Wrench]
@@ -41,7 +44,7 @@ class Trajectory(Protocol):
 
 
 
-def registered(group: str) -> dict:
+def registered(group: str) -> dict[str, EntryPoint]:
     """The entry points of `group`, by name: how flightcore finds what lives in the packages that
     depend on it (plants, winds, its MAVLink edges) without importing them."""
     from importlib.metadata import entry_points
@@ -54,4 +57,5 @@ def load_plant_class(name: str) -> type:
     found = registered("wheatcopter.plants")
     if name not in found:
         raise ValueError(f"unknown plant {name!r}; registered plants: {', '.join(sorted(found)) or 'none'}")
-    return found[name].load()
+    cls: type = found[name].load()
+    return cls

@@ -19,7 +19,7 @@ import tempfile
 import time
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any, Callable
 
 import matplotlib
 
@@ -34,6 +34,9 @@ from flightcore.metrics import AXES, INPUTS, tracking_error  # noqa: E402
 from flightcore.params import VehicleParams  # noqa: E402
 from flightcore.plots import save_figure  # noqa: E402
 from flightcore.scenarios import SCENARIOS  # noqa: E402
+
+if TYPE_CHECKING:
+    from flightcore.control.gains import StsmcAxisGains
 
 CONTROLLERS: tuple[str, ...] = ("smc", "stsmc", "fuzzy-stsmc", "pid")
 PLANTS: tuple[str, ...] = ("thesis", "full")
@@ -108,7 +111,7 @@ class Flight:
     disturbance: dict[str, float] | None = None
 
 
-def _record(label: str, scenario: str, spec: FlightSpec, say, tag: str = "") -> tuple[Flight, SimLog]:
+def _record(label: str, scenario: str, spec: FlightSpec, say: Callable[[str], object], tag: str = "") -> tuple[Flight, SimLog]:
     """Fly `spec` and keep it as the Flight `label` on `scenario`, with one progress line."""
     t0 = time.perf_counter()
     res = fly(spec)
@@ -127,9 +130,9 @@ def _record(label: str, scenario: str, spec: FlightSpec, say, tag: str = "") -> 
 
 # -- flying ---------------------------------------------------------------------------------
 def fly_all(plants: tuple[str, ...], controllers: tuple[str, ...], scenarios: tuple[str, ...],
-            duration_s: float | None, fig_dir: Path, say=print) -> list[Flight]:
+            duration_s: float | None, fig_dir: Path, say: Callable[[str], object] = print) -> list[Flight]:
     flights: list[Flight] = []
-    median_gains: dict[str, dict] = {}
+    median_gains: dict[str, dict[str, StsmcAxisGains]] = {}
     total = len(plants) * len(controllers) * len(scenarios)
     k = 0
     t_start = time.perf_counter()
@@ -185,7 +188,7 @@ def fly_all(plants: tuple[str, ...], controllers: tuple[str, ...], scenarios: tu
     return flights
 
 
-def _median_gains(log: SimLog) -> dict:
+def _median_gains(log: SimLog) -> dict[str, StsmcAxisGains]:
     """Per-axis StsmcAxisGains at the median of each logged fuzzy gain."""
     from flightcore.control.gains import StsmcAxisGains
 
@@ -213,7 +216,7 @@ def _say_err(msg: str) -> None:
     print(msg, file=sys.stderr, flush=True)
 
 
-def fly_held_out(controllers: tuple[str, ...], say=print,
+def fly_held_out(controllers: tuple[str, ...], say: Callable[[str], object] = print,
                  plants: tuple[str, ...] | None = None) -> list[dict[str, Any]]:
     """Every controller on every `flightcore.evalset.HELD_OUT` case (never flown by a search),
     or on those of `plants`."""
@@ -320,11 +323,11 @@ def _must_show(flights: list[Flight], held_out: list[dict[str, Any]] | None,
                                                                     v["tv_median"]["stsmc"]))
                    + ").")
     for plant in PLANTS:
-        n = _find(flights, plant, "spiral-cylinder", "fuzzy-stsmc")
+        nominal = _find(flights, plant, "spiral-cylinder", "fuzzy-stsmc")
         h = _find(flights, plant, "spiral-cylinder-heavy", "fuzzy-stsmc")
-        if n is None or h is None:
+        if nominal is None or h is None:
             continue
-        r = {a: h.summary["itae"][a] / n.summary["itae"][a] for a in AXES}
+        r = {a: h.summary["itae"][a] / nominal.summary["itae"][a] for a in AXES}
         ok = all(r[a] <= 2.0 for a in "xyz") and r["psi"] <= 3.0
         out.append(f"Heavy (1.0 kg), {plant} plant: x, y, z <= 2x and psi <= 3x nominal ITAE: "
                    f"{verdict(ok)} (" + ", ".join(f"{a} {r[a]:.3g}x" for a in
@@ -349,7 +352,7 @@ def _must_show(flights: list[Flight], held_out: list[dict[str, Any]] | None,
 YAW_RESERVES = (0.0, 0.3)  # gains.toml [cascade] yaw_reserve_frac values compared
 
 
-def fly_yaw_reserve(plants: tuple[str, ...], say=print) -> list[dict[str, Any]]:
+def fly_yaw_reserve(plants: tuple[str, ...], say: Callable[[str], object] = print) -> list[dict[str, Any]]:
     """fuzzy-stsmc and stsmc on spiral-cylinder and -heavy with several mixer yaw reserves."""
     from dataclasses import replace
 
@@ -647,7 +650,7 @@ def _all_table(flights: list[Flight], plant: str) -> str:
 
 def _verdicts(flights: list[Flight], plant: str) -> list[str]:
     """Sentences comparing fuzzy-stsmc with the thesis and with our baselines (generated)."""
-    out = []
+    out: list[str] = []
     fz = _find(flights, plant, "spiral-cylinder", "fuzzy-stsmc")
     if fz is None:
         return out
@@ -863,7 +866,7 @@ def _differences(flights: list[Flight], plants: tuple[str, ...]) -> str:
     n0 = _find(flights, plants[0], "spiral-cylinder", NO_ESTIMATE)
     h0 = _find(flights, plants[0], "spiral-cylinder-heavy", NO_ESTIMATE)
     k = _find(flights, plants[0], MASS_KNOWN, "fuzzy-stsmc")
-    if None not in (n, h, n0, h0, k):
+    if n is not None and h is not None and n0 is not None and h0 is not None and k is not None:
         def ratios(heavy: Flight, nominal: Flight) -> str:
             return ", ".join(f"{a} {heavy.summary['itae'][a] / nominal.summary['itae'][a]:.3g}x"
                              for a in "xyz")

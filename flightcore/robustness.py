@@ -16,6 +16,7 @@ import json
 import sys
 import time
 from pathlib import Path
+from typing import Any
 
 from flightcore.sweep import (SweepConfig, parse_vary, plot_sweep, run_sweep, summarize,
                               summary_markdown)
@@ -27,18 +28,18 @@ DEFAULT_RUNS = 200
 START, END = "<!-- robustness:start -->", "<!-- robustness:end -->"
 
 
-def record_timing(work: Path, engine: str, flown: int, wall_s: float) -> list[dict]:
+def record_timing(work: Path, engine: str, flown: int, wall_s: float) -> list[dict[str, Any]]:
     """Append this call's flights and wall time to work/timing.json (when it flew any); return
     every call's record, so the report states what the whole sweep cost."""
     path = work / "timing.json"
-    calls = json.loads(path.read_text()) if path.exists() else []
+    calls: list[dict[str, Any]] = json.loads(path.read_text()) if path.exists() else []
     if flown:
         calls.append({"engine": engine, "flown": flown, "wall_s": wall_s})
         path.write_text(json.dumps(calls, indent=1))
     return calls
 
 
-def section(config: SweepConfig, rows: list[dict], fig_rel: str, calls: list[dict],
+def section(config: SweepConfig, rows: list[dict[str, Any]], fig_rel: str, calls: list[dict[str, Any]],
             full_runs: int) -> str:
     summary = summarize(rows, config.controllers)
     crashed = {s["controller"]: round(s["crashed_pct"] * s["flights"] / 100) for s in summary}

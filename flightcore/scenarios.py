@@ -103,4 +103,5 @@ def load_disturbance(name: str) -> Disturbance:
         raise ScenarioError(f"unknown disturbance {name!r}; registered: "
                             f"{', '.join(sorted(found)) or 'none'}")
     factory = found[name].load()
-    return factory()
+    disturbance: Disturbance = factory()
+    return disturbance

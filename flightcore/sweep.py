@@ -39,11 +39,12 @@ import zlib
 from collections.abc import Iterable, Iterator, Sequence
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any, Callable, cast
 
 import numpy as np
 
 from flightcore.metrics import AXES, INPUTS
+from flightcore.ports import Disturbance
 
 WIND_GROUP = "wheatcopter.wind"
 LOST_ERROR_M = 5.0  # a position error beyond this is a fly-away: counted as a crash
@@ -214,13 +215,13 @@ def load_wind(plant: Any, speed_m_s: float, from_deg: float, gust_m_s: float, se
     return found[0].load()(plant, speed_m_s, from_deg, gust_m_s, seed)
 
 
-def _sum_disturbances(a: Callable, b: Callable) -> Callable:
-    from flightcore.types import Wrench
+def _sum_disturbances(a: Disturbance, b: Disturbance) -> Disturbance:
+    from flightcore.types import Vec3, Wrench
 
     def total(t_s: float) -> Wrench:
         wa, wb = a(t_s), b(t_s)
-        return Wrench(tuple(x + y for x, y in zip(wa.force_world_n, wb.force_world_n)),
-                      tuple(x + y for x, y in zip(wa.torque_body_nm, wb.torque_body_nm)))
+        return Wrench(cast(Vec3, tuple(x + y for x, y in zip(wa.force_world_n, wb.force_world_n))),
+                      cast(Vec3, tuple(x + y for x, y in zip(wa.torque_body_nm, wb.torque_body_nm))))
     return total
 
 
@@ -254,7 +255,7 @@ def fly_case(case: FlightCase) -> dict[str, Any]:
         row.update(nan)
     else:
         err = tracking_error(log.state6, log.ref6)
-        worst = max_abs_error(err)
+        worst = np.atleast_1d(max_abs_error(err))  # per column of the N x 6 error
         tilt = float(np.max(np.abs(log.euler[:, :2])))
         m = compute_metrics(log.t, log.state6, log.ref6, log.u)
         row.update({f"itae_{a}": m.itae[a] for a in AXES})
@@ -347,7 +348,7 @@ class RowJournal:
         self._f.close()
 
 
-def sorted_rows(rows: Iterable[dict[str, Any]], controllers: Sequence[str]) -> list[dict]:
+def sorted_rows(rows: Iterable[dict[str, Any]], controllers: Sequence[str]) -> list[dict[str, Any]]:
     order = {c: i for i, c in enumerate(controllers)}
     return sorted(rows, key=lambda r: (r["run_id"], order.get(r["controller"], len(order))))
 
@@ -492,7 +493,7 @@ def summary_markdown(summary: list[dict[str, Any]], metrics: Sequence[str] = SUM
     """One GitHub table: p50 [p5, p95] per metric."""
     from tabulate import tabulate
 
-    def cell(r: dict, m: str) -> str:
+    def cell(r: dict[str, Any], m: str) -> str:
         lo, mid, hi = (r[f"{m}_p{p}"] for p in PERCENTILES)
         return "-" if math.isnan(mid) else f"{mid:.3g} [{lo:.3g}, {hi:.3g}]"
     headers = ["controller", "flights", "crashed %", "failsafe %"] + [

@@ -15,6 +15,10 @@ import argparse
 import json
 import sys
 from pathlib import Path
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:
+    from flightcore.sweep import SweepConfig
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -46,7 +50,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     prog.add_argument("--no-progress", dest="progress", action="store_false")
 
 
-def config_from_args(args: argparse.Namespace):
+def config_from_args(args: argparse.Namespace) -> SweepConfig:
     from flightcore.control.registry import controller_names, has_controller
     from flightcore.ports import load_plant_class
     from flightcore.sweep import SweepConfig, SweepError, parse_vary

@@ -14,10 +14,11 @@ waypoints is joined along the shorter way round and NOT wrapped: the reference y
 from __future__ import annotations
 
 import math
+import os
 from bisect import bisect_right
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
-from typing import Literal
+from typing import Any, Literal
 
 import numpy as np
 
@@ -315,7 +316,7 @@ def square_survey() -> WaypointTrajectory:
 WAYPOINT_TABLE_HEADER = ("t_s", "x_m", "y_m", "z_m", "yaw_rad")
 
 
-def load_trajectory_file(path) -> WaypointTrajectory:
+def load_trajectory_file(path: str | os.PathLike[str]) -> WaypointTrajectory:
     """A `WaypointTrajectory` from a trajectory file (`survey plan` writes them): JSON with a
     "waypoints" list of {t_s, x_m, y_m, z_m, yaw_rad}, or CSV whose first table has the header
     t_s,x_m,y_m,z_m,yaw_rad (local ENU metres, seconds). ValueError names what is wrong."""
@@ -331,7 +332,7 @@ def load_trajectory_file(path) -> WaypointTrajectory:
     try:
         if p.suffix.lower() == ".json":
             doc = json.loads(text)
-            rows = [(w["t_s"], w["x_m"], w["y_m"], w["z_m"], w.get("yaw_rad", 0.0))
+            rows: Sequence[Sequence[Any]] = [(w["t_s"], w["x_m"], w["y_m"], w["z_m"], w.get("yaw_rad", 0.0))
                     for w in doc["waypoints"]]
         else:
             lines = text.splitlines()

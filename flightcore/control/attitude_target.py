@@ -48,7 +48,7 @@ class AttitudeSetpoint:
 
     def finite(self) -> bool:
         v = (self.thrust_n, *self.euler_rad, self.yaw_rate_rad_s, *(self.body_rate_rad_s or ()))
-        s = sum(v)
+        s: float = sum(v)
         return s - s == 0.0
 
 

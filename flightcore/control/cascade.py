@@ -24,7 +24,7 @@ The STSMC accepts a `GainSchedule` (the fuzzy tuner's hook): asked every time an
 from __future__ import annotations
 
 import math
-from typing import Mapping
+from typing import Any, Mapping, Sequence, cast
 
 from flightcore.control.attitude_target import AttitudeSetpoint, thrust_and_attitude
 from flightcore.control.base import ControlOutput, GainSchedule, ScheduledController, wrap_pi
@@ -80,7 +80,7 @@ class CascadeController(ScheduledController):
         gs = gains if gains is not None else default_gains()
         self.law = law
         self.name = name or law
-        table = dict(gs.stsmc if law == "stsmc" else gs.smc)
+        table: dict[str, StsmcAxisGains | SmcAxisGains] = dict(gs.stsmc if law == "stsmc" else gs.smc)
         want = StsmcAxisGains if law == "stsmc" else SmcAxisGains
         for axis, g in (axis_gains or {}).items():
             if axis not in AXES:
@@ -99,9 +99,9 @@ class CascadeController(ScheduledController):
         self.gain_names = tuple(f"{f}_{a}" for a in AXES for f in fields)
         self._fields = fields
         p = params
-        m, g = p.mass_kg, p.gravity_m_s2
+        m, g_m_s2 = p.mass_kg, p.gravity_m_s2
         self._m = m
-        self._mg = m * g
+        self._mg = m * g_m_s2
         self._ixx, self._iyy, self._izz = p.ixx_kg_m2, p.iyy_kg_m2, p.izz_kg_m2
         # Section 3.1.6: a1, a3, a5 and the gyroscopic factors a2/wr = J/Ixx, a4/wr = J/Iyy.
         self._a1 = (p.iyy_kg_m2 - p.izz_kg_m2) / p.ixx_kg_m2
@@ -123,7 +123,9 @@ class CascadeController(ScheduledController):
     # -- state ----------------------------------------------------------------------------
     def _reset_laws(self) -> None:
         cls = StsmcAxis if self.law == "stsmc" else SmcAxis
-        self._axes = [cls(self.axis_limits[a]) for a in AXES]
+        # StsmcAxis or SmcAxis, each fed the same law's gains (the pairing is checked in __init__,
+        # a union per element cannot say so)
+        self._axes: list[Any] = [cls(self.axis_limits[a]) for a in AXES]
         self._g = [self.base_gains[a] for a in AXES]
         self._flat = self._flatten(self._g)
         self._m = self.params.mass_kg
@@ -135,7 +137,7 @@ class CascadeController(ScheduledController):
         self._att_prev: tuple[float, float] | None = None
         self._phi_rate = self._phi_acc = self._theta_rate = self._theta_acc = 0.0
 
-    def _flatten(self, gains: list) -> tuple[float, ...]:
+    def _flatten(self, gains: Sequence[StsmcAxisGains | SmcAxisGains]) -> tuple[float, ...]:
         fields = self._fields
         return tuple(getattr(g, f) for g in gains for f in fields)
 
@@ -146,7 +148,7 @@ class CascadeController(ScheduledController):
         """The gains each axis used on its last tick (scheduled or fixed)."""
         return dict(zip(AXES, self._g))
 
-    def _retune(self, i: int, g) -> None:
+    def _retune(self, i: int, g: StsmcAxisGains | SmcAxisGains) -> None:
         """A changed `base_gains[axis]` (e.g. PARAM_SET FC_KP_Z) applies from this tick on.
 
         Bumpless for the integral: the surface's error integral is rescaled by Ki_old / Ki_new so
@@ -162,7 +164,7 @@ class CascadeController(ScheduledController):
         self._g[i] = g
         self._flat = self._flatten(self._g)
 
-    def _axis_gains(self, i: int, e: float, e_dot: float):
+    def _axis_gains(self, i: int, e: float, e_dot: float) -> StsmcAxisGains | SmcAxisGains:
         """Gains for axis i this tick: fixed, or from the schedule (eq. 4.11 preview of |S|)."""
         sched = self.gain_schedule
         if sched is None:
@@ -171,8 +173,9 @@ class CascadeController(ScheduledController):
                 self._retune(i, g)
             return g
         axis = AXES[i]
-        s_prev = self._axes[i].surface_preview(self._g[i], e, e_dot)
-        g = sched.gains(axis, abs(e), abs(s_prev), self.base_gains[axis])
+        # A gain schedule is the STSMC's only (refused for the SMC in __init__).
+        s_prev = cast(StsmcAxis, self._axes[i]).surface_preview(cast(StsmcAxisGains, self._g[i]), e, e_dot)
+        g = sched.gains(axis, abs(e), abs(s_prev), cast(StsmcAxisGains, self.base_gains[axis]))
         if not g.kd > 0.0:  # NOTES.md rule 4: every law divides by Kd
             raise ValueError(f"gain schedule gave kd = {g.kd!r} for axis {axis} (must be > 0)")
         self._g[i] = g

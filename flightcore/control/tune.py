@@ -36,11 +36,14 @@ import math
 import sys
 import time
 from dataclasses import replace
-from typing import Any, Callable, Mapping
+from typing import TYPE_CHECKING, Any, Callable, Mapping
 
 from tabulate import tabulate
 
 from flightcore.control.gains import default_gains
+if TYPE_CHECKING:
+    from flightcore.control.gains import SmcAxisGains, StsmcAxisGains
+    from flightcore.experiment import FlightResult
 
 Flat = dict[str, float]
 GROUPS = {"pos": ("x", "y"), "z": ("z",), "att": ("phi", "theta"), "psi": ("psi",)}
@@ -126,16 +129,18 @@ def controller_options(controller: str, p: Mapping[str, float]) -> dict[str, Any
             for d in dsts:
                 changes[d] = p[src]
         return {"pid_gains": replace(gs.pid, **changes)}
-    table = {"smc": gs.smc, "stsmc": gs.stsmc}[controller]
+    tables: dict[str, Mapping[str, StsmcAxisGains | SmcAxisGains]] = {"smc": gs.smc, "stsmc": gs.stsmc}
+    table = tables[controller]
     out = {}
     for g, axes in GROUPS.items():
         ch = {k.split(".", 1)[1]: v for k, v in p.items() if k.startswith(g + ".")}
         for a in axes:
-            out[a] = replace(table[a], **ch)
+            base: Any = table[a]  # either law's gains: the fields in `ch` are that law's
+            out[a] = replace(base, **ch)
     return {"axis_gains": out}
 
 
-def _fly(controller: str, scenario: str, options: dict[str, Any], plant: str):
+def _fly(controller: str, scenario: str, options: dict[str, Any], plant: str) -> FlightResult:
     from flightcore.experiment import FlightSpec, fly
     return fly(FlightSpec(controller=controller, plant=plant, scenario=scenario,
                           controller_options=options))

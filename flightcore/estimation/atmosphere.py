@@ -17,11 +17,12 @@ _BARO_MIN_PA, _BARO_MAX_PA = 1000.0, 120000.0
 def pressure_at_altitude(alt_m: float) -> float:
     """Static pressure (Pa) at alt_m metres AMSL, ISA troposphere, clamped to the sensor range."""
     base = max(1.0 - _L_K_M * alt_m / _T0_K, 1e-6)
-    p = _P0_PA * base ** (GRAVITY_M_S2 * _M_AIR / (_R_AIR * _L_K_M))
+    p: float = _P0_PA * base ** (GRAVITY_M_S2 * _M_AIR / (_R_AIR * _L_K_M))
     return min(max(p, _BARO_MIN_PA), _BARO_MAX_PA)
 
 
 def altitude_at_pressure(p_pa: float) -> float:
     """Pressure altitude (m AMSL) of p_pa, ISA troposphere (the inverse of pressure_at_altitude)."""
     p = min(max(p_pa, _BARO_MIN_PA), _BARO_MAX_PA)
-    return _T0_K / _L_K_M * (1.0 - (p / _P0_PA) ** (_R_AIR * _L_K_M / (GRAVITY_M_S2 * _M_AIR)))
+    h_m: float = _T0_K / _L_K_M * (1.0 - (p / _P0_PA) ** (_R_AIR * _L_K_M / (GRAVITY_M_S2 * _M_AIR)))
+    return h_m

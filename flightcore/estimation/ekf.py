@@ -41,6 +41,7 @@ from __future__ import annotations
 
 import math
 from collections import deque
+from collections.abc import Iterable
 from dataclasses import dataclass
 
 import numpy as np
@@ -102,10 +103,12 @@ class EkfConfig:
     on_ground_rate_hz: float = 50.0  # how often the on-ground constraint is fused
 
 
-class _Filter(ExtendedKalmanFilter):
+class _Filter(ExtendedKalmanFilter):  # type: ignore[misc]  # filterpy ships no type information
     """filterpy EKF with the strapdown mechanisation as its state transition."""
 
-    def predict_x(self, u=None):  # noqa: D401 - filterpy hook
+    x: np.ndarray  # the state (15 x 1), filterpy's attribute
+
+    def predict_x(self, u: tuple[float, Vec3, Vec3]) -> None:  # noqa: D401 - filterpy hook
         dt, f, w = u
         self.x = _propagate(self.x, dt, f, w)
 
@@ -441,7 +444,7 @@ class NavigationEkf:
             return True
         return False
 
-    def _reset_states(self, idx, variances) -> None:
+    def _reset_states(self, idx: Iterable[int], variances: Iterable[float]) -> None:
         """Decorrelate states idx from the rest and give them these variances (after a reset)."""
         P = self.kf.P
         for i, var in zip(idx, variances):
@@ -455,6 +458,7 @@ class NavigationEkf:
         h = self._history
         if not h:
             return self.kf.x[0:6].copy()
+        past: np.ndarray | None
         if t_s <= h[0][0]:
             past = h[0][1]
         elif t_s >= h[-1][0]:
@@ -477,7 +481,7 @@ class NavigationEkf:
             d2 = float((y.T @ np.linalg.solve(s, y))[0, 0])
         except np.linalg.LinAlgError:
             return False
-        return d2 <= sigma * sigma * y.shape[0]
+        return d2 <= sigma * sigma * int(y.shape[0])
 
     # -- output ----------------------------------------------------------------------------
     def state(self, t_s: float, rotor_speed_rad_s: Vec4 = (0.0, 0.0, 0.0, 0.0)) -> VehicleState:

@@ -13,10 +13,14 @@ Importing this package does not import scikit-fuzzy (only `systems` needs it, la
 """
 from __future__ import annotations
 
-from typing import Any, Callable
+from typing import TYPE_CHECKING, Any, Callable
+
+if TYPE_CHECKING:
+    from flightcore.control.cascade import CascadeController
+    from flightcore.params import VehicleParams
 
 
-def _factory(params, **options: Any):
+def _factory(params: VehicleParams, **options: Any) -> CascadeController:
     from flightcore.fuzzy.controller import make_fuzzy_stsmc
 
     return make_fuzzy_stsmc(params, **options)

@@ -15,13 +15,14 @@ import random
 import statistics
 import time
 import warnings
+from typing import Any
 
 from flightcore.fuzzy.config import FuzzyConfig, load_config
-from flightcore.fuzzy.fast import fast_schedulers
+from flightcore.fuzzy.fast import FastScheduler, fast_schedulers
 from flightcore.fuzzy.systems import SkfuzzyScheduler
 
 
-def _rate_ours(fast, xs: list[float], repeats: int) -> float:
+def _rate_ours(fast: FastScheduler, xs: list[float], repeats: int) -> float:
     ev = fast.evaluate3 if len(fast.spec.outputs) == 3 else fast.evaluate2
     rates = []
     for _ in range(repeats):
@@ -52,7 +53,7 @@ def _rate_skfuzzy(sk: SkfuzzyScheduler, xs: list[float], repeats: int) -> float:
 
 def fuzzy_benchmark(config: FuzzyConfig | None = None, repeats: int = 5,
                     n_skfuzzy: int = 300, n_ours: int = 100_000,
-                    systems: tuple[str, ...] = ("x-pid", "x-st"), quick: bool = False) -> list[dict]:
+                    systems: tuple[str, ...] = ("x-pid", "x-st"), quick: bool = False) -> list[dict[str, Any]]:
     """One row per system: evaluations/s (median of `repeats`) for ours and for skfuzzy, ratio.
 
     quick: 3 repeats of 100 skfuzzy / 20,000 own evaluations (a smoke run of `make bench`)."""

@@ -121,7 +121,8 @@ class FuzzyConfig:
 
     def digest(self) -> str:
         """Stable hash of everything that determines the fuzzy surfaces (for caches and logs)."""
-        blob = {s.name: [s.input.peaks] + [o.peaks for o in s.outputs] for s in self.systems()}
+        blob: dict[str, object] = {s.name: [s.input.peaks] + [o.peaks for o in s.outputs]
+                                   for s in self.systems()}
         blob["universe_points"] = self.universe_points
         if self.scheduling != SchedulingFilter():
             blob["scheduling"] = [self.scheduling.outer_tau_s, self.scheduling.inner_tau_s]

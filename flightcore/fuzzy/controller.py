@@ -18,10 +18,10 @@ sees the same e, e', S as the fixed-gain STSMC, so the two differ only in their 
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Any
+from typing import Any, cast
 
 from flightcore.control.cascade import CascadeController
-from flightcore.control.gains import AXES
+from flightcore.control.gains import AXES, StsmcAxisGains
 from flightcore.fuzzy.config import FuzzyConfig, SchedulingFilter
 from flightcore.fuzzy.schedule import FuzzyGainSchedule
 from flightcore.params import VehicleParams
@@ -54,7 +54,7 @@ class FuzzyStsmcController(CascadeController):
         self._e_lp: list[float | None] = [None] * len(AXES)  # starts at the first sample
         self._s_lp = [0.0] * len(AXES)
 
-    def _axis_gains(self, i: int, e: float, e_dot: float):
+    def _axis_gains(self, i: int, e: float, e_dot: float) -> StsmcAxisGains:
         """Gains for axis i this tick from |LP(e)| and |LP(S)| (module docstring)."""
         axis = AXES[i]
         s = self._axes[i].surface_preview(self._g[i], e, e_dot)
@@ -66,7 +66,9 @@ class FuzzyStsmcController(CascadeController):
             e_lp += a * (e - e_lp)
             s_lp = self._s_lp[i] + a * (s - self._s_lp[i])
         self._e_lp[i], self._s_lp[i] = e_lp, s_lp
-        g = self.gain_schedule.gains(axis, abs(e_lp), abs(s_lp), self.base_gains[axis])
+        # fuzzy-stsmc: always an STSMC with its fuzzy schedule (make_fuzzy_stsmc builds it so)
+        g = cast(FuzzyGainSchedule, self.gain_schedule).gains(axis, abs(e_lp), abs(s_lp),
+                                                             cast(StsmcAxisGains, self.base_gains[axis]))
         if not g.kd > 0.0:  # NOTES.md rule 4: every law divides by Kd
             raise ValueError(f"gain schedule gave kd = {g.kd!r} for axis {axis} (must be > 0)")
         self._g[i] = g

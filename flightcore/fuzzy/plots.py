@@ -9,6 +9,7 @@ and `fuzzy_<axis>_st.png` (|S| sets; k1, k2 sets; curves). The scheduled gains o
 from __future__ import annotations
 
 import argparse
+from typing import TYPE_CHECKING
 from pathlib import Path
 
 import matplotlib
@@ -22,10 +23,13 @@ from flightcore.fuzzy.fast import fast_schedulers  # noqa: E402
 from flightcore.fuzzy.systems import universe  # noqa: E402
 from flightcore.plots import save_figure  # noqa: E402
 
+if TYPE_CHECKING:
+    from matplotlib.axes import Axes
+
 UNITS = {"x": "m", "y": "m", "z": "m", "phi": "rad", "theta": "rad", "psi": "rad"}
 
 
-def _sets(ax, var: Variable, points: int, title: str) -> None:
+def _sets(ax: Axes, var: Variable, points: int, title: str) -> None:
     import skfuzzy as fuzz
 
     grid = universe(var, points)

@@ -17,6 +17,8 @@ from __future__ import annotations
 import math
 import warnings
 
+from typing import Any
+
 import numpy as np
 
 from flightcore.fuzzy.config import FuzzyConfig, MamdaniSpec, Variable
@@ -27,14 +29,14 @@ def universe(var: Variable, points: int) -> np.ndarray:
     return np.union1d(np.linspace(var.lo, var.hi, points), np.asarray(var.peaks, dtype=float))
 
 
-def _terms(fvar, var: Variable, grid: np.ndarray) -> None:
+def _terms(fvar: Any, var: Variable, grid: np.ndarray) -> None:  # fvar: a skfuzzy variable
     import skfuzzy as fuzz
 
     for label, abc in zip(var.labels, var.triangles()):
         fvar[label] = fuzz.trimf(grid, list(abc))
 
 
-def build_system(spec: MamdaniSpec, points: int):
+def build_system(spec: MamdaniSpec, points: int) -> Any:  # a skfuzzy ControlSystem (untyped)
     """scikit-fuzzy `ControlSystem` for one scheduler (identity rule base)."""
     # skfuzzy.control imports networkx (declared in pyproject.toml; skfuzzy itself does not).
     from skfuzzy import control as ctrl
