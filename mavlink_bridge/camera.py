@@ -16,8 +16,11 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Any
 
 from pymavlink.dialects.v20 import common as mavlink
+
+from mavlink_bridge.mavtypes import MAVLinkMessage
 
 M = mavlink
 
@@ -64,7 +67,7 @@ class CameraComponent:
         self.capturing_interval_s = 0.0
 
     # --- information ----------------------------------------------------------------------------
-    def information(self, time_boot_ms: int):
+    def information(self, time_boot_ms: int) -> MAVLinkMessage:
         c = self.config
         flags = M.CAMERA_CAP_FLAGS_CAPTURE_IMAGE
         return M.MAVLink_camera_information_message(
@@ -72,23 +75,23 @@ class CameraComponent:
             c.focal_length_mm, c.sensor_width_mm, c.sensor_height_mm, c.resolution_h_px,
             c.resolution_v_px, c.lens_id, flags, 0, c.cam_definition_uri.encode()[:140], 0, 0)
 
-    def settings(self, time_boot_ms: int):
+    def settings(self, time_boot_ms: int) -> MAVLinkMessage:
         return M.MAVLink_camera_settings_message(time_boot_ms & 0xFFFFFFFF, M.CAMERA_MODE_IMAGE,
                                                  float("nan"), float("nan"), 0)
 
-    def storage(self, time_boot_ms: int):
+    def storage(self, time_boot_ms: int) -> MAVLinkMessage:
         # One ready storage with plenty of space (images are simulated).
         return M.MAVLink_storage_information_message(
             time_boot_ms & 0xFFFFFFFF, 1, 1, M.STORAGE_STATUS_READY, 64_000.0, 0.0, 64_000.0,
             float("nan"), float("nan"), M.STORAGE_TYPE_SD, b"sim", 0)
 
-    def capture_status(self, time_boot_ms: int):
+    def capture_status(self, time_boot_ms: int) -> MAVLinkMessage:
         image_status = 2 if self.capturing_interval_s > 0 else 0  # 2 = interval capture in progress
         return M.MAVLink_camera_capture_status_message(
             time_boot_ms & 0xFFFFFFFF, image_status, 0, float(self.capturing_interval_s), 0,
             64_000.0, self.image_count, 0)
 
-    def message_for(self, msgid: int, time_boot_ms: int, param2: float = math.nan):
+    def message_for(self, msgid: int, time_boot_ms: int, param2: float = math.nan) -> MAVLinkMessage | None:
         """The reply to REQUEST_MESSAGE(msgid) sent to the camera, or None if we have none."""
         if msgid == M.MAVLINK_MSG_ID_CAMERA_INFORMATION:
             return self.information(time_boot_ms)
@@ -116,7 +119,7 @@ class CameraComponent:
             self.capturing_interval_s = 0.0
 
     # --- events ----------------------------------------------------------------------------------
-    def image_captured(self, data: dict, time_boot_ms: int):
+    def image_captured(self, data: dict[str, Any], time_boot_ms: int) -> MAVLinkMessage:
         """CAMERA_IMAGE_CAPTURED from a "camera_image_captured" event's data (degrees, metres)."""
         index = int(data.get("index", self.image_count))
         q = list(data.get("quaternion", data.get("q", (1.0, 0.0, 0.0, 0.0))))
@@ -135,6 +138,6 @@ class CameraComponent:
         return msg
 
 
-def camera_trigger(data: dict):
+def camera_trigger(data: dict[str, Any]) -> MAVLinkMessage:
     """CAMERA_TRIGGER (from component 1) from a "camera_trigger" event."""
     return M.MAVLink_camera_trigger_message(int(data.get("time_usec", 0)), int(data.get("seq", 0)))

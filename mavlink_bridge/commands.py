@@ -23,19 +23,20 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Callable, Protocol
+from typing import Any, Callable, Protocol
 
 from pymavlink.dialects.v20 import common as mavlink
 
 from flightcore.api.vehicle import (GLOBAL_FRAMES, CameraPort, CommandPort, CommandResult, FlightMode,
-                                    ParameterPort, StatePort)
+                                    ParameterPort, StatePort, VehicleTelemetry)
+from mavlink_bridge.mavtypes import MAVLinkMessage
 
 M = mavlink
-ACCEPTED = M.MAV_RESULT_ACCEPTED
-DENIED = M.MAV_RESULT_DENIED
-UNSUPPORTED = M.MAV_RESULT_UNSUPPORTED
-FAILED = M.MAV_RESULT_FAILED
-TEMPORARILY_REJECTED = M.MAV_RESULT_TEMPORARILY_REJECTED
+ACCEPTED: int = M.MAV_RESULT_ACCEPTED
+DENIED: int = M.MAV_RESULT_DENIED
+UNSUPPORTED: int = M.MAV_RESULT_UNSUPPORTED
+FAILED: int = M.MAV_RESULT_FAILED
+TEMPORARILY_REJECTED: int = M.MAV_RESULT_TEMPORARILY_REJECTED
 FORCE_MAGIC = 21196  # COMPONENT_ARM_DISARM param2: skip checks / disarm in flight
 INT32_MAX = 2**31 - 1
 
@@ -78,7 +79,11 @@ class Command:
         return self.params[i - 1]
 
 
-def decode_command(msg) -> Command:
+def _floats7(p: tuple[float, ...]) -> tuple[float, float, float, float, float, float, float]:
+    return (float(p[0]), float(p[1]), float(p[2]), float(p[3]), float(p[4]), float(p[5]), float(p[6]))
+
+
+def decode_command(msg: MAVLinkMessage) -> Command:
     hdr = msg.get_header()
     src = (hdr.srcSystem, hdr.srcComponent)
     if msg.get_type() == "COMMAND_INT":
@@ -90,14 +95,14 @@ def decode_command(msg) -> Command:
             x = math.nan if msg.x == INT32_MAX else float(msg.x)
             y = math.nan if msg.y == INT32_MAX else float(msg.y)
         params = (msg.param1, msg.param2, msg.param3, msg.param4, x, y, msg.z)
-        return Command(msg.command, tuple(float(p) for p in params), src, msg.target_system,
+        return Command(msg.command, _floats7(params), src, msg.target_system,
                        msg.target_component, 0, msg.frame)
     params = (msg.param1, msg.param2, msg.param3, msg.param4, msg.param5, msg.param6, msg.param7)
-    return Command(msg.command, tuple(float(p) for p in params), src, msg.target_system,
+    return Command(msg.command, _floats7(params), src, msg.target_system,
                    msg.target_component, msg.confirmation, None)
 
 
-def command_ack(cmd: Command, result: int, command_id: int | None = None):
+def command_ack(cmd: Command, result: int, command_id: int | None = None) -> MAVLinkMessage:
     return M.MAVLink_command_ack_message(cmd.command if command_id is None else command_id, result,
                                          0, 0, cmd.source[0], cmd.source[1])
 
@@ -125,24 +130,25 @@ def _nan_or(v: float) -> float | None:
 class RequestHandler(Protocol):
     """What the server provides for the message-request commands (on the link `link`)."""
 
-    def request_message(self, link: object, msgid: int, params: tuple[float, ...], cmd: Command) -> int: ...
+    # link: the server's own link object, passed back to it as it is
+    def request_message(self, link: Any, msgid: int, params: tuple[float, ...], cmd: Command) -> int: ...
 
-    def set_message_interval(self, link: object, msgid: int, interval_us: float) -> int: ...
+    def set_message_interval(self, link: Any, msgid: int, interval_us: float) -> int: ...
 
-    def get_message_interval(self, link: object, msgid: int) -> int: ...
+    def get_message_interval(self, link: Any, msgid: int) -> int: ...
 
 
 @dataclass
 class _Last:
     command: int
-    key: tuple
+    key: tuple[object, ...]
     confirmation: int
     result: CommandResult
     time_s: float
-    holds: Callable[[object], bool] | None = None  # telemetry -> does the effect still hold?
+    holds: Callable[[VehicleTelemetry], bool] | None = None  # telemetry -> does the effect still hold?
 
 
-def _key(params: tuple[float, ...], frame: int | None) -> tuple:
+def _key(params: tuple[float, ...], frame: int | None) -> tuple[object, ...]:
     return tuple("nan" if math.isnan(p) else p for p in params) + (frame,)
 
 
@@ -196,7 +202,7 @@ class CommandDispatcher:
             return False
 
     @staticmethod
-    def _effect(cmd: Command) -> Callable[[object], bool] | None:
+    def _effect(cmd: Command) -> Callable[[VehicleTelemetry], bool] | None:
         """What an accepted command leaves true, for the retry check (None: nothing to check)."""
         c = cmd.command
         if c == M.MAV_CMD_COMPONENT_ARM_DISARM and math.isfinite(cmd.p(1)):
@@ -213,7 +219,7 @@ class CommandDispatcher:
             return lambda t: t.mode is wanted
         return None
 
-    def handle_set_mode(self, msg) -> CommandResult:
+    def handle_set_mode(self, msg: MAVLinkMessage) -> CommandResult:
         """The legacy SET_MODE message (#11): base_mode must have CUSTOM_MODE_ENABLED."""
         if not msg.base_mode & M.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED:
             return self._deny(UNSUPPORTED, f"SET_MODE without custom mode (base_mode {msg.base_mode})")
@@ -252,7 +258,7 @@ class CommandDispatcher:
         self.statustext(reason, M.MAV_SEVERITY_WARNING)
         return CommandResult(result, reason)
 
-    def _call(self, fn, *args, **kwargs) -> CommandResult:
+    def _call(self, fn: Callable[..., Any], *args: Any, **kwargs: Any) -> CommandResult:
         try:
             out = fn(*args, **kwargs)
         except Exception as exc:  # the backend promises not to raise; never let it kill the link

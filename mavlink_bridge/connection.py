@@ -33,11 +33,12 @@ from typing import Callable, Iterable
 
 from pymavlink.dialects.v20 import common as mavlink
 
+from mavlink_bridge.mavtypes import MAVLinkMessage
 from mavlink_bridge.signing import ReplayGuard, SigningConfig, SigningCounters, apply_signing
 
 SYSTEM_ID = 1
-AUTOPILOT_COMPONENT_ID = mavlink.MAV_COMP_ID_AUTOPILOT1  # 1
-CAMERA_COMPONENT_ID = mavlink.MAV_COMP_ID_CAMERA  # 100
+AUTOPILOT_COMPONENT_ID: int = mavlink.MAV_COMP_ID_AUTOPILOT1  # 1
+CAMERA_COMPONENT_ID: int = mavlink.MAV_COMP_ID_CAMERA  # 100
 MAX_DATAGRAM = 65535
 
 Address = tuple[str, int]
@@ -93,10 +94,10 @@ class LinkCounters:
     datagrams_in: int = 0
     frames_in: int = 0
     bad_frames: int = 0
-    bad_reasons: Counter = field(default_factory=Counter)
-    unknown_msgids: Counter = field(default_factory=Counter)
-    messages_in: Counter = field(default_factory=Counter)
-    messages_out: Counter = field(default_factory=Counter)
+    bad_reasons: Counter[str] = field(default_factory=Counter)
+    unknown_msgids: Counter[int] = field(default_factory=Counter)
+    messages_in: Counter[str] = field(default_factory=Counter)
+    messages_out: Counter[str] = field(default_factory=Counter)
     frames_out: int = 0
     send_errors: int = 0
     encode_errors: int = 0
@@ -109,7 +110,7 @@ def reason_key(reason: str) -> str:
     numbers (which random input makes unbounded)."""
     if "signature" in reason:
         return "signature rejected"
-    words = []
+    words: list[str] = []
     for w in reason.split():
         if any(ch.isdigit() for ch in w) or "'" in w or len(words) == 4:
             break
@@ -167,7 +168,8 @@ class Link:
     @property
     def local_address(self) -> Address:
         assert self.sock is not None, "link not open"
-        return self.sock.getsockname()
+        addr: tuple[str, int] = self.sock.getsockname()
+        return addr
 
     def peers(self) -> list[Address]:
         return list(self._peers)
@@ -283,13 +285,13 @@ class Link:
             dests.append(self.config.remote)
         return dests
 
-    def pack(self, msg, component_id: int = AUTOPILOT_COMPONENT_ID) -> bytes | None:
+    def pack(self, msg: MAVLinkMessage, component_id: int = AUTOPILOT_COMPONENT_ID) -> bytes | None:
         """Encode `msg` from `component_id` with this link's seq counter and signing."""
         mav = self.mav
         mav.srcComponent = component_id
         mav.seq = self._seq.get(component_id, 0)
         try:
-            buf = msg.pack(mav)
+            buf: bytes = msg.pack(mav)
         except Exception:  # a value that does not fit its field: count, never crash
             self.counters.encode_errors += 1
             self.counters.bad_reasons[f"encode {msg.get_type()}"] += 1
@@ -299,7 +301,7 @@ class Link:
         self._seq[component_id] = (mav.seq + 1) % 256
         return buf
 
-    def send(self, msg, component_id: int = AUTOPILOT_COMPONENT_ID,
+    def send(self, msg: MAVLinkMessage, component_id: int = AUTOPILOT_COMPONENT_ID,
              to: Iterable[Address] | None = None) -> bool:
         buf = self.pack(msg, component_id)
         if buf is None or self.sock is None:

@@ -20,13 +20,13 @@ from pymavlink.dialects.v20 import common as mavlink
 from flightcore.api.vehicle import FlightMode
 
 _MANUAL_LIKE = {FlightMode.MANUAL, FlightMode.STABILIZED, FlightMode.ALTCTL, FlightMode.POSCTL}
-_CUSTOM = mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
+_CUSTOM: int = mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
 _AUTO_FLAGS = (mavlink.MAV_MODE_FLAG_AUTO_ENABLED | mavlink.MAV_MODE_FLAG_GUIDED_ENABLED
                | mavlink.MAV_MODE_FLAG_STABILIZE_ENABLED)
 
 
 def base_mode(mode: FlightMode, armed: bool) -> int:
-    flags = _CUSTOM
+    flags: int = _CUSTOM
     if mode in _MANUAL_LIKE:
         flags |= mavlink.MAV_MODE_FLAG_MANUAL_INPUT_ENABLED | mavlink.MAV_MODE_FLAG_STABILIZE_ENABLED
     elif mode is FlightMode.ACRO:
@@ -40,8 +40,8 @@ def base_mode(mode: FlightMode, armed: bool) -> int:
 
 def system_status(armed: bool, failsafe: bool = False) -> int:
     if not armed:
-        return mavlink.MAV_STATE_STANDBY
-    return mavlink.MAV_STATE_CRITICAL if failsafe else mavlink.MAV_STATE_ACTIVE
+        return int(mavlink.MAV_STATE_STANDBY)
+    return int(mavlink.MAV_STATE_CRITICAL if failsafe else mavlink.MAV_STATE_ACTIVE)
 
 
 @dataclass(frozen=True, slots=True)

@@ -27,11 +27,12 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import Callable
+from typing import Any, Callable
 
 from pymavlink.dialects.v20 import common as mavlink
 
 from flightcore.api.vehicle import GLOBAL_FRAMES, MissionCheck, MissionItem, MissionPort
+from mavlink_bridge.mavtypes import MAVLinkMessage
 
 M = mavlink
 MISSION, FENCE, RALLY = M.MAV_MISSION_TYPE_MISSION, M.MAV_MISSION_TYPE_FENCE, M.MAV_MISSION_TYPE_RALLY
@@ -56,7 +57,7 @@ def _xy_to_float(v: int, frame: int) -> float:
     return v / scale
 
 
-def item_from_message(msg) -> MissionItem:
+def item_from_message(msg: MAVLinkMessage) -> MissionItem:
     """MissionItem from a MISSION_ITEM_INT (as is) or legacy MISSION_ITEM (x/y converted)."""
     if msg.get_type() == "MISSION_ITEM_INT":
         x, y = int(msg.x), int(msg.y)
@@ -68,7 +69,7 @@ def item_from_message(msg) -> MissionItem:
                        mission_type=msg.mission_type)
 
 
-def legacy_xy_problem(msg) -> MissionCheck | None:
+def legacy_xy_problem(msg: MAVLinkMessage) -> MissionCheck | None:
     """Why a legacy MISSION_ITEM's float x/y cannot become a MissionItem, or None.
 
     In a global or local frame x/y are coordinates: an infinite one, or one NaN beside a number
@@ -89,13 +90,13 @@ def legacy_xy_problem(msg) -> MissionCheck | None:
     return None
 
 
-def item_int_message(item: MissionItem, seq: int, target: tuple[int, int]):
+def item_int_message(item: MissionItem, seq: int, target: tuple[int, int]) -> MAVLinkMessage:
     return M.MAVLink_mission_item_int_message(
         target[0], target[1], seq, item.frame, item.command, item.current, item.autocontinue,
         item.param1, item.param2, item.param3, item.param4, item.x, item.y, item.z, item.mission_type)
 
 
-def item_float_message(item: MissionItem, seq: int, target: tuple[int, int]):
+def item_float_message(item: MissionItem, seq: int, target: tuple[int, int]) -> MAVLinkMessage:
     return M.MAVLink_mission_item_message(
         target[0], target[1], seq, item.frame, item.command, item.current, item.autocontinue,
         item.param1, item.param2, item.param3, item.param4, _xy_to_float(item.x, item.frame),
@@ -133,7 +134,8 @@ class MissionCounters:
 
 
 class MissionProtocol:
-    def __init__(self, backend: MissionPort, send: Callable, statustext: Callable,
+    def __init__(self, backend: MissionPort, send: Callable[[Any, MAVLinkMessage], None],
+                 statustext: Callable[[str, int], None],
                  on_current: Callable[[int, int | None], None], retry_s: float = 1.0,
                  max_retries: int = 5) -> None:
         """`send(link, msg)`; `on_current(seq, mission_state_or_None)` announces MISSION_CURRENT."""
@@ -151,7 +153,7 @@ class MissionProtocol:
                          "MISSION_REQUEST_INT", "MISSION_REQUEST", "MISSION_ACK", "MISSION_CLEAR_ALL",
                          "MISSION_SET_CURRENT"})
 
-    def handle(self, link: object, msg, src: tuple[int, int], now_s: float) -> bool:
+    def handle(self, link: object, msg: MAVLinkMessage, src: tuple[int, int], now_s: float) -> bool:
         t = msg.get_type()
         if t not in self.HANDLED:
             return False
@@ -159,10 +161,10 @@ class MissionProtocol:
         return True
 
     # --- helpers -------------------------------------------------------------------------------
-    def _ack(self, link, src, result: int, mission_type: int) -> None:
+    def _ack(self, link: object, src: tuple[int, int], result: int, mission_type: int) -> None:
         self._send(link, M.MAVLink_mission_ack_message(src[0], src[1], result, mission_type))
 
-    def _request(self, link, up: _Upload, now_s: float) -> None:
+    def _request(self, link: object, up: _Upload, now_s: float) -> None:
         seq = len(up.items)
         cls = M.MAVLink_mission_request_int_message if up.int_mode else M.MAVLink_mission_request_message
         self._send(link, cls(up.source[0], up.source[1], seq, up.mission_type))
@@ -175,7 +177,7 @@ class MissionProtocol:
             return []
 
     # --- upload --------------------------------------------------------------------------------
-    def _on_mission_count(self, link, msg, src, now_s) -> None:
+    def _on_mission_count(self, link: object, msg: MAVLinkMessage, src: tuple[int, int], now_s: float) -> None:
         mtype = getattr(msg, "mission_type", MISSION)
         count = int(msg.count)
         up = self._uploads.get(link)
@@ -211,7 +213,7 @@ class MissionProtocol:
         self._uploads[link] = up
         self._request(link, up, now_s)
 
-    def _refuse_busy(self, link, src, mtype: int, up: _Upload) -> None:
+    def _refuse_busy(self, link: object, src: tuple[int, int], mtype: int, up: _Upload) -> None:
         """A second uploader on a link that is receiving a mission (issue 16 #8): PX4 answers
         MISSION_ACK MAV_MISSION_ERROR ("WPM: REJ. CMD: Busy", `mavlink_mission.cpp
         handle_mission_count`) and carries on with the transfer in progress, so both uploaders get
@@ -220,13 +222,13 @@ class MissionProtocol:
         self._statustext(f"Mission upload busy: receiving item {len(up.items)}/{up.count} from "
                          f"{up.source[0]}/{up.source[1]}, refused {src[0]}/{src[1]}", M.MAV_SEVERITY_WARNING)
 
-    def _on_mission_item_int(self, link, msg, src, now_s) -> None:
+    def _on_mission_item_int(self, link: object, msg: MAVLinkMessage, src: tuple[int, int], now_s: float) -> None:
         self._on_item(link, msg, src, now_s)
 
-    def _on_mission_item(self, link, msg, src, now_s) -> None:
+    def _on_mission_item(self, link: object, msg: MAVLinkMessage, src: tuple[int, int], now_s: float) -> None:
         self._on_item(link, msg, src, now_s)
 
-    def _on_item(self, link, msg, src, now_s) -> None:
+    def _on_item(self, link: object, msg: MAVLinkMessage, src: tuple[int, int], now_s: float) -> None:
         up = self._uploads.get(link)
         mtype = getattr(msg, "mission_type", MISSION)
         if up is None or up.source != src or up.mission_type != mtype:
@@ -254,7 +256,7 @@ class MissionProtocol:
         del self._uploads[link]
         self._finish(link, up)
 
-    def _finish(self, link, up: _Upload) -> None:
+    def _finish(self, link: object, up: _Upload) -> None:
         try:
             check = self.backend.check_mission(tuple(up.items))
         except Exception as exc:
@@ -268,7 +270,7 @@ class MissionProtocol:
                 check = MissionCheck(result, f"storing mission failed: {exc}")
         self._answer(link, up, MissionCheck(result, check.reason if isinstance(check, MissionCheck) else ""))
 
-    def _answer(self, link, up: _Upload, check: MissionCheck) -> None:
+    def _answer(self, link: object, up: _Upload, check: MissionCheck) -> None:
         """End an upload with one MISSION_ACK (the mission protocol's definite answer)."""
         result = check.result
         if result == M.MAV_MISSION_ACCEPTED:
@@ -282,7 +284,7 @@ class MissionProtocol:
         if result == M.MAV_MISSION_ACCEPTED:
             self._on_current(0, NOT_STARTED)
 
-    def _on_mission_ack(self, link, msg, src, now_s) -> None:
+    def _on_mission_ack(self, link: object, msg: MAVLinkMessage, src: tuple[int, int], now_s: float) -> None:
         up = self._uploads.get(link)
         if up is None or up.source != src:
             return  # end of a download, nothing to do
@@ -312,7 +314,7 @@ class MissionProtocol:
         return bool(self._uploads)
 
     # --- download --------------------------------------------------------------------------------
-    def _on_mission_request_list(self, link, msg, src, now_s) -> None:
+    def _on_mission_request_list(self, link: object, msg: MAVLinkMessage, src: tuple[int, int], now_s: float) -> None:
         mtype = getattr(msg, "mission_type", MISSION)
         if mtype in (FENCE, RALLY):
             count = 0
@@ -323,7 +325,7 @@ class MissionProtocol:
             return
         self._send(link, M.MAVLink_mission_count_message(src[0], src[1], count, mtype))
 
-    def _serve(self, link, msg, src, as_int: bool) -> None:
+    def _serve(self, link: object, msg: MAVLinkMessage, src: tuple[int, int], as_int: bool) -> None:
         mtype = getattr(msg, "mission_type", MISSION)
         items = self._mission() if mtype == MISSION else []
         if not 0 <= msg.seq < len(items):
@@ -334,10 +336,10 @@ class MissionProtocol:
         self._send(link, build(item, msg.seq, src))
         self.counters.items_sent += 1
 
-    def _on_mission_request_int(self, link, msg, src, now_s) -> None:
+    def _on_mission_request_int(self, link: object, msg: MAVLinkMessage, src: tuple[int, int], now_s: float) -> None:
         self._serve(link, msg, src, True)
 
-    def _on_mission_request(self, link, msg, src, now_s) -> None:
+    def _on_mission_request(self, link: object, msg: MAVLinkMessage, src: tuple[int, int], now_s: float) -> None:
         self._serve(link, msg, src, False)
 
     # --- clear / set current ----------------------------------------------------------------------
@@ -347,7 +349,7 @@ class MissionProtocol:
         except Exception as exc:
             self._statustext(f"clear mission failed: {exc}"[:150], M.MAV_SEVERITY_ERROR)
 
-    def _on_mission_clear_all(self, link, msg, src, now_s) -> None:
+    def _on_mission_clear_all(self, link: object, msg: MAVLinkMessage, src: tuple[int, int], now_s: float) -> None:
         mtype = getattr(msg, "mission_type", MISSION)
         if mtype in (MISSION, M.MAV_MISSION_TYPE_ALL):
             self._call_clear()
@@ -357,7 +359,7 @@ class MissionProtocol:
             return
         self._ack(link, src, M.MAV_MISSION_ACCEPTED, mtype)
 
-    def _on_mission_set_current(self, link, msg, src, now_s) -> None:
+    def _on_mission_set_current(self, link: object, msg: MAVLinkMessage, src: tuple[int, int], now_s: float) -> None:
         try:
             res = self.backend.set_mission_current(int(msg.seq))
         except Exception as exc:

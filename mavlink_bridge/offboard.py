@@ -25,6 +25,7 @@ from dataclasses import dataclass
 from pymavlink.dialects.v20 import common as mavlink
 
 from flightcore.api.vehicle import OffboardSetpoint
+from mavlink_bridge.mavtypes import MAVLinkMessage
 
 M = mavlink
 IGNORE_X, IGNORE_Y, IGNORE_Z = 1, 2, 4
@@ -72,7 +73,7 @@ def _scalar(v: float, used: bool, name: str) -> float | None | Rejected:
     return float(v)
 
 
-def _rotate_yaw(v: tuple[float, float, float] | None, yaw_rad: float):
+def _rotate_yaw(v: tuple[float, float, float] | None, yaw_rad: float) -> tuple[float, float, float] | None:
     """Body-NED (forward, right, down, yaw-aligned) -> local NED."""
     if v is None:
         return None
@@ -81,7 +82,13 @@ def _rotate_yaw(v: tuple[float, float, float] | None, yaw_rad: float):
     return (c * f - s * r, s * f + c * r, d)
 
 
-def _position_target(msg, time_s: float, frames: frozenset[int], xyz: tuple[float, float, float]):
+_Vec = tuple[float, float, float]
+# (position, velocity, acceleration, yaw, yaw rate, type mask, frame) of a position target
+_TargetFields = tuple[_Vec | None, _Vec | None, _Vec | None, float | None, float | None, int, int]
+
+
+def _position_target(msg: MAVLinkMessage, time_s: float, frames: frozenset[int],
+                     xyz: tuple[float, float, float]) -> _TargetFields | Rejected:
     mask = int(msg.type_mask)
     frame = int(msg.coordinate_frame)
     if frame not in frames:
@@ -91,9 +98,17 @@ def _position_target(msg, time_s: float, frames: frozenset[int], xyz: tuple[floa
     acc = _group((msg.afx, msg.afy, msg.afz), mask, (IGNORE_AX, IGNORE_AY, IGNORE_AZ), "acceleration")
     yaw = _scalar(msg.yaw, not mask & IGNORE_YAW, "yaw")
     yaw_rate = _scalar(msg.yaw_rate, not mask & IGNORE_YAW_RATE, "yaw_rate")
-    for g in (pos, vel, acc, yaw, yaw_rate):
-        if isinstance(g, Rejected):
-            return g
+    # the first refused group, in this order (one check each, so that each is narrowed)
+    if isinstance(pos, Rejected):
+        return pos
+    if isinstance(vel, Rejected):
+        return vel
+    if isinstance(acc, Rejected):
+        return acc
+    if isinstance(yaw, Rejected):
+        return yaw
+    if isinstance(yaw_rate, Rejected):
+        return yaw_rate
     if mask & FORCE_SET and acc is not None:
         return Rejected("force setpoints unsupported")
     if pos is None and vel is None and acc is None:
@@ -101,7 +116,7 @@ def _position_target(msg, time_s: float, frames: frozenset[int], xyz: tuple[floa
     return pos, vel, acc, yaw, yaw_rate, mask, frame
 
 
-def decode_local_ned(msg, time_s: float, current_yaw_rad: float = 0.0) -> OffboardSetpoint | Rejected:
+def decode_local_ned(msg: MAVLinkMessage, time_s: float, current_yaw_rad: float = 0.0) -> OffboardSetpoint | Rejected:
     out = _position_target(msg, time_s, LOCAL_FRAMES, (msg.x, msg.y, msg.z))
     if isinstance(out, Rejected):
         return out
@@ -120,7 +135,7 @@ def decode_local_ned(msg, time_s: float, current_yaw_rad: float = 0.0) -> Offboa
                             yaw_rate_rad_s=yaw_rate)
 
 
-def decode_global_int(msg, time_s: float) -> OffboardSetpoint | Rejected:
+def decode_global_int(msg: MAVLinkMessage, time_s: float) -> OffboardSetpoint | Rejected:
     out = _position_target(msg, time_s, GLOBAL_INT_FRAMES, (msg.lat_int, msg.lon_int, msg.alt))
     if isinstance(out, Rejected):
         return out
@@ -135,11 +150,11 @@ def decode_global_int(msg, time_s: float) -> OffboardSetpoint | Rejected:
                             lat_deg=lat, lon_deg=lon, alt_m=alt)
 
 
-def decode_attitude_target(msg, time_s: float) -> OffboardSetpoint | Rejected:
+def decode_attitude_target(msg: MAVLinkMessage, time_s: float) -> OffboardSetpoint | Rejected:
     mask = int(msg.type_mask)
     if mask & ATT_THRUST_BODY:
         return Rejected("thrust_body setpoints unsupported")
-    q = None
+    q: tuple[float, float, float, float] | None = None
     if not mask & ATT_IGNORE_ATTITUDE:
         qv = tuple(float(v) for v in msg.q)
         if not all(math.isfinite(v) for v in qv):
@@ -147,7 +162,7 @@ def decode_attitude_target(msg, time_s: float) -> OffboardSetpoint | Rejected:
         norm = math.sqrt(sum(v * v for v in qv))
         if not 0.9 <= norm <= 1.1:
             return Rejected(f"attitude quaternion norm {norm:.3f} is not 1")
-        q = tuple(v / norm for v in qv)
+        q = (qv[0] / norm, qv[1] / norm, qv[2] / norm, qv[3] / norm)
     rates_used = [not mask & b for b in (ATT_IGNORE_ROLL_RATE, ATT_IGNORE_PITCH_RATE, ATT_IGNORE_YAW_RATE)]
     rates = None
     if any(rates_used):
@@ -169,7 +184,7 @@ def decode_attitude_target(msg, time_s: float) -> OffboardSetpoint | Rejected:
                             attitude_quaternion=q, body_rate_rad_s=rates, thrust=thrust)
 
 
-def decode(msg, time_s: float, current_yaw_rad: float = 0.0) -> OffboardSetpoint | Rejected:
+def decode(msg: MAVLinkMessage, time_s: float, current_yaw_rad: float = 0.0) -> OffboardSetpoint | Rejected:
     t = msg.get_type()
     if t == "SET_POSITION_TARGET_LOCAL_NED":
         return decode_local_ned(msg, time_s, current_yaw_rad)

@@ -26,6 +26,7 @@ from __future__ import annotations
 import math
 import re
 import time
+from typing import Any
 from dataclasses import dataclass, field
 
 from pymavlink import mavutil
@@ -36,16 +37,17 @@ from flightcore.estimation.rotation import euler_rates
 from flightcore.offboard import AutopilotState, LinkError
 from flightcore.types import VehicleState
 from flightcore.api.vehicle import FlightMode
+from mavlink_bridge.mavtypes import MAVLinkMessage
 
 M = mavlink
-COMPANION_COMPONENT_ID = M.MAV_COMP_ID_ONBOARD_COMPUTER  # 191
+COMPANION_COMPONENT_ID: int = M.MAV_COMP_ID_ONBOARD_COMPUTER  # 191
 HEARTBEAT_PERIOD_S = 1.0
 MODE_NAMES: dict[str, FlightMode] = {
     "OFFBOARD": FlightMode.OFFBOARD, "HOLD": FlightMode.AUTO_LOITER, "LAND": FlightMode.AUTO_LAND,
     "RTL": FlightMode.AUTO_RTL, "POSCTL": FlightMode.POSCTL}
 # SET_ATTITUDE_TARGET: attitude + thrust with the body yaw rate as feed-forward (roll and pitch
 # rates ignored). MAVSDK's set_attitude sends 7 (all rates ignored).
-ATTITUDE_WITH_YAW_RATE_MASK = M.ATTITUDE_TARGET_TYPEMASK_BODY_ROLL_RATE_IGNORE | \
+ATTITUDE_WITH_YAW_RATE_MASK: int = M.ATTITUDE_TARGET_TYPEMASK_BODY_ROLL_RATE_IGNORE | \
     M.ATTITUDE_TARGET_TYPEMASK_BODY_PITCH_RATE_IGNORE
 TELEMETRY_RATES_HZ = {M.MAVLINK_MSG_ID_LOCAL_POSITION_NED: 100.0, M.MAVLINK_MSG_ID_ATTITUDE: 100.0,
                       M.MAVLINK_MSG_ID_EXTENDED_SYS_STATE: 5.0}
@@ -96,7 +98,7 @@ class _Seen:
 class PX4OffboardLink:
     """One MAVLink connection to one PX4 autopilot (see the module docstring)."""
 
-    def __init__(self, connection, target_system: int = 1, target_component: int = 1) -> None:
+    def __init__(self, connection: Any, target_system: int = 1, target_component: int = 1) -> None:
         self.conn = connection
         self.target_system = target_system
         self.target_component = target_component
@@ -230,7 +232,7 @@ class PX4OffboardLink:
             self.conn.mav.heartbeat_send(M.MAV_TYPE_ONBOARD_CONTROLLER, M.MAV_AUTOPILOT_INVALID, 0, 0,
                                          M.MAV_STATE_ACTIVE)
 
-    def _on_heartbeat(self, msg) -> None:
+    def _on_heartbeat(self, msg: MAVLinkMessage) -> None:
         s = self._seen
         s.heartbeat_wall_s = time.monotonic()
         s.armed = bool(msg.base_mode & M.MAV_MODE_FLAG_SAFETY_ARMED)
@@ -239,7 +241,7 @@ class PX4OffboardLink:
         except (ValueError, KeyError):
             s.mode = f"UNKNOWN({msg.custom_mode})"
 
-    def _handle(self, msg) -> AutopilotState | None:
+    def _handle(self, msg: MAVLinkMessage) -> AutopilotState | None:
         t = msg.get_type()
         if t == "BAD_DATA":
             self.bad_messages += 1
@@ -272,7 +274,7 @@ class PX4OffboardLink:
             return self._state_at(msg)
         return None
 
-    def _state_at(self, msg) -> AutopilotState | None:
+    def _state_at(self, msg: MAVLinkMessage) -> AutopilotState | None:
         t_s = msg.time_boot_ms / 1000.0
         if self._last_position_t_s is not None and t_s <= self._last_position_t_s \
                 and self._last_position_t_s - t_s < 10.0:

@@ -11,17 +11,19 @@ from __future__ import annotations
 
 import struct
 from dataclasses import dataclass
-from typing import Callable
+from typing import Any, Callable
 
 from pymavlink.dialects.v20 import common as mavlink
 
 from flightcore.api.parameters import INT32, TYPE_NAMES, ParamDef, ParamError, ParamStore
+from mavlink_bridge.mavtypes import MAVLinkMessage
 
 
 def encode_wire(value: float, param_type: int) -> float:
     """The float that goes in PARAM_VALUE/PARAM_SET.param_value (PX4 byte-wise for INT32)."""
     if param_type == INT32:
-        return struct.unpack("<f", struct.pack("<i", int(value)))[0]
+        wire: float = struct.unpack("<f", struct.pack("<i", int(value)))[0]
+        return wire
     return float(value)
 
 
@@ -29,7 +31,8 @@ def decode_wire(wire_value: float, param_type: int) -> float:
     """Inverse of `encode_wire`; INT32 returns an int. Raises ParamError for a non-float input."""
     if param_type == INT32:
         try:
-            return struct.unpack("<i", struct.pack("<f", wire_value))[0]
+            as_int: int = struct.unpack("<i", struct.pack("<f", wire_value))[0]
+            return as_int
         except (struct.error, OverflowError, TypeError) as exc:
             raise ParamError(f"cannot decode INT32 from {wire_value!r}: {exc}") from exc
     return float(struct.unpack("<f", struct.pack("<f", wire_value))[0])
@@ -59,7 +62,8 @@ class ParamProtocol:
     link (token bucket with `burst` tokens), so a list request never floods a UDP socket.
     """
 
-    def __init__(self, store: ParamStore, send: Callable, broadcast: Callable, statustext: Callable,
+    def __init__(self, store: ParamStore, send: Callable[[Any, MAVLinkMessage], None],
+                 broadcast: Callable[[MAVLinkMessage], None], statustext: Callable[[str, int], None],
                  rate_per_s: float = 400.0, burst: int = 20) -> None:
         self.store = store
         self._send = send
@@ -84,7 +88,7 @@ class ParamProtocol:
             d.name.encode("ascii"), encode_wire(self.store[d.name], d.type), int(d.type),
             len(self.store), self.store.index_of(d.name))
 
-    def handle(self, link: object, msg, src: tuple[int, int]) -> bool:
+    def handle(self, link: object, msg: MAVLinkMessage, src: tuple[int, int]) -> bool:
         """Handle a parameter message; True if it was one."""
         t = msg.get_type()
         if t == "PARAM_REQUEST_LIST":
@@ -134,7 +138,7 @@ class ParamProtocol:
             return True
         return False
 
-    def _error(self, link, src, name: str, index: int, code: int) -> None:
+    def _error(self, link: object, src: tuple[int, int], name: str, index: int, code: int) -> None:
         self._send(link, mavlink.MAVLink_param_error_message(
             src[0], src[1], name.encode("ascii", errors="replace")[:16], index, code))
 
@@ -147,6 +151,7 @@ class ParamProtocol:
             tokens = min(float(self.burst), self._tokens.get(link, float(self.burst)) + dt * self.rate_per_s)
             while tokens >= 1.0 and cursor.next_index < len(self.store):
                 d = self.store.by_index(cursor.next_index)
+                assert d is not None  # next_index < len(self.store)
                 self._send(link, self.value_message(d))
                 cursor.next_index += 1
                 tokens -= 1.0

@@ -23,12 +23,13 @@ app wants to sleep until traffic arrives. Any exception inside a handler is caug
 from __future__ import annotations
 
 import math
+import socket
 import struct
 import time
 from collections import Counter
 from dataclasses import replace
 from pathlib import Path
-from typing import Iterable, Sequence
+from typing import Any, Iterable, Sequence
 
 from pymavlink.dialects.v20 import common as mavlink
 
@@ -39,12 +40,13 @@ from mavlink_bridge.commands import (ACCEPTED, CAMERA_COMMANDS, FAILED, LEGACY_R
                                      Command, CommandDispatcher, command_ack, decode_command)
 from mavlink_bridge.connection import (AUTOPILOT_COMPONENT_ID, SYSTEM_ID, Link, LinkConfig)
 from mavlink_bridge.heartbeat import HeartbeatScheduler, HeartbeatState, camera_heartbeat
+from mavlink_bridge.mavtypes import MAVLinkMessage
 from mavlink_bridge.mission import MissionProtocol
 from flightcore.api.parameters import ParamStore
 from mavlink_bridge.params import ParamProtocol
 from mavlink_bridge.signing import ReplayGuard
 from mavlink_bridge.tlog import TlogWriter
-from flightcore.api.vehicle import VehicleBackend, VehicleTelemetry
+from flightcore.api.vehicle import FlightMode, VehicleBackend, VehicleTelemetry
 
 M = mavlink
 STATUSTEXT_LEN = 50
@@ -59,7 +61,7 @@ FTP_ERR_UNKNOWN_COMMAND = 7
 FTP_ERR_FILE_NOT_FOUND = 10
 
 
-def _targets_us(msg, system_id: int, component_ids: Iterable[int] = (0, AUTOPILOT_COMPONENT_ID)) -> bool:
+def _targets_us(msg: MAVLinkMessage, system_id: int, component_ids: Iterable[int] = (0, AUTOPILOT_COMPONENT_ID)) -> bool:
     ts = getattr(msg, "target_system", 0)
     tc = getattr(msg, "target_component", 0)
     return ts in (0, system_id) and tc in component_ids
@@ -81,7 +83,7 @@ class VehicleServer:
             raise ValueError(f"link names must be unique, got {names}")
         self.backend = backend
         self._owns_tlog = not isinstance(tlog, TlogWriter) and tlog is not None
-        self.tlog: TlogWriter | None = TlogWriter(tlog) if self._owns_tlog else tlog  # type: ignore[assignment]
+        self.tlog: TlogWriter | None = tlog if isinstance(tlog, TlogWriter) or tlog is None else TlogWriter(tlog)
         tap = self.tlog.write if self.tlog is not None else None
         self.system_id = system_id
         replay_guard = ReplayGuard()  # one replay state for the vehicle, across links (issue 16 #2)
@@ -101,11 +103,11 @@ class VehicleServer:
         self.unix_at_boot_usec = int(time.time() * 1e6)
         self._now_s = 0.0
         self._after_ack: list[tuple[Link, object, int]] = []
-        self._last_current: tuple | None = None
+        self._last_current: tuple[int, int, int, FlightMode] | None = None
         self._statustext_id = 0
         self._reject_notice_s: dict[str, float] = {}
         self._last_tlog_flush_s = 0.0
-        self._counts = Counter()
+        self._counts: Counter[str] = Counter()
         self._open = False
 
     # --- lifecycle ---------------------------------------------------------------------------------
@@ -131,10 +133,10 @@ class VehicleServer:
     def __enter__(self) -> "VehicleServer":
         return self.open()
 
-    def __exit__(self, *exc) -> None:
+    def __exit__(self, *exc: object) -> None:
         self.close()
 
-    def sockets(self) -> list:
+    def sockets(self) -> list[socket.socket]:
         return [link.sock for link in self.links if link.sock is not None]
 
     def link(self, name: str) -> Link:
@@ -151,10 +153,10 @@ class VehicleServer:
         return store if isinstance(store, ParamStore) else ParamStore()
 
     # --- sending -------------------------------------------------------------------------------------
-    def _send_on(self, link: Link, msg, component_id: int = AUTOPILOT_COMPONENT_ID) -> None:
+    def _send_on(self, link: Link, msg: MAVLinkMessage, component_id: int = AUTOPILOT_COMPONENT_ID) -> None:
         link.send(msg, component_id)
 
-    def broadcast(self, msg, component_id: int = AUTOPILOT_COMPONENT_ID) -> None:
+    def broadcast(self, msg: MAVLinkMessage, component_id: int = AUTOPILOT_COMPONENT_ID) -> None:
         for link in self.links:
             link.send(msg, component_id)
 
@@ -223,7 +225,7 @@ class VehicleServer:
                     cache[msgid] = msg
                 link.send(msg)
 
-    def _build(self, msgid: int, t: VehicleTelemetry):
+    def _build(self, msgid: int, t: VehicleTelemetry) -> MAVLinkMessage | None:
         try:
             if msgid == M.MAVLINK_MSG_ID_SYS_STATUS:
                 return tm.sys_status(t, self.bad_frames)
@@ -282,7 +284,7 @@ class VehicleServer:
                 self._counts["event_errors"] += 1
 
     # --- dispatch ----------------------------------------------------------------------------------------
-    def _dispatch(self, link: Link, msg, now_s: float) -> None:
+    def _dispatch(self, link: Link, msg: MAVLinkMessage, now_s: float) -> None:
         t = msg.get_type()
         hdr = msg.get_header()
         src = (hdr.srcSystem, hdr.srcComponent)
@@ -356,7 +358,7 @@ class VehicleServer:
         for link, msg, compid in pending:
             link.send(msg, compid)
 
-    def _setpoint(self, msg, now_s: float) -> None:
+    def _setpoint(self, msg: MAVLinkMessage, now_s: float) -> None:
         yaw = self._snap.attitude_rpy_rad[2] if self._snap is not None else math.nan
         out = offboard_mod.decode(msg, now_s, yaw)
         if isinstance(out, offboard_mod.Rejected):
@@ -370,7 +372,7 @@ class VehicleServer:
         self._counts["offboard_setpoints"] += 1
         self.backend.offboard_setpoint(out)
 
-    def _ftp_nak(self, link: Link, msg) -> None:
+    def _ftp_nak(self, link: Link, msg: MAVLinkMessage) -> None:
         """NAK every MAVFTP request: we have no file system. MAVProxy then stops waiting for
         @PARAM/param.pck and falls back to PARAM_REQUEST_LIST (contract §6)."""
         payload = bytes(msg.payload)
@@ -390,6 +392,7 @@ class VehicleServer:
         t_ms = t.time_boot_ms if t is not None else int(self._now_s * 1000)
         cam_id = self.camera.config.component_id if self.camera is not None else None
         if cam_id is not None and cmd.target_component == cam_id:
+            assert self.camera is not None  # cam_id is its component id
             reply = self.camera.message_for(msgid, t_ms, params[1])
             if reply is None:
                 return UNSUPPORTED
@@ -431,7 +434,7 @@ class VehicleServer:
     def bad_frames(self) -> int:
         return sum(link.counters.bad_frames for link in self.links)
 
-    def counters(self) -> dict:
+    def counters(self) -> dict[str, Any]:
         """A JSON-able summary: per link and overall."""
         per_link = {}
         for link in self.links:

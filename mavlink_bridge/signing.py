@@ -20,6 +20,9 @@ import hashlib
 import hmac
 import time
 from dataclasses import dataclass, field
+from typing import Any
+
+from mavlink_bridge.mavtypes import MAVLinkCodec
 
 # Signing timestamps count 10 µs units since 2015-01-01 00:00 UTC (MAVLink signing spec).
 SIGNING_EPOCH_UNIX_S = 1420070400
@@ -70,7 +73,7 @@ class SigningConfig:
             raise SigningKeyError(f"link_id {self.link_id} outside 0..255")
 
     @classmethod
-    def from_hex(cls, key_hex: str, **kwargs) -> "SigningConfig":
+    def from_hex(cls, key_hex: str, **kwargs: Any) -> "SigningConfig":
         return cls(key=parse_key(key_hex), **kwargs)
 
 
@@ -104,11 +107,11 @@ class ReplayGuard:
     def __init__(self) -> None:
         self.stream_timestamps: dict[tuple[int, int, int], int] = {}
 
-    def install(self, mav) -> None:
+    def install(self, mav: MAVLinkCodec) -> None:
         mav.check_signature = lambda msgbuf, src_system, src_component: self.check(
             mav.signing, msgbuf, src_system, src_component)
 
-    def check(self, signing, msgbuf, src_system: int, src_component: int) -> bool:
+    def check(self, signing: Any, msgbuf: bytes | bytearray, src_system: int, src_component: int) -> bool:
         """True if `msgbuf` (a whole signed frame) verifies under `signing.secret_key` and is newer
         than its stream; only then are the stream's and the link's timestamps moved."""
         if len(msgbuf) < SIGNATURE_BLOCK_LEN or signing.secret_key is None:
@@ -130,7 +133,7 @@ class ReplayGuard:
         return True
 
 
-def apply_signing(mav, config: SigningConfig | None, counters: SigningCounters,
+def apply_signing(mav: MAVLinkCodec, config: SigningConfig | None, counters: SigningCounters,
                   guard: ReplayGuard | None = None) -> None:
     """Configure a pymavlink `MAVLink` object's signing state for `config` (None = off); signed
     frames are checked by `guard` (the vehicle's shared replay state; a private one if None)."""
@@ -147,7 +150,7 @@ def apply_signing(mav, config: SigningConfig | None, counters: SigningCounters,
     s.timestamp = timestamp_now() if config.initial_timestamp is None else int(config.initial_timestamp)
     seen_bad = [s.badsig_count]
 
-    def allow_unsigned(mav_, msgid: int) -> bool:
+    def allow_unsigned(mav_: MAVLinkCodec, msgid: int) -> bool:
         # pymavlink calls this for unsigned frames *and* for frames whose signature failed;
         # the badsig counter tells the two apart.
         if mav_.signing.badsig_count != seen_bad[0]:

@@ -34,7 +34,7 @@ import select
 import socket
 import time
 from dataclasses import dataclass
-from typing import Iterable
+from typing import Iterable, Sequence
 
 from pymavlink.dialects.v20 import common as mavlink
 
@@ -42,6 +42,7 @@ from flightcore.commander.geo import LocalFrame
 from flightcore.estimation.samples import GpsSample
 from flightcore.hil import ActuatorCommand, SimulatorGps, SimulatorSensors, SimulatorTruth
 from flightcore.types import Vec3
+from mavlink_bridge.mavtypes import MAVLinkCodec, MAVLinkMessage
 
 M = mavlink
 DEFAULT_PORT = 4560
@@ -54,13 +55,13 @@ GYRO_BITS = 0b111 << 3
 MAG_BITS = 0b111 << 6
 BARO_BITS = (1 << 9) | (1 << 11) | (1 << 12)  # abs_pressure, pressure_alt, temperature
 DIFF_PRESS_BITS = 1 << 10
-RESET_BIT = M.HIL_SENSOR_UPDATED_RESET  # 1 << 31
+RESET_BIT: int = M.HIL_SENSOR_UPDATED_RESET  # 1 << 31
 ALL_SENSOR_BITS = ACCEL_BITS | GYRO_BITS | MAG_BITS | BARO_BITS  # 0x1BFF, what jMAVSim sends
 
-MODE_CUSTOM = M.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED  # 1
-MODE_ARMED = M.MAV_MODE_FLAG_SAFETY_ARMED  # 128
-FLAG_LOCKSTEP = M.HIL_ACTUATOR_CONTROLS_FLAGS_LOCKSTEP  # 1
-HIL_STATE_QUATERNION_ID = M.MAVLINK_MSG_ID_HIL_STATE_QUATERNION  # 115
+MODE_CUSTOM: int = M.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED  # 1
+MODE_ARMED: int = M.MAV_MODE_FLAG_SAFETY_ARMED  # 128
+FLAG_LOCKSTEP: int = M.HIL_ACTUATOR_CONTROLS_FLAGS_LOCKSTEP  # 1
+HIL_STATE_QUATERNION_ID: int = M.MAVLINK_MSG_ID_HIL_STATE_QUATERNION  # 115
 GROUND_TRUTH_INTERVAL_US = 5000  # what PX4 requests
 _G_MG = 9.80665 / 1000.0  # m/s^2 per mG
 _I16 = 32767
@@ -83,7 +84,7 @@ def enu_to_ned(v: Vec3) -> Vec3:
 ned_to_enu = enu_to_ned
 
 
-def _matrix_to_quaternion(r) -> tuple[float, float, float, float]:
+def _matrix_to_quaternion(r: Sequence[Sequence[float]]) -> tuple[float, float, float, float]:
     """Rotation matrix (rows) -> unit quaternion (w, x, y, z), Shepperd's method."""
     tr = r[0][0] + r[1][1] + r[2][2]
     if tr > 0.0:
@@ -103,7 +104,7 @@ def _matrix_to_quaternion(r) -> tuple[float, float, float, float]:
     return q
 
 
-def _quaternion_to_matrix(q) -> tuple[Vec3, Vec3, Vec3]:
+def _quaternion_to_matrix(q: Sequence[float]) -> tuple[Vec3, Vec3, Vec3]:
     w, x, y, z = q
     n = math.sqrt(w * w + x * x + y * y + z * z) or 1.0
     w, x, y, z = w / n, x / n, y / n, z / n
@@ -122,7 +123,7 @@ def quaternion_ned_frd(euler_enu_flu_rad: Vec3) -> tuple[float, float, float, fl
     return _matrix_to_quaternion(tuple((row[0], -row[1], -row[2]) for row in rows))
 
 
-def euler_enu_flu(q_ned_frd) -> Vec3:
+def euler_enu_flu(q_ned_frd: Sequence[float]) -> Vec3:
     """Inverse of `quaternion_ned_frd`: our ZYX Euler angles (phi, theta, psi)."""
     a = _quaternion_to_matrix(q_ned_frd)
     rows = (a[1], a[0], tuple(-c for c in a[2]))
@@ -136,16 +137,16 @@ def euler_enu_flu(q_ned_frd) -> Vec3:
 # ------------------------------------------------------------------------------------------------
 # Encoding (the simulator's side) and decoding (the autopilot's side)
 # ------------------------------------------------------------------------------------------------
-def hil_sensor(mav: M.MAVLink, time_us: int, accel_flu: Vec3, gyro_flu: Vec3, mag_flu: Vec3,
+def hil_sensor(mav: MAVLinkCodec, time_us: int, accel_flu: Vec3, gyro_flu: Vec3, mag_flu: Vec3,
                pressure_pa: float, pressure_alt_m: float, temperature_c: float,
-               fields_updated: int) -> M.MAVLink_hil_sensor_message:
+               fields_updated: int) -> MAVLinkMessage:
     a, g, m = flu_to_frd(accel_flu), flu_to_frd(gyro_flu), flu_to_frd(mag_flu)
     return mav.hil_sensor_encode(int(time_us), a[0], a[1], a[2], g[0], g[1], g[2], m[0], m[1], m[2],
                                  pressure_pa / 100.0, 0.0, pressure_alt_m, temperature_c,
                                  int(fields_updated), 0)
 
 
-def decode_hil_sensor(msg) -> SimulatorSensors:
+def decode_hil_sensor(msg: MAVLinkMessage) -> SimulatorSensors:
     """HIL_SENSOR as it came (FRD, hPa; flightcore.estimation.samples.from_hil_sensor converts
     and applies the fields_updated groups)."""
     return SimulatorSensors(
@@ -155,7 +156,7 @@ def decode_hil_sensor(msg) -> SimulatorSensors:
         int(getattr(msg, "id", 0)))
 
 
-def hil_gps(mav: M.MAVLink, time_us: int, g: GpsSample) -> M.MAVLink_hil_gps_message:
+def hil_gps(mav: MAVLinkCodec, time_us: int, g: GpsSample) -> MAVLinkMessage:
     vn, ve, vd = g.velocity_ned_m_s
     ground = math.hypot(vn, ve)
     cog = 65535 if ground < 0.1 else int(round(math.degrees(math.atan2(ve, vn)) % 360.0 * 100.0)) % 36000
@@ -171,7 +172,7 @@ def hil_gps(mav: M.MAVLink, time_us: int, g: GpsSample) -> M.MAVLink_hil_gps_mes
                               cog, int(g.satellites), 0, 0)
 
 
-def decode_hil_gps(msg) -> SimulatorGps:
+def decode_hil_gps(msg: MAVLinkMessage) -> SimulatorGps:
     """HIL_GPS as it came (degE7, mm, cm, cm/s; flightcore.estimation.samples.gps_from_hil
     converts it with the autopilot's clock)."""
     return SimulatorGps(int(msg.time_usec), int(msg.lat), int(msg.lon), int(msg.alt), int(msg.eph),
@@ -179,9 +180,9 @@ def decode_hil_gps(msg) -> SimulatorGps:
                         int(msg.satellites_visible))
 
 
-def hil_state_quaternion(mav: M.MAVLink, time_us: int, frame: LocalFrame, position_enu_m: Vec3,
+def hil_state_quaternion(mav: MAVLinkCodec, time_us: int, frame: LocalFrame, position_enu_m: Vec3,
                          velocity_enu_m_s: Vec3, euler_rad: Vec3, body_rate_flu_rad_s: Vec3,
-                         accel_flu_m_s2: Vec3 = (0.0, 0.0, 0.0)):
+                         accel_flu_m_s2: Vec3 = (0.0, 0.0, 0.0)) -> MAVLinkMessage:
     lat, lon, alt = frame.to_geodetic(position_enu_m)
     vn, ve, vd = enu_to_ned(velocity_enu_m_s)
     p, q, r = flu_to_frd(body_rate_flu_rad_s)
@@ -196,7 +197,7 @@ def hil_state_quaternion(mav: M.MAVLink, time_us: int, frame: LocalFrame, positi
         i16(vd * 100), 0, 0, i16(ax / _G_MG), i16(ay / _G_MG), i16(az / _G_MG))
 
 
-def decode_hil_state_quaternion(msg, frame: LocalFrame) -> SimulatorTruth:
+def decode_hil_state_quaternion(msg: MAVLinkMessage, frame: LocalFrame) -> SimulatorTruth:
     pos = frame.to_local(msg.lat * 1e-7, msg.lon * 1e-7, msg.alt * 1e-3)
     return SimulatorTruth(int(msg.time_usec), pos,
                           ned_to_enu((msg.vx * 0.01, msg.vy * 0.01, msg.vz * 0.01)),
@@ -204,7 +205,7 @@ def decode_hil_state_quaternion(msg, frame: LocalFrame) -> SimulatorTruth:
                           frd_to_flu((msg.rollspeed, msg.pitchspeed, msg.yawspeed)))
 
 
-def hil_actuator_controls(mav: M.MAVLink, cmd: ActuatorCommand):
+def hil_actuator_controls(mav: MAVLinkCodec, cmd: ActuatorCommand) -> MAVLinkMessage:
     controls = [0.0] * 16
     if cmd.armed:  # PX4: controls are 0 when disarmed
         for i, u in enumerate(cmd.controls[:16]):
@@ -214,18 +215,19 @@ def hil_actuator_controls(mav: M.MAVLink, cmd: ActuatorCommand):
                                             FLAG_LOCKSTEP if cmd.lockstep else 0)
 
 
-def decode_hil_actuator_controls(msg) -> ActuatorCommand:
-    return ActuatorCommand(int(msg.time_usec), tuple(float(c) for c in msg.controls[:4]),
+def decode_hil_actuator_controls(msg: MAVLinkMessage) -> ActuatorCommand:
+    c4 = msg.controls
+    return ActuatorCommand(int(msg.time_usec), (float(c4[0]), float(c4[1]), float(c4[2]), float(c4[3])),
                            bool(msg.mode & MODE_ARMED), bool(msg.flags & FLAG_LOCKSTEP))
 
 
-def autopilot_heartbeat(mav: M.MAVLink, armed: bool):
+def autopilot_heartbeat(mav: MAVLinkCodec, armed: bool) -> MAVLinkMessage:
     """The one HEARTBEAT PX4 sends on this link: type 0, autopilot PX4, base_mode 128 if armed."""
     return mav.heartbeat_encode(M.MAV_TYPE_GENERIC, M.MAV_AUTOPILOT_PX4,
                                 MODE_ARMED if armed else 0, 0, 0)
 
 
-def request_ground_truth(mav: M.MAVLink, interval_us: int = GROUND_TRUTH_INTERVAL_US):
+def request_ground_truth(mav: MAVLinkCodec, interval_us: int = GROUND_TRUTH_INTERVAL_US) -> MAVLinkMessage:
     return mav.command_long_encode(0, 0, M.MAV_CMD_SET_MESSAGE_INTERVAL, 0,
                                    float(HIL_STATE_QUATERNION_ID), float(interval_us),
                                    0, 0, 0, 0, 0)
@@ -253,7 +255,7 @@ class SimulatorConnection:
         self.sent = 0
         self.received = 0
 
-    def send(self, msg) -> None:
+    def send(self, msg: MAVLinkMessage) -> None:
         if self.closed:
             raise SimulatorLinkError("simulator link is closed")
         data = msg.pack(self.mav)
@@ -270,7 +272,7 @@ class SimulatorConnection:
                 self.sock.setblocking(False)
         self.sent += 1
 
-    def receive(self, timeout_s: float = 0.0) -> list:
+    def receive(self, timeout_s: float = 0.0) -> list[MAVLinkMessage]:
         """Messages that arrived (waits up to timeout_s for the first bytes)."""
         if self.closed:
             return []
@@ -424,11 +426,11 @@ class SimulatorClient:
             self.conn.send(request_ground_truth(self.conn.mav))
         self.conn.send(autopilot_heartbeat(self.conn.mav, armed))
 
-    def receive(self, timeout_s: float) -> list:
+    def receive(self, timeout_s: float) -> list[SimulatorSensors | SimulatorGps | SimulatorTruth]:
         """SimulatorSensors / SimulatorGps / SimulatorTruth events, in arrival order."""
         if self.conn is None:
             return []
-        out = []
+        out: list[SimulatorSensors | SimulatorGps | SimulatorTruth] = []
         for m in self.conn.receive(timeout_s):
             t = m.get_type()
             if t == "HIL_SENSOR":
@@ -456,5 +458,5 @@ def sensor_fields(imu: bool, mag: bool, baro: bool) -> int:
     return (ACCEL_BITS | GYRO_BITS if imu else 0) | (MAG_BITS if mag else 0) | (BARO_BITS if baro else 0)
 
 
-def message_names(msgs: Iterable) -> list[str]:
+def message_names(msgs: Iterable[MAVLinkMessage]) -> list[str]:
     return [m.get_type() for m in msgs]

@@ -24,20 +24,21 @@ from typing import Callable
 from pymavlink.dialects.v20 import common as mavlink
 
 from flightcore.api.vehicle import FlightMode, VehicleTelemetry
+from mavlink_bridge.mavtypes import MAVLinkCodec, MAVLinkMessage
 
 M = mavlink
 UINT16_MAX = 65535
 INT16_MAX = 32767
 
 # MAV_SYS_STATUS_SENSOR bits we report present/enabled (contract §2b "recommended masks").
-SENSOR_GYRO = M.MAV_SYS_STATUS_SENSOR_3D_GYRO  # 0x1
-SENSOR_ACCEL = M.MAV_SYS_STATUS_SENSOR_3D_ACCEL  # 0x2
-SENSOR_MAG = M.MAV_SYS_STATUS_SENSOR_3D_MAG  # 0x4
-SENSOR_BARO = M.MAV_SYS_STATUS_SENSOR_ABSOLUTE_PRESSURE  # 0x8
-SENSOR_GPS = M.MAV_SYS_STATUS_SENSOR_GPS  # 0x20
-SENSOR_AHRS = M.MAV_SYS_STATUS_AHRS  # 0x200000
-SENSOR_BATTERY = M.MAV_SYS_STATUS_SENSOR_BATTERY  # 0x2000000
-SENSOR_PREARM = M.MAV_SYS_STATUS_PREARM_CHECK  # 0x10000000
+SENSOR_GYRO: int = M.MAV_SYS_STATUS_SENSOR_3D_GYRO  # 0x1
+SENSOR_ACCEL: int = M.MAV_SYS_STATUS_SENSOR_3D_ACCEL  # 0x2
+SENSOR_MAG: int = M.MAV_SYS_STATUS_SENSOR_3D_MAG  # 0x4
+SENSOR_BARO: int = M.MAV_SYS_STATUS_SENSOR_ABSOLUTE_PRESSURE  # 0x8
+SENSOR_GPS: int = M.MAV_SYS_STATUS_SENSOR_GPS  # 0x20
+SENSOR_AHRS: int = M.MAV_SYS_STATUS_AHRS  # 0x200000
+SENSOR_BATTERY: int = M.MAV_SYS_STATUS_SENSOR_BATTERY  # 0x2000000
+SENSOR_PREARM: int = M.MAV_SYS_STATUS_PREARM_CHECK  # 0x10000000
 SENSOR_EXTENSION_USED = 0x80000000  # MAV_SYS_STATUS_EXTENSION_USED, as PX4 sets in health
 PRESENT_MASK = (SENSOR_GYRO | SENSOR_ACCEL | SENSOR_MAG | SENSOR_BARO | SENSOR_GPS | SENSOR_AHRS
                 | SENSOR_BATTERY | SENSOR_PREARM)  # 0x1220002F
@@ -86,9 +87,9 @@ def _f(value: float) -> float:
     return max(-3.4e38, min(3.4e38, float(value)))
 
 
-def _i32(v): return _i(v, -2**31, 2**31 - 1, 0)
-def _i16(v): return _i(v, -32768, 32767, 0)
-def _u16(v, invalid=UINT16_MAX): return _i(v, 0, UINT16_MAX, invalid)
+def _i32(v: float) -> int: return _i(v, -2**31, 2**31 - 1, 0)
+def _i16(v: float) -> int: return _i(v, -32768, 32767, 0)
+def _u16(v: float, invalid: int = UINT16_MAX) -> int: return _i(v, 0, UINT16_MAX, invalid)
 
 
 def _cdeg_heading(yaw_rad: float) -> int:
@@ -110,7 +111,7 @@ def sys_status_bits(t: VehicleTelemetry) -> tuple[int, int, int]:
     return PRESENT_MASK, PRESENT_MASK, health | SENSOR_EXTENSION_USED
 
 
-def sys_status(t: VehicleTelemetry, errors_comm: int = 0):
+def sys_status(t: VehicleTelemetry, errors_comm: int = 0) -> MAVLinkMessage:
     present, enabled, health = sys_status_bits(t)
     current_ca = _i(t.battery_current_a * 100.0, -1, INT16_MAX, -1) if t.battery_current_a >= 0 else -1
     return M.MAVLink_sys_status_message(
@@ -118,11 +119,11 @@ def sys_status(t: VehicleTelemetry, errors_comm: int = 0):
         _i(t.battery_remaining_pct, -1, 100, -1), 0, min(errors_comm, UINT16_MAX), 0, 0, 0, 0)
 
 
-def extended_sys_state(t: VehicleTelemetry):
+def extended_sys_state(t: VehicleTelemetry) -> MAVLinkMessage:
     return M.MAVLink_extended_sys_state_message(M.MAV_VTOL_STATE_UNDEFINED, t.landed_state)
 
 
-def global_position_int(t: VehicleTelemetry):
+def global_position_int(t: VehicleTelemetry) -> MAVLinkMessage:
     vn, ve, vd = t.velocity_ned_m_s
     return M.MAVLink_global_position_int_message(
         t.time_boot_ms & 0xFFFFFFFF, _i32(t.lat_deg * 1e7), _i32(t.lon_deg * 1e7),
@@ -130,27 +131,27 @@ def global_position_int(t: VehicleTelemetry):
         _i16(vn * 100.0), _i16(ve * 100.0), _i16(vd * 100.0), _cdeg_heading(t.attitude_rpy_rad[2]))
 
 
-def local_position_ned(t: VehicleTelemetry):
+def local_position_ned(t: VehicleTelemetry) -> MAVLinkMessage:
     x, y, z = t.position_ned_m
     vx, vy, vz = t.velocity_ned_m_s
     return M.MAVLink_local_position_ned_message(t.time_boot_ms & 0xFFFFFFFF, _f(x), _f(y), _f(z),
                                                 _f(vx), _f(vy), _f(vz))
 
 
-def attitude(t: VehicleTelemetry):
+def attitude(t: VehicleTelemetry) -> MAVLinkMessage:
     r, p, y = t.attitude_rpy_rad
     rr, pr, yr = t.body_rate_frd_rad_s
     return M.MAVLink_attitude_message(t.time_boot_ms & 0xFFFFFFFF, _f(r), _f(p), _f(y), _f(rr), _f(pr), _f(yr))
 
 
-def attitude_quaternion(t: VehicleTelemetry):
+def attitude_quaternion(t: VehicleTelemetry) -> MAVLinkMessage:
     w, x, y, z = t.attitude_quaternion
     rr, pr, yr = t.body_rate_frd_rad_s
     return M.MAVLink_attitude_quaternion_message(t.time_boot_ms & 0xFFFFFFFF, _f(w), _f(x), _f(y), _f(z),
                                                  _f(rr), _f(pr), _f(yr), [0.0, 0.0, 0.0, 0.0])
 
 
-def gps_raw_int(t: VehicleTelemetry):
+def gps_raw_int(t: VehicleTelemetry) -> MAVLinkMessage:
     vn, ve, _ = t.velocity_ned_m_s
     speed = math.hypot(vn, ve) if math.isfinite(vn) and math.isfinite(ve) else float("nan")
     cog = (int(round(math.degrees(math.atan2(ve, vn)) * 100.0)) % 36000) if speed > 0.2 else UINT16_MAX
@@ -162,14 +163,14 @@ def gps_raw_int(t: VehicleTelemetry):
         _i(t.gps_epv_m * 1000.0, 0, 2**32 - 1, 0), 0, 0, 0)
 
 
-def altitude(t: VehicleTelemetry):
+def altitude(t: VehicleTelemetry) -> MAVLinkMessage:
     nan = float("nan")
     return M.MAVLink_altitude_message(
         (t.time_boot_ms * 1000), _f(t.alt_amsl_m), _f(t.alt_amsl_m), _f(-t.position_ned_m[2]),
         _f(t.relative_alt_m), nan, nan)
 
 
-def vfr_hud(t: VehicleTelemetry):
+def vfr_hud(t: VehicleTelemetry) -> MAVLinkMessage:
     return M.MAVLink_vfr_hud_message(_f(t.groundspeed_m_s), _f(t.groundspeed_m_s),
                                      _i(t.heading_deg, -32768, 32767, 0) % 360 if math.isfinite(t.heading_deg) else 0,
                                      _u16(t.throttle_pct, 0), _f(t.alt_amsl_m), _f(t.climb_rate_m_s))
@@ -178,17 +179,17 @@ def vfr_hud(t: VehicleTelemetry):
 def battery_charge_state(remaining_pct: int) -> int:
     # PX4 defaults BAT_LOW_THR 15 %, BAT_CRIT_THR 7 %, BAT_EMERGEN_THR 5 %.
     if remaining_pct < 0:
-        return M.MAV_BATTERY_CHARGE_STATE_UNDEFINED
+        return int(M.MAV_BATTERY_CHARGE_STATE_UNDEFINED)
     if remaining_pct <= 5:
-        return M.MAV_BATTERY_CHARGE_STATE_EMERGENCY
+        return int(M.MAV_BATTERY_CHARGE_STATE_EMERGENCY)
     if remaining_pct <= 7:
-        return M.MAV_BATTERY_CHARGE_STATE_CRITICAL
+        return int(M.MAV_BATTERY_CHARGE_STATE_CRITICAL)
     if remaining_pct <= 15:
-        return M.MAV_BATTERY_CHARGE_STATE_LOW
-    return M.MAV_BATTERY_CHARGE_STATE_OK
+        return int(M.MAV_BATTERY_CHARGE_STATE_LOW)
+    return int(M.MAV_BATTERY_CHARGE_STATE_OK)
 
 
-def battery_status(t: VehicleTelemetry):
+def battery_status(t: VehicleTelemetry) -> MAVLinkMessage:
     # One entry with the pack voltage; the rest UINT16_MAX = unused cell (MAVSDK sums cells).
     voltages = [_u16(t.battery_voltage_v * 1000.0, UINT16_MAX)] + [UINT16_MAX] * 9
     current_ca = _i(t.battery_current_a * 100.0, -1, INT16_MAX, -1) if t.battery_current_a >= 0 else -1
@@ -198,13 +199,13 @@ def battery_status(t: VehicleTelemetry):
         battery_charge_state(t.battery_remaining_pct), [0, 0, 0, 0], 0, 0)
 
 
-def home_position(t: VehicleTelemetry):
+def home_position(t: VehicleTelemetry) -> MAVLinkMessage:
     return M.MAVLink_home_position_message(
         _i32(t.home_lat_deg * 1e7), _i32(t.home_lon_deg * 1e7), _i32(t.home_alt_amsl_m * 1000.0),
         0.0, 0.0, 0.0, [1.0, 0.0, 0.0, 0.0], 0.0, 0.0, 0.0, t.time_boot_ms * 1000)
 
 
-def mission_current(t: VehicleTelemetry, seq: int | None = None, state: int | None = None):
+def mission_current(t: VehicleTelemetry, seq: int | None = None, state: int | None = None) -> MAVLinkMessage:
     """MISSION_CURRENT with mission_state (MAVLink 2 extension; pitfall 6)."""
     count = t.mission_count
     total = UINT16_MAX if count <= 0 else min(count, UINT16_MAX - 1)
@@ -214,11 +215,11 @@ def mission_current(t: VehicleTelemetry, seq: int | None = None, state: int | No
         t.mission_state if state is None else state, mission_mode)
 
 
-def system_time(t: VehicleTelemetry):
+def system_time(t: VehicleTelemetry) -> MAVLinkMessage:
     return M.MAVLink_system_time_message(max(0, int(t.time_unix_usec)), t.time_boot_ms & 0xFFFFFFFF)
 
 
-def hil_state_quaternion(t: VehicleTelemetry):
+def hil_state_quaternion(t: VehicleTelemetry) -> MAVLinkMessage:
     """PX4's HIL_STATE_QUATERNION stream: the simulator's ground truth (lat/lon degE7, alt mm,
     velocity cm/s NED); accelerations and airspeeds are not filled (0)."""
     g = t.ground_truth
@@ -288,14 +289,15 @@ class VersionInfo:
         return (self.major << 24) | (self.minor << 16) | (self.patch << 8) | self.version_type
 
 
-def autopilot_version(info: VersionInfo):
+def autopilot_version(info: VersionInfo) -> MAVLinkMessage:
     uid2 = list(info.uid.to_bytes(8, "big")) + [0] * 10
     return M.MAVLink_autopilot_version_message(
         CAPABILITIES, info.flight_sw_version, 0, 0, 0, list(info.custom_version[:8].ljust(8, b"\0")),
         [0] * 8, [0] * 8, 0, 0, info.uid, uid2)
 
 
-class MAVLink_protocol_version_message(M.MAVLink_message):
+# pymavlink ships no types: its message base class is Any to mypy
+class MAVLink_protocol_version_message(mavlink.MAVLink_message):  # type: ignore[misc]
     """PROTOCOL_VERSION (300), which pymavlink 2.4.50's v20 dialects lack (contract §2c):
     payload `<HHH8s8s` (version, min, max, spec hash, library hash), CRC_EXTRA 217."""
 
@@ -315,10 +317,11 @@ class MAVLink_protocol_version_message(M.MAVLink_message):
         self.version, self.min_version, self.max_version = version, min_version, max_version
         self.spec_version_hash, self.library_version_hash = spec_version_hash, library_version_hash
 
-    def pack(self, mav, force_mavlink1: bool = False) -> bytes:
-        return self._pack(mav, self.crc_extra, self.unpacker.pack(
+    def pack(self, mav: MAVLinkCodec, force_mavlink1: bool = False) -> bytes:
+        packed: bytes = self._pack(mav, self.crc_extra, self.unpacker.pack(
             self.version, self.min_version, self.max_version, self.spec_version_hash,
             self.library_version_hash), force_mavlink1=force_mavlink1)
+        return packed
 
 
 # ---------------------------------------------------------------------------------------------

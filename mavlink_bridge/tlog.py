@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import struct
 import time
+from typing import BinaryIO
 from pathlib import Path
 
 _TS = struct.Struct(">Q")
@@ -20,7 +21,7 @@ class TlogWriter:
         self.path = Path(path)
         self.path.parent.mkdir(parents=True, exist_ok=True)
         self.epoch_us = int(time.time() * 1e6) if epoch_us is None else int(epoch_us)
-        self._file = open(self.path, "wb")
+        self._file: BinaryIO | None = open(self.path, "wb")
         self._pending = 0
         self.flush_every = flush_every
         self.frames = 0
@@ -49,5 +50,5 @@ class TlogWriter:
     def __enter__(self) -> "TlogWriter":
         return self
 
-    def __exit__(self, *exc) -> None:
+    def __exit__(self, *exc: object) -> None:
         self.close()

@@ -31,7 +31,7 @@ class ParamType(enum.IntEnum):
 
 REAL32 = ParamType.REAL32
 INT32 = ParamType.INT32
-TYPE_NAMES = {REAL32: "REAL32", INT32: "INT32"}  # the types a ParamDef may have
+TYPE_NAMES: dict[int, str] = {REAL32: "REAL32", INT32: "INT32"}  # the types a ParamDef may have
 _NAME_RE = re.compile(r"^[A-Za-z0-9_]{1,16}$")
 _INT32_MIN, _INT32_MAX = -(2**31), 2**31 - 1
 # Signalling-NaN float32 patterns, as signed int32 ranges (see module docstring).
