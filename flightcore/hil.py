@@ -52,17 +52,18 @@ class SimulatorSensors:
 
 @dataclass(frozen=True, slots=True)
 class SimulatorGps:
-    """One HIL_GPS as it came: degE7, mm, cm (eph/epv), cm/s NED."""
+    """One HIL_GPS as it came: degE7, mm, cm (eph/epv), cm/s NED (integers on the wire; an
+    in-process simulator hands the unrounded floats)."""
 
     time_us: int
-    lat_e7: int
-    lon_e7: int
-    alt_mm: int
-    eph_cm: int
-    epv_cm: int
-    vn_cm_s: int
-    ve_cm_s: int
-    vd_cm_s: int
+    lat_e7: float
+    lon_e7: float
+    alt_mm: float
+    eph_cm: float
+    epv_cm: float
+    vn_cm_s: float
+    ve_cm_s: float
+    vd_cm_s: float
     fix_type: int
     satellites_visible: int
 

@@ -30,7 +30,7 @@ import time
 import traceback
 from dataclasses import dataclass, replace
 from pathlib import Path
-from typing import Callable, TextIO
+from typing import TYPE_CHECKING, Callable, TextIO
 
 import numpy as np
 
@@ -50,6 +50,9 @@ from flightcore.commander import frames
 from sitl.config import AppConfig
 from sitl.flight_log import log_arrays, write_flight_log
 from sitl.lockstep import LockstepScheduler, Pacer
+
+if TYPE_CHECKING:
+    from sitl.wind import WindModel
 
 PLANT_RATE_HZ = 1000.0
 MAVLINK_RATE_HZ = 100.0  # poll every 10 ms: PX4's fastest onboard stream (ATTITUDE) is 100 Hz
@@ -109,7 +112,8 @@ def make_controller(name: str, params: VehicleParams):
     try:
         from flightcore.control.registry import make_controller as registry_make
     except ImportError:
-        registry_make = None
+        # the import-failure fallback of an optional registry (flightcore always has one)
+        registry_make = None  # type: ignore[assignment]
     if registry_make is not None:
         try:
             return registry_make(name, params)
@@ -217,7 +221,7 @@ class VehicleApp:
         self.plant = plant_cls(vehicle)
         self.plant.reset(VehicleState.at_rest((0.0, 0.0, 0.0), START_YAW_ENU_RAD))
         self._true: VehicleState = self.plant.state  # the plant's state at the current tick
-        self.wind = None
+        self.wind: WindModel | None = None
         self._apply_wind()
         # -- flight core ---------------------------------------------------------------------------
         self.controller = make_controller(config.controller, vehicle)
@@ -271,9 +275,10 @@ class VehicleApp:
 
         w = self.config.wind
         # Its own stream of random numbers (the sensors draw from `seed`), same seed -> same gusts.
-        self.wind = WindModel.from_config(w.speed_m_s, w.from_deg, w.gust_m_s, seed=self.config.seed + WIND_SEED_OFFSET)
+        wind = self.wind = WindModel.from_config(w.speed_m_s, w.from_deg, w.gust_m_s,
+                                                 seed=self.config.seed + WIND_SEED_OFFSET)
         # Drag needs the vehicle's velocity: the state at the start of the current plant step.
-        self.plant.disturbance = lambda t_s: self.wind.wrench(t_s, self._true.velocity_m_s)
+        self.plant.disturbance = lambda t_s: wind.wrench(t_s, self._true.velocity_m_s)
 
     def _make_sensors(self):
         from sitl.sensors import SensorConfig, SensorSuite
@@ -333,9 +338,11 @@ class VehicleApp:
 
     # -- tasks (one tick each) -----------------------------------------------------------------------------
     def _sensor_task(self, t_s: float) -> None:
+        assert self.sensors is not None  # scheduled only with the EKF's sensors
         self._frame = self.sensors.sample(self._true)
 
     def _mavlink_task(self, t_s: float) -> None:
+        assert self.server is not None  # scheduled only with the network on
         self.server.poll(t_s)
 
     def _stack_task(self, t_s: float) -> None:
@@ -350,6 +357,7 @@ class VehicleApp:
         st = self._true
         stack = self.stack
         est = stack.estimate
+        assert est is not None  # logged after the stack's first step
         r.t.append(t_s)
         r.pos.append(st.position_m)
         r.vel.append(st.velocity_m_s)

@@ -24,6 +24,7 @@ import json
 import statistics
 import sys
 import time
+from functools import partial
 from typing import Any, Callable
 
 from sitl.config import DEFAULT_CONTROLLER, AppConfig
@@ -72,7 +73,7 @@ def fly_survey_hil(controller: str, estimator: str, limit_s: float = MISSION_LIM
 
     from flightcore.airframe import load_airframe
     from flightcore.commander.geo import LocalFrame
-    from flightcore.hil import build_hil_vehicle, run_hil
+    from flightcore.hil import SimulatorPort, build_hil_vehicle, run_hil
     from sitl.config import Home
     from sitl.missions import thesis_survey_mission
     from sitl.simulator_server import LoopbackPort, SimulatedVehicle
@@ -82,7 +83,9 @@ def fly_survey_hil(controller: str, estimator: str, limit_s: float = MISSION_LIM
     af = load_airframe("thesis")
     hv = build_hil_vehicle(af, controller=controller, estimator=estimator, home=home_t)
     cmd = hv.commander
+    assert cmd is not None  # built without a fixed trajectory: the commander flies the mission
     proc = None
+    port: SimulatorPort
     if transport == "tcp":
         from mavlink_bridge.edges import simulator_client
         with socket.socket() as sk:
@@ -96,7 +99,7 @@ def fly_survey_hil(controller: str, estimator: str, limit_s: float = MISSION_LIM
         port = simulator_client(f"tcp:127.0.0.1:{port_no}", LocalFrame(*home_t))
     else:
         port = LoopbackPort(SimulatedVehicle(af, frame=LocalFrame(*home_t), seed=seed))
-    state = {"t0": None}
+    state: dict[str, float | None] = {"t0": None}
 
     def on_step(ap) -> None:
         if state["t0"] is None and ap.t_s >= 2.0:  # EKF alignment before the mission starts
@@ -110,12 +113,16 @@ def fly_survey_hil(controller: str, estimator: str, limit_s: float = MISSION_LIM
         return state["t0"] is not None and not cmd.armed
     try:
         run_hil(port, hv.autopilot, duration_s=limit_s, on_step=on_step, stop=done)
-        wall, cpu = time.perf_counter() - state["wall0"], time.process_time() - state["cpu0"]
+        wall0, cpu0 = state["wall0"], state["cpu0"]
+        assert wall0 is not None and cpu0 is not None  # set when the mission started
+        wall, cpu = time.perf_counter() - wall0, time.process_time() - cpu0
     finally:
         port.close()
         if proc is not None:
             proc.wait(10)
-    return {"sim_s": hv.autopilot.t_s - state["t0"], "wall_s": wall, "cpu_s": cpu,
+    t0 = state["t0"]
+    assert t0 is not None
+    return {"sim_s": hv.autopilot.t_s - t0, "wall_s": wall, "cpu_s": cpu,
             "finished": not cmd.armed}
 
 
@@ -137,7 +144,7 @@ def hil_benchmark(quick: bool = False, repeats: int = 3) -> list[dict[str, Any]]
     """Rows for the HIL pair beside `sitl run`'s (same controller, estimator and mission)."""
     c = DEFAULT_CONTROLLER
     return [_row(f"{label}, --controller {c} --estimator ekf",
-                 lambda limit, t=transport: fly_survey_hil(c, "ekf", limit, t), quick, repeats)
+                 partial(fly_survey_hil, c, "ekf", transport=transport), quick, repeats)
             for transport, label in (("tcp", "flightcore hil <-TCP-> sitl serve --simulator-api"),
                                      ("loopback", "flightcore hil + simulator in one process (no wire)"))]
 
@@ -145,7 +152,7 @@ def hil_benchmark(quick: bool = False, repeats: int = 3) -> list[dict[str, Any]]
 def sitl_benchmark(quick: bool = False, repeats: int = 3, hil: bool = True) -> list[dict[str, Any]]:
     """Rows for `make bench`: one per (controller, estimator), then the HIL pair's."""
     rows = [_row(f"sitl run --controller {c} --estimator {e}",
-                 lambda limit, c=c, e=e: fly_survey(c, e, limit), quick, repeats)
+                 partial(fly_survey, c, e), quick, repeats)
             for c, e in _configs(quick)]
     return rows + (hil_benchmark(quick, repeats) if hil else [])
 

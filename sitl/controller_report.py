@@ -25,7 +25,7 @@ import statistics
 import sys
 import time
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any, Callable, Iterator
 
 import numpy as np
 
@@ -69,7 +69,7 @@ def fly_mission(controller: str, plant: str, seed: int, mission: str,
     names = [str(n) for n in log["mode_names"]]
     sel = log["mode"] == names.index(FlightMode.AUTO_MISSION.name)
     finite = np.isfinite(log["u"]).all(axis=1)
-    tv = total_variation_per_s(log["t"][sel & finite], log["u"][sel & finite])
+    tv = np.atleast_1d(total_variation_per_s(log["t"][sel & finite], log["u"][sel & finite]))  # per input
     return {"controller": controller, "plant": plant, "seed": seed, "mission": mission,
             "rms_m": err.rms_m,
             "max_m": err.max_m, "tv_per_s": [float(v) for v in tv],
@@ -91,7 +91,7 @@ def run(quick: bool = False, say: Callable[[str], None] = print, jobs_n: int = 1
     if jobs_n > 1:
         from multiprocessing import get_context
         pool = get_context("spawn").Pool(jobs_n)
-        results = pool.imap(_fly_job, jobs)
+        results: Iterator[dict[str, Any]] = pool.imap(_fly_job, jobs)
     else:
         pool, results = None, map(_fly_job, jobs)
     for k, r in enumerate(results, 1):

@@ -24,7 +24,7 @@ import re
 import sys
 from dataclasses import dataclass, fields
 from pathlib import Path
-from typing import Callable, Iterable, Sequence
+from typing import Any, Callable, Iterable, Sequence
 
 import numpy as np
 from pymavlink.dialects.v20 import common as mavlink
@@ -208,13 +208,13 @@ def mode_table() -> str:
 
 
 def arming_table() -> str:
-    base = dict(estimator_healthy=True, gps_fix_type=3, gps_required=int(_default("COM_ARM_WO_GPS")) == 0,
+    base: dict[str, Any] = dict(estimator_healthy=True, gps_fix_type=3, gps_required=int(_default("COM_ARM_WO_GPS")) == 0,
                 home_set=True, battery_remaining=1.0,
                 battery_min=max(_default("COM_ARM_BAT_MIN"), _default("BAT_LOW_THR")), landed=True,
                 mode_can_arm=True)
     ctx = ModeContext(False, True, True, True, False, None, _default("COM_OF_LOSS_T"))
     low = base["battery_min"] - 0.05
-    cases = [
+    cases: list[tuple[str, dict[str, Any]]] = [
         ("vehicle in the air (land detector)", dict(landed=False)),
         ("estimate unhealthy (`NavigationEkf.healthy`: not aligned, no recent GPS, large position variance)",
          dict(estimator_healthy=False)),
@@ -256,16 +256,16 @@ def land_detector_table() -> str:
 
 def landed_state_table() -> str:
     from flightcore.commander import landing
-    codes = [(n, getattr(landing, n)) for n in dir(landing) if n.startswith("LANDED_")]
-    return _md(sorted(((str(v), _result(v, "MAV_LANDED_STATE")) for _, v in codes), key=lambda r: int(r[0])),
-               ("landed_state", "MAV_LANDED_STATE"))
+    codes: list[tuple[str, int]] = [(n, getattr(landing, n)) for n in dir(landing) if n.startswith("LANDED_")]
+    rows = sorted(((str(v), _result(v, "MAV_LANDED_STATE")) for _, v in codes), key=lambda r: int(r[0]))
+    return _md(rows, ("landed_state", "MAV_LANDED_STATE"))
 
 
 # =================================================================================================
 # Failsafes
 # =================================================================================================
 def _fs_inputs(t: float, **kw) -> FailsafeInputs:
-    base = dict(t_s=t, armed=True, landed=False, mode=FlightMode.AUTO_MISSION, last_gcs_heartbeat_s=0.0,
+    base: dict[str, Any] = dict(t_s=t, armed=True, landed=False, mode=FlightMode.AUTO_MISSION, last_gcs_heartbeat_s=0.0,
                 last_offboard_setpoint_s=None, position_rel_home_m=(0.0, 0.0, 5.0), battery_remaining=1.0)
     base.update(kw)
     return FailsafeInputs(**base)
@@ -291,11 +291,11 @@ def _value_range(name: str) -> range:
 def failsafe_tables() -> dict[str, str]:
     out = {}
     loss = _default("COM_DL_LOSS_T")
-    rows = []
+    rows: list[tuple[str, ...]] = []
     for v in _value_range("NAV_DLL_ACT"):
-        seq = lambda mode: [_fs_inputs(0.0, mode=mode), _fs_inputs(loss + 1.0, mode=mode)]  # noqa: E731
-        rows.append((str(v), _fs_cell(_fire(seq(FlightMode.AUTO_MISSION), {"NAV_DLL_ACT": v})),
-                     _fs_cell(_fire(seq(FlightMode.AUTO_RTL), {"NAV_DLL_ACT": v}))))
+        seq_in = lambda mode: [_fs_inputs(0.0, mode=mode), _fs_inputs(loss + 1.0, mode=mode)]  # noqa: E731
+        rows.append((str(v), _fs_cell(_fire(seq_in(FlightMode.AUTO_MISSION), {"NAV_DLL_ACT": v})),
+                     _fs_cell(_fire(seq_in(FlightMode.AUTO_RTL), {"NAV_DLL_ACT": v}))))
     out["gcs"] = _md(rows, ("`NAV_DLL_ACT`", f"in AUTO_MISSION, no GCS HEARTBEAT for {_g(loss + 1.0)} s",
                             "the same while already in AUTO_RTL"))
     of_t = _default("COM_OF_LOSS_T")
@@ -469,7 +469,7 @@ def frames_table() -> str:
         rows.append(("world vector (x E, y N, z U)", vec(v), vec(frames.enu_to_ned(v))))
     rows.append(("body vector (x F, y L, z U)", vec((0.1, 0.2, 0.3)), vec(frames.flu_to_frd((0.1, 0.2, 0.3)))))
     for e in ((10.0, 5.0, 0.0), (0.0, 0.0, 90.0), (0.0, 0.0, 180.0)):
-        out = frames.euler_enu_to_ned(tuple(math.radians(a) for a in e))
+        out = frames.euler_enu_to_ned((math.radians(e[0]), math.radians(e[1]), math.radians(e[2])))
         rows.append(("Euler ZYX (roll, pitch, yaw) deg", vec(e), vec(tuple(round(d(a), 6) for a in out))))
     return _md(rows, ("quantity", "inside (ENU / FLU)", "on the wire (NED / FRD)"))
 
@@ -695,7 +695,7 @@ distance). Examples from `frames`:
 # =================================================================================================
 # Estimation: time series of a flight (for the figures)
 # =================================================================================================
-def trace(truth: Callable[[float], object], seconds: float, preset: str = "px4-sitl", seed: int = SEED,
+def trace(truth: Callable[[float], VehicleState], seconds: float, preset: str = "px4-sitl", seed: int = SEED,
           config: EkfConfig = EkfConfig(), dt_s: float = 0.004, every: int = 5) -> dict[str, np.ndarray]:
     """Replay `truth` through `sitl.estimator_report.Replay` (the loop `fly` uses) and keep every
     `every`-th sample of the true and estimated state (fly keeps only the RMS errors)."""
@@ -707,6 +707,7 @@ def trace(truth: Callable[[float], object], seconds: float, preset: str = "px4-s
         if k % every or not ekf.aligned:  # before alignment the estimate is only its prior
             continue
         est = stack.estimate
+        assert est is not None  # the stack has stepped
         for key, val in (("t", t), ("p", s.position_m), ("p_est", est.position_m), ("v", s.velocity_m_s),
                          ("v_est", est.velocity_m_s), ("e", s.euler_rad), ("e_est", est.euler_rad),
                          ("ba", sensors.accel_bias), ("ba_est", ekf.accel_bias), ("bg", sensors.gyro_bias),
@@ -1196,8 +1197,8 @@ def main(argv: list[str] | None = None) -> int:
     (a.root / COMMANDER_DOC).write_text(commander_doc())
     print(f"wrote {COMMANDER_DOC}")
     m = measure(FLIGHT_SECONDS, repeat=a.repeat, progress=True)
-    for p in write_figures(m, a.root):
-        print(f"wrote {p.relative_to(a.root)}")
+    for fig in write_figures(m, a.root):
+        print(f"wrote {fig.relative_to(a.root)}")
     (a.root / ESTIMATION_DOC).write_text(estimation_doc(m))
     print(f"wrote {ESTIMATION_DOC}")
     return 0

@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import math
 import time
-from typing import Callable, Iterator
+from typing import Callable, Iterator, cast
 
 import numpy as np
 
@@ -76,7 +76,7 @@ class Replay:
 
     @property
     def ekf(self) -> NavigationEkf:
-        return self.stack.estimator.ekf
+        return cast(EkfEstimator, self.stack.estimator).ekf  # built with one in __init__
 
     def run(self, truth: Callable[[float], VehicleState], seconds: float,
             dt_s: float = 0.004) -> Iterator[tuple[float, VehicleState, float]]:
@@ -102,6 +102,7 @@ def fly(truth, seconds: float, preset: str = "px4-sitl", seed: int = 2, config: 
         cost += dt_cpu
         if t >= skip_s:
             est = stack.estimate
+            assert est is not None  # the stack has stepped
             de = [math.remainder(a - b, 2 * math.pi) for a, b in zip(est.euler_rad, s.euler_rad)]
             errs.append((math.hypot(est.position_m[0] - s.position_m[0], est.position_m[1] - s.position_m[1]),
                          est.position_m[2] - s.position_m[2], math.hypot(de[0], de[1]), de[2],

@@ -11,6 +11,7 @@ from __future__ import annotations
 import ast
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -31,7 +32,8 @@ def write_flight_log(log: SimLog, path: str | Path, extra: dict[str, np.ndarray]
         return log.to_csv(path)
     arrays = log_arrays(log, extra)
     arrays["meta"] = np.array(repr(log.meta))
-    np.savez_compressed(path, **arrays)
+    # allow_pickle named: numpy's stubs would otherwise read the first array as that flag
+    np.savez_compressed(path, allow_pickle=False, **arrays)
     return path
 
 
@@ -44,10 +46,10 @@ def log_arrays(log: SimLog, extra: dict[str, np.ndarray] | None = None) -> dict[
     return arrays
 
 
-def load_flight_log(path: str | Path) -> dict[str, np.ndarray]:
+def load_flight_log(path: str | Path) -> dict[str, Any]:
     """Every array of a .npz flight log by name (plus `meta` as a dict)."""
     with np.load(Path(path), allow_pickle=False) as z:
-        out = {k: z[k] for k in z.files}
+        out: dict[str, Any] = {k: z[k] for k in z.files}
     out["meta"] = ast.literal_eval(str(out["meta"])) if "meta" in out else {}
     return out
 

@@ -34,7 +34,7 @@ import numpy as np
 
 from flightcore.airframe import Airframe, load_airframe
 from flightcore.commander.geo import LocalFrame
-from flightcore.hil import build_hil_vehicle, run_hil
+from flightcore.hil import SimulatorPort, build_hil_vehicle, run_hil
 from flightcore.metrics import itae, wrap_to_pi
 from flightcore.scenarios import make_trajectory
 from sitl.config import Home
@@ -82,6 +82,7 @@ def fly(airframe: Airframe | str, trajectory: str, duration_s: float, *, transpo
                            trajectory=make_trajectory(trajectory, duration_s), settle_s=settle_s)
     duration_s = duration_s + settle_s
     server = thread = None
+    port: SimulatorPort
     if transport == "tcp":
         from mavlink_bridge.edges import simulator_client
 
@@ -105,10 +106,11 @@ def fly(airframe: Airframe | str, trajectory: str, duration_s: float, *, transpo
                and time.monotonic() < deadline):
             time.sleep(0.001)
     port.close()
-    if server is not None:
+    if server is not None and thread is not None:
         server.stop()
         thread.join(5.0)
         server.close()
+    assert vehicle.log is not None  # built with record=True
     return HilFlight(hv.log.arrays(), vehicle.log.arrays(), wall, hv.autopilot.t_s,
                      hv.autopilot.counters.as_dict(),
                      server.counters.as_dict() if server is not None else {}, settle_s)

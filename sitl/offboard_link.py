@@ -14,6 +14,7 @@ latency, rounded up to the telemetry period). `silent` = True drops the link bot
 from __future__ import annotations
 
 import collections
+from typing import Any
 
 from pymavlink.dialects.v20 import common as mavlink
 
@@ -21,7 +22,7 @@ from flightcore.commander import frames
 from flightcore.estimation.rotation import euler_rates
 from flightcore.offboard import AutopilotState
 from flightcore.types import VehicleState
-from mavlink_bridge.offboard import decode
+from mavlink_bridge.offboard import Rejected, decode
 from mavlink_bridge.offboard_client import ATTITUDE_WITH_YAW_RATE_MASK, MODE_NAMES
 from sitl.app import VehicleApp
 from sitl.config import AppConfig
@@ -30,13 +31,13 @@ from sitl.config import AppConfig
 class InProcessAutopilotLink:
     def __init__(self, app: VehicleApp | None = None, rate_hz: float = 100.0, delay_s: float = 0.0,
                  **config) -> None:
-        base = dict(speed=0.0, network=False, controller="stsmc", status_interval_s=0.0)
+        base: dict[str, Any] = dict(speed=0.0, network=False, controller="stsmc", status_interval_s=0.0)
         base.update(config)
         self.app = app or VehicleApp(AppConfig(**base), status_stream=None)
         self.period = 1.0 / rate_hz
         self.delay_s = delay_s
-        self.params = {}
-        self._pending = collections.deque()
+        self.params: dict[str, float] = {}
+        self._pending: collections.deque[tuple[float, Any]] = collections.deque()  # (due s, message)
         self.silent = False  # True: the link is down (no telemetry, setpoints lost)
         self.sent = 0
 
@@ -44,7 +45,9 @@ class InProcessAutopilotLink:
         app = self.app
         app.run_for(self.period)
         while self._pending and self._pending[0][0] <= app.now_s + 1e-9:
-            app.commander.offboard_setpoint(decode(self._pending.popleft()[1], app.now_s))
+            sp = decode(self._pending.popleft()[1], app.now_s)
+            if not isinstance(sp, Rejected):  # a refused setpoint is dropped, as the server does
+                app.commander.offboard_setpoint(sp)
         if self.silent:
             return None
         c = app.commander

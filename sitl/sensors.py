@@ -169,7 +169,7 @@ class SensorSuite:
                                         c.imu.accel_bias_random_walk, c.imu.accel_bias_tau_s)
         self._mag_bias = _GaussMarkov(self.rng, 0.0, c.mag.bias_random_walk, c.mag.bias_tau_s)
         self._field_enu = earth_field_enu(c.mag)
-        self._next = {"imu": None, "gps": None, "baro": None, "mag": None}
+        self._next: dict[str, float | None] = {"imu": None, "gps": None, "baro": None, "mag": None}
         self._imu_prev: VehicleState | None = None
         self._gps_queue: deque[tuple[float, GpsSample]] = deque()
         self._baro_drift_pa = 0.0
@@ -187,9 +187,10 @@ class SensorSuite:
         nxt = self._next[name]
         if nxt is None or t >= nxt - 1e-9:
             period = 1.0 / rate_hz
-            self._next[name] = (t if nxt is None else nxt) + period
-            if self._next[name] <= t:  # fell behind (a large step): resynchronise
-                self._next[name] = t + period
+            due = (t if nxt is None else nxt) + period
+            if due <= t:  # fell behind (a large step): resynchronise
+                due = t + period
+            self._next[name] = due
             return True
         return False
 

@@ -235,6 +235,7 @@ class SimulatorApiServer:
     def _lost(self) -> None:
         self._pace_origin = None
         self.counters.disconnects += 1
+        assert self._conn is not None  # only a live connection is lost
         self.counters.bad_frames += self._conn.bad_frames
         self._conn = None
         # the ESCs lose their signal: rotors stop; in lockstep time stands still until the next
@@ -245,6 +246,7 @@ class SimulatorApiServer:
             self._stop.set()
 
     def _await_heartbeat(self) -> bool:
+        assert self._conn is not None  # called once the autopilot connected
         while not self._stop.is_set():
             msgs = self._conn.receive(0.2)
             if self._conn.closed:
@@ -259,6 +261,7 @@ class SimulatorApiServer:
 
     def _serve_step(self) -> None:
         conn = self._conn
+        assert conn is not None  # served only while connected
         if self._lockstep:
             deadline = None if self.step_timeout_s is None else time.monotonic() + self.step_timeout_s
             while True:
@@ -294,6 +297,7 @@ class SimulatorApiServer:
         if self._pace_origin is None:
             self._pace_origin = (now, self.vehicle.steps)
         wall0, steps0 = self._pace_origin
+        assert self.speed is not None  # paced only with a speed (None: as fast as possible)
         due = wall0 + (self.vehicle.steps - steps0) * self.vehicle.dt_s / self.speed
         if due > now:
             time.sleep(due - now)
@@ -304,6 +308,7 @@ class SimulatorApiServer:
         """Handle what arrives within timeout_s; True at the first HIL_ACTUATOR_CONTROLS (any
         after it stay queued in the parser for the next steps)."""
         conn = self._conn
+        assert conn is not None  # received only while connected
         pending = self._pending
         while pending:
             if self._handle(pending.pop(0)) == "HIL_ACTUATOR_CONTROLS":
@@ -336,10 +341,12 @@ class SimulatorApiServer:
                 if self.truth_interval_us is not None:  # on multiples of the interval
                     self._next_truth_us = -(-self.time_us // self.truth_interval_us) * self.truth_interval_us
                 result = api.M.MAV_RESULT_ACCEPTED
+            assert self._conn is not None
             self._send(self._conn.mav.command_ack_encode(m.command, result))
         return t
 
     def _send(self, msg) -> None:
+        assert self._conn is not None  # sent only while connected
         try:
             self._conn.send(msg)
         except api.SimulatorLinkError:
@@ -347,6 +354,7 @@ class SimulatorApiServer:
 
     def _send_sample(self) -> None:
         v, conn = self.vehicle, self._conn
+        assert conn is not None  # sent only while connected
         t_us = self.time_us
         (accel, gyro, mag, p_pa, alt_m, temp_c, fields), fixes = v.sample()
         if t_us >= self._next_heartbeat_us:
@@ -378,7 +386,8 @@ class SimulatorApiServer:
 def write_truth_log(vehicle: SimulatedVehicle, path: str) -> None:
     if vehicle.log is None:
         raise ValueError("the vehicle kept no log (record=True)")
-    np.savez_compressed(path, **vehicle.log.arrays(), airframe=vehicle.airframe.name)
+    # allow_pickle named: numpy's stubs would otherwise read the first array as that flag
+    np.savez_compressed(path, allow_pickle=False, **vehicle.log.arrays(), airframe=vehicle.airframe.name)
 
 
 

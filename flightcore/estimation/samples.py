@@ -115,12 +115,12 @@ def from_hil_sensor(t_s: float, dt_s: float, fields_updated: int, accel_frd_m_s2
     return SensorFrame(imu=imu, baro=baro, mag=mag)
 
 
-def gps_from_hil(t_s: float, lat_e7: int, lon_e7: int, alt_mm: int, eph_cm: int, epv_cm: int,
-                 vn_cm_s: int, ve_cm_s: int, vd_cm_s: int, fix_type: int,
+def gps_from_hil(t_s: float, lat_e7: float, lon_e7: float, alt_mm: float, eph_cm: float, epv_cm: float,
+                 vn_cm_s: float, ve_cm_s: float, vd_cm_s: float, fix_type: int,
                  satellites_visible: int) -> GpsSample:
     """One HIL_GPS message (degE7, mm, cm, cm/s NED; eph/epv in cm as PX4 reads them) as a
     GpsSample received at t_s. eph/epv 65535 (unknown) become inf, which the EKF rejects."""
-    def cm(v: int) -> float:
+    def cm(v: float) -> float:
         return math.inf if v == 65535 else v * 1e-2
     return GpsSample(t_s, lat_e7 * 1e-7, lon_e7 * 1e-7, alt_mm * 1e-3,
                      (vn_cm_s * 1e-2, ve_cm_s * 1e-2, vd_cm_s * 1e-2), int(fix_type),
