@@ -30,7 +30,7 @@ import sys
 import threading
 import time
 from pathlib import Path
-from typing import Any
+from typing import Any, Callable
 
 ROOT = Path(__file__).resolve().parents[1]
 START, END = "<!-- measured:start -->", "<!-- measured:end -->"
@@ -80,7 +80,7 @@ def _child_ray_idle(cpus: int) -> dict:
     return {"start_s": started, "stop_s": time.perf_counter() - t1}
 
 
-CHILDREN = {"sweep": _child_sweep, "count": _child_count, "ray_idle": _child_ray_idle}
+CHILDREN: dict[str, Callable[..., dict[str, Any]]] = {"sweep": _child_sweep, "count": _child_count, "ray_idle": _child_ray_idle}
 
 
 # ---------------------------------------------------------------------- measuring

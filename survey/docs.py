@@ -89,10 +89,10 @@ def render(write_figures: bool = False) -> str:
         ("thesis preset", ts), ("default (sample, HERO9 Wide, 0.5 m/s)", ds),
         (f"cover (HERO9 Wide, {COVER_OVERLAP_PCT:g} % overlaps)", cs)]
     crow = []
-    for name, s in compare:
-        crow.append((name, s["lanes"], s["captures"], _f(s["path_length_m"], 0), _f(s["flight_time_s"] / 60, 1),
-                     _f(s["trigger_interval_s"], 1), f"{s['footprint_m']['width']:.1f} x {s['footprint_m']['height']:.1f}",
-                     _f(s["imaged_fraction"] * 100, 1), _f(s["energy_wh"], 1)))
+    for name, sm in compare:
+        crow.append((name, sm["lanes"], sm["captures"], _f(sm["path_length_m"], 0), _f(sm["flight_time_s"] / 60, 1),
+                     _f(sm["trigger_interval_s"], 1), f"{sm['footprint_m']['width']:.1f} x {sm['footprint_m']['height']:.1f}",
+                     _f(sm["imaged_fraction"] * 100, 1), _f(sm["energy_wh"], 1)))
     v = thesis.options.vehicle
     p_kd = thesis.hover_power_w()
     omega = v.hover_omega_rad_s

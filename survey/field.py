@@ -110,6 +110,13 @@ def _parse_angle(text: str, hemis: str, whole: str) -> float:
     return -deg if negative else deg
 
 
+def _epsg(crs: CRS) -> int:
+    code = crs.to_epsg()
+    if code is None:  # local_crs_for builds UTM/UPS CRSs from EPSG codes: never
+        raise FieldError(f"field: the local CRS {crs.name!r} has no EPSG code")
+    return int(code)
+
+
 def local_crs_for(lat_deg: float, lon_deg: float) -> CRS:
     """UTM zone of the point (WGS 84, EPSG 326xx/327xx); UPS (EPSG 32661/32761) beyond 84 N / 80 S.
 
@@ -212,7 +219,7 @@ def field_from_rings(exterior_lonlat: Sequence[Sequence[float]],
     lats = [p[1] for p in ext]
     centre_lat = (min(lats) + max(lats)) / 2.0
     crs = local_crs_for(centre_lat, centre_lon)
-    fld = Field(ext, holes, origin, int(crs.to_epsg()), name)
+    fld = Field(ext, holes, origin, _epsg(crs), name)
     poly = fld.polygon_m
     if not poly.is_valid:
         reason = explain_validity(poly)
@@ -295,7 +302,7 @@ def rectangle_field(width_m: float, height_m: float, origin: LatLon = THESIS_ORI
         raise FieldError(f"field: area {area / M2_PER_HA:.4g} ha is too large for one mission "
                          f"(maximum {MAX_FIELD_AREA_M2 / M2_PER_HA:g} ha); split the field")
     crs = local_crs_for(origin.lat_deg, origin.lon_deg)
-    probe = Field(((origin.lon_deg, origin.lat_deg),) * 4, (), origin, int(crs.to_epsg()), name)
+    probe = Field(((origin.lon_deg, origin.lat_deg),) * 4, (), origin, _epsg(crs), name)
     xs = [0.0, width_m, width_m, 0.0, 0.0]
     ys = [0.0, 0.0, height_m, height_m, 0.0]
     lon, lat = probe.to_lonlat(xs, ys)
@@ -363,7 +370,7 @@ def _geojson_polygon(text: str, where: str) -> tuple[list, list]:
     return rings[0], rings[1:]
 
 
-def _geojson_polygons(obj: Any, where: str) -> Iterable[list]:
+def _geojson_polygons(obj: Any, where: str) -> Iterable[Any]:  # JSON rings: checked by the caller
     if not isinstance(obj, dict):
         raise FieldError(f"{where}: expected a GeoJSON object, got {type(obj).__name__}")
     kind = obj.get("type")

@@ -42,7 +42,7 @@ import threading
 import time
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Callable, Iterable, Sequence
+from typing import Any, Callable, Iterable, Sequence
 from survey.subcommand import add_subcommand, run_standalone
 
 REPO = Path(__file__).resolve().parents[1]
@@ -374,6 +374,7 @@ def run_demo(o: DemoOptions) -> dict:
             missing = [s["index"] for s in samples if not s.get("capture_id")]
             if missing:
                 raise DemoError(f"photos {missing} were not posted by survey capture (log: {out / 'capture.log'})")
+            assert service_url is not None  # started in step 1 for --count service
             say(f"[5/6] count: {len(samples)} photos posted by survey capture; waiting for {service_url} ...")
             _wait_counted(service_url, samples, mission_id, 1800.0)
             say(f"      survey calibrate --counts {quadrats_csv} --server {service_url} "
@@ -398,7 +399,7 @@ def run_demo(o: DemoOptions) -> dict:
                                   KERNELS_PER_HEAD, KERNEL_WEIGHT_G)
     cal = est.get("calibrated")
     ci = cal["yield_t_ha_ci95"] if cal else est.get("yield_t_ha_ci95")
-    summary = {
+    summary: dict[str, Any] = {
         "plan": {"field": field_spec, "preset": "thesis", **{k: ps[k] for k in (
             "area_m2", "lanes", "captures", "path_length_m", "altitude_m", "gsd_mm_px", "footprint_m")}},
         "flight": {"controller": o.controller, "estimator": "ekf", "sensor_noise": "px4-sitl",
@@ -534,6 +535,10 @@ def _samples_from_manifest(manifest: dict, plan, fld, density: DensityField) -> 
             continue
         tp = extra["true_pose"]
         (x, tx), (y, ty) = fld.to_local([g["lon"], tp["lon"]], [g["lat"], tp["lat"]])
+        exif_err: float | str
+        elat: float | None
+        elon: float | None
+        ealt: float | None
         try:
             elat, elon, ealt = read_gps(Path(row["tagged_path"]))
             (ex,), (ey,) = fld.to_local([elon], [elat])
@@ -659,7 +664,7 @@ def _print_result(s: dict, out: Path) -> None:
     from tabulate import tabulate
 
     hand = set(s.get("hand_counts", {}).get("captures", ()))
-    rows = [(x["index"], f"{x['x_m']:.1f}", f"{x['y_m']:.1f}", f"{x['distance_to_planned_m']:.2f}",
+    rows: list[tuple[Any, ...]] = [(x["index"], f"{x['x_m']:.1f}", f"{x['y_m']:.1f}", f"{x['distance_to_planned_m']:.2f}",
              f"{x['true_heads_per_m2']:.0f}", x["true_heads_in_area"], x["heads_detected"],
              f"{x['heads_detected'] / x['sample_area_m2']:.0f}", "yes" if x["index"] in hand else "")
             for x in s["samples"]]

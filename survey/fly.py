@@ -68,6 +68,8 @@ class FlyError(Exception):
         super().__init__(message)
         self.exit_code = exit_code
 
+    report: FlightReport | None = None  # what was flown before the error, when the flight started
+
 
 # ------------------------------------------------------------------------------------------------
 # Pure parts: the plan as wire items, a capture record
@@ -410,7 +412,7 @@ def fly(plan_path: str | Path, connect: str, *, timeout_s: float = 1800.0, heart
         finish(exc)
         if gcs is not None:
             gcs.close()
-        exc.report = report  # type: ignore[attr-defined]
+        exc.report = report
         raise
     except KeyboardInterrupt:  # Ctrl-C or SIGTERM: keep what was recorded
         finish(FlyError("interrupted", 130))
@@ -450,7 +452,7 @@ def _fly_mission(gcs: GroundStation, report: FlightReport, cam, crop_height_m: f
     camera_msgs: dict[int, Any] = {}
     boot_to_unix: list[float] = []
     t_start_boot: list[float] = []
-    state = {"completed": False, "airborne": False, "disarmed_after_flight": False, "disarmed_on_ground": False,
+    state: dict[str, Any] = {"completed": False, "airborne": False, "disarmed_after_flight": False, "disarmed_on_ground": False,
              "seen_trigger": False, "last_boot_s": 0.0}
 
     def utc_of(boot_s: float) -> str:
@@ -683,7 +685,7 @@ def _handle(args: argparse.Namespace) -> int:
                      captures_out=args.captures_out)
     except FlyError as exc:
         print(f"survey fly: error: {exc}", file=sys.stderr)
-        if args.captures_out and getattr(exc, "report", None) is not None and exc.report.captures:
+        if args.captures_out and exc.report is not None and exc.report.captures:
             print(f"survey fly: the {len(exc.report.captures)} photos recorded so far are in "
                   f"{args.captures_out}", file=sys.stderr)
         return exc.exit_code

@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import cast
 
 import numpy as np
 import shapely
@@ -293,7 +294,7 @@ def candidate_headings(field_m: Polygon, tolerance_m: float = 0.0) -> list[float
     direction, which gives the fewest lanes, is parallel to one of them), the hull simplified to
     `tolerance_m` (which moves a width by at most 2 x tolerance)."""
     out = [90.0, 0.0]
-    hull_poly = field_m.convex_hull
+    hull_poly = cast(Polygon, field_m.convex_hull)  # a field has an area: its hull is a polygon
     if tolerance_m > 0.0:
         simpler = hull_poly.simplify(tolerance_m)
         hull_poly = simpler if isinstance(simpler, Polygon) and not simpler.is_empty else hull_poly
@@ -312,7 +313,7 @@ def _fewest_lane_headings(field_m: Polygon, spec: PatternSpec) -> list[float]:
     gives (ceil(width / spacing)), the fewest first, at most MAX_FULL_LAYOUTS of them, East-West
     and North-South kept among equals (issue 16 #14: one layout per hull edge was O(n^2))."""
     candidates = candidate_headings(field_m, HULL_TOLERANCE_FRACTION * spec.lane_spacing_m)
-    hull = np.asarray(field_m.convex_hull.exterior.coords)
+    hull = np.asarray(cast(Polygon, field_m.convex_hull).exterior.coords)
     ranked = []
     for order, b in enumerate(candidates):
         _, v = axes(b)

@@ -83,13 +83,13 @@ class PlanOptions:
             raise PlanError(f"hold must be >= 0 s, got {self.hold_s!r}")
         if not 0.0 <= self.battery_reserve < 1.0:
             raise PlanError(f"battery reserve must be in [0, 1), got {self.battery_reserve!r}")
-        for label, v in (("side overlap", self.side_overlap_pct), ("front overlap", self.front_overlap_pct)):
-            if v is not None and (not math.isfinite(v) or not 0.0 <= v <= 95.0):
-                raise PlanError(f"{label} must be in [0, 95] %, got {v!r}")
-        for label, v in (("spacing", self.spacing_m), ("photo spacing", self.photo_spacing_m),
-                         ("rotor radius", self.rotor_radius_m)):
-            if v is not None and (not math.isfinite(v) or v <= 0.0):
-                raise PlanError(f"{label} must be > 0 m, got {v!r}")
+        for label, opt in (("side overlap", self.side_overlap_pct), ("front overlap", self.front_overlap_pct)):
+            if opt is not None and (not math.isfinite(opt) or not 0.0 <= opt <= 95.0):
+                raise PlanError(f"{label} must be in [0, 95] %, got {opt!r}")
+        for label, opt in (("spacing", self.spacing_m), ("photo spacing", self.photo_spacing_m),
+                           ("rotor radius", self.rotor_radius_m)):
+            if opt is not None and (not math.isfinite(opt) or opt <= 0.0):
+                raise PlanError(f"{label} must be > 0 m, got {opt!r}")
 
     @property
     def altitude_m(self) -> float:
@@ -317,7 +317,7 @@ THESIS_INTERVAL_S = 72.0  # Section 5.2
 def thesis_preset_options(**overrides: Any) -> PlanOptions:
     """Section 5.2 and Table 6.1: 36 m grid, lanes along x (bearing 90), 4 m above a 1 m crop, the
     thesis's camera assumption, flown at Table 6.1's 2 m/s, landing at the last lane end."""
-    base = dict(mode="sample", camera=GOPRO_HERO9_THESIS, spacing_m=THESIS_GRID_M,
+    base: dict[str, Any] = dict(mode="sample", camera=GOPRO_HERO9_THESIS, spacing_m=THESIS_GRID_M,
                 photo_spacing_m=THESIS_GRID_M, heading_deg=90.0, altitude_above_canopy_m=4.0,
                 crop_height_m=1.0, speed_m_s=THESIS_TABLE_SPEED_M_S, trigger="distance", end="land",
                 preset="thesis")

@@ -151,7 +151,7 @@ def area_from_gsd(width_px: int, height_px: int, gsd_mm_px: float) -> float:
     return width_px * height_px * (gsd_mm_px / 1000.0) ** 2
 
 
-def t_quantile_975(dof: int) -> float:
+def t_quantile_975(dof: float) -> float:
     """Two-sided 95 % Student-t quantile (scipy), for the interval on the mean density."""
     from scipy import stats
 

@@ -30,7 +30,7 @@ import math
 import sys
 import time
 from pathlib import Path
-from typing import Sequence
+from typing import Any, Sequence
 
 import numpy as np
 
@@ -263,7 +263,7 @@ def main(argv: Sequence[str] | None = None) -> int:
 
         det = build_detector("yolo", a.weights, backend=a.backend)
         res = validate(det, a.fields, tuple(a.photo_px), a.quadrats, progress=not a.no_progress)
-        base = getattr(det, "detector", det)
+        base: Any = getattr(det, "detector", det)  # the YOLO detector, inside its tiling if any
         res["settings"]["detector"] = (f"{Path(a.weights).name if a.weights else 'shipped'} via "
                                        f"{type(base).__name__}, conf {base.conf}")
     fig_dir = Path(a.figures) if a.figures else (Path(a.write_docs).parent / "figures" if a.write_docs else None)

@@ -118,7 +118,7 @@ class BatchStore:
                                "ORDER BY flight, image, tile")
         return [dict(zip(TILE_COLUMNS, rec)) for rec in cur]
 
-    def field_rows(self) -> list[tuple[str, int, int, float | None]]:
+    def field_rows(self) -> list[tuple[str, str, int, float | None]]:
         """(field, image, heads, area_m2) of every counted image, field by field."""
         return [tuple(r) for r in self._db.execute(
             "SELECT field, image, heads, area_m2 FROM batch_images WHERE error IS NULL "
@@ -155,7 +155,7 @@ def field_densities(rows: Iterable[tuple[str, str, int, float | None]],
                                "heads": sum(h for h, _ in recs)}
         if all(a is not None and a > 0 for _, a in recs):
             dens = [head_density(h, a) for h, a in recs]  # type: ignore[arg-type]
-            row["area_m2"] = sum(a for _, a in recs)  # type: ignore[misc]
+            row["area_m2"] = sum(a for _, a in recs)
             row["heads_per_m2"] = sum(dens) / len(dens)
             if kernels_per_head is not None and kernel_weight_g is not None:
                 try:

@@ -65,8 +65,8 @@ def load_plan_geojson(path: str | Path):
     from survey.field import LatLon, field_from_rings
 
     doc = json.loads(Path(path).read_text())
-    field = points = None
-    points = []
+    field = None
+    points: list[tuple[int, float, float]] = []  # (index, lat, lon)
     for f in doc.get("features", []):
         kind = f.get("properties", {}).get("kind")
         if kind == "field" and field is None:
@@ -103,7 +103,7 @@ def build_camera(args, process_ref: list):
             value = float(args.sim_density)
             if not math.isfinite(value) or not 0 <= value <= 5000:
                 raise ValueError(f"--sim-density must be demo or 0..5000 heads/m², got {args.sim_density!r}")
-            dens = lambda x, y: value  # noqa: E731
+            dens = lambda x_m, y_m: value  # noqa: E731
         scene = FieldScene(dens, poly.bounds, seed=args.seed, inside=lambda x, y: poly.contains(Point(x, y)))
         frame = None
         if args.sim_frame:

@@ -16,6 +16,7 @@ from __future__ import annotations
 import statistics
 import time
 from pathlib import Path
+from typing import Any
 
 FRAME_W_PX, FRAME_H_PX = 5184, 3888
 
@@ -95,7 +96,7 @@ def onnx_benchmark(repeats: int = 3, frame_px: tuple[int, int] = (FRAME_W_PX, FR
     spec = randomized_spec(np.random.default_rng(2026), w_px, h_px, gsd_mm_px=ONNX_FRAME_GSD_MM_PX,
                            heads_per_m2=450.0)
     frame = generate_canopy(spec, seed=2026).image_rgb
-    dets = {"pytorch (ultralytics)": build_detector("yolo", w, backend="torch"),
+    dets: dict[str, Any] = {"pytorch (ultralytics)": build_detector("yolo", w, backend="torch"),
             "onnxruntime": build_detector("yolo", w, backend="onnx")}
     out = {name: d.detect(frame) for name, d in dets.items()}  # warm-up, and the detections compared
     times: dict[str, list[float]] = {name: [] for name in dets}

@@ -51,8 +51,8 @@ class CountSummary:
 
     @property
     def total_area_m2(self) -> float | None:
-        areas = [r.area_m2 for r in self.counted]
-        return sum(areas) if areas and all(a is not None for a in areas) else None
+        areas = [r.area_m2 for r in self.counted if r.area_m2 is not None]
+        return sum(areas) if areas and len(areas) == len(self.counted) else None
 
     @property
     def mean_heads_per_m2(self) -> float | None:

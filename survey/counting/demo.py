@@ -42,8 +42,9 @@ def main(argv: list[str] | None = None) -> int:
     summary = count_images(paths, det, gsd_mm_px=GSD_MM_PX, annotate_dir=out / "annotated", progress=True)
     rows = [(Path(r.path).name, truth[r.path], r.heads, f"{r.heads_per_m2:.0f}") for r in summary.counted]
     print(tabulate(rows, headers=("photo", "true heads", "detected", "detected heads/m²")))
-    fe = field_estimate([r.heads_per_m2 for r in summary.counted], 28, 0.034)
-    true_fe = field_estimate([truth[r.path] / r.area_m2 for r in summary.counted], 28, 0.034)
+    # counted with a GSD: every row has its area and density
+    fe = field_estimate([r.heads_per_m2 for r in summary.counted if r.heads_per_m2 is not None], 28, 0.034)
+    true_fe = field_estimate([truth[r.path] / r.area_m2 for r in summary.counted if r.area_m2 is not None], 28, 0.034)
     result = {"detected": fe.to_dict(), "true_heads": true_fe.to_dict(), "weights": "shipped (survey/models/)"}
     (out / "yield.json").write_text(json.dumps(result, indent=2) + "\n")
     lo, hi = fe.yield_t_ha_ci95 or (float("nan"), float("nan"))

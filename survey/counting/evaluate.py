@@ -22,6 +22,7 @@ import json
 import math
 import time
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -99,7 +100,8 @@ def evaluate(weights: Path, n_test: int, gsd_mm_px: float, conf: float, frame_de
     yolo = YoloDetector.load(weights, conf=conf, imgsz=640)
     blob = BlobDetector.for_gsd(gsd_mm_px)
     rng = np.random.default_rng(TEST_SEED0)
-    truth, by_det = [], {"YOLOv8n": [], "blob baseline": []}
+    truth: list[Any] = []
+    by_det: dict[str, list[Any]] = {"YOLOv8n": [], "blob baseline": []}
     for i in range(n_test):
         spec = CanopySpec(width_px=640, height_px=640, gsd_mm_px=gsd_mm_px,
                           heads_per_m2=float(rng.uniform(150, 700)))
@@ -127,7 +129,7 @@ def evaluate(weights: Path, n_test: int, gsd_mm_px: float, conf: float, frame_de
     frame = generate_canopy(spec, seed=TEST_SEED0 + 999)
     img, gt = frame.image_rgb, frame.boxes_xyxy
     overlap_px = int(math.ceil(spec.max_head_extent_px / 32) * 32)
-    slicers = {
+    slicers: dict[str, Any] = {
         f"ours: tiles 640, overlap {overlap_px} px, edge-drop + NMS": TiledDetector(yolo, 640, overlap_px),
         f"SAHI GREEDYNMM/IOS 0.5 (default), overlap {overlap_px / 640:.2f}": SahiSlicer(
             yolo.model, 640, overlap_px / 640, conf),

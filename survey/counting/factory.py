@@ -11,10 +11,14 @@ from __future__ import annotations
 
 import argparse
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from survey.counting.blob import BlobDetector
 from survey.counting.detector import Detector
 from survey.counting.tiling import TiledDetector
+
+if TYPE_CHECKING:
+    from survey.counting.model_card import ModelCard
 
 DETECTOR_KINDS = ("yolo", "blob")
 BACKENDS = ("auto", "torch", "onnx")
@@ -36,6 +40,7 @@ def build_detector(kind: str = "yolo", weights: str | Path | None = None, conf: 
     if kind == "yolo":
         from survey.counting.model_card import shipped_weights, verified_weights
 
+        card: ModelCard | None
         if weights is None:
             path, card = shipped_weights()
         else:

@@ -145,7 +145,7 @@ class OnnxDetector:
             ph, pw = -(-h // _STRIDE) * _STRIDE, -(-w // _STRIDE) * _STRIDE
             for k in range(0, len(idx), self.batch):
                 chunk = idx[k:k + self.batch]
-                x = np.full((len(chunk), ph, pw, 3), _PAD_GREY, dtype=np.uint8)
+                x: np.ndarray = np.full((len(chunk), ph, pw, 3), _PAD_GREY, dtype=np.uint8)
                 for j, i in enumerate(chunk):
                     x[j, :h, :w] = imgs[i]
                 x = np.ascontiguousarray(x.transpose(0, 3, 1, 2), dtype=np.float32) / 255.0

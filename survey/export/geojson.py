@@ -17,7 +17,7 @@ if TYPE_CHECKING:
     from survey.plan import SurveyPlan
 
 
-def _lonlat(plan: "SurveyPlan", pts: Sequence[tuple[float, float]]) -> list[list[float]]:
+def _lonlat(plan: "SurveyPlan", pts: Sequence[tuple[float, ...]]) -> list[list[float]]:
     lon, lat = plan.field.to_lonlat([p[0] for p in pts], [p[1] for p in pts])
     return [[a, b] for a, b in zip(lon, lat)]
 

@@ -176,7 +176,7 @@ def _parse_simple(d: Any, where: str, problems: list[str]) -> MissionItem | None
 
 
 def _latlon_list(v: Any, where: str, problems: list[str]) -> list[tuple[float, float]]:
-    out = []
+    out: list[tuple[float, float]] = []
     if not isinstance(v, list):
         problems.append(f"{where}: expected a list of [lat, lon]")
         return out

@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import dataclasses
 from pathlib import Path
-from typing import Callable
+from typing import Any, Callable
 
 import numpy as np
 from PIL import Image
@@ -25,7 +25,7 @@ def write_image(path: Path, image_rgb: np.ndarray) -> Path:
     """Save an (H, W, 3) uint8 RGB array; the format follows the suffix (PNG, JPEG …)."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    options = {"quality": 92} if path.suffix.lower() in (".jpg", ".jpeg") else {}
+    options: dict[str, Any] = {"quality": 92} if path.suffix.lower() in (".jpg", ".jpeg") else {}
     Image.fromarray(np.ascontiguousarray(image_rgb, dtype=np.uint8)).save(path, **options)
     return path
 
@@ -48,7 +48,7 @@ def write_yolo_dataset(
     seed: int = 0,
     density_range_per_m2: tuple[float, float] | None = (150.0, 700.0),
     spec_sampler: Callable[[np.random.Generator], CanopySpec] | None = None,
-    progress: Callable[[int, int], None] | None = None,
+    progress: Callable[[int, int], object] | None = None,
 ) -> Path:
     """Render ``n_train + n_val`` canopies into ``root`` and return the path of ``data.yaml``.
 

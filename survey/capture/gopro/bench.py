@@ -18,13 +18,14 @@ import sys
 import tempfile
 import time
 from pathlib import Path
+from typing import Any
 
 from survey.capture.gopro.backend import GoProCamera
 from survey.capture.gopro.fake import FakeHero9
 
 
 def run(shots: int = 5, encoding_s: float = 0.5) -> dict:
-    out = {"shots": [], "encoding_s": encoding_s}
+    out: dict[str, Any] = {"shots": [], "encoding_s": encoding_s}
     with FakeHero9(encoding_s=encoding_s) as fake, tempfile.TemporaryDirectory() as tmp:
         cam = GoProCamera(fake.ble, fake.url, open_timeout_s=10.0)
         t = time.monotonic()
