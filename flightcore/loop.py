@@ -24,7 +24,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from array import array
 from itertools import chain
-from typing import Callable, TextIO
+from typing import Any, Callable, Sequence, TextIO, TypeVar
 
 import numpy as np
 
@@ -76,7 +76,7 @@ class SimLog:
     fault_ticks: int = 0
     first_fault: str | None = None
     wall_time_s: float = 0.0
-    meta: dict = field(default_factory=dict)
+    meta: dict[str, Any] = field(default_factory=dict)
     mass_kg: np.ndarray = field(default_factory=lambda: np.empty(0))
 
     @property
@@ -162,12 +162,15 @@ def check_loop_rates(controller: Controller, plant_rate_hz: float, inner_rate_hz
     return rate
 
 
-def _buf(values: array, width: int) -> np.ndarray:
+_T = TypeVar("_T")
+
+
+def _buf(values: array[float], width: int) -> np.ndarray:
     """(N, width) view of a flat float buffer (no copy; numpy keeps the buffer alive)."""
     return np.frombuffer(values, dtype=float).reshape(-1, width)
 
 
-def _arr(rows: list, width: int) -> np.ndarray:
+def _arr(rows: Sequence[Sequence[float]], width: int) -> np.ndarray:
     """(len(rows), width) float array from a list of equal-length tuples (fast path)."""
     n = len(rows)
     if n == 0 or width == 0:
@@ -178,9 +181,9 @@ def _arr(rows: list, width: int) -> np.ndarray:
 _NOTHING = object()
 
 
-def _dedupe(items: list) -> tuple[list, np.ndarray]:
+def _dedupe(items: list[_T]) -> tuple[list[_T], np.ndarray]:
     """(distinct consecutive objects, index of each item's object): identity, not equality."""
-    uniq: list = []
+    uniq: list[_T] = []
     idx: list[int] = []
     last: object = _NOTHING  # not None: None is an item too (a tick without a controller output)
     j = -1
@@ -194,10 +197,11 @@ def _dedupe(items: list) -> tuple[list, np.ndarray]:
     return uniq, np.array(idx, dtype=np.intp)
 
 
-def _gains_array(rows: list, width: int) -> np.ndarray:
+def _gains_array(rows: list[tuple[float, ...]], width: int) -> np.ndarray:
     """Like _arr, converting each distinct gains tuple once (fixed gains: one row)."""
     uniq, idx = _dedupe(rows)
-    return _arr(uniq, width)[idx]
+    out: np.ndarray = _arr(uniq, width)[idx]
+    return out
 
 
 def initial_state_for(trajectory: Trajectory, plant: Plant) -> VehicleState:
@@ -232,7 +236,7 @@ def simulate(plant: Plant, controller: Controller, trajectory: Trajectory,
     if disturbance is not None:
         if not hasattr(plant, "disturbance"):
             raise TypeError(f"{type(plant).__name__} takes no disturbance schedule")
-        plant.disturbance = disturbance  # type: ignore[attr-defined]
+        plant.disturbance = disturbance
     state0 = initial_state if initial_state is not None else initial_state_for(trajectory, plant)
     plant.reset(state0)
     stack = FlightStack(controller, TruthEstimator(), TrajectoryGuidance(trajectory))

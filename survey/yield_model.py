@@ -144,7 +144,7 @@ def head_density(heads: float, area_m2: float) -> float:
     return heads / area_m2
 
 
-def t_quantile_975(dof: int) -> float:
+def t_quantile_975(dof: float) -> float:
     """Two-sided 95 % Student-t quantile (scipy), for the interval on the mean density."""
     from scipy import stats
 

@@ -132,7 +132,7 @@ def dataclass_params(prefix: str, obj: object, apply: Callable[[object], None],
 
     Example: `dataclass_params("FC_Z", gains.z, lambda g: controller.set_axis_gains("z", g))`.
     """
-    if not is_dataclass(obj):
+    if not is_dataclass(obj) or isinstance(obj, type):
         raise TypeError(f"dataclass_params: {obj!r} is not a dataclass instance")
     holder = {"obj": obj}
     out = []

@@ -18,10 +18,10 @@ sees the same e, e', S as the fixed-gain STSMC, so the two differ only in their 
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Any
+from typing import Any, cast
 
 from flightcore.control.cascade import CascadeController
-from flightcore.control.gains import AXES
+from flightcore.control.gains import AXES, StsmcAxisGains
 from flightcore.fuzzy.config import FuzzyConfig, SchedulingFilter
 from flightcore.fuzzy.schedule import FuzzyGainSchedule, make_gains
 from flightcore.params import VehicleParams
@@ -59,7 +59,7 @@ class FuzzyStsmcController(CascadeController):
         self._evaluators = ([sched.evaluators(a) for a in AXES]
                             if type(sched) is FuzzyGainSchedule else None)
 
-    def _axis_gains(self, i: int, e: float, e_dot: float):
+    def _axis_gains(self, i: int, e: float, e_dot: float) -> StsmcAxisGains:
         """Gains for axis i this tick from |LP(e)| and |LP(S)| (module docstring)."""
         axis = AXES[i]
         s = self._axes[i].surface_preview(self._g[i], e, e_dot)
@@ -77,7 +77,9 @@ class FuzzyStsmcController(CascadeController):
             k1, k2 = st(abs(s_lp))
             g = make_gains(kp, ki, kd, k1, k2)
         else:
-            g = self.gain_schedule.gains(axis, abs(e_lp), abs(s_lp), self.base_gains[axis])
+            # fuzzy-stsmc: always an STSMC with its fuzzy schedule (make_fuzzy_stsmc builds it so)
+            g = cast(FuzzyGainSchedule, self.gain_schedule).gains(axis, abs(e_lp), abs(s_lp),
+                                                                 cast(StsmcAxisGains, self.base_gains[axis]))
         if not g.kd > 0.0:  # docs/thesis.md slip 4: every law divides by Kd
             raise ValueError(f"gain schedule gave kd = {g.kd!r} for axis {axis} (must be > 0)")
         self._g[i] = g

@@ -65,8 +65,8 @@ def load_plan_geojson(path: str | Path):
     from survey.field import LatLon, field_from_rings
 
     doc = json.loads(Path(path).read_text())
-    field = points = None
-    points = []
+    field = None
+    points: list[tuple[int, float, float]] = []  # (index, lat, lon)
     for f in doc.get("features", []):
         kind = f.get("properties", {}).get("kind")
         if kind == "field" and field is None:

@@ -25,7 +25,7 @@ import re
 import sys
 from dataclasses import dataclass, fields
 from pathlib import Path
-from typing import Callable, Iterable, Sequence
+from typing import Any, Callable, Iterable, Sequence
 
 import numpy as np
 from pymavlink.dialects.v20 import common as mavlink
@@ -205,13 +205,13 @@ def mode_table() -> str:
 
 
 def arming_table() -> str:
-    base = dict(estimator_healthy=True, gps_fix_type=3, gps_required=int(_default("COM_ARM_WO_GPS")) == 0,
+    base: dict[str, Any] = dict(estimator_healthy=True, gps_fix_type=3, gps_required=int(_default("COM_ARM_WO_GPS")) == 0,
                 home_set=True, battery_remaining=1.0,
                 battery_min=max(_default("COM_ARM_BAT_MIN"), _default("BAT_LOW_THR")), landed=True,
                 mode_can_arm=True)
     ctx = ModeContext(False, True, True, True, False, None, _default("COM_OF_LOSS_T"))
     low = base["battery_min"] - 0.05
-    cases = [
+    cases: list[tuple[str, dict[str, Any]]] = [
         ("vehicle in the air (land detector)", dict(landed=False)),
         ("estimate unhealthy (`NavigationEkf.healthy`: not aligned, no recent GPS, large position variance)",
          dict(estimator_healthy=False)),
@@ -253,16 +253,16 @@ def land_detector_table() -> str:
 
 def landed_state_table() -> str:
     from flightcore.commander import landing
-    codes = [(n, getattr(landing, n)) for n in dir(landing) if n.startswith("LANDED_")]
-    return _md(sorted(((str(v), _result(v, "MAV_LANDED_STATE")) for _, v in codes), key=lambda r: int(r[0])),
-               ("landed_state", "MAV_LANDED_STATE"))
+    codes: list[tuple[str, int]] = [(n, getattr(landing, n)) for n in dir(landing) if n.startswith("LANDED_")]
+    rows = sorted(((str(v), _result(v, "MAV_LANDED_STATE")) for _, v in codes), key=lambda r: int(r[0]))
+    return _md(rows, ("landed_state", "MAV_LANDED_STATE"))
 
 
 # =================================================================================================
 # Failsafes
 # =================================================================================================
 def _fs_inputs(t: float, **kw) -> FailsafeInputs:
-    base = dict(t_s=t, armed=True, landed=False, mode=FlightMode.AUTO_MISSION, last_gcs_heartbeat_s=0.0,
+    base: dict[str, Any] = dict(t_s=t, armed=True, landed=False, mode=FlightMode.AUTO_MISSION, last_gcs_heartbeat_s=0.0,
                 last_offboard_setpoint_s=None, position_rel_home_m=(0.0, 0.0, 5.0), battery_remaining=1.0)
     base.update(kw)
     return FailsafeInputs(**base)
@@ -288,7 +288,7 @@ def _value_range(name: str) -> range:
 def failsafe_tables() -> dict[str, str]:
     out = {}
     loss = _default("COM_DL_LOSS_T")
-    rows = []
+    rows: list[tuple[str, ...]] = []
     for v in _value_range("NAV_DLL_ACT"):
         def seq(mode: FlightMode) -> list:
             return [_fs_inputs(0.0, mode=mode), _fs_inputs(loss + 1.0, mode=mode)]
@@ -468,7 +468,7 @@ def frames_table() -> str:
         rows.append(("world vector (x E, y N, z U)", vec(v), vec(frames.enu_to_ned(v))))
     rows.append(("body vector (x F, y L, z U)", vec((0.1, 0.2, 0.3)), vec(frames.flu_to_frd((0.1, 0.2, 0.3)))))
     for e in ((10.0, 5.0, 0.0), (0.0, 0.0, 90.0), (0.0, 0.0, 180.0)):
-        out = frames.euler_enu_to_ned(tuple(math.radians(a) for a in e))
+        out = frames.euler_enu_to_ned((math.radians(e[0]), math.radians(e[1]), math.radians(e[2])))
         rows.append(("Euler ZYX (roll, pitch, yaw) deg", vec(e), vec(tuple(round(d(a), 6) for a in out))))
     return _md(rows, ("quantity", "inside (ENU / FLU)", "on the wire (NED / FRD)"))
 
@@ -900,8 +900,8 @@ def main(argv: list[str] | None = None) -> int:
     (a.root / COMMANDER_DOC).write_text(commander_doc())
     print(f"wrote {COMMANDER_DOC}")
     m = measure(FLIGHT_SECONDS, repeat=a.repeat, progress=True)
-    for p in write_figures(m, a.root):
-        print(f"wrote {p.relative_to(a.root)}")
+    for fig in write_figures(m, a.root):
+        print(f"wrote {fig.relative_to(a.root)}")
     (a.root / ESTIMATION_DOC).write_text(estimation_doc(m))
     print(f"wrote {ESTIMATION_DOC}")
     return 0

@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import math
 import time
-from typing import Callable, Iterator
+from typing import Callable, Iterator, cast
 
 import numpy as np
 
@@ -77,7 +77,7 @@ class Replay:
 
     @property
     def ekf(self) -> NavigationEkf:
-        return self.stack.estimator.ekf
+        return cast(EkfEstimator, self.stack.estimator).ekf  # built with one in __init__
 
     def run(self, truth: Callable[[float], VehicleState], seconds: float,
             dt_s: float = 0.004) -> Iterator[tuple[float, VehicleState, float]]:

@@ -479,7 +479,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         from survey.counting.factory import build_detector
 
         det = build_detector("yolo", a.weights, backend=a.backend)
-        base = getattr(det, "detector", det)
+        base: Any = getattr(det, "detector", det)  # the YOLO detector, inside its tiling if any
         label = (f"{Path(a.weights).name if a.weights else 'shipped'} via {type(base).__name__}, "
                  f"conf {getattr(base, 'conf', '?')}")
         res = validate(det, a.fields, tuple(a.photo_px), a.quadrats, progress=not a.no_progress,
