@@ -54,6 +54,7 @@ lint: $(STAMP_BASE)
 	$(PY) -m ruff check .
 	$(PY) -m ruff format --check .
 	$(VENV)/bin/lint-imports
+	$(PY) -m mypy
 
 test: lint $(STAMP_VISION)
 	$(PY) -m pytest -n 2 -q

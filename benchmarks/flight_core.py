@@ -20,6 +20,7 @@ its own fresh process, one case after another so they see the same load:
 tests/speed/test_reference_logs.py checks whole logs). Goals (issue 14): fuzzy-stsmc >= 100x
 real time on the thesis plant and >= 60x on the full plant.
 """
+
 from __future__ import annotations
 
 import argparse
@@ -35,8 +36,7 @@ ROOT = Path(__file__).resolve().parent.parent
 BASE_COMMIT = "53f28c6"
 CONTROLLERS: tuple[str, ...] = ("fuzzy-stsmc", "stsmc", "smc", "pid")
 PLANTS: tuple[str, ...] = ("thesis", "full")
-GOALS: dict[tuple[str, str], float] = {("fuzzy-stsmc", "thesis"): 100.0,
-                                       ("fuzzy-stsmc", "full"): 60.0}
+GOALS: dict[tuple[str, str], float] = {("fuzzy-stsmc", "thesis"): 100.0, ("fuzzy-stsmc", "full"): 60.0}
 
 # Run in each variant's tree; uses only APIs both trees have (experiment.build, loop.simulate).
 _CHILD = r"""
@@ -64,23 +64,29 @@ print(json.dumps({"sim_s": log.sim_time_s, "wall_s": statistics.median(walls),
 def extract_base(commit: str, dest: Path) -> Path | None:
     """The packages of `commit` under dest (git archive | tar); None if git cannot give it."""
     try:
-        archive = subprocess.run(["git", "-C", str(ROOT), "archive", commit, "flightcore", "sitl"],
-                                 check=True, capture_output=True).stdout
-        subprocess.run(["tar", "-x", "-C", str(dest)], input=archive, check=True,
-                       capture_output=True)
+        archive = subprocess.run(
+            ["git", "-C", str(ROOT), "archive", commit, "flightcore", "sitl"], check=True, capture_output=True
+        ).stdout
+        subprocess.run(["tar", "-x", "-C", str(dest)], input=archive, check=True, capture_output=True)
     except (OSError, subprocess.CalledProcessError):
         return None
     return dest
 
 
-def run_case(tree: Path, controller: str, plant: str, duration_s: float, repeats: int,
-             jit: bool) -> dict[str, Any]:
+def run_case(
+    tree: Path, controller: str, plant: str, duration_s: float, repeats: int, jit: bool
+) -> dict[str, Any]:
     """One variant of one case in a fresh interpreter whose imports come from `tree`."""
     env = dict(os.environ, PYTHONPATH=str(tree), OMP_NUM_THREADS="1")
     env["NUMBA_DISABLE_JIT"] = "0" if jit else "1"
-    proc = subprocess.run([sys.executable, "-c", _CHILD, controller, plant, str(duration_s),
-                           str(repeats)], env=env, cwd=str(tree), capture_output=True, text=True,
-                          check=False)
+    proc = subprocess.run(
+        [sys.executable, "-c", _CHILD, controller, plant, str(duration_s), str(repeats)],
+        env=env,
+        cwd=str(tree),
+        capture_output=True,
+        text=True,
+        check=False,
+    )
     if proc.returncode != 0:
         tail = (proc.stderr.strip().splitlines() or ["no output"])[-1]
         raise RuntimeError(f"{controller} on {plant} in {tree}: {tail}")
@@ -92,9 +98,14 @@ def _same(a: list[float], b: list[float]) -> bool:
     return all(abs(x - y) <= 1e-9 * max(abs(x), abs(y)) + 1e-12 for x, y in zip(a, b))
 
 
-def measure(duration_s: float, repeats: int, base: str | None,
-            controllers: tuple[str, ...] = CONTROLLERS, plants: tuple[str, ...] = PLANTS,
-            say: Any = None) -> list[dict[str, Any]]:
+def measure(
+    duration_s: float,
+    repeats: int,
+    base: str | None,
+    controllers: tuple[str, ...] = CONTROLLERS,
+    plants: tuple[str, ...] = PLANTS,
+    say: Any = None,
+) -> list[dict[str, Any]]:
     rows: list[dict[str, Any]] = []
     with tempfile.TemporaryDirectory(prefix="flight-core-base-") as tmp:
         base_tree = extract_base(base, Path(tmp)) if base else None
@@ -104,10 +115,15 @@ def measure(duration_s: float, repeats: int, base: str | None,
         variants += [("nojit", ROOT, False), ("after", ROOT, True)]
         for plant in plants:
             for controller in controllers:
-                res = {name: run_case(tree, controller, plant, duration_s, repeats, jit)
-                       for name, tree, jit in variants}
-                row: dict[str, Any] = {"controller": controller, "plant": plant,
-                                       "sim_s": res["after"]["sim_s"]}
+                res = {
+                    name: run_case(tree, controller, plant, duration_s, repeats, jit)
+                    for name, tree, jit in variants
+                }
+                row: dict[str, Any] = {
+                    "controller": controller,
+                    "plant": plant,
+                    "sim_s": res["after"]["sim_s"],
+                }
                 for name in res:
                     row[f"rtf_{name}_cpu"] = res[name]["sim_s"] / res[name]["cpu_s"]
                 for name in res:
@@ -120,19 +136,26 @@ def measure(duration_s: float, repeats: int, base: str | None,
                 row["same_state"] = all(_same(r["final"], ref["final"]) for r in res.values())
                 rows.append(row)
                 if say is not None:
-                    say(f"{controller} on {plant}: " + ", ".join(
-                        f"{n} {row[f'rtf_{n}_cpu']:.1f}x" for n in res) + " real time (CPU)")
+                    say(
+                        f"{controller} on {plant}: "
+                        + ", ".join(f"{n} {row[f'rtf_{n}_cpu']:.1f}x" for n in res)
+                        + " real time (CPU)"
+                    )
     return rows
 
 
 def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(prog="python -m benchmarks.flight_core",
-                                 description=(__doc__ or "").splitlines()[0])
-    ap.add_argument("--duration", type=float, default=200.0,
-                    help="simulated seconds per flight (the Table 6.1 square is 200 s)")
+    ap = argparse.ArgumentParser(
+        prog="python -m benchmarks.flight_core", description=(__doc__ or "").splitlines()[0]
+    )
+    ap.add_argument(
+        "--duration",
+        type=float,
+        default=200.0,
+        help="simulated seconds per flight (the Table 6.1 square is 200 s)",
+    )
     ap.add_argument("--repeats", type=int, default=1, help="timed flights per case (median)")
-    ap.add_argument("--base", default=BASE_COMMIT,
-                    help="commit of the 'before' column ('' to skip it)")
+    ap.add_argument("--base", default=BASE_COMMIT, help="commit of the 'before' column ('' to skip it)")
     ap.add_argument("--controllers", default=",".join(CONTROLLERS))
     ap.add_argument("--plants", default=",".join(PLANTS))
     ap.add_argument("--json", action="store_true")
@@ -145,19 +168,26 @@ def main(argv: list[str] | None = None) -> int:
     def say(msg: str) -> None:
         print(f"  {msg}", file=sys.stderr, flush=True)
 
-    print(f"flight core: {args.duration:g} s square mission at 1 kHz, before ({args.base or 'skipped'})"
-          " / nojit / after ...", file=sys.stderr, flush=True)
+    print(
+        f"flight core: {args.duration:g} s square mission at 1 kHz, before ({args.base or 'skipped'})"
+        " / nojit / after ...",
+        file=sys.stderr,
+        flush=True,
+    )
     rows = measure(args.duration, args.repeats, args.base or None, controllers, plants, say)
     load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
     if args.json:
-        print(json.dumps({"rows": rows, "load_average_1min": load, "cpu_count": os.cpu_count()},
-                         indent=2))
+        print(json.dumps({"rows": rows, "load_average_1min": load, "cpu_count": os.cpu_count()}, indent=2))
         return 0
     from benchmarks.suite import _table
-    print(f"\nFlight core, {args.duration:g} s square mission, 1 kHz plant, simulated s per CPU s "
-          f"(and per wall s):\n{_table(rows)}")
-    print(f"\n(load average {load:.1f} on {os.cpu_count()} cores at the end; Python "
-          f"{sys.version.split()[0]})")
+
+    print(
+        f"\nFlight core, {args.duration:g} s square mission, 1 kHz plant, simulated s per CPU s "
+        f"(and per wall s):\n{_table(rows)}"
+    )
+    print(
+        f"\n(load average {load:.1f} on {os.cpu_count()} cores at the end; Python {sys.version.split()[0]})"
+    )
     return 0
 
 

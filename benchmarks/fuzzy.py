@@ -7,6 +7,7 @@
 Inputs are fresh uniform random floats over the whole universe, so skfuzzy's cache never hits
 (a control loop never repeats an input exactly). Each figure is the median of `repeats` timings.
 """
+
 from __future__ import annotations
 
 import argparse
@@ -51,9 +52,14 @@ def _rate_skfuzzy(sk: SkfuzzyScheduler, xs: list[float], repeats: int) -> float:
     return statistics.median(rates)
 
 
-def fuzzy_benchmark(config: FuzzyConfig | None = None, repeats: int = 5,
-                    n_skfuzzy: int = 300, n_ours: int = 100_000,
-                    systems: tuple[str, ...] = ("x-pid", "x-st"), quick: bool = False) -> list[dict[str, Any]]:
+def fuzzy_benchmark(
+    config: FuzzyConfig | None = None,
+    repeats: int = 5,
+    n_skfuzzy: int = 300,
+    n_ours: int = 100_000,
+    systems: tuple[str, ...] = ("x-pid", "x-st"),
+    quick: bool = False,
+) -> list[dict[str, Any]]:
     """One row per system: evaluations/s (median of `repeats`) for ours and for skfuzzy, ratio.
 
     quick: 3 repeats of 100 skfuzzy / 20,000 own evaluations (a smoke run of `make bench`)."""
@@ -74,18 +80,20 @@ def fuzzy_benchmark(config: FuzzyConfig | None = None, repeats: int = 5,
         xs_ours = [rng.uniform(lo, hi) for _ in range(n_ours)]
         ours = _rate_ours(f, xs_ours, repeats)
         ref = _rate_skfuzzy(sk, xs_sk, repeats)
-        rows.append({
-            "benchmark": f"fuzzy {name} (1 in, {len(f.spec.outputs)} out, "
-                         f"{len(f.spec.input.labels)} rules)",
-            "skfuzzy_universe_points": points,
-            "ours_evals_per_s": ours,
-            "skfuzzy_evals_per_s": ref,
-            "ours_us_per_eval": 1e6 / ours,
-            "skfuzzy_us_per_eval": 1e6 / ref,
-            "ratio": ours / ref,
-            "target_ratio": 500.0,
-            "ok": ours / ref >= 500.0,
-        })
+        rows.append(
+            {
+                "benchmark": f"fuzzy {name} (1 in, {len(f.spec.outputs)} out, "
+                f"{len(f.spec.input.labels)} rules)",
+                "skfuzzy_universe_points": points,
+                "ours_evals_per_s": ours,
+                "skfuzzy_evals_per_s": ref,
+                "ours_us_per_eval": 1e6 / ours,
+                "skfuzzy_us_per_eval": 1e6 / ref,
+                "ratio": ours / ref,
+                "target_ratio": 500.0,
+                "ok": ours / ref >= 500.0,
+            }
+        )
     return rows
 
 
@@ -99,10 +107,22 @@ def main(argv: list[str] | None = None) -> int:
         return 0
     from tabulate import tabulate
 
-    print(tabulate([[r["benchmark"], r["skfuzzy_universe_points"], f"{r['ours_evals_per_s']:,.0f}",
-                     f"{r['skfuzzy_evals_per_s']:,.0f}", f"{r['ratio']:,.0f}x",
-                     "yes" if r["ok"] else "NO"] for r in rows],
-                   headers=["system", "skfuzzy universe", "ours evals/s", "skfuzzy evals/s", "ratio", ">= 500x"]))
+    print(
+        tabulate(
+            [
+                [
+                    r["benchmark"],
+                    r["skfuzzy_universe_points"],
+                    f"{r['ours_evals_per_s']:,.0f}",
+                    f"{r['skfuzzy_evals_per_s']:,.0f}",
+                    f"{r['ratio']:,.0f}x",
+                    "yes" if r["ok"] else "NO",
+                ]
+                for r in rows
+            ],
+            headers=["system", "skfuzzy universe", "ours evals/s", "skfuzzy evals/s", "ratio", ">= 500x"],
+        )
+    )
     return 0
 
 

@@ -4,6 +4,7 @@ Each plant hovers at 5 m with a slightly uneven command (so no term is trivially
 1 ms steps; the figure is the median of `repeats` timed runs. `benchmarks.suite` prints it
 (`make bench`); run this module directly for the plants alone: `python -m benchmarks.plant`.
 """
+
 from __future__ import annotations
 
 import statistics
@@ -12,7 +13,6 @@ import time
 from flightcore.mixer import Mixer
 from flightcore.params import VehicleParams
 from flightcore.types import VehicleState
-
 from sitl.plant.rigid_body import RigidBodyPlant
 from sitl.plant.thesis import ThesisPlant
 
@@ -33,8 +33,10 @@ def _steps_per_s(plant_cls: type, params: VehicleParams, steps: int, repeats: in
 def plant_step_benchmark(steps: int = 20_000, repeats: int = 5) -> dict[str, float]:
     """Median steps/s of a 1 ms step: {"thesis": ..., "full": ...} (x1e-3 = times real time)."""
     params = VehicleParams()
-    return {"thesis": _steps_per_s(ThesisPlant, params, steps, repeats),
-            "full": _steps_per_s(RigidBodyPlant, params, steps, repeats)}
+    return {
+        "thesis": _steps_per_s(ThesisPlant, params, steps, repeats),
+        "full": _steps_per_s(RigidBodyPlant, params, steps, repeats),
+    }
 
 
 def main() -> None:

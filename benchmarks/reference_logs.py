@@ -8,6 +8,7 @@ The stored fixture was written by this script at commit 53f28c6 (before any spee
 flights to within 1e-9 relative per sample. Re-running it on a later commit overwrites the
 baseline: do that only for a deliberate change of the laws, and say so in the commit.
 """
+
 from __future__ import annotations
 
 import argparse
@@ -27,8 +28,9 @@ DEFAULT_OUT = Path(__file__).resolve().parent.parent / "tests" / "speed" / "refe
 
 def fly(controller: str, plant: str, duration_s: float = DURATION_S) -> SimLog:
     """The square mission (Table 6.1) at 1 kHz, flown from rest, `duration_s` seconds."""
-    spec = FlightSpec(controller=controller, plant=plant, trajectory="square",
-                      duration_s=duration_s).resolved()
+    spec = FlightSpec(
+        controller=controller, plant=plant, trajectory="square", duration_s=duration_s
+    ).resolved()
     p, c, traj, dist = build(spec)
     return simulate(p, c, traj, duration_s, 1000.0, disturbance=dist, progress=False)
 
@@ -41,8 +43,9 @@ def sampled_table(log: SimLog, stride: int = STRIDE) -> np.ndarray:
 
 
 def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(prog="python -m benchmarks.reference_logs",
-                                 description=__doc__.splitlines()[0] if __doc__ else None)
+    ap = argparse.ArgumentParser(
+        prog="python -m benchmarks.reference_logs", description=__doc__.splitlines()[0] if __doc__ else None
+    )
     ap.add_argument("--out", type=Path, default=DEFAULT_OUT)
     args = ap.parse_args(argv)
     arrays: dict[str, np.ndarray] = {}
@@ -51,8 +54,7 @@ def main(argv: list[str] | None = None) -> int:
             arrays[f"{name}@{plant}"] = sampled_table(fly(name, plant))
     args.out.parent.mkdir(parents=True, exist_ok=True)
     np.savez_compressed(args.out, allow_pickle=False, **arrays)
-    print(f"wrote {len(arrays)} reference logs to {args.out} "
-          f"({args.out.stat().st_size / 1024:.0f} KiB)")
+    print(f"wrote {len(arrays)} reference logs to {args.out} ({args.out.stat().st_size / 1024:.0f} KiB)")
     return 0
 
 

@@ -19,6 +19,7 @@ Wall times include each engine's start-up (that is what a user waits for). The m
 shared: ratios from one run mean more than absolute numbers. ``--doc docs/scale.md`` rewrites
 the measured section of that page. ``--quick``: small sizes, a smoke run.
 """
+
 from __future__ import annotations
 
 import argparse
@@ -29,8 +30,9 @@ import subprocess
 import sys
 import threading
 import time
+from collections.abc import Callable
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any
 
 ROOT = Path(__file__).resolve().parents[1]
 START, END = "<!-- measured:start -->", "<!-- measured:end -->"
@@ -40,37 +42,61 @@ YOLO_CONF = 2e-5
 
 # ---------------------------------------------------------------------- child workloads
 
+
 def _child_sweep(engine: str, cpus: int, runs: int, duration_s: float, out: str) -> dict:
     from flightcore.sweep import SweepConfig, parse_vary, run_sweep
-    config = SweepConfig("spiral-cylinder", ("stsmc", "pid"), runs, parse_vary(SWEEP_VARY),
-                         seed=1, duration_s=duration_s)
+
+    config = SweepConfig(
+        "spiral-cylinder", ("stsmc", "pid"), runs, parse_vary(SWEEP_VARY), seed=1, duration_s=duration_s
+    )
     res = run_sweep(config, out, engine, cpus=cpus, progress=False)
     digest = hashlib.sha256((Path(out) / "results.csv").read_bytes()).hexdigest()
-    return {"flights": res.flown, "wall_s": res.wall_s, "flights_per_min": res.flights_per_min,
-            "workers": res.workers, "digest": digest}
+    return {
+        "flights": res.flown,
+        "wall_s": res.wall_s,
+        "flights_per_min": res.flights_per_min,
+        "workers": res.workers,
+        "digest": digest,
+    }
 
 
 def _child_count(engine: str, cpus: int, manifest: str, weights: str, db: str) -> dict:
     from survey.batch.manifest import read_manifest
     from survey.batch.pipeline import DetectorConfig, count_batch
     from survey.batch.store import BatchStore
+
     rows = read_manifest(manifest)
     threads = cpus if engine == "serial" else 1
     config = DetectorConfig("yolo", weights, conf=YOLO_CONF, threads=threads)
     with BatchStore(db) as store:
-        rep = count_batch(rows, store, config, engine, cpus=cpus,
-                          workers=None if engine == "serial" else cpus, batch_size=8,
-                          progress=False)
+        rep = count_batch(
+            rows,
+            store,
+            config,
+            engine,
+            cpus=cpus,
+            workers=None if engine == "serial" else cpus,
+            batch_size=8,
+            progress=False,
+        )
         images = [(i["flight"], i["image"], i["heads"]) for i in store.images()]
         tiles = [(t["flight"], t["image"], t["tile"], t["heads"]) for t in store.tiles()]
     digest = hashlib.sha256(json.dumps([images, tiles]).encode()).hexdigest()
-    return {"images": rep.counted + rep.failed, "failed": rep.failed, "heads": rep.heads,
-            "wall_s": rep.wall_s, "images_per_s": rep.images_per_s, "workers": rep.workers,
-            "threads": threads, "digest": digest}
+    return {
+        "images": rep.counted + rep.failed,
+        "failed": rep.failed,
+        "heads": rep.heads,
+        "wall_s": rep.wall_s,
+        "images_per_s": rep.images_per_s,
+        "workers": rep.workers,
+        "threads": threads,
+        "digest": digest,
+    }
 
 
 def _child_ray_idle(cpus: int) -> dict:
     from flightcore.engine import ray_session
+
     t0 = time.perf_counter()
     with ray_session(num_cpus=cpus) as ray:
         started = time.perf_counter() - t0
@@ -80,13 +106,19 @@ def _child_ray_idle(cpus: int) -> dict:
     return {"start_s": started, "stop_s": time.perf_counter() - t1}
 
 
-CHILDREN: dict[str, Callable[..., dict[str, Any]]] = {"sweep": _child_sweep, "count": _child_count, "ray_idle": _child_ray_idle}
+CHILDREN: dict[str, Callable[..., dict[str, Any]]] = {
+    "sweep": _child_sweep,
+    "count": _child_count,
+    "ray_idle": _child_ray_idle,
+}
 
 
 # ---------------------------------------------------------------------- measuring
 
+
 def _tree_pss_bytes(pid: int) -> int:
     import psutil
+
     try:
         root = psutil.Process(pid)
         procs = [root, *root.children(recursive=True)]
@@ -103,11 +135,18 @@ def _tree_pss_bytes(pid: int) -> int:
 
 def measure(kind: str, **kwargs: Any) -> dict:
     """Run CHILDREN[kind](**kwargs) in a fresh process; its JSON result plus peak tree PSS."""
-    env = {**os.environ, "PYTHONPATH": os.pathsep.join(
-        [str(ROOT), *filter(None, [os.environ.get("PYTHONPATH")])])}
-    proc = subprocess.Popen([sys.executable, "-m", "benchmarks.scale", "--child", kind,
-                             json.dumps(kwargs)], cwd=ROOT, env=env, stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True)
+    env = {
+        **os.environ,
+        "PYTHONPATH": os.pathsep.join([str(ROOT), *filter(None, [os.environ.get("PYTHONPATH")])]),
+    }
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "benchmarks.scale", "--child", kind, json.dumps(kwargs)],
+        cwd=ROOT,
+        env=env,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
     peak = [0]
     stop = threading.Event()
 
@@ -115,6 +154,7 @@ def measure(kind: str, **kwargs: Any) -> dict:
         while not stop.is_set():
             peak[0] = max(peak[0], _tree_pss_bytes(proc.pid))
             stop.wait(0.25)
+
     t = threading.Thread(target=sample, daemon=True)
     t.start()
     out, err = proc.communicate()
@@ -123,12 +163,13 @@ def measure(kind: str, **kwargs: Any) -> dict:
     if proc.returncode != 0:
         raise RuntimeError(f"benchmark child {kind} failed ({proc.returncode}): {err[-2000:]}")
     result = json.loads(out.strip().splitlines()[-1])
-    result["peak_pss_mib"] = peak[0] / 2 ** 20
+    result["peak_pss_mib"] = peak[0] / 2**20
     return result
 
 
 def _work_dir(name: str) -> Path:
     from survey.counting.offline import project_cache_dir
+
     d = project_cache_dir() / "bench-scale" / name
     d.mkdir(parents=True, exist_ok=True)
     return d
@@ -136,16 +177,24 @@ def _work_dir(name: str) -> Path:
 
 def sweep_rows(cpus: int, runs: int, duration_s: float) -> list[dict]:
     import shutil
+
     rows = []
     for engine in ("serial", "ray"):
         out = _work_dir(f"sweep-{engine}")
         shutil.rmtree(out)
-        r = measure("sweep", engine=engine, cpus=cpus, runs=runs, duration_s=duration_s,
-                    out=str(out))
-        rows.append({"engine": engine, "workers": r["workers"], "flights": r["flights"],
-                     "flight_s": duration_s, "wall_s": r["wall_s"],
-                     "flights_per_min": r["flights_per_min"],
-                     "peak_pss_mib": r["peak_pss_mib"], "digest": r["digest"][:12]})
+        r = measure("sweep", engine=engine, cpus=cpus, runs=runs, duration_s=duration_s, out=str(out))
+        rows.append(
+            {
+                "engine": engine,
+                "workers": r["workers"],
+                "flights": r["flights"],
+                "flight_s": duration_s,
+                "wall_s": r["wall_s"],
+                "flights_per_min": r["flights_per_min"],
+                "peak_pss_mib": r["peak_pss_mib"],
+                "digest": r["digest"][:12],
+            }
+        )
     same = rows[0]["digest"] == rows[1]["digest"]
     for r in rows:
         r["rows_identical"] = same
@@ -158,24 +207,26 @@ def _season(images: int) -> tuple[Path, Path]:
     cut to its first `images` photos rather than rendered again."""
     d = _work_dir(f"season-{images}")
     manifest = d / "manifest.csv"
-    larger = sorted((p for p in d.parent.glob("season-*/manifest.csv")
-                     if int(p.parent.name.split("-")[1]) > images),
-                    key=lambda p: int(p.parent.name.split("-")[1]))
+    larger = sorted(
+        (p for p in d.parent.glob("season-*/manifest.csv") if int(p.parent.name.split("-")[1]) > images),
+        key=lambda p: int(p.parent.name.split("-")[1]),
+    )
     if not manifest.exists() and larger:
         from dataclasses import replace
 
         from survey.batch.manifest import read_manifest, write_manifest
-        write_manifest([replace(r, image=r.path) for r in read_manifest(larger[0])[:images]],
-                       manifest)
+
+        write_manifest([replace(r, image=r.path) for r in read_manifest(larger[0])[:images]], manifest)
     if not manifest.exists():
         from survey.batch.synthetic import write_synthetic_survey
-        print(f"  rendering {images} synthetic photos into {d} (once) ...", file=sys.stderr,
-              flush=True)
+
+        print(f"  rendering {images} synthetic photos into {d} (once) ...", file=sys.stderr, flush=True)
         tmp, _, _ = write_synthetic_survey(d, images, fields=4, flights=5, size_px=640)
         assert tmp == manifest
     weights = _work_dir("weights") / "yolov8n-untrained.pt"
     if not weights.exists():
         from survey.counting.yolo import load_yolo
+
         load_yolo("yolov8n.yaml").save(str(weights))
     return manifest, weights
 
@@ -187,12 +238,22 @@ def counting_rows(cpus: int, images: int) -> list[dict]:
         db = _work_dir(f"count-{engine}") / "counts.sqlite"
         for p in db.parent.glob("counts.sqlite*"):
             p.unlink()
-        r = measure("count", engine=engine, cpus=cpus, manifest=str(manifest),
-                    weights=str(weights), db=str(db))
-        rows.append({"engine": engine, "workers": r["workers"], "threads": r["threads"],
-                     "images": r["images"], "heads": r["heads"], "wall_s": r["wall_s"],
-                     "images_per_s": r["images_per_s"], "peak_pss_mib": r["peak_pss_mib"],
-                     "digest": r["digest"][:12]})
+        r = measure(
+            "count", engine=engine, cpus=cpus, manifest=str(manifest), weights=str(weights), db=str(db)
+        )
+        rows.append(
+            {
+                "engine": engine,
+                "workers": r["workers"],
+                "threads": r["threads"],
+                "images": r["images"],
+                "heads": r["heads"],
+                "wall_s": r["wall_s"],
+                "images_per_s": r["images_per_s"],
+                "peak_pss_mib": r["peak_pss_mib"],
+                "digest": r["digest"][:12],
+            }
+        )
     same = rows[0]["digest"] == rows[1]["digest"]
     for r in rows:
         r["counts_identical"] = same
@@ -202,11 +263,18 @@ def counting_rows(cpus: int, images: int) -> list[dict]:
 
 def ray_idle_rows(cpus: int) -> list[dict]:
     r = measure("ray_idle", cpus=cpus)
-    return [{"cluster": f"local, {cpus} CPUs", "start_s": r["start_s"], "stop_s": r["stop_s"],
-             "peak_pss_mib": r["peak_pss_mib"]}]
+    return [
+        {
+            "cluster": f"local, {cpus} CPUs",
+            "start_s": r["start_s"],
+            "stop_s": r["stop_s"],
+            "peak_pss_mib": r["peak_pss_mib"],
+        }
+    ]
 
 
 # ---------------------------------------------------------------------- output
+
 
 def _table(rows: list[dict]) -> str:
     from tabulate import tabulate
@@ -217,22 +285,33 @@ def _table(rows: list[dict]) -> str:
         if isinstance(v, float):
             return f"{v:.3g}" if abs(v) < 100 else f"{v:.0f}"
         return v
+
     headers = list(dict.fromkeys(k for r in rows for k in r))
-    return tabulate([[fmt(r.get(h, "")) for h in headers] for r in rows], headers=headers,
-                    tablefmt="github")
+    return tabulate([[fmt(r.get(h, "")) for h in headers] for r in rows], headers=headers, tablefmt="github")
 
 
 def render(result: dict) -> str:
-    lines = [f"Measured by `python -m benchmarks.scale{result['args']}` (part of `make bench`) "
-             f"on {result['cpu_count']} CPUs, load average {result['load_average_1min']:.1f} "
-             f"at the start, Python {result['python']}, ray {result['ray_version']}; "
-             "wall times include each engine's start-up.", ""]
+    lines = [
+        f"Measured by `python -m benchmarks.scale{result['args']}` (part of `make bench`) "
+        f"on {result['cpu_count']} CPUs, load average {result['load_average_1min']:.1f} "
+        f"at the start, Python {result['python']}, ray {result['ray_version']}; "
+        "wall times include each engine's start-up.",
+        "",
+    ]
     if "sweep" in result:
-        lines += ["**Sweep** (spiral cylinder, stsmc and pid, mass/wind/gust varied):", "",
-                  _table(result["sweep"]), ""]
+        lines += [
+            "**Sweep** (spiral cylinder, stsmc and pid, mass/wind/gust varied):",
+            "",
+            _table(result["sweep"]),
+            "",
+        ]
     if "counting" in result:
-        lines += ["**Batch counting** (synthetic 640-px canopies, untrained yolov8n, one "
-                  "640-px tile each):", "", _table(result["counting"]), ""]
+        lines += [
+            "**Batch counting** (synthetic 640-px canopies, untrained yolov8n, one 640-px tile each):",
+            "",
+            _table(result["counting"]),
+            "",
+        ]
     if "ray" in result and isinstance(result["ray"], list):
         lines += ["**An empty local Ray cluster:**", "", _table(result["ray"]), ""]
     return "\n".join(lines)
@@ -247,8 +326,7 @@ def splice(doc: Path, text: str) -> None:
 
 
 def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(prog="python -m benchmarks.scale",
-                                 description=__doc__.splitlines()[0])
+    ap = argparse.ArgumentParser(prog="python -m benchmarks.scale", description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="small sizes: a smoke run")
     ap.add_argument("--cpus", type=int, default=os.cpu_count() or 1)
     ap.add_argument("--runs", type=int, help="sweep runs (x 2 controllers); default 30")
@@ -264,15 +342,19 @@ def main(argv: list[str] | None = None) -> int:
     try:
         import ray
     except ImportError:
-        print("benchmarks.scale: ray is not installed (pip install -e '.[scale]'); skipped",
-              file=sys.stderr)
+        print("benchmarks.scale: ray is not installed (pip install -e '.[scale]'); skipped", file=sys.stderr)
         return 0
     runs = args.runs or (3 if args.quick else 30)
     images = args.images or (16 if args.quick else 200)
     shown = " ".join(a for a in (argv if argv is not None else sys.argv[1:]) if a != "--json")
-    result: dict[str, Any] = {"args": f" {shown}" if shown else "", "cpu_count": os.cpu_count(),
-                              "load_average_1min": os.getloadavg()[0],
-                              "python": sys.version.split()[0], "ray_version": ray.__version__}
+    result: dict[str, Any] = {
+        "args": f" {shown}" if shown else "",
+        "cpu_count": os.cpu_count(),
+        "load_average_1min": os.getloadavg()[0],
+        "python": sys.version.split()[0],
+        "ray_version": ray.__version__,
+    }
+
     def say(m: str) -> None:
         print(m, file=sys.stderr, flush=True)
 

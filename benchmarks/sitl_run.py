@@ -17,6 +17,7 @@ autopilot's process.
     python -m benchmarks.sitl_run            # table
     python -m benchmarks.sitl_run --json     # for machines; benchmarks.suite prints these rows too
 """
+
 from __future__ import annotations
 
 import argparse
@@ -24,8 +25,9 @@ import json
 import statistics
 import sys
 import time
+from collections.abc import Callable
 from functools import partial
-from typing import Any, Callable
+from typing import Any
 
 from sitl.config import DEFAULT_CONTROLLER, AppConfig
 
@@ -42,14 +44,25 @@ def _configs(quick: bool) -> list[tuple[str, str]]:
     return rows[:1] if quick else rows
 
 
-def fly_survey(controller: str, estimator: str, limit_s: float = MISSION_LIMIT_S,
-               network: bool = True, seed: int = 0) -> dict[str, Any]:
+def fly_survey(
+    controller: str, estimator: str, limit_s: float = MISSION_LIMIT_S, network: bool = True, seed: int = 0
+) -> dict[str, Any]:
     """One full-speed flight of the survey mission; returns its timing and whether it finished."""
     from sitl.app import VehicleApp
     from sitl.missions import thesis_survey_mission
 
-    cfg = AppConfig(speed=0.0, network=network, controller=controller, estimator=estimator, seed=seed,
-                    gcs_port=1, api_port=1, gcs_bind_port=0, api_bind_port=0, status_interval_s=0.0)
+    cfg = AppConfig(
+        speed=0.0,
+        network=network,
+        controller=controller,
+        estimator=estimator,
+        seed=seed,
+        gcs_port=1,
+        api_port=1,
+        gcs_bind_port=0,
+        api_bind_port=0,
+        status_interval_s=0.0,
+    )
     app = VehicleApp(cfg, status_stream=None)
     with app:
         items = thesis_survey_mission(app.commander.frame)
@@ -64,12 +77,12 @@ def fly_survey(controller: str, estimator: str, limit_s: float = MISSION_LIMIT_S
     return {"sim_s": sim, "wall_s": wall, "cpu_s": cpu, "finished": not app.commander.armed}
 
 
-def fly_survey_hil(controller: str, estimator: str, limit_s: float = MISSION_LIMIT_S,
-                   transport: str = "tcp", seed: int = 0) -> dict[str, Any]:
+def fly_survey_hil(
+    controller: str, estimator: str, limit_s: float = MISSION_LIMIT_S, transport: str = "tcp", seed: int = 0
+) -> dict[str, Any]:
     """The survey mission flown by `flightcore hil` on `sitl serve --simulator-api`."""
     import socket
     import subprocess
-    import threading
 
     from flightcore.airframe import load_airframe
     from flightcore.commander.geo import LocalFrame
@@ -88,14 +101,31 @@ def fly_survey_hil(controller: str, estimator: str, limit_s: float = MISSION_LIM
     port: SimulatorPort
     if transport == "tcp":
         from mavlink_bridge.edges import simulator_client
+
         with socket.socket() as sk:
             sk.bind(("127.0.0.1", 0))
             port_no = sk.getsockname()[1]
-        proc = subprocess.Popen([sys.executable, "-m", "sitl.cli", "serve", "--simulator-api",
-                                 "--port", str(port_no), "--speed", "max", "--no-free-run",
-                                 "--seed", str(seed), "--quiet", "--once"],
-                                stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL,
-                                stderr=subprocess.DEVNULL)
+        proc = subprocess.Popen(
+            [
+                sys.executable,
+                "-m",
+                "sitl.cli",
+                "serve",
+                "--simulator-api",
+                "--port",
+                str(port_no),
+                "--speed",
+                "max",
+                "--no-free-run",
+                "--seed",
+                str(seed),
+                "--quiet",
+                "--once",
+            ],
+            stdin=subprocess.DEVNULL,
+            stdout=subprocess.DEVNULL,
+            stderr=subprocess.DEVNULL,
+        )
         port = simulator_client(f"tcp:127.0.0.1:{port_no}", LocalFrame(*home_t))
     else:
         port = LoopbackPort(SimulatedVehicle(af, frame=LocalFrame(*home_t), seed=seed))
@@ -111,6 +141,7 @@ def fly_survey_hil(controller: str, estimator: str, limit_s: float = MISSION_LIM
 
     def done() -> bool:
         return state["t0"] is not None and not cmd.armed
+
     try:
         run_hil(port, hv.autopilot, duration_s=limit_s, on_step=on_step, stop=done)
         wall0, cpu0 = state["wall0"], state["cpu0"]
@@ -122,38 +153,50 @@ def fly_survey_hil(controller: str, estimator: str, limit_s: float = MISSION_LIM
             proc.wait(10)
     t0 = state["t0"]
     assert t0 is not None
-    return {"sim_s": hv.autopilot.t_s - t0, "wall_s": wall, "cpu_s": cpu,
-            "finished": not cmd.armed}
+    return {"sim_s": hv.autopilot.t_s - t0, "wall_s": wall, "cpu_s": cpu, "finished": not cmd.armed}
 
 
-def _row(vehicle: str, fly: Callable[[float], dict[str, Any]], quick: bool,
-         repeats: int) -> dict[str, Any]:
+def _row(vehicle: str, fly: Callable[[float], dict[str, Any]], quick: bool, repeats: int) -> dict[str, Any]:
     """One table row: the medians of `repeats` flights (one when quick)."""
     runs = [fly(QUICK_S if quick else MISSION_LIMIT_S) for _ in range(1 if quick else repeats)]
     wall = statistics.median(r["wall_s"] for r in runs)
     cpu = statistics.median(r["cpu_s"] for r in runs)
     sim = statistics.median(r["sim_s"] for r in runs)
-    return {"vehicle": vehicle, "mission": "Table 6.1 survey" + (" (first 20 s)" if quick else ""),
-            "sim_s": round(sim, 1), "wall_s_median": round(wall, 2),
-            "realtime_factor": round(sim / wall, 2), "realtime_factor_cpu": round(sim / cpu, 2),
-            "max_speed_ok": sim / wall >= 10.0,
-            "finished": all(r["finished"] for r in runs) if not quick else None}
+    return {
+        "vehicle": vehicle,
+        "mission": "Table 6.1 survey" + (" (first 20 s)" if quick else ""),
+        "sim_s": round(sim, 1),
+        "wall_s_median": round(wall, 2),
+        "realtime_factor": round(sim / wall, 2),
+        "realtime_factor_cpu": round(sim / cpu, 2),
+        "max_speed_ok": sim / wall >= 10.0,
+        "finished": all(r["finished"] for r in runs) if not quick else None,
+    }
 
 
 def hil_benchmark(quick: bool = False, repeats: int = 3) -> list[dict[str, Any]]:
     """Rows for the HIL pair beside `sitl run`'s (same controller, estimator and mission)."""
     c = DEFAULT_CONTROLLER
-    return [_row(f"{label}, --controller {c} --estimator ekf",
-                 partial(fly_survey_hil, c, "ekf", transport=transport), quick, repeats)
-            for transport, label in (("tcp", "flightcore hil <-TCP-> sitl serve --simulator-api"),
-                                     ("loopback", "flightcore hil + simulator in one process (no wire)"))]
+    return [
+        _row(
+            f"{label}, --controller {c} --estimator ekf",
+            partial(fly_survey_hil, c, "ekf", transport=transport),
+            quick,
+            repeats,
+        )
+        for transport, label in (
+            ("tcp", "flightcore hil <-TCP-> sitl serve --simulator-api"),
+            ("loopback", "flightcore hil + simulator in one process (no wire)"),
+        )
+    ]
 
 
 def sitl_benchmark(quick: bool = False, repeats: int = 3, hil: bool = True) -> list[dict[str, Any]]:
     """Rows for `make bench`: one per (controller, estimator), then the HIL pair's."""
-    rows = [_row(f"sitl run --controller {c} --estimator {e}",
-                 partial(fly_survey, c, e), quick, repeats)
-            for c, e in _configs(quick)]
+    rows = [
+        _row(f"sitl run --controller {c} --estimator {e}", partial(fly_survey, c, e), quick, repeats)
+        for c, e in _configs(quick)
+    ]
     return rows + (hil_benchmark(quick, repeats) if hil else [])
 
 
@@ -169,6 +212,7 @@ def main(argv: list[str] | None = None) -> int:
         print()
     else:
         from tabulate import tabulate
+
         print(tabulate(rows, headers="keys", floatfmt=".2f"))
     return 0
 

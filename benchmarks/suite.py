@@ -18,6 +18,7 @@ Sections (medians of `--repeats` timed runs, each on one core, this process only
 
 `--quick` flies 20 s instead of 200 s, once: a smoke run, not a number to quote.
 """
+
 from __future__ import annotations
 
 import argparse
@@ -26,7 +27,8 @@ import json
 import statistics
 import sys
 import time
-from typing import Any, Callable
+from collections.abc import Callable
+from typing import Any
 
 from benchmarks.counting import counting_benchmark, onnx_benchmark
 from benchmarks.fuzzy import fuzzy_benchmark
@@ -49,21 +51,29 @@ HOOKS: tuple[tuple[str, Callable[..., list[dict[str, Any]]]], ...] = (
 def plant_rows(quick: bool) -> list[dict[str, Any]]:
     """Plant steps/s, from the simulator's own benchmark (a benchmark script, not core code)."""
     res = plant_step_benchmark(steps=5_000 if quick else 20_000, repeats=1 if quick else 5)
-    return [{"plant": name, "steps_per_s": rate, "us_per_step": 1e6 / rate,
-             "realtime_at_1khz": rate / 1000.0} for name, rate in res.items()]
+    return [
+        {"plant": name, "steps_per_s": rate, "us_per_step": 1e6 / rate, "realtime_at_1khz": rate / 1000.0}
+        for name, rate in res.items()
+    ]
 
 
-def closed_loop_rows(controllers: list[str], plants: list[str], duration_s: float,
-                     repeats: int, progress: Callable[[str], None] | None = None
-                     ) -> list[dict[str, Any]]:
+def closed_loop_rows(
+    controllers: list[str],
+    plants: list[str],
+    duration_s: float,
+    repeats: int,
+    progress: Callable[[str], None] | None = None,
+) -> list[dict[str, Any]]:
     """Simulated s per wall s of the square mission at 1 kHz: median of `repeats` flights."""
     from flightcore.experiment import FlightSpec, build
     from flightcore.loop import simulate
+
     rows = []
     for plant in plants:
         for name in controllers:
-            spec = FlightSpec(controller=name, plant=plant, trajectory="square",
-                              duration_s=duration_s).resolved()
+            spec = FlightSpec(
+                controller=name, plant=plant, trajectory="square", duration_s=duration_s
+            ).resolved()
             walls, cpus = [], []
             for _ in range(repeats):
                 p, c, traj, dist = build(spec)
@@ -74,11 +84,20 @@ def closed_loop_rows(controllers: list[str], plants: list[str], duration_s: floa
                 sim_s = log.sim_time_s
             wall, cpu = statistics.median(walls), statistics.median(cpus)
             ratio = sim_s / wall
-            rows.append({"controller": name, "plant": plant, "sim_s": sim_s,
-                         "wall_s_median": wall, "realtime_factor": ratio,
-                         "cpu_s_median": cpu, "realtime_factor_cpu": sim_s / cpu,
-                         "target": TARGET_REALTIME, "ok": ratio >= TARGET_REALTIME,
-                         "us_per_tick": 1e6 * wall / (sim_s * 1000.0)})
+            rows.append(
+                {
+                    "controller": name,
+                    "plant": plant,
+                    "sim_s": sim_s,
+                    "wall_s_median": wall,
+                    "realtime_factor": ratio,
+                    "cpu_s_median": cpu,
+                    "realtime_factor_cpu": sim_s / cpu,
+                    "target": TARGET_REALTIME,
+                    "ok": ratio >= TARGET_REALTIME,
+                    "us_per_tick": 1e6 * wall / (sim_s * 1000.0),
+                }
+            )
             if progress:
                 progress(f"{name} on {plant}: {ratio:.1f}x real time")
     return rows
@@ -108,25 +127,26 @@ def _fmt(v: Any) -> Any:
 
 def _table(rows: list[dict[str, Any]]) -> str:
     from tabulate import tabulate
+
     if not rows:
         return "(no rows)"
     headers = list(dict.fromkeys(k for r in rows for k in r))
-    return tabulate([[_fmt(r.get(h, "")) for h in headers] for r in rows], headers=headers,
-                    tablefmt="github")
+    return tabulate([[_fmt(r.get(h, "")) for h in headers] for r in rows], headers=headers, tablefmt="github")
 
 
 def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(prog="python -m benchmarks.suite",
-                                 description=__doc__.split("\n")[0])
+    ap = argparse.ArgumentParser(prog="python -m benchmarks.suite", description=__doc__.split("\n")[0])
     ap.add_argument("--quick", action="store_true", help="20 s flights, one repeat (smoke run)")
     ap.add_argument("--json", action="store_true", help="print one JSON object")
     ap.add_argument("--repeats", type=int, default=3, help="timed runs per case (median)")
     ap.add_argument("--plants", default="thesis,full")
-    ap.add_argument("--controllers", default=None,
-                    help="comma-separated (default: every registered controller)")
+    ap.add_argument(
+        "--controllers", default=None, help="comma-separated (default: every registered controller)"
+    )
     args = ap.parse_args(argv)
     from flightcore.control.registry import controller_names
-    controllers = (args.controllers.split(",") if args.controllers else list(controller_names()))
+
+    controllers = args.controllers.split(",") if args.controllers else list(controller_names())
     plants = [p for p in args.plants.split(",") if p]
     duration = 20.0 if args.quick else SQUARE_S
     repeats = 1 if args.quick else max(1, args.repeats)
@@ -135,13 +155,17 @@ def main(argv: list[str] | None = None) -> int:
         print("measuring plants ...", file=sys.stderr, flush=True)
     result: dict[str, Any] = {"plant": plant_rows(args.quick)}
     if say:
-        print(f"measuring closed loop: {duration:.0f} s square mission at 1 kHz, "
-              f"median of {repeats} ...", file=sys.stderr, flush=True)
+        print(
+            f"measuring closed loop: {duration:.0f} s square mission at 1 kHz, median of {repeats} ...",
+            file=sys.stderr,
+            flush=True,
+        )
     result["closed_loop"] = closed_loop_rows(controllers, plants, duration, repeats, say)
     result.update(hook_rows(args.quick))
     result["python"] = sys.version.split()[0]
     try:
         import os
+
         result["load_average_1min"] = os.getloadavg()[0]
         result["cpu_count"] = os.cpu_count()
     except (AttributeError, OSError):
@@ -150,13 +174,17 @@ def main(argv: list[str] | None = None) -> int:
         print(json.dumps(result, indent=2))
         return 0
     print(f"\nPlant step cost (1 ms step):\n{_table(result['plant'])}")
-    print(f"\nClosed loop, {duration:.0f} s square mission, 1 kHz plant "
-          f"(target >= {TARGET_REALTIME:.0f}x real time):\n{_table(result['closed_loop'])}")
+    print(
+        f"\nClosed loop, {duration:.0f} s square mission, 1 kHz plant "
+        f"(target >= {TARGET_REALTIME:.0f}x real time):\n{_table(result['closed_loop'])}"
+    )
     for section in [s for s, _ in HOOKS if s in result]:
         print(f"\n{section}:\n{_table(result[section])}")
     if "load_average_1min" in result:
-        print(f"\n(load average {result['load_average_1min']:.1f} on {result['cpu_count']} cores "
-              f"while measuring; Python {result['python']})")
+        print(
+            f"\n(load average {result['load_average_1min']:.1f} on {result['cpu_count']} cores "
+            f"while measuring; Python {result['python']})"
+        )
     return 0
 
 

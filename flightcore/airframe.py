@@ -48,6 +48,7 @@ A "thrust" curve has no rotor speed: the mixer still works in a virtual rotor sp
 w = sqrt(thrust / k_thrust) (k_thrust from the file, or chosen so that u_max is 1000 rad/s), and
 the rotor inertia (gyroscopic term) is 0 unless given.
 """
+
 from __future__ import annotations
 
 import math
@@ -63,8 +64,7 @@ from flightcore.types import Vec4
 # PX4 actuator index -> 0-based mixer rotor (module docstring): FR=3, RL=1, FL=2, RR=4.
 PX4_TO_MIXER: tuple[int, int, int, int] = (2, 0, 1, 3)
 # (sign of x forward, sign of y right, spin) per PX4 index, body FRD
-PX4_QUAD_X: tuple[tuple[int, int, str], ...] = ((1, 1, "ccw"), (-1, -1, "ccw"), (1, -1, "cw"),
-                                                (-1, 1, "cw"))
+PX4_QUAD_X: tuple[tuple[int, int, str], ...] = ((1, 1, "ccw"), (-1, -1, "ccw"), (1, -1, "cw"), (-1, 1, "cw"))
 PX4_ROTOR_NAMES = ("front-right", "rear-left", "front-left", "rear-right")
 BUILTIN_AIRFRAMES = ("thesis", "gazebo-classic-iris")
 _VIRTUAL_OMEGA_MAX_RAD_S = 1000.0
@@ -135,21 +135,29 @@ class Airframe:
         attitude loop sees; a plant lags falling speeds by it too)."""
         m = self.motor
         return VehicleParams(
-            mass_kg=self.mass_kg, ixx_kg_m2=self.inertia_kg_m2[0], iyy_kg_m2=self.inertia_kg_m2[1],
-            izz_kg_m2=self.inertia_kg_m2[2], k_thrust_n_s2=m.k_thrust_n_s2,
+            mass_kg=self.mass_kg,
+            ixx_kg_m2=self.inertia_kg_m2[0],
+            iyy_kg_m2=self.inertia_kg_m2[1],
+            izz_kg_m2=self.inertia_kg_m2[2],
+            k_thrust_n_s2=m.k_thrust_n_s2,
             k_drag_nm_s2=m.moment_constant_m * m.k_thrust_n_s2,
-            rotor_inertia_kg_m2=self.rotor_inertia_kg_m2, arm_length_m=self.arm_length_m,
-            gravity_m_s2=self.gravity_m_s2, omega_min_rad_s=m.omega_rad_s(m.u_idle),
-            omega_max_rad_s=m.omega_rad_s(m.u_max), motor_time_constant_s=self.time_constant_up_s,
-            linear_drag_n_s_m=self.linear_drag_n_s_m)
+            rotor_inertia_kg_m2=self.rotor_inertia_kg_m2,
+            arm_length_m=self.arm_length_m,
+            gravity_m_s2=self.gravity_m_s2,
+            omega_min_rad_s=m.omega_rad_s(m.u_idle),
+            omega_max_rad_s=m.omega_rad_s(m.u_max),
+            motor_time_constant_s=self.time_constant_up_s,
+            linear_drag_n_s_m=self.linear_drag_n_s_m,
+        )
 
     @property
     def hover_command(self) -> float:
         """u at which four rotors carry the weight: the curve's inverse at m g / 4."""
         return self.motor.u_from_thrust(self.mass_kg * self.gravity_m_s2 / 4.0)
 
-    def commands_from_rotor_speeds(self, omega_rad_s: Vec4, armed: bool = True
-                                   ) -> tuple[float, float, float, float]:
+    def commands_from_rotor_speeds(
+        self, omega_rad_s: Vec4, armed: bool = True
+    ) -> tuple[float, float, float, float]:
         """Mixer rotor speeds (mixer order) -> motor commands in PX4 order, in [0, 1].
 
         Disarmed, or a rotor commanded to exactly 0 (stopped): 0, as PX4 sends for a
@@ -180,8 +188,15 @@ class Airframe:
 # ------------------------------------------------------------------------------------------------
 # Loading and validation
 # ------------------------------------------------------------------------------------------------
-def _number(table: dict[str, Any], key: str, where: str, *, positive: bool = False,
-            non_negative: bool = False, default: float | None = None) -> float:
+def _number(
+    table: dict[str, Any],
+    key: str,
+    where: str,
+    *,
+    positive: bool = False,
+    non_negative: bool = False,
+    default: float | None = None,
+) -> float:
     if key not in table:
         if default is not None:
             return default
@@ -199,8 +214,10 @@ def _number(table: dict[str, Any], key: str, where: str, *, positive: bool = Fal
 def _numbers(table: dict[str, Any], key: str, where: str, n_min: int, n_max: int) -> tuple[float, ...]:
     v = table.get(key)
     if not isinstance(v, list) or not n_min <= len(v) <= n_max:
-        raise AirframeError(f"{where}.{key}: expected a list of {n_min}"
-                            f"{'' if n_min == n_max else f'-{n_max}'} numbers, got {v!r}")
+        raise AirframeError(
+            f"{where}.{key}: expected a list of {n_min}"
+            f"{'' if n_min == n_max else f'-{n_max}'} numbers, got {v!r}"
+        )
     out = []
     for i, x in enumerate(v):
         if isinstance(x, bool) or not isinstance(x, (int, float)) or not math.isfinite(x):
@@ -212,8 +229,9 @@ def _numbers(table: dict[str, Any], key: str, where: str, n_min: int, n_max: int
 def _unknown(table: dict[str, Any], allowed: set[str], where: str) -> None:
     extra = sorted(set(table) - allowed)
     if extra:
-        raise AirframeError(f"{where}: unknown key(s) {', '.join(extra)} "
-                            f"(allowed: {', '.join(sorted(allowed))})")
+        raise AirframeError(
+            f"{where}: unknown key(s) {', '.join(extra)} (allowed: {', '.join(sorted(allowed))})"
+        )
 
 
 def _table(data: dict[str, Any], key: str, where: str) -> dict[str, Any]:
@@ -227,14 +245,18 @@ def _geometry(g: dict[str, Any], where: str) -> tuple[float, float]:
     """(symmetric-X arm length, asymmetry) from [geometry]."""
     _unknown(g, {"arm_length_m", "rotor"}, where)
     if ("arm_length_m" in g) == ("rotor" in g):
-        raise AirframeError(f"{where}: give either arm_length_m (symmetric X) or four "
-                            "[[geometry.rotor]] entries, not both or neither")
+        raise AirframeError(
+            f"{where}: give either arm_length_m (symmetric X) or four "
+            "[[geometry.rotor]] entries, not both or neither"
+        )
     if "arm_length_m" in g:
         return _number(g, "arm_length_m", where, positive=True), 0.0
     rotors = g["rotor"]
     if not isinstance(rotors, list) or len(rotors) != 4:
-        raise AirframeError(f"{where}.rotor: expected 4 rotors (quad X), got "
-                            f"{len(rotors) if isinstance(rotors, list) else rotors!r}")
+        raise AirframeError(
+            f"{where}.rotor: expected 4 rotors (quad X), got "
+            f"{len(rotors) if isinstance(rotors, list) else rotors!r}"
+        )
     xs, ys = [], []
     for i, (r, (sx, sy, spin)) in enumerate(zip(rotors, PX4_QUAD_X)):
         w = f"{where}.rotor[{i}] ({PX4_ROTOR_NAMES[i]})"
@@ -246,10 +268,10 @@ def _geometry(g: dict[str, Any], where: str) -> tuple[float, float]:
             raise AirframeError(
                 f"{w}: position {[x, y]} is not {PX4_ROTOR_NAMES[i]} in body FRD (x forward, "
                 "y right); rotors must be listed in PX4 quad-X order: front-right, rear-left, "
-                "front-left, rear-right")
+                "front-left, rear-right"
+            )
         if r.get("spin") != spin:
-            raise AirframeError(f"{w}: spin must be {spin!r} in PX4 quad-X order, got "
-                                f"{r.get('spin')!r}")
+            raise AirframeError(f"{w}: spin must be {spin!r} in PX4 quad-X order, got {r.get('spin')!r}")
         xs.append(abs(x))
         ys.append(abs(y))
     pitch_arm, roll_arm = sum(xs) / 4.0, sum(ys) / 4.0
@@ -259,23 +281,33 @@ def _geometry(g: dict[str, Any], where: str) -> tuple[float, float]:
 
 def _motor(m: dict[str, Any], where: str) -> tuple[MotorCurve, float, float, float]:
     curve = m.get("curve")
-    common = {"curve", "time_constant_up_s", "time_constant_down_s", "rotor_inertia_kg_m2",
-              "u_idle", "u_max", "moment_constant_m"}
+    common = {
+        "curve",
+        "time_constant_up_s",
+        "time_constant_down_s",
+        "rotor_inertia_kg_m2",
+        "u_idle",
+        "u_max",
+        "moment_constant_m",
+    }
     u_idle = _number(m, "u_idle", where, non_negative=True, default=0.0)
     u_max = _number(m, "u_max", where, positive=True, default=1.0)
     if not u_idle < u_max <= 1.0:
-        raise AirframeError(f"{where}: need 0 <= u_idle < u_max <= 1, got u_idle={u_idle}, "
-                            f"u_max={u_max}")
+        raise AirframeError(f"{where}: need 0 <= u_idle < u_max <= 1, got u_idle={u_idle}, u_max={u_max}")
     if curve == "rotor-speed":
-        _unknown(m, common | {"omega_per_u_rad_s", "omega_offset_rad_s", "k_thrust_n_s2",
-                              "k_drag_nm_s2"}, where)
+        _unknown(
+            m, common | {"omega_per_u_rad_s", "omega_offset_rad_s", "k_thrust_n_s2", "k_drag_nm_s2"}, where
+        )
         a = _number(m, "omega_per_u_rad_s", where, positive=True)
         b = _number(m, "omega_offset_rad_s", where, non_negative=True, default=0.0)
         k = _number(m, "k_thrust_n_s2", where, positive=True)
         if ("moment_constant_m" in m) == ("k_drag_nm_s2" in m):
             raise AirframeError(f"{where}: give either moment_constant_m or k_drag_nm_s2")
-        mc = (_number(m, "moment_constant_m", where, positive=True) if "moment_constant_m" in m
-              else _number(m, "k_drag_nm_s2", where, positive=True) / k)
+        mc = (
+            _number(m, "moment_constant_m", where, positive=True)
+            if "moment_constant_m" in m
+            else _number(m, "k_drag_nm_s2", where, positive=True) / k
+        )
         coeffs = (k * b * b, 2.0 * k * a * b, k * a * a)  # k (a u + b)^2
         rotor_inertia = _number(m, "rotor_inertia_kg_m2", where, non_negative=True, default=0.0)
     elif curve == "thrust":
@@ -289,16 +321,24 @@ def _motor(m: dict[str, Any], where: str) -> tuple[MotorCurve, float, float, flo
             d3 = (d[0], d[1], d[2] if len(d) == 3 else 0.0)
             # the X-frame mixer needs k_D / k_T constant: torque proportional to thrust
             ratio = d3[1] / coeffs[1] if coeffs[1] else (d3[2] / coeffs[2] if coeffs[2] else 0.0)
-            if not ratio > 0.0 or any(abs(di - ratio * ci) > 1e-9 * max(1.0, abs(di))
-                                      for di, ci in zip(d3, coeffs)):
-                raise AirframeError(f"{where}.torque_nm: must be a positive multiple of thrust_n "
-                                    "(the X-frame mixer takes yaw torque = k * thrust)")
+            if not ratio > 0.0 or any(
+                abs(di - ratio * ci) > 1e-9 * max(1.0, abs(di)) for di, ci in zip(d3, coeffs)
+            ):
+                raise AirframeError(
+                    f"{where}.torque_nm: must be a positive multiple of thrust_n "
+                    "(the X-frame mixer takes yaw torque = k * thrust)"
+                )
             mc = ratio
         else:
             mc = _number(m, "moment_constant_m", where, positive=True)
         t_max = coeffs[0] + u_max * (coeffs[1] + u_max * coeffs[2])
-        k = _number(m, "k_thrust_n_s2", where, positive=True,
-                    default=t_max / _VIRTUAL_OMEGA_MAX_RAD_S ** 2 if t_max > 0 else 1.0)
+        k = _number(
+            m,
+            "k_thrust_n_s2",
+            where,
+            positive=True,
+            default=t_max / _VIRTUAL_OMEGA_MAX_RAD_S**2 if t_max > 0 else 1.0,
+        )
         rotor_inertia = _number(m, "rotor_inertia_kg_m2", where, non_negative=True, default=0.0)
     else:
         raise AirframeError(f"{where}.curve: expected 'rotor-speed' or 'thrust', got {curve!r}")
@@ -307,8 +347,10 @@ def _motor(m: dict[str, Any], where: str) -> tuple[MotorCurve, float, float, flo
         raise AirframeError(f"{where}: thrust at u=0 is {c0} N < 0")
     for u in (u_idle, u_max):  # the derivative is linear in u: positive at both ends suffices
         if not c1 + 2.0 * c2 * u > 0.0:
-            raise AirframeError(f"{where}: the thrust curve must increase with u on "
-                                f"[u_idle, u_max]; its slope at u={u} is {c1 + 2.0 * c2 * u}")
+            raise AirframeError(
+                f"{where}: the thrust curve must increase with u on "
+                f"[u_idle, u_max]; its slope at u={u} is {c1 + 2.0 * c2 * u}"
+            )
     tau_up = _number(m, "time_constant_up_s", where, positive=True)
     tau_down = _number(m, "time_constant_down_s", where, positive=True, default=tau_up)
     return MotorCurve(coeffs, k, mc, u_idle, u_max), tau_up, tau_down, rotor_inertia
@@ -330,13 +372,27 @@ def airframe_from_mapping(data: dict[str, Any], label: str = "airframe") -> Airf
     drag = _number(body, "linear_drag_n_s_m", f"{label} [body]", non_negative=True, default=0.0)
     arm, asym = _geometry(_table(data, "geometry", label), f"{label} [geometry]")
     motor, tau_up, tau_down, j_rotor = _motor(_table(data, "motor", label), f"{label} [motor]")
-    af = Airframe(name.strip(), mass, (inertia[0], inertia[1], inertia[2]), g, arm, asym, motor,
-                  tau_up, tau_down, j_rotor, drag, str(data.get("description", "")),
-                  str(data.get("source", "")))
+    af = Airframe(
+        name.strip(),
+        mass,
+        (inertia[0], inertia[1], inertia[2]),
+        g,
+        arm,
+        asym,
+        motor,
+        tau_up,
+        tau_down,
+        j_rotor,
+        drag,
+        str(data.get("description", "")),
+        str(data.get("source", "")),
+    )
     max_thrust = 4.0 * motor.thrust_n(motor.u_max)
     if max_thrust <= mass * g:
-        raise AirframeError(f"{label}: four rotors at u_max make {max_thrust:.3f} N, not enough "
-                            f"to hover {mass} kg ({mass * g:.3f} N)")
+        raise AirframeError(
+            f"{label}: four rotors at u_max make {max_thrust:.3f} N, not enough "
+            f"to hover {mass} kg ({mass * g:.3f} N)"
+        )
     try:
         af.vehicle_params()
     except ParameterError as exc:
@@ -349,7 +405,8 @@ def load_airframe(path_or_name: str | Path) -> Airframe:
     if str(path_or_name) in BUILTIN_AIRFRAMES:
         ref = resources.files("flightcore.airframes") / f"{path_or_name}.toml"
         with resources.as_file(ref) as p:
-            return airframe_from_mapping(read_toml(p, AirframeError, "airframe file",
-                                                   label=str(path_or_name)), str(path_or_name))
+            return airframe_from_mapping(
+                read_toml(p, AirframeError, "airframe file", label=str(path_or_name)), str(path_or_name)
+            )
     data = read_toml(path_or_name, AirframeError, "airframe file")
     return airframe_from_mapping(data, str(path_or_name))

@@ -10,6 +10,7 @@ Local clusters follow docs/scale.md: fixed ``num_cpus`` (default: this machine's
 no usage stats; `ray_session` reuses a cluster that is already up in this process (the test
 suite's one-per-session cluster) and shuts down only one it started.
 """
+
 from __future__ import annotations
 
 import logging
@@ -42,14 +43,16 @@ def import_ray() -> Any:
     try:
         import ray
     except ImportError as exc:
-        raise EngineError("--engine ray needs Ray: pip install -e '.[scale]' "
-                          f"({type(exc).__name__}: {exc})") from None
+        raise EngineError(
+            f"--engine ray needs Ray: pip install -e '.[scale]' ({type(exc).__name__}: {exc})"
+        ) from None
     return ray
 
 
 @contextmanager
-def ray_session(address: str | None = None, num_cpus: int | None = None,
-                num_gpus: int | None = None) -> Iterator[Any]:
+def ray_session(
+    address: str | None = None, num_cpus: int | None = None, num_gpus: int | None = None
+) -> Iterator[Any]:
     """Yield the ray module with a cluster connected: the one already initialised in this
     process, the one at `address` (``ray://host:10001`` or ``auto``; default ``RAY_ADDRESS``),
     or a new local one with `num_cpus` (default: every CPU here). Shuts down what it started."""
@@ -63,15 +66,15 @@ def ray_session(address: str | None = None, num_cpus: int | None = None,
     if address is None:  # a throw-away local cluster: no token to keep (docs/scale.md)
         os.environ.setdefault("RAY_AUTH_MODE", "disabled")
     logging.getLogger("ray.data").setLevel(logging.WARNING)
-    kwargs: dict[str, Any] = {"include_dashboard": False, "log_to_driver": False,
-                              "configure_logging": False}
+    kwargs: dict[str, Any] = {"include_dashboard": False, "log_to_driver": False, "configure_logging": False}
     if address is None:  # a local cluster: its size is ours to fix
         kwargs.update(num_cpus=num_cpus or os.cpu_count() or 1, num_gpus=num_gpus or 0)
     try:
         ray.init(address=address, **kwargs)
     except Exception as exc:  # ConnectionError, RuntimeError, ValueError from a bad address
-        raise EngineError(f"cannot start or reach a Ray cluster"
-                          f"{f' at {address}' if address else ''}: {exc}") from exc
+        raise EngineError(
+            f"cannot start or reach a Ray cluster{f' at {address}' if address else ''}: {exc}"
+        ) from exc
     try:
         yield ray
     finally:
@@ -86,8 +89,9 @@ def _apply(fn: Callable[[T], R], item: T) -> R:
     return fn(item)
 
 
-def ray_map_unordered(ray: Any, fn: Callable[[T], R], items: Iterable[T], window: int | None = None,
-                      max_retries: int = 3) -> Iterator[tuple[T, R]]:
+def ray_map_unordered(
+    ray: Any, fn: Callable[[T], R], items: Iterable[T], window: int | None = None, max_retries: int = 3
+) -> Iterator[tuple[T, R]]:
     """(item, fn(item)) as each Ray task finishes, at most `window` in flight (default 4x the
     cluster's CPUs): bounded memory for any number of items. A task whose worker dies is retried
     up to `max_retries` times by Ray (system failures; exceptions raised by `fn` are not retried

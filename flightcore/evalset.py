@@ -16,12 +16,14 @@ for the EKF so a search can see noise; the EKF itself is flown by `sitl run` (do
 Gusty wind (`GustWind`): a mean force from a seeded direction plus Gauss-Markov gusts, on the
 plant's disturbance input.
 """
+
 from __future__ import annotations
 
 import math
 import random
+from collections.abc import Mapping
 from dataclasses import dataclass, replace
-from typing import TYPE_CHECKING, Any, Mapping, cast
+from typing import TYPE_CHECKING, Any, cast
 
 from flightcore.metrics import AXES, Metrics, compute_metrics
 from flightcore.types import Reference, Vec3, VehicleState, Wrench
@@ -49,7 +51,7 @@ class EstimateNoise:
 class _GaussMarkov:
     """x' = -x/tau + w, stationary sigma, exact discretisation at a fixed step."""
 
-    __slots__ = ("x", "phi", "q", "rng")
+    __slots__ = ("phi", "q", "rng", "x")
 
     def __init__(self, sigma: float, tau_s: float, dt_s: float, rng: random.Random) -> None:
         self.phi = math.exp(-dt_s / tau_s) if tau_s > 0.0 else 0.0
@@ -93,17 +95,29 @@ class NoisyStateController:
     def update(self, ref: Reference, state: VehicleState, t_s: float) -> ControlOutput:
         if t_s >= self._next_t:
             g, s = self._rng.gauss, self._noise.rate_sigma_rad_s
-            self._cur = (*(f.step() for f in self._pos), *(f.step() for f in self._vel),
-                         *(f.step() for f in self._att), *(s * g(0.0, 1.0) for _ in range(6)))
+            self._cur = (
+                *(f.step() for f in self._pos),
+                *(f.step() for f in self._vel),
+                *(f.step() for f in self._att),
+                *(s * g(0.0, 1.0) for _ in range(6)),
+            )
             self._next_t = (t_s if self._next_t == -math.inf else self._next_t) + self._dt
         c = self._cur
-        p, v, e, er, br = (state.position_m, state.velocity_m_s, state.euler_rad,
-                           state.euler_rate_rad_s, state.body_rate_rad_s)
-        seen = replace(state, position_m=(p[0] + c[0], p[1] + c[1], p[2] + c[2]),
-                       velocity_m_s=(v[0] + c[3], v[1] + c[4], v[2] + c[5]),
-                       euler_rad=(e[0] + c[6], e[1] + c[7], e[2] + c[8]),
-                       euler_rate_rad_s=(er[0] + c[9], er[1] + c[10], er[2] + c[11]),
-                       body_rate_rad_s=(br[0] + c[12], br[1] + c[13], br[2] + c[14]))
+        p, v, e, er, br = (
+            state.position_m,
+            state.velocity_m_s,
+            state.euler_rad,
+            state.euler_rate_rad_s,
+            state.body_rate_rad_s,
+        )
+        seen = replace(
+            state,
+            position_m=(p[0] + c[0], p[1] + c[1], p[2] + c[2]),
+            velocity_m_s=(v[0] + c[3], v[1] + c[4], v[2] + c[5]),
+            euler_rad=(e[0] + c[6], e[1] + c[7], e[2] + c[8]),
+            euler_rate_rad_s=(er[0] + c[9], er[1] + c[10], er[2] + c[11]),
+            body_rate_rad_s=(br[0] + c[12], br[1] + c[13], br[2] + c[14]),
+        )
         out: ControlOutput = self._inner.update(ref, seen, t_s)
         return out
 
@@ -113,8 +127,9 @@ class GustWind:
     direction plus horizontal Gauss-Markov gusts (sigma `gust_n`, correlation `tau_s`), tabulated
     at 100 Hz so the force is a pure function of t (the plant may sample it at any time)."""
 
-    def __init__(self, seed: int, duration_s: float, mean_n: float = 0.2, gust_n: float = 0.1,
-                 tau_s: float = 1.0) -> None:
+    def __init__(
+        self, seed: int, duration_s: float, mean_n: float = 0.2, gust_n: float = 0.1, tau_s: float = 1.0
+    ) -> None:
         rng = random.Random(10_000 + seed)
         heading = rng.uniform(0.0, 2.0 * math.pi)
         self._mean = (mean_n * math.cos(heading), mean_n * math.sin(heading))
@@ -169,15 +184,19 @@ def _held_out(plant: str) -> tuple[Case, ...]:
     k = 0 if plant == "thesis" else 100  # different seeds on each plant too
     return (
         Case(f"{plant}-infinity", plant, "spiral-infinity", 20.0),
-        Case(f"{plant}-infinity-0.85kg-noisy", plant, "spiral-infinity", 20.0, mass_kg=0.85,
-             noise_seed=11 + k, wind_seed=11 + k),
-        Case(f"{plant}-infinity-1.1kg-windy", plant, "spiral-infinity", 20.0, mass_kg=1.1,
-             wind_seed=12 + k),
+        Case(
+            f"{plant}-infinity-0.85kg-noisy",
+            plant,
+            "spiral-infinity",
+            20.0,
+            mass_kg=0.85,
+            noise_seed=11 + k,
+            wind_seed=11 + k,
+        ),
+        Case(f"{plant}-infinity-1.1kg-windy", plant, "spiral-infinity", 20.0, mass_kg=1.1, wind_seed=12 + k),
         Case(f"{plant}-square-noisy", plant, "square", 30.0, noise_seed=13 + k, wind_seed=13 + k),
-        Case(f"{plant}-square-pushed-0.75kg", plant, "square", 25.0, mass_kg=0.75,
-             disturbance="thesis"),
-        Case(f"{plant}-hover-noisy-windy", plant, "hover", 10.0, noise_seed=14 + k,
-             wind_seed=14 + k),
+        Case(f"{plant}-square-pushed-0.75kg", plant, "square", 25.0, mass_kg=0.75, disturbance="thesis"),
+        Case(f"{plant}-hover-noisy-windy", plant, "hover", 10.0, noise_seed=14 + k, wind_seed=14 + k),
     )
 
 
@@ -190,9 +209,14 @@ def fly_case(controller: str, options: Mapping[str, Any], case: Case) -> FlightR
     from flightcore.loop import simulate
     from flightcore.scenarios import load_disturbance
 
-    spec = FlightSpec(controller=controller, plant=case.plant, trajectory=case.trajectory,
-                      duration_s=case.duration_s, true_mass_kg=case.mass_kg,
-                      controller_options=dict(options)).resolved()
+    spec = FlightSpec(
+        controller=controller,
+        plant=case.plant,
+        trajectory=case.trajectory,
+        duration_s=case.duration_s,
+        true_mass_kg=case.mass_kg,
+        controller_options=dict(options),
+    ).resolved()
     plant, ctrl, trajectory, _ = build(spec)
     winds = []
     if case.disturbance:
@@ -203,21 +227,34 @@ def fly_case(controller: str, options: Mapping[str, Any], case: Case) -> FlightR
     if len(winds) == 1:
         disturbance = winds[0]
     elif winds:
+
         def disturbance(t_s: float, _w: tuple[Disturbance, ...] = tuple(winds)) -> Wrench:
             fs = [w(t_s) for w in _w]
-            return Wrench(cast(Vec3, tuple(sum(f.force_world_n[i] for f in fs) for i in range(3))),
-                          cast(Vec3, tuple(sum(f.torque_body_nm[i] for f in fs) for i in range(3))))
-    flown = ctrl if case.noise_seed is None else NoisyStateController(
-        ctrl, EstimateNoise(), case.noise_seed)
-    log = simulate(plant, flown, trajectory, case.duration_s, spec.plant_rate_hz,
-                   disturbance=disturbance, plant_name=case.plant)
+            return Wrench(
+                cast(Vec3, tuple(sum(f.force_world_n[i] for f in fs) for i in range(3))),
+                cast(Vec3, tuple(sum(f.torque_body_nm[i] for f in fs) for i in range(3))),
+            )
+
+    flown = ctrl if case.noise_seed is None else NoisyStateController(ctrl, EstimateNoise(), case.noise_seed)
+    log = simulate(
+        plant,
+        flown,
+        trajectory,
+        case.duration_s,
+        spec.plant_rate_hz,
+        disturbance=disturbance,
+        plant_name=case.plant,
+    )
     return FlightResult(spec, log, compute_metrics(log.t, log.state6, log.ref6, log.u), ctrl)
 
 
 def case_summary(res: FlightResult) -> dict[str, Any]:
     m: Metrics = res.metrics
-    return {"itae": dict(m.itae), "tv_per_s": {u: c["tv_per_s"] for u, c in m.chattering.items()},
-            "fault_ticks": res.log.fault_ticks}
+    return {
+        "itae": dict(m.itae),
+        "tv_per_s": {u: c["tv_per_s"] for u, c in m.chattering.items()},
+        "fault_ticks": res.log.fault_ticks,
+    }
 
 
 def reference_summaries(cases: tuple[Case, ...] = TRAINING) -> dict[str, dict[str, Any]]:
@@ -226,9 +263,12 @@ def reference_summaries(cases: tuple[Case, ...] = TRAINING) -> dict[str, dict[st
     return {c.name: case_summary(fly_case("stsmc", {}, c)) for c in cases}
 
 
-def training_score(controller: str, options: Mapping[str, Any],
-                   refs: Mapping[str, Mapping[str, Any]],
-                   cases: tuple[Case, ...] = TRAINING) -> tuple[float, dict[str, Any]]:
+def training_score(
+    controller: str,
+    options: Mapping[str, Any],
+    refs: Mapping[str, Mapping[str, Any]],
+    cases: tuple[Case, ...] = TRAINING,
+) -> tuple[float, dict[str, Any]]:
     """The shared objective (lower is better), the same for every controller:
 
     sum over cases and axes of  log(ITAE / ITAE_ref) + 2 max(0, log(ITAE / ITAE_ref))

@@ -4,11 +4,13 @@
 The CLI (`flightcore sim`, `flightcore compare`), the benchmark and the reproduction report all
 fly through `fly`, so a number printed by one is the number the others print.
 """
+
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Any, Callable
+from typing import Any
 
 from flightcore.control.base import Controller
 from flightcore.control.registry import make_controller
@@ -16,8 +18,7 @@ from flightcore.loop import SimLog, check_loop_rates, simulate
 from flightcore.metrics import Metrics, compute_metrics
 from flightcore.params import ParameterError, VehicleParams
 from flightcore.ports import Disturbance, Plant, Trajectory, load_plant_class
-from flightcore.scenarios import (DEFAULT_DURATION_S, get_scenario, load_disturbance,
-                                  make_trajectory)
+from flightcore.scenarios import DEFAULT_DURATION_S, get_scenario, load_disturbance, make_trajectory
 
 PLANTS = ("thesis", "full")
 # Up-front limits of one flight (issue 16 #16). The flight is held in memory for its metrics
@@ -48,31 +49,36 @@ class FlightSpec:
     outer_rate_hz: float | None = None
     controller_options: dict[str, Any] = field(default_factory=dict)
 
-    def resolved(self) -> "FlightSpec":
+    def resolved(self) -> FlightSpec:
         """Validate, and fill what the scenario (or the trajectory's default) decides."""
         if (self.trajectory is None) == (self.scenario is None):
             raise ValueError("give exactly one of a trajectory or a scenario")
         for name in ("duration_s", "true_mass_kg"):
             v = getattr(self, name)
-            if v is not None and (isinstance(v, bool) or not isinstance(v, (int, float))
-                                  or not math.isfinite(v) or v <= 0.0):
-                raise ValueError(f"{name.replace('_', ' ')}: must be a positive finite number, "
-                                 f"got {v!r}")
+            if v is not None and (
+                isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or v <= 0.0
+            ):
+                raise ValueError(f"{name.replace('_', ' ')}: must be a positive finite number, got {v!r}")
         if self.plant not in PLANTS:
             load_plant_class(self.plant)  # raises with the list of registered plants
         rate = self.plant_rate_hz
-        if isinstance(rate, bool) or not isinstance(rate, (int, float)) or not 0.0 < rate <= MAX_PLANT_RATE_HZ:
+        if (
+            isinstance(rate, bool)
+            or not isinstance(rate, (int, float))
+            or not 0.0 < rate <= MAX_PLANT_RATE_HZ
+        ):
             raise ValueError(f"plant rate {rate!r} Hz: must be a number in (0, {MAX_PLANT_RATE_HZ:g}] Hz")
         return _check_ticks(self._with_defaults())
 
-    def _with_defaults(self) -> "FlightSpec":
+    def _with_defaults(self) -> FlightSpec:
         if self.scenario is not None:
             sc = get_scenario(self.scenario)
-            return _replace(self, duration_s=self.duration_s or sc.duration_s,
-                            disturbance=self.disturbance if self.disturbance is not None
-                            else sc.disturbance,
-                            true_mass_kg=self.true_mass_kg if self.true_mass_kg is not None
-                            else sc.true_mass_kg)
+            return _replace(
+                self,
+                duration_s=self.duration_s or sc.duration_s,
+                disturbance=self.disturbance if self.disturbance is not None else sc.disturbance,
+                true_mass_kg=self.true_mass_kg if self.true_mass_kg is not None else sc.true_mass_kg,
+            )
         make_trajectory(self.trajectory)  # type: ignore[arg-type]  # raises if unknown
         assert self.trajectory is not None  # refused just above
         return _replace(self, duration_s=self.duration_s or DEFAULT_DURATION_S[self.trajectory])
@@ -90,12 +96,16 @@ def _check_ticks(spec: FlightSpec) -> FlightSpec:
     assert spec.duration_s is not None  # filled in by _with_defaults
     ticks = spec.duration_s * spec.plant_rate_hz
     if round(ticks) < 2:
-        raise ValueError(f"{spec.duration_s:g} s at {spec.plant_rate_hz:g} Hz is {ticks:.3g} plant ticks; the "
-                         f"metrics need at least 2: fly a longer --duration")
+        raise ValueError(
+            f"{spec.duration_s:g} s at {spec.plant_rate_hz:g} Hz is {ticks:.3g} plant ticks; the "
+            f"metrics need at least 2: fly a longer --duration"
+        )
     if ticks > MAX_SIM_TICKS:
-        raise ValueError(f"{spec.duration_s:g} s at {spec.plant_rate_hz:g} Hz is {ticks:.3g} plant ticks, "
-                         f"more than the {MAX_SIM_TICKS} one flight may have (~1.1 kB each in memory); "
-                         f"fly a shorter --duration or a lower --plant-rate")
+        raise ValueError(
+            f"{spec.duration_s:g} s at {spec.plant_rate_hz:g} Hz is {ticks:.3g} plant ticks, "
+            f"more than the {MAX_SIM_TICKS} one flight may have (~1.1 kB each in memory); "
+            f"fly a shorter --duration or a lower --plant-rate"
+        )
     return spec
 
 
@@ -111,6 +121,7 @@ def preflight(spec: FlightSpec) -> tuple[FlightSpec, Built]:
 
 def _replace(spec: FlightSpec, **changes: Any) -> FlightSpec:
     from dataclasses import replace
+
     return replace(spec, **changes)
 
 
@@ -135,11 +146,14 @@ class FlightResult:
         d["disturbance"] = self.spec.disturbance
         d["true_mass_kg"] = self.spec.true_mass_kg or self.spec.params.mass_kg
         d["controller_mass_kg"] = self.spec.params.mass_kg
-        d["rates_hz"] = {"plant": log.meta["plant_rate_hz"], "outer": log.meta["outer_rate_hz"],
-                         "inner": log.meta["inner_rate_hz"]}
+        d["rates_hz"] = {
+            "plant": log.meta["plant_rate_hz"],
+            "outer": log.meta["outer_rate_hz"],
+            "inner": log.meta["inner_rate_hz"],
+        }
         d["fault_ticks"] = log.fault_ticks
         d["first_fault"] = log.first_fault
-        d["final_mass_used_kg"] = (float(log.mass_kg[-1]) if len(log.mass_kg) else None)
+        d["final_mass_used_kg"] = float(log.mass_kg[-1]) if len(log.mass_kg) else None
         return d
 
 
@@ -161,14 +175,25 @@ def build(spec: FlightSpec) -> Built:
     return plant, controller, trajectory, disturbance
 
 
-def fly(spec: FlightSpec, progress: bool | None = False,
-        log_sink: Callable[[SimLog], None] | None = None) -> FlightResult:
+def fly(
+    spec: FlightSpec, progress: bool | None = False, log_sink: Callable[[SimLog], None] | None = None
+) -> FlightResult:
     """Fly one spec and compute its metrics (metrics over the whole logged flight); `log_sink`
     gets the log block by block (every LOG_CHUNK_S simulated) while it flies."""
     spec, (plant, controller, trajectory, disturbance) = preflight(spec)
-    log = simulate(plant, controller, trajectory, spec.duration_s, spec.plant_rate_hz,
-                   inner_rate_hz=spec.inner_rate_hz, outer_rate_hz=spec.outer_rate_hz,
-                   disturbance=disturbance, progress=progress, plant_name=spec.plant,
-                   on_chunk=log_sink, chunk_s=LOG_CHUNK_S)
+    log = simulate(
+        plant,
+        controller,
+        trajectory,
+        spec.duration_s,
+        spec.plant_rate_hz,
+        inner_rate_hz=spec.inner_rate_hz,
+        outer_rate_hz=spec.outer_rate_hz,
+        disturbance=disturbance,
+        progress=progress,
+        plant_name=spec.plant,
+        on_chunk=log_sink,
+        chunk_s=LOG_CHUNK_S,
+    )
     metrics = compute_metrics(log.t, log.state6, log.ref6, log.u)
     return FlightResult(spec, log, metrics, controller)

@@ -8,18 +8,29 @@ No MAVLink here: the port is a protocol, implemented by `mavlink_bridge.simulato
 and found by `flightcore hil` through the entry-point group `wheatcopter.mavlink`, as plants are
 found (flightcore never imports mavlink_bridge, which imports flightcore).
 """
+
 from __future__ import annotations
 
 import math
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field, replace
 from pathlib import Path
-from typing import TYPE_CHECKING, Any, Callable, Protocol, runtime_checkable
+from typing import TYPE_CHECKING, Any, Protocol, runtime_checkable
 
 from flightcore.commander.failsafe import SEV_CRITICAL, SEV_INFO, SEV_WARNING
+from flightcore.estimation.samples import (
+    HIL_ACCEL,
+    HIL_BARO,
+    HIL_GYRO,
+    HIL_MAG,
+    HIL_RESET,
+    EscSample,
+    SensorFrame,
+    from_hil_sensor,
+    gps_from_hil,
+)
 from flightcore.rotations import euler_rates
-from flightcore.estimation.samples import (HIL_ACCEL, HIL_BARO, HIL_GYRO, HIL_MAG, HIL_RESET,
-                                           EscSample, SensorFrame, from_hil_sensor, gps_from_hil)
 from flightcore.types import Reference, Vec3, Vec4, VehicleState
 
 if TYPE_CHECKING:
@@ -27,8 +38,8 @@ if TYPE_CHECKING:
     import numpy.typing as npt
 
     from flightcore.airframe import Airframe
-    from flightcore.estimation.samples import GpsSample, SensorFrame
     from flightcore.commander import Commander
+    from flightcore.estimation.samples import GpsSample, SensorFrame
     from flightcore.ports import Trajectory
     from flightcore.vehicle import FlightStack
     from flightcore.vehicle.estimator import Estimator
@@ -142,8 +153,9 @@ class SensorLossEstimator:
         self.loss_s = loss_s
         self.last_imu_t_s: float | None = None
 
-    def observe(self, t_s: float, sensors: SensorFrame | None, truth: VehicleState | None,
-                on_ground: bool) -> None:
+    def observe(
+        self, t_s: float, sensors: SensorFrame | None, truth: VehicleState | None, on_ground: bool
+    ) -> None:
         if sensors is not None and sensors.imu:
             self.last_imu_t_s = t_s
         self.inner.observe(t_s, sensors, truth, on_ground)
@@ -173,8 +185,7 @@ class RotorLag:
     def advance(self, dt_s: float) -> Vec4:
         if dt_s > 0.0:
             up, down = math.exp(-dt_s / self.tau_up_s), math.exp(-dt_s / self.tau_down_s)
-            self.speed = tuple(c + (w - c) * (up if c > w else down)
-                               for w, c in zip(self.speed, self._cmd))  # type: ignore[assignment]
+            self.speed = tuple(c + (w - c) * (up if c > w else down) for w, c in zip(self.speed, self._cmd))  # type: ignore[assignment]
         return self.speed
 
 
@@ -213,8 +224,14 @@ class HilAutopilot:
     the simulator never deadlocks. The RESET bit (1 << 31) restarts the estimator.
     """
 
-    def __init__(self, stack: FlightStack, airframe: Airframe, make_estimator: Callable[[], Estimator], *,
-                 say: Callable[[int, str], None] | None = None) -> None:
+    def __init__(
+        self,
+        stack: FlightStack,
+        airframe: Airframe,
+        make_estimator: Callable[[], Estimator],
+        *,
+        say: Callable[[int, str], None] | None = None,
+    ) -> None:
         self.stack = stack
         self.airframe = airframe
         self._make_estimator = make_estimator
@@ -242,9 +259,15 @@ class HilAutopilot:
     def on_truth(self, s: SimulatorTruth) -> None:
         self.counters.truth += 1
         euler_rate = euler_rates(s.euler_rad[0], s.euler_rad[1], s.body_rate_rad_s)
-        self.truth = VehicleState(self._clock(s.time_us, advance=False), s.position_m,
-                                  s.velocity_m_s, s.euler_rad, euler_rate, s.body_rate_rad_s,
-                                  self.stack.rotor_cmd_rad_s)
+        self.truth = VehicleState(
+            self._clock(s.time_us, advance=False),
+            s.position_m,
+            s.velocity_m_s,
+            s.euler_rad,
+            euler_rate,
+            s.body_rate_rad_s,
+            self.stack.rotor_cmd_rad_s,
+        )
 
     def on_link_lost(self) -> None:
         """The simulator went away: nothing stale is re-sent to the next one (motors off until
@@ -292,9 +315,17 @@ class HilAutopilot:
                 # the IMU sample covers the time since the previous one (not since the previous
                 # message: a simulator may send baro- or mag-only messages in between)
                 imu_dt = t_s - self._last_imu_t_s if self._last_imu_t_s is not None else 0.0
-                frame = from_hil_sensor(t_s, imu_dt, s.fields_updated, s.accel_frd_m_s2,
-                                        s.gyro_frd_rad_s, s.mag_frd_gauss, s.abs_pressure_hpa,
-                                        s.pressure_alt_m, s.temperature_c)
+                frame = from_hil_sensor(
+                    t_s,
+                    imu_dt,
+                    s.fields_updated,
+                    s.accel_frd_m_s2,
+                    s.gyro_frd_rad_s,
+                    s.mag_frd_gauss,
+                    s.abs_pressure_hpa,
+                    s.pressure_alt_m,
+                    s.temperature_c,
+                )
                 if frame.baro:
                     self._last_pressure_hpa = s.abs_pressure_hpa
                 if frame.imu:
@@ -306,9 +337,22 @@ class HilAutopilot:
                     self.say(SEV_WARNING, f"HIL_SENSOR rejected ({why}); {sum(r.values())} so far")
         self.last_sensors_accepted = frame is not None
         if self._gps:
-            fixes = tuple(gps_from_hil(t_s, g.lat_e7, g.lon_e7, g.alt_mm, g.eph_cm, g.epv_cm,
-                                       g.vn_cm_s, g.ve_cm_s, g.vd_cm_s, g.fix_type,
-                                       g.satellites_visible) for g in self._gps)
+            fixes = tuple(
+                gps_from_hil(
+                    t_s,
+                    g.lat_e7,
+                    g.lon_e7,
+                    g.alt_mm,
+                    g.eph_cm,
+                    g.epv_cm,
+                    g.vn_cm_s,
+                    g.ve_cm_s,
+                    g.vd_cm_s,
+                    g.fix_type,
+                    g.satellites_visible,
+                )
+                for g in self._gps
+            )
             self._gps.clear()
             frame = replace(frame, gps=fixes) if frame is not None else SensorFrame(gps=fixes)
         # The simulator reports no rotor speeds (PX4 fakes its ESC telemetry from the controls);
@@ -331,8 +375,7 @@ class HilAutopilot:
 
     def _reply(self, t_us: int, rotor_cmd: Vec4) -> ActuatorCommand:
         armed = bool(self.stack.armed)
-        cmd = ActuatorCommand(t_us, self.airframe.commands_from_rotor_speeds(rotor_cmd, armed),
-                              armed, True)
+        cmd = ActuatorCommand(t_us, self.airframe.commands_from_rotor_speeds(rotor_cmd, armed), armed, True)
         self.last_command = cmd
         self.counters.replies += 1
         return cmd
@@ -358,10 +401,11 @@ class HilAutopilot:
         if max(abs(x) for x in a) <= ra and max(abs(x) for x in g) <= rg:
             return s
         self.counters.clipped += 1
-        return replace(s, accel_frd_m_s2=(min(max(a[0], -ra), ra), min(max(a[1], -ra), ra),
-                                          min(max(a[2], -ra), ra)),
-                       gyro_frd_rad_s=(min(max(g[0], -rg), rg), min(max(g[1], -rg), rg),
-                                       min(max(g[2], -rg), rg)))
+        return replace(
+            s,
+            accel_frd_m_s2=(min(max(a[0], -ra), ra), min(max(a[1], -ra), ra), min(max(a[2], -ra), ra)),
+            gyro_frd_rad_s=(min(max(g[0], -rg), rg), min(max(g[1], -rg), rg), min(max(g[2], -rg), rg)),
+        )
 
     def _reject_reason(self, s: SimulatorSensors) -> str | None:
         f = s.fields_updated
@@ -379,20 +423,28 @@ class HilAutopilot:
                 return f"impossible {name}"
         if f & HIL_BARO == HIL_BARO:
             p = s.abs_pressure_hpa
-            if not (math.isfinite(p) and math.isfinite(s.pressure_alt_m)
-                    and math.isfinite(s.temperature_c)):
+            if not (math.isfinite(p) and math.isfinite(s.pressure_alt_m) and math.isfinite(s.temperature_c)):
                 return "non-finite baro"
             if not PRESSURE_RANGE_HPA[0] <= p <= PRESSURE_RANGE_HPA[1]:
                 return "pressure beyond sensor range"
-            if self._last_pressure_hpa is not None and abs(p - self._last_pressure_hpa) > MAX_PRESSURE_STEP_HPA:
+            if (
+                self._last_pressure_hpa is not None
+                and abs(p - self._last_pressure_hpa) > MAX_PRESSURE_STEP_HPA
+            ):
                 return "impossible pressure jump"
         return None
 
 
-def run_hil(port: SimulatorPort, autopilot: HilAutopilot, *, duration_s: float = math.inf,
-            stall_s: float = 0.5, reconnect_timeout_s: float = 30.0,
-            on_step: Callable[[HilAutopilot], None] | None = None,
-            stop: Callable[[], bool] | None = None) -> None:
+def run_hil(
+    port: SimulatorPort,
+    autopilot: HilAutopilot,
+    *,
+    duration_s: float = math.inf,
+    stall_s: float = 0.5,
+    reconnect_timeout_s: float = 30.0,
+    on_step: Callable[[HilAutopilot], None] | None = None,
+    stop: Callable[[], bool] | None = None,
+) -> None:
     """The autopilot's loop: exactly one reply per HIL_SENSOR; after `stall_s` wall seconds with
     no sample the last reply is sent again (a simulator that missed one would wait forever);
     a lost link is reconnected (retrying for `reconnect_timeout_s`), nothing stale re-sent.
@@ -455,10 +507,18 @@ class SettledTrajectory:
     @property
     def landed_state(self) -> int:
         from flightcore.commander.landing import LANDED_IN_AIR, LANDED_ON_GROUND
+
         return LANDED_IN_AIR if self._flying else LANDED_ON_GROUND
 
-    def update(self, t_s: float, estimate: VehicleState, rotor_speed_rad_s: Vec4 | None = None, *,
-               gps: GpsSample | None = None, estimator_healthy: bool = True) -> Reference | None:
+    def update(
+        self,
+        t_s: float,
+        estimate: VehicleState,
+        rotor_speed_rad_s: Vec4 | None = None,
+        *,
+        gps: GpsSample | None = None,
+        estimator_healthy: bool = True,
+    ) -> Reference | None:
         if t_s + 1e-9 < self.settle_s:
             return None
         self._flying = True
@@ -488,8 +548,11 @@ def load_link(name: str) -> Any:
 
     found = registered(LINK_GROUP)
     if name not in found:
-        raise HilError(f"no MAVLink edge {name!r} registered in entry-point group {LINK_GROUP} "
-                       "(install the wheatcopter package: pip install -e .)", exit_code=1)
+        raise HilError(
+            f"no MAVLink edge {name!r} registered in entry-point group {LINK_GROUP} "
+            "(install the wheatcopter package: pip install -e .)",
+            exit_code=1,
+        )
     return found[name].load()
 
 
@@ -501,12 +564,19 @@ class HilVehicle:
     stack: FlightStack
     autopilot: HilAutopilot
     commander: Commander | None
-    log: "HilLog"
+    log: HilLog
 
 
-def build_hil_vehicle(airframe: Airframe, *, controller: str = "fuzzy-stsmc", estimator: str = "ekf",
-                      home: tuple[float, float, float], trajectory: Trajectory | None = None, settle_s: float = 0.0,
-                      say: Callable[[int, str], None] | None = None) -> HilVehicle:
+def build_hil_vehicle(
+    airframe: Airframe,
+    *,
+    controller: str = "fuzzy-stsmc",
+    estimator: str = "ekf",
+    home: tuple[float, float, float],
+    trajectory: Trajectory | None = None,
+    settle_s: float = 0.0,
+    say: Callable[[int, str], None] | None = None,
+) -> HilVehicle:
     """One FlightStack for the airframe: the commander (missions, GCS) or a fixed trajectory
     from t = 0 (the lockstep studies), the estimator behind the sensor-loss watch."""
     from flightcore.commander import Commander
@@ -580,18 +650,29 @@ class HilLog:
 
     def arrays(self) -> dict[str, npt.NDArray[Any]]:
         import numpy as np
+
         n = len(self.t)
 
         def a(rows: list[tuple[float, ...]], w: int) -> npt.NDArray[np.float64]:
             return np.array(rows, dtype=float).reshape(n, w)
-        return {"t": np.array(self.t), "time_us": np.array(self.time_us, dtype=np.int64),
-                "truth_position": a(self.truth_pos, 3), "truth_euler": a(self.truth_eul, 3),
-                "est_position": a(self.est_pos, 3), "est_euler": a(self.est_eul, 3),
-                "ref_position": a(self.ref_pos, 3), "ref_yaw": np.array(self.ref_yaw, dtype=float),
-                "controls": a(self.controls, 4), "omega_cmd": a(self.rotor_cmd, 4),
-                "armed": np.array(self.armed, dtype=bool), "mode": np.array(self.mode, dtype=np.int16)}
+
+        return {
+            "t": np.array(self.t),
+            "time_us": np.array(self.time_us, dtype=np.int64),
+            "truth_position": a(self.truth_pos, 3),
+            "truth_euler": a(self.truth_eul, 3),
+            "est_position": a(self.est_pos, 3),
+            "est_euler": a(self.est_eul, 3),
+            "ref_position": a(self.ref_pos, 3),
+            "ref_yaw": np.array(self.ref_yaw, dtype=float),
+            "controls": a(self.controls, 4),
+            "omega_cmd": a(self.rotor_cmd, 4),
+            "armed": np.array(self.armed, dtype=bool),
+            "mode": np.array(self.mode, dtype=np.int16),
+        }
 
     def save(self, path: str | Path) -> None:
         import numpy as np
+
         # allow_pickle named: numpy's stubs would otherwise read the first array as that flag
         np.savez_compressed(path, allow_pickle=False, **self.arrays())

@@ -11,6 +11,7 @@ call overhead for that is well under a microsecond, and the bodies stay readable
 Compiled code is cached next to the module (`__pycache__`), so only the first process on a
 machine pays the compile (about a second per kernel).
 """
+
 from __future__ import annotations
 
 import os

@@ -5,6 +5,7 @@ error before anything is flown; `write(log)` appends a `SimLog` block's rows (th
 the columns, with the first block); `SimLog.to_csv` writes a whole log through it. The format is
 the one `flightcore sim --log` has always written (`%.9g`, comma-separated, one header line).
 """
+
 from __future__ import annotations
 
 from pathlib import Path
@@ -27,7 +28,7 @@ class CsvLogStream:
         self._columns: tuple[str, ...] | None = None
         self.rows = 0
 
-    def write(self, log: "SimLog") -> None:
+    def write(self, log: SimLog) -> None:
         assert self._fh is not None, "log stream closed"
         if self._columns is None:
             self._columns = log.columns
@@ -43,7 +44,7 @@ class CsvLogStream:
             self._fh.close()
             self._fh = None
 
-    def __enter__(self) -> "CsvLogStream":
+    def __enter__(self) -> CsvLogStream:
         return self
 
     def __exit__(self, *exc: object) -> None:

@@ -14,29 +14,50 @@ the log records (t, state, reference, output), the plant integrates from t to t 
 Logging appends references to the tuples the state and the output already hold (no copies, no
 numpy in the tick) and converts to arrays once at the end: the 1 kHz loop stays in pure Python.
 """
+
 from __future__ import annotations
 
 import gc
 import math
 import sys
 import time
-from dataclasses import dataclass, field
-from pathlib import Path
 from array import array
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
 from itertools import chain
-from typing import Any, Callable, Sequence, TextIO, TypeVar
+from pathlib import Path
+from typing import Any, TextIO, TypeVar
 
 import numpy as np
 
-from flightcore.control.base import ControlOutput, Controller, check_rate_hz
+from flightcore.control.base import Controller, ControlOutput, check_rate_hz
 from flightcore.ports import Disturbance, Plant, Trajectory
 from flightcore.types import Reference, VehicleState
 from flightcore.vehicle import FlightStack, TrajectoryGuidance, TruthEstimator
 
 CSV_BASE_COLUMNS: tuple[str, ...] = (
-    "t", "x", "y", "z", "phi", "theta", "psi",
-    "x_ref", "y_ref", "z_ref", "phi_ref", "theta_ref", "psi_ref",
-    "u1", "u2", "u3", "u4", "omega1", "omega2", "omega3", "omega4")
+    "t",
+    "x",
+    "y",
+    "z",
+    "phi",
+    "theta",
+    "psi",
+    "x_ref",
+    "y_ref",
+    "z_ref",
+    "phi_ref",
+    "theta_ref",
+    "psi_ref",
+    "u1",
+    "u2",
+    "u3",
+    "u4",
+    "omega1",
+    "omega2",
+    "omega3",
+    "omega4",
+)
 SLIDING_COLUMNS: tuple[str, ...] = ("s_x", "s_y", "s_z", "s_phi", "s_theta", "s_psi")
 MASS_COLUMN = "mass_kg"  # the mass the position loop used (estimated in flight, or nominal)
 
@@ -102,8 +123,17 @@ class SimLog:
 
     def table(self) -> np.ndarray:
         """All CSV columns as one (N, C) array, in `columns` order."""
-        cols = [self.t[:, None], self.position, self.euler, self.ref_position, self.ref_euler,
-                self.u, self.omega_cmd, self.gains, self.sliding]
+        cols = [
+            self.t[:, None],
+            self.position,
+            self.euler,
+            self.ref_position,
+            self.ref_euler,
+            self.u,
+            self.omega_cmd,
+            self.gains,
+            self.sliding,
+        ]
         if len(self.mass_kg) == len(self.t):
             cols.append(self.mass_kg[:, None])
         return np.hstack(cols)
@@ -115,6 +145,7 @@ class SimLog:
         psi_ref is the trajectory's yaw at that tick (see the class docstring).
         """
         from flightcore.log_stream import CsvLogStream
+
         with CsvLogStream(path) as stream:
             stream.write(self)
         return stream.path
@@ -138,8 +169,10 @@ class _Progress:
         wall = now - self.t0
         rate = t_s / wall if wall > 0 else 0.0
         pct = 100.0 * t_s / self.total_s if self.total_s > 0 else 100.0
-        self.stream.write(f"\r{self.label}: {t_s:7.1f}/{self.total_s:.1f} s simulated "
-                          f"({pct:5.1f} %), {rate:5.1f}x real time")
+        self.stream.write(
+            f"\r{self.label}: {t_s:7.1f}/{self.total_s:.1f} s simulated "
+            f"({pct:5.1f} %), {rate:5.1f}x real time"
+        )
         self.stream.flush()
 
     def done(self, t_s: float) -> None:
@@ -148,17 +181,23 @@ class _Progress:
         self.stream.flush()
 
 
-def check_loop_rates(controller: Controller, plant_rate_hz: float, inner_rate_hz: float | None = None,
-                     outer_rate_hz: float | None = None) -> float:
+def check_loop_rates(
+    controller: Controller,
+    plant_rate_hz: float,
+    inner_rate_hz: float | None = None,
+    outer_rate_hz: float | None = None,
+) -> float:
     """Set the controller's loop rates (if given) and check they fit the plant rate; the plant
     rate in Hz. Raises ValueError naming the rates (a controller cannot tick faster than the plant)."""
     rate = check_rate_hz("plant_rate_hz", plant_rate_hz)
     if inner_rate_hz is not None or outer_rate_hz is not None:
         controller.set_rates(outer_rate_hz=outer_rate_hz, inner_rate_hz=inner_rate_hz)
     if max(controller.inner_rate_hz, controller.outer_rate_hz) > rate + 1e-9:
-        raise ValueError(f"controller rates ({controller.outer_rate_hz:g} Hz outer, "
-                         f"{controller.inner_rate_hz:g} Hz inner) exceed the plant rate "
-                         f"{rate:g} Hz")
+        raise ValueError(
+            f"controller rates ({controller.outer_rate_hz:g} Hz outer, "
+            f"{controller.inner_rate_hz:g} Hz inner) exceed the plant rate "
+            f"{rate:g} Hz"
+        )
     return rate
 
 
@@ -212,13 +251,23 @@ def initial_state_for(trajectory: Trajectory, plant: Plant) -> VehicleState:
     return VehicleState.at_rest(ref.position_m, ref.yaw_rad, 0.0, (w, w, w, w))
 
 
-def simulate(plant: Plant, controller: Controller, trajectory: Trajectory,
-             duration_s: float | None = None, plant_rate_hz: float = 1000.0,
-             inner_rate_hz: float | None = None, outer_rate_hz: float | None = None,
-             disturbance: Disturbance | None = None, initial_state: VehicleState | None = None,
-             progress: bool | None = None, progress_stream: TextIO | None = None,
-             plant_name: str = "", on_tick: Callable[[float], None] | None = None,
-             on_chunk: Callable[["SimLog"], None] | None = None, chunk_s: float = 10.0) -> SimLog:
+def simulate(
+    plant: Plant,
+    controller: Controller,
+    trajectory: Trajectory,
+    duration_s: float | None = None,
+    plant_rate_hz: float = 1000.0,
+    inner_rate_hz: float | None = None,
+    outer_rate_hz: float | None = None,
+    disturbance: Disturbance | None = None,
+    initial_state: VehicleState | None = None,
+    progress: bool | None = None,
+    progress_stream: TextIO | None = None,
+    plant_name: str = "",
+    on_tick: Callable[[float], None] | None = None,
+    on_chunk: Callable[[SimLog], None] | None = None,
+    chunk_s: float = 10.0,
+) -> SimLog:
     """Fly `trajectory` for `duration_s` (default: the trajectory's) and log every tick.
 
     inner/outer_rate_hz: override the controller's loop rates. disturbance: an external-wrench
@@ -229,8 +278,11 @@ def simulate(plant: Plant, controller: Controller, trajectory: Trajectory,
     """
     if duration_s is None:
         duration_s = trajectory.duration_s
-    if isinstance(duration_s, bool) or not isinstance(duration_s, (int, float)) or not (
-            math.isfinite(duration_s) and duration_s > 0.0):
+    if (
+        isinstance(duration_s, bool)
+        or not isinstance(duration_s, (int, float))
+        or not (math.isfinite(duration_s) and duration_s > 0.0)
+    ):
         raise ValueError(f"duration_s: must be a positive number of seconds, got {duration_s!r}")
     rate = check_loop_rates(controller, plant_rate_hz, inner_rate_hz, outer_rate_hz)
     if disturbance is not None:
@@ -246,8 +298,11 @@ def simulate(plant: Plant, controller: Controller, trajectory: Trajectory,
     if progress is None:
         stream = progress_stream or sys.stderr
         progress = bool(getattr(stream, "isatty", lambda: False)())
-    bar = _Progress(n * dt, progress_stream or sys.stderr,
-                    f"{getattr(controller, 'name', 'controller')}") if progress else None
+    bar = (
+        _Progress(n * dt, progress_stream or sys.stderr, f"{getattr(controller, 'name', 'controller')}")
+        if progress
+        else None
+    )
 
     # One row per tick into the flight recorder (flat float buffers; outputs kept by reference).
     rec = FlightRecorder()
@@ -270,8 +325,9 @@ def simulate(plant: Plant, controller: Controller, trajectory: Trajectory,
             if bar is not None and k % report_every == 0:
                 bar.update(t)
             if on_chunk is not None and (k + 1) % chunk_ticks == 0:
-                on_chunk(rec.log(controller, start=emitted, end=k + 1, plant_name=plant_name,
-                                 plant_rate_hz=rate))
+                on_chunk(
+                    rec.log(controller, start=emitted, end=k + 1, plant_name=plant_name, plant_rate_hz=rate)
+                )
                 emitted = k + 1
             if on_tick is not None:
                 on_tick(t)
@@ -280,9 +336,16 @@ def simulate(plant: Plant, controller: Controller, trajectory: Trajectory,
         wall = time.perf_counter() - wall0
         if bar is not None:
             bar.done(n * dt)
-        return rec.log(controller, plant_name=plant_name, plant_rate_hz=rate, fault_ticks=stack.fault_ticks,
-                       first_fault=stack.first_fault, wall_time_s=wall, share=True,
-                       meta=_loop_meta(controller, rate, n * dt))
+        return rec.log(
+            controller,
+            plant_name=plant_name,
+            plant_rate_hz=rate,
+            fault_ticks=stack.fault_ticks,
+            first_fault=stack.first_fault,
+            wall_time_s=wall,
+            share=True,
+            meta=_loop_meta(controller, rate, n * dt),
+        )
     finally:
         # after the log owns only flat arrays (the outputs dropped), so re-enabling is cheap
         rec.clear_outputs()
@@ -293,9 +356,13 @@ def simulate(plant: Plant, controller: Controller, trajectory: Trajectory,
 _NAN3 = (math.nan,) * 3
 
 
-def _loop_meta(controller: Controller, plant_rate_hz: float, duration_s: float) -> dict:
-    return {"plant_rate_hz": plant_rate_hz, "inner_rate_hz": controller.inner_rate_hz,
-            "outer_rate_hz": controller.outer_rate_hz, "duration_s": duration_s}
+def _loop_meta(controller: Controller, plant_rate_hz: float, duration_s: float) -> dict[str, float]:
+    return {
+        "plant_rate_hz": plant_rate_hz,
+        "inner_rate_hz": controller.inner_rate_hz,
+        "outer_rate_hz": controller.outer_rate_hz,
+        "duration_s": duration_s,
+    }
 
 
 class FlightRecorder:
@@ -316,8 +383,9 @@ class FlightRecorder:
     def __len__(self) -> int:
         return len(self._t)
 
-    def append(self, t_s: float, state: VehicleState, reference: Reference | None,
-               output: ControlOutput | None) -> None:
+    def append(
+        self, t_s: float, state: VehicleState, reference: Reference | None, output: ControlOutput | None
+    ) -> None:
         self._t.append(t_s)
         self._pos.extend(state.position_m)
         self._vel.extend(state.velocity_m_s)
@@ -338,10 +406,20 @@ class FlightRecorder:
         """Drop the kept output objects (after the last `log`): only flat buffers stay."""
         self._outs = []
 
-    def log(self, controller: Controller, *, start: int = 0, end: int | None = None,
-            plant_name: str = "", plant_rate_hz: float | None = None, fault_ticks: int = 0,
-            first_fault: str | None = None, wall_time_s: float = 0.0,
-            meta: dict | None = None, share: bool = False) -> SimLog:
+    def log(
+        self,
+        controller: Controller,
+        *,
+        start: int = 0,
+        end: int | None = None,
+        plant_name: str = "",
+        plant_rate_hz: float | None = None,
+        fault_ticks: int = 0,
+        first_fault: str | None = None,
+        wall_time_s: float = 0.0,
+        meta: dict[str, Any] | None = None,
+        share: bool = False,
+    ) -> SimLog:
         """Rows start..end-1 (default: all) as a SimLog; rows without an output are NaN in the
         output columns. meta: default the loop rates and the duration (plant_rate_hz given).
         share: the log's arrays view the recorder's buffers (no copy of a long flight; the
@@ -349,8 +427,8 @@ class FlightRecorder:
         end = len(self._t) if end is None else end
         whole = share and start == 0 and end == len(self._t)
 
-        def rows(buf: array, width: int) -> np.ndarray:
-            return _buf(buf if whole else buf[start * width:end * width], width)
+        def rows(buf: array[float], width: int) -> np.ndarray:
+            return _buf(buf if whole else buf[start * width : end * width], width)
 
         gain_names = tuple(controller.gain_names)
         width_g = len(gain_names)
@@ -359,11 +437,18 @@ class FlightRecorder:
         ref_euler = _arr([o.desired_euler_rad if o is not None else _NAN3 for o in uniq], 3)[idx]
         ref_euler[:, 2] = rows(self._ryaw, 1).reshape(-1)  # psi_ref: the reference's, every tick
         if meta is None:
-            meta = {} if plant_rate_hz is None else _loop_meta(controller, plant_rate_hz,
-                                                               (end - start) / plant_rate_hz)
+            meta = (
+                {}
+                if plant_rate_hz is None
+                else _loop_meta(controller, plant_rate_hz, (end - start) / plant_rate_hz)
+            )
         return SimLog(
-            t=rows(self._t, 1).reshape(-1), position=rows(self._pos, 3), velocity=rows(self._vel, 3),
-            euler=rows(self._eul, 3), euler_rate=rows(self._eul_rate, 3), ref_position=rows(self._rpos, 3),
+            t=rows(self._t, 1).reshape(-1),
+            position=rows(self._pos, 3),
+            velocity=rows(self._vel, 3),
+            euler=rows(self._eul, 3),
+            euler_rate=rows(self._eul_rate, 3),
+            ref_position=rows(self._rpos, 3),
             ref_velocity=rows(self._rvel, 3),
             ref_euler=ref_euler,
             u=_arr([o.u if o is not None else nan4 for o in uniq], 4)[idx],
@@ -371,7 +456,13 @@ class FlightRecorder:
             omega=rows(self._rotor, 4),
             virtual=_arr([o.virtual_n if o is not None else _NAN3 for o in uniq], 3)[idx],
             gains=_gains_array([o.gains if o is not None else nang for o in uniq], width_g)[idx],
-            gain_names=gain_names, sliding=_arr([o.sliding if o is not None else nan6 for o in uniq], 6)[idx],
+            gain_names=gain_names,
+            sliding=_arr([o.sliding if o is not None else nan6 for o in uniq], 6)[idx],
             mass_kg=np.array([o.mass_kg if o is not None else math.nan for o in uniq], dtype=float)[idx],
-            controller=getattr(controller, "name", type(controller).__name__), plant=plant_name,
-            fault_ticks=fault_ticks, first_fault=first_fault, wall_time_s=wall_time_s, meta=meta)
+            controller=getattr(controller, "name", type(controller).__name__),
+            plant=plant_name,
+            fault_ticks=fault_ticks,
+            first_fault=first_fault,
+            wall_time_s=wall_time_s,
+            meta=meta,
+        )

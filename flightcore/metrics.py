@@ -16,6 +16,7 @@ the first sample (t - t[0]), so a log starting at t = 0 gives the textbook ITAE 
   power |X(f)|^2 summed over f > cutoff divided by the sum over f > 0. 0 for a signal that is
   exactly linear (no power left).
 """
+
 from __future__ import annotations
 
 from collections.abc import Mapping
@@ -37,8 +38,7 @@ FloatArray = NDArray[np.float64]
 def _as_time(t_s: ArrayLike) -> FloatArray:
     t = np.asarray(t_s, dtype=float)
     if t.ndim != 1 or t.size < 2:
-        raise ValueError(
-            f"time stamps: need a 1-D array of at least 2 samples, got shape {t.shape}")
+        raise ValueError(f"time stamps: need a 1-D array of at least 2 samples, got shape {t.shape}")
     if not np.all(np.isfinite(t)):
         raise ValueError("time stamps: contain NaN or inf")
     if not np.all(np.diff(t) > 0.0):
@@ -60,8 +60,7 @@ def tracking_error(actual: ArrayLike, reference: ArrayLike) -> FloatArray:
     act = np.asarray(actual, dtype=float)
     ref = np.asarray(reference, dtype=float)
     if act.ndim != 2 or act.shape[1] != 6 or ref.shape != act.shape:
-        raise ValueError(
-            f"actual and reference must both be N x 6, got {act.shape} and {ref.shape}")
+        raise ValueError(f"actual and reference must both be N x 6, got {act.shape} and {ref.shape}")
     e: FloatArray = ref - act
     e[:, 3:] = wrap_angle_array(e[:, 3:])
     return e
@@ -135,8 +134,10 @@ def hf_power_share(t_s: ArrayLike, u: ArrayLike, cutoff_hz: float = HF_CUTOFF_HZ
         x = np.interp(grid, t, x)
     fs = (t.size - 1) / (t[-1] - t[0])
     if fs / 2.0 <= cutoff_hz:
-        raise ValueError(f"hf_power_share: sampled at {fs:.3g} Hz, cannot see power above "
-                         f"{cutoff_hz:g} Hz (needs > {2 * cutoff_hz:g} Hz)")
+        raise ValueError(
+            f"hf_power_share: sampled at {fs:.3g} Hz, cannot see power above "
+            f"{cutoff_hz:g} Hz (needs > {2 * cutoff_hz:g} Hz)"
+        )
     k = np.arange(x.size, dtype=float)
     slope, intercept = np.polyfit(k, x, 1)
     resid = x - (slope * k + intercept)
@@ -163,7 +164,9 @@ class Metrics:
 
     def to_dict(self) -> dict[str, Any]:
         return {
-            "itae": dict(self.itae), "iae": dict(self.iae), "rmse": dict(self.rmse),
+            "itae": dict(self.itae),
+            "iae": dict(self.iae),
+            "rmse": dict(self.rmse),
             "max_error": dict(self.max_error),
             "chattering": {k: dict(v) for k, v in self.chattering.items()},
             "effort": {k: dict(v) for k, v in self.effort.items()},
@@ -171,8 +174,9 @@ class Metrics:
         }
 
 
-def compute_metrics(t_s: ArrayLike, actual: ArrayLike, reference: ArrayLike, u: ArrayLike,
-                    hf_cutoff_hz: float = HF_CUTOFF_HZ) -> Metrics:
+def compute_metrics(
+    t_s: ArrayLike, actual: ArrayLike, reference: ArrayLike, u: ArrayLike, hf_cutoff_hz: float = HF_CUTOFF_HZ
+) -> Metrics:
     """Metrics from a log: t (N), actual and reference (N x 6: x, y, z, phi, theta, psi),
     u (N x 4: U1 N, U2..U4 N m)."""
     t = _as_time(t_s)
@@ -190,11 +194,19 @@ def compute_metrics(t_s: ArrayLike, actual: ArrayLike, reference: ArrayLike, u: 
     tv = np.atleast_1d(total_variation_per_s(t, uu))
     sq = np.atleast_1d(integral_square(t, uu))
     ab = np.atleast_1d(integral_abs(t, uu))
-    chattering = {name: {"tv_per_s": float(tv[i]),
-                         "hf_power_share": hf_power_share(t, uu[:, i], hf_cutoff_hz)}
-                  for i, name in enumerate(INPUTS)}
-    effort = {name: {"square_integral": float(sq[i]), "abs_integral": float(ab[i])}
-              for i, name in enumerate(INPUTS)}
-    return Metrics(itae=per_axis(itae(t, e)), iae=per_axis(iae(t, e)), rmse=per_axis(rmse(e)),
-                   max_error=per_axis(max_abs_error(e)), chattering=chattering, effort=effort,
-                   duration_s=float(t[-1] - t[0]))
+    chattering = {
+        name: {"tv_per_s": float(tv[i]), "hf_power_share": hf_power_share(t, uu[:, i], hf_cutoff_hz)}
+        for i, name in enumerate(INPUTS)
+    }
+    effort = {
+        name: {"square_integral": float(sq[i]), "abs_integral": float(ab[i])} for i, name in enumerate(INPUTS)
+    }
+    return Metrics(
+        itae=per_axis(itae(t, e)),
+        iae=per_axis(iae(t, e)),
+        rmse=per_axis(rmse(e)),
+        max_error=per_axis(max_abs_error(e)),
+        chattering=chattering,
+        effort=effort,
+        duration_s=float(t[-1] - t[0]),
+    )

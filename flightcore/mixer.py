@@ -49,6 +49,7 @@ Never NaN: a NaN input component is replaced by 0, +-inf by +-1e9 (full saturati
 demand; ``last_achieved_u`` is the U1..U4 the clipped speeds deliver (for anti-windup).
 Pure-Python scalar maths: about 2 us per call (a 1 kHz loop calls it every tick).
 """
+
 from __future__ import annotations
 
 import math
@@ -64,7 +65,7 @@ def max_torques_nm(params: VehicleParams) -> tuple[float, float]:
     """Largest roll/pitch and yaw torques the rotors can make at all (eqs 3.27-3.29): half the
     rotors at omega_max, the other half at omega_min. Controllers clamp to these; the mixer's
     desaturation handles the combinations."""
-    ds = params.omega_max_rad_s ** 2 - params.omega_min_rad_s ** 2
+    ds = params.omega_max_rad_s**2 - params.omega_min_rad_s**2
     roll_pitch = 2.0 * params.arm_length_m * params.k_thrust_n_s2 / math.sqrt(2.0) * ds
     yaw = 2.0 * params.k_drag_nm_s2 * ds
     return roll_pitch, yaw
@@ -82,14 +83,33 @@ def _sanitise(x: float) -> tuple[float, bool]:
 class Mixer:
     """Forward and inverse X-frame mixer for one vehicle's nominal parameters."""
 
-    __slots__ = ("params", "allow_thrust_increase", "yaw_reserve_frac", "_kt", "_kd", "_c_rp", "_inv_t", "_inv_rp",
-                 "_inv_y", "_s_min", "_s_max", "_w_min", "_w_max",
-                 "last_saturated", "last_invalid", "last_achieved_u")
+    __slots__ = (
+        "_c_rp",
+        "_inv_rp",
+        "_inv_t",
+        "_inv_y",
+        "_kd",
+        "_kt",
+        "_s_max",
+        "_s_min",
+        "_w_max",
+        "_w_min",
+        "allow_thrust_increase",
+        "last_achieved_u",
+        "last_invalid",
+        "last_saturated",
+        "params",
+        "yaw_reserve_frac",
+    )
 
-    def __init__(self, params: VehicleParams, allow_thrust_increase: bool = True,
-                 yaw_reserve_frac: float = 0.0) -> None:
-        if not (isinstance(yaw_reserve_frac, (int, float)) and not isinstance(yaw_reserve_frac, bool)
-                and 0.0 <= yaw_reserve_frac <= 1.0):
+    def __init__(
+        self, params: VehicleParams, allow_thrust_increase: bool = True, yaw_reserve_frac: float = 0.0
+    ) -> None:
+        if not (
+            isinstance(yaw_reserve_frac, (int, float))
+            and not isinstance(yaw_reserve_frac, bool)
+            and 0.0 <= yaw_reserve_frac <= 1.0
+        ):
             raise ValueError(f"yaw_reserve_frac: must be a number in [0, 1], got {yaw_reserve_frac!r}")
         self.params = params
         self.allow_thrust_increase = allow_thrust_increase
@@ -103,8 +123,8 @@ class Mixer:
         self._inv_y = 1.0 / (4.0 * kd)  # U4/(4 k_tau)
         self._w_min = params.omega_min_rad_s
         self._w_max = params.omega_max_rad_s
-        self._s_min = self._w_min ** 2
-        self._s_max = self._w_max ** 2
+        self._s_min = self._w_min**2
+        self._s_max = self._w_max**2
         self.last_saturated = False
         self.last_invalid = False
         self.last_achieved_u: Vec4 = (0.0, 0.0, 0.0, 0.0)
@@ -115,10 +135,12 @@ class Mixer:
         w1, w2, w3, w4 = omega_rad_s
         s1, s2, s3, s4 = w1 * w1, w2 * w2, w3 * w3, w4 * w4
         c = self._c_rp
-        return (self._kt * (s1 + s2 + s3 + s4),
-                c * (s1 + s2 - s3 - s4),
-                c * (s1 - s2 - s3 + s4),
-                -self._kd * (s1 + s3 - s2 - s4))
+        return (
+            self._kt * (s1 + s2 + s3 + s4),
+            c * (s1 + s2 - s3 - s4),
+            c * (s1 - s2 - s3 + s4),
+            -self._kd * (s1 + s3 - s2 - s4),
+        )
 
     # -- inverse ---------------------------------------------------------------------------
     def inverse_unclipped(self, u: Vec4) -> Vec4:
@@ -135,8 +157,12 @@ class Mixer:
         valid = True
         # One chained comparison per input on the fast path: False for NaN, +-inf and values
         # beyond +-_HUGE (which would overflow the squared-speed arithmetic).
-        if not (-_HUGE <= u1_n <= _HUGE and -_HUGE <= u2_nm <= _HUGE and -_HUGE <= u3_nm <= _HUGE
-                and -_HUGE <= u4_nm <= _HUGE):
+        if not (
+            -_HUGE <= u1_n <= _HUGE
+            and -_HUGE <= u2_nm <= _HUGE
+            and -_HUGE <= u3_nm <= _HUGE
+            and -_HUGE <= u4_nm <= _HUGE
+        ):
             u1_n, v1 = _sanitise(u1_n)
             u2_nm, v2 = _sanitise(u2_nm)
             u3_nm, v3 = _sanitise(u3_nm)
@@ -152,8 +178,7 @@ class Mixer:
         s2 = t + r - p + y
         s3 = t - r - p - y
         s4 = t - r + p + y
-        if (s_min <= s1 <= s_max and s_min <= s2 <= s_max and s_min <= s3 <= s_max
-                and s_min <= s4 <= s_max):
+        if s_min <= s1 <= s_max and s_min <= s2 <= s_max and s_min <= s3 <= s_max and s_min <= s4 <= s_max:
             saturated = False
         else:
             saturated = True
@@ -161,8 +186,16 @@ class Mixer:
         w1, w2, w3, w4 = math.sqrt(s1), math.sqrt(s2), math.sqrt(s3), math.sqrt(s4)
         w_min, w_max = self._w_min, self._w_max
         # sqrt rounding may step a ulp outside the limits: keep the promise exactly.
-        if w1 < w_min or w2 < w_min or w3 < w_min or w4 < w_min or w1 > w_max or w2 > w_max \
-                or w3 > w_max or w4 > w_max:
+        if (
+            w1 < w_min
+            or w2 < w_min
+            or w3 < w_min
+            or w4 < w_min
+            or w1 > w_max
+            or w2 > w_max
+            or w3 > w_max
+            or w4 > w_max
+        ):
             w1 = min(max(w1, w_min), w_max)
             w2 = min(max(w2, w_min), w_max)
             w3 = min(max(w3, w_min), w_max)
@@ -170,8 +203,12 @@ class Mixer:
         self.last_invalid = not valid
         self.last_saturated = saturated
         c = self._c_rp
-        self.last_achieved_u = (self._kt * (s1 + s2 + s3 + s4), c * (s1 + s2 - s3 - s4),
-                                c * (s1 - s2 - s3 + s4), -self._kd * (s1 + s3 - s2 - s4))
+        self.last_achieved_u = (
+            self._kt * (s1 + s2 + s3 + s4),
+            c * (s1 + s2 - s3 - s4),
+            c * (s1 - s2 - s3 + s4),
+            -self._kd * (s1 + s3 - s2 - s4),
+        )
         return (w1, w2, w3, w4)
 
     def _desaturate(self, t: float, r: float, p: float, y: float) -> Vec4:
@@ -212,15 +249,20 @@ class Mixer:
         y = lo if y < lo else (hi if y > hi else y)
         # 4. final clip: rounding, and allow_thrust_increase=False at low throttle.
         s1, s2, s3, s4 = t + e1 - y, t + e2 + y, t + e3 - y, t + e4 + y
-        return (s_min if s1 < s_min else (s_max if s1 > s_max else s1),
-                s_min if s2 < s_min else (s_max if s2 > s_max else s2),
-                s_min if s3 < s_min else (s_max if s3 > s_max else s3),
-                s_min if s4 < s_min else (s_max if s4 > s_max else s4))
+        return (
+            s_min if s1 < s_min else (s_max if s1 > s_max else s1),
+            s_min if s2 < s_min else (s_max if s2 > s_max else s2),
+            s_min if s3 < s_min else (s_max if s3 > s_max else s3),
+            s_min if s4 < s_min else (s_max if s4 > s_max else s4),
+        )
 
-    def _thrust_interval(self, ep_min: float, ep_max: float, em_min: float, em_max: float,
-                         y_lo: float, y_hi: float) -> tuple[float, float]:
+    def _thrust_interval(
+        self, ep_min: float, ep_max: float, em_min: float, em_max: float, y_lo: float, y_hi: float
+    ) -> tuple[float, float]:
         """[t_lo, t_hi]: the collectives for which some yaw in [y_lo, y_hi] keeps every rotor in
         [s_min, s_max] (rotors 2, 4 get t + e + y, rotors 1, 3 get t + e - y)."""
         s_min, s_max = self._s_min, self._s_max
-        return (max(s_min - ep_min - y_hi, s_min - em_min + y_lo, s_min - 0.5 * (ep_min + em_min)),
-                min(s_max - em_max + y_hi, s_max - ep_max - y_lo, s_max - 0.5 * (em_max + ep_max)))
+        return (
+            max(s_min - ep_min - y_hi, s_min - em_min + y_lo, s_min - 0.5 * (ep_min + em_min)),
+            min(s_max - em_max + y_hi, s_max - ep_max - y_lo, s_max - 0.5 * (em_max + ep_max)),
+        )

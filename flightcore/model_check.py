@@ -21,6 +21,7 @@ The plant is found by entry point (`flightcore.ports.load_plant_class`): flightc
 the simulator. An axis counts as moved when |change| > `MOVE_THRESHOLD` (1e-9 m or rad; the
 smallest real effect, the roll/pitch sink, is about 7e-6 m after 1 s).
 """
+
 from __future__ import annotations
 
 from typing import Any
@@ -38,8 +39,9 @@ CASE_NAMES = ("hover", "rise", "descend", "roll", "pitch", "yaw")
 _TORQUE_NM = 1e-4  # Section 3.2's roll, pitch and yaw inputs
 
 
-def _cases(params: VehicleParams) -> dict[str, tuple[tuple[float, float, float, float], float,
-                                                     dict[str, str]]]:
+def _cases(
+    params: VehicleParams,
+) -> dict[str, tuple[tuple[float, float, float, float], float, dict[str, str]]]:
     """name -> (U1..U4, start altitude m, expected moves of the non-'0' axes)."""
     mg = params.weight_n
     t = _TORQUE_NM
@@ -57,12 +59,17 @@ def _sign(v: float) -> str:
     return "+" if v > MOVE_THRESHOLD else ("-" if v < -MOVE_THRESHOLD else "0")
 
 
-def verify_model(plant_name_or_class: str | type = "thesis", params: VehicleParams | None = None,
-                 duration_s: float = 1.0, dt_s: float = 0.001) -> dict[str, dict[str, Any]]:
+def verify_model(
+    plant_name_or_class: str | type = "thesis",
+    params: VehicleParams | None = None,
+    duration_s: float = 1.0,
+    dt_s: float = 0.001,
+) -> dict[str, dict[str, Any]]:
     """Run the six Section 3.2 cases; result keyed hover, rise, descend, roll, pitch, yaw."""
     params = params or VehicleParams()
-    plant_cls = (load_plant_class(plant_name_or_class) if isinstance(plant_name_or_class, str)
-                 else plant_name_or_class)
+    plant_cls = (
+        load_plant_class(plant_name_or_class) if isinstance(plant_name_or_class, str) else plant_name_or_class
+    )
     mixer = Mixer(params)
     n = max(1, round(duration_s / dt_s))
     results: dict[str, dict[str, Any]] = {}
@@ -96,12 +103,33 @@ def render_table(results: dict[str, dict[str, Any]]) -> str:
     rows = []
     for name, r in results.items():
         w = r["rotor_speeds_rad_s"]
-        rows.append([
-            name, *(f"{v:.4g}" for v in r["u"]), *(f"{v:.3f}" for v in w),
-            *(f"{v:+.3e}" for v in r["delta_position_m"] + r["delta_euler_rad"]),
-            " ".join(f"{a}{m}" for a, m in r["moves"].items()),
-            "yes" if r["as_expected"] else "NO",
-        ])
-    headers = ["case", "U1 N", "U2 N m", "U3 N m", "U4 N m", "w1", "w2", "w3", "w4",
-               "dx m", "dy m", "dz m", "dphi", "dtheta", "dpsi", "moves (1 s)", "as eqs"]
+        rows.append(
+            [
+                name,
+                *(f"{v:.4g}" for v in r["u"]),
+                *(f"{v:.3f}" for v in w),
+                *(f"{v:+.3e}" for v in r["delta_position_m"] + r["delta_euler_rad"]),
+                " ".join(f"{a}{m}" for a, m in r["moves"].items()),
+                "yes" if r["as_expected"] else "NO",
+            ]
+        )
+    headers = [
+        "case",
+        "U1 N",
+        "U2 N m",
+        "U3 N m",
+        "U4 N m",
+        "w1",
+        "w2",
+        "w3",
+        "w4",
+        "dx m",
+        "dy m",
+        "dz m",
+        "dphi",
+        "dtheta",
+        "dpsi",
+        "moves (1 s)",
+        "as eqs",
+    ]
     return tabulate(rows, headers=headers, tablefmt="simple", disable_numparse=True)

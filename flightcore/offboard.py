@@ -31,18 +31,20 @@ Failures, each ending with the autopilot in control (never a silent stop in OFFB
 * Ctrl-C or any exception: `OffboardSession` (a context manager, like cflib's) commands `on_exit`
   and streams the hover setpoint until the autopilot shows it, then re-raises.
 """
+
 from __future__ import annotations
 
 import math
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from types import TracebackType
-from typing import Any, Callable, Literal, Protocol, TextIO, runtime_checkable
+from typing import Any, Literal, Protocol, TextIO, runtime_checkable
 
 import numpy as np
 
-from flightcore.commander import frames
 from flightcore import rotations
+from flightcore.commander import frames
 from flightcore.commander.landing import LANDED_LANDING, LANDED_ON_GROUND, LANDED_TAKEOFF
 from flightcore.control.attitude_target import AttitudeSetpoint, normalised_from_thrust
 from flightcore.metrics import itae
@@ -96,8 +98,13 @@ class AutopilotLink(Protocol):
         """Block until the next position sample (None after timeout_s of wall time)."""
         ...
 
-    def send_attitude_target(self, time_s: float, q_ned_frd: tuple[float, float, float, float],
-                             thrust: float, body_yaw_rate_frd_rad_s: float) -> None: ...
+    def send_attitude_target(
+        self,
+        time_s: float,
+        q_ned_frd: tuple[float, float, float, float],
+        thrust: float,
+        body_yaw_rate_frd_rad_s: float,
+    ) -> None: ...
 
     def request_mode(self, name: str) -> None:
         """OFFBOARD, HOLD or LAND (non-blocking; the HEARTBEAT shows the result)."""
@@ -121,8 +128,10 @@ def open_autopilot_link(url: str, timeout_s: float = 30.0, kind: str = ENTRY_POI
 
     found = registered(ENTRY_POINT_GROUP)
     if kind not in found:
-        raise LinkError(f"no autopilot link {kind!r} registered (entry points {ENTRY_POINT_GROUP}: "
-                        f"{', '.join(sorted(found)) or 'none'}); reinstall the project: pip install -e .")
+        raise LinkError(
+            f"no autopilot link {kind!r} registered (entry points {ENTRY_POINT_GROUP}: "
+            f"{', '.join(sorted(found)) or 'none'}); reinstall the project: pip install -e ."
+        )
     link: AutopilotLink = found[kind].load()(url, timeout_s)
     return link
 
@@ -130,8 +139,9 @@ def open_autopilot_link(url: str, timeout_s: float = 30.0, kind: str = ENTRY_POI
 # ------------------------------------------------------------------------------------------------
 # setpoints
 # ------------------------------------------------------------------------------------------------
-def attitude_target(sp: AttitudeSetpoint, hover_thrust_n: float, hover_throttle: float
-                    ) -> tuple[tuple[float, float, float, float], float, float]:
+def attitude_target(
+    sp: AttitudeSetpoint, hover_thrust_n: float, hover_throttle: float
+) -> tuple[tuple[float, float, float, float], float, float]:
     """The position loop's setpoint as SET_ATTITUDE_TARGET wants it: (q LOCAL_NED -> BODY_FRD,
     normalised thrust, body yaw rate FRD rad/s). hover_thrust_n: the U1 that hovers the
     controller's nominal model (m g); hover_throttle: the autopilot's hover throttle."""
@@ -145,8 +155,11 @@ def _landed(state: AutopilotState) -> bool:
     ls, est = state.landed_state, state.estimate
     if ls == LANDED_ON_GROUND:
         return True
-    return ls in (LANDED_TAKEOFF, LANDED_LANDING) and est is not None and \
-        est.position_m[2] < GROUND_CONTACT_HEIGHT_M
+    return (
+        ls in (LANDED_TAKEOFF, LANDED_LANDING)
+        and est is not None
+        and est.position_m[2] < GROUND_CONTACT_HEIGHT_M
+    )
 
 
 @dataclass
@@ -175,17 +188,27 @@ class OffboardResult:
             return {}
         e = self.reference_m - self.position_m
         t = self.t_s - self.t_s[0]
-        return {axis: {"rms_m": float(np.sqrt(np.mean(e[:, i] ** 2))),
-                       "max_abs_m": float(np.max(np.abs(e[:, i]))),
-                       "itae": float(itae(t, e[:, i]))} for i, axis in enumerate("xyz")}
+        return {
+            axis: {
+                "rms_m": float(np.sqrt(np.mean(e[:, i] ** 2))),
+                "max_abs_m": float(np.max(np.abs(e[:, i]))),
+                "itae": float(itae(t, e[:, i])),
+            }
+            for i, axis in enumerate("xyz")
+        }
 
     def summary(self) -> dict[str, Any]:
-        return {"completed": self.completed, "reason": self.reason, "end_mode": self.end_mode,
-                "samples": self.samples, "flown_s": round(self.flown_s, 3),
-                "setpoint_rate_hz": round(self.setpoint_rate_hz, 2),
-                "hover_throttle": self.hover_throttle,
-                "hover_throttle_estimate": round(self.hover_throttle_estimate, 4),
-                "tracking": self.tracking()}
+        return {
+            "completed": self.completed,
+            "reason": self.reason,
+            "end_mode": self.end_mode,
+            "samples": self.samples,
+            "flown_s": round(self.flown_s, 3),
+            "setpoint_rate_hz": round(self.setpoint_rate_hz, 2),
+            "hover_throttle": self.hover_throttle,
+            "hover_throttle_estimate": round(self.hover_throttle_estimate, 4),
+            "tracking": self.tracking(),
+        }
 
 
 # ------------------------------------------------------------------------------------------------
@@ -205,17 +228,32 @@ class OffboardSession:
     # controller: a cascade controller (`flightcore.control.base.ScheduledController`: position_loop,
     # mass_kg), as `make_controller` builds it; typed Any because that returns the narrower
     # `Controller` protocol.
-    def __init__(self, link: AutopilotLink, controller: Any, *, hover_throttle: float | None = None,
-                 on_exit: str = HOLD, then: str = LAND, prime_s: float = 1.0,
-                 link_timeout_s: float = 1.0, recover_s: float = 10.0, mode_timeout_s: float = 8.0,
-                 exit_timeout_s: float = 5.0, estimate_timeout_s: float = 15.0,
-                 takeoff_m: float = 2.5, takeoff_speed_m_s: float = 1.0, settle_s: float = 2.0,
-                 max_error_m: float = 3.0, log: Callable[[str], None] | None = None) -> None:
+    def __init__(
+        self,
+        link: AutopilotLink,
+        controller: Any,
+        *,
+        hover_throttle: float | None = None,
+        on_exit: str = HOLD,
+        then: str = LAND,
+        prime_s: float = 1.0,
+        link_timeout_s: float = 1.0,
+        recover_s: float = 10.0,
+        mode_timeout_s: float = 8.0,
+        exit_timeout_s: float = 5.0,
+        estimate_timeout_s: float = 15.0,
+        takeoff_m: float = 2.5,
+        takeoff_speed_m_s: float = 1.0,
+        settle_s: float = 2.0,
+        max_error_m: float = 3.0,
+        log: Callable[[str], None] | None = None,
+    ) -> None:
         for name, mode in (("on_exit", on_exit), ("then", then)):
             if mode not in END_MODES:
                 raise ValueError(f"{name}: expected one of {', '.join(END_MODES)}, got {mode!r}")
-        if hover_throttle is not None and not (isinstance(hover_throttle, (int, float))
-                                               and 0.05 <= hover_throttle <= 0.95):
+        if hover_throttle is not None and not (
+            isinstance(hover_throttle, (int, float)) and 0.05 <= hover_throttle <= 0.95
+        ):
             raise ValueError(f"hover_throttle: expected a number in [0.05, 0.95], got {hover_throttle!r}")
         self.link = link
         self.controller = controller
@@ -237,11 +275,12 @@ class OffboardSession:
         self._hover_thrust_n = p.mass_kg * p.gravity_m_s2
 
     # -- context manager ------------------------------------------------------------------------
-    def __enter__(self) -> "OffboardSession":
+    def __enter__(self) -> OffboardSession:
         return self
 
-    def __exit__(self, exc_type: type[BaseException] | None, exc: BaseException | None,
-                 tb: TracebackType | None) -> Literal[False]:
+    def __exit__(
+        self, exc_type: type[BaseException] | None, exc: BaseException | None, tb: TracebackType | None
+    ) -> Literal[False]:
         if exc_type is not None and self.state is not None and self.state.mode == "OFFBOARD":
             why = "Ctrl-C" if exc_type is KeyboardInterrupt else f"{exc_type.__name__}: {exc}"
             self._log(f"offboard: {why}; commanding {self.on_exit}")
@@ -265,8 +304,9 @@ class OffboardSession:
         yaw = st.estimate.euler_rad[2] if st is not None and st.estimate is not None else 0.0
         on_ground = st is None or not st.armed or _landed(st)
         thrust_n = 0.0 if on_ground else self.controller.mass_kg * self.controller.params.gravity_m_s2
-        return attitude_target(AttitudeSetpoint(thrust_n, (0.0, 0.0, yaw)), self._hover_thrust_n,
-                               self.hover_throttle or 0.5)
+        return attitude_target(
+            AttitudeSetpoint(thrust_n, (0.0, 0.0, yaw)), self._hover_thrust_n, self.hover_throttle or 0.5
+        )
 
     def _send_hover(self) -> None:
         q, thrust, yaw_rate = self._hover_setpoint()
@@ -289,8 +329,10 @@ class OffboardSession:
             if refusal and mode == OFFBOARD:
                 raise OffboardRefused(f"the autopilot refused OFFBOARD: {refusal}")
         shown = self.state.mode if self.state else "no telemetry"
-        raise OffboardRefused(f"the autopilot did not switch to {mode} within {timeout_s:.0f} s "
-                              f"(it shows {shown}); {self.link.mode_refusal() or 'no refusal received'}")
+        raise OffboardRefused(
+            f"the autopilot did not switch to {mode} within {timeout_s:.0f} s "
+            f"(it shows {shown}); {self.link.mode_refusal() or 'no refusal received'}"
+        )
 
     # -- the procedure ------------------------------------------------------------------------------
     def start(self) -> AutopilotState:
@@ -303,12 +345,15 @@ class OffboardSession:
             if time.monotonic() > deadline:
                 raise OffboardRefused(
                     "no position estimate from the autopilot (no LOCAL_POSITION_NED with ATTITUDE within "
-                    f"{self.estimate_timeout_s:.0f} s): refusing to start offboard")
+                    f"{self.estimate_timeout_s:.0f} s): refusing to start offboard"
+                )
         assert self.state is not None  # the loop above waited for one
         if self.hover_throttle is None:
             self.hover_throttle = self._read_hover_throttle()
-        self._log(f"offboard: position estimate ok, hover throttle {self.hover_throttle:.3f}; "
-                  f"priming the setpoint stream")
+        self._log(
+            f"offboard: position estimate ok, hover throttle {self.hover_throttle:.3f}; "
+            f"priming the setpoint stream"
+        )
         t_prime = self.state.time_s + self.prime_s
         while self.state.time_s < t_prime:
             self._send_hover()
@@ -322,7 +367,9 @@ class OffboardSession:
             while not self.state.armed:
                 now = time.monotonic()
                 if now > deadline:
-                    raise OffboardRefused(f"the autopilot did not arm: {self.link.mode_refusal() or 'no reason given'}")
+                    raise OffboardRefused(
+                        f"the autopilot did not arm: {self.link.mode_refusal() or 'no reason given'}"
+                    )
                 if now >= next_request:
                     self.link.request_arm()
                     next_request = now + 1.0
@@ -379,13 +426,18 @@ class OffboardSession:
                 else:
                     r = trajectory.sample(t)
                     p = r.position_m
-                    ref = Reference((p[0] + off[0], p[1] + off[1], p[2] + off[2]), r.velocity_m_s,
-                                    r.acceleration_m_s2, r.jerk_m_s3, r.yaw_rad + dyaw, r.yaw_rate_rad_s,
-                                    r.yaw_acc_rad_s2)
+                    ref = Reference(
+                        (p[0] + off[0], p[1] + off[1], p[2] + off[2]),
+                        r.velocity_m_s,
+                        r.acceleration_m_s2,
+                        r.jerk_m_s3,
+                        r.yaw_rad + dyaw,
+                        r.yaw_rate_rad_s,
+                        r.yaw_acc_rad_s2,
+                    )
                 err = math.dist(ref.position_m, est.position_m)
                 if err > self.max_error_m:  # diverging (a link too slow for this loop, a push)
-                    reason = (f"position error {err:.1f} m > {self.max_error_m:g} m; "
-                              f"commanding {self.on_exit}")
+                    reason = f"position error {err:.1f} m > {self.max_error_m:g} m; commanding {self.on_exit}"
                     self._log(f"offboard: {reason}")
                     self.exit_mode = self.on_exit
                     self._switch(self.on_exit, self.exit_timeout_s)
@@ -420,12 +472,19 @@ class OffboardSession:
         m_nom = ctrl.params.mass_kg
         assert self.state is not None  # set before fly() began, never cleared
         return OffboardResult(
-            completed=completed, reason=reason, end_mode=self.state.mode, samples=len(sent_t),
-            flown_s=flown, setpoint_rate_hz=(len(sent_t) - 1) / flown if flown > 0 else math.nan,
+            completed=completed,
+            reason=reason,
+            end_mode=self.state.mode,
+            samples=len(sent_t),
+            flown_s=flown,
+            setpoint_rate_hz=(len(sent_t) - 1) / flown if flown > 0 else math.nan,
             hover_throttle=self.hover_throttle,
             hover_throttle_estimate=self.hover_throttle * ctrl.mass_kg / m_nom,
-            t_s=np.array(ts, dtype=float), position_m=np.array(pos, dtype=float).reshape(-1, 3),
-            reference_m=np.array(refs, dtype=float).reshape(-1, 3), thrust=np.array(thr, dtype=float))
+            t_s=np.array(ts, dtype=float),
+            position_m=np.array(pos, dtype=float).reshape(-1, 3),
+            reference_m=np.array(refs, dtype=float).reshape(-1, 3),
+            thrust=np.array(thr, dtype=float),
+        )
 
     def _takeoff_leg(self, est: VehicleState) -> WaypointTrajectory:
         """From the ground: climb `takeoff_m` in a cubic (zero velocity at both ends, mean
@@ -434,14 +493,21 @@ class OffboardSession:
         psi = est.euler_rad[2]
         t_up = self.takeoff_m / self.takeoff_speed_m_s
         top = z + self.takeoff_m
-        return WaypointTrajectory((Waypoint(0.0, x, y, z, psi), Waypoint(t_up, x, y, top, psi),
-                                   Waypoint(t_up + self.settle_s, x, y, top, psi)))
+        return WaypointTrajectory(
+            (
+                Waypoint(0.0, x, y, z, psi),
+                Waypoint(t_up, x, y, top, psi),
+                Waypoint(t_up + self.settle_s, x, y, top, psi),
+            )
+        )
 
     def _link_lost(self) -> str:
         """No telemetry for link_timeout_s: wait up to recover_s for it to come back, then
         command on_exit (PX4's COM_OF_LOSS_T failsafe has acted on its side meanwhile)."""
-        self._log(f"offboard: no telemetry for {self.link_timeout_s:.1f} s; link lost, "
-                  "the autopilot's offboard-loss failsafe (COM_OF_LOSS_T) takes over")
+        self._log(
+            f"offboard: no telemetry for {self.link_timeout_s:.1f} s; link lost, "
+            "the autopilot's offboard-loss failsafe (COM_OF_LOSS_T) takes over"
+        )
         deadline = time.monotonic() + self.recover_s
         while time.monotonic() < deadline:
             back = self._next()
@@ -462,11 +528,18 @@ def print_result(result: OffboardResult, stream: TextIO) -> None:
     from tabulate import tabulate
 
     status = "completed" if result.completed else f"aborted: {result.reason}"
-    print(f"offboard: {status}; autopilot now {result.end_mode}; {result.samples} setpoints over "
-          f"{result.flown_s:.1f} s ({result.setpoint_rate_hz:.1f} Hz); hover throttle "
-          f"{result.hover_throttle:.3f}, estimated {result.hover_throttle_estimate:.3f}", file=stream)
-    rows = [(axis, f"{m['rms_m']:.3f}", f"{m['max_abs_m']:.3f}", f"{m['itae']:.2f}")
-            for axis, m in result.tracking().items()]
+    print(
+        f"offboard: {status}; autopilot now {result.end_mode}; {result.samples} setpoints over "
+        f"{result.flown_s:.1f} s ({result.setpoint_rate_hz:.1f} Hz); hover throttle "
+        f"{result.hover_throttle:.3f}, estimated {result.hover_throttle_estimate:.3f}",
+        file=stream,
+    )
+    rows = [
+        (axis, f"{m['rms_m']:.3f}", f"{m['max_abs_m']:.3f}", f"{m['itae']:.2f}")
+        for axis, m in result.tracking().items()
+    ]
     if rows:
-        print(tabulate(rows, headers=("axis", "RMS error (m)", "max |error| (m)", "ITAE"),
-                       tablefmt="simple"), file=stream)
+        print(
+            tabulate(rows, headers=("axis", "RMS error (m)", "max |error| (m)", "ITAE"), tablefmt="simple"),
+            file=stream,
+        )

@@ -4,6 +4,7 @@ World frame: x East, y North, z Up (ENU); body frame: x forward, y left, z up (F
 numbering and spin follow eqs 3.27-3.29 (X frame): rotors 1 and 3 give -k_tau*omega^2 yaw torque,
 rotors 2 and 4 give +k_tau*omega^2 (eq. 3.29).
 """
+
 from __future__ import annotations
 
 import math
@@ -45,11 +46,23 @@ class VehicleParams:
 
     def __post_init__(self) -> None:
         positive = (
-            "mass_kg", "ixx_kg_m2", "iyy_kg_m2", "izz_kg_m2", "k_thrust_n_s2", "k_drag_nm_s2",
-            "arm_length_m", "gravity_m_s2", "omega_max_rad_s", "motor_time_constant_s",
+            "mass_kg",
+            "ixx_kg_m2",
+            "iyy_kg_m2",
+            "izz_kg_m2",
+            "k_thrust_n_s2",
+            "k_drag_nm_s2",
+            "arm_length_m",
+            "gravity_m_s2",
+            "omega_max_rad_s",
+            "motor_time_constant_s",
         )
-        non_negative = ("rotor_inertia_kg_m2", "omega_min_rad_s", "linear_drag_n_s_m",
-                        "rotational_drag_nm_s_rad")
+        non_negative = (
+            "rotor_inertia_kg_m2",
+            "omega_min_rad_s",
+            "linear_drag_n_s_m",
+            "rotational_drag_nm_s_rad",
+        )
         for f in fields(self):
             value = getattr(self, f.name)
             if isinstance(value, bool) or not isinstance(value, (int, float)):
@@ -65,12 +78,14 @@ class VehicleParams:
         if self.omega_min_rad_s >= self.omega_max_rad_s:
             raise ParameterError(
                 f"omega_min_rad_s: must be < omega_max_rad_s ({self.omega_min_rad_s!r} >= "
-                f"{self.omega_max_rad_s!r})")
-        max_thrust = 4.0 * self.k_thrust_n_s2 * self.omega_max_rad_s ** 2
+                f"{self.omega_max_rad_s!r})"
+            )
+        max_thrust = 4.0 * self.k_thrust_n_s2 * self.omega_max_rad_s**2
         if max_thrust <= self.mass_kg * self.gravity_m_s2:
             raise ParameterError(
                 f"omega_max_rad_s: {self.omega_max_rad_s!r} rad/s gives {max_thrust:.3f} N, "
-                f"not enough to hover {self.mass_kg!r} kg")
+                f"not enough to hover {self.mass_kg!r} kg"
+            )
 
     @property
     def weight_n(self) -> float:
@@ -81,11 +96,11 @@ class VehicleParams:
         """Rotor speed at hover: 4 k_T w^2 = m g (Section 3.2: 225.7 rad/s)."""
         return math.sqrt(self.weight_n / (4.0 * self.k_thrust_n_s2))
 
-    def with_mass(self, mass_kg: float) -> "VehicleParams":
+    def with_mass(self, mass_kg: float) -> VehicleParams:
         return replace(self, mass_kg=mass_kg)
 
     @classmethod
-    def from_mapping(cls, data: dict[str, Any]) -> "VehicleParams":
+    def from_mapping(cls, data: dict[str, Any]) -> VehicleParams:
         known = {f.name for f in fields(cls)}
         unknown = sorted(set(data) - known)
         if unknown:
@@ -93,7 +108,7 @@ class VehicleParams:
         return cls(**data)
 
     @classmethod
-    def from_toml(cls, path: str | Path) -> "VehicleParams":
+    def from_toml(cls, path: str | Path) -> VehicleParams:
         """Load from a TOML file; keys are the field names, a `[vehicle]` table is optional."""
         data = read_toml(path, ParameterError, "vehicle parameter file")
         data = data.get("vehicle", data)

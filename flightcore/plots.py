@@ -7,6 +7,7 @@
 * gains.png — the per-axis gains over time, when the controller logs gains that change
   (Fig. 6.7, the fuzzy-tuned gains)
 """
+
 from __future__ import annotations
 
 from pathlib import Path

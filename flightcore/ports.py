@@ -3,9 +3,11 @@
 A `Plant` is the vehicle as the control loop sees it: the built-in SITL plants (sitl.plant) or a
 MAVLink endpoint. It takes rotor-speed commands and returns the state after `dt_s`.
 """
+
 from __future__ import annotations
 
-from typing import TYPE_CHECKING, Callable, Protocol, runtime_checkable
+from collections.abc import Callable
+from typing import TYPE_CHECKING, Protocol, runtime_checkable
 
 from flightcore.params import VehicleParams
 from flightcore.types import Reference, Vec4, VehicleState, Wrench
@@ -41,7 +43,6 @@ class Trajectory(Protocol):
     def duration_s(self) -> float: ...
 
     def sample(self, t_s: float) -> Reference: ...
-
 
 
 def registered(group: str) -> dict[str, EntryPoint]:

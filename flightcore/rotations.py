@@ -14,6 +14,7 @@ for every other angle the value is the same as in the [-pi, pi) convention, bit 
 (`wrap_angle` and Python's `(a + pi) % (2 pi) - pi` differ only where that remainder is exactly 0).
 Plain floats (no numpy) for the per-tick paths; `wrap_angle_array` for logs.
 """
+
 from __future__ import annotations
 
 import math
@@ -32,21 +33,27 @@ def rotation_matrix(phi: float, theta: float, psi: float) -> Mat3:
     cf, sf = math.cos(phi), math.sin(phi)
     ct, st = math.cos(theta), math.sin(theta)
     cp, sp = math.cos(psi), math.sin(psi)
-    return ((ct * cp, sf * st * cp - cf * sp, cf * st * cp + sf * sp),
-            (ct * sp, sf * st * sp + cf * cp, cf * st * sp - sf * cp),
-            (-st, sf * ct, cf * ct))
+    return (
+        (ct * cp, sf * st * cp - cf * sp, cf * st * cp + sf * sp),
+        (ct * sp, sf * st * sp + cf * cp, cf * st * sp - sf * cp),
+        (-st, sf * ct, cf * ct),
+    )
 
 
 def body_to_world(r: Mat3, v: Vec3) -> Vec3:
-    return (r[0][0] * v[0] + r[0][1] * v[1] + r[0][2] * v[2],
-            r[1][0] * v[0] + r[1][1] * v[1] + r[1][2] * v[2],
-            r[2][0] * v[0] + r[2][1] * v[1] + r[2][2] * v[2])
+    return (
+        r[0][0] * v[0] + r[0][1] * v[1] + r[0][2] * v[2],
+        r[1][0] * v[0] + r[1][1] * v[1] + r[1][2] * v[2],
+        r[2][0] * v[0] + r[2][1] * v[1] + r[2][2] * v[2],
+    )
 
 
 def world_to_body(r: Mat3, v: Vec3) -> Vec3:
-    return (r[0][0] * v[0] + r[1][0] * v[1] + r[2][0] * v[2],
-            r[0][1] * v[0] + r[1][1] * v[1] + r[2][1] * v[2],
-            r[0][2] * v[0] + r[1][2] * v[1] + r[2][2] * v[2])
+    return (
+        r[0][0] * v[0] + r[1][0] * v[1] + r[2][0] * v[2],
+        r[0][1] * v[0] + r[1][1] * v[1] + r[2][1] * v[2],
+        r[0][2] * v[0] + r[1][2] * v[1] + r[2][2] * v[2],
+    )
 
 
 def euler_rates(phi: float, theta: float, body_rate: Vec3) -> Vec3:
@@ -92,8 +99,12 @@ def quaternion_from_euler(phi: float, theta: float, psi: float) -> Quat:
     cr, sr = math.cos(0.5 * phi), math.sin(0.5 * phi)
     cp, sp = math.cos(0.5 * theta), math.sin(0.5 * theta)
     cy, sy = math.cos(0.5 * psi), math.sin(0.5 * psi)
-    return (cr * cp * cy + sr * sp * sy, sr * cp * cy - cr * sp * sy,
-            cr * sp * cy + sr * cp * sy, cr * cp * sy - sr * sp * cy)
+    return (
+        cr * cp * cy + sr * sp * sy,
+        sr * cp * cy - cr * sp * sy,
+        cr * sp * cy + sr * cp * sy,
+        cr * cp * sy - sr * sp * cy,
+    )
 
 
 def euler_from_unit_quaternion(qw: float, qx: float, qy: float, qz: float) -> Vec3:

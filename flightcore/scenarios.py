@@ -15,11 +15,12 @@ controller and the outputs (--log, --json, --plot) stay free (issue 3, item 4).
 -0.1 N m roll 90-98 s). Disturbance schedules live with the simulator and are found by entry
 point (group `wheatcopter.disturbances`), like plants: flightcore never imports sitl.
 """
+
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Callable
 
 from flightcore.ports import Disturbance, Trajectory
 from flightcore.trajectory import Hover, SpiralCylinder, SpiralInfinity, square_survey
@@ -53,19 +54,34 @@ TRAJECTORIES: dict[str, Callable[[float], Trajectory]] = {
     "square": _square,
 }
 DEFAULT_DURATION_S: dict[str, float] = {
-    "hover": 10.0, "spiral-infinity": 30.0, "spiral-cylinder": 30.0, "square": 200.0}
+    "hover": 10.0,
+    "spiral-infinity": 30.0,
+    "spiral-cylinder": 30.0,
+    "square": 200.0,
+}
 
-SCENARIOS: dict[str, Scenario] = {s.name: s for s in (
-    Scenario("spiral-infinity", "Fig. 6.1-6.2: spiral infinity, no disturbance",
-             SpiralInfinity, 30.0),
-    Scenario("square", "Fig. 6.3-6.7: square-wave survey (Table 6.1)", _square, 200.0),
-    Scenario("square-disturbed", "Fig. 6.8-6.10: square survey with the Section 6.2.3 pushes",
-             _square, 200.0, disturbance="thesis"),
-    Scenario("spiral-cylinder", "Table 6.2: spiral cylinder, 30 s", SpiralCylinder, 30.0),
-    Scenario("spiral-cylinder-heavy",
-             "Fig. 6.15-6.16: spiral cylinder, true mass 1.0 kg, controller keeps 0.65 kg",
-             SpiralCylinder, 30.0, true_mass_kg=1.0),
-)}
+SCENARIOS: dict[str, Scenario] = {
+    s.name: s
+    for s in (
+        Scenario("spiral-infinity", "Fig. 6.1-6.2: spiral infinity, no disturbance", SpiralInfinity, 30.0),
+        Scenario("square", "Fig. 6.3-6.7: square-wave survey (Table 6.1)", _square, 200.0),
+        Scenario(
+            "square-disturbed",
+            "Fig. 6.8-6.10: square survey with the Section 6.2.3 pushes",
+            _square,
+            200.0,
+            disturbance="thesis",
+        ),
+        Scenario("spiral-cylinder", "Table 6.2: spiral cylinder, 30 s", SpiralCylinder, 30.0),
+        Scenario(
+            "spiral-cylinder-heavy",
+            "Fig. 6.15-6.16: spiral cylinder, true mass 1.0 kg, controller keeps 0.65 kg",
+            SpiralCylinder,
+            30.0,
+            true_mass_kg=1.0,
+        ),
+    )
+}
 
 
 class ScenarioError(ValueError):
@@ -76,8 +92,7 @@ def get_scenario(name: str) -> Scenario:
     try:
         return SCENARIOS[name]
     except KeyError:
-        raise ScenarioError(f"unknown scenario {name!r}; scenarios: {', '.join(SCENARIOS)}") \
-            from None
+        raise ScenarioError(f"unknown scenario {name!r}; scenarios: {', '.join(SCENARIOS)}") from None
 
 
 def make_trajectory(name: str, duration_s: float | None = None) -> Trajectory:
@@ -92,16 +107,17 @@ def make_trajectory(name: str, duration_s: float | None = None) -> Trajectory:
 
 def disturbance_names() -> tuple[str, ...]:
     from flightcore.ports import registered
+
     return tuple(sorted(registered(DISTURBANCE_GROUP)))
 
 
 def load_disturbance(name: str) -> Disturbance:
     """The disturbance schedule registered as `name` (entry point returning t_s -> Wrench)."""
     from flightcore.ports import registered
+
     found = registered(DISTURBANCE_GROUP)
     if name not in found:
-        raise ScenarioError(f"unknown disturbance {name!r}; registered: "
-                            f"{', '.join(sorted(found)) or 'none'}")
+        raise ScenarioError(f"unknown disturbance {name!r}; registered: {', '.join(sorted(found)) or 'none'}")
     factory = found[name].load()
     disturbance: Disturbance = factory()
     return disturbance

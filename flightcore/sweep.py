@@ -27,6 +27,7 @@ Design:
 Wind comes from the simulator's model by entry point (group ``wheatcopter.wind``), like plants:
 flightcore never imports sitl.
 """
+
 from __future__ import annotations
 
 import csv
@@ -36,10 +37,10 @@ import os
 import sys
 import time
 import zlib
-from collections.abc import Iterable, Iterator, Sequence
+from collections.abc import Callable, Iterable, Iterator, Sequence
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
-from typing import Any, Callable, cast
+from typing import Any, cast
 
 import numpy as np
 
@@ -60,12 +61,27 @@ PARAMETERS: dict[str, tuple[str, str, tuple[float, float]]] = {
 # Parameters a run draws even when not varied, with the value used then.
 WIND_DEFAULTS = {"wind_m_s": 0.0, "wind_from_deg": 0.0, "gust_m_s": 0.0}
 METRIC_COLUMNS: tuple[str, ...] = (
-    tuple(f"itae_{a}" for a in AXES) + tuple(f"max_err_{a}" for a in AXES)
-    + tuple(f"tv_{u}_per_s" for u in INPUTS))
+    tuple(f"itae_{a}" for a in AXES)
+    + tuple(f"max_err_{a}" for a in AXES)
+    + tuple(f"tv_{u}_per_s" for u in INPUTS)
+)
 ROW_COLUMNS: tuple[str, ...] = (
-    "run_id", "controller", "scenario", "plant", "seed", "duration_s", "mass_kg", "wind_m_s",
-    "wind_from_deg", "gust_m_s", "wind_seed") + METRIC_COLUMNS + (
-    "crashed", "failsafe", "fault_ticks", "outcome")
+    (
+        "run_id",
+        "controller",
+        "scenario",
+        "plant",
+        "seed",
+        "duration_s",
+        "mass_kg",
+        "wind_m_s",
+        "wind_from_deg",
+        "gust_m_s",
+        "wind_seed",
+    )
+    + METRIC_COLUMNS
+    + ("crashed", "failsafe", "fault_ticks", "outcome")
+)
 _INT_COLUMNS = {"run_id", "seed", "wind_seed", "fault_ticks"}
 _BOOL_COLUMNS = {"crashed", "failsafe"}
 _STR_COLUMNS = {"controller", "scenario", "plant", "outcome"}
@@ -97,8 +113,9 @@ def parse_vary(text: str) -> tuple[Vary, ...]:
         name, sep, rng = part.partition("=")
         name = name.strip()
         if not sep or name not in PARAMETERS:
-            raise SweepError(f"--vary {part!r}: expected NAME=LOW:HIGH with NAME one of "
-                             f"{', '.join(PARAMETERS)}")
+            raise SweepError(
+                f"--vary {part!r}: expected NAME=LOW:HIGH with NAME one of {', '.join(PARAMETERS)}"
+            )
         lo_s, _, hi_s = rng.partition(":")
         try:
             lo = float(lo_s)
@@ -109,8 +126,10 @@ def parse_vary(text: str) -> tuple[Vary, ...]:
         if not (math.isfinite(lo) and math.isfinite(hi)) or hi < lo:
             raise SweepError(f"--vary {part!r}: need finite LOW <= HIGH")
         if lo < allowed[0] or hi > allowed[1] or (name == "mass" and lo <= 0):
-            raise SweepError(f"--vary {part!r}: {name} must lie in [{allowed[0]:g}, "
-                             f"{allowed[1]:g}] ({PARAMETERS[name][1]})")
+            raise SweepError(
+                f"--vary {part!r}: {name} must lie in [{allowed[0]:g}, "
+                f"{allowed[1]:g}] ({PARAMETERS[name][1]})"
+            )
         if any(v.name == name for v in out):
             raise SweepError(f"--vary: {name} given twice")
         out.append(Vary(name, lo, hi))
@@ -128,7 +147,7 @@ def draw_conditions(seed: int, run_id: int, vary: Sequence[Vary]) -> dict[str, A
     for v in vary:
         x = v.low if v.high == v.low else float(_stream(seed, run_id, v.name).uniform(v.low, v.high))
         cond[v.column] = x
-    cond["wind_seed"] = int(_stream(seed, run_id, "wind_seed").integers(0, 2 ** 31 - 1))
+    cond["wind_seed"] = int(_stream(seed, run_id, "wind_seed").integers(0, 2**31 - 1))
     return cond
 
 
@@ -173,6 +192,7 @@ class SweepConfig:
         if isinstance(self.runs, bool) or not isinstance(self.runs, int) or self.runs < 1:
             raise SweepError(f"runs must be a positive integer, got {self.runs!r}")
         from flightcore.params import VehicleParams
+
         for v in self.vary:
             if v.name == "mass":
                 try:  # the airframe must be able to hover at the heaviest mass drawn
@@ -182,6 +202,7 @@ class SweepConfig:
 
     def resolved_duration_s(self) -> float:
         from flightcore.scenarios import get_scenario
+
         return float(self.duration_s or get_scenario(self.scenario).duration_s)
 
     def cases(self) -> Iterator[FlightCase]:
@@ -190,8 +211,9 @@ class SweepConfig:
         for r in range(self.runs):
             c = draw_conditions(self.seed, r, self.vary)
             for name in self.controllers:
-                yield FlightCase(r, name, self.scenario, self.plant, self.seed, d,
-                                 plant_rate_hz=self.plant_rate_hz, **c)
+                yield FlightCase(
+                    r, name, self.scenario, self.plant, self.seed, d, plant_rate_hz=self.plant_rate_hz, **c
+                )
 
     @property
     def n_flights(self) -> int:
@@ -208,10 +230,13 @@ class SweepConfig:
 def load_wind(plant: Any, speed_m_s: float, from_deg: float, gust_m_s: float, seed: int) -> Any:
     """The wind disturbance registered under ``wheatcopter.wind`` (the simulator's model)."""
     from importlib.metadata import entry_points
+
     found = list(entry_points(group=WIND_GROUP))
     if not found:
-        raise SweepError(f"wind was varied but no wind model is registered (entry point group "
-                         f"{WIND_GROUP}; install the sitl package: pip install -e .)")
+        raise SweepError(
+            f"wind was varied but no wind model is registered (entry point group "
+            f"{WIND_GROUP}; install the sitl package: pip install -e .)"
+        )
     return found[0].load()(plant, speed_m_s, from_deg, gust_m_s, seed)
 
 
@@ -220,8 +245,11 @@ def _sum_disturbances(a: Disturbance, b: Disturbance) -> Disturbance:
 
     def total(t_s: float) -> Wrench:
         wa, wb = a(t_s), b(t_s)
-        return Wrench(cast(Vec3, tuple(x + y for x, y in zip(wa.force_world_n, wb.force_world_n))),
-                      cast(Vec3, tuple(x + y for x, y in zip(wa.torque_body_nm, wb.torque_body_nm))))
+        return Wrench(
+            cast(Vec3, tuple(x + y for x, y in zip(wa.force_world_n, wb.force_world_n))),
+            cast(Vec3, tuple(x + y for x, y in zip(wa.torque_body_nm, wb.torque_body_nm))),
+        )
+
     return total
 
 
@@ -231,22 +259,36 @@ def fly_case(case: FlightCase) -> dict[str, Any]:
     from flightcore.loop import simulate
     from flightcore.metrics import compute_metrics, max_abs_error, tracking_error
 
-    spec = FlightSpec(controller=case.controller, plant=case.plant, scenario=case.scenario,
-                      duration_s=case.duration_s, true_mass_kg=case.mass_kg,
-                      plant_rate_hz=case.plant_rate_hz).resolved()
+    spec = FlightSpec(
+        controller=case.controller,
+        plant=case.plant,
+        scenario=case.scenario,
+        duration_s=case.duration_s,
+        true_mass_kg=case.mass_kg,
+        plant_rate_hz=case.plant_rate_hz,
+    ).resolved()
     plant, controller, trajectory, disturbance = build(spec)
     if case.wind_m_s > 0.0 or case.gust_m_s > 0.0:
         wind = load_wind(plant, case.wind_m_s, case.wind_from_deg, case.gust_m_s, case.wind_seed)
         disturbance = wind if disturbance is None else _sum_disturbances(disturbance, wind)
     row: dict[str, Any] = {k: getattr(case, k) for k in ROW_COLUMNS if hasattr(case, k)}
     row["mass_kg"] = case.mass_kg if case.mass_kg is not None else spec.params.mass_kg
-    nan = {c: math.nan for c in METRIC_COLUMNS}
+    nan = dict.fromkeys(METRIC_COLUMNS, math.nan)
     try:
-        log = simulate(plant, controller, trajectory, spec.duration_s, spec.plant_rate_hz,
-                       disturbance=disturbance, progress=False, plant_name=case.plant)
+        log = simulate(
+            plant,
+            controller,
+            trajectory,
+            spec.duration_s,
+            spec.plant_rate_hz,
+            disturbance=disturbance,
+            progress=False,
+            plant_name=case.plant,
+        )
     except ArithmeticError as exc:  # a diverged plant overflowing: this flight crashed
-        row.update(nan, crashed=True, failsafe=False, fault_ticks=0,
-                   outcome=f"diverged: {type(exc).__name__}: {exc}")
+        row.update(
+            nan, crashed=True, failsafe=False, fault_ticks=0, outcome=f"diverged: {type(exc).__name__}: {exc}"
+        )
         return {k: row[k] for k in ROW_COLUMNS}
     finite = bool(np.all(np.isfinite(log.state6)) and np.all(np.isfinite(log.u)))
     outcome = "ok"
@@ -268,12 +310,12 @@ def fly_case(case: FlightCase) -> dict[str, Any]:
     row["crashed"] = outcome != "ok"
     row["failsafe"] = log.fault_ticks > 0
     row["fault_ticks"] = int(log.fault_ticks)
-    row["outcome"] = outcome if not row["failsafe"] or outcome != "ok" else \
-        f"failsafe: {log.first_fault}"
+    row["outcome"] = outcome if not row["failsafe"] or outcome != "ok" else f"failsafe: {log.first_fault}"
     return {k: row[k] for k in ROW_COLUMNS}
 
 
 # ------------------------------------------------------------------------------- row storage
+
 
 def _format(v: Any) -> str:
     return repr(v) if isinstance(v, float) else str(v)
@@ -382,10 +424,12 @@ def _arrow_schema(pa: Any) -> Any:
         if c in _INT_COLUMNS:
             return pa.int64()
         return pa.float64()
+
     return pa.schema([(c, typ(c)) for c in ROW_COLUMNS])
 
 
 # ------------------------------------------------------------------------------- running
+
 
 @dataclass
 class SweepResult:
@@ -410,28 +454,34 @@ def _check_folder(config: SweepConfig, out: Path) -> None:
     if meta.exists():
         have = json.loads(meta.read_text())
         if {**have, "runs": 0} != {**want, "runs": 0}:
-            raise SweepError(f"{out} holds another sweep ({meta}: {have}); use a new --out "
-                             "or the same settings to resume")
+            raise SweepError(
+                f"{out} holds another sweep ({meta}: {have}); use a new --out or the same settings to resume"
+            )
         if have["runs"] >= want["runs"]:
             return
     meta.write_text(json.dumps(want, indent=1))
 
 
-def run_sweep(config: SweepConfig, out: str | Path, engine: str = "serial",
-              address: str | None = None, cpus: int | None = None,
-              progress: bool | None = None,
-              worker: Callable[[FlightCase], dict[str, Any]] = fly_case) -> SweepResult:
+def run_sweep(
+    config: SweepConfig,
+    out: str | Path,
+    engine: str = "serial",
+    address: str | None = None,
+    cpus: int | None = None,
+    progress: bool | None = None,
+    worker: Callable[[FlightCase], dict[str, Any]] = fly_case,
+) -> SweepResult:
     """Fly every case not yet in `out`/rows.csv on `engine`, then write the tables.
     `worker`: the function that flies one case (`fly_case`; a wrapper of it in tests)."""
     from flightcore.engine import check_engine, cluster_cpus, ray_map_unordered, ray_session
+
     check_engine(engine)
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     _check_folder(config, out)
     journal = RowJournal(out / "rows.csv")
     todo = [c for c in config.cases() if c.key not in journal]
-    bar = _progress_bar(len(todo), config.n_flights - len(todo), config.n_flights, progress,
-                        engine)
+    bar = _progress_bar(len(todo), config.n_flights - len(todo), config.n_flights, progress, engine)
     t0 = time.perf_counter()
     workers = 1
     try:
@@ -449,17 +499,22 @@ def run_sweep(config: SweepConfig, out: str | Path, engine: str = "serial",
         bar.close()
         journal.close()
     wall = time.perf_counter() - t0
-    rows = sorted_rows((r for r in journal.rows.values() if r["run_id"] < config.runs),
-                       config.controllers)
+    rows = sorted_rows((r for r in journal.rows.values() if r["run_id"] < config.runs), config.controllers)
     files = write_tables(rows, out)
     return SweepResult(config, rows, len(todo), wall, engine, workers, files)
 
 
 def _progress_bar(n: int, done: int, total: int, enabled: bool | None, engine: str) -> Any:
     from tqdm import tqdm
+
     disable = (not sys.stderr.isatty()) if enabled is None else not enabled
-    return tqdm(total=n, disable=disable, unit="flight", file=sys.stderr,
-                desc=f"sweep ({engine}, {done}/{total} already done)")
+    return tqdm(
+        total=n,
+        disable=disable,
+        unit="flight",
+        file=sys.stderr,
+        desc=f"sweep ({engine}, {done}/{total} already done)",
+    )
 
 
 # ------------------------------------------------------------------------------- summary
@@ -468,18 +523,21 @@ PERCENTILES = (5, 50, 95)
 SUMMARY_METRICS = ("itae_x", "itae_y", "itae_z", "itae_psi", "max_err_z")
 
 
-def summarize(rows: Sequence[dict[str, Any]], controllers: Sequence[str],
-              metrics: Sequence[str] = SUMMARY_METRICS) -> list[dict[str, Any]]:
+def summarize(
+    rows: Sequence[dict[str, Any]], controllers: Sequence[str], metrics: Sequence[str] = SUMMARY_METRICS
+) -> list[dict[str, Any]]:
     """Per controller: flights, crash and failsafe rates, and percentiles of each metric over
     the flights that did not crash."""
     table = []
     for c in controllers:
         mine = [r for r in rows if r["controller"] == c]
         ok = [r for r in mine if not r["crashed"]]
-        row: dict[str, Any] = {"controller": c, "flights": len(mine),
-                               "crashed_pct": 100.0 * (len(mine) - len(ok)) / max(1, len(mine)),
-                               "failsafe_pct": 100.0 * sum(r["failsafe"] for r in mine)
-                               / max(1, len(mine))}
+        row: dict[str, Any] = {
+            "controller": c,
+            "flights": len(mine),
+            "crashed_pct": 100.0 * (len(mine) - len(ok)) / max(1, len(mine)),
+            "failsafe_pct": 100.0 * sum(r["failsafe"] for r in mine) / max(1, len(mine)),
+        }
         for m in metrics:
             vals = np.array([r[m] for r in ok], dtype=float)
             for p in PERCENTILES:
@@ -488,52 +546,77 @@ def summarize(rows: Sequence[dict[str, Any]], controllers: Sequence[str],
     return table
 
 
-def summary_markdown(summary: list[dict[str, Any]], metrics: Sequence[str] = SUMMARY_METRICS
-                     ) -> str:
+def summary_markdown(summary: list[dict[str, Any]], metrics: Sequence[str] = SUMMARY_METRICS) -> str:
     """One GitHub table: p50 [p5, p95] per metric."""
     from tabulate import tabulate
 
     def cell(r: dict[str, Any], m: str) -> str:
         lo, mid, hi = (r[f"{m}_p{p}"] for p in PERCENTILES)
         return "-" if math.isnan(mid) else f"{mid:.3g} [{lo:.3g}, {hi:.3g}]"
-    headers = ["controller", "flights", "crashed %", "failsafe %"] + [
-        f"{m} p50 [p5, p95]" for m in metrics]
-    body = [[r["controller"], r["flights"], f"{r['crashed_pct']:.1f}", f"{r['failsafe_pct']:.1f}",
-             *(cell(r, m) for m in metrics)] for r in summary]
+
+    headers = ["controller", "flights", "crashed %", "failsafe %"] + [f"{m} p50 [p5, p95]" for m in metrics]
+    body = [
+        [
+            r["controller"],
+            r["flights"],
+            f"{r['crashed_pct']:.1f}",
+            f"{r['failsafe_pct']:.1f}",
+            *(cell(r, m) for m in metrics),
+        ]
+        for r in summary
+    ]
     return tabulate(body, headers=headers, tablefmt="github")
 
 
-def plot_sweep(rows: Sequence[dict[str, Any]], config: SweepConfig, out_dir: str | Path,
-               prefix: str = "sweep") -> list[Path]:
+def plot_sweep(
+    rows: Sequence[dict[str, Any]], config: SweepConfig, out_dir: str | Path, prefix: str = "sweep"
+) -> list[Path]:
     """<prefix>_itae.png: ITAE distributions per axis and controller (box plots over the
     flights that did not crash, log scale); <prefix>_failures.png: the failure map over the
     first two varied parameters (one panel per controller, crashes and failsafes marked)."""
     import matplotlib
+
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
     from flightcore.plots import save_figure
+
     out = Path(out_dir)
     written = []
     fig, axs = plt.subplots(2, 3, figsize=(12, 6.5))
     for ax, a in zip(axs.flat, AXES):
-        data = [[r[f"itae_{a}"] for r in rows if r["controller"] == c and not r["crashed"]]
-                for c in config.controllers]
-        ax.boxplot([d if d else [math.nan] for d in data], whis=(5, 95), showfliers=True,
-                   flierprops={"markersize": 2})
-        ax.set_xticks(range(1, len(config.controllers) + 1), config.controllers, rotation=20,
-                      fontsize=8)
+        data = [
+            [r[f"itae_{a}"] for r in rows if r["controller"] == c and not r["crashed"]]
+            for c in config.controllers
+        ]
+        ax.boxplot(
+            [d if d else [math.nan] for d in data],
+            whis=(5, 95),
+            showfliers=True,
+            flierprops={"markersize": 2},
+        )
+        ax.set_xticks(range(1, len(config.controllers) + 1), config.controllers, rotation=20, fontsize=8)
         ax.set_yscale("log")
         ax.set_title(f"ITAE {a}")
-    written.append(save_figure(fig, out / f"{prefix}_itae.png",
-                               f"{config.scenario} on the {config.plant} plant, "
-                               f"{config.runs} runs (whiskers p5-p95)"))
+    written.append(
+        save_figure(
+            fig,
+            out / f"{prefix}_itae.png",
+            f"{config.scenario} on the {config.plant} plant, {config.runs} runs (whiskers p5-p95)",
+        )
+    )
     cols = [v.column for v in config.vary if v.high > v.low][:2]
     if cols:
         from matplotlib.colors import LogNorm
+
         n = len(config.controllers)
-        fig, axs = plt.subplots(1, n + 1, figsize=(3.6 * n + 1.0, 3.6), squeeze=False,
-                                gridspec_kw={"width_ratios": [1.0] * n + [0.05]})
+        fig, axs = plt.subplots(
+            1,
+            n + 1,
+            figsize=(3.6 * n + 1.0, 3.6),
+            squeeze=False,
+            gridspec_kw={"width_ratios": [1.0] * n + [0.05]},
+        )
         cax, axs = axs[0][n], axs[:, :n]
         for ax in axs[0][1:]:
             ax.sharey(axs[0][0])
@@ -551,8 +634,15 @@ def plot_sweep(rows: Sequence[dict[str, Any]], config: SweepConfig, out_dir: str
             # flights that stayed up, coloured by their summed position ITAE (one scale for all
             # panels): where a controller degrades before it fails
             pos = np.array([r["itae_x"] + r["itae_y"] + r["itae_z"] for r in mine])
-            sc = ax.scatter(x[good], y[good], s=10, c=pos[good], cmap="viridis", norm=norm,
-                            label="flew (colour: ITAE x+y+z)")
+            sc = ax.scatter(
+                x[good],
+                y[good],
+                s=10,
+                c=pos[good],
+                cmap="viridis",
+                norm=norm,
+                label="flew (colour: ITAE x+y+z)",
+            )
             ax.scatter(x[fs], y[fs], s=14, c="tab:orange", marker="s", label="failsafe")
             ax.scatter(x[crash], y[crash], s=18, c="tab:red", marker="x", label="crashed")
             ax.set_title(f"{c}: {int(crash.sum())}/{len(mine)} crashed", fontsize=9)

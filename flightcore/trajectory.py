@@ -11,6 +11,7 @@ Positions in m (world ENU, the thesis's X, Y, Z), times in s, yaw in rad. Yaw be
 waypoints is joined along the shorter way round and NOT wrapped: the reference yaw is continuous
 (it may leave (-pi, pi]); controllers wrap the yaw error. Per-tick `sample` is pure Python.
 """
+
 from __future__ import annotations
 
 import math
@@ -107,8 +108,9 @@ class SpiralInfinity:
     def sample(self, t_s: float) -> Reference:
         s, c = math.sin(t_s), math.cos(t_s)
         s2, c2 = math.sin(2.0 * t_s), math.cos(2.0 * t_s)
-        return Reference((1.0 - c, 0.5 * s2, t_s), (s, c2, 1.0), (c, -2.0 * s2, 0.0),
-                         (-s, -4.0 * c2, 0.0), 0.0, 0.0, 0.0)
+        return Reference(
+            (1.0 - c, 0.5 * s2, t_s), (s, c2, 1.0), (c, -2.0 * s2, 0.0), (-s, -4.0 * c2, 0.0), 0.0, 0.0, 0.0
+        )
 
 
 @dataclass(frozen=True, slots=True)
@@ -130,17 +132,22 @@ class SpiralCylinder:
 
 
 # -- cubic segments (Appendix E) ---------------------------------------------------------------
-def cubic_coefficients(t0_s: float, tf_s: float, p0: float, pf: float, v0: float = 0.0,
-                       vf: float = 0.0) -> Cubic:
+def cubic_coefficients(
+    t0_s: float, tf_s: float, p0: float, pf: float, v0: float = 0.0, vf: float = 0.0
+) -> Cubic:
     """(a0, a1, a2, a3) of p(t) = a0 + a1 t + a2 t^2 + a3 t^3 in ABSOLUTE time t, from Appendix E's
     boundary conditions p(t0) = p0, p'(t0) = v0, p(tf) = pf, p'(tf) = vf (the 4x4 system)."""
     _check_finite("cubic_coefficients", t0_s, tf_s, p0, pf, v0, vf)
     if not tf_s > t0_s:
         raise ValueError(f"cubic_coefficients: need tf_s > t0_s, got t0={t0_s!r}, tf={tf_s!r}")
-    a = np.array([[1.0, t0_s, t0_s ** 2, t0_s ** 3],
-                  [0.0, 1.0, 2.0 * t0_s, 3.0 * t0_s ** 2],
-                  [1.0, tf_s, tf_s ** 2, tf_s ** 3],
-                  [0.0, 1.0, 2.0 * tf_s, 3.0 * tf_s ** 2]])
+    a = np.array(
+        [
+            [1.0, t0_s, t0_s**2, t0_s**3],
+            [0.0, 1.0, 2.0 * t0_s, 3.0 * t0_s**2],
+            [1.0, tf_s, tf_s**2, tf_s**3],
+            [0.0, 1.0, 2.0 * tf_s, 3.0 * tf_s**2],
+        ]
+    )
     # Partial-pivoting LU solves this system to ~1e-16 relative even at t ~ 200 s (the Table 6.1
     # segments are checked against exact rational solutions in tests/trajectory).
     coef = np.linalg.solve(a, np.array([p0, v0, pf, vf], dtype=float))
@@ -181,7 +188,7 @@ class WaypointTrajectory:
     time measured from its start (same polynomial, no cancellation at t ~ 200 s).
     """
 
-    __slots__ = ("waypoints", "segments", "_t0", "_local", "_first", "_last")
+    __slots__ = ("_first", "_last", "_local", "_t0", "segments", "waypoints")
 
     def __init__(self, waypoints: Iterable[Waypoint]) -> None:
         wps = list(waypoints)
@@ -192,8 +199,9 @@ class WaypointTrajectory:
                 raise ValueError(f"waypoint {i}: expected a Waypoint, got {w!r}")
         for i in range(1, len(wps)):
             if not wps[i].t_s > wps[i - 1].t_s:
-                raise ValueError(f"waypoint {i}: times must increase, got t={wps[i].t_s!r} after "
-                                 f"t={wps[i - 1].t_s!r}")
+                raise ValueError(
+                    f"waypoint {i}: times must increase, got t={wps[i].t_s!r} after t={wps[i - 1].t_s!r}"
+                )
         yaws = [wps[0].yaw_rad]
         for w in wps[1:]:  # continuous yaw: the shorter way round
             yaws.append(yaws[-1] + wrap_angle(w.yaw_rad - yaws[-1]))
@@ -229,19 +237,33 @@ class WaypointTrajectory:
         t2 = tau * tau
         # p = c0 + c1 tau + c2 tau^2 + c3 tau^3 and its derivatives, per axis
         return Reference(
-            (x0 + x1 * tau + x2 * t2 + x3 * t2 * tau, y0 + y1 * tau + y2 * t2 + y3 * t2 * tau,
-             z0 + z1 * tau + z2 * t2 + z3 * t2 * tau),
-            (x1 + 2.0 * x2 * tau + 3.0 * x3 * t2, y1 + 2.0 * y2 * tau + 3.0 * y3 * t2,
-             z1 + 2.0 * z2 * tau + 3.0 * z3 * t2),
+            (
+                x0 + x1 * tau + x2 * t2 + x3 * t2 * tau,
+                y0 + y1 * tau + y2 * t2 + y3 * t2 * tau,
+                z0 + z1 * tau + z2 * t2 + z3 * t2 * tau,
+            ),
+            (
+                x1 + 2.0 * x2 * tau + 3.0 * x3 * t2,
+                y1 + 2.0 * y2 * tau + 3.0 * y3 * t2,
+                z1 + 2.0 * z2 * tau + 3.0 * z3 * t2,
+            ),
             (2.0 * x2 + 6.0 * x3 * tau, 2.0 * y2 + 6.0 * y3 * tau, 2.0 * z2 + 6.0 * z3 * tau),
             (6.0 * x3, 6.0 * y3, 6.0 * z3),
-            w0 + w1 * tau + w2 * t2 + w3 * t2 * tau, w1 + 2.0 * w2 * tau + 3.0 * w3 * t2,
-            2.0 * w2 + 6.0 * w3 * tau)
+            w0 + w1 * tau + w2 * t2 + w3 * t2 * tau,
+            w1 + 2.0 * w2 * tau + 3.0 * w3 * t2,
+            2.0 * w2 + 6.0 * w3 * tau,
+        )
 
     @classmethod
-    def from_path(cls, points_xyz: Sequence[Sequence[float]], speed_m_s: float, t0_s: float = 0.0,
-                  yaw_rad: float = 0.0, speed_kind: Literal["mean", "peak"] = "mean",
-                  vertical_speed_m_s: float | None = None) -> "WaypointTrajectory":
+    def from_path(
+        cls,
+        points_xyz: Sequence[Sequence[float]],
+        speed_m_s: float,
+        t0_s: float = 0.0,
+        yaw_rad: float = 0.0,
+        speed_kind: Literal["mean", "peak"] = "mean",
+        vertical_speed_m_s: float | None = None,
+    ) -> WaypointTrajectory:
         """Time a path (stop at every point) from a cruise speed.
 
         `speed_m_s` is the MEAN speed of each leg (length / duration) by default — Table 6.1's
@@ -259,8 +281,7 @@ class WaypointTrajectory:
         if vertical_speed_m_s is not None:
             _check_finite("from_path vertical_speed_m_s", vertical_speed_m_s)
             if vertical_speed_m_s <= 0.0:
-                raise ValueError(f"from_path: vertical_speed_m_s must be > 0, "
-                                 f"got {vertical_speed_m_s!r}")
+                raise ValueError(f"from_path: vertical_speed_m_s must be > 0, got {vertical_speed_m_s!r}")
         factor = 1.5 if speed_kind == "peak" else 1.0
         pts: list[tuple[float, float, float]] = []
         for i, p in enumerate(points_xyz):
@@ -325,8 +346,9 @@ def load_trajectory_file(path: str | os.PathLike[str]) -> WaypointTrajectory:
     try:
         if p.suffix.lower() == ".json":
             doc = json.loads(text)
-            rows: Sequence[Sequence[Any]] = [(w["t_s"], w["x_m"], w["y_m"], w["z_m"], w.get("yaw_rad", 0.0))
-                    for w in doc["waypoints"]]
+            rows: Sequence[Sequence[Any]] = [
+                (w["t_s"], w["x_m"], w["y_m"], w["z_m"], w.get("yaw_rad", 0.0)) for w in doc["waypoints"]
+            ]
         else:
             lines = text.splitlines()
             end = lines.index("") if "" in lines else len(lines)
@@ -338,4 +360,3 @@ def load_trajectory_file(path: str | os.PathLike[str]) -> WaypointTrajectory:
     except (json.JSONDecodeError, KeyError, TypeError, ValueError) as exc:
         raise ValueError(f"{p}: not a trajectory file: {exc}") from None
     return WaypointTrajectory(wps)
-

@@ -4,6 +4,7 @@ Frames: world ENU (x East, y North, z Up, metres); body FLU; Euler angles ZYX (p
 theta pitch, psi yaw, rad), as in eq. 3.1. Plain tuples of floats keep a 1 kHz pure-Python loop
 fast (numpy calls on 3-vectors cost more than the maths).
 """
+
 from __future__ import annotations
 
 from dataclasses import dataclass
@@ -26,10 +27,13 @@ class VehicleState:
     rotor_speed_rad_s: Vec4 = (0.0, 0.0, 0.0, 0.0)
 
     @staticmethod
-    def at_rest(position_m: Vec3 = ZERO3, psi_rad: float = 0.0, t_s: float = 0.0,
-                rotor_speed_rad_s: Vec4 = (0.0, 0.0, 0.0, 0.0)) -> "VehicleState":
-        return VehicleState(t_s, position_m, ZERO3, (0.0, 0.0, psi_rad), ZERO3, ZERO3,
-                            rotor_speed_rad_s)
+    def at_rest(
+        position_m: Vec3 = ZERO3,
+        psi_rad: float = 0.0,
+        t_s: float = 0.0,
+        rotor_speed_rad_s: Vec4 = (0.0, 0.0, 0.0, 0.0),
+    ) -> VehicleState:
+        return VehicleState(t_s, position_m, ZERO3, (0.0, 0.0, psi_rad), ZERO3, ZERO3, rotor_speed_rad_s)
 
 
 @dataclass(frozen=True, slots=True)

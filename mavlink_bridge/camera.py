@@ -12,6 +12,7 @@ The trigger logic (distance triggering, one-shots) is the vehicle's: camera comm
 "camera_image_captured" events, which the server turns into CAMERA_TRIGGER (from component 1,
 as PX4's camera_trigger driver) and CAMERA_IMAGE_CAPTURED (from this component).
 """
+
 from __future__ import annotations
 
 import math
@@ -52,7 +53,7 @@ def _text(s: str, n: int) -> list[int]:
 
 
 def _i32(v: float) -> int:
-    return 0 if v is None or not math.isfinite(v) else max(-2**31, min(2**31 - 1, int(round(v))))
+    return 0 if v is None or not math.isfinite(v) else max(-(2**31), min(2**31 - 1, int(round(v))))
 
 
 class CameraComponent:
@@ -71,25 +72,57 @@ class CameraComponent:
         c = self.config
         flags = M.CAMERA_CAP_FLAGS_CAPTURE_IMAGE
         return M.MAVLink_camera_information_message(
-            time_boot_ms & 0xFFFFFFFF, _text(c.vendor, 32), _text(c.model, 32), c.firmware_version,
-            c.focal_length_mm, c.sensor_width_mm, c.sensor_height_mm, c.resolution_h_px,
-            c.resolution_v_px, c.lens_id, flags, 0, c.cam_definition_uri.encode()[:140], 0, 0)
+            time_boot_ms & 0xFFFFFFFF,
+            _text(c.vendor, 32),
+            _text(c.model, 32),
+            c.firmware_version,
+            c.focal_length_mm,
+            c.sensor_width_mm,
+            c.sensor_height_mm,
+            c.resolution_h_px,
+            c.resolution_v_px,
+            c.lens_id,
+            flags,
+            0,
+            c.cam_definition_uri.encode()[:140],
+            0,
+            0,
+        )
 
     def settings(self, time_boot_ms: int) -> MAVLinkMessage:
-        return M.MAVLink_camera_settings_message(time_boot_ms & 0xFFFFFFFF, M.CAMERA_MODE_IMAGE,
-                                                 float("nan"), float("nan"), 0)
+        return M.MAVLink_camera_settings_message(
+            time_boot_ms & 0xFFFFFFFF, M.CAMERA_MODE_IMAGE, float("nan"), float("nan"), 0
+        )
 
     def storage(self, time_boot_ms: int) -> MAVLinkMessage:
         # One ready storage with plenty of space (images are simulated).
         return M.MAVLink_storage_information_message(
-            time_boot_ms & 0xFFFFFFFF, 1, 1, M.STORAGE_STATUS_READY, 64_000.0, 0.0, 64_000.0,
-            float("nan"), float("nan"), M.STORAGE_TYPE_SD, b"sim", 0)
+            time_boot_ms & 0xFFFFFFFF,
+            1,
+            1,
+            M.STORAGE_STATUS_READY,
+            64_000.0,
+            0.0,
+            64_000.0,
+            float("nan"),
+            float("nan"),
+            M.STORAGE_TYPE_SD,
+            b"sim",
+            0,
+        )
 
     def capture_status(self, time_boot_ms: int) -> MAVLinkMessage:
         image_status = 2 if self.capturing_interval_s > 0 else 0  # 2 = interval capture in progress
         return M.MAVLink_camera_capture_status_message(
-            time_boot_ms & 0xFFFFFFFF, image_status, 0, float(self.capturing_interval_s), 0,
-            64_000.0, self.image_count, 0)
+            time_boot_ms & 0xFFFFFFFF,
+            image_status,
+            0,
+            float(self.capturing_interval_s),
+            0,
+            64_000.0,
+            self.image_count,
+            0,
+        )
 
     def message_for(self, msgid: int, time_boot_ms: int, param2: float = math.nan) -> MAVLinkMessage | None:
         """The reply to REQUEST_MESSAGE(msgid) sent to the camera, or None if we have none."""
@@ -114,7 +147,9 @@ class CameraComponent:
         if command == M.MAV_CMD_IMAGE_START_CAPTURE:
             interval = params[1]
             count = params[2]
-            self.capturing_interval_s = interval if math.isfinite(interval) and count != 1 and interval > 0 else 0.0
+            self.capturing_interval_s = (
+                interval if math.isfinite(interval) and count != 1 and interval > 0 else 0.0
+            )
         elif command == M.MAV_CMD_IMAGE_STOP_CAPTURE:
             self.capturing_interval_s = 0.0
 
@@ -125,12 +160,18 @@ class CameraComponent:
         q = list(data.get("quaternion", data.get("q", (1.0, 0.0, 0.0, 0.0))))
         url = str(data.get("file_url", ""))[:205].encode("ascii", errors="replace")
         msg = M.MAVLink_camera_image_captured_message(
-            time_boot_ms & 0xFFFFFFFF, int(data.get("time_usec", 0)), 0,
+            time_boot_ms & 0xFFFFFFFF,
+            int(data.get("time_usec", 0)),
+            0,
             _i32(data.get("lat_deg", data.get("lat", 0.0)) * 1e7),
             _i32(data.get("lon_deg", data.get("lon", 0.0)) * 1e7),
             _i32(data.get("alt_amsl_m", data.get("alt", 0.0)) * 1000.0),
             _i32(data.get("relative_alt_m", data.get("relative_alt", 0.0)) * 1000.0),
-            [float(v) for v in q[:4]], index, int(data.get("capture_result", 1)), url)
+            [float(v) for v in q[:4]],
+            index,
+            int(data.get("capture_result", 1)),
+            url,
+        )
         self._captured[index] = msg
         if len(self._captured) > self.MAX_KEPT:
             del self._captured[min(self._captured)]

@@ -19,16 +19,27 @@ Message requests (REQUEST_MESSAGE 512, SET/GET_MESSAGE_INTERVAL 511/510 and the 
 REQUEST_* commands MAVSDK alternates with, docs/references.md P2c) are served by a `RequestHandler`
 (the server), never de-duplicated: a retry means the reply got lost, so it is sent again.
 """
+
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Any, Callable, ClassVar, Protocol
+from typing import Any, ClassVar, Protocol
 
 from pymavlink.dialects.v20 import common as mavlink
 
-from flightcore.api.vehicle import (GLOBAL_FRAMES, CameraPort, CommandOutcome, CommandPort, CommandResult,
-                                    FlightMode, ParameterPort, StatePort, VehicleTelemetry)
+from flightcore.api.vehicle import (
+    GLOBAL_FRAMES,
+    CameraPort,
+    CommandOutcome,
+    CommandPort,
+    CommandResult,
+    FlightMode,
+    ParameterPort,
+    StatePort,
+    VehicleTelemetry,
+)
 from mavlink_bridge.mavtypes import MAVLinkMessage
 
 M = mavlink
@@ -46,10 +57,16 @@ LEGACY_REQUESTS = {
     M.MAV_CMD_REQUEST_CAMERA_CAPTURE_STATUS: M.MAVLINK_MSG_ID_CAMERA_CAPTURE_STATUS,  # 527
     M.MAV_CMD_REQUEST_FLIGHT_INFORMATION: M.MAVLINK_MSG_ID_FLIGHT_INFORMATION,  # 528
 }
-CAMERA_COMMANDS = frozenset({
-    M.MAV_CMD_DO_SET_CAM_TRIGG_DIST, M.MAV_CMD_DO_DIGICAM_CONTROL, M.MAV_CMD_DO_TRIGGER_CONTROL,
-    M.MAV_CMD_IMAGE_START_CAPTURE, M.MAV_CMD_IMAGE_STOP_CAPTURE, M.MAV_CMD_DO_SET_CAM_TRIGG_INTERVAL,
-})
+CAMERA_COMMANDS = frozenset(
+    {
+        M.MAV_CMD_DO_SET_CAM_TRIGG_DIST,
+        M.MAV_CMD_DO_DIGICAM_CONTROL,
+        M.MAV_CMD_DO_TRIGGER_CONTROL,
+        M.MAV_CMD_IMAGE_START_CAPTURE,
+        M.MAV_CMD_IMAGE_STOP_CAPTURE,
+        M.MAV_CMD_DO_SET_CAM_TRIGG_INTERVAL,
+    }
+)
 
 
 @dataclass(frozen=True, slots=True)
@@ -82,24 +99,29 @@ def decode_command(msg: MAVLinkMessage) -> Command:
     hdr = msg.get_header()
     src = (hdr.srcSystem, hdr.srcComponent)
     if msg.get_type() == "COMMAND_INT":
+
         def deg(v: int) -> float:
             return math.nan if v == INT32_MAX else v * 1e-7
+
         if msg.frame in GLOBAL_FRAMES:
             x, y = deg(msg.x), deg(msg.y)
         else:
             x = math.nan if msg.x == INT32_MAX else float(msg.x)
             y = math.nan if msg.y == INT32_MAX else float(msg.y)
         params = (msg.param1, msg.param2, msg.param3, msg.param4, x, y, msg.z)
-        return Command(msg.command, _floats7(params), src, msg.target_system,
-                       msg.target_component, 0, msg.frame)
+        return Command(
+            msg.command, _floats7(params), src, msg.target_system, msg.target_component, 0, msg.frame
+        )
     params = (msg.param1, msg.param2, msg.param3, msg.param4, msg.param5, msg.param6, msg.param7)
-    return Command(msg.command, _floats7(params), src, msg.target_system,
-                   msg.target_component, msg.confirmation, None)
+    return Command(
+        msg.command, _floats7(params), src, msg.target_system, msg.target_component, msg.confirmation, None
+    )
 
 
 def command_ack(cmd: Command, result: int, command_id: int | None = None) -> MAVLinkMessage:
-    return M.MAVLink_command_ack_message(cmd.command if command_id is None else command_id, result,
-                                         0, 0, cmd.source[0], cmd.source[1])
+    return M.MAVLink_command_ack_message(
+        cmd.command if command_id is None else command_id, result, 0, 0, cmd.source[0], cmd.source[1]
+    )
 
 
 def _px4_mode(main_f: float, sub_f: float) -> FlightMode | None:
@@ -156,8 +178,13 @@ class CommandTarget(CommandPort, CameraPort, StatePort, ParameterPort, Protocol)
 class CommandDispatcher:
     """Executes autopilot commands against the vehicle and de-duplicates retries."""
 
-    def __init__(self, backend: CommandTarget, requests: RequestHandler,
-                 statustext: Callable[[str, int], None], retry_window_s: float = 3.0) -> None:
+    def __init__(
+        self,
+        backend: CommandTarget,
+        requests: RequestHandler,
+        statustext: Callable[[str, int], None],
+        retry_window_s: float = 3.0,
+    ) -> None:
         self.backend = backend
         self.requests = requests
         self.statustext = statustext
@@ -178,9 +205,15 @@ class CommandDispatcher:
         slot = (cmd.source[0], cmd.source[1], cmd.target_component)
         key = _key(cmd.params, cmd.frame)
         last = self._last.get(slot)
-        if (last is not None and last.command == cmd.command and last.key == key
-                and cmd.confirmation >= last.confirmation and now_s - last.time_s <= self.retry_window_s
-                and last.result.result == CommandOutcome.ACCEPTED and self._still_holds(last)):
+        if (
+            last is not None
+            and last.command == cmd.command
+            and last.key == key
+            and cmd.confirmation >= last.confirmation
+            and now_s - last.time_s <= self.retry_window_s
+            and last.result.result == CommandOutcome.ACCEPTED
+            and self._still_holds(last)
+        ):
             self.duplicates += 1
             last.confirmation = cmd.confirmation
             return last.result
@@ -203,9 +236,13 @@ class CommandDispatcher:
         if c == M.MAV_CMD_COMPONENT_ARM_DISARM and math.isfinite(cmd.p(1)):
             want = round(cmd.p(1)) == 1
             return lambda t: bool(t.armed) == want
-        modes = {M.MAV_CMD_NAV_TAKEOFF: FlightMode.AUTO_TAKEOFF, M.MAV_CMD_NAV_LAND: FlightMode.AUTO_LAND,
-                 M.MAV_CMD_NAV_RETURN_TO_LAUNCH: FlightMode.AUTO_RTL,
-                 M.MAV_CMD_MISSION_START: FlightMode.AUTO_MISSION, M.MAV_CMD_DO_REPOSITION: FlightMode.AUTO_LOITER}
+        modes = {
+            M.MAV_CMD_NAV_TAKEOFF: FlightMode.AUTO_TAKEOFF,
+            M.MAV_CMD_NAV_LAND: FlightMode.AUTO_LAND,
+            M.MAV_CMD_NAV_RETURN_TO_LAUNCH: FlightMode.AUTO_RTL,
+            M.MAV_CMD_MISSION_START: FlightMode.AUTO_MISSION,
+            M.MAV_CMD_DO_REPOSITION: FlightMode.AUTO_LOITER,
+        }
         if c in modes:
             mode = modes[c]
             return lambda t: t.mode is mode
@@ -217,7 +254,9 @@ class CommandDispatcher:
     def handle_set_mode(self, msg: MAVLinkMessage) -> CommandResult:
         """The legacy SET_MODE message (#11): base_mode must have CUSTOM_MODE_ENABLED."""
         if not msg.base_mode & M.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED:
-            return self._deny(CommandOutcome.UNSUPPORTED, f"SET_MODE without custom mode (base_mode {msg.base_mode})")
+            return self._deny(
+                CommandOutcome.UNSUPPORTED, f"SET_MODE without custom mode (base_mode {msg.base_mode})"
+            )
         try:
             mode = FlightMode.from_custom_mode(msg.custom_mode)
         except ValueError:
@@ -241,7 +280,9 @@ class CommandDispatcher:
             return CommandResult(self.requests.request_message(link, LEGACY_REQUESTS[c], cmd.params, cmd))
         if c == M.MAV_CMD_SET_MESSAGE_INTERVAL:
             if not (math.isfinite(cmd.p(1)) and math.isfinite(cmd.p(2))):
-                return self._deny(CommandOutcome.DENIED, "SET_MESSAGE_INTERVAL: message id or interval is NaN")
+                return self._deny(
+                    CommandOutcome.DENIED, "SET_MESSAGE_INTERVAL: message id or interval is NaN"
+                )
             return CommandResult(self.requests.set_message_interval(link, int(cmd.p(1)), cmd.p(2)))
         if c == M.MAV_CMD_GET_MESSAGE_INTERVAL:
             if not math.isfinite(cmd.p(1)):
@@ -258,8 +299,10 @@ class CommandDispatcher:
             out = fn(*args, **kwargs)
         except Exception as exc:  # the backend promises not to raise; never let it kill the link
             self.backend_errors += 1
-            self.statustext(f"{getattr(fn, '__name__', 'command')} failed: {type(exc).__name__}: {exc}"[:150],
-                            M.MAV_SEVERITY_ERROR)
+            self.statustext(
+                f"{getattr(fn, '__name__', 'command')} failed: {type(exc).__name__}: {exc}"[:150],
+                M.MAV_SEVERITY_ERROR,
+            )
             return CommandResult(CommandOutcome.FAILED, str(exc))
         if not isinstance(out, CommandResult):
             self.backend_errors += 1
@@ -289,18 +332,26 @@ class CommandDispatcher:
             return self._deny(CommandOutcome.DENIED, "DO_SET_MODE: base mode or main mode is NaN")
         # The SAFETY_ARMED bit of param1 is ignored (MAVSDK sends 129, pymavlink 81 or 29).
         if not int(cmd.p(1)) & M.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED:
-            return self._deny(CommandOutcome.UNSUPPORTED,
-                              f"DO_SET_MODE: base mode {cmd.p(1):g} lacks CUSTOM_MODE_ENABLED")
+            return self._deny(
+                CommandOutcome.UNSUPPORTED, f"DO_SET_MODE: base mode {cmd.p(1):g} lacks CUSTOM_MODE_ENABLED"
+            )
         mode = _px4_mode(cmd.p(2), cmd.p(3))
         if mode is None:
-            return self._deny(CommandOutcome.UNSUPPORTED, f"DO_SET_MODE: unknown PX4 mode {cmd.p(2):g}/{cmd.p(3):g}")
+            return self._deny(
+                CommandOutcome.UNSUPPORTED, f"DO_SET_MODE: unknown PX4 mode {cmd.p(2):g}/{cmd.p(3):g}"
+            )
         return self._call(self.backend.set_mode, mode)
 
     def _takeoff(self, cmd: Command) -> CommandResult:
         # param7 = AMSL altitude (NaN -> vehicle uses current + MIS_TAKEOFF_ALT); param4 = yaw
         # (radians, as PX4's navigator reads it; NaN = keep); lat/lon NaN = here.
-        return self._call(self.backend.takeoff, altitude_amsl_m=self._amsl(cmd, cmd.p(7)),
-                          yaw_rad=_nan_or(cmd.p(4)), lat_deg=_nan_or(cmd.p(5)), lon_deg=_nan_or(cmd.p(6)))
+        return self._call(
+            self.backend.takeoff,
+            altitude_amsl_m=self._amsl(cmd, cmd.p(7)),
+            yaw_rad=_nan_or(cmd.p(4)),
+            lat_deg=_nan_or(cmd.p(5)),
+            lon_deg=_nan_or(cmd.p(6)),
+        )
 
     def _land(self, cmd: Command) -> CommandResult:
         return self._call(self.backend.land)
@@ -318,15 +369,25 @@ class CommandDispatcher:
     def _reposition(self, cmd: Command) -> CommandResult:
         flags = int(cmd.p(2)) if math.isfinite(cmd.p(2)) else 0
         if flags != M.MAV_DO_REPOSITION_FLAGS_CHANGE_MODE:
-            return self._deny(CommandOutcome.UNSUPPORTED,
-                              f"DO_REPOSITION: flags {flags} (only CHANGE_MODE=1 supported)")
-        if cmd.is_int and cmd.frame not in (M.MAV_FRAME_GLOBAL, M.MAV_FRAME_GLOBAL_INT,
-                                             M.MAV_FRAME_GLOBAL_RELATIVE_ALT, M.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT):
+            return self._deny(
+                CommandOutcome.UNSUPPORTED, f"DO_REPOSITION: flags {flags} (only CHANGE_MODE=1 supported)"
+            )
+        if cmd.is_int and cmd.frame not in (
+            M.MAV_FRAME_GLOBAL,
+            M.MAV_FRAME_GLOBAL_INT,
+            M.MAV_FRAME_GLOBAL_RELATIVE_ALT,
+            M.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT,
+        ):
             return self._deny(CommandOutcome.UNSUPPORTED, f"DO_REPOSITION: frame {cmd.frame} unsupported")
         speed = cmd.p(1)
-        return self._call(self.backend.reposition, _nan_or(cmd.p(5)), _nan_or(cmd.p(6)),
-                          self._amsl(cmd, cmd.p(7)), yaw_rad=_nan_or(cmd.p(4)),
-                          ground_speed_m_s=speed if math.isfinite(speed) and speed > 0 else None)
+        return self._call(
+            self.backend.reposition,
+            _nan_or(cmd.p(5)),
+            _nan_or(cmd.p(6)),
+            self._amsl(cmd, cmd.p(7)),
+            yaw_rad=_nan_or(cmd.p(4)),
+            ground_speed_m_s=speed if math.isfinite(speed) and speed > 0 else None,
+        )
 
     def _amsl(self, cmd: Command, z: float) -> float | None:
         """z as AMSL: relative-altitude COMMAND_INT frames are converted with home altitude."""
@@ -364,7 +425,7 @@ class CommandDispatcher:
             return self._deny(CommandOutcome.DENIED, "DO_SET_CAM_TRIGG_DIST: param1 (distance) is NaN")
         return self._call(self.backend.camera_command, cmd.command, cmd.params)
 
-    _HANDLERS: ClassVar[dict[int, Callable]] = {
+    _HANDLERS: ClassVar[dict[int, Callable[[CommandDispatcher, Command], CommandResult]]] = {
         M.MAV_CMD_COMPONENT_ARM_DISARM: _arm_disarm,
         M.MAV_CMD_DO_SET_MODE: _do_set_mode,
         M.MAV_CMD_NAV_TAKEOFF: _takeoff,
@@ -377,5 +438,10 @@ class CommandDispatcher:
         **dict.fromkeys(CAMERA_COMMANDS, _camera),
     }
     # Every command id this dispatcher answers other than CommandOutcome.UNSUPPORTED.
-    HANDLED = frozenset(_HANDLERS) | frozenset(LEGACY_REQUESTS) | frozenset({
-        M.MAV_CMD_REQUEST_MESSAGE, M.MAV_CMD_SET_MESSAGE_INTERVAL, M.MAV_CMD_GET_MESSAGE_INTERVAL})
+    HANDLED = (
+        frozenset(_HANDLERS)
+        | frozenset(LEGACY_REQUESTS)
+        | frozenset(
+            {M.MAV_CMD_REQUEST_MESSAGE, M.MAV_CMD_SET_MESSAGE_INTERVAL, M.MAV_CMD_GET_MESSAGE_INTERVAL}
+        )
+    )

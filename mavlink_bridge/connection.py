@@ -23,13 +23,14 @@ truncated frame cannot swallow the next good one); garbage, bad CRCs, truncated 
 message ids and signature rejections are counted in `LinkCounters` and dropped; no exception
 escapes `receive()` or `send()`.
 """
+
 from __future__ import annotations
 
 import errno
 import socket
 from collections import Counter
+from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
-from typing import Callable, Iterable
 
 from pymavlink.dialects.v20 import common as mavlink
 
@@ -62,16 +63,25 @@ class LinkConfig:
 
     def __post_init__(self) -> None:
         if self.stream_mode not in ("normal", "onboard"):
-            raise ValueError(f"link {self.name}: stream_mode {self.stream_mode!r} is not 'normal' or 'onboard'")
+            raise ValueError(
+                f"link {self.name}: stream_mode {self.stream_mode!r} is not 'normal' or 'onboard'"
+            )
         if not 0 <= self.bind_port <= 65535:
             raise ValueError(f"link {self.name}: bind port {self.bind_port} outside 0..65535")
 
 
-def px4_sitl_links(instance: int = 0, *, gcs_port: int = 14550, api_port: int = 14540,
-                   host: str = "127.0.0.1", bind_host: str = "127.0.0.1",
-                   signing_key: bytes | None = None, initial_timestamp: int | None = None,
-                   gcs_accept_unsigned: bool = False, api_accept_unsigned: bool = True,
-                   ) -> list[LinkConfig]:
+def px4_sitl_links(
+    instance: int = 0,
+    *,
+    gcs_port: int = 14550,
+    api_port: int = 14540,
+    host: str = "127.0.0.1",
+    bind_host: str = "127.0.0.1",
+    signing_key: bytes | None = None,
+    initial_timestamp: int | None = None,
+    gcs_accept_unsigned: bool = False,
+    api_accept_unsigned: bool = True,
+) -> list[LinkConfig]:
     """PX4 SITL's two links for `instance` (see module docstring).
 
     With a signing key, both links sign; the GCS link rejects unsigned frames and the API link
@@ -79,10 +89,12 @@ def px4_sitl_links(instance: int = 0, *, gcs_port: int = 14550, api_port: int = 
     """
     gcs_sign = api_sign = None
     if signing_key is not None:
-        gcs_sign = SigningConfig(signing_key, accept_unsigned=gcs_accept_unsigned, link_id=0,
-                                 initial_timestamp=initial_timestamp)
-        api_sign = SigningConfig(signing_key, accept_unsigned=api_accept_unsigned, link_id=1,
-                                 initial_timestamp=initial_timestamp)
+        gcs_sign = SigningConfig(
+            signing_key, accept_unsigned=gcs_accept_unsigned, link_id=0, initial_timestamp=initial_timestamp
+        )
+        api_sign = SigningConfig(
+            signing_key, accept_unsigned=api_accept_unsigned, link_id=1, initial_timestamp=initial_timestamp
+        )
     return [
         LinkConfig("gcs", bind_host, 18570 + instance, (host, gcs_port), "normal", gcs_sign),
         LinkConfig("api", bind_host, 14580 + instance, (host, api_port + instance), "onboard", api_sign),
@@ -126,9 +138,14 @@ class _NullFile:
 class Link:
     """A bound UDP socket, its MAVLink encoder and the peers it has heard from."""
 
-    def __init__(self, config: LinkConfig, tap: Callable[[float, bytes], None] | None = None,
-                 system_id: int = SYSTEM_ID, replay_guard: ReplayGuard | None = None,
-                 own_component_ids: Iterable[int] = (AUTOPILOT_COMPONENT_ID, CAMERA_COMPONENT_ID)) -> None:
+    def __init__(
+        self,
+        config: LinkConfig,
+        tap: Callable[[float, bytes], None] | None = None,
+        system_id: int = SYSTEM_ID,
+        replay_guard: ReplayGuard | None = None,
+        own_component_ids: Iterable[int] = (AUTOPILOT_COMPONENT_ID, CAMERA_COMPONENT_ID),
+    ) -> None:
         """`replay_guard`: the vehicle's signing replay state, shared by all its links.
         `own_component_ids`: the components this vehicle sends from; a frame from (system_id, one of
         them) is our own echoed back. A vehicle without its own camera leaves the camera's id out, so a
@@ -160,8 +177,11 @@ class Link:
             sock.bind((self.config.bind_host, self.config.bind_port))
         except OSError as exc:
             sock.close()
-            raise OSError(exc.errno, f"link {self.name}: cannot bind UDP "
-                                     f"{self.config.bind_host}:{self.config.bind_port}: {exc.strerror}") from exc
+            raise OSError(
+                exc.errno,
+                f"link {self.name}: cannot bind UDP "
+                f"{self.config.bind_host}:{self.config.bind_port}: {exc.strerror}",
+            ) from exc
         sock.setblocking(False)
         self.sock = sock
 
@@ -306,8 +326,12 @@ class Link:
         self._seq[component_id] = (mav.seq + 1) % 256
         return buf
 
-    def send(self, msg: MAVLinkMessage, component_id: int = AUTOPILOT_COMPONENT_ID,
-             to: Iterable[Address] | None = None) -> bool:
+    def send(
+        self,
+        msg: MAVLinkMessage,
+        component_id: int = AUTOPILOT_COMPONENT_ID,
+        to: Iterable[Address] | None = None,
+    ) -> bool:
         buf = self.pack(msg, component_id)
         if buf is None or self.sock is None:
             return False
@@ -315,7 +339,7 @@ class Link:
         self.counters.messages_out[msg.get_type()] += 1
         if self._tap is not None:
             self._tap(self._now_s, buf)
-        for addr in (self.destinations() if to is None else to):
+        for addr in self.destinations() if to is None else to:
             try:
                 self.sock.sendto(buf, addr)
             except (BlockingIOError, InterruptedError, ConnectionRefusedError):

@@ -11,6 +11,7 @@ vehicle_control_mode flags as pymavlink's `px4_map` lists them (docs/references.
 
 `system_status`: STANDBY disarmed, ACTIVE armed, CRITICAL armed in a failsafe.
 """
+
 from __future__ import annotations
 
 from dataclasses import dataclass
@@ -21,8 +22,11 @@ from flightcore.api.vehicle import FlightMode
 
 _MANUAL_LIKE = {FlightMode.MANUAL, FlightMode.STABILIZED, FlightMode.ALTCTL, FlightMode.POSCTL}
 _CUSTOM: int = mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
-_AUTO_FLAGS = (mavlink.MAV_MODE_FLAG_AUTO_ENABLED | mavlink.MAV_MODE_FLAG_GUIDED_ENABLED
-               | mavlink.MAV_MODE_FLAG_STABILIZE_ENABLED)
+_AUTO_FLAGS = (
+    mavlink.MAV_MODE_FLAG_AUTO_ENABLED
+    | mavlink.MAV_MODE_FLAG_GUIDED_ENABLED
+    | mavlink.MAV_MODE_FLAG_STABILIZE_ENABLED
+)
 
 
 def base_mode(mode: FlightMode, armed: bool) -> int:
@@ -54,15 +58,21 @@ class HeartbeatState:
 
     def message(self) -> mavlink.MAVLink_heartbeat_message:
         return mavlink.MAVLink_heartbeat_message(
-            mavlink.MAV_TYPE_QUADROTOR, mavlink.MAV_AUTOPILOT_PX4,
-            base_mode(self.mode, self.armed), self.mode.custom_mode,
-            system_status(self.armed, self.failsafe), 3)
+            mavlink.MAV_TYPE_QUADROTOR,
+            mavlink.MAV_AUTOPILOT_PX4,
+            base_mode(self.mode, self.armed),
+            self.mode.custom_mode,
+            system_status(self.armed, self.failsafe),
+            3,
+        )
 
 
 def camera_heartbeat() -> mavlink.MAVLink_heartbeat_message:
-    """The camera component's beat: MAV_TYPE_CAMERA, autopilot INVALID (docs/references.md P3b, observed with MAVSDK)."""
+    """The camera component's beat: MAV_TYPE_CAMERA, autopilot INVALID (docs/references.md P3b,
+    observed with MAVSDK)."""
     return mavlink.MAVLink_heartbeat_message(
-        mavlink.MAV_TYPE_CAMERA, mavlink.MAV_AUTOPILOT_INVALID, 0, 0, mavlink.MAV_STATE_ACTIVE, 3)
+        mavlink.MAV_TYPE_CAMERA, mavlink.MAV_AUTOPILOT_INVALID, 0, 0, mavlink.MAV_STATE_ACTIVE, 3
+    )
 
 
 class HeartbeatScheduler:
@@ -81,7 +91,10 @@ class HeartbeatScheduler:
                 self.extra_beats += 1
             self._last = state
             # Re-phase after an extra beat: the next regular one is a full interval later.
-            self._next_s = now_s + self.interval_s if self._next_s is None or changed \
+            self._next_s = (
+                now_s + self.interval_s
+                if self._next_s is None or changed
                 else max(self._next_s + self.interval_s, now_s + 0.5 * self.interval_s)
+            )
             return True
         return False

@@ -23,11 +23,13 @@ MISSION_REQUEST_LIST -> MISSION_COUNT; MISSION_REQUEST_INT(seq) -> MISSION_ITEM_
 MISSION_REQUEST(seq) -> MISSION_ITEM, as PX4 does. Fence (1) and rally (2) are empty: count 0,
 an empty upload / clear is ACCEPTED, a non-empty one is MAV_MISSION_UNSUPPORTED.
 """
+
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Any, Callable
+from typing import Any
 
 from pymavlink.dialects.v20 import common as mavlink
 
@@ -40,16 +42,25 @@ MAX_ITEMS = 10_000
 NOT_STARTED = 2  # MISSION_STATE_NOT_STARTED
 
 # Frames whose x/y are local metres (INT form carries metres x 1e4).
-LOCAL_FRAMES = frozenset({M.MAV_FRAME_LOCAL_NED, M.MAV_FRAME_LOCAL_ENU, M.MAV_FRAME_LOCAL_OFFSET_NED,
-                          M.MAV_FRAME_BODY_NED, M.MAV_FRAME_BODY_OFFSET_NED, M.MAV_FRAME_BODY_FRD,
-                          M.MAV_FRAME_LOCAL_FRD, M.MAV_FRAME_LOCAL_FLU})
+LOCAL_FRAMES = frozenset(
+    {
+        M.MAV_FRAME_LOCAL_NED,
+        M.MAV_FRAME_LOCAL_ENU,
+        M.MAV_FRAME_LOCAL_OFFSET_NED,
+        M.MAV_FRAME_BODY_NED,
+        M.MAV_FRAME_BODY_OFFSET_NED,
+        M.MAV_FRAME_BODY_FRD,
+        M.MAV_FRAME_LOCAL_FRD,
+        M.MAV_FRAME_LOCAL_FLU,
+    }
+)
 
 
 def _xy_to_int(v: float, frame: int) -> int:
     if not math.isfinite(v):
         return 0
     scale = 1e7 if frame in GLOBAL_FRAMES else (1e4 if frame in LOCAL_FRAMES else 1.0)
-    return max(-2**31, min(2**31 - 1, int(round(v * scale))))
+    return max(-(2**31), min(2**31 - 1, int(round(v * scale))))
 
 
 def _xy_to_float(v: int, frame: int) -> float:
@@ -63,10 +74,21 @@ def item_from_message(msg: MAVLinkMessage) -> MissionItem:
         x, y = int(msg.x), int(msg.y)
     else:
         x, y = _xy_to_int(msg.x, msg.frame), _xy_to_int(msg.y, msg.frame)
-    return MissionItem(seq=msg.seq, frame=msg.frame, command=msg.command, current=msg.current,
-                       autocontinue=msg.autocontinue, param1=msg.param1, param2=msg.param2,
-                       param3=msg.param3, param4=msg.param4, x=x, y=y, z=msg.z,
-                       mission_type=msg.mission_type)
+    return MissionItem(
+        seq=msg.seq,
+        frame=msg.frame,
+        command=msg.command,
+        current=msg.current,
+        autocontinue=msg.autocontinue,
+        param1=msg.param1,
+        param2=msg.param2,
+        param3=msg.param3,
+        param4=msg.param4,
+        x=x,
+        y=y,
+        z=msg.z,
+        mission_type=msg.mission_type,
+    )
 
 
 def legacy_xy_problem(msg: MAVLinkMessage) -> MissionCheck | None:
@@ -85,22 +107,51 @@ def legacy_xy_problem(msg: MAVLinkMessage) -> MissionCheck | None:
     if not math.isfinite(x):
         return MissionCheck(M.MAV_MISSION_INVALID_PARAM5_X, f"item {msg.seq}: {what} {x} is not a number")
     if not math.isfinite(y):
-        return MissionCheck(M.MAV_MISSION_INVALID_PARAM6_Y,
-                            f"item {msg.seq}: {'longitude' if what == 'latitude' else 'y'} {y} is not a number")
+        return MissionCheck(
+            M.MAV_MISSION_INVALID_PARAM6_Y,
+            f"item {msg.seq}: {'longitude' if what == 'latitude' else 'y'} {y} is not a number",
+        )
     return None
 
 
 def item_int_message(item: MissionItem, seq: int, target: tuple[int, int]) -> MAVLinkMessage:
     return M.MAVLink_mission_item_int_message(
-        target[0], target[1], seq, item.frame, item.command, item.current, item.autocontinue,
-        item.param1, item.param2, item.param3, item.param4, item.x, item.y, item.z, item.mission_type)
+        target[0],
+        target[1],
+        seq,
+        item.frame,
+        item.command,
+        item.current,
+        item.autocontinue,
+        item.param1,
+        item.param2,
+        item.param3,
+        item.param4,
+        item.x,
+        item.y,
+        item.z,
+        item.mission_type,
+    )
 
 
 def item_float_message(item: MissionItem, seq: int, target: tuple[int, int]) -> MAVLinkMessage:
     return M.MAVLink_mission_item_message(
-        target[0], target[1], seq, item.frame, item.command, item.current, item.autocontinue,
-        item.param1, item.param2, item.param3, item.param4, _xy_to_float(item.x, item.frame),
-        _xy_to_float(item.y, item.frame), item.z, item.mission_type)
+        target[0],
+        target[1],
+        seq,
+        item.frame,
+        item.command,
+        item.current,
+        item.autocontinue,
+        item.param1,
+        item.param2,
+        item.param3,
+        item.param4,
+        _xy_to_float(item.x, item.frame),
+        _xy_to_float(item.y, item.frame),
+        item.z,
+        item.mission_type,
+    )
 
 
 @dataclass
@@ -134,10 +185,15 @@ class MissionCounters:
 
 
 class MissionProtocol:
-    def __init__(self, backend: MissionPort, send: Callable[[Any, MAVLinkMessage], None],
-                 statustext: Callable[[str, int], None],
-                 on_current: Callable[[int, int | None], None], retry_s: float = 1.0,
-                 max_retries: int = 5) -> None:
+    def __init__(
+        self,
+        backend: MissionPort,
+        send: Callable[[Any, MAVLinkMessage], None],
+        statustext: Callable[[str, int], None],
+        on_current: Callable[[int, int | None], None],
+        retry_s: float = 1.0,
+        max_retries: int = 5,
+    ) -> None:
         """`send(link, msg)`; `on_current(seq, mission_state_or_None)` announces MISSION_CURRENT."""
         self.backend = backend
         self._send = send
@@ -149,9 +205,19 @@ class MissionProtocol:
         self._finished: dict[object, _Finished] = {}
         self.counters = MissionCounters()
 
-    HANDLED = frozenset({"MISSION_COUNT", "MISSION_ITEM_INT", "MISSION_ITEM", "MISSION_REQUEST_LIST",
-                         "MISSION_REQUEST_INT", "MISSION_REQUEST", "MISSION_ACK", "MISSION_CLEAR_ALL",
-                         "MISSION_SET_CURRENT"})
+    HANDLED = frozenset(
+        {
+            "MISSION_COUNT",
+            "MISSION_ITEM_INT",
+            "MISSION_ITEM",
+            "MISSION_REQUEST_LIST",
+            "MISSION_REQUEST_INT",
+            "MISSION_REQUEST",
+            "MISSION_ACK",
+            "MISSION_CLEAR_ALL",
+            "MISSION_SET_CURRENT",
+        }
+    )
 
     def handle(self, link: object, msg: MAVLinkMessage, src: tuple[int, int], now_s: float) -> bool:
         t = msg.get_type()
@@ -177,12 +243,19 @@ class MissionProtocol:
             return []
 
     # --- upload --------------------------------------------------------------------------------
-    def _on_mission_count(self, link: object, msg: MAVLinkMessage, src: tuple[int, int], now_s: float) -> None:
+    def _on_mission_count(
+        self, link: object, msg: MAVLinkMessage, src: tuple[int, int], now_s: float
+    ) -> None:
         mtype = getattr(msg, "mission_type", MISSION)
         count = int(msg.count)
         up = self._uploads.get(link)
-        if up is not None and up.source == src and up.mission_type == mtype and up.count == count \
-                and not up.received_any:
+        if (
+            up is not None
+            and up.source == src
+            and up.mission_type == mtype
+            and up.count == count
+            and not up.received_any
+        ):
             self._request(link, up, now_s)  # a resent MISSION_COUNT: just ask again
             return
         if up is not None and up.source != src:
@@ -193,8 +266,9 @@ class MissionProtocol:
         if mtype in (FENCE, RALLY):
             self._ack(link, src, M.MAV_MISSION_ACCEPTED if count == 0 else M.MAV_MISSION_UNSUPPORTED, mtype)
             if count:
-                self._statustext(f"{'geofence' if mtype == FENCE else 'rally'} upload unsupported",
-                                 M.MAV_SEVERITY_WARNING)
+                self._statustext(
+                    f"{'geofence' if mtype == FENCE else 'rally'} upload unsupported", M.MAV_SEVERITY_WARNING
+                )
             return
         if mtype != MISSION:
             self._ack(link, src, M.MAV_MISSION_UNSUPPORTED, mtype)
@@ -219,10 +293,15 @@ class MissionProtocol:
         handle_mission_count`) and carries on with the transfer in progress, so both uploaders get
         a definite answer. The newcomer may retry once the first upload ends (or times out)."""
         self._ack(link, src, M.MAV_MISSION_ERROR, mtype)
-        self._statustext(f"Mission upload busy: receiving item {len(up.items)}/{up.count} from "
-                         f"{up.source[0]}/{up.source[1]}, refused {src[0]}/{src[1]}", M.MAV_SEVERITY_WARNING)
+        self._statustext(
+            f"Mission upload busy: receiving item {len(up.items)}/{up.count} from "
+            f"{up.source[0]}/{up.source[1]}, refused {src[0]}/{src[1]}",
+            M.MAV_SEVERITY_WARNING,
+        )
 
-    def _on_mission_item_int(self, link: object, msg: MAVLinkMessage, src: tuple[int, int], now_s: float) -> None:
+    def _on_mission_item_int(
+        self, link: object, msg: MAVLinkMessage, src: tuple[int, int], now_s: float
+    ) -> None:
         self._on_item(link, msg, src, now_s)
 
     def _on_mission_item(self, link: object, msg: MAVLinkMessage, src: tuple[int, int], now_s: float) -> None:
@@ -233,7 +312,12 @@ class MissionProtocol:
         mtype = getattr(msg, "mission_type", MISSION)
         if up is None or up.source != src or up.mission_type != mtype:
             done = self._finished.get(link)
-            if done is not None and done.source == src and done.mission_type == mtype and msg.seq == done.count - 1:
+            if (
+                done is not None
+                and done.source == src
+                and done.mission_type == mtype
+                and msg.seq == done.count - 1
+            ):
                 self._ack(link, src, done.result, mtype)  # our ACK was lost: say it again
             return
         expected = len(up.items)
@@ -277,8 +361,9 @@ class MissionProtocol:
             self.counters.uploads_accepted += 1
         else:
             self.counters.uploads_refused += 1
-            self._statustext(f"mission refused: {check.reason or 'result ' + str(result)}"[:150],
-                             M.MAV_SEVERITY_WARNING)
+            self._statustext(
+                f"mission refused: {check.reason or 'result ' + str(result)}"[:150], M.MAV_SEVERITY_WARNING
+            )
         self._finished[link] = _Finished(up.source, up.mission_type, up.count, result)
         self._ack(link, up.source, result, up.mission_type)
         if result == M.MAV_MISSION_ACCEPTED:
@@ -302,8 +387,9 @@ class MissionProtocol:
             if up.retries >= self.max_retries:
                 del self._uploads[link]
                 self.counters.uploads_timed_out += 1
-                self._statustext(f"mission upload timed out waiting for item {len(up.items)}",
-                                 M.MAV_SEVERITY_WARNING)
+                self._statustext(
+                    f"mission upload timed out waiting for item {len(up.items)}", M.MAV_SEVERITY_WARNING
+                )
                 continue
             up.retries += 1
             self.counters.request_retries += 1
@@ -314,7 +400,9 @@ class MissionProtocol:
         return bool(self._uploads)
 
     # --- download --------------------------------------------------------------------------------
-    def _on_mission_request_list(self, link: object, msg: MAVLinkMessage, src: tuple[int, int], now_s: float) -> None:
+    def _on_mission_request_list(
+        self, link: object, msg: MAVLinkMessage, src: tuple[int, int], now_s: float
+    ) -> None:
         mtype = getattr(msg, "mission_type", MISSION)
         if mtype in (FENCE, RALLY):
             count = 0
@@ -336,10 +424,14 @@ class MissionProtocol:
         self._send(link, build(item, msg.seq, src))
         self.counters.items_sent += 1
 
-    def _on_mission_request_int(self, link: object, msg: MAVLinkMessage, src: tuple[int, int], now_s: float) -> None:
+    def _on_mission_request_int(
+        self, link: object, msg: MAVLinkMessage, src: tuple[int, int], now_s: float
+    ) -> None:
         self._serve(link, msg, src, True)
 
-    def _on_mission_request(self, link: object, msg: MAVLinkMessage, src: tuple[int, int], now_s: float) -> None:
+    def _on_mission_request(
+        self, link: object, msg: MAVLinkMessage, src: tuple[int, int], now_s: float
+    ) -> None:
         self._serve(link, msg, src, False)
 
     # --- clear / set current ----------------------------------------------------------------------
@@ -349,7 +441,9 @@ class MissionProtocol:
         except Exception as exc:
             self._statustext(f"clear mission failed: {exc}"[:150], M.MAV_SEVERITY_ERROR)
 
-    def _on_mission_clear_all(self, link: object, msg: MAVLinkMessage, src: tuple[int, int], now_s: float) -> None:
+    def _on_mission_clear_all(
+        self, link: object, msg: MAVLinkMessage, src: tuple[int, int], now_s: float
+    ) -> None:
         mtype = getattr(msg, "mission_type", MISSION)
         if mtype in (MISSION, M.MAV_MISSION_TYPE_ALL):
             self._call_clear()
@@ -359,7 +453,9 @@ class MissionProtocol:
             return
         self._ack(link, src, M.MAV_MISSION_ACCEPTED, mtype)
 
-    def _on_mission_set_current(self, link: object, msg: MAVLinkMessage, src: tuple[int, int], now_s: float) -> None:
+    def _on_mission_set_current(
+        self, link: object, msg: MAVLinkMessage, src: tuple[int, int], now_s: float
+    ) -> None:
         try:
             res = self.backend.set_mission_current(int(msg.seq))
         except Exception as exc:
@@ -368,5 +464,6 @@ class MissionProtocol:
         if res.result == M.MAV_RESULT_ACCEPTED:
             self._on_current(int(msg.seq), None)
         else:
-            self._statustext(res.reason or f"mission item {msg.seq} cannot be made current",
-                             M.MAV_SEVERITY_WARNING)
+            self._statustext(
+                res.reason or f"mission item {msg.seq} cannot be made current", M.MAV_SEVERITY_WARNING
+            )

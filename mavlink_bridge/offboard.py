@@ -17,6 +17,7 @@ position/velocity/acceleration at all, a quaternion far from unit norm, thrust o
 BODY_NED: velocity and acceleration are rotated by the current yaw into LOCAL_NED (PX4 ignores
 position in that frame), so the vehicle always gets NED setpoints with `frame` = LOCAL_NED.
 """
+
 from __future__ import annotations
 
 import math
@@ -38,8 +39,9 @@ ATT_IGNORE_ROLL_RATE, ATT_IGNORE_PITCH_RATE, ATT_IGNORE_YAW_RATE = 1, 2, 4
 ATT_THRUST_BODY, ATT_IGNORE_THROTTLE, ATT_IGNORE_ATTITUDE = 32, 64, 128
 
 LOCAL_FRAMES = frozenset({M.MAV_FRAME_LOCAL_NED, M.MAV_FRAME_BODY_NED})
-GLOBAL_INT_FRAMES = frozenset({M.MAV_FRAME_GLOBAL_INT, M.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT,
-                               M.MAV_FRAME_GLOBAL_TERRAIN_ALT_INT})
+GLOBAL_INT_FRAMES = frozenset(
+    {M.MAV_FRAME_GLOBAL_INT, M.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT, M.MAV_FRAME_GLOBAL_TERRAIN_ALT_INT}
+)
 
 
 @dataclass(frozen=True, slots=True)
@@ -49,8 +51,9 @@ class Rejected:
     reason: str
 
 
-def _group(values: tuple[float, float, float], mask: int, bits: tuple[int, int, int],
-           name: str) -> tuple[float, float, float] | None | Rejected:
+def _group(
+    values: tuple[float, float, float], mask: int, bits: tuple[int, int, int], name: str
+) -> tuple[float, float, float] | Rejected | None:
     used = [not (mask & b) for b in bits]
     if not any(used):
         return None
@@ -65,7 +68,7 @@ def _group(values: tuple[float, float, float], mask: int, bits: tuple[int, int, 
     return (out[0], out[1], out[2])
 
 
-def _scalar(v: float, used: bool, name: str) -> float | None | Rejected:
+def _scalar(v: float, used: bool, name: str) -> float | Rejected | None:
     if not used:
         return None
     if not math.isfinite(v):
@@ -87,8 +90,9 @@ _Vec = tuple[float, float, float]
 _TargetFields = tuple[_Vec | None, _Vec | None, _Vec | None, float | None, float | None, int, int]
 
 
-def _position_target(msg: MAVLinkMessage, time_s: float, frames: frozenset[int],
-                     xyz: tuple[float, float, float]) -> _TargetFields | Rejected:
+def _position_target(
+    msg: MAVLinkMessage, time_s: float, frames: frozenset[int], xyz: tuple[float, float, float]
+) -> _TargetFields | Rejected:
     mask = int(msg.type_mask)
     frame = int(msg.coordinate_frame)
     if frame not in frames:
@@ -116,7 +120,9 @@ def _position_target(msg: MAVLinkMessage, time_s: float, frames: frozenset[int],
     return pos, vel, acc, yaw, yaw_rate, mask, frame
 
 
-def decode_local_ned(msg: MAVLinkMessage, time_s: float, current_yaw_rad: float = 0.0) -> OffboardSetpoint | Rejected:
+def decode_local_ned(
+    msg: MAVLinkMessage, time_s: float, current_yaw_rad: float = 0.0
+) -> OffboardSetpoint | Rejected:
     out = _position_target(msg, time_s, LOCAL_FRAMES, (msg.x, msg.y, msg.z))
     if isinstance(out, Rejected):
         return out
@@ -130,9 +136,16 @@ def decode_local_ned(msg: MAVLinkMessage, time_s: float, current_yaw_rad: float 
         if vel is None and acc is None:
             return Rejected("invalid setpoint: BODY_NED with position only")
         frame = M.MAV_FRAME_LOCAL_NED
-    return OffboardSetpoint(time_s=time_s, type_mask=mask, frame=frame, position_ned_m=pos,
-                            velocity_ned_m_s=vel, acceleration_ned_m_s2=acc, yaw_rad=yaw,
-                            yaw_rate_rad_s=yaw_rate)
+    return OffboardSetpoint(
+        time_s=time_s,
+        type_mask=mask,
+        frame=frame,
+        position_ned_m=pos,
+        velocity_ned_m_s=vel,
+        acceleration_ned_m_s2=acc,
+        yaw_rad=yaw,
+        yaw_rate_rad_s=yaw_rate,
+    )
 
 
 def decode_global_int(msg: MAVLinkMessage, time_s: float) -> OffboardSetpoint | Rejected:
@@ -145,9 +158,18 @@ def decode_global_int(msg: MAVLinkMessage, time_s: float) -> OffboardSetpoint | 
         lat = None if math.isnan(pos[0]) else pos[0] * 1e-7
         lon = None if math.isnan(pos[1]) else pos[1] * 1e-7
         alt = None if math.isnan(pos[2]) else pos[2]
-    return OffboardSetpoint(time_s=time_s, type_mask=mask, frame=frame, velocity_ned_m_s=vel,
-                            acceleration_ned_m_s2=acc, yaw_rad=yaw, yaw_rate_rad_s=yaw_rate,
-                            lat_deg=lat, lon_deg=lon, alt_m=alt)
+    return OffboardSetpoint(
+        time_s=time_s,
+        type_mask=mask,
+        frame=frame,
+        velocity_ned_m_s=vel,
+        acceleration_ned_m_s2=acc,
+        yaw_rad=yaw,
+        yaw_rate_rad_s=yaw_rate,
+        lat_deg=lat,
+        lon_deg=lon,
+        alt_m=alt,
+    )
 
 
 def decode_attitude_target(msg: MAVLinkMessage, time_s: float) -> OffboardSetpoint | Rejected:
@@ -167,8 +189,9 @@ def decode_attitude_target(msg: MAVLinkMessage, time_s: float) -> OffboardSetpoi
     rates = None
     if any(rates_used):
         vals = []
-        for v, u, axis in zip((msg.body_roll_rate, msg.body_pitch_rate, msg.body_yaw_rate), rates_used,
-                              ("roll", "pitch", "yaw")):
+        for v, u, axis in zip(
+            (msg.body_roll_rate, msg.body_pitch_rate, msg.body_yaw_rate), rates_used, ("roll", "pitch", "yaw")
+        ):
             if u and not math.isfinite(v):
                 return Rejected(f"body {axis} rate is {v} but used")
             vals.append(float(v) if u else math.nan)
@@ -180,8 +203,14 @@ def decode_attitude_target(msg: MAVLinkMessage, time_s: float) -> OffboardSetpoi
         thrust = float(msg.thrust)
     if q is None and rates is None:
         return Rejected("invalid attitude setpoint: neither attitude nor rates")
-    return OffboardSetpoint(time_s=time_s, type_mask=mask, frame=M.MAV_FRAME_BODY_FRD,
-                            attitude_quaternion=q, body_rate_rad_s=rates, thrust=thrust)
+    return OffboardSetpoint(
+        time_s=time_s,
+        type_mask=mask,
+        frame=M.MAV_FRAME_BODY_FRD,
+        attitude_quaternion=q,
+        body_rate_rad_s=rates,
+        thrust=thrust,
+    )
 
 
 def decode(msg: MAVLinkMessage, time_s: float, current_yaw_rad: float = 0.0) -> OffboardSetpoint | Rejected:

@@ -21,36 +21,45 @@ refusal (TEMPORARILY_REJECTED: no setpoint stream, no position estimate) can be 
 Modes by name are PX4's custom modes (contract section 1; `FlightMode`): OFFBOARD 6/0, HOLD =
 AUTO.LOITER 4/3, LAND = AUTO.LAND 4/6, RTL = AUTO.RTL 4/5, POSCTL 3/0.
 """
+
 from __future__ import annotations
 
 import math
 import re
 import time
-from typing import Any
 from dataclasses import dataclass, field
+from typing import Any
 
 from pymavlink import mavutil
 from pymavlink.dialects.v20 import common as mavlink
 
-from flightcore.commander import frames
-from flightcore.rotations import euler_rates
-from flightcore.offboard import AutopilotState, LinkError
-from flightcore.types import VehicleState
 from flightcore.api.vehicle import FlightMode
+from flightcore.commander import frames
+from flightcore.offboard import AutopilotState, LinkError
+from flightcore.rotations import euler_rates
+from flightcore.types import VehicleState
 from mavlink_bridge.mavtypes import MAVLinkMessage
 
 M = mavlink
 COMPANION_COMPONENT_ID: int = M.MAV_COMP_ID_ONBOARD_COMPUTER  # 191
 HEARTBEAT_PERIOD_S = 1.0
 MODE_NAMES: dict[str, FlightMode] = {
-    "OFFBOARD": FlightMode.OFFBOARD, "HOLD": FlightMode.AUTO_LOITER, "LAND": FlightMode.AUTO_LAND,
-    "RTL": FlightMode.AUTO_RTL, "POSCTL": FlightMode.POSCTL}
+    "OFFBOARD": FlightMode.OFFBOARD,
+    "HOLD": FlightMode.AUTO_LOITER,
+    "LAND": FlightMode.AUTO_LAND,
+    "RTL": FlightMode.AUTO_RTL,
+    "POSCTL": FlightMode.POSCTL,
+}
 # SET_ATTITUDE_TARGET: attitude + thrust with the body yaw rate as feed-forward (roll and pitch
 # rates ignored). MAVSDK's set_attitude sends 7 (all rates ignored).
-ATTITUDE_WITH_YAW_RATE_MASK: int = M.ATTITUDE_TARGET_TYPEMASK_BODY_ROLL_RATE_IGNORE | \
-    M.ATTITUDE_TARGET_TYPEMASK_BODY_PITCH_RATE_IGNORE
-TELEMETRY_RATES_HZ = {M.MAVLINK_MSG_ID_LOCAL_POSITION_NED: 100.0, M.MAVLINK_MSG_ID_ATTITUDE: 100.0,
-                      M.MAVLINK_MSG_ID_EXTENDED_SYS_STATE: 5.0}
+ATTITUDE_WITH_YAW_RATE_MASK: int = (
+    M.ATTITUDE_TARGET_TYPEMASK_BODY_ROLL_RATE_IGNORE | M.ATTITUDE_TARGET_TYPEMASK_BODY_PITCH_RATE_IGNORE
+)
+TELEMETRY_RATES_HZ = {
+    M.MAVLINK_MSG_ID_LOCAL_POSITION_NED: 100.0,
+    M.MAVLINK_MSG_ID_ATTITUDE: 100.0,
+    M.MAVLINK_MSG_ID_EXTENDED_SYS_STATE: 5.0,
+}
 
 
 def mavutil_address(url: str) -> tuple[str, int | None]:
@@ -74,8 +83,10 @@ def mavutil_address(url: str) -> tuple[str, int | None]:
         return u, None
     if u.startswith("/dev/") or re.fullmatch(r"COM\d+", u):
         return u, 57600
-    raise LinkError(f"connection URL {url!r} not understood; use udpin:HOST:PORT, udpout:HOST:PORT, "
-                    "tcp:HOST:PORT, serial:/dev/DEVICE:BAUD or MAVSDK's udp://:PORT")
+    raise LinkError(
+        f"connection URL {url!r} not understood; use udpin:HOST:PORT, udpout:HOST:PORT, "
+        "tcp:HOST:PORT, serial:/dev/DEVICE:BAUD or MAVSDK's udp://:PORT"
+    )
 
 
 @dataclass
@@ -113,15 +124,20 @@ class PX4OffboardLink:
 
     # -- connecting -------------------------------------------------------------------------------
     @classmethod
-    def connect(cls, url: str, timeout_s: float = 30.0, source_system: int = 1) -> "PX4OffboardLink":
+    def connect(cls, url: str, timeout_s: float = 30.0, source_system: int = 1) -> PX4OffboardLink:
         """Open the link and wait for the autopilot's first HEARTBEAT; then ask for the
         telemetry rates this loop needs (SET_MESSAGE_INTERVAL)."""
         device, baud = mavutil_address(url)
         try:
             kw = {"baud": baud} if baud else {}
-            conn = mavutil.mavlink_connection(device, source_system=source_system,
-                                              source_component=COMPANION_COMPONENT_ID, dialect="common",
-                                              autoreconnect=True, **kw)
+            conn = mavutil.mavlink_connection(
+                device,
+                source_system=source_system,
+                source_component=COMPANION_COMPONENT_ID,
+                dialect="common",
+                autoreconnect=True,
+                **kw,
+            )
         except Exception as exc:  # serial open errors, bad host names, ports in use
             raise LinkError(f"cannot open {url}: {exc}") from None
         link = cls(conn)
@@ -129,8 +145,11 @@ class PX4OffboardLink:
         while time.monotonic() < deadline:
             link._heartbeat_if_due()
             msg = conn.recv_match(type="HEARTBEAT", blocking=True, timeout=0.2)
-            if msg is not None and msg.autopilot != M.MAV_AUTOPILOT_INVALID and \
-                    msg.get_srcComponent() == M.MAV_COMP_ID_AUTOPILOT1:
+            if (
+                msg is not None
+                and msg.autopilot != M.MAV_AUTOPILOT_INVALID
+                and msg.get_srcComponent() == M.MAV_COMP_ID_AUTOPILOT1
+            ):
                 link.target_system = msg.get_srcSystem()
                 link._on_heartbeat(msg)
                 for msgid, hz in TELEMETRY_RATES_HZ.items():
@@ -181,33 +200,46 @@ class PX4OffboardLink:
                 self.skipped += 1
                 state = newer
 
-    def send_attitude_target(self, time_s: float, q_ned_frd: tuple[float, float, float, float],
-                             thrust: float, body_yaw_rate_frd_rad_s: float) -> None:
+    def send_attitude_target(
+        self,
+        time_s: float,
+        q_ned_frd: tuple[float, float, float, float],
+        thrust: float,
+        body_yaw_rate_frd_rad_s: float,
+    ) -> None:
         """SET_ATTITUDE_TARGET: attitude (LOCAL_NED -> BODY_FRD), normalised thrust, body yaw
         rate as feed-forward (mask ATTITUDE_WITH_YAW_RATE_MASK)."""
         self.conn.mav.set_attitude_target_send(
-            int(time_s * 1000.0) & 0xFFFFFFFF, self.target_system, self.target_component,
-            ATTITUDE_WITH_YAW_RATE_MASK, [float(c) for c in q_ned_frd], 0.0, 0.0,
-            float(body_yaw_rate_frd_rad_s), float(thrust))
+            int(time_s * 1000.0) & 0xFFFFFFFF,
+            self.target_system,
+            self.target_component,
+            ATTITUDE_WITH_YAW_RATE_MASK,
+            [float(c) for c in q_ned_frd],
+            0.0,
+            0.0,
+            float(body_yaw_rate_frd_rad_s),
+            float(thrust),
+        )
 
     def request_mode(self, name: str) -> None:
         mode = MODE_NAMES.get(name)
         if mode is None:
             raise LinkError(f"mode {name!r} unknown; modes: {', '.join(MODE_NAMES)}")
-        self._command(M.MAV_CMD_DO_SET_MODE, M.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, mode.main_mode,
-                      mode.sub_mode)
+        self._command(
+            M.MAV_CMD_DO_SET_MODE, M.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, mode.main_mode, mode.sub_mode
+        )
 
     def request_arm(self) -> None:
         self._command(M.MAV_CMD_COMPONENT_ARM_DISARM, 1.0)
 
     def request_param(self, name: str) -> None:
-        self.conn.mav.param_request_read_send(self.target_system, self.target_component,
-                                              name.encode("ascii"), -1)
+        self.conn.mav.param_request_read_send(
+            self.target_system, self.target_component, name.encode("ascii"), -1
+        )
 
     def mode_refusal(self) -> str | None:
         """Why the last mode or arm command was refused (its COMMAND_ACK), if it was."""
-        for cmd, word in ((M.MAV_CMD_DO_SET_MODE, "mode change"),
-                          (M.MAV_CMD_COMPONENT_ARM_DISARM, "arming")):
+        for cmd, word in ((M.MAV_CMD_DO_SET_MODE, "mode change"), (M.MAV_CMD_COMPONENT_ARM_DISARM, "arming")):
             r = self.last_ack.get(cmd)
             if r is not None and r != M.MAV_RESULT_ACCEPTED and r != M.MAV_RESULT_IN_PROGRESS:
                 name = M.enums["MAV_RESULT"][r].name if r in M.enums["MAV_RESULT"] else str(r)
@@ -225,8 +257,9 @@ class PX4OffboardLink:
         now = time.monotonic()
         if now >= self._next_heartbeat_wall:
             self._next_heartbeat_wall = now + HEARTBEAT_PERIOD_S
-            self.conn.mav.heartbeat_send(M.MAV_TYPE_ONBOARD_CONTROLLER, M.MAV_AUTOPILOT_INVALID, 0, 0,
-                                         M.MAV_STATE_ACTIVE)
+            self.conn.mav.heartbeat_send(
+                M.MAV_TYPE_ONBOARD_CONTROLLER, M.MAV_AUTOPILOT_INVALID, 0, 0, M.MAV_STATE_ACTIVE
+            )
 
     def _on_heartbeat(self, msg: MAVLinkMessage) -> None:
         s = self._seen
@@ -253,8 +286,11 @@ class PX4OffboardLink:
             rates = (msg.rollspeed, msg.pitchspeed, msg.yawspeed)
             if all(math.isfinite(v) for v in (*rpy, *rates)):
                 a = self._seen.attitudes
-                a.append(_Attitude(msg.time_boot_ms / 1000.0, frames.euler_ned_to_enu(rpy),
-                                   frames.flu_to_frd(rates)))  # FRD <-> FLU is its own inverse
+                a.append(
+                    _Attitude(
+                        msg.time_boot_ms / 1000.0, frames.euler_ned_to_enu(rpy), frames.flu_to_frd(rates)
+                    )
+                )  # FRD <-> FLU is its own inverse
                 del a[:-8]
         elif t == "EXTENDED_SYS_STATE":
             self._seen.landed_state = int(msg.landed_state)
@@ -272,8 +308,11 @@ class PX4OffboardLink:
 
     def _state_at(self, msg: MAVLinkMessage) -> AutopilotState | None:
         t_s = msg.time_boot_ms / 1000.0
-        if self._last_position_t_s is not None and t_s <= self._last_position_t_s \
-                and self._last_position_t_s - t_s < 10.0:
+        if (
+            self._last_position_t_s is not None
+            and t_s <= self._last_position_t_s
+            and self._last_position_t_s - t_s < 10.0
+        ):
             return None  # a repeat (or out of order); a jump back of >10 s is a reboot
         self._last_position_t_s = t_s
         pos = (msg.x, msg.y, msg.z)
@@ -291,7 +330,14 @@ class PX4OffboardLink:
             dt = t_s - att.t_s
             if abs(dt) <= 0.1:  # align the attitude with the position sample
                 euler = (phi + er[0] * dt, theta + er[1] * dt, psi + er[2] * dt)
-                estimate = VehicleState(t_s, frames.ned_to_enu(pos), frames.ned_to_enu(vel), euler, er,
-                                        att.body_rate_rad_s)
-        return AutopilotState(time_s=t_s, estimate=estimate, armed=s.armed, mode=s.mode,
-                              landed_state=s.landed_state, heartbeat_age_s=hb_age)
+                estimate = VehicleState(
+                    t_s, frames.ned_to_enu(pos), frames.ned_to_enu(vel), euler, er, att.body_rate_rad_s
+                )
+        return AutopilotState(
+            time_s=t_s,
+            estimate=estimate,
+            armed=s.armed,
+            mode=s.mode,
+            landed_state=s.landed_state,
+            heartbeat_age_s=hb_age,
+        )

@@ -7,11 +7,13 @@ Wire encoding (docs/references.md P6): PX4 parameters are REAL32 or INT32, and I
 INT32 ranges that reach them). The store's `ParamType` is numbered as MAV_PARAM_TYPE
 (tests/mavlink/test_port_numbers.py checks it against pymavlink).
 """
+
 from __future__ import annotations
 
 import struct
+from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Any, Callable
+from typing import Any
 
 from pymavlink.dialects.v20 import common as mavlink
 
@@ -43,7 +45,7 @@ def decode_wire(wire_value: float, param_type: int) -> float:
 # --------------------------------------------------------------------------------------------
 
 
-def _param_id(raw: "bytes | str") -> str:
+def _param_id(raw: bytes | str) -> str:
     if isinstance(raw, bytes):
         raw = raw.split(b"\x00", 1)[0].decode("ascii", errors="replace")
     return raw.split("\x00", 1)[0]
@@ -62,9 +64,15 @@ class ParamProtocol:
     link (token bucket with `burst` tokens), so a list request never floods a UDP socket.
     """
 
-    def __init__(self, store: ParamStore, send: Callable[[Any, MAVLinkMessage], None],
-                 broadcast: Callable[[MAVLinkMessage], None], statustext: Callable[[str, int], None],
-                 rate_per_s: float = 400.0, burst: int = 20) -> None:
+    def __init__(
+        self,
+        store: ParamStore,
+        send: Callable[[Any, MAVLinkMessage], None],
+        broadcast: Callable[[MAVLinkMessage], None],
+        statustext: Callable[[str, int], None],
+        rate_per_s: float = 400.0,
+        burst: int = 20,
+    ) -> None:
         self.store = store
         self._send = send
         self._broadcast = broadcast
@@ -85,8 +93,12 @@ class ParamProtocol:
 
     def value_message(self, d: ParamDef) -> mavlink.MAVLink_param_value_message:
         return mavlink.MAVLink_param_value_message(
-            d.name.encode("ascii"), encode_wire(self.store[d.name], d.type), int(d.type),
-            len(self.store), self.store.index_of(d.name))
+            d.name.encode("ascii"),
+            encode_wire(self.store[d.name], d.type),
+            int(d.type),
+            len(self.store),
+            self.store.index_of(d.name),
+        )
 
     def handle(self, link: object, msg: MAVLinkMessage, src: tuple[int, int]) -> bool:
         """Handle a parameter message; True if it was one."""
@@ -102,8 +114,13 @@ class ParamProtocol:
                 name = _param_id(msg.param_id)
                 d = self.store.definition(name) if name in self.store else None
             if d is None:
-                self._error(link, src, _param_id(msg.param_id), msg.param_index,
-                            mavlink.MAV_PARAM_ERROR_DOES_NOT_EXIST)
+                self._error(
+                    link,
+                    src,
+                    _param_id(msg.param_id),
+                    msg.param_index,
+                    mavlink.MAV_PARAM_ERROR_DOES_NOT_EXIST,
+                )
                 return True
             self._send(link, self.value_message(d))
             return True
@@ -117,8 +134,7 @@ class ParamProtocol:
             d = self.store.definition(name)
             problem = ""
             if msg.param_type != d.type:
-                problem = (f"{name} is {TYPE_NAMES[d.type]}, "
-                           f"set sent type {msg.param_type}")
+                problem = f"{name} is {TYPE_NAMES[d.type]}, set sent type {msg.param_type}"
                 code = mavlink.MAV_PARAM_ERROR_VALUE_OUT_OF_RANGE
             else:
                 try:
@@ -139,8 +155,12 @@ class ParamProtocol:
         return False
 
     def _error(self, link: object, src: tuple[int, int], name: str, index: int, code: int) -> None:
-        self._send(link, mavlink.MAVLink_param_error_message(
-            src[0], src[1], name.encode("ascii", errors="replace")[:16], index, code))
+        self._send(
+            link,
+            mavlink.MAVLink_param_error_message(
+                src[0], src[1], name.encode("ascii", errors="replace")[:16], index, code
+            ),
+        )
 
     def poll(self, now_s: float) -> None:
         """Send the next paced PARAM_VALUEs of any list streams in progress."""

@@ -20,61 +20,85 @@ lockstep `--speed F` run is deterministic. `sockets()` gives the sockets for a `
 app wants to sleep until traffic arrives. Any exception inside a handler is caught, counted in
 `counters()["handler_errors"]` and announced, so bad input never stops the vehicle's link.
 """
+
 from __future__ import annotations
 
 import math
-import socket
 import struct
 import time
 from collections import Counter
+from collections.abc import Iterable, Sequence
 from dataclasses import replace
 from pathlib import Path
-from typing import Any, Iterable, Sequence
+from typing import Any
 
 from pymavlink.dialects.v20 import common as mavlink
 
+from flightcore.api.parameters import ParamStore
+from flightcore.api.vehicle import CommandOutcome, FlightMode, VehicleBackend, VehicleTelemetry
 from mavlink_bridge import offboard as offboard_mod
 from mavlink_bridge import telemetry as tm
 from mavlink_bridge.camera import CameraComponent, CameraConfig, camera_trigger
-from mavlink_bridge.commands import (CAMERA_COMMANDS, LEGACY_REQUESTS, Command, CommandDispatcher, command_ack,
-                                     decode_command)
-from mavlink_bridge.connection import (AUTOPILOT_COMPONENT_ID, SYSTEM_ID, Link, LinkConfig)
+from mavlink_bridge.commands import (
+    CAMERA_COMMANDS,
+    LEGACY_REQUESTS,
+    Command,
+    CommandDispatcher,
+    command_ack,
+    decode_command,
+)
+from mavlink_bridge.connection import AUTOPILOT_COMPONENT_ID, SYSTEM_ID, Link, LinkConfig
 from mavlink_bridge.heartbeat import HeartbeatScheduler, HeartbeatState, camera_heartbeat
 from mavlink_bridge.mavtypes import MAVLinkMessage
 from mavlink_bridge.mission import MissionProtocol
-from flightcore.api.parameters import ParamStore
 from mavlink_bridge.params import ParamProtocol
 from mavlink_bridge.signing import ReplayGuard
 from mavlink_bridge.tlog import TlogWriter
-from flightcore.api.vehicle import CommandOutcome, FlightMode, VehicleBackend, VehicleTelemetry
 
 M = mavlink
 STATUSTEXT_LEN = 50
 _SETPOINTS = ("SET_POSITION_TARGET_LOCAL_NED", "SET_POSITION_TARGET_GLOBAL_INT", "SET_ATTITUDE_TARGET")
 _PARAM_MSGS = ("PARAM_REQUEST_LIST", "PARAM_REQUEST_READ", "PARAM_SET")
-_CAMERA_ONLY_REQUESTS = frozenset({M.MAVLINK_MSG_ID_CAMERA_INFORMATION, M.MAVLINK_MSG_ID_CAMERA_SETTINGS,
-                                   M.MAVLINK_MSG_ID_STORAGE_INFORMATION, M.MAVLINK_MSG_ID_CAMERA_CAPTURE_STATUS,
-                                   M.MAVLINK_MSG_ID_CAMERA_IMAGE_CAPTURED})
+_CAMERA_ONLY_REQUESTS = frozenset(
+    {
+        M.MAVLINK_MSG_ID_CAMERA_INFORMATION,
+        M.MAVLINK_MSG_ID_CAMERA_SETTINGS,
+        M.MAVLINK_MSG_ID_STORAGE_INFORMATION,
+        M.MAVLINK_MSG_ID_CAMERA_CAPTURE_STATUS,
+        M.MAVLINK_MSG_ID_CAMERA_IMAGE_CAPTURED,
+    }
+)
 FTP_OPCODE_NAK = 129
 FTP_OPEN_FILE_RO = 4
 FTP_ERR_UNKNOWN_COMMAND = 7
 FTP_ERR_FILE_NOT_FOUND = 10
 
 
-def _targets_us(msg: MAVLinkMessage, system_id: int, component_ids: Iterable[int] = (0, AUTOPILOT_COMPONENT_ID)) -> bool:
+def _targets_us(
+    msg: MAVLinkMessage, system_id: int, component_ids: Iterable[int] = (0, AUTOPILOT_COMPONENT_ID)
+) -> bool:
     ts = getattr(msg, "target_system", 0)
     tc = getattr(msg, "target_component", 0)
     return ts in (0, system_id) and tc in component_ids
 
 
 class VehicleServer:
-    def __init__(self, backend: VehicleBackend, links: Sequence[LinkConfig], *,
-                 camera: CameraConfig | None = CameraConfig(),
-                 tlog: "TlogWriter | str | Path | None" = None,
-                 version: tm.VersionInfo = tm.VersionInfo(),
-                 retry_window_s: float = 3.0, mission_retry_s: float = 1.0, mission_max_retries: int = 5,
-                 param_rate_per_s: float = 400.0, stream_rate_scale: float = 1.0,
-                 heartbeat_interval_s: float = 1.0, system_id: int = SYSTEM_ID) -> None:
+    def __init__(
+        self,
+        backend: VehicleBackend,
+        links: Sequence[LinkConfig],
+        *,
+        camera: CameraConfig | None = CameraConfig(),
+        tlog: TlogWriter | str | Path | None = None,
+        version: tm.VersionInfo = tm.VersionInfo(),
+        retry_window_s: float = 3.0,
+        mission_retry_s: float = 1.0,
+        mission_max_retries: int = 5,
+        param_rate_per_s: float = 400.0,
+        stream_rate_scale: float = 1.0,
+        heartbeat_interval_s: float = 1.0,
+        system_id: int = SYSTEM_ID,
+    ) -> None:
         """`system_id`: 1 as PX4 SITL instance 0 (PX4 uses instance + 1 for more vehicles)."""
         if not links:
             raise ValueError("VehicleServer needs at least one LinkConfig")
@@ -83,7 +107,9 @@ class VehicleServer:
             raise ValueError(f"link names must be unique, got {names}")
         self.backend = backend
         self._owns_tlog = not isinstance(tlog, TlogWriter) and tlog is not None
-        self.tlog: TlogWriter | None = tlog if isinstance(tlog, TlogWriter) or tlog is None else TlogWriter(tlog)
+        self.tlog: TlogWriter | None = (
+            tlog if isinstance(tlog, TlogWriter) or tlog is None else TlogWriter(tlog)
+        )
         tap = self.tlog.write if self.tlog is not None else None
         self.system_id = system_id
         replay_guard = ReplayGuard()  # one replay state for the vehicle, across links (issue 16 #2)
@@ -91,17 +117,25 @@ class VehicleServer:
         # companion's camera component (100, same system) is a peer, not an echo of ours.
         own = (AUTOPILOT_COMPONENT_ID,) + ((camera.component_id,) if camera is not None else ())
         self.links: list[Link] = [Link(c, tap, system_id, replay_guard, own_component_ids=own) for c in links]
-        self._schedules = {link.name: tm.StreamSchedule(link.config.stream_mode, stream_rate_scale)
-                           for link in self.links}
+        self._schedules = {
+            link.name: tm.StreamSchedule(link.config.stream_mode, stream_rate_scale) for link in self.links
+        }
         self.version = version
         self.camera = CameraComponent(camera) if camera is not None else None
         self._heartbeat = HeartbeatScheduler(heartbeat_interval_s)
         self._camera_beat = HeartbeatScheduler(heartbeat_interval_s)
         self.commands = CommandDispatcher(backend, self, self.statustext, retry_window_s)
-        self.missions = MissionProtocol(backend, self._send_on, self.statustext, self._announce_current,
-                                        mission_retry_s, mission_max_retries)
-        self.params = ParamProtocol(self._param_store(), self._send_on, self.broadcast, self.statustext,
-                                    param_rate_per_s)
+        self.missions = MissionProtocol(
+            backend,
+            self._send_on,
+            self.statustext,
+            self._announce_current,
+            mission_retry_s,
+            mission_max_retries,
+        )
+        self.params = ParamProtocol(
+            self._param_store(), self._send_on, self.broadcast, self.statustext, param_rate_per_s
+        )
         self._snap: VehicleTelemetry | None = None
         self.unix_at_boot_usec = int(time.time() * 1e6)
         self._now_s = 0.0
@@ -114,7 +148,7 @@ class VehicleServer:
         self._open = False
 
     # --- lifecycle ---------------------------------------------------------------------------------
-    def open(self) -> "VehicleServer":
+    def open(self) -> VehicleServer:
         try:
             for link in self.links:
                 link.open()
@@ -133,7 +167,7 @@ class VehicleServer:
                 self.tlog.close()
         self._open = False
 
-    def __enter__(self) -> "VehicleServer":
+    def __enter__(self) -> VehicleServer:
         return self.open()
 
     def __exit__(self, *exc: object) -> None:
@@ -168,8 +202,9 @@ class VehicleServer:
             self.broadcast(M.MAVLink_statustext_message(severity, raw, 0, 0))
             return
         self._statustext_id = self._statustext_id % 65535 + 1
-        chunks = [raw[i:i + STATUSTEXT_LEN] for i in range(0, min(len(raw), 255 * STATUSTEXT_LEN),
-                                                            STATUSTEXT_LEN)]
+        chunks = [
+            raw[i : i + STATUSTEXT_LEN] for i in range(0, min(len(raw), 255 * STATUSTEXT_LEN), STATUSTEXT_LEN)
+        ]
         for n, chunk in enumerate(chunks):
             self.broadcast(M.MAVLink_statustext_message(severity, chunk, self._statustext_id, n))
 
@@ -305,8 +340,9 @@ class VehicleServer:
         elif t == "SET_MODE":
             if msg.target_system == self.system_id:
                 result = self.commands.handle_set_mode(msg)
-                link.send(M.MAVLink_command_ack_message(M.MAV_CMD_DO_SET_MODE, result.result, 0, 0,
-                                                        src[0], src[1]))
+                link.send(
+                    M.MAVLink_command_ack_message(M.MAV_CMD_DO_SET_MODE, result.result, 0, 0, src[0], src[1])
+                )
         elif t == "PING":
             if msg.target_system == 0:  # a ping request: answer it to the sender
                 link.send(M.MAVLink_ping_message(msg.time_usec, msg.seq, src[0], src[1]))
@@ -331,6 +367,7 @@ class VehicleServer:
             return  # for another component: not ours to answer
         self._counts["commands"] += 1
         try:
+            result: int
             if compid == cam_id and not self._camera_accepts(cmd.command):
                 result = CommandOutcome.UNSUPPORTED
             else:
@@ -350,8 +387,11 @@ class VehicleServer:
 
     @staticmethod
     def _camera_accepts(command: int) -> bool:
-        return (command in CAMERA_COMMANDS or command in LEGACY_REQUESTS
-                or command in (M.MAV_CMD_REQUEST_MESSAGE, M.MAV_CMD_SET_CAMERA_MODE))
+        return (
+            command in CAMERA_COMMANDS
+            or command in LEGACY_REQUESTS
+            or command in (M.MAV_CMD_REQUEST_MESSAGE, M.MAV_CMD_SET_CAMERA_MODE)
+        )
 
     def _flush_after_ack(self) -> None:
         pending, self._after_ack = self._after_ack, []
@@ -383,8 +423,11 @@ class VehicleServer:
         reply = struct.pack("<HBBBBBBI", (seq + 1) & 0xFFFF, session, FTP_OPCODE_NAK, 1, opcode, 0, 0, 0)
         reply += bytes([err])
         hdr = msg.get_header()
-        link.send(M.MAVLink_file_transfer_protocol_message(0, hdr.srcSystem, hdr.srcComponent,
-                                                           list(reply.ljust(251, b"\0"))))
+        link.send(
+            M.MAVLink_file_transfer_protocol_message(
+                0, hdr.srcSystem, hdr.srcComponent, list(reply.ljust(251, b"\0"))
+            )
+        )
 
     # --- RequestHandler (for CommandDispatcher) -----------------------------------------------------
     def request_message(self, link: Link, msgid: int, params: tuple[float, ...], cmd: Command) -> int:
@@ -424,8 +467,11 @@ class VehicleServer:
         sched = self._schedules[link.name]
         if not sched.streamable(msgid) and msgid != M.MAVLINK_MSG_ID_HEARTBEAT:
             return CommandOutcome.FAILED
-        us = int(self._heartbeat.interval_s * 1e6) if msgid == M.MAVLINK_MSG_ID_HEARTBEAT \
+        us = (
+            int(self._heartbeat.interval_s * 1e6)
+            if msgid == M.MAVLINK_MSG_ID_HEARTBEAT
             else sched.interval_us(msgid)
+        )
         self._after_ack.append((link, M.MAVLink_message_interval_message(msgid, us), AUTOPILOT_COMPONENT_ID))
         return CommandOutcome.ACCEPTED
 
@@ -445,11 +491,16 @@ class VehicleServer:
             per_link[link.name] = {
                 "local": "{}:{}".format(*link.local_address) if link.sock is not None else None,
                 "peers": [f"{host}:{port}" for host, port in link.peers()],
-                "datagrams_in": c.datagrams_in, "frames_in": c.frames_in, "frames_out": c.frames_out,
-                "bad_frames": c.bad_frames, "bad_reasons": dict(c.bad_reasons),
+                "datagrams_in": c.datagrams_in,
+                "frames_in": c.frames_in,
+                "frames_out": c.frames_out,
+                "bad_frames": c.bad_frames,
+                "bad_reasons": dict(c.bad_reasons),
                 "unknown_msgids": {str(k): v for k, v in c.unknown_msgids.items()},
-                "messages_in": dict(c.messages_in), "messages_out": dict(c.messages_out),
-                "send_errors": c.send_errors, "encode_errors": c.encode_errors,
+                "messages_in": dict(c.messages_in),
+                "messages_out": dict(c.messages_out),
+                "send_errors": c.send_errors,
+                "encode_errors": c.encode_errors,
                 "signing": vars(c.signing).copy(),
             }
         return {

@@ -14,6 +14,7 @@ still sees telemetry but every command and mission upload times out. `px4_sitl_l
 makes the API link (14540, where MAVSDK connects) accept unsigned and the GCS link (QGC /
 MAVProxy, which can sign) reject it.
 """
+
 from __future__ import annotations
 
 import hashlib
@@ -32,7 +33,7 @@ class SigningKeyError(ValueError):
     """The signing key given is not 32 bytes (64 hex digits)."""
 
 
-def parse_key(key: "str | bytes") -> bytes:
+def parse_key(key: str | bytes) -> bytes:
     """A 32-byte secret key from 64 hex digits (or the raw 32 bytes)."""
     if isinstance(key, (bytes, bytearray)):
         if len(key) != 32:
@@ -42,7 +43,9 @@ def parse_key(key: "str | bytes") -> bytes:
     try:
         raw = bytes.fromhex(text)
     except ValueError:
-        raise SigningKeyError("signing key must be 64 hex digits (32 bytes); it contains a non-hexadecimal character") from None
+        raise SigningKeyError(
+            "signing key must be 64 hex digits (32 bytes); it contains a non-hexadecimal character"
+        ) from None
     if len(raw) != 32:
         raise SigningKeyError(f"signing key must be 64 hex digits (32 bytes), got {len(text)} digits")
     return raw
@@ -105,7 +108,8 @@ class ReplayGuard:
 
     def install(self, mav: MAVLinkCodec) -> None:
         mav.check_signature = lambda msgbuf, src_system, src_component: self.check(
-            mav.signing, msgbuf, src_system, src_component)
+            mav.signing, msgbuf, src_system, src_component
+        )
 
     def check(self, signing: Any, msgbuf: bytes | bytearray, src_system: int, src_component: int) -> bool:
         """True if `msgbuf` (a whole signed frame) verifies under `signing.secret_key` and is newer
@@ -129,8 +133,12 @@ class ReplayGuard:
         return True
 
 
-def apply_signing(mav: MAVLinkCodec, config: SigningConfig | None, counters: SigningCounters,
-                  guard: ReplayGuard | None = None) -> None:
+def apply_signing(
+    mav: MAVLinkCodec,
+    config: SigningConfig | None,
+    counters: SigningCounters,
+    guard: ReplayGuard | None = None,
+) -> None:
     """Configure a pymavlink `MAVLink` object's signing state for `config` (None = off); signed
     frames are checked by `guard` (the vehicle's shared replay state; a private one if None)."""
     s = mav.signing

@@ -27,14 +27,15 @@ survives garbage and counts it), `connect_simulator` (the autopilot side, with r
 `SimulatorListener` (the simulator side, 127.0.0.1 only). `SimulatorClient` is the autopilot's
 port as `flightcore.hil` drives it: decoded, flightcore-typed events in, actuator commands out.
 """
+
 from __future__ import annotations
 
 import math
 import select
 import socket
 import time
+from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Iterable, Sequence
 
 from pymavlink.dialects.v20 import common as mavlink
 
@@ -108,15 +109,18 @@ def _quaternion_to_matrix(q: Sequence[float]) -> tuple[Vec3, Vec3, Vec3]:
     w, x, y, z = q
     n = math.sqrt(w * w + x * x + y * y + z * z) or 1.0
     w, x, y, z = w / n, x / n, y / n, z / n
-    return ((1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)),
-            (2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)),
-            (2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)))
+    return (
+        (1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)),
+        (2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)),
+        (2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)),
+    )
 
 
 def quaternion_ned_frd(euler_enu_flu_rad: Vec3) -> tuple[float, float, float, float]:
     """Attitude quaternion body FRD -> NED (HIL_STATE_QUATERNION) from our ZYX Euler angles
     (body FLU -> ENU, eq. 3.1): R_ned_frd = P R Q with P = ENU->NED, Q = FRD->FLU."""
     from flightcore.rotations import rotation_matrix
+
     r = rotation_matrix(*euler_enu_flu_rad)
     # P swaps the first two rows and negates the third; Q negates the 2nd and 3rd columns
     rows = (r[1], r[0], tuple(-c for c in r[2]))
@@ -137,23 +141,52 @@ def euler_enu_flu(q_ned_frd: Sequence[float]) -> Vec3:
 # ------------------------------------------------------------------------------------------------
 # Encoding (the simulator's side) and decoding (the autopilot's side)
 # ------------------------------------------------------------------------------------------------
-def hil_sensor(mav: MAVLinkCodec, time_us: int, accel_flu: Vec3, gyro_flu: Vec3, mag_flu: Vec3,
-               pressure_pa: float, pressure_alt_m: float, temperature_c: float,
-               fields_updated: int) -> MAVLinkMessage:
+def hil_sensor(
+    mav: MAVLinkCodec,
+    time_us: int,
+    accel_flu: Vec3,
+    gyro_flu: Vec3,
+    mag_flu: Vec3,
+    pressure_pa: float,
+    pressure_alt_m: float,
+    temperature_c: float,
+    fields_updated: int,
+) -> MAVLinkMessage:
     a, g, m = flu_to_frd(accel_flu), flu_to_frd(gyro_flu), flu_to_frd(mag_flu)
-    return mav.hil_sensor_encode(int(time_us), a[0], a[1], a[2], g[0], g[1], g[2], m[0], m[1], m[2],
-                                 pressure_pa / 100.0, 0.0, pressure_alt_m, temperature_c,
-                                 int(fields_updated), 0)
+    return mav.hil_sensor_encode(
+        int(time_us),
+        a[0],
+        a[1],
+        a[2],
+        g[0],
+        g[1],
+        g[2],
+        m[0],
+        m[1],
+        m[2],
+        pressure_pa / 100.0,
+        0.0,
+        pressure_alt_m,
+        temperature_c,
+        int(fields_updated),
+        0,
+    )
 
 
 def decode_hil_sensor(msg: MAVLinkMessage) -> SimulatorSensors:
     """HIL_SENSOR as it came (FRD, hPa; flightcore.estimation.samples.from_hil_sensor converts
     and applies the fields_updated groups)."""
     return SimulatorSensors(
-        int(msg.time_usec), int(msg.fields_updated), (msg.xacc, msg.yacc, msg.zacc),
-        (msg.xgyro, msg.ygyro, msg.zgyro), (msg.xmag, msg.ymag, msg.zmag),
-        float(msg.abs_pressure), float(msg.pressure_alt), float(msg.temperature),
-        int(getattr(msg, "id", 0)))
+        int(msg.time_usec),
+        int(msg.fields_updated),
+        (msg.xacc, msg.yacc, msg.zacc),
+        (msg.xgyro, msg.ygyro, msg.zgyro),
+        (msg.xmag, msg.ymag, msg.zmag),
+        float(msg.abs_pressure),
+        float(msg.pressure_alt),
+        float(msg.temperature),
+        int(getattr(msg, "id", 0)),
+    )
 
 
 def hil_gps(mav: MAVLinkCodec, time_us: int, g: GpsSample) -> MAVLinkMessage:
@@ -164,25 +197,53 @@ def hil_gps(mav: MAVLinkCodec, time_us: int, g: GpsSample) -> MAVLinkMessage:
     def cm_s(v: float) -> int:
         return max(-_I16, min(_I16, int(round(v * 100.0))))
 
-    return mav.hil_gps_encode(int(time_us), int(g.fix_type), int(round(g.lat_deg * 1e7)),
-                              int(round(g.lon_deg * 1e7)), int(round(g.alt_amsl_m * 1000.0)),
-                              min(65535, int(round(g.eph_m * 100.0))),
-                              min(65535, int(round(g.epv_m * 100.0))),
-                              min(65535, int(round(ground * 100.0))), cm_s(vn), cm_s(ve), cm_s(vd),
-                              cog, int(g.satellites), 0, 0)
+    return mav.hil_gps_encode(
+        int(time_us),
+        int(g.fix_type),
+        int(round(g.lat_deg * 1e7)),
+        int(round(g.lon_deg * 1e7)),
+        int(round(g.alt_amsl_m * 1000.0)),
+        min(65535, int(round(g.eph_m * 100.0))),
+        min(65535, int(round(g.epv_m * 100.0))),
+        min(65535, int(round(ground * 100.0))),
+        cm_s(vn),
+        cm_s(ve),
+        cm_s(vd),
+        cog,
+        int(g.satellites),
+        0,
+        0,
+    )
 
 
 def decode_hil_gps(msg: MAVLinkMessage) -> SimulatorGps:
     """HIL_GPS as it came (degE7, mm, cm, cm/s; flightcore.estimation.samples.gps_from_hil
     converts it with the autopilot's clock)."""
-    return SimulatorGps(int(msg.time_usec), int(msg.lat), int(msg.lon), int(msg.alt), int(msg.eph),
-                        int(msg.epv), int(msg.vn), int(msg.ve), int(msg.vd), int(msg.fix_type),
-                        int(msg.satellites_visible))
+    return SimulatorGps(
+        int(msg.time_usec),
+        int(msg.lat),
+        int(msg.lon),
+        int(msg.alt),
+        int(msg.eph),
+        int(msg.epv),
+        int(msg.vn),
+        int(msg.ve),
+        int(msg.vd),
+        int(msg.fix_type),
+        int(msg.satellites_visible),
+    )
 
 
-def hil_state_quaternion(mav: MAVLinkCodec, time_us: int, frame: LocalFrame, position_enu_m: Vec3,
-                         velocity_enu_m_s: Vec3, euler_rad: Vec3, body_rate_flu_rad_s: Vec3,
-                         accel_flu_m_s2: Vec3 = (0.0, 0.0, 0.0)) -> MAVLinkMessage:
+def hil_state_quaternion(
+    mav: MAVLinkCodec,
+    time_us: int,
+    frame: LocalFrame,
+    position_enu_m: Vec3,
+    velocity_enu_m_s: Vec3,
+    euler_rad: Vec3,
+    body_rate_flu_rad_s: Vec3,
+    accel_flu_m_s2: Vec3 = (0.0, 0.0, 0.0),
+) -> MAVLinkMessage:
     lat, lon, alt = frame.to_geodetic(position_enu_m)
     vn, ve, vd = enu_to_ned(velocity_enu_m_s)
     p, q, r = flu_to_frd(body_rate_flu_rad_s)
@@ -192,17 +253,34 @@ def hil_state_quaternion(mav: MAVLinkCodec, time_us: int, frame: LocalFrame, pos
         return max(-_I16, min(_I16, int(round(v))))
 
     return mav.hil_state_quaternion_encode(
-        int(time_us), quaternion_ned_frd(euler_rad), p, q, r, int(round(lat * 1e7)),
-        int(round(lon * 1e7)), int(round(alt * 1000.0)), i16(vn * 100), i16(ve * 100),
-        i16(vd * 100), 0, 0, i16(ax / _G_MG), i16(ay / _G_MG), i16(az / _G_MG))
+        int(time_us),
+        quaternion_ned_frd(euler_rad),
+        p,
+        q,
+        r,
+        int(round(lat * 1e7)),
+        int(round(lon * 1e7)),
+        int(round(alt * 1000.0)),
+        i16(vn * 100),
+        i16(ve * 100),
+        i16(vd * 100),
+        0,
+        0,
+        i16(ax / _G_MG),
+        i16(ay / _G_MG),
+        i16(az / _G_MG),
+    )
 
 
 def decode_hil_state_quaternion(msg: MAVLinkMessage, frame: LocalFrame) -> SimulatorTruth:
     pos = frame.to_local(msg.lat * 1e-7, msg.lon * 1e-7, msg.alt * 1e-3)
-    return SimulatorTruth(int(msg.time_usec), pos,
-                          ned_to_enu((msg.vx * 0.01, msg.vy * 0.01, msg.vz * 0.01)),
-                          euler_enu_flu(tuple(msg.attitude_quaternion)),
-                          frd_to_flu((msg.rollspeed, msg.pitchspeed, msg.yawspeed)))
+    return SimulatorTruth(
+        int(msg.time_usec),
+        pos,
+        ned_to_enu((msg.vx * 0.01, msg.vy * 0.01, msg.vz * 0.01)),
+        euler_enu_flu(tuple(msg.attitude_quaternion)),
+        frd_to_flu((msg.rollspeed, msg.pitchspeed, msg.yawspeed)),
+    )
 
 
 def hil_actuator_controls(mav: MAVLinkCodec, cmd: ActuatorCommand) -> MAVLinkMessage:
@@ -211,26 +289,40 @@ def hil_actuator_controls(mav: MAVLinkCodec, cmd: ActuatorCommand) -> MAVLinkMes
         for i, u in enumerate(cmd.controls[:16]):
             controls[i] = min(max(float(u), 0.0), 1.0) if math.isfinite(u) else 0.0
     mode = MODE_CUSTOM | (MODE_ARMED if cmd.armed else 0)
-    return mav.hil_actuator_controls_encode(int(cmd.time_us), controls, mode,
-                                            FLAG_LOCKSTEP if cmd.lockstep else 0)
+    return mav.hil_actuator_controls_encode(
+        int(cmd.time_us), controls, mode, FLAG_LOCKSTEP if cmd.lockstep else 0
+    )
 
 
 def decode_hil_actuator_controls(msg: MAVLinkMessage) -> ActuatorCommand:
     c4 = msg.controls
-    return ActuatorCommand(int(msg.time_usec), (float(c4[0]), float(c4[1]), float(c4[2]), float(c4[3])),
-                           bool(msg.mode & MODE_ARMED), bool(msg.flags & FLAG_LOCKSTEP))
+    return ActuatorCommand(
+        int(msg.time_usec),
+        (float(c4[0]), float(c4[1]), float(c4[2]), float(c4[3])),
+        bool(msg.mode & MODE_ARMED),
+        bool(msg.flags & FLAG_LOCKSTEP),
+    )
 
 
 def autopilot_heartbeat(mav: MAVLinkCodec, armed: bool) -> MAVLinkMessage:
     """The one HEARTBEAT PX4 sends on this link: type 0, autopilot PX4, base_mode 128 if armed."""
-    return mav.heartbeat_encode(M.MAV_TYPE_GENERIC, M.MAV_AUTOPILOT_PX4,
-                                MODE_ARMED if armed else 0, 0, 0)
+    return mav.heartbeat_encode(M.MAV_TYPE_GENERIC, M.MAV_AUTOPILOT_PX4, MODE_ARMED if armed else 0, 0, 0)
 
 
 def request_ground_truth(mav: MAVLinkCodec, interval_us: int = GROUND_TRUTH_INTERVAL_US) -> MAVLinkMessage:
-    return mav.command_long_encode(0, 0, M.MAV_CMD_SET_MESSAGE_INTERVAL, 0,
-                                   float(HIL_STATE_QUATERNION_ID), float(interval_us),
-                                   0, 0, 0, 0, 0)
+    return mav.command_long_encode(
+        0,
+        0,
+        M.MAV_CMD_SET_MESSAGE_INTERVAL,
+        0,
+        float(HIL_STATE_QUATERNION_ID),
+        float(interval_us),
+        0,
+        0,
+        0,
+        0,
+        0,
+    )
 
 
 # ------------------------------------------------------------------------------------------------
@@ -316,9 +408,14 @@ class SimulatorConnection:
                 pass
 
 
-def connect_simulator(host: str, port: int = DEFAULT_PORT, timeout_s: float = 30.0,
-                      retry_interval_s: float = 0.05, system_id: int = AUTOPILOT_SYSTEM_ID,
-                      component_id: int = AUTOPILOT_COMPONENT_ID) -> SimulatorConnection:
+def connect_simulator(
+    host: str,
+    port: int = DEFAULT_PORT,
+    timeout_s: float = 30.0,
+    retry_interval_s: float = 0.05,
+    system_id: int = AUTOPILOT_SYSTEM_ID,
+    component_id: int = AUTOPILOT_COMPONENT_ID,
+) -> SimulatorConnection:
     """The autopilot's side: connect, retrying until accepted (PX4 retries every 500 us; we
     wait retry_interval_s), for at most timeout_s."""
     deadline = time.monotonic() + timeout_s
@@ -334,8 +431,9 @@ def connect_simulator(host: str, port: int = DEFAULT_PORT, timeout_s: float = 30
             last = exc
             s.close()
         if time.monotonic() >= deadline:
-            raise SimulatorLinkError(f"no simulator accepted a connection on tcp:{host}:{port} "
-                                     f"within {timeout_s:g} s ({last})")
+            raise SimulatorLinkError(
+                f"no simulator accepted a connection on tcp:{host}:{port} within {timeout_s:g} s ({last})"
+            )
         time.sleep(retry_interval_s)
 
 
@@ -350,8 +448,9 @@ class SimulatorListener:
             self.sock.bind((host, port))
         except OSError as exc:
             self.sock.close()
-            raise SimulatorLinkError(f"cannot listen on tcp:{host}:{port}: {exc.strerror or exc}"
-                                     " (is another simulator running?)") from None
+            raise SimulatorLinkError(
+                f"cannot listen on tcp:{host}:{port}: {exc.strerror or exc} (is another simulator running?)"
+            ) from None
         self.sock.listen(1)
         self.address = self.sock.getsockname()
 
@@ -375,7 +474,7 @@ class SimulatorAddress:
     port: int
 
     @classmethod
-    def parse(cls, url: str) -> "SimulatorAddress":
+    def parse(cls, url: str) -> SimulatorAddress:
         """tcp:HOST:PORT (or tcp:HOST, port 4560)."""
         scheme, _, rest = url.partition(":")
         if scheme != "tcp" or not rest:
@@ -394,8 +493,9 @@ class SimulatorClient:
     """flightcore.hil.SimulatorPort over TCP: connect/reconnect, HEARTBEAT and the ground-truth
     request on every (re)connection, decoded events in, HIL_ACTUATOR_CONTROLS out."""
 
-    def __init__(self, url: str, frame: LocalFrame, ground_truth: bool = True,
-                 connect_timeout_s: float = 30.0) -> None:
+    def __init__(
+        self, url: str, frame: LocalFrame, ground_truth: bool = True, connect_timeout_s: float = 30.0
+    ) -> None:
         self.address = SimulatorAddress.parse(url)
         self.frame = frame
         self.ground_truth = ground_truth
@@ -417,8 +517,9 @@ class SimulatorClient:
         if self.conn is not None:
             self._bad_before += self.conn.bad_frames
             self.conn.close()
-        self.conn = connect_simulator(self.address.host, self.address.port,
-                                      self.connect_timeout_s if timeout_s is None else timeout_s)
+        self.conn = connect_simulator(
+            self.address.host, self.address.port, self.connect_timeout_s if timeout_s is None else timeout_s
+        )
         self.connections += 1
         # the interval request first: a simulator starts on the HEARTBEAT (TCP keeps the order),
         # so the ground truth's schedule never depends on when the request happens to be read
@@ -456,4 +557,3 @@ class SimulatorClient:
 def sensor_fields(imu: bool, mag: bool, baro: bool) -> int:
     """fields_updated for a sample with these groups fresh (as Gazebo-classic sets them)."""
     return (ACCEL_BITS | GYRO_BITS if imu else 0) | (MAG_BITS if mag else 0) | (BARO_BITS if baro else 0)
-

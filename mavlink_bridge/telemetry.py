@@ -14,12 +14,14 @@ Units are the MAVLink ones that MAVSDK decodes exactly (docs/references.md P2a):
 mV, cA. Every integer field is clamped to its wire type so that a wild value (NaN, an
 estimator blow-up) yields a sentinel instead of a struct.error.
 """
+
 from __future__ import annotations
 
 import math
 import struct
+from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Callable, ClassVar
+from typing import ClassVar
 
 from pymavlink.dialects.v20 import common as mavlink
 
@@ -40,17 +42,29 @@ SENSOR_AHRS: int = M.MAV_SYS_STATUS_AHRS  # 0x200000
 SENSOR_BATTERY: int = M.MAV_SYS_STATUS_SENSOR_BATTERY  # 0x2000000
 SENSOR_PREARM: int = M.MAV_SYS_STATUS_PREARM_CHECK  # 0x10000000
 SENSOR_EXTENSION_USED = 0x80000000  # MAV_SYS_STATUS_EXTENSION_USED, as PX4 sets in health
-PRESENT_MASK = (SENSOR_GYRO | SENSOR_ACCEL | SENSOR_MAG | SENSOR_BARO | SENSOR_GPS | SENSOR_AHRS
-                | SENSOR_BATTERY | SENSOR_PREARM)  # 0x1220002F
+PRESENT_MASK = (
+    SENSOR_GYRO
+    | SENSOR_ACCEL
+    | SENSOR_MAG
+    | SENSOR_BARO
+    | SENSOR_GPS
+    | SENSOR_AHRS
+    | SENSOR_BATTERY
+    | SENSOR_PREARM
+)  # 0x1220002F
 
 # Capability bits we honour (docs/references.md P2c): no FTP, FENCE or RALLY (QGC would download plans).
-CAPABILITIES = (M.MAV_PROTOCOL_CAPABILITY_MISSION_FLOAT | M.MAV_PROTOCOL_CAPABILITY_PARAM_FLOAT
-                | M.MAV_PROTOCOL_CAPABILITY_MISSION_INT | M.MAV_PROTOCOL_CAPABILITY_COMMAND_INT
-                | M.MAV_PROTOCOL_CAPABILITY_PARAM_ENCODE_BYTEWISE
-                | M.MAV_PROTOCOL_CAPABILITY_SET_ATTITUDE_TARGET
-                | M.MAV_PROTOCOL_CAPABILITY_SET_POSITION_TARGET_LOCAL_NED
-                | M.MAV_PROTOCOL_CAPABILITY_SET_POSITION_TARGET_GLOBAL_INT
-                | M.MAV_PROTOCOL_CAPABILITY_MAVLINK2)
+CAPABILITIES = (
+    M.MAV_PROTOCOL_CAPABILITY_MISSION_FLOAT
+    | M.MAV_PROTOCOL_CAPABILITY_PARAM_FLOAT
+    | M.MAV_PROTOCOL_CAPABILITY_MISSION_INT
+    | M.MAV_PROTOCOL_CAPABILITY_COMMAND_INT
+    | M.MAV_PROTOCOL_CAPABILITY_PARAM_ENCODE_BYTEWISE
+    | M.MAV_PROTOCOL_CAPABILITY_SET_ATTITUDE_TARGET
+    | M.MAV_PROTOCOL_CAPABILITY_SET_POSITION_TARGET_LOCAL_NED
+    | M.MAV_PROTOCOL_CAPABILITY_SET_POSITION_TARGET_GLOBAL_INT
+    | M.MAV_PROTOCOL_CAPABILITY_MAVLINK2
+)
 
 # Default rates in Hz: msgid -> (onboard, normal). 0 = not streamed by default.
 DEFAULT_RATES_HZ: dict[int, tuple[float, float]] = {
@@ -87,9 +101,16 @@ def _f(value: float) -> float:
     return max(-3.4e38, min(3.4e38, float(value)))
 
 
-def _i32(v: float) -> int: return _i(v, -2**31, 2**31 - 1, 0)
-def _i16(v: float) -> int: return _i(v, -32768, 32767, 0)
-def _u16(v: float, invalid: int = UINT16_MAX) -> int: return _i(v, 0, UINT16_MAX, invalid)
+def _i32(v: float) -> int:
+    return _i(v, -(2**31), 2**31 - 1, 0)
+
+
+def _i16(v: float) -> int:
+    return _i(v, -32768, 32767, 0)
+
+
+def _u16(v: float, invalid: int = UINT16_MAX) -> int:
+    return _i(v, 0, UINT16_MAX, invalid)
 
 
 def _cdeg_heading(yaw_rad: float) -> int:
@@ -102,10 +123,16 @@ def sys_status_bits(t: VehicleTelemetry) -> tuple[int, int, int]:
     """(present, enabled, health) per docs/references.md P2b."""
     h = t.health
     health = 0
-    for ok, bit in ((h.gyro, SENSOR_GYRO), (h.accel, SENSOR_ACCEL), (h.mag, SENSOR_MAG),
-                    (h.baro, SENSOR_BARO), (h.gps and h.global_position_ok, SENSOR_GPS),
-                    (h.gyro and h.accel and h.local_position_ok, SENSOR_AHRS),
-                    (h.battery, SENSOR_BATTERY), (h.prearm_check, SENSOR_PREARM)):
+    for ok, bit in (
+        (h.gyro, SENSOR_GYRO),
+        (h.accel, SENSOR_ACCEL),
+        (h.mag, SENSOR_MAG),
+        (h.baro, SENSOR_BARO),
+        (h.gps and h.global_position_ok, SENSOR_GPS),
+        (h.gyro and h.accel and h.local_position_ok, SENSOR_AHRS),
+        (h.battery, SENSOR_BATTERY),
+        (h.prearm_check, SENSOR_PREARM),
+    ):
         if ok:
             health |= bit
     return PRESENT_MASK, PRESENT_MASK, health | SENSOR_EXTENSION_USED
@@ -115,8 +142,20 @@ def sys_status(t: VehicleTelemetry, errors_comm: int = 0) -> MAVLinkMessage:
     present, enabled, health = sys_status_bits(t)
     current_ca = _i(t.battery_current_a * 100.0, -1, INT16_MAX, -1) if t.battery_current_a >= 0 else -1
     return M.MAVLink_sys_status_message(
-        present, enabled, health, 0, _u16(t.battery_voltage_v * 1000.0), current_ca,
-        _i(t.battery_remaining_pct, -1, 100, -1), 0, min(errors_comm, UINT16_MAX), 0, 0, 0, 0)
+        present,
+        enabled,
+        health,
+        0,
+        _u16(t.battery_voltage_v * 1000.0),
+        current_ca,
+        _i(t.battery_remaining_pct, -1, 100, -1),
+        0,
+        min(errors_comm, UINT16_MAX),
+        0,
+        0,
+        0,
+        0,
+    )
 
 
 def extended_sys_state(t: VehicleTelemetry) -> MAVLinkMessage:
@@ -126,29 +165,40 @@ def extended_sys_state(t: VehicleTelemetry) -> MAVLinkMessage:
 def global_position_int(t: VehicleTelemetry) -> MAVLinkMessage:
     vn, ve, vd = t.velocity_ned_m_s
     return M.MAVLink_global_position_int_message(
-        t.time_boot_ms & 0xFFFFFFFF, _i32(t.lat_deg * 1e7), _i32(t.lon_deg * 1e7),
-        _i32(t.alt_amsl_m * 1000.0), _i32(t.relative_alt_m * 1000.0),
-        _i16(vn * 100.0), _i16(ve * 100.0), _i16(vd * 100.0), _cdeg_heading(t.attitude_rpy_rad[2]))
+        t.time_boot_ms & 0xFFFFFFFF,
+        _i32(t.lat_deg * 1e7),
+        _i32(t.lon_deg * 1e7),
+        _i32(t.alt_amsl_m * 1000.0),
+        _i32(t.relative_alt_m * 1000.0),
+        _i16(vn * 100.0),
+        _i16(ve * 100.0),
+        _i16(vd * 100.0),
+        _cdeg_heading(t.attitude_rpy_rad[2]),
+    )
 
 
 def local_position_ned(t: VehicleTelemetry) -> MAVLinkMessage:
     x, y, z = t.position_ned_m
     vx, vy, vz = t.velocity_ned_m_s
-    return M.MAVLink_local_position_ned_message(t.time_boot_ms & 0xFFFFFFFF, _f(x), _f(y), _f(z),
-                                                _f(vx), _f(vy), _f(vz))
+    return M.MAVLink_local_position_ned_message(
+        t.time_boot_ms & 0xFFFFFFFF, _f(x), _f(y), _f(z), _f(vx), _f(vy), _f(vz)
+    )
 
 
 def attitude(t: VehicleTelemetry) -> MAVLinkMessage:
     r, p, y = t.attitude_rpy_rad
     rr, pr, yr = t.body_rate_frd_rad_s
-    return M.MAVLink_attitude_message(t.time_boot_ms & 0xFFFFFFFF, _f(r), _f(p), _f(y), _f(rr), _f(pr), _f(yr))
+    return M.MAVLink_attitude_message(
+        t.time_boot_ms & 0xFFFFFFFF, _f(r), _f(p), _f(y), _f(rr), _f(pr), _f(yr)
+    )
 
 
 def attitude_quaternion(t: VehicleTelemetry) -> MAVLinkMessage:
     w, x, y, z = t.attitude_quaternion
     rr, pr, yr = t.body_rate_frd_rad_s
-    return M.MAVLink_attitude_quaternion_message(t.time_boot_ms & 0xFFFFFFFF, _f(w), _f(x), _f(y), _f(z),
-                                                 _f(rr), _f(pr), _f(yr), [0.0, 0.0, 0.0, 0.0])
+    return M.MAVLink_attitude_quaternion_message(
+        t.time_boot_ms & 0xFFFFFFFF, _f(w), _f(x), _f(y), _f(z), _f(rr), _f(pr), _f(yr), [0.0, 0.0, 0.0, 0.0]
+    )
 
 
 def gps_raw_int(t: VehicleTelemetry) -> MAVLinkMessage:
@@ -156,24 +206,47 @@ def gps_raw_int(t: VehicleTelemetry) -> MAVLinkMessage:
     speed = math.hypot(vn, ve) if math.isfinite(vn) and math.isfinite(ve) else float("nan")
     cog = (int(round(math.degrees(math.atan2(ve, vn)) * 100.0)) % 36000) if speed > 0.2 else UINT16_MAX
     return M.MAVLink_gps_raw_int_message(
-        (t.time_boot_ms * 1000) & 0xFFFFFFFFFFFFFFFF, t.gps_fix_type, _i32(t.gps_lat_deg * 1e7),
-        _i32(t.gps_lon_deg * 1e7), _i32(t.gps_alt_amsl_m * 1000.0), _u16(t.gps_eph_m * 100.0),
-        _u16(t.gps_epv_m * 100.0), _u16(speed * 100.0), cog, _i(t.gps_satellites, 0, 255, 255),
-        _i32(t.gps_alt_amsl_m * 1000.0), _i(t.gps_eph_m * 1000.0, 0, 2**32 - 1, 0),
-        _i(t.gps_epv_m * 1000.0, 0, 2**32 - 1, 0), 0, 0, 0)
+        (t.time_boot_ms * 1000) & 0xFFFFFFFFFFFFFFFF,
+        t.gps_fix_type,
+        _i32(t.gps_lat_deg * 1e7),
+        _i32(t.gps_lon_deg * 1e7),
+        _i32(t.gps_alt_amsl_m * 1000.0),
+        _u16(t.gps_eph_m * 100.0),
+        _u16(t.gps_epv_m * 100.0),
+        _u16(speed * 100.0),
+        cog,
+        _i(t.gps_satellites, 0, 255, 255),
+        _i32(t.gps_alt_amsl_m * 1000.0),
+        _i(t.gps_eph_m * 1000.0, 0, 2**32 - 1, 0),
+        _i(t.gps_epv_m * 1000.0, 0, 2**32 - 1, 0),
+        0,
+        0,
+        0,
+    )
 
 
 def altitude(t: VehicleTelemetry) -> MAVLinkMessage:
     nan = float("nan")
     return M.MAVLink_altitude_message(
-        (t.time_boot_ms * 1000), _f(t.alt_amsl_m), _f(t.alt_amsl_m), _f(-t.position_ned_m[2]),
-        _f(t.relative_alt_m), nan, nan)
+        (t.time_boot_ms * 1000),
+        _f(t.alt_amsl_m),
+        _f(t.alt_amsl_m),
+        _f(-t.position_ned_m[2]),
+        _f(t.relative_alt_m),
+        nan,
+        nan,
+    )
 
 
 def vfr_hud(t: VehicleTelemetry) -> MAVLinkMessage:
-    return M.MAVLink_vfr_hud_message(_f(t.groundspeed_m_s), _f(t.groundspeed_m_s),
-                                     _i(t.heading_deg, -32768, 32767, 0) % 360 if math.isfinite(t.heading_deg) else 0,
-                                     _u16(t.throttle_pct, 0), _f(t.alt_amsl_m), _f(t.climb_rate_m_s))
+    return M.MAVLink_vfr_hud_message(
+        _f(t.groundspeed_m_s),
+        _f(t.groundspeed_m_s),
+        _i(t.heading_deg, -32768, 32767, 0) % 360 if math.isfinite(t.heading_deg) else 0,
+        _u16(t.throttle_pct, 0),
+        _f(t.alt_amsl_m),
+        _f(t.climb_rate_m_s),
+    )
 
 
 def battery_charge_state(remaining_pct: int) -> int:
@@ -194,15 +267,37 @@ def battery_status(t: VehicleTelemetry) -> MAVLinkMessage:
     voltages = [_u16(t.battery_voltage_v * 1000.0, UINT16_MAX)] + [UINT16_MAX] * 9
     current_ca = _i(t.battery_current_a * 100.0, -1, INT16_MAX, -1) if t.battery_current_a >= 0 else -1
     return M.MAVLink_battery_status_message(
-        0, M.MAV_BATTERY_FUNCTION_ALL, M.MAV_BATTERY_TYPE_LIPO, INT16_MAX, voltages, current_ca,
-        _i32(t.battery_consumed_mah), -1, _i(t.battery_remaining_pct, -1, 100, -1), 0,
-        battery_charge_state(t.battery_remaining_pct), [0, 0, 0, 0], 0, 0)
+        0,
+        M.MAV_BATTERY_FUNCTION_ALL,
+        M.MAV_BATTERY_TYPE_LIPO,
+        INT16_MAX,
+        voltages,
+        current_ca,
+        _i32(t.battery_consumed_mah),
+        -1,
+        _i(t.battery_remaining_pct, -1, 100, -1),
+        0,
+        battery_charge_state(t.battery_remaining_pct),
+        [0, 0, 0, 0],
+        0,
+        0,
+    )
 
 
 def home_position(t: VehicleTelemetry) -> MAVLinkMessage:
     return M.MAVLink_home_position_message(
-        _i32(t.home_lat_deg * 1e7), _i32(t.home_lon_deg * 1e7), _i32(t.home_alt_amsl_m * 1000.0),
-        0.0, 0.0, 0.0, [1.0, 0.0, 0.0, 0.0], 0.0, 0.0, 0.0, t.time_boot_ms * 1000)
+        _i32(t.home_lat_deg * 1e7),
+        _i32(t.home_lon_deg * 1e7),
+        _i32(t.home_alt_amsl_m * 1000.0),
+        0.0,
+        0.0,
+        0.0,
+        [1.0, 0.0, 0.0, 0.0],
+        0.0,
+        0.0,
+        0.0,
+        t.time_boot_ms * 1000,
+    )
 
 
 def mission_current(t: VehicleTelemetry, seq: int | None = None, state: int | None = None) -> MAVLinkMessage:
@@ -211,8 +306,11 @@ def mission_current(t: VehicleTelemetry, seq: int | None = None, state: int | No
     total = UINT16_MAX if count <= 0 else min(count, UINT16_MAX - 1)
     mission_mode = 1 if t.mode is FlightMode.AUTO_MISSION else (2 if count > 0 else 0)
     return M.MAVLink_mission_current_message(
-        _u16(t.mission_current_seq if seq is None else seq, 0), total,
-        t.mission_state if state is None else state, mission_mode)
+        _u16(t.mission_current_seq if seq is None else seq, 0),
+        total,
+        t.mission_state if state is None else state,
+        mission_mode,
+    )
 
 
 def system_time(t: VehicleTelemetry) -> MAVLinkMessage:
@@ -227,10 +325,23 @@ def hil_state_quaternion(t: VehicleTelemetry) -> MAVLinkMessage:
     vn, ve, vd = g.velocity_ned_m_s
     rr, pr, yr = g.body_rate_frd_rad_s
     return M.MAVLink_hil_state_quaternion_message(
-        t.time_boot_ms * 1000, [float(v) for v in g.attitude_quaternion], _f(rr), _f(pr), _f(yr),
-        _i(g.lat_deg * 1e7, -2**31, 2**31 - 1), _i(g.lon_deg * 1e7, -2**31, 2**31 - 1),
-        _i(g.alt_amsl_m * 1000.0, -2**31, 2**31 - 1), _i(vn * 100, -32768, 32767), _i(ve * 100, -32768, 32767),
-        _i(vd * 100, -32768, 32767), 0, 0, 0, 0, 0)
+        t.time_boot_ms * 1000,
+        [float(v) for v in g.attitude_quaternion],
+        _f(rr),
+        _f(pr),
+        _f(yr),
+        _i(g.lat_deg * 1e7, -(2**31), 2**31 - 1),
+        _i(g.lon_deg * 1e7, -(2**31), 2**31 - 1),
+        _i(g.alt_amsl_m * 1000.0, -(2**31), 2**31 - 1),
+        _i(vn * 100, -32768, 32767),
+        _i(ve * 100, -32768, 32767),
+        _i(vd * 100, -32768, 32767),
+        0,
+        0,
+        0,
+        0,
+        0,
+    )
 
 
 BUILDERS: dict[int, Callable[[VehicleTelemetry], object]] = {
@@ -292,25 +403,48 @@ class VersionInfo:
 def autopilot_version(info: VersionInfo) -> MAVLinkMessage:
     uid2 = list(info.uid.to_bytes(8, "big")) + [0] * 10
     return M.MAVLink_autopilot_version_message(
-        CAPABILITIES, info.flight_sw_version, 0, 0, 0, list(info.custom_version[:8].ljust(8, b"\0")),
-        [0] * 8, [0] * 8, 0, 0, info.uid, uid2)
+        CAPABILITIES,
+        info.flight_sw_version,
+        0,
+        0,
+        0,
+        list(info.custom_version[:8].ljust(8, b"\0")),
+        [0] * 8,
+        [0] * 8,
+        0,
+        0,
+        info.uid,
+        uid2,
+    )
 
 
 # Named as pymavlink names its generated message classes (MAVLink_<name>_message); pymavlink ships
 # no types, so its message base class is Any to mypy.
-class MAVLink_protocol_version_message(M.MAVLink_message):  # type: ignore[misc]  # noqa: N801
+class MAVLink_protocol_version_message(mavlink.MAVLink_message):  # type: ignore[misc]  # noqa: N801
     """PROTOCOL_VERSION (300), which pymavlink 2.4.50's v20 dialects lack (docs/references.md P2c):
     payload `<HHH8s8s` (version, min, max, spec hash, library hash), CRC_EXTRA 217."""
 
     id = 300
     msgname = "PROTOCOL_VERSION"
-    fieldnames: ClassVar[list[str]] = ["version", "min_version", "max_version", "spec_version_hash", "library_version_hash"]
+    fieldnames: ClassVar[list[str]] = [
+        "version",
+        "min_version",
+        "max_version",
+        "spec_version_hash",
+        "library_version_hash",
+    ]
     ordered_fieldnames = fieldnames
     crc_extra = 217
     unpacker = struct.Struct("<HHH8s8s")
 
-    def __init__(self, version: int = 200, min_version: int = 100, max_version: int = 200,
-                 spec_version_hash: bytes = b"\0" * 8, library_version_hash: bytes = b"\0" * 8) -> None:
+    def __init__(
+        self,
+        version: int = 200,
+        min_version: int = 100,
+        max_version: int = 200,
+        spec_version_hash: bytes = b"\0" * 8,
+        library_version_hash: bytes = b"\0" * 8,
+    ) -> None:
         M.MAVLink_message.__init__(self, 300, "PROTOCOL_VERSION")
         self._fieldnames = self.fieldnames
         self._instance_field = None
@@ -319,9 +453,18 @@ class MAVLink_protocol_version_message(M.MAVLink_message):  # type: ignore[misc]
         self.spec_version_hash, self.library_version_hash = spec_version_hash, library_version_hash
 
     def pack(self, mav: MAVLinkCodec, force_mavlink1: bool = False) -> bytes:
-        packed: bytes = self._pack(mav, self.crc_extra, self.unpacker.pack(
-            self.version, self.min_version, self.max_version, self.spec_version_hash,
-            self.library_version_hash), force_mavlink1=force_mavlink1)
+        packed: bytes = self._pack(
+            mav,
+            self.crc_extra,
+            self.unpacker.pack(
+                self.version,
+                self.min_version,
+                self.max_version,
+                self.spec_version_hash,
+                self.library_version_hash,
+            ),
+            force_mavlink1=force_mavlink1,
+        )
         return packed
 
 

@@ -6,18 +6,19 @@ MAVLink frame (signature included). Timestamps come from the app clock:
 `epoch_us + now_s * 1e6`, so a lockstep run at `--speed 10` logs simulated time; pass a fixed
 `epoch_us` for byte-identical logs from identical runs.
 """
+
 from __future__ import annotations
 
 import struct
 import time
-from typing import BinaryIO
 from pathlib import Path
+from typing import BinaryIO
 
 _TS = struct.Struct(">Q")
 
 
 class TlogWriter:
-    def __init__(self, path: "str | Path", epoch_us: int | None = None, flush_every: int = 256) -> None:
+    def __init__(self, path: str | Path, epoch_us: int | None = None, flush_every: int = 256) -> None:
         self.path = Path(path)
         self.path.parent.mkdir(parents=True, exist_ok=True)
         self.epoch_us = int(time.time() * 1e6) if epoch_us is None else int(epoch_us)
@@ -47,7 +48,7 @@ class TlogWriter:
             self._file.close()
             self._file = None
 
-    def __enter__(self) -> "TlogWriter":
+    def __enter__(self) -> TlogWriter:
         return self
 
     def __exit__(self, *exc: object) -> None:

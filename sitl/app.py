@@ -20,6 +20,7 @@ Wall time enters only through the `Pacer` (sleeps at chunk edges for --speed F) 
 status line; the simulated clock alone drives the vehicle, so the same seed gives the same flight
 log at any speed (only datagrams from the outside world depend on wall time).
 """
+
 from __future__ import annotations
 
 import math
@@ -28,16 +29,21 @@ import sys
 import threading
 import time
 import traceback
+from collections.abc import Callable
 from dataclasses import dataclass, field, fields, is_dataclass, replace
 from pathlib import Path
-from typing import TYPE_CHECKING, Callable, TextIO
+from typing import TYPE_CHECKING, TextIO
 
 import numpy as np
 
-from flightcore.commander import Commander
+from flightcore import rotations
+from flightcore.api.parameters import INT32, REAL32, ParamDef, ParamError, ParamStore
+from flightcore.api.ready_line import ReadyLine
+from flightcore.api.vehicle import FlightMode, GroundTruth
+from flightcore.commander import Commander, frames
 from flightcore.control.attitude_target import hover_thrust_normalised
-from flightcore.control.registry import make_controller as registry_make_controller
 from flightcore.control.gains import AXES, GainError
+from flightcore.control.registry import make_controller as registry_make_controller
 from flightcore.estimation.samples import EscSample, SensorFrame
 from flightcore.loop import FlightRecorder, SimLog
 from flightcore.params import ParameterError, VehicleParams
@@ -45,11 +51,6 @@ from flightcore.ports import load_plant_class
 from flightcore.tomlfile import read_toml
 from flightcore.types import VehicleState
 from flightcore.vehicle import FlightStack, make_estimator
-from flightcore.api.ready_line import ReadyLine
-from flightcore.api.parameters import INT32, REAL32, ParamDef, ParamError, ParamStore
-from flightcore.api.vehicle import FlightMode, GroundTruth
-from flightcore.commander import frames
-from flightcore import rotations
 from sitl.battery import SimulatedBattery
 from sitl.config import AppConfig
 from sitl.flight_log import log_arrays, write_flight_log
@@ -98,8 +99,9 @@ def load_params_file(path: str | None) -> tuple[VehicleParams, dict[str, float],
     data = read_toml(p, AppError, "parameter file", label=f"--params {path}")
     unknown = sorted(set(data) - {"vehicle", "parameters"})
     if unknown:
-        raise AppError(f"--params {path}: unknown table(s) {', '.join(unknown)} "
-                       "(expected [vehicle] and/or [parameters])")
+        raise AppError(
+            f"--params {path}: unknown table(s) {', '.join(unknown)} (expected [vehicle] and/or [parameters])"
+        )
     try:
         vehicle = VehicleParams.from_mapping(data.get("vehicle", {}))
     except ParameterError as exc:
@@ -139,8 +141,9 @@ class GroundTruthBackend:
         except ValueError:  # a non-finite state (a diverged plant): no truth this tick
             return snap
         q = rotations.quaternion_from_euler(*frames.euler_enu_to_ned(st.euler_rad))
-        truth = GroundTruth(lat, lon, alt, frames.enu_to_ned(st.velocity_m_s), q,
-                            frames.flu_to_frd(st.body_rate_rad_s))
+        truth = GroundTruth(
+            lat, lon, alt, frames.enu_to_ned(st.velocity_m_s), q, frames.flu_to_frd(st.body_rate_rad_s)
+        )
         return replace(snap, ground_truth=truth)
 
 
@@ -184,13 +187,22 @@ def gain_param_defs(controller, on_change: Callable[[str, float], None]) -> list
                 continue
             name = gain_param_name(f.name, axis)
             try:
-                defs.append(ParamDef(name, float(value), REAL32, 0.0, 1e6,
-                                     f"{controller.name} gain {f.name} on axis {axis} "
-                                     "(flightcore/control/gains.toml)", on_change))
+                defs.append(
+                    ParamDef(
+                        name,
+                        float(value),
+                        REAL32,
+                        0.0,
+                        1e6,
+                        f"{controller.name} gain {f.name} on axis {axis} (flightcore/control/gains.toml)",
+                        on_change,
+                    )
+                )
             except ParamError as exc:
-                raise ParamError(f"{controller.name} gain {f.name!r} on axis {axis!r} cannot be a MAVLink "
-                                 f"parameter: {exc} (give it a short name in sitl.app.GAIN_PARAM_SHORT)"
-                                 ) from None
+                raise ParamError(
+                    f"{controller.name} gain {f.name!r} on axis {axis!r} cannot be a MAVLink "
+                    f"parameter: {exc} (give it a short name in sitl.app.GAIN_PARAM_SHORT)"
+                ) from None
     return defs
 
 
@@ -212,8 +224,9 @@ class _Extras:
 class VehicleApp:
     """One simulated vehicle. Build, `open()` (binds the links), run, `close()`."""
 
-    def __init__(self, config: AppConfig, *, status_stream: TextIO | None = sys.stderr,
-                 record: bool | None = None) -> None:
+    def __init__(
+        self, config: AppConfig, *, status_stream: TextIO | None = sys.stderr, record: bool | None = None
+    ) -> None:
         """record: keep the flight-core log in memory (default: when --log is given); needed for
         `flight_log()` / `log_arrays()`."""
         self.config = config
@@ -239,21 +252,41 @@ class VehicleApp:
         except ParamError as exc:
             raise AppError(f"--controller {config.controller}: {exc}") from None
         if hasattr(self.controller, "set_mass_estimation"):
-            self.store.register(ParamDef(
-                "MPC_USE_HTE", 1.0 if self.controller.hover_thrust is not None else 0.0, INT32,
-                0, 1, "in-flight mass (hover thrust) estimate: 0 = nominal mass, 1 = estimate "
-                "(flightcore/control/hover_thrust.py)",
-                lambda _name, value: self.controller.set_mass_estimation(bool(value))))
+            self.store.register(
+                ParamDef(
+                    "MPC_USE_HTE",
+                    1.0 if self.controller.hover_thrust is not None else 0.0,
+                    INT32,
+                    0,
+                    1,
+                    "in-flight mass (hover thrust) estimate: 0 = nominal mass, 1 = estimate "
+                    "(flightcore/control/hover_thrust.py)",
+                    lambda _name, value: self.controller.set_mass_estimation(bool(value)),
+                )
+            )
         # PX4's hover throttle: what an offboard companion scales its normalised thrust by.
-        self.store.register(ParamDef(
-            "MPC_THR_HOVER", hover_thrust_normalised(vehicle), REAL32, 0.05, 0.95,
-            "normalised collective thrust that hovers this vehicle, m g / (4 kT w_max^2) "
-            "(what SET_ATTITUDE_TARGET thrust is scaled by; informational: this vehicle's own "
-            "position loop uses its mass estimate)"))
+        self.store.register(
+            ParamDef(
+                "MPC_THR_HOVER",
+                hover_thrust_normalised(vehicle),
+                REAL32,
+                0.05,
+                0.95,
+                "normalised collective thrust that hovers this vehicle, m g / (4 kT w_max^2) "
+                "(what SET_ATTITUDE_TARGET thrust is scaled by; informational: this vehicle's own "
+                "position loop uses its mass estimate)",
+            )
+        )
         # The simulated pack: stepped by the "battery" task, read by the commander through its port.
         self.battery = SimulatedBattery(self.store, vehicle.k_drag_nm_s2)
-        self.commander = Commander(vehicle, config.home.lat_deg, config.home.lon_deg, config.home.alt_amsl_m,
-                                   parameters=self.store, battery=self.battery)
+        self.commander = Commander(
+            vehicle,
+            config.home.lat_deg,
+            config.home.lon_deg,
+            config.home.alt_amsl_m,
+            parameters=self.store,
+            battery=self.battery,
+        )
         try:
             for name, value in param_values.items():
                 self.store.set(name, value)
@@ -268,9 +301,14 @@ class VehicleApp:
         # The simulated sensors feed the EKF; `--estimator truth` flies on the plant's state.
         self.sensors = self._make_sensors() if config.estimator == "ekf" else None
         self._frame: SensorFrame | None = None  # the samples of this tick, if the sensors ran
-        self.stack = FlightStack(self.controller, make_estimator(config.estimator, self.commander.frame),
-                                 self.commander, params=vehicle, guidance_rate_hz=COMMANDER_RATE_HZ,
-                                 estimate_rate_hz=self._estimate_rate_hz())
+        self.stack = FlightStack(
+            self.controller,
+            make_estimator(config.estimator, self.commander.frame),
+            self.commander,
+            params=vehicle,
+            guidance_rate_hz=COMMANDER_RATE_HZ,
+            estimate_rate_hz=self._estimate_rate_hz(),
+        )
         # -- MAVLink -------------------------------------------------------------------------------------
         self.server = self._make_server() if config.network else None
         self._rotor_cmd = (0.0, 0.0, 0.0, 0.0)
@@ -289,16 +327,18 @@ class VehicleApp:
 
         w = self.config.wind
         # Its own stream of random numbers (the sensors draw from `seed`), same seed -> same gusts.
-        wind = self.wind = WindModel.from_config(w.speed_m_s, w.from_deg, w.gust_m_s,
-                                                 seed=self.config.seed + WIND_SEED_OFFSET)
+        wind = self.wind = WindModel.from_config(
+            w.speed_m_s, w.from_deg, w.gust_m_s, seed=self.config.seed + WIND_SEED_OFFSET
+        )
         # Drag needs the vehicle's velocity: the state at the start of the current plant step.
         self.plant.disturbance = lambda t_s: wind.wrench(t_s, self._true.velocity_m_s)
 
     def _make_sensors(self):
         from sitl.sensors import SensorConfig, SensorSuite
 
-        return SensorSuite(SensorConfig.preset(self.config.sensor_noise), self.commander.frame,
-                           seed=self.config.seed)
+        return SensorSuite(
+            SensorConfig.preset(self.config.sensor_noise), self.commander.frame, seed=self.config.seed
+        )
 
     def _estimate_rate_hz(self) -> float:
         """The controller reads the estimate only on its loop ticks, so the estimate is refreshed
@@ -318,16 +358,26 @@ class VehicleApp:
 
         c = self.config
         unsigned = c.allow_unsigned
-        links = px4_sitl_links(c.instance, gcs_port=c.gcs_remote_port, api_port=c.api_remote_port - c.instance,
-                               host=c.remote_address, bind_host=c.bind_address, signing_key=c.signing_key,
-                               gcs_accept_unsigned=unsigned in ("gcs", "all"),
-                               api_accept_unsigned=unsigned in ("api", "all"))
+        links = px4_sitl_links(
+            c.instance,
+            gcs_port=c.gcs_remote_port,
+            api_port=c.api_remote_port - c.instance,
+            host=c.remote_address,
+            bind_host=c.bind_address,
+            signing_key=c.signing_key,
+            gcs_accept_unsigned=unsigned in ("gcs", "all"),
+            api_accept_unsigned=unsigned in ("api", "all"),
+        )
         links = [replace(links[0], bind_port=c.gcs_local_port), replace(links[1], bind_port=c.api_local_port)]
         from mavlink_bridge.camera import CameraConfig
 
-        return VehicleServer(GroundTruthBackend(self.commander, lambda: self._true), links,
-                             camera=CameraConfig() if c.camera == "hero9" else None,
-                             tlog=c.tlog_path, system_id=c.system_id)
+        return VehicleServer(
+            GroundTruthBackend(self.commander, lambda: self._true),
+            links,
+            camera=CameraConfig() if c.camera == "hero9" else None,
+            tlog=c.tlog_path,
+            system_id=c.system_id,
+        )
 
     def _build_schedule(self) -> None:
         s = self.scheduler
@@ -374,6 +424,7 @@ class VehicleApp:
         ref = stack.reference
         self._rec.append(t_s, self._true, ref, stack.output)
         x, est = self._extras, stack.estimate
+        assert est is not None  # logged after the stack's first step
         x.est_pos.append(est.position_m)
         x.est_vel.append(est.velocity_m_s)
         x.est_eul.append(est.euler_rad)
@@ -399,13 +450,14 @@ class VehicleApp:
     def now_s(self) -> float:
         return self.scheduler.now_s
 
-    def open(self) -> "VehicleApp":
+    def open(self) -> VehicleApp:
         if self.server is not None and not self._opened:
             try:
                 self.server.open()
             except OSError as exc:
-                raise AppError(f"{exc} (is another vehicle or PX4 SITL running? try --instance N)",
-                               exit_code=1) from None
+                raise AppError(
+                    f"{exc} (is another vehicle or PX4 SITL running? try --instance N)", exit_code=1
+                ) from None
         self._opened = True
         return self
 
@@ -414,18 +466,28 @@ class VehicleApp:
         if self.server is None:
             return ReadyLine("sitl", c.system_id).format()
         g, a = self.server.link("gcs"), self.server.link("api")
-        return ReadyLine("sitl", c.system_id, g.local_address, (c.remote_address, c.gcs_remote_port),
-                         a.local_address, (c.remote_address, c.api_remote_port)).format()
+        return ReadyLine(
+            "sitl",
+            c.system_id,
+            g.local_address,
+            (c.remote_address, c.gcs_remote_port),
+            a.local_address,
+            (c.remote_address, c.api_remote_port),
+        ).format()
 
     def request_stop(self) -> None:
         """Ask the run loop to stop at the next chunk boundary (thread- and signal-safe)."""
         self._stop.set()
 
-    def run_for(self, duration_s: float, speed: float | None = None, until: Callable[[], bool] | None = None) -> None:
+    def run_for(
+        self, duration_s: float, speed: float | None = None, until: Callable[[], bool] | None = None
+    ) -> None:
         """Advance the simulated clock by `duration_s` (at `speed`, default the config's)."""
         self.run_until(self.now_s + duration_s, speed, until)
 
-    def run_until(self, t_end_s: float, speed: float | None = None, until: Callable[[], bool] | None = None) -> None:
+    def run_until(
+        self, t_end_s: float, speed: float | None = None, until: Callable[[], bool] | None = None
+    ) -> None:
         speed = self.config.speed if speed is None else speed
         pacer = Pacer(speed) if speed > 0.0 else None
         status = self._status_printer()
@@ -434,8 +496,10 @@ class VehicleApp:
             if status is not None:
                 status()
             return self._stop.is_set() or (until is not None and until())
-        self.scheduler.run_until(t_end_s, pacer=pacer, should_stop=should_stop,
-                                 chunk_ticks=round(PLANT_RATE_HZ / MAVLINK_RATE_HZ))
+
+        self.scheduler.run_until(
+            t_end_s, pacer=pacer, should_stop=should_stop, chunk_ticks=round(PLANT_RATE_HZ / MAVLINK_RATE_HZ)
+        )
         self.achieved_speed = pacer.achieved_speed(self.now_s) if pacer else math.nan
 
     def _status_printer(self) -> Callable[[], None] | None:
@@ -460,15 +524,18 @@ class VehicleApp:
                 print(self.status_line(factor), file=self.status_stream, flush=True)
             except (OSError, ValueError):  # closed stream: keep flying
                 pass
+
         return maybe_print
 
     def status_line(self, factor: float | None = None) -> str:
         t = self.commander.telemetry()
         n, e, d = t.position_ned_m
         speed = f" x{factor:.1f}" if factor is not None else ""
-        return (f"sitl t={self.now_s:8.1f}s{speed} {_fmt_mode(t.mode):<13} "
-                f"{'ARMED   ' if t.armed else 'disarmed'} N {n:7.2f} E {e:7.2f} alt {-d:6.2f} m "
-                f"batt {t.battery_remaining_pct:3d}% {t.battery_voltage_v:5.2f} V")
+        return (
+            f"sitl t={self.now_s:8.1f}s{speed} {_fmt_mode(t.mode):<13} "
+            f"{'ARMED   ' if t.armed else 'disarmed'} N {n:7.2f} E {e:7.2f} alt {-d:6.2f} m "
+            f"batt {t.battery_remaining_pct:3d}% {t.battery_voltage_v:5.2f} V"
+        )
 
     def close(self) -> None:
         """Close the sockets, flush the tlog, write the flight log (idempotent)."""
@@ -480,7 +547,7 @@ class VehicleApp:
         if self.config.log_path is not None:
             write_flight_log(self.flight_log(), self.config.log_path, self._extra_columns())
 
-    def __enter__(self) -> "VehicleApp":
+    def __enter__(self) -> VehicleApp:
         return self.open()
 
     def __exit__(self, *exc) -> None:
@@ -493,9 +560,18 @@ class VehicleApp:
             raise AppError("this vehicle keeps no flight log (build it with record=True or --log)")
         c = self.config
         return self._rec.log(
-            self.controller, plant_name=c.plant, fault_ticks=self.faults,
-            meta={"source": "sitl run", "log_rate_hz": c.log_rate_hz, "seed": c.seed, "estimator": c.estimator,
-                  "sensor_noise": c.sensor_noise, "home": (c.home.lat_deg, c.home.lon_deg, c.home.alt_amsl_m)})
+            self.controller,
+            plant_name=c.plant,
+            fault_ticks=self.faults,
+            meta={
+                "source": "sitl run",
+                "log_rate_hz": c.log_rate_hz,
+                "seed": c.seed,
+                "estimator": c.estimator,
+                "sensor_noise": c.sensor_noise,
+                "home": (c.home.lat_deg, c.home.lon_deg, c.home.alt_amsl_m),
+            },
+        )
 
     def log_arrays(self) -> dict[str, np.ndarray]:
         """The flight log as name -> array, as `sitl.flight_log.load_flight_log` reads it back."""
@@ -504,11 +580,14 @@ class VehicleApp:
     def _extra_columns(self) -> dict[str, np.ndarray]:
         x = self._extras
         n = len(x.mode)
-        return {"est_position": np.array(x.est_pos, dtype=float).reshape(n, 3),
-                "est_velocity": np.array(x.est_vel, dtype=float).reshape(n, 3),
-                "est_euler": np.array(x.est_eul, dtype=float).reshape(n, 3),
-                "ref_yaw": np.array(x.ref_yaw, dtype=float),
-                "mode": np.array(x.mode, dtype=np.int16), "armed": np.array(x.armed, dtype=bool)}
+        return {
+            "est_position": np.array(x.est_pos, dtype=float).reshape(n, 3),
+            "est_velocity": np.array(x.est_vel, dtype=float).reshape(n, 3),
+            "est_euler": np.array(x.est_eul, dtype=float).reshape(n, 3),
+            "ref_yaw": np.array(x.ref_yaw, dtype=float),
+            "mode": np.array(x.mode, dtype=np.int16),
+            "armed": np.array(x.armed, dtype=bool),
+        }
 
     def link_counters(self) -> dict:
         return self.server.counters() if self.server is not None else {}
@@ -524,6 +603,7 @@ def run_app(config: AppConfig, stream: TextIO = sys.stderr) -> int:
 
     def on_signal(signum, _frame) -> None:
         app.request_stop()
+
     for sig in (signal.SIGINT, signal.SIGTERM):
         previous[sig] = signal.signal(sig, on_signal)
     try:
@@ -533,8 +613,12 @@ def run_app(config: AppConfig, stream: TextIO = sys.stderr) -> int:
     except AppError:
         raise
     except Exception:  # a bug, not bad input: say where, keep the logs (closed below)
-        print(f"sitl: internal error at t={app.now_s:.3f} s simulated; logs are flushed:\n"
-              f"{traceback.format_exc()}", file=stream, flush=True)
+        print(
+            f"sitl: internal error at t={app.now_s:.3f} s simulated; logs are flushed:\n"
+            f"{traceback.format_exc()}",
+            file=stream,
+            flush=True,
+        )
         return 1
     finally:
         app.close()

@@ -30,6 +30,7 @@ PWM to motor command: u = (pwm - 1000) / 1000 clamped to [0, 1] (ArduPilot's def
 MOT_PWM_MIN/MAX 1000/2000), then the airframe's curve gives the rotor speed, as for PX4's
 controls; pwm 0 (an output ArduPilot is not driving) stops that rotor.
 """
+
 from __future__ import annotations
 
 import json
@@ -42,8 +43,8 @@ from dataclasses import dataclass, field
 from typing import Protocol
 
 from flightcore.airframe import PX4_TO_MIXER, Airframe
-from flightcore.rotations import rotation_matrix, world_to_body
 from flightcore.ports import load_plant_class
+from flightcore.rotations import rotation_matrix, world_to_body
 from flightcore.types import Vec3, Vec4, VehicleState
 from mavlink_bridge.simulator_api import enu_to_ned, flu_to_frd, quaternion_ned_frd
 
@@ -72,13 +73,13 @@ class ServoFrame:
 def parse_servo_packet(data: bytes) -> ServoFrame:
     """Decode a servo packet (module docstring); ServoPacketError names what is wrong."""
     if len(data) < _HEADER.size:
-        raise ServoPacketError(f"packet of {len(data)} bytes is shorter than the "
-                               f"{_HEADER.size}-byte header")
+        raise ServoPacketError(f"packet of {len(data)} bytes is shorter than the {_HEADER.size}-byte header")
     magic, rate, count = _HEADER.unpack_from(data)
     n = _CHANNELS.get(magic)
     if n is None:
-        raise ServoPacketError(f"magic {magic} is neither {MAGIC_16} (16 channels) nor "
-                               f"{MAGIC_32} (32 channels)")
+        raise ServoPacketError(
+            f"magic {magic} is neither {MAGIC_16} (16 channels) nor {MAGIC_32} (32 channels)"
+        )
     want = _HEADER.size + 2 * n
     if len(data) != want:
         raise ServoPacketError(f"magic {magic} means {n} channels, {want} bytes; got {len(data)}")
@@ -95,25 +96,33 @@ def motor_commands(pwm_us: tuple[int, ...]) -> tuple[Vec4, tuple[bool, bool, boo
     return (u[0], u[1], u[2], u[3]), (driven[0], driven[1], driven[2], driven[3])
 
 
-def specific_force_flu(state: VehicleState, prev_velocity_m_s: Vec3, dt_s: float,
-                       gravity_m_s2: float) -> Vec3:
+def specific_force_flu(
+    state: VehicleState, prev_velocity_m_s: Vec3, dt_s: float, gravity_m_s2: float
+) -> Vec3:
     """What an ideal accelerometer reads: R^T (a - g) in body FLU, a from the velocity change over
     the step (ground contact included), g = (0, 0, -gravity) in ENU."""
     v = state.velocity_m_s
-    f_world = ((v[0] - prev_velocity_m_s[0]) / dt_s, (v[1] - prev_velocity_m_s[1]) / dt_s,
-               (v[2] - prev_velocity_m_s[2]) / dt_s + gravity_m_s2)
+    f_world = (
+        (v[0] - prev_velocity_m_s[0]) / dt_s,
+        (v[1] - prev_velocity_m_s[1]) / dt_s,
+        (v[2] - prev_velocity_m_s[2]) / dt_s + gravity_m_s2,
+    )
     f = world_to_body(rotation_matrix(*state.euler_rad), f_world)
     return (float(f[0]), float(f[1]), float(f[2]))
 
 
 def state_reply(t_s: float, state: VehicleState, accel_flu_m_s2: Vec3) -> bytes:
     """The JSON line ArduPilot reads (module docstring), newline before and after."""
-    msg = {"timestamp": t_s,
-           "imu": {"gyro": list(flu_to_frd(state.body_rate_rad_s)),
-                   "accel_body": list(flu_to_frd(accel_flu_m_s2))},
-           "position": list(enu_to_ned(state.position_m)),
-           "velocity": list(enu_to_ned(state.velocity_m_s)),
-           "quaternion": list(quaternion_ned_frd(state.euler_rad))}
+    msg = {
+        "timestamp": t_s,
+        "imu": {
+            "gyro": list(flu_to_frd(state.body_rate_rad_s)),
+            "accel_body": list(flu_to_frd(accel_flu_m_s2)),
+        },
+        "position": list(enu_to_ned(state.position_m)),
+        "velocity": list(enu_to_ned(state.velocity_m_s)),
+        "quaternion": list(quaternion_ned_frd(state.euler_rad)),
+    }
     return ("\n" + json.dumps(msg, allow_nan=False) + "\n").encode("ascii")
 
 
@@ -143,8 +152,9 @@ class JsonCounters:
 class ArduPilotJsonBackend:
     """The physics side, without sockets: one servo packet in, one JSON line (or None) out."""
 
-    def __init__(self, airframe: Airframe, *, plant: str = "full",
-                 initial_state: VehicleState | None = None) -> None:
+    def __init__(
+        self, airframe: Airframe, *, plant: str = "full", initial_state: VehicleState | None = None
+    ) -> None:
         self.airframe = airframe
         self.params = airframe.vehicle_params()
         self.plant: _Plant = load_plant_class(plant)(self.params)
@@ -213,8 +223,9 @@ def _reason(exc: ServoPacketError) -> str:
 class ArduPilotJsonServer:
     """UDP server of one `ArduPilotJsonBackend` on host:port (127.0.0.1:9002 by default)."""
 
-    def __init__(self, backend: ArduPilotJsonBackend, *, port: int = DEFAULT_PORT,
-                 host: str = "127.0.0.1") -> None:
+    def __init__(
+        self, backend: ArduPilotJsonBackend, *, port: int = DEFAULT_PORT, host: str = "127.0.0.1"
+    ) -> None:
         self.backend = backend
         self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         try:

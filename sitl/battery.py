@@ -12,6 +12,7 @@ Voltage: open-circuit cell voltage from a piecewise-linear LiPo discharge curve 
 charge, minus I * R_internal. Remaining fraction is coulomb counting (PX4 does the same once
 BAT1_CAPACITY is set).
 """
+
 from __future__ import annotations
 
 import math
@@ -24,8 +25,15 @@ from flightcore.types import Vec4
 # (state of charge, open-circuit cell voltage V): a typical LiPo curve (flat 3.7-3.9 V plateau,
 # knee below 10 %).
 _OCV_CURVE: tuple[tuple[float, float], ...] = (
-    (0.0, 3.30), (0.05, 3.55), (0.10, 3.68), (0.20, 3.73), (0.40, 3.80), (0.60, 3.88),
-    (0.80, 4.00), (0.95, 4.12), (1.0, 4.20),
+    (0.0, 3.30),
+    (0.05, 3.55),
+    (0.10, 3.68),
+    (0.20, 3.73),
+    (0.40, 3.80),
+    (0.60, 3.88),
+    (0.80, 4.00),
+    (0.95, 4.12),
+    (1.0, 4.20),
 )
 
 
@@ -38,8 +46,13 @@ class BatteryParams:
     avionics_w: float = 3.0  # flight controller, companion computer and camera
 
     def __post_init__(self) -> None:
-        if self.cells < 1 or self.capacity_mah <= 0 or not 0 < self.efficiency <= 1 \
-                or self.r_internal_ohm_per_cell < 0 or self.avionics_w < 0:
+        if (
+            self.cells < 1
+            or self.capacity_mah <= 0
+            or not 0 < self.efficiency <= 1
+            or self.r_internal_ohm_per_cell < 0
+            or self.avionics_w < 0
+        ):
             raise ValueError(f"invalid battery parameters: {self!r}")
 
 
@@ -68,8 +81,12 @@ def rotor_shaft_power_w(rotor_speed_rad_s: Vec4, k_drag_nm_s2: float) -> float:
 class Battery:
     """Stateful pack: call `step` once per tick with the rotor speeds."""
 
-    def __init__(self, params: BatteryParams = BatteryParams(), k_drag_nm_s2: float = 7.5e-7,
-                 initial_remaining: float = 1.0) -> None:
+    def __init__(
+        self,
+        params: BatteryParams = BatteryParams(),
+        k_drag_nm_s2: float = 7.5e-7,
+        initial_remaining: float = 1.0,
+    ) -> None:
         if not 0.0 <= initial_remaining <= 1.0:
             raise ValueError(f"initial_remaining must be in [0, 1], got {initial_remaining!r}")
         self.params = params
@@ -103,8 +120,9 @@ class Battery:
             current = (voc - math.sqrt(disc)) / (2.0 * r) if disc > 0.0 else voc / (2.0 * r)
         else:
             current = power / voc
-        self._consumed_mah = min(self.params.capacity_mah,
-                                 self._consumed_mah + current * dt_s / 3.6)  # A s -> mAh
+        self._consumed_mah = min(
+            self.params.capacity_mah, self._consumed_mah + current * dt_s / 3.6
+        )  # A s -> mAh
         self._state = self._make_state(current, power)
         return self._state
 
@@ -125,8 +143,13 @@ class SimulatedBattery:
     parameters (read from `parameters` at each step, so a GCS's change takes effect, keeping the
     fraction of charge used so far). Implements `flightcore.commander.battery.BatteryPort`."""
 
-    def __init__(self, parameters: ParamStore, k_drag_nm_s2: float, initial_remaining: float = 1.0,
-                 start_time_s: float = 0.0) -> None:
+    def __init__(
+        self,
+        parameters: ParamStore,
+        k_drag_nm_s2: float,
+        initial_remaining: float = 1.0,
+        start_time_s: float = 0.0,
+    ) -> None:
         if not 0.0 <= initial_remaining <= 1.0:
             raise ValueError(f"initial_remaining must be in [0, 1], got {initial_remaining!r}")
         self._store = parameters
@@ -142,8 +165,11 @@ class SimulatedBattery:
         return self._model
 
     def _params(self) -> BatteryParams:
-        return BatteryParams(cells=int(self._store["BAT1_N_CELLS"]), capacity_mah=float(self._store["BAT1_CAPACITY"]),
-                             r_internal_ohm_per_cell=float(self._store["BAT1_R_INTERNAL"]))
+        return BatteryParams(
+            cells=int(self._store["BAT1_N_CELLS"]),
+            capacity_mah=float(self._store["BAT1_CAPACITY"]),
+            r_internal_ohm_per_cell=float(self._store["BAT1_R_INTERNAL"]),
+        )
 
     def step(self, t_s: float, rotor_speed_rad_s: Vec4, armed: bool) -> BatteryState:
         """Drain from the previous step to `t_s` at the power these rotor speeds absorb (disarmed:
@@ -154,7 +180,10 @@ class SimulatedBattery:
         bp = self.model.params
         want = self._params()
         if (bp.cells, bp.capacity_mah, bp.r_internal_ohm_per_cell) != (
-                want.cells, want.capacity_mah, want.r_internal_ohm_per_cell):
+            want.cells,
+            want.capacity_mah,
+            want.r_internal_ohm_per_cell,
+        ):
             self.model.set_params(want)
         return self.model.step(rotor_speed_rad_s, dt, armed)
 

@@ -8,16 +8,27 @@
 
 Bad arguments give a one-line error naming the option and exit with status 2.
 """
+
 from __future__ import annotations
 
 import argparse
 import math
 import sys
-from typing import Sequence
+from collections.abc import Sequence
 
 from mavlink_bridge.signing import SigningKeyError, parse_key
-from sitl.config import (CONTROLLERS, DEFAULT_CONTROLLER, ESTIMATORS, PLANTS, SENSOR_NOISE, UNSIGNED_POLICIES, AppConfig,
-                         ConfigError, Home, WindConfig)
+from sitl.config import (
+    CONTROLLERS,
+    DEFAULT_CONTROLLER,
+    ESTIMATORS,
+    PLANTS,
+    SENSOR_NOISE,
+    UNSIGNED_POLICIES,
+    AppConfig,
+    ConfigError,
+    Home,
+    WindConfig,
+)
 
 
 def _port(text: str) -> int:
@@ -52,7 +63,9 @@ def _speed(text: str) -> float:
     except ValueError:
         raise argparse.ArgumentTypeError(f"speed must be a number or 'max', got {text!r}") from None
     if not math.isfinite(value) or value < 0.0:
-        raise argparse.ArgumentTypeError(f"speed must be >= 0 (0 or 'max' = as fast as possible), got {text!r}")
+        raise argparse.ArgumentTypeError(
+            f"speed must be >= 0 (0 or 'max' = as fast as possible), got {text!r}"
+        )
     return value
 
 
@@ -86,53 +99,131 @@ def _non_negative_int(text: str) -> int:
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="sitl", description=__doc__.split("\n\n")[0])
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
-    run = sub.add_parser("run", help="start a simulated vehicle on UDP MAVLink (PX4 SITL port layout)",
-                         formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+    run = sub.add_parser(
+        "run",
+        help="start a simulated vehicle on UDP MAVLink (PX4 SITL port layout)",
+        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
+    )
     net = run.add_argument_group("links (PX4 SITL layout; instance N adds N)")
-    net.add_argument("--gcs-port", type=_port, default=None,
-                     help="GCS port the vehicle sends to (QGroundControl listens here) [14550]")
-    net.add_argument("--api-port", type=_port, default=None,
-                     help="API/offboard port the vehicle sends to (MAVSDK udpin://:PORT) [14540+N]")
-    net.add_argument("--gcs-bind-port", type=_port, default=None,
-                     help="local port of the GCS link (0 = any free port) [18570+N]")
-    net.add_argument("--api-bind-port", type=_port, default=None,
-                     help="local port of the API link (0 = any free port) [14580+N]")
-    net.add_argument("--bind-address", default="127.0.0.1",
-                     help="address the links bind (0.0.0.0 to accept other machines)")
-    net.add_argument("--remote-address", default="127.0.0.1",
-                     help="address the vehicle first sends to (it then replies to whoever spoke)")
+    net.add_argument(
+        "--gcs-port",
+        type=_port,
+        default=None,
+        help="GCS port the vehicle sends to (QGroundControl listens here) [14550]",
+    )
+    net.add_argument(
+        "--api-port",
+        type=_port,
+        default=None,
+        help="API/offboard port the vehicle sends to (MAVSDK udpin://:PORT) [14540+N]",
+    )
+    net.add_argument(
+        "--gcs-bind-port",
+        type=_port,
+        default=None,
+        help="local port of the GCS link (0 = any free port) [18570+N]",
+    )
+    net.add_argument(
+        "--api-bind-port",
+        type=_port,
+        default=None,
+        help="local port of the API link (0 = any free port) [14580+N]",
+    )
+    net.add_argument(
+        "--bind-address",
+        default="127.0.0.1",
+        help="address the links bind (0.0.0.0 to accept other machines)",
+    )
+    net.add_argument(
+        "--remote-address",
+        default="127.0.0.1",
+        help="address the vehicle first sends to (it then replies to whoever spoke)",
+    )
     net.add_argument("--instance", type=int, default=0, help="vehicle instance N: system id N+1, ports +N")
-    net.add_argument("--signing-key", type=_key, default=None, metavar="HEX",
-                     help="MAVLink 2 signing key (64 hex digits); outgoing frames are signed")
-    net.add_argument("--allow-unsigned", choices=UNSIGNED_POLICIES, default="api",
-                     help="with a key: links that still accept unsigned frames (MAVSDK cannot sign)")
+    net.add_argument(
+        "--signing-key",
+        type=_key,
+        default=None,
+        metavar="HEX",
+        help="MAVLink 2 signing key (64 hex digits); outgoing frames are signed",
+    )
+    net.add_argument(
+        "--allow-unsigned",
+        choices=UNSIGNED_POLICIES,
+        default="api",
+        help="with a key: links that still accept unsigned frames (MAVSDK cannot sign)",
+    )
     sim = run.add_argument_group("simulation")
-    sim.add_argument("--home", type=_home, default=Home(), metavar="LAT,LON,ALT",
-                     help="home position, degrees and metres AMSL [thesis field, Yebokla]")
-    sim.add_argument("--speed", type=_speed, default=1.0,
-                     help="simulated seconds per wall second (0 or 'max' = as fast as possible)")
+    sim.add_argument(
+        "--home",
+        type=_home,
+        default=Home(),
+        metavar="LAT,LON,ALT",
+        help="home position, degrees and metres AMSL [thesis field, Yebokla]",
+    )
+    sim.add_argument(
+        "--speed",
+        type=_speed,
+        default=1.0,
+        help="simulated seconds per wall second (0 or 'max' = as fast as possible)",
+    )
     sim.add_argument("--plant", choices=PLANTS, default="full")
-    sim.add_argument("--controller", choices=CONTROLLERS, default=DEFAULT_CONTROLLER,
-                     help="flight controller (flightcore.control.registry)")
-    sim.add_argument("--wind", type=_wind, default=WindConfig(), metavar="SPEED[,FROM_DEG[,GUST]]",
-                     help="mean wind in m/s from a compass direction, with gusts (m/s rms)")
+    sim.add_argument(
+        "--controller",
+        choices=CONTROLLERS,
+        default=DEFAULT_CONTROLLER,
+        help="flight controller (flightcore.control.registry)",
+    )
+    sim.add_argument(
+        "--wind",
+        type=_wind,
+        default=WindConfig(),
+        metavar="SPEED[,FROM_DEG[,GUST]]",
+        help="mean wind in m/s from a compass direction, with gusts (m/s rms)",
+    )
     sim.add_argument("--sensor-noise", choices=SENSOR_NOISE, default="px4-sitl")
-    sim.add_argument("--estimator", choices=ESTIMATORS, default="ekf",
-                     help="fly on the EKF estimate, or on the true state (studies)")
-    sim.add_argument("--params", default=None, metavar="FILE",
-                     help="TOML: [vehicle] physical parameters and [parameters] MAVLink parameters")
+    sim.add_argument(
+        "--estimator",
+        choices=ESTIMATORS,
+        default="ekf",
+        help="fly on the EKF estimate, or on the true state (studies)",
+    )
+    sim.add_argument(
+        "--params",
+        default=None,
+        metavar="FILE",
+        help="TOML: [vehicle] physical parameters and [parameters] MAVLink parameters",
+    )
     sim.add_argument("--seed", type=_non_negative_int, default=0, help="random seed (same seed, same log)")
-    sim.add_argument("--duration", type=_positive_float, default=math.inf, metavar="S",
-                     help="stop after S simulated seconds (default: run until SIGINT/SIGTERM)")
-    sim.add_argument("--camera", choices=("hero9", "none"), default="hero9",
-                     help="built-in MAVLink camera (component 100, a GoPro HERO9 Black): hero9, or none when "
-                          "a companion (`survey capture`) is the camera")
+    sim.add_argument(
+        "--duration",
+        type=_positive_float,
+        default=math.inf,
+        metavar="S",
+        help="stop after S simulated seconds (default: run until SIGINT/SIGTERM)",
+    )
+    sim.add_argument(
+        "--camera",
+        choices=("hero9", "none"),
+        default="hero9",
+        help="built-in MAVLink camera (component 100, a GoPro HERO9 Black): hero9, or none when "
+        "a companion (`survey capture`) is the camera",
+    )
     logs = run.add_argument_group("logs")
     logs.add_argument("--tlog", default=None, metavar="FILE", help="telemetry log of every link (.tlog)")
-    logs.add_argument("--log", default=None, metavar="FILE",
-                      help="flight-core log: states, references, U1-U4, gains (.npz or .csv)")
-    logs.add_argument("--log-rate", type=_positive_float, default=100.0, metavar="HZ",
-                      help="flight-core log rate (divides 1000 Hz)")
+    logs.add_argument(
+        "--log",
+        default=None,
+        metavar="FILE",
+        help="flight-core log: states, references, U1-U4, gains (.npz or .csv)",
+    )
+    logs.add_argument(
+        "--log-rate",
+        type=_positive_float,
+        default=100.0,
+        metavar="HZ",
+        help="flight-core log rate (divides 1000 Hz)",
+    )
     logs.add_argument("--quiet", action="store_true", help="no status line on stderr")
     _add_serve_parser(sub)
     plot = sub.add_parser("plot", help="plot a flight log (.npz from `sitl run --log`) to PNG files")
@@ -150,50 +241,91 @@ def _step_timeout(text: str) -> float | None:
 
 def _add_serve_parser(sub) -> None:
     serve = sub.add_parser(
-        "serve", help="serve the built-in plant and sensors on the PX4 simulator API (TCP 4560)",
+        "serve",
+        help="serve the built-in plant and sensors on the PX4 simulator API (TCP 4560)",
         description="The simulator's side of PX4's simulator MAVLink API (HIL): PX4 SITL "
-                    "(simulator_mavlink start -c 4560) or `flightcore hil` connects and flies "
-                    "the plant in lockstep. docs/hil.md.",
-        formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+        "(simulator_mavlink start -c 4560) or `flightcore hil` connects and flies "
+        "the plant in lockstep. docs/hil.md.",
+        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
+    )
     proto = serve.add_mutually_exclusive_group(required=True)
-    proto.add_argument("--simulator-api", action="store_true",
-                       help="serve PX4's simulator MAVLink API (HIL_SENSOR/HIL_GPS, TCP)")
-    proto.add_argument("--ardupilot-json", action="store_true",
-                       help="serve ArduPilot's JSON SITL interface (servo packets in, JSON state "
-                            "out, UDP; ArduPilot SITL --model JSON:127.0.0.1); the sensor, rate "
-                            "and lockstep options below are the simulator API's (ArduPilot models "
-                            "its own sensors and sets the step)")
-    serve.add_argument("--port", type=_port, default=None,
-                       help="TCP port [4560 + instance]; UDP [9002 + instance] with --ardupilot-json")
+    proto.add_argument(
+        "--simulator-api",
+        action="store_true",
+        help="serve PX4's simulator MAVLink API (HIL_SENSOR/HIL_GPS, TCP)",
+    )
+    proto.add_argument(
+        "--ardupilot-json",
+        action="store_true",
+        help="serve ArduPilot's JSON SITL interface (servo packets in, JSON state "
+        "out, UDP; ArduPilot SITL --model JSON:127.0.0.1); the sensor, rate "
+        "and lockstep options below are the simulator API's (ArduPilot models "
+        "its own sensors and sets the step)",
+    )
+    serve.add_argument(
+        "--port",
+        type=_port,
+        default=None,
+        help="TCP port [4560 + instance]; UDP [9002 + instance] with --ardupilot-json",
+    )
     serve.add_argument("--instance", type=_non_negative_int, default=0)
-    serve.add_argument("--airframe", default="thesis", metavar="FILE|NAME",
-                       help="airframe TOML (or thesis, gazebo-classic-iris): the simulated vehicle "
-                            "and its motor command -> thrust curve")
+    serve.add_argument(
+        "--airframe",
+        default="thesis",
+        metavar="FILE|NAME",
+        help="airframe TOML (or thesis, gazebo-classic-iris): the simulated vehicle "
+        "and its motor command -> thrust curve",
+    )
     serve.add_argument("--plant", choices=PLANTS, default="full")
     serve.add_argument("--sensor-noise", choices=SENSOR_NOISE, default="px4-sitl")
     serve.add_argument("--seed", type=_non_negative_int, default=0)
     serve.add_argument("--home", type=_home, default=Home(), metavar="LAT,LON,ALT")
-    serve.add_argument("--rate", type=_positive_float, default=250.0, metavar="HZ",
-                       help="physics/HIL_SENSOR rate (PX4: 250 Hz)")
-    serve.add_argument("--step-timeout", type=_step_timeout, default=None, metavar="S|none",
-                       help="lockstep: after S wall seconds without HIL_ACTUATOR_CONTROLS step anyway "
-                            "(Gazebo-classic: 1); none = wait forever (jMAVSim)")
-    serve.add_argument("--no-free-run", action="store_true",
-                       help="lockstep from the first sample (it waits for its reply) instead of "
-                            "free-running until the first actuator message; repeatable runs")
-    serve.add_argument("--speed", type=_speed, default=1.0,
-                       help="simulated seconds per wall second (PX4_SIM_SPEED_FACTOR); lockstep is "
-                            "paced to it too; 0 or 'max' = lockstep as fast as the autopilot answers "
-                            "(free-run then at 1x)")
-    serve.add_argument("--duration", type=_positive_float, default=math.inf, metavar="S",
-                       help="stop after S simulated seconds")
-    serve.add_argument("--start-trajectory", default=None, metavar="NAME",
-                       help="start at rest on this trajectory's first point and heading, rotors at "
-                            "hover speed (the lockstep studies' start); default: home, facing north, "
-                            "rotors stopped")
+    serve.add_argument(
+        "--rate",
+        type=_positive_float,
+        default=250.0,
+        metavar="HZ",
+        help="physics/HIL_SENSOR rate (PX4: 250 Hz)",
+    )
+    serve.add_argument(
+        "--step-timeout",
+        type=_step_timeout,
+        default=None,
+        metavar="S|none",
+        help="lockstep: after S wall seconds without HIL_ACTUATOR_CONTROLS step anyway "
+        "(Gazebo-classic: 1); none = wait forever (jMAVSim)",
+    )
+    serve.add_argument(
+        "--no-free-run",
+        action="store_true",
+        help="lockstep from the first sample (it waits for its reply) instead of "
+        "free-running until the first actuator message; repeatable runs",
+    )
+    serve.add_argument(
+        "--speed",
+        type=_speed,
+        default=1.0,
+        help="simulated seconds per wall second (PX4_SIM_SPEED_FACTOR); lockstep is "
+        "paced to it too; 0 or 'max' = lockstep as fast as the autopilot answers "
+        "(free-run then at 1x)",
+    )
+    serve.add_argument(
+        "--duration",
+        type=_positive_float,
+        default=math.inf,
+        metavar="S",
+        help="stop after S simulated seconds",
+    )
+    serve.add_argument(
+        "--start-trajectory",
+        default=None,
+        metavar="NAME",
+        help="start at rest on this trajectory's first point and heading, rotors at "
+        "hover speed (the lockstep studies' start); default: home, facing north, "
+        "rotors stopped",
+    )
     serve.add_argument("--log", default=None, metavar="FILE.npz", help="true state at every step")
-    serve.add_argument("--once", action="store_true",
-                       help="stop when the (first) autopilot disconnects")
+    serve.add_argument("--once", action="store_true", help="stop when the (first) autopilot disconnects")
     serve.add_argument("--quiet", action="store_true")
 
 
@@ -213,25 +345,41 @@ def serve_main(args: argparse.Namespace) -> int:
         airframe = load_airframe(args.airframe)
         initial = start_state(airframe, args.start_trajectory)
         frame = LocalFrame(args.home.lat_deg, args.home.lon_deg, args.home.alt_amsl_m)
-        vehicle = SimulatedVehicle(airframe, plant=args.plant, sensor_noise=args.sensor_noise,
-                                   seed=args.seed, frame=frame, rate_hz=args.rate,
-                                   initial_state=initial, record=args.log is not None)
+        vehicle = SimulatedVehicle(
+            airframe,
+            plant=args.plant,
+            sensor_noise=args.sensor_noise,
+            seed=args.seed,
+            frame=frame,
+            rate_hz=args.rate,
+            initial_state=initial,
+            record=args.log is not None,
+        )
     except (AirframeError, ValueError) as exc:
         print(f"sitl serve: error: {exc}", file=sys.stderr)
         return 2
     port = args.port if args.port is not None else 4560 + args.instance
     try:
-        server = SimulatorApiServer(vehicle, port=port, step_timeout_s=args.step_timeout,
-                                    free_run=not args.no_free_run, speed=args.speed or None,
-                                    status=None if args.quiet else sys.stderr)
+        server = SimulatorApiServer(
+            vehicle,
+            port=port,
+            step_timeout_s=args.step_timeout,
+            free_run=not args.no_free_run,
+            speed=args.speed or None,
+            status=None if args.quiet else sys.stderr,
+        )
     except (SimulatorLinkError, ValueError) as exc:
         print(f"sitl serve: error: {exc}", file=sys.stderr)
         return 1
     for sig in (signal.SIGINT, signal.SIGTERM):
         signal.signal(sig, lambda *_: server.stop())
     host, bound = server.address
-    print(f"sitl serve: simulator API on tcp:{host}:{bound} airframe={airframe.name} plant={args.plant} "
-          f"seed={args.seed}", file=sys.stderr, flush=True)
+    print(
+        f"sitl serve: simulator API on tcp:{host}:{bound} airframe={airframe.name} plant={args.plant} "
+        f"seed={args.seed}",
+        file=sys.stderr,
+        flush=True,
+    )
     if args.once:
         server.stop_on_disconnect = True
     try:
@@ -241,22 +389,43 @@ def serve_main(args: argparse.Namespace) -> int:
         if args.log is not None:
             write_truth_log(vehicle, args.log)
     c = server.counters
-    print(f"sitl serve: stopped at t={server.time_us * 1e-6:.3f} s simulated; lockstep steps "
-          f"{c.lockstep_steps}, free-run {c.free_run_steps}, timeouts {c.timeout_steps}, "
-          f"bad frames {c.bad_frames}", file=sys.stderr, flush=True)
+    print(
+        f"sitl serve: stopped at t={server.time_us * 1e-6:.3f} s simulated; lockstep steps "
+        f"{c.lockstep_steps}, free-run {c.free_run_steps}, timeouts {c.timeout_steps}, "
+        f"bad frames {c.bad_frames}",
+        file=sys.stderr,
+        flush=True,
+    )
     return 0
 
 
 def config_from_args(args: argparse.Namespace) -> AppConfig:
     return AppConfig(
-        instance=args.instance, gcs_port=args.gcs_port, api_port=args.api_port,
-        gcs_bind_port=args.gcs_bind_port, api_bind_port=args.api_bind_port,
-        bind_address=args.bind_address, remote_address=args.remote_address,
-        home=args.home, speed=args.speed, plant=args.plant, controller=args.controller, wind=args.wind,
-        sensor_noise=args.sensor_noise, estimator=args.estimator, tlog_path=args.tlog, log_path=args.log,
-        log_rate_hz=args.log_rate, signing_key=args.signing_key, allow_unsigned=args.allow_unsigned,
-        params_path=args.params, seed=args.seed, duration_s=args.duration,
-        status_interval_s=0.0 if args.quiet else 1.0, camera=args.camera)
+        instance=args.instance,
+        gcs_port=args.gcs_port,
+        api_port=args.api_port,
+        gcs_bind_port=args.gcs_bind_port,
+        api_bind_port=args.api_bind_port,
+        bind_address=args.bind_address,
+        remote_address=args.remote_address,
+        home=args.home,
+        speed=args.speed,
+        plant=args.plant,
+        controller=args.controller,
+        wind=args.wind,
+        sensor_noise=args.sensor_noise,
+        estimator=args.estimator,
+        tlog_path=args.tlog,
+        log_path=args.log,
+        log_rate_hz=args.log_rate,
+        signing_key=args.signing_key,
+        allow_unsigned=args.allow_unsigned,
+        params_path=args.params,
+        seed=args.seed,
+        duration_s=args.duration,
+        status_interval_s=0.0 if args.quiet else 1.0,
+        camera=args.camera,
+    )
 
 
 def parse_config(argv: Sequence[str] | None = None) -> AppConfig:
@@ -280,11 +449,12 @@ def plot_main(args: argparse.Namespace) -> int:
     from pathlib import Path
 
     import matplotlib
+
     matplotlib.use("Agg")
     from tabulate import tabulate
 
-    from flightcore.plots import plot_flight
     from flightcore.api.vehicle import FlightMode
+    from flightcore.plots import plot_flight
     from sitl.flight_log import load_flight_log, read_simlog, tracking_error
 
     try:
@@ -318,8 +488,9 @@ def _serve_ardupilot_json(args: argparse.Namespace) -> int:
 
     try:
         airframe = load_airframe(args.airframe)
-        backend = aj.ArduPilotJsonBackend(airframe, plant=args.plant,
-                                          initial_state=start_state(airframe, args.start_trajectory))
+        backend = aj.ArduPilotJsonBackend(
+            airframe, plant=args.plant, initial_state=start_state(airframe, args.start_trajectory)
+        )
     except (AirframeError, ValueError) as exc:
         print(f"sitl serve: error: {exc}", file=sys.stderr)
         return 2
@@ -335,17 +506,24 @@ def _serve_ardupilot_json(args: argparse.Namespace) -> int:
         except ValueError:  # not the main thread (embedded use): stop() still works
             pass
     host, bound = server.address
-    print(f"sitl serve: ArduPilot JSON on udp:{host}:{bound} airframe={airframe.name} "
-          f"plant={args.plant}", file=sys.stderr, flush=True)
+    print(
+        f"sitl serve: ArduPilot JSON on udp:{host}:{bound} airframe={airframe.name} plant={args.plant}",
+        file=sys.stderr,
+        flush=True,
+    )
     try:
         server.serve(args.duration)
     finally:
         server.close()
     c = backend.counters
     if not args.quiet:
-        print(f"sitl serve: stopped at t={backend.t_s:.3f} s simulated; steps {c.steps}, "
-              f"duplicates {c.duplicates}, lost frames {c.lost_frames}, resets {c.resets}, "
-              f"bad packets {dict(c.bad_packets)}", file=sys.stderr, flush=True)
+        print(
+            f"sitl serve: stopped at t={backend.t_s:.3f} s simulated; steps {c.steps}, "
+            f"duplicates {c.duplicates}, lost frames {c.lost_frames}, resets {c.resets}, "
+            f"bad packets {dict(c.bad_packets)}",
+            file=sys.stderr,
+            flush=True,
+        )
     return 0
 
 

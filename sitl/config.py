@@ -10,6 +10,7 @@ instance N:
   API link   binds 14580 + N and sends to 127.0.0.1:14540 + N (MAVSDK / offboard, onboard rates)
   system id  1 + N (PX4 sets MAV_SYS_ID = instance + 1), component 1 (autopilot)
 """
+
 from __future__ import annotations
 
 import math
@@ -64,7 +65,7 @@ class Home:
             raise ConfigError(f"home altitude must be in [-500, 9000] m AMSL, got {self.alt_amsl_m!r}")
 
     @classmethod
-    def parse(cls, text: str) -> "Home":
+    def parse(cls, text: str) -> Home:
         """'LAT,LON,ALT' in degrees, degrees, metres AMSL."""
         parts = [p.strip() for p in text.split(",")]
         if len(parts) != 3:
@@ -99,7 +100,7 @@ class WindConfig:
         return self.speed_m_s == 0.0 and self.gust_m_s == 0.0
 
     @classmethod
-    def parse(cls, text: str) -> "WindConfig":
+    def parse(cls, text: str) -> WindConfig:
         """'SPEED[,FROM_DEG[,GUST]]', e.g. '3,270,1' = 3 m/s from the west with 1 m/s gusts."""
         parts = [p.strip() for p in text.split(",")]
         if not 1 <= len(parts) <= 3:
@@ -160,24 +161,39 @@ class AppConfig:
         if self.plant not in PLANTS:
             raise ConfigError(f"--plant must be one of {', '.join(PLANTS)}, got {self.plant!r}")
         if self.controller not in CONTROLLERS:
-            raise ConfigError(f"--controller must be one of {', '.join(CONTROLLERS)}, got {self.controller!r}")
+            raise ConfigError(
+                f"--controller must be one of {', '.join(CONTROLLERS)}, got {self.controller!r}"
+            )
         if self.sensor_noise not in SENSOR_NOISE:
-            raise ConfigError(f"--sensor-noise must be one of {', '.join(SENSOR_NOISE)}, got {self.sensor_noise!r}")
+            raise ConfigError(
+                f"--sensor-noise must be one of {', '.join(SENSOR_NOISE)}, got {self.sensor_noise!r}"
+            )
         if self.estimator not in ESTIMATORS:
             raise ConfigError(f"--estimator must be one of {', '.join(ESTIMATORS)}, got {self.estimator!r}")
         if self.allow_unsigned not in UNSIGNED_POLICIES:
-            raise ConfigError(f"--allow-unsigned must be one of {', '.join(UNSIGNED_POLICIES)}, "
-                              f"got {self.allow_unsigned!r}")
+            raise ConfigError(
+                f"--allow-unsigned must be one of {', '.join(UNSIGNED_POLICIES)}, got {self.allow_unsigned!r}"
+            )
         if self.signing_key is not None and len(self.signing_key) != 32:
-            raise ConfigError(f"--signing-key must be 32 bytes (64 hex digits), got {len(self.signing_key)} bytes")
+            raise ConfigError(
+                f"--signing-key must be 32 bytes (64 hex digits), got {len(self.signing_key)} bytes"
+            )
         if not isinstance(self.seed, int) or self.seed < 0:
             raise ConfigError(f"--seed must be a non-negative integer, got {self.seed!r}")
-        if not (isinstance(self.duration_s, (int, float)) and self.duration_s > 0.0
-                and not math.isnan(self.duration_s)):
+        if not (
+            isinstance(self.duration_s, (int, float))
+            and self.duration_s > 0.0
+            and not math.isnan(self.duration_s)
+        ):
             raise ConfigError(f"--duration must be > 0 seconds, got {self.duration_s!r}")
-        if not (isinstance(self.log_rate_hz, (int, float)) and 0.0 < self.log_rate_hz <= 1000.0
-                and 1000.0 / self.log_rate_hz == round(1000.0 / self.log_rate_hz)):
-            raise ConfigError(f"--log-rate must divide 1000 Hz (e.g. 1000, 250, 100, 50), got {self.log_rate_hz!r}")
+        if not (
+            isinstance(self.log_rate_hz, (int, float))
+            and 0.0 < self.log_rate_hz <= 1000.0
+            and 1000.0 / self.log_rate_hz == round(1000.0 / self.log_rate_hz)
+        ):
+            raise ConfigError(
+                f"--log-rate must divide 1000 Hz (e.g. 1000, 250, 100, 50), got {self.log_rate_hz!r}"
+            )
         if self.log_path is not None and not self.log_path.endswith((".npz", ".csv")):
             raise ConfigError(f"--log must end in .npz or .csv, got {self.log_path!r}")
         if self.status_interval_s < 0.0:

@@ -6,6 +6,7 @@ vehicle has: the state *estimate* the controller flew on, the reference yaw, the
 (index into `FlightMode`, names stored beside it) and the armed flag. Rows where the commander
 gave no reference (disarmed or idling on the ground) have NaN references and controller outputs.
 """
+
 from __future__ import annotations
 
 import ast
@@ -15,11 +16,26 @@ from typing import Any
 
 import numpy as np
 
-from flightcore.loop import SimLog
 from flightcore.api.vehicle import FlightMode
+from flightcore.loop import SimLog
 
-SIMLOG_ARRAYS = ("t", "position", "velocity", "euler", "euler_rate", "ref_position", "ref_velocity",
-                 "ref_euler", "u", "omega_cmd", "omega", "virtual", "gains", "sliding", "mass_kg")
+SIMLOG_ARRAYS = (
+    "t",
+    "position",
+    "velocity",
+    "euler",
+    "euler_rate",
+    "ref_position",
+    "ref_velocity",
+    "ref_euler",
+    "u",
+    "omega_cmd",
+    "omega",
+    "virtual",
+    "gains",
+    "sliding",
+    "mass_kg",
+)
 MODE_NAMES = tuple(m.name for m in FlightMode)
 
 
@@ -41,8 +57,12 @@ def log_arrays(log: SimLog, extra: dict[str, np.ndarray] | None = None) -> dict[
     """The log as the name -> array mapping a .npz holds (what `load_flight_log` returns)."""
     arrays = {name: getattr(log, name) for name in SIMLOG_ARRAYS}
     arrays.update(extra or {})
-    arrays.update(gain_names=np.array(log.gain_names), mode_names=np.array(MODE_NAMES),
-                  controller=np.array(log.controller), plant=np.array(log.plant))
+    arrays.update(
+        gain_names=np.array(log.gain_names),
+        mode_names=np.array(MODE_NAMES),
+        controller=np.array(log.controller),
+        plant=np.array(log.plant),
+    )
     return arrays
 
 
@@ -57,8 +77,13 @@ def load_flight_log(path: str | Path) -> dict[str, Any]:
 def read_simlog(path: str | Path) -> SimLog:
     """A .npz flight log back as a `flightcore.loop.SimLog` (for `flightcore.plots.plot_flight`)."""
     d = load_flight_log(path)
-    return SimLog(**{k: d[k] for k in SIMLOG_ARRAYS if k in d}, gain_names=tuple(str(n) for n in d["gain_names"]),
-                  controller=str(d["controller"]), plant=str(d["plant"]), meta=d["meta"])
+    return SimLog(
+        **{k: d[k] for k in SIMLOG_ARRAYS if k in d},
+        gain_names=tuple(str(n) for n in d["gain_names"]),
+        controller=str(d["controller"]),
+        plant=str(d["plant"]),
+        meta=d["meta"],
+    )
 
 
 @dataclass(frozen=True, slots=True)
@@ -77,8 +102,12 @@ class TrackingError:
         return {f: getattr(self, f) for f in self.__dataclass_fields__}
 
 
-def tracking_error(log: dict[str, np.ndarray], mode: FlightMode | None = FlightMode.AUTO_MISSION,
-                   t_min_s: float = -np.inf, t_max_s: float = np.inf) -> TrackingError:
+def tracking_error(
+    log: dict[str, np.ndarray],
+    mode: FlightMode | None = FlightMode.AUTO_MISSION,
+    t_min_s: float = -np.inf,
+    t_max_s: float = np.inf,
+) -> TrackingError:
     """Tracking error of a loaded log, in `mode` (None = whenever a reference exists)."""
     t = log["t"]
     err = log["position"] - log["ref_position"]
@@ -91,6 +120,12 @@ def tracking_error(log: dict[str, np.ndarray], mode: FlightMode | None = FlightM
     e3 = np.linalg.norm(err[sel], axis=1)
     eh = np.linalg.norm(err[sel, :2], axis=1)
     ts = t[sel]
-    return TrackingError(int(sel.sum()), float(ts[-1] - ts[0]), float(np.sqrt(np.mean(e3 ** 2))),
-                         float(e3.max()), float(np.percentile(e3, 95)), float(np.sqrt(np.mean(eh ** 2))),
-                         float(eh.max()))
+    return TrackingError(
+        int(sel.sum()),
+        float(ts[-1] - ts[0]),
+        float(np.sqrt(np.mean(e3**2))),
+        float(e3.max()),
+        float(np.percentile(e3, 95)),
+        float(np.sqrt(np.mean(eh**2))),
+        float(eh.max()),
+    )

@@ -12,12 +12,13 @@ every tick. Pacing changes *when* ticks happen on the wall clock, never *what* t
 the same seed gives the same log at any speed (datagrams from the outside world are the only
 input that depends on wall time).
 """
+
 from __future__ import annotations
 
 import math
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Callable
 
 # A task receives the simulated time in seconds (tick * tick_s, computed from the integer tick).
 TaskFn = Callable[[float], None]
@@ -55,8 +56,7 @@ class LockstepScheduler:
         period = round(ratio)
         if period < 1 or abs(ratio - period) > 1e-9 * max(1.0, ratio):
             tick_hz = 1.0 / self.tick_s
-            raise ValueError(
-                f"rate {rate_hz:g} Hz is not the tick rate {tick_hz:g} Hz divided by an integer")
+            raise ValueError(f"rate {rate_hz:g} Hz is not the tick rate {tick_hz:g} Hz divided by an integer")
         return period
 
     def add(self, name: str, rate_hz: float, fn: TaskFn, offset_ticks: int = 0) -> Task:
@@ -85,8 +85,10 @@ class LockstepScheduler:
             hyper = hyper * t.period_ticks // math.gcd(hyper, t.period_ticks)
         if hyper > 100_000:
             raise ValueError(f"task periods give a hyper-period of {hyper} ticks; use commensurate rates")
-        return [tuple(t.fn for t in self._tasks if (k - t.offset_ticks) % t.period_ticks == 0)
-                for k in range(hyper)]
+        return [
+            tuple(t.fn for t in self._tasks if (k - t.offset_ticks) % t.period_ticks == 0)
+            for k in range(hyper)
+        ]
 
     # -- running --------------------------------------------------------------------------------
     @property
@@ -117,8 +119,13 @@ class LockstepScheduler:
                 fn(t_s)
             self.tick = tick + 1
 
-    def run_until(self, t_end_s: float, pacer: "Pacer | None" = None,
-                  should_stop: Callable[[], bool] = lambda: False, chunk_ticks: int = 4) -> None:
+    def run_until(
+        self,
+        t_end_s: float,
+        pacer: Pacer | None = None,
+        should_stop: Callable[[], bool] = lambda: False,
+        chunk_ticks: int = 4,
+    ) -> None:
         """Run until the clock reaches `t_end_s` (inf = forever) or `should_stop()` is true.
 
         Ticks run in chunks of `chunk_ticks`; between chunks the pacer (if any) sleeps and the
@@ -144,9 +151,13 @@ class Pacer:
     flood of stale telemetry. `achieved_speed()` reports the real-time factor actually reached.
     """
 
-    def __init__(self, speed: float, max_lag_s: float = 0.25,
-                 clock: Callable[[], float] = time.monotonic,
-                 sleep: Callable[[float], None] = time.sleep) -> None:
+    def __init__(
+        self,
+        speed: float,
+        max_lag_s: float = 0.25,
+        clock: Callable[[], float] = time.monotonic,
+        sleep: Callable[[float], None] = time.sleep,
+    ) -> None:
         if not (isinstance(speed, (int, float)) and math.isfinite(speed) and speed >= 0.0):
             raise ValueError(f"speed must be a finite number >= 0 (0 = as fast as possible), got {speed!r}")
         self.speed = float(speed)

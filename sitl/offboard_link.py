@@ -11,6 +11,7 @@ latency, rounded up to the telemetry period). `silent` = True drops the link bot
     with OffboardSession(link, make_controller("fuzzy-stsmc", VehicleParams())) as s:
         s.start(); result = s.fly(make_trajectory("spiral-cylinder", 8.0))
 """
+
 from __future__ import annotations
 
 import collections
@@ -19,8 +20,8 @@ from typing import Any
 from pymavlink.dialects.v20 import common as mavlink
 
 from flightcore.commander import frames
-from flightcore.rotations import euler_rates
 from flightcore.offboard import AutopilotState
+from flightcore.rotations import euler_rates
 from flightcore.types import VehicleState
 from mavlink_bridge.offboard import Rejected, decode
 from mavlink_bridge.offboard_client import ATTITUDE_WITH_YAW_RATE_MASK, MODE_NAMES
@@ -29,8 +30,9 @@ from sitl.config import AppConfig
 
 
 class InProcessAutopilotLink:
-    def __init__(self, app: VehicleApp | None = None, rate_hz: float = 100.0, delay_s: float = 0.0,
-                 **config) -> None:
+    def __init__(
+        self, app: VehicleApp | None = None, rate_hz: float = 100.0, delay_s: float = 0.0, **config
+    ) -> None:
         base: dict[str, Any] = dict(speed=0.0, network=False, controller="stsmc", status_interval_s=0.0)
         base.update(config)
         self.app = app or VehicleApp(AppConfig(**base), status_stream=None)
@@ -55,15 +57,30 @@ class InProcessAutopilotLink:
         phi, theta, psi = frames.euler_ned_to_enu(t.attitude_rpy_rad)
         rates = frames.flu_to_frd(t.body_rate_frd_rad_s)
         t_s = t.time_boot_ms / 1000.0
-        est = VehicleState(t_s, frames.ned_to_enu(t.position_ned_m), frames.ned_to_enu(t.velocity_ned_m_s),
-                           (phi, theta, psi), euler_rates(phi, theta, rates), rates)
+        est = VehicleState(
+            t_s,
+            frames.ned_to_enu(t.position_ned_m),
+            frames.ned_to_enu(t.velocity_ned_m_s),
+            (phi, theta, psi),
+            euler_rates(phi, theta, rates),
+            rates,
+        )
         return AutopilotState(t_s, est, c.armed, c.mode.name, c.landed_state, 0.0)
 
     def send_attitude_target(self, time_s, q_ned_frd, thrust, body_yaw_rate_frd_rad_s) -> None:
         if self.silent:
             return
-        msg = mavlink.MAVLink_set_attitude_target_message(int(time_s * 1000), 1, 1, ATTITUDE_WITH_YAW_RATE_MASK,
-                                                          q_ned_frd, 0.0, 0.0, body_yaw_rate_frd_rad_s, thrust)
+        msg = mavlink.MAVLink_set_attitude_target_message(
+            int(time_s * 1000),
+            1,
+            1,
+            ATTITUDE_WITH_YAW_RATE_MASK,
+            q_ned_frd,
+            0.0,
+            0.0,
+            body_yaw_rate_frd_rad_s,
+            thrust,
+        )
         self._pending.append((self.app.now_s + self.delay_s, msg))
         self.sent += 1
 

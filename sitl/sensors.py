@@ -21,6 +21,7 @@ Preset "none" keeps rates and delays (so the estimator sees the same timing) wit
 All randomness comes from one seeded numpy Generator drawn in a fixed order, so a lockstep run is
 repeatable sample for sample.
 """
+
 from __future__ import annotations
 
 import math
@@ -31,9 +32,9 @@ import numpy as np
 
 from flightcore.commander.geo import LocalFrame
 from flightcore.estimation.atmosphere import altitude_at_pressure, pressure_at_altitude
-from flightcore.rotations import rotation_matrix, world_to_body
 from flightcore.estimation.samples import BaroSample, GpsSample, ImuSample, MagSample, SensorFrame
 from flightcore.params import GRAVITY_M_S2
+from flightcore.rotations import rotation_matrix, world_to_body
 from flightcore.types import Vec3, VehicleState
 
 
@@ -55,9 +56,14 @@ class ImuNoise:
 
 
 # The older iris.sdf.jinja override (before 70683dc): bias random walk and turn-on bias.
-IRIS_LEGACY_IMU = ImuNoise(gyro_noise_density=1.8665e-4, accel_noise_density=1.86e-3,
-                           gyro_bias_random_walk=3.8785e-5, accel_bias_random_walk=6.0e-3,
-                           gyro_turn_on_sigma=0.0087, accel_turn_on_sigma=0.196)
+IRIS_LEGACY_IMU = ImuNoise(
+    gyro_noise_density=1.8665e-4,
+    accel_noise_density=1.86e-3,
+    gyro_bias_random_walk=3.8785e-5,
+    accel_bias_random_walk=6.0e-3,
+    gyro_turn_on_sigma=0.0087,
+    accel_turn_on_sigma=0.196,
+)
 
 
 @dataclass(frozen=True, slots=True)
@@ -102,7 +108,7 @@ class SensorConfig:
     mag: MagNoise = field(default_factory=MagNoise)
 
     @classmethod
-    def preset(cls, name: str) -> "SensorConfig":
+    def preset(cls, name: str) -> SensorConfig:
         if name == "px4-sitl":
             return cls()
         if name == "px4-sitl-biased":
@@ -110,23 +116,40 @@ class SensorConfig:
             # bias 0.196 m/s^2 rms: at constant heading a horizontal accel bias b is
             # indistinguishable from a tilt of b/g, so it shows up as attitude error until the
             # vehicle turns).
-            return cls(imu=replace(ImuNoise(), gyro_bias_random_walk=IRIS_LEGACY_IMU.gyro_bias_random_walk,
-                                   accel_bias_random_walk=IRIS_LEGACY_IMU.accel_bias_random_walk,
-                                   gyro_turn_on_sigma=IRIS_LEGACY_IMU.gyro_turn_on_sigma,
-                                   accel_turn_on_sigma=IRIS_LEGACY_IMU.accel_turn_on_sigma))
+            return cls(
+                imu=replace(
+                    ImuNoise(),
+                    gyro_bias_random_walk=IRIS_LEGACY_IMU.gyro_bias_random_walk,
+                    accel_bias_random_walk=IRIS_LEGACY_IMU.accel_bias_random_walk,
+                    gyro_turn_on_sigma=IRIS_LEGACY_IMU.gyro_turn_on_sigma,
+                    accel_turn_on_sigma=IRIS_LEGACY_IMU.accel_turn_on_sigma,
+                )
+            )
         if name == "none":
             return cls(
-                imu=replace(ImuNoise(), gyro_noise_density=0.0, accel_noise_density=0.0,
-                            gyro_bias_random_walk=0.0, accel_bias_random_walk=0.0,
-                            gyro_turn_on_sigma=0.0, accel_turn_on_sigma=0.0),
-                gps=replace(GpsNoise(), horizontal_sigma_m=0.0, vertical_sigma_m=0.0,
-                            velocity_sigma_ned_m_s=(0.0, 0.0, 0.0)),
+                imu=replace(
+                    ImuNoise(),
+                    gyro_noise_density=0.0,
+                    accel_noise_density=0.0,
+                    gyro_bias_random_walk=0.0,
+                    accel_bias_random_walk=0.0,
+                    gyro_turn_on_sigma=0.0,
+                    accel_turn_on_sigma=0.0,
+                ),
+                gps=replace(
+                    GpsNoise(),
+                    horizontal_sigma_m=0.0,
+                    vertical_sigma_m=0.0,
+                    velocity_sigma_ned_m_s=(0.0, 0.0, 0.0),
+                ),
                 baro=replace(BaroNoise(), noise_pa=0.0, drift_pa_s=0.0),
-                mag=replace(MagNoise(), noise_density_gauss=0.0, bias_random_walk=0.0))
+                mag=replace(MagNoise(), noise_density_gauss=0.0, bias_random_walk=0.0),
+            )
         raise ValueError(f"unknown sensor noise preset {name!r}; choose one of {', '.join(PRESETS)}")
 
 
 PRESETS = ("none", "px4-sitl", "px4-sitl-biased")
+
 
 def earth_field_enu(mag: MagNoise) -> Vec3:
     d, i = math.radians(mag.declination_deg), math.radians(mag.inclination_deg)
@@ -137,8 +160,9 @@ def earth_field_enu(mag: MagNoise) -> Vec3:
 class _GaussMarkov:
     """First-order Gauss-Markov bias per axis, exact discretisation (Maybeck 4-114)."""
 
-    def __init__(self, rng: np.random.Generator, turn_on_sigma: float, random_walk: float,
-                 tau_s: float) -> None:
+    def __init__(
+        self, rng: np.random.Generator, turn_on_sigma: float, random_walk: float, tau_s: float
+    ) -> None:
         self.rng = rng
         self.random_walk = random_walk
         self.tau_s = tau_s
@@ -163,10 +187,12 @@ class SensorSuite:
         self.frame = frame
         self.rng = np.random.default_rng(seed)
         c = config
-        self._gyro_bias = _GaussMarkov(self.rng, c.imu.gyro_turn_on_sigma, c.imu.gyro_bias_random_walk,
-                                       c.imu.gyro_bias_tau_s)
-        self._accel_bias = _GaussMarkov(self.rng, c.imu.accel_turn_on_sigma,
-                                        c.imu.accel_bias_random_walk, c.imu.accel_bias_tau_s)
+        self._gyro_bias = _GaussMarkov(
+            self.rng, c.imu.gyro_turn_on_sigma, c.imu.gyro_bias_random_walk, c.imu.gyro_bias_tau_s
+        )
+        self._accel_bias = _GaussMarkov(
+            self.rng, c.imu.accel_turn_on_sigma, c.imu.accel_bias_random_walk, c.imu.accel_bias_tau_s
+        )
         self._mag_bias = _GaussMarkov(self.rng, 0.0, c.mag.bias_random_walk, c.mag.bias_tau_s)
         self._field_enu = earth_field_enu(c.mag)
         self._next: dict[str, float | None] = {"imu": None, "gps": None, "baro": None, "mag": None}
@@ -231,8 +257,18 @@ class SensorSuite:
             vn, ve, vd = s.velocity_m_s[1], s.velocity_m_s[0], -s.velocity_m_s[2]
             sv = g.velocity_sigma_ned_m_s
             vel = (vn + sv[0] * float(n[3]), ve + sv[1] * float(n[4]), vd + sv[2] * float(n[5]))
-            sample = GpsSample(t + g.delay_s, lat, lon, alt, vel, g.fix_type, g.satellites, g.eph_m,
-                               g.epv_m, g.speed_accuracy_m_s)
+            sample = GpsSample(
+                t + g.delay_s,
+                lat,
+                lon,
+                alt,
+                vel,
+                g.fix_type,
+                g.satellites,
+                g.eph_m,
+                g.epv_m,
+                g.speed_accuracy_m_s,
+            )
             self._gps_queue.append((t + g.delay_s, sample))
         while self._gps_queue and self._gps_queue[0][0] <= t + 1e-9:
             gps.append(self._gps_queue.popleft()[1])

@@ -25,13 +25,15 @@ Time: `time_usec` starts at `time_origin_us` (0 = since simulator start) and add
 per physics step; all randomness comes from `seed`, so with `free_run=False` one seed gives the
 same samples whatever the wall clock does.
 """
+
 from __future__ import annotations
 
 import math
 import threading
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Callable, TextIO
+from typing import TextIO
 
 import numpy as np
 
@@ -87,22 +89,33 @@ class TruthLog:
 
     def arrays(self) -> dict[str, np.ndarray]:
         n = len(self.t_us)
-        return {"time_us": np.array(self.t_us, dtype=np.int64),
-                "t": np.array(self.t_us, dtype=np.int64) * 1e-6,
-                "position": np.array(self.pos, dtype=float).reshape(n, 3),
-                "velocity": np.array(self.vel, dtype=float).reshape(n, 3),
-                "euler": np.array(self.eul, dtype=float).reshape(n, 3),
-                "omega": np.array(self.rotor, dtype=float).reshape(n, 4),
-                "controls": np.array(self.controls, dtype=float).reshape(n, 4)}
+        return {
+            "time_us": np.array(self.t_us, dtype=np.int64),
+            "t": np.array(self.t_us, dtype=np.int64) * 1e-6,
+            "position": np.array(self.pos, dtype=float).reshape(n, 3),
+            "velocity": np.array(self.vel, dtype=float).reshape(n, 3),
+            "euler": np.array(self.eul, dtype=float).reshape(n, 3),
+            "omega": np.array(self.rotor, dtype=float).reshape(n, 4),
+            "controls": np.array(self.controls, dtype=float).reshape(n, 4),
+        }
 
 
 class SimulatedVehicle:
     """Plant + sensors + airframe curve, stepped one fixed step at a time (no I/O)."""
 
-    def __init__(self, airframe: Airframe, *, plant: str = "full", sensor_noise: str = "px4-sitl",
-                 seed: int = 0, frame: LocalFrame, rate_hz: float = DEFAULT_RATE_HZ,
-                 initial_state: VehicleState | None = None, disturbance=None,
-                 record: bool = False) -> None:
+    def __init__(
+        self,
+        airframe: Airframe,
+        *,
+        plant: str = "full",
+        sensor_noise: str = "px4-sitl",
+        seed: int = 0,
+        frame: LocalFrame,
+        rate_hz: float = DEFAULT_RATE_HZ,
+        initial_state: VehicleState | None = None,
+        disturbance=None,
+        record: bool = False,
+    ) -> None:
         self.airframe = airframe
         self.params = airframe.vehicle_params()
         self.plant = load_plant_class(plant)(self.params)
@@ -161,12 +174,22 @@ class SimulatedVehicle:
 class SimulatorApiServer:
     """Serve one `SimulatedVehicle` on the PX4 simulator API (module docstring)."""
 
-    def __init__(self, vehicle: SimulatedVehicle, *, port: int = api.DEFAULT_PORT,
-                 host: str = "127.0.0.1", step_timeout_s: float | None = None,
-                 free_run: bool = True, speed: float | None = 1.0, time_origin_us: int = 0,
-                 status: TextIO | None = None) -> None:
+    def __init__(
+        self,
+        vehicle: SimulatedVehicle,
+        *,
+        port: int = api.DEFAULT_PORT,
+        host: str = "127.0.0.1",
+        step_timeout_s: float | None = None,
+        free_run: bool = True,
+        speed: float | None = 1.0,
+        time_origin_us: int = 0,
+        status: TextIO | None = None,
+    ) -> None:
         if step_timeout_s is not None and not (math.isfinite(step_timeout_s) and step_timeout_s > 0):
-            raise ValueError(f"step timeout must be a positive number of seconds or None, got {step_timeout_s!r}")
+            raise ValueError(
+                f"step timeout must be a positive number of seconds or None, got {step_timeout_s!r}"
+            )
         if speed is not None and not (math.isfinite(speed) and speed > 0.0):
             raise ValueError(f"speed must be > 0 or None (lockstep as fast as possible), got {speed!r}")
         self.vehicle = vehicle
@@ -186,7 +209,7 @@ class SimulatorApiServer:
         self._pending: list = []  # messages received after the last step's actuator message
         self._stop = threading.Event()
         self.stop_on_disconnect = False
-        self.on_step: Callable[["SimulatorApiServer"], None] | None = None
+        self.on_step: Callable[[SimulatorApiServer], None] | None = None
 
     @property
     def address(self) -> tuple[str, int]:
@@ -319,7 +342,7 @@ class SimulatorApiServer:
             msgs = conn.receive(max(0.0, t_end - time.monotonic()))
             for i, m in enumerate(msgs):
                 if self._handle(m) == "HIL_ACTUATOR_CONTROLS":
-                    self._pending = msgs[i + 1:]
+                    self._pending = msgs[i + 1 :]
                     return True
             if conn.closed or time.monotonic() >= t_end:
                 self._pending = []
@@ -359,7 +382,9 @@ class SimulatorApiServer:
         (accel, gyro, mag, p_pa, alt_m, temp_c, fields), fixes = v.sample()
         if t_us >= self._next_heartbeat_us:
             self._next_heartbeat_us = t_us + int(HEARTBEAT_PERIOD_S * 1e6)
-            self._send(conn.mav.heartbeat_encode(api.M.MAV_TYPE_GENERIC, api.M.MAV_AUTOPILOT_INVALID, 0, 0, 0))
+            self._send(
+                conn.mav.heartbeat_encode(api.M.MAV_TYPE_GENERIC, api.M.MAV_AUTOPILOT_INVALID, 0, 0, 0)
+            )
         for g in fixes:
             self._send(api.hil_gps(conn.mav, t_us, g))
             self.counters.gps_messages += 1
@@ -368,8 +393,11 @@ class SimulatorApiServer:
             if self._next_truth_us <= t_us:  # fell behind (an interval shorter than the step)
                 self._next_truth_us = t_us + self.truth_interval_us
             s = v.state
-            self._send(api.hil_state_quaternion(conn.mav, t_us, v.frame, s.position_m, s.velocity_m_s,
-                                                s.euler_rad, s.body_rate_rad_s))
+            self._send(
+                api.hil_state_quaternion(
+                    conn.mav, t_us, v.frame, s.position_m, s.velocity_m_s, s.euler_rad, s.body_rate_rad_s
+                )
+            )
             self.counters.truth_messages += 1
         # HIL_SENSOR last: it is what the autopilot answers
         self._send(api.hil_sensor(conn.mav, t_us, accel, gyro, mag, p_pa, alt_m, temp_c, fields))
@@ -390,7 +418,6 @@ def write_truth_log(vehicle: SimulatedVehicle, path: str) -> None:
     np.savez_compressed(path, allow_pickle=False, **vehicle.log.arrays(), airframe=vehicle.airframe.name)
 
 
-
 def start_state(airframe: Airframe, trajectory: str | None, hover_rotors: bool = True) -> VehicleState:
     """Where the vehicle starts: home facing north with the rotors stopped, or at rest on a
     trajectory's first point and heading, the rotors at hover speed (flightcore.loop's lockstep
@@ -398,6 +425,7 @@ def start_state(airframe: Airframe, trajectory: str | None, hover_rotors: bool =
     if trajectory is None:
         return VehicleState.at_rest((0.0, 0.0, 0.0), math.pi / 2.0)
     from flightcore.scenarios import make_trajectory
+
     ref = make_trajectory(trajectory).sample(0.0)
     p = airframe.vehicle_params()
     w = min(max(p.hover_omega_rad_s, p.omega_min_rad_s), p.omega_max_rad_s) if hover_rotors else 0.0
@@ -409,8 +437,12 @@ class LoopbackPort:
     schedule and the same autopilot logic as over TCP, without MAVLink (float64 values, no
     wire quantisation): the "same flight in-process" that HIL over TCP is compared with."""
 
-    def __init__(self, vehicle: SimulatedVehicle, ground_truth: bool = True,
-                 truth_interval_us: int = api.GROUND_TRUTH_INTERVAL_US) -> None:
+    def __init__(
+        self,
+        vehicle: SimulatedVehicle,
+        ground_truth: bool = True,
+        truth_interval_us: int = api.GROUND_TRUTH_INTERVAL_US,
+    ) -> None:
         self.vehicle = vehicle
         self.ground_truth = ground_truth
         self.truth_interval_us = truth_interval_us
@@ -425,23 +457,47 @@ class LoopbackPort:
 
     def _queue_sample(self) -> None:
         from flightcore.hil import SimulatorGps, SimulatorSensors, SimulatorTruth
+
         v = self.vehicle
         t_us = v.steps * v.step_us
         (accel, gyro, mag, p_pa, alt_m, temp_c, fields), fixes = v.sample()
         for g in fixes:  # as hil_gps would encode it, without the integer rounding
             vn, ve, vd = g.velocity_ned_m_s
-            self._outbox.append(SimulatorGps(t_us, g.lat_deg * 1e7, g.lon_deg * 1e7, g.alt_amsl_m * 1e3,
-                                             g.eph_m * 100.0, g.epv_m * 100.0, vn * 100.0, ve * 100.0,
-                                             vd * 100.0, g.fix_type, g.satellites))
+            self._outbox.append(
+                SimulatorGps(
+                    t_us,
+                    g.lat_deg * 1e7,
+                    g.lon_deg * 1e7,
+                    g.alt_amsl_m * 1e3,
+                    g.eph_m * 100.0,
+                    g.epv_m * 100.0,
+                    vn * 100.0,
+                    ve * 100.0,
+                    vd * 100.0,
+                    g.fix_type,
+                    g.satellites,
+                )
+            )
         if self.ground_truth and t_us >= self._next_truth_us:
             self._next_truth_us += self.truth_interval_us
             if self._next_truth_us <= t_us:
                 self._next_truth_us = t_us + self.truth_interval_us
             s = v.state
-            self._outbox.append(SimulatorTruth(t_us, s.position_m, s.velocity_m_s, s.euler_rad,
-                                               s.body_rate_rad_s))
-        self._outbox.append(SimulatorSensors(t_us, fields, api.flu_to_frd(accel), api.flu_to_frd(gyro),
-                                             api.flu_to_frd(mag), p_pa / 100.0, alt_m, temp_c))
+            self._outbox.append(
+                SimulatorTruth(t_us, s.position_m, s.velocity_m_s, s.euler_rad, s.body_rate_rad_s)
+            )
+        self._outbox.append(
+            SimulatorSensors(
+                t_us,
+                fields,
+                api.flu_to_frd(accel),
+                api.flu_to_frd(gyro),
+                api.flu_to_frd(mag),
+                p_pa / 100.0,
+                alt_m,
+                temp_c,
+            )
+        )
 
     def receive(self, timeout_s: float) -> list:
         out, self._outbox = self._outbox, []

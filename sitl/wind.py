@@ -18,6 +18,7 @@ so bind it to the plant's state:
     wind = WindModel.from_config(speed_m_s=3, from_deg=270, gust_m_s=1, seed=7)
     plant = ThesisPlant(params, disturbance=lambda t: wind.wrench(t, plant.state.velocity_m_s))
 """
+
 from __future__ import annotations
 
 import math
@@ -37,12 +38,21 @@ class WindParams:
     quadratic_drag_n_s2_m2: float = 0.018
 
     def __post_init__(self) -> None:
-        vals = (*self.mean_enu_m_s, self.gust_m_s, self.gust_length_m, self.linear_drag_n_s_m,
-                self.quadratic_drag_n_s2_m2)
+        vals = (
+            *self.mean_enu_m_s,
+            self.gust_m_s,
+            self.gust_length_m,
+            self.linear_drag_n_s_m,
+            self.quadratic_drag_n_s2_m2,
+        )
         if not all(isinstance(v, (int, float)) and math.isfinite(v) for v in vals):
             raise ValueError(f"wind parameters must be finite numbers, got {self!r}")
-        if self.gust_m_s < 0 or self.gust_length_m <= 0 or self.linear_drag_n_s_m < 0 \
-                or self.quadratic_drag_n_s2_m2 < 0:
+        if (
+            self.gust_m_s < 0
+            or self.gust_length_m <= 0
+            or self.linear_drag_n_s_m < 0
+            or self.quadratic_drag_n_s2_m2 < 0
+        ):
             raise ValueError(f"wind parameters out of range: {self!r}")
 
 
@@ -65,8 +75,9 @@ class WindModel:
         self._gust = [s * float(n) for s, n in zip(self._sigma, self.rng.normal(0.0, 1.0, 3))]
 
     @classmethod
-    def from_config(cls, speed_m_s: float = 0.0, from_deg: float = 0.0, gust_m_s: float = 0.0,
-                    seed: int = 0, **kw: float) -> "WindModel":
+    def from_config(
+        cls, speed_m_s: float = 0.0, from_deg: float = 0.0, gust_m_s: float = 0.0, seed: int = 0, **kw: float
+    ) -> WindModel:
         return cls(WindParams(wind_from_direction(speed_m_s, from_deg), gust_m_s, **kw), seed)
 
     def air_velocity(self, t_s: float) -> Vec3:
@@ -92,8 +103,7 @@ class WindModel:
         return Wrench((k * rel[0], k * rel[1], k * rel[2]))
 
 
-def plant_wind(plant, speed_m_s: float = 0.0, from_deg: float = 0.0, gust_m_s: float = 0.0,
-               seed: int = 0):
+def plant_wind(plant, speed_m_s: float = 0.0, from_deg: float = 0.0, gust_m_s: float = 0.0, seed: int = 0):
     """A `flightcore.ports.Disturbance` (t_s -> Wrench) of this wind on `plant`: drag from the
     air velocity relative to the plant's current velocity. Registered as entry point
     `wheatcopter.wind` / `dryden`, so `flightcore sweep` can vary wind without importing sitl."""

@@ -34,9 +34,9 @@ import csv
 import json
 import math
 import sys
+from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import asdict, dataclass
 from pathlib import Path
-from typing import Iterable, Mapping, Sequence
 
 from survey.subcommand import add_subcommand, run_standalone
 
@@ -70,22 +70,33 @@ class RatioCalibration:
 
     def to_dict(self) -> dict:
         d = asdict(self)
-        d.update(captures=list(self.captures), hand_heads=list(self.hand_heads),
-                 detected_heads=list(self.detected_heads), n_quadrats=self.n_quadrats)
+        d.update(
+            captures=list(self.captures),
+            hand_heads=list(self.hand_heads),
+            detected_heads=list(self.detected_heads),
+            n_quadrats=self.n_quadrats,
+        )
         return d
 
     @classmethod
-    def from_dict(cls, d: Mapping) -> "RatioCalibration":
+    def from_dict(cls, d: Mapping) -> RatioCalibration:
         try:
-            return cls(float(d["ratio"]), float(d["ratio_se"]), int(d["dof"]), tuple(str(c) for c in d["captures"]),
-                       tuple(int(h) for h in d["hand_heads"]), tuple(int(c) for c in d["detected_heads"]),
-                       str(d.get("method", "ratio")))
+            return cls(
+                float(d["ratio"]),
+                float(d["ratio_se"]),
+                int(d["dof"]),
+                tuple(str(c) for c in d["captures"]),
+                tuple(int(h) for h in d["hand_heads"]),
+                tuple(int(c) for c in d["detected_heads"]),
+                str(d.get("method", "ratio")),
+            )
         except (KeyError, TypeError, ValueError) as exc:
             raise CalibrationError(f"stored calibration is malformed ({exc})") from None
 
 
-def fit_ratio(hand_heads: Sequence[int], detected_heads: Sequence[int],
-              captures: Sequence[str] | None = None) -> RatioCalibration:
+def fit_ratio(
+    hand_heads: Sequence[int], detected_heads: Sequence[int], captures: Sequence[str] | None = None
+) -> RatioCalibration:
     """Ratio estimator R̂ = Σh / Σc and its standard error (module docstring)."""
     h = [int(v) for v in hand_heads]
     c = [int(v) for v in detected_heads]
@@ -95,13 +106,16 @@ def fit_ratio(hand_heads: Sequence[int], detected_heads: Sequence[int],
     if m < 2:
         raise CalibrationError(
             f"{m} quadrat{'s' if m != 1 else ''}: calibration needs hand counts of at least 2 photos "
-            "(one quadrat has no variance, so the calibration's uncertainty could not be known)")
+            "(one quadrat has no variance, so the calibration's uncertainty could not be known)"
+        )
     if any(v < 0 for v in h + c):
         raise CalibrationError("head counts must be >= 0")
     if any(v == 0 for v in c):
         zero = [captures[i] if captures else str(i) for i, v in enumerate(c) if v == 0]
-        raise CalibrationError(f"the detector found no heads on quadrat(s) {', '.join(zero)}: "
-                               "choose photos of the crop (a ratio needs detections)")
+        raise CalibrationError(
+            f"the detector found no heads on quadrat(s) {', '.join(zero)}: "
+            "choose photos of the crop (a ratio needs detections)"
+        )
     ratio = sum(h) / sum(c)
     c_mean = sum(c) / m
     s2 = sum((hj - ratio * cj) ** 2 for hj, cj in zip(h, c)) / (m - 1)  # Cochran eq. 6.9
@@ -143,8 +157,10 @@ def read_hand_counts(path: str | Path) -> dict[str, int]:
     cap_col = next((f for f in CAPTURE_COLUMNS if f in fields), None)
     heads_col = next((f for f in HEADS_COLUMNS if f in fields), None)
     if cap_col is None or heads_col is None:
-        raise CalibrationError(f"{p}: need a header with a capture column ({'/'.join(CAPTURE_COLUMNS)}) and a "
-                               f"count column ({'/'.join(HEADS_COLUMNS)}); got {reader.fieldnames}")
+        raise CalibrationError(
+            f"{p}: need a header with a capture column ({'/'.join(CAPTURE_COLUMNS)}) and a "
+            f"count column ({'/'.join(HEADS_COLUMNS)}); got {reader.fieldnames}"
+        )
     counts: dict[str, int] = {}
     for line_no, row in enumerate(reader, start=2):
         row = {(k or "").strip().lower(): (v or "") for k, v in row.items()}
@@ -161,8 +177,9 @@ def read_hand_counts(path: str | Path) -> dict[str, int]:
     return counts
 
 
-def calibrate_against(hand: Mapping[str, int], detected: Mapping[str, int], source: str = "hand counts"
-                      ) -> RatioCalibration:
+def calibrate_against(
+    hand: Mapping[str, int], detected: Mapping[str, int], source: str = "hand counts"
+) -> RatioCalibration:
     """Match hand counts to the mission's detector counts by capture id and fit the ratio.
 
     ``detected`` maps every capture id the mission knows (any alias: index or content id) to its
@@ -171,8 +188,10 @@ def calibrate_against(hand: Mapping[str, int], detected: Mapping[str, int], sour
     unknown = [c for c in hand if c not in detected]
     if unknown:
         known = sorted(detected, key=lambda s: (len(s), s))[:12]
-        raise CalibrationError(f"{source}: unknown capture(s) {', '.join(repr(u) for u in unknown)} "
-                               f"(this mission has {', '.join(known)}{' …' if len(detected) > 12 else ''})")
+        raise CalibrationError(
+            f"{source}: unknown capture(s) {', '.join(repr(u) for u in unknown)} "
+            f"(this mission has {', '.join(known)}{' …' if len(detected) > 12 else ''})"
+        )
     names = list(hand)
     return fit_ratio([hand[n] for n in names], [detected[n] for n in names], names)
 
@@ -217,12 +236,20 @@ def _calibrate_server(url: str, mission: str, hand: dict[str, int], token: str |
 
     headers = {"Authorization": f"Bearer {token}"} if token else {}
     try:
-        r = httpx.put(f"{url.rstrip('/')}/missions/{mission}/calibration", json={"hand_counts": hand},
-                      headers=headers, timeout=30.0)
+        r = httpx.put(
+            f"{url.rstrip('/')}/missions/{mission}/calibration",
+            json={"hand_counts": hand},
+            headers=headers,
+            timeout=30.0,
+        )
     except httpx.HTTPError as exc:
         raise CalibrationError(f"{url}: {exc}") from None
     if r.status_code != 200:
-        detail = r.json().get("detail", r.text) if r.headers.get("content-type", "").startswith("application/json") else r.text
+        detail = (
+            r.json().get("detail", r.text)
+            if r.headers.get("content-type", "").startswith("application/json")
+            else r.text
+        )
         raise CalibrationError(f"{url}: HTTP {r.status_code}: {detail}")
     return RatioCalibration.from_dict(r.json()["calibration"])
 
@@ -230,10 +257,15 @@ def _calibrate_server(url: str, mission: str, hand: dict[str, int], token: str |
 def _handle(args: argparse.Namespace) -> int:
     try:
         if (args.db is None) == (args.server is None):
-            raise CalibrationError("give the mission's store: --db captures.sqlite or --server URL (one of them)")
+            raise CalibrationError(
+                "give the mission's store: --db captures.sqlite or --server URL (one of them)"
+            )
         hand = read_hand_counts(args.counts)
-        cal = (_calibrate_db(args.db, args.mission, hand, str(args.counts)) if args.db
-               else _calibrate_server(args.server, args.mission, hand, args.token))
+        cal = (
+            _calibrate_db(args.db, args.mission, hand, str(args.counts))
+            if args.db
+            else _calibrate_server(args.server, args.mission, hand, args.token)
+        )
     except CalibrationError as exc:
         if args.json:
             print(json.dumps({"error": str(exc)}))
@@ -246,14 +278,20 @@ def _handle(args: argparse.Namespace) -> int:
 
     rows = [(c, h, d, f"{h / d:.3f}") for c, h, d in zip(cal.captures, cal.hand_heads, cal.detected_heads)]
     print(tabulate(rows, headers=("capture", "hand count", "detected", "ratio"), disable_numparse=True))
-    print(f"\nratio estimator: {cal.ratio:.4f} true heads per detected head (SE {cal.ratio_se:.4f}, "
-          f"{cal.dof} dof), stored with mission {args.mission}")
+    print(
+        f"\nratio estimator: {cal.ratio:.4f} true heads per detected head (SE {cal.ratio_se:.4f}, "
+        f"{cal.dof} dof), stored with mission {args.mission}"
+    )
     return 0
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--counts", required=True, metavar="quadrats.csv",
-                   help="CSV with a header: capture (index or id), hand_heads")
+    p.add_argument(
+        "--counts",
+        required=True,
+        metavar="quadrats.csv",
+        help="CSV with a header: capture (index or id), hand_heads",
+    )
     p.add_argument("--mission", required=True, help="mission id the captures belong to")
     p.add_argument("--db", help="the capture store (SQLite) of `survey serve`")
     p.add_argument("--server", metavar="URL", help="a running `survey serve`, e.g. http://127.0.0.1:8080")
@@ -264,8 +302,13 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 def register(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
     """Add `survey calibrate` to the survey CLI."""
-    return add_subcommand(subparsers, "calibrate", "calibrate the detector from hand counts of a few photos",
-                          __doc__, add_arguments)
+    return add_subcommand(
+        subparsers,
+        "calibrate",
+        "calibrate the detector from hand counts of a few photos",
+        __doc__,
+        add_arguments,
+    )
 
 
 def main(argv: Iterable[str] | None = None) -> int:

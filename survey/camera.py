@@ -19,6 +19,7 @@ Presets (docs/references.md S3, docs/thesis.md slip 9):
   scaled to 5184 px: 92.5 x 76.2 deg, f = 2480.3 px.
 - ``custom``: a rectilinear camera from sensor size, focal length and image size (QGC's model).
 """
+
 from __future__ import annotations
 
 import math
@@ -55,9 +56,13 @@ class Camera:
     description: str = ""
 
     def __post_init__(self) -> None:
-        for label, v in (("image width", self.image_width_px), ("image height", self.image_height_px),
-                         ("focal length", self.focal_length_px), ("sensor width", self.sensor_width_mm),
-                         ("sensor height", self.sensor_height_mm)):
+        for label, v in (
+            ("image width", self.image_width_px),
+            ("image height", self.image_height_px),
+            ("focal length", self.focal_length_px),
+            ("sensor width", self.sensor_width_mm),
+            ("sensor height", self.sensor_height_mm),
+        ):
             if not math.isfinite(v) or v <= 0:
                 raise CameraError(f"camera {self.name}: {label} must be > 0, got {v!r}")
         for label, v in (("horizontal FOV", self.hfov_deg), ("vertical FOV", self.vfov_deg)):
@@ -75,8 +80,10 @@ class Camera:
             # Section 5.2: "155 deg ... at a height of 4 meters, it can cover 36 m by 36 m" (docs/thesis.md slip 9).
             side = 2.0 * h * math.tan(math.radians(self.hfov_deg) / 2.0)
             return side, side
-        return (2.0 * h * math.tan(math.radians(self.hfov_deg) / 2.0),
-                2.0 * h * math.tan(math.radians(self.vfov_deg) / 2.0))
+        return (
+            2.0 * h * math.tan(math.radians(self.hfov_deg) / 2.0),
+            2.0 * h * math.tan(math.radians(self.vfov_deg) / 2.0),
+        )
 
     def gsd_mm_px(self, height_above_canopy_m: float) -> float:
         """Ground sampling distance at nadir, mm per pixel (pinhole near the optical axis)."""
@@ -96,15 +103,20 @@ class Camera:
             out.append(
                 f"GSD {gsd:.2f} mm/px at nadir is {gsd / hi:.1f}x coarser than the Global Wheat Head "
                 f"Dataset images detectors are trained on ({lo:.2f}-{hi:.2f} mm/px), and coarser still "
-                f"towards the image edges; fly at most {h_max:.2f} m above the canopy to match them")
+                f"towards the image edges; fly at most {h_max:.2f} m above the canopy to match them"
+            )
         heads = self.head_width_px(height_above_canopy_m)
         if heads < MIN_HEAD_WIDTH_PX:
-            out.append(f"a wheat head ({HEAD_WIDTH_M * 100:.1f} cm) is only {heads:.1f} px wide in "
-                       f"these photos (under {MIN_HEAD_WIDTH_PX:.0f} px): expect missed and merged heads")
+            out.append(
+                f"a wheat head ({HEAD_WIDTH_M * 100:.1f} cm) is only {heads:.1f} px wide in "
+                f"these photos (under {MIN_HEAD_WIDTH_PX:.0f} px): expect missed and merged heads"
+            )
         if self.projection == "thesis-diagonal":
-            out.append("the footprint is the thesis's assumption (155 deg read as a rectilinear diagonal "
-                       "and used as a square's side); the HERO9 Wide lens images about 120.6 x 92.8 deg "
-                       "(use --camera gopro-hero9-wide for the real footprint)")
+            out.append(
+                "the footprint is the thesis's assumption (155 deg read as a rectilinear diagonal "
+                "and used as a square's side); the HERO9 Wide lens images about 120.6 x 92.8 deg "
+                "(use --camera gopro-hero9-wide for the real footprint)"
+            )
         return out
 
 
@@ -114,8 +126,9 @@ def _positive_height(h: float) -> float:
     return h
 
 
-def _from_calibration(name: str, calib_width_px: int, calib_focal_px: float, projection: str,
-                      description: str) -> Camera:
+def _from_calibration(
+    name: str, calib_width_px: int, calib_focal_px: float, projection: str, description: str
+) -> Camera:
     """A HERO9 photo camera from a gyroflow lens calibration made at another image width."""
     w, h = HERO9_IMAGE_PX
     f_px = calib_focal_px * w / calib_width_px
@@ -126,8 +139,9 @@ def _from_calibration(name: str, calib_width_px: int, calib_focal_px: float, pro
     else:
         hfov = 2.0 * math.atan(w / 2.0 / f_px)
         vfov = 2.0 * math.atan(h / 2.0 / f_px)
-    return Camera(name, w, h, math.degrees(hfov), math.degrees(vfov), f_px, projection,
-                  description=description)
+    return Camera(
+        name, w, h, math.degrees(hfov), math.degrees(vfov), f_px, projection, description=description
+    )
 
 
 # gyroflow lens_profiles GoPro/GoPro_HERO9 Black_Wide_4by3.json distortion coefficients.
@@ -141,7 +155,7 @@ def _fisheye_angle(r_over_f: float) -> float:
         mid = 0.5 * (lo + hi)
         t2 = mid * mid
         k1, k2, k3, k4 = _WIDE_K
-        theta_d = mid * (1 + k1 * t2 + k2 * t2 ** 2 + k3 * t2 ** 3 + k4 * t2 ** 4)
+        theta_d = mid * (1 + k1 * t2 + k2 * t2**2 + k3 * t2**3 + k4 * t2**4)
         if theta_d < r_over_f:
             lo = mid
         else:
@@ -151,10 +165,17 @@ def _fisheye_angle(r_over_f: float) -> float:
 
 def _thesis_camera() -> Camera:
     wide = GOPRO_HERO9_WIDE
-    return Camera("gopro-hero9-thesis", wide.image_width_px, wide.image_height_px, 155.0, 155.0,
-                  wide.focal_length_px, "thesis-diagonal",
-                  description="thesis Section 5.2: 155 deg as a distortion-free diagonal, 36 m square "
-                              "footprint at 4 m; GSD of the Wide lens")
+    return Camera(
+        "gopro-hero9-thesis",
+        wide.image_width_px,
+        wide.image_height_px,
+        155.0,
+        155.0,
+        wide.focal_length_px,
+        "thesis-diagonal",
+        description="thesis Section 5.2: 155 deg as a distortion-free diagonal, 36 m square "
+        "footprint at 4 m; GSD of the Wide lens",
+    )
 
 
 # gyroflow lens_profiles: (calibration image width px, focal length px) of the 4:3 profiles.
@@ -162,22 +183,38 @@ WIDE_CALIBRATION = (5312, 2373.7)
 LINEAR_CALIBRATION = (5120, 2449.7)
 
 GOPRO_HERO9_WIDE = _from_calibration(
-    "gopro-hero9-wide", *WIDE_CALIBRATION, "fisheye",
-    "HERO9 Black Wide photo lens (gyroflow 4:3 calibration, fisheye)")
+    "gopro-hero9-wide",
+    *WIDE_CALIBRATION,
+    "fisheye",
+    "HERO9 Black Wide photo lens (gyroflow 4:3 calibration, fisheye)",
+)
 GOPRO_HERO9_LINEAR = _from_calibration(
-    "gopro-hero9-linear", *LINEAR_CALIBRATION, "rectilinear",
-    "HERO9 Black Linear photo lens (gyroflow 4:3 calibration, rectilinear)")
+    "gopro-hero9-linear",
+    *LINEAR_CALIBRATION,
+    "rectilinear",
+    "HERO9 Black Linear photo lens (gyroflow 4:3 calibration, rectilinear)",
+)
 GOPRO_HERO9_THESIS = _thesis_camera()
 
 PRESETS: dict[str, Camera] = {c.name: c for c in (GOPRO_HERO9_THESIS, GOPRO_HERO9_WIDE, GOPRO_HERO9_LINEAR)}
 
 
-def custom_camera(sensor_width_mm: float, sensor_height_mm: float, focal_length_mm: float,
-                  image_width_px: int, image_height_px: int, name: str = "custom") -> Camera:
+def custom_camera(
+    sensor_width_mm: float,
+    sensor_height_mm: float,
+    focal_length_mm: float,
+    image_width_px: int,
+    image_height_px: int,
+    name: str = "custom",
+) -> Camera:
     """A rectilinear (pinhole) camera, QGC's model: f_px = f_mm * image_width_px / sensor_width_mm."""
-    for label, v in (("sensor width", sensor_width_mm), ("sensor height", sensor_height_mm),
-                     ("focal length", focal_length_mm), ("image width", image_width_px),
-                     ("image height", image_height_px)):
+    for label, v in (
+        ("sensor width", sensor_width_mm),
+        ("sensor height", sensor_height_mm),
+        ("focal length", focal_length_mm),
+        ("image width", image_width_px),
+        ("image height", image_height_px),
+    ):
         if v is None:
             raise CameraError(f"--camera custom needs the {label}")
         if not math.isfinite(v) or v <= 0:
@@ -185,10 +222,19 @@ def custom_camera(sensor_width_mm: float, sensor_height_mm: float, focal_length_
     f_px = focal_length_mm * image_width_px / sensor_width_mm
     hfov = math.degrees(2.0 * math.atan(sensor_width_mm / 2.0 / focal_length_mm))
     vfov = math.degrees(2.0 * math.atan(sensor_height_mm / 2.0 / focal_length_mm))
-    return Camera(name, int(image_width_px), int(image_height_px), hfov, vfov, f_px, "rectilinear",
-                  sensor_width_mm, sensor_height_mm,
-                  description=f"rectilinear {sensor_width_mm:g} x {sensor_height_mm:g} mm sensor, "
-                              f"f = {focal_length_mm:g} mm, {image_width_px} x {image_height_px} px")
+    return Camera(
+        name,
+        int(image_width_px),
+        int(image_height_px),
+        hfov,
+        vfov,
+        f_px,
+        "rectilinear",
+        sensor_width_mm,
+        sensor_height_mm,
+        description=f"rectilinear {sensor_width_mm:g} x {sensor_height_mm:g} mm sensor, "
+        f"f = {focal_length_mm:g} mm, {image_width_px} x {image_height_px} px",
+    )
 
 
 def camera_by_name(name: str) -> Camera:

@@ -7,12 +7,13 @@ need torch, so the vision commands are registered from their modules only if tho
 cannot be imported still appears, and says what is missing when run. ``survey plan`` and ``survey show``
 do not import them at all.
 """
+
 from __future__ import annotations
 
 import argparse
 import importlib
 import sys
-from typing import Iterable
+from collections.abc import Iterable
 
 # (subcommand, module with register(subparsers), what it needs) — the yield/vision stack's commands.
 EXTENSIONS: tuple[tuple[str, str, str], ...] = (
@@ -33,7 +34,7 @@ PLANNER_COMMANDS = ("plan", "show")
 def _register_extension(sub: argparse._SubParsersAction, name: str, module: str, needs: str) -> None:
     try:
         mod = importlib.import_module(module)
-        register = getattr(mod, "register")
+        register = mod.register
     except (ImportError, AttributeError) as exc:
         reason = f"{type(exc).__name__}: {exc}"
         p = sub.add_parser(name, help=f"(unavailable: {reason}; needs {needs})", add_help=False)
@@ -42,6 +43,7 @@ def _register_extension(sub: argparse._SubParsersAction, name: str, module: str,
         def unavailable(args: argparse.Namespace, _reason: str = reason, _needs: str = needs) -> int:
             print(f"survey {name}: unavailable here ({_reason}); it needs {_needs}", file=sys.stderr)
             return 2
+
         p.set_defaults(func=unavailable)
         return
     before = len(sub._choices_actions)

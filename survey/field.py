@@ -16,16 +16,18 @@ so ``x`` is East and ``y`` North on the UTM grid (grid convergence ignored: < 3 
 of at most `MAX_FIELD_AREA_M2` lies, and the plan is built and exported in the same frame, so it only
 turns the lane heading by that angle, never distorts a lane).
 """
+
 from __future__ import annotations
 
 import json
 import math
 import re
 import xml.etree.ElementTree as ET
+from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 from functools import cached_property
 from pathlib import Path
-from typing import Any, Iterable, Sequence
+from typing import Any
 
 import shapely
 from pyproj import CRS, Transformer
@@ -105,7 +107,7 @@ def _parse_angle(text: str, hemis: str, whole: str) -> float:
         raise FieldError(f"origin {whole!r}: {text!r} is not an angle") from None
     if not 1 <= len(vals) <= 3 or any(v < 0 for v in vals[1:]):
         raise FieldError(f"origin {whole!r}: {text!r} is not an angle")
-    deg = abs(vals[0]) + sum(v / 60.0 ** i for i, v in enumerate(vals[1:], start=1))
+    deg = abs(vals[0]) + sum(v / 60.0**i for i, v in enumerate(vals[1:], start=1))
     negative = t.strip().startswith("-") or sign < 0.0
     return -deg if negative else deg
 
@@ -174,10 +176,12 @@ class Field:
     @cached_property
     def polygon_m(self) -> Polygon:
         """The field in the local frame (shapely, metres), exterior counter-clockwise."""
+
         def ring(coords: Iterable[tuple[float, float]]) -> list[tuple[float, float]]:
             lon, lat = zip(*coords)
             x, y = self.to_local(lon, lat)
             return list(zip(x, y))
+
         poly = Polygon(ring(self.exterior_lonlat), [ring(h) for h in self.holes_lonlat])
         return orient(poly, sign=1.0)
 
@@ -186,10 +190,13 @@ class Field:
         return float(self.polygon_m.area)
 
 
-def field_from_rings(exterior_lonlat: Sequence[Sequence[float]],
-                     holes_lonlat: Sequence[Sequence[Sequence[float]]] = (),
-                     origin: LatLon | None = None, name: str = "field",
-                     where: str = "field") -> Field:
+def field_from_rings(
+    exterior_lonlat: Sequence[Sequence[float]],
+    holes_lonlat: Sequence[Sequence[Sequence[float]]] = (),
+    origin: LatLon | None = None,
+    name: str = "field",
+    where: str = "field",
+) -> Field:
     """Validate GeoJSON-ordered rings ``[[lon, lat], ...]`` and build a Field.
 
     Errors name the ring and the problem: too few positions, open ring, a coordinate out of range or
@@ -197,24 +204,30 @@ def field_from_rings(exterior_lonlat: Sequence[Sequence[float]],
     """
     n_vertices = _vertex_count(exterior_lonlat, holes_lonlat)
     if n_vertices > MAX_FIELD_VERTICES:
-        raise FieldError(f"{where}: the boundary has {n_vertices} vertices, more than the {MAX_FIELD_VERTICES} "
-                         f"a field may have; simplify it (e.g. to 0.1 m) and plan again")
+        raise FieldError(
+            f"{where}: the boundary has {n_vertices} vertices, more than the {MAX_FIELD_VERTICES} "
+            f"a field may have; simplify it (e.g. to 0.1 m) and plan again"
+        )
     ext = _clean_ring(exterior_lonlat, f"{where}: exterior ring")
     holes = tuple(_clean_ring(h, f"{where}: hole {i + 1}") for i, h in enumerate(holes_lonlat))
     lons = [p[0] for p in ext]
     if max(lons) - min(lons) > 180.0:
-        raise FieldError(f"{where}: the polygon crosses the antimeridian (longitudes span "
-                         f"{min(lons):.4f}..{max(lons):.4f}); split it or shift it")
+        raise FieldError(
+            f"{where}: the polygon crosses the antimeridian (longitudes span "
+            f"{min(lons):.4f}..{max(lons):.4f}); split it or shift it"
+        )
     if origin is None:
         origin = LatLon(ext[0][1], ext[0][0])
     else:
         # A field far from the stated origin is almost always a [lat, lon] / [lon, lat] mix-up.
         from pyproj import Geod
+
         _, _, dist = Geod(ellps="WGS84").inv(origin.lon_deg, origin.lat_deg, ext[0][0], ext[0][1])
         if dist > MAX_ORIGIN_DISTANCE_M:
             raise FieldError(
                 f"{where}: the field lies {dist / 1000:.0f} km from the origin {origin} (lat, lon); check the "
-                f"coordinate order (GeoJSON/KML: [lon, lat]; --origin: LAT,LON)")
+                f"coordinate order (GeoJSON/KML: [lon, lat]; --origin: LAT,LON)"
+            )
     centre_lon = (min(lons) + max(lons)) / 2.0
     lats = [p[1] for p in ext]
     centre_lat = (min(lats) + max(lats)) / 2.0
@@ -224,18 +237,22 @@ def field_from_rings(exterior_lonlat: Sequence[Sequence[float]],
     if not poly.is_valid:
         reason = explain_validity(poly)
         if "Self-intersection" in reason or "Ring Self-intersection" in reason:
-            raise FieldError(f"{where}: the polygon intersects itself ({reason}); a field boundary "
-                             f"must not cross itself")
+            raise FieldError(
+                f"{where}: the polygon intersects itself ({reason}); a field boundary must not cross itself"
+            )
         if "Hole" in reason or "hole" in reason:
             raise FieldError(f"{where}: a hole is not inside the field or touches another ring ({reason})")
         raise FieldError(f"{where}: invalid polygon ({reason})")
     area = poly.area
     if area < MIN_FIELD_AREA_M2 * (1.0 - 1e-9):
-        raise FieldError(f"{where}: area {area:.3g} m^2 is too small to survey "
-                         f"(minimum {MIN_FIELD_AREA_M2:g} m^2)")
+        raise FieldError(
+            f"{where}: area {area:.3g} m^2 is too small to survey (minimum {MIN_FIELD_AREA_M2:g} m^2)"
+        )
     if area > MAX_FIELD_AREA_M2 * (1.0 + 1e-9):  # tolerance: 1000ha is sqrt(1e7)^2
-        raise FieldError(f"{where}: area {area / M2_PER_HA:.4g} ha is too large for one mission "
-                         f"(maximum {MAX_FIELD_AREA_M2 / M2_PER_HA:g} ha); split the field")
+        raise FieldError(
+            f"{where}: area {area / M2_PER_HA:.4g} ha is too large for one mission "
+            f"(maximum {MAX_FIELD_AREA_M2 / M2_PER_HA:g} ha); split the field"
+        )
     return fld
 
 
@@ -260,7 +277,8 @@ def _clean_ring(ring: Any, where: str) -> tuple[tuple[float, float], ...]:
         if abs(lat) > 90.0 and abs(lon) <= 90.0:
             raise FieldError(
                 f"{where}: position {i} {list(p[:2])!r} has latitude {lat!r} out of range [-90, 90]; "
-                f"it looks like [lat, lon] — GeoJSON and KML positions are [lon, lat]")
+                f"it looks like [lat, lon] — GeoJSON and KML positions are [lon, lat]"
+            )
         if abs(lat) > 90.0:
             raise FieldError(f"{where}: position {i} has latitude {lat!r} out of range [-90, 90]")
         if abs(lon) > 180.0:
@@ -269,11 +287,14 @@ def _clean_ring(ring: Any, where: str) -> tuple[tuple[float, float], ...]:
     if len(pts) == 0:
         raise FieldError(f"{where}: the ring is empty")
     if pts[0] != pts[-1]:
-        raise FieldError(f"{where}: the ring is not closed (first position {list(pts[0])} differs from "
-                         f"the last {list(pts[-1])}); GeoJSON and KML rings repeat the first position")
+        raise FieldError(
+            f"{where}: the ring is not closed (first position {list(pts[0])} differs from "
+            f"the last {list(pts[-1])}); GeoJSON and KML rings repeat the first position"
+        )
     if len(pts) < 4:
-        raise FieldError(f"{where}: a ring needs at least 4 positions (3 corners and the closing "
-                         f"repeat), got {len(pts)}")
+        raise FieldError(
+            f"{where}: a ring needs at least 4 positions (3 corners and the closing repeat), got {len(pts)}"
+        )
     return tuple(pts)
 
 
@@ -284,8 +305,9 @@ _SIZE_M2 = re.compile(r"^\s*([0-9]*\.?[0-9]+(?:[eE][-+]?[0-9]+)?)\s*(?:m2|m\^2|s
 _SIZE_WH = re.compile(r"^\s*([0-9]*\.?[0-9]+)\s*[x×]\s*([0-9]*\.?[0-9]+)\s*m\s*$", re.IGNORECASE)
 
 
-def rectangle_field(width_m: float, height_m: float, origin: LatLon = THESIS_ORIGIN,
-                    name: str = "field") -> Field:
+def rectangle_field(
+    width_m: float, height_m: float, origin: LatLon = THESIS_ORIGIN, name: str = "field"
+) -> Field:
     """A width (East) x height (North) rectangle with its south-west corner at `origin`.
 
     Built in the local UTM frame so that its sides are exact in metres (Table 6.1's field runs
@@ -296,11 +318,14 @@ def rectangle_field(width_m: float, height_m: float, origin: LatLon = THESIS_ORI
             raise FieldError(f"field {label} must be a positive number of metres, got {v!r}")
     area = width_m * height_m
     if area < MIN_FIELD_AREA_M2 * (1.0 - 1e-9):
-        raise FieldError(f"field: area {area:.3g} m^2 is too small to survey (minimum "
-                         f"{MIN_FIELD_AREA_M2:g} m^2)")
+        raise FieldError(
+            f"field: area {area:.3g} m^2 is too small to survey (minimum {MIN_FIELD_AREA_M2:g} m^2)"
+        )
     if area > MAX_FIELD_AREA_M2 * (1.0 + 1e-9):  # tolerance: 1000ha is sqrt(1e7)^2
-        raise FieldError(f"field: area {area / M2_PER_HA:.4g} ha is too large for one mission "
-                         f"(maximum {MAX_FIELD_AREA_M2 / M2_PER_HA:g} ha); split the field")
+        raise FieldError(
+            f"field: area {area / M2_PER_HA:.4g} ha is too large for one mission "
+            f"(maximum {MAX_FIELD_AREA_M2 / M2_PER_HA:g} ha); split the field"
+        )
     crs = local_crs_for(origin.lat_deg, origin.lon_deg)
     probe = Field(((origin.lon_deg, origin.lat_deg),) * 4, (), origin, _epsg(crs), name)
     xs = [0.0, width_m, width_m, 0.0, 0.0]
@@ -308,7 +333,9 @@ def rectangle_field(width_m: float, height_m: float, origin: LatLon = THESIS_ORI
     lon, lat = probe.to_lonlat(xs, ys)
     for la in lat:
         if abs(la) > 90.0 or not math.isfinite(la):
-            raise FieldError(f"field: a {width_m:g} x {height_m:g} m rectangle at {origin} runs past the pole")
+            raise FieldError(
+                f"field: a {width_m:g} x {height_m:g} m rectangle at {origin} runs past the pole"
+            )
     ring = list(zip(lon, lat))
     return field_from_rings(ring, (), origin=origin, name=name)
 
@@ -360,8 +387,10 @@ def _geojson_polygon(text: str, where: str) -> tuple[list, list]:
         raise FieldError(f"{where}: not valid JSON: {exc}") from None
     polys = list(_geojson_polygons(obj, where))
     if not polys:
-        raise FieldError(f"{where}: no Polygon found (expected a GeoJSON Polygon, a Feature or a "
-                         f"FeatureCollection with one polygon)")
+        raise FieldError(
+            f"{where}: no Polygon found (expected a GeoJSON Polygon, a Feature or a "
+            f"FeatureCollection with one polygon)"
+        )
     if len(polys) > 1:
         raise FieldError(f"{where}: {len(polys)} polygons found; give one field per file")
     rings = polys[0]

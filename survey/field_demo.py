@@ -27,6 +27,7 @@ against its model card's SHA-256): nothing is trained or downloaded. `--quick` i
 a 24 x 24 m field on a 12 m grid (4 photos), the colour-blob detector (`survey.counting.blob`, no
 torch, no training).
 """
+
 from __future__ import annotations
 
 import argparse
@@ -40,9 +41,10 @@ import subprocess
 import sys
 import threading
 import time
+from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Callable, Iterable, Sequence
+from typing import Any
 
 from flightcore.api.ready_line import READY_RE
 from survey.subcommand import add_subcommand, run_standalone
@@ -108,7 +110,9 @@ def free_port(kind: int = socket.SOCK_DGRAM) -> int:
 class Child:
     """A child process whose combined output is collected (and echoed with a prefix if asked)."""
 
-    def __init__(self, name: str, args: Sequence[str], log_path: Path, echo: Callable[[str], bool] | None = None):
+    def __init__(
+        self, name: str, args: Sequence[str], log_path: Path, echo: Callable[[str], bool] | None = None
+    ):
         self.name = name
         self.lines: list[str] = []
         self.log_path = log_path
@@ -117,8 +121,14 @@ class Child:
         # the caller's working directory: an installed package finds them in site-packages, a
         # checkout on PYTHONPATH through the inherited environment; no source tree is assumed.
         env = {**os.environ, "PYTHONUNBUFFERED": "1"}
-        self.proc = subprocess.Popen(list(args), env=env, stdin=subprocess.DEVNULL,
-                                     stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+        self.proc = subprocess.Popen(
+            list(args),
+            env=env,
+            stdin=subprocess.DEVNULL,
+            stdout=subprocess.PIPE,
+            stderr=subprocess.STDOUT,
+            text=True,
+        )
         self._log = open(log_path, "w")
         self._thread = threading.Thread(target=self._read, daemon=True)
         self._thread.start()
@@ -144,8 +154,10 @@ class Child:
                     return m
             if self.proc.poll() is not None:
                 time.sleep(0.2)  # let the reader drain
-                raise DemoError(f"{self.name} exited with {self.proc.returncode} before it was ready:\n"
-                                + "\n".join(self.lines[-15:]))
+                raise DemoError(
+                    f"{self.name} exited with {self.proc.returncode} before it was ready:\n"
+                    + "\n".join(self.lines[-15:])
+                )
             time.sleep(0.05)
         raise DemoError(f"{self.name} not ready within {timeout_s:g} s:\n" + "\n".join(self.lines[-15:]))
 
@@ -223,8 +235,10 @@ def _wait_counted(url: str, samples: list[dict], mission_id: str, timeout_s: flo
                     last = body["n_counted"]
                     say(f"count: {body['n_counted']}/{body['n_captures']} counted")
             time.sleep(0.3)
-    raise DemoError(f"the capture service did not count {len(samples)} photos within {timeout_s:g} s"
-                    + (f" ({unanswered} status requests unanswered)" if unanswered else ""))
+    raise DemoError(
+        f"the capture service did not count {len(samples)} photos within {timeout_s:g} s"
+        + (f" ({unanswered} status requests unanswered)" if unanswered else "")
+    )
 
 
 def _count_local(detector, samples: list[dict]) -> dict:
@@ -259,12 +273,18 @@ def _calibrate_local(samples: list[dict], quadrats_csv: Path, est: dict) -> dict
     from survey.calibration import calibrate_against, capture_aliases, read_hand_counts
     from survey.yield_model import Agronomy, calibrated_field_yield
 
-    cal = calibrate_against(read_hand_counts(quadrats_csv),
-                            capture_aliases([{"capture_index": s["index"], "heads": s["heads_detected"]}
-                                             for s in samples]), str(quadrats_csv))
+    cal = calibrate_against(
+        read_hand_counts(quadrats_csv),
+        capture_aliases([{"capture_index": s["index"], "heads": s["heads_detected"]} for s in samples]),
+        str(quadrats_csv),
+    )
     agro = Agronomy(KERNELS_PER_HEAD, KERNEL_WEIGHT_G, KERNELS_PER_HEAD_SD, KERNEL_WEIGHT_G_SD)
     dens = [s["heads_detected"] / s["sample_area_m2"] for s in samples]
-    return {**est, "calibration": cal.to_dict(), "calibrated": calibrated_field_yield(dens, agro, cal).to_dict()}
+    return {
+        **est,
+        "calibration": cal.to_dict(),
+        "calibrated": calibrated_field_yield(dens, agro, cal).to_dict(),
+    }
 
 
 def _calibrate_service(url: str, mission_id: str, quadrats_csv: Path) -> dict:
@@ -277,8 +297,11 @@ def _calibrate_service(url: str, mission_id: str, quadrats_csv: Path) -> dict:
         _calibrate_server(url, mission_id, read_hand_counts(quadrats_csv), None)
     except CalibrationError as exc:
         raise DemoError(f"calibration failed: {exc}") from None
-    r = httpx.get(f"{url}/missions/{mission_id}/yield", timeout=30.0,
-                  params={"kernels_per_head_sd": KERNELS_PER_HEAD_SD, "kernel_weight_g_sd": KERNEL_WEIGHT_G_SD})
+    r = httpx.get(
+        f"{url}/missions/{mission_id}/yield",
+        timeout=30.0,
+        params={"kernels_per_head_sd": KERNELS_PER_HEAD_SD, "kernel_weight_g_sd": KERNEL_WEIGHT_G_SD},
+    )
     if r.status_code != 200:
         raise DemoError(f"GET /missions/{mission_id}/yield after calibration: {r.status_code} {r.text}")
     return r.json()
@@ -297,7 +320,9 @@ class DemoOptions:
     detector: str | None = None  # None: yolo (demo weights), blob with --quick
     fly_timeout_s: float = 900.0
     seed: int = 0
-    sim_frame: str | None = None  # survey capture --sim-frame WxH (None: the full 5184 x 3888; --quick: 1296x972)
+    sim_frame: str | None = (
+        None  # survey capture --sim-frame WxH (None: the full 5184 x 3888; --quick: 1296x972)
+    )
 
 
 def run_demo(o: DemoOptions) -> dict:
@@ -314,19 +339,28 @@ def run_demo(o: DemoOptions) -> dict:
 
         missing = [m for m in ("torch", "ultralytics") if importlib.util.find_spec(m) is None]
         if missing:  # say so before flying, not after
-            raise DemoError(f"the YOLO detector needs {', '.join(missing)} (make setup-vision, or "
-                            f"pip install -e '.[vision]'); or run with --detector blob")
+            raise DemoError(
+                f"the YOLO detector needs {', '.join(missing)} (make setup-vision, or "
+                f"pip install -e '.[vision]'); or run with --detector blob"
+            )
 
     # 1. plan ------------------------------------------------------------------------------------
-    field_spec, overrides = ("24x24m", {"spacing_m": 12.0, "photo_spacing_m": 12.0}) if o.quick else ("1ha", {})
-    say(f"[1/6] plan: survey plan --preset thesis --field {field_spec}"
-        + (" --spacing 12" if o.quick else "") + f" --out {out / 'plan'}")
+    field_spec, overrides = (
+        ("24x24m", {"spacing_m": 12.0, "photo_spacing_m": 12.0}) if o.quick else ("1ha", {})
+    )
+    say(
+        f"[1/6] plan: survey plan --preset thesis --field {field_spec}"
+        + (" --spacing 12" if o.quick else "")
+        + f" --out {out / 'plan'}"
+    )
     fld = parse_field(field_spec)
     plan = make_plan(fld, thesis_preset_options(**overrides))
     write_bundle(plan, out / "plan")
     ps = plan.summary()
-    say(f"      {ps['lanes']} lanes, {ps['captures']} photos, {ps['path_length_m']:.0f} m at "
-        f"{plan.options.speed_m_s:g} m/s, {plan.options.altitude_m:g} m; GSD {ps['gsd_mm_px']:.2f} mm/px at nadir")
+    say(
+        f"      {ps['lanes']} lanes, {ps['captures']} photos, {ps['path_length_m']:.0f} m at "
+        f"{plan.options.speed_m_s:g} m/s, {plan.options.altitude_m:g} m; GSD {ps['gsd_mm_px']:.2f} mm/px at nadir"
+    )
     for w in ps["warnings"]:
         if w.startswith("GSD"):
             say(f"      warning: {w}")
@@ -347,8 +381,10 @@ def run_demo(o: DemoOptions) -> dict:
         except CountingError as exc:
             raise DemoError(str(exc)) from None
         lo, hi = card.inference.gsd_mm_px_range
-        say(f"      count: shipped detector {weights.name} (SHA-256 {card.sha256[:12]}…, trained at {lo:g}-{hi:g} "
-            f"mm/px by `{card.command}`; conf {card.inference.conf:g}, tiles {card.inference.tile_px} px)")
+        say(
+            f"      count: shipped detector {weights.name} (SHA-256 {card.sha256[:12]}…, trained at {lo:g}-{hi:g} "
+            f"mm/px by `{card.command}`; conf {card.inference.conf:g}, tiles {card.inference.tile_px} px)"
+        )
         if not lo <= gsd <= hi:
             say(f"      warning: the plan's GSD {gsd:g} mm/px is outside the detector's training range")
         tiling = []
@@ -363,12 +399,31 @@ def run_demo(o: DemoOptions) -> dict:
         for p in (db, Path(str(db) + "-wal"), Path(str(db) + "-shm")):
             if p.exists():
                 p.unlink()
-        sargs = [sys.executable, "-m", "survey.service.cli", "--db", str(db), "--port", str(port),
-                 "--host", "127.0.0.1", "--detector", detector_kind, "--kernels-per-head", str(KERNELS_PER_HEAD),
-                 "--kernel-weight-g", str(KERNEL_WEIGHT_G), "--log-level", "warning", *tiling]
+        sargs = [
+            sys.executable,
+            "-m",
+            "survey.service.cli",
+            "--db",
+            str(db),
+            "--port",
+            str(port),
+            "--host",
+            "127.0.0.1",
+            "--detector",
+            detector_kind,
+            "--kernels-per-head",
+            str(KERNELS_PER_HEAD),
+            "--kernel-weight-g",
+            str(KERNEL_WEIGHT_G),
+            "--log-level",
+            "warning",
+            *tiling,
+        ]
         if weights is not None:
             sargs += ["--weights", str(weights)]
-        say(f"      count: survey serve --db {db} --port {port} --detector {detector_kind} (up before the flight)")
+        say(
+            f"      count: survey serve --db {db} --port {port} --detector {detector_kind} (up before the flight)"
+        )
         service = Child("serve", sargs, out / "serve.log", echo=lambda line: "error" in line.lower())
         service_url = f"http://127.0.0.1:{port}"
     try:
@@ -389,19 +444,26 @@ def run_demo(o: DemoOptions) -> dict:
         if o.count == "service":
             missing = [s["index"] for s in samples if not s.get("capture_id")]
             if missing:
-                raise DemoError(f"photos {missing} were not posted by survey capture (log: {out / 'capture.log'})")
+                raise DemoError(
+                    f"photos {missing} were not posted by survey capture (log: {out / 'capture.log'})"
+                )
             assert service_url is not None  # started in step 1 for --count service
             say(f"[5/6] count: {len(samples)} photos posted by survey capture; waiting for {service_url} ...")
             _wait_counted(service_url, samples, mission_id, 1800.0)
-            say(f"      survey calibrate --counts {quadrats_csv} --server {service_url} "
-                f"--mission {mission_id}   # {len(quadrats)} photos hand counted")
+            say(
+                f"      survey calibrate --counts {quadrats_csv} --server {service_url} "
+                f"--mission {mission_id}   # {len(quadrats)} photos hand counted"
+            )
             est = _calibrate_service(service_url, mission_id, quadrats_csv)
         else:
             from survey.counting.factory import build_detector
 
             say(f"[5/6] count: {len(samples)} photos in this process ...")
-            det = (build_detector("yolo", weights) if detector_kind == "yolo"
-                   else build_detector(detector_kind, None, tile_px=640, overlap_px=96, gsd_mm_px=gsd))
+            det = (
+                build_detector("yolo", weights)
+                if detector_kind == "yolo"
+                else build_detector(detector_kind, None, tile_px=640, overlap_px=96, gsd_mm_px=gsd)
+            )
             est = _calibrate_local(samples, quadrats_csv, _count_local(det, samples))
     finally:
         if service is not None:
@@ -411,35 +473,90 @@ def run_demo(o: DemoOptions) -> dict:
     from survey.yield_model import estimate_yield, field_estimate
 
     truth = estimate_yield(true_mean, KERNELS_PER_HEAD, KERNEL_WEIGHT_G)
-    sample_truth = field_estimate([s["true_heads_in_area"] / s["sample_area_m2"] for s in samples],
-                                  KERNELS_PER_HEAD, KERNEL_WEIGHT_G)
+    sample_truth = field_estimate(
+        [s["true_heads_in_area"] / s["sample_area_m2"] for s in samples], KERNELS_PER_HEAD, KERNEL_WEIGHT_G
+    )
     cal = est.get("calibrated")
     ci = cal["yield_t_ha_ci95"] if cal else est.get("yield_t_ha_ci95")
     summary: dict[str, Any] = {
-        "plan": {"field": field_spec, "preset": "thesis", **{k: ps[k] for k in (
-            "area_m2", "lanes", "captures", "path_length_m", "altitude_m", "gsd_mm_px", "footprint_m")}},
-        "flight": {"controller": o.controller, "estimator": "ekf", "sensor_noise": "px4-sitl",
-                   "requested_speed": o.speed, "achieved_speed": achieved, "flight_s": report.duration_s,
-                   "wall_s": fly_wall, "photos": len(report.captures), "photos_planned": ps["captures"],
-                   "items_reached": len(report.reached), "items": report.items,
-                   "max_distance_to_planned_capture_m": max(s["distance_to_planned_m"] for s in samples)},
-        "detector": {"kind": detector_kind, "weights": str(weights) if weights else None,
-                     "counted_by": "survey serve" if o.count == "service" else "in-process",
-                     "gsd_mm_px": gsd},
-        "hand_counts": {"file": str(quadrats_csv), "captures": [q["index"] for q in quadrats],
-                        "kernels_per_head": f"{KERNELS_PER_HEAD:g} ± {KERNELS_PER_HEAD_SD:g}",
-                        "kernel_weight_g": f"{KERNEL_WEIGHT_G:g} ± {KERNEL_WEIGHT_G_SD:g}"},
+        "plan": {
+            "field": field_spec,
+            "preset": "thesis",
+            **{
+                k: ps[k]
+                for k in (
+                    "area_m2",
+                    "lanes",
+                    "captures",
+                    "path_length_m",
+                    "altitude_m",
+                    "gsd_mm_px",
+                    "footprint_m",
+                )
+            },
+        },
+        "flight": {
+            "controller": o.controller,
+            "estimator": "ekf",
+            "sensor_noise": "px4-sitl",
+            "requested_speed": o.speed,
+            "achieved_speed": achieved,
+            "flight_s": report.duration_s,
+            "wall_s": fly_wall,
+            "photos": len(report.captures),
+            "photos_planned": ps["captures"],
+            "items_reached": len(report.reached),
+            "items": report.items,
+            "max_distance_to_planned_capture_m": max(s["distance_to_planned_m"] for s in samples),
+        },
+        "detector": {
+            "kind": detector_kind,
+            "weights": str(weights) if weights else None,
+            "counted_by": "survey serve" if o.count == "service" else "in-process",
+            "gsd_mm_px": gsd,
+        },
+        "hand_counts": {
+            "file": str(quadrats_csv),
+            "captures": [q["index"] for q in quadrats],
+            "kernels_per_head": f"{KERNELS_PER_HEAD:g} ± {KERNELS_PER_HEAD_SD:g}",
+            "kernel_weight_g": f"{KERNEL_WEIGHT_G:g} ± {KERNEL_WEIGHT_G_SD:g}",
+        },
         "estimate": est,
-        "ground_truth": {"field_heads_per_m2": true_mean, "field_yield_t_ha": truth.yield_t_ha,
-                         "samples_true_heads_per_m2": sample_truth.heads_per_m2,
-                         "samples_true_yield_t_ha": sample_truth.estimate.yield_t_ha,
-                         "kernels_per_head": KERNELS_PER_HEAD, "kernel_weight_g": KERNEL_WEIGHT_G},
+        "ground_truth": {
+            "field_heads_per_m2": true_mean,
+            "field_yield_t_ha": truth.yield_t_ha,
+            "samples_true_heads_per_m2": sample_truth.heads_per_m2,
+            "samples_true_yield_t_ha": sample_truth.estimate.yield_t_ha,
+            "kernels_per_head": KERNELS_PER_HEAD,
+            "kernel_weight_g": KERNEL_WEIGHT_G,
+        },
         "truth_in_ci95": bool(ci and ci[0] <= truth.yield_t_ha <= ci[1]),
-        "samples": [{k: s[k] for k in ("index", "lat", "lon", "x_m", "y_m", "relative_alt_m", "yaw_deg",
-                                        "true_heads_per_m2", "true_heads", "true_heads_in_area", "heads_detected",
-                                        "sample_area_m2", "distance_to_planned_m", "image", "true_x_m", "true_y_m",
-                                        "geotag_error_h_m", "camera_file")}
-                    for s in samples],
+        "samples": [
+            {
+                k: s[k]
+                for k in (
+                    "index",
+                    "lat",
+                    "lon",
+                    "x_m",
+                    "y_m",
+                    "relative_alt_m",
+                    "yaw_deg",
+                    "true_heads_per_m2",
+                    "true_heads",
+                    "true_heads_in_area",
+                    "heads_detected",
+                    "sample_area_m2",
+                    "distance_to_planned_m",
+                    "image",
+                    "true_x_m",
+                    "true_y_m",
+                    "geotag_error_h_m",
+                    "camera_file",
+                )
+            }
+            for s in samples
+        ],
         "capture": _capture_summary(samples, manifest),
         "notes": [
             f"photos: survey capture --camera sim rendered each from the vehicle's true pose at its trigger "
@@ -479,41 +596,100 @@ def _fly_with_capture(o: DemoOptions, out: Path, plan, mission_id: str, service_
     tlog = out / "vehicle.tlog"
     if tlog.exists():
         tlog.unlink()
-    args = [sys.executable, "-m", "sitl.cli", "run", "--gcs-port", str(gcs_port), "--api-port", str(api_port),
-            "--gcs-bind-port", "0", "--api-bind-port", "0", "--speed", f"{o.speed:g}",
-            "--controller", o.controller, "--estimator", "ekf", "--sensor-noise", "px4-sitl",
-            "--seed", str(o.seed), "--tlog", str(tlog), "--camera", "none", "--quiet"]
-    say(f"[2/6] vehicle: sitl run --controller {o.controller} --estimator ekf --sensor-noise px4-sitl "
-        f"--speed {o.speed:g} --camera none (GCS link -> udp 127.0.0.1:{gcs_port}, onboard -> {api_port})")
+    args = [
+        sys.executable,
+        "-m",
+        "sitl.cli",
+        "run",
+        "--gcs-port",
+        str(gcs_port),
+        "--api-port",
+        str(api_port),
+        "--gcs-bind-port",
+        "0",
+        "--api-bind-port",
+        "0",
+        "--speed",
+        f"{o.speed:g}",
+        "--controller",
+        o.controller,
+        "--estimator",
+        "ekf",
+        "--sensor-noise",
+        "px4-sitl",
+        "--seed",
+        str(o.seed),
+        "--tlog",
+        str(tlog),
+        "--camera",
+        "none",
+        "--quiet",
+    ]
+    say(
+        f"[2/6] vehicle: sitl run --controller {o.controller} --estimator ekf --sensor-noise px4-sitl "
+        f"--speed {o.speed:g} --camera none (GCS link -> udp 127.0.0.1:{gcs_port}, onboard -> {api_port})"
+    )
     cap_out = out / "capture"
     if cap_out.exists():
         shutil.rmtree(cap_out)  # idempotent: no photos or queue of an earlier run
-    cargs = [sys.executable, "-m", "survey.capture.cli", "--connect", f"udpin:127.0.0.1:{api_port}",
-             "--camera", "sim", "--plan", str(out / "plan" / "plan.geojson"), "--mission-id", mission_id,
-             "--out", str(cap_out), "--crop-height", f"{plan.options.crop_height_m:g}", "--seed", str(o.seed),
-             "--drain-timeout", "3600"]
+    cargs = [
+        sys.executable,
+        "-m",
+        "survey.capture.cli",
+        "--connect",
+        f"udpin:127.0.0.1:{api_port}",
+        "--camera",
+        "sim",
+        "--plan",
+        str(out / "plan" / "plan.geojson"),
+        "--mission-id",
+        mission_id,
+        "--out",
+        str(cap_out),
+        "--crop-height",
+        f"{plan.options.crop_height_m:g}",
+        "--seed",
+        str(o.seed),
+        "--drain-timeout",
+        "3600",
+    ]
     if service_url:
         cargs += ["--service", service_url]
-    frame = o.sim_frame or ("1296x972" if o.quick else None)  # a centre crop at the same GSD keeps --quick quick
+    frame = o.sim_frame or (
+        "1296x972" if o.quick else None
+    )  # a centre crop at the same GSD keeps --quick quick
     if frame:
         cargs += ["--sim-frame", frame]
-    say(f"      survey capture --connect udpin:127.0.0.1:{api_port} --camera sim --plan {out / 'plan' / 'plan.geojson'}"
-        + (f" --service {service_url}" if service_url else "") + (f" --sim-frame {frame}" if frame else ""))
+    say(
+        f"      survey capture --connect udpin:127.0.0.1:{api_port} --camera sim --plan {out / 'plan' / 'plan.geojson'}"
+        + (f" --service {service_url}" if service_url else "")
+        + (f" --sim-frame {frame}" if frame else "")
+    )
     vehicle = Child("sitl", args, out / "sitl.log", echo=lambda line: "error" in line.lower())
-    capture = Child("capture", cargs, out / "capture.log",
-                    echo=lambda line: "error" in line.lower() or "FAILED" in line)
+    capture = Child(
+        "capture", cargs, out / "capture.log", echo=lambda line: "error" in line.lower() or "FAILED" in line
+    )
     try:
         try:
             vehicle.wait_for(READY_RE, 60.0)
             capture.wait_for(CAPTURE_READY_RE, 60.0)
-            say(f"[3/6] fly: survey fly {out / 'plan' / 'mission.plan'} --connect udpin:127.0.0.1:{gcs_port} "
-                f"--captures-out {out / 'captures.json'}")
+            say(
+                f"[3/6] fly: survey fly {out / 'plan' / 'mission.plan'} --connect udpin:127.0.0.1:{gcs_port} "
+                f"--captures-out {out / 'captures.json'}"
+            )
             t_fly = time.monotonic()
             try:
-                report = fly(out / "plan" / "mission.plan", f"udpin:127.0.0.1:{gcs_port}", timeout_s=o.fly_timeout_s,
-                             mission_id=mission_id, camera=plan.camera.name, crop_height_m=plan.options.crop_height_m,
-                             captures_out=out / "captures.json", progress_interval_s=3.0,
-                             log=lambda s: say("      " + s))
+                report = fly(
+                    out / "plan" / "mission.plan",
+                    f"udpin:127.0.0.1:{gcs_port}",
+                    timeout_s=o.fly_timeout_s,
+                    mission_id=mission_id,
+                    camera=plan.camera.name,
+                    crop_height_m=plan.options.crop_height_m,
+                    captures_out=out / "captures.json",
+                    progress_interval_s=3.0,
+                    log=lambda s: say("      " + s),
+                )
             except FlyError as exc:
                 raise DemoError(f"the flight failed: {exc} (vehicle log: {out / 'sitl.log'})") from None
             fly_wall = time.monotonic() - t_fly
@@ -524,16 +700,22 @@ def _fly_with_capture(o: DemoOptions, out: Path, plan, mission_id: str, service_
         try:
             rc = capture.proc.wait(3700.0)
         except subprocess.TimeoutExpired:
-            raise DemoError(f"survey capture did not finish its queue in 3700 s (log: {out / 'capture.log'})") from None
+            raise DemoError(
+                f"survey capture did not finish its queue in 3700 s (log: {out / 'capture.log'})"
+            ) from None
         if rc != 0:
-            raise DemoError(f"survey capture exited {rc}: not every photo was taken and posted:\n"
-                            + "\n".join(capture.lines[-8:]))
+            raise DemoError(
+                f"survey capture exited {rc}: not every photo was taken and posted:\n"
+                + "\n".join(capture.lines[-8:])
+            )
     finally:
         capture.stop()
     manifest_path = cap_out / "captures.json"
     if not manifest_path.is_file():
-        raise DemoError(f"survey capture wrote no manifest (log: {out / 'capture.log'}):\n"
-                        + "\n".join(capture.lines[-15:]))
+        raise DemoError(
+            f"survey capture wrote no manifest (log: {out / 'capture.log'}):\n"
+            + "\n".join(capture.lines[-15:])
+        )
     return report, fly_wall, json.loads(manifest_path.read_text())
 
 
@@ -564,17 +746,36 @@ def _samples_from_manifest(manifest: dict, plan, fld, density: DensityField) -> 
             exif_err = f"unreadable: {exc}"
         fw, fh = extra["frame_px"]
         area = fw * fh * (g["gsd_mm_px"] / 1000.0) ** 2  # as the service computes it from the posted GSD
-        out.append({
-            "index": row["seq"], "lat": g["lat"], "lon": g["lon"], "x_m": x, "y_m": y,
-            "relative_alt_m": g["relative_alt_m"], "yaw_deg": g.get("yaw_deg", math.nan), "time_utc": g.get("utc"),
-            "image": row["tagged_path"], "capture_id": row.get("service_id"), "camera_file": row.get("camera_file"),
-            "true_x_m": tx, "true_y_m": ty, "true_heads_per_m2": density.at(tx, ty), "true_heads": extra["true_heads"],
-            "true_heads_in_area": extra["true_heads_in_frame"], "sample_area_m2": area,
-            "sample_gsd_mm_px": g["gsd_mm_px"], "distance_to_planned_m": min(math.hypot(tx - px, ty - py)
-                                                                         for px, py in planned),
-            "geotag_error_h_m": math.hypot(x - tx, y - ty), "geotag_source": g.get("source"),
-            "exif_lat": elat, "exif_lon": elon, "exif_alt_m": ealt, "exif_vs_geotag_m": exif_err,
-            "frame_px": [fw, fh]})
+        out.append(
+            {
+                "index": row["seq"],
+                "lat": g["lat"],
+                "lon": g["lon"],
+                "x_m": x,
+                "y_m": y,
+                "relative_alt_m": g["relative_alt_m"],
+                "yaw_deg": g.get("yaw_deg", math.nan),
+                "time_utc": g.get("utc"),
+                "image": row["tagged_path"],
+                "capture_id": row.get("service_id"),
+                "camera_file": row.get("camera_file"),
+                "true_x_m": tx,
+                "true_y_m": ty,
+                "true_heads_per_m2": density.at(tx, ty),
+                "true_heads": extra["true_heads"],
+                "true_heads_in_area": extra["true_heads_in_frame"],
+                "sample_area_m2": area,
+                "sample_gsd_mm_px": g["gsd_mm_px"],
+                "distance_to_planned_m": min(math.hypot(tx - px, ty - py) for px, py in planned),
+                "geotag_error_h_m": math.hypot(x - tx, y - ty),
+                "geotag_source": g.get("source"),
+                "exif_lat": elat,
+                "exif_lon": elon,
+                "exif_alt_m": ealt,
+                "exif_vs_geotag_m": exif_err,
+                "frame_px": [fw, fh],
+            }
+        )
     return out
 
 
@@ -582,25 +783,48 @@ def _capture_summary(samples: list[dict], manifest: dict) -> dict:
     errs = [s["geotag_error_h_m"] for s in samples]
     exif_ok = [isinstance(s["exif_vs_geotag_m"], float) and s["exif_vs_geotag_m"] < 0.01 for s in samples]
     summary = manifest.get("summary", {})
-    return {"camera": manifest.get("camera"), "queue": summary.get("states"),
-            # one trigger per photo: the autopilot never fires twice at one instant (PX4 camera_trigger)
-            "triggers": summary.get("triggers"), "same_instant_triggers": summary.get("same_instant_triggers", 0),
-            "photos_geotagged": len(samples), "photos_posted": sum(bool(s.get("capture_id")) for s in samples),
-            "geotag_error_h_m_max": max(errs) if errs else None,
-            "geotag_error_h_m_median": sorted(errs)[len(errs) // 2] if errs else None,
-            "exif_gps_read_back_by": "Pillow", "exif_gps_matches_geotag": all(exif_ok) and bool(exif_ok),
-            "photos": [{k: s[k] for k in ("index", "camera_file", "geotag_error_h_m", "exif_lat", "exif_lon",
-                                          "exif_vs_geotag_m", "frame_px", "geotag_source")} for s in samples]}
+    return {
+        "camera": manifest.get("camera"),
+        "queue": summary.get("states"),
+        # one trigger per photo: the autopilot never fires twice at one instant (PX4 camera_trigger)
+        "triggers": summary.get("triggers"),
+        "same_instant_triggers": summary.get("same_instant_triggers", 0),
+        "photos_geotagged": len(samples),
+        "photos_posted": sum(bool(s.get("capture_id")) for s in samples),
+        "geotag_error_h_m_max": max(errs) if errs else None,
+        "geotag_error_h_m_median": sorted(errs)[len(errs) // 2] if errs else None,
+        "exif_gps_read_back_by": "Pillow",
+        "exif_gps_matches_geotag": all(exif_ok) and bool(exif_ok),
+        "photos": [
+            {
+                k: s[k]
+                for k in (
+                    "index",
+                    "camera_file",
+                    "geotag_error_h_m",
+                    "exif_lat",
+                    "exif_lon",
+                    "exif_vs_geotag_m",
+                    "frame_px",
+                    "geotag_source",
+                )
+            }
+            for s in samples
+        ],
+    }
 
 
 def _print_capture(c: dict) -> None:
     q = c.get("queue") or {}
     err = c["geotag_error_h_m_max"]
-    print(f"capture: {c['photos_posted']}/{c['photos_geotagged']} geotagged photos posted by survey capture "
-          f"(queue: {', '.join(f'{k} {v}' for k, v in q.items() if v)}); geotag error vs true position "
-          f"max {err:.3f} m, median {c['geotag_error_h_m_median']:.3f} m; EXIF GPS read back by Pillow "
-          f"{'matches' if c['exif_gps_matches_geotag'] else 'DOES NOT match'} every geotag"
-          if err is not None else "capture: no geotagged photos")
+    print(
+        f"capture: {c['photos_posted']}/{c['photos_geotagged']} geotagged photos posted by survey capture "
+        f"(queue: {', '.join(f'{k} {v}' for k, v in q.items() if v)}); geotag error vs true position "
+        f"max {err:.3f} m, median {c['geotag_error_h_m_median']:.3f} m; EXIF GPS read back by Pillow "
+        f"{'matches' if c['exif_gps_matches_geotag'] else 'DOES NOT match'} every geotag"
+        if err is not None
+        else "capture: no geotagged photos"
+    )
 
 
 def _json_default(v):
@@ -622,7 +846,9 @@ def _wait_http(url: str, child: Child, timeout_s: float) -> None:
     deadline = time.monotonic() + timeout_s
     while time.monotonic() < deadline:
         if child.proc.poll() is not None:
-            raise DemoError(f"survey serve exited with {child.proc.returncode}:\n" + "\n".join(child.lines[-15:]))
+            raise DemoError(
+                f"survey serve exited with {child.proc.returncode}:\n" + "\n".join(child.lines[-15:])
+            )
         try:
             if httpx.get(url, timeout=1.0).status_code == 200:
                 return
@@ -632,7 +858,9 @@ def _wait_http(url: str, child: Child, timeout_s: float) -> None:
     raise DemoError(f"survey serve did not answer {url} within {timeout_s:g} s")
 
 
-def write_map(path: Path, plan, fld, density: DensityField, track, samples: list[dict], summary: dict) -> Path:
+def write_map(
+    path: Path, plan, fld, density: DensityField, track, samples: list[dict], summary: dict
+) -> Path:
     """Field, true density (background), planned path, flown track, capture points by detected density."""
     import matplotlib
 
@@ -647,7 +875,9 @@ def write_map(path: Path, plan, fld, density: DensityField, track, samples: list
     grid = np.array([[density.at(x, y) for x in xs] for y in ys])
     vmin = min(grid.min(), *(s["heads_detected"] / s["sample_area_m2"] for s in samples))
     vmax = max(grid.max(), *(s["heads_detected"] / s["sample_area_m2"] for s in samples))
-    im = ax.imshow(grid, origin="lower", extent=(0, w_m, 0, h_m), cmap="YlGn", vmin=vmin, vmax=vmax, alpha=0.55)
+    im = ax.imshow(
+        grid, origin="lower", extent=(0, w_m, 0, h_m), cmap="YlGn", vmin=vmin, vmax=vmax, alpha=0.55
+    )
     ex, ey = plan.field.polygon_m.exterior.xy
     ax.plot(ex, ey, "k-", lw=1.2, label="field")
     px = [p[0] for p in plan.path_xyz]
@@ -659,16 +889,29 @@ def write_map(path: Path, plan, fld, density: DensityField, track, samples: list
     cx, cy = zip(*plan.captures_xy)
     ax.plot(cx, cy, "k+", ms=10, label="planned photos")
     dens = [s["heads_detected"] / s["sample_area_m2"] for s in samples]
-    ax.scatter([s["x_m"] for s in samples], [s["y_m"] for s in samples], c=dens, cmap="YlGn", vmin=vmin,
-               vmax=vmax, s=140, edgecolors="k", zorder=5, label="photos (detected density)")
+    ax.scatter(
+        [s["x_m"] for s in samples],
+        [s["y_m"] for s in samples],
+        c=dens,
+        cmap="YlGn",
+        vmin=vmin,
+        vmax=vmax,
+        s=140,
+        edgecolors="k",
+        zorder=5,
+        label="photos (detected density)",
+    )
     for s, d in zip(samples, dens):
         ax.annotate(f"{d:.0f}", (s["x_m"], s["y_m"]), textcoords="offset points", xytext=(8, 6), fontsize=8)
     fig.colorbar(im, ax=ax, label="heads per m² (background: synthetic truth)")
     est = summary["estimate"]
     ci = est.get("yield_t_ha_ci95")
     ci_txt = f" (95 % CI {ci[0]:.2f}-{ci[1]:.2f})" if ci else ""
-    ax.set_title(f"yield {est['yield_t_ha']:.2f} t/ha{ci_txt}; truth "
-                 f"{summary['ground_truth']['field_yield_t_ha']:.2f} t/ha", fontsize=10)
+    ax.set_title(
+        f"yield {est['yield_t_ha']:.2f} t/ha{ci_txt}; truth "
+        f"{summary['ground_truth']['field_yield_t_ha']:.2f} t/ha",
+        fontsize=10,
+    )
     ax.set_xlabel("x east (m)")
     ax.set_ylabel("y north (m)")
     ax.set_aspect("equal")
@@ -683,36 +926,82 @@ def _print_result(s: dict, out: Path) -> None:
     from tabulate import tabulate
 
     hand = set(s.get("hand_counts", {}).get("captures", ()))
-    rows: list[tuple[Any, ...]] = [(x["index"], f"{x['x_m']:.1f}", f"{x['y_m']:.1f}", f"{x['distance_to_planned_m']:.2f}",
-             f"{x['true_heads_per_m2']:.0f}", x["true_heads_in_area"], x["heads_detected"],
-             f"{x['heads_detected'] / x['sample_area_m2']:.0f}", "yes" if x["index"] in hand else "")
-            for x in s["samples"]]
-    print(tabulate(rows, headers=("photo", "x (m)", "y (m)", "off plan (m)", "true heads/m²", "true heads",
-                                  "detected", "detected heads/m²", "hand counted"), disable_numparse=True))
+    rows: list[tuple[Any, ...]] = [
+        (
+            x["index"],
+            f"{x['x_m']:.1f}",
+            f"{x['y_m']:.1f}",
+            f"{x['distance_to_planned_m']:.2f}",
+            f"{x['true_heads_per_m2']:.0f}",
+            x["true_heads_in_area"],
+            x["heads_detected"],
+            f"{x['heads_detected'] / x['sample_area_m2']:.0f}",
+            "yes" if x["index"] in hand else "",
+        )
+        for x in s["samples"]
+    ]
+    print(
+        tabulate(
+            rows,
+            headers=(
+                "photo",
+                "x (m)",
+                "y (m)",
+                "off plan (m)",
+                "true heads/m²",
+                "true heads",
+                "detected",
+                "detected heads/m²",
+                "hand counted",
+            ),
+            disable_numparse=True,
+        )
+    )
     e, g, f = s["estimate"], s["ground_truth"], s["flight"]
     ci = e.get("yield_t_ha_ci95")
     c = e.get("calibrated")
     rows = [
-        ("raw (detector counts)", f"{e['heads_per_m2']:.0f}", f"{e['yield_t_ha']:.2f}",
-         f"{ci[0]:.2f} - {ci[1]:.2f} (sampling only)" if ci else "-"),
+        (
+            "raw (detector counts)",
+            f"{e['heads_per_m2']:.0f}",
+            f"{e['yield_t_ha']:.2f}",
+            f"{ci[0]:.2f} - {ci[1]:.2f} (sampling only)" if ci else "-",
+        ),
     ]
     if c:
         k = e["calibration"]
-        rows.append((f"calibrated (x{k['ratio']:.3f} from {k['n_quadrats']} hand counts)", f"{c['heads_per_m2']:.0f}",
-                     f"{c['yield_t_ha']:.2f}", f"{c['yield_t_ha_ci95'][0]:.2f} - {c['yield_t_ha_ci95'][1]:.2f}"))
+        rows.append(
+            (
+                f"calibrated (x{k['ratio']:.3f} from {k['n_quadrats']} hand counts)",
+                f"{c['heads_per_m2']:.0f}",
+                f"{c['yield_t_ha']:.2f}",
+                f"{c['yield_t_ha_ci95'][0]:.2f} - {c['yield_t_ha_ci95'][1]:.2f}",
+            )
+        )
     rows += [
-        ("true heads of the samples", f"{g['samples_true_heads_per_m2']:.0f}", f"{g['samples_true_yield_t_ha']:.2f}", ""),
+        (
+            "true heads of the samples",
+            f"{g['samples_true_heads_per_m2']:.0f}",
+            f"{g['samples_true_yield_t_ha']:.2f}",
+            "",
+        ),
         ("ground truth (whole field)", f"{g['field_heads_per_m2']:.0f}", f"{g['field_yield_t_ha']:.2f}", ""),
     ]
     print()
-    print(tabulate(rows, headers=("yield", "heads/m²", "t/ha", "95 % interval (t/ha)"), disable_numparse=True))
+    print(
+        tabulate(rows, headers=("yield", "heads/m²", "t/ha", "95 % interval (t/ha)"), disable_numparse=True)
+    )
     if c:
-        print(f"calibrated interval: sampling CV {100 * c['cv_sampling']:.1f} %, calibration CV "
-              f"{100 * c['cv_calibration']:.1f} %, kernels/head CV {100 * c['cv_kernels_per_head']:.1f} %, "
-              f"kernel weight CV {100 * c['cv_kernel_weight']:.1f} % (delta method, {c['dof']:.0f} dof)")
-    print(f"\nflight: {f['photos']}/{f['photos_planned']} photos, {f['flight_s']:.0f} s flown in {f['wall_s']:.0f} s "
-          f"(x{f['achieved_speed']:.1f}), photos within {f['max_distance_to_planned_capture_m']:.2f} m of the plan; "
-          f"truth {'inside' if s['truth_in_ci95'] else 'OUTSIDE'} the {'calibrated ' if c else ''}95 % interval")
+        print(
+            f"calibrated interval: sampling CV {100 * c['cv_sampling']:.1f} %, calibration CV "
+            f"{100 * c['cv_calibration']:.1f} %, kernels/head CV {100 * c['cv_kernels_per_head']:.1f} %, "
+            f"kernel weight CV {100 * c['cv_kernel_weight']:.1f} % (delta method, {c['dof']:.0f} dof)"
+        )
+    print(
+        f"\nflight: {f['photos']}/{f['photos_planned']} photos, {f['flight_s']:.0f} s flown in {f['wall_s']:.0f} s "
+        f"(x{f['achieved_speed']:.1f}), photos within {f['max_distance_to_planned_capture_m']:.2f} m of the plan; "
+        f"truth {'inside' if s['truth_in_ci95'] else 'OUTSIDE'} the {'calibrated ' if c else ''}95 % interval"
+    )
     print(f"wrote {out / 'summary.json'}, {out / 'map.png'}, {out / 'captures.json'}, {out / 'plan'}/")
 
 
@@ -721,19 +1010,38 @@ def _print_result(s: dict, out: Path) -> None:
 # ------------------------------------------------------------------------------------------------
 def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--out", default="out/demo", help="output folder (default out/demo)")
-    p.add_argument("--speed", type=float, default=20.0,
-                   help="simulation speed asked of `sitl run` (>= 10; the CPU may deliver less; default 20)")
-    p.add_argument("--quick", action="store_true",
-                   help="smoke test: 24 x 24 m field, 4 photos, colour-blob detector (no training)")
+    p.add_argument(
+        "--speed",
+        type=float,
+        default=20.0,
+        help="simulation speed asked of `sitl run` (>= 10; the CPU may deliver less; default 20)",
+    )
+    p.add_argument(
+        "--quick",
+        action="store_true",
+        help="smoke test: 24 x 24 m field, 4 photos, colour-blob detector (no training)",
+    )
     p.add_argument("--controller", default="stsmc", help="sitl run --controller (default stsmc)")
-    p.add_argument("--count", choices=("service", "local"), default="service",
-                   help="count through `survey serve` (default) or in this process")
-    p.add_argument("--detector", choices=("yolo", "blob"), default=None,
-                   help="yolo (the shipped detector; default) or blob (default with --quick)")
+    p.add_argument(
+        "--count",
+        choices=("service", "local"),
+        default="service",
+        help="count through `survey serve` (default) or in this process",
+    )
+    p.add_argument(
+        "--detector",
+        choices=("yolo", "blob"),
+        default=None,
+        help="yolo (the shipped detector; default) or blob (default with --quick)",
+    )
     p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--sim-frame", metavar="WxH", default=None,
-                   help="photos: a W x H centre crop of the simulated HERO9 frame, at the same GSD (default: "
-                        "the full 5184 x 3888; 1296x972 with --quick)")
+    p.add_argument(
+        "--sim-frame",
+        metavar="WxH",
+        default=None,
+        help="photos: a W x H centre crop of the simulated HERO9 frame, at the same GSD (default: "
+        "the full 5184 x 3888; 1296x972 with --quick)",
+    )
     p.set_defaults(func=_handle)
 
 
@@ -741,8 +1049,16 @@ def _handle(args: argparse.Namespace) -> int:
     if not math.isfinite(args.speed) or args.speed < 10:
         print(f"survey demo: error: --speed must be >= 10 (got {args.speed!r})", file=sys.stderr)
         return 2
-    o = DemoOptions(out=Path(args.out), speed=args.speed, quick=args.quick, controller=args.controller,
-                    count=args.count, detector=args.detector, seed=args.seed, sim_frame=args.sim_frame)
+    o = DemoOptions(
+        out=Path(args.out),
+        speed=args.speed,
+        quick=args.quick,
+        controller=args.controller,
+        count=args.count,
+        detector=args.detector,
+        seed=args.seed,
+        sim_frame=args.sim_frame,
+    )
     try:
         run_demo(o)
     except DemoError as exc:
@@ -756,11 +1072,19 @@ def _handle(args: argparse.Namespace) -> int:
 
 def register(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
     """Add `survey demo` to the survey CLI."""
-    return add_subcommand(subparsers, "demo", "the whole field workflow on a simulated vehicle (make demo)", __doc__, add_arguments)
+    return add_subcommand(
+        subparsers,
+        "demo",
+        "the whole field workflow on a simulated vehicle (make demo)",
+        __doc__,
+        add_arguments,
+    )
 
 
 def main(argv: Iterable[str] | None = None) -> int:
-    return run_standalone("python -m survey.field_demo", add_arguments, argv, description=__doc__.split("\n\n")[0])
+    return run_standalone(
+        "python -m survey.field_demo", add_arguments, argv, description=__doc__.split("\n\n")[0]
+    )
 
 
 if __name__ == "__main__":

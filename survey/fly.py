@@ -25,6 +25,7 @@ Errors exit non-zero with one line naming the problem: 2 a bad plan or option, 3
 4 mission refused (the MISSION_ACK result), 5 arming/start refused (with the vehicle's
 STATUSTEXT), 6 the flight did not finish within ``--timeout`` (captures so far are still written).
 """
+
 from __future__ import annotations
 
 import argparse
@@ -33,25 +34,30 @@ import math
 import os
 import sys
 import time
+from collections.abc import Callable, Iterable
 from dataclasses import asdict, dataclass, field
-from datetime import datetime, timezone
+from datetime import UTC, datetime
 from pathlib import Path
-from typing import Any, Callable, Iterable, TextIO
+from typing import Any, TextIO
 
-from pymavlink.dialects.v20 import common as M
+from pymavlink.dialects.v20 import common as mavlink
 
 from survey.camera import PRESETS, CameraError, camera_by_name
 from survey.mission import MissionError, MissionItem
 from survey.subcommand import add_subcommand, run_standalone
+
+M = mavlink
 
 EXIT_BAD_INPUT, EXIT_NO_VEHICLE, EXIT_MISSION_REFUSED, EXIT_ARM_REFUSED, EXIT_TIMEOUT = 2, 3, 4, 5, 6
 
 GCS_SYSTEM_ID, GCS_COMPONENT_ID = 255, M.MAV_COMP_ID_MISSIONPLANNER  # QGC's ids (255, 190)
 AUTOPILOT = M.MAV_COMP_ID_AUTOPILOT1
 # MAV_FRAME of a survey item -> the _INT frame MISSION_ITEM_INT carries (x/y in degE7).
-INT_FRAMES = {M.MAV_FRAME_GLOBAL: M.MAV_FRAME_GLOBAL_INT,
-              M.MAV_FRAME_GLOBAL_RELATIVE_ALT: M.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT,
-              M.MAV_FRAME_GLOBAL_TERRAIN_ALT: M.MAV_FRAME_GLOBAL_TERRAIN_ALT_INT}
+INT_FRAMES = {
+    M.MAV_FRAME_GLOBAL: M.MAV_FRAME_GLOBAL_INT,
+    M.MAV_FRAME_GLOBAL_RELATIVE_ALT: M.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT,
+    M.MAV_FRAME_GLOBAL_TERRAIN_ALT: M.MAV_FRAME_GLOBAL_TERRAIN_ALT_INT,
+}
 LINK_LOST_S = 15.0  # wall seconds without a message from the vehicle: give up
 
 
@@ -111,8 +117,21 @@ def wire_items(items: Iterable[MissionItem]) -> list[WireItem]:
             frame = it.frame
             x = 0 if math.isnan(p5) else int(round(p5))
             y = 0 if math.isnan(p6) else int(round(p6))
-        out.append(WireItem(seq, frame, it.command, int(it.autocontinue), p1, p2, p3, p4, x, y,
-                            0.0 if math.isnan(p7) else p7))
+        out.append(
+            WireItem(
+                seq,
+                frame,
+                it.command,
+                int(it.autocontinue),
+                p1,
+                p2,
+                p3,
+                p4,
+                x,
+                y,
+                0.0 if math.isnan(p7) else p7,
+            )
+        )
     return out
 
 
@@ -139,7 +158,9 @@ class Capture:
 
     def to_dict(self) -> dict:
         """JSON-ready: a value the vehicle never sent (NaN) becomes null."""
-        d = {k: (None if isinstance(v, float) and not math.isfinite(v) else v) for k, v in asdict(self).items()}
+        d = {
+            k: (None if isinstance(v, float) and not math.isfinite(v) else v) for k, v in asdict(self).items()
+        }
         d["footprint_m"] = list(self.footprint_m) if self.footprint_m else None
         return d
 
@@ -163,14 +184,22 @@ class FlightReport:
 
     def to_dict(self) -> dict:
         return {
-            "mission_id": self.mission_id, "plan": self.plan, "connect": self.connect, "camera": self.camera,
-            "crop_height_m": self.crop_height_m, "items": self.items, "reached": self.reached,
-            "expected_photos": self.expected_photos, "n_captures": len(self.captures),
-            "duration_s": round(self.duration_s, 3), "wall_s": round(self.wall_s, 3),
-            "completed": self.completed, "error": self.error,
+            "mission_id": self.mission_id,
+            "plan": self.plan,
+            "connect": self.connect,
+            "camera": self.camera,
+            "crop_height_m": self.crop_height_m,
+            "items": self.items,
+            "reached": self.reached,
+            "expected_photos": self.expected_photos,
+            "n_captures": len(self.captures),
+            "duration_s": round(self.duration_s, 3),
+            "wall_s": round(self.wall_s, 3),
+            "completed": self.completed,
+            "error": self.error,
             "position_source": "each shot paired with the vehicle's GLOBAL_POSITION_INT and ATTITUDE at "
-                               "its CAMERA_TRIGGER (or, from a camera-only vehicle, CAMERA_IMAGE_CAPTURED): "
-                               "the HERO9 reports no positions (docs/thesis.md slip 10)",
+            "its CAMERA_TRIGGER (or, from a camera-only vehicle, CAMERA_IMAGE_CAPTURED): "
+            "the HERO9 reports no positions (docs/thesis.md slip 10)",
             "captures": [c.to_dict() for c in self.captures],
             "statustext": self.statustext[-50:],
         }
@@ -197,7 +226,7 @@ def read_captures(path: str | Path) -> dict:
 
 
 def default_mission_id(plan_path: str | Path, now: datetime | None = None) -> str:
-    now = now or datetime.now(timezone.utc)
+    now = now or datetime.now(UTC)
     stem = "".join(c if c.isalnum() or c in "_.-" else "-" for c in Path(plan_path).stem) or "mission"
     return f"{stem}-{now:%Y%m%dT%H%M%SZ}"
 
@@ -217,9 +246,13 @@ class GroundStation:
         self.url = url
         self.log = log
         try:
-            self.conn = mavutil.mavlink_connection(url, source_system=GCS_SYSTEM_ID,
-                                                   source_component=GCS_COMPONENT_ID, dialect="common",
-                                                   autoreconnect=True)
+            self.conn = mavutil.mavlink_connection(
+                url,
+                source_system=GCS_SYSTEM_ID,
+                source_component=GCS_COMPONENT_ID,
+                dialect="common",
+                autoreconnect=True,
+            )
         except Exception as exc:  # bad URL, port in use, no such serial device
             raise FlyError(f"cannot open {url}: {exc}", EXIT_BAD_INPUT) from None
         self.m = mavutil.mavlink
@@ -247,8 +280,9 @@ class GroundStation:
             self._last_beat = now
             self._last_beat_vehicle_s = self.vehicle_time_s
             try:
-                self.conn.mav.heartbeat_send(self.m.MAV_TYPE_GCS, self.m.MAV_AUTOPILOT_INVALID, 0, 0,
-                                             self.m.MAV_STATE_ACTIVE)
+                self.conn.mav.heartbeat_send(
+                    self.m.MAV_TYPE_GCS, self.m.MAV_AUTOPILOT_INVALID, 0, 0, self.m.MAV_STATE_ACTIVE
+                )
             except OSError:
                 pass  # udpin: before the vehicle has spoken there is nobody to send to
 
@@ -301,10 +335,14 @@ class GroundStation:
     def wait_heartbeat(self, timeout_s: float):
         def is_vehicle(h) -> bool:
             return h.get_srcComponent() == AUTOPILOT and h.autopilot != self.m.MAV_AUTOPILOT_INVALID
+
         hb = self.wait("HEARTBEAT", is_vehicle, timeout_s)
         if hb is None:
-            raise FlyError(f"no vehicle heartbeat on {self.url} within {timeout_s:g} s (is the vehicle "
-                           f"running and sending its MAVLink stream to this address?)", EXIT_NO_VEHICLE)
+            raise FlyError(
+                f"no vehicle heartbeat on {self.url} within {timeout_s:g} s (is the vehicle "
+                f"running and sending its MAVLink stream to this address?)",
+                EXIT_NO_VEHICLE,
+            )
         self.target_system = hb.get_srcSystem()
         self.latest["HEARTBEAT"] = hb
         return hb
@@ -334,28 +372,56 @@ class GroundStation:
                 last_activity = time.monotonic()
             for msg in self.pump(0.05):
                 t = msg.get_type()
-                if t in ("MISSION_REQUEST_INT", "MISSION_REQUEST") and getattr(msg, "mission_type", 0) == mission_type:
+                if (
+                    t in ("MISSION_REQUEST_INT", "MISSION_REQUEST")
+                    and getattr(msg, "mission_type", 0) == mission_type
+                ):
                     if not 0 <= msg.seq < len(items):
                         continue
                     it = items[msg.seq]
                     self.conn.mav.mission_item_int_send(
-                        self.target_system, AUTOPILOT, it.seq, it.frame, it.command, 1 if it.seq == 0 else 0,
-                        it.autocontinue, it.param1, it.param2, it.param3, it.param4, it.x, it.y, it.z,
-                        mission_type)
+                        self.target_system,
+                        AUTOPILOT,
+                        it.seq,
+                        it.frame,
+                        it.command,
+                        1 if it.seq == 0 else 0,
+                        it.autocontinue,
+                        it.param1,
+                        it.param2,
+                        it.param3,
+                        it.param4,
+                        it.x,
+                        it.y,
+                        it.z,
+                        mission_type,
+                    )
                     last_activity = time.monotonic()
                 elif t == "MISSION_ACK" and getattr(msg, "mission_type", 0) == mission_type:
                     return int(msg.type)
-        raise FlyError(f"mission upload of {len(items)} items did not finish within {timeout_s:g} s",
-                       EXIT_MISSION_REFUSED)
+        raise FlyError(
+            f"mission upload of {len(items)} items did not finish within {timeout_s:g} s",
+            EXIT_MISSION_REFUSED,
+        )
 
 
 # ------------------------------------------------------------------------------------------------
 # The flight
 # ------------------------------------------------------------------------------------------------
-def fly(plan_path: str | Path, connect: str, *, timeout_s: float = 1800.0, heartbeat_timeout_s: float = 30.0,
-        ready_timeout_s: float = 60.0, mission_id: str | None = None, camera: str = "gopro-hero9-thesis",
-        crop_height_m: float = 1.0, progress_interval_s: float = 2.0, captures_out: str | Path | None = None,
-        log: Callable[[str], None] | None = None) -> FlightReport:
+def fly(
+    plan_path: str | Path,
+    connect: str,
+    *,
+    timeout_s: float = 1800.0,
+    heartbeat_timeout_s: float = 30.0,
+    ready_timeout_s: float = 60.0,
+    mission_id: str | None = None,
+    camera: str = "gopro-hero9-thesis",
+    crop_height_m: float = 1.0,
+    progress_interval_s: float = 2.0,
+    captures_out: str | Path | None = None,
+    log: Callable[[str], None] | None = None,
+) -> FlightReport:
     """Fly `plan_path` on the vehicle at `connect`; returns the report (raises FlyError)."""
     from survey.plan_cli import load_mission_file
 
@@ -377,8 +443,15 @@ def fly(plan_path: str | Path, connect: str, *, timeout_s: float = 1800.0, heart
         raise FlyError(f"{plan_path}: not a usable mission: " + "; ".join(problems), EXIT_BAD_INPUT)
     items = wire_items(loaded.items)
     mid = mission_id or default_mission_id(plan_path)
-    report = FlightReport(mid, str(plan_path), connect, cam.name, crop_height_m, len(items),
-                          expected_photos=loaded.describe().get("expected_photos"))
+    report = FlightReport(
+        mid,
+        str(plan_path),
+        connect,
+        cam.name,
+        crop_height_m,
+        len(items),
+        expected_photos=loaded.describe().get("expected_photos"),
+    )
     t_wall0 = time.monotonic()
 
     def finish(error: FlyError | None) -> None:
@@ -398,11 +471,22 @@ def fly(plan_path: str | Path, connect: str, *, timeout_s: float = 1800.0, heart
         say(f"fly: uploading {len(items)} mission items ({plan_path.name}) ...")
         result = gcs.upload(items)
         if result != 0:
-            raise FlyError(f"mission refused: MISSION_ACK {enum_name('MAV_MISSION_RESULT', result)} ({result})"
-                           + _texts(gcs, 5), EXIT_MISSION_REFUSED)
+            raise FlyError(
+                f"mission refused: MISSION_ACK {enum_name('MAV_MISSION_RESULT', result)} ({result})"
+                + _texts(gcs, 5),
+                EXIT_MISSION_REFUSED,
+            )
         say("fly: mission accepted")
-        _fly_mission(gcs, report, cam, crop_height_m, timeout_s - (time.monotonic() - t_wall0),
-                     progress_interval_s, say, captures_out)
+        _fly_mission(
+            gcs,
+            report,
+            cam,
+            crop_height_m,
+            timeout_s - (time.monotonic() - t_wall0),
+            progress_interval_s,
+            say,
+            captures_out,
+        )
     except FlyError as exc:
         finish(exc)
         if gcs is not None:
@@ -430,7 +514,11 @@ def _wait_ready(gcs: GroundStation, timeout_s: float, say: Callable[[str], None]
     while time.monotonic() < deadline:
         gcs.pump(0.1)
         st = gcs.latest.get("SYS_STATUS")
-        if "HOME_POSITION" in gcs.latest and st is not None and st.onboard_control_sensors_health & M.MAV_SYS_STATUS_PREARM_CHECK:
+        if (
+            "HOME_POSITION" in gcs.latest
+            and st is not None
+            and st.onboard_control_sensors_health & M.MAV_SYS_STATUS_PREARM_CHECK
+        ):
             say("fly: vehicle ready to fly (home set, pre-arm checks pass)")
             return
         if not announced:
@@ -439,21 +527,34 @@ def _wait_ready(gcs: GroundStation, timeout_s: float, say: Callable[[str], None]
     say(f"fly: vehicle not reported ready within {timeout_s:g} s; trying to arm anyway")
 
 
-def _fly_mission(gcs: GroundStation, report: FlightReport, cam, crop_height_m: float, timeout_s: float,
-                 progress_interval_s: float, say: Callable[[str], None],
-                 captures_out: str | Path | None = None) -> None:
+def _fly_mission(
+    gcs: GroundStation,
+    report: FlightReport,
+    cam,
+    crop_height_m: float,
+    timeout_s: float,
+    progress_interval_s: float,
+    say: Callable[[str], None],
+    captures_out: str | Path | None = None,
+) -> None:
     m = gcs.m
     shots: dict[int, Capture] = {}  # by trigger time (usec): trigger and image message meet there
     camera_msgs: dict[int, Any] = {}
     boot_to_unix: list[float] = []
     t_start_boot: list[float] = []
-    state: dict[str, Any] = {"completed": False, "airborne": False, "disarmed_after_flight": False, "disarmed_on_ground": False,
-             "seen_trigger": False, "last_boot_s": 0.0}
+    state: dict[str, Any] = {
+        "completed": False,
+        "airborne": False,
+        "disarmed_after_flight": False,
+        "disarmed_on_ground": False,
+        "seen_trigger": False,
+        "last_boot_s": 0.0,
+    }
 
     def utc_of(boot_s: float) -> str:
         if boot_to_unix:
-            return datetime.fromtimestamp(boot_s + boot_to_unix[0], timezone.utc).isoformat(timespec="milliseconds")
-        return datetime.now(timezone.utc).isoformat(timespec="milliseconds")
+            return datetime.fromtimestamp(boot_s + boot_to_unix[0], UTC).isoformat(timespec="milliseconds")
+        return datetime.now(UTC).isoformat(timespec="milliseconds")
 
     def announce(c: Capture) -> None:
         yaw = f"{round(c.yaw_deg) % 360}" if math.isfinite(c.yaw_deg) else "?"
@@ -469,13 +570,31 @@ def _fly_mission(gcs: GroundStation, report: FlightReport, cam, crop_height_m: f
         else:
             lat = lon = alt = rel = math.nan
             src = "none (no GLOBAL_POSITION_INT yet)"
-        roll, pitch, yaw = ((math.degrees(att.roll), math.degrees(att.pitch), round(math.degrees(att.yaw), 3) % 360.0)
-                            if att is not None else (math.nan,) * 3)
+        roll, pitch, yaw = (
+            (math.degrees(att.roll), math.degrees(att.pitch), round(math.degrees(att.yaw), 3) % 360.0)
+            if att is not None
+            else (math.nan,) * 3
+        )
         h = rel - crop_height_m
         gsd = cam.gsd_mm_px(h) if math.isfinite(h) and h > 0 else None
         fp = cam.footprint_m(h) if math.isfinite(h) and h > 0 else None
-        return Capture(report.mission_id, len(shots), seq, boot_s, utc_of(boot_s), lat, lon, alt, rel,
-                       roll, pitch, yaw, src, gsd, tuple(fp) if fp else None)
+        return Capture(
+            report.mission_id,
+            len(shots),
+            seq,
+            boot_s,
+            utc_of(boot_s),
+            lat,
+            lon,
+            alt,
+            rel,
+            roll,
+            pitch,
+            yaw,
+            src,
+            gsd,
+            tuple(fp) if fp else None,
+        )
 
     def recorded() -> None:
         """Keep the report current, and on disk after every photo: a killed GCS loses nothing."""
@@ -541,16 +660,22 @@ def _fly_mission(gcs: GroundStation, report: FlightReport, cam, crop_height_m: f
     result = gcs.command(m.MAV_CMD_COMPONENT_ARM_DISARM, 1)
     if result != m.MAV_RESULT_ACCEPTED:
         gcs.pump(0.3)  # the STATUSTEXT that says why follows the ACK
-        raise FlyError(f"arming refused: COMMAND_ACK {enum_name('MAV_RESULT', result)} ({result})"
-                       + _texts(gcs, 5, n_texts), EXIT_ARM_REFUSED)
+        raise FlyError(
+            f"arming refused: COMMAND_ACK {enum_name('MAV_RESULT', result)} ({result})"
+            + _texts(gcs, 5, n_texts),
+            EXIT_ARM_REFUSED,
+        )
     say("fly: armed")
     n_texts = len(gcs.statustext)
     # param1 first item 0, param2 last item: the whole mission (QGC sends 0, count - 1)
     result = gcs.command(m.MAV_CMD_MISSION_START, 0, report.items - 1)
     if result != m.MAV_RESULT_ACCEPTED:
         gcs.pump(0.3)
-        raise FlyError(f"mission start refused: COMMAND_ACK {enum_name('MAV_RESULT', result)} ({result})"
-                       + _texts(gcs, 5, n_texts), EXIT_ARM_REFUSED)
+        raise FlyError(
+            f"mission start refused: COMMAND_ACK {enum_name('MAV_RESULT', result)} ({result})"
+            + _texts(gcs, 5, n_texts),
+            EXIT_ARM_REFUSED,
+        )
     say("fly: mission started (AUTO.MISSION)")
     t0 = time.monotonic()
     gcs.pump(0.2)
@@ -567,7 +692,9 @@ def _fly_mission(gcs: GroundStation, report: FlightReport, cam, crop_height_m: f
         if state["disarmed_after_flight"]:
             break
         if state["disarmed_on_ground"] and now - t0 > 2.0:
-            raise FlyError("the vehicle disarmed without taking off" + _texts(gcs, 5, n_texts), EXIT_ARM_REFUSED)
+            raise FlyError(
+                "the vehicle disarmed without taking off" + _texts(gcs, 5, n_texts), EXIT_ARM_REFUSED
+            )
         if state["completed"] and rtl_sent_at is None:
             rtl_sent_at = now
         if rtl_sent_at is not None and state["airborne"] and now - rtl_sent_at > 10.0 and rtl_sent_at > 0:
@@ -578,21 +705,29 @@ def _fly_mission(gcs: GroundStation, report: FlightReport, cam, crop_height_m: f
                 rtl_sent_at = -1.0
         if now - gcs.last_heard > LINK_LOST_S:
             report.captures = sorted(shots.values(), key=lambda c: c.index)
-            raise FlyError(f"vehicle link lost: nothing heard for {LINK_LOST_S:g} s; last: "
-                           + _progress_line(gcs, report, len(shots)).removeprefix("fly: ")
-                           + _texts(gcs, 3), EXIT_NO_VEHICLE)
+            raise FlyError(
+                f"vehicle link lost: nothing heard for {LINK_LOST_S:g} s; last: "
+                + _progress_line(gcs, report, len(shots)).removeprefix("fly: ")
+                + _texts(gcs, 3),
+                EXIT_NO_VEHICLE,
+            )
         if now - t0 > timeout_s:
             report.captures = sorted(shots.values(), key=lambda c: c.index)
             report.duration_s = state["last_boot_s"] - t_start_boot[0]
-            raise FlyError(f"the flight did not finish within {timeout_s:.0f} s (wall): "
-                           + _progress_line(gcs, report, len(shots)).removeprefix("fly: "), EXIT_TIMEOUT)
+            raise FlyError(
+                f"the flight did not finish within {timeout_s:.0f} s (wall): "
+                + _progress_line(gcs, report, len(shots)).removeprefix("fly: "),
+                EXIT_TIMEOUT,
+            )
     gcs.pump(0.3)  # late CAMERA_IMAGE_CAPTURED / STATUSTEXT
     report.captures = sorted(shots.values(), key=lambda c: c.index)
     report.duration_s = state["last_boot_s"] - t_start_boot[0]
     report.completed = state["completed"]
     report.reached.sort()
-    say(f"fly: landed and disarmed after {report.duration_s:.1f} s vehicle time; "
-        f"{len(report.captures)} photos recorded (plan expects {report.expected_photos})")
+    say(
+        f"fly: landed and disarmed after {report.duration_s:.1f} s vehicle time; "
+        f"{len(report.captures)} photos recorded (plan expects {report.expected_photos})"
+    )
 
 
 def _boot_usec_of(time_utc_us: int, boot_to_unix: list[float], shots: dict[int, Capture]) -> int | None:
@@ -608,10 +743,17 @@ def _attach_camera(shots: dict[int, Capture], usec: int, msg) -> None:
     from dataclasses import replace
 
     c = shots[usec]
-    shots[usec] = replace(c, camera_reported={
-        "image_index": int(msg.image_index), "lat": msg.lat / 1e7, "lon": msg.lon / 1e7,
-        "alt_amsl_m": msg.alt / 1000.0, "relative_alt_m": msg.relative_alt / 1000.0,
-        "capture_result": int(msg.capture_result)})
+    shots[usec] = replace(
+        c,
+        camera_reported={
+            "image_index": int(msg.image_index),
+            "lat": msg.lat / 1e7,
+            "lon": msg.lon / 1e7,
+            "alt_amsl_m": msg.alt / 1000.0,
+            "relative_alt_m": msg.relative_alt / 1000.0,
+            "capture_result": int(msg.capture_result),
+        },
+    )
 
 
 def _progress_line(gcs: GroundStation, report: FlightReport, n_photos: int) -> str:
@@ -621,8 +763,10 @@ def _progress_line(gcs: GroundStation, report: FlightReport, n_photos: int) -> s
     item = f"item {cur.seq + 1}/{report.items}" if cur is not None else f"item ?/{report.items}"
     if gp is not None:
         speed = math.hypot(gp.vx, gp.vy) / 100.0
-        pos = (f"t {gp.time_boot_ms / 1000:7.1f} s  {gp.lat / 1e7:.7f}, {gp.lon / 1e7:.7f}  "
-               f"alt {gp.relative_alt / 1000:5.2f} m  {speed:4.2f} m/s")
+        pos = (
+            f"t {gp.time_boot_ms / 1000:7.1f} s  {gp.lat / 1e7:.7f}, {gp.lon / 1e7:.7f}  "
+            f"alt {gp.relative_alt / 1000:5.2f} m  {speed:4.2f} m/s"
+        )
         stale_s = gcs.vehicle_time_s - gp.time_boot_ms / 1000
         if stale_s > 3.0:  # PX4 stops GLOBAL_POSITION_INT when its position estimate is invalid
             pos += f" (no position for {stale_s:.0f} s)"
@@ -637,24 +781,57 @@ def _progress_line(gcs: GroundStation, report: FlightReport, n_photos: int) -> s
 # ------------------------------------------------------------------------------------------------
 def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("plan", metavar="PLAN", help="a QGroundControl .plan or QGC WPL file (survey plan)")
-    p.add_argument("--connect", default="udpin:127.0.0.1:14550", metavar="URL",
-                   help="the vehicle's MAVLink: udpin:HOST:PORT (listen; PX4 SITL's GCS link pushes to "
-                        "14550), udp:/udpout:HOST:PORT, or a serial device (default udpin:127.0.0.1:14550)")
-    p.add_argument("--timeout", type=float, default=1800.0, metavar="S",
-                   help="give up when the flight has not ended after S wall seconds (default 1800)")
-    p.add_argument("--heartbeat-timeout", type=float, default=30.0, metavar="S",
-                   help="wait this long for the vehicle's heartbeat (default 30)")
-    p.add_argument("--ready-timeout", type=float, default=60.0, metavar="S",
-                   help="wait this long for home and pre-arm checks before trying to arm (default 60)")
+    p.add_argument(
+        "--connect",
+        default="udpin:127.0.0.1:14550",
+        metavar="URL",
+        help="the vehicle's MAVLink: udpin:HOST:PORT (listen; PX4 SITL's GCS link pushes to "
+        "14550), udp:/udpout:HOST:PORT, or a serial device (default udpin:127.0.0.1:14550)",
+    )
+    p.add_argument(
+        "--timeout",
+        type=float,
+        default=1800.0,
+        metavar="S",
+        help="give up when the flight has not ended after S wall seconds (default 1800)",
+    )
+    p.add_argument(
+        "--heartbeat-timeout",
+        type=float,
+        default=30.0,
+        metavar="S",
+        help="wait this long for the vehicle's heartbeat (default 30)",
+    )
+    p.add_argument(
+        "--ready-timeout",
+        type=float,
+        default=60.0,
+        metavar="S",
+        help="wait this long for home and pre-arm checks before trying to arm (default 60)",
+    )
     p.add_argument("--mission-id", help="capture list's mission id (default: plan name + UTC time)")
-    p.add_argument("--camera", default="gopro-hero9-thesis", choices=sorted(PRESETS),
-                   help="the camera the plan was made for: GSD and footprint of each photo "
-                        "(default gopro-hero9-thesis, the thesis preset's)")
-    p.add_argument("--crop-height", type=float, default=1.0, metavar="M",
-                   help="crop height: the camera's height over the canopy is altitude minus this (1)")
+    p.add_argument(
+        "--camera",
+        default="gopro-hero9-thesis",
+        choices=sorted(PRESETS),
+        help="the camera the plan was made for: GSD and footprint of each photo "
+        "(default gopro-hero9-thesis, the thesis preset's)",
+    )
+    p.add_argument(
+        "--crop-height",
+        type=float,
+        default=1.0,
+        metavar="M",
+        help="crop height: the camera's height over the canopy is altitude minus this (1)",
+    )
     p.add_argument("--captures-out", metavar="FILE.json", help="write the capture list here")
-    p.add_argument("--progress-interval", type=float, default=2.0, metavar="S",
-                   help="seconds between progress lines (default 2)")
+    p.add_argument(
+        "--progress-interval",
+        type=float,
+        default=2.0,
+        metavar="S",
+        help="seconds between progress lines (default 2)",
+    )
     p.add_argument("--json", action="store_true", help="print the report as JSON on stdout")
     p.set_defaults(func=_handle)
 
@@ -674,15 +851,26 @@ def _handle(args: argparse.Namespace) -> int:
             print(f"survey fly: error: --{name.replace('_', '-')} must be > 0, got {v!r}", file=sys.stderr)
             return EXIT_BAD_INPUT
     try:
-        report = fly(args.plan, args.connect, timeout_s=args.timeout, heartbeat_timeout_s=args.heartbeat_timeout,
-                     ready_timeout_s=args.ready_timeout, mission_id=args.mission_id, camera=args.camera,
-                     crop_height_m=args.crop_height, progress_interval_s=args.progress_interval,
-                     captures_out=args.captures_out)
+        report = fly(
+            args.plan,
+            args.connect,
+            timeout_s=args.timeout,
+            heartbeat_timeout_s=args.heartbeat_timeout,
+            ready_timeout_s=args.ready_timeout,
+            mission_id=args.mission_id,
+            camera=args.camera,
+            crop_height_m=args.crop_height,
+            progress_interval_s=args.progress_interval,
+            captures_out=args.captures_out,
+        )
     except FlyError as exc:
         print(f"survey fly: error: {exc}", file=sys.stderr)
         if args.captures_out and exc.report is not None and exc.report.captures:
-            print(f"survey fly: the {len(exc.report.captures)} photos recorded so far are in "
-                  f"{args.captures_out}", file=sys.stderr)
+            print(
+                f"survey fly: the {len(exc.report.captures)} photos recorded so far are in "
+                f"{args.captures_out}",
+                file=sys.stderr,
+            )
         return exc.exit_code
     except KeyboardInterrupt:
         print("survey fly: interrupted (the vehicle keeps flying its mission)", file=sys.stderr)
@@ -697,15 +885,33 @@ def _handle(args: argparse.Namespace) -> int:
 def _print_table(report: FlightReport, out: str | None, stream: TextIO = sys.stdout) -> None:
     from tabulate import tabulate
 
-    rows = [(c.index, f"{c.time_boot_s:.1f}", f"{c.lat:.7f}", f"{c.lon:.7f}", f"{c.relative_alt_m:.2f}",
-             f"{c.yaw_deg:.0f}", f"{c.gsd_mm_px:.2f}" if c.gsd_mm_px else "-",
-             f"{c.footprint_m[0]:.1f} x {c.footprint_m[1]:.1f}" if c.footprint_m else "-")
-            for c in report.captures]
-    print(tabulate(rows, headers=("photo", "t (s)", "lat", "lon", "alt (m)", "yaw (deg)", "GSD (mm/px)",
-                                  "footprint (m)"), disable_numparse=True), file=stream)
-    print(f"\nmission {report.mission_id}: {len(report.captures)} photos (plan expects "
-          f"{report.expected_photos}), {len(report.reached)} items reached, {report.duration_s:.1f} s flown"
-          + (f"; capture list in {out}" if out else ""), file=stream)
+    rows = [
+        (
+            c.index,
+            f"{c.time_boot_s:.1f}",
+            f"{c.lat:.7f}",
+            f"{c.lon:.7f}",
+            f"{c.relative_alt_m:.2f}",
+            f"{c.yaw_deg:.0f}",
+            f"{c.gsd_mm_px:.2f}" if c.gsd_mm_px else "-",
+            f"{c.footprint_m[0]:.1f} x {c.footprint_m[1]:.1f}" if c.footprint_m else "-",
+        )
+        for c in report.captures
+    ]
+    print(
+        tabulate(
+            rows,
+            headers=("photo", "t (s)", "lat", "lon", "alt (m)", "yaw (deg)", "GSD (mm/px)", "footprint (m)"),
+            disable_numparse=True,
+        ),
+        file=stream,
+    )
+    print(
+        f"\nmission {report.mission_id}: {len(report.captures)} photos (plan expects "
+        f"{report.expected_photos}), {len(report.reached)} items reached, {report.duration_s:.1f} s flown"
+        + (f"; capture list in {out}" if out else ""),
+        file=stream,
+    )
 
 
 def threading_main() -> bool:
@@ -716,7 +922,9 @@ def threading_main() -> bool:
 
 def register(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
     """Add `survey fly` to the survey CLI."""
-    return add_subcommand(subparsers, "fly", "fly a plan on a MAVLink vehicle and record its photos", __doc__, add_arguments)
+    return add_subcommand(
+        subparsers, "fly", "fly a plan on a MAVLink vehicle and record its photos", __doc__, add_arguments
+    )
 
 
 def main(argv: Iterable[str] | None = None) -> int:

@@ -14,11 +14,12 @@ RTL. Three trigger styles:
 - ``waypoint`` (QGC's hover-and-capture): a waypoint with a hold at every capture followed by
   ``IMAGE_START_CAPTURE [0, 0, 1, 0, NaN, NaN, NaN]`` (one photo).
 """
+
 from __future__ import annotations
 
 import math
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
-from typing import Callable, Sequence
 
 from survey.pattern import Pattern
 
@@ -32,9 +33,13 @@ DO_SET_CAM_TRIGG_DIST = 206
 IMAGE_START_CAPTURE = 2000
 IMAGE_STOP_CAPTURE = 2001
 COMMAND_NAMES = {
-    NAV_WAYPOINT: "NAV_WAYPOINT", NAV_RETURN_TO_LAUNCH: "NAV_RETURN_TO_LAUNCH", NAV_LAND: "NAV_LAND",
-    NAV_TAKEOFF: "NAV_TAKEOFF", DO_CHANGE_SPEED: "DO_CHANGE_SPEED",
-    DO_SET_CAM_TRIGG_DIST: "DO_SET_CAM_TRIGG_DIST", IMAGE_START_CAPTURE: "IMAGE_START_CAPTURE",
+    NAV_WAYPOINT: "NAV_WAYPOINT",
+    NAV_RETURN_TO_LAUNCH: "NAV_RETURN_TO_LAUNCH",
+    NAV_LAND: "NAV_LAND",
+    NAV_TAKEOFF: "NAV_TAKEOFF",
+    DO_CHANGE_SPEED: "DO_CHANGE_SPEED",
+    DO_SET_CAM_TRIGG_DIST: "DO_SET_CAM_TRIGG_DIST",
+    IMAGE_START_CAPTURE: "IMAGE_START_CAPTURE",
     IMAGE_STOP_CAPTURE: "IMAGE_STOP_CAPTURE",
 }
 NAV_COMMANDS = frozenset({NAV_WAYPOINT, NAV_LAND, NAV_TAKEOFF})  # those that carry lat/lon/alt
@@ -69,7 +74,7 @@ class MissionItem:
     def is_nav(self) -> bool:
         return self.command in NAV_COMMANDS
 
-    def same_as(self, other: "MissionItem", tol: float = 1e-9) -> bool:
+    def same_as(self, other: MissionItem, tol: float = 1e-9) -> bool:
         """Equal up to `tol`, NaN equal to NaN (QGC writes NaN params as null)."""
         if (self.command, self.frame, self.autocontinue) != (other.command, other.frame, other.autocontinue):
             return False
@@ -100,9 +105,16 @@ def waypoint(lat: float, lon: float, alt_m: float, hold_s: float = 0.0) -> Missi
     return MissionItem(NAV_WAYPOINT, FRAME_GLOBAL_RELATIVE_ALT, (hold_s, 0.0, 0.0, NAN, lat, lon, alt_m))
 
 
-def build_mission(pattern: Pattern, to_latlon: Callable[[float, float], tuple[float, float]],
-                  home_xy: tuple[float, float], altitude_m: float, speed_m_s: float,
-                  trigger: str = "distance", end: str = "land", hold_s: float = 2.0) -> Mission:
+def build_mission(
+    pattern: Pattern,
+    to_latlon: Callable[[float, float], tuple[float, float]],
+    home_xy: tuple[float, float],
+    altitude_m: float,
+    speed_m_s: float,
+    trigger: str = "distance",
+    end: str = "land",
+    hold_s: float = 2.0,
+) -> Mission:
     """Mission items for `pattern`; `to_latlon(x, y)` maps local metres to (lat, lon) degrees."""
     if trigger not in TRIGGERS:
         raise ValueError(f"trigger must be one of {', '.join(TRIGGERS)}, got {trigger!r}")
@@ -110,8 +122,12 @@ def build_mission(pattern: Pattern, to_latlon: Callable[[float, float], tuple[fl
         raise ValueError(f"end must be one of {', '.join(ENDS)}, got {end!r}")
     pitch = pattern.spec.photo_spacing_m
     hlat, hlon = to_latlon(*home_xy)
-    pre = (MissionItem(NAV_TAKEOFF, FRAME_GLOBAL_RELATIVE_ALT, (0.0, 0.0, 0.0, NAN, hlat, hlon, altitude_m)),
-           MissionItem(DO_CHANGE_SPEED, FRAME_MISSION, (SPEED_TYPE_GROUNDSPEED, speed_m_s, -1.0, 0.0, 0.0, 0.0, 0.0)))
+    pre = (
+        MissionItem(NAV_TAKEOFF, FRAME_GLOBAL_RELATIVE_ALT, (0.0, 0.0, 0.0, NAN, hlat, hlon, altitude_m)),
+        MissionItem(
+            DO_CHANGE_SPEED, FRAME_MISSION, (SPEED_TYPE_GROUNDSPEED, speed_m_s, -1.0, 0.0, 0.0, 0.0, 0.0)
+        ),
+    )
     items: list[MissionItem] = []
     last_xy: list[tuple[float, float] | None] = [None]
 
@@ -127,26 +143,44 @@ def build_mission(pattern: Pattern, to_latlon: Callable[[float, float], tuple[fl
         if trigger == "waypoint":
             for c in lane.captures:
                 goto(c, hold_s)
-                items.append(MissionItem(IMAGE_START_CAPTURE, FRAME_MISSION, (0.0, 0.0, 1.0, 0.0, NAN, NAN, NAN)))
+                items.append(
+                    MissionItem(IMAGE_START_CAPTURE, FRAME_MISSION, (0.0, 0.0, 1.0, 0.0, NAN, NAN, NAN))
+                )
         else:
             direction = _unit(lane.start_xy, lane.end_xy)
             for first, last in lane.runs:
                 goto(lane.captures[first])
                 if trigger == "distance":
-                    items.append(MissionItem(DO_SET_CAM_TRIGG_DIST, FRAME_MISSION, (pitch, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0)))
+                    items.append(
+                        MissionItem(
+                            DO_SET_CAM_TRIGG_DIST, FRAME_MISSION, (pitch, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0)
+                        )
+                    )
                 else:
                     interval_s = pitch / speed_m_s
-                    items.append(MissionItem(IMAGE_START_CAPTURE, FRAME_MISSION, (0.0, interval_s, 0.0, 0.0, NAN, NAN, NAN)))
+                    items.append(
+                        MissionItem(
+                            IMAGE_START_CAPTURE, FRAME_MISSION, (0.0, interval_s, 0.0, 0.0, NAN, NAN, NAN)
+                        )
+                    )
                 # Stop half a pitch after the last capture (or at the lane end if that comes first):
                 # the next photo would be a whole pitch after it.
                 lx, ly = lane.captures[last]
                 to_end = math.dist((lx, ly), lane.end_xy)
                 step = min(pitch / 2.0, to_end)
-                goto((lx + direction[0] * step, ly + direction[1] * step) if step > 1e-3 else lane.captures[last])
+                goto(
+                    (lx + direction[0] * step, ly + direction[1] * step)
+                    if step > 1e-3
+                    else lane.captures[last]
+                )
                 if trigger == "distance":
-                    items.append(MissionItem(DO_SET_CAM_TRIGG_DIST, FRAME_MISSION, (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)))
+                    items.append(
+                        MissionItem(DO_SET_CAM_TRIGG_DIST, FRAME_MISSION, (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0))
+                    )
                 else:
-                    items.append(MissionItem(IMAGE_STOP_CAPTURE, FRAME_MISSION, (0.0, NAN, NAN, NAN, NAN, NAN, NAN)))
+                    items.append(
+                        MissionItem(IMAGE_STOP_CAPTURE, FRAME_MISSION, (0.0, NAN, NAN, NAN, NAN, NAN, NAN))
+                    )
         goto(lane.end_xy)
     if end == "land":
         lat, lon = to_latlon(*pattern.lanes[-1].end_xy)
@@ -164,6 +198,7 @@ def _unit(a: Sequence[float], b: Sequence[float]) -> tuple[float, float]:
 
 
 # --- missions read back (`survey show`) -----------------------------------------------------------
+
 
 class MissionError(ValueError):
     """A mission file cannot be read."""
@@ -186,6 +221,7 @@ class LoadedMission:
     def problems(self) -> list[str]:
         """Semantic checks: coordinates in range, in lat/lon order, near home; known frames."""
         from pyproj import Geod
+
         geod = Geod(ellps="WGS84")
         out: list[str] = []
         for i, it in enumerate(self.items):
@@ -199,21 +235,26 @@ class LoadedMission:
                     out.append(f"item {i} ({it.name}): no position (params 5/6 are NaN)")
                 continue
             if abs(lat) > 90.0:
-                out.append(f"item {i} ({it.name}): latitude {lat!r} out of range; params 5 and 6 are "
-                           f"latitude, longitude (they look swapped)")
+                out.append(
+                    f"item {i} ({it.name}): latitude {lat!r} out of range; params 5 and 6 are "
+                    f"latitude, longitude (they look swapped)"
+                )
                 continue
             if abs(lon) > 180.0:
                 out.append(f"item {i} ({it.name}): longitude {lon!r} out of range")
                 continue
             _, _, d = geod.inv(self.home[1], self.home[0], lon, lat)
             if d > MAX_DISTANCE_FROM_HOME_M:
-                out.append(f"item {i} ({it.name}): {d / 1000:.0f} km from the planned home; are latitude "
-                           f"and longitude swapped?")
+                out.append(
+                    f"item {i} ({it.name}): {d / 1000:.0f} km from the planned home; are latitude "
+                    f"and longitude swapped?"
+                )
         return out
 
     def describe(self) -> dict[str, object]:
         """What the mission flies: counts, path length, expected photos, time at its speed."""
         from pyproj import Geod
+
         geod = Geod(ellps="WGS84")
         dist = 0.0
         pos: tuple[float, float, float] | None = (self.home[0], self.home[1], 0.0)

@@ -17,6 +17,7 @@ f <= h, m = ceil((L - h) / f) + 1 of them centred on each part. A point of the b
 w/2 across and within h/2 along of some capture, so concave fields and holes are covered too (the lane
 may fly over a notch or a hole to reach the next part).
 """
+
 from __future__ import annotations
 
 import math
@@ -58,9 +59,12 @@ class PatternSpec:
     def __post_init__(self) -> None:
         if self.mode not in MODES:
             raise PatternError(f"mode must be one of {', '.join(MODES)}, got {self.mode!r}")
-        for label, v in (("lane spacing", self.lane_spacing_m), ("photo spacing", self.photo_spacing_m),
-                         ("footprint width", self.footprint_width_m),
-                         ("footprint height", self.footprint_height_m)):
+        for label, v in (
+            ("lane spacing", self.lane_spacing_m),
+            ("photo spacing", self.photo_spacing_m),
+            ("footprint width", self.footprint_width_m),
+            ("footprint height", self.footprint_height_m),
+        ):
             if not math.isfinite(v) or v <= 0.0:
                 raise PatternError(f"{label} must be > 0 m, got {v!r}")
         if self.heading_deg is not None and not math.isfinite(self.heading_deg):
@@ -70,12 +74,14 @@ class PatternSpec:
                 raise PatternError(
                     f"cover mode: lane spacing {self.lane_spacing_m:.2f} m exceeds the footprint width "
                     f"{self.footprint_width_m:.2f} m, so lanes leave gaps (use sample mode or a smaller "
-                    f"spacing)")
+                    f"spacing)"
+                )
             if self.photo_spacing_m > self.footprint_height_m * (1 + 1e-12):
                 raise PatternError(
                     f"cover mode: photo spacing {self.photo_spacing_m:.2f} m exceeds the footprint length "
                     f"{self.footprint_height_m:.2f} m, so photos leave gaps (use sample mode or a smaller "
-                    f"spacing)")
+                    f"spacing)"
+                )
 
 
 @dataclass(frozen=True, slots=True)
@@ -125,8 +131,10 @@ class Pattern:
         u, v = axes(self.heading_deg)
         hw, hh = self.spec.footprint_width_m / 2.0, self.spec.footprint_height_m / 2.0
         cx, cy = centre_xy
-        corners = [(cx + sa * hh * u[0] + sc * hw * v[0], cy + sa * hh * u[1] + sc * hw * v[1])
-                   for sa, sc in ((-1, -1), (1, -1), (1, 1), (-1, 1))]
+        corners = [
+            (cx + sa * hh * u[0] + sc * hw * v[0], cy + sa * hh * u[1] + sc * hw * v[1])
+            for sa, sc in ((-1, -1), (1, -1), (1, 1), (-1, 1))
+        ]
         return Polygon(corners)
 
     def footprints(self) -> list[Polygon]:
@@ -187,8 +195,9 @@ def _sample_lanes(tpoly: Polygon, spec: PatternSpec, home_ac: tuple[float, float
             if j == len(idx) or idx[j] != idx[j - 1] + 1:
                 runs.append((start, j - 1))
                 start = j
-        lanes.append(_TrackLane(float(c), float(a0), float(a1),
-                                tuple(float(a) for a in as_[idx]), tuple(runs)))
+        lanes.append(
+            _TrackLane(float(c), float(a0), float(a1), tuple(float(a) for a in as_[idx]), tuple(runs))
+        )
     return lanes
 
 
@@ -228,8 +237,9 @@ def _cover_lanes(tpoly: Polygon, spec: PatternSpec) -> list[_TrackLane]:
     return lanes
 
 
-def _assemble(track_lanes: list[_TrackLane], heading: float, spec: PatternSpec,
-              home_xy: tuple[float, float]) -> Pattern:
+def _assemble(
+    track_lanes: list[_TrackLane], heading: float, spec: PatternSpec, home_xy: tuple[float, float]
+) -> Pattern:
     """Order lanes boustrophedon-style, entering at the corner nearest home."""
     best: tuple[float, int, Pattern] | None = None
     for order_rev in (False, True):
@@ -246,9 +256,15 @@ def _assemble(track_lanes: list[_TrackLane], heading: float, spec: PatternSpec,
                     last = len(caps_a) - 1
                     caps_a.reverse()
                     runs = [(last - b, last - a) for a, b in reversed(runs)]
-                lanes.append(Lane(
-                    i, _from_track(heading, a_start, tl.c), _from_track(heading, a_end, tl.c),
-                    tuple(_from_track(heading, a, tl.c) for a in caps_a), tuple(runs)))
+                lanes.append(
+                    Lane(
+                        i,
+                        _from_track(heading, a_start, tl.c),
+                        _from_track(heading, a_end, tl.c),
+                        tuple(_from_track(heading, a, tl.c) for a in caps_a),
+                        tuple(runs),
+                    )
+                )
             pat = Pattern(spec, heading, tuple(lanes))
             d = math.dist(home_xy, lanes[0].start_xy) if lanes else 0.0
             rank = 2 * int(order_rev) + int(first_rev)  # prefer the unreversed (thesis) order on ties
@@ -265,18 +281,23 @@ def check_size(field_m: Polygon, spec: PatternSpec, heading_deg: float) -> None:
     amin, cmin, amax, cmax = _to_track(field_m, heading_deg % 180.0).bounds
     lanes = (cmax - cmin) / spec.lane_spacing_m
     if lanes > MAX_LANES:
-        raise PatternError(f"lane spacing {spec.lane_spacing_m:g} m makes {lanes:.3g} lanes across the field, "
-                           f"more than {MAX_LANES}; use a larger --spacing (or a higher altitude)")
+        raise PatternError(
+            f"lane spacing {spec.lane_spacing_m:g} m makes {lanes:.3g} lanes across the field, "
+            f"more than {MAX_LANES}; use a larger --spacing (or a higher altitude)"
+        )
     per_lane = (amax - amin) / spec.photo_spacing_m
     photos = field_m.area / (spec.lane_spacing_m * spec.photo_spacing_m)
     if per_lane > MAX_PHOTOS or photos > MAX_PHOTOS:
-        raise PatternError(f"photo spacing {spec.photo_spacing_m:g} m x lane spacing {spec.lane_spacing_m:g} m "
-                           f"makes about {max(per_lane, photos):.3g} photos, more than {MAX_PHOTOS}; use a "
-                           f"larger --photo-spacing / --spacing (or a higher altitude)")
+        raise PatternError(
+            f"photo spacing {spec.photo_spacing_m:g} m x lane spacing {spec.lane_spacing_m:g} m "
+            f"makes about {max(per_lane, photos):.3g} photos, more than {MAX_PHOTOS}; use a "
+            f"larger --photo-spacing / --spacing (or a higher altitude)"
+        )
 
 
-def layout(field_m: Polygon, spec: PatternSpec, heading_deg: float,
-           home_xy: tuple[float, float] = (0.0, 0.0)) -> Pattern:
+def layout(
+    field_m: Polygon, spec: PatternSpec, heading_deg: float, home_xy: tuple[float, float] = (0.0, 0.0)
+) -> Pattern:
     """The pattern at a given lane bearing."""
     heading = heading_deg % 180.0
     check_size(field_m, spec, heading)
@@ -284,8 +305,7 @@ def layout(field_m: Polygon, spec: PatternSpec, heading_deg: float,
     shapely.prepare(tpoly)  # many point-in-polygon and chord queries against one polygon
     u, v = axes(heading)
     home_ac = (home_xy[0] * u[0] + home_xy[1] * u[1], home_xy[0] * v[0] + home_xy[1] * v[1])
-    track_lanes = (_sample_lanes(tpoly, spec, home_ac) if spec.mode == "sample"
-                   else _cover_lanes(tpoly, spec))
+    track_lanes = _sample_lanes(tpoly, spec, home_ac) if spec.mode == "sample" else _cover_lanes(tpoly, spec)
     return _assemble(track_lanes, heading, spec, home_xy)
 
 
@@ -325,8 +345,7 @@ def _fewest_lane_headings(field_m: Polygon, spec: PatternSpec) -> list[float]:
     return [b for lanes, _, b in ranked if lanes <= fewest + 1][:MAX_FULL_LAYOUTS]
 
 
-def plan_pattern(field_m: Polygon, spec: PatternSpec,
-                 home_xy: tuple[float, float] = (0.0, 0.0)) -> Pattern:
+def plan_pattern(field_m: Polygon, spec: PatternSpec, home_xy: tuple[float, float] = (0.0, 0.0)) -> Pattern:
     """Lay out the pattern; with no heading given, choose the one with the fewest lanes (turns),
     then the shortest path, then East-West (the thesis's lanes run along x)."""
     if spec.heading_deg is not None:
@@ -345,5 +364,6 @@ def plan_pattern(field_m: Polygon, spec: PatternSpec,
         raise PatternError(
             f"no capture point falls inside the field at a {spec.lane_spacing_m:g} m x "
             f"{spec.photo_spacing_m:g} m pitch; the field is smaller than one grid cell "
-            f"(use a smaller --spacing or --mode cover)")
+            f"(use a smaller --spacing or --mode cover)"
+        )
     return pat

@@ -14,10 +14,12 @@ times w, with 4 k_T w_h^2 = m g), or momentum theory P = 4 (m g / 4)^(3/2) / sqr
 rotor radius is given; divided by a drive efficiency. At 0.5-2 m/s a multirotor needs about its hover
 power, so energy = P * flight time.
 """
+
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field as dc_field, replace
+from dataclasses import dataclass, replace
+from dataclasses import field as dc_field
 from typing import Any
 
 import shapely
@@ -25,7 +27,7 @@ from shapely.geometry import Polygon
 
 from flightcore.params import VehicleParams
 from flightcore.trajectory import Waypoint, WaypointTrajectory
-from survey.camera import GOPRO_HERO9_WIDE, Camera, GOPRO_HERO9_THESIS
+from survey.camera import GOPRO_HERO9_THESIS, GOPRO_HERO9_WIDE, Camera
 from survey.field import Field, LatLon
 from survey.mission import Mission, build_mission
 from survey.pattern import Pattern, PatternSpec, axes, plan_pattern
@@ -34,9 +36,23 @@ THESIS_GRID_M = 36.0  # Section 5.2: one photo every 36 m, lanes 36 m apart (Tab
 COVER_OVERLAP_PCT = 20.0  # default side/front overlap in cover mode: margin for position error
 AIR_DENSITY_KG_M3 = 1.225
 DEFAULT_BATTERY_WH = 3 * 3.7 * 2.2  # a 3S 2200 mAh LiPo, 24.4 Wh (a parameter, not in the thesis)
-SUMMARY_KEYS = ("area_m2", "lanes", "captures", "path_length_m", "flight_time_s", "trigger_interval_s",
-                "trigger_distance_m", "altitude_m", "footprint_m", "gsd_mm_px", "head_width_px",
-                "imaged_fraction", "overlap_m", "energy_wh", "warnings")
+SUMMARY_KEYS = (
+    "area_m2",
+    "lanes",
+    "captures",
+    "path_length_m",
+    "flight_time_s",
+    "trigger_interval_s",
+    "trigger_distance_m",
+    "altitude_m",
+    "footprint_m",
+    "gsd_mm_px",
+    "head_width_px",
+    "imaged_fraction",
+    "overlap_m",
+    "energy_wh",
+    "warnings",
+)
 MAX_HOME_DISTANCE_M = 5_000.0  # take-off within radio/visual range of the field
 # The flight path (not the photo positions) is rounded to the micrometre: it removes the 1e-10 m
 # projection round-trip noise from the trajectory table (Table 6.1 reads 0, 18, 100 m exactly).
@@ -71,9 +87,12 @@ class PlanOptions:
     preset: str | None = None
 
     def __post_init__(self) -> None:
-        checks = (("altitude above canopy", self.altitude_above_canopy_m, 0.0, 500.0),
-                  ("speed", self.speed_m_s, 0.0, 30.0), ("battery capacity", self.battery_wh, 0.0, 1e5),
-                  ("drive efficiency", self.drive_efficiency, 0.0, 1.0))
+        checks = (
+            ("altitude above canopy", self.altitude_above_canopy_m, 0.0, 500.0),
+            ("speed", self.speed_m_s, 0.0, 30.0),
+            ("battery capacity", self.battery_wh, 0.0, 1e5),
+            ("drive efficiency", self.drive_efficiency, 0.0, 1.0),
+        )
         for label, v, lo, hi in checks:
             if not math.isfinite(v) or not lo < v <= hi:
                 raise PlanError(f"{label} must be in ({lo:g}, {hi:g}], got {v!r}")
@@ -83,11 +102,17 @@ class PlanOptions:
             raise PlanError(f"hold must be >= 0 s, got {self.hold_s!r}")
         if not 0.0 <= self.battery_reserve < 1.0:
             raise PlanError(f"battery reserve must be in [0, 1), got {self.battery_reserve!r}")
-        for label, opt in (("side overlap", self.side_overlap_pct), ("front overlap", self.front_overlap_pct)):
+        for label, opt in (
+            ("side overlap", self.side_overlap_pct),
+            ("front overlap", self.front_overlap_pct),
+        ):
             if opt is not None and (not math.isfinite(opt) or not 0.0 <= opt <= 95.0):
                 raise PlanError(f"{label} must be in [0, 95] %, got {opt!r}")
-        for label, opt in (("spacing", self.spacing_m), ("photo spacing", self.photo_spacing_m),
-                           ("rotor radius", self.rotor_radius_m)):
+        for label, opt in (
+            ("spacing", self.spacing_m),
+            ("photo spacing", self.photo_spacing_m),
+            ("rotor radius", self.rotor_radius_m),
+        ):
             if opt is not None and (not math.isfinite(opt) or opt <= 0.0):
                 raise PlanError(f"{label} must be > 0 m, got {opt!r}")
 
@@ -148,11 +173,11 @@ class SurveyPlan:
         """Electrical hover power (W): shaft power of the rotor model over the drive efficiency."""
         v = self.options.vehicle
         if self.options.rotor_radius_m is None:
-            shaft = 4.0 * v.k_drag_nm_s2 * v.hover_omega_rad_s ** 3  # k_D w^2 torque times w
+            shaft = 4.0 * v.k_drag_nm_s2 * v.hover_omega_rad_s**3  # k_D w^2 torque times w
         else:
             thrust = v.weight_n / 4.0  # per rotor; ideal induced power T^1.5 / sqrt(2 rho A)
-            area = math.pi * self.options.rotor_radius_m ** 2
-            shaft = 4.0 * thrust ** 1.5 / math.sqrt(2.0 * AIR_DENSITY_KG_M3 * area)
+            area = math.pi * self.options.rotor_radius_m**2
+            shaft = 4.0 * thrust**1.5 / math.sqrt(2.0 * AIR_DENSITY_KG_M3 * area)
         return shaft / self.options.drive_efficiency
 
     def energy_wh(self) -> float:
@@ -166,18 +191,24 @@ class SurveyPlan:
         warnings = list(self.camera.warnings(o.altitude_above_canopy_m))
         frac = self.imaged_fraction()
         if o.mode == "sample" and frac < 0.999:
-            warnings.append(f"sample mode: the photos image {frac * 100:.1f} % of the field; they are a "
-                            f"systematic sample of head density, not a map (use --mode cover to image "
-                            f"all of it)")
+            warnings.append(
+                f"sample mode: the photos image {frac * 100:.1f} % of the field; they are a "
+                f"systematic sample of head density, not a map (use --mode cover to image "
+                f"all of it)"
+            )
         energy = self.energy_wh()
         usable = o.battery_wh * (1.0 - o.battery_reserve)
         if energy > usable:
-            warnings.append(f"the flight needs {energy:.1f} Wh, more than the {usable:.1f} Wh usable from a "
-                            f"{o.battery_wh:.1f} Wh battery with {o.battery_reserve * 100:.0f} % reserve: "
-                            f"about {math.ceil(energy / usable)} battery packs")
+            warnings.append(
+                f"the flight needs {energy:.1f} Wh, more than the {usable:.1f} Wh usable from a "
+                f"{o.battery_wh:.1f} Wh battery with {o.battery_reserve * 100:.0f} % reserve: "
+                f"about {math.ceil(energy / usable)} battery packs"
+            )
         if o.trigger == "time":
-            warnings.append("time triggering assumes a steady ground speed; wind and turns shift the photos "
-                            "along the lane")
+            warnings.append(
+                "time triggering assumes a steady ground speed; wind and turns shift the photos "
+                "along the lane"
+            )
         if o.preset == "thesis":
             warnings.extend(thesis_discrepancies(self))
         return {
@@ -248,8 +279,10 @@ def make_plan(fld: Field, options: PlanOptions) -> SurveyPlan:
         home_xy = (_snap(xs[0]), _snap(ys[0]))
         d = fld.polygon_m.exterior.distance(shapely.geometry.Point(home_xy))
         if d > MAX_HOME_DISTANCE_M:
-            raise PlanError(f"home {options.home} (lat, lon) is {d / 1000:.1f} km from the field; check "
-                            f"the coordinate order (LAT,LON)")
+            raise PlanError(
+                f"home {options.home} (lat, lon) is {d / 1000:.1f} km from the field; check "
+                f"the coordinate order (LAT,LON)"
+            )
     try:
         spec = PatternSpec(options.mode, lane_m, photo_m, w, h, options.heading_deg)
         pattern = plan_pattern(fld.polygon_m, spec, home_xy)
@@ -282,8 +315,16 @@ def make_plan(fld: Field, options: PlanOptions) -> SurveyPlan:
     traj = WaypointTrajectory.from_path(dedup, options.speed_m_s, 0.0, yaw)
     if dedup_holds:
         traj = _with_holds(traj, dedup_holds)
-    mission = build_mission(pattern, lambda x, y: _latlon(fld, x, y), home_xy, alt, options.speed_m_s,
-                            options.trigger, options.end, options.hold_s)
+    mission = build_mission(
+        pattern,
+        lambda x, y: _latlon(fld, x, y),
+        home_xy,
+        alt,
+        options.speed_m_s,
+        options.trigger,
+        options.end,
+        options.hold_s,
+    )
     return SurveyPlan(fld, options, pattern, home_xy, tuple(dedup), traj, mission)
 
 
@@ -317,10 +358,19 @@ THESIS_INTERVAL_S = 72.0  # Section 5.2
 def thesis_preset_options(**overrides: Any) -> PlanOptions:
     """Section 5.2 and Table 6.1: 36 m grid, lanes along x (bearing 90), 4 m above a 1 m crop, the
     thesis's camera assumption, flown at Table 6.1's 2 m/s, landing at the last lane end."""
-    base: dict[str, Any] = dict(mode="sample", camera=GOPRO_HERO9_THESIS, spacing_m=THESIS_GRID_M,
-                photo_spacing_m=THESIS_GRID_M, heading_deg=90.0, altitude_above_canopy_m=4.0,
-                crop_height_m=1.0, speed_m_s=THESIS_TABLE_SPEED_M_S, trigger="distance", end="land",
-                preset="thesis")
+    base: dict[str, Any] = dict(
+        mode="sample",
+        camera=GOPRO_HERO9_THESIS,
+        spacing_m=THESIS_GRID_M,
+        photo_spacing_m=THESIS_GRID_M,
+        heading_deg=90.0,
+        altitude_above_canopy_m=4.0,
+        crop_height_m=1.0,
+        speed_m_s=THESIS_TABLE_SPEED_M_S,
+        trigger="distance",
+        end="land",
+        preset="thesis",
+    )
     base.update(overrides)
     return PlanOptions(**base)
 
@@ -338,31 +388,55 @@ def thesis_comparison(plan: SurveyPlan) -> list[dict[str, str]]:
     interval = spec.photo_spacing_m / o.speed_m_s
     gsd = plan.camera.gsd_mm_px(o.altitude_above_canopy_m)
     return [
-        {"quantity": "photos per hectare", "thesis": f"{THESIS_PHOTOS_PER_HA}",
-         "geometry": f"{photos_per_ha:.0f} ({len(plan.pattern.lanes)} lanes x "
-                     f"{len(plan.pattern.lanes[0].captures)} photos on the {spec.photo_spacing_m:g} m grid)"},
-        {"quantity": "overlap of neighbouring photos", "thesis": f"{THESIS_OVERLAP_M} m",
-         "geometry": f"{w - spec.lane_spacing_m:.2f} m with the thesis's {w:.2f} m footprint; "
-                     f"{wide_w - spec.lane_spacing_m:.1f} m across / {wide_h - spec.photo_spacing_m:.1f} m "
-                     f"along (gaps) with the HERO9 Wide lens"},
-        {"quantity": f"footprint at {o.altitude_above_canopy_m:g} m", "thesis": "36 m x 36 m (1296 m^2) at 4 m",
-         "geometry": f"{w:.2f} m square = 2 x {o.altitude_above_canopy_m:g} m x tan(155/2 deg), 155 deg read "
-                     f"as a rectilinear diagonal; HERO9 Wide: {wide_w:.1f} x {wide_h:.1f} m"},
-        {"quantity": "share of the field imaged", "thesis": "complete coverage",
-         "geometry": f"{plan.imaged_fraction() * 100:.1f} % with the thesis footprint, "
-                     f"{wide_frac * 100:.1f} % with the HERO9 Wide lens"},
-        {"quantity": "speed", "thesis": f"{THESIS_TEXT_SPEED_M_S} m/s (text)",
-         "geometry": f"Table 6.1 flies {THESIS_TABLE_SPEED_M_S:g} m/s (18 m in 9 s, 100 m in 50 s); "
-                     f"this plan flies {o.speed_m_s:g} m/s"},
-        {"quantity": "photo interval", "thesis": f"{THESIS_INTERVAL_S:g} s",
-         "geometry": f"{spec.photo_spacing_m:g} m / {o.speed_m_s:g} m/s = {interval:g} s in this plan "
-                     f"({spec.photo_spacing_m / THESIS_TEXT_SPEED_M_S:g} s at the text's "
-                     f"{THESIS_TEXT_SPEED_M_S} m/s)"},
-        {"quantity": "ground sampling distance", "thesis": "not stated",
-         "geometry": f"{gsd:.2f} mm/px at nadir (GWHD training images: 0.10-0.62 mm/px)"},
+        {
+            "quantity": "photos per hectare",
+            "thesis": f"{THESIS_PHOTOS_PER_HA}",
+            "geometry": f"{photos_per_ha:.0f} ({len(plan.pattern.lanes)} lanes x "
+            f"{len(plan.pattern.lanes[0].captures)} photos on the {spec.photo_spacing_m:g} m grid)",
+        },
+        {
+            "quantity": "overlap of neighbouring photos",
+            "thesis": f"{THESIS_OVERLAP_M} m",
+            "geometry": f"{w - spec.lane_spacing_m:.2f} m with the thesis's {w:.2f} m footprint; "
+            f"{wide_w - spec.lane_spacing_m:.1f} m across / {wide_h - spec.photo_spacing_m:.1f} m "
+            f"along (gaps) with the HERO9 Wide lens",
+        },
+        {
+            "quantity": f"footprint at {o.altitude_above_canopy_m:g} m",
+            "thesis": "36 m x 36 m (1296 m^2) at 4 m",
+            "geometry": f"{w:.2f} m square = 2 x {o.altitude_above_canopy_m:g} m x tan(155/2 deg), 155 deg read "
+            f"as a rectilinear diagonal; HERO9 Wide: {wide_w:.1f} x {wide_h:.1f} m",
+        },
+        {
+            "quantity": "share of the field imaged",
+            "thesis": "complete coverage",
+            "geometry": f"{plan.imaged_fraction() * 100:.1f} % with the thesis footprint, "
+            f"{wide_frac * 100:.1f} % with the HERO9 Wide lens",
+        },
+        {
+            "quantity": "speed",
+            "thesis": f"{THESIS_TEXT_SPEED_M_S} m/s (text)",
+            "geometry": f"Table 6.1 flies {THESIS_TABLE_SPEED_M_S:g} m/s (18 m in 9 s, 100 m in 50 s); "
+            f"this plan flies {o.speed_m_s:g} m/s",
+        },
+        {
+            "quantity": "photo interval",
+            "thesis": f"{THESIS_INTERVAL_S:g} s",
+            "geometry": f"{spec.photo_spacing_m:g} m / {o.speed_m_s:g} m/s = {interval:g} s in this plan "
+            f"({spec.photo_spacing_m / THESIS_TEXT_SPEED_M_S:g} s at the text's "
+            f"{THESIS_TEXT_SPEED_M_S} m/s)",
+        },
+        {
+            "quantity": "ground sampling distance",
+            "thesis": "not stated",
+            "geometry": f"{gsd:.2f} mm/px at nadir (GWHD training images: 0.10-0.62 mm/px)",
+        },
     ]
 
 
 def thesis_discrepancies(plan: SurveyPlan) -> list[str]:
-    return [f"thesis vs geometry, {r['quantity']}: thesis {r['thesis']}; geometry {r['geometry']}"
-            for r in thesis_comparison(plan) if r["thesis"] != "not stated"]
+    return [
+        f"thesis vs geometry, {r['quantity']}: thesis {r['thesis']}; geometry {r['geometry']}"
+        for r in thesis_comparison(plan)
+        if r["thesis"] != "not stated"
+    ]

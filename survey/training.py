@@ -17,9 +17,9 @@ import json
 import shutil
 import sys
 import time
+from collections.abc import Iterable
 from dataclasses import asdict, dataclass
 from pathlib import Path
-from typing import Iterable
 
 from survey.counting.detector import CountingError
 from survey.counting.offline import project_cache_dir
@@ -110,10 +110,24 @@ def train(
     out_dir.mkdir(parents=True, exist_ok=True)
     yolo = load_yolo(model)  # checks a .pt path exists before Ultralytics sees it
     t0 = time.perf_counter()
-    yolo.train(data=str(data_yaml), epochs=epochs, imgsz=imgsz, batch=batch, device=device,
-               workers=workers, seed=seed, deterministic=True, plots=False, amp=False,
-               project=str(out_dir), name="run", exist_ok=True, verbose=False, patience=patience,
-               **(augment or {}))
+    yolo.train(
+        data=str(data_yaml),
+        epochs=epochs,
+        imgsz=imgsz,
+        batch=batch,
+        device=device,
+        workers=workers,
+        seed=seed,
+        deterministic=True,
+        plots=False,
+        amp=False,
+        project=str(out_dir),
+        name="run",
+        exist_ok=True,
+        verbose=False,
+        patience=patience,
+        **(augment or {}),
+    )
     seconds = time.perf_counter() - t0
     trainer = yolo.trainer
     best = Path(trainer.best if Path(trainer.best).is_file() else trainer.last)
@@ -121,8 +135,12 @@ def train(
     shutil.copyfile(best, weights)
     metrics = trainer.metrics or {}
     result = TrainResult(
-        weights=str(weights), epochs=epochs, imgsz=imgsz, seconds=round(seconds, 1),
-        data=str(data_yaml), model=str(model),
+        weights=str(weights),
+        epochs=epochs,
+        imgsz=imgsz,
+        seconds=round(seconds, 1),
+        data=str(data_yaml),
+        model=str(model),
         **{k: float(metrics.get(v, float("nan"))) for k, v in _METRIC_KEYS.items()},
     )
     (out_dir / "metrics.json").write_text(json.dumps(asdict(result), indent=2) + "\n")
@@ -132,9 +150,14 @@ def train(
 # ------------------------------------------------------------------ GWHD 2021, split by domain
 
 
-def gwhd_to_yolo(csv_paths: Iterable[str | Path], images_dir: str | Path, out_dir: str | Path,
-                 val_domains: Iterable[str] = (), val_csv_paths: Iterable[str | Path] = (),
-                 image_px: int = 1024) -> Path:
+def gwhd_to_yolo(
+    csv_paths: Iterable[str | Path],
+    images_dir: str | Path,
+    out_dir: str | Path,
+    val_domains: Iterable[str] = (),
+    val_csv_paths: Iterable[str | Path] = (),
+    image_px: int = 1024,
+) -> Path:
     """Convert Global Wheat Head Dataset 2021 CSVs to a YOLO dataset with a domain-held-out split.
 
     GWHD 2021 ships CSVs with columns ``image_name, BoxesString, domain``; ``BoxesString`` is
@@ -170,8 +193,10 @@ def gwhd_to_yolo(csv_paths: Iterable[str | Path], images_dir: str | Path, out_di
                 if boxes and boxes != "no_box":
                     for b in boxes.split(";"):
                         x1, y1, x2, y2 = (float(v) for v in b.split())
-                        lines.append(f"0 {(x1 + x2) / 2 / image_px:.6f} {(y1 + y2) / 2 / image_px:.6f} "
-                                     f"{(x2 - x1) / image_px:.6f} {(y2 - y1) / image_px:.6f}")
+                        lines.append(
+                            f"0 {(x1 + x2) / 2 / image_px:.6f} {(y1 + y2) / 2 / image_px:.6f} "
+                            f"{(x2 - x1) / image_px:.6f} {(y2 - y1) / image_px:.6f}"
+                        )
                 label = out / "labels" / split / (Path(name).stem + ".txt")
                 label.parent.mkdir(parents=True, exist_ok=True)
                 label.write_text("\n".join(lines) + ("\n" if lines else ""))
@@ -182,8 +207,10 @@ def gwhd_to_yolo(csv_paths: Iterable[str | Path], images_dir: str | Path, out_di
     if not n["train"] or not n["val"]:
         raise TrainingError(f"empty split: {n}")
     data = out / "data.yaml"
-    data.write_text(f"# GWHD 2021, held-out domains: {sorted(held_out)}\npath: {out}\n"
-                    f"train: images/train\nval: images/val\nnames:\n  0: wheat_head\n")
+    data.write_text(
+        f"# GWHD 2021, held-out domains: {sorted(held_out)}\npath: {out}\n"
+        f"train: images/train\nval: images/val\nnames:\n  0: wheat_head\n"
+    )
     return data
 
 
@@ -206,8 +233,9 @@ class DemoRecipe:
     seed: int = 0
 
 
-def demo_weights(cache_dir: Path | None = None, recipe: DemoRecipe = DemoRecipe(),
-                 retrain: bool = False) -> Path:
+def demo_weights(
+    cache_dir: Path | None = None, recipe: DemoRecipe = DemoRecipe(), retrain: bool = False
+) -> Path:
     """Weights of a small detector trained on synthetic canopies; trained on first call, then cached.
 
     Returns ``<cache>/demo_model/<version>/best.pt``; ``metrics.json`` lies beside it.
@@ -221,8 +249,15 @@ def demo_weights(cache_dir: Path | None = None, recipe: DemoRecipe = DemoRecipe(
         return weights
     spec = CanopySpec(width_px=recipe.tile_px, height_px=recipe.tile_px, gsd_mm_px=recipe.gsd_mm_px)
     data = write_yolo_dataset(run_dir / "data", recipe.n_train, recipe.n_val, spec, seed=recipe.seed)
-    train(data, run_dir, model="yolov8n.yaml", epochs=recipe.epochs, imgsz=recipe.tile_px,
-          batch=recipe.batch, seed=recipe.seed)
+    train(
+        data,
+        run_dir,
+        model="yolov8n.yaml",
+        epochs=recipe.epochs,
+        imgsz=recipe.tile_px,
+        batch=recipe.batch,
+        seed=recipe.seed,
+    )
     return weights
 
 
@@ -265,10 +300,15 @@ class TrainPreset:
     def data_spec(self) -> dict:
         from survey.synthetic.canopy import Randomisation
 
-        return {"generator": "survey.synthetic.canopy.randomized_spec", "tile_px": self.tile_px,
-                "n_train": self.n_train, "n_val": self.n_val, "image_seeds": f"{self.seed}..{self.seed + self.n_train + self.n_val - 1}",
-                "randomisation": asdict(Randomisation()),
-                "labels": "heads with >= 30 % of their area visible (GWHD rule), box = visible pixels"}
+        return {
+            "generator": "survey.synthetic.canopy.randomized_spec",
+            "tile_px": self.tile_px,
+            "n_train": self.n_train,
+            "n_val": self.n_val,
+            "image_seeds": f"{self.seed}..{self.seed + self.n_train + self.n_val - 1}",
+            "randomisation": asdict(Randomisation()),
+            "labels": "heads with >= 30 % of their area visible (GWHD rule), box = visible pixels",
+        }
 
 
 PRESETS: dict[str, TrainPreset] = {
@@ -276,8 +316,18 @@ PRESETS: dict[str, TrainPreset] = {
     # 2-core CPU (about an hour); a GPU could afford far more.
     "hero9": TrainPreset("hero9", n_train=1000, n_val=100, tile_px=256, epochs=8, batch=16),
     # Seconds, for tests of the pipeline (not a usable detector).
-    "smoke": TrainPreset("smoke", n_train=8, n_val=4, tile_px=128, epochs=1, batch=4, infer_tile_px=128,
-                         overlap_px=48, n_select_photos=2, select_photo_px=(256, 192)),
+    "smoke": TrainPreset(
+        "smoke",
+        n_train=8,
+        n_val=4,
+        tile_px=128,
+        epochs=1,
+        batch=4,
+        infer_tile_px=128,
+        overlap_px=48,
+        n_select_photos=2,
+        select_photo_px=(256, 192),
+    ),
 }
 
 
@@ -297,8 +347,14 @@ def preset_dataset(preset: TrainPreset, root: Path, progress: bool = True) -> Pa
     def sampler(rng: np.random.Generator):
         return randomized_spec(rng, preset.tile_px, preset.tile_px)
 
-    data = write_yolo_dataset(root, preset.n_train, preset.n_val, seed=preset.seed, spec_sampler=sampler,
-                              progress=(lambda d, n: bar.update(1)) if bar is not None else None)
+    data = write_yolo_dataset(
+        root,
+        preset.n_train,
+        preset.n_val,
+        seed=preset.seed,
+        spec_sampler=sampler,
+        progress=(lambda d, n: bar.update(1)) if bar is not None else None,
+    )
     if bar is not None:
         bar.close()
     return data
@@ -318,7 +374,9 @@ def selection_photos(preset: TrainPreset):
         yield c.image_rgb, len(c.heads), spec.gsd_mm_px
 
 
-def choose_conf(weights: Path, preset: TrainPreset, grid: tuple[float, float, float] = (0.05, 0.7, 0.01)) -> dict:
+def choose_conf(
+    weights: Path, preset: TrainPreset, grid: tuple[float, float, float] = (0.05, 0.7, 0.01)
+) -> dict:
     """The confidence threshold at which the tiled count over the selection photos is unbiased.
 
     Counts every photo once at the lowest threshold, keeping scores, then evaluates the pooled
@@ -332,8 +390,11 @@ def choose_conf(weights: Path, preset: TrainPreset, grid: tuple[float, float, fl
     from survey.counting.yolo import YoloDetector
 
     lo, hi, step = grid
-    det = TiledDetector(YoloDetector.load(weights, conf=lo, imgsz=preset.infer_tile_px), preset.infer_tile_px,
-                        preset.overlap_px)
+    det = TiledDetector(
+        YoloDetector.load(weights, conf=lo, imgsz=preset.infer_tile_px),
+        preset.infer_tile_px,
+        preset.overlap_px,
+    )
     scores, truth = [], []
     for img, n_true, _ in selection_photos(preset):
         scores.append(det.detect(img).scores)
@@ -344,31 +405,59 @@ def choose_conf(weights: Path, preset: TrainPreset, grid: tuple[float, float, fl
         pred = np.array([(s > c).sum() for s in scores], float)
         rows.append((float(c), float((pred.sum() - t.sum()) / t.sum()), float(np.abs(pred - t).mean())))
     best = min(rows, key=lambda r: abs(r[1]))
-    return {"conf": round(best[0], 3), "pooled_bias": round(best[1], 4), "mae_heads": round(best[2], 2),
-            "photos": preset.n_select_photos, "photo_px": list(preset.select_photo_px),
-            "seeds": f"{preset.select_seed0}..", "grid": list(grid)}
+    return {
+        "conf": round(best[0], 3),
+        "pooled_bias": round(best[1], 4),
+        "mae_heads": round(best[2], 2),
+        "photos": preset.n_select_photos,
+        "photo_px": list(preset.select_photo_px),
+        "seeds": f"{preset.select_seed0}..",
+        "grid": list(grid),
+    }
 
 
-def write_card(weights: Path, preset: TrainPreset, result: TrainResult, selection: dict, command: str) -> Path:
+def write_card(
+    weights: Path, preset: TrainPreset, result: TrainResult, selection: dict, command: str
+) -> Path:
     """Write ``NAME.card.json`` beside ``weights`` (SHA-256, data spec, epochs, metrics, settings)."""
     from survey.counting.model_card import InferenceSettings, ModelCard, card_path_for, sha256_file
     from survey.synthetic.canopy import Randomisation
 
     card = ModelCard(
-        name=weights.stem, weights_file=weights.name, sha256=sha256_file(weights),
+        name=weights.stem,
+        weights_file=weights.name,
+        sha256=sha256_file(weights),
         architecture="YOLOv8n (ultralytics yolov8n.yaml, random init, 1 class: wheat_head)",
-        command=command, preset=asdict(preset), data=preset.data_spec(), epochs=result.epochs,
-        imgsz=result.imgsz, train_seconds=result.seconds,
-        validation={"tiles": {k: round(getattr(result, k), 4) for k in ("precision", "recall", "map50", "map50_95")},
-                    "conf_selection": selection},
-        inference=InferenceSettings(conf=selection["conf"], tile_px=preset.infer_tile_px, overlap_px=preset.overlap_px,
-                                    gsd_mm_px_range=Randomisation().gsd_mm_px),
+        command=command,
+        preset=asdict(preset),
+        data=preset.data_spec(),
+        epochs=result.epochs,
+        imgsz=result.imgsz,
+        train_seconds=result.seconds,
+        validation={
+            "tiles": {k: round(getattr(result, k), 4) for k in ("precision", "recall", "map50", "map50_95")},
+            "conf_selection": selection,
+        },
+        inference=InferenceSettings(
+            conf=selection["conf"],
+            tile_px=preset.infer_tile_px,
+            overlap_px=preset.overlap_px,
+            gsd_mm_px_range=Randomisation().gsd_mm_px,
+        ),
         size_bytes=weights.stat().st_size,
-        notes=("validation numbers are on the preset's own validation tiles and selection photos; the "
-               "held-out test fields are in docs/yield.md (python -m tools.reports.yield_validation)",)
-        + ((f"training was stopped after {result.epochs} of the preset's {preset.epochs} epochs (time limit of "
-            "the session); the best checkpoint by Ultralytics' fitness was shipped (--skip-train), so the "
-            "learning rate had not decayed to its final value",) if result.epochs < preset.epochs else ()),
+        notes=(
+            "validation numbers are on the preset's own validation tiles and selection photos; the "
+            "held-out test fields are in docs/yield.md (python -m tools.reports.yield_validation)",
+        )
+        + (
+            (
+                f"training was stopped after {result.epochs} of the preset's {preset.epochs} epochs (time limit of "
+                "the session); the best checkpoint by Ultralytics' fitness was shipped (--skip-train), so the "
+                "learning rate had not decayed to its final value",
+            )
+            if result.epochs < preset.epochs
+            else ()
+        ),
     )
     return card.write(card_path_for(weights))
 
@@ -395,11 +484,22 @@ def train_preset(name: str, out_dir: str | Path, ship: bool = False, skip_train:
         result = TrainResult(**json.loads(metrics.read_text()))
     else:
         data = preset_dataset(preset, out / "data")
-        result = train(data, out, model="yolov8n.yaml", epochs=preset.epochs, imgsz=preset.tile_px,
-                       batch=preset.batch, seed=preset.seed,
-                       augment={"scale": preset.scale_aug, "flipud": preset.flipud,
-                                "close_mosaic": preset.close_mosaic, "warmup_epochs": preset.warmup_epochs,
-                                "cache": preset.cache})
+        result = train(
+            data,
+            out,
+            model="yolov8n.yaml",
+            epochs=preset.epochs,
+            imgsz=preset.tile_px,
+            batch=preset.batch,
+            seed=preset.seed,
+            augment={
+                "scale": preset.scale_aug,
+                "flipud": preset.flipud,
+                "close_mosaic": preset.close_mosaic,
+                "warmup_epochs": preset.warmup_epochs,
+                "cache": preset.cache,
+            },
+        )
     weights = Path(result.weights)
     selection = choose_conf(weights, preset)
     card = write_card(weights, preset, result, selection, f"survey train --preset {name} --out {out_dir}")
@@ -431,8 +531,16 @@ def _handle(args: argparse.Namespace) -> int:
             return 0
         if not args.data:
             raise TrainingError("--data DATA.yaml is required (or --demo)")
-        result = train(args.data, args.out, model=args.model, epochs=args.epochs, imgsz=args.imgsz,
-                       batch=args.batch, device=args.device, seed=args.seed)
+        result = train(
+            args.data,
+            args.out,
+            model=args.model,
+            epochs=args.epochs,
+            imgsz=args.imgsz,
+            batch=args.batch,
+            device=args.device,
+            seed=args.seed,
+        )
     except CountingError as exc:
         print(f"survey train: error: {exc}", file=sys.stderr)
         return 2
@@ -441,29 +549,52 @@ def _handle(args: argparse.Namespace) -> int:
     else:
         from tabulate import tabulate
 
-        print(tabulate([("P", f"{result.precision:.3f}"), ("R", f"{result.recall:.3f}"),
-                        ("mAP50", f"{result.map50:.3f}"), ("mAP50-95", f"{result.map50_95:.3f}"),
-                        ("epochs", result.epochs), ("time (s)", result.seconds),
-                        ("weights", result.weights)], tablefmt="simple"))
+        print(
+            tabulate(
+                [
+                    ("P", f"{result.precision:.3f}"),
+                    ("R", f"{result.recall:.3f}"),
+                    ("mAP50", f"{result.map50:.3f}"),
+                    ("mAP50-95", f"{result.map50_95:.3f}"),
+                    ("epochs", result.epochs),
+                    ("time (s)", result.seconds),
+                    ("weights", result.weights),
+                ],
+                tablefmt="simple",
+            )
+        )
     return 0
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--data", metavar="DATA.yaml", help="YOLO dataset description (train/val/names)")
-    p.add_argument("--model", default="yolov8n.yaml",
-                   help="yolov8n.yaml (random init) or an existing PATH.pt to fine-tune (default yolov8n.yaml)")
+    p.add_argument(
+        "--model",
+        default="yolov8n.yaml",
+        help="yolov8n.yaml (random init) or an existing PATH.pt to fine-tune (default yolov8n.yaml)",
+    )
     p.add_argument("--epochs", type=int, default=70, help="epochs (thesis: 70)")
     p.add_argument("--imgsz", type=int, default=640)
     p.add_argument("--batch", type=int, default=16)
     p.add_argument("--device", default="cpu", help="cpu, or a CUDA index such as 0")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--out", default="runs/train", help="output folder for best.pt and metrics.json")
-    p.add_argument("--preset", choices=sorted(PRESETS),
-                   help="a complete seeded recipe (data, training, threshold, model card); hero9 = the shipped detector")
-    p.add_argument("--ship", action="store_true", help="with --preset: copy weights + card into survey/models/")
-    p.add_argument("--skip-train", action="store_true",
-                   help="with --preset: reuse OUT/best.pt, redo the threshold choice and the card")
-    p.add_argument("--demo", action="store_true", help="train (once) and cache the small synthetic demo model")
+    p.add_argument(
+        "--preset",
+        choices=sorted(PRESETS),
+        help="a complete seeded recipe (data, training, threshold, model card); hero9 = the shipped detector",
+    )
+    p.add_argument(
+        "--ship", action="store_true", help="with --preset: copy weights + card into survey/models/"
+    )
+    p.add_argument(
+        "--skip-train",
+        action="store_true",
+        help="with --preset: reuse OUT/best.pt, redo the threshold choice and the card",
+    )
+    p.add_argument(
+        "--demo", action="store_true", help="train (once) and cache the small synthetic demo model"
+    )
     p.add_argument("--retrain", action="store_true", help="with --demo: train again even if cached")
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=_handle)
@@ -471,7 +602,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 def register(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
     """Add `survey train` to the survey CLI."""
-    return add_subcommand(subparsers, "train", "train a YOLOv8 wheat-head detector (offline)", __doc__, add_arguments)
+    return add_subcommand(
+        subparsers, "train", "train a YOLOv8 wheat-head detector (offline)", __doc__, add_arguments
+    )
 
 
 def main(argv: Iterable[str] | None = None) -> int:

@@ -25,8 +25,8 @@ import argparse
 import json
 import math
 import sys
+from collections.abc import Iterable, Sequence
 from dataclasses import asdict, dataclass
-from typing import Iterable, Sequence
 
 from flightcore.tomlfile import read_toml
 from survey.subcommand import add_subcommand, run_standalone
@@ -59,8 +59,10 @@ class InputRange:
                 f"{self.hard_lo:g}–{self.hard_hi:g} {self.unit}"
             )
         if not (self.typical_lo <= value <= self.typical_hi):
-            return (f"{self.name} = {value:g} {self.unit} is unusual (typical "
-                    f"{self.typical_lo:g}–{self.typical_hi:g} {self.unit})")
+            return (
+                f"{self.name} = {value:g} {self.unit} is unusual (typical "
+                f"{self.typical_lo:g}–{self.typical_hi:g} {self.unit})"
+            )
         return None
 
 
@@ -74,7 +76,9 @@ TYPICAL_YIELD_T_HA = (0.5, 7.0)
 def kernel_weight_from_sample(n_kernels: int, sample_weight_g: float) -> float:
     """Grams per kernel from weighing a sample (thesis: 150 kernels = 5.1 g → 0.034 g)."""
     if n_kernels <= 0 or not (sample_weight_g > 0):
-        raise YieldInputError(f"kernel sample needs n > 0 and weight > 0 (got {n_kernels}, {sample_weight_g})")
+        raise YieldInputError(
+            f"kernel sample needs n > 0 and weight > 0 (got {n_kernels}, {sample_weight_g})"
+        )
     return sample_weight_g / n_kernels
 
 
@@ -124,8 +128,15 @@ def estimate_yield(heads_per_m2: float, kernels_per_head: float, kernel_weight_g
     """Section 6.3.2 with validation. Raises `YieldInputError` for impossible inputs."""
     _explain_kernel_weight(kernel_weight_g)
     _explain_density(heads_per_m2)
-    warnings = [w for w in (HEADS_PER_M2.check(heads_per_m2), KERNELS_PER_HEAD.check(kernels_per_head),
-                            KERNEL_WEIGHT_G.check(kernel_weight_g)) if w]
+    warnings = [
+        w
+        for w in (
+            HEADS_PER_M2.check(heads_per_m2),
+            KERNELS_PER_HEAD.check(kernels_per_head),
+            KERNEL_WEIGHT_G.check(kernel_weight_g),
+        )
+        if w
+    ]
     yield_g_m2 = heads_per_m2 * kernels_per_head * kernel_weight_g  # Section 6.3.2
     kg_m2 = yield_g_m2 / 1000.0
     t_ha = kg_m2 * KG_M2_TO_T_HA
@@ -165,15 +176,19 @@ class FieldEstimate:
 
     def to_dict(self) -> dict:
         d = self.estimate.to_dict()
-        d.update(n_samples=self.n_samples, heads_per_m2_se=self.heads_per_m2_se,
-                 heads_per_m2_ci95=list(self.heads_per_m2_ci95) if self.heads_per_m2_ci95 else None,
-                 yield_t_ha_ci95=list(self.yield_t_ha_ci95) if self.yield_t_ha_ci95 else None,
-                 yield_kg_m2_ci95=list(self.yield_kg_m2_ci95) if self.yield_kg_m2_ci95 else None)
+        d.update(
+            n_samples=self.n_samples,
+            heads_per_m2_se=self.heads_per_m2_se,
+            heads_per_m2_ci95=list(self.heads_per_m2_ci95) if self.heads_per_m2_ci95 else None,
+            yield_t_ha_ci95=list(self.yield_t_ha_ci95) if self.yield_t_ha_ci95 else None,
+            yield_kg_m2_ci95=list(self.yield_kg_m2_ci95) if self.yield_kg_m2_ci95 else None,
+        )
         return d
 
 
-def field_estimate(densities_per_m2: Sequence[float], kernels_per_head: float,
-                   kernel_weight_g: float) -> FieldEstimate:
+def field_estimate(
+    densities_per_m2: Sequence[float], kernels_per_head: float, kernel_weight_g: float
+) -> FieldEstimate:
     """Mean density over samples, its SE (s/√n) and t-interval, carried to yield."""
     xs = [float(x) for x in densities_per_m2]
     if not xs:
@@ -219,13 +234,19 @@ class Agronomy:
             v = getattr(self, name)
             if not (isinstance(v, (int, float)) and v >= 1):
                 raise YieldInputError(f"{name} = {v!r} must be >= 1 (or inf: the sd is known)")
-        if self.kernels_per_head_sd > 0.5 * self.kernels_per_head or self.kernel_weight_g_sd > 0.5 * self.kernel_weight_g:
-            raise YieldInputError("an sd above half its value: the delta-method interval would not hold; "
-                                  "check the units of the sd (same as the value)")
+        if (
+            self.kernels_per_head_sd > 0.5 * self.kernels_per_head
+            or self.kernel_weight_g_sd > 0.5 * self.kernel_weight_g
+        ):
+            raise YieldInputError(
+                "an sd above half its value: the delta-method interval would not hold; "
+                "check the units of the sd (same as the value)"
+            )
 
     @classmethod
-    def from_samples(cls, kernels_per_sampled_head: Sequence[float], lot_weights_g: Sequence[float],
-                     kernels_per_lot: int) -> Agronomy:
+    def from_samples(
+        cls, kernels_per_sampled_head: Sequence[float], lot_weights_g: Sequence[float], kernels_per_lot: int
+    ) -> Agronomy:
         """The field's agronomy from its ground samples, as the thesis takes it (Section 6.3.2).
 
         ``kernels_per_sampled_head``: kernels counted on each of n threshed heads; the field's
@@ -237,11 +258,15 @@ class Agronomy:
         ks = [float(k) for k in kernels_per_sampled_head]
         ws = [float(w) for w in lot_weights_g]
         if len(ks) < 2 or len(ws) < 2:
-            raise YieldInputError(f"{len(ks)} sampled head(s), {len(ws)} weighed lot(s): each needs at least "
-                                  "2 for a standard error")
+            raise YieldInputError(
+                f"{len(ks)} sampled head(s), {len(ws)} weighed lot(s): each needs at least "
+                "2 for a standard error"
+            )
         if not (isinstance(kernels_per_lot, int) and kernels_per_lot >= 1):
             raise YieldInputError(f"kernels_per_lot = {kernels_per_lot!r} must be a whole number >= 1")
-        if any(not (math.isfinite(k) and k >= 0) for k in ks) or any(not (math.isfinite(w) and w > 0) for w in ws):
+        if any(not (math.isfinite(k) and k >= 0) for k in ks) or any(
+            not (math.isfinite(w) and w > 0) for w in ws
+        ):
             raise YieldInputError("kernel counts must be >= 0 and lot weights > 0")
 
         def mean_se(xs: list[float]) -> tuple[float, float]:
@@ -286,8 +311,9 @@ class YieldInterval:
         return d
 
 
-def calibrated_field_yield(detected_densities_per_m2: Sequence[float], agronomy: Agronomy,
-                           calibration=None) -> YieldInterval:
+def calibrated_field_yield(
+    detected_densities_per_m2: Sequence[float], agronomy: Agronomy, calibration=None
+) -> YieldInterval:
     """Field yield from detected densities, a `survey.calibration.RatioCalibration` (or None) and
     agronomic inputs with their sd.
 
@@ -311,15 +337,19 @@ def calibrated_field_yield(detected_densities_per_m2: Sequence[float], agronomy:
     if not d_mean > 0:
         raise YieldInputError("no heads detected in any photo: no yield to estimate")
     s2 = sum((x - d_mean) ** 2 for x in xs) / (n - 1)
-    cv_d2 = s2 / n / d_mean ** 2
+    cv_d2 = s2 / n / d_mean**2
     ratio = 1.0 if calibration is None else float(calibration.ratio)
     cv_r2 = 0.0 if calibration is None else float(calibration.ratio_cv) ** 2
     cv_k2 = (agronomy.kernels_per_head_sd / agronomy.kernels_per_head) ** 2
     cv_w2 = (agronomy.kernel_weight_g_sd / agronomy.kernel_weight_g) ** 2
     total = cv_d2 + cv_r2 + cv_k2 + cv_w2
-    finite = (cv_d2 ** 2 / (n - 1) + (cv_r2 ** 2 / calibration.dof if calibration is not None and cv_r2 > 0 else 0.0)
-              + cv_k2 ** 2 / agronomy.kernels_per_head_dof + cv_w2 ** 2 / agronomy.kernel_weight_g_dof)
-    dof = total ** 2 / finite if finite > 0 else math.inf  # Welch–Satterthwaite
+    finite = (
+        cv_d2**2 / (n - 1)
+        + (cv_r2**2 / calibration.dof if calibration is not None and cv_r2 > 0 else 0.0)
+        + cv_k2**2 / agronomy.kernels_per_head_dof
+        + cv_w2**2 / agronomy.kernel_weight_g_dof
+    )
+    dof = total**2 / finite if finite > 0 else math.inf  # Welch–Satterthwaite
     density = ratio * d_mean
     est = estimate_yield(density, agronomy.kernels_per_head, agronomy.kernel_weight_g)
     raw = estimate_yield(d_mean, agronomy.kernels_per_head, agronomy.kernel_weight_g)
@@ -328,25 +358,48 @@ def calibrated_field_yield(detected_densities_per_m2: Sequence[float], agronomy:
     ci = (max(0.0, est.yield_t_ha - t * se), est.yield_t_ha + t * se)
     warnings = list(est.warnings)
     if calibration is None:
-        warnings.append("not calibrated: the detector's own bias is not corrected nor in the interval "
-                        "(hand-count 2-3 photos and run `survey calibrate`)")
-    return YieldInterval(n, d_mean, density, est.yield_t_ha, se, ci, dof, math.sqrt(cv_d2), math.sqrt(cv_r2),
-                         math.sqrt(cv_k2), math.sqrt(cv_w2), None if calibration is None else ratio,
-                         raw.yield_t_ha, tuple(warnings))
+        warnings.append(
+            "not calibrated: the detector's own bias is not corrected nor in the interval "
+            "(hand-count 2-3 photos and run `survey calibrate`)"
+        )
+    return YieldInterval(
+        n,
+        d_mean,
+        density,
+        est.yield_t_ha,
+        se,
+        ci,
+        dof,
+        math.sqrt(cv_d2),
+        math.sqrt(cv_r2),
+        math.sqrt(cv_k2),
+        math.sqrt(cv_w2),
+        None if calibration is None else ratio,
+        raw.yield_t_ha,
+        tuple(warnings),
+    )
 
 
 # ---------------------------------------------------------------- `survey yield` command line
 
 
 def _resolve_kernel_weight_g(args: argparse.Namespace) -> float:
-    given = [(k, v) for k, v in (("--kernel-weight-g", args.kernel_weight_g),
-                                 ("--kernel-weight-kg", args.kernel_weight_kg),
-                                 ("--tkw-g", args.tkw_g),
-                                 ("--sample-kernels/--sample-weight-g", args.sample_weight_g)) if v is not None]
+    given = [
+        (k, v)
+        for k, v in (
+            ("--kernel-weight-g", args.kernel_weight_g),
+            ("--kernel-weight-kg", args.kernel_weight_kg),
+            ("--tkw-g", args.tkw_g),
+            ("--sample-kernels/--sample-weight-g", args.sample_weight_g),
+        )
+        if v is not None
+    ]
     if len(given) != 1:
-        raise YieldInputError("give the kernel weight exactly one way: --kernel-weight-g W, "
-                              "--kernel-weight-kg W, --tkw-g TKW or --sample-kernels N --sample-weight-g G"
-                              + (f" (got {', '.join(k for k, _ in given)})" if given else ""))
+        raise YieldInputError(
+            "give the kernel weight exactly one way: --kernel-weight-g W, "
+            "--kernel-weight-kg W, --tkw-g TKW or --sample-kernels N --sample-weight-g G"
+            + (f" (got {', '.join(k for k, _ in given)})" if given else "")
+        )
     if args.kernel_weight_g is not None:
         return float(args.kernel_weight_g)
     if args.kernel_weight_kg is not None:
@@ -358,8 +411,17 @@ def _resolve_kernel_weight_g(args: argparse.Namespace) -> float:
     return kernel_weight_from_sample(int(args.sample_kernels), float(args.sample_weight_g))
 
 
-_TOML_KEYS = {"heads", "density", "area_m2", "kernels_per_head", "kernel_weight_g", "kernel_weight_kg",
-              "tkw_g", "sample_kernels", "sample_weight_g"}
+_TOML_KEYS = {
+    "heads",
+    "density",
+    "area_m2",
+    "kernels_per_head",
+    "kernel_weight_g",
+    "kernel_weight_kg",
+    "tkw_g",
+    "sample_kernels",
+    "sample_weight_g",
+}
 
 
 def _apply_toml(args: argparse.Namespace) -> None:
@@ -412,18 +474,22 @@ def _tidy(value):
 def _format(out: dict) -> str:
     from tabulate import tabulate
 
-    rows = [("samples", out["n_samples"]),
-            ("head density (heads/m²)", f"{out['heads_per_m2']:.1f}"),
-            ("kernels per head", f"{out['kernels_per_head']:g}"),
-            ("kernel weight (g)", f"{out['kernel_weight_g']:.4g}"),
-            ("yield (kg/m²)", f"{out['yield_kg_m2']:.4f}"),
-            ("yield (t/ha)", f"{out['yield_t_ha']:.3f}")]
+    rows = [
+        ("samples", out["n_samples"]),
+        ("head density (heads/m²)", f"{out['heads_per_m2']:.1f}"),
+        ("kernels per head", f"{out['kernels_per_head']:g}"),
+        ("kernel weight (g)", f"{out['kernel_weight_g']:.4g}"),
+        ("yield (kg/m²)", f"{out['yield_kg_m2']:.4f}"),
+        ("yield (t/ha)", f"{out['yield_t_ha']:.3f}"),
+    ]
     if out["heads_per_m2_se"] is not None:
         lo, hi = out["heads_per_m2_ci95"]
         ylo, yhi = out["yield_t_ha_ci95"]
-        rows += [("density SE (heads/m²)", f"{out['heads_per_m2_se']:.1f}"),
-                 ("density 95 % interval", f"{lo:.1f} – {hi:.1f}"),
-                 ("yield 95 % interval (t/ha)", f"{ylo:.3f} – {yhi:.3f}")]
+        rows += [
+            ("density SE (heads/m²)", f"{out['heads_per_m2_se']:.1f}"),
+            ("density 95 % interval", f"{lo:.1f} – {hi:.1f}"),
+            ("yield 95 % interval (t/ha)", f"{ylo:.3f} – {yhi:.3f}"),
+        ]
     text = tabulate(rows, tablefmt="simple")
     for w in out["warnings"]:
         text += f"\nwarning: {w}"
@@ -443,15 +509,26 @@ def _handle(args: argparse.Namespace) -> int:
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--heads", type=float, nargs="+", metavar="N",
-                   help="head count of each sample photo/quadrat (each of area --area-m2)")
+    p.add_argument(
+        "--heads",
+        type=float,
+        nargs="+",
+        metavar="N",
+        help="head count of each sample photo/quadrat (each of area --area-m2)",
+    )
     p.add_argument("--area-m2", type=float, help="ground area of one sample (m²)")
-    p.add_argument("--density", type=float, nargs="+", metavar="D", help="head density of each sample (heads/m²)")
+    p.add_argument(
+        "--density", type=float, nargs="+", metavar="D", help="head density of each sample (heads/m²)"
+    )
     p.add_argument("--kernels-per-head", type=float, metavar="K")
     p.add_argument("--kernel-weight-g", type=float, metavar="W", help="grams per kernel (e.g. 0.034)")
-    p.add_argument("--kernel-weight-kg", type=float, metavar="W", help="kg per kernel, as the thesis's script")
+    p.add_argument(
+        "--kernel-weight-kg", type=float, metavar="W", help="kg per kernel, as the thesis's script"
+    )
     p.add_argument("--tkw-g", type=float, metavar="TKW", help="thousand-kernel weight (g per 1000 kernels)")
-    p.add_argument("--sample-kernels", type=int, metavar="N", help="kernels in a weighed sample (thesis: 150)")
+    p.add_argument(
+        "--sample-kernels", type=int, metavar="N", help="kernels in a weighed sample (thesis: 150)"
+    )
     p.add_argument("--sample-weight-g", type=float, metavar="G", help="weight of that sample (thesis: 5.1 g)")
     p.add_argument("--config", metavar="FILE.toml", help="read these inputs from TOML (flags win)")
     p.add_argument("--json", action="store_true", help="print JSON")
@@ -460,7 +537,13 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 def register(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
     """Add `survey yield` to the survey CLI."""
-    return add_subcommand(subparsers, "yield", "yield from head counts (Section 6.3.2), validated, with a confidence interval", __doc__, add_arguments)
+    return add_subcommand(
+        subparsers,
+        "yield",
+        "yield from head counts (Section 6.3.2), validated, with a confidence interval",
+        __doc__,
+        add_arguments,
+    )
 
 
 def main(argv: Iterable[str] | None = None) -> int:

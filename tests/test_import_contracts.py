@@ -112,7 +112,10 @@ def test_allowlist_is_current() -> None:
         ("__import__('survey')\n", True),
         ("from importlib import import_module\nimport_module('mavlink_bridge.server')\n", True),
         # a table of names feeding a computed call: the name in the table is caught
-        ("import importlib\nM = ('flightcore.fuzzy', 'sitl.bench')\nfor m in M: importlib.import_module(m)\n", True),
+        (
+            "import importlib\nM = ('flightcore.fuzzy', 'sitl.bench')\nfor m in M: importlib.import_module(m)\n",
+            True,
+        ),
         # the same table with only allowed names, and a forbidden name with no loader in sight
         ("import importlib\nM = ('flightcore.fuzzy',)\nfor m in M: importlib.import_module(m)\n", False),
         ("CMD = ['python', '-m', 'sitl.cli']\n", False),

@@ -4,6 +4,7 @@ or paths of the machine the docs were generated on. Thesis facts are cited as do
 external facts as docs/references.md (both in the repository).
 
 The patterns are assembled from pieces so that this file does not match itself."""
+
 from __future__ import annotations
 
 import re
@@ -12,23 +13,37 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 
 # The same alternatives as the issue's must-show grep.
-OUTSIDE = re.compile("|".join((
-    "NOTES" r"\.md",
-    r"\bNOTES" r" (rule )?[0-9]",
-    "_anchors" r"\.md",
-    "px4_sitl" "_contract",
-    "px4_simulator" "_api",
-    "gopro_capture" r"\.md",
-    "scale_out" r"\.md",
-    "contract " "§",
-    "pitfall" " [0-9]",
-    "/" "work/",
-    r"\.\." "/shared",
-)))
+OUTSIDE = re.compile(
+    "|".join(
+        (
+            "NOTES" r"\.md",
+            r"\bNOTES" r" (rule )?[0-9]",
+            "_anchors" r"\.md",
+            "px4_sitl_contract",
+            "px4_simulator_api",
+            "gopro_capture" r"\.md",
+            "scale_out" r"\.md",
+            "contract §",
+            "pitfall [0-9]",
+            "/work/",
+            r"\.\." "/shared",
+        )
+    )
+)
 SUFFIXES = (".py", ".md", ".toml")
 # Folders that are not the project's files: environments, caches, build and run outputs.
-SKIP_DIRS = {".venv", ".git", "__pycache__", ".pytest_cache", ".hypothesis", ".cache", "build",
-             "dist", "out", "node_modules"}
+SKIP_DIRS = {
+    ".venv",
+    ".git",
+    "__pycache__",
+    ".pytest_cache",
+    ".hypothesis",
+    ".cache",
+    "build",
+    "dist",
+    "out",
+    "node_modules",
+}
 
 
 def project_files(root: Path) -> list[Path]:
@@ -57,26 +72,36 @@ def outside_references(root: Path) -> list[str]:
 
 def test_the_repository_points_only_at_its_own_documents() -> None:
     hits = outside_references(ROOT)
-    assert not hits, ("references to documents outside the repository (say the fact, or cite "
-                      "docs/thesis.md / docs/references.md):\n" + "\n".join(hits))
+    assert not hits, (
+        "references to documents outside the repository (say the fact, or cite "
+        "docs/thesis.md / docs/references.md):\n" + "\n".join(hits)
+    )
 
 
 def test_the_check_finds_each_kind_of_outside_reference(tmp_path: Path) -> None:
     """The scan is not vacuous: each pattern is caught, in each kind of file it reads, and the
     skipped folders are skipped."""
-    bad = ["see NOTES" ".md rule 4", "control_anchors" ".md section 1.2", "contract " "§3b", "(NOTES" " rule 6)",
-           "(pitfall" " 9)", "/" "work/shared/thesis", "../" "shared/reference", "px4_simulator" "_api.md"]
+    bad = [
+        "see NOTES.md rule 4",
+        "control_anchors.md section 1.2",
+        "contract §3b",
+        "(NOTES rule 6)",
+        "(pitfall 9)",
+        "/work/shared/thesis",
+        "../shared/reference",
+        "px4_simulator_api.md",
+    ]
     for i, line in enumerate(bad):
         (tmp_path / f"m{i}.py").write_text(f"x = 1\n# {line}\n", encoding="utf-8")
-    (tmp_path / "Makefile").write_text("# gopro_capture" ".md\n", encoding="utf-8")
+    (tmp_path / "Makefile").write_text("# gopro_capture.md\n", encoding="utf-8")
     (tmp_path / "docs").mkdir()
-    (tmp_path / "docs" / "a.md").write_text("ok\nscale_out" ".md\n", encoding="utf-8")
-    (tmp_path / "pyproject.toml").write_text("# px4_sitl" "_contract\n", encoding="utf-8")
+    (tmp_path / "docs" / "a.md").write_text("ok\nscale_out.md\n", encoding="utf-8")
+    (tmp_path / "pyproject.toml").write_text("# px4_sitl_contract\n", encoding="utf-8")
     (tmp_path / ".venv").mkdir()
-    (tmp_path / ".venv" / "skip.py").write_text("# NOTES" ".md\n", encoding="utf-8")
-    (tmp_path / "clean.py").write_text("# docs/thesis.md slip 4; docs/references.md P3b\n",
-                                       encoding="utf-8")
+    (tmp_path / ".venv" / "skip.py").write_text("# NOTES.md\n", encoding="utf-8")
+    (tmp_path / "clean.py").write_text("# docs/thesis.md slip 4; docs/references.md P3b\n", encoding="utf-8")
     hits = outside_references(tmp_path)
     assert sorted(h.split(":")[0] for h in hits) == sorted(
-        [f"m{i}.py" for i in range(len(bad))] + ["Makefile", str(Path("docs") / "a.md"), "pyproject.toml"])
-    assert all(":2:" in h for h in hits if h.startswith("m") or h.startswith("docs"))
+        [f"m{i}.py" for i in range(len(bad))] + ["Makefile", str(Path("docs") / "a.md"), "pyproject.toml"]
+    )
+    assert all(":2:" in h for h in hits if h.startswith(("m", "docs")))

@@ -13,6 +13,7 @@ ways a camera might: a COHN status (HERO12+ cameras), a bare error `f5:02` (what
 reports from a pre-COHN HERO10), or nothing. The fake answers pair-finish with ResponseGeneric{SUCCESS}.
 Prints, per case, whether `open()` returned and after how long, and every BLE packet the SDK wrote.
 """
+
 from __future__ import annotations
 
 import argparse
@@ -28,9 +29,11 @@ from survey.capture.gopro.fake import FakeHero9
 PAIR_FINISH = bytes([0x03, 0x01])  # feature 0x03 (network management), action 0x01
 PAIR_FINISH_OK = bytes([0x03, 0x81, 0x08, 0x01])  # action 0x81 + ResponseGeneric{result: SUCCESS}
 COHN_QUERY = bytes([0xF5, 0x6F])
-COHN_REPLIES = {"cohn status (HERO12+)": bytes([0xF5, 0xEF, 0x08, 0x00]),  # NotifyCOHNStatus{status: 0}
-                "bare error f5:02 (#927, pre-COHN)": bytes([0xF5, 0x02]),
-                "no reply": b""}
+COHN_REPLIES = {
+    "cohn status (HERO12+)": bytes([0xF5, 0xEF, 0x08, 0x00]),  # NotifyCOHNStatus{status: 0}
+    "bare error f5:02 (#927, pre-COHN)": bytes([0xF5, 0x02]),
+    "no reply": b"",
+}
 NET_MGMT = gp.gp_uuid(0x0091)
 NET_MGMT_RESPONSE = gp.gp_uuid(0x0092)
 
@@ -95,10 +98,21 @@ def probe(cohn_reply: bytes, timeout_s: float) -> dict[str, Any]:
                 cam.ble.start_notify(_dashed(u), deliver)
 
         async def discover_chars(self, handle: Any, uuids: Any = None) -> Any:
-            table = ((U.S_WIFI_ACCESS_POINT, (U.WAP_SSID, U.WAP_PASSWORD, U.WAP_POWER, U.WAP_STATE)),
-                     (U.S_CONTROL_QUERY, (U.CQ_COMMAND, U.CQ_COMMAND_RESP, U.CQ_SETTINGS, U.CQ_SETTINGS_RESP,
-                                          U.CQ_QUERY, U.CQ_QUERY_RESP)),
-                     (U.S_CAMERA_MANAGEMENT, (U.CM_NET_MGMT_COMM, U.CN_NET_MGMT_RESP)))
+            table = (
+                (U.S_WIFI_ACCESS_POINT, (U.WAP_SSID, U.WAP_PASSWORD, U.WAP_POWER, U.WAP_STATE)),
+                (
+                    U.S_CONTROL_QUERY,
+                    (
+                        U.CQ_COMMAND,
+                        U.CQ_COMMAND_RESP,
+                        U.CQ_SETTINGS,
+                        U.CQ_SETTINGS_RESP,
+                        U.CQ_QUERY,
+                        U.CQ_QUERY_RESP,
+                    ),
+                ),
+                (U.S_CAMERA_MANAGEMENT, (U.CM_NET_MGMT_COMM, U.CN_NET_MGMT_RESP)),
+            )
             services, h = [], 10
             for service, chars in table:
                 start, cs = h, []
@@ -168,8 +182,10 @@ def probe(cohn_reply: bytes, timeout_s: float) -> dict[str, Any]:
             await sdk.http_command.download_file(camera_file=new[0], local_file=local)
             size = local.stat().st_size
         ok = size == len(cam.media[new[0]])
-        return (f"photo {new[0]} in {time.monotonic() - t:.2f} s, downloaded {size} bytes "
-                f"({'same as' if ok else 'NOT'} the card's)")
+        return (
+            f"photo {new[0]} in {time.monotonic() - t:.2f} s, downloaded {size} bytes "
+            f"({'same as' if ok else 'NOT'} the card's)"
+        )
 
     async def run() -> dict[str, Any]:
         import tempfile
@@ -189,10 +205,14 @@ def probe(cohn_reply: bytes, timeout_s: float) -> dict[str, Any]:
             await asyncio.wait_for(sdk.close(), 10.0)
         except TimeoutError:
             outcome = f"not open after {timeout_s:.0f} s"
-        except Exception as exc:  # noqa: BLE001 - the SDK's own errors (ResponseTimeout, ...) are the finding
+        except Exception as exc:
             outcome = f"raised {type(exc).__name__}: {exc}"
-        return {"outcome": outcome, "wall_s": round(time.monotonic() - t0, 2), "ble_writes": list(writes),
-                "http_requests": list(cam.http_log)}
+        return {
+            "outcome": outcome,
+            "wall_s": round(time.monotonic() - t0, 2),
+            "ble_writes": list(writes),
+            "http_requests": list(cam.http_log),
+        }
 
     try:
         return asyncio.run(run())

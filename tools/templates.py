@@ -1,6 +1,7 @@
 """The prose of generated documents lives in docs/templates/*.md, not in Python strings: a template
 is Markdown with `str.format` fields (`{name}`, `{seconds:.0f}`) that the generator fills with
 numbers it measured; literal braces are doubled (`{{`, `}}`)."""
+
 from __future__ import annotations
 
 from pathlib import Path

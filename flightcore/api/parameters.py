@@ -11,15 +11,16 @@ patterns that are float32 *signalling* NaNs (0x7F800001-0x7FBFFFFF and 0xFF80000
 i.e. ints in [2139095041, 2143289343] or [-8388607, -4194305]) are quietened by Python's float
 conversion and do not survive that, so `ParamDef` refuses INT32 ranges that reach them.
 """
+
 from __future__ import annotations
 
 import enum
 import math
 import re
 import struct
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Callable, Iterator
 
 
 class ParamType(enum.IntEnum):
@@ -107,7 +108,7 @@ class ParamDef:
 class ParamStore:
     """Ordered parameters with stable indices 0..N-1 (the order of registration)."""
 
-    def __init__(self, defs: "list[ParamDef] | tuple[ParamDef, ...]" = ()) -> None:
+    def __init__(self, defs: list[ParamDef] | tuple[ParamDef, ...] = ()) -> None:
         self._defs: list[ParamDef] = []
         self._index: dict[str, int] = {}
         self._values: dict[str, float] = {}
@@ -190,7 +191,7 @@ class ParamStore:
         if problem:
             raise ParamError(problem)
 
-    def load_file(self, path: "str | Path") -> int:
+    def load_file(self, path: str | Path) -> int:
         """Load values from a QGC/PX4 `.params` file (`sys comp NAME VALUE TYPE`, tab/space
         separated, `#` comments) or plain `NAME VALUE` lines. Returns the number set. Unknown
         names and bad values raise ParamError naming the line."""

@@ -5,9 +5,11 @@ wait for it (the field demo, the test harnesses) cannot drift apart.
     <program>: ready sysid=<N> gcs=<host>:<port>-><host>:<port> api=<host>:<port>-><host>:<port>
     <program>: ready sysid=<N> (no network)
 
-The program name is one or two words (`sitl`, `flightcore hil`). Each link is `local address -> first remote address`; the local port is the one a ground station
+The program name is one or two words (`sitl`, `flightcore hil`). Each link is
+`local address -> first remote address`; the local port is the one a ground station
 or MAVSDK reaches the vehicle on (it may be an OS-assigned port when the bind port is 0).
 """
+
 from __future__ import annotations
 
 import re
@@ -18,7 +20,8 @@ Endpoint = tuple[str, int]
 READY_RE = re.compile(
     r"(?<![\w.-])(?P<program>\w[\w.-]*(?: \w[\w.-]*)?): ready sysid=(?P<sysid>\d+)(?: \(no network\)|"
     r" gcs=(?P<gl>[\w.:-]+?):(?P<glp>\d+)->(?P<gr>[\w.:-]+?):(?P<grp>\d+)"
-    r" api=(?P<al>[\w.:-]+?):(?P<alp>\d+)->(?P<ar>[\w.:-]+?):(?P<arp>\d+))")
+    r" api=(?P<al>[\w.:-]+?):(?P<alp>\d+)->(?P<ar>[\w.:-]+?):(?P<arp>\d+))"
+)
 
 
 @dataclass(frozen=True, slots=True)
@@ -43,11 +46,19 @@ class ReadyLine:
 
     def format(self) -> str:
         head = f"{self.program}: ready sysid={self.system_id}"
-        if (self.gcs_local is None or self.gcs_remote is None or self.api_local is None
-                or self.api_remote is None):
+        if (
+            self.gcs_local is None
+            or self.gcs_remote is None
+            or self.api_local is None
+            or self.api_remote is None
+        ):
             return f"{head} (no network)"
-        (gh, gp), (grh, grp), (ah, ap), (arh, arp) = (self.gcs_local, self.gcs_remote, self.api_local,
-                                                      self.api_remote)
+        (gh, gp), (grh, grp), (ah, ap), (arh, arp) = (
+            self.gcs_local,
+            self.gcs_remote,
+            self.api_local,
+            self.api_remote,
+        )
         return f"{head} gcs={gh}:{gp}->{grh}:{grp} api={ah}:{ap}->{arh}:{arp}"
 
     def __str__(self) -> str:
@@ -62,5 +73,11 @@ def parse_ready_line(line: str) -> ReadyLine | None:
     sysid = int(m["sysid"])
     if m["gl"] is None:
         return ReadyLine(m["program"], sysid)
-    return ReadyLine(m["program"], sysid, (m["gl"], int(m["glp"])), (m["gr"], int(m["grp"])),
-                     (m["al"], int(m["alp"])), (m["ar"], int(m["arp"])))
+    return ReadyLine(
+        m["program"],
+        sysid,
+        (m["gl"], int(m["glp"])),
+        (m["gr"], int(m["grp"])),
+        (m["al"], int(m["alp"])),
+        (m["ar"], int(m["arp"])),
+    )

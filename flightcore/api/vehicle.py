@@ -17,11 +17,13 @@ vehicle's own, numbered as MAVLink numbers them (MAV_RESULT, MAV_MISSION_RESULT,
 MAV_CMD), as PX4's uORB vehicle_command / ack topics are: the bridge puts them on the wire as
 they are, and tests/mavlink/test_port_numbers.py checks every value against the MAVLink dialect.
 """
+
 from __future__ import annotations
 
 import enum
+from collections.abc import Sequence
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING, Any, Protocol, Sequence, runtime_checkable
+from typing import TYPE_CHECKING, Any, Protocol, runtime_checkable
 
 if TYPE_CHECKING:
     from flightcore.api.parameters import ParamStore
@@ -116,7 +118,7 @@ class FlightMode(enum.Enum):
         return (self.value[0] << 16) | (self.value[1] << 24)
 
     @classmethod
-    def from_custom_mode(cls, custom_mode: int) -> "FlightMode":
+    def from_custom_mode(cls, custom_mode: int) -> FlightMode:
         main, sub = (custom_mode >> 16) & 0xFF, (custom_mode >> 24) & 0xFF
         for mode in cls:
             if mode.value == (main, sub):
@@ -168,9 +170,16 @@ class MissionItem:
         return self.y * 1e-7
 
 
-GLOBAL_FRAMES = frozenset({CoordinateFrame.GLOBAL, CoordinateFrame.GLOBAL_RELATIVE_ALT,
-                           CoordinateFrame.GLOBAL_INT, CoordinateFrame.GLOBAL_RELATIVE_ALT_INT,
-                           CoordinateFrame.GLOBAL_TERRAIN_ALT, CoordinateFrame.GLOBAL_TERRAIN_ALT_INT})
+GLOBAL_FRAMES = frozenset(
+    {
+        CoordinateFrame.GLOBAL,
+        CoordinateFrame.GLOBAL_RELATIVE_ALT,
+        CoordinateFrame.GLOBAL_INT,
+        CoordinateFrame.GLOBAL_RELATIVE_ALT_INT,
+        CoordinateFrame.GLOBAL_TERRAIN_ALT,
+        CoordinateFrame.GLOBAL_TERRAIN_ALT_INT,
+    }
+)
 
 
 @dataclass(frozen=True, slots=True)
@@ -310,7 +319,7 @@ class ParameterPort(Protocol):
     values; the vehicle registers its PX4-named parameters and gains there and reads them back."""
 
     @property
-    def parameters(self) -> "ParamStore": ...
+    def parameters(self) -> ParamStore: ...
 
 
 @runtime_checkable
@@ -339,8 +348,13 @@ class CommandPort(Protocol):
 
     def set_mode(self, mode: FlightMode) -> CommandResult: ...
 
-    def takeoff(self, altitude_amsl_m: float | None = None, yaw_rad: float | None = None,
-                lat_deg: float | None = None, lon_deg: float | None = None) -> CommandResult: ...
+    def takeoff(
+        self,
+        altitude_amsl_m: float | None = None,
+        yaw_rad: float | None = None,
+        lat_deg: float | None = None,
+        lon_deg: float | None = None,
+    ) -> CommandResult: ...
 
     def land(self) -> CommandResult: ...
 
@@ -350,8 +364,14 @@ class CommandPort(Protocol):
 
     def set_mission_current(self, seq: int) -> CommandResult: ...
 
-    def reposition(self, lat_deg: float | None, lon_deg: float | None, alt_amsl_m: float | None,
-                   yaw_rad: float | None = None, ground_speed_m_s: float | None = None) -> CommandResult: ...
+    def reposition(
+        self,
+        lat_deg: float | None,
+        lon_deg: float | None,
+        alt_amsl_m: float | None,
+        yaw_rad: float | None = None,
+        ground_speed_m_s: float | None = None,
+    ) -> CommandResult: ...
 
     def change_speed(self, speed_m_s: float) -> CommandResult: ...
 
@@ -385,6 +405,5 @@ class MissionPort(Protocol):
 
 
 @runtime_checkable
-class VehicleBackend(ParameterPort, StatePort, CommandPort, CameraPort, OffboardPort, MissionPort,
-                     Protocol):
+class VehicleBackend(ParameterPort, StatePort, CommandPort, CameraPort, OffboardPort, MissionPort, Protocol):
     """Every port: what a whole vehicle (flightcore's Commander) offers the bridge's server."""

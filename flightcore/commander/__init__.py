@@ -5,6 +5,7 @@ once per tick, the reference the flight core tracks. One module per concept:
 modes, arming, landing, battery, failsafe, mission, camera, navigator (references), geo
 (WGS-84 <-> local ENU), frames (ENU/FLU <-> NED/FRD), params (PX4-named parameters).
 """
+
 from typing import TYPE_CHECKING
 
 if TYPE_CHECKING:
@@ -18,5 +19,6 @@ def __getattr__(name: str) -> object:
     # without paying for the whole commander (lockstep studies have none).
     if name == "Commander":
         from flightcore.commander.commander import Commander
+
         return Commander
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

@@ -1,4 +1,5 @@
 """Pre-arm checks and the automatic disarm timers (PX4 `HealthAndArmingChecks`, COM_DISARM_*)."""
+
 from __future__ import annotations
 
 import math
@@ -33,8 +34,9 @@ def arming_failures(ctx: ArmingContext) -> list[str]:
         out.append("Preflight Fail: home position not set")
     # NaN = not measured (flightcore.commander.battery): no check, as PX4 with no battery configured
     if not math.isnan(ctx.battery_remaining) and ctx.battery_remaining < ctx.battery_min:
-        out.append(f"Preflight Fail: battery low ({ctx.battery_remaining * 100:.0f}% < "
-                   f"{ctx.battery_min * 100:.0f}%)")
+        out.append(
+            f"Preflight Fail: battery low ({ctx.battery_remaining * 100:.0f}% < {ctx.battery_min * 100:.0f}%)"
+        )
     if not ctx.mode_can_arm:
         out.append(f"Arming denied: {ctx.mode_reason or 'mode does not allow arming'}")
     return out
@@ -54,8 +56,9 @@ class AutoDisarm:
         self._landed_since = None
         self._has_flown = False
 
-    def update(self, t_s: float, armed: bool, landed: bool, disarm_land_s: float,
-               disarm_preflight_s: float) -> str | None:
+    def update(
+        self, t_s: float, armed: bool, landed: bool, disarm_land_s: float, disarm_preflight_s: float
+    ) -> str | None:
         if not armed:
             self._landed_since = None
             self._armed_since = None

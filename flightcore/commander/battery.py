@@ -8,6 +8,7 @@ battery arming check and the battery failsafe then stand down and the telemetry 
 values as unknown, as PX4 does with no battery configured. The simulated pack of `sitl run` is
 `sitl.battery.SimulatedBattery`.
 """
+
 from __future__ import annotations
 
 import math

@@ -18,6 +18,7 @@ Protocol v2 captures (IMAGE_START_CAPTURE) do not go through that driver and are
 Each shot becomes two events: `camera_trigger` (CAMERA_TRIGGER, autopilot) and
 `camera_image_captured` (CAMERA_IMAGE_CAPTURED, from the camera component) with position.
 """
+
 from __future__ import annotations
 
 import math
@@ -29,8 +30,9 @@ CMD_DO_DIGICAM_CONTROL = 203
 CMD_DO_SET_CAM_TRIGG_DIST = 206
 CMD_IMAGE_START_CAPTURE = 2000
 CMD_IMAGE_STOP_CAPTURE = 2001
-CAMERA_COMMANDS = frozenset({CMD_DO_DIGICAM_CONTROL, CMD_DO_SET_CAM_TRIGG_DIST,
-                             CMD_IMAGE_START_CAPTURE, CMD_IMAGE_STOP_CAPTURE})
+CAMERA_COMMANDS = frozenset(
+    {CMD_DO_DIGICAM_CONTROL, CMD_DO_SET_CAM_TRIGG_DIST, CMD_IMAGE_START_CAPTURE, CMD_IMAGE_STOP_CAPTURE}
+)
 
 
 @dataclass(frozen=True, slots=True)
@@ -96,8 +98,9 @@ class CameraTrigger:
             interval = p[1] if fin[1] else 0.0
             count = int(p[2]) if fin[2] else 1
             if interval < 0.0 or count < 0:
-                return CommandResult(CommandOutcome.DENIED,
-                                     f"IMAGE_START_CAPTURE: bad interval {interval} or count {count}")
+                return CommandResult(
+                    CommandOutcome.DENIED, f"IMAGE_START_CAPTURE: bad interval {interval} or count {count}"
+                )
             if interval <= 0.0 or count == 1:
                 self._pending_now += 1
                 self._next_t = None
@@ -117,10 +120,10 @@ class CameraTrigger:
         shots = self._pending_now
         self._pending_now = 0
         if self.distance_m > 0.0:
-            if self._last_xy is None:
-                shots += 1
-                self._last_xy = (pose.x_m, pose.y_m)
-            elif math.hypot(pose.x_m - self._last_xy[0], pose.y_m - self._last_xy[1]) >= self.distance_m:
+            if (
+                self._last_xy is None
+                or math.hypot(pose.x_m - self._last_xy[0], pose.y_m - self._last_xy[1]) >= self.distance_m
+            ):
                 shots += 1
                 self._last_xy = (pose.x_m, pose.y_m)
         if self._next_t is not None and pose.t_s >= self._next_t:
@@ -136,14 +139,35 @@ class CameraTrigger:
             self.trigger_seq += 1
             self.image_index += 1
             usec = int(round(pose.t_s * 1e6))
-            events.append(VehicleEvent("camera_trigger", {
-                "seq": self.trigger_seq, "time_usec": usec, "lat_deg": pose.lat_deg,
-                "lon_deg": pose.lon_deg, "alt_amsl_m": pose.alt_amsl_m}))
-            events.append(VehicleEvent("camera_image_captured", {
-                "index": self.image_index, "time_usec": usec, "lat_deg": pose.lat_deg,
-                "lon_deg": pose.lon_deg, "alt_amsl_m": pose.alt_amsl_m,
-                "relative_alt_m": pose.relative_alt_m, "quaternion": pose.quaternion_wxyz,
-                "file_url": "", "x_m": pose.x_m, "y_m": pose.y_m}))
+            events.append(
+                VehicleEvent(
+                    "camera_trigger",
+                    {
+                        "seq": self.trigger_seq,
+                        "time_usec": usec,
+                        "lat_deg": pose.lat_deg,
+                        "lon_deg": pose.lon_deg,
+                        "alt_amsl_m": pose.alt_amsl_m,
+                    },
+                )
+            )
+            events.append(
+                VehicleEvent(
+                    "camera_image_captured",
+                    {
+                        "index": self.image_index,
+                        "time_usec": usec,
+                        "lat_deg": pose.lat_deg,
+                        "lon_deg": pose.lon_deg,
+                        "alt_amsl_m": pose.alt_amsl_m,
+                        "relative_alt_m": pose.relative_alt_m,
+                        "quaternion": pose.quaternion_wxyz,
+                        "file_url": "",
+                        "x_m": pose.x_m,
+                        "y_m": pose.y_m,
+                    },
+                )
+            )
         return events
 
     def reset(self) -> None:

@@ -14,24 +14,51 @@ ground); NED/FRD only in `telemetry()` and in decoding offboard setpoints (`fram
 Every public method is quick and never raises for bad input: refusals are results with reasons.
 A lock makes the public methods safe to call from a MAVLink thread beside the simulation loop.
 """
+
 from __future__ import annotations
 
 import math
 import threading
+from collections.abc import Iterable, Sequence
 from dataclasses import replace
-from typing import Iterable, Sequence, TypeGuard
+from typing import TypeGuard
 
-from flightcore.commander import frames
 from flightcore import rotations
+from flightcore.api.parameters import ParamDef, ParamStore
+from flightcore.api.vehicle import (
+    CommandOutcome,
+    CommandResult,
+    CoordinateFrame,
+    FlightMode,
+    MissionCheck,
+    MissionItem,
+    MissionOutcome,
+    OffboardSetpoint,
+    SensorHealth,
+    VehicleEvent,
+    VehicleTelemetry,
+)
+from flightcore.commander import frames
 from flightcore.commander.arming import ArmingContext, AutoDisarm, arming_failures
 from flightcore.commander.battery import BatteryPort, BatteryReading, NotMeasured
 from flightcore.commander.camera import CAMERA_COMMANDS, CameraTrigger, CapturePose
-from flightcore.commander.failsafe import (SEV_CRITICAL, SEV_INFO, SEV_NOTICE, SEV_WARNING, Action,
-                                           FailsafeInputs, FailsafeMonitor)
+from flightcore.commander.failsafe import (
+    SEV_CRITICAL,
+    SEV_INFO,
+    SEV_NOTICE,
+    SEV_WARNING,
+    Action,
+    FailsafeInputs,
+    FailsafeMonitor,
+)
 from flightcore.commander.geo import GeoError, LocalFrame
 from flightcore.commander.landing import LANDED_ON_GROUND, Intent, LandDetector
-from flightcore.commander.mission import (MISSION_STATE_NO_MISSION, MissionExecutor, check_distances,
-                                          check_mission)
+from flightcore.commander.mission import (
+    MISSION_STATE_NO_MISSION,
+    MissionExecutor,
+    check_distances,
+    check_mission,
+)
 from flightcore.commander.modes import ModeContext, arming_refusal_for_mode, mode_refusal
 from flightcore.commander.navigator import Hold, Kinematic, Leg, SpeedLimits, landing_speed
 from flightcore.commander.params import COMMANDER_PARAMS, ensure_registered
@@ -39,11 +66,6 @@ from flightcore.control.attitude_target import AttitudeSetpoint, thrust_from_nor
 from flightcore.estimation.samples import GpsSample
 from flightcore.params import VehicleParams
 from flightcore.types import ZERO3, Reference, Vec3, Vec4, VehicleState
-from flightcore.api.parameters import ParamDef, ParamStore
-from flightcore.api.vehicle import (CommandOutcome, CommandResult, CoordinateFrame, FlightMode,
-                                    MissionCheck, MissionItem, MissionOutcome, OffboardSetpoint,
-                                    SensorHealth, VehicleEvent, VehicleTelemetry)
-
 
 MAX_RANGE_M = 50_000.0  # farthest target from home a command may set (horizontal)
 MAX_HEIGHT_M = 10_000.0  # highest target above home
@@ -54,8 +76,7 @@ _FORCE, _YAW_IGN, _YAW_RATE_IGN = 512, 1024, 2048  # afx..afz are a force; ignor
 
 
 def _finite(*values: object) -> bool:
-    return all(isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
-               for v in values)
+    return all(isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) for v in values)
 
 
 def _given(v: object) -> TypeGuard[float]:
@@ -66,7 +87,7 @@ def _given(v: object) -> TypeGuard[float]:
 class _MissionPort:
     """The `MissionHost` view of the commander (keeps the executor's needs off the public API)."""
 
-    def __init__(self, c: "Commander") -> None:
+    def __init__(self, c: Commander) -> None:
         self._c = c
 
     @property
@@ -120,14 +141,24 @@ class _MissionPort:
 class Commander:
     """PX4-like vehicle logic. See the module docstring for how the app drives it."""
 
-    def __init__(self, vehicle: VehicleParams, home_lat_deg: float, home_lon_deg: float,
-                 home_alt_amsl_m: float, *, parameters: ParamStore | None = None,
-                 extra_params: Iterable[ParamDef] = (), battery: BatteryPort | None = None,
-                 start_time_s: float = 0.0, initial_mode: FlightMode = FlightMode.AUTO_LOITER) -> None:
+    def __init__(
+        self,
+        vehicle: VehicleParams,
+        home_lat_deg: float,
+        home_lon_deg: float,
+        home_alt_amsl_m: float,
+        *,
+        parameters: ParamStore | None = None,
+        extra_params: Iterable[ParamDef] = (),
+        battery: BatteryPort | None = None,
+        start_time_s: float = 0.0,
+        initial_mode: FlightMode = FlightMode.AUTO_LOITER,
+    ) -> None:
         self.vehicle = vehicle
         self.frame = LocalFrame(home_lat_deg, home_lon_deg, home_alt_amsl_m)
-        self._store = ensure_registered(parameters if parameters is not None else ParamStore(),
-                                        (*COMMANDER_PARAMS, *extra_params))
+        self._store = ensure_registered(
+            parameters if parameters is not None else ParamStore(), (*COMMANDER_PARAMS, *extra_params)
+        )
         self._lock = threading.RLock()
         self._t_s = float(start_time_s)
         self._armed = False
@@ -240,23 +271,43 @@ class Commander:
             ms = self._mission
             heading = int(round(math.degrees(rpy[2]))) % 360
             return VehicleTelemetry(
-                time_boot_ms=int(max(self._t_s, self._estimate_t_s) * 1000.0), armed=self._armed, mode=self._mode,
-                landed_state=self._land.state, position_ned_m=pos_ned, velocity_ned_m_s=vel_ned,
-                attitude_rpy_rad=rpy, body_rate_frd_rad_s=frames.flu_to_frd(e.body_rate_rad_s),
-                attitude_quaternion=q, lat_deg=lat, lon_deg=lon, alt_amsl_m=alt,
-                relative_alt_m=alt - self.frame.home_alt_m, home_lat_deg=self.frame.home_lat_deg,
-                home_lon_deg=self.frame.home_lon_deg, home_alt_amsl_m=self.frame.home_alt_m,
-                gps_fix_type=g.fix_type if g else 3, gps_satellites=g.satellites if g else 10,
-                gps_lat_deg=g.lat_deg if g else lat, gps_lon_deg=g.lon_deg if g else lon,
-                gps_alt_amsl_m=g.alt_amsl_m if g else alt, gps_eph_m=g.eph_m if g else 0.9,
-                gps_epv_m=g.epv_m if g else 1.78, battery_voltage_v=b.voltage_v,
-                battery_current_a=b.current_a, battery_remaining_pct=int(round(b.remaining * 100.0)) if b.measured else -1,
-                battery_consumed_mah=b.consumed_mah, throttle_pct=int(round(self._throttle * 100.0)),
-                health=self._health_now(), mission_current_seq=ms.current,
+                time_boot_ms=int(max(self._t_s, self._estimate_t_s) * 1000.0),
+                armed=self._armed,
+                mode=self._mode,
+                landed_state=self._land.state,
+                position_ned_m=pos_ned,
+                velocity_ned_m_s=vel_ned,
+                attitude_rpy_rad=rpy,
+                body_rate_frd_rad_s=frames.flu_to_frd(e.body_rate_rad_s),
+                attitude_quaternion=q,
+                lat_deg=lat,
+                lon_deg=lon,
+                alt_amsl_m=alt,
+                relative_alt_m=alt - self.frame.home_alt_m,
+                home_lat_deg=self.frame.home_lat_deg,
+                home_lon_deg=self.frame.home_lon_deg,
+                home_alt_amsl_m=self.frame.home_alt_m,
+                gps_fix_type=g.fix_type if g else 3,
+                gps_satellites=g.satellites if g else 10,
+                gps_lat_deg=g.lat_deg if g else lat,
+                gps_lon_deg=g.lon_deg if g else lon,
+                gps_alt_amsl_m=g.alt_amsl_m if g else alt,
+                gps_eph_m=g.eph_m if g else 0.9,
+                gps_epv_m=g.epv_m if g else 1.78,
+                battery_voltage_v=b.voltage_v,
+                battery_current_a=b.current_a,
+                battery_remaining_pct=int(round(b.remaining * 100.0)) if b.measured else -1,
+                battery_consumed_mah=b.consumed_mah,
+                throttle_pct=int(round(self._throttle * 100.0)),
+                health=self._health_now(),
+                mission_current_seq=ms.current,
                 mission_count=len(self._mission_items),
                 mission_state=ms.state if self._mission_items else MISSION_STATE_NO_MISSION,
-                groundspeed_m_s=math.hypot(vel_ned[0], vel_ned[1]), climb_rate_m_s=-vel_ned[2],
-                heading_deg=heading, failsafe=self._armed and self._failsafe_active)
+                groundspeed_m_s=math.hypot(vel_ned[0], vel_ned[1]),
+                climb_rate_m_s=-vel_ned[2],
+                heading_deg=heading,
+                failsafe=self._armed and self._failsafe_active,
+            )
 
     # ==========================================================================================
     # VehicleBackend: commands
@@ -294,20 +345,39 @@ class Commander:
             problem = mode_refusal(mode, self._mode_context())
             if problem:
                 self._say(SEV_CRITICAL, problem)
-                code = CommandOutcome.TEMPORARILY_REJECTED if mode in (FlightMode.POSCTL, FlightMode.AUTO_TAKEOFF,
-                                                 FlightMode.AUTO_LOITER, FlightMode.AUTO_MISSION,
-                                                 FlightMode.AUTO_RTL, FlightMode.AUTO_LAND,
-                                                 FlightMode.OFFBOARD) else CommandOutcome.UNSUPPORTED
+                code = (
+                    CommandOutcome.TEMPORARILY_REJECTED
+                    if mode
+                    in (
+                        FlightMode.POSCTL,
+                        FlightMode.AUTO_TAKEOFF,
+                        FlightMode.AUTO_LOITER,
+                        FlightMode.AUTO_MISSION,
+                        FlightMode.AUTO_RTL,
+                        FlightMode.AUTO_LAND,
+                        FlightMode.OFFBOARD,
+                    )
+                    else CommandOutcome.UNSUPPORTED
+                )
                 return CommandResult(code, problem)
             self._failsafe_active = False
             self._enter_mode(mode)
             return CommandResult(CommandOutcome.ACCEPTED)
 
-    def takeoff(self, altitude_amsl_m: float | None = None, yaw_rad: float | None = None,
-                lat_deg: float | None = None, lon_deg: float | None = None) -> CommandResult:
+    def takeoff(
+        self,
+        altitude_amsl_m: float | None = None,
+        yaw_rad: float | None = None,
+        lat_deg: float | None = None,
+        lon_deg: float | None = None,
+    ) -> CommandResult:
         with self._lock:
-            for name, v in (("altitude", altitude_amsl_m), ("yaw", yaw_rad), ("latitude", lat_deg),
-                            ("longitude", lon_deg)):
+            for name, v in (
+                ("altitude", altitude_amsl_m),
+                ("yaw", yaw_rad),
+                ("latitude", lat_deg),
+                ("longitude", lon_deg),
+            ):
                 if v is not None and (not isinstance(v, (int, float)) or math.isinf(v)):
                     return CommandResult(CommandOutcome.DENIED, f"takeoff: {name} {v!r} is not a number")
             here_z = self._estimate.position_m[2]
@@ -319,8 +389,10 @@ class Commander:
                 base = 0.0 if self._land.state == LANDED_ON_GROUND else here_z
                 target_z = base + self._p("MIS_TAKEOFF_ALT")
             if not 0.0 <= target_z <= MAX_HEIGHT_M:
-                return CommandResult(CommandOutcome.DENIED, f"takeoff: altitude {target_z:.1f} m above home is out of "
-                                             f"range [0, {MAX_HEIGHT_M:.0f}]")
+                return CommandResult(
+                    CommandOutcome.DENIED,
+                    f"takeoff: altitude {target_z:.1f} m above home is out of range [0, {MAX_HEIGHT_M:.0f}]",
+                )
             if target_z < here_z + 0.5 and self._land.state == LANDED_ON_GROUND:
                 reason = f"Takeoff denied: target {target_z:.1f} m is not above the vehicle ({here_z:.1f} m)"
                 self._say(SEV_CRITICAL, reason)
@@ -361,21 +433,36 @@ class Commander:
     def set_mission_current(self, seq: int) -> CommandResult:
         with self._lock:
             if not _finite(seq) or not self._mission.set_current(int(seq)):
-                return CommandResult(CommandOutcome.DENIED, f"mission item {seq!r} does not exist "
-                                             f"({len(self._mission_items)} items)")
+                return CommandResult(
+                    CommandOutcome.DENIED,
+                    f"mission item {seq!r} does not exist ({len(self._mission_items)} items)",
+                )
             if self._mode is FlightMode.AUTO_MISSION and self._armed:
                 self._mission.start()
             return CommandResult(CommandOutcome.ACCEPTED)
 
-    def reposition(self, lat_deg: float | None, lon_deg: float | None, alt_amsl_m: float | None,
-                   yaw_rad: float | None = None, ground_speed_m_s: float | None = None) -> CommandResult:
+    def reposition(
+        self,
+        lat_deg: float | None,
+        lon_deg: float | None,
+        alt_amsl_m: float | None,
+        yaw_rad: float | None = None,
+        ground_speed_m_s: float | None = None,
+    ) -> CommandResult:
         with self._lock:
-            for name, v in (("latitude", lat_deg), ("longitude", lon_deg), ("altitude", alt_amsl_m),
-                            ("yaw", yaw_rad), ("speed", ground_speed_m_s)):
+            for name, v in (
+                ("latitude", lat_deg),
+                ("longitude", lon_deg),
+                ("altitude", alt_amsl_m),
+                ("yaw", yaw_rad),
+                ("speed", ground_speed_m_s),
+            ):
                 if v is not None and (not isinstance(v, (int, float)) or math.isinf(v)):
                     return CommandResult(CommandOutcome.DENIED, f"reposition: {name} {v!r} is not a number")
             if not self._armed or self._land.state == LANDED_ON_GROUND:
-                return CommandResult(CommandOutcome.TEMPORARILY_REJECTED, "Reposition denied: vehicle not flying")
+                return CommandResult(
+                    CommandOutcome.TEMPORARILY_REJECTED, "Reposition denied: vehicle not flying"
+                )
             here = self._ref_position()
             x, y, z = here
             if _given(lat_deg) and _given(lon_deg):
@@ -386,13 +473,17 @@ class Commander:
             if _given(alt_amsl_m):
                 z = float(alt_amsl_m) - self.frame.home_alt_m
                 if not 0.0 <= z <= MAX_HEIGHT_M:
-                    return CommandResult(CommandOutcome.DENIED,
-                                         f"reposition: altitude {alt_amsl_m} m AMSL is below home "
-                                         f"or more than {MAX_HEIGHT_M:.0f} m above it")
+                    return CommandResult(
+                        CommandOutcome.DENIED,
+                        f"reposition: altitude {alt_amsl_m} m AMSL is below home "
+                        f"or more than {MAX_HEIGHT_M:.0f} m above it",
+                    )
             if math.hypot(x, y) > MAX_RANGE_M:
-                return CommandResult(CommandOutcome.DENIED,
-                                     f"reposition: target {math.hypot(x, y) / 1000:.1f} km from home "
-                                     f"is beyond {MAX_RANGE_M / 1000:.0f} km")
+                return CommandResult(
+                    CommandOutcome.DENIED,
+                    f"reposition: target {math.hypot(x, y) / 1000:.1f} km from home "
+                    f"is beyond {MAX_RANGE_M / 1000:.0f} km",
+                )
             yaw = frames.yaw_ned_to_enu(yaw_rad) if _given(yaw_rad) else None
             if self._mode is not FlightMode.AUTO_LOITER:
                 self._set_mode_internal(FlightMode.AUTO_LOITER)
@@ -415,7 +506,9 @@ class Commander:
             try:
                 values = tuple(float(v) if v is not None else math.nan for v in params)
             except (TypeError, ValueError):
-                return CommandResult(CommandOutcome.DENIED, f"camera command {command}: parameters are not numbers")
+                return CommandResult(
+                    CommandOutcome.DENIED, f"camera command {command}: parameters are not numbers"
+                )
             if command not in CAMERA_COMMANDS:
                 return CommandResult(CommandOutcome.UNSUPPORTED, f"camera command {command} not supported")
             return self._camera.command(command, values)
@@ -431,8 +524,11 @@ class Commander:
                 return
             self._offboard = setpoint
             self._offboard_rx_s = self._t_s
-            if self._armed and self._mode is FlightMode.OFFBOARD and (
-                    setpoint.attitude_quaternion is not None or setpoint.body_rate_rad_s is not None):
+            if (
+                self._armed
+                and self._mode is FlightMode.OFFBOARD
+                and (setpoint.attitude_quaternion is not None or setpoint.body_rate_rad_s is not None)
+            ):
                 # Straight to the attitude loop, not at the next commander tick (PX4 publishes
                 # the attitude setpoint as the message arrives): 20 ms less delay.
                 self._offboard_applied = setpoint
@@ -451,8 +547,11 @@ class Commander:
                     rotations.euler_from_quaternion(sp.attitude_quaternion)
                 except ValueError as exc:
                     return str(exc)
-            elif sp.body_rate_rad_s is None or len(sp.body_rate_rad_s) != 3 or all(
-                    not _given(r) for r in sp.body_rate_rad_s):
+            elif (
+                sp.body_rate_rad_s is None
+                or len(sp.body_rate_rad_s) != 3
+                or all(not _given(r) for r in sp.body_rate_rad_s)
+            ):
                 return "attitude target with neither attitude nor body rates"
             if sp.body_rate_rad_s is not None:
                 for r in sp.body_rate_rad_s:
@@ -462,11 +561,17 @@ class Commander:
                 return f"thrust {sp.thrust!r} must be in [0, 1] (throttle may not be ignored)"
             return ""
         if sp.lat_deg is not None or sp.lon_deg is not None:
-            if not (sp.lat_deg is not None and sp.lon_deg is not None and _finite(sp.lat_deg, sp.lon_deg)
-                    and -90 <= sp.lat_deg <= 90 and -180 <= sp.lon_deg <= 360):
+            if not (
+                sp.lat_deg is not None
+                and sp.lon_deg is not None
+                and _finite(sp.lat_deg, sp.lon_deg)
+                and -90 <= sp.lat_deg <= 90
+                and -180 <= sp.lon_deg <= 360
+            ):
                 return f"global setpoint lat/lon {sp.lat_deg!r}, {sp.lon_deg!r} invalid"
-            if sp.alt_m is not None and not (isinstance(sp.alt_m, (int, float)) and
-                                             (math.isnan(sp.alt_m) or abs(sp.alt_m) < MAX_RANGE_M)):
+            if sp.alt_m is not None and not (
+                isinstance(sp.alt_m, (int, float)) and (math.isnan(sp.alt_m) or abs(sp.alt_m) < MAX_RANGE_M)
+            ):
                 return f"global setpoint altitude {sp.alt_m!r} invalid"
             try:
                 x, y, _ = self.frame.to_local(sp.lat_deg, sp.lon_deg, self.frame.home_alt_m)
@@ -475,8 +580,9 @@ class Commander:
             if math.hypot(x, y) > MAX_RANGE_M:
                 return "global setpoint too far from home"
             return ""
-        groups = [g for g in (sp.position_ned_m, sp.velocity_ned_m_s, sp.acceleration_ned_m_s2)
-                  if g is not None]
+        groups = [
+            g for g in (sp.position_ned_m, sp.velocity_ned_m_s, sp.acceleration_ned_m_s2) if g is not None
+        ]
         if not groups:
             return "no position, velocity or acceleration"
         for g in groups:
@@ -486,9 +592,13 @@ class Commander:
                 return f"setpoint component out of range in {g!r}"
         if sp.type_mask & _FORCE and sp.acceleration_ned_m_s2 is not None:
             return "force setpoints are not supported"
-        if sp.frame not in (CoordinateFrame.LOCAL_NED, CoordinateFrame.BODY_NED,
-                            CoordinateFrame.GLOBAL_INT, CoordinateFrame.GLOBAL_RELATIVE_ALT_INT,
-                            CoordinateFrame.GLOBAL_TERRAIN_ALT_INT):
+        if sp.frame not in (
+            CoordinateFrame.LOCAL_NED,
+            CoordinateFrame.BODY_NED,
+            CoordinateFrame.GLOBAL_INT,
+            CoordinateFrame.GLOBAL_RELATIVE_ALT_INT,
+            CoordinateFrame.GLOBAL_TERRAIN_ALT_INT,
+        ):
             return f"coordinate frame {sp.frame} unsupported"
         for v in (sp.yaw_rad, sp.yaw_rate_rad_s):
             if v is not None and isinstance(v, float) and math.isinf(v):
@@ -523,8 +633,10 @@ class Commander:
         check = check_mission(items, self.frame.home_alt_m)
         if check.result != MissionOutcome.ACCEPTED:
             return check
-        return check_distances(items, self.frame, self._p("MIS_DIST_1WP"), self._p("MIS_DIST_WPS"),
-                               MAX_RANGE_M) or check
+        return (
+            check_distances(items, self.frame, self._p("MIS_DIST_1WP"), self._p("MIS_DIST_WPS"), MAX_RANGE_M)
+            or check
+        )
 
     def mission(self) -> Sequence[MissionItem]:
         with self._lock:
@@ -540,9 +652,16 @@ class Commander:
     # ==========================================================================================
     # The per-tick entry point
     # ==========================================================================================
-    def update(self, t_s: float, estimate: VehicleState, rotor_speed_rad_s: Vec4 | None = None, *,
-               gps: GpsSample | None = None, estimator_healthy: bool = True,
-               health: SensorHealth | None = None) -> Reference | None:
+    def update(
+        self,
+        t_s: float,
+        estimate: VehicleState,
+        rotor_speed_rad_s: Vec4 | None = None,
+        *,
+        gps: GpsSample | None = None,
+        estimator_healthy: bool = True,
+        health: SensorHealth | None = None,
+    ) -> Reference | None:
         """Advance the vehicle logic to `t_s` with the latest estimate; return the reference to
         track now, or None when the motors should stop (disarmed) or idle (armed on the ground).
 
@@ -571,17 +690,31 @@ class Commander:
             e = self._estimate
             before = self._land.state
             last = self._last_ref
-            at_floor = (self._intent is Intent.LAND and last is not None
-                        and last.position_m[2] <= -LAND_OVERSHOOT_M + 1e-6)
-            self._land.update(self._t_s, self._armed, e.position_m[2], e.velocity_m_s[2],
-                              math.hypot(e.velocity_m_s[0], e.velocity_m_s[1]), self._intent,
-                              thrust_ratio=self._thrust_ratio_of(rotors) if self._armed else 0.0,
-                              ref_at_floor=at_floor,
-                              ref_height_m=last.position_m[2] if last is not None else math.inf)
+            at_floor = (
+                self._intent is Intent.LAND
+                and last is not None
+                and last.position_m[2] <= -LAND_OVERSHOOT_M + 1e-6
+            )
+            self._land.update(
+                self._t_s,
+                self._armed,
+                e.position_m[2],
+                e.velocity_m_s[2],
+                math.hypot(e.velocity_m_s[0], e.velocity_m_s[1]),
+                self._intent,
+                thrust_ratio=self._thrust_ratio_of(rotors) if self._armed else 0.0,
+                ref_at_floor=at_floor,
+                ref_height_m=last.position_m[2] if last is not None else math.inf,
+            )
             if before != self._land.state and self._land.state == LANDED_ON_GROUND and self._armed:
                 self._say(SEV_INFO, "Landing detected")
-            why = self._autodisarm.update(self._t_s, self._armed, self._land.state == LANDED_ON_GROUND,
-                                          self._p("COM_DISARM_LAND"), self._p("COM_DISARM_PRFLT"))
+            why = self._autodisarm.update(
+                self._t_s,
+                self._armed,
+                self._land.state == LANDED_ON_GROUND,
+                self._p("COM_DISARM_LAND"),
+                self._p("COM_DISARM_PRFLT"),
+            )
             if why:
                 self._do_disarm(why)
                 if self._mode in (FlightMode.AUTO_LAND, FlightMode.AUTO_RTL):
@@ -636,19 +769,24 @@ class Commander:
 
     def _arming_failures(self) -> list[str]:
         mode_problem = arming_refusal_for_mode(self._mode, self._mode_context())
-        return arming_failures(ArmingContext(
-            estimator_healthy=self._estimator_healthy and self._estimate_finite(),
-            gps_fix_type=self._gps.fix_type if self._gps else 3,
-            gps_required=int(self._p("COM_ARM_WO_GPS")) == 0, home_set=True,
-            battery_remaining=self._battery.remaining,
-            battery_min=max(self._p("COM_ARM_BAT_MIN"), self._p("BAT_LOW_THR")),
-            landed=self._land.state == LANDED_ON_GROUND, mode_can_arm=mode_problem is None,
-            mode_reason=mode_problem or ""))
+        return arming_failures(
+            ArmingContext(
+                estimator_healthy=self._estimator_healthy and self._estimate_finite(),
+                gps_fix_type=self._gps.fix_type if self._gps else 3,
+                gps_required=int(self._p("COM_ARM_WO_GPS")) == 0,
+                home_set=True,
+                battery_remaining=self._battery.remaining,
+                battery_min=max(self._p("COM_ARM_BAT_MIN"), self._p("BAT_LOW_THR")),
+                landed=self._land.state == LANDED_ON_GROUND,
+                mode_can_arm=mode_problem is None,
+                mode_reason=mode_problem or "",
+            )
+        )
 
     def _thrust_ratio_of(self, rotors: Vec4) -> float:
         """Collective thrust over hover thrust, sum w_i^2 / (4 w_hover^2) (eq. 3.5); NaN if unknown."""
         try:
-            ratio = sum(w * w for w in rotors) / (4.0 * self.vehicle.hover_omega_rad_s ** 2)
+            ratio = sum(w * w for w in rotors) / (4.0 * self.vehicle.hover_omega_rad_s**2)
         except (TypeError, ZeroDivisionError):
             return math.nan
         return ratio if math.isfinite(ratio) else math.nan
@@ -677,10 +815,15 @@ class Commander:
 
     def _mode_context(self) -> ModeContext:
         age = None if self._offboard_rx_s is None else self._t_s - self._offboard_rx_s
-        return ModeContext(armed=self._armed, landed=self._land.state == LANDED_ON_GROUND,
-                           local_position_valid=self._estimator_healthy and self._estimate_finite(),
-                           home_set=True, mission_valid=self._mission.valid,
-                           offboard_setpoint_age_s=age, offboard_loss_timeout_s=self._p("COM_OF_LOSS_T"))
+        return ModeContext(
+            armed=self._armed,
+            landed=self._land.state == LANDED_ON_GROUND,
+            local_position_valid=self._estimator_healthy and self._estimate_finite(),
+            home_set=True,
+            mission_valid=self._mission.valid,
+            offboard_setpoint_age_s=age,
+            offboard_loss_timeout_s=self._p("COM_OF_LOSS_T"),
+        )
 
     # -- arming ---------------------------------------------------------------------------------
     def _do_arm(self, forced: bool) -> None:
@@ -773,9 +916,14 @@ class Commander:
     # -- reference sources ----------------------------------------------------------------------
     def _limits(self, speed_override: float | None = None) -> SpeedLimits:
         cruise = speed_override or self._cruise_override or self._p("MPC_XY_CRUISE")
-        return SpeedLimits(min(cruise, self._p("MPC_XY_VEL_MAX")), self._p("MPC_Z_VEL_MAX_UP"),
-                           self._p("MPC_Z_VEL_MAX_DN"), math.radians(self._p("MPC_YAWRAUTO_MAX")),
-                           self._p("MPC_ACC_HOR"), self._p("MPC_ACC_UP_MAX"))
+        return SpeedLimits(
+            min(cruise, self._p("MPC_XY_VEL_MAX")),
+            self._p("MPC_Z_VEL_MAX_UP"),
+            self._p("MPC_Z_VEL_MAX_DN"),
+            math.radians(self._p("MPC_YAWRAUTO_MAX")),
+            self._p("MPC_ACC_HOR"),
+            self._p("MPC_ACC_UP_MAX"),
+        )
 
     def _ref_position(self) -> Vec3:
         return self._last_ref.position_m if self._last_ref is not None else self._estimate.position_m
@@ -783,15 +931,19 @@ class Commander:
     def _ref_yaw(self) -> float:
         return self._last_ref.yaw_rad if self._last_ref is not None else self._estimate.euler_rad[2]
 
-    def _start_leg(self, target: Vec3, yaw: float | None, takeoff: bool = False,
-                   speed_override: float | None = None) -> None:
+    def _start_leg(
+        self, target: Vec3, yaw: float | None, takeoff: bool = False, speed_override: float | None = None
+    ) -> None:
         if self._last_ref is not None and self._land.state != LANDED_ON_GROUND:
             p0, v0 = self._last_ref.position_m, self._last_ref.velocity_m_s
         else:
             p0, v0 = self._estimate.position_m, ZERO3
         # Last line of defence (commands validate their targets): keep the leg finite.
-        target = (max(-MAX_RANGE_M, min(MAX_RANGE_M, target[0])), max(-MAX_RANGE_M, min(MAX_RANGE_M, target[1])),
-                  max(-LAND_OVERSHOOT_M, min(MAX_HEIGHT_M, target[2])))
+        target = (
+            max(-MAX_RANGE_M, min(MAX_RANGE_M, target[0])),
+            max(-MAX_RANGE_M, min(MAX_RANGE_M, target[1])),
+            max(-LAND_OVERSHOOT_M, min(MAX_HEIGHT_M, target[2])),
+        )
         yaw0 = self._ref_yaw()
         limits = self._limits(speed_override)
         if takeoff:
@@ -826,15 +978,27 @@ class Commander:
         # Keep descending through the estimate's zero (PX4 descends at MPC_LAND_SPEED until the land
         # detector fires): a vertical estimate error must not leave the vehicle hovering above
         # the ground or stop it short of it. The floor only bounds the reference.
-        k = Kinematic(self._t_s, p, (v[0], v[1], v[2]), self._ref_yaw(), self._p("MPC_ACC_HOR"),
-                      self._p("MPC_ACC_UP_MAX"), floor_z_m=-LAND_OVERSHOOT_M)
+        k = Kinematic(
+            self._t_s,
+            p,
+            (v[0], v[1], v[2]),
+            self._ref_yaw(),
+            self._p("MPC_ACC_HOR"),
+            self._p("MPC_ACC_UP_MAX"),
+            floor_z_m=-LAND_OVERSHOOT_M,
+        )
         k.command(v_cmd=(0.0, 0.0, -self._p("MPC_LAND_SPEED")))
         self._source = k
         self._intent = Intent.LAND
 
     def _land_vz(self, z: float) -> float:
-        return -landing_speed(z, self._p("MPC_Z_VEL_MAX_DN"), self._p("MPC_LAND_SPEED"),
-                              self._p("MPC_LAND_ALT1"), self._p("MPC_LAND_ALT2"))
+        return -landing_speed(
+            z,
+            self._p("MPC_Z_VEL_MAX_DN"),
+            self._p("MPC_LAND_SPEED"),
+            self._p("MPC_LAND_ALT1"),
+            self._p("MPC_LAND_ALT2"),
+        )
 
     def _sample_source(self) -> Reference | None:
         s = self._source
@@ -851,8 +1015,12 @@ class Commander:
         landed = self._land.state == LANDED_ON_GROUND
         m = self._mode
         if m is FlightMode.AUTO_TAKEOFF:
-            if self._leg_done() and self._takeoff_target_z is not None and \
-                    abs(self._estimate.position_m[2] - self._takeoff_target_z) <= max(self._p("NAV_MC_ALT_RAD"), 0.05):
+            if (
+                self._leg_done()
+                and self._takeoff_target_z is not None
+                and abs(self._estimate.position_m[2] - self._takeoff_target_z)
+                <= max(self._p("NAV_MC_ALT_RAD"), 0.05)
+            ):
                 self._say(SEV_INFO, "Takeoff complete, holding")
                 self._takeoff_target_z, self._takeoff_yaw = None, None
                 self._mode = FlightMode.AUTO_LOITER
@@ -863,8 +1031,11 @@ class Commander:
             self._run_rtl()
         elif m is FlightMode.OFFBOARD:
             self._run_offboard()
-        elif m in (FlightMode.AUTO_LOITER, FlightMode.POSCTL, FlightMode.AUTO_LAND) and landed \
-                and self._intent is not Intent.TAKEOFF:
+        elif (
+            m in (FlightMode.AUTO_LOITER, FlightMode.POSCTL, FlightMode.AUTO_LAND)
+            and landed
+            and self._intent is not Intent.TAKEOFF
+        ):
             self._source, self._intent = None, Intent.IDLE
         # OFFBOARD on an attitude target flies the companion's thrust, not a position reference
         # (PX4's mc_pos_control is off there): landed then means low commanded thrust, and the
@@ -933,8 +1104,12 @@ class Commander:
             return
         self._offboard_applied = sp
         p0 = self._ref_position()
-        yaw_cmd = frames.yaw_ned_to_enu(sp.yaw_rad) if _given(sp.yaw_rad) and not sp.type_mask & _YAW_IGN else None
-        yaw_rate = -sp.yaw_rate_rad_s if _given(sp.yaw_rate_rad_s) and not sp.type_mask & _YAW_RATE_IGN else None
+        yaw_cmd = (
+            frames.yaw_ned_to_enu(sp.yaw_rad) if _given(sp.yaw_rad) and not sp.type_mask & _YAW_IGN else None
+        )
+        yaw_rate = (
+            -sp.yaw_rate_rad_s if _given(sp.yaw_rate_rad_s) and not sp.type_mask & _YAW_RATE_IGN else None
+        )
 
         def to_enu(v: Vec3, frame: int) -> Vec3:
             if frame == CoordinateFrame.BODY_NED:  # rotate by heading only (PX4)
@@ -951,19 +1126,24 @@ class Commander:
             z: float = p0[2]
             if _given(sp.alt_m):
                 # Terrain-relative = home-relative over a flat field (no terrain model).
-                z = sp.alt_m if sp.frame in (CoordinateFrame.GLOBAL_RELATIVE_ALT_INT,
-                                             CoordinateFrame.GLOBAL_TERRAIN_ALT_INT) else \
-                    sp.alt_m - self.frame.home_alt_m
+                z = (
+                    sp.alt_m
+                    if sp.frame
+                    in (CoordinateFrame.GLOBAL_RELATIVE_ALT_INT, CoordinateFrame.GLOBAL_TERRAIN_ALT_INT)
+                    else sp.alt_m - self.frame.home_alt_m
+                )
             self._offboard_goto((x, y, max(z, 0.0)), yaw_cmd)
             return
-        pos = to_enu(sp.position_ned_m, CoordinateFrame.LOCAL_NED) if sp.position_ned_m is not None \
-            and sp.frame != CoordinateFrame.BODY_NED else None
+        pos = (
+            to_enu(sp.position_ned_m, CoordinateFrame.LOCAL_NED)
+            if sp.position_ned_m is not None and sp.frame != CoordinateFrame.BODY_NED
+            else None
+        )
         vel = to_enu(sp.velocity_ned_m_s, sp.frame) if sp.velocity_ned_m_s is not None else None
         acc = to_enu(sp.acceleration_ned_m_s2, sp.frame) if sp.acceleration_ned_m_s2 is not None else None
         if pos is not None and vel is not None:
             # Position with velocity feed-forward: the client streams a trajectory; track it as is.
-            self._source = Hold(pos, yaw_cmd if yaw_cmd is not None else self._ref_yaw(), vel,
-                                acc or ZERO3)
+            self._source = Hold(pos, yaw_cmd if yaw_cmd is not None else self._ref_yaw(), vel, acc or ZERO3)
             self._intent = Intent.FLY
         elif pos is not None:
             self._offboard_goto(pos, yaw_cmd)
@@ -990,32 +1170,51 @@ class Commander:
 
     def _offboard_goto(self, target: Vec3, yaw: float | None) -> None:
         s = self._source
-        if isinstance(s, Leg) and max(abs(a - b) for a, b in zip(s.target, target)) < 0.01 and \
-                (yaw is None or abs(s.yaw_target - yaw) < 1e-3):
+        if (
+            isinstance(s, Leg)
+            and max(abs(a - b) for a, b in zip(s.target, target)) < 0.01
+            and (yaw is None or abs(s.yaw_target - yaw) < 1e-3)
+        ):
             return  # same target streamed again: keep the leg
         if self._land.state == LANDED_ON_GROUND and target[2] < self._land.config.ground_height_m:
             # On the ground and asked to stay there (or below): idle, no takeoff (PX4 takes off
             # only for a setpoint above the vehicle, mc_pos_control's takeoff state machine).
             self._source, self._intent = None, Intent.IDLE
             return
-        self._start_leg((target[0], target[1], max(target[2], 0.0)), yaw,
-                        takeoff=self._land.state == LANDED_ON_GROUND)
+        self._start_leg(
+            (target[0], target[1], max(target[2], 0.0)), yaw, takeoff=self._land.state == LANDED_ON_GROUND
+        )
 
     def _kinematic_source(self) -> Kinematic:
         if not isinstance(self._source, Kinematic) or self._intent is Intent.LAND:
             p = self._ref_position()
             v = self._last_ref.velocity_m_s if self._last_ref is not None else ZERO3
-            self._source = Kinematic(self._t_s, p, v, self._ref_yaw(), self._p("MPC_ACC_HOR"),
-                                     self._p("MPC_ACC_UP_MAX"), floor_z_m=0.0,
-                                     yaw_rate_max_rad_s=math.radians(self._p("MPC_YAWRAUTO_MAX")))
+            self._source = Kinematic(
+                self._t_s,
+                p,
+                v,
+                self._ref_yaw(),
+                self._p("MPC_ACC_HOR"),
+                self._p("MPC_ACC_UP_MAX"),
+                floor_z_m=0.0,
+                yaw_rate_max_rad_s=math.radians(self._p("MPC_YAWRAUTO_MAX")),
+            )
         self._intent = Intent.FLY
         return self._source
 
     # -- failsafes --------------------------------------------------------------------------------
     def _run_failsafes(self) -> None:
-        x = FailsafeInputs(self._t_s, self._armed, self._land.state == LANDED_ON_GROUND, self._mode,
-                           self._last_gcs_hb_s, self._offboard_rx_s, self._estimate.position_m,
-                           self._battery.remaining, self._estimator_healthy and self._estimate_finite())
+        x = FailsafeInputs(
+            self._t_s,
+            self._armed,
+            self._land.state == LANDED_ON_GROUND,
+            self._mode,
+            self._last_gcs_hb_s,
+            self._offboard_rx_s,
+            self._estimate.position_m,
+            self._battery.remaining,
+            self._estimator_healthy and self._estimate_finite(),
+        )
         for d in self._failsafe.update(x, self._p):
             self._say(d.severity, d.text)
             self._apply_failsafe(d.action)
@@ -1025,11 +1224,16 @@ class Commander:
             return
         self._failsafe_active = True
         if action in (Action.TERMINATE, Action.DISARM):
-            self._do_disarm("Flight termination: motors stopped" if action is Action.TERMINATE
-                            else "Disarmed by failsafe")
+            self._do_disarm(
+                "Flight termination: motors stopped" if action is Action.TERMINATE else "Disarmed by failsafe"
+            )
             return
-        target = {Action.POSITION: FlightMode.POSCTL, Action.HOLD: FlightMode.AUTO_LOITER,
-                  Action.RTL: FlightMode.AUTO_RTL, Action.LAND: FlightMode.AUTO_LAND}[action]
+        target = {
+            Action.POSITION: FlightMode.POSCTL,
+            Action.HOLD: FlightMode.AUTO_LOITER,
+            Action.RTL: FlightMode.AUTO_RTL,
+            Action.LAND: FlightMode.AUTO_LAND,
+        }[action]
         if target is not self._mode:
             self._set_mode_internal(target)
 
@@ -1040,6 +1244,14 @@ class Commander:
         e = self._estimate
         lat, lon, alt = self._geodetic(e.position_m)
         rpy = frames.euler_enu_to_ned(e.euler_rad)
-        pose = CapturePose(self._t_s, e.position_m[0], e.position_m[1], lat, lon, alt,
-                           alt - self.frame.home_alt_m, rotations.quaternion_from_euler(*rpy))
+        pose = CapturePose(
+            self._t_s,
+            e.position_m[0],
+            e.position_m[1],
+            lat,
+            lon,
+            alt,
+            alt - self.frame.home_alt_m,
+            rotations.quaternion_from_euler(*rpy),
+        )
         self._events.extend(self._camera.update(pose))

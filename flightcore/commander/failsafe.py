@@ -16,12 +16,13 @@ PX4's per parameter (values from PX4's parameter metadata):
 - Position estimate lost for COM_POS_FS_DELAY s in the air -> Land (PX4 descends on its
   altitude estimate when it has no position; our land reference works the same way).
 """
+
 from __future__ import annotations
 
 import enum
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Callable
 
 from flightcore.api.vehicle import FlightMode
 from flightcore.types import Vec3
@@ -41,15 +42,28 @@ class Action(enum.Enum):
     DISARM = 7
 
 
-_DLL = {0: Action.NONE, 1: Action.HOLD, 2: Action.RTL, 3: Action.LAND, 5: Action.TERMINATE,
-        6: Action.DISARM}
-_OBL = {0: Action.POSITION, 1: Action.POSITION, 2: Action.POSITION, 3: Action.RTL, 4: Action.LAND,
-        5: Action.HOLD, 6: Action.TERMINATE, 7: Action.DISARM}
-_GF = {0: Action.NONE, 1: Action.WARN, 2: Action.HOLD, 3: Action.RTL, 4: Action.TERMINATE,
-       5: Action.LAND}
-_WORDS = {Action.NONE: "no action", Action.WARN: "warning only", Action.POSITION: "Position hold",
-          Action.HOLD: "Hold", Action.RTL: "Return", Action.LAND: "Land",
-          Action.TERMINATE: "Terminate", Action.DISARM: "Disarm"}
+_DLL = {0: Action.NONE, 1: Action.HOLD, 2: Action.RTL, 3: Action.LAND, 5: Action.TERMINATE, 6: Action.DISARM}
+_OBL = {
+    0: Action.POSITION,
+    1: Action.POSITION,
+    2: Action.POSITION,
+    3: Action.RTL,
+    4: Action.LAND,
+    5: Action.HOLD,
+    6: Action.TERMINATE,
+    7: Action.DISARM,
+}
+_GF = {0: Action.NONE, 1: Action.WARN, 2: Action.HOLD, 3: Action.RTL, 4: Action.TERMINATE, 5: Action.LAND}
+_WORDS = {
+    Action.NONE: "no action",
+    Action.WARN: "warning only",
+    Action.POSITION: "Position hold",
+    Action.HOLD: "Hold",
+    Action.RTL: "Return",
+    Action.LAND: "Land",
+    Action.TERMINATE: "Terminate",
+    Action.DISARM: "Disarm",
+}
 
 
 @dataclass(frozen=True, slots=True)
@@ -106,13 +120,17 @@ class FailsafeMonitor:
                 self._gcs_lost = True
                 act = _DLL.get(int(param("NAV_DLL_ACT")), Action.NONE)
                 if airborne and act is not Action.NONE:
-                    out.append(FailsafeDecision(
-                        "gcs_link", act if _overrides(act, x.mode) else Action.WARN, SEV_CRITICAL,
-                        f"Failsafe: GCS connection lost ({silent:.0f} s > COM_DL_LOSS_T), "
-                        f"activating {_WORDS[act]} (NAV_DLL_ACT={int(param('NAV_DLL_ACT'))})"))
+                    out.append(
+                        FailsafeDecision(
+                            "gcs_link",
+                            act if _overrides(act, x.mode) else Action.WARN,
+                            SEV_CRITICAL,
+                            f"Failsafe: GCS connection lost ({silent:.0f} s > COM_DL_LOSS_T), "
+                            f"activating {_WORDS[act]} (NAV_DLL_ACT={int(param('NAV_DLL_ACT'))})",
+                        )
+                    )
                 else:
-                    out.append(FailsafeDecision("gcs_link", Action.WARN, SEV_WARNING,
-                                                "GCS connection lost"))
+                    out.append(FailsafeDecision("gcs_link", Action.WARN, SEV_WARNING, "GCS connection lost"))
             elif self._gcs_lost and silent <= timeout:
                 self._gcs_lost = False
                 out.append(FailsafeDecision("gcs_link", Action.NONE, SEV_INFO, "GCS connection regained"))
@@ -123,10 +141,15 @@ class FailsafeMonitor:
             if not self._offboard_lost and age > param("COM_OF_LOSS_T"):
                 self._offboard_lost = True
                 act = _OBL.get(int(param("COM_OBL_RC_ACT")), Action.POSITION)
-                out.append(FailsafeDecision(
-                    "offboard", act, SEV_CRITICAL,
-                    f"Failsafe: no offboard setpoint for {age:.1f} s (COM_OF_LOSS_T), "
-                    f"activating {_WORDS[act]} (COM_OBL_RC_ACT={int(param('COM_OBL_RC_ACT'))})"))
+                out.append(
+                    FailsafeDecision(
+                        "offboard",
+                        act,
+                        SEV_CRITICAL,
+                        f"Failsafe: no offboard setpoint for {age:.1f} s (COM_OF_LOSS_T), "
+                        f"activating {_WORDS[act]} (COM_OBL_RC_ACT={int(param('COM_OBL_RC_ACT'))})",
+                    )
+                )
         else:
             self._offboard_lost = False
 
@@ -145,17 +168,24 @@ class FailsafeMonitor:
             if act is not Action.NONE:
                 if not airborne and act not in (Action.WARN,):
                     act = Action.WARN
-                out.append(FailsafeDecision(
-                    "geofence", act if (act is Action.WARN or _overrides(act, x.mode)) else Action.WARN,
-                    SEV_CRITICAL, f"Geofence breached: {breach}, activating {_WORDS[act]} "
-                                  f"(GF_ACTION={int(param('GF_ACTION'))})"))
+                out.append(
+                    FailsafeDecision(
+                        "geofence",
+                        act if (act is Action.WARN or _overrides(act, x.mode)) else Action.WARN,
+                        SEV_CRITICAL,
+                        f"Geofence breached: {breach}, activating {_WORDS[act]} "
+                        f"(GF_ACTION={int(param('GF_ACTION'))})",
+                    )
+                )
         elif not breach:
             self._fence_breached = False
 
         # --- position estimate ---------------------------------------------------------------
         if x.estimator_healthy or not airborne:
             if self._position_lost and x.estimator_healthy:
-                out.append(FailsafeDecision("estimator", Action.NONE, SEV_INFO, "Position estimate recovered"))
+                out.append(
+                    FailsafeDecision("estimator", Action.NONE, SEV_INFO, "Position estimate recovered")
+                )
             self._unhealthy_since = None
             self._position_lost = False if x.estimator_healthy else self._position_lost
         else:
@@ -164,15 +194,25 @@ class FailsafeMonitor:
             if not self._position_lost and x.t_s - self._unhealthy_since >= param("COM_POS_FS_DELAY"):
                 self._position_lost = True
                 act = Action.LAND if _overrides(Action.LAND, x.mode) else Action.WARN
-                out.append(FailsafeDecision("estimator", act, SEV_CRITICAL,
-                                            "Failsafe: position estimate lost, activating Land"))
+                out.append(
+                    FailsafeDecision(
+                        "estimator", act, SEV_CRITICAL, "Failsafe: position estimate lost, activating Land"
+                    )
+                )
 
         # --- battery ---------------------------------------------------------------------
         rem = x.battery_remaining
         if math.isnan(rem):  # not measured (flightcore.commander.battery): no battery failsafe,
-            return out       # and the level reached so far is kept until a reading comes back
-        level = (3 if rem < param("BAT_EMERGEN_THR") else 2 if rem < param("BAT_CRIT_THR")
-                 else 1 if rem < param("BAT_LOW_THR") else 0)
+            return out  # and the level reached so far is kept until a reading comes back
+        level = (
+            3
+            if rem < param("BAT_EMERGEN_THR")
+            else 2
+            if rem < param("BAT_CRIT_THR")
+            else 1
+            if rem < param("BAT_LOW_THR")
+            else 0
+        )
         if level > self._battery_level:
             self._battery_level = level
             mode_code = int(param("COM_LOW_BAT_ACT"))
@@ -188,8 +228,11 @@ class FailsafeMonitor:
             name = {1: "Low", 2: "Critical", 3: "Emergency"}[level]
             sev = SEV_WARNING if level == 1 else SEV_CRITICAL if level == 2 else SEV_EMERGENCY
             what = "" if act is Action.WARN else f", activating {_WORDS[act]} (COM_LOW_BAT_ACT={mode_code})"
-            out.append(FailsafeDecision("battery", act, sev,
-                                        f"{name} battery level: {rem * 100:.0f}% remaining{what}"))
+            out.append(
+                FailsafeDecision(
+                    "battery", act, sev, f"{name} battery level: {rem * 100:.0f}% remaining{what}"
+                )
+            )
         elif level < self._battery_level and level == 0:
             self._battery_level = 0  # recharged / new pack (simulation reset)
         return out

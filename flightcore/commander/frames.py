@@ -5,6 +5,7 @@ World: N = y, E = x, D = -z. Body: FRD from FLU flips y and z. Euler ZYX: the ro
 the pitch changes sign (a positive FLU pitch about +y-left lowers the nose, a positive FRD pitch
 about +y-right raises it), and yaw_ned = pi/2 - psi (East-CCW -> North-CW).
 """
+
 from __future__ import annotations
 
 import math

@@ -6,6 +6,7 @@ distance (a survey field of a few hundred metres and a 10 km test both round-tri
 Altitudes are treated as heights above the WGS-84 ellipsoid; we call them AMSL as MAVLink does
 (the geoid separation is a constant offset over a field and cancels in the local frame).
 """
+
 from __future__ import annotations
 
 import math
@@ -36,8 +37,11 @@ def geodetic_to_ecef(lat_deg: float, lon_deg: float, alt_m: float) -> Vec3:
     lat, lon = math.radians(lat_deg), math.radians(lon_deg)
     s, c = math.sin(lat), math.cos(lat)
     n = WGS84_A_M / math.sqrt(1.0 - WGS84_E2 * s * s)  # prime-vertical radius of curvature
-    return ((n + alt_m) * c * math.cos(lon), (n + alt_m) * c * math.sin(lon),
-            (n * (1.0 - WGS84_E2) + alt_m) * s)
+    return (
+        (n + alt_m) * c * math.cos(lon),
+        (n + alt_m) * c * math.sin(lon),
+        (n * (1.0 - WGS84_E2) + alt_m) * s,
+    )
 
 
 def ecef_to_geodetic(x_m: float, y_m: float, z_m: float) -> tuple[float, float, float]:

@@ -19,6 +19,7 @@ ground under a diverging estimate; PX4 has no analogue, ours). Once ON_GROUND th
 stops giving a reference, so the motors idle and nothing pushes the vehicle back up until a new
 takeoff.
 """
+
 from __future__ import annotations
 
 import enum
@@ -74,9 +75,18 @@ class LandDetector:
         self._maybe_landed_since = None
         self._floor_since = None
 
-    def update(self, t_s: float, armed: bool, height_m: float, vz_m_s: float, vxy_m_s: float,
-               intent: Intent, thrust_ratio: float = 1.0, ref_at_floor: bool = False,
-               ref_height_m: float = math.inf) -> int:
+    def update(
+        self,
+        t_s: float,
+        armed: bool,
+        height_m: float,
+        vz_m_s: float,
+        vxy_m_s: float,
+        intent: Intent,
+        thrust_ratio: float = 1.0,
+        ref_at_floor: bool = False,
+        ref_height_m: float = math.inf,
+    ) -> int:
         """thrust_ratio: collective thrust / hover thrust (sum w_i^2 / 4 w_hover^2, eq. 3.5);
         ref_at_floor: the landing reference has reached its lowest allowed height;
         ref_height_m: the height the current reference asks for (inf: unknown / not given)."""
@@ -88,7 +98,8 @@ class LandDetector:
             # Only a reference can lift the vehicle: with the motors idling (intent IDLE) an
             # estimate that drifts upwards is not a takeoff (the vehicle stays landed, idle).
             if intent in (Intent.TAKEOFF, Intent.FLY) and (
-                    height_m > c.leave_ground_height_m or (height_m > 0.1 and vz_m_s > 0.2)):
+                height_m > c.leave_ground_height_m or (height_m > 0.1 and vz_m_s > 0.2)
+            ):
                 self._state = LANDED_TAKEOFF
             return self._state
         if self._state == LANDED_TAKEOFF:
@@ -104,8 +115,11 @@ class LandDetector:
         # onto the ground in any mode, which is how a crash-landing also ends up ON_GROUND).
         still = abs(vz_m_s) < c.max_vz_m_s and vxy_m_s < c.max_vxy_m_s
         low_thrust = thrust_ratio < c.low_thrust_ratio  # NaN compares False: not low
-        if (height_m < c.ground_height_m or low_thrust) and still and \
-                (intent in (Intent.LAND, Intent.IDLE) or self._asked_to_ground(intent, ref_height_m)):
+        if (
+            (height_m < c.ground_height_m or low_thrust)
+            and still
+            and (intent in (Intent.LAND, Intent.IDLE) or self._asked_to_ground(intent, ref_height_m))
+        ):
             if self._maybe_landed_since is None:
                 self._maybe_landed_since = t_s
             elif t_s - self._maybe_landed_since >= c.trigger_time_s:

@@ -28,15 +28,23 @@ their _INT forms); local and terrain frames are refused (MAV_MISSION_UNSUPPORTED
 Starting a mission on the ground whose first navigation item is not a takeoff climbs first to
 max(MIS_TAKEOFF_ALT, the item's altitude), as PX4's mission takeoff does.
 """
+
 from __future__ import annotations
 
 import enum
 import math
-from typing import Protocol, Sequence
+from collections.abc import Sequence
+from typing import Protocol
 
 from flightcore.api.command_names import MAV_CMD_NAMES
-from flightcore.api.vehicle import (CommandOutcome, CoordinateFrame, MissionCheck, MissionItem,
-                                    MissionOutcome, MissionType)
+from flightcore.api.vehicle import (
+    CommandOutcome,
+    CoordinateFrame,
+    MissionCheck,
+    MissionItem,
+    MissionOutcome,
+    MissionType,
+)
 from flightcore.commander.camera import CAMERA_COMMANDS, CameraTrigger
 from flightcore.commander.geo import GeoError, LocalFrame
 from flightcore.types import Vec3
@@ -55,14 +63,20 @@ DO_CHANGE_SPEED = 178
 # complete instantly here, so a loop of DO items alone would spin inside one tick).
 MAX_JUMPS_WITHOUT_NAV = 10
 
-NAV_COMMANDS = frozenset({NAV_WAYPOINT, NAV_LOITER_UNLIM, NAV_LOITER_TIME, NAV_RETURN_TO_LAUNCH,
-                          NAV_LAND, NAV_TAKEOFF, NAV_DELAY})
+NAV_COMMANDS = frozenset(
+    {NAV_WAYPOINT, NAV_LOITER_UNLIM, NAV_LOITER_TIME, NAV_RETURN_TO_LAUNCH, NAV_LAND, NAV_TAKEOFF, NAV_DELAY}
+)
 SUPPORTED_COMMANDS = NAV_COMMANDS | {DO_JUMP, DO_CHANGE_SPEED} | CAMERA_COMMANDS
 _POSITIONED = frozenset({NAV_WAYPOINT, NAV_LOITER_UNLIM, NAV_LOITER_TIME, NAV_LAND, NAV_TAKEOFF})
-GLOBAL_FRAMES = frozenset({CoordinateFrame.GLOBAL, CoordinateFrame.GLOBAL_RELATIVE_ALT,
-                           CoordinateFrame.GLOBAL_INT, CoordinateFrame.GLOBAL_RELATIVE_ALT_INT})
-RELATIVE_FRAMES = frozenset({CoordinateFrame.GLOBAL_RELATIVE_ALT,
-                             CoordinateFrame.GLOBAL_RELATIVE_ALT_INT})
+GLOBAL_FRAMES = frozenset(
+    {
+        CoordinateFrame.GLOBAL,
+        CoordinateFrame.GLOBAL_RELATIVE_ALT,
+        CoordinateFrame.GLOBAL_INT,
+        CoordinateFrame.GLOBAL_RELATIVE_ALT_INT,
+    }
+)
+RELATIVE_FRAMES = frozenset({CoordinateFrame.GLOBAL_RELATIVE_ALT, CoordinateFrame.GLOBAL_RELATIVE_ALT_INT})
 
 # MISSION_STATE (MAVLink common, MISSION_CURRENT.mission_state)
 MISSION_STATE_NO_MISSION = 1
@@ -97,59 +111,86 @@ def check_mission(items: Sequence[MissionItem], home_alt_amsl_m: float | None = 
         if it.mission_type != MissionType.MISSION:
             return MissionCheck(MissionOutcome.UNSUPPORTED, f"{where}: mission_type {it.mission_type}")
         if it.command not in SUPPORTED_COMMANDS:
-            return MissionCheck(MissionOutcome.UNSUPPORTED,
-                                f"{where}: command {it.command} is not supported by this vehicle")
+            return MissionCheck(
+                MissionOutcome.UNSUPPORTED, f"{where}: command {it.command} is not supported by this vehicle"
+            )
         p = (it.param1, it.param2, it.param3, it.param4)
         if any(isinstance(v, (int, float)) and math.isinf(v) for v in (*p, it.z)):
             return MissionCheck(MissionOutcome.INVALID, f"{where}: infinite parameter")
         if it.command in _POSITIONED:
             if it.frame not in GLOBAL_FRAMES:
-                return MissionCheck(MissionOutcome.UNSUPPORTED_FRAME,
-                                    f"{where}: frame {it.frame} not supported (use a global frame)")
+                return MissionCheck(
+                    MissionOutcome.UNSUPPORTED_FRAME,
+                    f"{where}: frame {it.frame} not supported (use a global frame)",
+                )
             needs_pos = it.command in (NAV_WAYPOINT, NAV_LOITER_UNLIM)
             if needs_pos and not has_position(it):
                 return MissionCheck(MissionOutcome.INVALID_PARAM5_X, f"{where}: no latitude/longitude")
             if not -900_000_000 <= it.x <= 900_000_000:
-                return MissionCheck(MissionOutcome.INVALID_PARAM5_X, f"{where}: latitude {it.x / 1e7} out of range")
+                return MissionCheck(
+                    MissionOutcome.INVALID_PARAM5_X, f"{where}: latitude {it.x / 1e7} out of range"
+                )
             if not -1_800_000_000 <= it.y <= 1_800_000_000:
-                return MissionCheck(MissionOutcome.INVALID_PARAM6_Y, f"{where}: longitude {it.y / 1e7} out of range")
+                return MissionCheck(
+                    MissionOutcome.INVALID_PARAM6_Y, f"{where}: longitude {it.y / 1e7} out of range"
+                )
             if _finite(it.z) and it.command != NAV_LAND:
-                rel = it.z if it.frame in RELATIVE_FRAMES else (
-                    it.z - home_alt_amsl_m if home_alt_amsl_m is not None else 0.0)
+                rel = (
+                    it.z
+                    if it.frame in RELATIVE_FRAMES
+                    else (it.z - home_alt_amsl_m if home_alt_amsl_m is not None else 0.0)
+                )
                 if rel < 0.0:
-                    return MissionCheck(MissionOutcome.INVALID_PARAM7,
-                                        f"{where}: altitude {rel:.1f} m below home")
+                    return MissionCheck(
+                        MissionOutcome.INVALID_PARAM7, f"{where}: altitude {rel:.1f} m below home"
+                    )
                 if rel > 10_000.0:
-                    return MissionCheck(MissionOutcome.INVALID_PARAM7,
-                                        f"{where}: altitude {rel:.1f} m above home is out of range")
+                    return MissionCheck(
+                        MissionOutcome.INVALID_PARAM7,
+                        f"{where}: altitude {rel:.1f} m above home is out of range",
+                    )
         if it.command == NAV_WAYPOINT:
             if _finite(it.param1) and it.param1 < 0.0:
                 return MissionCheck(MissionOutcome.INVALID_PARAM1, f"{where}: negative hold time")
             if _finite(it.param2) and it.param2 < 0.0:
                 return MissionCheck(MissionOutcome.INVALID_PARAM2, f"{where}: negative acceptance radius")
         if it.command in (NAV_LOITER_TIME, NAV_DELAY) and not (_finite(it.param1) and it.param1 >= 0.0):
-            return MissionCheck(MissionOutcome.UNSUPPORTED if it.command == NAV_DELAY
-                                else MissionOutcome.INVALID_PARAM1,
-                                f"{where}: needs a delay in seconds >= 0 in param1 "
-                                f"(time-of-day delays are not supported)")
+            return MissionCheck(
+                MissionOutcome.UNSUPPORTED if it.command == NAV_DELAY else MissionOutcome.INVALID_PARAM1,
+                f"{where}: needs a delay in seconds >= 0 in param1 (time-of-day delays are not supported)",
+            )
         if it.command == DO_JUMP:
-            if not _finite(it.param1) or int(it.param1) != it.param1 or not 0 <= it.param1 < n \
-                    or int(it.param1) == i:
-                return MissionCheck(MissionOutcome.INVALID_PARAM1,
-                                    f"{where}: jump target {it.param1} is not another item of 0..{n - 1}")
+            if (
+                not _finite(it.param1)
+                or int(it.param1) != it.param1
+                or not 0 <= it.param1 < n
+                or int(it.param1) == i
+            ):
+                return MissionCheck(
+                    MissionOutcome.INVALID_PARAM1,
+                    f"{where}: jump target {it.param1} is not another item of 0..{n - 1}",
+                )
             if not _finite(it.param2) or it.param2 < 0 or int(it.param2) != it.param2:
-                return MissionCheck(MissionOutcome.INVALID_PARAM2,
-                                    f"{where}: repeat count {it.param2} must be an integer >= 0")
+                return MissionCheck(
+                    MissionOutcome.INVALID_PARAM2,
+                    f"{where}: repeat count {it.param2} must be an integer >= 0",
+                )
         if it.command in CAMERA_COMMANDS:
-            r = CameraTrigger().command(it.command, (it.param1, it.param2, it.param3, it.param4,
-                                                     float(it.x), float(it.y), it.z))
+            r = CameraTrigger().command(
+                it.command, (it.param1, it.param2, it.param3, it.param4, float(it.x), float(it.y), it.z)
+            )
             if r.result != CommandOutcome.ACCEPTED:
                 return MissionCheck(MissionOutcome.INVALID, f"{where}: {r.reason}")
     return MissionCheck(MissionOutcome.ACCEPTED)
 
 
-def check_distances(items: Sequence[MissionItem], frame: LocalFrame, max_first_m: float,
-                    max_between_m: float, max_range_m: float) -> MissionCheck | None:
+def check_distances(
+    items: Sequence[MissionItem],
+    frame: LocalFrame,
+    max_first_m: float,
+    max_between_m: float,
+    max_range_m: float,
+) -> MissionCheck | None:
     """Why a mission's waypoints are too far apart, or None (issue 16 #6).
 
     PX4's MissionFeasibilityChecker refuses a mission whose first waypoint is more than
@@ -168,17 +209,25 @@ def check_distances(items: Sequence[MissionItem], frame: LocalFrame, max_first_m
         from_home = math.hypot(x, y)
         where = f"item {i} ({command_name(it.command)})"
         if from_home > max_range_m:
-            return MissionCheck(MissionOutcome.INVALID, f"{where}: waypoint too far away: "
-                                f"{from_home / 1000:.1f} km from home, {max_range_m / 1000:.0f} km max")
+            return MissionCheck(
+                MissionOutcome.INVALID,
+                f"{where}: waypoint too far away: "
+                f"{from_home / 1000:.1f} km from home, {max_range_m / 1000:.0f} km max",
+            )
         if previous is None and 0.0 < max_first_m < from_home:
-            return MissionCheck(MissionOutcome.INVALID, f"{where}: first waypoint too far away: "
-                                f"{from_home / 1000:.1f} km from home, MIS_DIST_1WP {max_first_m / 1000:.1f} km")
+            return MissionCheck(
+                MissionOutcome.INVALID,
+                f"{where}: first waypoint too far away: "
+                f"{from_home / 1000:.1f} km from home, MIS_DIST_1WP {max_first_m / 1000:.1f} km",
+            )
         if previous is not None and max_between_m > 0.0:
             gap = math.hypot(x - previous[1], y - previous[2])
             if gap > max_between_m:
-                return MissionCheck(MissionOutcome.INVALID,
-                                    f"{where}: waypoint too far from item {previous[0]}: {gap / 1000:.1f} km, "
-                                    f"MIS_DIST_WPS {max_between_m / 1000:.1f} km")
+                return MissionCheck(
+                    MissionOutcome.INVALID,
+                    f"{where}: waypoint too far from item {previous[0]}: {gap / 1000:.1f} km, "
+                    f"MIS_DIST_WPS {max_between_m / 1000:.1f} km",
+                )
         previous = (i, x, y)
     return None
 
@@ -325,8 +374,9 @@ class MissionExecutor:
             host.set_cruise(it.param2 if _finite(it.param2) and it.param2 > 0.0 else None)
             return True
         if c in CAMERA_COMMANDS:
-            host.camera_command(c, (it.param1, it.param2, it.param3, it.param4, float(it.x),
-                                    float(it.y), it.z))
+            host.camera_command(
+                c, (it.param1, it.param2, it.param3, it.param4, float(it.x), float(it.y), it.z)
+            )
             return True
         if c == NAV_RETURN_TO_LAUNCH:
             return True
@@ -389,8 +439,11 @@ class MissionExecutor:
 
     def _arrived(self, it: MissionItem, host: MissionHost) -> bool:
         p = host.position()
-        radius = it.param2 if it.command == NAV_WAYPOINT and _finite(it.param2) and it.param2 > 0.0 \
+        radius = (
+            it.param2
+            if it.command == NAV_WAYPOINT and _finite(it.param2) and it.param2 > 0.0
             else host.param("NAV_ACC_RAD")
+        )
         dh = math.hypot(p[0] - self._target[0], p[1] - self._target[1])
         dz = abs(p[2] - self._target[2])
         return dh <= radius and dz <= max(host.param("NAV_MC_ALT_RAD"), 0.05)

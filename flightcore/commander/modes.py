@@ -8,16 +8,24 @@ ALTCTL, STABILIZED, ACRO) need a stick input this vehicle does not have, so they
 PX4 refuses them without RC ("No manual control input"). POSCTL is offered as a position hold
 (the sticks it would read are centred).
 """
+
 from __future__ import annotations
 
 from dataclasses import dataclass
 
 from flightcore.api.vehicle import FlightMode
 
-SUPPORTED_MODES = frozenset({
-    FlightMode.POSCTL, FlightMode.AUTO_TAKEOFF, FlightMode.AUTO_LOITER, FlightMode.AUTO_MISSION,
-    FlightMode.AUTO_RTL, FlightMode.AUTO_LAND, FlightMode.OFFBOARD,
-})
+SUPPORTED_MODES = frozenset(
+    {
+        FlightMode.POSCTL,
+        FlightMode.AUTO_TAKEOFF,
+        FlightMode.AUTO_LOITER,
+        FlightMode.AUTO_MISSION,
+        FlightMode.AUTO_RTL,
+        FlightMode.AUTO_LAND,
+        FlightMode.OFFBOARD,
+    }
+)
 MANUAL_MODES = frozenset({FlightMode.MANUAL, FlightMode.ALTCTL, FlightMode.STABILIZED, FlightMode.ACRO})
 NOT_ARMABLE = frozenset({FlightMode.AUTO_LAND, FlightMode.AUTO_RTL})
 
@@ -50,8 +58,10 @@ def mode_refusal(target: FlightMode, ctx: ModeContext) -> str | None:
         if age is None:
             return "Mode OFFBOARD requires a setpoint stream (none received)"
         if age > ctx.offboard_loss_timeout_s:
-            return (f"Mode OFFBOARD requires a setpoint stream (last setpoint {age:.1f} s ago "
-                    f"> COM_OF_LOSS_T {ctx.offboard_loss_timeout_s:.1f} s)")
+            return (
+                f"Mode OFFBOARD requires a setpoint stream (last setpoint {age:.1f} s ago "
+                f"> COM_OF_LOSS_T {ctx.offboard_loss_timeout_s:.1f} s)"
+            )
     return None
 
 

@@ -14,13 +14,15 @@ Three sources, whichever the current mode asks for:
 - a fixed hold point.
 Time is an argument; nothing here reads a clock.
 """
+
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Callable
 
-from flightcore.trajectory import cubic_coefficients, wrap_angle
+from flightcore.rotations import wrap_angle
+from flightcore.trajectory import cubic_coefficients
 from flightcore.types import ZERO3, Reference, Vec3
 
 _PEAK = 1.5  # peak / mean speed of a rest-to-rest cubic
@@ -40,8 +42,17 @@ class SpeedLimits:
 class Leg:
     """Cubic move from (p0, v0, yaw0) at t0 to (pf, 0, yawf), reached at t0 + duration."""
 
-    def __init__(self, t0_s: float, p0: Vec3, v0: Vec3, pf: Vec3, yaw0: float, yawf: float,
-                 limits: SpeedLimits, min_duration_s: float = 0.5) -> None:
+    def __init__(
+        self,
+        t0_s: float,
+        p0: Vec3,
+        v0: Vec3,
+        pf: Vec3,
+        yaw0: float,
+        yawf: float,
+        limits: SpeedLimits,
+        min_duration_s: float = 0.5,
+    ) -> None:
         dz = pf[2] - p0[2]
         dyaw = wrap_angle(yawf - yaw0)
         vz_lim = limits.up_m_s if dz >= 0.0 else limits.down_m_s
@@ -52,12 +63,14 @@ class Leg:
         # A rest-to-rest cubic over distance L in time T peaks at 1.5 L / T in speed and at
         # 6 L / T^2 in acceleration (at both ends): bound both.
         lh, lv = math.hypot(sx, sy), abs(sz)
-        t = max(min_duration_s,
-                t_brake + _PEAK * lh / limits.horizontal_m_s,
-                t_brake + math.sqrt(6.0 * lh / limits.acc_m_s2),
-                t_brake + _PEAK * lv / vz_lim,
-                t_brake + math.sqrt(6.0 * lv / limits.acc_z_m_s2),
-                _PEAK * abs(dyaw) / limits.yaw_rate_rad_s)
+        t = max(
+            min_duration_s,
+            t_brake + _PEAK * lh / limits.horizontal_m_s,
+            t_brake + math.sqrt(6.0 * lh / limits.acc_m_s2),
+            t_brake + _PEAK * lv / vz_lim,
+            t_brake + math.sqrt(6.0 * lv / limits.acc_z_m_s2),
+            _PEAK * abs(dyaw) / limits.yaw_rate_rad_s,
+        )
         self.t0_s = t0_s
         self.duration_s = t
         self.target = pf
@@ -76,23 +89,37 @@ class Leg:
             if end:
                 out.append((c0 + tau * (c1 + tau * (c2 + tau * c3)), 0.0, 0.0, 0.0))
             else:
-                out.append((c0 + tau * (c1 + tau * (c2 + tau * c3)),
-                            c1 + tau * (2.0 * c2 + 3.0 * c3 * tau),
-                            2.0 * c2 + 6.0 * c3 * tau, 6.0 * c3))
+                out.append(
+                    (
+                        c0 + tau * (c1 + tau * (c2 + tau * c3)),
+                        c1 + tau * (2.0 * c2 + 3.0 * c3 * tau),
+                        2.0 * c2 + 6.0 * c3 * tau,
+                        6.0 * c3,
+                    )
+                )
         x, y, z, w = out
         if end:
             return Reference(self.target, yaw_rad=self.yaw_target)
-        return Reference((x[0], y[0], z[0]), (x[1], y[1], z[1]), (x[2], y[2], z[2]),
-                         (x[3], y[3], z[3]), w[0], w[1], w[2])
+        return Reference(
+            (x[0], y[0], z[0]), (x[1], y[1], z[1]), (x[2], y[2], z[2]), (x[3], y[3], z[3]), w[0], w[1], w[2]
+        )
 
 
 class Kinematic:
     """Follow a commanded velocity (or acceleration) with an acceleration limit, integrate to a
     position. `floor_z` stops a descent at the ground. Call `step(t)` once per tick."""
 
-    def __init__(self, t_s: float, p0: Vec3, v0: Vec3, yaw: float, acc_xy_m_s2: float,
-                 acc_z_m_s2: float, floor_z_m: float | None = None,
-                 yaw_rate_max_rad_s: float = math.radians(45.0)) -> None:
+    def __init__(
+        self,
+        t_s: float,
+        p0: Vec3,
+        v0: Vec3,
+        yaw: float,
+        acc_xy_m_s2: float,
+        acc_z_m_s2: float,
+        floor_z_m: float | None = None,
+        yaw_rate_max_rad_s: float = math.radians(45.0),
+    ) -> None:
         self._t = t_s
         self.p = list(p0)
         self.v = list(v0)
@@ -109,8 +136,13 @@ class Kinematic:
         self.yaw_rate_max = yaw_rate_max_rad_s
         self.at_floor = False
 
-    def command(self, v_cmd: Vec3 | None = None, a_cmd: Vec3 | None = None,
-                yaw: float | None = None, yaw_rate: float | None = None) -> None:
+    def command(
+        self,
+        v_cmd: Vec3 | None = None,
+        a_cmd: Vec3 | None = None,
+        yaw: float | None = None,
+        yaw_rate: float | None = None,
+    ) -> None:
         if v_cmd is not None:
             self.v_cmd, self.a_cmd = v_cmd, None
         elif a_cmd is not None:
@@ -160,23 +192,30 @@ class Kinematic:
                 self.v[2] = 0.0
                 self.a[2] = 0.0
                 self.at_floor = True
-        return Reference((self.p[0], self.p[1], self.p[2]), (self.v[0], self.v[1], self.v[2]),
-                         (self.a[0], self.a[1], self.a[2]), ZERO3, self.yaw, self.yaw_rate, 0.0)
+        return Reference(
+            (self.p[0], self.p[1], self.p[2]),
+            (self.v[0], self.v[1], self.v[2]),
+            (self.a[0], self.a[1], self.a[2]),
+            ZERO3,
+            self.yaw,
+            self.yaw_rate,
+            0.0,
+        )
 
 
 class Hold:
     """A fixed reference (a hold point, or one streamed offboard position+velocity sample)."""
 
-    def __init__(self, position: Vec3, yaw: float, velocity: Vec3 = ZERO3,
-                 acceleration: Vec3 = ZERO3) -> None:
+    def __init__(
+        self, position: Vec3, yaw: float, velocity: Vec3 = ZERO3, acceleration: Vec3 = ZERO3
+    ) -> None:
         self.ref = Reference(position, velocity, acceleration, ZERO3, yaw)
 
     def sample(self, t_s: float) -> Reference:
         return self.ref
 
 
-def landing_speed(height_m: float, v_max_dn: float, v_land: float, alt1_m: float,
-                  alt2_m: float) -> float:
+def landing_speed(height_m: float, v_max_dn: float, v_land: float, alt1_m: float, alt2_m: float) -> float:
     """PX4's landing speed schedule: MPC_Z_VEL_MAX_DN above MPC_LAND_ALT1, MPC_LAND_SPEED below
     MPC_LAND_ALT2, linear in between."""
     if height_m >= alt1_m:

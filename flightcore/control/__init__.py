@@ -7,15 +7,45 @@ sliding surface with anti-windup), `smc` / `stsmc` (the per-axis laws), `attitud
 `base` (output record, gain-schedule hook, multi-rate scheduling), `registry` (names ->
 factories). The control law imports no I/O.
 """
+
 from flightcore.control.base import Controller, ControlOutput, GainSchedule
 from flightcore.control.cascade import CascadeController
-from flightcore.control.gains import (AXES, AxisLimits, CascadeLimits, GainError, PidGains,
-                                      SmcAxisGains, StsmcAxisGains, default_gains, load_gains)
+from flightcore.control.gains import (
+    AXES,
+    AxisLimits,
+    CascadeLimits,
+    GainError,
+    PidGains,
+    SmcAxisGains,
+    StsmcAxisGains,
+    default_gains,
+    load_gains,
+)
 from flightcore.control.pid import CascadePid
-from flightcore.control.registry import (UnknownControllerError, controller_names,
-                                         make_controller, register_controller)
+from flightcore.control.registry import (
+    UnknownControllerError,
+    controller_names,
+    make_controller,
+    register_controller,
+)
 
-__all__ = ["AXES", "AxisLimits", "CascadeController", "CascadeLimits", "CascadePid",
-           "ControlOutput", "Controller", "GainError", "GainSchedule", "PidGains", "SmcAxisGains",
-           "StsmcAxisGains", "UnknownControllerError", "controller_names", "default_gains",
-           "load_gains", "make_controller", "register_controller"]
+__all__ = [
+    "AXES",
+    "AxisLimits",
+    "CascadeController",
+    "CascadeLimits",
+    "CascadePid",
+    "ControlOutput",
+    "Controller",
+    "GainError",
+    "GainSchedule",
+    "PidGains",
+    "SmcAxisGains",
+    "StsmcAxisGains",
+    "UnknownControllerError",
+    "controller_names",
+    "default_gains",
+    "load_gains",
+    "make_controller",
+    "register_controller",
+]

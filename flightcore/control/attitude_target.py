@@ -20,6 +20,7 @@ Limits, applied to F before the angles (PX4's order, docs/references.md C1.3: ve
 has priority): Fz is clamped to [U1_min, U1_max]; the horizontal part is scaled down (direction
 kept) to at most Fz tan(tilt_max) and to what is left of U1_max, sqrt(U1_max^2 - Fz^2).
 """
+
 from __future__ import annotations
 
 import math
@@ -54,7 +55,7 @@ class AttitudeSetpoint:
 
 def max_collective_thrust_n(params: VehicleParams) -> float:
     """4 kT w_max^2 (eq. 3.27 with every rotor at w_max): what normalised thrust 1 means."""
-    return 4.0 * params.k_thrust_n_s2 * params.omega_max_rad_s ** 2
+    return 4.0 * params.k_thrust_n_s2 * params.omega_max_rad_s**2
 
 
 def hover_thrust_normalised(params: VehicleParams) -> float:
@@ -79,9 +80,15 @@ def normalised_from_thrust(thrust_n: float, hover_thrust_n: float, hover_thrust_
     return 0.0 if not t > 0.0 else (1.0 if t > 1.0 else t)
 
 
-def thrust_and_attitude(fx_n: float, fy_n: float, fz_n: float, psi_rad: float,
-                        u1_min_n: float, u1_max_n: float, tan_tilt_max: float
-                        ) -> tuple[float, float, float, float, float, float]:
+def thrust_and_attitude(
+    fx_n: float,
+    fy_n: float,
+    fz_n: float,
+    psi_rad: float,
+    u1_min_n: float,
+    u1_max_n: float,
+    tan_tilt_max: float,
+) -> tuple[float, float, float, float, float, float]:
     """(U1 N, phi_d rad, theta_d rad, sat_x, sat_y, sat_z) for the world thrust vector
     (fx, fy, fz) = (Ux, Uy, Uz + m g) at yaw psi.
 

@@ -18,6 +18,7 @@ returns its `AttitudeSetpoint` (the companion's half), `attitude_loop` runs only
 on a given setpoint (the autopilot's half; a body-rate setpoint is flown by integrating the rates
 into the attitude reference). `update` is the two in one.
 """
+
 from __future__ import annotations
 
 import math
@@ -49,8 +50,9 @@ class GainSchedule(Protocol):
     (docs/thesis.md slip 4); the controller flags and holds its last output otherwise.
     """
 
-    def gains(self, axis: str, abs_error: float, abs_surface: float,
-              base: StsmcAxisGains) -> StsmcAxisGains: ...
+    def gains(
+        self, axis: str, abs_error: float, abs_surface: float, base: StsmcAxisGains
+    ) -> StsmcAxisGains: ...
 
 
 @dataclass(frozen=True, slots=True)
@@ -89,8 +91,7 @@ class Controller(Protocol):
 
     def reset(self, state: VehicleState | None = None) -> None: ...
 
-    def set_rates(self, outer_rate_hz: float | None = None,
-                  inner_rate_hz: float | None = None) -> None: ...
+    def set_rates(self, outer_rate_hz: float | None = None, inner_rate_hz: float | None = None) -> None: ...
 
     def update(self, ref: Reference, state: VehicleState, t_s: float) -> ControlOutput: ...
 
@@ -102,8 +103,11 @@ class Controller(Protocol):
 
 def check_rate_hz(name: str, value: float) -> float:
     """`value` as a float if it is a finite positive rate (Hz); else ValueError naming `name`."""
-    if isinstance(value, bool) or not isinstance(value, (int, float)) or not (
-            math.isfinite(value) and value > 0.0):
+    if (
+        isinstance(value, bool)
+        or not isinstance(value, (int, float))
+        or not (math.isfinite(value) and value > 0.0)
+    ):
         raise ValueError(f"{name}: must be a positive number of Hz, got {value!r}")
     return float(value)
 
@@ -111,10 +115,31 @@ def check_rate_hz(name: str, value: float) -> float:
 def _nonfinite_input(ref: Reference, state: VehicleState, t_s: float) -> str | None:
     """Name of the first non-finite input group, or None. One sum per group: NaN and +-inf
     both survive addition, so `s - s != 0` catches either at the cost of a few adds."""
-    p, v, e, er, br = (state.position_m, state.velocity_m_s, state.euler_rad,
-                       state.euler_rate_rad_s, state.body_rate_rad_s)
-    s = (p[0] + p[1] + p[2] + v[0] + v[1] + v[2] + e[0] + e[1] + e[2] + er[0] + er[1] + er[2]
-         + br[0] + br[1] + br[2] + t_s)
+    p, v, e, er, br = (
+        state.position_m,
+        state.velocity_m_s,
+        state.euler_rad,
+        state.euler_rate_rad_s,
+        state.body_rate_rad_s,
+    )
+    s = (
+        p[0]
+        + p[1]
+        + p[2]
+        + v[0]
+        + v[1]
+        + v[2]
+        + e[0]
+        + e[1]
+        + e[2]
+        + er[0]
+        + er[1]
+        + er[2]
+        + br[0]
+        + br[1]
+        + br[2]
+        + t_s
+    )
     if s - s != 0.0:
         return "non-finite state"
     w = state.rotor_speed_rad_s
@@ -122,8 +147,20 @@ def _nonfinite_input(ref: Reference, state: VehicleState, t_s: float) -> str | N
     if s - s != 0.0:
         return "non-finite rotor speeds in state"
     rp, rv, ra = ref.position_m, ref.velocity_m_s, ref.acceleration_m_s2
-    s = (rp[0] + rp[1] + rp[2] + rv[0] + rv[1] + rv[2] + ra[0] + ra[1] + ra[2] + ref.yaw_rad
-         + ref.yaw_rate_rad_s + ref.yaw_acc_rad_s2)
+    s = (
+        rp[0]
+        + rp[1]
+        + rp[2]
+        + rv[0]
+        + rv[1]
+        + rv[2]
+        + ra[0]
+        + ra[1]
+        + ra[2]
+        + ref.yaw_rad
+        + ref.yaw_rate_rad_s
+        + ref.yaw_acc_rad_s2
+    )
     if s - s != 0.0:
         return "non-finite reference"
     return None
@@ -144,9 +181,14 @@ class ScheduledController:
     name = "base"
     gain_names: tuple[str, ...] = ()
 
-    def __init__(self, params: VehicleParams, gains: GainSet, outer_rate_hz: float | None = None,
-                 inner_rate_hz: float | None = None,
-                 hover_thrust: HoverThrustConfig | bool | None = None) -> None:
+    def __init__(
+        self,
+        params: VehicleParams,
+        gains: GainSet,
+        outer_rate_hz: float | None = None,
+        inner_rate_hz: float | None = None,
+        hover_thrust: HoverThrustConfig | bool | None = None,
+    ) -> None:
         """Rates and the mass estimate default to the gain file's ([rates], [hover_thrust]);
         hover_thrust as in `hover_thrust.resolve_hover_thrust`."""
         if not isinstance(params, VehicleParams):
@@ -154,9 +196,11 @@ class ScheduledController:
         self.params = params
         self.mixer = Mixer(params, yaw_reserve_frac=gains.limits.yaw_reserve_frac)
         self.outer_rate_hz = check_rate_hz(
-            "outer_rate_hz", gains.outer_rate_hz if outer_rate_hz is None else outer_rate_hz)
+            "outer_rate_hz", gains.outer_rate_hz if outer_rate_hz is None else outer_rate_hz
+        )
         self.inner_rate_hz = check_rate_hz(
-            "inner_rate_hz", gains.inner_rate_hz if inner_rate_hz is None else inner_rate_hz)
+            "inner_rate_hz", gains.inner_rate_hz if inner_rate_hz is None else inner_rate_hz
+        )
         self.fault_count = 0
         self.position_fault: str | None = None  # why the last position_loop() tick was skipped
         # Not enabled: the position loops use the nominal mass (the thesis's laws as written)
@@ -168,8 +212,7 @@ class ScheduledController:
         self.reset()
 
     # -- configuration --------------------------------------------------------------------
-    def set_rates(self, outer_rate_hz: float | None = None,
-                  inner_rate_hz: float | None = None) -> None:
+    def set_rates(self, outer_rate_hz: float | None = None, inner_rate_hz: float | None = None) -> None:
         """Change loop rates (before a run; resets the schedule and the loop states)."""
         if outer_rate_hz is not None:
             self.outer_rate_hz = check_rate_hz("outer_rate_hz", outer_rate_hz)
@@ -182,9 +225,16 @@ class ScheduledController:
         p = self.params
         w = p.hover_omega_rad_s
         w = min(max(w, p.omega_min_rad_s), p.omega_max_rad_s)
-        return ControlOutput(t_s, (p.weight_n, 0.0, 0.0, 0.0), (w, w, w, w), (0.0, 0.0, 0.0),
-                             (0.0, 0.0, 0.0), self._gains_flat(), (0.0,) * len(AXES),
-                             mass_kg=p.mass_kg)
+        return ControlOutput(
+            t_s,
+            (p.weight_n, 0.0, 0.0, 0.0),
+            (w, w, w, w),
+            (0.0, 0.0, 0.0),
+            (0.0, 0.0, 0.0),
+            self._gains_flat(),
+            (0.0,) * len(AXES),
+            mass_kg=p.mass_kg,
+        )
 
     def reset(self, state: VehicleState | None = None) -> None:
         """Clear integrators and the schedule: the next `update` runs both loops."""
@@ -212,7 +262,8 @@ class ScheduledController:
         elif self.hover_thrust is None:
             p = self.params
             self.hover_thrust = HoverThrustEstimator(
-                p.mass_kg, p.gravity_m_s2, replace(self._hover_thrust_config, enabled=True))
+                p.mass_kg, p.gravity_m_s2, replace(self._hover_thrust_config, enabled=True)
+            )
 
     def set_landed(self, landed: bool) -> None:
         """The land detector's verdict (PX4's vehicle_land_detected.landed): while landed the
@@ -297,8 +348,7 @@ class ScheduledController:
         sp = self._position_sp
         return sp if sp is not None else AttitudeSetpoint(self._last_thrust_n, (0.0, 0.0, ref.yaw_rad))
 
-    def attitude_loop(self, setpoint: AttitudeSetpoint, state: VehicleState,
-                      t_s: float) -> ControlOutput:
+    def attitude_loop(self, setpoint: AttitudeSetpoint, state: VehicleState, t_s: float) -> ControlOutput:
         """Only the inner loop (when due at `inner_rate_hz`) and the mixer, on an attitude (or
         body-rate) setpoint from elsewhere: an offboard SET_ATTITUDE_TARGET. Non-finite input
         holds the last output, as `update` does."""
@@ -320,8 +370,9 @@ class ScheduledController:
             yaw_rate = euler_rate_d[2]
         try:
             self._set_attitude_target(setpoint.thrust_n, euler_d, euler_rate_d, dt)
-            out = self._inner(Reference(state.position_m, yaw_rad=euler_d[2], yaw_rate_rad_s=yaw_rate),
-                              state, dt, t_s)
+            out = self._inner(
+                Reference(state.position_m, yaw_rad=euler_d[2], yaw_rate_rad_s=yaw_rate), state, dt, t_s
+            )
         except (ArithmeticError, ValueError) as exc:
             return self._hold(f"control law failed: {exc}")
         self._last_inner_t = t_s
@@ -334,8 +385,7 @@ class ScheduledController:
         self._last_thrust_n = u[0]
         return out
 
-    def _integrate_rates(self, body_rate: Vec3, state: VehicleState,
-                         dt_s: float) -> tuple[Vec3, Vec3]:
+    def _integrate_rates(self, body_rate: Vec3, state: VehicleState, dt_s: float) -> tuple[Vec3, Vec3]:
         """Desired body rates -> (attitude reference, its Euler rates): the reference starts at
         the measured attitude and moves at the Euler rates of the commanded body rates (inverse
         of eq. 3.3), at most RATE_REF_MAX_LEAD_RAD ahead of the measured attitude."""
@@ -387,16 +437,16 @@ class ScheduledController:
     def _outer(self, ref: Reference, state: VehicleState, dt_s: float) -> None:
         raise NotImplementedError
 
-    def _inner(self, ref: Reference, state: VehicleState, dt_s: float,
-               t_s: float) -> ControlOutput:
+    def _inner(self, ref: Reference, state: VehicleState, dt_s: float, t_s: float) -> ControlOutput:
         raise NotImplementedError
 
     def _attitude_setpoint(self, ref: Reference) -> AttitudeSetpoint:
         """What the last `_outer` tick handed the inner loop."""
         raise NotImplementedError
 
-    def _set_attitude_target(self, thrust_n: float, euler_rad: Vec3, euler_rate_rad_s: Vec3 | None,
-                             dt_s: float) -> None:
+    def _set_attitude_target(
+        self, thrust_n: float, euler_rad: Vec3, euler_rate_rad_s: Vec3 | None, dt_s: float
+    ) -> None:
         """Put an outside setpoint where `_outer` would have put its own (thrust, phi_d,
         theta_d; psi_d comes to `_inner` in its reference). euler_rate_rad_s: the desired Euler
         rates when flying body rates, else None (the law derives them as after `_outer`)."""

@@ -22,17 +22,26 @@ One control tick (`CascadeController.update`):
 
 The STSMC accepts a `GainSchedule` (the fuzzy tuner's hook): asked every time an axis's law runs.
 """
+
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping, Sequence
 from operator import attrgetter
-from typing import Any, Mapping, Sequence, cast
+from typing import Any, cast
 
 from flightcore.control.attitude_target import AttitudeSetpoint, thrust_and_attitude
 from flightcore.control.base import ControlOutput, GainSchedule, ScheduledController
-from flightcore.control.gains import (AXES, CascadeLimits, GainError, GainSet,
-                                      HoverThrustConfig, SmcAxisGains, StsmcAxisGains,
-                                      default_gains)
+from flightcore.control.gains import (
+    AXES,
+    CascadeLimits,
+    GainError,
+    GainSet,
+    HoverThrustConfig,
+    SmcAxisGains,
+    StsmcAxisGains,
+    default_gains,
+)
 from flightcore.control.smc import SmcAxis
 from flightcore.control.stsmc import StsmcAxis
 from flightcore.mixer import max_torques_nm
@@ -45,14 +54,14 @@ _STSMC_FIELDS = ("kp", "ki", "kd", "k1", "k2")
 _SMC_FIELDS = ("kp", "ki", "kd", "k")
 
 
-def _filtered_derivative(value: float, prev: float, rate: float, acc: float, dt: float,
-                         tau: float, rate_max: float, acc_max: float) -> tuple[float, float]:
+def _filtered_derivative(
+    value: float, prev: float, rate: float, acc: float, dt: float, tau: float, rate_max: float, acc_max: float
+) -> tuple[float, float]:
     """One step of a first-order low-pass on the difference quotient, for d/dt and d2/dt2."""
     a = dt / (tau + dt)
     raw = (value - prev) / dt
     new_rate = rate + a * (raw - rate)
-    new_rate = (rate_max if new_rate > rate_max
-                else (-rate_max if new_rate < -rate_max else new_rate))
+    new_rate = rate_max if new_rate > rate_max else (-rate_max if new_rate < -rate_max else new_rate)
     raw_acc = (new_rate - rate) / dt
     new_acc = acc + a * (raw_acc - acc)
     new_acc = acc_max if new_acc > acc_max else (-acc_max if new_acc < -acc_max else new_acc)
@@ -70,14 +79,20 @@ class CascadeController(ScheduledController):
     `HoverThrustConfig`.
     """
 
-    def __init__(self, params: VehicleParams, law: str = "stsmc", *,
-                 gains: GainSet | None = None,
-                 axis_gains: Mapping[str, StsmcAxisGains | SmcAxisGains] | None = None,
-                 gain_schedule: GainSchedule | None = None,
-                 outer_rate_hz: float | None = None, inner_rate_hz: float | None = None,
-                 limits: CascadeLimits | None = None,
-                 hover_thrust: HoverThrustConfig | bool | None = None,
-                 name: str | None = None) -> None:
+    def __init__(
+        self,
+        params: VehicleParams,
+        law: str = "stsmc",
+        *,
+        gains: GainSet | None = None,
+        axis_gains: Mapping[str, StsmcAxisGains | SmcAxisGains] | None = None,
+        gain_schedule: GainSchedule | None = None,
+        outer_rate_hz: float | None = None,
+        inner_rate_hz: float | None = None,
+        limits: CascadeLimits | None = None,
+        hover_thrust: HoverThrustConfig | bool | None = None,
+        name: str | None = None,
+    ) -> None:
         if law not in LAWS:
             raise ValueError(f"law: expected one of {', '.join(LAWS)}, got {law!r}")
         gs = gains if gains is not None else default_gains()
@@ -89,8 +104,9 @@ class CascadeController(ScheduledController):
             if axis not in AXES:
                 raise GainError(f"axis_gains: unknown axis {axis!r}; axes are {', '.join(AXES)}")
             if not isinstance(g, want):
-                raise GainError(f"axis_gains[{axis!r}]: expected {want.__name__} for law "
-                                f"{law!r}, got {type(g).__name__}")
+                raise GainError(
+                    f"axis_gains[{axis!r}]: expected {want.__name__} for law {law!r}, got {type(g).__name__}"
+                )
             table[axis] = g
         if gain_schedule is not None and law != "stsmc":
             raise ValueError("gain_schedule: only the STSMC takes a gain schedule")
@@ -114,12 +130,14 @@ class CascadeController(ScheduledController):
         self._jx = p.rotor_inertia_kg_m2 / p.ixx_kg_m2
         self._jy = p.rotor_inertia_kg_m2 / p.iyy_kg_m2
         lim = self.limits
-        t_full = 4.0 * p.k_thrust_n_s2 * p.omega_max_rad_s ** 2
+        t_full = 4.0 * p.k_thrust_n_s2 * p.omega_max_rad_s**2
         self._u1_min = lim.thrust_min_frac * t_full
         self._u1_max = lim.thrust_max_frac * t_full
         if self._u1_max <= self._mg:
-            raise GainError(f"limits: thrust_max_frac {lim.thrust_max_frac} leaves "
-                            f"{self._u1_max:.3f} N, not enough to hover {m} kg")
+            raise GainError(
+                f"limits: thrust_max_frac {lim.thrust_max_frac} leaves "
+                f"{self._u1_max:.3f} N, not enough to hover {m} kg"
+            )
         self._tan_tilt = math.tan(math.radians(lim.tilt_max_deg))
         self._tau_rp_max, self._tau_y_max = max_torques_nm(p)
         super().__init__(params, gs, outer_rate_hz, inner_rate_hz, hover_thrust)
@@ -204,7 +222,8 @@ class CascadeController(ScheduledController):
         uz = axes[2].update(self._axis_gains(2, ez, evz), ez, evz, az, 0.0, m, dt_s, sat[2])
         self._virtual = (ux, uy, uz)
         u1, phi_d, theta_d, sx, sy, sz = thrust_and_attitude(
-            ux, uy, uz + self._mg, state.euler_rad[2], self._u1_min, self._u1_max, self._tan_tilt)
+            ux, uy, uz + self._mg, state.euler_rad[2], self._u1_min, self._u1_max, self._tan_tilt
+        )
         sat[0], sat[1], sat[2] = sx, sy, sz
         self._u1 = u1
         self._track_attitude_reference(phi_d, theta_d, dt_s)
@@ -218,18 +237,20 @@ class CascadeController(ScheduledController):
                 rmax, amax = lim.att_rate_ref_max_rad_s, lim.att_acc_ref_max_rad_s2
                 pp, tp = self._att_prev
                 self._phi_rate, self._phi_acc = _filtered_derivative(
-                    phi_d, pp, self._phi_rate, self._phi_acc, dt_s, tau, rmax, amax)
+                    phi_d, pp, self._phi_rate, self._phi_acc, dt_s, tau, rmax, amax
+                )
                 self._theta_rate, self._theta_acc = _filtered_derivative(
-                    theta_d, tp, self._theta_rate, self._theta_acc, dt_s, tau, rmax, amax)
+                    theta_d, tp, self._theta_rate, self._theta_acc, dt_s, tau, rmax, amax
+                )
             self._att_prev = (phi_d, theta_d)
         self._phi_d, self._theta_d = phi_d, theta_d
 
     def _attitude_setpoint(self, ref: Reference) -> AttitudeSetpoint:
-        return AttitudeSetpoint(self._u1, (self._phi_d, self._theta_d, ref.yaw_rad),
-                                ref.yaw_rate_rad_s)
+        return AttitudeSetpoint(self._u1, (self._phi_d, self._theta_d, ref.yaw_rad), ref.yaw_rate_rad_s)
 
-    def _set_attitude_target(self, thrust_n: float, euler_rad: Vec3,
-                             euler_rate_rad_s: Vec3 | None, dt_s: float) -> None:
+    def _set_attitude_target(
+        self, thrust_n: float, euler_rad: Vec3, euler_rate_rad_s: Vec3 | None, dt_s: float
+    ) -> None:
         # The autopilot applies the thrust it is sent (PX4 offboard: no thrust floor of its own
         # beyond what the rotors can do; the mixer clips).
         self._u1 = thrust_n if thrust_n > 0.0 else 0.0
@@ -242,8 +263,7 @@ class CascadeController(ScheduledController):
         self._att_prev = (self._phi_d, self._theta_d)
 
     # -- inner loop: attitude -> U2, U3, U4 -> mixer --------------------------------------
-    def _inner(self, ref: Reference, state: VehicleState, dt_s: float,
-               t_s: float) -> ControlOutput:
+    def _inner(self, ref: Reference, state: VehicleState, dt_s: float, t_s: float) -> ControlOutput:
         phi, th, psi = state.euler_rad
         dphi, dth, dpsi = state.euler_rate_rad_s
         w = state.rotor_speed_rad_s
@@ -259,12 +279,22 @@ class CascadeController(ScheduledController):
         f_phi = self._a1 * dth * dpsi + self._jx * wr * dth  # eq. 4.58: a1 X10 X12 + a2 X10
         f_th = self._a3 * dphi * dpsi - self._jy * wr * dphi  # eq. 4.75: a3 X8 X12 - a4 X8
         f_psi = self._a5 * dphi * dth  # eq. 4.92: a5 X8 X10
-        u2 = axes[3].update(self._axis_gains(3, e_phi, ed_phi), e_phi, ed_phi, self._phi_acc,
-                            f_phi, self._ixx, dt_s, sat[3])
-        u3 = axes[4].update(self._axis_gains(4, e_th, ed_th), e_th, ed_th, self._theta_acc,
-                            f_th, self._iyy, dt_s, sat[4])
-        u4 = axes[5].update(self._axis_gains(5, e_psi, ed_psi), e_psi, ed_psi,
-                            ref.yaw_acc_rad_s2, f_psi, self._izz, dt_s, sat[5])
+        u2 = axes[3].update(
+            self._axis_gains(3, e_phi, ed_phi), e_phi, ed_phi, self._phi_acc, f_phi, self._ixx, dt_s, sat[3]
+        )
+        u3 = axes[4].update(
+            self._axis_gains(4, e_th, ed_th), e_th, ed_th, self._theta_acc, f_th, self._iyy, dt_s, sat[4]
+        )
+        u4 = axes[5].update(
+            self._axis_gains(5, e_psi, ed_psi),
+            e_psi,
+            ed_psi,
+            ref.yaw_acc_rad_s2,
+            f_psi,
+            self._izz,
+            dt_s,
+            sat[5],
+        )
         rp, ry = self._tau_rp_max, self._tau_y_max
         s2 = s3 = s4 = 0.0
         if u2 > rp or u2 < -rp:
@@ -291,6 +321,12 @@ class CascadeController(ScheduledController):
         if self.gain_schedule is not None:
             self._flat = self._flatten(self._g)
         return ControlOutput(
-            t_s, (u1, u2, u3, u4), omega, (phi_d, theta_d, psi_d), self._virtual, self._flat,
-            (axes[0].last_s, axes[1].last_s, axes[2].last_s, axes[3].last_s, axes[4].last_s,
-             axes[5].last_s), mass_kg=self._m)
+            t_s,
+            (u1, u2, u3, u4),
+            omega,
+            (phi_d, theta_d, psi_d),
+            self._virtual,
+            self._flat,
+            (axes[0].last_s, axes[1].last_s, axes[2].last_s, axes[3].last_s, axes[4].last_s, axes[5].last_s),
+            mass_kg=self._m,
+        )

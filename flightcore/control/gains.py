@@ -6,12 +6,14 @@ here once (docs/thesis.md slip 4) instead of at every tick.
 
 `gains.toml` beside this module holds the defaults, and, next to each set, how it was tuned.
 """
+
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass, fields
 from pathlib import Path
-from typing import Any, Mapping
+from typing import Any
 
 from flightcore.tomlfile import read_toml
 
@@ -26,8 +28,7 @@ class GainError(ValueError):
     """A gain is missing, not a finite number, or out of its range (e.g. Kd <= 0)."""
 
 
-def _check(obj: object, positive: tuple[str, ...], where: str = "",
-           skip: tuple[str, ...] = ()) -> None:
+def _check(obj: object, positive: tuple[str, ...], where: str = "", skip: tuple[str, ...] = ()) -> None:
     """Every field (but `skip`) a finite number, > 0 if named in `positive`, else >= 0."""
     label = f"{where}: " if where else ""
     for f in fields(obj):  # type: ignore[arg-type]
@@ -134,9 +135,21 @@ class PidGains:
     mpc_tiltmax_air_deg: float = 45.0
 
     def __post_init__(self) -> None:
-        _check(self, ("mpc_xy_p", "mpc_z_p", "mc_roll_p", "mc_pitch_p", "mc_yaw_p",
-                      "mc_rollrate_max_deg_s", "mc_pitchrate_max_deg_s", "mc_yawrate_max_deg_s",
-                      "mpc_tiltmax_air_deg"), "pid")
+        _check(
+            self,
+            (
+                "mpc_xy_p",
+                "mpc_z_p",
+                "mc_roll_p",
+                "mc_pitch_p",
+                "mc_yaw_p",
+                "mc_rollrate_max_deg_s",
+                "mc_pitchrate_max_deg_s",
+                "mc_yawrate_max_deg_s",
+                "mpc_tiltmax_air_deg",
+            ),
+            "pid",
+        )
 
 
 @dataclass(frozen=True, slots=True)
@@ -161,15 +174,20 @@ class CascadeLimits:
     yaw_reserve_frac: float = 0.0
 
     def __post_init__(self) -> None:
-        _check(self, ("tilt_max_deg", "thrust_max_frac", "att_rate_ref_max_rad_s",
-                      "att_acc_ref_max_rad_s2"), "limits")
+        _check(
+            self,
+            ("tilt_max_deg", "thrust_max_frac", "att_rate_ref_max_rad_s", "att_acc_ref_max_rad_s2"),
+            "limits",
+        )
         if not self.yaw_reserve_frac <= 1.0:
             raise GainError(f"limits: yaw_reserve_frac must be in [0, 1], got {self.yaw_reserve_frac!r}")
         if not self.tilt_max_deg < 89.0:
             raise GainError(f"limits: tilt_max_deg must be < 89, got {self.tilt_max_deg!r}")
         if not self.thrust_min_frac < self.thrust_max_frac <= 1.0:
-            raise GainError("limits: need thrust_min_frac < thrust_max_frac <= 1, got "
-                            f"{self.thrust_min_frac!r}, {self.thrust_max_frac!r}")
+            raise GainError(
+                "limits: need thrust_min_frac < thrust_max_frac <= 1, got "
+                f"{self.thrust_min_frac!r}, {self.thrust_max_frac!r}"
+            )
 
 
 @dataclass(frozen=True, slots=True)
@@ -203,14 +221,26 @@ class HoverThrustConfig:
     def __post_init__(self) -> None:
         if not isinstance(self.enabled, bool):
             raise GainError(f"hover_thrust: enabled: expected true or false, got {self.enabled!r}")
-        _check(self, ("filter_tau_s", "accel_noise_m_s2", "initial_std_frac", "min_mass_frac",
-                      "max_mass_frac", "innovation_clip_sigma"), "hover_thrust", skip=("enabled",))
+        _check(
+            self,
+            (
+                "filter_tau_s",
+                "accel_noise_m_s2",
+                "initial_std_frac",
+                "min_mass_frac",
+                "max_mass_frac",
+                "innovation_clip_sigma",
+            ),
+            "hover_thrust",
+            skip=("enabled",),
+        )
         if not self.min_thrust_frac < 1.0:
-            raise GainError(f"hover_thrust: min_thrust_frac: must be < 1, got "
-                            f"{self.min_thrust_frac!r}")
+            raise GainError(f"hover_thrust: min_thrust_frac: must be < 1, got {self.min_thrust_frac!r}")
         if not self.min_mass_frac <= 1.0 <= self.max_mass_frac:
-            raise GainError("hover_thrust: need min_mass_frac <= 1 <= max_mass_frac, got "
-                            f"{self.min_mass_frac!r}, {self.max_mass_frac!r}")
+            raise GainError(
+                "hover_thrust: need min_mass_frac <= 1 <= max_mass_frac, got "
+                f"{self.min_mass_frac!r}, {self.max_mass_frac!r}"
+            )
 
 
 @dataclass(frozen=True, slots=True)
@@ -254,21 +284,28 @@ def gains_from_mapping(data: Mapping[str, Any], where: str = "gains") -> GainSet
     for group, cls in classes.items():
         table = _table(data, group, where)
         for axis in AXES:
-            per_axis[group][axis] = _build(cls, _table(table, axis, f"{where} [{group}]"),
-                                           f"{where} [{group}.{axis}]")
+            per_axis[group][axis] = _build(
+                cls, _table(table, axis, f"{where} [{group}]"), f"{where} [{group}.{axis}]"
+            )
     rates = _table(data, "rates", where)
     outer, inner = rates.get("outer_hz"), rates.get("inner_hz")
     for name, value in (("outer_hz", outer), ("inner_hz", inner)):
-        if isinstance(value, bool) or not isinstance(value, (int, float)) or not (
-                math.isfinite(value) and value > 0):
+        if (
+            isinstance(value, bool)
+            or not isinstance(value, (int, float))
+            or not (math.isfinite(value) and value > 0)
+        ):
             raise GainError(f"{where} [rates] {name}: must be a positive number, got {value!r}")
     return GainSet(
-        stsmc=per_axis["stsmc"], smc=per_axis["smc"], axis_limits=per_axis["limits"],
+        stsmc=per_axis["stsmc"],
+        smc=per_axis["smc"],
+        axis_limits=per_axis["limits"],
         pid=_build(PidGains, data.get("pid", {}), f"{where} [pid]"),
         limits=_build(CascadeLimits, data.get("cascade", {}), f"{where} [cascade]"),
-        outer_rate_hz=float(outer), inner_rate_hz=float(inner),  # type: ignore[arg-type]
-        hover_thrust=_build(HoverThrustConfig, data.get("hover_thrust", {}),
-                            f"{where} [hover_thrust]"))
+        outer_rate_hz=float(outer),  # type: ignore[arg-type]
+        inner_rate_hz=float(inner),  # type: ignore[arg-type]
+        hover_thrust=_build(HoverThrustConfig, data.get("hover_thrust", {}), f"{where} [hover_thrust]"),
+    )
 
 
 def load_gains(path: str | Path | None = None) -> GainSet:

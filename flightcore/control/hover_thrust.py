@@ -30,6 +30,7 @@ after leaving the ground (the filters restart there mid-acceleration), while the
 below min_thrust_frac of the estimated hover thrust (idling, spooling up or cut), or on a
 non-finite input (the sample is dropped, the estimate is kept).
 """
+
 from __future__ import annotations
 
 import math
@@ -41,11 +42,24 @@ from flightcore.control.gains import GainError, GainSet, HoverThrustConfig
 class HoverThrustEstimator:
     """Scalar Kalman filter on theta = 1/m (module docstring). `mass_kg` is what the laws use."""
 
-    __slots__ = ("config", "nominal_mass_kg", "gravity_m_s2", "_theta", "_var", "_theta_lo",
-                 "_theta_hi", "_vz_f", "_tz_f", "_warmup_left_s", "updates", "rejected")
+    __slots__ = (
+        "_theta",
+        "_theta_hi",
+        "_theta_lo",
+        "_tz_f",
+        "_var",
+        "_vz_f",
+        "_warmup_left_s",
+        "config",
+        "gravity_m_s2",
+        "nominal_mass_kg",
+        "rejected",
+        "updates",
+    )
 
-    def __init__(self, nominal_mass_kg: float, gravity_m_s2: float,
-                 config: HoverThrustConfig | None = None) -> None:
+    def __init__(
+        self, nominal_mass_kg: float, gravity_m_s2: float, config: HoverThrustConfig | None = None
+    ) -> None:
         if not (math.isfinite(nominal_mass_kg) and nominal_mass_kg > 0.0):
             raise ValueError(f"nominal_mass_kg: must be > 0, got {nominal_mass_kg!r}")
         self.config = config if config is not None else HoverThrustConfig()
@@ -92,8 +106,9 @@ class HoverThrustEstimator:
     def update(self, vz_m_s: float, thrust_vertical_n: float, dt_s: float) -> float:
         """One sample: world vertical velocity (m/s, up) and the vertical thrust Tz (N) acting
         now; returns the mass estimate (kg)."""
-        if not (math.isfinite(vz_m_s) and math.isfinite(thrust_vertical_n)
-                and math.isfinite(dt_s) and dt_s > 0.0):
+        if not (
+            math.isfinite(vz_m_s) and math.isfinite(thrust_vertical_n) and math.isfinite(dt_s) and dt_s > 0.0
+        ):
             self.rejected += 1
             return self.mass_kg
         cfg = self.config
@@ -127,8 +142,7 @@ class HoverThrustEstimator:
         return self.mass_kg
 
 
-def resolve_hover_thrust(option: HoverThrustConfig | bool | None,
-                         gains: GainSet) -> HoverThrustConfig:
+def resolve_hover_thrust(option: HoverThrustConfig | bool | None, gains: GainSet) -> HoverThrustConfig:
     """A controller's `hover_thrust` option as a config (its `enabled` says on or off):
     None = the gain file's [hover_thrust]; True / False = the gain file's settings, on / off (so
     turning it on later, MPC_USE_HTE = 1, uses them); or a `HoverThrustConfig`."""

@@ -25,14 +25,21 @@ The structure and the gain names are PX4's multicopter stack (docs/references.md
 
 Gains: PX4's defaults, except where gains.toml says otherwise and why.
 """
+
 from __future__ import annotations
 
 import math
 
 from flightcore.control.attitude_target import AttitudeSetpoint, thrust_and_attitude
 from flightcore.control.base import ControlOutput, ScheduledController
-from flightcore.control.gains import (CascadeLimits, GainError, GainSet, HoverThrustConfig,
-                                      PidGains, default_gains)
+from flightcore.control.gains import (
+    CascadeLimits,
+    GainError,
+    GainSet,
+    HoverThrustConfig,
+    PidGains,
+    default_gains,
+)
 from flightcore.mixer import max_torques_nm
 from flightcore.params import VehicleParams
 from flightcore.rotations import wrap_angle
@@ -51,11 +58,18 @@ class CascadePid(ScheduledController):
 
     gain_names: tuple[str, ...] = ()
 
-    def __init__(self, params: VehicleParams, *, gains: GainSet | None = None,
-                 pid_gains: PidGains | None = None, outer_rate_hz: float | None = None,
-                 inner_rate_hz: float | None = None, limits: CascadeLimits | None = None,
-                 hover_thrust: HoverThrustConfig | bool | None = None,
-                 name: str = "pid") -> None:
+    def __init__(
+        self,
+        params: VehicleParams,
+        *,
+        gains: GainSet | None = None,
+        pid_gains: PidGains | None = None,
+        outer_rate_hz: float | None = None,
+        inner_rate_hz: float | None = None,
+        limits: CascadeLimits | None = None,
+        hover_thrust: HoverThrustConfig | bool | None = None,
+        name: str = "pid",
+    ) -> None:
         gs = gains if gains is not None else default_gains()
         self.name = name
         self.gains = pid_gains if pid_gains is not None else gs.pid
@@ -63,7 +77,7 @@ class CascadePid(ScheduledController):
         p = params
         self._m = p.mass_kg
         self._g = p.gravity_m_s2
-        t_max = p.k_thrust_n_s2 * p.omega_max_rad_s ** 2  # one rotor's largest thrust
+        t_max = p.k_thrust_n_s2 * p.omega_max_rad_s**2  # one rotor's largest thrust
         self._roll_unit_nm = 2.0 * p.arm_length_m * t_max
         self._yaw_unit_nm = 4.0 * (p.k_drag_nm_s2 / p.k_thrust_n_s2) * t_max
         lim = self.limits
@@ -112,7 +126,8 @@ class CascadePid(ScheduledController):
         self._v_prev = v
         ev = (vx - v[0], vy - v[1], vz - v[2])
         gains_pid = ((g.mpc_xy_vel_p_acc, g.mpc_xy_vel_i_acc, g.mpc_xy_vel_d_acc),) * 2 + (
-            (g.mpc_z_vel_p_acc, g.mpc_z_vel_i_acc, g.mpc_z_vel_d_acc),)
+            (g.mpc_z_vel_p_acc, g.mpc_z_vel_i_acc, g.mpc_z_vel_d_acc),
+        )
         acc = [0.0, 0.0, 0.0]
         vi, sat, am, glim = self._vel_int, self._sat, self._acc_meas, self._g
         for i in range(3):
@@ -126,8 +141,8 @@ class CascadePid(ScheduledController):
         ux, uy, uz = m * acc[0], m * acc[1], m * acc[2]
         self._virtual = (ux, uy, uz)
         u1, phi_d, theta_d, sx, sy, sz = thrust_and_attitude(
-            ux, uy, uz + m * self._g, state.euler_rad[2], self._u1_min, self._u1_max,
-            self._tan_tilt)
+            ux, uy, uz + m * self._g, state.euler_rad[2], self._u1_min, self._u1_max, self._tan_tilt
+        )
         sat[0], sat[1], sat[2] = sx, sy, sz
         self._u1 = u1
         self._att_sp = (phi_d, theta_d, ref.yaw_rad)
@@ -136,16 +151,16 @@ class CascadePid(ScheduledController):
     def _attitude_setpoint(self, ref: Reference) -> AttitudeSetpoint:
         return AttitudeSetpoint(self._u1, self._att_sp, ref.yaw_rate_rad_s)
 
-    def _set_attitude_target(self, thrust_n: float, euler_rad: Vec3,
-                             euler_rate_rad_s: Vec3 | None, dt_s: float) -> None:
+    def _set_attitude_target(
+        self, thrust_n: float, euler_rad: Vec3, euler_rate_rad_s: Vec3 | None, dt_s: float
+    ) -> None:
         # Body rates arrive as the integrated attitude reference; the attitude P loop follows it
         # (PX4's rate loop would take them directly; this cascade has no separate entry there).
         self._u1 = thrust_n if thrust_n > 0.0 else 0.0
         self._att_sp = (euler_rad[0], euler_rad[1], euler_rad[2])
 
     # -- attitude P + rate PID (PX4 AttitudeControl + RateControl) -------------------------
-    def _inner(self, ref: Reference, state: VehicleState, dt_s: float,
-               t_s: float) -> ControlOutput:
+    def _inner(self, ref: Reference, state: VehicleState, dt_s: float, t_s: float) -> ControlOutput:
         g = self.gains
         phi, th, psi = state.euler_rad
         phi_d, th_d, psi_d = self._att_sp
@@ -156,9 +171,11 @@ class CascadePid(ScheduledController):
         sp, cp = math.sin(phi), math.cos(phi)
         st, ct = math.sin(th), math.cos(th)
         # eq. 3.3: body rates from Euler rates
-        r_sp = (_clamp(dphi - st * dpsi, math.radians(g.mc_rollrate_max_deg_s)),
-                _clamp(cp * dth + sp * ct * dpsi, math.radians(g.mc_pitchrate_max_deg_s)),
-                _clamp(-sp * dth + cp * ct * dpsi, math.radians(g.mc_yawrate_max_deg_s)))
+        r_sp = (
+            _clamp(dphi - st * dpsi, math.radians(g.mc_rollrate_max_deg_s)),
+            _clamp(cp * dth + sp * ct * dpsi, math.radians(g.mc_pitchrate_max_deg_s)),
+            _clamp(-sp * dth + cp * ct * dpsi, math.radians(g.mc_yawrate_max_deg_s)),
+        )
         w = state.body_rate_rad_s
         if self._rate_prev is not None:
             a = dt_s / (dt_s + 1.0 / (2.0 * math.pi * _RATE_D_CUTOFF_HZ))
@@ -166,12 +183,11 @@ class CascadePid(ScheduledController):
             for i in range(3):
                 rd[i] += a * ((w[i] - self._rate_prev[i]) / dt_s - rd[i])
         self._rate_prev = w
-        pid = ((g.mc_rollrate_p, g.mc_rollrate_i, g.mc_rollrate_d, g.mc_rr_int_lim,
-                self._roll_unit_nm),
-               (g.mc_pitchrate_p, g.mc_pitchrate_i, g.mc_pitchrate_d, g.mc_rr_int_lim,
-                self._roll_unit_nm),
-               (g.mc_yawrate_p, g.mc_yawrate_i, g.mc_yawrate_d, g.mc_yr_int_lim,
-                self._yaw_unit_nm))
+        pid = (
+            (g.mc_rollrate_p, g.mc_rollrate_i, g.mc_rollrate_d, g.mc_rr_int_lim, self._roll_unit_nm),
+            (g.mc_pitchrate_p, g.mc_pitchrate_i, g.mc_pitchrate_d, g.mc_rr_int_lim, self._roll_unit_nm),
+            (g.mc_yawrate_p, g.mc_yawrate_i, g.mc_yawrate_d, g.mc_yr_int_lim, self._yaw_unit_nm),
+        )
         tau = [0.0, 0.0, 0.0]
         ri, sat, rd = self._rate_int, self._sat, self._rate_d
         for i in range(3):
@@ -183,9 +199,11 @@ class CascadePid(ScheduledController):
         u2 = _clamp(tau[0], self._tau_rp_max)
         u3 = _clamp(tau[1], self._tau_rp_max)
         u4 = _clamp(tau[2], self._tau_y_max)
-        s = [0.0 if u2 == tau[0] else math.copysign(1.0, tau[0]),
-             0.0 if u3 == tau[1] else math.copysign(1.0, tau[1]),
-             0.0 if u4 == tau[2] else math.copysign(1.0, tau[2])]
+        s = [
+            0.0 if u2 == tau[0] else math.copysign(1.0, tau[0]),
+            0.0 if u3 == tau[1] else math.copysign(1.0, tau[1]),
+            0.0 if u4 == tau[2] else math.copysign(1.0, tau[2]),
+        ]
         u1 = self._u1
         mixer = self.mixer
         omega = mixer.inverse(u1, u2, u3, u4)
@@ -199,5 +217,6 @@ class CascadePid(ScheduledController):
         sat[3], sat[4], sat[5] = s
         err = self._err
         err[3], err[4], err[5] = -e_phi, -e_th, -e_psi
-        return ControlOutput(t_s, (u1, u2, u3, u4), omega, self._att_sp, self._virtual, (),
-                             tuple(err), mass_kg=self._mass)
+        return ControlOutput(
+            t_s, (u1, u2, u3, u4), omega, self._att_sp, self._virtual, (), tuple(err), mass_kg=self._mass
+        )

@@ -7,10 +7,12 @@ The registry imports the optional plug-ins (`PLUGIN_MODULES`: the fuzzy package
 `flightcore.fuzzy`, the 'fuzzy-stsmc' controller) lazily, the first time a name is not found
 or the names are listed, so `flightcore sim --controller stsmc` never loads scikit-fuzzy.
 """
+
 from __future__ import annotations
 
 import importlib
-from typing import Any, Callable
+from collections.abc import Callable
+from typing import Any
 
 from flightcore.control.base import Controller
 from flightcore.control.cascade import CascadeController
@@ -85,8 +87,7 @@ def make_controller(name: str, params: VehicleParams, **options: Any) -> Control
     if name not in _FACTORIES:
         _load_plugins()
     if name not in _FACTORIES:
-        raise UnknownControllerError(
-            f"unknown controller {name!r}; available: {', '.join(_FACTORIES)}")
+        raise UnknownControllerError(f"unknown controller {name!r}; available: {', '.join(_FACTORIES)}")
     return _FACTORIES[name](params, **options)
 
 

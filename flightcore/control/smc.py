@@ -16,6 +16,7 @@ below is 1/b (m or I). sign(S) is the thesis's discontinuous switch by default
 (boundary_layer = 0): the chattering it causes is part of what the fuzzy-STSMC comparison
 measures. boundary_layer > 0 swaps it for sat(S/boundary_layer), documented but not the default.
 """
+
 from __future__ import annotations
 
 from flightcore.control.gains import AxisLimits, SmcAxisGains
@@ -25,7 +26,7 @@ from flightcore.control.surface import PidSurface
 class SmcAxis:
     """One axis of the SMC: its surface state and the last sliding variable."""
 
-    __slots__ = ("surface", "last_s")
+    __slots__ = ("last_s", "surface")
 
     def __init__(self, limits: AxisLimits) -> None:
         self.surface = PidSurface(limits.integral_limit)
@@ -35,8 +36,17 @@ class SmcAxis:
         self.surface.reset()
         self.last_s = 0.0
 
-    def update(self, g: SmcAxisGains, e: float, e_dot: float, acc_ref: float, drift: float,
-               inertia: float, dt_s: float, saturation_dir: float) -> float:
+    def update(
+        self,
+        g: SmcAxisGains,
+        e: float,
+        e_dot: float,
+        acc_ref: float,
+        drift: float,
+        inertia: float,
+        dt_s: float,
+        saturation_dir: float,
+    ) -> float:
         """u (N or N m) of eq. 4.19 and siblings; advances the surface integral by dt_s."""
         surf = self.surface
         surf.integrate(e, dt_s, saturation_dir)

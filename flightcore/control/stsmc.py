@@ -14,6 +14,7 @@ it would push (nu enters u with a minus sign, so frozen when saturation_dir * si
 
 Eq. 4.111 (x) and siblings 4.117 (y), 4.123 (z), 4.129 (phi), 4.135 (theta), 4.141 (psi).
 """
+
 from __future__ import annotations
 
 import math
@@ -25,7 +26,7 @@ from flightcore.control.surface import PidSurface
 class StsmcAxis:
     """One axis of the STSMC: surface integral, super-twisting integral nu, last S."""
 
-    __slots__ = ("surface", "nu", "nu_limit", "last_s")
+    __slots__ = ("last_s", "nu", "nu_limit", "surface")
 
     def __init__(self, limits: AxisLimits) -> None:
         self.surface = PidSurface(limits.integral_limit)
@@ -42,8 +43,17 @@ class StsmcAxis:
         """S at this tick's error with gains g, before the integral advances (for schedules)."""
         return g.kp * e + g.ki * self.surface.integral + g.kd * e_dot
 
-    def update(self, g: StsmcAxisGains, e: float, e_dot: float, acc_ref: float, drift: float,
-               inertia: float, dt_s: float, saturation_dir: float) -> float:
+    def update(
+        self,
+        g: StsmcAxisGains,
+        e: float,
+        e_dot: float,
+        acc_ref: float,
+        drift: float,
+        inertia: float,
+        dt_s: float,
+        saturation_dir: float,
+    ) -> float:
         """u (N or N m) of eq. 4.111 and siblings; advances int(e) and nu by dt_s."""
         surf = self.surface
         surf.integrate(e, dt_s, saturation_dir)
@@ -53,8 +63,11 @@ class StsmcAxis:
         nu = self.nu
         kd = g.kd
         # eq. 4.111: u = m/Kd (-k1 |S|^1/2 sign(S) - int k2 sign(S) dt + Kd qdd_d - Kp e' - Ki e)
-        u = inertia / kd * (-g.k1 * math.sqrt(abs(s)) * sgn - nu + kd * (acc_ref - drift)
-                            - g.kp * e_dot - g.ki * e)
+        u = (
+            inertia
+            / kd
+            * (-g.k1 * math.sqrt(abs(s)) * sgn - nu + kd * (acc_ref - drift) - g.kp * e_dot - g.ki * e)
+        )
         # nu' = k2 sign(S) (docs/thesis.md slip 5), explicit Euler after use; clamped, frozen into saturation.
         if saturation_dir == 0.0 or saturation_dir * sgn > 0.0:
             nu += g.k2 * sgn * dt_s

@@ -11,6 +11,7 @@ Anti-windup on the integral, two ways at once:
   enters the law as -sign(S), -Kp de/dt, -Ki e), so "further into the limit" is
   saturation_dir * e < 0 with saturation_dir = +1 (clipped at the top) or -1 (at the bottom).
 """
+
 from __future__ import annotations
 
 

@@ -28,6 +28,7 @@ Parameters searched (Kd = 1 fixes the scale of S, as the fuzzy search keeps Kd i
   stsmc: kp, ki, k1, k2 per group                            16 numbers
   pid:   the PX4 gains that are non-zero in gains.toml, roll/pitch tied   14 numbers
 """
+
 from __future__ import annotations
 
 import argparse
@@ -35,12 +36,14 @@ import json
 import math
 import sys
 import time
+from collections.abc import Callable, Mapping
 from dataclasses import replace
-from typing import TYPE_CHECKING, Any, Callable, Mapping
+from typing import TYPE_CHECKING, Any
 
 from tabulate import tabulate
 
 from flightcore.control.gains import default_gains
+
 if TYPE_CHECKING:
     from flightcore.control.gains import SmcAxisGains, StsmcAxisGains
     from flightcore.experiment import FlightResult
@@ -48,11 +51,28 @@ if TYPE_CHECKING:
 Flat = dict[str, float]
 GROUPS = {"pos": ("x", "y"), "z": ("z",), "att": ("phi", "theta"), "psi": ("psi",)}
 AXES = ("x", "y", "z", "phi", "theta", "psi")
-PID_TIED = {"mc_roll_p": ("mc_pitch_p",), "mc_rollrate_p": ("mc_pitchrate_p",),
-            "mc_rollrate_i": ("mc_pitchrate_i",), "mc_rollrate_d": ("mc_pitchrate_d",)}
-PID_KEYS = ("mpc_xy_p", "mpc_z_p", "mpc_xy_vel_p_acc", "mpc_xy_vel_i_acc", "mpc_xy_vel_d_acc",
-            "mpc_z_vel_p_acc", "mpc_z_vel_i_acc", "mc_roll_p", "mc_yaw_p", "mc_rollrate_p",
-            "mc_rollrate_i", "mc_rollrate_d", "mc_yawrate_p", "mc_yawrate_i")
+PID_TIED = {
+    "mc_roll_p": ("mc_pitch_p",),
+    "mc_rollrate_p": ("mc_pitchrate_p",),
+    "mc_rollrate_i": ("mc_pitchrate_i",),
+    "mc_rollrate_d": ("mc_pitchrate_d",),
+}
+PID_KEYS = (
+    "mpc_xy_p",
+    "mpc_z_p",
+    "mpc_xy_vel_p_acc",
+    "mpc_xy_vel_i_acc",
+    "mpc_xy_vel_d_acc",
+    "mpc_z_vel_p_acc",
+    "mpc_z_vel_i_acc",
+    "mc_roll_p",
+    "mc_yaw_p",
+    "mc_rollrate_p",
+    "mc_rollrate_i",
+    "mc_rollrate_d",
+    "mc_yawrate_p",
+    "mc_yawrate_i",
+)
 
 
 # The sets the search found, from gains.toml. smc, pid: `python -m flightcore.control.tune C
@@ -62,15 +82,65 @@ PID_KEYS = ("mpc_xy_p", "mpc_z_p", "mpc_xy_vel_p_acc", "mpc_xy_vel_i_acc", "mpc_
 # fuzzy ranges reached -5.84). NOT the defaults (gains.toml step 4); `make reproduce` flies them
 # as "C@search".
 SEARCHED: dict[str, Flat] = {
-    "smc": {"pos.kp": 10.976, "pos.ki": 21.513, "pos.k": 0.0185934, "z.kp": 16.464, "z.ki": 48.4042, "z.k": 0.98, "att.kp": 14.2857, "att.ki": 100.0, "att.k": 4.2, "psi.kp": 16.8, "psi.ki": 70.56, "psi.k": 1.4},
-    "stsmc": {"pos.kp": 2.857143, "pos.ki": 5.6, "pos.k1": 0.3, "pos.k2": 0.153061, "z.kp": 6.0, "z.ki": 6.428571, "z.k1": 1.0, "z.k2": 1.0, "att.kp": 20.0, "att.ki": 71.428571, "att.k1": 4.5, "att.k2": 7.142857, "psi.kp": 12.0, "psi.ki": 36.0, "psi.k1": 3.4, "psi.k2": 3.571429},
-    "pid": {"mpc_xy_p": 3.92, "mpc_z_p": 5.7624, "mpc_xy_vel_p_acc": 13.72, "mpc_xy_vel_i_acc": 2.0, "mpc_xy_vel_d_acc": 0.2, "mpc_z_vel_p_acc": 3.06122, "mpc_z_vel_i_acc": 2.8, "mc_roll_p": 6.5, "mc_yaw_p": 15.3664, "mc_rollrate_p": 0.15, "mc_rollrate_i": 0.76832, "mc_rollrate_d": 0.00109329, "mc_yawrate_p": 0.5488, "mc_yawrate_i": 0.2744},
+    "smc": {
+        "pos.kp": 10.976,
+        "pos.ki": 21.513,
+        "pos.k": 0.0185934,
+        "z.kp": 16.464,
+        "z.ki": 48.4042,
+        "z.k": 0.98,
+        "att.kp": 14.2857,
+        "att.ki": 100.0,
+        "att.k": 4.2,
+        "psi.kp": 16.8,
+        "psi.ki": 70.56,
+        "psi.k": 1.4,
+    },
+    "stsmc": {
+        "pos.kp": 2.857143,
+        "pos.ki": 5.6,
+        "pos.k1": 0.3,
+        "pos.k2": 0.153061,
+        "z.kp": 6.0,
+        "z.ki": 6.428571,
+        "z.k1": 1.0,
+        "z.k2": 1.0,
+        "att.kp": 20.0,
+        "att.ki": 71.428571,
+        "att.k1": 4.5,
+        "att.k2": 7.142857,
+        "psi.kp": 12.0,
+        "psi.ki": 36.0,
+        "psi.k1": 3.4,
+        "psi.k2": 3.571429,
+    },
+    "pid": {
+        "mpc_xy_p": 3.92,
+        "mpc_z_p": 5.7624,
+        "mpc_xy_vel_p_acc": 13.72,
+        "mpc_xy_vel_i_acc": 2.0,
+        "mpc_xy_vel_d_acc": 0.2,
+        "mpc_z_vel_p_acc": 3.06122,
+        "mpc_z_vel_i_acc": 2.8,
+        "mc_roll_p": 6.5,
+        "mc_yaw_p": 15.3664,
+        "mc_rollrate_p": 0.15,
+        "mc_rollrate_i": 0.76832,
+        "mc_rollrate_d": 0.00109329,
+        "mc_yawrate_p": 0.5488,
+        "mc_yawrate_i": 0.2744,
+    },
 }
 
-def coordinate_search(start: Mapping[str, float], score: Callable[[Flat], tuple[float, Any]],
-                      budget: int, step: float = 1.4,
-                      valid: Callable[[Flat], bool] = lambda p: True,
-                      say: Callable[[str], None] = print) -> tuple[Flat, float, Any, int]:
+
+def coordinate_search(
+    start: Mapping[str, float],
+    score: Callable[[Flat], tuple[float, Any]],
+    budget: int,
+    step: float = 1.4,
+    valid: Callable[[Flat], bool] = lambda p: True,
+    say: Callable[[str], None] = print,
+) -> tuple[Flat, float, Any, int]:
     """Multiplicative coordinate descent on positive numbers (the module docstring).
 
     score(p) -> (J, info), lower is better; exceptions ValueError/ArithmeticError count as a
@@ -109,6 +179,7 @@ def coordinate_search(start: Mapping[str, float], score: Callable[[Flat], tuple[
 
 # --- the baselines ---------------------------------------------------------------------------
 
+
 def start_point(controller: str) -> Flat:
     """The gains.toml values as the flat parameter vector the search moves."""
     gs = default_gains()
@@ -116,8 +187,7 @@ def start_point(controller: str) -> Flat:
         return {k: float(getattr(gs.pid, k)) for k in PID_KEYS}
     table = {"smc": gs.smc, "stsmc": gs.stsmc}[controller]
     keys = ("kp", "ki", "k") if controller == "smc" else ("kp", "ki", "k1", "k2")
-    return {f"{g}.{k}": float(getattr(table[axes[0]], k)) for g, axes in GROUPS.items()
-            for k in keys}
+    return {f"{g}.{k}": float(getattr(table[axes[0]], k)) for g, axes in GROUPS.items() for k in keys}
 
 
 def controller_options(controller: str, p: Mapping[str, float]) -> dict[str, Any]:
@@ -142,22 +212,24 @@ def controller_options(controller: str, p: Mapping[str, float]) -> dict[str, Any
 
 def _fly(controller: str, scenario: str, options: dict[str, Any], plant: str) -> FlightResult:
     from flightcore.experiment import FlightSpec, fly
-    return fly(FlightSpec(controller=controller, plant=plant, scenario=scenario,
-                          controller_options=options))
+
+    return fly(FlightSpec(controller=controller, plant=plant, scenario=scenario, controller_options=options))
 
 
 def baseline_score(controller: str, p: Mapping[str, float]) -> tuple[float, dict[str, Any]]:
     opts = controller_options(controller, p)
-    runs = {"thesis": _fly(controller, "spiral-cylinder", opts, "thesis"),
-            "full": _fly(controller, "spiral-cylinder", opts, "full"),
-            "heavy": _fly(controller, "spiral-cylinder-heavy", opts, "thesis")}
+    runs = {
+        "thesis": _fly(controller, "spiral-cylinder", opts, "thesis"),
+        "full": _fly(controller, "spiral-cylinder", opts, "full"),
+        "heavy": _fly(controller, "spiral-cylinder-heavy", opts, "thesis"),
+    }
     info: dict[str, Any] = {k: dict(r.metrics.itae) for k, r in runs.items()}
     if any(r.log.fault_ticks for r in runs.values()) or not all(
-            math.isfinite(v) for r in runs.values() for v in r.metrics.itae.values()):
+        math.isfinite(v) for r in runs.values() for v in r.metrics.itae.values()
+    ):
         return math.inf, info
     j = sum(v for k in ("thesis", "full", "heavy") for v in info[k].values())
-    info["heavy_ratio"] = {a: info["heavy"][a] / max(info["thesis"][a], 1e-12)
-                           for a in ("x", "y", "z")}
+    info["heavy_ratio"] = {a: info["heavy"][a] / max(info["thesis"][a], 1e-12) for a in ("x", "y", "z")}
     info["sum_itae"] = sum(info["thesis"].values()) + sum(info["full"].values())
     return j, info
 
@@ -165,48 +237,81 @@ def baseline_score(controller: str, p: Mapping[str, float]) -> tuple[float, dict
 OBJECTIVES = ("sum-itae", "evalset")
 
 
-def tune(controller: str, budget: int, step: float = 1.4,
-         say: Callable[[str], None] = print, objective: str = "sum-itae") -> dict[str, Any]:
+def tune(
+    controller: str,
+    budget: int,
+    step: float = 1.4,
+    say: Callable[[str], None] = print,
+    objective: str = "sum-itae",
+) -> dict[str, Any]:
     start = start_point(controller)
     if objective == "evalset":
         from flightcore.evalset import reference_summaries, training_score
+
         refs = reference_summaries()
 
         def score(p: Flat) -> tuple[float, Any]:
             return training_score(controller, controller_options(controller, p), refs)
     else:
+
         def score(p: Flat) -> tuple[float, Any]:
             return baseline_score(controller, p)
+
     j0, info0 = score(start)
     t0 = time.perf_counter()
     best, j, info, used = coordinate_search(start, score, budget, step, say=say)
-    return {"controller": controller, "objective": objective, "budget": budget, "scored": used,
-            "wall_s": time.perf_counter() - t0, "start": start, "start_score": j0,
-            "start_info": info0, "best": best, "score": j, "info": info}
+    return {
+        "controller": controller,
+        "objective": objective,
+        "budget": budget,
+        "scored": used,
+        "wall_s": time.perf_counter() - t0,
+        "start": start,
+        "start_score": j0,
+        "start_info": info0,
+        "best": best,
+        "score": j,
+        "info": info,
+    }
 
 
 def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(prog="python -m flightcore.control.tune",
-                                 description=__doc__.split("\n")[0])
+    ap = argparse.ArgumentParser(prog="python -m flightcore.control.tune", description=__doc__.split("\n")[0])
     ap.add_argument("controller", choices=("smc", "stsmc", "pid"))
     ap.add_argument("--budget", type=int, default=120, help="scored candidates (3 flights each)")
     ap.add_argument("--step", type=float, default=1.4)
-    ap.add_argument("--objective", choices=OBJECTIVES, default="sum-itae",
-                    help="sum-itae: the issue-3 objective; evalset: flightcore.evalset's")
+    ap.add_argument(
+        "--objective",
+        choices=OBJECTIVES,
+        default="sum-itae",
+        help="sum-itae: the issue-3 objective; evalset: flightcore.evalset's",
+    )
     ap.add_argument("--json", action="store_true")
     args = ap.parse_args(argv)
     if args.budget < 1:
         print("tune: --budget must be >= 1", file=sys.stderr)
         return 2
-    res = tune(args.controller, args.budget, args.step,
-               say=lambda m: print(m, file=sys.stderr, flush=True), objective=args.objective)
+    res = tune(
+        args.controller,
+        args.budget,
+        args.step,
+        say=lambda m: print(m, file=sys.stderr, flush=True),
+        objective=args.objective,
+    )
     if args.json:
         print(json.dumps(res, indent=1))
     else:
-        print(tabulate([[k, f"{res['start'][k]:.4g}", f"{v:.4g}"] for k, v in res["best"].items()],
-                       headers=["gain", "gains.toml", "best"], tablefmt="github"))
-        print(f"score {res['start_score']:.4f} -> {res['score']:.4f} "
-              f"({res['scored']} candidates, {res['wall_s']:.0f} s)")
+        print(
+            tabulate(
+                [[k, f"{res['start'][k]:.4g}", f"{v:.4g}"] for k, v in res["best"].items()],
+                headers=["gain", "gains.toml", "best"],
+                tablefmt="github",
+            )
+        )
+        print(
+            f"score {res['start_score']:.4f} -> {res['score']:.4f} "
+            f"({res['scored']} candidates, {res['wall_s']:.0f} s)"
+        )
     return 0
 
 

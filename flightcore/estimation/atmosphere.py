@@ -1,6 +1,7 @@
 """The ISA troposphere: pressure <-> altitude, as a barometer's driver converts (PX4 computes the
 baro altitude from the pressure the same way; HIL_SENSOR's pressure_alt is not used).
 Used by the simulated barometer (sitl.sensors) and by HIL samples (estimation.samples)."""
+
 from __future__ import annotations
 
 from flightcore.params import GRAVITY_M_S2

@@ -37,6 +37,7 @@ Outputs `VehicleState`: the estimate propagated to the asked time with the last 
 rates corrected for bias and low-passed (PX4's IMU_GYRO_CUTOFF) for the controller's derivative
 terms.
 """
+
 from __future__ import annotations
 
 import math
@@ -48,10 +49,9 @@ import numpy as np
 from filterpy.kalman import ExtendedKalmanFilter
 
 from flightcore.commander.geo import GeoError, LocalFrame
-from flightcore.rotations import body_to_world, euler_rates, rotation_matrix
 from flightcore.estimation.samples import BaroSample, GpsSample, ImuSample, MagSample, SensorFrame
 from flightcore.params import GRAVITY_M_S2
-from flightcore.trajectory import wrap_angle
+from flightcore.rotations import body_to_world, euler_rates, rotation_matrix, wrap_angle
 from flightcore.types import Vec3, Vec4, VehicleState
 
 _P, _V, _E, _BA, _BG, _BB = 0, 3, 6, 9, 12, 15
@@ -108,7 +108,7 @@ class _Filter(ExtendedKalmanFilter):  # type: ignore[misc]  # filterpy ships no 
 
     x: np.ndarray  # the state (15 x 1), filterpy's attribute
 
-    def predict_x(self, u: tuple[float, Vec3, Vec3]) -> None:  # noqa: D401 - filterpy hook
+    def predict_x(self, u: tuple[float, Vec3, Vec3]) -> None:
         dt, f, w = u
         self.x = _propagate(self.x, dt, f, w)
 
@@ -143,9 +143,14 @@ class NavigationEkf:
         c = config
         self.kf = _Filter(dim_x=N_STATES, dim_z=1)
         self.kf.x = np.zeros((N_STATES, 1))
-        self.kf.P = np.diag([c.init_pos_sigma ** 2] * 3 + [c.init_vel_sigma ** 2] * 3
-                            + [c.init_att_sigma ** 2] * 3 + [c.init_accel_bias_sigma ** 2] * 3
-                            + [c.init_gyro_bias_sigma ** 2] * 3 + [c.init_baro_bias_sigma ** 2])
+        self.kf.P = np.diag(
+            [c.init_pos_sigma**2] * 3
+            + [c.init_vel_sigma**2] * 3
+            + [c.init_att_sigma**2] * 3
+            + [c.init_accel_bias_sigma**2] * 3
+            + [c.init_gyro_bias_sigma**2] * 3
+            + [c.init_baro_bias_sigma**2]
+        )
         self.aligned = False
         self._t: float | None = None
         # (t, position+velocity minus the cumulative correction at that time): adding the current
@@ -199,9 +204,15 @@ class NavigationEkf:
             self.fuse_gps(g)
 
     def predict(self, s: ImuSample) -> None:
-        if not (s.dt_s > 0.0 and math.isfinite(s.dt_s) and s.dt_s < 1.0 and _finite3(s.accel_flu_m_s2)
-                and _finite3(s.gyro_flu_rad_s) and _bounded3(s.accel_flu_m_s2, MAX_ACCEL_M_S2)
-                and _bounded3(s.gyro_flu_rad_s, MAX_GYRO_RAD_S)):
+        if not (
+            s.dt_s > 0.0
+            and math.isfinite(s.dt_s)
+            and s.dt_s < 1.0
+            and _finite3(s.accel_flu_m_s2)
+            and _finite3(s.gyro_flu_rad_s)
+            and _bounded3(s.accel_flu_m_s2, MAX_ACCEL_M_S2)
+            and _bounded3(s.gyro_flu_rad_s, MAX_GYRO_RAD_S)
+        ):
             self.rejected["imu"] += 1  # beyond any real IMU's range: a corrupt sample
             return
         if not self.aligned:
@@ -227,13 +238,16 @@ class NavigationEkf:
         self._t = s.t_s
         xs = self.kf.x[:, 0]
         g = s.gyro_flu_rad_s
-        bg = xs[_BG:_BG + 3].tolist()
+        bg = xs[_BG : _BG + 3].tolist()
         rate = (g[0] - bg[0], g[1] - bg[1], g[2] - bg[2])
         self._rate = rate
         a = math.exp(-2.0 * math.pi * c.gyro_cutoff_hz * dt)
         lp = self._rate_lp or rate
-        self._rate_lp = (a * lp[0] + (1.0 - a) * rate[0], a * lp[1] + (1.0 - a) * rate[1],
-                         a * lp[2] + (1.0 - a) * rate[2])
+        self._rate_lp = (
+            a * lp[0] + (1.0 - a) * rate[0],
+            a * lp[1] + (1.0 - a) * rate[1],
+            a * lp[2] + (1.0 - a) * rate[2],
+        )
         self._history.append((s.t_s, xs[0:6] - self._corr))
         while self._history and self._history[0][0] < s.t_s - c.buffer_s:
             self._history.popleft()
@@ -244,8 +258,14 @@ class NavigationEkf:
         phi, th, psi, bax, bay, baz, bgx, bgy, bgz = x[6:15].tolist()
         fx, fy, fz = f[0] - bax, f[1] - bay, f[2] - baz
         q, r_ = w[1] - bgy, w[2] - bgz  # the roll rate p does not enter F
-        sf, cf, st, ct, sp, cp = (math.sin(phi), math.cos(phi), math.sin(th), math.cos(th),
-                                  math.sin(psi), math.cos(psi))
+        sf, cf, st, ct, sp, cp = (
+            math.sin(phi),
+            math.cos(phi),
+            math.sin(th),
+            math.cos(th),
+            math.sin(psi),
+            math.cos(psi),
+        )
         if abs(ct) < 1e-6:
             ct = math.copysign(1e-6, ct)
         tt = st / ct
@@ -267,8 +287,8 @@ class NavigationEkf:
         F[0:3, 3:6] = self._eye3 * dt
         F[3:6, 6:9] = de_cols * dt
         F[0:3, 6:9] = de_cols * h2
-        F[3:6, _BA:_BA + 3] = rmat * -dt
-        F[0:3, _BA:_BA + 3] = rmat * -h2
+        F[3:6, _BA : _BA + 3] = rmat * -dt
+        F[0:3, _BA : _BA + 3] = rmat * -h2
         # Euler kinematics T(phi, theta) w (eq. 3.3 inverted)
         F[6, 6] += (cf * tt * q - sf * tt * r_) * dt
         F[6, 7] += a / (ct * ct) * dt
@@ -321,14 +341,19 @@ class NavigationEkf:
         if psi_m is None:  # NaN, implausible strength, or a vertical field: no heading in it
             self.rejected["mag"] += 1
             return
-        r = np.array([[self.config.heading_noise ** 2]])
+        r = np.array([[self.config.heading_noise**2]])
         y = wrap_angle(psi_m - float(x[8, 0]))
         if not self._gate(np.array([[y]]), self._h_yaw, r, self.config.heading_gate_sigma):
             self.rejected["mag"] += 1
             return
         prior = self.kf.x[0:6, 0].copy()
-        self.kf.update(np.array([[psi_m]]), lambda _x: self._h_yaw, lambda _x: np.array([[_x[8, 0]]]),
-                       R=r, residual=lambda a, b: np.array([[wrap_angle(float(a[0, 0] - b[0, 0]))]]))
+        self.kf.update(
+            np.array([[psi_m]]),
+            lambda _x: self._h_yaw,
+            lambda _x: np.array([[_x[8, 0]]]),
+            R=r,
+            residual=lambda a, b: np.array([[wrap_angle(float(a[0, 0] - b[0, 0]))]]),
+        )
         self._corr += self.kf.x[0:6, 0] - prior
         self.kf.x[8, 0] = wrap_angle(float(self.kf.x[8, 0]))
         self.fused["mag"] += 1
@@ -340,7 +365,7 @@ class NavigationEkf:
             self.rejected["baro"] += 1
             return
         z = np.array([[b.altitude_amsl_m - self.frame.home_alt_m]])
-        r = np.array([[self.config.baro_noise ** 2]])
+        r = np.array([[self.config.baro_noise**2]])
         y = z - self._h_baro @ self.kf.x
         if not self._gate(y, self._h_baro, r, self.config.gate_sigma):
             self.rejected["baro"] += 1
@@ -350,7 +375,7 @@ class NavigationEkf:
                 x = self.kf.x
                 x[2, 0] = float(z[0, 0]) - float(x[_BB, 0])
                 x[5, 0] = self._last_gps_vz
-                self._reset_states((2, 5), (self.config.baro_noise ** 2, self.config.gps_vel_noise ** 2))
+                self._reset_states((2, 5), (self.config.baro_noise**2, self.config.gps_vel_noise**2))
                 self.resets["baro"] += 1
             return
         self._reject_since["baro"] = None
@@ -367,8 +392,12 @@ class NavigationEkf:
         except (GeoError, TypeError, ValueError, OverflowError):
             self.rejected["gps"] += 1
             return
-        if not (_finite3(g.velocity_ned_m_s) and _finite3(pos) and math.isfinite(g.t_s)
-                and all(math.isfinite(v) for v in (g.eph_m, g.epv_m, g.speed_accuracy_m_s))):
+        if not (
+            _finite3(g.velocity_ned_m_s)
+            and _finite3(pos)
+            and math.isfinite(g.t_s)
+            and all(math.isfinite(v) for v in (g.eph_m, g.epv_m, g.speed_accuracy_m_s))
+        ):
             self.rejected["gps"] += 1
             return
         vel = (g.velocity_ned_m_s[1], g.velocity_ned_m_s[0], -g.velocity_ned_m_s[2])
@@ -419,15 +448,17 @@ class NavigationEkf:
         the baro offset, until the flight). At most `on_ground_rate_hz`; never gated (the land
         detector vouches for it)."""
         c = self.config
-        if not (self.aligned and math.isfinite(t_s) and math.isfinite(ground_height_m)) or \
-                t_s - self._last_ground_t < 1.0 / c.on_ground_rate_hz - 1e-9:
+        if (
+            not (self.aligned and math.isfinite(t_s) and math.isfinite(ground_height_m))
+            or t_s - self._last_ground_t < 1.0 / c.on_ground_rate_hz - 1e-9
+        ):
             return
         self._last_ground_t = t_s
         rows = 4
         h = self._h_ground
         z = np.zeros((rows, 1))
         z[3, 0] = ground_height_m
-        r = np.diag([c.on_ground_vel_noise ** 2] * 3 + [c.on_ground_height_noise ** 2] * (rows - 3))
+        r = np.diag([c.on_ground_vel_noise**2] * 3 + [c.on_ground_height_noise**2] * (rows - 3))
         prior = self.kf.x[0:6, 0].copy()
         self.kf.update(z, lambda _x: h, lambda _x: h @ _x, R=r)
         self._corr += self.kf.x[0:6, 0] - prior

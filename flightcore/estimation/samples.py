@@ -14,6 +14,7 @@ and the barometer in hPa; `from_hil_sensor` converts (FRD -> FLU: y and z change
 altitude from the pressure by the ISA) and keeps
 only the field groups `fields_updated` marks complete, as PX4's SimulatorMavlink does.
 """
+
 from __future__ import annotations
 
 import math
@@ -93,9 +94,17 @@ def frd_to_flu(v: Vec3) -> Vec3:
     return (v[0], -v[1], -v[2])
 
 
-def from_hil_sensor(t_s: float, dt_s: float, fields_updated: int, accel_frd_m_s2: Vec3,
-                    gyro_frd_rad_s: Vec3, mag_frd_gauss: Vec3, abs_pressure_hpa: float,
-                    pressure_alt_m: float, temperature_c: float) -> SensorFrame:
+def from_hil_sensor(
+    t_s: float,
+    dt_s: float,
+    fields_updated: int,
+    accel_frd_m_s2: Vec3,
+    gyro_frd_rad_s: Vec3,
+    mag_frd_gauss: Vec3,
+    abs_pressure_hpa: float,
+    pressure_alt_m: float,
+    temperature_c: float,
+) -> SensorFrame:
     """One HIL_SENSOR message as a SensorFrame: t_s = time_usec * 1e-6, dt_s = time since the
     previous one. IMU only when both the ACCEL and GYRO groups are complete (the filter predicts
     from both), mag and baro when their groups are; a RESET-flagged message carries nothing.
@@ -115,13 +124,33 @@ def from_hil_sensor(t_s: float, dt_s: float, fields_updated: int, accel_frd_m_s2
     return SensorFrame(imu=imu, baro=baro, mag=mag)
 
 
-def gps_from_hil(t_s: float, lat_e7: float, lon_e7: float, alt_mm: float, eph_cm: float, epv_cm: float,
-                 vn_cm_s: float, ve_cm_s: float, vd_cm_s: float, fix_type: int,
-                 satellites_visible: int) -> GpsSample:
+def gps_from_hil(
+    t_s: float,
+    lat_e7: float,
+    lon_e7: float,
+    alt_mm: float,
+    eph_cm: float,
+    epv_cm: float,
+    vn_cm_s: float,
+    ve_cm_s: float,
+    vd_cm_s: float,
+    fix_type: int,
+    satellites_visible: int,
+) -> GpsSample:
     """One HIL_GPS message (degE7, mm, cm, cm/s NED; eph/epv in cm as PX4 reads them) as a
     GpsSample received at t_s. eph/epv 65535 (unknown) become inf, which the EKF rejects."""
+
     def cm(v: float) -> float:
         return math.inf if v == 65535 else v * 1e-2
-    return GpsSample(t_s, lat_e7 * 1e-7, lon_e7 * 1e-7, alt_mm * 1e-3,
-                     (vn_cm_s * 1e-2, ve_cm_s * 1e-2, vd_cm_s * 1e-2), int(fix_type),
-                     int(satellites_visible), cm(eph_cm), cm(epv_cm))
+
+    return GpsSample(
+        t_s,
+        lat_e7 * 1e-7,
+        lon_e7 * 1e-7,
+        alt_mm * 1e-3,
+        (vn_cm_s * 1e-2, ve_cm_s * 1e-2, vd_cm_s * 1e-2),
+        int(fix_type),
+        int(satellites_visible),
+        cm(eph_cm),
+        cm(epv_cm),
+    )

@@ -11,9 +11,11 @@ ControlSystemSimulation measured by `benchmarks.fuzzy`: neither is runtime code.
 
 Importing this package does not import scikit-fuzzy (only `systems` needs it, lazily).
 """
+
 from __future__ import annotations
 
-from typing import TYPE_CHECKING, Any, Callable
+from collections.abc import Callable
+from typing import TYPE_CHECKING, Any
 
 if TYPE_CHECKING:
     from flightcore.control.cascade import CascadeController

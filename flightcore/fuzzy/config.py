@@ -20,14 +20,16 @@ Slip 4 of docs/thesis.md (every control law divides by Kd): the lowest Kd set mu
 its first peak must be > 0. A clipped-consequent centroid never leaves the output universe, so
 then Kd >= kd[0] > 0 for every input.
 """
+
 from __future__ import annotations
 
 import hashlib
 import json
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Mapping
+from typing import Any
 
 from flightcore.tomlfile import read_toml
 
@@ -102,10 +104,14 @@ class SchedulingFilter:
     def __post_init__(self) -> None:
         for name in ("outer_tau_s", "inner_tau_s"):
             v = getattr(self, name)
-            if isinstance(v, bool) or not isinstance(v, (int, float)) or not (
-                    math.isfinite(v) and 0.0 <= v <= 1.0):
-                raise FuzzyConfigError(f"[scheduling].{name}: must be a number of seconds in "
-                                       f"[0, 1], got {v!r}")
+            if (
+                isinstance(v, bool)
+                or not isinstance(v, (int, float))
+                or not (math.isfinite(v) and 0.0 <= v <= 1.0)
+            ):
+                raise FuzzyConfigError(
+                    f"[scheduling].{name}: must be a number of seconds in [0, 1], got {v!r}"
+                )
 
 
 @dataclass(frozen=True, slots=True)
@@ -121,8 +127,9 @@ class FuzzyConfig:
 
     def digest(self) -> str:
         """Stable hash of everything that determines the fuzzy surfaces (for caches and logs)."""
-        blob: dict[str, object] = {s.name: [s.input.peaks] + [o.peaks for o in s.outputs]
-                                   for s in self.systems()}
+        blob: dict[str, object] = {
+            s.name: [s.input.peaks] + [o.peaks for o in s.outputs] for s in self.systems()
+        }
         blob["universe_points"] = self.universe_points
         if self.scheduling != SchedulingFilter():
             blob["scheduling"] = [self.scheduling.outer_tau_s, self.scheduling.inner_tau_s]
@@ -164,7 +171,8 @@ def _axis(axis: str, table: Any) -> AxisRanges:
         if v.lo < 0.0:
             raise FuzzyConfigError(
                 f"[{axis}].{v.name}: the input is an absolute value, its first peak must be "
-                f">= 0, got {v.lo!r}")
+                f">= 0, got {v.lo!r}"
+            )
     pid_out = tuple(var(k, PID_LABELS) for k in PID_OUTPUTS)
     st_out = tuple(var(k, ST_LABELS) for k in ST_OUTPUTS)
     for v in pid_out + st_out:
@@ -172,13 +180,13 @@ def _axis(axis: str, table: Any) -> AxisRanges:
             if v.lo <= 0.0:  # docs/thesis.md slip 4: every control law divides by Kd
                 raise FuzzyConfigError(
                     f"[{axis}].kd: the lowest Kd set (ZR) must stay above zero because every "
-                    f"control law divides by Kd (docs/thesis.md slip 4); first peak is {v.lo!r}")
+                    f"control law divides by Kd (docs/thesis.md slip 4); first peak is {v.lo!r}"
+                )
         elif v.lo < 0.0:
-            raise FuzzyConfigError(
-                f"[{axis}].{v.name}: gains must be non-negative, first peak is {v.lo!r}")
-    return AxisRanges(axis,
-                      MamdaniSpec(f"{axis}-pid", axis, e, pid_out),
-                      MamdaniSpec(f"{axis}-st", axis, s, st_out))
+            raise FuzzyConfigError(f"[{axis}].{v.name}: gains must be non-negative, first peak is {v.lo!r}")
+    return AxisRanges(
+        axis, MamdaniSpec(f"{axis}-pid", axis, e, pid_out), MamdaniSpec(f"{axis}-st", axis, s, st_out)
+    )
 
 
 def config_from_dict(data: Mapping[str, Any], source: str = "<dict>") -> FuzzyConfig:

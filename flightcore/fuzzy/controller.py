@@ -15,6 +15,7 @@ a positive bias (0.8 sigma for white noise) that would lift the gains off their 
 let the noise schedule the controller. Only the schedulers' inputs are filtered; the law itself
 sees the same e, e', S as the fixed-gain STSMC, so the two differ only in their gains.
 """
+
 from __future__ import annotations
 
 from pathlib import Path
@@ -40,8 +41,9 @@ def lowpass_gain(tau_s: float, rate_hz: float) -> float:
 class FuzzyStsmcController(CascadeController):
     """STSMC cascade whose gains come from the fuzzy schedule, fed noise-aware inputs."""
 
-    def __init__(self, params: VehicleParams, schedule: FuzzyGainSchedule,
-                 scheduling: SchedulingFilter, **options: Any) -> None:
+    def __init__(
+        self, params: VehicleParams, schedule: FuzzyGainSchedule, scheduling: SchedulingFilter, **options: Any
+    ) -> None:
         self.scheduling = scheduling
         super().__init__(params, "stsmc", gain_schedule=schedule, **options)
 
@@ -56,8 +58,7 @@ class FuzzyStsmcController(CascadeController):
         # The schedulers of each axis, looked up once instead of in `FuzzyGainSchedule.gains`
         # every tick; any other schedule (a subclass, a test's recorder) is asked through gains.
         sched = self.gain_schedule
-        self._evaluators = ([sched.evaluators(a) for a in AXES]
-                            if type(sched) is FuzzyGainSchedule else None)
+        self._evaluators = [sched.evaluators(a) for a in AXES] if type(sched) is FuzzyGainSchedule else None
 
     def _axis_gains(self, i: int, e: float, e_dot: float) -> StsmcAxisGains:
         """Gains for axis i this tick from |LP(e)| and |LP(S)| (module docstring)."""
@@ -78,16 +79,18 @@ class FuzzyStsmcController(CascadeController):
             g = make_gains(kp, ki, kd, k1, k2)
         else:
             # fuzzy-stsmc: always an STSMC with its fuzzy schedule (make_fuzzy_stsmc builds it so)
-            g = cast(FuzzyGainSchedule, self.gain_schedule).gains(axis, abs(e_lp), abs(s_lp),
-                                                                 cast(StsmcAxisGains, self.base_gains[axis]))
+            g = cast(FuzzyGainSchedule, self.gain_schedule).gains(
+                axis, abs(e_lp), abs(s_lp), cast(StsmcAxisGains, self.base_gains[axis])
+            )
         if not g.kd > 0.0:  # docs/thesis.md slip 4: every law divides by Kd
             raise ValueError(f"gain schedule gave kd = {g.kd!r} for axis {axis} (must be > 0)")
         self._g[i] = g
         return g
 
 
-def make_fuzzy_stsmc(params: VehicleParams, *, fuzzy_ranges: str | Path | FuzzyConfig | None = None,
-                     **options: Any) -> CascadeController:
+def make_fuzzy_stsmc(
+    params: VehicleParams, *, fuzzy_ranges: str | Path | FuzzyConfig | None = None, **options: Any
+) -> CascadeController:
     """STSMC cascade + fuzzy gain schedule. `fuzzy_ranges`: a ranges TOML path or a config
     (default: flightcore/fuzzy/ranges.toml); other options go to `CascadeController`."""
     options.pop("law", None)

@@ -19,6 +19,7 @@ tests/fuzzy/test_fast.py checks ours against it (max abs deviation <= 1e-4 of th
 Tables are built from the config at start-up (about 0.1 s for all 12) and memoised per config
 digest, so no disk cache is needed.
 """
+
 from __future__ import annotations
 
 import math
@@ -114,7 +115,7 @@ def exact_outputs(spec: MamdaniSpec, x: float) -> tuple[float, ...]:
 class FastScheduler:
     """Tabulated `exact_outputs`; `evaluate(x)` is the per-tick path (pure Python floats)."""
 
-    __slots__ = ("spec", "name", "_grid", "_cols", "_lo", "_hi", "_first", "_last", "_n")
+    __slots__ = ("_cols", "_first", "_grid", "_hi", "_last", "_lo", "_n", "name", "spec")
 
     def __init__(self, spec: MamdaniSpec, segment_intervals: int = DEFAULT_SEGMENT_INTERVALS):
         if segment_intervals < 2:
@@ -141,8 +142,9 @@ class FastScheduler:
         if x >= self._hi:
             return self._last
         if x != x:  # NaN fails both comparisons above
-            raise ValueError(f"fuzzy scheduler {self.name} (axis {self.spec.axis}): "
-                             f"input {self.spec.input.name} is NaN")
+            raise ValueError(
+                f"fuzzy scheduler {self.name} (axis {self.spec.axis}): input {self.spec.input.name} is NaN"
+            )
         grid = self._grid
         j = bisect_right(grid, x) - 1
         g0 = grid[j]
@@ -156,8 +158,9 @@ class FastScheduler:
         if x >= self._hi:
             return self._last  # type: ignore[return-value]
         if x != x:
-            raise ValueError(f"fuzzy scheduler {self.name} (axis {self.spec.axis}): "
-                             f"input {self.spec.input.name} is NaN")
+            raise ValueError(
+                f"fuzzy scheduler {self.name} (axis {self.spec.axis}): input {self.spec.input.name} is NaN"
+            )
         grid = self._grid
         j = bisect_right(grid, x) - 1
         g0 = grid[j]
@@ -173,8 +176,9 @@ class FastScheduler:
         if x >= self._hi:
             return self._last  # type: ignore[return-value]
         if x != x:
-            raise ValueError(f"fuzzy scheduler {self.name} (axis {self.spec.axis}): "
-                             f"input {self.spec.input.name} is NaN")
+            raise ValueError(
+                f"fuzzy scheduler {self.name} (axis {self.spec.axis}): input {self.spec.input.name} is NaN"
+            )
         grid = self._grid
         j = bisect_right(grid, x) - 1
         g0 = grid[j]
@@ -189,7 +193,8 @@ def _build(spec: MamdaniSpec, segment_intervals: int) -> FastScheduler:
     return FastScheduler(spec, segment_intervals)
 
 
-def fast_schedulers(config: FuzzyConfig,
-                    segment_intervals: int = DEFAULT_SEGMENT_INTERVALS) -> dict[str, FastScheduler]:
+def fast_schedulers(
+    config: FuzzyConfig, segment_intervals: int = DEFAULT_SEGMENT_INTERVALS
+) -> dict[str, FastScheduler]:
     """All 12 fast schedulers keyed by name ("x-pid", "x-st", ...), memoised per spec."""
     return {s.name: _build(s, segment_intervals) for s in config.systems()}

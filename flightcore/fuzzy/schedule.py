@@ -10,10 +10,11 @@ through the tabulated exact evaluators of `fast.py` (well under a microsecond ea
 leaves its output universe. A NaN input raises ValueError naming the axis (the controller then
 holds its last output and flags the fault).
 """
+
 from __future__ import annotations
 
+from collections.abc import Callable
 from pathlib import Path
-from typing import Callable
 
 from flightcore.control.gains import StsmcAxisGains
 from flightcore.fuzzy.config import AXES, FuzzyConfig, load_config
@@ -38,35 +39,34 @@ def make_gains(kp: float, ki: float, kd: float, k1: float, k2: float) -> StsmcAx
 class FuzzyGainSchedule:
     """Implements `flightcore.control.base.GainSchedule` with the 12 fuzzy schedulers."""
 
-    def __init__(self, config: FuzzyConfig | None = None,
-                 ranges_path: str | Path | None = None) -> None:
+    def __init__(self, config: FuzzyConfig | None = None, ranges_path: str | Path | None = None) -> None:
         self.config = config if config is not None else load_config(ranges_path)
         fast = fast_schedulers(self.config)
         self._pid: dict[str, Callable[[float], tuple[float, float, float]]] = {
-            a: fast[f"{a}-pid"].evaluate3 for a in AXES}
+            a: fast[f"{a}-pid"].evaluate3 for a in AXES
+        }
         self._st: dict[str, Callable[[float], tuple[float, float]]] = {
-            a: fast[f"{a}-st"].evaluate2 for a in AXES}
+            a: fast[f"{a}-st"].evaluate2 for a in AXES
+        }
 
-    def gains(self, axis: str, abs_error: float, abs_surface: float,
-              base: StsmcAxisGains) -> StsmcAxisGains:
+    def gains(self, axis: str, abs_error: float, abs_surface: float, base: StsmcAxisGains) -> StsmcAxisGains:
         try:
             pid, st = self._pid[axis], self._st[axis]
         except KeyError:
-            raise ValueError(f"fuzzy gain schedule: unknown axis {axis!r}; "
-                             f"expected one of {AXES}") from None
+            raise ValueError(f"fuzzy gain schedule: unknown axis {axis!r}; expected one of {AXES}") from None
         kp, ki, kd = pid(abs_error)
         k1, k2 = st(abs_surface)
         return make_gains(kp, ki, kd, k1, k2)
 
-    def evaluators(self, axis: str) -> tuple[Callable[[float], tuple[float, float, float]],
-                                             Callable[[float], tuple[float, float]]]:
+    def evaluators(
+        self, axis: str
+    ) -> tuple[Callable[[float], tuple[float, float, float]], Callable[[float], tuple[float, float]]]:
         """(|e| -> (Kp, Ki, Kd), |S| -> (k1, k2)) of one axis: what `gains` calls, for a
         controller that looks them up once instead of every tick."""
         try:
             return self._pid[axis], self._st[axis]
         except KeyError:
-            raise ValueError(f"fuzzy gain schedule: unknown axis {axis!r}; "
-                             f"expected one of {AXES}") from None
+            raise ValueError(f"fuzzy gain schedule: unknown axis {axis!r}; expected one of {AXES}") from None
 
     def describe(self) -> str:
         return f"fuzzy ranges {self.config.source} (digest {self.config.digest()})"

@@ -12,11 +12,11 @@ These systems are the reference definition (inspect, plot, change them here); th
 slow for a 1 kHz loop (~1.6 ms per compute), so the control loop uses `flightcore.fuzzy.fast`,
 which is checked against them.
 """
+
 from __future__ import annotations
 
 import math
 import warnings
-
 from typing import Any
 
 import numpy as np
@@ -48,8 +48,10 @@ def build_system(spec: MamdaniSpec, points: int) -> Any:  # a skfuzzy ControlSys
         c = ctrl.Consequent(universe(out, points), out.name, defuzzify_method="centroid")
         _terms(c, out, c.universe)
         consequents.append(c)
-    rules = [ctrl.Rule(antecedent[label], tuple(c[label] for c in consequents), label=label)
-             for label in spec.input.labels]
+    rules = [
+        ctrl.Rule(antecedent[label], tuple(c[label] for c in consequents), label=label)
+        for label in spec.input.labels
+    ]
     return ctrl.ControlSystem(rules)
 
 

@@ -27,19 +27,27 @@ lowers the score, cycle through all, shrink the step after each sweep; `budget` 
 Order: the scheduling numbers (rp, rs) first, then the ZR/VS gains, then the universes, each
 key across the four groups.
 """
+
 from __future__ import annotations
 
 import argparse
 import copy
 import json
 import sys
+from collections.abc import Callable
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any
 
 from flightcore.fuzzy.config import AXES, FuzzyConfig, config_from_dict
 
-THESIS_FUZZY_ITAE = {"x": 3.495, "y": 1.868, "z": 0.583, "phi": 4.354, "theta": 1.162,
-                     "psi": 3.023}  # Table 6.2
+THESIS_FUZZY_ITAE = {
+    "x": 3.495,
+    "y": 1.868,
+    "z": 0.583,
+    "phi": 4.354,
+    "theta": 1.162,
+    "psi": 3.023,
+}  # Table 6.2
 GROUPS = {"pos": ("x", "y"), "z": ("z",), "att": ("phi", "theta"), "psi": ("psi",)}
 E_SHAPE = (0.0, 1.0 / 9.0, 1.0 / 3.0, 1.0)
 S_SHAPE = (0.0, 1.0 / 27.0, 1.0 / 9.0, 1.0 / 3.0, 1.0)
@@ -93,12 +101,14 @@ def tables(params: Params) -> dict[str, Any]:
 
 
 def config(params: Params, universe_points: int = 1001) -> FuzzyConfig:
-    return config_from_dict({"universe_points": universe_points, "scheduling": SCHEDULING,
-                             **tables(params)}, "<tune>")
+    return config_from_dict(
+        {"universe_points": universe_points, "scheduling": SCHEDULING, **tables(params)}, "<tune>"
+    )
 
 
 def to_toml(params: Params, universe_points: int = 1001, header: str = "") -> str:
     """The ranges file text (same layout as the shipped ranges.toml)."""
+
     def fmt(xs: list[float]) -> str:
         return "[" + ", ".join(f"{x:.6g}" for x in xs) + "]"
 
@@ -122,13 +132,24 @@ def start_params() -> Params:
     st = default_gains().stsmc
     e_max = {"pos": 0.108, "z": 0.1183, "att": 0.1, "psi": 0.07}
     s_max = {"pos": 3.817, "z": 0.7143, "att": 2.24, "psi": 0.7}
-    return {g: {"rp": 2.0, "rs": 3.0, "kp": st[axes[0]].kp, "ki": st[axes[0]].ki,
-                "k1": st[axes[0]].k1, "k2": st[axes[0]].k2, "e_max": e_max[g], "s_max": s_max[g]}
-            for g, axes in GROUPS.items()}
+    return {
+        g: {
+            "rp": 2.0,
+            "rs": 3.0,
+            "kp": st[axes[0]].kp,
+            "ki": st[axes[0]].ki,
+            "k1": st[axes[0]].k1,
+            "k2": st[axes[0]].k2,
+            "e_max": e_max[g],
+            "s_max": s_max[g],
+        }
+        for g, axes in GROUPS.items()
+    }
 
 
-def search(start: Params, budget: int, step: float = 1.4,
-           say: Callable[[str], None] = print) -> tuple[Params, float, dict[str, Any], int]:
+def search(
+    start: Params, budget: int, step: float = 1.4, say: Callable[[str], None] = print
+) -> tuple[Params, float, dict[str, Any], int]:
     """The shared coordinate search (flightcore.control.tune.coordinate_search, the same
     routine and objective that tune the fixed-gain STSMC) over the 8 numbers of each group."""
     from flightcore.control.tune import coordinate_search
@@ -155,13 +176,17 @@ def search(start: Params, budget: int, step: float = 1.4,
 
 
 def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(prog="python -m flightcore.fuzzy.tune",
-                                 description=__doc__.splitlines()[0])
-    ap.add_argument("--start", type=Path, default=None,
-                    help="JSON {group: {key: value}} to start from (groups pos, z, att, psi; "
-                         "default: the common start, `start_params`)")
-    ap.add_argument("--budget", type=int, default=48,
-                    help="scored candidates (0: only write --out from --start)")
+    ap = argparse.ArgumentParser(prog="python -m flightcore.fuzzy.tune", description=__doc__.splitlines()[0])
+    ap.add_argument(
+        "--start",
+        type=Path,
+        default=None,
+        help="JSON {group: {key: value}} to start from (groups pos, z, att, psi; "
+        "default: the common start, `start_params`)",
+    )
+    ap.add_argument(
+        "--budget", type=int, default=48, help="scored candidates (0: only write --out from --start)"
+    )
     ap.add_argument("--step", type=float, default=1.4)
     ap.add_argument("--out", type=Path, default=None, help="write the ranges TOML here")
     args = ap.parse_args(argv)
@@ -174,8 +199,9 @@ def main(argv: list[str] | None = None) -> int:
     if args.budget <= 0:  # just write the ranges of the start point
         best = start
     else:
-        best, j, info, used = search(start, args.budget, args.step,
-                                     say=lambda m: print(m, file=sys.stderr, flush=True))
+        best, j, info, used = search(
+            start, args.budget, args.step, say=lambda m: print(m, file=sys.stderr, flush=True)
+        )
         print(json.dumps({"score": j, "scored": used, "params": best, "info": info}, indent=1))
     if args.out:
         args.out.write_text(to_toml(best, header=RANGES_HEADER))

@@ -10,6 +10,7 @@ the motors idle or stopped; when the estimate is due it asks for the state at th
   the samples: sitl.sensors in `sitl run`, HIL_SENSOR / HIL_GPS in HIL, drivers on a vehicle.
 * `TruthEstimator`: flies on the true state (`--estimator truth` studies; the lockstep runs).
 """
+
 from __future__ import annotations
 
 from typing import TYPE_CHECKING, Protocol, runtime_checkable
@@ -30,8 +31,9 @@ class Estimator(Protocol):
 
     name: str
 
-    def observe(self, t_s: float, sensors: SensorFrame | None, truth: VehicleState | None,
-                on_ground: bool) -> None:
+    def observe(
+        self, t_s: float, sensors: SensorFrame | None, truth: VehicleState | None, on_ground: bool
+    ) -> None:
         """Take what arrived at t_s: sensor samples (None: nothing new), the true state (None:
         unknown), and the land detector's on-ground verdict (landed, motors idle or stopped)."""
         ...
@@ -54,8 +56,9 @@ class TruthEstimator:
     def __init__(self) -> None:
         self._truth: VehicleState | None = None
 
-    def observe(self, t_s: float, sensors: SensorFrame | None, truth: VehicleState | None,
-                on_ground: bool) -> None:
+    def observe(
+        self, t_s: float, sensors: SensorFrame | None, truth: VehicleState | None, on_ground: bool
+    ) -> None:
         if truth is not None:
             self._truth = truth
 
@@ -88,8 +91,9 @@ class EkfEstimator:
 
         self.ekf = NavigationEkf(frame, EkfConfig() if config is None else config)
 
-    def observe(self, t_s: float, sensors: SensorFrame | None, truth: VehicleState | None,
-                on_ground: bool) -> None:
+    def observe(
+        self, t_s: float, sensors: SensorFrame | None, truth: VehicleState | None, on_ground: bool
+    ) -> None:
         if sensors is None:
             return
         self.ekf.process(sensors)

@@ -7,6 +7,7 @@ track, or None when the motors must stop (disarmed) or idle (armed on the ground
 whether the vehicle is armed and the land detector's state (MAV_LANDED_STATE numbers,
 flightcore.commander.landing). `flightcore.commander.Commander` is one.
 """
+
 from __future__ import annotations
 
 from typing import Protocol, runtime_checkable
@@ -27,8 +28,15 @@ class Guidance(Protocol):
     @property
     def landed_state(self) -> int: ...
 
-    def update(self, t_s: float, estimate: VehicleState, rotor_speed_rad_s: Vec4 | None = None, *,
-               gps: GpsSample | None = None, estimator_healthy: bool = True) -> Reference | None: ...
+    def update(
+        self,
+        t_s: float,
+        estimate: VehicleState,
+        rotor_speed_rad_s: Vec4 | None = None,
+        *,
+        gps: GpsSample | None = None,
+        estimator_healthy: bool = True,
+    ) -> Reference | None: ...
 
 
 class TrajectoryGuidance:
@@ -42,8 +50,15 @@ class TrajectoryGuidance:
         self.trajectory = trajectory
         self._sample = trajectory.sample
 
-    def update(self, t_s: float, estimate: VehicleState, rotor_speed_rad_s: Vec4 | None = None, *,
-               gps: GpsSample | None = None, estimator_healthy: bool = True) -> Reference:
+    def update(
+        self,
+        t_s: float,
+        estimate: VehicleState,
+        rotor_speed_rad_s: Vec4 | None = None,
+        *,
+        gps: GpsSample | None = None,
+        estimator_healthy: bool = True,
+    ) -> Reference:
         return self._sample(t_s)
 
 
@@ -55,6 +70,13 @@ class NoGuidance:
     armed = False
     landed_state = LANDED_UNDEFINED
 
-    def update(self, t_s: float, estimate: VehicleState, rotor_speed_rad_s: Vec4 | None = None, *,
-               gps: GpsSample | None = None, estimator_healthy: bool = True) -> None:
+    def update(
+        self,
+        t_s: float,
+        estimate: VehicleState,
+        rotor_speed_rad_s: Vec4 | None = None,
+        *,
+        gps: GpsSample | None = None,
+        estimator_healthy: bool = True,
+    ) -> None:
         return None

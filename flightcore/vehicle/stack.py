@@ -33,6 +33,7 @@ on-ground constraint while the land detector says ON_GROUND and there is no refe
 Between guidance ticks the reference is held as a second-order extrapolation (p + v dt + a dt^2/2):
 the controller's faster outer loop sees the smooth trajectory, not a 20 ms staircase.
 """
+
 from __future__ import annotations
 
 import enum
@@ -40,7 +41,7 @@ import math
 from typing import TYPE_CHECKING, Any, Protocol, cast
 
 from flightcore.commander.landing import LANDED_LANDING, LANDED_ON_GROUND, LANDED_TAKEOFF
-from flightcore.control.base import ControlOutput, Controller
+from flightcore.control.base import Controller, ControlOutput
 from flightcore.estimation.samples import GpsSample, SensorFrame
 from flightcore.params import VehicleParams
 from flightcore.types import Reference, Vec4, VehicleState
@@ -68,8 +69,7 @@ class _AttitudeGuidance(Protocol):
 class _AttitudeLoop(Protocol):
     """A controller whose attitude loop can be driven alone (the cascade controllers)."""
 
-    def attitude_loop(self, setpoint: AttitudeSetpoint, state: VehicleState,
-                      t_s: float) -> ControlOutput: ...
+    def attitude_loop(self, setpoint: AttitudeSetpoint, state: VehicleState, t_s: float) -> ControlOutput: ...
 
 
 class MotorState(enum.Enum):
@@ -79,8 +79,12 @@ class MotorState(enum.Enum):
 
 
 def _period_s(rate_hz: float | None) -> float | None:
-    if rate_hz is not None and not (isinstance(rate_hz, (int, float)) and not isinstance(rate_hz, bool)
-                                    and math.isfinite(rate_hz) and rate_hz > 0.0):
+    if rate_hz is not None and not (
+        isinstance(rate_hz, (int, float))
+        and not isinstance(rate_hz, bool)
+        and math.isfinite(rate_hz)
+        and rate_hz > 0.0
+    ):
         raise ValueError(f"rate must be a positive number of Hz or None (every step), got {rate_hz!r}")
     return None if rate_hz is None else 1.0 / float(rate_hz)
 
@@ -95,9 +99,15 @@ def extrapolate(ref: Reference, dt: float) -> Reference:
     """The reference dt seconds after it was computed, along its own derivatives."""
     p, v, a = ref.position_m, ref.velocity_m_s, ref.acceleration_m_s2
     h = 0.5 * dt * dt
-    return Reference((p[0] + v[0] * dt + a[0] * h, p[1] + v[1] * dt + a[1] * h, p[2] + v[2] * dt + a[2] * h),
-                     (v[0] + a[0] * dt, v[1] + a[1] * dt, v[2] + a[2] * dt), a, ref.jerk_m_s3,
-                     ref.yaw_rad + ref.yaw_rate_rad_s * dt, ref.yaw_rate_rad_s, ref.yaw_acc_rad_s2)
+    return Reference(
+        (p[0] + v[0] * dt + a[0] * h, p[1] + v[1] * dt + a[1] * h, p[2] + v[2] * dt + a[2] * h),
+        (v[0] + a[0] * dt, v[1] + a[1] * dt, v[2] + a[2] * dt),
+        a,
+        ref.jerk_m_s3,
+        ref.yaw_rad + ref.yaw_rate_rad_s * dt,
+        ref.yaw_rate_rad_s,
+        ref.yaw_acc_rad_s2,
+    )
 
 
 _FLYING = MotorState.FLYING
@@ -114,9 +124,16 @@ class FlightStack:
     the guidance runs and the estimate is refreshed (None: every step).
     """
 
-    def __init__(self, controller: Controller | None, estimator: Estimator, guidance: Guidance, *,
-                 params: VehicleParams | None = None, guidance_rate_hz: float | None = None,
-                 estimate_rate_hz: float | None = None) -> None:
+    def __init__(
+        self,
+        controller: Controller | None,
+        estimator: Estimator,
+        guidance: Guidance,
+        *,
+        params: VehicleParams | None = None,
+        guidance_rate_hz: float | None = None,
+        estimate_rate_hz: float | None = None,
+    ) -> None:
         self.controller = controller
         self.estimator = estimator
         self.guidance = guidance
@@ -166,8 +183,7 @@ class FlightStack:
         return self.guidance.landed_state
 
     # -- the step -------------------------------------------------------------------------------
-    def step(self, t_s: float, sensors: SensorFrame | None = None,
-             truth: VehicleState | None = None) -> Vec4:
+    def step(self, t_s: float, sensors: SensorFrame | None = None, truth: VehicleState | None = None) -> Vec4:
         """Advance to t_s with what arrived since the previous step; return the rotor commands.
 
         sensors: samples that arrived (None: nothing new); ESC telemetry in it reports the rotor
@@ -201,8 +217,9 @@ class FlightStack:
                 self._next_guidance = _next_due(t_s, self._guidance_period)
             gps, self._gps = self._gps, None
             assert self.estimate is not None  # refreshed on the first step (due at -inf)
-            ref = self.reference = guidance.update(t_s, self.estimate, self.rotor_speed_rad_s, gps=gps,
-                                                   estimator_healthy=est.healthy(t_s))
+            ref = self.reference = guidance.update(
+                t_s, self.estimate, self.rotor_speed_rad_s, gps=gps, estimator_healthy=est.healthy(t_s)
+            )
             self.reference_t_s = t_s
             # PX4 fuses a zero-velocity / on-ground constraint while the land detector says landed;
             # only with no reference (motors idle or stopped): a takeoff must be free to climb.
@@ -225,8 +242,9 @@ class FlightStack:
         ctrl = self.controller
         if self.motor_state is not _FLYING:
             if ctrl is None:
-                raise RuntimeError(f"{type(self.guidance).__name__} gave a reference to a FlightStack "
-                                   "without a controller")
+                raise RuntimeError(
+                    f"{type(self.guidance).__name__} gave a reference to a FlightStack without a controller"
+                )
             # Take-off (or a new flight): fresh integrators from the state at lift-off.
             ctrl.reset(est)
             self.motor_state = _FLYING
@@ -236,16 +254,21 @@ class FlightStack:
             ref = extrapolate(ref, dt)
         state = self.guidance.landed_state
         landed = state == LANDED_ON_GROUND or (
-            state in (LANDED_TAKEOFF, LANDED_LANDING)
-            and est.position_m[2] < GROUND_CONTACT_HEIGHT_M)
+            state in (LANDED_TAKEOFF, LANDED_LANDING) and est.position_m[2] < GROUND_CONTACT_HEIGHT_M
+        )
         if landed is not self.landed:
             ctrl.set_landed(landed)
             self.landed = landed
         # OFFBOARD on SET_ATTITUDE_TARGET: the guidance's attitude (or body-rate) setpoint goes to
         # the attitude loop alone, the position loop is bypassed (PX4's offboard attitude modes).
-        attitude = cast(_AttitudeGuidance, self.guidance).attitude_setpoint if self._offboard_attitude else None
-        out = ctrl.update(ref, est, t_s) if attitude is None else \
-            cast(_AttitudeLoop, ctrl).attitude_loop(attitude, est, t_s)
+        attitude = (
+            cast(_AttitudeGuidance, self.guidance).attitude_setpoint if self._offboard_attitude else None
+        )
+        out = (
+            ctrl.update(ref, est, t_s)
+            if attitude is None
+            else cast(_AttitudeLoop, ctrl).attitude_loop(attitude, est, t_s)
+        )
         if out.fault is not None:
             self.fault_ticks += 1
             if self.first_fault is None:

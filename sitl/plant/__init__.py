@@ -9,9 +9,9 @@
 Both plants integrate with fixed-step RK4 (substeps <= `max_step_s`, default 1 ms), take their
 own (true) `VehicleParams`, and share one ground-contact rule (`_common.ground_contact`).
 """
+
 from sitl.plant.disturbance import PulseDisturbance, SumDisturbance, thesis_disturbance
 from sitl.plant.rigid_body import RigidBodyPlant
 from sitl.plant.thesis import ThesisPlant
 
-__all__ = ["PulseDisturbance", "RigidBodyPlant", "SumDisturbance", "ThesisPlant",
-           "thesis_disturbance"]
+__all__ = ["PulseDisturbance", "RigidBodyPlant", "SumDisturbance", "ThesisPlant", "thesis_disturbance"]

@@ -8,6 +8,7 @@ place. So a vehicle on the ground stays there until the net vertical force (thru
 vertical while resting, plus any external force) exceeds its weight; then z and vz become
 positive during the substep and it lifts off. A touchdown at speed simply stops the vehicle.
 """
+
 from __future__ import annotations
 
 import math
@@ -30,12 +31,16 @@ def clip_rotor_command(cmd_rad_s: Vec4, params: VehicleParams) -> Vec4:
         # speeds whose sum overflows: the loop then finds none to reject); unrolled for the tick
         for i, c in enumerate((c1, c2, c3, c4)):
             if c - c != 0.0:
-                raise ValueError(f"rotor command {i + 1} is {c!r}: the controller must give a "
-                                 "finite speed (flightcore.mixer.Mixer.inverse never returns NaN)")
-    return (0.0 if c1 == 0.0 else (lo if c1 < lo else (hi if c1 > hi else c1)),
-            0.0 if c2 == 0.0 else (lo if c2 < lo else (hi if c2 > hi else c2)),
-            0.0 if c3 == 0.0 else (lo if c3 < lo else (hi if c3 > hi else c3)),
-            0.0 if c4 == 0.0 else (lo if c4 < lo else (hi if c4 > hi else c4)))
+                raise ValueError(
+                    f"rotor command {i + 1} is {c!r}: the controller must give a "
+                    "finite speed (flightcore.mixer.Mixer.inverse never returns NaN)"
+                )
+    return (
+        0.0 if c1 == 0.0 else (lo if c1 < lo else (hi if c1 > hi else c1)),
+        0.0 if c2 == 0.0 else (lo if c2 < lo else (hi if c2 > hi else c2)),
+        0.0 if c3 == 0.0 else (lo if c3 < lo else (hi if c3 > hi else c3)),
+        0.0 if c4 == 0.0 else (lo if c4 < lo else (hi if c4 > hi else c4)),
+    )
 
 
 def substeps(dt_s: float, max_step_s: float) -> tuple[int, float]:

@@ -4,6 +4,7 @@ A `PulseDisturbance` is a list of rectangular pulses (t_start_s, t_end_s, Wrench
 t_start <= t < t_end; overlapping pulses add. Schedules compose with `+` (or `SumDisturbance`).
 Forces are world-frame (ENU, N), torques body-frame (FLU, N m), as `Wrench` says.
 """
+
 from __future__ import annotations
 
 import math
@@ -15,12 +16,13 @@ from flightcore.types import NO_WRENCH, Wrench
 
 def _add(a: Wrench, b: Wrench) -> Wrench:
     fa, ta, fb, tb = a.force_world_n, a.torque_body_nm, b.force_world_n, b.torque_body_nm
-    return Wrench((fa[0] + fb[0], fa[1] + fb[1], fa[2] + fb[2]),
-                  (ta[0] + tb[0], ta[1] + tb[1], ta[2] + tb[2]))
+    return Wrench(
+        (fa[0] + fb[0], fa[1] + fb[1], fa[2] + fb[2]), (ta[0] + tb[0], ta[1] + tb[1], ta[2] + tb[2])
+    )
 
 
 class _Composable:
-    def __add__(self, other: Disturbance) -> "SumDisturbance":
+    def __add__(self, other: Disturbance) -> SumDisturbance:
         return SumDisturbance([self, other])  # type: ignore[list-item]
 
 
@@ -35,8 +37,7 @@ class PulseDisturbance(_Composable):
             try:
                 t0, t1, w = pulse
             except (TypeError, ValueError):
-                raise ValueError(
-                    f"pulse {i}: expected (t_start_s, t_end_s, Wrench), got {pulse!r}") from None
+                raise ValueError(f"pulse {i}: expected (t_start_s, t_end_s, Wrench), got {pulse!r}") from None
             if not isinstance(w, Wrench):
                 raise ValueError(f"pulse {i}: third item must be a Wrench, got {w!r}")
             t0, t1 = float(t0), float(t1)
@@ -84,8 +85,10 @@ class SumDisturbance(_Composable):
 def thesis_disturbance() -> PulseDisturbance:
     """Section 6.2.3 / Fig. 6.8 (docs/thesis.md): 0.7 N along -Z 15-22 s, -0.099 N m pitch 65-70 s,
     -0.1 N m roll 90-98 s."""
-    return PulseDisturbance([
-        (15.0, 22.0, Wrench(force_world_n=(0.0, 0.0, -0.7))),
-        (65.0, 70.0, Wrench(torque_body_nm=(0.0, -0.099, 0.0))),
-        (90.0, 98.0, Wrench(torque_body_nm=(-0.1, 0.0, 0.0))),
-    ])
+    return PulseDisturbance(
+        [
+            (15.0, 22.0, Wrench(force_world_n=(0.0, 0.0, -0.7))),
+            (65.0, 70.0, Wrench(torque_body_nm=(0.0, -0.099, 0.0))),
+            (90.0, 98.0, Wrench(torque_body_nm=(-0.1, 0.0, 0.0))),
+        ]
+    )

@@ -20,6 +20,7 @@ The quaternion is renormalised after each RK4 substep. Drag coefficients come fr
 `VehicleParams.linear_drag_n_s_m` / `rotational_drag_nm_s_rad` (0 = off).
 Ground contact: see `sitl.plant._common` (resting keeps the heading, levels the attitude).
 """
+
 from __future__ import annotations
 
 import math
@@ -30,15 +31,15 @@ from flightcore.params import VehicleParams
 from flightcore.ports import Disturbance
 from flightcore.rotations import euler_from_unit_quaternion, quaternion_from_euler, yaw_from_unit_quaternion
 from flightcore.types import Vec4, VehicleState
-
 from sitl.plant._common import check_max_step, clip_rotor_command, substeps
 
 
 class RigidBodyPlant:
     """Quaternion rigid body, Euler's equations, lagged rotors, drag. Implements `Plant`."""
 
-    def __init__(self, params: VehicleParams, disturbance: Disturbance | None = None,
-                 max_step_s: float = 0.001) -> None:
+    def __init__(
+        self, params: VehicleParams, disturbance: Disturbance | None = None, max_step_s: float = 0.001
+    ) -> None:
         self.params = params  # TRUE parameters
         self.disturbance = disturbance
         self.max_step_s = check_max_step(max_step_s)
@@ -62,15 +63,25 @@ class RigidBodyPlant:
     def reset(self, state: VehicleState) -> None:
         """Start from `state` (uses Euler angles, BODY rates and rotor speeds; Euler rates are
         derived). Rotor speeds are clipped to [0, omega_max] (0 = stopped is allowed)."""
-        values = (*state.position_m, *state.velocity_m_s, *state.euler_rad,
-                  *state.body_rate_rad_s, *state.rotor_speed_rad_s, state.t_s)
+        values = (
+            *state.position_m,
+            *state.velocity_m_s,
+            *state.euler_rad,
+            *state.body_rate_rad_s,
+            *state.rotor_speed_rad_s,
+            state.t_s,
+        )
         if not all(math.isfinite(v) for v in values):
             raise ValueError(f"reset state must be finite, got {state!r}")
         w_max = self.params.omega_max_rad_s
         rot = [min(max(float(w), 0.0), w_max) for w in state.rotor_speed_rad_s]
-        self._s = [*map(float, state.position_m), *map(float, state.velocity_m_s),
-                   *quaternion_from_euler(*state.euler_rad), *map(float, state.body_rate_rad_s),
-                   *rot]
+        self._s = [
+            *map(float, state.position_m),
+            *map(float, state.velocity_m_s),
+            *quaternion_from_euler(*state.euler_rad),
+            *map(float, state.body_rate_rad_s),
+            *rot,
+        ]
         self._t = float(state.t_s)
         self._rest_if_grounded()
 
@@ -90,8 +101,15 @@ class RigidBodyPlant:
         tt = math.sin(th) / ct
         # eq. 3.3: Euler rates = T * body rates
         rates = (p + sp * tt * q + cp * tt * r, cp * q - sp * r, (sp * q + cp * r) / ct)
-        return VehicleState(self._t, (s[0], s[1], s[2]), (s[3], s[4], s[5]), (phi, th, psi),
-                            rates, (p, q, r), (s[13], s[14], s[15], s[16]))
+        return VehicleState(
+            self._t,
+            (s[0], s[1], s[2]),
+            (s[3], s[4], s[5]),
+            (phi, th, psi),
+            rates,
+            (p, q, r),
+            (s[13], s[14], s[15], s[16]),
+        )
 
     def step(self, rotor_cmd_rad_s: Vec4, dt_s: float) -> VehicleState:
         cmd = clip_rotor_command(rotor_cmd_rad_s, self.params)
@@ -132,57 +150,187 @@ class RigidBodyPlant:
         s = self._s
         c1, c2, c3, c4 = cmd
         fx, fy, fz, tx, ty, tz = ext
-        self._s = list(rigid_body_substep(
-            h, s[0], s[1], s[2], s[3], s[4], s[5], s[6], s[7], s[8], s[9], s[10], s[11], s[12],
-            s[13], s[14], s[15], s[16], c1, c2, c3, c4, fx, fy, fz, tx, ty, tz,
-            self._decay_half, self._decay_full, self._inv_m, self._g, self._ixx, self._iyy,
-            self._izz, self._j, self._c_lin, self._c_rot, self._kt, self._c_rp, self._kd))
+        self._s = list(
+            rigid_body_substep(
+                h,
+                s[0],
+                s[1],
+                s[2],
+                s[3],
+                s[4],
+                s[5],
+                s[6],
+                s[7],
+                s[8],
+                s[9],
+                s[10],
+                s[11],
+                s[12],
+                s[13],
+                s[14],
+                s[15],
+                s[16],
+                c1,
+                c2,
+                c3,
+                c4,
+                fx,
+                fy,
+                fz,
+                tx,
+                ty,
+                tz,
+                self._decay_half,
+                self._decay_full,
+                self._inv_m,
+                self._g,
+                self._ixx,
+                self._iyy,
+                self._izz,
+                self._j,
+                self._c_lin,
+                self._c_rot,
+                self._kt,
+                self._c_rp,
+                self._kd,
+            )
+        )
 
 
-_State17 = tuple[float, float, float, float, float, float, float, float, float, float, float,
-                 float, float, float, float, float, float]
+_State17 = tuple[
+    float,
+    float,
+    float,
+    float,
+    float,
+    float,
+    float,
+    float,
+    float,
+    float,
+    float,
+    float,
+    float,
+    float,
+    float,
+    float,
+    float,
+]
 _Derivs = tuple[float, float, float, float, float, float, float, float, float, float]
 
 
 @kernel
-def _inputs(w1: float, w2: float, w3: float, w4: float, inv_m: float, j: float, kt: float,
-            c_rp: float, kd: float) -> tuple[float, float, float, float, float]:
+def _inputs(
+    w1: float, w2: float, w3: float, w4: float, inv_m: float, j: float, kt: float, c_rp: float, kd: float
+) -> tuple[float, float, float, float, float]:
     """(U1/m, U2, U3, U4, J wr) from rotor speeds: eqs 3.5, 3.27-3.29 (`Mixer.forward`'s sums,
     in the same order) and 3.34."""
     s1, s2, s3, s4 = w1 * w1, w2 * w2, w3 * w3, w4 * w4
     u1 = kt * (s1 + s2 + s3 + s4)
-    return (u1 * inv_m, c_rp * (s1 + s2 - s3 - s4), c_rp * (s1 - s2 - s3 + s4),
-            -kd * (s1 + s3 - s2 - s4), j * (-w1 + w2 - w3 + w4))
+    return (
+        u1 * inv_m,
+        c_rp * (s1 + s2 - s3 - s4),
+        c_rp * (s1 - s2 - s3 + s4),
+        -kd * (s1 + s3 - s2 - s4),
+        j * (-w1 + w2 - w3 + w4),
+    )
 
 
 @kernel
-def _f(vx: float, vy: float, vz: float, qw: float, qx: float, qy: float, qz: float,
-       p: float, q: float, r: float, tm: float, u2: float, u3: float, u4: float, jwr: float,
-       fx: float, fy: float, fz: float, tx: float, ty: float, tz: float, m1: float, g: float,
-       ixx: float, iyy: float, izz: float, cl: float, cr: float) -> _Derivs:
+def _f(
+    vx: float,
+    vy: float,
+    vz: float,
+    qw: float,
+    qx: float,
+    qy: float,
+    qz: float,
+    p: float,
+    q: float,
+    r: float,
+    tm: float,
+    u2: float,
+    u3: float,
+    u4: float,
+    jwr: float,
+    fx: float,
+    fy: float,
+    fz: float,
+    tx: float,
+    ty: float,
+    tz: float,
+    m1: float,
+    g: float,
+    ixx: float,
+    iyy: float,
+    izz: float,
+    cl: float,
+    cr: float,
+) -> _Derivs:
     """Derivatives of (v, quaternion, body rates)."""
     # thrust along body z in the world: third column of R(q) (eq. 3.1 / 3.15)
     ax = 2.0 * (qx * qz + qw * qy) * tm + (fx - cl * vx) * m1
     ay = 2.0 * (qy * qz - qw * qx) * tm + (fy - cl * vy) * m1
     az = (1.0 - 2.0 * (qx * qx + qy * qy)) * tm - g + (fz - cl * vz) * m1
     # eq. 3.40 with the rotational drag and external torque added
-    return (ax, ay, az,
-            0.5 * (-qx * p - qy * q - qz * r), 0.5 * (qw * p + qy * r - qz * q),
-            0.5 * (qw * q - qx * r + qz * p), 0.5 * (qw * r + qx * q - qy * p),
-            (u2 + jwr * q - q * r * (izz - iyy) - cr * p + tx) / ixx,
-            (u3 - jwr * p - p * r * (ixx - izz) - cr * q + ty) / iyy,
-            (u4 - p * q * (iyy - ixx) - cr * r + tz) / izz)
+    return (
+        ax,
+        ay,
+        az,
+        0.5 * (-qx * p - qy * q - qz * r),
+        0.5 * (qw * p + qy * r - qz * q),
+        0.5 * (qw * q - qx * r + qz * p),
+        0.5 * (qw * r + qx * q - qy * p),
+        (u2 + jwr * q - q * r * (izz - iyy) - cr * p + tx) / ixx,
+        (u3 - jwr * p - p * r * (ixx - izz) - cr * q + ty) / iyy,
+        (u4 - p * q * (iyy - ixx) - cr * r + tz) / izz,
+    )
 
 
 @kernel
-def rigid_body_substep(h: float, x: float, y: float, z: float, vx: float, vy: float, vz: float,
-                       qw: float, qx: float, qy: float, qz: float, p: float, q: float, r: float,
-                       w1: float, w2: float, w3: float, w4: float,
-                       c1: float, c2: float, c3: float, c4: float,
-                       fx: float, fy: float, fz: float, tx: float, ty: float, tz: float,
-                       dh: float, df: float, m1: float, g: float, ixx: float, iyy: float,
-                       izz: float, j: float, cl: float, cr: float, kt: float, c_rp: float,
-                       kd: float) -> _State17:
+def rigid_body_substep(
+    h: float,
+    x: float,
+    y: float,
+    z: float,
+    vx: float,
+    vy: float,
+    vz: float,
+    qw: float,
+    qx: float,
+    qy: float,
+    qz: float,
+    p: float,
+    q: float,
+    r: float,
+    w1: float,
+    w2: float,
+    w3: float,
+    w4: float,
+    c1: float,
+    c2: float,
+    c3: float,
+    c4: float,
+    fx: float,
+    fy: float,
+    fz: float,
+    tx: float,
+    ty: float,
+    tz: float,
+    dh: float,
+    df: float,
+    m1: float,
+    g: float,
+    ixx: float,
+    iyy: float,
+    izz: float,
+    j: float,
+    cl: float,
+    cr: float,
+    kt: float,
+    c_rp: float,
+    kd: float,
+) -> _State17:
     """One RK4 step of the rigid body; rotor speeds follow their lag exactly. The one
     implementation of the full plant's dynamics (compiled by `flightcore.jit`).
 
@@ -192,26 +340,140 @@ def rigid_body_substep(h: float, x: float, y: float, z: float, vx: float, vy: fl
     exp(-h/(2 tau)) and exp(-h/tau).
     """
     tm0, a20, a30, a40, j0 = _inputs(w1, w2, w3, w4, m1, j, kt, c_rp, kd)
-    tmm, a2m, a3m, a4m, jm = _inputs(c1 + (w1 - c1) * dh, c2 + (w2 - c2) * dh,
-                                     c3 + (w3 - c3) * dh, c4 + (w4 - c4) * dh, m1, j, kt, c_rp, kd)
-    e1, e2, e3, e4 = (c1 + (w1 - c1) * df, c2 + (w2 - c2) * df, c3 + (w3 - c3) * df,
-                      c4 + (w4 - c4) * df)
+    tmm, a2m, a3m, a4m, jm = _inputs(
+        c1 + (w1 - c1) * dh,
+        c2 + (w2 - c2) * dh,
+        c3 + (w3 - c3) * dh,
+        c4 + (w4 - c4) * dh,
+        m1,
+        j,
+        kt,
+        c_rp,
+        kd,
+    )
+    e1, e2, e3, e4 = (c1 + (w1 - c1) * df, c2 + (w2 - c2) * df, c3 + (w3 - c3) * df, c4 + (w4 - c4) * df)
     tm1, a21, a31, a41, j1 = _inputs(e1, e2, e3, e4, m1, j, kt, c_rp, kd)
     hh = 0.5 * h
-    k1 = _f(vx, vy, vz, qw, qx, qy, qz, p, q, r, tm0, a20, a30, a40, j0,
-            fx, fy, fz, tx, ty, tz, m1, g, ixx, iyy, izz, cl, cr)
-    k2 = _f(vx + hh * k1[0], vy + hh * k1[1], vz + hh * k1[2], qw + hh * k1[3],
-            qx + hh * k1[4], qy + hh * k1[5], qz + hh * k1[6], p + hh * k1[7],
-            q + hh * k1[8], r + hh * k1[9], tmm, a2m, a3m, a4m, jm,
-            fx, fy, fz, tx, ty, tz, m1, g, ixx, iyy, izz, cl, cr)
-    k3 = _f(vx + hh * k2[0], vy + hh * k2[1], vz + hh * k2[2], qw + hh * k2[3],
-            qx + hh * k2[4], qy + hh * k2[5], qz + hh * k2[6], p + hh * k2[7],
-            q + hh * k2[8], r + hh * k2[9], tmm, a2m, a3m, a4m, jm,
-            fx, fy, fz, tx, ty, tz, m1, g, ixx, iyy, izz, cl, cr)
-    k4 = _f(vx + h * k3[0], vy + h * k3[1], vz + h * k3[2], qw + h * k3[3],
-            qx + h * k3[4], qy + h * k3[5], qz + h * k3[6], p + h * k3[7],
-            q + h * k3[8], r + h * k3[9], tm1, a21, a31, a41, j1,
-            fx, fy, fz, tx, ty, tz, m1, g, ixx, iyy, izz, cl, cr)
+    k1 = _f(
+        vx,
+        vy,
+        vz,
+        qw,
+        qx,
+        qy,
+        qz,
+        p,
+        q,
+        r,
+        tm0,
+        a20,
+        a30,
+        a40,
+        j0,
+        fx,
+        fy,
+        fz,
+        tx,
+        ty,
+        tz,
+        m1,
+        g,
+        ixx,
+        iyy,
+        izz,
+        cl,
+        cr,
+    )
+    k2 = _f(
+        vx + hh * k1[0],
+        vy + hh * k1[1],
+        vz + hh * k1[2],
+        qw + hh * k1[3],
+        qx + hh * k1[4],
+        qy + hh * k1[5],
+        qz + hh * k1[6],
+        p + hh * k1[7],
+        q + hh * k1[8],
+        r + hh * k1[9],
+        tmm,
+        a2m,
+        a3m,
+        a4m,
+        jm,
+        fx,
+        fy,
+        fz,
+        tx,
+        ty,
+        tz,
+        m1,
+        g,
+        ixx,
+        iyy,
+        izz,
+        cl,
+        cr,
+    )
+    k3 = _f(
+        vx + hh * k2[0],
+        vy + hh * k2[1],
+        vz + hh * k2[2],
+        qw + hh * k2[3],
+        qx + hh * k2[4],
+        qy + hh * k2[5],
+        qz + hh * k2[6],
+        p + hh * k2[7],
+        q + hh * k2[8],
+        r + hh * k2[9],
+        tmm,
+        a2m,
+        a3m,
+        a4m,
+        jm,
+        fx,
+        fy,
+        fz,
+        tx,
+        ty,
+        tz,
+        m1,
+        g,
+        ixx,
+        iyy,
+        izz,
+        cl,
+        cr,
+    )
+    k4 = _f(
+        vx + h * k3[0],
+        vy + h * k3[1],
+        vz + h * k3[2],
+        qw + h * k3[3],
+        qx + h * k3[4],
+        qy + h * k3[5],
+        qz + h * k3[6],
+        p + h * k3[7],
+        q + h * k3[8],
+        r + h * k3[9],
+        tm1,
+        a21,
+        a31,
+        a41,
+        j1,
+        fx,
+        fy,
+        fz,
+        tx,
+        ty,
+        tz,
+        m1,
+        g,
+        ixx,
+        iyy,
+        izz,
+        cl,
+        cr,
+    )
     h6 = h / 6.0
     # position: its derivative is the velocity of each stage
     x += h6 * (vx + 2.0 * (vx + hh * k1[0]) + 2.0 * (vx + hh * k2[0]) + vx + h * k3[0])
@@ -229,5 +491,22 @@ def rigid_body_substep(h: float, x: float, y: float, z: float, vx: float, vy: fl
     d9 = h6 * (k1[9] + 2.0 * (k2[9] + k3[9]) + k4[9])
     qw, qx, qy, qz = qw + d3, qx + d4, qy + d5, qz + d6
     inv = 1.0 / math.sqrt(qw * qw + qx * qx + qy * qy + qz * qz)  # renormalise
-    return (x, y, z, vx + d0, vy + d1, vz + d2, qw * inv, qx * inv, qy * inv, qz * inv,
-            p + d7, q + d8, r + d9, e1, e2, e3, e4)
+    return (
+        x,
+        y,
+        z,
+        vx + d0,
+        vy + d1,
+        vz + d2,
+        qw * inv,
+        qx * inv,
+        qy * inv,
+        qz * inv,
+        p + d7,
+        q + d8,
+        r + d9,
+        e1,
+        e2,
+        e3,
+        e4,
+    )

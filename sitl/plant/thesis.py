@@ -25,6 +25,7 @@ start of each substep and held over it. Ground contact: see `sitl.plant._common`
 Body rates in the returned state are T^-1 (eq. 3.3) times the Euler rates.
 Pure-Python scalar maths; `benchmarks.plant` measures the step cost.
 """
+
 from __future__ import annotations
 
 import math
@@ -34,23 +35,22 @@ from flightcore.mixer import Mixer
 from flightcore.params import VehicleParams
 from flightcore.ports import Disturbance
 from flightcore.types import Vec4, VehicleState
-
 from sitl.plant._common import check_max_step, clip_rotor_command, substeps
 
 
 class ThesisPlant:
     """12-state Euler-angle plant of Section 3.1.6 (eqs 3.46-3.51). Implements `Plant`."""
 
-    def __init__(self, params: VehicleParams, disturbance: Disturbance | None = None,
-                 max_step_s: float = 0.001) -> None:
+    def __init__(
+        self, params: VehicleParams, disturbance: Disturbance | None = None, max_step_s: float = 0.001
+    ) -> None:
         self.params = params  # TRUE parameters (may differ from the controller's)
         self.disturbance = disturbance
         self.max_step_s = check_max_step(max_step_s)
         self._mixer = Mixer(params)
         self._inv_m = 1.0 / params.mass_kg
         self._g = params.gravity_m_s2
-        ixx, iyy, izz, j = (params.ixx_kg_m2, params.iyy_kg_m2, params.izz_kg_m2,
-                            params.rotor_inertia_kg_m2)
+        ixx, iyy, izz, j = (params.ixx_kg_m2, params.iyy_kg_m2, params.izz_kg_m2, params.rotor_inertia_kg_m2)
         # Section 3.1.6 constants: a1, a3, a5, b1..b3; a2, a4 without the wr factor.
         self._a1 = (iyy - izz) / ixx
         self._a3 = (izz - ixx) / iyy
@@ -82,8 +82,15 @@ class ThesisPlant:
         p = dphi - sth * dpsi
         q = cphi * dth + sphi * cth * dpsi
         r = -sphi * dth + cphi * cth * dpsi
-        return VehicleState(self._t, (x, y, z), (vx, vy, vz), (phi, th, psi), (dphi, dth, dpsi),
-                            (p, q, r), self._w)  # type: ignore[arg-type]
+        return VehicleState(
+            self._t,
+            (x, y, z),
+            (vx, vy, vz),
+            (phi, th, psi),
+            (dphi, dth, dpsi),
+            (p, q, r),
+            self._w,  # type: ignore[arg-type]
+        )
 
     @property
     def on_ground(self) -> bool:
@@ -115,23 +122,69 @@ class ThesisPlant:
             psi = s[10]
             s[:] = [s[0], 0.0, s[2], 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, psi, 0.0]
 
-    def _rk4(self, h: float, u1: float, u2: float, u3: float, u4: float, wr: float,
-             fx: float, fy: float, fz: float) -> None:
+    def _rk4(
+        self, h: float, u1: float, u2: float, u3: float, u4: float, wr: float, fx: float, fy: float, fz: float
+    ) -> None:
         m1 = self._inv_m
         s = self._s
         x, vx, y, vy, z, vz, phi, dphi, th, dth, psi, dpsi = rk4_step(
-            h, s[0], s[1], s[2], s[3], s[4], s[5], s[6], s[7], s[8], s[9], s[10], s[11], u1 * m1, fx * m1, fy * m1, fz * m1 - self._g, self._a1, self._a3, self._a5,
-            u2 * self._b1, u3 * self._b2, u4 * self._b3, self._jx * wr, self._jy * wr)
+            h,
+            s[0],
+            s[1],
+            s[2],
+            s[3],
+            s[4],
+            s[5],
+            s[6],
+            s[7],
+            s[8],
+            s[9],
+            s[10],
+            s[11],
+            u1 * m1,
+            fx * m1,
+            fy * m1,
+            fz * m1 - self._g,
+            self._a1,
+            self._a3,
+            self._a5,
+            u2 * self._b1,
+            u3 * self._b2,
+            u4 * self._b3,
+            self._jx * wr,
+            self._jy * wr,
+        )
         self._s = [x, vx, y, vy, z, vz, phi, dphi, th, dth, psi, dpsi]
 
 
 @kernel
-def rk4_step(h: float, x: float, vx: float, y: float, vy: float, z: float, vz: float,
-             phi: float, dphi: float, th: float, dth: float, psi: float, dpsi: float,
-             tm: float, fxm: float, fym: float, fzm: float, a1: float, a3: float, a5: float,
-             c2: float, c3: float, c4: float, g2: float,
-             g3: float) -> tuple[float, float, float, float, float, float, float, float, float,
-                                 float, float, float]:
+def rk4_step(
+    h: float,
+    x: float,
+    vx: float,
+    y: float,
+    vy: float,
+    z: float,
+    vz: float,
+    phi: float,
+    dphi: float,
+    th: float,
+    dth: float,
+    psi: float,
+    dpsi: float,
+    tm: float,
+    fxm: float,
+    fym: float,
+    fzm: float,
+    a1: float,
+    a3: float,
+    a5: float,
+    c2: float,
+    c3: float,
+    c4: float,
+    g2: float,
+    g3: float,
+) -> tuple[float, float, float, float, float, float, float, float, float, float, float, float]:
     """One classical RK4 step of eqs 3.46-3.51 over h with the inputs held: the state after it.
 
     tm = U1/m; f*m = F/m (fzm with -g); c2..c4 = (U2..U4 + torque)/I; g2, g3 = J wr / Ixx, Iyy.
@@ -182,12 +235,16 @@ def rk4_step(h: float, x: float, vx: float, y: float, vy: float, z: float, vz: f
 
     h6 = h / 6.0
     return (
-        x + h6 * (vx + 2.0 * (vx2 + vx3) + vx4), vx + h6 * (ax1 + 2.0 * (ax2 + ax3) + ax4),
-        y + h6 * (vy + 2.0 * (vy2 + vy3) + vy4), vy + h6 * (ay1 + 2.0 * (ay2 + ay3) + ay4),
-        z + h6 * (vz + 2.0 * (vz2 + vz3) + vz4), vz + h6 * (az1 + 2.0 * (az2 + az3) + az4),
+        x + h6 * (vx + 2.0 * (vx2 + vx3) + vx4),
+        vx + h6 * (ax1 + 2.0 * (ax2 + ax3) + ax4),
+        y + h6 * (vy + 2.0 * (vy2 + vy3) + vy4),
+        vy + h6 * (ay1 + 2.0 * (ay2 + ay3) + ay4),
+        z + h6 * (vz + 2.0 * (vz2 + vz3) + vz4),
+        vz + h6 * (az1 + 2.0 * (az2 + az3) + az4),
         phi + h6 * (dphi + 2.0 * (dp2 + dp3) + dp4),
         dphi + h6 * (pp1 + 2.0 * (pp2 + pp3) + pp4),
-        th + h6 * (dth + 2.0 * (dt2 + dt3) + dt4), dth + h6 * (tt1 + 2.0 * (tt2 + tt3) + tt4),
+        th + h6 * (dth + 2.0 * (dt2 + dt3) + dt4),
+        dth + h6 * (tt1 + 2.0 * (tt2 + tt3) + tt4),
         psi + h6 * (dpsi + 2.0 * (ds2 + ds3) + ds4),
         dpsi + h6 * (ss1 + 2.0 * (ss2 + ss3) + ss4),
     )

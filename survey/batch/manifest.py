@@ -9,6 +9,7 @@ given folder), ``field`` = ``--field`` (default: the folder's name).
 The key of an image is (flight, image) as written in the manifest: it is what the results are
 stored under, so a re-run finds what was done whatever the working directory.
 """
+
 from __future__ import annotations
 
 import csv
@@ -41,8 +42,10 @@ def _resolve(image: str, base: Path) -> str:
     if image.startswith("file://"):
         return unquote(urlparse(image).path)
     if "://" in image:
-        raise ManifestError(f"image {image!r}: only local paths and file:// URIs are read "
-                            "here (object-store URIs need a reader on the cluster)")
+        raise ManifestError(
+            f"image {image!r}: only local paths and file:// URIs are read "
+            "here (object-store URIs need a reader on the cluster)"
+        )
     p = Path(image).expanduser()
     return str(p if p.is_absolute() else (base / p).resolve())
 
@@ -66,8 +69,9 @@ def _records(path: Path) -> list[dict]:
         try:
             import pyarrow.parquet as pq
         except ImportError:
-            raise ManifestError(f"{path}: reading Parquet needs pyarrow "
-                                "(pip install -e '.[scale]'), or give a CSV") from None
+            raise ManifestError(
+                f"{path}: reading Parquet needs pyarrow (pip install -e '.[scale]'), or give a CSV"
+            ) from None
         return pq.read_table(path).to_pylist()
     with path.open(newline="") as f:
         return list(csv.DictReader(f))
@@ -85,8 +89,9 @@ def read_manifest(path: str | Path, field: str | None = None) -> list[ManifestRo
         raise ManifestError(f"{p}: no rows")
     missing = [c for c in REQUIRED if c not in recs[0]]
     if missing:
-        raise ManifestError(f"{p}: missing column(s) {', '.join(missing)} "
-                            f"(need {', '.join(REQUIRED)}[, gsd_mm_px])")
+        raise ManifestError(
+            f"{p}: missing column(s) {', '.join(missing)} (need {', '.join(REQUIRED)}[, gsd_mm_px])"
+        )
     base = p.parent.resolve()
     rows, seen = [], set()
     for i, r in enumerate(recs, start=2):
@@ -94,11 +99,9 @@ def read_manifest(path: str | Path, field: str | None = None) -> list[ManifestRo
         vals = [str(r[c]).strip() if r[c] is not None else "" for c in REQUIRED]
         if not all(vals):
             raise ManifestError(f"{where}: empty field, flight or image")
-        row = ManifestRow(vals[0], vals[1], vals[2], _resolve(vals[2], base),
-                          _gsd(r.get("gsd_mm_px"), where))
+        row = ManifestRow(vals[0], vals[1], vals[2], _resolve(vals[2], base), _gsd(r.get("gsd_mm_px"), where))
         if row.key in seen:
-            raise ManifestError(f"{where}: image {row.image!r} of flight {row.flight!r} "
-                                "listed twice")
+            raise ManifestError(f"{where}: image {row.image!r} of flight {row.flight!r} listed twice")
         seen.add(row.key)
         rows.append(row)
     return rows
@@ -106,6 +109,7 @@ def read_manifest(path: str | Path, field: str | None = None) -> list[ManifestRo
 
 def _from_folder(folder: Path, field: str | None) -> list[ManifestRow]:
     from survey.counting.imageio import IMAGE_SUFFIXES
+
     root = folder.resolve()
     paths = sorted(q for q in root.rglob("*") if q.is_file() and q.suffix.lower() in IMAGE_SUFFIXES)
     if not paths:

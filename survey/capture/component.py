@@ -7,6 +7,7 @@ resolution, CAPTURE_IMAGE flag), CAMERA_SETTINGS, STORAGE_INFORMATION, CAMERA_CA
 CAMERA_IMAGE_CAPTURED per photo (time_utc UTC µs, the geotag, `image_index`, `file_url`), kept for
 REQUEST_MESSAGE(263, index) re-requests.
 """
+
 from __future__ import annotations
 
 import math
@@ -24,11 +25,17 @@ def firmware_code(firmware: str) -> int:
 
 def camera_config(identity: CameraIdentity, component_id: int = 100) -> CameraConfig:
     g = identity.geometry
-    return CameraConfig(vendor=identity.vendor, model=identity.model,
-                        firmware_version=firmware_code(identity.firmware),
-                        focal_length_mm=round(g.focal_length_mm, 3), sensor_width_mm=g.sensor_width_mm,
-                        sensor_height_mm=g.sensor_height_mm, resolution_h_px=g.image_width_px,
-                        resolution_v_px=g.image_height_px, component_id=component_id)
+    return CameraConfig(
+        vendor=identity.vendor,
+        model=identity.model,
+        firmware_version=firmware_code(identity.firmware),
+        focal_length_mm=round(g.focal_length_mm, 3),
+        sensor_width_mm=g.sensor_width_mm,
+        sensor_height_mm=g.sensor_height_mm,
+        resolution_h_px=g.image_width_px,
+        resolution_v_px=g.image_height_px,
+        component_id=component_id,
+    )
 
 
 class CompanionCamera(CameraComponent):

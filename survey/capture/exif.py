@@ -11,15 +11,16 @@
 - OpenDroneMap `geo.txt` (docs `geo.rst`): first line the CRS (`EPSG:4326`), then
   `image_name lon lat alt yaw pitch roll horz_accuracy vert_accuracy`.
 """
+
 from __future__ import annotations
 
 import io
 import math
+from collections.abc import Iterable
 from dataclasses import dataclass
-from datetime import datetime, timezone
+from datetime import UTC, datetime
 from fractions import Fraction
 from pathlib import Path
-from typing import Iterable
 
 from survey.capture.port import CameraIdentity, write_atomically
 
@@ -64,7 +65,7 @@ def exif_bytes(row: GeotagRow, unix_s: float, identity: CameraIdentity | None = 
     for label, v in (("latitude", row.lat_deg), ("longitude", row.lon_deg), ("altitude", row.alt_amsl_m)):
         if not math.isfinite(v):
             raise ExifError(f"geotag {label} is not a number ({v!r})")
-    t = datetime.fromtimestamp(unix_s, timezone.utc)
+    t = datetime.fromtimestamp(unix_s, UTC)
     gps = {
         piexif.GPSIFD.GPSVersionID: (2, 3, 0, 0),
         piexif.GPSIFD.GPSLatitudeRef: b"N" if row.lat_deg >= 0 else b"S",
@@ -73,7 +74,11 @@ def exif_bytes(row: GeotagRow, unix_s: float, identity: CameraIdentity | None = 
         piexif.GPSIFD.GPSLongitude: _dms(row.lon_deg),
         piexif.GPSIFD.GPSAltitudeRef: 0 if row.alt_amsl_m >= 0 else 1,
         piexif.GPSIFD.GPSAltitude: _rational(abs(row.alt_amsl_m), 1000),
-        piexif.GPSIFD.GPSTimeStamp: ((t.hour, 1), (t.minute, 1), (t.second * 1000 + t.microsecond // 1000, 1000)),
+        piexif.GPSIFD.GPSTimeStamp: (
+            (t.hour, 1),
+            (t.minute, 1),
+            (t.second * 1000 + t.microsecond // 1000, 1000),
+        ),
         piexif.GPSIFD.GPSDateStamp: t.strftime("%Y:%m:%d").encode(),
         piexif.GPSIFD.GPSMapDatum: b"WGS-84",
     }
@@ -90,17 +95,26 @@ def exif_bytes(row: GeotagRow, unix_s: float, identity: CameraIdentity | None = 
     }
     if identity is not None:
         g = identity.geometry
-        zeroth.update({piexif.ImageIFD.Make: identity.vendor.encode(),
-                       piexif.ImageIFD.Model: identity.model.encode(),
-                       piexif.ImageIFD.Software: identity.firmware.encode()})
-        exif.update({piexif.ExifIFD.BodySerialNumber: identity.serial.encode(),
-                     piexif.ExifIFD.LensModel: identity.lens.encode(),
-                     piexif.ExifIFD.FocalLength: _rational(g.focal_length_mm, 1000)})
+        zeroth.update(
+            {
+                piexif.ImageIFD.Make: identity.vendor.encode(),
+                piexif.ImageIFD.Model: identity.model.encode(),
+                piexif.ImageIFD.Software: identity.firmware.encode(),
+            }
+        )
+        exif.update(
+            {
+                piexif.ExifIFD.BodySerialNumber: identity.serial.encode(),
+                piexif.ExifIFD.LensModel: identity.lens.encode(),
+                piexif.ExifIFD.FocalLength: _rational(g.focal_length_mm, 1000),
+            }
+        )
     return piexif.dump({"0th": zeroth, "Exif": exif, "GPS": gps, "1st": {}, "thumbnail": None})
 
 
-def write_geotagged_copy(original: Path, dest: Path, row: GeotagRow, unix_s: float,
-                         identity: CameraIdentity | None = None) -> Path:
+def write_geotagged_copy(
+    original: Path, dest: Path, row: GeotagRow, unix_s: float, identity: CameraIdentity | None = None
+) -> Path:
     """`original` with its EXIF replaced by the geotag's, written atomically to `dest`.
 
     Only the APP1 segment changes: the compressed image data is the camera's, byte for byte."""
@@ -140,16 +154,20 @@ def read_gps(path: Path) -> tuple[float, float, float]:
 def pix4d_csv(rows: Iterable[GeotagRow]) -> str:
     lines = ["imagename,latitude,longitude,altitude,omega,phi,kappa,accuracy_horz,accuracy_vert"]
     for r in rows:
-        lines.append(f"{r.image_name},{r.lat_deg:.9f},{r.lon_deg:.9f},{r.alt_amsl_m:.3f},"
-                     f"{r.roll_deg:.3f},{r.pitch_deg:.3f},{r.yaw_deg:.3f},{r.accuracy_h_m:.3f},{r.accuracy_v_m:.3f}")
+        lines.append(
+            f"{r.image_name},{r.lat_deg:.9f},{r.lon_deg:.9f},{r.alt_amsl_m:.3f},"
+            f"{r.roll_deg:.3f},{r.pitch_deg:.3f},{r.yaw_deg:.3f},{r.accuracy_h_m:.3f},{r.accuracy_v_m:.3f}"
+        )
     return "\n".join(lines) + "\n"
 
 
 def odm_geo_txt(rows: Iterable[GeotagRow]) -> str:
     lines = ["EPSG:4326"]
     for r in rows:
-        lines.append(f"{r.image_name} {r.lon_deg:.9f} {r.lat_deg:.9f} {r.alt_amsl_m:.3f} {r.yaw_deg:.3f} "
-                     f"{r.pitch_deg:.3f} {r.roll_deg:.3f} {r.accuracy_h_m:.3f} {r.accuracy_v_m:.3f}")
+        lines.append(
+            f"{r.image_name} {r.lon_deg:.9f} {r.lat_deg:.9f} {r.alt_amsl_m:.3f} {r.yaw_deg:.3f} "
+            f"{r.pitch_deg:.3f} {r.roll_deg:.3f} {r.accuracy_h_m:.3f} {r.accuracy_v_m:.3f}"
+        )
     return "\n".join(lines) + "\n"
 
 

@@ -15,12 +15,13 @@ A pose is interpolated linearly in position and spherically (slerp) in attitude 
 samples around the trigger time; a trigger outside the history (link lost) gets the nearest sample
 and an accuracy that grows with the gap, and says so in its `source`.
 """
+
 from __future__ import annotations
 
 import bisect
 import math
 from dataclasses import dataclass
-from datetime import datetime, timezone
+from datetime import UTC, datetime
 
 from flightcore.rotations import euler_from_unit_quaternion
 
@@ -86,8 +87,13 @@ class PoseHistory:
     Position and attitude arrive in separate messages (GLOBAL_POSITION_INT, ATTITUDE[_QUATERNION]);
     each is kept in its own series and interpolated at the same time."""
 
-    def __init__(self, max_samples: int = 30_000, base_accuracy_h_m: float = 0.5,
-                 base_accuracy_v_m: float = 1.0, name: str = "GLOBAL_POSITION_INT+ATTITUDE") -> None:
+    def __init__(
+        self,
+        max_samples: int = 30_000,
+        base_accuracy_h_m: float = 0.5,
+        base_accuracy_v_m: float = 1.0,
+        name: str = "GLOBAL_POSITION_INT+ATTITUDE",
+    ) -> None:
         self.max_samples = max_samples
         self.base_accuracy_h_m = base_accuracy_h_m
         self.base_accuracy_v_m = base_accuracy_v_m
@@ -104,8 +110,9 @@ class PoseHistory:
     def last_time_s(self) -> float:
         return self._pt[-1] if self._pt else -math.inf
 
-    def add_position(self, t_s: float, lat: float, lon: float, alt: float, rel: float,
-                     vn: float = 0.0, ve: float = 0.0) -> None:
+    def add_position(
+        self, t_s: float, lat: float, lon: float, alt: float, rel: float, vn: float = 0.0, ve: float = 0.0
+    ) -> None:
         if not all(math.isfinite(v) for v in (t_s, lat, lon, alt, rel)):
             return
         _insert(self._pt, self._pos, t_s, (lat, lon, alt, rel, vn, ve), self.max_samples)
@@ -126,8 +133,10 @@ class PoseHistory:
             src = f"{self.name} interpolated at {trigger} time"
             acc_h, acc_v = self.base_accuracy_h_m, self.base_accuracy_v_m
         else:
-            src = (f"{self.name} nearest sample, {gap:.1f} s from {trigger} time "
-                   f"(no autopilot position then: link lost?)")
+            src = (
+                f"{self.name} nearest sample, {gap:.1f} s from {trigger} time "
+                f"(no autopilot position then: link lost?)"
+            )
             acc_h = self.base_accuracy_h_m + GAP_SPEED_BOUND_M_S * gap
             acc_v = self.base_accuracy_v_m + 1.0 * gap
         return Geotag(pose, src, acc_h, acc_v, gap)
@@ -248,4 +257,4 @@ class ClockMap:
 
 
 def iso_utc(unix_s: float) -> str:
-    return datetime.fromtimestamp(unix_s, timezone.utc).isoformat(timespec="milliseconds")
+    return datetime.fromtimestamp(unix_s, UTC).isoformat(timespec="milliseconds")

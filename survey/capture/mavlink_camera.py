@@ -9,16 +9,24 @@ REQUEST_MESSAGE(263, index) (mavlink-devguide services/camera.md). `fetch` downl
 after landing). The backend shares the capture process's MAVLink connection: the process feeds it
 every message (`on_mavlink`) and gives it a sender (`attach`).
 """
+
 from __future__ import annotations
 
 import threading
 import time
+from collections.abc import Callable
 from dataclasses import replace
 from pathlib import Path
-from typing import Callable
 
 from survey.camera import custom_camera
-from survey.capture.port import HERO9_WIDE_IDENTITY, CameraError, CameraIdentity, CameraStatus, Shot, write_atomically
+from survey.capture.port import (
+    HERO9_WIDE_IDENTITY,
+    CameraError,
+    CameraIdentity,
+    CameraStatus,
+    Shot,
+    write_atomically,
+)
 
 REQUEST_MESSAGE = 512
 IMAGE_START_CAPTURE = 2000
@@ -75,8 +83,10 @@ class MavlinkCamera:
                     return got
                 left = deadline - time.monotonic()
                 if left <= 0:
-                    raise CameraError(f"mavlink camera {self.component_id}: no {what} within "
-                                      f"{timeout_s or self.timeout_s:g} s")
+                    raise CameraError(
+                        f"mavlink camera {self.component_id}: no {what} within "
+                        f"{timeout_s or self.timeout_s:g} s"
+                    )
                 self._cv.wait(min(left, 0.1))
 
     # -- the port ------------------------------------------------------------------------------------------
@@ -89,26 +99,47 @@ class MavlinkCamera:
             except CameraError:
                 continue
         else:
-            raise CameraError(f"mavlink camera {self.component_id}: no CAMERA_INFORMATION after 3 requests "
-                              f"(is a camera component on this link?)")
+            raise CameraError(
+                f"mavlink camera {self.component_id}: no CAMERA_INFORMATION after 3 requests "
+                f"(is a camera component on this link?)"
+            )
         vendor = bytes(info.vendor_name).rstrip(b"\0").decode("ascii", "replace")
         model = bytes(info.model_name).rstrip(b"\0").decode("ascii", "replace")
         if info.sensor_size_h > 0 and info.focal_length > 0 and info.resolution_h > 0:
-            geom = custom_camera(info.sensor_size_h, info.sensor_size_v, info.focal_length, info.resolution_h,
-                                 info.resolution_v, name=f"{vendor} {model}")
+            geom = custom_camera(
+                info.sensor_size_h,
+                info.sensor_size_v,
+                info.focal_length,
+                info.resolution_h,
+                info.resolution_v,
+                name=f"{vendor} {model}",
+            )
         else:
             geom = self.identity.geometry
-        self.identity = replace(self.identity, vendor=vendor, model=model, serial="", firmware=str(info.firmware_version),
-                                lens="", geometry=geom)
+        self.identity = replace(
+            self.identity,
+            vendor=vendor,
+            model=model,
+            serial="",
+            firmware=str(info.firmware_version),
+            lens="",
+            geometry=geom,
+        )
 
     def trigger(self, seq: int) -> Shot:
         with self._cv:
-            index = self.next_index if self.next_index is not None else (max(self._images) + 1 if self._images else 0)
+            index = (
+                self.next_index
+                if self.next_index is not None
+                else (max(self._images) + 1 if self._images else 0)
+            )
             self._acks.clear()
         t0 = time.monotonic()
         self._command(IMAGE_START_CAPTURE, 0, 0, 1, seq + 1)
-        ack = self._wait(lambda: next((a for a in self._acks if a[0] == IMAGE_START_CAPTURE), None),
-                         "COMMAND_ACK for IMAGE_START_CAPTURE")
+        ack = self._wait(
+            lambda: next((a for a in self._acks if a[0] == IMAGE_START_CAPTURE), None),
+            "COMMAND_ACK for IMAGE_START_CAPTURE",
+        )
         t_ack = time.monotonic()
         if ack[1] != 0:
             raise CameraError(f"mavlink camera refused IMAGE_START_CAPTURE: MAV_RESULT {ack[1]}")
@@ -120,14 +151,29 @@ class MavlinkCamera:
             msg = self._wait(lambda: self._images.get(index), f"CAMERA_IMAGE_CAPTURED {index} (re-requested)")
         self.next_index = index + 1
         if msg.capture_result != 1:
-            raise CameraError(f"mavlink camera: image {index} failed (capture_result {msg.capture_result})",
-                              retryable=False)
-        url = bytes(msg.file_url).rstrip(b"\0").decode("ascii", "replace") if not isinstance(msg.file_url, str) \
+            raise CameraError(
+                f"mavlink camera: image {index} failed (capture_result {msg.capture_result})", retryable=False
+            )
+        url = (
+            bytes(msg.file_url).rstrip(b"\0").decode("ascii", "replace")
+            if not isinstance(msg.file_url, str)
             else msg.file_url.rstrip("\0")
-        return Shot(seq, url or f"image-{index}", None, t0, t_ack, time.monotonic(),
-                    (f"COMMAND_LONG {IMAGE_START_CAPTURE} -> comp {self.component_id}",),
-                    {"image_index": index, "camera_time_utc_us": int(msg.time_utc),
-                     "camera_lat": msg.lat / 1e7, "camera_lon": msg.lon / 1e7})
+        )
+        return Shot(
+            seq,
+            url or f"image-{index}",
+            None,
+            t0,
+            t_ack,
+            time.monotonic(),
+            (f"COMMAND_LONG {IMAGE_START_CAPTURE} -> comp {self.component_id}",),
+            {
+                "image_index": index,
+                "camera_time_utc_us": int(msg.time_utc),
+                "camera_lat": msg.lat / 1e7,
+                "camera_lon": msg.lon / 1e7,
+            },
+        )
 
     def fetch(self, shot: Shot, dest: Path) -> Path:
         url = shot.camera_file
@@ -139,17 +185,26 @@ class MavlinkCamera:
             except httpx.HTTPError as exc:
                 raise CameraError(f"mavlink camera: download of {url} failed: {exc}") from exc
             if r.status_code != 200:
-                raise CameraError(f"mavlink camera: {url}: HTTP {r.status_code}", retryable=r.status_code != 404)
+                raise CameraError(
+                    f"mavlink camera: {url}: HTTP {r.status_code}", retryable=r.status_code != 404
+                )
             length = r.headers.get("content-length")
-            return write_atomically(Path(dest), r.content, int(length) if length and length.isdigit() else None)
+            return write_atomically(
+                Path(dest), r.content, int(length) if length and length.isdigit() else None
+            )
         src = Path(url.removeprefix("file://"))
         if url and src.is_file():  # a camera manager on this computer writes its photos locally
             return write_atomically(Path(dest), src.read_bytes())
-        raise CameraError(f"mavlink camera: image {shot.extra.get('image_index')} has no file URL the companion "
-                          f"can read ({url!r}): the photo stays on the camera", retryable=False)
+        raise CameraError(
+            f"mavlink camera: image {shot.extra.get('image_index')} has no file URL the companion "
+            f"can read ({url!r}): the photo stays on the camera",
+            retryable=False,
+        )
 
     def status(self) -> CameraStatus:
-        return CameraStatus(ready=self._info is not None, detail=f"MAVLink camera component {self.component_id}")
+        return CameraStatus(
+            ready=self._info is not None, detail=f"MAVLink camera component {self.component_id}"
+        )
 
     def close(self) -> None:
         pass

@@ -9,6 +9,7 @@ Backends: `survey.capture.sim.SimCamera` (renders the synthetic field), `survey.
 (HERO9 Black and later over Open GoPro), `survey.capture.mavlink_camera.MavlinkCamera` (a Camera
 Protocol v2 component on the vehicle's link).
 """
+
 from __future__ import annotations
 
 import hashlib
@@ -17,7 +18,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Protocol, runtime_checkable
 
-from survey.camera import GOPRO_HERO9_WIDE, Camera as CameraGeometry
+from survey.camera import GOPRO_HERO9_WIDE
+from survey.camera import Camera as CameraGeometry
 
 
 class CameraError(RuntimeError):
@@ -48,8 +50,9 @@ class CameraIdentity:
 
 # HERO9 Black, Wide photo lens (survey.camera: gyroflow calibration scaled to 5184 x 3888, nominal
 # 1/2.3" 6.17 x 4.55 mm sensor: f = 2316.5 px = 2.76 mm).
-HERO9_WIDE_IDENTITY = CameraIdentity("GoPro", "HERO9 Black", "C3441324500000", "HD9.01.01.72.00", "Wide",
-                                     GOPRO_HERO9_WIDE)
+HERO9_WIDE_IDENTITY = CameraIdentity(
+    "GoPro", "HERO9 Black", "C3441324500000", "HD9.01.01.72.00", "Wide", GOPRO_HERO9_WIDE
+)
 
 
 @dataclass(frozen=True, slots=True)

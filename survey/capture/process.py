@@ -18,6 +18,7 @@ component broadcasts CAMERA_IMAGE_CAPTURED -> a worker fetches the file, writes 
 copy and the Pix4D/ODM sidecars -> the uploader posts it to `survey serve`. SIGINT/SIGTERM stops
 taking photos, finishes the queue (up to `--drain-timeout`), writes the manifest and exits.
 """
+
 from __future__ import annotations
 
 import json
@@ -26,9 +27,10 @@ import os
 import queue as queue_mod
 import threading
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any
 
 from survey.capture.component import CompanionCamera
 from survey.capture.exif import ExifError, GeotagRow, write_geotagged_copy, write_sidecars
@@ -73,23 +75,34 @@ class CaptureProcess:
         self.camera = camera
         self.log = log
         self.m = mavutil.mavlink
-        self.conn = mavutil.mavlink_connection(options.connect, source_system=1,
-                                               source_component=options.component_id, dialect="common",
-                                               autoreconnect=True)
-        self.gcs = (mavutil.mavlink_connection(options.gcs, source_system=1, source_component=options.component_id,
-                                               dialect="common") if options.gcs else None)
+        self.conn = mavutil.mavlink_connection(
+            options.connect,
+            source_system=1,
+            source_component=options.component_id,
+            dialect="common",
+            autoreconnect=True,
+        )
+        self.gcs = (
+            mavutil.mavlink_connection(
+                options.gcs, source_system=1, source_component=options.component_id, dialect="common"
+            )
+            if options.gcs
+            else None
+        )
         self.out = Path(options.out)
         (self.out / "original").mkdir(parents=True, exist_ok=True)
         (self.out / "geotagged").mkdir(parents=True, exist_ok=True)
         self.queue = CaptureQueue(options.queue_path or self.out / "queue.sqlite")
         self.poses = PoseHistory()
-        self.truth = PoseHistory(name="HIL_STATE_QUATERNION (ground truth)", base_accuracy_h_m=0.0,
-                                 base_accuracy_v_m=0.0)
+        self.truth = PoseHistory(
+            name="HIL_STATE_QUATERNION (ground truth)", base_accuracy_h_m=0.0, base_accuracy_v_m=0.0
+        )
         self.clock = ClockMap()
         self.component = CompanionCamera(camera.identity, options.component_id)
         self.component.image_count = self.queue.max_seq(options.mission_id) + 1
-        self.uploader = (Uploader(self.queue, options.service_url, options.token, log=log)
-                         if options.service_url else None)
+        self.uploader = (
+            Uploader(self.queue, options.service_url, options.token, log=log) if options.service_url else None
+        )
         self.system_id = 1
         self._stop = threading.Event()
         self._shots: queue_mod.Queue = queue_mod.Queue()
@@ -126,11 +139,17 @@ class CaptureProcess:
     def _beat(self) -> None:
         m = self.m
         if self.o.advertise_camera:
-            self._send(m.MAVLink_heartbeat_message(m.MAV_TYPE_CAMERA, m.MAV_AUTOPILOT_INVALID, 0, 0,
-                                                   m.MAV_STATE_ACTIVE, 3))
+            self._send(
+                m.MAVLink_heartbeat_message(
+                    m.MAV_TYPE_CAMERA, m.MAV_AUTOPILOT_INVALID, 0, 0, m.MAV_STATE_ACTIVE, 3
+                )
+            )
         else:
-            self._to_autopilot(lambda mav: mav.heartbeat_send(m.MAV_TYPE_ONBOARD_CONTROLLER, m.MAV_AUTOPILOT_INVALID,
-                                                              0, 0, m.MAV_STATE_ACTIVE))
+            self._to_autopilot(
+                lambda mav: mav.heartbeat_send(
+                    m.MAV_TYPE_ONBOARD_CONTROLLER, m.MAV_AUTOPILOT_INVALID, 0, 0, m.MAV_STATE_ACTIVE
+                )
+            )
         now = time.monotonic()
         ns = int(now * 1e9)
         self._timesync_sent[ns] = now
@@ -140,8 +159,21 @@ class CaptureProcess:
         self._to_autopilot(lambda mav: mav.timesync_send(0, ns))
         if self.o.want_truth and now - self._last_truth_mono > 1.0:
             # ground truth at 50 Hz (the sim camera photographs from it), asked until it flows
-            self._to_autopilot(lambda mav: mav.command_long_send(
-                self.system_id, 1, m.MAV_CMD_SET_MESSAGE_INTERVAL, 0, HIL_STATE_QUATERNION, 20_000, 0, 0, 0, 0, 0))
+            self._to_autopilot(
+                lambda mav: mav.command_long_send(
+                    self.system_id,
+                    1,
+                    m.MAV_CMD_SET_MESSAGE_INTERVAL,
+                    0,
+                    HIL_STATE_QUATERNION,
+                    20_000,
+                    0,
+                    0,
+                    0,
+                    0,
+                    0,
+                )
+            )
 
     def _to_autopilot(self, send: Callable) -> None:
         """Requests of the companion computer itself go out as MAV_COMP_ID_ONBOARD_COMPUTER (191):
@@ -187,8 +219,15 @@ class CaptureProcess:
             self._heard_autopilot = True
             self.system_id = msg.get_srcSystem()
         if t == "GLOBAL_POSITION_INT":
-            self.poses.add_position(msg.time_boot_ms / 1e3, msg.lat / 1e7, msg.lon / 1e7, msg.alt / 1e3,
-                                    msg.relative_alt / 1e3, msg.vx / 100.0, msg.vy / 100.0)
+            self.poses.add_position(
+                msg.time_boot_ms / 1e3,
+                msg.lat / 1e7,
+                msg.lon / 1e7,
+                msg.alt / 1e3,
+                msg.relative_alt / 1e3,
+                msg.vx / 100.0,
+                msg.vy / 100.0,
+            )
             self.clock.add_boot_sample(now, msg.time_boot_ms / 1e3)
             self._last_pose_mono = now
             if self.o.trigger == "plan":
@@ -198,7 +237,9 @@ class CaptureProcess:
         elif t == "ATTITUDE":
             from flightcore.rotations import quaternion_from_euler
 
-            self.poses.add_attitude(msg.time_boot_ms / 1e3, quaternion_from_euler(msg.roll, msg.pitch, msg.yaw))
+            self.poses.add_attitude(
+                msg.time_boot_ms / 1e3, quaternion_from_euler(msg.roll, msg.pitch, msg.yaw)
+            )
         elif t == "HIL_STATE_QUATERNION":
             ts = msg.time_usec / 1e6
             self._last_truth_mono = now
@@ -220,9 +261,15 @@ class CaptureProcess:
 
     def _command(self, msg) -> None:
         m = self.m
-        params = (msg.param1, msg.param2, msg.param3, msg.param4, float(msg.x if msg.get_type() == "COMMAND_INT"
-                                                                          else msg.param5),
-                  float(msg.y if msg.get_type() == "COMMAND_INT" else msg.param6), msg.param7)
+        params = (
+            msg.param1,
+            msg.param2,
+            msg.param3,
+            msg.param4,
+            float(msg.x if msg.get_type() == "COMMAND_INT" else msg.param5),
+            float(msg.y if msg.get_type() == "COMMAND_INT" else msg.param6),
+            msg.param7,
+        )
         cmd = msg.command
         src = (msg.get_srcSystem(), msg.get_srcComponent())
         reply = None
@@ -241,7 +288,9 @@ class CaptureProcess:
             self.component.start_capture(params)
             result = m.MAV_RESULT_ACCEPTED
             self._ack(cmd, result, src)
-            self._trigger(self._next_own_seq(), "MAV_CMD_IMAGE_START_CAPTURE", self.clock.boot_of_mono(time.monotonic()))
+            self._trigger(
+                self._next_own_seq(), "MAV_CMD_IMAGE_START_CAPTURE", self.clock.boot_of_mono(time.monotonic())
+            )
             if self.component.interval_s > 0:
                 self._next_interval_mono = time.monotonic() + self.component.interval_s
             return
@@ -249,8 +298,15 @@ class CaptureProcess:
             self.component.stop_capture()
             self._next_interval_mono = None
             result = m.MAV_RESULT_ACCEPTED
-        elif cmd in (m.MAV_CMD_SET_CAMERA_MODE, m.MAV_CMD_STORAGE_FORMAT if hasattr(m, "MAV_CMD_STORAGE_FORMAT") else -1):
-            result = m.MAV_RESULT_ACCEPTED if cmd == m.MAV_CMD_SET_CAMERA_MODE and params[1] == 0 else m.MAV_RESULT_DENIED
+        elif cmd in (
+            m.MAV_CMD_SET_CAMERA_MODE,
+            m.MAV_CMD_STORAGE_FORMAT if hasattr(m, "MAV_CMD_STORAGE_FORMAT") else -1,
+        ):
+            result = (
+                m.MAV_RESULT_ACCEPTED
+                if cmd == m.MAV_CMD_SET_CAMERA_MODE and params[1] == 0
+                else m.MAV_RESULT_DENIED
+            )
         else:
             if msg.target_component == 0:
                 return
@@ -287,8 +343,12 @@ class CaptureProcess:
     # -- the photo path --------------------------------------------------------------------------------
     def _trigger(self, seq: int, source: str, boot_s: float) -> None:
         mono = time.monotonic()
-        if (math.isfinite(boot_s) and self._last_trigger is not None and self._last_trigger[0] == source
-                and abs(boot_s - self._last_trigger[1]) < 0.005):
+        if (
+            math.isfinite(boot_s)
+            and self._last_trigger is not None
+            and self._last_trigger[0] == source
+            and abs(boot_s - self._last_trigger[1]) < 0.005
+        ):
             # A second trigger at the very same autopilot instant: one photo, counted, not taken twice.
             # Neither PX4 nor `sitl run` sends one (one shutter per cycle); a relayed duplicate could.
             self.counts["same_instant_triggers"] = self.counts.get("same_instant_triggers", 0) + 1
@@ -296,8 +356,9 @@ class CaptureProcess:
         self._last_trigger = (source, boot_s)
         unix = self.clock.unix_of_boot(boot_s, time.time()) if math.isfinite(boot_s) else time.time()
         # Durable first: the trigger is on disk before the shutter is pressed.
-        if not self.queue.record_trigger(self.o.mission_id, seq, source, boot_s if math.isfinite(boot_s) else None,
-                                         unix, mono):
+        if not self.queue.record_trigger(
+            self.o.mission_id, seq, source, boot_s if math.isfinite(boot_s) else None, unix, mono
+        ):
             self.counts["duplicates_ignored"] += 1
             return
         self.counts["triggers"] += 1
@@ -361,28 +422,46 @@ class CaptureProcess:
             self.log(f"capture: #{seq} FAILED: {exc}")
             return
         geotag = self._geotag(boot_s, source)
-        shot_doc = {"camera_file": shot.camera_file, "size_bytes": shot.size_bytes,
-                    "trigger_mono_s": shot.trigger_mono_s, "ack_mono_s": shot.ack_mono_s,
-                    "taken_mono_s": shot.taken_mono_s, "protocol": list(shot.protocol), "extra": shot.extra,
-                    "camera_model": self.camera.identity.model, "camera_serial": self.camera.identity.serial,
-                    "lens": self.camera.identity.lens, "trigger_source": source,
-                    # trigger heard -> shutter command sent / acknowledged: the latency that shows as an
-                    # along-track offset (speed x latency) when the vehicle does not hover
-                    "trigger_to_shutter_s": shot.trigger_mono_s - received_mono_s,
-                    "trigger_to_ack_s": shot.ack_mono_s - received_mono_s}
+        shot_doc = {
+            "camera_file": shot.camera_file,
+            "size_bytes": shot.size_bytes,
+            "trigger_mono_s": shot.trigger_mono_s,
+            "ack_mono_s": shot.ack_mono_s,
+            "taken_mono_s": shot.taken_mono_s,
+            "protocol": list(shot.protocol),
+            "extra": shot.extra,
+            "camera_model": self.camera.identity.model,
+            "camera_serial": self.camera.identity.serial,
+            "lens": self.camera.identity.lens,
+            "trigger_source": source,
+            # trigger heard -> shutter command sent / acknowledged: the latency that shows as an
+            # along-track offset (speed x latency) when the vehicle does not hover
+            "trigger_to_shutter_s": shot.trigger_mono_s - received_mono_s,
+            "trigger_to_ack_s": shot.ack_mono_s - received_mono_s,
+        }
         self.queue.record_shot(mid, seq, shot.camera_file, shot_doc, geotag)
         self._announce(seq, shot.camera_file, geotag)
-        self.log(f"capture: #{seq} {shot.camera_file} at {geotag['lat']:.7f}, {geotag['lon']:.7f} "
-                 f"({geotag['source']})")
+        self.log(
+            f"capture: #{seq} {shot.camera_file} at {geotag['lat']:.7f}, {geotag['lon']:.7f} "
+            f"({geotag['source']})"
+        )
         self._work.set()
 
     def _geotag(self, boot_s: float, source: str) -> dict:
         g: Geotag | None = self.poses.at(boot_s, source) if math.isfinite(boot_s) else None
         link_age = time.monotonic() - self._last_pose_mono
         if g is None:
-            return {"lat": None, "lon": None, "alt_amsl_m": None, "relative_alt_m": None, "source":
-                    "none: no autopilot position received", "accuracy_h_m": None, "accuracy_v_m": None,
-                    "utc": iso_utc(time.time()), "boot_s": boot_s}
+            return {
+                "lat": None,
+                "lon": None,
+                "alt_amsl_m": None,
+                "relative_alt_m": None,
+                "source": "none: no autopilot position received",
+                "accuracy_h_m": None,
+                "accuracy_v_m": None,
+                "utc": iso_utc(time.time()),
+                "boot_s": boot_s,
+            }
         roll, pitch, yaw = g.roll_pitch_yaw_deg
         src = g.source
         if link_age > LINK_LOST_S:
@@ -390,24 +469,42 @@ class CaptureProcess:
         h = g.pose.relative_alt_m - self.o.crop_height_m
         geom = self.camera.identity.geometry
         unix = self.clock.unix_of_boot(boot_s, time.time())
-        return {"lat": g.pose.lat_deg, "lon": g.pose.lon_deg, "alt_amsl_m": g.pose.alt_amsl_m,
-                "relative_alt_m": g.pose.relative_alt_m, "roll_deg": roll, "pitch_deg": pitch, "yaw_deg": yaw,
-                "q_wxyz": list(g.pose.q_wxyz), "source": src, "accuracy_h_m": g.accuracy_h_m,
-                "accuracy_v_m": g.accuracy_v_m, "gap_s": g.gap_s, "boot_s": boot_s, "unix_s": unix,
-                "utc": iso_utc(unix), "utc_source": self.clock.utc_source,
-                "clock_uncertainty_s": self.clock.uncertainty_s if self.clock.synced else None,
-                "gsd_mm_px": geom.gsd_mm_px(h) if h > 0 else None}
+        return {
+            "lat": g.pose.lat_deg,
+            "lon": g.pose.lon_deg,
+            "alt_amsl_m": g.pose.alt_amsl_m,
+            "relative_alt_m": g.pose.relative_alt_m,
+            "roll_deg": roll,
+            "pitch_deg": pitch,
+            "yaw_deg": yaw,
+            "q_wxyz": list(g.pose.q_wxyz),
+            "source": src,
+            "accuracy_h_m": g.accuracy_h_m,
+            "accuracy_v_m": g.accuracy_v_m,
+            "gap_s": g.gap_s,
+            "boot_s": boot_s,
+            "unix_s": unix,
+            "utc": iso_utc(unix),
+            "utc_source": self.clock.utc_source,
+            "clock_uncertainty_s": self.clock.uncertainty_s if self.clock.synced else None,
+            "gsd_mm_px": geom.gsd_mm_px(h) if h > 0 else None,
+        }
 
     def _announce(self, seq: int, file_url: str, geotag: dict) -> None:
         if not self.o.advertise_camera:
             return
         ok = geotag.get("lat") is not None
-        data = {"index": seq, "time_usec": int(geotag.get("unix_s", time.time()) * 1e6),
-                "lat_deg": geotag["lat"] if ok else 0.0, "lon_deg": geotag["lon"] if ok else 0.0,
-                "alt_amsl_m": geotag["alt_amsl_m"] if ok else 0.0,
-                "relative_alt_m": geotag["relative_alt_m"] if ok else 0.0,
-                "quaternion": geotag.get("q_wxyz", (1.0, 0.0, 0.0, 0.0)), "file_url": file_url,
-                "capture_result": 1}
+        data = {
+            "index": seq,
+            "time_usec": int(geotag.get("unix_s", time.time()) * 1e6),
+            "lat_deg": geotag["lat"] if ok else 0.0,
+            "lon_deg": geotag["lon"] if ok else 0.0,
+            "alt_amsl_m": geotag["alt_amsl_m"] if ok else 0.0,
+            "relative_alt_m": geotag["relative_alt_m"] if ok else 0.0,
+            "quaternion": geotag.get("q_wxyz", (1.0, 0.0, 0.0, 0.0)),
+            "file_url": file_url,
+            "capture_result": 1,
+        }
         self._send(self.component.image_captured(data, self._boot_ms()))
         self._send(self.component.capture_status(self._boot_ms()))
 
@@ -439,8 +536,16 @@ class CaptureProcess:
         from survey.capture.port import Shot
 
         s = row["shot"]
-        shot = Shot(row["seq"], s["camera_file"], s.get("size_bytes"), s["trigger_mono_s"], s["ack_mono_s"],
-                    s["taken_mono_s"], tuple(s.get("protocol", ())), dict(s.get("extra", {})))
+        shot = Shot(
+            row["seq"],
+            s["camera_file"],
+            s.get("size_bytes"),
+            s["trigger_mono_s"],
+            s["ack_mono_s"],
+            s["taken_mono_s"],
+            tuple(s.get("protocol", ())),
+            dict(s.get("extra", {})),
+        )
         name = f"{row['mission_id']}_{row['seq']:04d}_{Path(s['camera_file']).name}"
         dest = self.out / "original" / name
         try:
@@ -452,7 +557,9 @@ class CaptureProcess:
             return
         if shot.extra != s.get("extra"):
             self.queue.update_shot(row["mission_id"], row["seq"], {**s, "extra": shot.extra})
-        self.queue.record_fetched(row["mission_id"], row["seq"], str(path), sha256_file(path), path.stat().st_size)
+        self.queue.record_fetched(
+            row["mission_id"], row["seq"], str(path), sha256_file(path), path.stat().st_size
+        )
 
     def _tag(self, row: dict) -> bool:
         g = row["geotag"]
@@ -464,7 +571,9 @@ class CaptureProcess:
             self.queue.record_tagged(row["mission_id"], row["seq"], str(dest))
             return True
         try:
-            write_geotagged_copy(src, dest, _row(dest.name, g), g.get("unix_s") or time.time(), self.camera.identity)
+            write_geotagged_copy(
+                src, dest, _row(dest.name, g), g.get("unix_s") or time.time(), self.camera.identity
+            )
         except (ExifError, OSError) as exc:
             self.queue.record_failure(row["mission_id"], row["seq"], f"geotag: {exc}", 5.0)
             return False
@@ -472,15 +581,20 @@ class CaptureProcess:
         return True
 
     def _sidecars(self) -> None:
-        rows = [_row(Path(r["tagged_path"]).name, r["geotag"]) for r in self.queue.all(self.o.mission_id)
-                if r.get("tagged_path") and r["geotag"].get("lat") is not None]
+        rows = [
+            _row(Path(r["tagged_path"]).name, r["geotag"])
+            for r in self.queue.all(self.o.mission_id)
+            if r.get("tagged_path") and r["geotag"].get("lat") is not None
+        ]
         write_sidecars(self.out, rows)
 
     # -- running -----------------------------------------------------------------------------------------
     def run(self, until: Callable[[], bool] | None = None) -> dict:
         """Serve until `stop()` (or `until()` is true), then drain the queue; returns the summary."""
-        threads = [threading.Thread(target=self._camera_loop, name="capture-camera", daemon=True),
-                   threading.Thread(target=self._work_loop, name="capture-work", daemon=True)]
+        threads = [
+            threading.Thread(target=self._camera_loop, name="capture-camera", daemon=True),
+            threading.Thread(target=self._work_loop, name="capture-work", daemon=True),
+        ]
         for th in threads:
             th.start()
         if self.uploader is not None:
@@ -525,14 +639,19 @@ class CaptureProcess:
             recover = getattr(self.camera, "recover", None)
             shot = recover(row["seq"]) if recover is not None else None
             if shot is None:
-                self.queue.record_failure(self.o.mission_id, row["seq"], "the companion stopped between the "
-                                          "trigger and the shutter: no photo for this trigger", None)
+                self.queue.record_failure(
+                    self.o.mission_id,
+                    row["seq"],
+                    "the companion stopped between the trigger and the shutter: no photo for this trigger",
+                    None,
+                )
                 self.log(f"capture: #{row['seq']} lost: the companion stopped before its shutter")
 
     def _interval_shot(self, now: float) -> None:
         c = self.component
-        self._trigger(self._next_own_seq(), "MAV_CMD_IMAGE_START_CAPTURE interval",
-                      self.clock.boot_of_mono(now))
+        self._trigger(
+            self._next_own_seq(), "MAV_CMD_IMAGE_START_CAPTURE interval", self.clock.boot_of_mono(now)
+        )
         if c.remaining is not None:
             c.remaining -= 1
             if c.remaining <= 0:
@@ -565,34 +684,60 @@ class CaptureProcess:
 
     def summary(self) -> dict:
         counts = self.queue.counts()
-        return {"mission_id": self.o.mission_id, "states": counts, **self.counts,
-                "posts": self.uploader.posts if self.uploader else 0,
-                "clock": {"synced": self.clock.synced, "utc_source": self.clock.utc_source,
-                          "uncertainty_s": self.clock.uncertainty_s if self.clock.synced else None}}
+        return {
+            "mission_id": self.o.mission_id,
+            "states": counts,
+            **self.counts,
+            "posts": self.uploader.posts if self.uploader else 0,
+            "clock": {
+                "synced": self.clock.synced,
+                "utc_source": self.clock.utc_source,
+                "uncertainty_s": self.clock.uncertainty_s if self.clock.synced else None,
+            },
+        }
 
     def write_manifest(self) -> Path:
         from survey.capture.port import write_atomically
 
         rows = self.queue.all(self.o.mission_id)
-        doc = {"mission_id": self.o.mission_id, "camera": asdict_identity(self.camera.identity),
-               "summary": self.summary(), "captures": rows}
+        doc = {
+            "mission_id": self.o.mission_id,
+            "camera": asdict_identity(self.camera.identity),
+            "summary": self.summary(),
+            "captures": rows,
+        }
         return write_atomically(self.out / "captures.json", json.dumps(doc, indent=2, default=_json).encode())
 
 
 def asdict_identity(identity) -> dict:
     g = identity.geometry
-    return {"vendor": identity.vendor, "model": identity.model, "serial": identity.serial,
-            "firmware": identity.firmware, "lens": identity.lens, "image_px": [g.image_width_px, g.image_height_px],
-            "focal_length_px": g.focal_length_px, "focal_length_mm": g.focal_length_mm,
-            "sensor_mm": [g.sensor_width_mm, g.sensor_height_mm]}
+    return {
+        "vendor": identity.vendor,
+        "model": identity.model,
+        "serial": identity.serial,
+        "firmware": identity.firmware,
+        "lens": identity.lens,
+        "image_px": [g.image_width_px, g.image_height_px],
+        "focal_length_px": g.focal_length_px,
+        "focal_length_mm": g.focal_length_mm,
+        "sensor_mm": [g.sensor_width_mm, g.sensor_height_mm],
+    }
 
 
 def _row(name: str, g: dict) -> GeotagRow:
     roll, pitch, yaw = (g.get("roll_deg"), g.get("pitch_deg"), g.get("yaw_deg"))
     nan = math.nan
-    return GeotagRow(name, g["lat"], g["lon"], g["alt_amsl_m"], yaw if yaw is not None else nan,
-                     pitch if pitch is not None else nan, roll if roll is not None else nan,
-                     g.get("accuracy_h_m") or nan, g.get("accuracy_v_m") or nan)
+    return GeotagRow(
+        name,
+        g["lat"],
+        g["lon"],
+        g["alt_amsl_m"],
+        yaw if yaw is not None else nan,
+        pitch if pitch is not None else nan,
+        roll if roll is not None else nan,
+        g.get("accuracy_h_m") or nan,
+        g.get("accuracy_v_m") or nan,
+    )
 
 
 def _json(v: Any):
@@ -601,4 +746,3 @@ def _json(v: Any):
     if hasattr(v, "item"):
         return v.item()
     raise TypeError(type(v).__name__)
-

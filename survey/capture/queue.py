@@ -15,6 +15,7 @@ A restart resumes from the states on disk: `taken` rows are fetched again, `fetc
 service's commit and ours is re-sent safely and counted once (the 200 answer), never twice.
 (mission_id, seq) is unique: a trigger seen twice (two links, a re-request) is one capture.
 """
+
 from __future__ import annotations
 
 import json
@@ -77,51 +78,80 @@ class CaptureQueue:
             return self._db.execute(sql, params).rowcount
 
     # -- transitions ---------------------------------------------------------------------------------
-    def record_trigger(self, mission_id: str, seq: int, source: str, boot_s: float | None,
-                       unix_s: float | None, mono_s: float) -> bool:
+    def record_trigger(
+        self,
+        mission_id: str,
+        seq: int,
+        source: str,
+        boot_s: float | None,
+        unix_s: float | None,
+        mono_s: float,
+    ) -> bool:
         """A new trigger (True), or one already recorded (False: do not press the shutter again)."""
-        n = self._exec("INSERT OR IGNORE INTO captures (mission_id, seq, state, trigger_source, trigger_boot_s, "
-                       "trigger_unix_s, trigger_mono_s, created_unix) VALUES (?, ?, 'triggered', ?, ?, ?, ?, ?)",
-                       (mission_id, seq, source, boot_s, unix_s, mono_s, time.time()))
+        n = self._exec(
+            "INSERT OR IGNORE INTO captures (mission_id, seq, state, trigger_source, trigger_boot_s, "
+            "trigger_unix_s, trigger_mono_s, created_unix) VALUES (?, ?, 'triggered', ?, ?, ?, ?, ?)",
+            (mission_id, seq, source, boot_s, unix_s, mono_s, time.time()),
+        )
         return n == 1
 
     def record_shot(self, mission_id: str, seq: int, camera_file: str, shot: dict, geotag: dict) -> None:
-        self._exec("UPDATE captures SET state='taken', camera_file=?, shot=?, geotag=? "
-                   "WHERE mission_id=? AND seq=? AND state='triggered'",
-                   (camera_file, json.dumps(shot), json.dumps(geotag), mission_id, seq))
+        self._exec(
+            "UPDATE captures SET state='taken', camera_file=?, shot=?, geotag=? "
+            "WHERE mission_id=? AND seq=? AND state='triggered'",
+            (camera_file, json.dumps(shot), json.dumps(geotag), mission_id, seq),
+        )
 
     def update_shot(self, mission_id: str, seq: int, shot: dict) -> None:
-        self._exec("UPDATE captures SET shot=? WHERE mission_id=? AND seq=?", (json.dumps(shot), mission_id, seq))
+        self._exec(
+            "UPDATE captures SET shot=? WHERE mission_id=? AND seq=?", (json.dumps(shot), mission_id, seq)
+        )
 
     def record_fetched(self, mission_id: str, seq: int, path: str, sha: str, size: int) -> None:
-        self._exec("UPDATE captures SET state='fetched', original_path=?, sha256=?, bytes=?, last_error=NULL "
-                   "WHERE mission_id=? AND seq=? AND state='taken'", (path, sha, size, mission_id, seq))
+        self._exec(
+            "UPDATE captures SET state='fetched', original_path=?, sha256=?, bytes=?, last_error=NULL "
+            "WHERE mission_id=? AND seq=? AND state='taken'",
+            (path, sha, size, mission_id, seq),
+        )
 
     def record_tagged(self, mission_id: str, seq: int, path: str) -> None:
-        self._exec("UPDATE captures SET state='tagged', tagged_path=?, next_try_unix=0 "
-                   "WHERE mission_id=? AND seq=? AND state='fetched'", (path, mission_id, seq))
+        self._exec(
+            "UPDATE captures SET state='tagged', tagged_path=?, next_try_unix=0 "
+            "WHERE mission_id=? AND seq=? AND state='fetched'",
+            (path, mission_id, seq),
+        )
 
     def record_posted(self, mission_id: str, seq: int, service_id: str, duplicate: bool) -> None:
-        self._exec("UPDATE captures SET state='posted', service_id=?, service_dup=?, posted_unix=?, last_error=NULL "
-                   "WHERE mission_id=? AND seq=? AND state='tagged'",
-                   (service_id, int(duplicate), time.time(), mission_id, seq))
+        self._exec(
+            "UPDATE captures SET state='posted', service_id=?, service_dup=?, posted_unix=?, last_error=NULL "
+            "WHERE mission_id=? AND seq=? AND state='tagged'",
+            (service_id, int(duplicate), time.time(), mission_id, seq),
+        )
 
-    def record_failure(self, mission_id: str, seq: int, error: str, retry_in_s: float | None,
-                       now: float | None = None) -> None:
+    def record_failure(
+        self, mission_id: str, seq: int, error: str, retry_in_s: float | None, now: float | None = None
+    ) -> None:
         """A failed step: retried after `retry_in_s`, or (None) the capture is given up as failed."""
         if retry_in_s is None:
-            self._exec("UPDATE captures SET state='failed', last_error=?, attempts=attempts+1 "
-                       "WHERE mission_id=? AND seq=?", (error, mission_id, seq))
+            self._exec(
+                "UPDATE captures SET state='failed', last_error=?, attempts=attempts+1 "
+                "WHERE mission_id=? AND seq=?",
+                (error, mission_id, seq),
+            )
         else:
-            self._exec("UPDATE captures SET last_error=?, attempts=attempts+1, next_try_unix=? "
-                       "WHERE mission_id=? AND seq=?", (error, (time.time() if now is None else now) + retry_in_s, mission_id, seq))
+            self._exec(
+                "UPDATE captures SET last_error=?, attempts=attempts+1, next_try_unix=? "
+                "WHERE mission_id=? AND seq=?",
+                (error, (time.time() if now is None else now) + retry_in_s, mission_id, seq),
+            )
 
     # -- queries ----------------------------------------------------------------------------------------
     def due(self, state: str, limit: int = 50, now: float | None = None) -> list[dict]:
         with self._lock:
-            rows = self._db.execute("SELECT * FROM captures WHERE state=? AND next_try_unix<=? ORDER BY "
-                                    "created_unix LIMIT ?",
-                                    (state, time.time() if now is None else now, limit)).fetchall()
+            rows = self._db.execute(
+                "SELECT * FROM captures WHERE state=? AND next_try_unix<=? ORDER BY created_unix LIMIT ?",
+                (state, time.time() if now is None else now, limit),
+            ).fetchall()
         return [_decode(r) for r in rows]
 
     def all(self, mission_id: str | None = None) -> list[dict]:
@@ -129,20 +159,23 @@ class CaptureQueue:
             if mission_id is None:
                 rows = self._db.execute("SELECT * FROM captures ORDER BY mission_id, seq").fetchall()
             else:
-                rows = self._db.execute("SELECT * FROM captures WHERE mission_id=? ORDER BY seq",
-                                        (mission_id,)).fetchall()
+                rows = self._db.execute(
+                    "SELECT * FROM captures WHERE mission_id=? ORDER BY seq", (mission_id,)
+                ).fetchall()
         return [_decode(r) for r in rows]
 
     def counts(self) -> dict[str, int]:
         with self._lock:
             rows = self._db.execute("SELECT state, COUNT(*) FROM captures GROUP BY state").fetchall()
-        out = {s: 0 for s in STATES}
+        out = dict.fromkeys(STATES, 0)
         out.update({r[0]: r[1] for r in rows})
         return out
 
     def max_seq(self, mission_id: str) -> int:
         with self._lock:
-            row = self._db.execute("SELECT MAX(seq) FROM captures WHERE mission_id=?", (mission_id,)).fetchone()
+            row = self._db.execute(
+                "SELECT MAX(seq) FROM captures WHERE mission_id=?", (mission_id,)
+            ).fetchone()
         return -1 if row[0] is None else int(row[0])
 
 

@@ -7,17 +7,26 @@ camera's own EXIF (Make GoPro, Model, serial, firmware, lens, focal length, came
 DateTimeOriginal; no GPS: the companion geotags). Rendering in `fetch` stands for the camera's
 encoding and the Wi-Fi download: it may run after the shot, off the trigger path.
 """
+
 from __future__ import annotations
 
 import io
 import threading
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
+from datetime import UTC
 from pathlib import Path
-from typing import Callable
 
 from survey.capture.geotag import Pose
-from survey.capture.port import CameraError, CameraIdentity, CameraStatus, HERO9_WIDE_IDENTITY, Shot, write_atomically
+from survey.capture.port import (
+    HERO9_WIDE_IDENTITY,
+    CameraError,
+    CameraIdentity,
+    CameraStatus,
+    Shot,
+    write_atomically,
+)
 from survey.synthetic.field_scene import CameraView, FieldScene
 
 
@@ -33,10 +42,15 @@ class SimOptions:
 class SimCamera:
     """The `Camera` port over a `FieldScene`."""
 
-    def __init__(self, scene: FieldScene, to_local: Callable[[float, float], tuple[float, float]],
-                 truth: Callable[[], Pose | None], options: SimOptions = SimOptions(),
-                 identity: CameraIdentity = HERO9_WIDE_IDENTITY,
-                 unix_of_boot: Callable[[float], float] | None = None) -> None:
+    def __init__(
+        self,
+        scene: FieldScene,
+        to_local: Callable[[float, float], tuple[float, float]],
+        truth: Callable[[], Pose | None],
+        options: SimOptions = SimOptions(),
+        identity: CameraIdentity = HERO9_WIDE_IDENTITY,
+        unix_of_boot: Callable[[float], float] | None = None,
+    ) -> None:
         self.scene = scene
         self.to_local = to_local  # (lon, lat) -> field-local (x, y) metres
         self.truth = truth
@@ -62,17 +76,39 @@ class SimCamera:
             n = self.photos
         name = f"100GOPRO/GOPR{n:04d}.JPG"
         t1 = time.monotonic()
-        return Shot(seq, name, None, t0, t1, t1, ("sim: shutter",),
-                    {"true_pose": {"time_boot_s": pose.time_boot_s, "lat": pose.lat_deg, "lon": pose.lon_deg,
-                                   "alt_amsl_m": pose.alt_amsl_m, "relative_alt_m": pose.relative_alt_m,
-                                   "q_wxyz": list(pose.q_wxyz)}})
+        return Shot(
+            seq,
+            name,
+            None,
+            t0,
+            t1,
+            t1,
+            ("sim: shutter",),
+            {
+                "true_pose": {
+                    "time_boot_s": pose.time_boot_s,
+                    "lat": pose.lat_deg,
+                    "lon": pose.lon_deg,
+                    "alt_amsl_m": pose.alt_amsl_m,
+                    "relative_alt_m": pose.relative_alt_m,
+                    "q_wxyz": list(pose.q_wxyz),
+                }
+            },
+        )
 
     def view_of(self, pose: dict) -> CameraView:
         g = self.identity.geometry
         x, y = self.to_local(pose["lon"], pose["lat"])
         w, h = self.options.frame_px or (g.image_width_px, g.image_height_px)
-        return CameraView(x, y, pose["relative_alt_m"] - self.options.crop_height_m, tuple(pose["q_wxyz"]),
-                          int(w), int(h), g.focal_length_px)
+        return CameraView(
+            x,
+            y,
+            pose["relative_alt_m"] - self.options.crop_height_m,
+            tuple(pose["q_wxyz"]),
+            int(w),
+            int(h),
+            g.focal_length_px,
+        )
 
     def fetch(self, shot: Shot, dest: Path) -> Path:
         from PIL import Image
@@ -91,38 +127,61 @@ class SimCamera:
         buf = io.BytesIO()
         Image.fromarray(fv.image_rgb).save(buf, "JPEG", quality=self.options.jpeg_quality, exif=cam_exif)
         data = buf.getvalue()
-        shot.extra.update({"true_heads": fv.labelled_heads, "true_heads_in_frame": fv.heads_in_frame,
-                           "true_x_m": view.x_m, "true_y_m": view.y_m, "true_gsd_mm_px": fv.gsd_mm_px,
-                           "true_area_m2": fv.area_m2,
-                           "true_heads_per_m2_at_centre": self.scene.true_density(view.x_m, view.y_m),
-                           "frame_px": [view.image_width_px, view.image_height_px]})
+        shot.extra.update(
+            {
+                "true_heads": fv.labelled_heads,
+                "true_heads_in_frame": fv.heads_in_frame,
+                "true_x_m": view.x_m,
+                "true_y_m": view.y_m,
+                "true_gsd_mm_px": fv.gsd_mm_px,
+                "true_area_m2": fv.area_m2,
+                "true_heads_per_m2_at_centre": self.scene.true_density(view.x_m, view.y_m),
+                "frame_px": [view.image_width_px, view.image_height_px],
+            }
+        )
         return write_atomically(Path(dest), data)
 
     def status(self) -> CameraStatus:
-        return CameraStatus(ready=self._open, battery_pct=100, remaining_photos=9999,
-                            detail="simulated HERO9 Black")
+        return CameraStatus(
+            ready=self._open, battery_pct=100, remaining_photos=9999, detail="simulated HERO9 Black"
+        )
 
     def close(self) -> None:
         self._open = False
 
 
 def _camera_exif(identity: CameraIdentity, unix_s: float) -> bytes:
+    from datetime import datetime
+
     import piexif
-    from datetime import datetime, timezone
 
-    t = datetime.fromtimestamp(unix_s, timezone.utc)
+    t = datetime.fromtimestamp(unix_s, UTC)
     g = identity.geometry
-    return piexif.dump({
-        "0th": {piexif.ImageIFD.Make: identity.vendor.encode(), piexif.ImageIFD.Model: identity.model.encode(),
-                piexif.ImageIFD.Software: identity.firmware.encode()},
-        "Exif": {piexif.ExifIFD.DateTimeOriginal: t.strftime("%Y:%m:%d %H:%M:%S").encode(),  # 1 s, camera clock
-                 piexif.ExifIFD.BodySerialNumber: identity.serial.encode(),
-                 piexif.ExifIFD.LensModel: identity.lens.encode(),
-                 piexif.ExifIFD.FocalLength: (int(round(g.focal_length_mm * 1000)), 1000)},
-        "GPS": {}, "1st": {}, "thumbnail": None})
+    return piexif.dump(
+        {
+            "0th": {
+                piexif.ImageIFD.Make: identity.vendor.encode(),
+                piexif.ImageIFD.Model: identity.model.encode(),
+                piexif.ImageIFD.Software: identity.firmware.encode(),
+            },
+            "Exif": {
+                piexif.ExifIFD.DateTimeOriginal: t.strftime(
+                    "%Y:%m:%d %H:%M:%S"
+                ).encode(),  # 1 s, camera clock
+                piexif.ExifIFD.BodySerialNumber: identity.serial.encode(),
+                piexif.ExifIFD.LensModel: identity.lens.encode(),
+                piexif.ExifIFD.FocalLength: (int(round(g.focal_length_mm * 1000)), 1000),
+            },
+            "GPS": {},
+            "1st": {},
+            "thumbnail": None,
+        }
+    )
 
 
-def scene_from_plan(plan, heads_per_m2: Callable[[float, float], float], seed: int = 0) -> tuple[FieldScene, Callable]:
+def scene_from_plan(
+    plan, heads_per_m2: Callable[[float, float], float], seed: int = 0
+) -> tuple[FieldScene, Callable]:
     """The field scene of a `survey.plan.Plan`'s field, and its (lon, lat) -> local (x, y) map."""
     from shapely.geometry import Point
 
@@ -134,4 +193,3 @@ def scene_from_plan(plan, heads_per_m2: Callable[[float, float], float], seed: i
         return x, y
 
     return scene, to_local
-

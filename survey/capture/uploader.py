@@ -7,6 +7,7 @@ harmless, so "exactly once" holds across kills and restarts. Connection errors, 
 and 429 are retried after 1, 2, 4 ... 30 s (+-20 % jitter); another 4xx is the capture's fault
 (bad metadata) and is retried only every 5 minutes, with the service's answer kept in `last_error`.
 """
+
 from __future__ import annotations
 
 import json
@@ -14,8 +15,8 @@ import math
 import random
 import threading
 import time
+from collections.abc import Callable
 from pathlib import Path
-from typing import Callable
 
 from survey.capture.queue import CaptureQueue
 
@@ -34,23 +35,42 @@ def capture_metadata(row: dict) -> dict:
     """The `CaptureMeta` JSON of a queue row."""
     g = row["geotag"]
     shot = row.get("shot") or {}
-    meta = {"mission_id": row["mission_id"], "time": g.get("utc"), "lat": g["lat"], "lon": g["lon"],
-            "altitude_m": g["relative_alt_m"], "yaw_deg": g.get("yaw_deg"), "capture_index": row["seq"],
-            "gsd_mm_px": g.get("gsd_mm_px"),
-            "camera_model": shot.get("camera_model"), "camera_serial": shot.get("camera_serial"),
-            "lens": shot.get("lens"), "file_name": row.get("camera_file"), "trigger_seq": row["seq"],
-            "geotag_source": g.get("source"), "geotag_accuracy_h_m": g.get("accuracy_h_m"),
-            "geotag_accuracy_v_m": g.get("accuracy_v_m"), "roll_deg": g.get("roll_deg"),
-            "pitch_deg": g.get("pitch_deg")}
+    meta = {
+        "mission_id": row["mission_id"],
+        "time": g.get("utc"),
+        "lat": g["lat"],
+        "lon": g["lon"],
+        "altitude_m": g["relative_alt_m"],
+        "yaw_deg": g.get("yaw_deg"),
+        "capture_index": row["seq"],
+        "gsd_mm_px": g.get("gsd_mm_px"),
+        "camera_model": shot.get("camera_model"),
+        "camera_serial": shot.get("camera_serial"),
+        "lens": shot.get("lens"),
+        "file_name": row.get("camera_file"),
+        "trigger_seq": row["seq"],
+        "geotag_source": g.get("source"),
+        "geotag_accuracy_h_m": g.get("accuracy_h_m"),
+        "geotag_accuracy_v_m": g.get("accuracy_v_m"),
+        "roll_deg": g.get("roll_deg"),
+        "pitch_deg": g.get("pitch_deg"),
+    }
     return {k: (None if isinstance(v, float) and not math.isfinite(v) else v) for k, v in meta.items()}
 
 
 class Uploader:
     """Posts due rows; `run_once` for tests and the shutdown flush, `start`/`stop` for a thread."""
 
-    def __init__(self, queue: CaptureQueue, base_url: str, token: str | None = None,
-                 client=None, clock: Callable[[], float] = time.time, timeout_s: float = 60.0,
-                 log: Callable[[str], None] = lambda s: None) -> None:
+    def __init__(
+        self,
+        queue: CaptureQueue,
+        base_url: str,
+        token: str | None = None,
+        client=None,
+        clock: Callable[[], float] = time.time,
+        timeout_s: float = 60.0,
+        log: Callable[[str], None] = lambda s: None,
+    ) -> None:
         import httpx
 
         self.queue = queue
@@ -90,18 +110,29 @@ class Uploader:
             try:
                 data = path.read_bytes()
             except OSError as exc:
-                self.queue.record_failure(row["mission_id"], row["seq"], f"geotagged file unreadable: {exc}",
-                                          PERMANENT_RETRY_S, now=self.clock())
+                self.queue.record_failure(
+                    row["mission_id"],
+                    row["seq"],
+                    f"geotagged file unreadable: {exc}",
+                    PERMANENT_RETRY_S,
+                    now=self.clock(),
+                )
                 continue
             self.posts += 1
             try:
-                r = self.client.post("/captures", files={"image": (path.name, data, "image/jpeg")},
-                                     data={"metadata": json.dumps(capture_metadata(row))})
+                r = self.client.post(
+                    "/captures",
+                    files={"image": (path.name, data, "image/jpeg")},
+                    data={"metadata": json.dumps(capture_metadata(row))},
+                )
             except httpx.HTTPError as exc:
                 delay = backoff_s(row["attempts"], self._rng)
-                self.queue.record_failure(row["mission_id"], row["seq"], f"service unreachable: {exc!r}", delay,
-                                          now=self.clock())
-                self.log(f"capture: post of #{row['seq']} failed ({type(exc).__name__}); retry in {delay:.1f} s")
+                self.queue.record_failure(
+                    row["mission_id"], row["seq"], f"service unreachable: {exc!r}", delay, now=self.clock()
+                )
+                self.log(
+                    f"capture: post of #{row['seq']} failed ({type(exc).__name__}); retry in {delay:.1f} s"
+                )
                 continue
             if r.status_code in (200, 201):
                 body = r.json()
@@ -109,15 +140,26 @@ class Uploader:
                 self.posted += 1
                 self.duplicates += r.status_code == 200
                 done += 1
-                self.log(f"capture: #{row['seq']} posted ({'already known' if r.status_code == 200 else 'new'})")
+                self.log(
+                    f"capture: #{row['seq']} posted ({'already known' if r.status_code == 200 else 'new'})"
+                )
             elif r.status_code >= 500 or r.status_code in (408, 429):
                 delay = backoff_s(row["attempts"], self._rng)
-                self.queue.record_failure(row["mission_id"], row["seq"], f"service {r.status_code}: {r.text[:200]}",
-                                          delay, now=self.clock())
+                self.queue.record_failure(
+                    row["mission_id"],
+                    row["seq"],
+                    f"service {r.status_code}: {r.text[:200]}",
+                    delay,
+                    now=self.clock(),
+                )
             else:
-                self.queue.record_failure(row["mission_id"], row["seq"],
-                                          f"service refused it: {r.status_code} {r.text[:300]}",
-                                          PERMANENT_RETRY_S, now=self.clock())
+                self.queue.record_failure(
+                    row["mission_id"],
+                    row["seq"],
+                    f"service refused it: {r.status_code} {r.text[:300]}",
+                    PERMANENT_RETRY_S,
+                    now=self.clock(),
+                )
                 self.log(f"capture: #{row['seq']} refused by the service: {r.status_code} {r.text[:200]}")
         return done
 
@@ -130,7 +172,7 @@ class Uploader:
             self._wake.wait(0.5)
             self._wake.clear()
 
-    def start(self) -> "Uploader":
+    def start(self) -> Uploader:
         self._thread = threading.Thread(target=self._loop, name="capture-uploader", daemon=True)
         self._thread.start()
         return self

@@ -40,7 +40,7 @@ class BlobDetector:
             raise ValueError(f"invalid BlobDetector parameters: {self}")
 
     @classmethod
-    def for_gsd(cls, gsd_mm_px: float) -> "BlobDetector":
+    def for_gsd(cls, gsd_mm_px: float) -> BlobDetector:
         """Parameters scaled from the 0.5 mm/px tuning to another ground sampling distance."""
         s = 0.5 / gsd_mm_px
         return cls(erode_px=max(0, round(3 * s)), min_area_px=max(1, round(60 * s * s)))
@@ -71,7 +71,9 @@ class BlobDetector:
             if sl is None or areas[i] < self.min_area_px:
                 continue
             ys, xs = sl
-            boxes.append((max(0, xs.start - e), max(0, ys.start - e), min(w, xs.stop + e), min(h, ys.stop + e)))
+            boxes.append(
+                (max(0, xs.start - e), max(0, ys.start - e), min(w, xs.stop + e), min(h, ys.stop + e))
+            )
             # A confidence-like score: how far the blob's mean colour is above the threshold.
             scores.append(float(np.clip(0.5 + (mean_f[i - 1] - self.threshold), 0.0, 1.0)))
         return Detections(np.asarray(boxes, float).reshape(-1, 4), np.asarray(scores, float))

@@ -10,7 +10,7 @@ import argparse
 import csv
 import json
 import sys
-from typing import Iterable
+from collections.abc import Iterable
 
 from survey.counting.count import CountSummary, count_images
 from survey.counting.detector import CountingError
@@ -24,10 +24,16 @@ _CSV_FIELDS = ("path", "heads", "width_px", "height_px", "area_m2", "heads_per_m
 def _table(summary: CountSummary) -> str:
     from tabulate import tabulate
 
-    rows = [(r.path, "-" if r.heads is None else r.heads,
-             f"{r.width_px}x{r.height_px}" if r.width_px else "-",
-             "-" if r.heads_per_m2 is None else f"{r.heads_per_m2:.1f}",
-             "ok" if r.error is None else f"skipped: {r.error}") for r in summary.images]
+    rows = [
+        (
+            r.path,
+            "-" if r.heads is None else r.heads,
+            f"{r.width_px}x{r.height_px}" if r.width_px else "-",
+            "-" if r.heads_per_m2 is None else f"{r.heads_per_m2:.1f}",
+            "ok" if r.error is None else f"skipped: {r.error}",
+        )
+        for r in summary.images
+    ]
     text = tabulate(rows, headers=("image", "heads", "size (px)", "heads/m²", "status"))
     total = f"\n\ntotal: {summary.total_heads} heads in {len(summary.counted)} images"
     if summary.mean_heads_per_m2 is not None:
@@ -47,8 +53,14 @@ def _handle(args: argparse.Namespace) -> int:
     except (CountingError, ValueError) as exc:
         print(f"survey count: error: {exc}", file=sys.stderr)
         return 2
-    summary = count_images(paths, detector, area_m2=args.area_m2, gsd_mm_px=args.gsd_mm_px,
-                           annotate_dir=args.save_annotated, progress=not args.no_progress)
+    summary = count_images(
+        paths,
+        detector,
+        area_m2=args.area_m2,
+        gsd_mm_px=args.gsd_mm_px,
+        annotate_dir=args.save_annotated,
+        progress=not args.no_progress,
+    )
     if args.csv:
         with open(args.csv, "w", newline="") as fh:
             w = csv.DictWriter(fh, fieldnames=_CSV_FIELDS, extrasaction="ignore")
@@ -83,7 +95,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 def register(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
     """Add `survey count` to the survey CLI."""
-    return add_subcommand(subparsers, "count", "count wheat heads in images (YOLOv8, tiled)", __doc__, add_arguments)
+    return add_subcommand(
+        subparsers, "count", "count wheat heads in images (YOLOv8, tiled)", __doc__, add_arguments
+    )
 
 
 def main(argv: Iterable[str] | None = None) -> int:

@@ -6,9 +6,9 @@ The core of `survey count`; the CLI (`survey.counting.cli`) only parses flags an
 from __future__ import annotations
 
 import time
+from collections.abc import Iterable
 from dataclasses import asdict, dataclass
 from pathlib import Path
-from typing import Iterable
 
 from survey.counting.annotate import save_annotated
 from survey.counting.detector import Detector, ImageReadError
@@ -101,10 +101,22 @@ def count_images(
             continue
         h, w = img.shape[:2]
         dets = detector.detect(img)
-        area = area_m2 if area_m2 is not None else (
-            w * h * (gsd_mm_px / 1000.0) ** 2 if gsd_mm_px is not None else None)
+        area = (
+            area_m2
+            if area_m2 is not None
+            else (w * h * (gsd_mm_px / 1000.0) ** 2 if gsd_mm_px is not None else None)
+        )
         ann = str(save_annotated(img, dets, annotate_dir, p)) if annotate_dir is not None else None
-        results.append(ImageCount(
-            str(p), len(dets), w, h, area, len(dets) / area if area else None,
-            round(time.perf_counter() - t0, 4), ann))
+        results.append(
+            ImageCount(
+                str(p),
+                len(dets),
+                w,
+                h,
+                area,
+                len(dets) / area if area else None,
+                round(time.perf_counter() - t0, 4),
+                ann,
+            )
+        )
     return CountSummary(tuple(results))

@@ -27,30 +27,29 @@ class Detections:
         object.__setattr__(self, "scores", scores)
 
     @classmethod
-    def empty(cls) -> "Detections":
+    def empty(cls) -> Detections:
         return cls(np.zeros((0, 4)), np.zeros(0))
 
     @classmethod
-    def concatenate(cls, parts: list["Detections"]) -> "Detections":
+    def concatenate(cls, parts: list[Detections]) -> Detections:
         if not parts:
             return cls.empty()
-        return cls(np.concatenate([p.boxes_xyxy for p in parts]),
-                   np.concatenate([p.scores for p in parts]))
+        return cls(np.concatenate([p.boxes_xyxy for p in parts]), np.concatenate([p.scores for p in parts]))
 
     def __len__(self) -> int:
         return int(self.scores.shape[0])
 
-    def shifted(self, dx_px: float, dy_px: float) -> "Detections":
+    def shifted(self, dx_px: float, dy_px: float) -> Detections:
         """The same boxes moved by (dx, dy) px — tile coordinates to frame coordinates."""
         return Detections(self.boxes_xyxy + np.array([dx_px, dy_px, dx_px, dy_px]), self.scores)
 
-    def scaled(self, sx: float, sy: float) -> "Detections":
+    def scaled(self, sx: float, sy: float) -> Detections:
         return Detections(self.boxes_xyxy * np.array([sx, sy, sx, sy]), self.scores)
 
-    def select(self, keep: np.ndarray) -> "Detections":
+    def select(self, keep: np.ndarray) -> Detections:
         return Detections(self.boxes_xyxy[keep], self.scores[keep])
 
-    def above(self, conf: float) -> "Detections":
+    def above(self, conf: float) -> Detections:
         """Only detections with score >= conf."""
         return self.select(self.scores >= conf)
 
@@ -90,8 +89,12 @@ class MatchMetric(str, Enum):
     IOS = "ios"
 
 
-def greedy_nms(dets: Detections, threshold: float, metric: MatchMetric = MatchMetric.IOU,
-               groups: np.ndarray | None = None) -> Detections:
+def greedy_nms(
+    dets: Detections,
+    threshold: float,
+    metric: MatchMetric = MatchMetric.IOU,
+    groups: np.ndarray | None = None,
+) -> Detections:
     """Greedy non-maximum suppression: keep the best-scoring box, drop those matching it.
 
     With ``groups`` (one int per box, e.g. the tile it came from), a box only suppresses boxes of
@@ -147,8 +150,12 @@ def _row_blocks(n_rows: int, n_cols: int, max_pairs: int) -> range:
     return range(0, n_rows, max(1, max_pairs // max(1, n_cols)))
 
 
-def match_to_truth(pred_xyxy: np.ndarray, true_xyxy: np.ndarray, iou_threshold: float = 0.5,
-                   max_pairs: int = MAX_PAIRS_PER_BLOCK) -> tuple[int, int, int]:
+def match_to_truth(
+    pred_xyxy: np.ndarray,
+    true_xyxy: np.ndarray,
+    iou_threshold: float = 0.5,
+    max_pairs: int = MAX_PAIRS_PER_BLOCK,
+) -> tuple[int, int, int]:
     """One-to-one greedy matching at IoU >= threshold: returns (TP, FP, FN).
 
     Predictions are taken in the given order (pass them sorted by score). The IoU matrix is built
@@ -162,7 +169,7 @@ def match_to_truth(pred_xyxy: np.ndarray, true_xyxy: np.ndarray, iou_threshold: 
     tp = 0
     step = _row_blocks(pred.shape[0], true.shape[0], max_pairs).step
     for start in range(0, pred.shape[0], step):
-        iou = pairwise_iou(pred[start:start + step], true)
+        iou = pairwise_iou(pred[start : start + step], true)
         for row_iou in iou:
             row = np.where(taken, -1.0, row_iou)
             j = int(np.argmax(row))
@@ -172,8 +179,9 @@ def match_to_truth(pred_xyxy: np.ndarray, true_xyxy: np.ndarray, iou_threshold: 
     return tp, pred.shape[0] - tp, true.shape[0] - tp
 
 
-def count_fragment_pairs(boxes_xyxy: np.ndarray, ios_min: float = 0.8, iou_max: float = 0.5,
-                         max_pairs: int = MAX_PAIRS_PER_BLOCK) -> int:
+def count_fragment_pairs(
+    boxes_xyxy: np.ndarray, ios_min: float = 0.8, iou_max: float = 0.5, max_pairs: int = MAX_PAIRS_PER_BLOCK
+) -> int:
     """Pairs of boxes where one lies almost inside the other (IoS >= ``ios_min``) but they are not
     the same box (IoU < ``iou_max``): a head cut by a tile edge reported beside the whole head.
     Counted a block of rows at a time (bounded memory)."""
@@ -182,7 +190,7 @@ def count_fragment_pairs(boxes_xyxy: np.ndarray, ios_min: float = 0.8, iou_max: 
     total = 0
     blocks = _row_blocks(n, n, max_pairs)
     for start in blocks:
-        blk = b[start:start + blocks.step]
+        blk = b[start : start + blocks.step]
         hit = (pairwise_ios(blk, b) >= ios_min) & (pairwise_iou(blk, b) < iou_max)
         rows = np.arange(start, start + blk.shape[0])[:, None]
         total += int((hit & (np.arange(n)[None, :] > rows)).sum())  # each pair once (j > i)

@@ -25,9 +25,16 @@ BACKENDS = ("auto", "torch", "onnx")
 _DEFAULT_CONF, _DEFAULT_TILE_PX, _DEFAULT_OVERLAP_PX = 0.25, 640, 192
 
 
-def build_detector(kind: str = "yolo", weights: str | Path | None = None, conf: float | None = None,
-                   imgsz: int = 640, tile_px: int | None = None, overlap_px: int | None = None,
-                   gsd_mm_px: float | None = None, backend: str = "auto") -> Detector:
+def build_detector(
+    kind: str = "yolo",
+    weights: str | Path | None = None,
+    conf: float | None = None,
+    imgsz: int = 640,
+    tile_px: int | None = None,
+    overlap_px: int | None = None,
+    gsd_mm_px: float | None = None,
+    backend: str = "auto",
+) -> Detector:
     """A detector, tiled when ``tile_px > 0`` (a frame smaller than a tile is one tile).
 
     ``yolo`` takes ``weights`` (an existing .pt; checked before Ultralytics is touched; None = the
@@ -50,7 +57,9 @@ def build_detector(kind: str = "yolo", weights: str | Path | None = None, conf: 
         inf = card.inference if card is not None else None
         conf = conf if conf is not None else (inf.conf if inf else _DEFAULT_CONF)
         tile_px = tile_px if tile_px is not None else (inf.tile_px if inf else _DEFAULT_TILE_PX)
-        overlap_px = overlap_px if overlap_px is not None else (inf.overlap_px if inf else _DEFAULT_OVERLAP_PX)
+        overlap_px = (
+            overlap_px if overlap_px is not None else (inf.overlap_px if inf else _DEFAULT_OVERLAP_PX)
+        )
         iou = inf.iou if inf else 0.6
         base = _yolo_backend(path, backend, conf, iou, tile_px if tile_px > 0 else imgsz)
     elif kind == "blob":
@@ -72,29 +81,65 @@ def _yolo_backend(weights: Path, backend: str, conf: float, iou: float, imgsz: i
         if onnx is not None:
             return OnnxDetector.load(onnx, conf=conf, iou=iou)
         if backend == "onnx":
-            raise OnnxModelError(f"no ONNX export of {weights} that matches it at {onnx_path_for(weights)} "
-                                 "(run `survey export-model`; onnxruntime must be installed)")
+            raise OnnxModelError(
+                f"no ONNX export of {weights} that matches it at {onnx_path_for(weights)} "
+                "(run `survey export-model`; onnxruntime must be installed)"
+            )
     from survey.counting.yolo import YoloDetector  # lazy: imports torch
 
     return YoloDetector.load(weights, conf=conf, iou=iou, imgsz=imgsz)
 
 
 def add_detector_arguments(p: argparse.ArgumentParser, weights_required: bool = False) -> None:
-    p.add_argument("--weights", metavar="PATH.pt", required=weights_required,
-                   help="trained YOLOv8 weights (default: the shipped detector, survey/models/)")
-    p.add_argument("--detector", choices=DETECTOR_KINDS, default="yolo",
-                   help="yolo (default) or blob (classical colour baseline, no weights)")
-    p.add_argument("--backend", choices=BACKENDS, default="auto",
-                   help="auto (ONNX Runtime when an export matches the weights, else PyTorch), torch, onnx")
-    p.add_argument("--conf", type=float, default=None,
-                   help="confidence threshold (default: the model card's, chosen on validation; else 0.25)")
-    p.add_argument("--tile", type=int, default=None, metavar="PX",
-                   help="tile size for large frames, 0 = one resized pass (default: the model card's, else 640)")
-    p.add_argument("--overlap", type=int, default=None, metavar="PX",
-                   help="tile overlap, at least the largest head in px (default: the model card's, else 192)")
+    p.add_argument(
+        "--weights",
+        metavar="PATH.pt",
+        required=weights_required,
+        help="trained YOLOv8 weights (default: the shipped detector, survey/models/)",
+    )
+    p.add_argument(
+        "--detector",
+        choices=DETECTOR_KINDS,
+        default="yolo",
+        help="yolo (default) or blob (classical colour baseline, no weights)",
+    )
+    p.add_argument(
+        "--backend",
+        choices=BACKENDS,
+        default="auto",
+        help="auto (ONNX Runtime when an export matches the weights, else PyTorch), torch, onnx",
+    )
+    p.add_argument(
+        "--conf",
+        type=float,
+        default=None,
+        help="confidence threshold (default: the model card's, chosen on validation; else 0.25)",
+    )
+    p.add_argument(
+        "--tile",
+        type=int,
+        default=None,
+        metavar="PX",
+        help="tile size for large frames, 0 = one resized pass (default: the model card's, else 640)",
+    )
+    p.add_argument(
+        "--overlap",
+        type=int,
+        default=None,
+        metavar="PX",
+        help="tile overlap, at least the largest head in px (default: the model card's, else 192)",
+    )
     p.add_argument("--imgsz", type=int, default=640, help="YOLO input size when not tiling")
 
 
 def detector_from_args(args: argparse.Namespace, gsd_mm_px: float | None = None) -> Detector:
-    return build_detector(args.detector, args.weights, args.conf, args.imgsz, args.tile,
-                          args.overlap, gsd_mm_px, getattr(args, "backend", "auto"))
+    return build_detector(
+        args.detector,
+        args.weights,
+        args.conf,
+        args.imgsz,
+        args.tile,
+        args.overlap,
+        gsd_mm_px,
+        getattr(args, "backend", "auto"),
+    )

@@ -42,8 +42,10 @@ def _open_checked(data: bytes, name: str, max_pixels: int):
         raise ImageReadError(f"{name}: unsupported image format {fmt!r}", unsupported=True)
     if im.width * im.height > max_pixels:
         im.close()
-        raise ImageTooLargeError(f"{name}: {im.width}x{im.height} px ({im.width * im.height / 1e6:.1f} MP) "
-                                 f"is larger than the {max_pixels / 1e6:.0f} MP allowed")
+        raise ImageTooLargeError(
+            f"{name}: {im.width}x{im.height} px ({im.width * im.height / 1e6:.1f} MP) "
+            f"is larger than the {max_pixels / 1e6:.0f} MP allowed"
+        )
     return im, fmt
 
 
@@ -82,8 +84,9 @@ def decode_image_bytes(data: bytes, name: str = "<bytes>") -> np.ndarray:
 _SWAPPING_ORIENTATIONS = frozenset({5, 6, 7, 8})
 
 
-def decode_image_format(data: bytes, name: str = "<bytes>",
-                        max_pixels: int = MAX_PIXELS) -> tuple[str, int, int]:
+def decode_image_format(
+    data: bytes, name: str = "<bytes>", max_pixels: int = MAX_PIXELS
+) -> tuple[str, int, int]:
     """Fully decode to validate; return (Pillow format name, width px, height px) as displayed.
 
     Memory: one decoded copy in the file's own mode (no RGB conversion, no array), and nothing

@@ -85,7 +85,7 @@ class ModelCard:
         return d
 
     @classmethod
-    def from_dict(cls, d: dict[str, Any], source: str = "card") -> "ModelCard":
+    def from_dict(cls, d: dict[str, Any], source: str = "card") -> ModelCard:
         try:
             inf = dict(d["inference"])
             inf["gsd_mm_px_range"] = tuple(inf.get("gsd_mm_px_range", (1.2, 2.2)))
@@ -142,7 +142,8 @@ def shipped_weights() -> tuple[Path, ModelCard]:
     if not w.is_file():
         raise WeightsNotFoundError(
             f"the shipped detector is missing: {w} (reinstall the package, or make it again with "
-            "`survey train --preset hero9 --ship`)")
+            "`survey train --preset hero9 --ship`)"
+        )
     path, card = verified_weights(w)
     if card is None:
         raise ModelCardError(f"the shipped detector has no model card: {card_path_for(w)}")

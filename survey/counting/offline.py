@@ -63,8 +63,11 @@ def configure_offline(config_dir: Path | None = None) -> Path:
     cfg = cfg.resolve()
     already = "ultralytics" in sys.modules
     if already and os.environ.get("YOLO_OFFLINE") != "1":
-        warnings.warn("ultralytics was imported before configure_offline(): its online probe "
-                      "has run; import survey.counting.offline first", stacklevel=2)
+        warnings.warn(
+            "ultralytics was imported before configure_offline(): its online probe "
+            "has run; import survey.counting.offline first",
+            stacklevel=2,
+        )
     os.environ["YOLO_OFFLINE"] = "1"
     os.environ["YOLO_AUTOINSTALL"] = "false"
     os.environ.setdefault("YOLO_VERBOSE", "false")

@@ -15,9 +15,10 @@ CPU kernels is where the speed comes from (measured by `make bench`, benchmarks.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Sequence
+from typing import Any
 
 import numpy as np
 
@@ -42,7 +43,9 @@ def _import_ort():
     try:
         import onnxruntime as ort
     except ImportError as exc:
-        raise VisionStackMissingError(f"onnxruntime is not installed ({exc}); pip install onnxruntime") from None
+        raise VisionStackMissingError(
+            f"onnxruntime is not installed ({exc}); pip install onnxruntime"
+        ) from None
     return ort
 
 
@@ -56,8 +59,9 @@ def export_onnx(weights: str | Path, out: str | Path | None = None, imgsz: int =
     target = Path(out) if out is not None else onnx_path_for(weights)
     digest = sha256_file(weights)
     yolo = load_yolo(weights)
-    written = Path(yolo.export(format="onnx", imgsz=imgsz, dynamic=True, simplify=False, device="cpu",
-                               verbose=False))
+    written = Path(
+        yolo.export(format="onnx", imgsz=imgsz, dynamic=True, simplify=False, device="cpu", verbose=False)
+    )
     model = onnx.load(str(written))
     meta = {p.key: p for p in model.metadata_props}
     if SOURCE_SHA_KEY in meta:
@@ -113,7 +117,7 @@ class OnnxDetector:
         self.input_name = self.session.get_inputs()[0].name
 
     @classmethod
-    def load(cls, path: str | Path, threads: int | None = None, **kwargs: Any) -> "OnnxDetector":
+    def load(cls, path: str | Path, threads: int | None = None, **kwargs: Any) -> OnnxDetector:
         ort = _import_ort()
         p = Path(path)
         if not p.is_file():
@@ -144,7 +148,7 @@ class OnnxDetector:
         for (h, w), idx in by_shape.items():
             ph, pw = -(-h // _STRIDE) * _STRIDE, -(-w // _STRIDE) * _STRIDE
             for k in range(0, len(idx), self.batch):
-                chunk = idx[k:k + self.batch]
+                chunk = idx[k : k + self.batch]
                 x: np.ndarray = np.full((len(chunk), ph, pw, 3), _PAD_GREY, dtype=np.uint8)
                 for j, i in enumerate(chunk):
                     x[j, :h, :w] = imgs[i]
@@ -169,7 +173,6 @@ class OnnxDetector:
         return dets
 
 
-
 # ---------------------------------------------------------------- `survey export-model`
 
 
@@ -189,14 +192,18 @@ def _handle(args) -> int:
     except CountingError as exc:
         print(f"survey export-model: error: {exc}", file=sys.stderr)
         return 2
-    print(f"wrote {out} ({out.stat().st_size / 1e6:.1f} MB, from {weights.name}, SHA-256 "
-          f"{sha256_file(weights)[:16]}…); `survey count`/`serve` use it when it lies beside the weights")
+    print(
+        f"wrote {out} ({out.stat().st_size / 1e6:.1f} MB, from {weights.name}, SHA-256 "
+        f"{sha256_file(weights)[:16]}…); `survey count`/`serve` use it when it lies beside the weights"
+    )
     return 0
 
 
 def add_arguments(p) -> None:
     p.add_argument("--weights", metavar="PATH.pt", help="weights to export (default: the shipped detector)")
-    p.add_argument("--out", metavar="PATH.onnx", help="default: beside the weights, NAME.onnx (where it is used)")
+    p.add_argument(
+        "--out", metavar="PATH.onnx", help="default: beside the weights, NAME.onnx (where it is used)"
+    )
     p.add_argument("--imgsz", type=int, default=None, help="export size (default: the card's tile size)")
     p.set_defaults(func=_handle)
 
@@ -205,8 +212,13 @@ def register(subparsers):
     """Add `survey export-model` to the survey CLI."""
     from survey.subcommand import add_subcommand
 
-    return add_subcommand(subparsers, "export-model", "export the detector to ONNX for faster CPU counting",
-                          __doc__, add_arguments)
+    return add_subcommand(
+        subparsers,
+        "export-model",
+        "export the detector to ONNX for faster CPU counting",
+        __doc__,
+        add_arguments,
+    )
 
 
 def main(argv=None) -> int:

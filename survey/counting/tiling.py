@@ -23,8 +23,8 @@ intersection-over-smaller) fuses neighbouring heads in dense canopies, which und
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Callable
 
 import numpy as np
 from PIL import Image
@@ -63,8 +63,9 @@ def tile_grid(width_px: int, height_px: int, tile_px: int, overlap_px: int) -> l
     return [Tile(x, y, min(x + tile_px, width_px), min(y + tile_px, height_px)) for y in ys for x in xs]
 
 
-def _interior_edge_mask(boxes: np.ndarray, tile: Tile, width_px: int, height_px: int,
-                        margin_px: float) -> np.ndarray:
+def _interior_edge_mask(
+    boxes: np.ndarray, tile: Tile, width_px: int, height_px: int, margin_px: float
+) -> np.ndarray:
     """True for boxes (tile coordinates) touching a tile edge that another tile overlaps."""
     w, h = tile.x1 - tile.x0, tile.y1 - tile.y0
     touch = np.zeros(boxes.shape[0], dtype=bool)
@@ -120,17 +121,16 @@ class TiledDetector:
         # Only boxes from different tiles can be duplicates (see greedy_nms).
         return greedy_nms(merged, self.merge_iou, self.metric, groups=groups)
 
-
     def _detect_tiles(self, img: np.ndarray, tiles: list[Tile]):
         """Each tile's detections, in order; through ``detect_batch`` when the detector has one."""
         batch = getattr(self.detector, "detect_batch", None)
         if batch is None:
             for t in tiles:
-                yield self.detector.detect(np.ascontiguousarray(img[t.y0:t.y1, t.x0:t.x1]))
+                yield self.detector.detect(np.ascontiguousarray(img[t.y0 : t.y1, t.x0 : t.x1]))
             return
         n = max(1, int(getattr(self.detector, "batch", 8)))
         for k in range(0, len(tiles), n):
-            yield from batch([img[t.y0:t.y1, t.x0:t.x1] for t in tiles[k:k + n]])
+            yield from batch([img[t.y0 : t.y1, t.x0 : t.x1] for t in tiles[k : k + n]])
 
 
 def resize_rgb(image_rgb: np.ndarray, width_px: int, height_px: int) -> np.ndarray:

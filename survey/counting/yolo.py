@@ -67,14 +67,21 @@ class YoloDetector:
             raise ValueError(f"conf={self.conf}: need 0..1")
 
     @classmethod
-    def load(cls, weights: str | Path, **kwargs: Any) -> "YoloDetector":
+    def load(cls, weights: str | Path, **kwargs: Any) -> YoloDetector:
         """Load weights (an existing .pt, or a model config name for an untrained net)."""
         return cls(load_yolo(weights), **kwargs)
 
     def detect(self, image_rgb: np.ndarray) -> Detections:
         img = check_rgb_image(image_rgb)
         bgr = np.ascontiguousarray(img[..., ::-1])  # Ultralytics wants BGR ndarrays (module doc)
-        results = self.model.predict(bgr, conf=self.conf, iou=self.iou, imgsz=self.imgsz,
-                                     max_det=self.max_det, device=self.device, verbose=False)
+        results = self.model.predict(
+            bgr,
+            conf=self.conf,
+            iou=self.iou,
+            imgsz=self.imgsz,
+            max_det=self.max_det,
+            device=self.device,
+            verbose=False,
+        )
         boxes = results[0].boxes
         return Detections(boxes.xyxy.cpu().numpy(), boxes.conf.cpu().numpy())

@@ -14,6 +14,7 @@ HERO9's fisheye Wide lens).
 Coordinates: QGC's ``polygon``, ``VisualTransectPoints`` and ``plannedHomePosition`` are [lat, lon];
 mission item params 5/6 are lat/lon. NaN params are written as null (QGC reads null as NaN).
 """
+
 from __future__ import annotations
 
 import json
@@ -53,7 +54,7 @@ def _item_json(item: MissionItem, jump_id: int, top_level: bool) -> dict[str, An
     return d
 
 
-def plan_document(plan: "SurveyPlan", home_amsl_m: float = 0.0) -> dict[str, Any]:
+def plan_document(plan: SurveyPlan, home_amsl_m: float = 0.0) -> dict[str, Any]:
     """The `.plan` JSON document of `plan`."""
     m = plan.mission
     jump = 1
@@ -126,11 +127,12 @@ def plan_document(plan: "SurveyPlan", home_amsl_m: float = 0.0) -> dict[str, Any
     }
 
 
-def write_plan(plan: "SurveyPlan", path: str | Path) -> None:
+def write_plan(plan: SurveyPlan, path: str | Path) -> None:
     Path(path).write_text(json.dumps(plan_document(plan), indent=4, allow_nan=False) + "\n")
 
 
 # --- reading and validation ----------------------------------------------------------------------
+
 
 def _need(obj: dict, key: str, types: type | tuple[type, ...], where: str, problems: list[str]) -> Any:
     if not isinstance(obj, dict) or key not in obj:
@@ -141,7 +143,9 @@ def _need(obj: dict, key: str, types: type | tuple[type, ...], where: str, probl
         problems.append(f"{where}.{key}: expected {types}, got {v!r}")
         return None
     if not isinstance(v, types):
-        problems.append(f"{where}.{key}: expected {getattr(types, '__name__', types)}, got {type(v).__name__}")
+        problems.append(
+            f"{where}.{key}: expected {getattr(types, '__name__', types)}, got {type(v).__name__}"
+        )
         return None
     return v
 
@@ -186,8 +190,10 @@ def _latlon_list(v: Any, where: str, problems: list[str]) -> list[tuple[float, f
             continue
         lat, lon = float(p[0]), float(p[1])
         if abs(lat) > 90.0:
-            problems.append(f"{where}[{i}]: latitude {lat!r} out of range; QGC writes [lat, lon], "
-                            f"not GeoJSON's [lon, lat]")
+            problems.append(
+                f"{where}[{i}]: latitude {lat!r} out of range; QGC writes [lat, lon], "
+                f"not GeoJSON's [lon, lat]"
+            )
         elif abs(lon) > 180.0:
             problems.append(f"{where}[{i}]: longitude {lon!r} out of range")
         out.append((lat, lon))
@@ -248,14 +254,26 @@ def parse_plan_document(doc: Any, where: str = "plan") -> tuple[LoadedMission | 
                 if ts is None:
                     continue
                 wt = f"{wi}.TransectStyleComplexItem"
-                for key in ("TurnAroundDistance", "CameraTriggerInTurnAround", "HoverAndCapture",
-                            "Refly90Degrees", "CameraShots", "VisualTransectPoints"):
+                for key in (
+                    "TurnAroundDistance",
+                    "CameraTriggerInTurnAround",
+                    "HoverAndCapture",
+                    "Refly90Degrees",
+                    "CameraShots",
+                    "VisualTransectPoints",
+                ):
                     if key not in ts:
                         problems.append(f"{wt}: missing {key!r}")
                 cc = _need(ts, "CameraCalc", dict, wt, problems)
                 if cc is not None:
-                    for key in ("version", "CameraName", "DistanceToSurface", "DistanceMode",
-                                "AdjustedFootprintFrontal", "AdjustedFootprintSide"):
+                    for key in (
+                        "version",
+                        "CameraName",
+                        "DistanceToSurface",
+                        "DistanceMode",
+                        "AdjustedFootprintFrontal",
+                        "AdjustedFootprintSide",
+                    ):
                         if key not in cc:
                             problems.append(f"{wt}.CameraCalc: missing {key!r}")
                 _latlon_list(ts.get("VisualTransectPoints", []), f"{wt}.VisualTransectPoints", problems)
@@ -276,17 +294,26 @@ def parse_plan_document(doc: Any, where: str = "plan") -> tuple[LoadedMission | 
         return None, problems
     if polygon:
         from pyproj import Geod
+
         geod = Geod(ellps="WGS84")
         for i, (lat, lon) in enumerate(polygon):
             if abs(lat) <= 90.0 and abs(lon) <= 180.0:
                 d = geod.inv(home_ll[1], home_ll[0], lon, lat)[2]
                 if d > MAX_DISTANCE_FROM_HOME_M:
-                    problems.append(f"{w}: survey polygon vertex {i} is {d / 1000:.0f} km from the planned "
-                                    f"home; are latitude and longitude swapped?")
+                    problems.append(
+                        f"{w}: survey polygon vertex {i} is {d / 1000:.0f} km from the planned "
+                        f"home; are latitude and longitude swapped?"
+                    )
                     break
     speed = mission.get("hoverSpeed")
-    loaded = LoadedMission(tuple(items), home_ll, home_alt, tuple(polygon),
-                           float(speed) if isinstance(speed, (int, float)) else None, "QGC plan")
+    loaded = LoadedMission(
+        tuple(items),
+        home_ll,
+        home_alt,
+        tuple(polygon),
+        float(speed) if isinstance(speed, (int, float)) else None,
+        "QGC plan",
+    )
     problems.extend(loaded.problems())
     return loaded, problems
 

@@ -6,6 +6,7 @@ velocity at each waypoint), as computed by `flightcore.trajectory.WaypointTrajec
 `.csv`: the waypoint table, then a blank line and the segment table. `.json`: both, plus the frame
 (origin lat/lon, EPSG code), which `load_trajectory` turns back into a `WaypointTrajectory`.
 """
+
 from __future__ import annotations
 
 import csv
@@ -14,8 +15,7 @@ import json
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from flightcore.trajectory import (WAYPOINT_TABLE_HEADER, WaypointTrajectory,
-                                   load_trajectory_file)
+from flightcore.trajectory import WAYPOINT_TABLE_HEADER, WaypointTrajectory, load_trajectory_file
 
 if TYPE_CHECKING:
     from survey.plan import SurveyPlan
@@ -48,24 +48,37 @@ def table_csv(traj: WaypointTrajectory) -> str:
     return buf.getvalue()
 
 
-def write_table_csv(plan: "SurveyPlan", path: str | Path) -> None:
+def write_table_csv(plan: SurveyPlan, path: str | Path) -> None:
     Path(path).write_text(table_csv(plan.trajectory))
 
 
-def trajectory_document(plan: "SurveyPlan") -> dict[str, Any]:
+def trajectory_document(plan: SurveyPlan) -> dict[str, Any]:
     traj = plan.trajectory
     return {
-        "frame": {"axes": "ENU", "origin_lat_deg": plan.field.origin.lat_deg,
-                  "origin_lon_deg": plan.field.origin.lon_deg, "projection_epsg": plan.field.crs_epsg},
+        "frame": {
+            "axes": "ENU",
+            "origin_lat_deg": plan.field.origin.lat_deg,
+            "origin_lon_deg": plan.field.origin.lon_deg,
+            "projection_epsg": plan.field.crs_epsg,
+        },
         "speed_m_s": plan.options.speed_m_s,
         "duration_s": traj.duration_s,
         "waypoints": [dict(zip(TABLE_HEADER, row)) for row in waypoint_rows(traj)],
-        "segments": [{"t0_s": s.t0_s, "tf_s": s.tf_s, "x": list(s.x), "y": list(s.y), "z": list(s.z),
-                      "yaw": list(s.yaw)} for s in traj.segments],
+        "segments": [
+            {
+                "t0_s": s.t0_s,
+                "tf_s": s.tf_s,
+                "x": list(s.x),
+                "y": list(s.y),
+                "z": list(s.z),
+                "yaw": list(s.yaw),
+            }
+            for s in traj.segments
+        ],
     }
 
 
-def write_trajectory_json(plan: "SurveyPlan", path: str | Path) -> None:
+def write_trajectory_json(plan: SurveyPlan, path: str | Path) -> None:
     Path(path).write_text(json.dumps(trajectory_document(plan), indent=1) + "\n")
 
 

@@ -5,6 +5,7 @@ p6 = longitude, p7 = altitude, autocontinue. Line (seq) 0 is the planned home (Q
 110 files that way), frame 0 (absolute). NaN params are written ``nan`` (Python's and Qt's float
 parsers read it back).
 """
+
 from __future__ import annotations
 
 import math
@@ -25,17 +26,25 @@ def _fmt(v: float) -> str:
     return repr(float(v))
 
 
-def wpl_text(items: tuple[MissionItem, ...], home_lat: float, home_lon: float, home_alt_m: float = 0.0) -> str:
+def wpl_text(
+    items: tuple[MissionItem, ...], home_lat: float, home_lon: float, home_alt_m: float = 0.0
+) -> str:
     lines = [HEADER]
     home = MissionItem(NAV_WAYPOINT, FRAME_GLOBAL, (0.0, 0.0, 0.0, 0.0, home_lat, home_lon, home_alt_m))
     for seq, it in enumerate((home, *items)):
-        fields = [str(seq), "1" if seq == 0 else "0", str(it.frame), str(it.command),
-                  *(_fmt(p) for p in it.params), "1" if it.autocontinue else "0"]
+        fields = [
+            str(seq),
+            "1" if seq == 0 else "0",
+            str(it.frame),
+            str(it.command),
+            *(_fmt(p) for p in it.params),
+            "1" if it.autocontinue else "0",
+        ]
         lines.append("\t".join(fields))
     return "\n".join(lines) + "\n"
 
 
-def write_wpl(plan: "SurveyPlan", path: str | Path) -> None:
+def write_wpl(plan: SurveyPlan, path: str | Path) -> None:
     home = plan.home
     Path(path).write_text(wpl_text(plan.mission.items, home.lat_deg, home.lon_deg))
 
@@ -71,7 +80,9 @@ def parse_wpl(text: str, where: str = "wpl") -> tuple[LoadedMission | None, list
     if abs(home.params[4]) > 90.0 or abs(home.params[5]) > 180.0:
         problems.append(f"{where}: home position {home.params[4]!r}, {home.params[5]!r} is not lat, lon")
         return None, problems
-    loaded = LoadedMission(tuple(rows[1:]), (home.params[4], home.params[5]), home.params[6], (), None, "QGC WPL 110")
+    loaded = LoadedMission(
+        tuple(rows[1:]), (home.params[4], home.params[5]), home.params[6], (), None, "QGC WPL 110"
+    )
     problems.extend(loaded.problems())
     return loaded, problems
 

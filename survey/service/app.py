@@ -30,25 +30,39 @@ from fastapi import Depends, FastAPI, File, Form, HTTPException, Query, Request,
 from fastapi.responses import JSONResponse
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
 
+from survey.calibration import (
+    CalibrationError,
+    RatioCalibration,
+    calibrate_against,
+    capture_aliases,
+    whole_count,
+)
 from survey.counting.detector import Detector, ImageReadError
 from survey.counting.imageio import ImageTooLargeError, decode_image_format
 from survey.service.limits import BodySizeLimit
 from survey.service.store import CaptureStore, NewCapture
 from survey.service.worker import CountingWorker
-from survey.calibration import (CalibrationError, RatioCalibration, calibrate_against, capture_aliases,
-                                whole_count)
 from survey.yield_model import Agronomy, YieldInputError, calibrated_field_yield, field_estimate
 
-_EXTENSIONS = {"JPEG": ".jpg", "MPO": ".jpg", "PNG": ".png", "TIFF": ".tif", "BMP": ".bmp",
-               "WEBP": ".webp"}
+_EXTENSIONS = {"JPEG": ".jpg", "MPO": ".jpg", "PNG": ".png", "TIFF": ".tif", "BMP": ".bmp", "WEBP": ".webp"}
 _M_PER_DEG_LAT = 111_320.0  # spherical approximation, good to ~0.5 % for footprint drawing
 # A photo's ground footprint larger than this is not a photo of a field plot (a 20 MP frame at
 # 120 m with a 1.2 cm GSD covers ~60 m): refused, so an area is always a finite product.
 MAX_FOOTPRINT_M = 10_000.0
 # RFC 8259 §6: integers beyond 2**53 - 1 are not interoperable in JSON (nor fit SQLite's INTEGER).
-MAX_JSON_INT = 2 ** 53 - 1
-PROVENANCE_FIELDS = ("camera_model", "camera_serial", "lens", "file_name", "trigger_seq", "geotag_source",
-                     "geotag_accuracy_h_m", "geotag_accuracy_v_m", "roll_deg", "pitch_deg")
+MAX_JSON_INT = 2**53 - 1
+PROVENANCE_FIELDS = (
+    "camera_model",
+    "camera_serial",
+    "lens",
+    "file_name",
+    "trigger_seq",
+    "geotag_source",
+    "geotag_accuracy_h_m",
+    "geotag_accuracy_v_m",
+    "roll_deg",
+    "pitch_deg",
+)
 
 
 @dataclass(frozen=True)
@@ -110,7 +124,7 @@ class CaptureMeta(BaseModel):
         return d or None
 
     @model_validator(mode="after")
-    def _positive_footprint(self) -> "CaptureMeta":
+    def _positive_footprint(self) -> CaptureMeta:
         if self.footprint_m is not None and not all(0 < v <= MAX_FOOTPRINT_M for v in self.footprint_m):
             raise ValueError(f"footprint_m must be two positive numbers up to {MAX_FOOTPRINT_M:.0f} m")
         if self.footprint_m is not None and not self.footprint_m[0] * self.footprint_m[1] > 0:
@@ -159,13 +173,19 @@ def create_app(config: ServiceConfig, detector: Detector, start_worker: bool = T
         got = request.headers.get("authorization", "")
         scheme, _, value = got.partition(" ")
         if scheme.lower() != "bearer" or not secrets.compare_digest(value.encode(), config.token.encode()):
-            raise HTTPException(401, "missing or wrong token (send 'Authorization: Bearer TOKEN')",
-                                headers={"WWW-Authenticate": "Bearer"})
+            raise HTTPException(
+                401,
+                "missing or wrong token (send 'Authorization: Bearer TOKEN')",
+                headers={"WWW-Authenticate": "Bearer"},
+            )
 
     # Refuse an oversized body from its Content-Length, or, without one (chunked), stop reading
     # it at the limit (issue 16 #13); 64 kB of slack for the multipart headers and metadata.
-    app.add_middleware(BodySizeLimit, max_bytes=config.max_upload_bytes + 65536,
-                       detail=f"upload larger than {config.max_upload_bytes} bytes")
+    app.add_middleware(
+        BodySizeLimit,
+        max_bytes=config.max_upload_bytes + 65536,
+        detail=f"upload larger than {config.max_upload_bytes} bytes",
+    )
 
     @app.get("/healthz")
     def healthz() -> dict:
@@ -182,16 +202,29 @@ def create_app(config: ServiceConfig, detector: Detector, start_worker: bool = T
             raise HTTPException(413, f"upload larger than {config.max_upload_bytes} bytes")
         try:
             with decode_slots:
-                fmt, width, height = decode_image_format(data, image.filename or "upload",
-                                                         max_pixels=config.max_pixels)
+                fmt, width, height = decode_image_format(
+                    data, image.filename or "upload", max_pixels=config.max_pixels
+                )
         except ImageTooLargeError as exc:
             raise HTTPException(413, str(exc)) from None
         except ImageReadError as exc:
             raise HTTPException(415 if exc.unsupported else 422, str(exc)) from None
         fw, fh = meta.footprint_m if meta.footprint_m else (None, None)
-        new = NewCapture(meta.mission_id, width, height, _EXTENSIONS[fmt], meta.capture_index,
-                         meta.time, meta.lat, meta.lon, meta.altitude_m, meta.yaw_deg,
-                         meta.gsd_mm_px, fw, fh)
+        new = NewCapture(
+            meta.mission_id,
+            width,
+            height,
+            _EXTENSIONS[fmt],
+            meta.capture_index,
+            meta.time,
+            meta.lat,
+            meta.lon,
+            meta.altitude_m,
+            meta.yaw_deg,
+            meta.gsd_mm_px,
+            fw,
+            fh,
+        )
         new = replace(new, provenance=meta.provenance())
         record, created = store.add(data, new)
         if created:
@@ -207,10 +240,13 @@ def create_app(config: ServiceConfig, detector: Detector, start_worker: bool = T
         return _public(record)
 
     @app.get("/missions/{mission_id}/yield", dependencies=[Depends(require_token)])
-    def mission_yield(mission_id: str, kernels_per_head: float | None = Query(None),
-                      kernel_weight_g: float | None = Query(None),
-                      kernels_per_head_sd: float | None = Query(None, ge=0),
-                      kernel_weight_g_sd: float | None = Query(None, ge=0)) -> dict:
+    def mission_yield(
+        mission_id: str,
+        kernels_per_head: float | None = Query(None),
+        kernel_weight_g: float | None = Query(None),
+        kernels_per_head_sd: float | None = Query(None, ge=0),
+        kernel_weight_g_sd: float | None = Query(None, ge=0),
+    ) -> dict:
         rows = store.mission(mission_id)
         if not rows:
             raise HTTPException(404, f"no captures for mission {mission_id}")
@@ -219,30 +255,40 @@ def create_app(config: ServiceConfig, detector: Detector, start_worker: bool = T
         done = [r for r in rows if r["status"] == "done"]
         with_area = [r for r in done if _usable_area(r)]
         out: dict[str, Any] = {
-            "mission_id": mission_id, "n_captures": len(rows), "n_counted": len(done),
+            "mission_id": mission_id,
+            "n_captures": len(rows),
+            "n_counted": len(done),
             "n_pending": sum(r["status"] in ("queued", "counting") for r in rows),
             "n_failed": sum(r["status"] == "failed" for r in rows),
             "heads_total": sum(r["heads"] for r in done),
         }
         notes = []
         if len(with_area) < len(done):
-            notes.append(f"{len(done) - len(with_area)} counted capture(s) have no usable area "
-                         "(no GSD/footprint, or not a finite number): not in the density")
+            notes.append(
+                f"{len(done) - len(with_area)} counted capture(s) have no usable area "
+                "(no GSD/footprint, or not a finite number): not in the density"
+            )
         if out["n_pending"]:
             notes.append(f"{out['n_pending']} capture(s) not counted yet")
         if not with_area:
             raise HTTPException(409, "no counted capture with a known area yet; " + "; ".join(notes))
         densities = [r["heads"] / _usable_area(r) for r in with_area]
         if kph is None or kw is None:
-            raise HTTPException(422, "give kernels_per_head and kernel_weight_g (query parameters) "
-                                     "or start the server with defaults")
+            raise HTTPException(
+                422,
+                "give kernels_per_head and kernel_weight_g (query parameters) "
+                "or start the server with defaults",
+            )
         try:
             est = field_estimate(densities, kph, kw).to_dict()
             stored = store.calibration(mission_id)
             if stored is not None and len(densities) >= 2:
-                agro = Agronomy(kph, kw, kernels_per_head_sd if kernels_per_head_sd is not None
-                                else config.kernels_per_head_sd,
-                                kernel_weight_g_sd if kernel_weight_g_sd is not None else config.kernel_weight_g_sd)
+                agro = Agronomy(
+                    kph,
+                    kw,
+                    kernels_per_head_sd if kernels_per_head_sd is not None else config.kernels_per_head_sd,
+                    kernel_weight_g_sd if kernel_weight_g_sd is not None else config.kernel_weight_g_sd,
+                )
                 cal = RatioCalibration.from_dict(stored)
                 est["calibrated"] = calibrated_field_yield(densities, agro, cal).to_dict()
                 est["calibration"] = cal.to_dict()
@@ -274,14 +320,17 @@ def create_app(config: ServiceConfig, detector: Detector, start_worker: bool = T
             if r["lat"] is None or r["lon"] is None:
                 continue
             pub = _public(r)
-            props = {k: pub[k] for k in ("id", "capture_index", "status", "heads", "area_m2", "time",
-                                         "heads_per_m2")}
+            props = {
+                k: pub[k]
+                for k in ("id", "capture_index", "status", "heads", "area_m2", "time", "heads_per_m2")
+            }
             geom = {"type": "Point", "coordinates": [r["lon"], r["lat"]]}
             if footprints and _usable_area(r) and _footprint_finite(r):
                 geom = _footprint_polygon(r)
             feats.append({"type": "Feature", "geometry": geom, "properties": props})
-        return JSONResponse({"type": "FeatureCollection", "features": feats},
-                            media_type="application/geo+json")
+        return JSONResponse(
+            {"type": "FeatureCollection", "features": feats}, media_type="application/geo+json"
+        )
 
     return app
 

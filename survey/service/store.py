@@ -69,7 +69,7 @@ CREATE TABLE IF NOT EXISTS calibrations (
 
 
 def _now() -> str:
-    return dt.datetime.now(dt.timezone.utc).isoformat(timespec="milliseconds")
+    return dt.datetime.now(dt.UTC).isoformat(timespec="milliseconds")
 
 
 def content_id(data: bytes) -> str:
@@ -111,12 +111,12 @@ class CaptureStore:
     def __init__(self, db_path: Path, images_dir: Path | None = None) -> None:
         self.db_path = Path(db_path)
         self.db_path.parent.mkdir(parents=True, exist_ok=True)
-        self.images_dir = (Path(images_dir) if images_dir
-                           else self.db_path.parent / f"{self.db_path.stem}_images")
+        self.images_dir = (
+            Path(images_dir) if images_dir else self.db_path.parent / f"{self.db_path.stem}_images"
+        )
         self.images_dir.mkdir(parents=True, exist_ok=True)
         self._lock = threading.Lock()
-        self._db = sqlite3.connect(self.db_path, check_same_thread=False, isolation_level=None,
-                                   timeout=30.0)
+        self._db = sqlite3.connect(self.db_path, check_same_thread=False, isolation_level=None, timeout=30.0)
         self._db.row_factory = sqlite3.Row
         self._db.execute("PRAGMA journal_mode=WAL")
         self._db.execute("PRAGMA synchronous=FULL")
@@ -173,10 +173,27 @@ class CaptureStore:
                 "altitude_m, yaw_deg, gsd_mm_px, footprint_w_m, footprint_h_m, width_px, height_px, "
                 "area_m2, image_path, bytes, status, received_at, provenance) "
                 "VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, 'queued', ?, ?)",
-                (cid, meta.mission_id, meta.capture_index, meta.time, meta.lat, meta.lon,
-                 meta.altitude_m, meta.yaw_deg, meta.gsd_mm_px, meta.footprint_w_m, meta.footprint_h_m,
-                 meta.width_px, meta.height_px, meta.area_m2, str(path), size, _now(),
-                 json.dumps(meta.provenance) if meta.provenance else None))
+                (
+                    cid,
+                    meta.mission_id,
+                    meta.capture_index,
+                    meta.time,
+                    meta.lat,
+                    meta.lon,
+                    meta.altitude_m,
+                    meta.yaw_deg,
+                    meta.gsd_mm_px,
+                    meta.footprint_w_m,
+                    meta.footprint_h_m,
+                    meta.width_px,
+                    meta.height_px,
+                    meta.area_m2,
+                    str(path),
+                    size,
+                    _now(),
+                    json.dumps(meta.provenance) if meta.provenance else None,
+                ),
+            )
             return cur.rowcount == 1
 
     # -- queries
@@ -190,13 +207,14 @@ class CaptureStore:
         with self._lock:
             rows = self._db.execute(
                 "SELECT * FROM captures WHERE mission_id = ? ORDER BY capture_index, received_at",
-                (mission_id,)).fetchall()
+                (mission_id,),
+            ).fetchall()
         return [_with_provenance(dict(r)) for r in rows]
 
     def status_counts(self) -> dict[str, int]:
         with self._lock:
             rows = self._db.execute("SELECT status, COUNT(*) FROM captures GROUP BY status").fetchall()
-        out = {s: 0 for s in STATUSES}
+        out = dict.fromkeys(STATUSES, 0)
         out.update({r[0]: r[1] for r in rows})
         return out
 
@@ -206,7 +224,8 @@ class CaptureStore:
         """Rows left in 'counting' by a worker that died go back to the queue (start-up only)."""
         with self._lock:
             return self._db.execute(
-                "UPDATE captures SET status = 'queued' WHERE status = 'counting'").rowcount
+                "UPDATE captures SET status = 'queued' WHERE status = 'counting'"
+            ).rowcount
 
     def claim_next(self) -> dict | None:
         """Atomically take the oldest queued capture (queued → counting)."""
@@ -215,21 +234,29 @@ class CaptureStore:
                 "UPDATE captures SET status = 'counting', attempts = attempts + 1 "
                 "WHERE id = (SELECT id FROM captures WHERE status = 'queued' "
                 "            ORDER BY received_at, rowid LIMIT 1) "
-                "RETURNING *").fetchone()
+                "RETURNING *"
+            ).fetchone()
         return dict(row) if row else None
 
     def finish(self, cid: str, heads: int) -> bool:
         """Record the count (counting → done). False if the row was not being counted."""
         with self._lock:
-            return self._db.execute(
-                "UPDATE captures SET status = 'done', heads = ?, error = NULL, counted_at = ? "
-                "WHERE id = ? AND status = 'counting'", (int(heads), _now(), cid)).rowcount == 1
+            return (
+                self._db.execute(
+                    "UPDATE captures SET status = 'done', heads = ?, error = NULL, counted_at = ? "
+                    "WHERE id = ? AND status = 'counting'",
+                    (int(heads), _now(), cid),
+                ).rowcount
+                == 1
+            )
 
     def fail(self, cid: str, error: str) -> None:
         with self._lock:
             self._db.execute(
                 "UPDATE captures SET status = 'failed', error = ?, counted_at = ? "
-                "WHERE id = ? AND status = 'counting'", (error, _now(), cid))
+                "WHERE id = ? AND status = 'counting'",
+                (error, _now(), cid),
+            )
 
     # -- calibration (hand counts → detector ratio), one per mission
 
@@ -241,14 +268,17 @@ class CaptureStore:
             self._db.execute(
                 "INSERT INTO calibrations (mission_id, calibration, created_at) VALUES (?, ?, ?) "
                 "ON CONFLICT (mission_id) DO UPDATE SET calibration = excluded.calibration, "
-                "created_at = excluded.created_at", (mission_id, json.dumps(calibration), _now()))
+                "created_at = excluded.created_at",
+                (mission_id, json.dumps(calibration), _now()),
+            )
 
     def calibration(self, mission_id: str) -> dict | None:
         import json
 
         with self._lock:
-            row = self._db.execute("SELECT calibration FROM calibrations WHERE mission_id = ?",
-                                   (mission_id,)).fetchone()
+            row = self._db.execute(
+                "SELECT calibration FROM calibrations WHERE mission_id = ?", (mission_id,)
+            ).fetchone()
         return json.loads(row[0]) if row else None
 
     def raw(self, sql: str, params: tuple[Any, ...] = ()) -> list[dict]:

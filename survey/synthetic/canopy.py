@@ -26,8 +26,8 @@ box of the head's visible pixels.
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass, field
-from typing import Sequence
 
 import numpy as np
 from scipy import ndimage
@@ -103,7 +103,9 @@ class CanopySpec:
             raise CanopySpecError("min_visible_fraction must be in 0..1")
         if self.row_spacing_mm <= 0 or self.noise_sigma < 0:
             raise CanopySpecError("row_spacing_mm must be > 0 and noise_sigma >= 0")
-        if not all(0.0 <= c <= 1.0 for c in self.soil_rgb) or not all(0.3 <= c <= 3.0 for c in self.colour_cast):
+        if not all(0.0 <= c <= 1.0 for c in self.soil_rgb) or not all(
+            0.3 <= c <= 3.0 for c in self.colour_cast
+        ):
             raise CanopySpecError("soil_rgb needs 0..1 per channel and colour_cast 0.3..3")
         if not (5.0 <= self.sun_elevation_deg <= 90.0) or not (0.0 <= self.shadow_strength < 1.0):
             raise CanopySpecError("sun_elevation_deg must be in 5..90 and shadow_strength in 0..1")
@@ -191,8 +193,14 @@ def _smooth_noise(rng: np.random.Generator, h: int, w: int, scale_px: float) -> 
 
 
 def _draw_leaf(
-    img: np.ndarray, owner: np.ndarray, rng: np.random.Generator, cx: float, cy: float,
-    a: float, b: float, angle: float,
+    img: np.ndarray,
+    owner: np.ndarray,
+    rng: np.random.Generator,
+    cx: float,
+    cy: float,
+    a: float,
+    b: float,
+    angle: float,
 ) -> None:
     patch = _ellipse_patch(img.shape[:2], cx, cy, a, b, angle)
     if patch is None:
@@ -218,12 +226,18 @@ class _Sun:
     shadow_keep: float  # light left in a shadow
 
     @classmethod
-    def of(cls, spec: "CanopySpec") -> "_Sun":
+    def of(cls, spec: CanopySpec) -> _Sun:
         az, el = math.radians(spec.sun_azimuth_deg), math.radians(spec.sun_elevation_deg)
         # A point h above the layer below it casts its shadow h / tan(elevation) away from the sun.
         reach_px = spec.head_height_mm / math.tan(el) / spec.gsd_mm_px if el < math.radians(89.9) else 0.0
-        return cls(math.cos(az), math.sin(az), 0.35 * math.cos(el), -reach_px * math.cos(az),
-                   -reach_px * math.sin(az), 1.0 - spec.shadow_strength)
+        return cls(
+            math.cos(az),
+            math.sin(az),
+            0.35 * math.cos(el),
+            -reach_px * math.cos(az),
+            -reach_px * math.sin(az),
+            1.0 - spec.shadow_strength,
+        )
 
     @property
     def casts_shadow(self) -> bool:
@@ -238,8 +252,14 @@ def _cast_shadow(img: np.ndarray, sun: _Sun, cx: float, cy: float, a: float, b: 
         img[rows, cols][mask] *= sun.shadow_keep
 
 
-def _draw_head(img: np.ndarray, owner: np.ndarray, head: HeadPlacement, head_id: int,
-               rng: np.random.Generator, sun: _Sun | None = None) -> None:
+def _draw_head(
+    img: np.ndarray,
+    owner: np.ndarray,
+    head: HeadPlacement,
+    head_id: int,
+    rng: np.random.Generator,
+    sun: _Sun | None = None,
+) -> None:
     a, b = head.length_px / 2.0, head.width_px / 2.0
     if sun is not None and sun.casts_shadow:
         _cast_shadow(img, sun, head.x_px, head.y_px, a, b, head.angle_rad)
@@ -277,8 +297,9 @@ def _random_heads(spec: CanopySpec, rng: np.random.Generator) -> list[HeadPlacem
     n_rows = max(1, int(math.ceil(h / row_px)))
     row_phase = rng.random() * row_px
     xs = rng.uniform(0.0, w, n)
-    ys = (rng.integers(0, n_rows, n) * row_px + row_phase + rng.normal(0.0, 0.22 * row_px, n)
-          + tilt * xs) % (n_rows * row_px)
+    ys = (rng.integers(0, n_rows, n) * row_px + row_phase + rng.normal(0.0, 0.22 * row_px, n) + tilt * xs) % (
+        n_rows * row_px
+    )
     ys = ys * (h / (n_rows * row_px))
     lengths = rng.uniform(*spec.head_length_mm, n) / gsd
     widths = rng.uniform(*spec.head_width_mm, n) / gsd
@@ -310,8 +331,14 @@ def _leaves(spec: CanopySpec, rng: np.random.Generator, cover: float) -> np.ndar
 
 def _lower_sun(sun: _Sun, height_fraction: float) -> _Sun:
     """The same sun for an object ``height_fraction`` as high (leaves over heads sit lower)."""
-    return _Sun(sun.dir_x, sun.dir_y, sun.side_light, sun.shadow_dx_px * height_fraction,
-                sun.shadow_dy_px * height_fraction, sun.shadow_keep)
+    return _Sun(
+        sun.dir_x,
+        sun.dir_y,
+        sun.side_light,
+        sun.shadow_dx_px * height_fraction,
+        sun.shadow_dy_px * height_fraction,
+        sun.shadow_keep,
+    )
 
 
 def _motion_blur(img: np.ndarray, length_px: float, angle_deg: float) -> np.ndarray:
@@ -475,22 +502,32 @@ def randomized_spec(
     length_lo = u(r.head_length_lo_mm)
     width_lo = u(r.head_width_lo_mm)
     motion = u(r.motion_blur_px) if rng.random() < r.motion_blur_probability else 0.0
-    quality = int(rng.integers(r.jpeg_quality[0], r.jpeg_quality[1] + 1)) if rng.random() < r.jpeg_probability else None
+    quality = (
+        int(rng.integers(r.jpeg_quality[0], r.jpeg_quality[1] + 1))
+        if rng.random() < r.jpeg_probability
+        else None
+    )
     return CanopySpec(
-        width_px=width_px, height_px=height_px,
+        width_px=width_px,
+        height_px=height_px,
         gsd_mm_px=float(gsd_mm_px) if gsd_mm_px is not None else u(r.gsd_mm_px),
         heads_per_m2=float(heads_per_m2) if heads_per_m2 is not None else u(r.heads_per_m2),
         head_length_mm=(length_lo, length_lo + u(r.head_length_span_mm)),
         head_width_mm=(width_lo, width_lo + float(rng.uniform(2.0, 5.0))),
         row_spacing_mm=u(r.row_spacing_mm),
         maturity=(max(0.0, m - 0.2), min(1.0, m + 0.2)),
-        leaf_cover=u(r.leaf_cover), occluding_leaf_fraction=u(r.occluding_leaf_fraction),
+        leaf_cover=u(r.leaf_cover),
+        occluding_leaf_fraction=u(r.occluding_leaf_fraction),
         blur_sigma_px=(0.0, u(r.blur_sigma_hi_px)),
         brightness=(gain * 0.94, gain * 1.06),
         noise_sigma=u(r.noise_sigma),
         soil_rgb=soil,  # type: ignore[arg-type]
         colour_cast=tuple(u(r.colour_cast) for _ in range(3)),  # type: ignore[arg-type]
-        sun_elevation_deg=u(r.sun_elevation_deg), sun_azimuth_deg=u((0.0, 360.0)),
-        shadow_strength=u(r.shadow_strength), head_height_mm=u(r.head_height_mm),
-        motion_blur_px=motion, motion_blur_angle_deg=u((0.0, 180.0)), jpeg_quality=quality,
+        sun_elevation_deg=u(r.sun_elevation_deg),
+        sun_azimuth_deg=u((0.0, 360.0)),
+        shadow_strength=u(r.shadow_strength),
+        head_height_mm=u(r.head_height_mm),
+        motion_blur_px=motion,
+        motion_blur_angle_deg=u((0.0, 180.0)),
+        jpeg_quality=quality,
     )

@@ -10,8 +10,9 @@ Layout (the one Appendix H.1 trains on)::
 from __future__ import annotations
 
 import dataclasses
+from collections.abc import Callable
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any
 
 import numpy as np
 from PIL import Image
@@ -76,8 +77,7 @@ def write_yolo_dataset(
             write_image(root / "images" / split / f"{i:04d}.png", canopy.image_rgb)
             label = root / "labels" / split / f"{i:04d}.txt"
             label.parent.mkdir(parents=True, exist_ok=True)
-            label.write_text("\n".join(yolo_label_lines(canopy.boxes_xyxy, s.width_px, s.height_px))
-                             + "\n")
+            label.write_text("\n".join(yolo_label_lines(canopy.boxes_xyxy, s.width_px, s.height_px)) + "\n")
             done += 1
             if progress is not None:
                 progress(done, total)

@@ -16,11 +16,12 @@ height / focal length in pixels, so a HERO9 Wide at 4 m above the canopy renders
 The projection is rectilinear at the lens's central focal length: the Wide lens's fisheye stretching
 towards the edges is not modelled (documented in docs/capture.md).
 """
+
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, replace
-from typing import Callable
 
 import numpy as np
 
@@ -64,19 +65,27 @@ def rotation_body_to_ned(q: tuple[float, float, float, float]) -> np.ndarray:
     w, x, y, z = q
     n = math.sqrt(w * w + x * x + y * y + z * z) or 1.0
     w, x, y, z = w / n, x / n, y / n, z / n
-    return np.array([
-        [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
-        [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
-        [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
-    ])
+    return np.array(
+        [
+            [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
+            [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
+            [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
+        ]
+    )
 
 
 class FieldScene:
     """Heads of a field, generated lazily per cell and cached (deterministic per seed)."""
 
-    def __init__(self, heads_per_m2: Callable[[float, float], float], bounds_m: tuple[float, float, float, float],
-                 seed: int = 0, cell_m: float = 1.0, template: CanopySpec | None = None,
-                 inside: Callable[[float, float], bool] | None = None) -> None:
+    def __init__(
+        self,
+        heads_per_m2: Callable[[float, float], float],
+        bounds_m: tuple[float, float, float, float],
+        seed: int = 0,
+        cell_m: float = 1.0,
+        template: CanopySpec | None = None,
+        inside: Callable[[float, float], bool] | None = None,
+    ) -> None:
         """`heads_per_m2(x, y)` the density; `bounds_m` (xmin, ymin, xmax, ymax) where wheat grows;
         `inside(x, y)` an optional finer test (the field polygon)."""
         self.heads_per_m2 = heads_per_m2
@@ -117,9 +126,11 @@ class FieldScene:
 
     def heads_in(self, xmin: float, ymin: float, xmax: float, ymax: float) -> np.ndarray:
         c = self.cell_m
-        parts = [self._cell(i, j)
-                 for i in range(math.floor(xmin / c), math.floor(xmax / c) + 1)
-                 for j in range(math.floor(ymin / c), math.floor(ymax / c) + 1)]
+        parts = [
+            self._cell(i, j)
+            for i in range(math.floor(xmin / c), math.floor(xmax / c) + 1)
+            for j in range(math.floor(ymin / c), math.floor(ymax / c) + 1)
+        ]
         h = np.concatenate(parts) if parts else np.zeros((0, 6))
         keep = (h[:, 0] >= xmin) & (h[:, 0] <= xmax) & (h[:, 1] >= ymin) & (h[:, 1] <= ymax)
         return h[keep]
@@ -168,17 +179,26 @@ class FieldScene:
     def render(self, view: CameraView, seed: int = 0) -> FieldView:
         """The photo the camera takes at `view` (soil, leaves and lighting drawn from `seed`)."""
         if not (math.isfinite(view.height_above_canopy_m) and view.height_above_canopy_m > 0.05):
-            raise ValueError(f"camera {view.height_above_canopy_m!r} m above the canopy: cannot render a photo")
+            raise ValueError(
+                f"camera {view.height_above_canopy_m!r} m above the canopy: cannot render a photo"
+            )
         heads = self.heads_in(*self.ground_bounds(view))
         px, ok = self.project(view, heads)
         px, mat = px[ok], heads[ok, 5]
         w, h = view.image_width_px, view.image_height_px
         pad = px[:, 2] / 2.0 if len(px) else np.zeros(0)
-        near = ((px[:, 0] > -pad) & (px[:, 0] < w + pad) & (px[:, 1] > -pad) & (px[:, 1] < h + pad)) if len(px) \
+        near = (
+            ((px[:, 0] > -pad) & (px[:, 0] < w + pad) & (px[:, 1] > -pad) & (px[:, 1] < h + pad))
+            if len(px)
             else np.zeros(0, bool)
-        in_frame = int(((px[:, 0] >= 0) & (px[:, 0] < w) & (px[:, 1] >= 0) & (px[:, 1] < h)).sum()) if len(px) else 0
-        placements = [HeadPlacement(float(a), float(b), float(c), float(d), float(e), float(m))
-                      for (a, b, c, d, e), m in zip(px[near], mat[near])]
+        )
+        in_frame = (
+            int(((px[:, 0] >= 0) & (px[:, 0] < w) & (px[:, 1] >= 0) & (px[:, 1] < h)).sum()) if len(px) else 0
+        )
+        placements = [
+            HeadPlacement(float(a), float(b), float(c), float(d), float(e), float(m))
+            for (a, b, c, d, e), m in zip(px[near], mat[near])
+        ]
         gsd = view.nadir_gsd_mm_px
         spec = replace(self.template, width_px=w, height_px=h, gsd_mm_px=gsd)
         img = generate_canopy(spec, seed=seed, heads=placements)

@@ -1,4 +1,5 @@
 """plant_step_benchmark runs and reports both plants (no timing thresholds here)."""
+
 from benchmarks.plant import plant_step_benchmark
 
 

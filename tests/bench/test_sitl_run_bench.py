@@ -1,5 +1,6 @@
 """benchmarks.sitl_run rows: their arithmetic and columns (the speed itself is measured by `make bench`, not
 asserted here)."""
+
 from __future__ import annotations
 
 import pytest
@@ -12,16 +13,26 @@ def test_quick_benchmark_row_has_the_table_columns():
     assert len(rows) == 1
     row = rows[0]
     assert row["sim_s"] == 18.0  # 20 s limit minus the 2 s EKF alignment before the mission
-    assert set(row) >= {"vehicle", "mission", "wall_s_median", "realtime_factor", "realtime_factor_cpu",
-                        "max_speed_ok"}
+    assert set(row) >= {
+        "vehicle",
+        "mission",
+        "wall_s_median",
+        "realtime_factor",
+        "realtime_factor_cpu",
+        "max_speed_ok",
+    }
     # the factor is the row's own simulated / wall seconds (wall rounded to 10 ms in the row)
     assert row["realtime_factor"] == pytest.approx(row["sim_s"] / row["wall_s_median"], rel=0.02, abs=0.02)
 
 
 def test_row_takes_medians_and_divides_simulated_by_wall_and_cpu_seconds():
-    runs = iter([{"sim_s": 30.0, "wall_s": 2.0, "cpu_s": 1.5, "finished": True},
-                 {"sim_s": 30.0, "wall_s": 6.0, "cpu_s": 5.0, "finished": True},
-                 {"sim_s": 30.0, "wall_s": 4.0, "cpu_s": 2.0, "finished": False}])
+    runs = iter(
+        [
+            {"sim_s": 30.0, "wall_s": 2.0, "cpu_s": 1.5, "finished": True},
+            {"sim_s": 30.0, "wall_s": 6.0, "cpu_s": 5.0, "finished": True},
+            {"sim_s": 30.0, "wall_s": 4.0, "cpu_s": 2.0, "finished": False},
+        ]
+    )
     row = _row("v", lambda _limit: next(runs), quick=False, repeats=3)
     assert row["wall_s_median"] == 4.0 and row["sim_s"] == 30.0
     assert row["realtime_factor"] == 7.5 and row["realtime_factor_cpu"] == 15.0

@@ -1,5 +1,6 @@
 """Helpers for the capture tests: a scripted autopilot on loopback, a capture service in a thread,
 a small plan on disk."""
+
 from __future__ import annotations
 
 import contextlib
@@ -9,8 +10,8 @@ import socket
 import sys
 import threading
 import time
+from collections.abc import Iterator
 from pathlib import Path
-from typing import Iterator
 
 # before the import: pymavlink reads MAVLINK20 when it is imported
 os.environ.setdefault("MAVLINK20", "1")
@@ -43,10 +44,19 @@ class FakeAutopilot:
     North at `speed_m_s` from (lat0, lon0) at `alt_m`; `true_offset_m` shifts the estimate East of
     the truth (an estimator error the geotag inherits). `link_up = False` goes silent."""
 
-    def __init__(self, port: int, lat0: float, lon0: float, alt_m: float = 5.0, speed_m_s: float = 2.0,
-                 home_alt_m: float = 500.0, true_offset_m: float = 0.0) -> None:
-        self.conn = mavutil.mavlink_connection(f"udpout:127.0.0.1:{port}", source_system=1, source_component=1,
-                                               dialect="common")
+    def __init__(
+        self,
+        port: int,
+        lat0: float,
+        lon0: float,
+        alt_m: float = 5.0,
+        speed_m_s: float = 2.0,
+        home_alt_m: float = 500.0,
+        true_offset_m: float = 0.0,
+    ) -> None:
+        self.conn = mavutil.mavlink_connection(
+            f"udpout:127.0.0.1:{port}", source_system=1, source_component=1, dialect="common"
+        )
         self.lat0, self.lon0, self.alt_m, self.speed = lat0, lon0, alt_m, speed_m_s
         self.home_alt_m = home_alt_m
         self.true_offset_m = true_offset_m
@@ -64,7 +74,7 @@ class FakeAutopilot:
     def true_latlon(self, t_s: float) -> tuple[float, float]:
         return self.lat0 + self.speed * t_s / M_PER_DEG, self.lon0
 
-    def __enter__(self) -> "FakeAutopilot":
+    def __enter__(self) -> FakeAutopilot:
         self._thread.start()
         return self
 
@@ -90,20 +100,54 @@ class FakeAutopilot:
                 est_lon = lon + self.true_offset_m / (M_PER_DEG * math.cos(math.radians(lat)))
                 alt = self.home_alt_m + self.alt_m
                 try:
-                    self.conn.mav.global_position_int_send(ms, int(lat * 1e7), int(est_lon * 1e7), int(alt * 1000),
-                                                           int(self.alt_m * 1000), int(self.speed * 100), 0, 0, 0)
+                    self.conn.mav.global_position_int_send(
+                        ms,
+                        int(lat * 1e7),
+                        int(est_lon * 1e7),
+                        int(alt * 1000),
+                        int(self.alt_m * 1000),
+                        int(self.speed * 100),
+                        0,
+                        0,
+                        0,
+                    )
                     self.conn.mav.attitude_send(ms, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
-                    self.conn.mav.hil_state_quaternion_send(int(t * 1e6), [1.0, 0.0, 0.0, 0.0], 0, 0, 0,
-                                                            int(lat * 1e7), int(lon * 1e7), int(alt * 1000),
-                                                            int(self.speed * 100), 0, 0, 0, 0, 0, 0, 0)
+                    self.conn.mav.hil_state_quaternion_send(
+                        int(t * 1e6),
+                        [1.0, 0.0, 0.0, 0.0],
+                        0,
+                        0,
+                        0,
+                        int(lat * 1e7),
+                        int(lon * 1e7),
+                        int(alt * 1000),
+                        int(self.speed * 100),
+                        0,
+                        0,
+                        0,
+                        0,
+                        0,
+                        0,
+                        0,
+                    )
                     if t - last_slow > 0.5:
                         last_slow = t
-                        self.conn.mav.heartbeat_send(M.MAV_TYPE_QUADROTOR, M.MAV_AUTOPILOT_PX4, 0, 0,
-                                                     M.MAV_STATE_ACTIVE)
+                        self.conn.mav.heartbeat_send(
+                            M.MAV_TYPE_QUADROTOR, M.MAV_AUTOPILOT_PX4, 0, 0, M.MAV_STATE_ACTIVE
+                        )
                         self.conn.mav.system_time_send(int((self.unix0 + t) * 1e6), ms)
-                        self.conn.mav.home_position_send(int(self.lat0 * 1e7), int(self.lon0 * 1e7),
-                                                         int(self.home_alt_m * 1000), 0, 0, 0, [1, 0, 0, 0],
-                                                         0, 0, 0)
+                        self.conn.mav.home_position_send(
+                            int(self.lat0 * 1e7),
+                            int(self.lon0 * 1e7),
+                            int(self.home_alt_m * 1000),
+                            0,
+                            0,
+                            0,
+                            [1, 0, 0, 0],
+                            0,
+                            0,
+                            0,
+                        )
                 except OSError:
                     pass
             while True:
@@ -144,10 +188,29 @@ def capture_service(db: Path) -> Iterator[str]:
         th.join(10)
 
 
-def capture_cmd(port: int, plan: Path, out: Path, mission: str, service: str | None, *extra: str) -> list[str]:
-    args = [sys.executable, "-m", "survey.capture.cli", "--connect", f"udpin:127.0.0.1:{port}", "--camera", "sim",
-            "--plan", str(plan), "--sim-density", "400", "--out", str(out), "--mission-id", mission,
-            "--drain-timeout", "60", *extra]
+def capture_cmd(
+    port: int, plan: Path, out: Path, mission: str, service: str | None, *extra: str
+) -> list[str]:
+    args = [
+        sys.executable,
+        "-m",
+        "survey.capture.cli",
+        "--connect",
+        f"udpin:127.0.0.1:{port}",
+        "--camera",
+        "sim",
+        "--plan",
+        str(plan),
+        "--sim-density",
+        "400",
+        "--out",
+        str(out),
+        "--mission-id",
+        mission,
+        "--drain-timeout",
+        "60",
+        *extra,
+    ]
     if service:
         args += ["--service", service]
     return args
@@ -188,9 +251,23 @@ class FakeAutopilotWithCamera(FakeAutopilot):
         ms = int(self.boot_s() * 1000)
         if msg.command == 512 and int(msg.param1) == 259:
             self._as_camera(lambda mav: mav.command_ack_send(512, 0))
-            self._as_camera(lambda mav: mav.camera_information_send(
-                ms, b"GoPro".ljust(32, b"\0"), b"HERO9 Black".ljust(32, b"\0"), 0x48010101, 2.757, 6.17, 4.55,
-                5184, 3888, 0, 2, 0, b""))
+            self._as_camera(
+                lambda mav: mav.camera_information_send(
+                    ms,
+                    b"GoPro".ljust(32, b"\0"),
+                    b"HERO9 Black".ljust(32, b"\0"),
+                    0x48010101,
+                    2.757,
+                    6.17,
+                    4.55,
+                    5184,
+                    3888,
+                    0,
+                    2,
+                    0,
+                    b"",
+                )
+            )
         elif msg.command == 512 and int(msg.param1) == 263:
             self.re_requests += 1
             self._as_camera(lambda mav: mav.command_ack_send(512, 0))
@@ -205,9 +282,19 @@ class FakeAutopilotWithCamera(FakeAutopilot):
 
             Image.new("RGB", (64, 48), (index * 20 % 255, 100, 50)).save(path, "JPEG")
             lat, lon = self.true_latlon(self.boot_s())
-            m = M.MAVLink_camera_image_captured_message(ms, int((self.unix0 + self.boot_s()) * 1e6), 0,
-                                                        int(lat * 1e7), int(lon * 1e7), 505000, 5000, [1, 0, 0, 0],
-                                                        index, 1, str(path).encode())
+            m = M.MAVLink_camera_image_captured_message(
+                ms,
+                int((self.unix0 + self.boot_s()) * 1e6),
+                0,
+                int(lat * 1e7),
+                int(lon * 1e7),
+                505000,
+                5000,
+                [1, 0, 0, 0],
+                index,
+                1,
+                str(path).encode(),
+            )
             self.images[index] = m
             if not self.dropped_first:
                 self.dropped_first = True  # lost on the link

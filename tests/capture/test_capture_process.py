@@ -1,12 +1,12 @@
 """`survey capture` against a scripted autopilot: kill -9 mid-flight and restart (nothing lost or posted
 twice), autopilot link lost (captures keep queueing, geotags say so), the trigger-time geotag."""
+
 from __future__ import annotations
 
 import json
 import math
 import signal
 import subprocess
-import sys
 import time
 from pathlib import Path
 
@@ -22,7 +22,9 @@ def _start(args: list[str], log: Path) -> subprocess.Popen:
     import os
 
     env = {**os.environ, "PYTHONUNBUFFERED": "1", "PYTHONPATH": str(REPO)}
-    return subprocess.Popen(args, cwd=REPO, env=env, stdout=subprocess.DEVNULL, stderr=open(log, "a"), text=True)
+    return subprocess.Popen(
+        args, cwd=REPO, env=env, stdout=subprocess.DEVNULL, stderr=open(log, "a"), text=True
+    )
 
 
 def _wait_log(log: Path, text: str, count: int, timeout_s: float) -> None:
@@ -72,9 +74,14 @@ def test_kill_9_mid_flight_and_restart_loses_and_duplicates_nothing(tmp_path):
     rows = _queue_rows(out)
     seqs = sorted(r["provenance"]["trigger_seq"] for r in records)
     posted = [r for r in rows if r["state"] == "posted"]
-    report = {"triggers": ap.seq, "posted": len(posted), "in_service": len(records),
-              "lost": ap.seq - len(set(seqs)), "duplicated": len(seqs) - len(set(seqs)),
-              "states_at_kill": sorted(killed_states)}
+    report = {
+        "triggers": ap.seq,
+        "posted": len(posted),
+        "in_service": len(records),
+        "lost": ap.seq - len(set(seqs)),
+        "duplicated": len(seqs) - len(set(seqs)),
+        "states_at_kill": sorted(killed_states),
+    }
     (tmp_path / "fault_kill9.json").write_text(json.dumps(report))
     print("kill -9:", report)
     assert killed_states - {"posted"}, "the kill should have caught photos mid-pipeline"
@@ -110,8 +117,12 @@ def test_link_lost_captures_keep_queueing_and_geotags_say_so(tmp_path):
         proc.wait(60)
     rows = _queue_rows(out)
     assert len(rows) == 6
-    lost = [r for r in rows if "link lost" in (r["geotag"] or {}).get("source", "")
-            or "nearest sample" in (r["geotag"] or {}).get("source", "")]
+    lost = [
+        r
+        for r in rows
+        if "link lost" in (r["geotag"] or {}).get("source", "")
+        or "nearest sample" in (r["geotag"] or {}).get("source", "")
+    ]
     ok = [r for r in rows if r not in lost]
     assert ok and lost, [r["geotag"]["source"] for r in rows]
     for r in lost:
@@ -153,7 +164,10 @@ def test_geotag_is_interpolated_at_the_trigger_time(tmp_path):
         assert abs((tp["lat"] - lat_true) * 111_320.0) < 0.05 and abs(tp["lon"] - lon_true) < 1e-7
         elat, elon, _ = read_gps(Path(rows[seq]["tagged_path"]))
         assert abs(elat - g["lat"]) < 1e-8 and abs(elon - g["lon"]) < 1e-8
-        assert "interpolated at CAMERA_TRIGGER time" in g["source"] and g["utc_source"] == "autopilot SYSTEM_TIME"
+        assert (
+            "interpolated at CAMERA_TRIGGER time" in g["source"]
+            and g["utc_source"] == "autopilot SYSTEM_TIME"
+        )
     sidecar = (out / "geo.txt").read_text().splitlines()
     assert sidecar[0] == "EPSG:4326" and len(sidecar) == 4
     assert (out / "geotags_pix4d.csv").read_text().startswith("imagename,latitude,longitude,altitude")
@@ -197,8 +211,10 @@ def test_plan_trigger_hover_and_capture_at_the_plans_points(tmp_path):
     port = free_port()
     out, log = tmp_path / "cap", tmp_path / "capture.log"
     with FakeAutopilot(port, lat0, lon0, speed_m_s=0.0):
-        proc = _start(capture_cmd(port, plan_path, out, "plan", None, "--trigger", "plan", "--sim-frame", "160x120"),
-                      log)
+        proc = _start(
+            capture_cmd(port, plan_path, out, "plan", None, "--trigger", "plan", "--sim-frame", "160x120"),
+            log,
+        )
         _wait_log(log, "survey capture: ready", 1, 30)
         _wait_log(log, "capture: #0 ", 1, 15)
         time.sleep(1.0)  # still hovering there: no second photo of the same point

@@ -1,5 +1,6 @@
 """Geotag maths (interpolation, slerp, clock maps), EXIF GPS written without re-encoding and read back by
 two independent readers (Pillow, exifread), sidecar formats, the field scene's projection."""
+
 from __future__ import annotations
 
 import io
@@ -8,8 +9,8 @@ import math
 import numpy as np
 import pytest
 
-from survey.capture.exif import GeotagRow, odm_geo_txt, pix4d_csv, read_gps, write_geotagged_copy
 from flightcore.rotations import quaternion_from_euler
+from survey.capture.exif import GeotagRow, odm_geo_txt, pix4d_csv, read_gps, write_geotagged_copy
 from survey.capture.geotag import ClockMap, PoseHistory, euler_deg, slerp
 from survey.capture.port import HERO9_WIDE_IDENTITY
 
@@ -60,7 +61,7 @@ def _jpeg() -> bytes:
 
 
 def _scan(data: bytes) -> bytes:
-    return data[data.index(b"\xff\xda"):]  # start of scan to the end: the compressed image
+    return data[data.index(b"\xff\xda") :]  # start of scan to the end: the compressed image
 
 
 def test_exif_gps_inserted_without_reencoding_and_read_by_pillow_and_exifread(tmp_path):
@@ -79,7 +80,10 @@ def test_exif_gps_inserted_without_reencoding_and_read_by_pillow_and_exifread(tm
     d, m, s = (float(x.num) / float(x.den) for x in tags["GPS GPSLatitude"].values)
     assert d + m / 60 + s / 3600 == pytest.approx(row.lat_deg, abs=1e-9)
     assert str(tags["GPS GPSLongitudeRef"]) == "W" and str(tags["Image Make"]) == "GoPro"
-    assert str(tags["EXIF DateTimeOriginal"]) == "2025:12:18 12:00:00" and str(tags["EXIF SubSecTimeOriginal"]) == "250"
+    assert (
+        str(tags["EXIF DateTimeOriginal"]) == "2025:12:18 12:00:00"
+        and str(tags["EXIF SubSecTimeOriginal"]) == "250"
+    )
 
 
 def test_not_a_jpeg_is_a_clear_error(tmp_path):
@@ -93,11 +97,14 @@ def test_not_a_jpeg_is_a_clear_error(tmp_path):
 
 def test_sidecars():
     rows = [GeotagRow("a.jpg", 10.5, 37.25, 505.0, 90.0, 1.0, 2.0, 0.3, 0.6)]
-    assert pix4d_csv(rows).splitlines() == ["imagename,latitude,longitude,altitude,omega,phi,kappa,accuracy_horz,"
-                                            "accuracy_vert", "a.jpg,10.500000000,37.250000000,505.000,2.000,1.000,"
-                                            "90.000,0.300,0.600"]
-    assert odm_geo_txt(rows).splitlines() == ["EPSG:4326", "a.jpg 37.250000000 10.500000000 505.000 90.000 1.000 "
-                                              "2.000 0.300 0.600"]
+    assert pix4d_csv(rows).splitlines() == [
+        "imagename,latitude,longitude,altitude,omega,phi,kappa,accuracy_horz,accuracy_vert",
+        "a.jpg,10.500000000,37.250000000,505.000,2.000,1.000,90.000,0.300,0.600",
+    ]
+    assert odm_geo_txt(rows).splitlines() == [
+        "EPSG:4326",
+        "a.jpg 37.250000000 10.500000000 505.000 90.000 1.000 2.000 0.300 0.600",
+    ]
 
 
 def test_field_scene_projection_at_the_plans_gsd():

@@ -1,11 +1,11 @@
 """The GoPro backend against the loopback fake HERO9 (Open GoPro HTTP + BLE behind the transport seam):
 the documented sequence, the HERO9 rules, and each failure scenario of issue 11."""
+
 from __future__ import annotations
 
 import time
 
 import httpx
-
 import pytest
 
 from survey.capture.gopro import protocol as gp
@@ -45,7 +45,12 @@ def test_packet_framing_round_trip():
 def test_configure_and_shoot_the_documented_way(fake, tmp_path):
     cam = _camera(fake)
     cam.configure()
-    assert fake.preset_group == 1001 and fake.settings[122] == 101 and fake.settings[83] == 1 and fake.settings[59] == 0
+    assert (
+        fake.preset_group == 1001
+        and fake.settings[122] == 101
+        and fake.settings[83] == 1
+        and fake.settings[59] == 0
+    )
     assert fake.statuses[gp.STATUS_AP_MODE] == 1
     shot = cam.trigger(0)
     assert shot.camera_file == "100GOPRO/GOPR0003.JPG"  # two files were already on the card
@@ -53,8 +58,13 @@ def test_configure_and_shoot_the_documented_way(fake, tmp_path):
     path = cam.fetch(shot, tmp_path / "p.jpg")
     assert path.read_bytes() == fake.media[shot.camera_file]
     # HERO9 rules: never the HTTP shutter, last_captured, USB control or COHN
-    assert not [p for p in fake.http_log if p.startswith(("/gopro/camera/shutter", "/gopro/media/last_captured",
-                                                          "/gopro/camera/control", "/gopro/cohn"))]
+    assert not [
+        p
+        for p in fake.http_log
+        if p.startswith(
+            ("/gopro/camera/shutter", "/gopro/media/last_captured", "/gopro/camera/control", "/gopro/cohn")
+        )
+    ]
     cam.close()
 
 
@@ -108,15 +118,13 @@ def test_truncated_download_is_refused_then_retried(fake, tmp_path):
 
 
 def test_sd_full_is_refused_before_take_off():
-    with FakeHero9(sd_full=True) as fake:
-        with pytest.raises(CameraError, match="SD card full"):
-            _camera(fake).configure()
+    with FakeHero9(sd_full=True) as fake, pytest.raises(CameraError, match="SD card full"):
+        _camera(fake).configure()
 
 
 def test_battery_low_is_refused():
-    with FakeHero9(battery_pct=5) as fake:
-        with pytest.raises(CameraError, match="battery low"):
-            _camera(fake).configure()
+    with FakeHero9(battery_pct=5) as fake, pytest.raises(CameraError, match="battery low"):
+        _camera(fake).configure()
 
 
 def test_camera_asleep_after_missed_keep_alives_is_woken(monkeypatch):

@@ -6,6 +6,7 @@ response characteristic, response as printed). Rows are copied from the "Command
 "06:51:00:01:XX:01:YY = vXX.YY" with Open GoPro 2.0, the lens row is setting 122 option 101 (Wide) in
 the same TLV format. The fake is driven with the raw spec bytes and its raw notifications are compared
 byte for byte, so neither side goes through the backend."""
+
 from __future__ import annotations
 
 import time
@@ -17,12 +18,12 @@ from survey.capture.gopro.fake import FakeHero9
 
 SPEC_ROWS = [
     # (write on, request, answer on, response)            spec table / row
-    (gp.COMMAND, "03:01:01:01", gp.COMMAND_RESPONSE, "02:01:00"),   # Set shutter: on
-    (gp.COMMAND, "03:17:01:01", gp.COMMAND_RESPONSE, "02:17:00"),   # AP Control: WiFi AP on
-    (gp.COMMAND, "03:17:01:00", gp.COMMAND_RESPONSE, "02:17:00"),   # AP Control: WiFi AP off
+    (gp.COMMAND, "03:01:01:01", gp.COMMAND_RESPONSE, "02:01:00"),  # Set shutter: on
+    (gp.COMMAND, "03:17:01:01", gp.COMMAND_RESPONSE, "02:17:00"),  # AP Control: WiFi AP on
+    (gp.COMMAND, "03:17:01:00", gp.COMMAND_RESPONSE, "02:17:00"),  # AP Control: WiFi AP off
     (gp.COMMAND, "04:3E:02:03:E9", gp.COMMAND_RESPONSE, "02:3E:00"),  # Presets: Load Group Photo
     (gp.COMMAND, "04:3E:02:03:E8", gp.COMMAND_RESPONSE, "02:3E:00"),  # Presets: Load Group Video
-    (gp.COMMAND, "01:50", gp.COMMAND_RESPONSE, "02:50:00"),         # Analytics: set third party client
+    (gp.COMMAND, "01:50", gp.COMMAND_RESPONSE, "02:50:00"),  # Analytics: set third party client
     (gp.COMMAND, "01:51", gp.COMMAND_RESPONSE, "06:51:00:01:02:01:00"),  # Open GoPro: get version (2.0)
     (gp.SETTINGS, "03:5B:01:42", gp.SETTINGS_RESPONSE, "02:5B:00"),  # Keep Alive
     (gp.SETTINGS, "03:7A:01:65", gp.SETTINGS_RESPONSE, "02:7A:00"),  # Photo lens (122) Wide (101)
@@ -34,8 +35,9 @@ def _raw(hexs: str) -> bytes:
 
 
 @pytest.mark.parametrize("write_uuid,request_hex,answer_uuid,response_hex", SPEC_ROWS)
-def test_fake_answers_each_published_request_with_the_published_bytes(write_uuid, request_hex, answer_uuid,
-                                                                     response_hex):
+def test_fake_answers_each_published_request_with_the_published_bytes(
+    write_uuid, request_hex, answer_uuid, response_hex
+):
     with FakeHero9(encoding_s=0.05) as cam:
         got: list[tuple[str, bytes]] = []
         cam.ble.connect(1.0)

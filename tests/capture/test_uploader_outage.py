@@ -1,5 +1,6 @@
 """The uploader against a capture service that is down for 60 s (simulated clock), and a post whose
 answer is lost: everything posted afterwards, exactly once."""
+
 from __future__ import annotations
 
 import json
@@ -24,7 +25,7 @@ class FakeService:
         if self.clock() < self.up_at_s:
             raise httpx.ConnectError("connection refused", request=request)
         body = request.read()
-        key = body[body.index(b"\xff\xd8"): body.index(b"\xff\xd9") + 2]
+        key = body[body.index(b"\xff\xd8") : body.index(b"\xff\xd9") + 2]
         meta = json.loads(body.split(b'name="metadata"\r\n\r\n')[1].split(b"\r\n--")[0])
         created = key not in self.stored
         self.stored.setdefault(key, meta)
@@ -38,9 +39,23 @@ def _queue_with_captures(tmp_path, n: int) -> CaptureQueue:
     q = CaptureQueue(tmp_path / "q.sqlite")
     for seq in range(n):
         assert q.record_trigger("m", seq, "CAMERA_TRIGGER", float(seq), 1.7e9 + seq, float(seq))
-        q.record_shot("m", seq, f"100GOPRO/GOPR{seq:04d}.JPG", {"camera_model": "HERO9 Black"},
-                      {"lat": 10.4, "lon": 37.9, "relative_alt_m": 5.0, "alt_amsl_m": 505.0, "gsd_mm_px": 1.73,
-                       "source": "test", "accuracy_h_m": 0.5, "accuracy_v_m": 1.0, "utc": "2026-12-18T12:00:00Z"})
+        q.record_shot(
+            "m",
+            seq,
+            f"100GOPRO/GOPR{seq:04d}.JPG",
+            {"camera_model": "HERO9 Black"},
+            {
+                "lat": 10.4,
+                "lon": 37.9,
+                "relative_alt_m": 5.0,
+                "alt_amsl_m": 505.0,
+                "gsd_mm_px": 1.73,
+                "source": "test",
+                "accuracy_h_m": 0.5,
+                "accuracy_v_m": 1.0,
+                "utc": "2026-12-18T12:00:00Z",
+            },
+        )
         f = tmp_path / f"p{seq}.jpg"
         f.write_bytes(b"\xff\xd8" + bytes([seq]) * 100 + b"\xff\xd9")
         q.record_fetched("m", seq, str(f), "x", 104)
@@ -52,14 +67,20 @@ def test_service_down_60_s_then_everything_posted_once(tmp_path):
     now = [0.0]
     svc = FakeService(lambda: now[0], up_at_s=60.0)
     q = _queue_with_captures(tmp_path, 9)
-    up = Uploader(q, "http://svc", client=httpx.Client(base_url="http://svc", transport=httpx.MockTransport(svc)),
-                  clock=lambda: now[0])
+    up = Uploader(
+        q,
+        "http://svc",
+        client=httpx.Client(base_url="http://svc", transport=httpx.MockTransport(svc)),
+        clock=lambda: now[0],
+    )
     while now[0] < 200.0 and q.counts()["posted"] < 9:
         up.run_once()
         now[0] += 0.5  # the uploader thread wakes every 0.5 s
     counts = q.counts()
-    print(f"outage 60 s: posted {counts['posted']}, lost {9 - counts['posted']}, duplicated "
-          f"{len(svc.stored) and 9 - len(svc.stored)}, requests {svc.requests}, all posted at t = {now[0]:.1f} s")
+    print(
+        f"outage 60 s: posted {counts['posted']}, lost {9 - counts['posted']}, duplicated "
+        f"{len(svc.stored) and 9 - len(svc.stored)}, requests {svc.requests}, all posted at t = {now[0]:.1f} s"
+    )
     assert counts["posted"] == 9 and len(svc.stored) == 9
     assert 60.0 <= now[0] <= 60.0 + BACKOFF_CAP_S * 1.2 + 1.0  # backoff capped: back within ~36 s
     # Backoff, not hammering: under 2 tries per capture per doubling while down
@@ -70,8 +91,12 @@ def test_post_whose_answer_is_lost_is_counted_once(tmp_path):
     now = [0.0]
     svc = FakeService(lambda: now[0], up_at_s=0.0, lose_answer_once=True)
     q = _queue_with_captures(tmp_path, 3)
-    up = Uploader(q, "http://svc", client=httpx.Client(base_url="http://svc", transport=httpx.MockTransport(svc)),
-                  clock=lambda: now[0])
+    up = Uploader(
+        q,
+        "http://svc",
+        client=httpx.Client(base_url="http://svc", transport=httpx.MockTransport(svc)),
+        clock=lambda: now[0],
+    )
     for _ in range(20):
         up.run_once()
         now[0] += 1.0
@@ -107,7 +132,9 @@ def test_uploader_thread_and_a_draining_caller_post_each_capture_once(tmp_path):
 
     svc = SlowService(time.time, up_at_s=0.0)
     q = _queue_with_captures(tmp_path, 6)
-    up = Uploader(q, "http://svc", client=httpx.Client(base_url="http://svc", transport=httpx.MockTransport(svc)))
+    up = Uploader(
+        q, "http://svc", client=httpx.Client(base_url="http://svc", transport=httpx.MockTransport(svc))
+    )
     threads = [threading.Thread(target=up.run_once) for _ in range(2)]
     for th in threads:
         th.start()

@@ -1,13 +1,14 @@
 """A small lockstep closed loop for commander tests: plant -> (sensors ->) the flight stack
 (flightcore.vehicle.FlightStack: EKF or truth, the commander, the controller, the motor policy)
 -> plant, all in simulated time (no sockets, no clocks)."""
+
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field, replace
 
-from flightcore.commander import Commander
 from flightcore.api.parameters import ParamStore
+from flightcore.commander import Commander
 from flightcore.commander.geo import LocalFrame
 from flightcore.commander.params import ensure_registered
 from flightcore.control.registry import make_controller
@@ -36,9 +37,15 @@ class Trace:
 
 
 class ClosedLoop:
-    def __init__(self, estimator: str = "truth", controller: str = "stsmc", seed: int = 3,
-                 params: VehicleParams | None = None, dt_s: float = 0.002,
-                 commander: Commander | None = None) -> None:
+    def __init__(
+        self,
+        estimator: str = "truth",
+        controller: str = "stsmc",
+        seed: int = 3,
+        params: VehicleParams | None = None,
+        dt_s: float = 0.002,
+        commander: Commander | None = None,
+    ) -> None:
         self.params = params or VehicleParams()
         self.dt = dt_s
         self.frame = LocalFrame(*HOME)
@@ -49,11 +56,18 @@ class ClosedLoop:
         self.plant = load_plant_class("thesis")(self.params)
         self.plant.reset(VehicleState.at_rest(psi_rad=math.pi / 2))  # facing North, as PX4 SITL
         self.t = 0.0
-        self.sensors = SensorSuite(SensorConfig.preset("px4-sitl"), self.frame, seed=seed) \
-            if estimator == "ekf" else None
+        self.sensors = (
+            SensorSuite(SensorConfig.preset("px4-sitl"), self.frame, seed=seed)
+            if estimator == "ekf"
+            else None
+        )
         # Every part runs each step (dt_s): the commander and the estimate at the step rate.
-        self.stack = FlightStack(make_controller(controller, self.params),
-                                 make_estimator(estimator, self.frame), self.cmd, params=self.params)
+        self.stack = FlightStack(
+            make_controller(controller, self.params),
+            make_estimator(estimator, self.frame),
+            self.cmd,
+            params=self.params,
+        )
         self.events: list = []
         self.trace = Trace()
 
@@ -67,11 +81,13 @@ class ClosedLoop:
         ref, est = self.stack.reference, self.stack.estimate
         if ref is not None and true.position_m[2] > 0.3:
             self.trace.t.append(self.t)
-            self.trace.err_xy.append(math.hypot(ref.position_m[0] - true.position_m[0],
-                                                ref.position_m[1] - true.position_m[1]))
+            self.trace.err_xy.append(
+                math.hypot(ref.position_m[0] - true.position_m[0], ref.position_m[1] - true.position_m[1])
+            )
             self.trace.err_z.append(ref.position_m[2] - true.position_m[2])
-            self.trace.est_err_xy.append(math.hypot(est.position_m[0] - true.position_m[0],
-                                                    est.position_m[1] - true.position_m[1]))
+            self.trace.est_err_xy.append(
+                math.hypot(est.position_m[0] - true.position_m[0], est.position_m[1] - true.position_m[1])
+            )
             self.trace.est_err_z.append(est.position_m[2] - true.position_m[2])
         self.trace.max_z = max(self.trace.max_z, true.position_m[2])
         self.plant.step(rotors, self.dt)

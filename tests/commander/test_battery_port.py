@@ -1,5 +1,6 @@
 """The commander reads its battery through a port (flightcore.commander.battery): what a reading
 does (arming check, failsafe, telemetry), and a battery that nothing measures."""
+
 import math
 
 import pytest
@@ -36,8 +37,12 @@ def test_the_reading_is_what_the_telemetry_reports():
     c = Commander(VehicleParams(), *HOME, battery=port)
     _ready(c)
     tel = c.telemetry()
-    assert (tel.battery_voltage_v, tel.battery_current_a, tel.battery_remaining_pct,
-            tel.battery_consumed_mah) == (11.4, 4.0, 73, 150.0)
+    assert (
+        tel.battery_voltage_v,
+        tel.battery_current_a,
+        tel.battery_remaining_pct,
+        tel.battery_consumed_mah,
+    ) == (11.4, 4.0, 73, 150.0)
     assert port.reads >= 1 and c.battery.remaining == 0.73
 
 

@@ -1,6 +1,7 @@
 """CameraTrigger against PX4's camera_trigger driver: one shutter per position, even when a transect
 entry's DO_SET_CAM_TRIGG_DIST [d, 0, 1] asks for a distance trigger's first shot and a "trigger once"
 together; no shot asked for while paused; v2 captures not gated by the pause."""
+
 from __future__ import annotations
 
 import math

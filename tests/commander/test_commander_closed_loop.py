@@ -1,10 +1,12 @@
 """Closed loop on the thesis plant with the STSMC cascade: takeoff -> hover -> land -> disarm,
 on the true state and on the EKF with px4-sitl sensor noise."""
+
 import pytest
 from pymavlink.dialects.v20 import common as mavlink
 
-from .commander_loop import ClosedLoop
 from flightcore.api.vehicle import FlightMode
+
+from .commander_loop import ClosedLoop
 
 
 @pytest.mark.parametrize("estimator", ["truth", "ekf"])
@@ -28,8 +30,12 @@ def test_takeoff_hover_land_autodisarm(estimator):
     assert cl.t - t_landed == pytest.approx(2.0, abs=0.05)  # COM_DISARM_LAND
     assert cl.plant.state.position_m[2] < 0.05
     texts = cl.texts()
-    for expected in ("Armed by external command", "Takeoff complete, holding", "Landing detected",
-                     "Disarmed by landing"):
+    for expected in (
+        "Armed by external command",
+        "Takeoff complete, holding",
+        "Landing detected",
+        "Disarmed by landing",
+    ):
         assert expected in texts
     tr = cl.trace
     if estimator == "ekf":

@@ -1,12 +1,14 @@
 """Each failsafe fires with its STATUSTEXT and does its action; offboard position / velocity."""
+
 import math
 
 import pytest
 from pymavlink.dialects.v20 import common as mavlink
 
-from .commander_loop import ClosedLoop
-from flightcore.commander.failsafe import Action, FailsafeInputs, FailsafeMonitor
 from flightcore.api.vehicle import FlightMode, OffboardSetpoint
+from flightcore.commander.failsafe import Action, FailsafeInputs, FailsafeMonitor
+
+from .commander_loop import ClosedLoop
 
 LOCAL = mavlink.MAV_FRAME_LOCAL_NED
 
@@ -62,7 +64,9 @@ def test_offboard_flight_and_loss_failsafe_holds():
         cl.run(0.05)
     p = cl.plant.state.position_m
     assert (p[0], p[1], p[2]) == pytest.approx((2.0, 4.0, 6.0), abs=0.05)  # NED (4, 2, -6) = ENU (2, 4, 6)
-    assert math.remainder(cl.plant.state.euler_rad[2] - math.pi / 2, 2 * math.pi) == pytest.approx(0, abs=0.02)
+    assert math.remainder(cl.plant.state.euler_rad[2] - math.pi / 2, 2 * math.pi) == pytest.approx(
+        0, abs=0.02
+    )
     # velocity setpoints (mask 2503): 1 m/s north
     vel = OffboardSetpoint(cl.t, 2503, LOCAL, velocity_ned_m_s=(1.0, 0.0, 0.0))
     for _ in range(60):
@@ -98,7 +102,9 @@ def test_geofence_breach_returns():
 def test_vertical_geofence_holds_by_default():
     cl = airborne(3.0)
     cl.cmd.parameters.set("GF_MAX_VER_DIST", 5.0)
-    assert cl.cmd.reposition(math.nan, math.nan, cl.frame.home_alt_m + 8.0).result == mavlink.MAV_RESULT_ACCEPTED
+    assert (
+        cl.cmd.reposition(math.nan, math.nan, cl.frame.home_alt_m + 8.0).result == mavlink.MAV_RESULT_ACCEPTED
+    )
     assert cl.run_until(lambda: bool(fired(cl, "Geofence breached")), 10.0)
     assert cl.cmd.mode is FlightMode.AUTO_LOITER and "Hold" in fired(cl, "Geofence breached")[0]
 
@@ -119,14 +125,31 @@ def test_low_battery_warn_then_rtl_then_land():
 
 def test_failsafe_monitor_unit_latching():
     m = FailsafeMonitor()
-    p = {"COM_DL_LOSS_T": 10, "NAV_DLL_ACT": 2, "COM_OF_LOSS_T": 1.0, "COM_OBL_RC_ACT": 4,
-         "GF_MAX_HOR_DIST": 50.0, "GF_MAX_VER_DIST": 0.0, "GF_ACTION": 5, "BAT_LOW_THR": 0.15,
-         "BAT_CRIT_THR": 0.07, "BAT_EMERGEN_THR": 0.05, "COM_LOW_BAT_ACT": 2}.__getitem__
+    p = {
+        "COM_DL_LOSS_T": 10,
+        "NAV_DLL_ACT": 2,
+        "COM_OF_LOSS_T": 1.0,
+        "COM_OBL_RC_ACT": 4,
+        "GF_MAX_HOR_DIST": 50.0,
+        "GF_MAX_VER_DIST": 0.0,
+        "GF_ACTION": 5,
+        "BAT_LOW_THR": 0.15,
+        "BAT_CRIT_THR": 0.07,
+        "BAT_EMERGEN_THR": 0.05,
+        "COM_LOW_BAT_ACT": 2,
+    }.__getitem__
 
     def x(t, **kw):
-        base = dict(t_s=t, armed=True, landed=False, mode=FlightMode.AUTO_MISSION,
-                    last_gcs_heartbeat_s=0.0, last_offboard_setpoint_s=None,
-                    position_rel_home_m=(0.0, 0.0, 5.0), battery_remaining=0.9)
+        base = dict(
+            t_s=t,
+            armed=True,
+            landed=False,
+            mode=FlightMode.AUTO_MISSION,
+            last_gcs_heartbeat_s=0.0,
+            last_offboard_setpoint_s=None,
+            position_rel_home_m=(0.0, 0.0, 5.0),
+            battery_remaining=0.9,
+        )
         base.update(kw)
         return FailsafeInputs(**base)
 
@@ -138,7 +161,9 @@ def test_failsafe_monitor_unit_latching():
     assert [a.source for a in d] == ["gcs_link", "geofence"] and d[1].action is Action.LAND
     d = m.update(x(13.0, mode=FlightMode.AUTO_LAND, battery_remaining=0.06, last_gcs_heartbeat_s=12.9), p)
     assert [(a.source, a.action) for a in d] == [("battery", Action.WARN)]  # already landing
-    d = m.update(x(14.0, mode=FlightMode.OFFBOARD, last_offboard_setpoint_s=12.5, last_gcs_heartbeat_s=13.9), p)
+    d = m.update(
+        x(14.0, mode=FlightMode.OFFBOARD, last_offboard_setpoint_s=12.5, last_gcs_heartbeat_s=13.9), p
+    )
     assert [(a.source, a.action) for a in d] == [("offboard", Action.LAND)]
 
 
@@ -160,8 +185,9 @@ def test_offboard_velocity_with_yaw_turns_smoothly_and_body_frame():
     assert abs(math.remainder(yaw0 - yaws[-1], 2 * math.pi)) > 1.0
     assert cl.plant.state.velocity_m_s[0] == pytest.approx(0.5, abs=0.05)
     # BODY_NED velocity: 1 m/s forward while facing east = east in the world
-    body = OffboardSetpoint(cl.t, 1479, mavlink.MAV_FRAME_BODY_NED, velocity_ned_m_s=(1.0, 0.0, 0.0),
-                            yaw_rate_rad_s=0.0)
+    body = OffboardSetpoint(
+        cl.t, 1479, mavlink.MAV_FRAME_BODY_NED, velocity_ned_m_s=(1.0, 0.0, 0.0), yaw_rate_rad_s=0.0
+    )
     for _ in range(60):
         cl.cmd.offboard_setpoint(body)
         cl.run(0.05)

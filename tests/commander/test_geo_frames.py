@@ -1,22 +1,26 @@
 """WGS-84 <-> local ENU (checked against pyproj, an independent implementation) and the
 ENU/FLU <-> NED/FRD conversions (checked against the rotation-matrix identity)."""
+
 import math
 
 import numpy as np
 import pytest
-from hypothesis import given, settings, strategies as st
+from hypothesis import given, settings
+from hypothesis import strategies as st
 from pyproj import Transformer
 
-from flightcore.commander import frames
 from flightcore import rotations
+from flightcore.commander import frames
 from flightcore.commander.geo import GeoError, LocalFrame, ecef_to_geodetic, geodetic_to_ecef
 from flightcore.rotations import rotation_matrix
 
 _TO_ECEF = Transformer.from_crs("EPSG:4979", "EPSG:4978", always_xy=True)
 
 
-@pytest.mark.parametrize("lat,lon,alt", [(10.4232523, 37.8881862, 2450.0), (-33.9, 151.2, 10.0),
-                                         (89.9, -120.0, 500.0), (0.0, 0.0, 0.0)])
+@pytest.mark.parametrize(
+    "lat,lon,alt",
+    [(10.4232523, 37.8881862, 2450.0), (-33.9, 151.2, 10.0), (89.9, -120.0, 500.0), (0.0, 0.0, 0.0)],
+)
 def test_ecef_matches_pyproj(lat, lon, alt):
     ours = geodetic_to_ecef(lat, lon, alt)
     ref = _TO_ECEF.transform(lon, lat, alt)
@@ -33,8 +37,14 @@ def test_local_frame_known_offsets():
 
 
 @settings(max_examples=200, deadline=None)
-@given(lat=st.floats(-85, 85), lon=st.floats(-179.9, 179.9), alt=st.floats(-400, 8000),
-       dx=st.floats(-20000, 20000), dy=st.floats(-20000, 20000), dz=st.floats(-300, 3000))
+@given(
+    lat=st.floats(-85, 85),
+    lon=st.floats(-179.9, 179.9),
+    alt=st.floats(-400, 8000),
+    dx=st.floats(-20000, 20000),
+    dy=st.floats(-20000, 20000),
+    dz=st.floats(-300, 3000),
+)
 def test_round_trip(lat, lon, alt, dx, dy, dz):
     f = LocalFrame(lat, lon, alt)
     g = f.to_geodetic((dx, dy, dz))
@@ -67,8 +77,14 @@ _B = np.diag([1.0, -1.0, -1.0])
 
 
 def _r_ned_from_rpy(roll, pitch, yaw):
-    cr, sr, cp, sp, cy, sy = (math.cos(roll), math.sin(roll), math.cos(pitch), math.sin(pitch),
-                              math.cos(yaw), math.sin(yaw))
+    cr, sr, cp, sp, cy, sy = (
+        math.cos(roll),
+        math.sin(roll),
+        math.cos(pitch),
+        math.sin(pitch),
+        math.cos(yaw),
+        math.sin(yaw),
+    )
     rz = np.array([[cy, -sy, 0], [sy, cy, 0], [0, 0, 1]])
     ry = np.array([[cp, 0, sp], [0, 1, 0], [-sp, 0, cp]])
     rx = np.array([[1, 0, 0], [0, cr, -sr], [0, sr, cr]])
@@ -84,7 +100,9 @@ def test_euler_enu_to_ned_is_the_same_rotation(phi, theta, psi):
     assert np.allclose(_r_ned_from_rpy(*rpy), expected, atol=1e-9)
     assert np.allclose(frames.euler_ned_to_enu(rpy)[:2], (phi, theta), atol=1e-9)
     q = rotations.quaternion_from_euler(*rpy)
-    assert np.allclose(rotations.euler_from_quaternion(q), rpy, atol=1e-7) or abs(abs(rpy[2]) - math.pi) < 1e-6
+    assert (
+        np.allclose(rotations.euler_from_quaternion(q), rpy, atol=1e-7) or abs(abs(rpy[2]) - math.pi) < 1e-6
+    )
 
 
 def test_yaw_convention():

@@ -1,16 +1,16 @@
 """Issue 16 findings 4-7: hostile but well-formed missions and takeoff commands."""
-from __future__ import annotations
 
-import math
+from __future__ import annotations
 
 import pytest
 from pymavlink.dialects.v20 import common as mavlink
 
-from .commander_loop import HOME, airborne
+from flightcore.api.vehicle import FlightMode, MissionItem
 from flightcore.commander import Commander
 from flightcore.params import VehicleParams
 from flightcore.types import VehicleState
-from flightcore.api.vehicle import FlightMode, MissionItem
+
+from .commander_loop import HOME, airborne
 
 MIS = mavlink.MAV_FRAME_MISSION
 REL = mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT
@@ -54,8 +54,12 @@ _CYCLES = {
     "two_jumps_only": [do(0, 177, 1, 1000), do(1, 177, 0, 1000)],
     "nested_jumps": [do(0, 178, 1, 5.0), do(1, 177, 0, 1000), do(2, 177, 0, 1000)],
     "camera_loop": [do(0, 206, 5.0), do(1, 206, 0.0), do(2, 177, 0, 65535)],
-    "jump_over_the_end_back": [do(0, 178, 1, 5.0), do(1, 177, 3, 500), do(2, 178, 1, 4.0),
-                               do(3, 177, 0, 500)],
+    "jump_over_the_end_back": [
+        do(0, 178, 1, 5.0),
+        do(1, 177, 3, 500),
+        do(2, 178, 1, 4.0),
+        do(3, 177, 0, 500),
+    ],
 }
 
 

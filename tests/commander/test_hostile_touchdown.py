@@ -6,6 +6,7 @@ ground contact = low throttle (or a commanded descent that does not move) with n
 horizontal movement; after LNDMC_TRIG_TIME the vehicle is landed, mc_pos_control idles the
 motors, and the commander disarms after COM_DISARM_LAND (`commander_params.c`, default 2 s).
 """
+
 from __future__ import annotations
 
 import math
@@ -13,9 +14,10 @@ import math
 import pytest
 from pymavlink.dialects.v20 import common as mavlink
 
-from .commander_loop import ClosedLoop, airborne
-from flightcore.commander.landing import LANDED_ON_GROUND
 from flightcore.api.vehicle import FlightMode, OffboardSetpoint
+from flightcore.commander.landing import LANDED_ON_GROUND
+
+from .commander_loop import ClosedLoop, airborne
 
 
 def _airborne(alt_m: float = 3.0) -> ClosedLoop:
@@ -70,8 +72,16 @@ def test_f03_offboard_target_underground_lands_and_disarms():
 _LOCAL, _REL = mavlink.MAV_FRAME_LOCAL_NED, mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT
 
 
-@pytest.mark.parametrize("how", ["reposition_0.1m", "offboard_pos_ground", "offboard_pos_10km_down",
-                                 "offboard_vel_down", "offboard_global_rel_-50m"])
+@pytest.mark.parametrize(
+    "how",
+    [
+        "reposition_0.1m",
+        "offboard_pos_ground",
+        "offboard_pos_10km_down",
+        "offboard_vel_down",
+        "offboard_global_rel_-50m",
+    ],
+)
 def test_hostile_other_ways_onto_the_ground_all_land(how):
     """The rest of the class (same source): every non-LAND way of putting the vehicle on the
     ground ends ON_GROUND and disarmed."""
@@ -81,11 +91,14 @@ def test_hostile_other_ways_onto_the_ground_all_land(how):
         assert cl.cmd.reposition(None, None, f.home_alt_m + 0.1).result == 0
         sp = None
     else:
-        sp = {"offboard_pos_ground": dict(type_mask=2552, frame=_LOCAL, position_ned_m=(0.0, 0.0, 0.0)),
-              "offboard_pos_10km_down": dict(type_mask=2552, frame=_LOCAL, position_ned_m=(0.0, 0.0, 1e4)),
-              "offboard_vel_down": dict(type_mask=2503, frame=_LOCAL, velocity_ned_m_s=(0.0, 0.0, 1.0)),
-              "offboard_global_rel_-50m": dict(type_mask=2552, frame=_REL, lat_deg=f.home_lat_deg,
-                                               lon_deg=f.home_lon_deg, alt_m=-50.0)}[how]
+        sp = {
+            "offboard_pos_ground": dict(type_mask=2552, frame=_LOCAL, position_ned_m=(0.0, 0.0, 0.0)),
+            "offboard_pos_10km_down": dict(type_mask=2552, frame=_LOCAL, position_ned_m=(0.0, 0.0, 1e4)),
+            "offboard_vel_down": dict(type_mask=2503, frame=_LOCAL, velocity_ned_m_s=(0.0, 0.0, 1.0)),
+            "offboard_global_rel_-50m": dict(
+                type_mask=2552, frame=_REL, lat_deg=f.home_lat_deg, lon_deg=f.home_lon_deg, alt_m=-50.0
+            ),
+        }[how]
         cl.cmd.offboard_setpoint(OffboardSetpoint(cl.t, **sp))
         assert cl.cmd.set_mode(FlightMode.OFFBOARD).result == 0
     t0 = cl.t

@@ -1,13 +1,19 @@
 """Touchdown must end the flight: the land detector lands on PX4's evidence even when the height
 estimate sank below the ground, the commander then drops the landing reference (motors idle,
 auto-disarm), and idling motors never count as a takeoff. Arming waits for the estimator."""
+
 from __future__ import annotations
 
 import pytest
 
 from flightcore.commander import Commander
-from flightcore.commander.landing import (LANDED_LANDING, LANDED_ON_GROUND, Intent, LandDetector,
-                                          LandDetectorConfig)
+from flightcore.commander.landing import (
+    LANDED_LANDING,
+    LANDED_ON_GROUND,
+    Intent,
+    LandDetector,
+    LandDetectorConfig,
+)
 from flightcore.params import VehicleParams
 from flightcore.types import VehicleState
 
@@ -46,12 +52,28 @@ def test_reference_at_its_floor_lands_a_bouncing_vehicle():
     d = _landing_detector()
     t, k = 1.0, 0
     while t < 1.0 + CFG.floor_timeout_s - 0.1:
-        d.update(t, True, -0.6 if k % 2 else 0.4, 2.0 * (-1) ** k, 0.8, Intent.LAND, thrust_ratio=1.2,
-                 ref_at_floor=True)
+        d.update(
+            t,
+            True,
+            -0.6 if k % 2 else 0.4,
+            2.0 * (-1) ** k,
+            0.8,
+            Intent.LAND,
+            thrust_ratio=1.2,
+            ref_at_floor=True,
+        )
         t, k = t + 0.02, k + 1
     assert d.state == LANDED_LANDING
-    d.update(1.0 + CFG.floor_timeout_s + 0.01, True, 0.2, 2.0, 0.8, Intent.LAND, thrust_ratio=1.2,
-             ref_at_floor=True)
+    d.update(
+        1.0 + CFG.floor_timeout_s + 0.01,
+        True,
+        0.2,
+        2.0,
+        0.8,
+        Intent.LAND,
+        thrust_ratio=1.2,
+        ref_at_floor=True,
+    )
     assert d.state == LANDED_ON_GROUND
 
 
@@ -105,8 +127,14 @@ def test_touchdown_drops_the_landing_reference_in_every_mode(how):
         _fly(c, 2.0, 4.0, lambda t: 2.5, p.hover_omega_rad_s)
     # descend at 0.7 m/s to the ground, then sit there with the estimate 0.05 m below it
     armed: list[bool] = []
-    refs = _fly(c, 4.0, 10.0, lambda t: max(2.5 - 0.7 * (t - 4.5), -0.05) if t > 4.5 else 2.5,
-                p.hover_omega_rad_s * 0.5, armed=armed)
+    refs = _fly(
+        c,
+        4.0,
+        10.0,
+        lambda t: max(2.5 - 0.7 * (t - 4.5), -0.05) if t > 4.5 else 2.5,
+        p.hover_omega_rad_s * 0.5,
+        armed=armed,
+    )
     assert c.landed_state == LANDED_ON_GROUND
     first = next(i for i, r in enumerate(refs) if r is None)
     assert armed[first], "the reference must go at touchdown, not only at the auto-disarm"

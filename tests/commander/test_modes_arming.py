@@ -1,20 +1,25 @@
 """Mode transitions and refusals, arming checks, disarm rules (commander logic, no plant)."""
+
 import math
 
 import pytest
 from pymavlink.dialects.v20 import common as mavlink
 
+from flightcore.api.vehicle import FlightMode, OffboardSetpoint, VehicleBackend
 from flightcore.commander import Commander
 from flightcore.commander.arming import AutoDisarm
 from flightcore.commander.battery import BatteryReading
 from flightcore.estimation.samples import GpsSample
 from flightcore.params import VehicleParams
 from flightcore.types import VehicleState
-from flightcore.api.vehicle import FlightMode, OffboardSetpoint, VehicleBackend
 
 HOME = (10.4232523, 37.8881862, 2450.0)
-ACC, TEMP, DEN, UNS = (mavlink.MAV_RESULT_ACCEPTED, mavlink.MAV_RESULT_TEMPORARILY_REJECTED,
-                       mavlink.MAV_RESULT_DENIED, mavlink.MAV_RESULT_UNSUPPORTED)
+ACC, TEMP, DEN, UNS = (
+    mavlink.MAV_RESULT_ACCEPTED,
+    mavlink.MAV_RESULT_TEMPORARILY_REJECTED,
+    mavlink.MAV_RESULT_DENIED,
+    mavlink.MAV_RESULT_UNSUPPORTED,
+)
 
 
 class Reads:
@@ -50,7 +55,9 @@ def test_initial_state_and_arm_disarm_idempotent():
     assert t.count("Armed by external command") == 1
 
 
-@pytest.mark.parametrize("mode", [FlightMode.MANUAL, FlightMode.ALTCTL, FlightMode.STABILIZED, FlightMode.ACRO])
+@pytest.mark.parametrize(
+    "mode", [FlightMode.MANUAL, FlightMode.ALTCTL, FlightMode.STABILIZED, FlightMode.ACRO]
+)
 def test_manual_modes_refused_without_rc(mode):
     c = make()
     r = c.set_mode(mode)
@@ -128,8 +135,11 @@ def test_arming_checks():
     assert r.result == TEMP and "battery low" in r.reason
     c = make()
     c.parameters.set("COM_ARM_WO_GPS", 0)
-    c.update(0.02, VehicleState.at_rest(t_s=0.02),
-             gps=GpsSample(0.02, HOME[0], HOME[1], HOME[2], (0, 0, 0), fix_type=1))
+    c.update(
+        0.02,
+        VehicleState.at_rest(t_s=0.02),
+        gps=GpsSample(0.02, HOME[0], HOME[1], HOME[2], (0, 0, 0), fix_type=1),
+    )
     r = c.arm()
     assert r.result == TEMP and "GPS" in r.reason
     assert not c.telemetry().health.prearm_check
@@ -147,7 +157,10 @@ def test_disarm_in_air_needs_force():
     flying = VehicleState(1.0, (0.0, 0.0, 3.0), (0.0, 0.0, 0.0), (0.0,) * 3, (0.0,) * 3, (0.0,) * 3)
     for k in range(20):
         c.update(1.0 + 0.01 * k, flying)
-    assert c.landed_state == mavlink.MAV_LANDED_STATE_TAKEOFF or c.landed_state == mavlink.MAV_LANDED_STATE_IN_AIR
+    assert (
+        c.landed_state == mavlink.MAV_LANDED_STATE_TAKEOFF
+        or c.landed_state == mavlink.MAV_LANDED_STATE_IN_AIR
+    )
     r = c.disarm()
     assert r.result == TEMP and "not landed" in r.reason and c.armed
     assert c.disarm(force=True).result == ACC and not c.armed
@@ -174,8 +187,9 @@ def test_auto_disarm_timer_unit():
 
 def test_telemetry_is_ned_from_the_estimate():
     c = make()
-    est = VehicleState(2.0, (1.0, 2.0, 3.0), (0.5, -0.25, 1.0), (0.1, 0.2, 0.0), (0.0,) * 3,
-                       (0.01, 0.02, 0.03))
+    est = VehicleState(
+        2.0, (1.0, 2.0, 3.0), (0.5, -0.25, 1.0), (0.1, 0.2, 0.0), (0.0,) * 3, (0.01, 0.02, 0.03)
+    )
     c.update(2.0, est)
     t = c.telemetry()
     assert t.position_ned_m == pytest.approx((2.0, 1.0, -3.0))

@@ -1,23 +1,34 @@
 """PX4-named parameters in the MAVLink store, and the hook that exposes controller gains."""
+
 import pytest
 
+from flightcore.api.parameters import INT32, REAL32, ParamDef, ParamStore
 from flightcore.commander import Commander
 from flightcore.commander.params import COMMANDER_PARAMS, all_definitions, dataclass_params
 from flightcore.control.gains import StsmcAxisGains, default_gains
 from flightcore.params import VehicleParams
-from flightcore.api.parameters import INT32, REAL32, ParamDef, ParamStore
 
 HOME = (10.4232523, 37.8881862, 2450.0)
 
 
 def test_px4_names_types_and_defaults():
     store = Commander(VehicleParams(), *HOME).parameters
-    expect = {"MIS_TAKEOFF_ALT": (2.5, REAL32), "MPC_XY_CRUISE": (5.0, REAL32),
-              "MPC_LAND_SPEED": (0.7, REAL32), "NAV_DLL_ACT": (0, INT32), "COM_DL_LOSS_T": (10, INT32),
-              "COM_OF_LOSS_T": (1.0, REAL32), "COM_OBL_RC_ACT": (0, INT32), "GF_ACTION": (2, INT32),
-              "GF_MAX_HOR_DIST": (0.0, REAL32), "BAT_LOW_THR": (0.15, REAL32),
-              "BAT_CRIT_THR": (0.07, REAL32), "COM_LOW_BAT_ACT": (0, INT32),
-              "COM_DISARM_LAND": (2.0, REAL32), "CAL_GYRO0_ID": (1310988, INT32)}
+    expect = {
+        "MIS_TAKEOFF_ALT": (2.5, REAL32),
+        "MPC_XY_CRUISE": (5.0, REAL32),
+        "MPC_LAND_SPEED": (0.7, REAL32),
+        "NAV_DLL_ACT": (0, INT32),
+        "COM_DL_LOSS_T": (10, INT32),
+        "COM_OF_LOSS_T": (1.0, REAL32),
+        "COM_OBL_RC_ACT": (0, INT32),
+        "GF_ACTION": (2, INT32),
+        "GF_MAX_HOR_DIST": (0.0, REAL32),
+        "BAT_LOW_THR": (0.15, REAL32),
+        "BAT_CRIT_THR": (0.07, REAL32),
+        "COM_LOW_BAT_ACT": (0, INT32),
+        "COM_DISARM_LAND": (2.0, REAL32),
+        "CAL_GYRO0_ID": (1310988, INT32),
+    }
     for name, (value, kind) in expect.items():
         assert store[name] == value and store.definition(name).type == kind, name
     assert all(len(d.name) <= 16 for d in COMMANDER_PARAMS)

@@ -1,4 +1,5 @@
 """The desired-attitude map (eqs 3.56-3.63, Appendix D) in its yaw-frame form, for every yaw."""
+
 from __future__ import annotations
 
 import math
@@ -14,14 +15,15 @@ BIG = 1e6  # limits far away: the pure geometry
 
 def thrust_direction(phi: float, theta: float, psi: float) -> tuple[float, float, float]:
     """R e3 for R = Rz(psi) Ry(theta) Rx(phi) (eq. 3.57), written out independently."""
-    return (math.cos(phi) * math.sin(theta) * math.cos(psi) + math.sin(phi) * math.sin(psi),
-            math.cos(phi) * math.sin(theta) * math.sin(psi) - math.sin(phi) * math.cos(psi),
-            math.cos(phi) * math.cos(theta))
+    return (
+        math.cos(phi) * math.sin(theta) * math.cos(psi) + math.sin(phi) * math.sin(psi),
+        math.cos(phi) * math.sin(theta) * math.sin(psi) - math.sin(phi) * math.cos(psi),
+        math.cos(phi) * math.cos(theta),
+    )
 
 
 @pytest.mark.parametrize("psi_deg", [0.0, 30.0, 90.0, -90.0, 180.0, -180.0, 135.0, 270.0])
-@pytest.mark.parametrize("force", [(1.0, 0.0, 6.0), (0.0, 1.0, 6.0), (-2.0, 1.5, 5.0),
-                                   (0.3, -0.7, 9.0)])
+@pytest.mark.parametrize("force", [(1.0, 0.0, 6.0), (0.0, 1.0, 6.0), (-2.0, 1.5, 5.0), (0.3, -0.7, 9.0)])
 def test_attitude_reproduces_the_thrust_vector_at_every_yaw(psi_deg, force):
     psi = math.radians(psi_deg)
     u1, phi, theta, *_ = thrust_and_attitude(*force, psi, 1e-3, BIG, 1e3)
@@ -31,8 +33,9 @@ def test_attitude_reproduces_the_thrust_vector_at_every_yaw(psi_deg, force):
         assert got * u1 == pytest.approx(want, abs=1e-9)
 
 
-@given(fx=st.floats(-5, 5), fy=st.floats(-5, 5), fz=st.floats(0.5, 12),
-       psi=st.floats(-4 * math.pi, 4 * math.pi))
+@given(
+    fx=st.floats(-5, 5), fy=st.floats(-5, 5), fz=st.floats(0.5, 12), psi=st.floats(-4 * math.pi, 4 * math.pi)
+)
 @settings(max_examples=300, deadline=None)
 def test_attitude_property_any_yaw(fx, fy, fz, psi):
     u1, phi, theta, *_ = thrust_and_attitude(fx, fy, fz, psi, 1e-3, BIG, 1e3)
@@ -49,8 +52,9 @@ def test_agrees_with_eqs_3_62_and_3_63_where_they_are_defined():
     fx, fy, fz = m * xdd, m * ydd, m * (zdd + g)
     u1, phi, theta, *_ = thrust_and_attitude(fx, fy, fz, psi, 1e-3, BIG, 1e3)
     phi_363 = math.asin(m / u1 * (xdd * math.sin(psi) - ydd * math.cos(psi)))  # eq. 3.63
-    theta_362 = math.asin((xdd * m / u1 - math.sin(phi_363) * math.sin(psi))
-                          / (math.cos(phi_363) * math.cos(psi)))  # eq. 3.62
+    theta_362 = math.asin(
+        (xdd * m / u1 - math.sin(phi_363) * math.sin(psi)) / (math.cos(phi_363) * math.cos(psi))
+    )  # eq. 3.62
     assert phi == pytest.approx(phi_363, abs=1e-12)
     assert theta == pytest.approx(theta_362, abs=1e-12)
 

@@ -1,5 +1,6 @@
 """The cascades as black boxes: finite, saturated outputs for every input; NaN held and flagged;
 loops run at their own rates; the gain-schedule hook."""
+
 from __future__ import annotations
 
 import math
@@ -9,8 +10,14 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from flightcore.control import (CascadeController, CascadePid, StsmcAxisGains, controller_names,
-                                make_controller, register_controller)
+from flightcore.control import (
+    CascadeController,
+    CascadePid,
+    StsmcAxisGains,
+    controller_names,
+    make_controller,
+    register_controller,
+)
 from flightcore.control.base import ControlOutput
 from flightcore.control.gains import AXES
 from flightcore.control.registry import UnknownControllerError
@@ -27,8 +34,7 @@ def hover_state(t: float = 0.0) -> VehicleState:
 
 
 def assert_safe(out: ControlOutput) -> None:
-    for v in (*out.u, *out.rotor_cmd_rad_s, *out.desired_euler_rad, *out.virtual_n,
-              *out.sliding, *out.gains):
+    for v in (*out.u, *out.rotor_cmd_rad_s, *out.desired_euler_rad, *out.virtual_n, *out.sliding, *out.gains):
         assert math.isfinite(v)
     for w in out.rotor_cmd_rad_s:
         assert P.omega_min_rad_s <= w <= P.omega_max_rad_s
@@ -52,13 +58,23 @@ def vec3(lo: float, hi: float) -> st.SearchStrategy:
     return st.tuples(*(st.floats(lo, hi),) * 3)
 
 
-@given(name=st.sampled_from(BUILT_IN), pos=vec3(-200, 200), vel=vec3(-15, 15),
-       eul=st.tuples(angle, angle, st.floats(-4, 4)), er=vec3(-5, 5),
-       w=st.tuples(*(st.floats(0, 400),) * 4), rpos=vec3(-200, 200), rvel=vec3(-10, 10),
-       racc=vec3(-20, 20), ryaw=st.floats(-10, 10), ticks=st.integers(1, 4))
+@given(
+    name=st.sampled_from(BUILT_IN),
+    pos=vec3(-200, 200),
+    vel=vec3(-15, 15),
+    eul=st.tuples(angle, angle, st.floats(-4, 4)),
+    er=vec3(-5, 5),
+    w=st.tuples(*(st.floats(0, 400),) * 4),
+    rpos=vec3(-200, 200),
+    rvel=vec3(-10, 10),
+    racc=vec3(-20, 20),
+    ryaw=st.floats(-10, 10),
+    ticks=st.integers(1, 4),
+)
 @settings(max_examples=150, deadline=None)
 def test_property_any_state_and_reference_gives_finite_limited_rotor_speeds(
-        name, pos, vel, eul, er, w, rpos, rvel, racc, ryaw, ticks):
+    name, pos, vel, eul, er, w, rpos, rvel, racc, ryaw, ticks
+):
     c = make_controller(name, P)
     ref = Reference(rpos, rvel, racc, (0.0, 0.0, 0.0), ryaw, 0.5, 0.1)
     for k in range(ticks):
@@ -126,8 +142,7 @@ class RecordingSchedule:
 
 def test_gain_schedule_is_asked_every_tick_for_every_axis():
     sched = RecordingSchedule()
-    c = CascadeController(P, "stsmc", gain_schedule=sched, outer_rate_hz=500.0,
-                          inner_rate_hz=500.0)
+    c = CascadeController(P, "stsmc", gain_schedule=sched, outer_rate_hz=500.0, inner_rate_hz=500.0)
     st0 = replace(hover_state(), position_m=(0.3, -0.2, 5.0))
     out = c.update(Reference((0.0, 0.0, 5.0)), st0, 0.0)
     assert [a for a, _, _ in sched.calls] == list(AXES)

@@ -4,6 +4,7 @@ The bounds are loose enough to hold on any machine and tight enough that a sign 
 feed-forward or a limit cycle fails them. The ITAE of each flight is printed (pytest -s) and is
 the number `flightcore compare --trajectory T --plant P --controllers stsmc,smc,pid` reports.
 """
+
 from __future__ import annotations
 
 import numpy as np
@@ -20,9 +21,11 @@ SETTLED_S = {"spiral-infinity": 8.0, "spiral-cylinder": 8.0, "square": 0.0}
 SETTLED_MAX_M = {"stsmc": 0.03, "smc": 0.05, "pid": 0.1}
 WHOLE_MAX_M = 0.4
 ATT_MAX_RAD = 0.4  # |attitude - its set-point|
-ITAE_POS_MAX = {"spiral-infinity": {"stsmc": 3.0, "smc": 5.0, "pid": 40.0},
-                "spiral-cylinder": {"stsmc": 3.0, "smc": 5.0, "pid": 25.0},
-                "square": {"stsmc": 15.0, "smc": 45.0, "pid": 60.0}}
+ITAE_POS_MAX = {
+    "spiral-infinity": {"stsmc": 3.0, "smc": 5.0, "pid": 40.0},
+    "spiral-cylinder": {"stsmc": 3.0, "smc": 5.0, "pid": 25.0},
+    "square": {"stsmc": 15.0, "smc": 45.0, "pid": 60.0},
+}
 
 
 def check_flight(controller: str, plant: str, trajectory: str) -> dict:
@@ -41,8 +44,10 @@ def check_flight(controller: str, plant: str, trajectory: str) -> dict:
     assert (w >= 50.0 - 1e-9).all() and (w <= 385.0 + 1e-9).all()
     itae = r.metrics.itae
     assert itae["x"] + itae["y"] + itae["z"] < ITAE_POS_MAX[trajectory][controller]
-    print(f"\nITAE {controller:6s} {plant:6s} {trajectory:16s} "
-          + " ".join(f"{a}={v:.3f}" for a, v in itae.items()))
+    print(
+        f"\nITAE {controller:6s} {plant:6s} {trajectory:16s} "
+        + " ".join(f"{a}={v:.3f}" for a, v in itae.items())
+    )
     return itae
 
 

@@ -1,4 +1,5 @@
 """flightcore.evalset: the training and held-out sets and the shared search objective."""
+
 from __future__ import annotations
 
 import math
@@ -7,8 +8,14 @@ import statistics
 import pytest
 
 from flightcore import evalset
-from flightcore.evalset import (HELD_OUT, TRAINING, EstimateNoise, GustWind, NoisyStateController,
-                                training_score)
+from flightcore.evalset import (
+    HELD_OUT,
+    TRAINING,
+    EstimateNoise,
+    GustWind,
+    NoisyStateController,
+    training_score,
+)
 from flightcore.types import Reference, VehicleState
 
 
@@ -66,8 +73,8 @@ def test_noisy_state_is_seeded_has_the_configured_size_and_delegates():
 
 
 def test_training_score_is_zero_on_the_reference_and_punishes_getting_worse(monkeypatch):
-    itae = {a: 1.0 for a in ("x", "y", "z", "phi", "theta", "psi")}
-    ref = {"itae": itae, "tv_per_s": {u: 1.0 for u in ("u1", "u2", "u3", "u4")}, "fault_ticks": 0}
+    itae = dict.fromkeys(("x", "y", "z", "phi", "theta", "psi"), 1.0)
+    ref = {"itae": itae, "tv_per_s": dict.fromkeys(("u1", "u2", "u3", "u4"), 1.0), "fault_ticks": 0}
     refs = {c.name: ref for c in TRAINING}
     current = {"s": ref}
     monkeypatch.setattr(evalset, "fly_case", lambda c, o, case: None)

@@ -1,5 +1,6 @@
 """flightcore.loop.FlightRecorder, the one flight-log recorder (simulate and sitl run): rows with
 no reference or no controller output, chunks, and the columns against the appended values."""
+
 import math
 
 import numpy as np
@@ -23,9 +24,13 @@ def test_rows_without_output_or_reference_are_nan_and_the_rest_is_kept():
         rec.append(0.01 * k, st, ref if flying else None, out if flying else None)
     log = rec.log(ctrl, plant_name="thesis")
     assert len(rec) == 6 and log.t.tolist() == [0.01 * k for k in range(6)]
-    assert np.isnan(log.u[:2]).all() and np.isnan(log.mass_kg[:2]).all() and np.isnan(log.ref_position[:2]).all()
+    assert (
+        np.isnan(log.u[:2]).all() and np.isnan(log.mass_kg[:2]).all() and np.isnan(log.ref_position[:2]).all()
+    )
     assert (log.u[2:] == np.array(out.u)).all() and (log.mass_kg[2:] == out.mass_kg).all()
-    assert log.ref_euler[2:, 2].tolist() == [0.5] * 4 and math.isnan(log.ref_euler[0, 2])  # psi_ref: the reference's
+    assert log.ref_euler[2:, 2].tolist() == [0.5] * 4 and math.isnan(
+        log.ref_euler[0, 2]
+    )  # psi_ref: the reference's
     assert log.position[:, 2].tolist() == [0.2 * k for k in range(6)]
     assert log.gains.shape == (6, len(ctrl.gain_names))
     chunk = rec.log(ctrl, start=1, end=4)

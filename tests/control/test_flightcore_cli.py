@@ -1,4 +1,5 @@
 """`flightcore` CLI through main(argv): JSON keys, CSV log, compare, plots, bad input -> exit 2."""
+
 from __future__ import annotations
 
 import csv
@@ -21,8 +22,9 @@ def run(capsys, *argv):
 
 
 def test_sim_json_keys(capsys):
-    rc, out, _ = run(capsys, "sim", "--trajectory", "spiral-infinity", "--controller", "stsmc",
-                     "--duration", "2", "--json")
+    rc, out, _ = run(
+        capsys, "sim", "--trajectory", "spiral-infinity", "--controller", "stsmc", "--duration", "2", "--json"
+    )
     assert rc == 0
     d = json.loads(out)
     for key in ("itae", "iae", "rmse", "max_error"):
@@ -39,9 +41,22 @@ def test_sim_json_keys(capsys):
 
 def test_sim_table_log_and_plots(capsys, tmp_path):
     log = tmp_path / "flight.csv"
-    rc, out, err = run(capsys, "sim", "--trajectory", "hover", "--controller", "smc",
-                       "--duration", "1", "--plant", "full", "--log", str(log),
-                       "--plot", str(tmp_path / "png"))
+    rc, out, err = run(
+        capsys,
+        "sim",
+        "--trajectory",
+        "hover",
+        "--controller",
+        "smc",
+        "--duration",
+        "1",
+        "--plant",
+        "full",
+        "--log",
+        str(log),
+        "--plot",
+        str(tmp_path / "png"),
+    )
     assert rc == 0
     assert "| axis" in out and "ITAE" in out and "TV / s" in out
     with open(log) as f:
@@ -53,37 +68,58 @@ def test_sim_table_log_and_plots(capsys, tmp_path):
 
 
 def test_sim_scenario_sets_mass_and_disturbance(capsys):
-    rc, out, _ = run(capsys, "sim", "--scenario", "spiral-cylinder-heavy", "--controller", "pid",
-                     "--duration", "1", "--json")
+    rc, out, _ = run(
+        capsys,
+        "sim",
+        "--scenario",
+        "spiral-cylinder-heavy",
+        "--controller",
+        "pid",
+        "--duration",
+        "1",
+        "--json",
+    )
     d = json.loads(out)
     assert rc == 0 and d["true_mass_kg"] == 1.0 and d["controller_mass_kg"] == 0.65
-    rc, out, _ = run(capsys, "sim", "--scenario", "square-disturbed", "--duration", "1",
-                     "--json")
+    rc, out, _ = run(capsys, "sim", "--scenario", "square-disturbed", "--duration", "1", "--json")
     assert json.loads(out)["disturbance"] == "thesis"
 
 
 def test_compare_json_and_table(capsys):
-    rc, out, _ = run(capsys, "compare", "--trajectory", "spiral-cylinder", "--duration", "1",
-                     "--controllers", "smc,stsmc,pid", "--json")
+    rc, out, _ = run(
+        capsys,
+        "compare",
+        "--trajectory",
+        "spiral-cylinder",
+        "--duration",
+        "1",
+        "--controllers",
+        "smc,stsmc,pid",
+        "--json",
+    )
     d = json.loads(out)
     assert rc == 0 and list(d) == ["smc", "stsmc", "pid"]
     assert sorted(d["pid"]["itae"]) == sorted(AXES)
-    rc, out, _ = run(capsys, "compare", "--scenario", "spiral-infinity", "--duration", "1",
-                     "--controllers", "stsmc,pid")
+    rc, out, _ = run(
+        capsys, "compare", "--scenario", "spiral-infinity", "--duration", "1", "--controllers", "stsmc,pid"
+    )
     assert rc == 0 and "| controller" in out and "stsmc" in out and "pid" in out
 
 
-@pytest.mark.parametrize("argv, message", [
-    (["sim", "--trajectory", "hover", "--controller", "nope"], "unknown controller"),
-    (["sim", "--trajectory", "hover", "--duration", "-3"], "positive"),
-    (["sim", "--trajectory", "hover", "--mass", "nan"], "positive"),
-    (["sim", "--trajectory", "hover", "--plant", "balloon"], "unknown plant"),
-    (["sim", "--trajectory", "hover", "--disturbance", "storm"], "unknown disturbance"),
-    (["sim", "--trajectory", "moon"], "invalid choice"),
-    (["sim"], "required"),
-    (["compare", "--trajectory", "hover", "--controllers", "stsmc,nope"], "unknown controller"),
-    (["compare", "--trajectory", "hover", "--controllers", ","], "at least one"),
-])
+@pytest.mark.parametrize(
+    "argv, message",
+    [
+        (["sim", "--trajectory", "hover", "--controller", "nope"], "unknown controller"),
+        (["sim", "--trajectory", "hover", "--duration", "-3"], "positive"),
+        (["sim", "--trajectory", "hover", "--mass", "nan"], "positive"),
+        (["sim", "--trajectory", "hover", "--plant", "balloon"], "unknown plant"),
+        (["sim", "--trajectory", "hover", "--disturbance", "storm"], "unknown disturbance"),
+        (["sim", "--trajectory", "moon"], "invalid choice"),
+        (["sim"], "required"),
+        (["compare", "--trajectory", "hover", "--controllers", "stsmc,nope"], "unknown controller"),
+        (["compare", "--trajectory", "hover", "--controllers", ","], "at least one"),
+    ],
+)
 def test_bad_input_exits_2_with_a_message(capsys, argv, message):
     rc, out, err = run(capsys, *argv)
     assert rc == 2
@@ -98,8 +134,21 @@ def test_verify_model_json(capsys):
 
 
 def test_console_entry_point_runs():
-    r = subprocess.run([sys.executable, "-m", "flightcore.cli", "sim", "--trajectory", "hover",
-                        "--duration", "0.5", "--json"], capture_output=True, text=True,
-                       timeout=120)
+    r = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "flightcore.cli",
+            "sim",
+            "--trajectory",
+            "hover",
+            "--duration",
+            "0.5",
+            "--json",
+        ],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert r.returncode == 0, r.stderr
     assert "itae" in json.loads(r.stdout)

@@ -1,5 +1,6 @@
 """A changed base gain (PARAM_SET FC_KP_Z -> controller.base_gains['z']) applies on the next tick,
 not at the next reset, with the surface integral rescaled so Ki int(e) is continuous."""
+
 from __future__ import annotations
 
 from dataclasses import replace

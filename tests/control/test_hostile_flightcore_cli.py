@@ -6,6 +6,7 @@ a crash, and long work shows progress): each of these is refused before the flig
 second, instead of a traceback after it, a hang, or unbounded memory; the CSV log is written while
 the flight runs, not only at its end.
 """
+
 from __future__ import annotations
 
 import signal
@@ -40,13 +41,16 @@ def _refused(capsys, *extra, words=()):
     return err
 
 
-@pytest.mark.parametrize("extra,words", [
-    (["--duration", "1e9"], ["ticks"]),
-    (["--plant-rate", "1e9"], ["plant rate"]),
-    (["--inner-rate", "1e9"], ["exceed the plant rate"]),
-    (["--plant-rate", "3"], ["exceed the plant rate"]),
-    (["--mass", "100"], ["mass"]),
-])
+@pytest.mark.parametrize(
+    "extra,words",
+    [
+        (["--duration", "1e9"], ["ticks"]),
+        (["--plant-rate", "1e9"], ["plant rate"]),
+        (["--inner-rate", "1e9"], ["exceed the plant rate"]),
+        (["--plant-rate", "3"], ["exceed the plant rate"]),
+        (["--mass", "100"], ["mass"]),
+    ],
+)
 def test_f16_bad_flight_arguments_exit_2_before_flying(capsys, extra, words):
     """--duration 1e9 never ended (+25 MB/s), --plant-rate 1e9 hung, --inner-rate 1e9 /
     --plant-rate 3 raised ValueError, --mass 100 ParameterError: each is now exit 2 with the reason."""
@@ -75,8 +79,9 @@ def test_f16_the_log_is_streamed_while_flying(tmp_path, capsys, monkeypatch):
     real = experiment.simulate
 
     def watching(*a, **k):
-        k["on_tick"] = lambda t: sizes.append(log.stat().st_size if log.exists() else 0) \
-            if abs(t - round(t)) < 1e-9 else None
+        k["on_tick"] = lambda t: (
+            sizes.append(log.stat().st_size if log.exists() else 0) if abs(t - round(t)) < 1e-9 else None
+        )
         return real(*a, **k)
 
     monkeypatch.setattr(experiment, "simulate", watching)
@@ -90,17 +95,30 @@ def test_f16_the_log_is_streamed_while_flying(tmp_path, capsys, monkeypatch):
 # --- the rest of the class: every argument at its edges ------------------------------------------
 _SIM = ["sim", "--trajectory", "hover"]
 _EDGES = [
-    _SIM + ["--duration", "0"], _SIM + ["--duration", "-1"], _SIM + ["--duration", "nan"],
-    _SIM + ["--duration", "inf"], _SIM + ["--duration", "1e-9"], _SIM + ["--duration", "601"],
-    _SIM + ["--duration", "1", "--plant-rate", "0"], _SIM + ["--duration", "1", "--plant-rate", "nan"],
-    _SIM + ["--duration", "1", "--plant-rate", "1e-9"], _SIM + ["--duration", "1", "--plant-rate", "999.9"],
-    _SIM + ["--duration", "1", "--outer-rate", "1e9"], _SIM + ["--duration", "1", "--outer-rate", "1e-9"],
-    _SIM + ["--duration", "1", "--inner-rate", "0.001"], _SIM + ["--duration", "1", "--mass", "1e-9"],
-    _SIM + ["--duration", "1", "--mass", "1e9"], _SIM + ["--duration", "1", "--mass", "nan"],
-    _SIM + ["--duration", "1", "--controller", "nonexistent"], _SIM + ["--duration", "1", "--plant", "nope"],
-    _SIM + ["--duration", "1", "--disturbance", "nope"], _SIM + ["--scenario", "x"],
-    ["sim", "--trajectory", "hover", "--scenario", "a"], _SIM + ["--duration", "1", "--log", ""],
-    _SIM + ["--duration", "1", "--plot", ""], _SIM + ["--duration", "1", "--log", "/proc/x.csv"],
+    _SIM + ["--duration", "0"],
+    _SIM + ["--duration", "-1"],
+    _SIM + ["--duration", "nan"],
+    _SIM + ["--duration", "inf"],
+    _SIM + ["--duration", "1e-9"],
+    _SIM + ["--duration", "601"],
+    _SIM + ["--duration", "1", "--plant-rate", "0"],
+    _SIM + ["--duration", "1", "--plant-rate", "nan"],
+    _SIM + ["--duration", "1", "--plant-rate", "1e-9"],
+    _SIM + ["--duration", "1", "--plant-rate", "999.9"],
+    _SIM + ["--duration", "1", "--outer-rate", "1e9"],
+    _SIM + ["--duration", "1", "--outer-rate", "1e-9"],
+    _SIM + ["--duration", "1", "--inner-rate", "0.001"],
+    _SIM + ["--duration", "1", "--mass", "1e-9"],
+    _SIM + ["--duration", "1", "--mass", "1e9"],
+    _SIM + ["--duration", "1", "--mass", "nan"],
+    _SIM + ["--duration", "1", "--controller", "nonexistent"],
+    _SIM + ["--duration", "1", "--plant", "nope"],
+    _SIM + ["--duration", "1", "--disturbance", "nope"],
+    _SIM + ["--scenario", "x"],
+    ["sim", "--trajectory", "hover", "--scenario", "a"],
+    _SIM + ["--duration", "1", "--log", ""],
+    _SIM + ["--duration", "1", "--plot", ""],
+    _SIM + ["--duration", "1", "--log", "/proc/x.csv"],
     _SIM + ["--duration", "1", "--plot", "/proc/figs"],
     ["compare", "--trajectory", "hover", "--controllers", ""],
     ["compare", "--trajectory", "hover", "--controllers", ",,,"],

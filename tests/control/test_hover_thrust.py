@@ -4,6 +4,7 @@ The estimator is fed signals from an independent vertical simulation (a point ma
 here in closed form, eq. 3.48 with a chosen thrust profile), so a wrong regressor or filter
 would show as a wrong mass, not as a self-consistent one.
 """
+
 from __future__ import annotations
 
 import math
@@ -15,8 +16,13 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from flightcore.control.cascade import CascadeController
-from flightcore.control.gains import (GAINS_PATH, GainError, HoverThrustConfig, default_gains,
-                                      gains_from_mapping)
+from flightcore.control.gains import (
+    GAINS_PATH,
+    GainError,
+    HoverThrustConfig,
+    default_gains,
+    gains_from_mapping,
+)
 from flightcore.control.hover_thrust import HoverThrustEstimator
 from flightcore.control.pid import CascadePid
 from flightcore.experiment import FlightSpec, fly
@@ -26,12 +32,14 @@ G = 9.81
 NOMINAL_KG = 0.65
 
 
-def vertical_flight(mass_kg: float, seconds: float, rate_hz: float = 200.0,
-                    noise_m_s: float = 0.0, seed: int = 1):
+def vertical_flight(
+    mass_kg: float, seconds: float, rate_hz: float = 200.0, noise_m_s: float = 0.0, seed: int = 1
+):
     """(vz, Tz) samples of a point mass under Tz(t) = m g (1 + 0.3 sin 3t) (+ noise on vz).
 
     z'' = Tz/m - g = 0.3 g sin 3t exactly, so vz(t) = 0.1 g (1 - cos 3t)."""
     import random
+
     rnd = random.Random(seed)
     dt = 1.0 / rate_hz
     out = []
@@ -63,7 +71,7 @@ def test_velocity_noise_leaves_the_estimate_close():
     masses = []
     for vz, tz in samples:
         masses.append(est.update(vz, tz, dt))
-    tail = masses[len(masses) // 2:]
+    tail = masses[len(masses) // 2 :]
     assert sum(tail) / len(tail) == pytest.approx(1.0, rel=0.02)
     assert max(tail) - min(tail) < 0.15
 
@@ -108,8 +116,11 @@ def test_reset_returns_to_the_nominal_mass():
 
 
 @settings(max_examples=200, deadline=None)
-@given(st.lists(st.tuples(st.floats(-50, 50), st.floats(-100, 100), st.floats(1e-4, 0.1)),
-                min_size=1, max_size=60))
+@given(
+    st.lists(
+        st.tuples(st.floats(-50, 50), st.floats(-100, 100), st.floats(1e-4, 0.1)), min_size=1, max_size=60
+    )
+)
 def test_any_finite_input_keeps_a_finite_bounded_estimate(rows):
     cfg = HoverThrustConfig()
     est = HoverThrustEstimator(NOMINAL_KG, G, cfg)
@@ -135,8 +146,12 @@ def test_the_gains_file_enables_it_and_a_bad_value_is_named():
     data["hover_thrust"]["tau"] = 0.1
     with pytest.raises(GainError, match=r"unknown key.*tau"):
         gains_from_mapping(data)
-    for bad in ({"enabled": 1}, {"min_mass_frac": 1.5}, {"min_thrust_frac": 1.0},
-                {"accel_noise_m_s2": math.nan}):
+    for bad in (
+        {"enabled": 1},
+        {"min_mass_frac": 1.5},
+        {"min_thrust_frac": 1.0},
+        {"accel_noise_m_s2": math.nan},
+    ):
         with pytest.raises(GainError):
             HoverThrustConfig(**bad)
 
@@ -165,13 +180,19 @@ def test_controller_option_turns_it_on_and_off():
 @pytest.mark.parametrize("controller", ["stsmc", "smc", "pid"])
 def test_every_cascade_learns_a_heavier_vehicle_in_flight(controller):
     """The same estimator in every baseline (fair comparisons): 1.0 kg flown as 0.65 kg."""
-    res = fly(FlightSpec(controller=controller, trajectory="hover", duration_s=4.0,
-                         true_mass_kg=1.0))
+    res = fly(FlightSpec(controller=controller, trajectory="hover", duration_s=4.0, true_mass_kg=1.0))
     assert res.log.mass_kg[0] == pytest.approx(NOMINAL_KG)
     assert res.log.mass_kg[-1] == pytest.approx(1.0, rel=0.02)
     assert res.summary()["final_mass_used_kg"] == pytest.approx(1.0, rel=0.02)
-    off = fly(FlightSpec(controller=controller, trajectory="hover", duration_s=4.0,
-                         true_mass_kg=1.0, controller_options={"hover_thrust": False}))
+    off = fly(
+        FlightSpec(
+            controller=controller,
+            trajectory="hover",
+            duration_s=4.0,
+            true_mass_kg=1.0,
+            controller_options={"hover_thrust": False},
+        )
+    )
     assert (off.log.mass_kg == NOMINAL_KG).all()
 
 
@@ -181,6 +202,7 @@ def test_set_landed_freezes_the_estimate():
     assert est is not None and c.landed is False
     c.set_landed(True)
     from flightcore.types import Reference, VehicleState
+
     w = 0.5 * VehicleParams().hover_omega_rad_s  # spooling up on the ground
     st0 = VehicleState.at_rest((0.0, 0.0, 0.0), 0.0, 0.0, (w,) * 4)
     for k in range(400):

@@ -1,18 +1,21 @@
 """Scenario presets (issue 3 item 4) and the disturbance lookup by entry point."""
+
 from __future__ import annotations
 
 import pytest
 
 from flightcore.experiment import FlightSpec
-from flightcore.scenarios import (SCENARIOS, ScenarioError, get_scenario, load_disturbance,
-                                  make_trajectory)
+from flightcore.scenarios import SCENARIOS, ScenarioError, get_scenario, load_disturbance, make_trajectory
 
 
 def test_every_scenario_resolves():
-    expected = {"spiral-infinity": (30.0, None, None), "square": (200.0, None, None),
-                "square-disturbed": (200.0, "thesis", None),
-                "spiral-cylinder": (30.0, None, None),
-                "spiral-cylinder-heavy": (30.0, None, 1.0)}
+    expected = {
+        "spiral-infinity": (30.0, None, None),
+        "square": (200.0, None, None),
+        "square-disturbed": (200.0, "thesis", None),
+        "spiral-cylinder": (30.0, None, None),
+        "spiral-cylinder-heavy": (30.0, None, 1.0),
+    }
     assert set(SCENARIOS) == set(expected)
     for name, (dur, dist, mass) in expected.items():
         spec = FlightSpec(scenario=name).resolved()

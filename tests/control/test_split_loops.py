@@ -1,5 +1,6 @@
 """The cascade's two halves alone (offboard: position loop on the companion, attitude loop on
 the autopilot), the body-rate setpoint, and PX4's thrust normalisation."""
+
 from __future__ import annotations
 
 import math
@@ -7,9 +8,13 @@ import math
 import numpy as np
 import pytest
 
-from flightcore.control.attitude_target import (AttitudeSetpoint, hover_thrust_normalised,
-                                                max_collective_thrust_n, normalised_from_thrust,
-                                                thrust_from_normalised)
+from flightcore.control.attitude_target import (
+    AttitudeSetpoint,
+    hover_thrust_normalised,
+    max_collective_thrust_n,
+    normalised_from_thrust,
+    thrust_from_normalised,
+)
 from flightcore.control.registry import make_controller
 from flightcore.loop import simulate
 from flightcore.metrics import itae, tracking_error
@@ -99,7 +104,7 @@ def test_non_finite_setpoint_holds_the_last_output():
 
 def test_thrust_normalisation_round_trip():
     t_hover = hover_thrust_normalised(P)
-    assert t_hover == pytest.approx(0.65 * 9.81 / (4 * 3.13e-5 * 385.0 ** 2))
+    assert t_hover == pytest.approx(0.65 * 9.81 / (4 * 3.13e-5 * 385.0**2))
     assert thrust_from_normalised(t_hover, P) == pytest.approx(P.weight_n)
     assert thrust_from_normalised(1.0, P) == pytest.approx(max_collective_thrust_n(P))
     # companion side: the hover-thrust estimate maps to the autopilot's hover throttle

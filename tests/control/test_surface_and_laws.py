@@ -1,13 +1,20 @@
 """PID sliding surface with anti-windup, and the SMC / STSMC axis laws against the thesis's
 equations written out independently."""
+
 from __future__ import annotations
 
 import math
 
 import pytest
 
-from flightcore.control.gains import (AxisLimits, GainError, SmcAxisGains, StsmcAxisGains,
-                                      default_gains, load_gains)
+from flightcore.control.gains import (
+    AxisLimits,
+    GainError,
+    SmcAxisGains,
+    StsmcAxisGains,
+    default_gains,
+    load_gains,
+)
 from flightcore.control.smc import SmcAxis
 from flightcore.control.stsmc import StsmcAxis
 from flightcore.control.surface import PidSurface
@@ -65,8 +72,18 @@ def test_smc_matches_eq_4_19_and_4_70():
     drift = a1 * x10 * x12 + a2 * x10
     u2 = ax2.update(g, e, ed, phidd_d, drift, ixx, dt, 0.0)
     b1 = 1.0 / ixx
-    want2 = 1.0 / (g.kd * b1) * (-g.k * math.copysign(1.0, s) + g.kd * phidd_d - g.kp * ed
-                                 - g.ki * e - g.kd * a1 * x10 * x12 - a2 * x10 * g.kd)
+    want2 = (
+        1.0
+        / (g.kd * b1)
+        * (
+            -g.k * math.copysign(1.0, s)
+            + g.kd * phidd_d
+            - g.kp * ed
+            - g.ki * e
+            - g.kd * a1 * x10 * x12
+            - a2 * x10 * g.kd
+        )
+    )
     assert u2 == pytest.approx(want2, rel=1e-12)
 
 
@@ -87,8 +104,9 @@ def test_stsmc_matches_eq_4_111_and_nu_is_int_k2_sign():
         integral += e * dt
         s = g.kp * e + g.ki * integral + g.kd * ed
         sg = math.copysign(1.0, s)
-        want = m / g.kd * (-g.k1 * math.sqrt(abs(s)) * sg - nu + g.kd * acc - g.kp * ed
-                           - g.ki * e)  # eq. 4.111 with nu = int k2 sign(S) dt (docs/thesis.md slip 5)
+        want = (
+            m / g.kd * (-g.k1 * math.sqrt(abs(s)) * sg - nu + g.kd * acc - g.kp * ed - g.ki * e)
+        )  # eq. 4.111 with nu = int k2 sign(S) dt (docs/thesis.md slip 5)
         assert ax.update(g, e, ed, acc, 0.0, m, dt, 0.0) == pytest.approx(want, rel=1e-12)
         nu += g.k2 * sg * dt
         assert ax.nu == pytest.approx(nu)
@@ -118,7 +136,10 @@ def test_gain_file_loads_and_rejects_bad_files(tmp_path):
     with pytest.raises(GainError, match="not found"):
         load_gains(tmp_path / "missing.toml")
     text = (default_gains.__globals__["GAINS_PATH"]).read_text()
-    bad.write_text(text.replace("[stsmc.psi]\nkp = 12.0\nki = 36.0\nkd = 1.0",
-                                "[stsmc.psi]\nkp = 12.0\nki = 36.0\nkd = 0.0"))
+    bad.write_text(
+        text.replace(
+            "[stsmc.psi]\nkp = 12.0\nki = 36.0\nkd = 1.0", "[stsmc.psi]\nkp = 12.0\nki = 36.0\nkd = 0.0"
+        )
+    )
     with pytest.raises(GainError, match=r"stsmc\.psi.*kd"):
         load_gains(bad)

@@ -1,5 +1,6 @@
 """A scripted PX4-like vehicle on pymavlink for `survey fly`'s refusal paths: it beats, reports
 ready (home + pre-arm bit), runs the MISSION_ITEM_INT upload, and answers arming as told."""
+
 from __future__ import annotations
 
 import os
@@ -14,10 +15,16 @@ M = mavutil.mavlink
 
 
 class FakeVehicle:
-    def __init__(self, gcs_port: int, mission_result: int = M.MAV_MISSION_ACCEPTED,
-                 arm_result: int = M.MAV_RESULT_DENIED, arm_text: str = "Preflight Fail: battery low (12% < 20%)"):
-        self.conn = mavutil.mavlink_connection(f"udpout:127.0.0.1:{gcs_port}", source_system=1,
-                                               source_component=1, dialect="common")
+    def __init__(
+        self,
+        gcs_port: int,
+        mission_result: int = M.MAV_MISSION_ACCEPTED,
+        arm_result: int = M.MAV_RESULT_DENIED,
+        arm_text: str = "Preflight Fail: battery low (12% < 20%)",
+    ):
+        self.conn = mavutil.mavlink_connection(
+            f"udpout:127.0.0.1:{gcs_port}", source_system=1, source_component=1, dialect="common"
+        )
         self.mission_result = mission_result
         self.arm_result = arm_result
         self.arm_text = arm_text
@@ -28,7 +35,7 @@ class FakeVehicle:
         self._t0 = time.monotonic()
         self._thread = threading.Thread(target=self._run, daemon=True)
 
-    def __enter__(self) -> "FakeVehicle":
+    def __enter__(self) -> FakeVehicle:
         self._thread.start()
         return self
 
@@ -47,8 +54,13 @@ class FakeVehicle:
             now = time.monotonic()
             if now - last > 0.2:
                 last = now
-                mav.heartbeat_send(M.MAV_TYPE_QUADROTOR, M.MAV_AUTOPILOT_PX4, M.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED,
-                                   0, M.MAV_STATE_STANDBY)
+                mav.heartbeat_send(
+                    M.MAV_TYPE_QUADROTOR,
+                    M.MAV_AUTOPILOT_PX4,
+                    M.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED,
+                    0,
+                    M.MAV_STATE_STANDBY,
+                )
                 prearm = M.MAV_SYS_STATUS_PREARM_CHECK
                 mav.sys_status_send(prearm, prearm, prearm, 100, 12600, -1, 12, 0, 0, 0, 0, 0, 0)
                 mav.home_position_send(104232523, 378881862, 2450000, 0, 0, 0, [1, 0, 0, 0], 0, 0, 0)

@@ -1,5 +1,6 @@
 """The demo waits out a capture service that does not answer yet (busy or still starting) instead of
 crashing on the first unanswered status request; it gives up with a clear error at its deadline."""
+
 from __future__ import annotations
 
 import json
@@ -53,5 +54,7 @@ def test_service_that_comes_up_late_is_waited_for():
 
 
 def test_service_that_never_answers_is_a_clear_error():
-    with pytest.raises(DemoError, match=r"did not count 0 photos within 1 s \(\d+ status requests unanswered\)"):
+    with pytest.raises(
+        DemoError, match=r"did not count 0 photos within 1 s \(\d+ status requests unanswered\)"
+    ):
         _wait_counted(f"http://127.0.0.1:{_free_port()}", [], "m", 1.0)

@@ -1,4 +1,5 @@
 """`survey fly` against `sitl run` on free loopback ports, and its errors on bad input."""
+
 from __future__ import annotations
 
 import json
@@ -13,19 +14,31 @@ from survey.camera import camera_by_name
 from survey.export import write_file
 from survey.field import parse_field
 from survey.field_demo import READY_RE, Child, free_port
-from survey.fly import (EXIT_ARM_REFUSED, EXIT_BAD_INPUT, EXIT_MISSION_REFUSED, EXIT_NO_VEHICLE,
-                        enum_name, read_captures, wire_items)
+from survey.fly import (
+    EXIT_ARM_REFUSED,
+    EXIT_BAD_INPUT,
+    EXIT_MISSION_REFUSED,
+    EXIT_NO_VEHICLE,
+    enum_name,
+    read_captures,
+    wire_items,
+)
 from survey.mission import MissionItem
 from survey.plan import make_plan, thesis_preset_options
 
-from .fake_vehicle import M, FakeVehicle
+from .fake_vehicle import FakeVehicle, M
 
 REPO = Path(__file__).resolve().parents[2]
 
 
 def survey_fly(*args: str, timeout_s: float = 120.0) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, "-m", "survey.fly", *args], cwd=REPO, capture_output=True,
-                          text=True, timeout=timeout_s)
+    return subprocess.run(
+        [sys.executable, "-m", "survey.fly", *args],
+        cwd=REPO,
+        capture_output=True,
+        text=True,
+        timeout=timeout_s,
+    )
 
 
 def tiny_plan(tmp_path: Path):
@@ -38,9 +51,11 @@ def tiny_plan(tmp_path: Path):
 
 def test_wire_items_convert_frames_and_positions():
     nan = math.nan
-    items = [MissionItem(22, 3, (0, 0, 0, nan, 10.4232523, 37.8881862, 5.0)),
-             MissionItem(178, 2, (1, 2.0, -1, 0, 0, 0, 0)),
-             MissionItem(21, 3, (0, 0, 0, nan, nan, nan, nan))]
+    items = [
+        MissionItem(22, 3, (0, 0, 0, nan, 10.4232523, 37.8881862, 5.0)),
+        MissionItem(178, 2, (1, 2.0, -1, 0, 0, 0, 0)),
+        MissionItem(21, 3, (0, 0, 0, nan, nan, nan, nan)),
+    ]
     w = wire_items(items)
     assert [i.seq for i in w] == [0, 1, 2]
     assert (w[0].frame, w[0].x, w[0].y, w[0].z) == (6, 104232523, 378881862, 5.0)  # GLOBAL_RELATIVE_ALT_INT
@@ -53,10 +68,27 @@ def test_capture_list_writes_missing_values_as_null(tmp_path):
     from survey.fly import Capture, FlightReport, write_captures
 
     nan = math.nan
-    c = Capture("m1", 0, 1, 12.5, "2026-01-01T00:00:00+00:00", 10.4, 37.9, 2455.0, 5.0, nan, nan, nan,
-                "vehicle GLOBAL_POSITION_INT at CAMERA_TRIGGER", 1.73, (36.1, 36.1))
-    write_captures(FlightReport("m1", "p.plan", "udpin:x", "gopro-hero9-thesis", 1.0, 8, captures=[c]),
-                   tmp_path / "c.json")
+    c = Capture(
+        "m1",
+        0,
+        1,
+        12.5,
+        "2026-01-01T00:00:00+00:00",
+        10.4,
+        37.9,
+        2455.0,
+        5.0,
+        nan,
+        nan,
+        nan,
+        "vehicle GLOBAL_POSITION_INT at CAMERA_TRIGGER",
+        1.73,
+        (36.1, 36.1),
+    )
+    write_captures(
+        FlightReport("m1", "p.plan", "udpin:x", "gopro-hero9-thesis", 1.0, 8, captures=[c]),
+        tmp_path / "c.json",
+    )
     got = read_captures(tmp_path / "c.json")["captures"][0]
     assert got["roll_deg"] is None and got["lat"] == 10.4 and got["footprint_m"] == [36.1, 36.1]
 
@@ -86,8 +118,16 @@ def test_corrupt_plan_is_a_clear_error(tmp_path):
 def test_no_vehicle_is_a_clear_error(tmp_path):
     _, _, plan = tiny_plan(tmp_path)
     port = free_port()
-    r = survey_fly(str(plan), "--connect", f"udpin:127.0.0.1:{port}", "--heartbeat-timeout", "1.5",
-                   "--captures-out", str(tmp_path / "c.json"), timeout_s=60)
+    r = survey_fly(
+        str(plan),
+        "--connect",
+        f"udpin:127.0.0.1:{port}",
+        "--heartbeat-timeout",
+        "1.5",
+        "--captures-out",
+        str(tmp_path / "c.json"),
+        timeout_s=60,
+    )
     assert r.returncode == EXIT_NO_VEHICLE
     assert "no vehicle heartbeat" in r.stderr and "Traceback" not in r.stderr
     doc = read_captures(tmp_path / "c.json")  # the (empty) record is still written, with the reason
@@ -98,7 +138,9 @@ def test_arming_refused_prints_the_vehicles_reason(tmp_path):
     _, plan, plan_path = tiny_plan(tmp_path)
     port = free_port()
     with FakeVehicle(port) as v:
-        r = survey_fly(str(plan_path), "--connect", f"udpin:127.0.0.1:{port}", "--timeout", "30", timeout_s=60)
+        r = survey_fly(
+            str(plan_path), "--connect", f"udpin:127.0.0.1:{port}", "--timeout", "30", timeout_s=60
+        )
     assert r.returncode == EXIT_ARM_REFUSED, r.stderr
     assert "arming refused: COMMAND_ACK DENIED (2)" in r.stderr
     assert "Preflight Fail: battery low" in r.stderr and "Traceback" not in r.stderr
@@ -109,7 +151,9 @@ def test_vehicle_that_never_takes_off_is_reported(tmp_path):
     _, plan, plan_path = tiny_plan(tmp_path)
     port = free_port()
     with FakeVehicle(port, arm_result=M.MAV_RESULT_ACCEPTED):
-        r = survey_fly(str(plan_path), "--connect", f"udpin:127.0.0.1:{port}", "--timeout", "30", timeout_s=60)
+        r = survey_fly(
+            str(plan_path), "--connect", f"udpin:127.0.0.1:{port}", "--timeout", "30", timeout_s=60
+        )
     assert r.returncode == EXIT_ARM_REFUSED, r.stderr
     assert "disarmed without taking off" in r.stderr and "auto preflight disarming" in r.stderr
 
@@ -118,7 +162,9 @@ def test_mission_refused_prints_the_ack_result(tmp_path):
     _, plan, plan_path = tiny_plan(tmp_path)
     port = free_port()
     with FakeVehicle(port, mission_result=M.MAV_MISSION_NO_SPACE):
-        r = survey_fly(str(plan_path), "--connect", f"udpin:127.0.0.1:{port}", "--timeout", "30", timeout_s=60)
+        r = survey_fly(
+            str(plan_path), "--connect", f"udpin:127.0.0.1:{port}", "--timeout", "30", timeout_s=60
+        )
     assert r.returncode == EXIT_MISSION_REFUSED, r.stderr
     assert "mission refused: MISSION_ACK NO_SPACE (4)" in r.stderr and "fake says no" in r.stderr
 
@@ -133,15 +179,46 @@ def test_fly_tiny_plan_on_sitl_records_photos_at_the_planned_points(tmp_path):
     terrain_path = tmp_path / "terrain.plan"
     terrain_path.write_text(json.dumps(terrain))
     gcs, api = free_port(), free_port()
-    vehicle = Child("sitl", [sys.executable, "-m", "sitl.cli", "run", "--gcs-port", str(gcs), "--api-port",
-                             str(api), "--gcs-bind-port", "0", "--api-bind-port", "0", "--speed", "20",
-                             "--controller", "stsmc", "--quiet"], tmp_path / "sitl.log")
+    vehicle = Child(
+        "sitl",
+        [
+            sys.executable,
+            "-m",
+            "sitl.cli",
+            "run",
+            "--gcs-port",
+            str(gcs),
+            "--api-port",
+            str(api),
+            "--gcs-bind-port",
+            "0",
+            "--api-bind-port",
+            "0",
+            "--speed",
+            "20",
+            "--controller",
+            "stsmc",
+            "--quiet",
+        ],
+        tmp_path / "sitl.log",
+    )
     try:
         vehicle.wait_for(READY_RE, 60.0)
         refused = survey_fly(str(terrain_path), "--connect", f"udpin:127.0.0.1:{gcs}", timeout_s=60)
         out = tmp_path / "captures.json"
-        r = survey_fly(str(plan_path), "--connect", f"udpin:127.0.0.1:{gcs}", "--captures-out", str(out),
-                       "--mission-id", "tiny-1", "--timeout", "150", "--json", timeout_s=200)
+        r = survey_fly(
+            str(plan_path),
+            "--connect",
+            f"udpin:127.0.0.1:{gcs}",
+            "--captures-out",
+            str(out),
+            "--mission-id",
+            "tiny-1",
+            "--timeout",
+            "150",
+            "--json",
+            timeout_s=200,
+        )
     finally:
         vehicle.stop()
     assert refused.returncode == EXIT_MISSION_REFUSED, refused.stderr[-2000:]

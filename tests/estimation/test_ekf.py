@@ -1,13 +1,14 @@
 """EKF accuracy with PX4-SITL sensor noise (targets: < 0.5 m horizontal, < 0.3 m vertical,
 < 2 deg attitude RMS), exactness without noise, delayed-GPS handling, robustness."""
+
 import math
 
 import numpy as np
 import pytest
 
-from tools.reports.estimator_report import FRAME, circle, fly, hover
 from flightcore.estimation.ekf import EkfConfig, NavigationEkf, _propagate
 from flightcore.estimation.samples import BaroSample, GpsSample, ImuSample, MagSample
+from tools.reports.estimator_report import FRAME, circle, fly, hover
 
 
 @pytest.mark.parametrize("name,truth", [("hover", hover), ("circle 2 m/s", circle(2.0))])

@@ -1,9 +1,11 @@
 """The EKF under hostile samples (NaN, inf, huge, GPS jumps, zero-norm field): nothing raises, the
 sample is rejected and counted, the estimate stays finite; and the on-ground constraint."""
+
 import math
 
 import numpy as np
-from hypothesis import HealthCheck, given, settings, strategies as st
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
 
 from flightcore.estimation.ekf import NavigationEkf
 from flightcore.estimation.samples import BaroSample, GpsSample, ImuSample, MagSample
@@ -16,6 +18,7 @@ ANY = st.one_of(BAD, st.floats(-1e6, 1e6))
 
 def _copy(ekf: NavigationEkf) -> NavigationEkf:
     import copy
+
     return copy.deepcopy(ekf)
 
 

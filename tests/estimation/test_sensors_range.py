@@ -1,10 +1,11 @@
 """The barometer model stays real-valued and in range for any altitude (a diverged flight once
 fed a negative pressure to the ISA power law and the EKF got a complex altitude)."""
+
 import math
 
 import pytest
-
-from hypothesis import given, strategies as st
+from hypothesis import given
+from hypothesis import strategies as st
 
 from sitl.sensors import altitude_at_pressure, pressure_at_altitude
 

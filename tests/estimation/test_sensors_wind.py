@@ -1,4 +1,5 @@
 """Sensor models (frames, noise levels, GPS delay, determinism) and the wind model."""
+
 import math
 
 import numpy as np
@@ -6,8 +7,13 @@ import pytest
 
 from flightcore.commander.geo import LocalFrame
 from flightcore.types import VehicleState
-from sitl.sensors import (SensorConfig, SensorSuite, altitude_at_pressure, earth_field_enu,
-                          pressure_at_altitude)
+from sitl.sensors import (
+    SensorConfig,
+    SensorSuite,
+    altitude_at_pressure,
+    earth_field_enu,
+    pressure_at_altitude,
+)
 from sitl.wind import WindModel, WindParams, wind_from_direction
 
 FRAME = LocalFrame(10.4232523, 37.8881862, 2450.0)
@@ -29,7 +35,10 @@ def test_noise_free_imu_reads_gravity_up_in_flu_and_rates():
     assert imu[-1].accel_flu_m_s2 == pytest.approx((0.0, 0.0, 9.81))
     # tilted 30 deg in roll (right wing down in FLU): gravity reaction shows on +y and z
     phi = math.radians(30)
-    st = [VehicleState(k * 0.004, (0, 0, 0), (0, 0, 0), (phi, 0, 0), (0,) * 3, (0.1, -0.2, 0.3)) for k in range(3)]
+    st = [
+        VehicleState(k * 0.004, (0, 0, 0), (0, 0, 0), (phi, 0, 0), (0,) * 3, (0.1, -0.2, 0.3))
+        for k in range(3)
+    ]
     s = SensorSuite(SensorConfig.preset("none"), FRAME)
     out = [i for f in run(s, st) for i in f.imu]
     assert out[-1].accel_flu_m_s2 == pytest.approx((0.0, 9.81 * math.sin(phi), 9.81 * math.cos(phi)))
@@ -38,8 +47,10 @@ def test_noise_free_imu_reads_gravity_up_in_flu_and_rates():
 
 def test_accelerating_vehicle_specific_force():
     s = SensorSuite(SensorConfig.preset("none"), FRAME)
-    st = [VehicleState(k * 0.004, (0, 0, 0), (2.0 * k * 0.004, 0, 0), (0, 0, 0), (0,) * 3, (0,) * 3)
-          for k in range(4)]
+    st = [
+        VehicleState(k * 0.004, (0, 0, 0), (2.0 * k * 0.004, 0, 0), (0, 0, 0), (0,) * 3, (0,) * 3)
+        for k in range(4)
+    ]
     out = [i for f in run(s, st) for i in f.imu]
     assert out[-1].accel_flu_m_s2 == pytest.approx((2.0, 0.0, 9.81))
 
@@ -69,9 +80,15 @@ def test_px4_sitl_noise_levels_and_gps_delay():
 
 
 def test_same_seed_same_samples():
-    a = run(SensorSuite(SensorConfig.preset("px4-sitl"), FRAME, seed=9), [rest(k * 0.001) for k in range(300)])
-    b = run(SensorSuite(SensorConfig.preset("px4-sitl"), FRAME, seed=9), [rest(k * 0.001) for k in range(300)])
-    c = run(SensorSuite(SensorConfig.preset("px4-sitl"), FRAME, seed=10), [rest(k * 0.001) for k in range(300)])
+    a = run(
+        SensorSuite(SensorConfig.preset("px4-sitl"), FRAME, seed=9), [rest(k * 0.001) for k in range(300)]
+    )
+    b = run(
+        SensorSuite(SensorConfig.preset("px4-sitl"), FRAME, seed=9), [rest(k * 0.001) for k in range(300)]
+    )
+    c = run(
+        SensorSuite(SensorConfig.preset("px4-sitl"), FRAME, seed=10), [rest(k * 0.001) for k in range(300)]
+    )
     assert a == b and a != c
 
 

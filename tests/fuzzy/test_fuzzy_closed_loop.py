@@ -7,6 +7,7 @@ ends; |e_x|, |e_y| <= 0.1 m during the torque pulses. spiral-cylinder-heavy: ITA
 the nominal-mass value (with the in-flight mass estimate of flightcore/control/hover_thrust.py,
 on by default as PX4's hover thrust estimator is; without it the ratio is larger, tested too).
 """
+
 from __future__ import annotations
 
 import numpy as np
@@ -29,9 +30,11 @@ def smc(request):
     options = {}
     if request.param == "searched":
         from flightcore.control.tune import SEARCHED, controller_options
+
         options = controller_options("smc", SEARCHED["smc"])
-    return fly(FlightSpec(controller="smc", plant="thesis", scenario="spiral-cylinder",
-                          controller_options=options))
+    return fly(
+        FlightSpec(controller="smc", plant="thesis", scenario="spiral-cylinder", controller_options=options)
+    )
 
 
 def test_spiral_cylinder_itae_beats_thesis_fuzzy_values(nominal):
@@ -52,8 +55,11 @@ def test_spiral_cylinder_itae_below_our_smc_in_every_axis(nominal, smc):
     for a in AXES:
         if searched and a in ("y", "z"):
             continue
-        assert nominal.metrics.itae[a] < smc.metrics.itae[a], (a, nominal.metrics.itae[a],
-                                                             smc.metrics.itae[a])
+        assert nominal.metrics.itae[a] < smc.metrics.itae[a], (
+            a,
+            nominal.metrics.itae[a],
+            smc.metrics.itae[a],
+        )
 
 
 def test_chattering_at_most_a_fifth_of_smc(nominal, smc):
@@ -78,15 +84,17 @@ def test_gains_are_scheduled_logged_and_kd_positive(nominal):
 
 @pytest.fixture(scope="module")
 def heavy():
-    return fly(FlightSpec(controller="fuzzy-stsmc", plant="thesis",
-                          scenario="spiral-cylinder-heavy"))
+    return fly(FlightSpec(controller="fuzzy-stsmc", plant="thesis", scenario="spiral-cylinder-heavy"))
 
 
 def test_heavy_mass_costs_at_most_twice_the_nominal_itae(nominal, heavy):
     assert heavy.spec.true_mass_kg == 1.0
     for a in ("x", "y", "z"):
         assert heavy.metrics.itae[a] <= 2.0 * nominal.metrics.itae[a], (
-            a, heavy.metrics.itae[a], nominal.metrics.itae[a])
+            a,
+            heavy.metrics.itae[a],
+            nominal.metrics.itae[a],
+        )
 
 
 def test_heavy_mass_is_learnt_by_the_hover_thrust_estimator(heavy):
@@ -96,9 +104,14 @@ def test_heavy_mass_is_learnt_by_the_hover_thrust_estimator(heavy):
     est = heavy.controller.hover_thrust
     assert est is not None and est.updates > 1000
     assert est.mass_kg == pytest.approx(1.0, rel=0.02)
-    fixed = fly(FlightSpec(controller="fuzzy-stsmc", plant="thesis",
-                           scenario="spiral-cylinder-heavy",
-                           controller_options={"hover_thrust": False}))
+    fixed = fly(
+        FlightSpec(
+            controller="fuzzy-stsmc",
+            plant="thesis",
+            scenario="spiral-cylinder-heavy",
+            controller_options={"hover_thrust": False},
+        )
+    )
     assert fixed.controller.hover_thrust is None
     for a in ("x", "y", "z"):
         assert fixed.metrics.itae[a] > heavy.metrics.itae[a], a
@@ -117,8 +130,9 @@ def test_heavy_mass_is_flown_robustly(heavy):
 
 def test_square_disturbed_rejection():
     # 100.5 s covers the three pulses and 2 s after the last (98 s).
-    res = fly(FlightSpec(controller="fuzzy-stsmc", plant="thesis", scenario="square-disturbed",
-                         duration_s=100.5))
+    res = fly(
+        FlightSpec(controller="fuzzy-stsmc", plant="thesis", scenario="square-disturbed", duration_s=100.5)
+    )
     assert res.log.fault_ticks == 0
     d = disturbance_response(res.log.t, res.log.position, res.log.ref_position)
     assert d["dip_m"] <= 0.2

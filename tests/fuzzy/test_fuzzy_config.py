@@ -1,4 +1,5 @@
 """Validation of the fuzzy membership configuration (flightcore/fuzzy/ranges.toml)."""
+
 from __future__ import annotations
 
 import copy
@@ -6,8 +7,7 @@ import tomllib
 
 import pytest
 
-from flightcore.fuzzy.config import (AXES, DEFAULT_RANGES_PATH, FuzzyConfigError, config_from_dict,
-                                     load_config)
+from flightcore.fuzzy.config import AXES, DEFAULT_RANGES_PATH, FuzzyConfigError, config_from_dict, load_config
 
 
 def _raw() -> dict:
@@ -47,18 +47,23 @@ def test_kd_zero_set_at_zero_is_rejected_naming_axis_and_rule(axis):
         config_from_dict(raw)
 
 
-@pytest.mark.parametrize("mutate, pattern", [
-    (lambda r: r["x"].__setitem__("kp", [1.0, 2.0, 2.0, 3.0]), r"\[x\]\.kp: .*strictly increase"),
-    (lambda r: r["y"].__setitem__("ki", [1.0, 2.0, 3.0]), r"\[y\]\.ki: expected 4 set peaks"),
-    (lambda r: r["phi"].__setitem__("k1", [1, 2, 3, 4, float("nan")]), r"\[phi\]\.k1: .*finite"),
-    (lambda r: r["theta"].__setitem__("abs_error", [-0.1, 0.1, 0.2, 0.3]),
-     r"\[theta\]\.abs_error: .*>= 0"),
-    (lambda r: r["theta"].__delitem__("k2"), r"\[theta\]\.k2: missing"),
-    (lambda r: r["x"].__setitem__("kq", [1, 2, 3, 4]), r"\[x\]: unknown keys"),
-    (lambda r: r.__delitem__("psi"), r"\[psi\]: missing table"),
-    (lambda r: r.__setitem__("universe_points", 3), r"universe_points"),
-    (lambda r: r["z"].__setitem__("k2", "big"), r"\[z\]\.k2: expected a list"),
-])
+@pytest.mark.parametrize(
+    "mutate, pattern",
+    [
+        (lambda r: r["x"].__setitem__("kp", [1.0, 2.0, 2.0, 3.0]), r"\[x\]\.kp: .*strictly increase"),
+        (lambda r: r["y"].__setitem__("ki", [1.0, 2.0, 3.0]), r"\[y\]\.ki: expected 4 set peaks"),
+        (lambda r: r["phi"].__setitem__("k1", [1, 2, 3, 4, float("nan")]), r"\[phi\]\.k1: .*finite"),
+        (
+            lambda r: r["theta"].__setitem__("abs_error", [-0.1, 0.1, 0.2, 0.3]),
+            r"\[theta\]\.abs_error: .*>= 0",
+        ),
+        (lambda r: r["theta"].__delitem__("k2"), r"\[theta\]\.k2: missing"),
+        (lambda r: r["x"].__setitem__("kq", [1, 2, 3, 4]), r"\[x\]: unknown keys"),
+        (lambda r: r.__delitem__("psi"), r"\[psi\]: missing table"),
+        (lambda r: r.__setitem__("universe_points", 3), r"universe_points"),
+        (lambda r: r["z"].__setitem__("k2", "big"), r"\[z\]\.k2: expected a list"),
+    ],
+)
 def test_bad_config_gets_a_clear_error(mutate, pattern):
     raw = copy.deepcopy(_raw())
     mutate(raw)

@@ -11,6 +11,7 @@ it ran 6-10 % heavy and tipped fuzzy-stsmc into oscillation (tilt 1.3-1.4 rad) i
 (flightcore/vehicle/estimator.py, EkfEstimator). The bounds below are ~1.5x the measured values,
 far below the reported failure.
 """
+
 from __future__ import annotations
 
 import math
@@ -23,8 +24,15 @@ from sitl.missions import square_mission
 
 
 def _fly_square(controller: str, side_m: float = 6.0, duration_s: float = 25.0) -> dict:
-    cfg = AppConfig(speed=0.0, seed=0, controller=controller, network=False,
-                    status_interval_s=0.0, estimator="ekf", wind=WindConfig(2.0, 270.0, 0.5))
+    cfg = AppConfig(
+        speed=0.0,
+        seed=0,
+        controller=controller,
+        network=False,
+        status_interval_s=0.0,
+        estimator="ekf",
+        wind=WindConfig(2.0, 270.0, 0.5),
+    )
     app = VehicleApp(cfg, status_stream=None, record=True)
     with app:
         app.run_until(3.0)
@@ -44,8 +52,8 @@ def test_fuzzy_stsmc_flies_a_square_on_the_ekf_estimate():
     pos_err = np.linalg.norm(log["position"][flying] - log["ref_position"][flying], axis=1)
     assert np.isfinite(log["u"][flying]).all()
     assert max(np.abs(roll).max(), np.abs(pitch).max()) < 0.7  # rad (failure: 1.58)
-    assert math.sqrt(float(np.mean(roll ** 2))) < 0.17        # rad rms (failure: 0.5)
-    assert np.abs(yaw_err).max() < 0.35                       # rad (failure: +-2.8)
-    assert pos_err.max() < 0.4                                # m, true position vs reference
+    assert math.sqrt(float(np.mean(roll**2))) < 0.17  # rad rms (failure: 0.5)
+    assert np.abs(yaw_err).max() < 0.35  # rad (failure: +-2.8)
+    assert pos_err.max() < 0.4  # m, true position vs reference
     mass = log["mass_kg"][flying]
-    assert 0.62 < np.nanmin(mass) and np.nanmax(mass) < 0.68   # kg: learnt near the true 0.65
+    assert np.nanmin(mass) > 0.62 and np.nanmax(mass) < 0.68  # kg: learnt near the true 0.65

@@ -1,4 +1,5 @@
 """The fast evaluator against scikit-fuzzy's ControlSystemSimulation and against closed forms."""
+
 from __future__ import annotations
 
 import math

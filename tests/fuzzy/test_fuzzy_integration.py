@@ -1,4 +1,5 @@
 """fuzzy-stsmc in the registry and CLI, the schedule hook, the figures, the bench and the report."""
+
 from __future__ import annotations
 
 import json
@@ -43,6 +44,7 @@ def test_registered_and_flies_a_short_flight_with_gains_in_range():
     with pytest.raises(ValueError, match="gain_schedule"):
         make_controller("fuzzy-stsmc", VehicleParams(), gain_schedule=FuzzyGainSchedule())
     from flightcore.experiment import FlightSpec, fly
+
     res = fly(FlightSpec(controller="fuzzy-stsmc", trajectory="spiral-infinity", duration_s=2.0))
     cfg = load_config()
     for a in AXES:
@@ -53,15 +55,27 @@ def test_registered_and_flies_a_short_flight_with_gains_in_range():
 
 def test_cli_sim_with_fuzzy_controller_prints_json(capsys):
     from flightcore.cli import main
-    rc = main(["sim", "--scenario", "spiral-cylinder", "--controller", "fuzzy-stsmc",
-               "--duration", "1.5", "--json", "--no-progress"])
+
+    rc = main(
+        [
+            "sim",
+            "--scenario",
+            "spiral-cylinder",
+            "--controller",
+            "fuzzy-stsmc",
+            "--duration",
+            "1.5",
+            "--json",
+            "--no-progress",
+        ]
+    )
     assert rc == 0
     out = json.loads(capsys.readouterr().out)
     assert out["controller"] == "fuzzy-stsmc" and set(out["itae"]) == set(AXES)
 
 
 def test_custom_ranges_file_is_used(tmp_path):
-    src = (load_config().source)
+    src = load_config().source
     text = open(src).read().replace("universe_points = 1001", "universe_points = 501")
     p = tmp_path / "r.toml"
     p.write_text(text)
@@ -71,6 +85,7 @@ def test_custom_ranges_file_is_used(tmp_path):
 
 def test_membership_figures_written(tmp_path):
     from tools.docs.fuzzy_plots import main
+
     assert main(["--out", str(tmp_path), "--axis", "psi"]) == 0  # all six: make reproduce
     pngs = sorted(p.name for p in tmp_path.glob("fuzzy_*.png"))
     assert pngs == ["fuzzy_psi_pid.png", "fuzzy_psi_st.png"]
@@ -79,6 +94,7 @@ def test_membership_figures_written(tmp_path):
 
 def test_benchmark_rows_side_by_side():
     from benchmarks.fuzzy import fuzzy_benchmark
+
     rows = fuzzy_benchmark(repeats=1, n_skfuzzy=5, n_ours=2000)
     assert {r["skfuzzy_universe_points"] for r in rows} == {1001, 101}
     for r in rows:
@@ -110,8 +126,10 @@ def test_disturbance_response_on_a_synthetic_flight():
 
 def test_report_pipeline_on_short_flights(tmp_path):
     from tools.reports import reproduce as r
-    flights = r.fly_all(("thesis",), ("smc", "fuzzy-stsmc"), r.SCENARIO_ORDER, 1.0,
-                        tmp_path / "figures", say=lambda m: None)
+
+    flights = r.fly_all(
+        ("thesis",), ("smc", "fuzzy-stsmc"), r.SCENARIO_ORDER, 1.0, tmp_path / "figures", say=lambda m: None
+    )
     # + the five diagnostics (mass told, nominal-mass ablation x2, fuzzy-median gains x2),
     # + smc@search (the searched SMC gains) on the two spiral cylinders
     assert len(flights) == 2 * len(r.SCENARIO_ORDER) + 5 + 2

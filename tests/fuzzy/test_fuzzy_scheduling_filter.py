@@ -1,6 +1,7 @@
 """Noise-aware scheduling inputs of fuzzy-stsmc (flightcore/fuzzy/controller.py): the schedulers
 see |LP(e)| and |LP(S)|, low-passes of the signed signals, so zero-mean noise is averaged out
 instead of being rectified into higher gains; the law itself is the fixed-gain STSMC's."""
+
 from __future__ import annotations
 
 import random
@@ -55,8 +56,11 @@ def test_scheduling_table_is_validated_and_part_of_the_digest():
     cfg = load_config()
     raw = {"universe_points": cfg.universe_points}
     for a, ax in cfg.axes.items():
-        raw[a] = {"abs_error": list(ax.pid.input.peaks), "abs_surface": list(ax.st.input.peaks),
-                  **{o.name: list(o.peaks) for o in ax.pid.outputs + ax.st.outputs}}
+        raw[a] = {
+            "abs_error": list(ax.pid.input.peaks),
+            "abs_surface": list(ax.st.input.peaks),
+            **{o.name: list(o.peaks) for o in ax.pid.outputs + ax.st.outputs},
+        }
     other = config_from_dict({**raw, "scheduling": {"outer_tau_s": 0.1, "inner_tau_s": 0.0}})
     assert other.digest() != config_from_dict(raw).digest()
     with pytest.raises(FuzzyConfigError, match=r"\[scheduling\]\.inner_tau_s"):

@@ -1,4 +1,5 @@
 """The tuning parametrisation writes valid ranges, and the shipped ranges come from it."""
+
 from __future__ import annotations
 
 import json
@@ -18,7 +19,9 @@ def test_to_toml_round_trips_into_a_valid_config():
     text = tune.to_toml(params, header="# test")
     cfg = config_from_dict(tomllib.loads(text))
     assert (cfg.scheduling.outer_tau_s, cfg.scheduling.inner_tau_s) == (
-        tune.SCHEDULING["outer_tau_s"], tune.SCHEDULING["inner_tau_s"])
+        tune.SCHEDULING["outer_tau_s"],
+        tune.SCHEDULING["inner_tau_s"],
+    )
     for g, axes in tune.GROUPS.items():
         v = params[g]
         for a in axes:
@@ -28,11 +31,9 @@ def test_to_toml_round_trips_into_a_valid_config():
             kp, ki, kd = ax.pid.outputs
             k1, k2 = ax.st.outputs
             # geometric sets: ZR/VS at the group's gain, each set the same factor higher
-            assert kp.peaks == pytest.approx([v["kp"] * v["rp"] ** (i / 3) for i in range(4)],
-                                             rel=1e-5)
+            assert kp.peaks == pytest.approx([v["kp"] * v["rp"] ** (i / 3) for i in range(4)], rel=1e-5)
             assert ki.hi == pytest.approx(v["ki"] * v["rp"], rel=1e-5)
-            assert k1.peaks == pytest.approx([v["k1"] * v["rs"] ** (i / 4) for i in range(5)],
-                                             rel=1e-5)
+            assert k1.peaks == pytest.approx([v["k1"] * v["rs"] ** (i / 4) for i in range(5)], rel=1e-5)
             assert k2.lo == pytest.approx(v["k2"], rel=1e-5)
             assert kd.lo == tune.KD_RANGE[0] > 0.0
 
@@ -78,14 +79,14 @@ def test_coordinate_search_is_shared_and_finds_a_known_minimum():
         calls.append(dict(p))
         return (p["a"] - 2.0) ** 2 + (p["b"] - 0.5) ** 2, None
 
-    best, j, _, used = ctune.coordinate_search({"a": 1.0, "b": 1.0}, bowl, budget=200,
-                                               say=lambda m: None)
+    best, j, _, used = ctune.coordinate_search({"a": 1.0, "b": 1.0}, bowl, budget=200, say=lambda m: None)
     assert best["a"] == pytest.approx(2.0, rel=0.03) and best["b"] == pytest.approx(0.5, rel=0.03)
     assert used == len(calls) <= 200 and j == min(v for v, _ in map(bowl, [best]))
     # budget is honoured, and a candidate `valid` rejects is never scored
     calls.clear()
-    ctune.coordinate_search({"a": 1.0, "b": 1.0}, bowl, budget=5, valid=lambda p: p["b"] >= 1.0,
-                            say=lambda m: None)
+    ctune.coordinate_search(
+        {"a": 1.0, "b": 1.0}, bowl, budget=5, valid=lambda p: p["b"] >= 1.0, say=lambda m: None
+    )
     assert len(calls) == 5 and all(c["b"] >= 1.0 for c in calls)
 
 

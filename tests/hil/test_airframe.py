@@ -1,14 +1,15 @@
 """Airframe files (flightcore.airframe): loader validation, the curve's inverse, the shipped
 airframes' numbers against independent computations from their sources."""
+
 from __future__ import annotations
 
 import math
 
 import pytest
-from hypothesis import given, strategies as st
+from hypothesis import given
+from hypothesis import strategies as st
 
-from flightcore.airframe import (PX4_TO_MIXER, AirframeError, airframe_from_mapping,
-                                 load_airframe)
+from flightcore.airframe import PX4_TO_MIXER, AirframeError, airframe_from_mapping, load_airframe
 from flightcore.mixer import Mixer
 from flightcore.params import VehicleParams
 
@@ -22,7 +23,7 @@ def test_iris_numbers_from_gazebo_formula():
     p = af.vehicle_params()
     assert (p.omega_min_rad_s, p.omega_max_rad_s) == (100.0, 1100.0)  # 1000 u + 100
     # Gazebo motor model at u = 0.5: w = 600 rad/s, thrust 5.84e-6 * 600^2
-    assert af.motor.thrust_n(0.5) == pytest.approx(5.84e-6 * 600.0 ** 2, rel=1e-12)
+    assert af.motor.thrust_n(0.5) == pytest.approx(5.84e-6 * 600.0**2, rel=1e-12)
     # hover: 1.545 kg * 9.80665 / 4 = k (1000 u + 100)^2 -> u (docs/references.md H1.4: ~0.70)
     u_h = (math.sqrt(1.545 * 9.80665 / 4.0 / 5.84e-6) - 100.0) / 1000.0
     assert af.hover_command == pytest.approx(u_h, rel=1e-12)
@@ -56,12 +57,14 @@ def test_thrust_curve_inverse_round_trips(u):
 
 
 def _jmavsim(**motor):
-    base = {"curve": "thrust", "thrust_n": [0.0, 4.0], "torque_nm": [0.0, 0.05],
-            "time_constant_up_s": 0.005}
+    base = {"curve": "thrust", "thrust_n": [0.0, 4.0], "torque_nm": [0.0, 0.05], "time_constant_up_s": 0.005}
     base.update(motor)
-    return {"name": "jmavsim", "body": {"mass_kg": 0.8, "inertia_kg_m2": [0.005, 0.005, 0.009],
-                                        "gravity_m_s2": 9.80665},
-            "geometry": {"arm_length_m": 0.33}, "motor": base}
+    return {
+        "name": "jmavsim",
+        "body": {"mass_kg": 0.8, "inertia_kg_m2": [0.005, 0.005, 0.009], "gravity_m_s2": 9.80665},
+        "geometry": {"arm_length_m": 0.33},
+        "motor": base,
+    }
 
 
 def test_linear_thrust_curve_jmavsim():
@@ -71,15 +74,18 @@ def test_linear_thrust_curve_jmavsim():
     assert af.vehicle_params().omega_max_rad_s == pytest.approx(1000.0)
 
 
-@pytest.mark.parametrize("motor, message", [
-    ({"torque_nm": [0.0, 0.05, 0.01]}, "multiple of thrust_n"),
-    ({"thrust_n": [0.0, -1.0], "torque_nm": [0.0, -0.0125]}, "must increase"),
-    ({"thrust_n": [0.0, 1.0], "torque_nm": [0.0, 0.0125]}, "not enough to hover"),
-    ({"curve": "cubic"}, "curve"),
-    ({"u_idle": 0.5, "u_max": 0.4}, "u_idle < u_max"),
-    ({"thrust_n": [0.0, float("nan")], "torque_nm": [0.0, 0.1]}, "finite"),
-    ({"rpm": 3}, "unknown key"),
-])
+@pytest.mark.parametrize(
+    "motor, message",
+    [
+        ({"torque_nm": [0.0, 0.05, 0.01]}, "multiple of thrust_n"),
+        ({"thrust_n": [0.0, -1.0], "torque_nm": [0.0, -0.0125]}, "must increase"),
+        ({"thrust_n": [0.0, 1.0], "torque_nm": [0.0, 0.0125]}, "not enough to hover"),
+        ({"curve": "cubic"}, "curve"),
+        ({"u_idle": 0.5, "u_max": 0.4}, "u_idle < u_max"),
+        ({"thrust_n": [0.0, float("nan")], "torque_nm": [0.0, 0.1]}, "finite"),
+        ({"rpm": 3}, "unknown key"),
+    ],
+)
 def test_bad_motor_tables_are_named(motor, message):
     with pytest.raises(AirframeError, match=message):
         airframe_from_mapping(_jmavsim(**motor))
@@ -87,8 +93,10 @@ def test_bad_motor_tables_are_named(motor, message):
 
 def test_rotor_order_and_spin_checked():
     data = _jmavsim()
-    rotors = [{"position_frd_m": p, "spin": s} for p, s in
-              (([0.1, 0.1], "ccw"), ([-0.1, -0.1], "ccw"), ([0.1, -0.1], "cw"), ([-0.1, 0.1], "cw"))]
+    rotors = [
+        {"position_frd_m": p, "spin": s}
+        for p, s in (([0.1, 0.1], "ccw"), ([-0.1, -0.1], "ccw"), ([0.1, -0.1], "cw"), ([-0.1, 0.1], "cw"))
+    ]
     data["geometry"] = {"rotor": rotors}
     assert airframe_from_mapping(data).arm_length_m == pytest.approx(math.sqrt(2) * 0.1)
     rotors[0], rotors[2] = rotors[2], rotors[0]  # FL listed first

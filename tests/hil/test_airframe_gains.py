@@ -6,6 +6,7 @@ siblings): the gains and the sliding variable are in acceleration units (m/s^2, 
 Kd = 1), and the output is that acceleration times the airframe's own mass or inertia. So the same
 gains file and fuzzy ranges demand the same accelerations of the thesis quadcopter and of the
 iris, in forces and torques scaled by mass and inertia."""
+
 from __future__ import annotations
 
 import math
@@ -24,8 +25,15 @@ def _first_output(controller: str, airframe: str):
     params = replace(params, gravity_m_s2=9.81)
     ctrl = make_controller(controller, params, hover_thrust=False)
     w = params.hover_omega_rad_s
-    state = VehicleState(0.0, (0.2, -0.1, 5.05), (0.05, 0.02, -0.03), (0.05, -0.03, 0.1),
-                         (0.0, 0.0, 0.0), (0.0, 0.0, 0.0), (w, w, w, w))
+    state = VehicleState(
+        0.0,
+        (0.2, -0.1, 5.05),
+        (0.05, 0.02, -0.03),
+        (0.05, -0.03, 0.1),
+        (0.0, 0.0, 0.0),
+        (0.0, 0.0, 0.0),
+        (w, w, w, w),
+    )
     out = ctrl.update(Reference((0.0, 0.0, 5.0), yaw_rad=0.0), state, 0.0)
     assert out.fault is None
     return params, out
@@ -36,8 +44,14 @@ def test_laws_demand_the_same_accelerations_of_every_airframe(controller):
     pt, ot = _first_output(controller, "thesis")
     pi, oi = _first_output(controller, "gazebo-classic-iris")
     assert pi.mass_kg / pt.mass_kg == pytest.approx(1.545 / 0.650)
-    for k, (mt, mi) in enumerate(((pt.mass_kg, pi.mass_kg), (pt.ixx_kg_m2, pi.ixx_kg_m2),
-                                  (pt.iyy_kg_m2, pi.iyy_kg_m2), (pt.izz_kg_m2, pi.izz_kg_m2))):
+    for k, (mt, mi) in enumerate(
+        (
+            (pt.mass_kg, pi.mass_kg),
+            (pt.ixx_kg_m2, pi.ixx_kg_m2),
+            (pt.iyy_kg_m2, pi.iyy_kg_m2),
+            (pt.izz_kg_m2, pi.izz_kg_m2),
+        )
+    ):
         at, ai = ot.u[k] / mt, oi.u[k] / mi  # N/kg, or N m / kg m^2 = rad/s^2
         assert abs(at) > 1e-3, k  # a demand that means something on every axis
         assert ai == pytest.approx(at, rel=1e-9), k
@@ -47,8 +61,10 @@ def test_laws_demand_the_same_accelerations_of_every_airframe(controller):
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("controller, estimator", [("fuzzy-stsmc", "ekf"), ("fuzzy-stsmc", "truth"),
-                                                   ("stsmc", "ekf"), ("pid", "ekf")])
+@pytest.mark.parametrize(
+    "controller, estimator",
+    [("fuzzy-stsmc", "ekf"), ("fuzzy-stsmc", "truth"), ("stsmc", "ekf"), ("pid", "ekf")],
+)
 def test_iris_hovers_on_the_command_its_thrust_curve_implies(controller, estimator):
     from tools.reports.hil_study import iris_hover_study
 

@@ -3,6 +3,7 @@ test client written from ArduPilot's published layout (libraries/SITL/examples/J
 little-endian uint16 magic 18458 | uint16 frame_rate | uint32 frame_count | uint16 pwm[16]; 29569
 with pwm[32]; the reply a JSON line framed by newlines), not through sitl.ardupilot_json's own
 packing."""
+
 from __future__ import annotations
 
 import json
@@ -80,7 +81,7 @@ def test_full_throttle_climbs_with_the_thrust_table_3_1_gives(server):
         r = c.ask(servo_packet(k, [2000] * 4))
     assert r["timestamp"] == pytest.approx(0.4)
     # thrust 4 kT w_max^2 (kT 3.13e-5, w_max 385 rad/s at u = 1) on 0.65 kg, straight up
-    a_up = 4 * 3.13e-5 * 385.0 ** 2 / 0.65
+    a_up = 4 * 3.13e-5 * 385.0**2 / 0.65
     assert -r["imu"]["accel_body"][2] == pytest.approx(a_up, rel=0.05)
     assert r["velocity"][2] < -3.0 and r["position"][2] < -0.5  # NED: up is negative
     assert abs(r["velocity"][0]) < 1e-6 and abs(r["velocity"][1]) < 1e-6
@@ -128,13 +129,16 @@ def test_thirty_two_channels_and_the_frame_rate_set_the_step(server):
     assert r["timestamp"] == pytest.approx(1.0 / 400.0 + 1.0 / 1200.0)
 
 
-@pytest.mark.parametrize("packet, reason", [
-    (b"\x1a\x48", "short"),
-    (struct.pack("<HHI16H", 12345, 1000, 1, *([1500] * 16)), "magic"),
-    (struct.pack("<HHI16H", 18458, 1000, 1, *([1500] * 16))[:-2], "length"),
-    (struct.pack("<HHI16H", 29569, 1000, 1, *([1500] * 16)), "length"),  # 32-channel magic, 16
-    (struct.pack("<HHI16H", 18458, 0, 1, *([1500] * 16)), "frame_rate"),
-])
+@pytest.mark.parametrize(
+    "packet, reason",
+    [
+        (b"\x1a\x48", "short"),
+        (struct.pack("<HHI16H", 12345, 1000, 1, *([1500] * 16)), "magic"),
+        (struct.pack("<HHI16H", 18458, 1000, 1, *([1500] * 16))[:-2], "length"),
+        (struct.pack("<HHI16H", 29569, 1000, 1, *([1500] * 16)), "length"),  # 32-channel magic, 16
+        (struct.pack("<HHI16H", 18458, 0, 1, *([1500] * 16)), "frame_rate"),
+    ],
+)
 def test_bad_packets_get_no_reply_are_counted_and_serving_goes_on(server, packet, reason):
     srv, c = server
     assert c.ask(packet, timeout_s=0.3) is None
@@ -148,8 +152,9 @@ def test_bad_packets_get_no_reply_are_counted_and_serving_goes_on(server, packet
 def test_undriven_outputs_stop_their_rotors():
     b = ArduPilotJsonBackend(load_airframe("thesis"), plant="full")
     b.handle(servo_packet(1, [0, 0, 0, 0]))
-    assert b.plant.state.rotor_speed_rad_s == (0.0, 0.0, 0.0, 0.0) or max(
-        b.plant.state.rotor_speed_rad_s) < 1e-9
+    assert (
+        b.plant.state.rotor_speed_rad_s == (0.0, 0.0, 0.0, 0.0) or max(b.plant.state.rotor_speed_rad_s) < 1e-9
+    )
     b.handle(servo_packet(2, [1000, 1000, 1000, 1000]))  # driven at PWM min: the idle speed
     assert min(b.plant.state.rotor_speed_rad_s) > 0.0
 
@@ -158,8 +163,7 @@ def test_cli_serves_json_and_says_where(capsys):
     done = {}
 
     def run():
-        done["rc"] = sitl_main(["serve", "--ardupilot-json", "--port", "0", "--duration", "0.002",
-                                "--quiet"])
+        done["rc"] = sitl_main(["serve", "--ardupilot-json", "--port", "0", "--duration", "0.002", "--quiet"])
 
     th = threading.Thread(target=run, daemon=True)
     th.start()

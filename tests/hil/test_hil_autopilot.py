@@ -1,5 +1,6 @@
 """HilAutopilot's per-message rules, without sockets: clock, duplicates, restarts, sensor ids,
 the reset bit, clipping and rejection, one reply per sample, the disarmed reply."""
+
 from __future__ import annotations
 
 import math
@@ -7,8 +8,7 @@ import math
 import pytest
 
 from flightcore.airframe import load_airframe
-from flightcore.hil import (FIFO_ACCEL_RANGE_M_S2, SimulatorSensors, SensorLossEstimator,
-                            build_hil_vehicle)
+from flightcore.hil import FIFO_ACCEL_RANGE_M_S2, SensorLossEstimator, SimulatorSensors, build_hil_vehicle
 from sitl.config import Home
 
 HOME = (Home().lat_deg, Home().lon_deg, Home().alt_amsl_m)
@@ -17,8 +17,9 @@ ALL = 0x1BFF
 
 
 def _sample(t_us, accel=(0.0, 0.0, -9.81), fields=ALL, sensor_id=0, p_hpa=751.4):
-    return SimulatorSensors(t_us, fields, accel, (0.0, 0.0, 0.0), (0.36, 0.0, 0.02), p_hpa,
-                            2450.0, 15.0, sensor_id)
+    return SimulatorSensors(
+        t_us, fields, accel, (0.0, 0.0, 0.0), (0.36, 0.0, 0.02), p_hpa, 2450.0, 15.0, sensor_id
+    )
 
 
 @pytest.fixture
@@ -76,9 +77,13 @@ def test_beyond_fifo_range_is_clipped_beyond_physics_rejected(ap):
     ap.on_sensors(_sample(16000, accel=(math.nan, 0.0, 0.0)))
     ap.on_sensors(_sample(20000, p_hpa=math.inf))
     ap.on_sensors(_sample(24000, p_hpa=5000.0))
-    assert ap.counters.rejected == {"impossible accel": 1, "non-finite accel": 1,
-                                    "non-finite baro": 1, "pressure beyond sensor range": 1}
-    assert FIFO_ACCEL_RANGE_M_S2 == pytest.approx(16 * 9.80665)
+    assert ap.counters.rejected == {
+        "impossible accel": 1,
+        "non-finite accel": 1,
+        "non-finite baro": 1,
+        "pressure beyond sensor range": 1,
+    }
+    assert pytest.approx(16 * 9.80665) == FIFO_ACCEL_RANGE_M_S2
 
 
 def test_a_nan_in_a_group_not_flagged_is_ignored(ap):

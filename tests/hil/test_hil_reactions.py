@@ -4,6 +4,7 @@ samples, and sustained sensor loss (the commander's failsafe path, as PX4).
 
 Each flight: the EKF converges on the ground, the commander arms and takes off (MIS_TAKEOFF_ALT),
 holds; the fault is applied once it hovers; the reaction is asserted on the simulator's truth."""
+
 from __future__ import annotations
 
 import math
@@ -13,11 +14,11 @@ import numpy as np
 import pytest
 
 from flightcore.airframe import load_airframe
+from flightcore.api.vehicle import FlightMode
 from flightcore.commander.geo import LocalFrame
 from flightcore.hil import build_hil_vehicle, run_hil
 from mavlink_bridge import simulator_api as api
 from mavlink_bridge.edges import simulator_client
-from flightcore.api.vehicle import FlightMode
 from sitl.config import Home
 from sitl.simulator_server import SimulatedVehicle, SimulatorApiServer
 
@@ -51,16 +52,21 @@ class FaultyVehicle(SimulatedVehicle):
 class Flight:
     """Take off with the commander, call `fault(flight)` once hovering, fly on."""
 
-    def __init__(self, duration_s: float, fault, *, step_timeout_s=None, wrap_port=None,
-                 after_landing=None):
+    def __init__(self, duration_s: float, fault, *, step_timeout_s=None, wrap_port=None, after_landing=None):
         self.after_landing = after_landing
         frame = LocalFrame(*HOME)
         self.vehicle = FaultyVehicle(AF, frame=frame, seed=2, record=True)
-        self.server = SimulatorApiServer(self.vehicle, port=0, free_run=False, speed=None,
-                                         step_timeout_s=step_timeout_s)
+        self.server = SimulatorApiServer(
+            self.vehicle, port=0, free_run=False, speed=None, step_timeout_s=step_timeout_s
+        )
         self.said: list[str] = []
-        self.hv = build_hil_vehicle(AF, controller=CONTROLLER, estimator="ekf", home=HOME,
-                                    say=lambda sev, text: self.said.append(text))
+        self.hv = build_hil_vehicle(
+            AF,
+            controller=CONTROLLER,
+            estimator="ekf",
+            home=HOME,
+            say=lambda sev, text: self.said.append(text),
+        )
         self.ap = self.hv.autopilot
         self.cmd = self.hv.commander
         self.phase, self.t_fault, self.modes = "wait-healthy", None, []
@@ -69,8 +75,14 @@ class Flight:
         port = simulator_client(f"tcp:127.0.0.1:{self.server.address[1]}", frame)
         self.port = wrap_port(port) if wrap_port else port
         try:
-            run_hil(self.port, self.ap, duration_s=duration_s, stall_s=0.2,
-                    reconnect_timeout_s=10.0, on_step=lambda ap: self._script(fault))
+            run_hil(
+                self.port,
+                self.ap,
+                duration_s=duration_s,
+                stall_s=0.2,
+                reconnect_timeout_s=10.0,
+                on_step=lambda ap: self._script(fault),
+            )
         finally:
             self.port.close()
             self.server.stop()
@@ -95,8 +107,12 @@ class Flight:
             self.phase, self.t_fault = "fault", t
             self.z_fault = float(self.vehicle.state.position_m[2])
             fault(self)
-        elif self.phase == "fault" and self.after_landing is not None and not cmd.armed \
-                and cmd.landed_state == 1:  # MAV_LANDED_STATE_ON_GROUND
+        elif (
+            self.phase == "fault"
+            and self.after_landing is not None
+            and not cmd.armed
+            and cmd.landed_state == 1
+        ):  # MAV_LANDED_STATE_ON_GROUND
             self.phase, self.t_landed = "landed", t
             self.after_landing(self)
         elif self.phase == "landed" and t > self.t_landed + 1.5:
@@ -153,7 +169,7 @@ def test_disconnect_stops_the_motors_and_reconnect_resumes():
 @pytest.mark.slow
 def test_nan_and_impossible_samples_are_rejected_counted_and_flown_through():
     def fault(f):
-        f.vehicle.faults.update({k: "nan" for k in range(f.step + 5, f.step + 15)})
+        f.vehicle.faults.update(dict.fromkeys(range(f.step + 5, f.step + 15), "nan"))
         f.vehicle.faults[f.step + 100] = "pressure-jump"
 
     f = Flight(14.0, fault)
@@ -168,13 +184,13 @@ def test_nan_and_impossible_samples_are_rejected_counted_and_flown_through():
 @pytest.mark.slow
 def test_sustained_sensor_loss_lands_like_px4_and_motors_stay_off_on_the_ground():
     def fault(f):  # 3 s without a valid IMU sample
-        f.vehicle.faults.update({k: "nan" for k in range(f.step + 1, f.step + 750)})
+        f.vehicle.faults.update(dict.fromkeys(range(f.step + 1, f.step + 750), "nan"))
 
     def lose_again(f):  # on the ground: 2 s without a valid IMU sample again
-        f.vehicle.faults.update({k: "nan" for k in range(f.step + 1, f.step + 500)})
+        f.vehicle.faults.update(dict.fromkeys(range(f.step + 1, f.step + 500), "nan"))
 
     f = Flight(30.0, fault, after_landing=lose_again)
-    after = f.modes[round(f.t_fault / STEP_S):]
+    after = f.modes[round(f.t_fault / STEP_S) :]
     assert FlightMode.AUTO_LAND in after  # estimate lost -> COM_POS_FS_DELAY -> Land
     assert any("Sensor loss" in s for s in f.said)
     assert sum(f.ap.counters.rejected.values()) >= 700

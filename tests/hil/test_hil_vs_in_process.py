@@ -1,6 +1,7 @@
 """HIL over TCP flies like the same flight in-process (LoopbackPort: same simulated vehicle,
 seed and autopilot, no wire), and two TCP flights with one seed give bit-identical logs.
 (The 30 s spiral numbers in docs/hil_results.md come from `python -m tools.reports.hil_study`.)"""
+
 from __future__ import annotations
 
 import numpy as np

@@ -1,5 +1,6 @@
 """The simulator-API mapping against the stock pymavlink dialect and PX4's reading of the fields
 (docs/references.md H, SimulatorMavlink.cpp): our bytes decoded by a fresh pymavlink parser."""
+
 from __future__ import annotations
 
 import math
@@ -8,9 +9,9 @@ import pytest
 from pymavlink.dialects.v20 import common as mavlink
 
 from flightcore.commander.geo import LocalFrame
-from flightcore.rotations import rotation_matrix
 from flightcore.estimation.samples import GpsSample, from_hil_sensor
 from flightcore.hil import ActuatorCommand
+from flightcore.rotations import rotation_matrix
 from mavlink_bridge import simulator_api as api
 
 FRAME = LocalFrame(10.42, 37.89, 2450.0)
@@ -34,8 +35,19 @@ def test_group_bits_are_px4s_sensor_source():
 def test_hil_sensor_units_and_frames_on_the_wire():
     mav = mavlink.MAVLink(None)
     # level, at rest, facing north: specific force up (FLU +z) reads z = -g in FRD
-    m = _wire(api.hil_sensor(mav, 4000, (0.1, 0.2, 9.81), (0.01, 0.02, 0.03), (0.3, 0.01, -0.02),
-                             75144.9, 2450.0, 15.0, api.sensor_fields(True, True, True)))
+    m = _wire(
+        api.hil_sensor(
+            mav,
+            4000,
+            (0.1, 0.2, 9.81),
+            (0.01, 0.02, 0.03),
+            (0.3, 0.01, -0.02),
+            75144.9,
+            2450.0,
+            15.0,
+            api.sensor_fields(True, True, True),
+        )
+    )
     assert m.get_type() == "HIL_SENSOR" and m.time_usec == 4000 and m.id == 0
     assert (m.xacc, m.yacc, m.zacc) == pytest.approx((0.1, -0.2, -9.81), abs=1e-6)
     assert (m.xgyro, m.ygyro, m.zgyro) == pytest.approx((0.01, -0.02, -0.03), abs=1e-7)
@@ -43,9 +55,17 @@ def test_hil_sensor_units_and_frames_on_the_wire():
     assert m.abs_pressure == pytest.approx(751.449, abs=1e-3)  # hPa: PX4 multiplies by 100
     assert m.fields_updated == 0x1BFF
     # and the flight core's reading of it (FLU, Pa) gives the original back
-    f = from_hil_sensor(0.004, 0.004, m.fields_updated, (m.xacc, m.yacc, m.zacc),
-                        (m.xgyro, m.ygyro, m.zgyro), (m.xmag, m.ymag, m.zmag), m.abs_pressure,
-                        m.pressure_alt, m.temperature)
+    f = from_hil_sensor(
+        0.004,
+        0.004,
+        m.fields_updated,
+        (m.xacc, m.yacc, m.zacc),
+        (m.xgyro, m.ygyro, m.zgyro),
+        (m.xmag, m.ymag, m.zmag),
+        m.abs_pressure,
+        m.pressure_alt,
+        m.temperature,
+    )
     assert f.imu[0].accel_flu_m_s2 == pytest.approx((0.1, 0.2, 9.81), abs=1e-6)
     assert f.baro[0].pressure_pa == pytest.approx(75144.9, abs=0.01)
 
@@ -92,8 +112,11 @@ def test_facing_north_is_ned_yaw_zero():
 
 def test_hil_state_quaternion_round_trip():
     mav = mavlink.MAVLink(None)
-    m = _wire(api.hil_state_quaternion(mav, 8000, FRAME, (3.0, -4.0, 5.0), (1.0, 2.0, -0.5),
-                                       (0.1, -0.2, 0.7), (0.01, 0.02, 0.03)))
+    m = _wire(
+        api.hil_state_quaternion(
+            mav, 8000, FRAME, (3.0, -4.0, 5.0), (1.0, 2.0, -0.5), (0.1, -0.2, 0.7), (0.01, 0.02, 0.03)
+        )
+    )
     assert (m.vx, m.vy, m.vz) == (200, 100, 50)  # cm/s NED: vn = v_north, vd = -v_up
     t = api.decode_hil_state_quaternion(m, FRAME)
     assert t.position_m == pytest.approx((3.0, -4.0, 5.0), abs=0.02)  # degE7 ~ 1.1 cm
@@ -123,8 +146,9 @@ def test_heartbeat_and_interval_request_are_px4s():
     assert (req.command, req.param1, req.param2) == (511, 115.0, 5000.0)
 
 
-@pytest.mark.parametrize("url, expect", [("tcp:127.0.0.1:4560", ("127.0.0.1", 4560)),
-                                         ("tcp:localhost", ("localhost", 4560))])
+@pytest.mark.parametrize(
+    "url, expect", [("tcp:127.0.0.1:4560", ("127.0.0.1", 4560)), ("tcp:localhost", ("localhost", 4560))]
+)
 def test_connect_urls(url, expect):
     a = api.SimulatorAddress.parse(url)
     assert (a.host, a.port) == expect

@@ -1,6 +1,7 @@
 """`sitl serve --simulator-api` against PX4's simulator API (docs/references.md H), driven by a bare
 socket and the stock pymavlink parser (not our client): heartbeat gate, free-run, lockstep one step per actuator
 message, wait-forever vs step-timeout, ground truth on request, the armed bit, loopback bind."""
+
 from __future__ import annotations
 
 import socket
@@ -33,7 +34,7 @@ class RawAutopilot:
         self.sock.settimeout(timeout_s)
         try:
             data = self.sock.recv(65536)
-        except socket.timeout:
+        except TimeoutError:
             return []
         return self.parser.parse_buffer(data) or []
 
@@ -55,8 +56,9 @@ def serve():
     servers = []
 
     def start(**kw):
-        vehicle = SimulatedVehicle(load_airframe("thesis"), frame=FRAME, seed=1,
-                                   sensor_noise=kw.pop("sensor_noise", "none"))
+        vehicle = SimulatedVehicle(
+            load_airframe("thesis"), frame=FRAME, seed=1, sensor_noise=kw.pop("sensor_noise", "none")
+        )
         srv = SimulatorApiServer(vehicle, port=0, **kw)
         th = threading.Thread(target=srv.serve, daemon=True)
         th.start()

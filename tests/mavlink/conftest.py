@@ -1,4 +1,5 @@
 """Fixtures for the MAVLink protocol tests (helpers live in mavlink_harness.py)."""
+
 from __future__ import annotations
 
 import pytest

@@ -2,6 +2,7 @@
 and a manual app clock (the server never reads the wall clock). The `harness` fixture is
 registered in conftest.py; tests import the helpers from here (a unique module name, so it
 never collides with another directory's conftest)."""
+
 from __future__ import annotations
 
 import contextlib
@@ -101,8 +102,10 @@ class Harness:
             if i % 50 == 49:
                 time.sleep(0.001)  # let the loopback deliver (it normally is immediate)
             client.drain()
-        raise AssertionError(f"no {msg_type} matching within {max_steps} steps; got "
-                             f"{sorted({m.get_type() for m in client.inbox})}")
+        raise AssertionError(
+            f"no {msg_type} matching within {max_steps} steps; got "
+            f"{sorted({m.get_type() for m in client.inbox})}"
+        )
 
     def collect(self, client: Client, steps: int, dt=0.01) -> list:
         client.inbox.clear()
@@ -121,8 +124,10 @@ class Harness:
 
 
 def make_links(**gcs_kw):
-    return [LinkConfig("gcs", "127.0.0.1", 0, None, "normal", **gcs_kw),
-            LinkConfig("api", "127.0.0.1", 0, None, "onboard")]
+    return [
+        LinkConfig("gcs", "127.0.0.1", 0, None, "normal", **gcs_kw),
+        LinkConfig("api", "127.0.0.1", 0, None, "onboard"),
+    ]
 
 
 def command_long(client_target=(1, 1), command=0, params=(0,) * 7, confirmation=0):

@@ -1,13 +1,16 @@
 """A companion camera on the vehicle's own system (`survey capture`: system 1, component 100) is a
 peer when the vehicle has no camera of its own (`sitl run --camera none`), and an echo of our own
 frames when it has one (then only the vehicle itself speaks as 1/100)."""
+
 from __future__ import annotations
 
 from fake_backend import FakeBackend
 from mavlink_harness import Harness, command_long, make_links
-from pymavlink.dialects.v20 import common as M
+from pymavlink.dialects.v20 import common as mavlink
 
 from mavlink_bridge.server import VehicleServer
+
+M = mavlink
 
 AUTOPILOT_VERSION = 148
 

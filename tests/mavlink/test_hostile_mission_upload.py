@@ -6,18 +6,20 @@ Mission to the Vehicle": the vehicle answers every upload with one MISSION_ACK, 
 it cannot accept it, and keeps the old mission; MAV_MISSION_RESULT names the bad field, e.g.
 MAV_MISSION_INVALID_PARAM5_X); PX4 `navigator/MissionFeasibility` MIS_DIST_1WP / MIS_DIST_WPS.
 """
+
 from __future__ import annotations
 
 import math
 
 import pytest
-from .mavlink_harness import Harness, make_links
 from pymavlink.dialects.v20 import common as mavlink
 
 from flightcore.commander import Commander
 from flightcore.params import VehicleParams
 from flightcore.types import VehicleState
 from mavlink_bridge.server import VehicleServer
+
+from .mavlink_harness import Harness, make_links
 
 M = mavlink
 HOME = (47.397742, 8.545594, 488.0)
@@ -55,8 +57,11 @@ def legacy_upload(h, c, items):
         if got.get_type() == "MISSION_ACK":
             return got
         frame, command, p1, p2, p3, p4, x, y, z = items[got.seq]
-        c.send(M.MAVLink_mission_item_message(1, 1, got.seq, frame, command, int(got.seq == 0), 1,
-                                              p1, p2, p3, p4, x, y, z, 0))
+        c.send(
+            M.MAVLink_mission_item_message(
+                1, 1, got.seq, frame, command, int(got.seq == 0), 1, p1, p2, p3, p4, x, y, z, 0
+            )
+        )
 
 
 def wp(lat=HOME[0], lon=HOME[1], z=10.0, command=16):
@@ -64,8 +69,11 @@ def wp(lat=HOME[0], lon=HOME[1], z=10.0, command=16):
 
 
 def _texts(c):
-    return [bytes(m.text).decode(errors="replace") if isinstance(m.text, bytes) else m.text
-            for m in c.inbox if m.get_type() == "STATUSTEXT"]
+    return [
+        bytes(m.text).decode(errors="replace") if isinstance(m.text, bytes) else m.text
+        for m in c.inbox
+        if m.get_type() == "STATUSTEXT"
+    ]
 
 
 def test_f05_legacy_mission_item_with_nan_latitude_is_refused(vehicle):
@@ -105,16 +113,22 @@ def test_f08_interleaved_upload_every_uploader_gets_a_definite_answer(vehicle):
     a.send(M.MAVLink_mission_count_message(1, 1, 2, 0))
     req = _wait_any(vehicle, a, ("MISSION_REQUEST_INT",))
     frame, command, p1, p2, p3, p4, x, y, z = wp()
-    a.send(M.MAVLink_mission_item_int_message(1, 1, 0, frame, command, 1, 1, p1, p2, p3, p4,
-                                              round(x * 1e7), round(y * 1e7), z, 0))
+    a.send(
+        M.MAVLink_mission_item_int_message(
+            1, 1, 0, frame, command, 1, 1, p1, p2, p3, p4, round(x * 1e7), round(y * 1e7), z, 0
+        )
+    )
     req = _wait_any(vehicle, a, ("MISSION_REQUEST_INT",))
     assert req.seq == 1
     b.send(M.MAVLink_mission_count_message(1, 1, 3, 0))  # B barges in
     vehicle.step(5)
     b_ack = _wait_any(vehicle, b, ("MISSION_ACK",), steps=50)
     assert b_ack is not None and b_ack.type == M.MAV_MISSION_ERROR
-    a.send(M.MAVLink_mission_item_int_message(1, 1, 1, frame, command, 0, 1, p1, p2, p3, p4,
-                                              round(x * 1e7), round(y * 1e7) + 100, z, 0))
+    a.send(
+        M.MAVLink_mission_item_int_message(
+            1, 1, 1, frame, command, 0, 1, p1, p2, p3, p4, round(x * 1e7), round(y * 1e7) + 100, z, 0
+        )
+    )
     a_ack = _wait_any(vehicle, a, ("MISSION_ACK",), steps=50)
     assert a_ack is not None and a_ack.type == M.MAV_MISSION_ACCEPTED
     assert len(vehicle.backend.mission()) == 2
@@ -144,16 +158,23 @@ def test_hostile_legacy_item_fields_never_stored_silently_changed(vehicle, field
 _D = 1 / 111_320  # degrees of latitude per metre
 
 
-@pytest.mark.parametrize("name,items,accepted", [
-    ("first_wp_11km", [wp(lat=HOME[0] + 11_000 * _D)], False),
-    ("first_wp_9km", [wp(lat=HOME[0] + 9_000 * _D)], True),
-    ("wp_60km", [wp(lat=HOME[0] + 60_000 * _D)], False),
-    ("north_pole", [wp(lat=89.9)], False),
-    ("gap_12km_near_home", [wp(lat=HOME[0] + 6_000 * _D), wp(lat=HOME[0] - 6_000 * _D)], False),
-    ("land_far", [wp(), wp(lat=HOME[0] + 20_000 * _D, command=21)], False),
-    ("takeoff_far", [wp(lat=HOME[0] + 20_000 * _D, command=22)], False),
-    ("loiter_time_far", [wp(), (REL, 19, 5.0, 0.0, 0.0, NAN, HOME[0] + 20_000 * _D, HOME[1], 10.0)], False),
-])
+@pytest.mark.parametrize(
+    "name,items,accepted",
+    [
+        ("first_wp_11km", [wp(lat=HOME[0] + 11_000 * _D)], False),
+        ("first_wp_9km", [wp(lat=HOME[0] + 9_000 * _D)], True),
+        ("wp_60km", [wp(lat=HOME[0] + 60_000 * _D)], False),
+        ("north_pole", [wp(lat=89.9)], False),
+        ("gap_12km_near_home", [wp(lat=HOME[0] + 6_000 * _D), wp(lat=HOME[0] - 6_000 * _D)], False),
+        ("land_far", [wp(), wp(lat=HOME[0] + 20_000 * _D, command=21)], False),
+        ("takeoff_far", [wp(lat=HOME[0] + 20_000 * _D, command=22)], False),
+        (
+            "loiter_time_far",
+            [wp(), (REL, 19, 5.0, 0.0, 0.0, NAN, HOME[0] + 20_000 * _D, HOME[1], 10.0)],
+            False,
+        ),
+    ],
+)
 def test_hostile_far_items_refused_at_upload(vehicle, name, items, accepted):
     """Same sources as finding 6 (PX4 MIS_DIST_1WP / MIS_DIST_WPS, the 50 km command limit)."""
     c = vehicle.client("gcs", sysid=255, compid=190)
@@ -164,12 +185,22 @@ def test_hostile_far_items_refused_at_upload(vehicle, name, items, accepted):
 
 def _int_item(seq, lat=HOME[0], lon=HOME[1]):
     frame, command, p1, p2, p3, p4, _, _, z = wp()
-    return M.MAVLink_mission_item_int_message(1, 1, seq, frame, command, int(seq == 0), 1, p1, p2, p3, p4,
-                                              round(lat * 1e7), round(lon * 1e7), z, 0)
+    return M.MAVLink_mission_item_int_message(
+        1, 1, seq, frame, command, int(seq == 0), 1, p1, p2, p3, p4, round(lat * 1e7), round(lon * 1e7), z, 0
+    )
 
 
-@pytest.mark.parametrize("intrusion", ["count_before_any_item", "count_mid_upload", "item_without_count",
-                                       "cancel_ack", "clear_all", "count_on_other_link"])
+@pytest.mark.parametrize(
+    "intrusion",
+    [
+        "count_before_any_item",
+        "count_mid_upload",
+        "item_without_count",
+        "cancel_ack",
+        "clear_all",
+        "count_on_other_link",
+    ],
+)
 def test_hostile_second_gcs_never_costs_the_first_its_answer(vehicle, intrusion):
     """Same source as finding 8: whatever B does while A uploads, A's upload ends with one ACCEPTED
     and its mission stored; B, if it started an upload, gets a definite ACK too."""
@@ -181,10 +212,13 @@ def test_hostile_second_gcs_never_costs_the_first_its_answer(vehicle, intrusion)
         a.send(_int_item(0))
         assert _wait_any(vehicle, a, ("MISSION_REQUEST_INT",)).seq == 1
     b_uploads = intrusion in ("count_before_any_item", "count_mid_upload", "count_on_other_link")
-    b.send({"item_without_count": _int_item(1, lon=HOME[1] + 0.01),
+    b.send(
+        {
+            "item_without_count": _int_item(1, lon=HOME[1] + 0.01),
             "cancel_ack": M.MAVLink_mission_ack_message(1, 1, M.MAV_MISSION_OPERATION_CANCELLED, 0),
-            "clear_all": M.MAVLink_mission_clear_all_message(1, 1, 0)}.get(
-        intrusion, M.MAVLink_mission_count_message(1, 1, 1, 0)))
+            "clear_all": M.MAVLink_mission_clear_all_message(1, 1, 0),
+        }.get(intrusion, M.MAVLink_mission_count_message(1, 1, 1, 0))
+    )
     vehicle.step(3)
     if b_uploads:
         got = _wait_any(vehicle, b, ("MISSION_ACK", "MISSION_REQUEST_INT"), steps=50)
@@ -197,5 +231,6 @@ def test_hostile_second_gcs_never_costs_the_first_its_answer(vehicle, intrusion)
         got = _wait_any(vehicle, a, ("MISSION_REQUEST_INT", "MISSION_ACK"), steps=50)
         assert got is not None
     assert got.get_type() == "MISSION_ACK" and got.type == M.MAV_MISSION_ACCEPTED
-    assert [round(it.y / 1e3) for it in vehicle.backend.mission()] == [round((HOME[1] + 0.0001 * s) * 1e4)
-                                                                       for s in range(3)]
+    assert [round(it.y / 1e3) for it in vehicle.backend.mission()] == [
+        round((HOME[1] + 0.0001 * s) * 1e4) for s in range(3)
+    ]

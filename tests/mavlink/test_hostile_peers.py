@@ -7,18 +7,20 @@ remote after 10 s, and a vehicle must keep serving the GCSs it has). So the peer
 first keep their place until they fall silent for `peer_timeout_s`, and a peer that proves the key
 (a verified signed frame) always gets one.
 """
+
 from __future__ import annotations
 
 import socket
 
 import pytest
-from .mavlink_harness import Harness, _Null
-from .fake_backend import FakeBackend
 from pymavlink.dialects.v20 import common as mavlink
 
 from mavlink_bridge.connection import LinkConfig
 from mavlink_bridge.server import VehicleServer
 from mavlink_bridge.signing import SigningConfig
+
+from .fake_backend import FakeBackend
+from .mavlink_harness import Harness, _Null
 
 M = mavlink
 KEY = bytes(range(32))
@@ -67,9 +69,17 @@ def test_f09_heartbeat_flood_does_not_evict_the_dial_in_client(harness):
 
 def _signed_harness():
     backend = FakeBackend()
-    links = [LinkConfig("gcs", "127.0.0.1", 0, None, "normal",
-                        SigningConfig(KEY, accept_unsigned=True, link_id=0, initial_timestamp=1)),
-             LinkConfig("api", "127.0.0.1", 0, None, "onboard")]
+    links = [
+        LinkConfig(
+            "gcs",
+            "127.0.0.1",
+            0,
+            None,
+            "normal",
+            SigningConfig(KEY, accept_unsigned=True, link_id=0, initial_timestamp=1),
+        ),
+        LinkConfig("api", "127.0.0.1", 0, None, "onboard"),
+    ]
     return Harness(VehicleServer(backend, links).open(), backend)
 
 

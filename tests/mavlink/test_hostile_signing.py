@@ -7,29 +7,45 @@ match, or when its timestamp is not newer than the last one of the same logical 
 packet is decoded". So a frame whose signature fails must never move the replay window, and the
 replay state is the vehicle's (a frame accepted once is a replay on any of its links).
 """
+
 from __future__ import annotations
 
 import pytest
-from .mavlink_harness import Harness, command_long
-from .fake_backend import FakeBackend
 from pymavlink.dialects.v20 import common as mavlink
 
 from mavlink_bridge.connection import LinkConfig
 from mavlink_bridge.server import VehicleServer
 from mavlink_bridge.signing import SigningConfig
 
+from .fake_backend import FakeBackend
+from .mavlink_harness import Harness, command_long
+
 M = mavlink
 KEY = bytes(range(32))
 JUNK_KEY = bytes(32 * [0xAB])
-TS_MAX = 2 ** 48 - 1
+TS_MAX = 2**48 - 1
 
 
 def _signed_both_links():
     backend = FakeBackend()
-    links = [LinkConfig("gcs", "127.0.0.1", 0, None, "normal",
-                        SigningConfig(KEY, accept_unsigned=False, link_id=0, initial_timestamp=10_000)),
-             LinkConfig("api", "127.0.0.1", 0, None, "onboard",
-                        SigningConfig(KEY, accept_unsigned=False, link_id=1, initial_timestamp=10_000))]
+    links = [
+        LinkConfig(
+            "gcs",
+            "127.0.0.1",
+            0,
+            None,
+            "normal",
+            SigningConfig(KEY, accept_unsigned=False, link_id=0, initial_timestamp=10_000),
+        ),
+        LinkConfig(
+            "api",
+            "127.0.0.1",
+            0,
+            None,
+            "onboard",
+            SigningConfig(KEY, accept_unsigned=False, link_id=1, initial_timestamp=10_000),
+        ),
+    ]
     return Harness(VehicleServer(backend, links).open(), backend)
 
 
@@ -79,14 +95,14 @@ def test_f02_frame_accepted_on_one_link_is_a_replay_on_the_other():
         assert h.server.counters()["links"]["gcs"]["signing"]["rejected_bad_signature"] == 1
         # the genuine sender's next (newer) frame still goes through on either link
         gcs.send_raw(api.pack(command_long(command=400, params=(0,))))  # (an identical command
-        h.step(3)                                                      # would be a retry)
+        h.step(3)  # would be a retry)
         assert len(h.backend.calls) == 2
     finally:
         h.close()
 
 
 # --- the rest of the class: other forged timestamps / ids, other replayed messages ----------------
-@pytest.mark.parametrize("forged_ts", [0, 20_001, 2 ** 32, 2 ** 47, TS_MAX - 1])
+@pytest.mark.parametrize("forged_ts", [0, 20_001, 2**32, 2**47, TS_MAX - 1])
 @pytest.mark.parametrize("ids", [(255, 190, 0), (245, 190, 1), (255, 0, 0)])
 def test_hostile_forged_frame_never_moves_the_window(forged_ts, ids):
     """Same source as finding 1: whatever the forged timestamp and ids, the genuine sender with

@@ -1,14 +1,16 @@
 """The command protocol (docs/references.md P3): one ACK per command to the sender's ids, PX4 parameter
 semantics, idempotent retries, NaN refusals, SET_MODE, camera commands."""
+
 from __future__ import annotations
 
 import math
 
 import pytest
-from .mavlink_harness import command_long
 from pymavlink.dialects.v20 import common as mavlink
 
 from flightcore.api.vehicle import FlightMode
+
+from .mavlink_harness import command_long
 
 M = mavlink
 NAN = math.nan
@@ -25,12 +27,15 @@ def _acks_after(harness, client, steps=30):
     return [m for m in harness.collect(client, steps) if m.get_type() == "COMMAND_ACK"]
 
 
-@pytest.mark.parametrize("params, call", [
-    ((1,), ("arm", (), {"force": False})),
-    ((0,), ("disarm", (), {"force": False})),
-    ((1, 21196), ("arm", (), {"force": True})),
-    ((0, 21196), ("disarm", (), {"force": True})),  # MAVSDK kill(): forced disarm
-])
+@pytest.mark.parametrize(
+    "params, call",
+    [
+        ((1,), ("arm", (), {"force": False})),
+        ((0,), ("disarm", (), {"force": False})),
+        ((1, 21196), ("arm", (), {"force": True})),
+        ((0, 21196), ("disarm", (), {"force": True})),  # MAVSDK kill(): forced disarm
+    ],
+)
 def test_arm_disarm_force(harness, params, call):
     c = harness.client("api")
     c.send(command_long(command=M.MAV_CMD_COMPONENT_ARM_DISARM, params=params))
@@ -92,14 +97,17 @@ def test_refusal_is_acked_with_backend_result_and_statustext(harness):
     assert "arm refused" in st.text
 
 
-@pytest.mark.parametrize("command, params, what", [
-    (M.MAV_CMD_COMPONENT_ARM_DISARM, (NAN,), "ARM_DISARM"),
-    (M.MAV_CMD_DO_SET_MODE, (1, NAN, 3), "DO_SET_MODE"),
-    (M.MAV_CMD_DO_SET_MISSION_CURRENT, (NAN,), "DO_SET_MISSION_CURRENT"),
-    (M.MAV_CMD_DO_CHANGE_SPEED, (1, NAN), "DO_CHANGE_SPEED"),
-    (M.MAV_CMD_DO_SET_CAM_TRIGG_DIST, (NAN,), "DO_SET_CAM_TRIGG_DIST"),
-    (M.MAV_CMD_REQUEST_MESSAGE, (NAN,), "REQUEST_MESSAGE"),
-])
+@pytest.mark.parametrize(
+    "command, params, what",
+    [
+        (M.MAV_CMD_COMPONENT_ARM_DISARM, (NAN,), "ARM_DISARM"),
+        (M.MAV_CMD_DO_SET_MODE, (1, NAN, 3), "DO_SET_MODE"),
+        (M.MAV_CMD_DO_SET_MISSION_CURRENT, (NAN,), "DO_SET_MISSION_CURRENT"),
+        (M.MAV_CMD_DO_CHANGE_SPEED, (1, NAN), "DO_CHANGE_SPEED"),
+        (M.MAV_CMD_DO_SET_CAM_TRIGG_DIST, (NAN,), "DO_SET_CAM_TRIGG_DIST"),
+        (M.MAV_CMD_REQUEST_MESSAGE, (NAN,), "REQUEST_MESSAGE"),
+    ],
+)
 def test_nan_where_a_value_is_required_is_denied_with_statustext(harness, command, params, what):
     c = harness.client("api")
     c.send(command_long(command=command, params=params))
@@ -115,13 +123,20 @@ def test_unsupported_command(harness):
     assert _ack(harness, c, 246).result == M.MAV_RESULT_UNSUPPORTED
 
 
-@pytest.mark.parametrize("p1, main, sub, mode", [
-    (129, 4, 3, FlightMode.AUTO_LOITER),   # MAVSDK hold, armed (1|128)
-    (1, 4, 5, FlightMode.AUTO_RTL), (1, 4, 2, FlightMode.AUTO_TAKEOFF), (1, 4, 6, FlightMode.AUTO_LAND),
-    (1, 4, 4, FlightMode.AUTO_MISSION), (1, 6, 0, FlightMode.OFFBOARD), (1, 1, 0, FlightMode.MANUAL),
-    (81, 3, 0, FlightMode.POSCTL),         # pymavlink px4_map
-    (29, 4, 0, FlightMode.AUTO_MISSION),   # AUTO with sub 0 = Mission
-])
+@pytest.mark.parametrize(
+    "p1, main, sub, mode",
+    [
+        (129, 4, 3, FlightMode.AUTO_LOITER),  # MAVSDK hold, armed (1|128)
+        (1, 4, 5, FlightMode.AUTO_RTL),
+        (1, 4, 2, FlightMode.AUTO_TAKEOFF),
+        (1, 4, 6, FlightMode.AUTO_LAND),
+        (1, 4, 4, FlightMode.AUTO_MISSION),
+        (1, 6, 0, FlightMode.OFFBOARD),
+        (1, 1, 0, FlightMode.MANUAL),
+        (81, 3, 0, FlightMode.POSCTL),  # pymavlink px4_map
+        (29, 4, 0, FlightMode.AUTO_MISSION),  # AUTO with sub 0 = Mission
+    ],
+)
 def test_do_set_mode_px4_encoding(harness, p1, main, sub, mode):
     c = harness.client("api")
     c.send(command_long(command=M.MAV_CMD_DO_SET_MODE, params=(p1, main, sub)))
@@ -152,10 +167,16 @@ def test_takeoff_params_px4_semantics(harness):
     _ack(harness, c, 22)
     c.send(command_long(command=22, params=(-1, 0, 0, 0.5, 47.1, 8.2, 500.0)))  # QGC: p7 AMSL
     _ack(harness, c, 22)
-    assert harness.backend.calls[0] == ("takeoff", (), dict(altitude_amsl_m=None, yaw_rad=None,
-                                                            lat_deg=None, lon_deg=None))
-    assert harness.backend.calls[1] == ("takeoff", (), dict(altitude_amsl_m=500.0, yaw_rad=0.5,
-                                                            lat_deg=pytest.approx(47.1), lon_deg=pytest.approx(8.2)))
+    assert harness.backend.calls[0] == (
+        "takeoff",
+        (),
+        dict(altitude_amsl_m=None, yaw_rad=None, lat_deg=None, lon_deg=None),
+    )
+    assert harness.backend.calls[1] == (
+        "takeoff",
+        (),
+        dict(altitude_amsl_m=500.0, yaw_rad=0.5, lat_deg=pytest.approx(47.1), lon_deg=pytest.approx(8.2)),
+    )
 
 
 def test_land_rtl_mission_start(harness):
@@ -172,8 +193,11 @@ def test_land_rtl_mission_start(harness):
 def test_reposition_command_int_frames_and_flags(harness):
     c = harness.client("api")
     # MAVSDK goto_location: COMMAND_INT, frame 0 [E], param2 = 1, z AMSL
-    c.send(M.MAVLink_command_int_message(1, 1, 0, M.MAV_CMD_DO_REPOSITION, 0, 0, -1, 1, 0, 0.25,
-                                         473977420, 85455940, 510.0))
+    c.send(
+        M.MAVLink_command_int_message(
+            1, 1, 0, M.MAV_CMD_DO_REPOSITION, 0, 0, -1, 1, 0, 0.25, 473977420, 85455940, 510.0
+        )
+    )
     assert _ack(harness, c, 192).result == M.MAV_RESULT_ACCEPTED
     name, args, kw = harness.backend.calls[-1]
     assert name == "reposition" and args == (pytest.approx(47.397742), pytest.approx(8.545594), 510.0)
@@ -223,8 +247,12 @@ def test_camera_commands_reach_vehicle_and_camera_component_acks(harness):
 
 def test_camera_component_information_and_images(harness):
     c = harness.client("api")
-    for msgid, reply in ((259, "CAMERA_INFORMATION"), (260, "CAMERA_SETTINGS"), (261, "STORAGE_INFORMATION"),
-                         (262, "CAMERA_CAPTURE_STATUS")):
+    for msgid, reply in (
+        (259, "CAMERA_INFORMATION"),
+        (260, "CAMERA_SETTINGS"),
+        (261, "STORAGE_INFORMATION"),
+        (262, "CAMERA_CAPTURE_STATUS"),
+    ):
         c.send(command_long(client_target=(1, 100), command=512, params=(msgid,)))
         assert _ack(harness, c, 512).get_srcComponent() == 100
         m = harness.wait(c, reply)
@@ -232,11 +260,23 @@ def test_camera_component_information_and_images(harness):
         if reply == "CAMERA_INFORMATION":
             assert m.flags & M.CAMERA_CAP_FLAGS_CAPTURE_IMAGE and m.resolution_h == 5184  # the HERO9
     from flightcore.api.vehicle import VehicleEvent
+
     harness.backend.events += [
         VehicleEvent("camera_trigger", {"seq": 0, "time_usec": 1234}),
-        VehicleEvent("camera_image_captured", {"index": 0, "lat_deg": 47.1, "lon_deg": 8.2, "alt_amsl_m": 520.5,
-                                               "relative_alt_m": 32.5, "time_usec": 1234,
-                                               "quaternion": (1, 0, 0, 0), "file_url": "img0.jpg"})]
+        VehicleEvent(
+            "camera_image_captured",
+            {
+                "index": 0,
+                "lat_deg": 47.1,
+                "lon_deg": 8.2,
+                "alt_amsl_m": 520.5,
+                "relative_alt_m": 32.5,
+                "time_usec": 1234,
+                "quaternion": (1, 0, 0, 0),
+                "file_url": "img0.jpg",
+            },
+        ),
+    ]
     trig = harness.wait(c, "CAMERA_TRIGGER")
     assert trig.seq == 0 and trig.get_srcComponent() == 1
     img = harness.wait(c, "CAMERA_IMAGE_CAPTURED")
@@ -252,12 +292,15 @@ def test_camera_component_information_and_images(harness):
 
 def test_events_statustext_chunks_and_item_reached(harness):
     from flightcore.api.vehicle import VehicleEvent
+
     c = harness.client("gcs")
     c.send(M.MAVLink_heartbeat_message(6, 8, 0, 0, 0, 3))
     long_text = "Failsafe: GCS connection lost, returning to launch at RTL_RETURN_ALT 60 m"
-    harness.backend.events += [VehicleEvent("statustext", {"severity": 2, "text": long_text}),
-                               VehicleEvent("mission_item_reached", {"seq": 3}),
-                               VehicleEvent("nonsense", {})]
+    harness.backend.events += [
+        VehicleEvent("statustext", {"severity": 2, "text": long_text}),
+        VehicleEvent("mission_item_reached", {"seq": 3}),
+        VehicleEvent("nonsense", {}),
+    ]
     got = harness.collect(c, 5)
     texts = [m for m in got if m.get_type() == "STATUSTEXT"]
     assert len(texts) == 2 and texts[0].id == texts[1].id != 0 and [t.chunk_seq for t in texts] == [0, 1]
@@ -277,6 +320,7 @@ def test_ping_and_timesync(harness):
 
 def test_mavftp_is_nakked(harness):
     import struct
+
     c = harness.client("gcs", sysid=255, compid=230)
     req = struct.pack("<HBBBBBBI", 5, 0, 4, 0, 0, 0, 0, 0) + b"@PARAM/param.pck"
     c.send(M.MAVLink_file_transfer_protocol_message(0, 1, 1, list(req.ljust(251, b"\0"))))
@@ -289,6 +333,7 @@ def test_mavftp_is_nakked(harness):
 def test_backend_exception_becomes_failed_ack(harness):
     def boom(force=False):
         raise RuntimeError("kaboom")
+
     harness.backend.arm = boom
     c = harness.client("api")
     c.send(command_long(command=400, params=(1,)))
@@ -307,9 +352,11 @@ def test_set_mission_current_command_announces_mission_current(harness):
 
 
 def test_second_instance_system_id():
-    from .mavlink_harness import Harness, make_links
-    from .fake_backend import FakeBackend
     from mavlink_bridge.server import VehicleServer
+
+    from .fake_backend import FakeBackend
+    from .mavlink_harness import Harness, make_links
+
     backend = FakeBackend()
     h = Harness(VehicleServer(backend, make_links(), system_id=2).open(), backend)
     try:
@@ -343,6 +390,7 @@ def test_retry_after_effect_undone_or_after_refusal_is_executed_again(harness):
 def test_exactly_one_ack_even_when_a_request_handler_breaks(harness, monkeypatch):
     def broken(*a, **k):
         raise KeyError("broken")
+
     monkeypatch.setattr(harness.server, "request_message", broken)
     c = harness.client("api")
     c.send(command_long(command=512, params=(148,)))

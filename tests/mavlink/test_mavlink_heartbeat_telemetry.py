@@ -1,45 +1,63 @@
 """HEARTBEAT encoding (docs/references.md P1), the extra beat, telemetry streams and rates (P2)."""
+
 from __future__ import annotations
 
 import math
 
 import pytest
-from .mavlink_harness import command_long
 from pymavlink.dialects.v20 import common as mavlink
 
+from flightcore.api.vehicle import FlightMode, SensorHealth
 from mavlink_bridge.heartbeat import HeartbeatState, base_mode, system_status
 from mavlink_bridge.telemetry import CAPABILITIES, PRESENT_MASK, sys_status_bits
-from flightcore.api.vehicle import FlightMode, SensorHealth
+
+from .mavlink_harness import command_long
 
 M = mavlink
 
 # PX4's mode table (docs/references.md P1): custom_mode of each PX4 mode, decimal.
 CUSTOM_MODES = {
-    FlightMode.MANUAL: 65536, FlightMode.ALTCTL: 131072, FlightMode.POSCTL: 196608,
-    FlightMode.AUTO_READY: 17039360, FlightMode.AUTO_TAKEOFF: 33816576,
-    FlightMode.AUTO_LOITER: 50593792, FlightMode.AUTO_MISSION: 67371008, FlightMode.AUTO_RTL: 84148224,
-    FlightMode.AUTO_LAND: 100925440, FlightMode.AUTO_PRECLAND: 151257088, FlightMode.ACRO: 327680,
-    FlightMode.OFFBOARD: 393216, FlightMode.STABILIZED: 458752,
+    FlightMode.MANUAL: 65536,
+    FlightMode.ALTCTL: 131072,
+    FlightMode.POSCTL: 196608,
+    FlightMode.AUTO_READY: 17039360,
+    FlightMode.AUTO_TAKEOFF: 33816576,
+    FlightMode.AUTO_LOITER: 50593792,
+    FlightMode.AUTO_MISSION: 67371008,
+    FlightMode.AUTO_RTL: 84148224,
+    FlightMode.AUTO_LAND: 100925440,
+    FlightMode.AUTO_PRECLAND: 151257088,
+    FlightMode.ACRO: 327680,
+    FlightMode.OFFBOARD: 393216,
+    FlightMode.STABILIZED: 458752,
 }
 
 
 @pytest.mark.parametrize("mode", list(FlightMode))
 def test_custom_mode_matches_contract_table_and_pymavlink_decodes_name(mode):
     from pymavlink import mavutil
+
     assert mode.custom_mode == CUSTOM_MODES[mode]
     assert mode.custom_mode & 0xFFFF == 0
     hb = HeartbeatState(mode, armed=True).message()
     # pymavlink's own PX4 decoder gives the PX4 name back (what MAVProxy shows).
     name = mavutil.interpret_px4_mode(hb.base_mode, hb.custom_mode)
-    expected = {"AUTO_LOITER": "LOITER", "AUTO_MISSION": "MISSION", "AUTO_RTL": "RTL", "AUTO_LAND": "LAND",
-                "AUTO_TAKEOFF": "TAKEOFF",
-                # pymavlink 2.4.50's table lacks these two sub modes
-                "AUTO_READY": "UNKNOWN", "AUTO_PRECLAND": "UNKNOWN"}
+    expected = {
+        "AUTO_LOITER": "LOITER",
+        "AUTO_MISSION": "MISSION",
+        "AUTO_RTL": "RTL",
+        "AUTO_LAND": "LAND",
+        "AUTO_TAKEOFF": "TAKEOFF",
+        # pymavlink 2.4.50's table lacks these two sub modes
+        "AUTO_READY": "UNKNOWN",
+        "AUTO_PRECLAND": "UNKNOWN",
+    }
     assert name == expected.get(mode.name, mode.name)
 
 
 def test_base_mode_flags_follow_px4_map():
     from pymavlink import mavutil
+
     for name, (flags, main, sub) in mavutil.px4_map.items():
         try:
             mode = FlightMode.from_custom_mode((main << 16) | (sub << 24))
@@ -124,6 +142,7 @@ def test_sys_status_health_bits_as_mavsdk_reads_them():
 
 def _snap(health):
     from .fake_backend import FakeBackend
+
     b = FakeBackend()
     b.health = health
     return b.telemetry()
@@ -173,8 +192,9 @@ def test_default_streams_units_and_rates(harness):
 
 
 def test_position_streams_only_while_estimate_valid(harness):
-    harness.backend.health = SensorHealth(global_position_ok=False, local_position_ok=False,
-                                          home_position_ok=False)
+    harness.backend.health = SensorHealth(
+        global_position_ok=False, local_position_ok=False, home_position_ok=False
+    )
     api = harness.client("api")
     api.send(M.MAVLink_heartbeat_message(6, 8, 0, 0, 0, 3))
     got = {m.get_type() for m in harness.collect(api, 300)}
@@ -185,8 +205,11 @@ def test_position_streams_only_while_estimate_valid(harness):
 def test_set_message_interval_per_link_and_get(harness):
     api, gcs = harness.client("api"), harness.client("gcs")
     gcs.send(M.MAVLink_heartbeat_message(6, 8, 0, 0, 0, 3))
-    api.send(command_long(command=M.MAV_CMD_SET_MESSAGE_INTERVAL,
-                          params=(M.MAVLINK_MSG_ID_GLOBAL_POSITION_INT, 100_000)))  # 10 Hz
+    api.send(
+        command_long(
+            command=M.MAV_CMD_SET_MESSAGE_INTERVAL, params=(M.MAVLINK_MSG_ID_GLOBAL_POSITION_INT, 100_000)
+        )
+    )  # 10 Hz
     ack = harness.wait(api, "COMMAND_ACK")
     assert ack.result == M.MAV_RESULT_ACCEPTED and ack.command == 511
     assert (ack.target_system, ack.target_component) == (245, 190)
@@ -214,8 +237,10 @@ def test_set_message_interval_per_link_and_get(harness):
 
 def test_request_autopilot_version_new_and_legacy(harness):
     api = harness.client("api")
-    for cmd, params in ((M.MAV_CMD_REQUEST_MESSAGE, (148,) + (math.nan,) * 6),
-                        (M.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES, (1,))):
+    for cmd, params in (
+        (M.MAV_CMD_REQUEST_MESSAGE, (148,) + (math.nan,) * 6),
+        (M.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES, (1,)),
+    ):
         api.send(command_long(command=cmd, params=params))
         ack = harness.wait(api, "COMMAND_ACK", lambda m, cmd=cmd: m.command == cmd)
         assert ack.result == M.MAV_RESULT_ACCEPTED
@@ -223,8 +248,11 @@ def test_request_autopilot_version_new_and_legacy(harness):
         assert av.get_srcComponent() == 1
         assert av.capabilities == CAPABILITIES
         assert av.capabilities & M.MAV_PROTOCOL_CAPABILITY_MISSION_INT
-        assert not av.capabilities & (M.MAV_PROTOCOL_CAPABILITY_FTP | M.MAV_PROTOCOL_CAPABILITY_MISSION_FENCE
-                                      | M.MAV_PROTOCOL_CAPABILITY_MISSION_RALLY)
+        assert not av.capabilities & (
+            M.MAV_PROTOCOL_CAPABILITY_FTP
+            | M.MAV_PROTOCOL_CAPABILITY_MISSION_FENCE
+            | M.MAV_PROTOCOL_CAPABILITY_MISSION_RALLY
+        )
         assert av.flight_sw_version >> 8 == (1 << 16) | (15 << 8) and av.uid != 0
 
 
@@ -237,6 +265,7 @@ def test_request_home_protocol_version_and_unsupported(harness):
     assert harness.wait(api, "COMMAND_ACK").result == M.MAV_RESULT_ACCEPTED
     pv = harness.wait(api, "UNKNOWN_300")
     import struct
+
     payload = bytes(pv.data[10:-2]).ljust(22, b"\0")
     assert struct.unpack("<HHH", payload[:6]) == (200, 100, 200)
     for msgid in (259, 395, 397, 435):  # camera info to comp 1, component metadata, available modes
@@ -246,9 +275,10 @@ def test_request_home_protocol_version_and_unsupported(harness):
 
 def test_heartbeat_scheduler_cadence_and_rephase():
     from mavlink_bridge.heartbeat import HeartbeatScheduler
+
     hb = HeartbeatScheduler(1.0)
     idle = HeartbeatState(FlightMode.AUTO_LOITER, False)
-    beats = [t / 100 for t in range(0, 350) if hb.due(t / 100, idle)]
+    beats = [t / 100 for t in range(350) if hb.due(t / 100, idle)]
     assert beats == [0.0, 1.0, 2.0, 3.0]
     armed = HeartbeatState(FlightMode.AUTO_LOITER, True)
     assert hb.due(3.3, armed) and hb.extra_beats == 1  # immediate on change
@@ -257,6 +287,7 @@ def test_heartbeat_scheduler_cadence_and_rephase():
 
 def test_stream_schedule_no_drift_no_burst():
     from mavlink_bridge.telemetry import StreamSchedule
+
     s = StreamSchedule("normal")
     gp = M.MAVLINK_MSG_ID_GLOBAL_POSITION_INT  # 5 Hz
     times = [i * 0.004 for i in range(2500)]  # 10 s at 250 Hz

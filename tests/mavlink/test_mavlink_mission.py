@@ -1,5 +1,6 @@
 """The mission protocol (docs/references.md P4): upload (INT and legacy), download round trip, clear,
 set current, fence/rally empty, refusal via check_mission, retries and timeouts."""
+
 from __future__ import annotations
 
 import math
@@ -7,8 +8,8 @@ import math
 import pytest
 from pymavlink.dialects.v20 import common as mavlink
 
-from mavlink_bridge.mission import item_from_message
 from flightcore.api.vehicle import MissionItem
+from mavlink_bridge.mission import item_from_message
 
 M = mavlink
 NAN = math.nan
@@ -19,8 +20,22 @@ def mavsdk_like_items(n=4):
     + DO_CHANGE_SPEED (frame 2) pairs; NaN yaw, as MAVSDK sends [E]."""
     items, seq = [], 0
     for i in range(n):
-        items.append(MissionItem(seq, 6, 16, 1 if seq == 0 else 0, 1, 0.0, 1.0, 0.0, NAN,
-                                 473977420 + 100 * i, 85455940 + 70 * i, 10.0 + i))
+        items.append(
+            MissionItem(
+                seq,
+                6,
+                16,
+                1 if seq == 0 else 0,
+                1,
+                0.0,
+                1.0,
+                0.0,
+                NAN,
+                473977420 + 100 * i,
+                85455940 + 70 * i,
+                10.0 + i,
+            )
+        )
         seq += 1
         items.append(MissionItem(seq, 2, 178, 0, 1, 1.0, 5.0, -1.0, 0.0, 0, 0, NAN))
         seq += 1
@@ -28,10 +43,23 @@ def mavsdk_like_items(n=4):
 
 
 def _int_msg(item, target=(1, 1)):
-    return M.MAVLink_mission_item_int_message(target[0], target[1], item.seq, item.frame, item.command,
-                                              item.current, item.autocontinue, item.param1, item.param2,
-                                              item.param3, item.param4, item.x, item.y, item.z,
-                                              item.mission_type)
+    return M.MAVLink_mission_item_int_message(
+        target[0],
+        target[1],
+        item.seq,
+        item.frame,
+        item.command,
+        item.current,
+        item.autocontinue,
+        item.param1,
+        item.param2,
+        item.param3,
+        item.param4,
+        item.x,
+        item.y,
+        item.z,
+        item.mission_type,
+    )
 
 
 def upload(harness, c, items, legacy=False):
@@ -47,9 +75,25 @@ def upload(harness, c, items, legacy=False):
             continue
         it = items[got.seq]
         if legacy:
-            c.send(M.MAVLink_mission_item_message(1, 1, it.seq, it.frame, it.command, it.current,
-                                                  it.autocontinue, it.param1, it.param2, it.param3, it.param4,
-                                                  it.x, it.y, it.z, 0))
+            c.send(
+                M.MAVLink_mission_item_message(
+                    1,
+                    1,
+                    it.seq,
+                    it.frame,
+                    it.command,
+                    it.current,
+                    it.autocontinue,
+                    it.param1,
+                    it.param2,
+                    it.param3,
+                    it.param4,
+                    it.x,
+                    it.y,
+                    it.z,
+                    0,
+                )
+            )
         else:
             c.send(_int_msg(it))
 
@@ -104,10 +148,12 @@ def test_legacy_float_items_round_trip(harness):
         return struct.unpack("<f", struct.pack("<f", v))[0]
 
     lat, lon = f32(47.3977419), f32(8.5455938)
-    legacy = [MissionItem(0, 3, 22, 1, 1, 0, 0, 0, NAN, lat, lon, 10.0),
-              MissionItem(1, 3, 16, 0, 1, 2, 1, 0, 0, f32(lat + 1e-4), lon, 12.0),
-              MissionItem(2, 1, 16, 0, 1, 0, 0, 0, 0, 12.5, -3.25, -5.0),   # local NED metres
-              MissionItem(3, 3, 21, 0, 1, 0, 0, 0, NAN, lat, lon, 0.0)]
+    legacy = [
+        MissionItem(0, 3, 22, 1, 1, 0, 0, 0, NAN, lat, lon, 10.0),
+        MissionItem(1, 3, 16, 0, 1, 2, 1, 0, 0, f32(lat + 1e-4), lon, 12.0),
+        MissionItem(2, 1, 16, 0, 1, 0, 0, 0, 0, 12.5, -3.25, -5.0),  # local NED metres
+        MissionItem(3, 3, 21, 0, 1, 0, 0, 0, NAN, lat, lon, 0.0),
+    ]
     ack = upload(harness, c, legacy, legacy=True)
     assert ack.type == M.MAV_MISSION_ACCEPTED
     stored = harness.backend.items

@@ -1,4 +1,5 @@
 """Offboard setpoint decoding with the masks MAVSDK sends (docs/references.md P5)."""
+
 from __future__ import annotations
 
 import math
@@ -12,23 +13,38 @@ M = mavlink
 NAN = math.nan
 
 
-def local(mask, frame=1, pos=(1.0, 2.0, -3.0), vel=(0.5, 0.25, -0.1), acc=(0.0, 0.1, 0.2), yaw=0.3, yaw_rate=0.05):
-    return M.MAVLink_set_position_target_local_ned_message(0, 1, 1, frame, mask, *pos, *vel, *acc, yaw, yaw_rate)
+def local(
+    mask, frame=1, pos=(1.0, 2.0, -3.0), vel=(0.5, 0.25, -0.1), acc=(0.0, 0.1, 0.2), yaw=0.3, yaw_rate=0.05
+):
+    return M.MAVLink_set_position_target_local_ned_message(
+        0, 1, 1, frame, mask, *pos, *vel, *acc, yaw, yaw_rate
+    )
 
 
-@pytest.mark.parametrize("mask, has", [
-    (2552, {"pos", "yaw"}),                # set_position_ned
-    (2503, {"vel", "yaw"}),                # set_velocity_ned
-    (2496, {"pos", "vel", "yaw"}),         # set_position_velocity_ned
-    (2048, {"pos", "vel", "acc", "yaw"}),  # pos + vel + acc
-    (3135, {"acc"}),                       # set_acceleration_ned
-])
+@pytest.mark.parametrize(
+    "mask, has",
+    [
+        (2552, {"pos", "yaw"}),  # set_position_ned
+        (2503, {"vel", "yaw"}),  # set_velocity_ned
+        (2496, {"pos", "vel", "yaw"}),  # set_position_velocity_ned
+        (2048, {"pos", "vel", "acc", "yaw"}),  # pos + vel + acc
+        (3135, {"acc"}),  # set_acceleration_ned
+    ],
+)
 def test_mavsdk_local_masks(mask, has):
     sp = decode(local(mask), 1.5)
     assert not isinstance(sp, Rejected), sp
-    got = {k for k, v in (("pos", sp.position_ned_m), ("vel", sp.velocity_ned_m_s),
-                          ("acc", sp.acceleration_ned_m_s2), ("yaw", sp.yaw_rad), ("rate", sp.yaw_rate_rad_s))
-           if v is not None}
+    got = {
+        k
+        for k, v in (
+            ("pos", sp.position_ned_m),
+            ("vel", sp.velocity_ned_m_s),
+            ("acc", sp.acceleration_ned_m_s2),
+            ("yaw", sp.yaw_rad),
+            ("rate", sp.yaw_rate_rad_s),
+        )
+        if v is not None
+    }
     assert got == has
     assert sp.type_mask == mask and sp.frame == 1 and sp.time_s == 1.5
     if "pos" in has:
@@ -47,7 +63,9 @@ def test_unused_fields_may_be_nan_used_fields_may_not():
 def test_partial_axes_keep_nan_for_ignored():
     mask = 1 | 2 | 64 | 128 | 256 | 1024 | 2048  # x, y ignored; z and velocity used
     sp = decode(local(mask), 0.0)
-    assert math.isnan(sp.position_ned_m[0]) and math.isnan(sp.position_ned_m[1]) and sp.position_ned_m[2] == -3.0
+    assert (
+        math.isnan(sp.position_ned_m[0]) and math.isnan(sp.position_ned_m[1]) and sp.position_ned_m[2] == -3.0
+    )
 
 
 def test_body_ned_velocity_rotated_by_yaw():
@@ -59,11 +77,14 @@ def test_body_ned_velocity_rotated_by_yaw():
     assert sp.yaw_rate_rad_s == 0.05 and sp.yaw_rad is None
 
 
-@pytest.mark.parametrize("msg, why", [
-    (local(2552, frame=7), "frame"),
-    (local(512 | 2552 & ~(64 | 128 | 256)), "force"),
-    (local(0b111111111111 & ~1024 & ~2048 | 0), "no position"),
-])
+@pytest.mark.parametrize(
+    "msg, why",
+    [
+        (local(2552, frame=7), "frame"),
+        (local(512 | 2552 & ~(64 | 128 | 256)), "force"),
+        (local(0b111111111111 & ~1024 & ~2048 | 0), "no position"),
+    ],
+)
 def test_rejections(msg, why):
     out = decode(msg, 0.0)
     assert isinstance(out, Rejected) and why in out.reason
@@ -71,11 +92,16 @@ def test_rejections(msg, why):
 
 def test_global_int_masks_and_frames():
     for frame in (5, 6, 11):
-        m = M.MAVLink_set_position_target_global_int_message(0, 1, 1, frame, 2552, 473977420, 85455940, 15.0,
-                                                             0, 0, 0, 0, 0, 0, 0.5, 0)
+        m = M.MAVLink_set_position_target_global_int_message(
+            0, 1, 1, frame, 2552, 473977420, 85455940, 15.0, 0, 0, 0, 0, 0, 0, 0.5, 0
+        )
         sp = decode(m, 2.0)
-        assert (sp.lat_deg, sp.lon_deg, sp.alt_m, sp.frame) == (pytest.approx(47.397742), pytest.approx(8.545594),
-                                                                15.0, frame)
+        assert (sp.lat_deg, sp.lon_deg, sp.alt_m, sp.frame) == (
+            pytest.approx(47.397742),
+            pytest.approx(8.545594),
+            15.0,
+            frame,
+        )
         assert sp.yaw_rad == 0.5
     m = M.MAVLink_set_position_target_global_int_message(0, 1, 1, 1, 2552, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0)
     assert isinstance(decode(m, 0.0), Rejected)
@@ -83,15 +109,20 @@ def test_global_int_masks_and_frames():
 
 def test_attitude_target_masks():
     att = decode(M.MAVLink_set_attitude_target_message(0, 1, 1, 7, [1, 0, 0, 0], 0, 0, 0, 0.6), 0.0)
-    assert att.attitude_quaternion == (1.0, 0.0, 0.0, 0.0) and att.body_rate_rad_s is None and att.thrust == 0.6
+    assert (
+        att.attitude_quaternion == (1.0, 0.0, 0.0, 0.0) and att.body_rate_rad_s is None and att.thrust == 0.6
+    )
     rate = decode(M.MAVLink_set_attitude_target_message(0, 1, 1, 128, [NAN] * 4, 0.1, -0.2, 0.3, 0.5), 0.0)
     assert rate.attitude_quaternion is None and rate.body_rate_rad_s == pytest.approx((0.1, -0.2, 0.3))
-    assert isinstance(decode(M.MAVLink_set_attitude_target_message(0, 1, 1, 7, [NAN] * 4, 0, 0, 0, 0.5), 0.0),
-                      Rejected)
-    assert isinstance(decode(M.MAVLink_set_attitude_target_message(0, 1, 1, 7, [2, 0, 0, 0], 0, 0, 0, 0.5), 0.0),
-                      Rejected)
-    assert isinstance(decode(M.MAVLink_set_attitude_target_message(0, 1, 1, 7, [1, 0, 0, 0], 0, 0, 0, 3.0), 0.0),
-                      Rejected)
+    assert isinstance(
+        decode(M.MAVLink_set_attitude_target_message(0, 1, 1, 7, [NAN] * 4, 0, 0, 0, 0.5), 0.0), Rejected
+    )
+    assert isinstance(
+        decode(M.MAVLink_set_attitude_target_message(0, 1, 1, 7, [2, 0, 0, 0], 0, 0, 0, 0.5), 0.0), Rejected
+    )
+    assert isinstance(
+        decode(M.MAVLink_set_attitude_target_message(0, 1, 1, 7, [1, 0, 0, 0], 0, 0, 0, 3.0), 0.0), Rejected
+    )
 
 
 def test_server_forwards_valid_counts_invalid_and_announces_once(harness):

@@ -1,12 +1,14 @@
 """ParamStore and the parameter protocol (docs/references.md P6): list (paced), read by name/index, set
 with range/type checks, PX4 byte-wise INT32 encoding."""
+
 from __future__ import annotations
 
 import math
 import struct
 
 import pytest
-from hypothesis import given, strategies as st
+from hypothesis import given
+from hypothesis import strategies as st
 from pymavlink.dialects.v20 import common as mavlink
 
 from flightcore.api.parameters import INT32, REAL32, ParamDef, ParamError, ParamStore
@@ -24,8 +26,11 @@ def test_bytewise_int32_is_px4_encoding():
     assert encode_wire(2.5, REAL32) == 2.5
 
 
-@given(st.integers(-2**31, 2**31 - 1).filter(
-    lambda v: not (0x7F800001 <= v <= 0x7FBFFFFF or -8388607 <= v <= -4194305)))
+@given(
+    st.integers(-(2**31), 2**31 - 1).filter(
+        lambda v: not (0x7F800001 <= v <= 0x7FBFFFFF or -8388607 <= v <= -4194305)
+    )
+)
 def test_bytewise_round_trip_property(v):
     assert decode_wire(encode_wire(v, INT32), INT32) == v
 
@@ -49,8 +54,13 @@ def test_store_set_range_type_and_on_change():
         if value == 13:
             raise ValueError("unlucky")
         seen.append((name, value))
-    s = ParamStore([ParamDef("NAV_DLL_ACT", 0, INT32, 0, 6, on_change=on_change),
-                    ParamDef("MIS_TAKEOFF_ALT", 2.5, REAL32, 0, 100)])
+
+    s = ParamStore(
+        [
+            ParamDef("NAV_DLL_ACT", 0, INT32, 0, 6, on_change=on_change),
+            ParamDef("MIS_TAKEOFF_ALT", 2.5, REAL32, 0, 100),
+        ]
+    )
     assert s.try_set("NAV_DLL_ACT", 2) == "" and s["NAV_DLL_ACT"] == 2 and seen == [("NAV_DLL_ACT", 2)]
     assert "out of range" in s.try_set("NAV_DLL_ACT", 7)
     assert "not an integer" in s.try_set("NAV_DLL_ACT", 1.5)
@@ -62,7 +72,9 @@ def test_store_set_range_type_and_on_change():
 
 
 def test_load_qgc_params_file(tmp_path):
-    s = ParamStore([ParamDef("MIS_TAKEOFF_ALT", 2.5, REAL32, 0, 100), ParamDef("NAV_DLL_ACT", 0, INT32, 0, 6)])
+    s = ParamStore(
+        [ParamDef("MIS_TAKEOFF_ALT", 2.5, REAL32, 0, 100), ParamDef("NAV_DLL_ACT", 0, INT32, 0, 6)]
+    )
     f = tmp_path / "p.params"
     f.write_text("# comment\n1\t1\tMIS_TAKEOFF_ALT\t7.5\t9\nNAV_DLL_ACT 2\n")
     assert s.load_file(f) == 2 and s["MIS_TAKEOFF_ALT"] == 7.5 and s["NAV_DLL_ACT"] == 2
@@ -99,7 +111,10 @@ def test_read_by_name_and_index(harness):
     assert harness.wait(c, "PARAM_VALUE").param_id == "NAV_DLL_ACT"
     c.send(M.MAVLink_param_request_read_message(1, 1, b"NO_SUCH", -1))
     err = harness.wait(c, "PARAM_ERROR")
-    assert err.error == M.MAV_PARAM_ERROR_DOES_NOT_EXIST and (err.target_system, err.target_component) == (245, 190)
+    assert err.error == M.MAV_PARAM_ERROR_DOES_NOT_EXIST and (err.target_system, err.target_component) == (
+        245,
+        190,
+    )
 
 
 def test_set_takeoff_alt_round_trip_like_mavsdk(harness):
@@ -122,12 +137,15 @@ def test_set_int_param_bytewise(harness):
     assert decode_wire(harness.wait(c, "PARAM_VALUE").param_value, INT32) == -5
 
 
-@pytest.mark.parametrize("name, wire, ptype, why", [
-    (b"NAV_DLL_ACT", encode_wire(9, INT32), INT32, "out of range"),
-    (b"MPC_XY_CRUISE", 100.0, REAL32, "out of range"),
-    (b"MPC_XY_CRUISE", math.nan, REAL32, "NaN"),
-    (b"MPC_XY_CRUISE", 5.0, INT32, "is REAL32"),
-])
+@pytest.mark.parametrize(
+    "name, wire, ptype, why",
+    [
+        (b"NAV_DLL_ACT", encode_wire(9, INT32), INT32, "out of range"),
+        (b"MPC_XY_CRUISE", 100.0, REAL32, "out of range"),
+        (b"MPC_XY_CRUISE", math.nan, REAL32, "NaN"),
+        (b"MPC_XY_CRUISE", 5.0, INT32, "is REAL32"),
+    ],
+)
 def test_refused_set_keeps_value_and_says_why(harness, name, wire, ptype, why):
     c = harness.client("api")
     before = harness.backend.parameters[name.decode()]

@@ -1,18 +1,20 @@
 """A stock pymavlink `mavutil` ground station against the server (threaded, real-time clock):
 it must see a PX4 vehicle (mode names, MAVLink 2 switch), arm, change mode by name, and fetch
 parameters - the client quirks P7.1, P7.7, P7.8 and P7.9 of docs/references.md."""
+
 from __future__ import annotations
 
 import time
 
 import pytest
-from .mavlink_harness import realtime_server
 from pymavlink import mavutil
 
-from mavlink_bridge.connection import LinkConfig
 from flightcore.api.parameters import INT32
-from mavlink_bridge.params import decode_wire
 from flightcore.api.vehicle import FlightMode
+from mavlink_bridge.connection import LinkConfig
+from mavlink_bridge.params import decode_wire
+
+from .mavlink_harness import realtime_server
 
 
 def _realtime(links_for_port):
@@ -34,8 +36,19 @@ KEY = bytes(range(32))
 @pytest.fixture
 def signed_vehicle():
     from mavlink_bridge.signing import SigningConfig
-    yield from _realtime(lambda port: [LinkConfig("gcs", "127.0.0.1", 0, ("127.0.0.1", port), "normal",
-                                                  SigningConfig(KEY, accept_unsigned=False))])
+
+    yield from _realtime(
+        lambda port: [
+            LinkConfig(
+                "gcs",
+                "127.0.0.1",
+                0,
+                ("127.0.0.1", port),
+                "normal",
+                SigningConfig(KEY, accept_unsigned=False),
+            )
+        ]
+    )
 
 
 def test_mavutil_sees_px4_arms_sets_mode_and_fetches_params(realtime_vehicle):

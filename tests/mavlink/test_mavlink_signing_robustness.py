@@ -1,19 +1,20 @@
 """Signing policy per link (docs/references.md P6), malformed-datagram robustness (fuzz), and .tlog."""
+
 from __future__ import annotations
 
 import random
 
 import pytest
-from .mavlink_harness import Harness, command_long
-from .fake_backend import FakeBackend
-from pymavlink.dialects.v20 import common as mavlink
-
 from hypothesis import given, settings
 from hypothesis import strategies as st
+from pymavlink.dialects.v20 import common as mavlink
 
 from mavlink_bridge.connection import Link, LinkConfig, px4_sitl_links
 from mavlink_bridge.server import VehicleServer
 from mavlink_bridge.signing import SigningConfig, SigningKeyError, parse_key
+
+from .fake_backend import FakeBackend
+from .mavlink_harness import Harness, command_long
 
 M = mavlink
 KEY = bytes(range(32))
@@ -23,8 +24,10 @@ OTHER_KEY = bytes(range(1, 33))
 def signed_harness(accept_unsigned: bool, tmp_path=None):
     backend = FakeBackend()
     sign = SigningConfig(KEY, accept_unsigned=accept_unsigned, link_id=3, initial_timestamp=10_000)
-    links = [LinkConfig("gcs", "127.0.0.1", 0, None, "normal", sign),
-             LinkConfig("api", "127.0.0.1", 0, None, "onboard")]
+    links = [
+        LinkConfig("gcs", "127.0.0.1", 0, None, "normal", sign),
+        LinkConfig("api", "127.0.0.1", 0, None, "onboard"),
+    ]
     return Harness(VehicleServer(backend, links).open(), backend)
 
 
@@ -51,7 +54,7 @@ def test_signed_link_policy(accept_unsigned):
         assert _arm_acked(h, good)
         ack = next(m for m in good.inbox if m.get_type() == "COMMAND_ACK")
         assert ack._signed and ack.get_header().incompat_flags & 1  # the vehicle signs outgoing
-        unsigned = h.client("gcs", sysid=246)   # like MAVSDK: cannot sign
+        unsigned = h.client("gcs", sysid=246)  # like MAVSDK: cannot sign
         assert _arm_acked(h, unsigned) is accept_unsigned
         forger = h.client("gcs", sysid=247, signing_key=OTHER_KEY)  # wrong key: always dropped
         assert not _arm_acked(h, forger)
@@ -91,6 +94,7 @@ def test_px4_sitl_links_layout_and_signing_policy():
 def test_vehicle_pushes_to_default_remote_before_anyone_speaks():
     # QGC/MAVSDK udpin: the client binds, the vehicle sends first (docs/references.md P0)
     import socket
+
     listener = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     listener.bind(("127.0.0.1", 0))
     listener.settimeout(2.0)
@@ -112,7 +116,7 @@ def _mutations(rng: random.Random, good: list[bytes], n: int):
         if kind == 0:
             yield bytes(rng.randrange(256) for _ in range(rng.randrange(1, 300)))  # garbage
         elif kind == 1:
-            yield bytes(g[:rng.randrange(1, len(g))])  # truncated
+            yield bytes(g[: rng.randrange(1, len(g))])  # truncated
         elif kind == 2:
             for _ in range(rng.randrange(1, 4)):
                 g[rng.randrange(len(g))] = rng.randrange(256)  # bit rot (CRC should catch)
@@ -129,10 +133,15 @@ def _mutations(rng: random.Random, good: list[bytes], n: int):
 
 def test_fuzz_10k_datagrams_counted_survived_and_good_traffic_still_served(harness):
     c = harness.client("api")
-    good = [c.pack(command_long(command=400, params=(1,))), c.pack(M.MAVLink_heartbeat_message(6, 8, 0, 0, 0, 3)),
-            c.pack(M.MAVLink_mission_count_message(1, 1, 3, 0)),
-            c.pack(M.MAVLink_param_set_message(1, 1, b"MPC_XY_CRUISE", 7.0, 9)),
-            c.pack(M.MAVLink_set_position_target_local_ned_message(0, 1, 1, 1, 2552, 1, 2, 3, 0, 0, 0, 0, 0, 0, 0, 0))]
+    good = [
+        c.pack(command_long(command=400, params=(1,))),
+        c.pack(M.MAVLink_heartbeat_message(6, 8, 0, 0, 0, 3)),
+        c.pack(M.MAVLink_mission_count_message(1, 1, 3, 0)),
+        c.pack(M.MAVLink_param_set_message(1, 1, b"MPC_XY_CRUISE", 7.0, 9)),
+        c.pack(
+            M.MAVLink_set_position_target_local_ned_message(0, 1, 1, 1, 2552, 1, 2, 3, 0, 0, 0, 0, 0, 0, 0, 0)
+        ),
+    ]
     rng = random.Random(1234)
     sent = 0
     for _batch in range(10_000 // 200):
@@ -148,9 +157,15 @@ def test_fuzz_10k_datagrams_counted_survived_and_good_traffic_still_served(harne
     link = counters["links"]["api"]
     assert link["datagrams_in"] == 10_000
     # counters keyed by reason stay small whatever the input (no unbounded memory)
-    assert set(link["bad_reasons"]) <= {"Bad prefix", "truncated frame", "invalid MAVLink CRC in",
-                                        "invalid incompat_flags", "invalid MAVLink message length",
-                                        "signature rejected", "sysid 0"}, link["bad_reasons"]
+    assert set(link["bad_reasons"]) <= {
+        "Bad prefix",
+        "truncated frame",
+        "invalid MAVLink CRC in",
+        "invalid incompat_flags",
+        "invalid MAVLink message length",
+        "signature rejected",
+        "sysid 0",
+    }, link["bad_reasons"]
     assert len(link["unknown_msgids"]) <= 65
     # the vehicle still answers a clean command after the storm
     c.inbox.clear()
@@ -180,10 +195,18 @@ def test_backend_telemetry_exception_does_not_stop_the_link(harness):
 
 def test_tlog_readable_by_mavutil_both_directions(tmp_path):
     from pymavlink import mavutil
+
     path = tmp_path / "flight.tlog"
     backend = FakeBackend()
-    links = [LinkConfig("gcs", "127.0.0.1", 0, None, "normal"), LinkConfig("api", "127.0.0.1", 0, None, "onboard")]
-    server = VehicleServer(backend, links, tlog=path, ).open()
+    links = [
+        LinkConfig("gcs", "127.0.0.1", 0, None, "normal"),
+        LinkConfig("api", "127.0.0.1", 0, None, "onboard"),
+    ]
+    server = VehicleServer(
+        backend,
+        links,
+        tlog=path,
+    ).open()
     h = Harness(server, backend)
     c = h.client("api")
     c.send(command_long(command=400, params=(1,)))
@@ -202,7 +225,6 @@ def test_tlog_readable_by_mavutil_both_directions(tmp_path):
     assert (245, 190) in srcs and (1, 1) in srcs and (1, 100) in srcs
     assert "BAD_DATA" not in types
     assert stamps == sorted(stamps) and stamps[-1] - stamps[0] == pytest.approx(1.5, abs=0.05)
-
 
 
 @settings(max_examples=300, deadline=None)
@@ -247,6 +269,7 @@ def test_link_config_validation():
 
 def test_bind_failure_names_the_link():
     import socket
+
     s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     s.bind(("127.0.0.1", 0))
     port = s.getsockname()[1]

@@ -2,6 +2,7 @@
 bridge puts them on the wire as they are: every member against pymavlink's constant of that name,
 and the commander's own command / landed-state numbers too. Also: the dependency direction (the
 flight core imports neither pymavlink nor the bridge; the bridge imports the ports)."""
+
 from __future__ import annotations
 
 import ast
@@ -17,9 +18,16 @@ from flightcore.commander import landing, mission
 ROOT = pathlib.Path(__file__).resolve().parents[2]
 
 
-@pytest.mark.parametrize("enum, prefix", [(CommandOutcome, "MAV_RESULT_"), (MissionOutcome, "MAV_MISSION_"),
-                                          (CoordinateFrame, "MAV_FRAME_"), (MissionType, "MAV_MISSION_TYPE_"),
-                                          (ParamType, "MAV_PARAM_TYPE_")])
+@pytest.mark.parametrize(
+    "enum, prefix",
+    [
+        (CommandOutcome, "MAV_RESULT_"),
+        (MissionOutcome, "MAV_MISSION_"),
+        (CoordinateFrame, "MAV_FRAME_"),
+        (MissionType, "MAV_MISSION_TYPE_"),
+        (ParamType, "MAV_PARAM_TYPE_"),
+    ],
+)
 def test_enums_are_numbered_as_mavlink(enum, prefix):
     for member in enum:
         assert getattr(mavlink, prefix + member.name) == member.value, f"{enum.__name__}.{member.name}"

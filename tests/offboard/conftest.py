@@ -1,5 +1,6 @@
 """Fixtures for the offboard tests: the `offboard-client` entry point for subprocesses (the
 sitl harness is imported as tests.sitl.sitl_harness)."""
+
 from __future__ import annotations
 
 import os
@@ -26,6 +27,7 @@ def offboard_env(tmp_path_factory) -> dict:
         dist.mkdir()
         (dist / "METADATA").write_text("Metadata-Version: 2.1\nName: wheatcopter-offboard-edge\nVersion: 0\n")
         (dist / "entry_points.txt").write_text(
-            f"[{ENTRY_POINT_GROUP}]\n{ENTRY_POINT_NAME} = mavlink_bridge.offboard_client:PX4OffboardLink.connect\n")
+            f"[{ENTRY_POINT_GROUP}]\n{ENTRY_POINT_NAME} = mavlink_bridge.offboard_client:PX4OffboardLink.connect\n"
+        )
         path.insert(1, str(site))
     return {"PYTHONPATH": os.pathsep.join(p for p in path if p), "PYTHONUNBUFFERED": "1"}

@@ -2,18 +2,19 @@
 (sitl.offboard_link: simulated time, the bridge's SET_ATTITUDE_TARGET decoder, no
 sockets), so the numbers are deterministic: the default fuzzy-stsmc flying the spiral and the
 square on attitude setpoints, the start-up rules, and every way out ending in HOLD or LAND."""
+
 from __future__ import annotations
 
 import math
 
 import pytest
 
-from sitl.offboard_link import InProcessAutopilotLink
+from flightcore.api.vehicle import FlightMode
 from flightcore.control.registry import make_controller
 from flightcore.offboard import AutopilotState, OffboardRefused, OffboardSession
 from flightcore.params import VehicleParams
 from flightcore.scenarios import make_trajectory
-from flightcore.api.vehicle import FlightMode
+from sitl.offboard_link import InProcessAutopilotLink
 
 P = VehicleParams()
 
@@ -67,9 +68,11 @@ class NoPosition(InProcessAutopilotLink):
 
 def test_refuses_to_start_without_a_position_estimate():
     link = NoPosition()
-    with pytest.raises(OffboardRefused, match="no position estimate"):
-        with session(link, estimate_timeout_s=0.2) as s:
-            s.start()
+    with (
+        pytest.raises(OffboardRefused, match="no position estimate"),
+        session(link, estimate_timeout_s=0.2) as s,
+    ):
+        s.start()
     c = link.app.commander
     assert not c.armed and c.mode is not FlightMode.OFFBOARD and link.sent == 0
 
@@ -82,6 +85,7 @@ def test_setpoints_stream_before_offboard_is_requested():
     def spy(name):
         seen.append((name, link.sent, link.app.now_s))
         orig(name)
+
     link.request_mode = spy
     with session(link) as s:
         s.start()
@@ -109,10 +113,9 @@ class Interrupted(InProcessAutopilotLink):
 @pytest.mark.parametrize("on_exit, shown", [("HOLD", FlightMode.AUTO_LOITER), ("LAND", FlightMode.AUTO_LAND)])
 def test_ctrl_c_commands_hold_or_land(on_exit, shown):
     link = Interrupted(after_s=8.0)
-    with pytest.raises(KeyboardInterrupt):
-        with session(link, on_exit=on_exit) as s:
-            s.start()
-            s.fly(make_trajectory("spiral-cylinder", 8.0))
+    with pytest.raises(KeyboardInterrupt), session(link, on_exit=on_exit) as s:
+        s.start()
+        s.fly(make_trajectory("spiral-cylinder", 8.0))
     c = link.app.commander
     assert s.exit_mode == on_exit and c.mode is shown and c.armed
     z = link.app.plant.state.position_m[2]
@@ -173,6 +176,7 @@ def test_autopilot_leaving_offboard_is_not_fought():
             if link.app.now_s > 9.0 and link.app.commander.mode is FlightMode.OFFBOARD:
                 link.app.commander.set_mode(FlightMode.AUTO_LOITER)
             return st
+
         link.next_state = next_state
         r = s.fly(make_trajectory("spiral-cylinder", 8.0))
     assert not r.completed and "left OFFBOARD (now AUTO_LOITER)" in r.reason
@@ -186,8 +190,9 @@ class SilentHeartbeat(InProcessAutopilotLink):
     def next_state(self, timeout_s):
         st = super().next_state(timeout_s)
         if st is not None and self.app.now_s > 8.0:
-            st = AutopilotState(st.time_s, st.estimate, st.armed, st.mode, st.landed_state,
-                                3.0 + (self.app.now_s - 8.0))
+            st = AutopilotState(
+                st.time_s, st.estimate, st.armed, st.mode, st.landed_state, 3.0 + (self.app.now_s - 8.0)
+            )
         return st
 
 

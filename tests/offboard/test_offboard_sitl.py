@@ -9,6 +9,7 @@ that in vehicle time), beyond the delay margins docs/offboard.md ("Delay") measu
 position loops; stsmc is the one that was seen to keep tracking under that load. fuzzy-stsmc's
 tracking is asserted in simulated time in test_offboard_session.py.
 """
+
 from __future__ import annotations
 
 import json
@@ -16,7 +17,6 @@ import os
 import signal
 import subprocess
 import sys
-
 
 from tests.sitl.sitl_harness import REPO, RawGcs, SitlProcess
 
@@ -27,10 +27,19 @@ LAND_MODE = 100925440  # AUTO.LAND 4/6
 
 
 def companion(sitl, env, *args):
-    cmd = [sys.executable, "-m", "flightcore.cli", "offboard", "--connect",
-           f"udpin:127.0.0.1:{sitl.api_port}", "--json", *args]
-    return subprocess.Popen(cmd, cwd=REPO, env={**os.environ, **env}, stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True)
+    cmd = [
+        sys.executable,
+        "-m",
+        "flightcore.cli",
+        "offboard",
+        "--connect",
+        f"udpin:127.0.0.1:{sitl.api_port}",
+        "--json",
+        *args,
+    ]
+    return subprocess.Popen(
+        cmd, cwd=REPO, env={**os.environ, **env}, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True
+    )
 
 
 def finish(proc, timeout_s=60.0):
@@ -40,8 +49,19 @@ def finish(proc, timeout_s=60.0):
 
 def test_flightcore_offboard_flies_the_spiral_on_sitl_run(offboard_env):
     with SitlProcess("--quiet", speed=SPEED) as sitl:
-        rc, out, err = finish(companion(sitl, offboard_env, "--trajectory", "spiral-cylinder",
-                                        "--duration", "6", "--controller", "stsmc"), 90.0)
+        rc, out, err = finish(
+            companion(
+                sitl,
+                offboard_env,
+                "--trajectory",
+                "spiral-cylinder",
+                "--duration",
+                "6",
+                "--controller",
+                "stsmc",
+            ),
+            90.0,
+        )
     assert rc == 0, err
     r = json.loads(out)
     assert r["completed"] and r["end_mode"] == "AUTO_LAND"
@@ -73,8 +93,10 @@ def test_ctrl_c_ends_in_hold(offboard_env):
 def test_frozen_companion_offboard_loss_lands(offboard_env, tmp_path):
     params = tmp_path / "p.toml"
     params.write_text("[parameters]\nCOM_OBL_RC_ACT = 4\n")  # offboard loss -> Land
-    with SitlProcess("--quiet", "--params", str(params), speed=SPEED) as sitl, \
-            RawGcs(sitl.gcs_port, speed=SPEED) as gcs:
+    with (
+        SitlProcess("--quiet", "--params", str(params), speed=SPEED) as sitl,
+        RawGcs(sitl.gcs_port, speed=SPEED) as gcs,
+    ):
         proc = companion(sitl, offboard_env, "--trajectory", "square")
         _in_offboard_and_up(gcs, 3.0, 60.0)
         mark = gcs.mark()

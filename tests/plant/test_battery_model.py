@@ -1,25 +1,27 @@
 """Battery drains with rotor power (P = sum k_D w^3 / eta), numbers checked by hand."""
+
 import pytest
 
-from sitl.battery import Battery, BatteryParams, open_circuit_cell_voltage, rotor_shaft_power_w
 from flightcore.params import VehicleParams
+from sitl.battery import Battery, BatteryParams, open_circuit_cell_voltage, rotor_shaft_power_w
 
 
 def test_hover_shaft_power_matches_hand_computation():
     p = VehicleParams()
     w = p.hover_omega_rad_s  # 225.7 rad/s (Section 3.2)
-    assert rotor_shaft_power_w((w,) * 4, p.k_drag_nm_s2) == pytest.approx(4 * 7.5e-7 * w ** 3)
+    assert rotor_shaft_power_w((w,) * 4, p.k_drag_nm_s2) == pytest.approx(4 * 7.5e-7 * w**3)
     assert rotor_shaft_power_w((w,) * 4, p.k_drag_nm_s2) == pytest.approx(34.5, abs=0.1)
 
 
 def test_drain_rate_and_current():
     p = VehicleParams()
-    bp = BatteryParams(cells=3, capacity_mah=2200.0, r_internal_ohm_per_cell=0.0, efficiency=0.75,
-                       avionics_w=0.0)
+    bp = BatteryParams(
+        cells=3, capacity_mah=2200.0, r_internal_ohm_per_cell=0.0, efficiency=0.75, avionics_w=0.0
+    )
     b = Battery(bp, p.k_drag_nm_s2)
     w = p.hover_omega_rad_s
     s = b.step((w,) * 4, 1.0)
-    power = 4 * 7.5e-7 * w ** 3 / 0.75
+    power = 4 * 7.5e-7 * w**3 / 0.75
     assert s.power_w == pytest.approx(power)
     assert s.current_a == pytest.approx(power / (3 * 4.2), rel=1e-6)  # full pack, no sag
     for _ in range(599):

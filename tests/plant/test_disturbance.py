@@ -1,4 +1,5 @@
 """Disturbance schedules: pulses, sums, the thesis scenario."""
+
 import pytest
 
 from flightcore.types import NO_WRENCH, Wrench
@@ -19,8 +20,9 @@ def test_thesis_scenario_values():
 
 
 def test_overlapping_pulses_and_sums_add():
-    a = PulseDisturbance([(0.0, 2.0, Wrench((1.0, 0.0, 0.0), (0.0, 0.0, 0.1))),
-                          (1.0, 3.0, Wrench((0.5, 0.0, 0.0)))])
+    a = PulseDisturbance(
+        [(0.0, 2.0, Wrench((1.0, 0.0, 0.0), (0.0, 0.0, 0.1))), (1.0, 3.0, Wrench((0.5, 0.0, 0.0)))]
+    )
     b = PulseDisturbance([(1.5, 2.5, Wrench((0.0, 2.0, 0.0)))])
     total = a + b
     assert isinstance(total, SumDisturbance)
@@ -31,12 +33,15 @@ def test_overlapping_pulses_and_sums_add():
     assert len((total + thesis_disturbance()).parts) == 3
 
 
-@pytest.mark.parametrize("bad, msg", [
-    ([(2.0, 1.0, Wrench())], "t_start_s < t_end_s"),
-    ([(0.0, 1.0, (1.0, 0.0, 0.0))], "must be a Wrench"),
-    ([(0.0, 1.0)], "expected"),
-    ([(0.0, 1.0, Wrench((float("nan"), 0.0, 0.0)))], "finite"),
-])
+@pytest.mark.parametrize(
+    "bad, msg",
+    [
+        ([(2.0, 1.0, Wrench())], "t_start_s < t_end_s"),
+        ([(0.0, 1.0, (1.0, 0.0, 0.0))], "must be a Wrench"),
+        ([(0.0, 1.0)], "expected"),
+        ([(0.0, 1.0, Wrench((float("nan"), 0.0, 0.0)))], "finite"),
+    ],
+)
 def test_bad_pulses_named(bad, msg):
     with pytest.raises(ValueError, match=msg):
         PulseDisturbance(bad)

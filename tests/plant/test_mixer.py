@@ -1,4 +1,5 @@
 """Mixer: eqs 3.27-3.29 forward, 3.52-3.55 inverse, desaturation priority, never NaN."""
+
 import math
 
 import pytest
@@ -124,7 +125,7 @@ def test_roll_pitch_scaled_together_keeping_direction():
     # achieved spread is the whole range: 2(|r|+|p|) = w_max^2 - w_min^2
     r = math.sqrt(2) * u[1] / (4 * P.k_thrust_n_s2 * P.arm_length_m)
     p = math.sqrt(2) * u[2] / (4 * P.k_thrust_n_s2 * P.arm_length_m)
-    assert 2 * (abs(r) + abs(p)) == pytest.approx(W_MAX ** 2 - W_MIN ** 2, rel=1e-9)
+    assert 2 * (abs(r) + abs(p)) == pytest.approx(W_MAX**2 - W_MIN**2, rel=1e-9)
 
 
 def test_thrust_kept_before_yaw():
@@ -156,8 +157,7 @@ def test_repeated_calls_give_identical_answers():
         assert MIX.inverse(7.0, 0.01, 0.02, 0.001) == first
 
 
-demand = st.tuples(st.floats(-5.0, 30.0), st.floats(-1.0, 1.0), st.floats(-1.0, 1.0),
-                   st.floats(-0.2, 0.2))
+demand = st.tuples(st.floats(-5.0, 30.0), st.floats(-1.0, 1.0), st.floats(-1.0, 1.0), st.floats(-0.2, 0.2))
 
 
 @settings(max_examples=400, deadline=None)
@@ -167,7 +167,7 @@ def test_priorities_property(u):
     yaw never changes sign."""
     MIX.inverse(*u)
     got = MIX.last_achieved_u
-    s_min, s_max = W_MIN ** 2, W_MAX ** 2
+    s_min, s_max = W_MIN**2, W_MAX**2
     kt, arm_m = P.k_thrust_n_s2, P.arm_length_m
     r = math.sqrt(2) * u[1] / (4 * kt * arm_m)
     p = math.sqrt(2) * u[2] / (4 * kt * arm_m)
@@ -185,13 +185,13 @@ def test_priorities_property(u):
 def test_yaw_reserve_lowers_thrust_to_keep_some_yaw():
     """yaw_reserve_frac f: with the collective at its limit, the yaw kept is at least
     min(|y|, f * span/2) (thrust gives way), roll/pitch untouched; f = 0 is the strict order."""
-    u = (0.95 * 4 * P.k_thrust_n_s2 * W_MAX ** 2, 0.0, 0.0, 0.05)  # thrust near the top
+    u = (0.95 * 4 * P.k_thrust_n_s2 * W_MAX**2, 0.0, 0.0, 0.05)  # thrust near the top
     strict = Mixer(P)
     strict.inverse(*u)
     reserved = Mixer(P, yaw_reserve_frac=0.2)
     reserved.inverse(*u)
     a0, a1 = strict.last_achieved_u, reserved.last_achieved_u
-    y_full = 0.5 * (W_MAX ** 2 - W_MIN ** 2) * 4 * P.k_drag_nm_s2  # U4 of the span/2 yaw term
+    y_full = 0.5 * (W_MAX**2 - W_MIN**2) * 4 * P.k_drag_nm_s2  # U4 of the span/2 yaw term
     assert abs(a1[3]) >= min(abs(u[3]), 0.2 * y_full) - 1e-9 > abs(a0[3])
     assert a1[0] < a0[0]  # thrust made the room
     assert a1[3] * u[3] > 0.0 and abs(a1[3]) <= abs(u[3]) + 1e-12

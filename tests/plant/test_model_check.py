@@ -1,4 +1,5 @@
 """verify-model (Section 3.2) on both plants, through the entry points."""
+
 import json
 
 import pytest

@@ -1,4 +1,5 @@
 """Both plants: hover, free fall, agreement, RK4 order, true mass, ground, gyroscopic sign."""
+
 import math
 
 import pytest
@@ -40,8 +41,10 @@ def test_entry_points_and_port(name, cls):
 def test_hover_holds(cls):
     s = fly(hovering(cls), HOVER, 2.0)
     assert s.t_s == pytest.approx(2.0)
-    assert all(abs(v) < 1e-9 for v in (*s.position_m[:2], s.position_m[2] - 5.0, *s.velocity_m_s,
-                                       *s.euler_rad, *s.body_rate_rad_s))
+    assert all(
+        abs(v) < 1e-9
+        for v in (*s.position_m[:2], s.position_m[2] - 5.0, *s.velocity_m_s, *s.euler_rad, *s.body_rate_rad_s)
+    )
 
 
 @pytest.mark.parametrize("cls", PLANTS)
@@ -80,8 +83,15 @@ def test_plants_agree_for_small_manoeuvres():
 
 @pytest.mark.parametrize("cls", PLANTS)
 def test_rk4_fourth_order(cls):
-    start = VehicleState(0.0, (0.0, 0.0, 5.0), (1.0, 0.5, 0.0), (0.1, -0.05, 0.3),
-                         (0.5, 0.2, -0.3), (0.5, 0.2, -0.3), (225.7,) * 4)
+    start = VehicleState(
+        0.0,
+        (0.0, 0.0, 5.0),
+        (1.0, 0.5, 0.0),
+        (0.1, -0.05, 0.3),
+        (0.5, 0.2, -0.3),
+        (0.5, 0.2, -0.3),
+        (225.7,) * 4,
+    )
     cmd = (235.0, 215.0, 225.0, 230.0)
 
     def run(h):
@@ -123,8 +133,7 @@ def test_ground_contact(cls):
     if cls is RigidBodyPlant:  # rotor lag: just check it climbs
         assert s.position_m[2] > 0.05
     else:
-        assert s.position_m[2] == pytest.approx(0.5 * (8.0 / P.mass_kg - G) * (s.t_s - t0) ** 2,
-                                                rel=1e-3)
+        assert s.position_m[2] == pytest.approx(0.5 * (8.0 / P.mass_kg - G) * (s.t_s - t0) ** 2, rel=1e-3)
     # power off: it falls back and rests on the ground
     s = fly(plant, (0.0,) * 4, 2.0)
     assert s.position_m[2] == 0.0 and s.velocity_m_s == (0.0, 0.0, 0.0)
@@ -132,8 +141,12 @@ def test_ground_contact(cls):
 
 @pytest.mark.parametrize("cls", PLANTS)
 def test_external_force_and_torque(cls):
-    dist = PulseDisturbance([(0.0, 0.5, Wrench(force_world_n=(0.0, 0.0, -0.7))),
-                             (0.0, 0.2, Wrench(torque_body_nm=(0.0, -0.099, 0.0)))])
+    dist = PulseDisturbance(
+        [
+            (0.0, 0.5, Wrench(force_world_n=(0.0, 0.0, -0.7))),
+            (0.0, 0.2, Wrench(torque_body_nm=(0.0, -0.099, 0.0))),
+        ]
+    )
     s = fly(hovering(cls, disturbance=dist), HOVER, 0.2)
     assert s.position_m[2] == pytest.approx(5.0 - 0.5 * 0.7 / P.mass_kg * 0.04, rel=1e-4)
     assert s.euler_rad[1] == pytest.approx(-0.5 * 0.099 / P.iyy_kg_m2 * 0.04, rel=1e-3)
@@ -147,8 +160,11 @@ def test_gyroscopic_term_sign_thesis():
     # eq. 3.49: phi'' = ... + J theta' wr / Ixx with wr = -w1 + w2 - w3 + w4 (eq. 3.34)
     w = (220.0, 230.0, 220.0, 230.0)  # no roll/pitch torque (eqs 3.27-3.28), wr = +20 rad/s
     plant = ThesisPlant(P)
-    plant.reset(VehicleState(0.0, (0.0, 0.0, 5.0), (0.0, 0.0, 0.0), (0.0, 0.0, 0.0),
-                             (0.0, 0.5, 0.0), (0.0, 0.5, 0.0), w))
+    plant.reset(
+        VehicleState(
+            0.0, (0.0, 0.0, 5.0), (0.0, 0.0, 0.0), (0.0, 0.0, 0.0), (0.0, 0.5, 0.0), (0.0, 0.5, 0.0), w
+        )
+    )
     s = plant.step(w, 1e-3)
     expected = P.rotor_inertia_kg_m2 * 0.5 * 20.0 / P.ixx_kg_m2 * 1e-3
     assert s.euler_rate_rad_s[0] == pytest.approx(expected, rel=1e-2)
@@ -157,8 +173,11 @@ def test_gyroscopic_term_sign_thesis():
 def test_gyroscopic_term_sign_full():
     w = (220.0, 230.0, 220.0, 230.0)
     plant = RigidBodyPlant(P)
-    plant.reset(VehicleState(0.0, (0.0, 0.0, 5.0), (0.0, 0.0, 0.0), (0.0, 0.0, 0.0),
-                             (0.0, 0.5, 0.0), (0.0, 0.5, 0.0), w))
+    plant.reset(
+        VehicleState(
+            0.0, (0.0, 0.0, 5.0), (0.0, 0.0, 0.0), (0.0, 0.0, 0.0), (0.0, 0.5, 0.0), (0.0, 0.5, 0.0), w
+        )
+    )
     s = plant.step(w, 1e-3)
     expected = P.rotor_inertia_kg_m2 * 0.5 * 20.0 / P.ixx_kg_m2 * 1e-3
     assert s.body_rate_rad_s[0] == pytest.approx(expected, rel=1e-2)

@@ -1,6 +1,7 @@
 """Every TOML the project reads goes through flightcore.tomlfile.read_toml: a missing, unreadable,
 non-UTF-8 or malformed file is the loader's own clear error naming the file (before, a non-UTF-8
 file escaped all five loaders as a bare UnicodeDecodeError)."""
+
 from __future__ import annotations
 
 import pytest
@@ -49,6 +50,7 @@ def test_read_toml_messages(tmp_path):
 
 def test_yield_config_file_errors(files, capsys):
     from survey.yield_model import main
+
     for expected, path in files.items():
         assert main(["--config", str(path)]) == 2
         assert expected in capsys.readouterr().err

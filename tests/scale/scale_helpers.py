@@ -1,4 +1,5 @@
 """Helpers for the scale tests (a uniquely named module: `conftest` is ambiguous under xdist)."""
+
 from __future__ import annotations
 
 
@@ -8,4 +9,5 @@ def register_by_value(module_name: str) -> None:
     import sys
 
     from ray import cloudpickle
+
     cloudpickle.register_pickle_by_value(sys.modules[module_name])

@@ -1,6 +1,7 @@
 """survey count-batch: manifest checks, the real YOLO graph (random yolov8n.yaml weights) through
 the serial loop and the Ray Data actor pool with the same stored rows, resume, unreadable files,
 an actor killed mid-batch."""
+
 from __future__ import annotations
 
 import importlib.util
@@ -43,6 +44,7 @@ def yolo_config(tmp_path_factory):
     if not _vision():
         pytest.skip("vision extra not installed")
     from survey.counting.yolo import load_yolo
+
     path = tmp_path_factory.mktemp("w") / "untrained.pt"
     load_yolo("yolov8n.yaml").save(str(path))
     return DetectorConfig("yolo", str(path), **TILING)
@@ -103,8 +105,7 @@ def test_yolo_graph_serial_per_tile_rows_and_resume(survey4, serial_yolo, tmp_pa
 
 @ray_tests
 @vision
-def test_yolo_through_the_ray_actor_pool_same_rows(ray_cluster, survey4, yolo_config,
-                                                   serial_yolo, tmp_path):
+def test_yolo_through_the_ray_actor_pool_same_rows(ray_cluster, survey4, yolo_config, serial_yolo, tmp_path):
     _, rows, _ = survey4
     _, images, tiles = serial_yolo
     with BatchStore(tmp_path / "ray.sqlite") as store:
@@ -128,13 +129,22 @@ class DieOnceCounter(TileCounter):
 @ray_tests
 def test_actor_killed_mid_batch_every_image_once(ray_cluster, survey4, tmp_path):
     from .scale_helpers import register_by_value
+
     register_by_value(__name__)
     _, rows, _ = survey4
     marker = tmp_path / "killed"
     DieOnceCounter.marker = str(marker)
     with BatchStore(tmp_path / "k.sqlite") as store:
-        rep = count_batch(rows, store, DetectorConfig("blob"), "ray", workers=1, batch_size=2,
-                          progress=False, counter_cls=DieOnceCounter)
+        rep = count_batch(
+            rows,
+            store,
+            DetectorConfig("blob"),
+            "ray",
+            workers=1,
+            batch_size=2,
+            progress=False,
+            counter_cls=DieOnceCounter,
+        )
         assert marker.exists(), "the actor was not killed"
         assert rep.counted == 4
         keys = [(i["flight"], i["image"]) for i in store.images()]
@@ -148,16 +158,34 @@ def test_unreadable_image_is_recorded_and_cli_exit_1(survey4, tmp_path):
     from dataclasses import replace
 
     from survey.batch.manifest import write_manifest
+
     m = write_manifest([replace(r, image=r.path) for r in rows], tmp_path / "m.csv")
     m.write_text(m.read_text() + f"field0,field0-flight0,{bad},0.5\n")
     env = {**os.environ, "PYTHONPATH": os.getcwd()}
-    code = ("import sys; from survey.batch.cli import main; rc = main(sys.argv[1:]); "
-            "assert 'ray' not in sys.modules, 'the serial engine imported ray'; sys.exit(rc)")
-    proc = subprocess.run([sys.executable, "-c", code, str(m), "--detector", "blob",
-                           "--db", str(tmp_path / "c.sqlite"), "--json"],
-                          capture_output=True, text=True, env=env, timeout=120)
+    code = (
+        "import sys; from survey.batch.cli import main; rc = main(sys.argv[1:]); "
+        "assert 'ray' not in sys.modules, 'the serial engine imported ray'; sys.exit(rc)"
+    )
+    proc = subprocess.run(
+        [
+            sys.executable,
+            "-c",
+            code,
+            str(m),
+            "--detector",
+            "blob",
+            "--db",
+            str(tmp_path / "c.sqlite"),
+            "--json",
+        ],
+        capture_output=True,
+        text=True,
+        env=env,
+        timeout=120,
+    )
     assert proc.returncode == 1, proc.stderr
     import json
+
     out = json.loads(proc.stdout)
     assert out["report"]["counted"] == 4 and out["report"]["failed"] == 1
     with BatchStore(tmp_path / "c.sqlite") as store:
@@ -172,6 +200,7 @@ def test_non_image_is_an_error_row_after_ultralytics_is_imported(tmp_path):
     from survey.batch.manifest import ManifestRow
     from survey.batch.pipeline import decode_batch, manifest_batch
     from survey.counting.offline import import_ultralytics
+
     import_ultralytics()
     bad = tmp_path / "x.jpg"
     bad.write_bytes(b"not an image")

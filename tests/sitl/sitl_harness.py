@@ -3,6 +3,7 @@
 Every vehicle here binds 127.0.0.1 only, on ports the OS picked, so tests run in parallel
 (pytest-xdist) without colliding with each other or with a real PX4 SITL on the default ports.
 """
+
 from __future__ import annotations
 
 import contextlib
@@ -15,15 +16,26 @@ import subprocess
 import sys
 import threading
 import time
+from collections.abc import Callable, Iterator, Sequence
 from pathlib import Path
-from typing import Callable, Iterator, Sequence
 
 from flightcore.api.ready_line import ReadyLine, parse_ready_line
 from sitl.missions import mission_items
 
-__all__ = ["REPO", "RawGcs", "SitlProcess", "TEST_CONTROLLER", "fly_square_mission", "free_udp_port",
-           "home_frame", "mavsdk_system",
-           "mission_items", "pymavlink_connection", "square_latlon", "wait_for"]
+__all__ = [
+    "REPO",
+    "TEST_CONTROLLER",
+    "RawGcs",
+    "SitlProcess",
+    "fly_square_mission",
+    "free_udp_port",
+    "home_frame",
+    "mavsdk_system",
+    "mission_items",
+    "pymavlink_connection",
+    "square_latlon",
+    "wait_for",
+]
 
 REPO = Path(__file__).resolve().parents[2]
 
@@ -35,8 +47,9 @@ def free_udp_port() -> int:
         return s.getsockname()[1]
 
 
-def wait_for(predicate: Callable[[], object], timeout_s: float, interval_s: float = 0.05,
-             what: str = "condition") -> object:
+def wait_for(
+    predicate: Callable[[], object], timeout_s: float, interval_s: float = 0.05, what: str = "condition"
+) -> object:
     """Poll `predicate` until it returns something truthy; raise TimeoutError naming `what`."""
     deadline = time.monotonic() + timeout_s
     while True:
@@ -55,13 +68,33 @@ class SitlProcess:
     clients bind (the PX4 SITL pattern: clients listen, the vehicle pushes).
     """
 
-    def __init__(self, *extra_args: str, speed: float = 1.0, gcs_port: int | None = None,
-                 api_port: int | None = None, env: dict | None = None) -> None:
+    def __init__(
+        self,
+        *extra_args: str,
+        speed: float = 1.0,
+        gcs_port: int | None = None,
+        api_port: int | None = None,
+        env: dict | None = None,
+    ) -> None:
         self.gcs_port = gcs_port or free_udp_port()
         self.api_port = api_port or free_udp_port()
-        self.args = [sys.executable, "-m", "sitl.cli", "run", "--gcs-port", str(self.gcs_port),
-                     "--api-port", str(self.api_port), "--gcs-bind-port", "0", "--api-bind-port", "0",
-                     "--speed", str(speed), *extra_args]
+        self.args = [
+            sys.executable,
+            "-m",
+            "sitl.cli",
+            "run",
+            "--gcs-port",
+            str(self.gcs_port),
+            "--api-port",
+            str(self.api_port),
+            "--gcs-bind-port",
+            "0",
+            "--api-bind-port",
+            "0",
+            "--speed",
+            str(speed),
+            *extra_args,
+        ]
         self.lines: list[str] = []
         self.ready: ReadyLine | None = None
         self._lock = threading.Lock()
@@ -69,17 +102,28 @@ class SitlProcess:
         self.proc: subprocess.Popen | None = None
 
     # -- lifecycle ------------------------------------------------------------------------------
-    def start(self, ready_timeout_s: float = 60.0) -> "SitlProcess":
-        self.proc = subprocess.Popen(self.args, cwd=REPO, env=self._env, stdin=subprocess.DEVNULL,
-                                     stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    def start(self, ready_timeout_s: float = 60.0) -> SitlProcess:
+        self.proc = subprocess.Popen(
+            self.args,
+            cwd=REPO,
+            env=self._env,
+            stdin=subprocess.DEVNULL,
+            stdout=subprocess.PIPE,
+            stderr=subprocess.STDOUT,
+            text=True,
+        )
         threading.Thread(target=self._reader, daemon=True).start()
         try:
-            wait_for(lambda: self.ready or self.proc.poll() is not None, ready_timeout_s, what="sitl ready line")
+            wait_for(
+                lambda: self.ready or self.proc.poll() is not None, ready_timeout_s, what="sitl ready line"
+            )
         except TimeoutError:
             self.stop()
             raise
         if self.ready is None:
-            raise RuntimeError(f"sitl exited with {self.proc.returncode} before it was ready:\n{self.output()}")
+            raise RuntimeError(
+                f"sitl exited with {self.proc.returncode} before it was ready:\n{self.output()}"
+            )
         return self
 
     def _reader(self) -> None:
@@ -122,10 +166,12 @@ class SitlProcess:
             except subprocess.TimeoutExpired:
                 self.proc.kill()
                 self.proc.wait(5)
-                raise RuntimeError(f"sitl did not exit within {timeout_s} s of signal {sig}:\n{self.output()}") from None
+                raise RuntimeError(
+                    f"sitl did not exit within {timeout_s} s of signal {sig}:\n{self.output()}"
+                ) from None
         return self.proc.returncode
 
-    def __enter__(self) -> "SitlProcess":
+    def __enter__(self) -> SitlProcess:
         return self.start()
 
     def __exit__(self, exc_type, *exc) -> None:
@@ -154,14 +200,19 @@ def mavsdk_system(port: int, timeout_s: float = 20.0) -> Iterator[tuple[object, 
         mavsdk.destroy()
 
 
-def pymavlink_connection(port: int, timeout_s: float = 10.0, source_system: int = 255,
-                         source_component: int = 190):
+def pymavlink_connection(
+    port: int, timeout_s: float = 10.0, source_system: int = 255, source_component: int = 190
+):
     """pymavlink `udpin:` on 127.0.0.1:port, after the first vehicle heartbeat."""
     os.environ.setdefault("MAVLINK20", "1")
     from pymavlink import mavutil
 
-    conn = mavutil.mavlink_connection(f"udpin:127.0.0.1:{port}", source_system=source_system,
-                                      source_component=source_component, dialect="common")
+    conn = mavutil.mavlink_connection(
+        f"udpin:127.0.0.1:{port}",
+        source_system=source_system,
+        source_component=source_component,
+        dialect="common",
+    )
     hb = conn.wait_heartbeat(timeout=timeout_s)
     if hb is None:
         conn.close()
@@ -182,7 +233,9 @@ def home_frame():
     return LocalFrame(h.lat_deg, h.lon_deg, h.alt_amsl_m)
 
 
-def square_latlon(side_m: float, corners: Sequence[tuple[float, float]] | None = None) -> list[tuple[float, float]]:
+def square_latlon(
+    side_m: float, corners: Sequence[tuple[float, float]] | None = None
+) -> list[tuple[float, float]]:
     """Lat/lon of a square's corners (east, north metres from home), flown N, NE, E, home."""
     frame = home_frame()
     pts = corners or [(0.0, side_m), (side_m, side_m), (side_m, 0.0), (0.0, 0.0)]
@@ -202,8 +255,14 @@ class RawGcs:
     a 1 Hz wall-clock beat at --speed 5 would look like a dying link), and `beating` = False
     simulates a lost GCS link."""
 
-    def __init__(self, port: int, timeout_s: float = 20.0, source_system: int = 255,
-                 source_component: int = 190, speed: float = 1.0) -> None:
+    def __init__(
+        self,
+        port: int,
+        timeout_s: float = 20.0,
+        source_system: int = 255,
+        source_component: int = 190,
+        speed: float = 1.0,
+    ) -> None:
         self.heartbeat_period_s = 1.0 / speed if speed > 0 else 0.05
         self.conn = pymavlink_connection(port, timeout_s, source_system, source_component)
         from pymavlink import mavutil
@@ -215,8 +274,10 @@ class RawGcs:
         self._cond = threading.Condition()
         self.beating = True
         self._running = True
-        self._threads = [threading.Thread(target=self._rx, daemon=True),
-                         threading.Thread(target=self._beat, daemon=True)]
+        self._threads = [
+            threading.Thread(target=self._rx, daemon=True),
+            threading.Thread(target=self._beat, daemon=True),
+        ]
         for t in self._threads:
             t.start()
 
@@ -242,7 +303,9 @@ class RawGcs:
         m = self.mavlink
         while self._running:
             if self.beating:
-                self.conn.mav.heartbeat_send(m.MAV_TYPE_GCS, m.MAV_AUTOPILOT_INVALID, 0, 0, m.MAV_STATE_ACTIVE)
+                self.conn.mav.heartbeat_send(
+                    m.MAV_TYPE_GCS, m.MAV_AUTOPILOT_INVALID, 0, 0, m.MAV_STATE_ACTIVE
+                )
                 self.last_beat_vehicle_ms = self.vehicle_time_ms
             time.sleep(self.heartbeat_period_s)
 
@@ -252,7 +315,7 @@ class RawGcs:
             t.join(2.0)
         self.conn.close()
 
-    def __enter__(self) -> "RawGcs":
+    def __enter__(self) -> RawGcs:
         return self
 
     def __exit__(self, *exc) -> None:
@@ -263,8 +326,13 @@ class RawGcs:
         with self._cond:
             return len(self.messages)
 
-    def wait(self, mtype: str, cond: Callable[[object], bool] = lambda m: True, timeout_s: float = 10.0,
-             since: int | None = None) -> object:
+    def wait(
+        self,
+        mtype: str,
+        cond: Callable[[object], bool] = lambda m: True,
+        timeout_s: float = 10.0,
+        since: int | None = None,
+    ) -> object:
         """The first message of `mtype` (from system 1) after `since` satisfying `cond`."""
         deadline = time.monotonic() + timeout_s
         i = self.mark() if since is None else since
@@ -310,8 +378,10 @@ class RawGcs:
                 if needle.lower() in text.lower():
                     return sev, text
             if time.monotonic() > deadline:
-                raise TimeoutError(f"no STATUSTEXT containing {needle!r} within {timeout_s} s; "
-                                   f"got {[t for _, t in self.statustexts(since)]}")
+                raise TimeoutError(
+                    f"no STATUSTEXT containing {needle!r} within {timeout_s} s; "
+                    f"got {[t for _, t in self.statustexts(since)]}"
+                )
             time.sleep(0.05)
 
     def wait_armable(self, timeout_s: float = 30.0):
@@ -319,7 +389,9 @@ class RawGcs:
         QGC's "Ready to fly" does; returns that SYS_STATUS."""
         prearm = self.mavlink.MAV_SYS_STATUS_PREARM_CHECK
         self.wait("HOME_POSITION", timeout_s=timeout_s, since=0)
-        return self.wait("SYS_STATUS", lambda s: s.onboard_control_sensors_health & prearm, timeout_s, since=0)
+        return self.wait(
+            "SYS_STATUS", lambda s: s.onboard_control_sensors_health & prearm, timeout_s, since=0
+        )
 
     def heartbeat(self, timeout_s: float = 5.0):
         return self.wait("HEARTBEAT", lambda m: m.get_srcComponent() == 1, timeout_s)
@@ -344,9 +416,14 @@ class RawGcs:
     def param_set(self, name: str, value: float, ptype: int | None = None, timeout_s: float = 5.0):
         """PARAM_SET with PX4's byte-wise INT32 encoding; returns the echoed PARAM_VALUE."""
         import struct
+
         m = self.mavlink
         ptype = m.MAV_PARAM_TYPE_REAL32 if ptype is None else ptype
-        wire = value if ptype == m.MAV_PARAM_TYPE_REAL32 else struct.unpack("<f", struct.pack("<i", int(value)))[0]
+        wire = (
+            value
+            if ptype == m.MAV_PARAM_TYPE_REAL32
+            else struct.unpack("<f", struct.pack("<i", int(value)))[0]
+        )
         since = self.mark()
         self.conn.mav.param_set_send(1, 1, name.encode(), wire, ptype)
         return self.wait("PARAM_VALUE", lambda v: v.param_id == name, timeout_s, since)
@@ -359,15 +436,32 @@ class RawGcs:
         deadline = time.monotonic() + timeout_s
         i = since
         while time.monotonic() < deadline:
-            msg = self.wait_any(("MISSION_REQUEST_INT", "MISSION_REQUEST", "MISSION_ACK"), since=i,
-                                timeout_s=deadline - time.monotonic())
+            msg = self.wait_any(
+                ("MISSION_REQUEST_INT", "MISSION_REQUEST", "MISSION_ACK"),
+                since=i,
+                timeout_s=deadline - time.monotonic(),
+            )
             i = self.messages.index(msg) + 1
             if msg.get_type() == "MISSION_ACK":
                 return msg.type
             it = items[msg.seq]
-            self.conn.mav.mission_item_int_send(1, 1, msg.seq, it.frame, it.command, 1 if msg.seq == 0 else 0,
-                                                it.autocontinue, it.param1, it.param2, it.param3, it.param4,
-                                                it.x, it.y, it.z, m.MAV_MISSION_TYPE_MISSION)
+            self.conn.mav.mission_item_int_send(
+                1,
+                1,
+                msg.seq,
+                it.frame,
+                it.command,
+                1 if msg.seq == 0 else 0,
+                it.autocontinue,
+                it.param1,
+                it.param2,
+                it.param3,
+                it.param4,
+                it.x,
+                it.y,
+                it.z,
+                m.MAV_MISSION_TYPE_MISSION,
+            )
         raise TimeoutError("mission upload did not finish")
 
     def download_mission(self, timeout_s: float = 10.0) -> list:
@@ -399,8 +493,7 @@ class RawGcs:
                 self._cond.wait(left)
 
 
-def fly_square_mission(tel, action, mission, wait: Callable, alt_m: float = 5.0,
-                       side_m: float = 8.0) -> None:
+def fly_square_mission(tel, action, mission, wait: Callable, alt_m: float = 5.0, side_m: float = 8.0) -> None:
     """With MAVSDK 4's Telemetry/Action/Mission: arm, take off to alt_m, fly a 4-waypoint square
     (uploaded, downloaded and compared), Return, land, disarm, and end within 1 m of home.
     wait(predicate, simulated_timeout_s, what) scales timeouts for the vehicle's speed."""
@@ -413,9 +506,17 @@ def fly_square_mission(tel, action, mission, wait: Callable, alt_m: float = 5.0,
     action.takeoff()
     wait(lambda: tel.position().relative_altitude_m > alt_m - 0.3, 30.0, f"take-off to {alt_m:g} m")
     wait(lambda: tel.flight_mode() == MavsdkMode.HOLD, 10.0, "Hold after take-off")
-    items = [MissionItem(latitude_deg=lat, longitude_deg=lon, relative_altitude_m=alt_m, speed_m_s=2.0,
-                         is_fly_through=False, acceptance_radius_m=1.0)
-             for lat, lon in square_latlon(side_m)]
+    items = [
+        MissionItem(
+            latitude_deg=lat,
+            longitude_deg=lon,
+            relative_altitude_m=alt_m,
+            speed_m_s=2.0,
+            is_fly_through=False,
+            acceptance_radius_m=1.0,
+        )
+        for lat, lon in square_latlon(side_m)
+    ]
     mission.set_return_to_launch_after_mission(False)
     mission.upload_mission(MissionPlan(items))
     downloaded = mission.download_mission()
@@ -432,6 +533,10 @@ def fly_square_mission(tel, action, mission, wait: Callable, alt_m: float = 5.0,
     wait(lambda: not tel.in_air(), 60.0, "landed after RTL")
     wait(lambda: not tel.armed(), 20.0, "auto-disarm after landing")
     home, pos = tel.home(), tel.position()
-    assert math.hypot((pos.latitude_deg - home.latitude_deg) * 111_000,
-                      (pos.longitude_deg - home.longitude_deg) * 111_000
-                      * math.cos(math.radians(home.latitude_deg))) < 1.0
+    assert (
+        math.hypot(
+            (pos.latitude_deg - home.latitude_deg) * 111_000,
+            (pos.longitude_deg - home.longitude_deg) * 111_000 * math.cos(math.radians(home.latitude_deg)),
+        )
+        < 1.0
+    )

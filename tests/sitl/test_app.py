@@ -1,4 +1,5 @@
 """The vehicle app itself: --params files, gains as parameters, logs, console status, shutdown."""
+
 from __future__ import annotations
 
 import math
@@ -11,11 +12,12 @@ import numpy as np
 import pytest
 from pymavlink import mavutil
 
-from flightcore.api.vehicle import FlightMode
 from flightcore.api.ready_line import parse_ready_line
+from flightcore.api.vehicle import FlightMode
 from sitl.app import AppError, VehicleApp, load_params_file
 from sitl.config import AppConfig
 from sitl.flight_log import load_flight_log
+
 from .sitl_harness import REPO, TEST_CONTROLLER, SitlProcess, free_udp_port, wait_for
 
 
@@ -35,20 +37,25 @@ def test_params_toml_sets_vehicle_and_mavlink_parameters(tmp_path):
 
 def test_params_qgc_file_is_loaded_into_the_store(tmp_path):
     p = tmp_path / "v.params"
-    p.write_text("# Onboard parameters for Vehicle 1\n1\t1\tRTL_RETURN_ALT\t7.5\t9\n1\t1\tCOM_DL_LOSS_T\t12\t6\n")
+    p.write_text(
+        "# Onboard parameters for Vehicle 1\n1\t1\tRTL_RETURN_ALT\t7.5\t9\n1\t1\tCOM_DL_LOSS_T\t12\t6\n"
+    )
     app = VehicleApp(_cfg(params_path=str(p)), status_stream=None, record=True)
     assert app.store["RTL_RETURN_ALT"] == 7.5 and app.store["COM_DL_LOSS_T"] == 12
 
 
-@pytest.mark.parametrize("text, message", [
-    ("[vehicle]\nmass_kg = -1\n", "mass_kg"),
-    ("[vehicle]\nwings = 2\n", "wings"),
-    ("[parameters]\nNO_SUCH_PARAM = 1\n", "NO_SUCH_PARAM"),
-    ("[parameters]\nMIS_TAKEOFF_ALT = 'high'\n", "not a number"),
-    ("[parameters]\nMIS_TAKEOFF_ALT = 5000\n", "MIS_TAKEOFF_ALT"),
-    ("[gains]\nkp = 1\n", "unknown table"),
-    ("this is = not toml [", "not valid TOML"),
-])
+@pytest.mark.parametrize(
+    "text, message",
+    [
+        ("[vehicle]\nmass_kg = -1\n", "mass_kg"),
+        ("[vehicle]\nwings = 2\n", "wings"),
+        ("[parameters]\nNO_SUCH_PARAM = 1\n", "NO_SUCH_PARAM"),
+        ("[parameters]\nMIS_TAKEOFF_ALT = 'high'\n", "not a number"),
+        ("[parameters]\nMIS_TAKEOFF_ALT = 5000\n", "MIS_TAKEOFF_ALT"),
+        ("[gains]\nkp = 1\n", "unknown table"),
+        ("this is = not toml [", "not valid TOML"),
+    ],
+)
 def test_bad_params_files_are_refused_with_the_reason(tmp_path, text, message):
     p = tmp_path / "bad.toml"
     p.write_text(text)
@@ -104,18 +111,42 @@ def test_a_port_in_use_is_a_clear_error_with_status_1():
     with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
         s.bind(("127.0.0.1", 0))
         taken = s.getsockname()[1]
-        proc = subprocess.run([sys.executable, "-m", "sitl.cli", "run", "--controller", TEST_CONTROLLER,
-                               "--gcs-bind-port", str(taken), "--gcs-port", str(free_udp_port()),
-                               "--api-port", str(free_udp_port()), "--api-bind-port", "0"],
-                              cwd=REPO, capture_output=True, text=True, timeout=120)
+        proc = subprocess.run(
+            [
+                sys.executable,
+                "-m",
+                "sitl.cli",
+                "run",
+                "--controller",
+                TEST_CONTROLLER,
+                "--gcs-bind-port",
+                str(taken),
+                "--gcs-port",
+                str(free_udp_port()),
+                "--api-port",
+                str(free_udp_port()),
+                "--api-bind-port",
+                "0",
+            ],
+            cwd=REPO,
+            capture_output=True,
+            text=True,
+            timeout=120,
+        )
     assert proc.returncode == 1
     assert f"cannot bind UDP 127.0.0.1:{taken}" in proc.stderr and "--instance" in proc.stderr
 
 
 def test_instance_n_binds_px4_ports_plus_n():
     gcs_port = free_udp_port()
-    cfg = AppConfig(instance=7, speed=0.0, controller=TEST_CONTROLLER, status_interval_s=0.0,
-                    gcs_port=gcs_port, api_port=free_udp_port())
+    cfg = AppConfig(
+        instance=7,
+        speed=0.0,
+        controller=TEST_CONTROLLER,
+        status_interval_s=0.0,
+        gcs_port=gcs_port,
+        api_port=free_udp_port(),
+    )
     listener = mavutil.mavlink_connection(f"udpin:127.0.0.1:{gcs_port}", source_system=255)
     with VehicleApp(cfg, status_stream=None, record=True) as app:
         app.run_for(1.5)

@@ -1,6 +1,7 @@
 """Lockstep determinism: the same seed gives the same flight log at any --speed, and the 200 s
 thesis survey flown at --speed 10 over MAVLink is the same flight as the lockstep reference. How
 fast sitl run flies it is `make bench`'s measurement (sitl/bench.py), not these tests'."""
+
 from __future__ import annotations
 
 import numpy as np
@@ -11,18 +12,37 @@ from sitl.app import VehicleApp
 from sitl.config import AppConfig
 from sitl.flight_log import load_flight_log, tracking_error
 from sitl.missions import square_mission, thesis_survey_mission
+
 from .sitl_harness import TEST_CONTROLLER, RawGcs, SitlProcess, free_udp_port, home_frame
 
 START_S = 3.0
 
 
-def _flight(speed: float, seed: int, duration_s: float, mission, network: bool = True,
-            controller: str = TEST_CONTROLLER, wind: bool = True, start_s: float = START_S,
-            stop_at_s: float | None = None) -> tuple[VehicleApp, dict]:
+def _flight(
+    speed: float,
+    seed: int,
+    duration_s: float,
+    mission,
+    network: bool = True,
+    controller: str = TEST_CONTROLLER,
+    wind: bool = True,
+    start_s: float = START_S,
+    stop_at_s: float | None = None,
+) -> tuple[VehicleApp, dict]:
     from sitl.config import WindConfig
-    cfg = AppConfig(speed=speed, seed=seed, controller=controller, network=network, gcs_port=free_udp_port(),
-                    api_port=free_udp_port(), gcs_bind_port=0, api_bind_port=0, status_interval_s=0.0,
-                    wind=WindConfig(2.0, 270.0, 0.5) if wind else WindConfig())
+
+    cfg = AppConfig(
+        speed=speed,
+        seed=seed,
+        controller=controller,
+        network=network,
+        gcs_port=free_udp_port(),
+        api_port=free_udp_port(),
+        gcs_bind_port=0,
+        api_bind_port=0,
+        status_interval_s=0.0,
+        wind=WindConfig(2.0, 270.0, 0.5) if wind else WindConfig(),
+    )
     app = VehicleApp(cfg, status_stream=None, record=True)
     with app:
         app.run_until(start_s)
@@ -39,9 +59,9 @@ def test_same_seed_same_log_at_different_speeds():
     def square(frame):
         return square_mission(frame, 6.0)
 
-    _, fast = _flight(0.0, seed=4, duration_s=12.0, mission=square)           # as fast as possible
-    _, paced = _flight(4.0, seed=4, duration_s=12.0, mission=square)          # paced at 4x wall time
-    _, other = _flight(0.0, seed=5, duration_s=12.0, mission=square)          # another seed
+    _, fast = _flight(0.0, seed=4, duration_s=12.0, mission=square)  # as fast as possible
+    _, paced = _flight(4.0, seed=4, duration_s=12.0, mission=square)  # paced at 4x wall time
+    _, other = _flight(0.0, seed=5, duration_s=12.0, mission=square)  # another seed
     assert fast["t"].shape == paced["t"].shape and len(fast["t"]) == round((START_S + 12.0) * 100)
     for k in fast:
         numeric = fast[k].dtype.kind in "fc"
@@ -57,8 +77,10 @@ def test_survey_mission_at_speed_10_over_mavlink(tmp_path):
     then the same mission in-process, started on the tick the MAVLink start command took effect:
     with the same seed the two flights must be the same flight, sample for sample."""
     log_path = tmp_path / "speed10.npz"
-    with SitlProcess("--controller", TEST_CONTROLLER, "--seed", "2", "--log", str(log_path), speed=10.0) as v, \
-            RawGcs(v.gcs_port, speed=10.0) as gcs:
+    with (
+        SitlProcess("--controller", TEST_CONTROLLER, "--seed", "2", "--log", str(log_path), speed=10.0) as v,
+        RawGcs(v.gcs_port, speed=10.0) as gcs,
+    ):
         m = gcs.mavlink
         gcs.wait_armable()
         items = thesis_survey_mission(home_frame())
@@ -78,13 +100,22 @@ def test_survey_mission_at_speed_10_over_mavlink(tmp_path):
     t_armed = float(t[np.argmax(armed)])
 
     def reference(start_s: float, stop_at_s: float) -> dict:
-        return _flight(0.0, seed=2, duration_s=0.0, mission=thesis_survey_mission, network=False, wind=False,
-                       start_s=start_s, stop_at_s=stop_at_s)[1]
+        return _flight(
+            0.0,
+            seed=2,
+            duration_s=0.0,
+            mission=thesis_survey_mission,
+            network=False,
+            wind=False,
+            start_s=start_s,
+            stop_at_s=stop_at_s,
+        )[1]
 
     def prefix_gap(start_s: float) -> float:  # the first 15 s after arming, cheap to fly
         ref = reference(start_s, t_armed + 15.0)
         n = len(ref["t"])
         return float(np.abs(log["position"][:n] - ref["position"][:n]).max())
+
     candidates = [round(t_armed - 0.009 + k * 0.001, 3) for k in range(10)]
     gaps = {}
     for c in candidates:
@@ -97,8 +128,10 @@ def test_survey_mission_at_speed_10_over_mavlink(tmp_path):
     dev = np.linalg.norm(log["position"][:n] - ref["position"][:n], axis=1)
     err10 = tracking_error(log, FlightMode.AUTO_MISSION)
     err_ref = tracking_error(ref, FlightMode.AUTO_MISSION)
-    print(f"mission started at tick t={start_s:.3f} s; lockstep reference vs --speed 10 over MAVLink: "
-          f"max position difference {dev.max():.3g} m over {n} samples; mission error rms "
-          f"{err10.rms_m:.3f} m (reference {err_ref.rms_m:.3f} m)")
+    print(
+        f"mission started at tick t={start_s:.3f} s; lockstep reference vs --speed 10 over MAVLink: "
+        f"max position difference {dev.max():.3g} m over {n} samples; mission error rms "
+        f"{err10.rms_m:.3f} m (reference {err_ref.rms_m:.3f} m)"
+    )
     for k in ("position", "velocity", "euler", "u", "est_position", "ref_position"):
         assert np.array_equal(log[k][:n], ref[k][:n], equal_nan=True), f"{k} differs from the lockstep run"

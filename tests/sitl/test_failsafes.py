@@ -1,6 +1,7 @@
 """Failsafes over real UDP, each announced by STATUSTEXT: GCS link loss mid-mission runs
 NAV_DLL_ACT, offboard setpoint loss holds position, leaving the geofence returns to launch.
 The failsafe parameters come from a `--params` TOML file, as an operator would set them."""
+
 from __future__ import annotations
 
 import math
@@ -12,6 +13,7 @@ import pytest
 
 from flightcore.api.vehicle import FlightMode
 from sitl.flight_log import load_flight_log
+
 from .sitl_harness import TEST_CONTROLLER, RawGcs, SitlProcess, mission_items, square_latlon
 
 SPEED = 5.0
@@ -19,15 +21,27 @@ pytestmark = pytest.mark.slow
 
 
 def _mode(gcs: RawGcs, mode: FlightMode, timeout_s: float, since: int | None = None):
-    return gcs.wait("HEARTBEAT", lambda h: h.get_srcComponent() == 1
-                    and FlightMode.from_custom_mode(h.custom_mode) == mode, timeout_s, since)
+    return gcs.wait(
+        "HEARTBEAT",
+        lambda h: h.get_srcComponent() == 1 and FlightMode.from_custom_mode(h.custom_mode) == mode,
+        timeout_s,
+        since,
+    )
 
 
 def _vehicle(tmp_path, params: dict[str, float], *extra: str, speed: float = SPEED) -> SitlProcess:
     p = tmp_path / "failsafe.toml"
     p.write_text("[parameters]\n" + "".join(f"{k} = {v}\n" for k, v in params.items()))
-    return SitlProcess("--controller", TEST_CONTROLLER, "--params", str(p), "--log", str(tmp_path / "fs.npz"),
-                       *extra, speed=speed)
+    return SitlProcess(
+        "--controller",
+        TEST_CONTROLLER,
+        "--params",
+        str(p),
+        "--log",
+        str(tmp_path / "fs.npz"),
+        *extra,
+        speed=speed,
+    )
 
 
 def _start_mission(gcs: RawGcs, items) -> None:
@@ -82,9 +96,11 @@ def test_offboard_setpoint_loss_holds_position(tmp_path):
 
         def stream():
             while streaming.is_set():  # MAVSDK's 20 Hz, position + yaw (type_mask 2552)
-                gcs.conn.mav.set_position_target_local_ned_send(0, 1, 1, m.MAV_FRAME_LOCAL_NED, 2552,
-                                                                *target, 0, 0, 0, 0, 0, 0, 0.0, 0.0)
+                gcs.conn.mav.set_position_target_local_ned_send(
+                    0, 1, 1, m.MAV_FRAME_LOCAL_NED, 2552, *target, 0, 0, 0, 0, 0, 0, 0.0, 0.0
+                )
                 time.sleep(0.05)
+
         th = threading.Thread(target=stream, daemon=True)
         th.start()
         try:
@@ -98,8 +114,15 @@ def test_offboard_setpoint_loss_holds_position(tmp_path):
             th.join(1.0)
         _, text = gcs.wait_text("no offboard setpoint", 10.0, since)
         assert "Position hold" in text and "COM_OBL_RC_ACT=0" in text
-        hb = gcs.wait("HEARTBEAT", lambda h: h.get_srcComponent() == 1
-                      and FlightMode.from_custom_mode(h.custom_mode) != FlightMode.OFFBOARD, 5.0, since)
+        hb = gcs.wait(
+            "HEARTBEAT",
+            lambda h: (
+                h.get_srcComponent() == 1
+                and FlightMode.from_custom_mode(h.custom_mode) != FlightMode.OFFBOARD
+            ),
+            5.0,
+            since,
+        )
         assert FlightMode.from_custom_mode(hb.custom_mode) in (FlightMode.POSCTL, FlightMode.AUTO_LOITER)
         # It holds where it was: over the next 2 simulated seconds it stays within 0.5 m.
         time.sleep(2.0 / speed)

@@ -1,6 +1,7 @@
 """The vehicle app end to end: landing holds the vehicle on the ground even under a bad controller
 on the EKF estimate (thrust cut, disarm, rotors stop), a controller gain set over the parameter
 path applies on the next tick, and hostile sensor samples never bring the vehicle down."""
+
 from __future__ import annotations
 
 import math
@@ -10,11 +11,12 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
+from flightcore.api.vehicle import FlightMode
 from flightcore.commander.landing import LANDED_ON_GROUND
 from flightcore.estimation.samples import SensorFrame
-from flightcore.api.vehicle import FlightMode
 from sitl.app import VehicleApp
 from sitl.config import AppConfig
+
 from .sitl_harness import TEST_CONTROLLER
 
 
@@ -67,8 +69,14 @@ def test_estimate_stays_on_the_ground_after_a_mission_landing():
     app = _app()
     app.run_until(2.0)
     c = app.commander
-    c.set_mission(mission_items(local_points(c.frame, [(0.0, 0.0, 4.0), (6.0, 0.0, 4.0), (6.0, 6.0, 4.0)]),
-                                takeoff_alt_m=4.0, land=True, speed_m_s=2.0))
+    c.set_mission(
+        mission_items(
+            local_points(c.frame, [(0.0, 0.0, 4.0), (6.0, 0.0, 4.0), (6.0, 6.0, 4.0)]),
+            takeoff_alt_m=4.0,
+            land=True,
+            speed_m_s=2.0,
+        )
+    )
     assert c.start_mission().result == 0
     app.run_for(40.0, until=lambda: not c.armed)
     assert not c.armed
@@ -76,11 +84,11 @@ def test_estimate_stays_on_the_ground_after_a_mission_landing():
     log = app.log_arrays()
     landed = np.flatnonzero(log["armed"] & np.isnan(log["ref_position"][:, 2]) & (log["t"] > 5.0))
     assert landed.size  # armed on the ground with no reference: idling
-    assert np.isnan(log["ref_position"][landed[0]:, 2]).all()
+    assert np.isnan(log["ref_position"][landed[0] :, 2]).all()
     on = log["t"] > log["t"][-1] - 10.0
     assert log["est_position"][on, 2].min() > -0.03
     assert np.abs(log["est_velocity"][on, 2]).max() < 0.05
-    assert log["position"][landed[0]:, 2].max() < 0.01
+    assert log["position"][landed[0] :, 2].max() < 0.01
 
 
 def test_gain_set_over_mavlink_parameters_applies_on_the_next_tick():
@@ -100,15 +108,23 @@ def test_gain_set_over_mavlink_parameters_applies_on_the_next_tick():
 
 def _corrupt(frame: SensorFrame, rng: random.Random, p: float = 0.3) -> SensorFrame:
     """Each sensor's sample in the frame is replaced by a hostile one with probability p."""
+
     def bad() -> float:
         return rng.choice([math.nan, math.inf, -math.inf, 1e12, -1e30])
+
     imu = tuple(replace(s, accel_flu_m_s2=(bad(), 0.0, 9.8)) if rng.random() < p else s for s in frame.imu)
-    gps = tuple(replace(g, lat_deg=g.lat_deg + rng.choice([0.01, -0.3, bad()])) if rng.random() < p else g
-                for g in frame.gps)  # 1.1 km / 33 km jumps, or garbage
-    baro = tuple(replace(b, altitude_amsl_m=rng.choice([bad(), b.altitude_amsl_m + 500.0]))
-                 if rng.random() < p else b for b in frame.baro)
-    mag = tuple(replace(m, field_flu_gauss=rng.choice([(0.0, 0.0, 0.0), (bad(),) * 3])) if rng.random() < p else m
-                for m in frame.mag)
+    gps = tuple(
+        replace(g, lat_deg=g.lat_deg + rng.choice([0.01, -0.3, bad()])) if rng.random() < p else g
+        for g in frame.gps
+    )  # 1.1 km / 33 km jumps, or garbage
+    baro = tuple(
+        replace(b, altitude_amsl_m=rng.choice([bad(), b.altitude_amsl_m + 500.0])) if rng.random() < p else b
+        for b in frame.baro
+    )
+    mag = tuple(
+        replace(m, field_flu_gauss=rng.choice([(0.0, 0.0, 0.0), (bad(),) * 3])) if rng.random() < p else m
+        for m in frame.mag
+    )
     return replace(frame, imu=imu, gps=gps, baro=baro, mag=mag)
 
 
@@ -123,6 +139,7 @@ def test_hostile_sensor_samples_are_rejected_and_the_vehicle_keeps_flying(seed):
     def sample(state):
         frame = real(state)
         return _corrupt(frame, rng)
+
     sensors.sample = sample
     ekf = app.estimator.ekf
     before = sum(ekf.rejected.values())

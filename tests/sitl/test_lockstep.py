@@ -1,4 +1,5 @@
 """The lockstep scheduler: integer-tick clock, exact rates, causal order, pacing only at the edge."""
+
 from __future__ import annotations
 
 import math
@@ -52,14 +53,18 @@ def test_duplicate_names_and_bad_offsets_are_refused():
 
 
 @settings(max_examples=40, deadline=None)
-@given(st.lists(st.sampled_from([1000.0, 500.0, 250.0, 200.0, 100.0, 50.0, 10.0, 1.0]), min_size=1,
-                max_size=5), st.integers(1, 3000))
+@given(
+    st.lists(st.sampled_from([1000.0, 500.0, 250.0, 200.0, 100.0, 50.0, 10.0, 1.0]), min_size=1, max_size=5),
+    st.integers(1, 3000),
+)
 def test_each_task_runs_floor_ceil_of_rate_times_duration(rates, n_ticks):
     sched = LockstepScheduler(1e-3)
     counts = [0] * len(rates)
     for i, r in enumerate(rates):
+
         def bump(t, i=i):
             counts[i] += 1
+
         sched.add(f"t{i}", r, bump)
     sched.run(n_ticks)
     for r, c in zip(rates, counts):
@@ -119,6 +124,7 @@ def test_run_until_stops_on_flag_between_chunks():
 
     def count(t):
         n[0] += 1
+
     sched.add("count", 1000.0, count)
     sched.run_until(math.inf, should_stop=lambda: n[0] >= 10, chunk_ticks=4)
     assert n[0] == 12  # stops at the first chunk boundary after the flag rises

@@ -2,6 +2,7 @@
 body rates + thrust, type_mask ignore-bits decoded by the bridge, the attitude loop alone flying
 the target (position loop bypassed), thrust as PX4's normalised collective thrust, and the
 COM_OF_LOSS_T failsafe from an attitude stream. In-process (no sockets), simulated time."""
+
 from __future__ import annotations
 
 import math
@@ -9,12 +10,13 @@ import math
 import pytest
 from pymavlink.dialects.v20 import common as mavlink
 
-from flightcore.commander import frames
 from flightcore import rotations
-from mavlink_bridge.offboard import decode
 from flightcore.api.vehicle import FlightMode
+from flightcore.commander import frames
+from mavlink_bridge.offboard import decode
 from sitl.app import VehicleApp
 from sitl.config import AppConfig
+
 from .sitl_harness import TEST_CONTROLLER
 
 ACCEPTED = mavlink.MAV_RESULT_ACCEPTED
@@ -30,8 +32,12 @@ def attitude_target(mask, roll=0.0, pitch=0.0, yaw=0.0, rates=(0.0, 0.0, 0.0), t
 @pytest.fixture
 def hovering():
     """A vehicle taken off to 6 m, holding (each test its own: xdist may split the file)."""
-    app = VehicleApp(AppConfig(speed=0.0, network=False, controller=TEST_CONTROLLER,
-                               estimator="truth", status_interval_s=0.0), status_stream=None)
+    app = VehicleApp(
+        AppConfig(
+            speed=0.0, network=False, controller=TEST_CONTROLLER, estimator="truth", status_interval_s=0.0
+        ),
+        status_stream=None,
+    )
     c = app.commander
     c.parameters.set("MIS_TAKEOFF_ALT", 6.0)
     app.run_for(0.5)
@@ -53,7 +59,8 @@ def stream(app, msg, seconds, rate_hz=50.0):
 def test_hover_throttle_parameter_is_the_vehicles(hovering):
     p = hovering.vehicle_params
     assert hovering.store["MPC_THR_HOVER"] == pytest.approx(
-        p.mass_kg * p.gravity_m_s2 / (4 * p.k_thrust_n_s2 * p.omega_max_rad_s ** 2), rel=1e-6)
+        p.mass_kg * p.gravity_m_s2 / (4 * p.k_thrust_n_s2 * p.omega_max_rad_s**2), rel=1e-6
+    )
 
 
 def enter_offboard(app):

@@ -1,5 +1,6 @@
 """A raw pymavlink ground station flies `sitl run` on the GCS link: parameters, mission upload
 and download round trip, arm, take-off, mission, RTL, land, disarm — message by message."""
+
 from __future__ import annotations
 
 import math
@@ -9,6 +10,7 @@ import pytest
 
 from flightcore.api.vehicle import FlightMode
 from sitl.flight_log import load_flight_log, tracking_error
+
 from .sitl_harness import TEST_CONTROLLER, RawGcs, SitlProcess, mission_items, square_latlon
 
 SPEED = 4.0
@@ -25,8 +27,10 @@ def armed(hb) -> bool:
 @pytest.mark.slow
 def test_pymavlink_raw_messages_full_flight(tmp_path):
     log_path = tmp_path / "raw.npz"
-    with SitlProcess("--controller", TEST_CONTROLLER, "--log", str(log_path), speed=SPEED) as vehicle, \
-            RawGcs(vehicle.gcs_port, speed=SPEED) as gcs:
+    with (
+        SitlProcess("--controller", TEST_CONTROLLER, "--log", str(log_path), speed=SPEED) as vehicle,
+        RawGcs(vehicle.gcs_port, speed=SPEED) as gcs,
+    ):
         m = gcs.mavlink
         hb = gcs.heartbeat()
         assert (hb.type, hb.autopilot) == (m.MAV_TYPE_QUADROTOR, m.MAV_AUTOPILOT_PX4)
@@ -42,6 +46,7 @@ def test_pymavlink_raw_messages_full_flight(tmp_path):
         def have_all(_):
             names.update(p.param_id for p in gcs.all("PARAM_VALUE", since))
             return len(names) >= total
+
         gcs.wait("PARAM_VALUE", have_all, timeout_s=20.0, since=since)
         assert {"MIS_TAKEOFF_ALT", "RTL_RETURN_ALT", "MPC_XY_CRUISE", "NAV_DLL_ACT", "FC_KP_X"} <= names
         echo = gcs.param_set("MIS_TAKEOFF_ALT", 5.0)
@@ -63,7 +68,13 @@ def test_pymavlink_raw_messages_full_flight(tmp_path):
         back = gcs.download_mission()
         assert len(back) == len(items)
         for sent, got in zip(items, back):
-            assert (got.seq, got.frame, got.command, got.x, got.y) == (sent.seq, sent.frame, sent.command, sent.x, sent.y)
+            assert (got.seq, got.frame, got.command, got.x, got.y) == (
+                sent.seq,
+                sent.frame,
+                sent.command,
+                sent.x,
+                sent.y,
+            )
             assert got.z == pytest.approx(sent.z)
             for k in ("param1", "param2", "param3", "param4"):
                 a, b = getattr(sent, k), getattr(got, k)
@@ -76,10 +87,14 @@ def test_pymavlink_raw_messages_full_flight(tmp_path):
         assert gcs.command(m.MAV_CMD_COMPONENT_ARM_DISARM, 1) == m.MAV_RESULT_ACCEPTED
         gcs.wait("HEARTBEAT", lambda h: h.get_srcComponent() == 1 and armed(h), 5.0)
         home = gcs.wait("HOME_POSITION", timeout_s=10.0)
-        res = gcs.command(m.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, math.nan, math.nan, math.nan, home.altitude / 1000.0 + 5.0)
+        res = gcs.command(
+            m.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, math.nan, math.nan, math.nan, home.altitude / 1000.0 + 5.0
+        )
         assert res == m.MAV_RESULT_ACCEPTED
         gcs.wait("GLOBAL_POSITION_INT", lambda g: g.relative_alt > 4700, 30.0)
-        gcs.wait("HEARTBEAT", lambda h: h.get_srcComponent() == 1 and hb_mode(h) == FlightMode.AUTO_LOITER, 10.0)
+        gcs.wait(
+            "HEARTBEAT", lambda h: h.get_srcComponent() == 1 and hb_mode(h) == FlightMode.AUTO_LOITER, 10.0
+        )
 
         # --- mission: DO_SET_MODE AUTO.MISSION, every item reached, state COMPLETE ------------------------
         since = gcs.mark()

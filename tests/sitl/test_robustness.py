@@ -5,6 +5,7 @@ The vehicle runs in-process at full speed (the lockstep clock does not care), th
 over real UDP from another socket. The same mission is flown once without the flood from the
 same seed and start tick: lockstep makes that the exact reference for "its normal error".
 """
+
 from __future__ import annotations
 
 import json
@@ -18,8 +19,9 @@ from flightcore.api.vehicle import FlightMode
 from sitl.app import VehicleApp
 from sitl.config import AppConfig
 from sitl.flight_log import tracking_error
-from .sitl_harness import TEST_CONTROLLER, free_udp_port, mission_items, square_latlon
+
 from . import fuzz_datagrams
+from .sitl_harness import TEST_CONTROLLER, free_udp_port, mission_items, square_latlon
 
 N_DATAGRAMS = 100_000
 WINDOW = 64
@@ -27,8 +29,17 @@ START_S = 5.0  # EKF converged; the mission starts at this tick in both flights
 
 
 def _app(network: bool, speed: float = 0.0) -> VehicleApp:
-    cfg = AppConfig(speed=speed, network=network, gcs_port=free_udp_port(), api_port=free_udp_port(),
-                    gcs_bind_port=0, api_bind_port=0, controller=TEST_CONTROLLER, seed=11, status_interval_s=0.0)
+    cfg = AppConfig(
+        speed=speed,
+        network=network,
+        gcs_port=free_udp_port(),
+        api_port=free_udp_port(),
+        gcs_bind_port=0,
+        api_bind_port=0,
+        controller=TEST_CONTROLLER,
+        seed=11,
+        status_interval_s=0.0,
+    )
     return VehicleApp(cfg, status_stream=None, record=True)
 
 
@@ -74,6 +85,7 @@ def test_hundred_thousand_bad_datagrams_during_a_mission():
             _fly(app, lambda: blast_done.is_set() and app.now_s >= t_done, limit_s=600.0)
         except BaseException as exc:  # an exception escaping the vehicle fails the test
             failure.append(exc)
+
     flight = threading.Thread(target=fly, daemon=True)
     flight.start()
     while app.now_s < START_S + 1.0:
@@ -89,6 +101,7 @@ def test_hundred_thousand_bad_datagrams_during_a_mission():
         return counters[0].datagrams_in + counters[1].datagrams_in
 
     import socket
+
     with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
         for i, data in enumerate(fuzz_datagrams.datagrams(N_DATAGRAMS, seed=5)):
             s.sendto(data, ("127.0.0.1", ports[i % 2]))
@@ -120,14 +133,24 @@ def test_hundred_thousand_bad_datagrams_during_a_mission():
             bad_reasons[k] = bad_reasons.get(k, 0) + v
     fuzz_log = _log_arrays(app)
     fuzz_err = tracking_error(fuzz_log, FlightMode.AUTO_MISSION)
-    identical = all(np.array_equal(clean_log[k], fuzz_log[k][:len(clean_log[k])], equal_nan=True)
-                    for k in ("position", "u"))
-    report = {"datagrams_sent": sent, "datagrams_received": n_received, "dropped_by_kernel": dropped, "bad_frames": c["bad_frames"],
-              "bad_reasons": bad_reasons, "handler_errors": c["handler_errors"],
-              "good_frames": sum(link["frames_in"] for link in c["links"].values()),
-              "blast_wall_s": round(blast_s, 1), "sim_s_at_end_of_blast": round(sim_during_blast, 1),
-              "mission_error_clean": clean_err.as_dict(), "mission_error_fuzzed": fuzz_err.as_dict(),
-              "flight_log_identical_to_clean": identical}
+    identical = all(
+        np.array_equal(clean_log[k], fuzz_log[k][: len(clean_log[k])], equal_nan=True)
+        for k in ("position", "u")
+    )
+    report = {
+        "datagrams_sent": sent,
+        "datagrams_received": n_received,
+        "dropped_by_kernel": dropped,
+        "bad_frames": c["bad_frames"],
+        "bad_reasons": bad_reasons,
+        "handler_errors": c["handler_errors"],
+        "good_frames": sum(link["frames_in"] for link in c["links"].values()),
+        "blast_wall_s": round(blast_s, 1),
+        "sim_s_at_end_of_blast": round(sim_during_blast, 1),
+        "mission_error_clean": clean_err.as_dict(),
+        "mission_error_fuzzed": fuzz_err.as_dict(),
+        "flight_log_identical_to_clean": identical,
+    }
     print("\nrobustness:", json.dumps(report, indent=1, default=float))
 
     assert n_received >= N_DATAGRAMS  # every datagram reached the vehicle's parser

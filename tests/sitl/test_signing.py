@@ -1,5 +1,6 @@
 """MAVLink 2 signing with the default per-link policy: the GCS link takes signed frames only, the
 API link also takes unsigned ones (MAVSDK cannot sign); everything the vehicle sends is signed."""
+
 from __future__ import annotations
 
 from .sitl_harness import TEST_CONTROLLER, RawGcs, SitlProcess

@@ -1,5 +1,6 @@
 """The compiled plant kernels compute what their own Python source computes (flightcore.jit:
 one implementation, compiled or not), over wide inputs."""
+
 from __future__ import annotations
 
 import math
@@ -25,8 +26,7 @@ def _python(kernel: Callable[..., Any]) -> Callable[..., Any]:
 
 
 def _close(a: tuple[float, ...], b: tuple[float, ...]) -> bool:
-    return len(a) == len(b) and all(
-        math.isclose(x, y, rel_tol=1e-12, abs_tol=1e-12) for x, y in zip(a, b))
+    return len(a) == len(b) and all(math.isclose(x, y, rel_tol=1e-12, abs_tol=1e-12) for x, y in zip(a, b))
 
 
 @settings(max_examples=50, deadline=None)
@@ -41,8 +41,21 @@ def test_thesis_kernel_equals_its_python(values: list[float], h: float) -> None:
 def test_rigid_body_kernel_equals_its_python(values: list[float], h: float, decay: float) -> None:
     # state 17 + command 4 + wrench 6 from `values`; vehicle constants of the default airframe's
     # order of magnitude (positive masses and inertias)
-    consts = (decay, decay * decay, 1.0 / 0.65, 9.81, 7.5e-3, 7.5e-3, 1.3e-2, 6e-5, 0.1, 0.01,
-              3.13e-5, 0.225 * 3.13e-5 / math.sqrt(2.0), 7.5e-7)
+    consts = (
+        decay,
+        decay * decay,
+        1.0 / 0.65,
+        9.81,
+        7.5e-3,
+        7.5e-3,
+        1.3e-2,
+        6e-5,
+        0.1,
+        0.01,
+        3.13e-5,
+        0.225 * 3.13e-5 / math.sqrt(2.0),
+        7.5e-7,
+    )
     values[6] = 1.0 + abs(values[6])  # qw: a quaternion away from zero (the kernel normalises it)
     args = (h, *values, *consts)
     assert _close(rigid_body_substep(*args), _python(rigid_body_substep)(*args))

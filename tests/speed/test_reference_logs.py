@@ -5,6 +5,7 @@ climb) of each controller on each plant, written by `python -m benchmarks.refere
 commit. Every sampled value of today's flight must match to 1e-9 relative (1e-12 absolute for
 values that are zero in the reference, e.g. the rates on the ground).
 """
+
 from __future__ import annotations
 
 from pathlib import Path
@@ -33,13 +34,14 @@ def test_fixture_covers_every_controller_and_plant(reference: dict[str, np.ndarr
 
 @pytest.mark.parametrize("plant", PLANTS)
 @pytest.mark.parametrize("controller", CONTROLLERS)
-def test_flight_matches_reference(reference: dict[str, np.ndarray], controller: str,
-                                  plant: str) -> None:
+def test_flight_matches_reference(reference: dict[str, np.ndarray], controller: str, plant: str) -> None:
     want = reference[f"{controller}@{plant}"]
     got = sampled_table(fly(controller, plant))
     assert got.shape == want.shape
     bad = ~np.isclose(got, want, rtol=RTOL, atol=ATOL)
     if bad.any():
         row, col = np.argwhere(bad)[0]
-        pytest.fail(f"{controller} on {plant}: {int(bad.sum())} samples differ; first at sample "
-                    f"{row} column {col}: {got[row, col]!r} vs reference {want[row, col]!r}")
+        pytest.fail(
+            f"{controller} on {plant}: {int(bad.sum())} samples differ; first at sample "
+            f"{row} column {col}: {got[row, col]!r} vs reference {want[row, col]!r}"
+        )

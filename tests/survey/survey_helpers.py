@@ -2,17 +2,22 @@
 
 A plain module, not a package: a `tests/survey/__init__.py` would make pytest import this folder
 as `survey` and shadow the real package."""
+
 from __future__ import annotations
 
-from typing import Sequence
+from collections.abc import Sequence
 
 import shapely
 
 from survey.field import Field, LatLon, field_from_rings, local_crs_for
 
 
-def field_from_local(shell_m: Sequence[tuple[float, float]], holes_m: Sequence[Sequence[tuple[float, float]]] = (),
-                     origin: LatLon = LatLon(10.4232523, 37.8881862), name: str = "test") -> Field:
+def field_from_local(
+    shell_m: Sequence[tuple[float, float]],
+    holes_m: Sequence[Sequence[tuple[float, float]]] = (),
+    origin: LatLon = LatLon(10.4232523, 37.8881862),
+    name: str = "test",
+) -> Field:
     """A field given in metres East/North of `origin` (projected in the origin's UTM/UPS zone)."""
     crs = local_crs_for(origin.lat_deg, origin.lon_deg)
     probe = Field(((origin.lon_deg, origin.lat_deg),) * 4, (), origin, int(crs.to_epsg()))

@@ -1,12 +1,20 @@
 """Camera geometry against independent numbers (docs/references.md S3-S4, docs/thesis.md slip 9, QGC formulas)."""
+
 from __future__ import annotations
 
 import math
 
 import pytest
 
-from survey.camera import (GOPRO_HERO9_LINEAR, GOPRO_HERO9_THESIS, GOPRO_HERO9_WIDE, PRESETS, CameraError,
-                           camera_by_name, custom_camera)
+from survey.camera import (
+    GOPRO_HERO9_LINEAR,
+    GOPRO_HERO9_THESIS,
+    GOPRO_HERO9_WIDE,
+    PRESETS,
+    CameraError,
+    camera_by_name,
+    custom_camera,
+)
 
 
 def test_thesis_footprint_is_155_deg_read_as_a_diagonal():
@@ -54,7 +62,9 @@ def test_custom_camera_is_qgc_pinhole():
     assert cam.gsd_mm_px(4.0) == pytest.approx(density_cm * 10.0)
     assert cam.gsd_mm_px(4.0) == pytest.approx(1.59, abs=0.005)  # docs/references.md S4
     w, h = cam.footprint_m(4.0)
-    assert w == pytest.approx(5184 * density_cm / 100) and h == pytest.approx(3888 * density_cm / 100 * (4.55 / 6.17) / (3888 / 5184))
+    assert w == pytest.approx(5184 * density_cm / 100) and h == pytest.approx(
+        3888 * density_cm / 100 * (4.55 / 6.17) / (3888 / 5184)
+    )
     assert (w, h) == pytest.approx((4 * 6.17 / 3.0, 4 * 4.55 / 3.0))
 
 

@@ -1,4 +1,5 @@
 """Outputs: QGC .plan (re-read with identical items, QGC's structure), WPL, GeoJSON, trajectory, PNG."""
+
 from __future__ import annotations
 
 import copy
@@ -12,8 +13,16 @@ from survey.export.qgc_plan import parse_plan_document, plan_document, read_plan
 from survey.export.trajectory import load_trajectory
 from survey.export.wpl import parse_wpl, read_wpl
 from survey.field import parse_field
-from survey.mission import (DO_CHANGE_SPEED, DO_SET_CAM_TRIGG_DIST, IMAGE_START_CAPTURE, IMAGE_STOP_CAPTURE,
-                            NAV_LAND, NAV_RETURN_TO_LAUNCH, NAV_TAKEOFF, NAV_WAYPOINT)
+from survey.mission import (
+    DO_CHANGE_SPEED,
+    DO_SET_CAM_TRIGG_DIST,
+    IMAGE_START_CAPTURE,
+    IMAGE_STOP_CAPTURE,
+    NAV_LAND,
+    NAV_RETURN_TO_LAUNCH,
+    NAV_TAKEOFF,
+    NAV_WAYPOINT,
+)
 from survey.plan import PlanOptions, make_plan
 
 from .survey_helpers import field_from_local
@@ -26,6 +35,7 @@ def _items_equal(a, b):
 @pytest.mark.parametrize("trigger", ["distance", "time", "waypoint"])
 def test_plan_round_trip_identical_items(tmp_path, thesis_plan, trigger):
     from dataclasses import replace
+
     plan = make_plan(thesis_plan.field, replace(thesis_plan.options, trigger=trigger))
     path = tmp_path / "m.plan"
     write_file(plan, path)
@@ -55,8 +65,12 @@ def test_plan_has_the_structure_qgc_expects(tmp_path, thesis_plan):
     assert ts["version"] == 2 and ts["CameraShots"] == 9
     assert ts["CameraCalc"]["AdjustedFootprintSide"] == 36.0 and ts["CameraCalc"]["DistanceToSurface"] == 5.0
     sub = ts["Items"]
-    jump_ids = [m["items"][0]["doJumpId"], m["items"][1]["doJumpId"], *(s["doJumpId"] for s in sub),
-                m["items"][3]["doJumpId"]]
+    jump_ids = [
+        m["items"][0]["doJumpId"],
+        m["items"][1]["doJumpId"],
+        *(s["doJumpId"] for s in sub),
+        m["items"][3]["doJumpId"],
+    ]
     assert jump_ids == list(range(1, len(jump_ids) + 1))
     for it in [m["items"][0], m["items"][1], *sub, m["items"][3]]:
         assert it["type"] == "SimpleItem" and len(it["params"]) == 7 and isinstance(it["autoContinue"], bool)
@@ -90,16 +104,19 @@ def test_validation_catches_what_qgc_would_reject(thesis_plan):
     def swap_item(d):
         p = sub(d)[0]["params"]
         p[4], p[5] = p[5], p[4]
+
     assert "swapped" in broken(swap_item)
 
     def swap_polygon(d):
         d["mission"]["items"][2]["polygon"] = [[b, a] for a, b in d["mission"]["items"][2]["polygon"]]
+
     assert "swapped" in broken(swap_polygon)  # 37.9 N, 10.4 E is valid, but 3,000 km from home
 
     def swap_all(d):
         for it in sub(d):
             if it["command"] == NAV_WAYPOINT:
                 it["params"][4], it["params"][5] = it["params"][5], it["params"][4]
+
     assert "swapped" in broken(swap_all)
     assert "[lat, lon]" in broken(lambda d: d["mission"]["items"][2].update(polygon=[[137.9, 10.4]] * 3))
     assert parse_plan_document([])[0] is None
@@ -137,6 +154,7 @@ def test_plan_and_wpl_from_a_cover_plan_with_a_hole_agree(tmp_path):
 
 def test_time_trigger_items(thesis_plan):
     from dataclasses import replace
+
     plan = make_plan(thesis_plan.field, replace(thesis_plan.options, trigger="time"))
     starts = [i for i in plan.mission.items if i.command == IMAGE_START_CAPTURE]
     stops = [i for i in plan.mission.items if i.command == IMAGE_STOP_CAPTURE]
@@ -159,7 +177,9 @@ def test_geojson_is_lon_lat(tmp_path, thesis_plan):
     assert signed > 0  # RFC 7946: exterior counter-clockwise
     # re-reading our own GeoJSON gives the same field
     (tmp_path / "f.geojson").write_text(json.dumps(field))
-    assert parse_field(str(tmp_path / "f.geojson")).area_m2 == pytest.approx(thesis_plan.field.area_m2, rel=1e-9)
+    assert parse_field(str(tmp_path / "f.geojson")).area_m2 == pytest.approx(
+        thesis_plan.field.area_m2, rel=1e-9
+    )
 
 
 def test_trajectory_files(tmp_path, thesis_plan):

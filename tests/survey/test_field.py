@@ -1,4 +1,5 @@
 """Field input: sizes, origin, GeoJSON / KML, projection, and the errors for bad fields."""
+
 from __future__ import annotations
 
 import json
@@ -7,8 +8,18 @@ import math
 import pytest
 from pyproj import Geod
 
-from survey.field import (MAX_FIELD_AREA_M2, MIN_FIELD_AREA_M2, THESIS_ORIGIN, FieldError, LatLon,
-                          load_field_file, local_crs_for, parse_field, parse_lat_lon, parse_size)
+from survey.field import (
+    MAX_FIELD_AREA_M2,
+    MIN_FIELD_AREA_M2,
+    THESIS_ORIGIN,
+    FieldError,
+    LatLon,
+    load_field_file,
+    local_crs_for,
+    parse_field,
+    parse_lat_lon,
+    parse_size,
+)
 
 from .survey_helpers import field_from_local
 
@@ -31,8 +42,15 @@ def test_bad_origin(text):
         parse_lat_lon(text)
 
 
-@pytest.mark.parametrize("spec,size", [("1ha", (100.0, 100.0)), ("2.5ha", (math.sqrt(25e3),) * 2),
-                                       ("100x50m", (100.0, 50.0)), ("5000m2", (math.sqrt(5e3),) * 2)])
+@pytest.mark.parametrize(
+    "spec,size",
+    [
+        ("1ha", (100.0, 100.0)),
+        ("2.5ha", (math.sqrt(25e3),) * 2),
+        ("100x50m", (100.0, 50.0)),
+        ("5000m2", (math.sqrt(5e3),) * 2),
+    ],
+)
 def test_sizes(spec, size):
     assert parse_size(spec) == pytest.approx(size)
     f = parse_field(spec)
@@ -75,14 +93,28 @@ def _square_lonlat(lon0=37.888, lat0=10.423, d=0.001):
 
 def test_geojson_forms_agree(tmp_path):
     ring = _square_lonlat()
-    hole = [[37.8883, 10.4233], [37.8883, 10.4236], [37.8886, 10.4236], [37.8886, 10.4233], [37.8883, 10.4233]]
+    hole = [
+        [37.8883, 10.4233],
+        [37.8883, 10.4236],
+        [37.8886, 10.4236],
+        [37.8886, 10.4233],
+        [37.8883, 10.4233],
+    ]
     poly = {"type": "Polygon", "coordinates": [ring, hole]}
     docs = {
         "polygon.geojson": poly,
         "feature.geojson": {"type": "Feature", "properties": {}, "geometry": poly},
-        "collection.geojson": {"type": "FeatureCollection", "features": [
-            {"type": "Feature", "properties": {}, "geometry": {"type": "Point", "coordinates": [37.9, 10.4]}},
-            {"type": "Feature", "properties": {}, "geometry": poly}]},
+        "collection.geojson": {
+            "type": "FeatureCollection",
+            "features": [
+                {
+                    "type": "Feature",
+                    "properties": {},
+                    "geometry": {"type": "Point", "coordinates": [37.9, 10.4]},
+                },
+                {"type": "Feature", "properties": {}, "geometry": poly},
+            ],
+        },
         "multi.json": {"type": "MultiPolygon", "coordinates": [[ring, hole]]},
     }
     areas = []
@@ -109,14 +141,21 @@ def test_kml_with_hole(tmp_path):
 </Polygon></Placemark></Document></kml>"""
     (tmp_path / "plot.kml").write_text(kml)
     f = parse_field(str(tmp_path / "plot.kml"))
-    (tmp_path / "plot.geojson").write_text(json.dumps(
-        {"type": "Polygon", "coordinates": [_square_lonlat(), [[float(v) for v in t.split(",")] for t in hole.split()]]}))
+    (tmp_path / "plot.geojson").write_text(
+        json.dumps(
+            {
+                "type": "Polygon",
+                "coordinates": [_square_lonlat(), [[float(v) for v in t.split(",")] for t in hole.split()]],
+            }
+        )
+    )
     g = parse_field(str(tmp_path / "plot.geojson"))
     assert f.area_m2 == pytest.approx(g.area_m2, rel=1e-12)
     assert len(f.polygon_m.interiors) == 1
 
 
 # --- bad fields: each a clear error naming the problem ---------------------------------------------
+
 
 def _write(tmp_path, coords, name="f.geojson"):
     (tmp_path / name).write_text(json.dumps({"type": "Polygon", "coordinates": coords}))
@@ -125,11 +164,16 @@ def _write(tmp_path, coords, name="f.geojson"):
 
 BAD = {
     "open ring": ([[[37.888, 10.423], [37.889, 10.423], [37.889, 10.424], [37.888, 10.424]]], "not closed"),
-    "self-intersection": ([[[37.888, 10.423], [37.889, 10.424], [37.889, 10.423], [37.888, 10.424],
-                            [37.888, 10.423]]], "intersects itself"),
+    "self-intersection": (
+        [[[37.888, 10.423], [37.889, 10.424], [37.889, 10.423], [37.888, 10.424], [37.888, 10.423]]],
+        "intersects itself",
+    ),
     "1 m2": ([_square_lonlat(d=0.000009)], "too small"),
     "10000 ha": ([_square_lonlat(d=0.9)], "too large"),
-    "lat > 90": ([[[37.888, 95.0], [37.889, 95.0], [37.889, 95.001], [37.888, 95.0]]], "latitude 95.0 out of range"),
+    "lat > 90": (
+        [[[37.888, 95.0], [37.889, 95.0], [37.889, 95.001], [37.888, 95.0]]],
+        "latitude 95.0 out of range",
+    ),
     "lon > 180": ([[[181.0, 10.0], [181.001, 10.0], [181.001, 10.001], [181.0, 10.0]]], "longitude 181.0"),
     "too few positions": ([[[37.888, 10.423], [37.889, 10.423], [37.888, 10.423]]], "at least 4 positions"),
     "empty": ([[]], "empty"),
@@ -166,8 +210,10 @@ def test_swapped_lat_lon_is_named_as_such(tmp_path):
         parse_field(_write(tmp_path, coords))
 
 
-@pytest.mark.parametrize("spec,expected", [("0.0001ha", "too small"), ("10000ha", "too large"),
-                                           ("nonsense", "not a size"), ("0x10m", "positive")])
+@pytest.mark.parametrize(
+    "spec,expected",
+    [("0.0001ha", "too small"), ("10000ha", "too large"), ("nonsense", "not a size"), ("0x10m", "positive")],
+)
 def test_bad_sizes(spec, expected):
     with pytest.raises(FieldError, match=expected):
         parse_field(spec)
@@ -177,8 +223,17 @@ def test_bad_files(tmp_path):
     (tmp_path / "a.geojson").write_text("{not json")
     with pytest.raises(FieldError, match="not valid JSON"):
         parse_field(str(tmp_path / "a.geojson"))
-    (tmp_path / "b.geojson").write_text(json.dumps({"type": "FeatureCollection", "features": [
-        {"type": "Feature", "geometry": {"type": "Polygon", "coordinates": [_square_lonlat()]}}] * 2}))
+    (tmp_path / "b.geojson").write_text(
+        json.dumps(
+            {
+                "type": "FeatureCollection",
+                "features": [
+                    {"type": "Feature", "geometry": {"type": "Polygon", "coordinates": [_square_lonlat()]}}
+                ]
+                * 2,
+            }
+        )
+    )
     with pytest.raises(FieldError, match="2 polygons"):
         parse_field(str(tmp_path / "b.geojson"))
     (tmp_path / "c.kml").write_text("<kml><Document/></kml>")
@@ -197,6 +252,7 @@ def test_limits_are_documented_values():
 
 def test_antimeridian_is_rejected():
     from survey.field import field_from_rings
+
     ring = [[179.9995, 0.0], [-179.9995, 0.0], [-179.9995, 0.001], [179.9995, 0.001], [179.9995, 0.0]]
     with pytest.raises(FieldError, match="antimeridian"):
         field_from_rings(ring)

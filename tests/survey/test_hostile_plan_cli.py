@@ -7,6 +7,7 @@ once with the number, never a traceback, a MemoryError or a run of minutes. The 
 grows linearly with the field's vertex count (candidate headings from a simplified hull; shapely
 prepared geometry), not with its square.
 """
+
 from __future__ import annotations
 
 import json
@@ -27,8 +28,12 @@ def _wavy_field(path, n: int, radius_m: float = 100.0) -> str:
     for k in range(n):
         a = 2 * math.pi * k / n
         r = radius_m * (1 + 0.05 * math.sin(7 * a))
-        pts.append([LON0 + r * math.cos(a) / (111_320 * math.cos(math.radians(LAT0))),
-                    LAT0 + r * math.sin(a) / 111_320])
+        pts.append(
+            [
+                LON0 + r * math.cos(a) / (111_320 * math.cos(math.radians(LAT0))),
+                LAT0 + r * math.sin(a) / 111_320,
+            ]
+        )
     pts.append(pts[0])
     path.write_text(json.dumps({"type": "Polygon", "coordinates": [pts]}))
     return str(path)
@@ -52,10 +57,15 @@ def test_f14_a_field_beyond_the_documented_vertex_count_is_refused(tmp_path, cap
     assert f"{MAX_FIELD_VERTICES + 1}" in err and "vertices" in err and "Traceback" not in err
 
 
-@pytest.mark.parametrize("args", [
-    ["--spacing", "1e-9"], ["--photo-spacing", "1e-9"], ["--spacing", "0.001"],
-    ["--mode", "cover", "--altitude-above-canopy", "0.001"],
-])
+@pytest.mark.parametrize(
+    "args",
+    [
+        ["--spacing", "1e-9"],
+        ["--photo-spacing", "1e-9"],
+        ["--spacing", "0.001"],
+        ["--mode", "cover", "--altitude-above-canopy", "0.001"],
+    ],
+)
 def test_f15_spacing_that_would_make_too_many_lanes_or_photos_is_refused_at_once(args, capsys):
     """Finding 15: 1e-9 m asked for 745 GiB, 0.001 m ran 33-73 s into a MemoryError. Refused before
     any grid is built, naming the number and the limit (MAX_LANES / MAX_PHOTOS)."""
@@ -67,25 +77,86 @@ def test_f15_spacing_that_would_make_too_many_lanes_or_photos_is_refused_at_once
 
 # --- the rest of the class: CLI arguments at the edges ------------------------------------------
 _EDGE_ARGS = [
-    ["--spacing", "0"], ["--spacing", "-1"], ["--spacing", "nan"], ["--spacing", "inf"], ["--spacing", "1e308"],
-    ["--photo-spacing", "nan"], ["--photo-spacing", "0.0001"], ["--photo-spacing", "1e308"],
-    ["--speed", "0"], ["--speed", "1e-9"], ["--speed", "nan"], ["--speed", "1e9"],
-    ["--altitude-above-canopy", "0"], ["--altitude-above-canopy", "-1"], ["--altitude-above-canopy", "1e6"],
-    ["--altitude-above-canopy", "nan"], ["--crop-height", "nan"], ["--crop-height", "-5"],
-    ["--heading", "nan"], ["--heading", "inf"], ["--heading", "1e308"],
-    ["--hold", "-1"], ["--hold", "nan"], ["--trigger", "waypoint", "--hold", "1e12"],
-    ["--side-overlap", "100"], ["--side-overlap", "1e9"], ["--side-overlap", "-5"], ["--side-overlap", "nan"],
-    ["--mode", "cover", "--side-overlap", "99.99999"], ["--mode", "cover", "--front-overlap", "99.99999"],
-    ["--battery-wh", "0"], ["--battery-wh", "nan"], ["--battery-reserve", "100"], ["--battery-reserve", "nan"],
-    ["--drive-efficiency", "0"], ["--drive-efficiency", "nan"], ["--rotor-radius-m", "0"],
-    ["--rotor-radius-m", "nan"], ["--origin", "95,0"], ["--origin", "nan,nan"], ["--home", "1e308,0"],
-    ["--field", "1e-9ha"], ["--field", "1e12ha"], ["--field", "0x0m"], ["--field", "nanha"],
-    ["--field", "1e308x1e308m"], ["--field", "/nonexistent/field.geojson"], ["--field", "/tmp"],
-    ["-o", "/nonexistent/dir/x.plan"], ["-o", "/tmp"], ["-o", "x.unknownext"],
-    ["--camera", "custom"], ["--camera", "custom", "--sensor-width-mm", "0", "--sensor-height-mm", "1",
-                             "--focal-length-mm", "1", "--image-width-px", "1", "--image-height-px", "1"],
-    ["--camera", "custom", "--sensor-width-mm", "6", "--sensor-height-mm", "4", "--focal-length-mm", "3",
-     "--image-width-px", "1000000000", "--image-height-px", "1000000000"],
+    ["--spacing", "0"],
+    ["--spacing", "-1"],
+    ["--spacing", "nan"],
+    ["--spacing", "inf"],
+    ["--spacing", "1e308"],
+    ["--photo-spacing", "nan"],
+    ["--photo-spacing", "0.0001"],
+    ["--photo-spacing", "1e308"],
+    ["--speed", "0"],
+    ["--speed", "1e-9"],
+    ["--speed", "nan"],
+    ["--speed", "1e9"],
+    ["--altitude-above-canopy", "0"],
+    ["--altitude-above-canopy", "-1"],
+    ["--altitude-above-canopy", "1e6"],
+    ["--altitude-above-canopy", "nan"],
+    ["--crop-height", "nan"],
+    ["--crop-height", "-5"],
+    ["--heading", "nan"],
+    ["--heading", "inf"],
+    ["--heading", "1e308"],
+    ["--hold", "-1"],
+    ["--hold", "nan"],
+    ["--trigger", "waypoint", "--hold", "1e12"],
+    ["--side-overlap", "100"],
+    ["--side-overlap", "1e9"],
+    ["--side-overlap", "-5"],
+    ["--side-overlap", "nan"],
+    ["--mode", "cover", "--side-overlap", "99.99999"],
+    ["--mode", "cover", "--front-overlap", "99.99999"],
+    ["--battery-wh", "0"],
+    ["--battery-wh", "nan"],
+    ["--battery-reserve", "100"],
+    ["--battery-reserve", "nan"],
+    ["--drive-efficiency", "0"],
+    ["--drive-efficiency", "nan"],
+    ["--rotor-radius-m", "0"],
+    ["--rotor-radius-m", "nan"],
+    ["--origin", "95,0"],
+    ["--origin", "nan,nan"],
+    ["--home", "1e308,0"],
+    ["--field", "1e-9ha"],
+    ["--field", "1e12ha"],
+    ["--field", "0x0m"],
+    ["--field", "nanha"],
+    ["--field", "1e308x1e308m"],
+    ["--field", "/nonexistent/field.geojson"],
+    ["--field", "/tmp"],
+    ["-o", "/nonexistent/dir/x.plan"],
+    ["-o", "/tmp"],
+    ["-o", "x.unknownext"],
+    ["--camera", "custom"],
+    [
+        "--camera",
+        "custom",
+        "--sensor-width-mm",
+        "0",
+        "--sensor-height-mm",
+        "1",
+        "--focal-length-mm",
+        "1",
+        "--image-width-px",
+        "1",
+        "--image-height-px",
+        "1",
+    ],
+    [
+        "--camera",
+        "custom",
+        "--sensor-width-mm",
+        "6",
+        "--sensor-height-mm",
+        "4",
+        "--focal-length-mm",
+        "3",
+        "--image-width-px",
+        "1000000000",
+        "--image-height-px",
+        "1000000000",
+    ],
 ]
 
 

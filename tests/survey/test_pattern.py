@@ -3,6 +3,7 @@
 Shapes: square, rectangles at an angle, L-shaped, concave (U and star), a field with a hole, fields at
 high latitude (70 N in UTM, 85 N in UPS, 78 S) and one across a UTM zone edge (36 E).
 """
+
 from __future__ import annotations
 
 import math
@@ -26,8 +27,13 @@ def _rotated_rect(w, h, deg, cx=60.0, cy=40.0):
 
 
 def _star(n=7, r0=30.0, r1=70.0):
-    return [((r1 if i % 2 == 0 else r0) * math.cos(math.pi * i / n), (r1 if i % 2 == 0 else r0) * math.sin(math.pi * i / n))
-            for i in range(2 * n)]
+    return [
+        (
+            (r1 if i % 2 == 0 else r0) * math.cos(math.pi * i / n),
+            (r1 if i % 2 == 0 else r0) * math.sin(math.pi * i / n),
+        )
+        for i in range(2 * n)
+    ]
 
 
 SHAPES = {
@@ -35,17 +41,21 @@ SHAPES = {
     "rectangle at 30 deg": lambda: field_from_local(_rotated_rect(150, 60, 30)),
     "rectangle at -65 deg": lambda: field_from_local(_rotated_rect(90, 35, -65)),
     "L-shaped": lambda: field_from_local([(0, 0), (120, 0), (120, 40), (40, 40), (40, 110), (0, 110)]),
-    "U-shaped (concave)": lambda: field_from_local([(0, 0), (100, 0), (100, 80), (70, 80), (70, 25), (30, 25),
-                                                     (30, 80), (0, 80)]),
+    "U-shaped (concave)": lambda: field_from_local(
+        [(0, 0), (100, 0), (100, 80), (70, 80), (70, 25), (30, 25), (30, 80), (0, 80)]
+    ),
     "star (concave)": lambda: field_from_local(_star()),
-    "with a hole": lambda: field_from_local([(0, 0), (120, 0), (120, 90), (0, 90)],
-                                            [[(40, 30), (80, 30), (80, 60), (40, 60)]]),
+    "with a hole": lambda: field_from_local(
+        [(0, 0), (120, 0), (120, 90), (0, 90)], [[(40, 30), (80, 30), (80, 60), (40, 60)]]
+    ),
     "70 N (UTM 34N)": lambda: field_from_local(_rotated_rect(120, 80, 10), origin=LatLon(70.0, 20.0)),
-    "85 N (UPS)": lambda: field_from_local([(0, 0), (150, 0), (150, 100), (60, 60), (0, 100)],
-                                           origin=LatLon(85.0, 30.0)),
+    "85 N (UPS)": lambda: field_from_local(
+        [(0, 0), (150, 0), (150, 100), (60, 60), (0, 100)], origin=LatLon(85.0, 30.0)
+    ),
     "78 S (UTM 33S)": lambda: field_from_local(_rotated_rect(100, 100, 45), origin=LatLon(-78.0, 15.0)),
     "across the 36 E zone edge": lambda: field_from_rings(
-        [[35.9985, 10.0], [36.0015, 10.0], [36.0015, 10.0012], [35.9985, 10.0012], [35.9985, 10.0]]),
+        [[35.9985, 10.0], [36.0015, 10.0], [36.0015, 10.0012], [35.9985, 10.0012], [35.9985, 10.0]]
+    ),
 }
 
 
@@ -66,8 +76,12 @@ def test_cover_mode_images_every_point(name, camera):
 def test_cover_mode_with_any_overlap_and_heading(overlap):
     fld = SHAPES["L-shaped"]()
     for heading in (0.0, 17.0, 90.0, 133.0):
-        plan = make_plan(fld, PlanOptions(mode="cover", side_overlap_pct=overlap, front_overlap_pct=overlap,
-                                          heading_deg=heading))
+        plan = make_plan(
+            fld,
+            PlanOptions(
+                mode="cover", side_overlap_pct=overlap, front_overlap_pct=overlap, heading_deg=heading
+            ),
+        )
         assert uncovered_area_m2(plan) <= 1e-6
         assert plan.pattern.heading_deg == pytest.approx(heading % 180.0)
 
@@ -77,7 +91,9 @@ def test_zone_edge_field_straddles_two_zones():
     lons = [p[0] for p in fld.exterior_lonlat]
     assert min(lons) < 36.0 < max(lons)  # UTM zones 36 and 37 meet at 36 E
     assert fld.crs_epsg == 32637
-    assert fld.area_m2 == pytest.approx(0.003 * 0.0012 * 111_320 * 110_574 * math.cos(math.radians(10)), rel=0.01)
+    assert fld.area_m2 == pytest.approx(
+        0.003 * 0.0012 * 111_320 * 110_574 * math.cos(math.radians(10)), rel=0.01
+    )
 
 
 def _track(plan, xy):
@@ -110,7 +126,7 @@ def test_sample_mode_captures_inside_the_field_on_the_pitch(name, spacing):
     _assert_on_grid(c, spacing)  # ... and across
     for lane in plan.pattern.lanes:  # and a run is photos exactly one pitch apart
         for first, last in lane.runs:
-            run = lane.captures[first:last + 1]
+            run = lane.captures[first : last + 1]
             for p, q in zip(run, run[1:]):
                 assert math.dist(p, q) == pytest.approx(spacing, abs=1e-6)
     # every grid node inside the field (by more than 1 um: nodes can fall on an edge) is a capture

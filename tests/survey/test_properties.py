@@ -1,5 +1,6 @@
 """Hypothesis: random convex and concave (star-shaped) fields anywhere on Earth, in cover mode every
 point is imaged; in sample mode every photo is inside the field."""
+
 from __future__ import annotations
 
 import math
@@ -30,7 +31,7 @@ def convex_fields(draw):
     hull = MultiPoint(pts).convex_hull
     assume(isinstance(hull, Polygon) and hull.area >= 50.0)
     # drop near-collinear slivers: a real field is not a needle
-    assume(hull.area / hull.length ** 2 > 0.01)
+    assume(hull.area / hull.length**2 > 0.01)
     return list(hull.exterior.coords)[:-1]
 
 
@@ -49,8 +50,16 @@ def star_fields(draw):
 
 def _check_cover(shell, origin, overlap, heading, camera):
     fld = field_from_local(shell, origin=origin)
-    plan = make_plan(fld, PlanOptions(mode="cover", camera=camera, side_overlap_pct=overlap,
-                                      front_overlap_pct=overlap, heading_deg=heading))
+    plan = make_plan(
+        fld,
+        PlanOptions(
+            mode="cover",
+            camera=camera,
+            side_overlap_pct=overlap,
+            front_overlap_pct=overlap,
+            heading_deg=heading,
+        ),
+    )
     assert uncovered_area_m2(plan) <= 1e-6
 
 
@@ -79,5 +88,5 @@ def test_sample_photos_inside(shell, origin, spacing, heading):
     assert all(poly.contains(shapely.geometry.Point(c)) for c in plan.captures_xy)
     for lane in plan.pattern.lanes:
         for first, last in lane.runs:
-            run = lane.captures[first:last + 1]
+            run = lane.captures[first : last + 1]
             assert all(abs(math.dist(p, q) - spacing) < 1e-6 for p, q in zip(run, run[1:]))

@@ -1,4 +1,5 @@
 """The field workflow orchestrator (`survey demo --quick`): plan, sitl, fly, samples, service, yield, map."""
+
 from __future__ import annotations
 
 import json
@@ -17,7 +18,7 @@ REPO = Path(__file__).resolve().parents[2]
 def test_density_field_varies_within_agronomic_range_and_its_mean_converges():
     d = DensityField(100.0, 100.0)
     vals = [d.at(x, y) for x in range(0, 101, 5) for y in range(0, 101, 5)]
-    assert 200.0 <= min(vals) and max(vals) <= 800.0
+    assert min(vals) >= 200.0 and max(vals) <= 800.0
     assert max(vals) - min(vals) > 150.0  # the map has something to show
     coarse, fine = d.field_mean(40), d.field_mean(200)
     assert coarse == pytest.approx(fine, rel=2e-3)
@@ -25,16 +26,26 @@ def test_density_field_varies_within_agronomic_range_and_its_mean_converges():
 
 
 def test_speed_below_ten_is_refused():
-    r = subprocess.run([sys.executable, "-m", "survey.field_demo", "--speed", "4"], cwd=REPO,
-                       capture_output=True, text=True, timeout=60)
+    r = subprocess.run(
+        [sys.executable, "-m", "survey.field_demo", "--speed", "4"],
+        cwd=REPO,
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
     assert r.returncode == 2 and "--speed must be >= 10" in r.stderr
 
 
 @pytest.mark.slow
 def test_quick_demo_end_to_end(tmp_path):
     out = tmp_path / "demo"
-    r = subprocess.run([sys.executable, "-m", "survey.field_demo", "--quick", "--out", str(out)], cwd=REPO,
-                       capture_output=True, text=True, timeout=300)
+    r = subprocess.run(
+        [sys.executable, "-m", "survey.field_demo", "--quick", "--out", str(out)],
+        cwd=REPO,
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
     assert r.returncode == 0, r.stderr[-4000:]
     for step in ("[1/6] plan", "[2/6] vehicle", "[3/6] fly", "[4/6] photos", "[5/6] count"):
         assert step in r.stderr
@@ -44,7 +55,10 @@ def test_quick_demo_end_to_end(tmp_path):
     # the real path has one GSD, the plan's: survey capture renders every photo at it
     det = s["detector"]
     assert {k: det[k] for k in ("kind", "weights", "counted_by")} == {
-        "kind": "blob", "weights": None, "counted_by": "survey serve"}
+        "kind": "blob",
+        "weights": None,
+        "counted_by": "survey serve",
+    }
     assert det["gsd_mm_px"] == pytest.approx(s["plan"]["gsd_mm_px"], rel=0.01)
     est = s["estimate"]
     assert est["n_samples"] == est["n_counted"] == 4 and est["n_pending"] == 0

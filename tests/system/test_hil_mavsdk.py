@@ -1,17 +1,24 @@
 """MAVSDK flies a mission on `flightcore hil` through its API link while the physics lives in
 `sitl serve --simulator-api` (two processes, TCP lockstep between them): arm, take off, four
 waypoints, Return, land, disarm, exactly as on `sitl run` (test_mavsdk.py)."""
+
 from __future__ import annotations
 
 import os
-
 import socket
 import subprocess
 import sys
 
 import pytest
 
-from tests.sitl.sitl_harness import REPO, TEST_CONTROLLER, SitlProcess, fly_square_mission, mavsdk_system, wait_for
+from tests.sitl.sitl_harness import (
+    REPO,
+    TEST_CONTROLLER,
+    SitlProcess,
+    fly_square_mission,
+    mavsdk_system,
+    wait_for,
+)
 
 pytest.importorskip("mavsdk")
 # after importorskip, so that a missing MAVSDK skips these tests instead of failing them
@@ -29,16 +36,28 @@ def _free_tcp_port() -> int:
         return s.getsockname()[1]
 
 
-
-
 class HilProcess(SitlProcess):
     """`python -m flightcore.cli hil ...` (its ready line has sitl run's shape)."""
 
     def __init__(self, sim_port: int, *extra: str) -> None:
         super().__init__()
-        self.args = [sys.executable, "-m", "flightcore.cli", "hil", "--connect",
-                     f"tcp:127.0.0.1:{sim_port}", "--gcs-port", str(self.gcs_port), "--api-port",
-                     str(self.api_port), "--gcs-bind-port", "0", "--api-bind-port", "0", *extra]
+        self.args = [
+            sys.executable,
+            "-m",
+            "flightcore.cli",
+            "hil",
+            "--connect",
+            f"tcp:127.0.0.1:{sim_port}",
+            "--gcs-port",
+            str(self.gcs_port),
+            "--api-port",
+            str(self.api_port),
+            "--gcs-bind-port",
+            "0",
+            "--api-bind-port",
+            "0",
+            *extra,
+        ]
         self._env["PYTHONPATH"] = os.pathsep.join(filter(None, [str(REPO), os.environ.get("PYTHONPATH")]))
 
 
@@ -49,10 +68,27 @@ def _wait(pred, timeout_s, what):
 @pytest.mark.slow
 def test_mavsdk_mission_on_flightcore_hil():
     sim_port = _free_tcp_port()
-    sim = subprocess.Popen([sys.executable, "-m", "sitl.cli", "serve", "--simulator-api", "--port",
-                            str(sim_port), "--speed", str(SPEED), "--seed", "3", "--quiet"],
-                           cwd=REPO, stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL,
-                           stderr=subprocess.PIPE, text=True)
+    sim = subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "sitl.cli",
+            "serve",
+            "--simulator-api",
+            "--port",
+            str(sim_port),
+            "--speed",
+            str(SPEED),
+            "--seed",
+            "3",
+            "--quiet",
+        ],
+        cwd=REPO,
+        stdin=subprocess.DEVNULL,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
     try:
         with HilProcess(sim_port, "--controller", TEST_CONTROLLER) as hil:
             assert hil.ready.program == "flightcore hil" and hil.ready.system_id == 1

@@ -2,6 +2,7 @@
 vehicle: what docs/references.md (P) says MAVSDK needs (health bits, ACK ids, AUTOPILOT_VERSION with
 MISSION_INT, MISSION_CURRENT/ITEM_REACHED, OFFBOARD in the heartbeat, MIS_TAKEOFF_ALT) is
 checked by MAVSDK itself, not by our reading of it. The real vehicle's flights are tests/system/test_mavsdk.py."""
+
 from __future__ import annotations
 
 import math
@@ -51,20 +52,35 @@ def test_mavsdk_health_commands_params_mission_offboard(mavsdk_vehicle):
     from mavsdk.plugins.mission import Mission, MissionItem, MissionPlan
     from mavsdk.plugins.offboard import Offboard, PositionNedYaw, VelocityNedYaw
     from mavsdk.plugins.telemetry import Telemetry
+
     system, backend, server = mavsdk_vehicle
-    tel, act, mis, info, off = Telemetry(system), Action(system), Mission(system), Info(system), Offboard(system)
+    tel, act, mis, info, off = (
+        Telemetry(system),
+        Action(system),
+        Mission(system),
+        Info(system),
+        Offboard(system),
+    )
 
     assert _until(tel.health_all_ok), tel.health()
     assert info.get_version().flight_sw_major == 1
     act.arm()
     assert _until(tel.armed)
     act.takeoff()
-    assert backend.calls[-1] == ("takeoff", (), dict(altitude_amsl_m=None, yaw_rad=None, lat_deg=None, lon_deg=None))
+    assert backend.calls[-1] == (
+        "takeoff",
+        (),
+        dict(altitude_amsl_m=None, yaw_rad=None, lat_deg=None, lon_deg=None),
+    )
     act.set_takeoff_altitude(5.0)
     assert backend.parameters["MIS_TAKEOFF_ALT"] == 5.0 and act.get_takeoff_altitude() == 5.0
 
-    items = [MissionItem(47.3977 + 1e-4 * i, 8.5456, 10.0, 5.0, True, NAN, NAN, None, NAN, NAN, 1.0, NAN, NAN, None)
-             for i in range(4)]
+    items = [
+        MissionItem(
+            47.3977 + 1e-4 * i, 8.5456, 10.0, 5.0, True, NAN, NAN, None, NAN, NAN, 1.0, NAN, NAN, None
+        )
+        for i in range(4)
+    ]
     mis.upload_mission(MissionPlan(items))
     assert len(backend.items) == 8  # 4 waypoints + 4 DO_CHANGE_SPEED [contract E]
     back = mis.download_mission().mission_items

@@ -4,6 +4,7 @@ and the mission. Driven through its interactive shell on a pipe (as a user would
 Its `mode NAME` command is broken for PX4 with pymavlink 2.4.50 (docs/references.md P7.9, a client
 bug), so the mode change uses MAVProxy's own workaround: `long DO_SET_MODE 1 4 2` (AUTO.TAKEOFF).
 """
+
 from __future__ import annotations
 
 import re
@@ -18,16 +19,29 @@ import pytest
 from tests.sitl.sitl_harness import TEST_CONTROLLER, RawGcs, SitlProcess, mission_items, square_latlon
 
 MAVPROXY = Path(sys.executable).with_name("mavproxy.py")
-pytestmark = [pytest.mark.slow,
-              pytest.mark.skipif(not MAVPROXY.exists(), reason="MAVProxy is not installed in this venv")]
+pytestmark = [
+    pytest.mark.slow,
+    pytest.mark.skipif(not MAVPROXY.exists(), reason="MAVProxy is not installed in this venv"),
+]
 
 
 class MavproxyShell:
     def __init__(self, port: int, basedir: Path) -> None:
         self.proc = subprocess.Popen(
-            [sys.executable, str(MAVPROXY), f"--master=udpin:127.0.0.1:{port}", f"--state-basedir={basedir}",
-             f"--logfile={basedir / 'mav.tlog'}", "--default-modules=mode,param,wp,cmdlong,misc"],
-            cwd=basedir, stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+            [
+                sys.executable,
+                str(MAVPROXY),
+                f"--master=udpin:127.0.0.1:{port}",
+                f"--state-basedir={basedir}",
+                f"--logfile={basedir / 'mav.tlog'}",
+                "--default-modules=mode,param,wp,cmdlong,misc",
+            ],
+            cwd=basedir,
+            stdin=subprocess.PIPE,
+            stdout=subprocess.PIPE,
+            stderr=subprocess.STDOUT,
+            text=True,
+        )
         self.out: list[str] = []
         self._lock = threading.Lock()
         threading.Thread(target=self._read, daemon=True).start()

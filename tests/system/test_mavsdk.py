@@ -5,6 +5,7 @@ PX4 SITL's API link (docs/references.md P0). MAVSDK keeps wall-clock timeouts (3
 retries, 20 Hz offboard stream), so these flights run at --speed 3: fast enough for CI, slow
 enough that every MAVSDK timer still sees PX4-like timing.
 """
+
 from __future__ import annotations
 
 import math
@@ -12,8 +13,8 @@ import time
 
 import pytest
 
-from sitl.flight_log import load_flight_log, tracking_error
 from flightcore.api.vehicle import FlightMode
+from sitl.flight_log import load_flight_log, tracking_error
 from tests.sitl.sitl_harness import TEST_CONTROLLER, SitlProcess, fly_square_mission, mavsdk_system, wait_for
 
 pytest.importorskip("mavsdk")
@@ -36,8 +37,9 @@ def _wait(pred, timeout_s, what):
 @pytest.mark.slow
 def test_mavsdk_takeoff_mission_rtl_land(tmp_path):
     log_path = tmp_path / "flight.npz"
-    with SitlProcess("--controller", TEST_CONTROLLER, "--log", str(log_path), "--seed", "3",
-                     speed=SPEED) as vehicle:
+    with SitlProcess(
+        "--controller", TEST_CONTROLLER, "--log", str(log_path), "--seed", "3", speed=SPEED
+    ) as vehicle:
         with mavsdk_system(vehicle.api_port, timeout_s=20.0) as (_, system):
             tel, action, mission = Telemetry(system), Action(system), Mission(system)
             _wait(tel.health_all_ok, 30.0, "telemetry.health_all_ok")
@@ -51,9 +53,11 @@ def test_mavsdk_takeoff_mission_rtl_land(tmp_path):
         assert vehicle.stop() == 0
     log = load_flight_log(log_path)
     err = tracking_error(log, FlightMode.AUTO_MISSION)
-    print(f"\nMAVSDK mission (8 m square at 5 m, 2 m/s, EKF on px4-sitl noise, {TEST_CONTROLLER}): "
-          f"{err.duration_s:.1f} s, position error rms {err.rms_m:.3f} m, p95 {err.p95_m:.3f} m, "
-          f"max {err.max_m:.3f} m")
+    print(
+        f"\nMAVSDK mission (8 m square at 5 m, 2 m/s, EKF on px4-sitl noise, {TEST_CONTROLLER}): "
+        f"{err.duration_s:.1f} s, position error rms {err.rms_m:.3f} m, p95 {err.p95_m:.3f} m, "
+        f"max {err.max_m:.3f} m"
+    )
     assert err.duration_s > 10.0
     assert err.rms_m < 0.5 and err.max_m < 1.5
 
@@ -78,6 +82,7 @@ def test_mavsdk_offboard_position_and_velocity(tmp_path):
             def at_target():
                 p = tel.position_velocity_ned().position
                 return math.dist((p.north_m, p.east_m, p.down_m), (3.0, -2.0, -5.0)) < 0.3
+
             _wait(at_target, 30.0, "offboard position setpoint")
             _wait(lambda: abs(tel.attitude_euler().yaw_deg - 90.0) < 5.0, 15.0, "offboard yaw 90 deg")
 

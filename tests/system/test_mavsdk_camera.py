@@ -1,6 +1,7 @@
 """A MAVSDK ground station (the `camera` plugin) sees `survey capture` as the vehicle's camera:
 `sitl run --camera none` + `survey capture --camera sim --gcs ...` (relaying like mavlink-router):
 camera found with the HERO9's identity, take_photo, capture_info carrying the geotag and the file."""
+
 from __future__ import annotations
 
 import math
@@ -31,17 +32,43 @@ def test_mavsdk_camera_plugin_finds_and_fires_the_companion(tmp_path):
     with SitlProcess("--camera", "none", speed=SPEED) as vehicle:
         env = {**os.environ, "PYTHONUNBUFFERED": "1", "PYTHONPATH": str(REPO)}
         log = tmp_path / "capture.log"
-        cap = subprocess.Popen([sys.executable, "-m", "survey.capture.cli", "--connect",
-                                f"udpin:127.0.0.1:{vehicle.api_port}", "--gcs", f"udpout:127.0.0.1:{gcs_port}",
-                                "--camera", "sim", "--plan", str(plan_path), "--sim-density", "300",
-                                "--sim-frame", "320x240", "--out", str(tmp_path / "cap"), "--mission-id", "mavsdk"],
-                               cwd=REPO, env=env, stdout=subprocess.DEVNULL, stderr=open(log, "w"))
+        cap = subprocess.Popen(
+            [
+                sys.executable,
+                "-m",
+                "survey.capture.cli",
+                "--connect",
+                f"udpin:127.0.0.1:{vehicle.api_port}",
+                "--gcs",
+                f"udpout:127.0.0.1:{gcs_port}",
+                "--camera",
+                "sim",
+                "--plan",
+                str(plan_path),
+                "--sim-density",
+                "300",
+                "--sim-frame",
+                "320x240",
+                "--out",
+                str(tmp_path / "cap"),
+                "--mission-id",
+                "mavsdk",
+            ],
+            cwd=REPO,
+            env=env,
+            stdout=subprocess.DEVNULL,
+            stderr=open(log, "w"),
+        )
         try:
             with mavsdk_system(gcs_port, timeout_s=30.0) as (_, system):
                 tel, action, camera = Telemetry(system), Action(system), Camera(system)
                 cams = wait_for(lambda: camera.camera_list().cameras, 20.0, 0.2, "camera_list")
                 info = cams[0]
-                assert info.component_id == 100 and info.vendor_name == "GoPro" and info.model_name == "HERO9 Black"
+                assert (
+                    info.component_id == 100
+                    and info.vendor_name == "GoPro"
+                    and info.model_name == "HERO9 Black"
+                )
                 assert (info.horizontal_resolution_px, info.vertical_resolution_px) == (5184, 3888)
                 assert info.focal_length_mm == pytest.approx(2.757, abs=1e-3)
                 got = []
@@ -56,8 +83,10 @@ def test_mavsdk_camera_plugin_finds_and_fires_the_companion(tmp_path):
                 ci = wait_for(lambda: got and got[-1], 10.0, 0.05, "capture_info")
                 assert ci.is_success and ci.index == 0 and ci.file_url.endswith(".JPG")
                 assert ci.position.relative_altitude_m == pytest.approx(pos.relative_altitude_m, abs=0.5)
-                d = math.hypot((ci.position.latitude_deg - pos.latitude_deg) * 111_320,
-                               (ci.position.longitude_deg - pos.longitude_deg) * 111_320 * math.cos(math.radians(10.4)))
+                d = math.hypot(
+                    (ci.position.latitude_deg - pos.latitude_deg) * 111_320,
+                    (ci.position.longitude_deg - pos.longitude_deg) * 111_320 * math.cos(math.radians(10.4)),
+                )
                 assert d < 1.0
                 assert abs(ci.time_utc_us / 1e6 - time.time()) < 3600  # UTC, not boot time
                 action.land()

@@ -24,7 +24,9 @@ def test_count_metrics_known_values():
 
 def test_frame_scores_counts_fragments_and_matches():
     truth = np.array([[0, 0, 40, 10], [100, 100, 140, 110]])
-    dets = Detections(np.array([[0, 0, 40, 10], [0, 0, 15, 10], [300, 300, 310, 310]]), np.array([0.9, 0.8, 0.7]))
+    dets = Detections(
+        np.array([[0, 0, 40, 10], [0, 0, 15, 10], [300, 300, 310, 310]]), np.array([0.9, 0.8, 0.7])
+    )
     s = frame_scores(dets, truth)
     assert s["recall"] == 0.5 and s["precision"] == pytest.approx(1 / 3, abs=1e-3)
     assert s["fragment_pairs"] == 1  # the 15-px half head inside the whole one

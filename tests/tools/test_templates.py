@@ -1,4 +1,5 @@
 """tools.templates: the prose of generated pages lives in docs/templates/ and is filled by name."""
+
 from __future__ import annotations
 
 import string
@@ -11,7 +12,7 @@ from tools import templates
 def test_a_missing_value_or_template_is_named() -> None:
     with pytest.raises(KeyError, match="'seconds'"):
         templates.render("offboard.md", flight_table="", delay_table="", fig_spiral="", fig_delay="")
-    with pytest.raises(FileNotFoundError, match="no-such.md"):
+    with pytest.raises(FileNotFoundError, match=r"no-such\.md"):
         templates.render("no-such.md")
 
 
@@ -27,6 +28,12 @@ def test_every_template_field_is_a_plain_name() -> None:
 
 
 def test_filled_offboard_template_keeps_the_numbers() -> None:
-    text = templates.render("offboard.md", flight_table="| a |", delay_table="| b |", seconds=46.4,
-                            fig_spiral="figures/s.png", fig_delay="figures/d.png")
+    text = templates.render(
+        "offboard.md",
+        flight_table="| a |",
+        delay_table="| b |",
+        seconds=46.4,
+        fig_spiral="figures/s.png",
+        fig_delay="figures/d.png",
+    )
     assert "(46 s)" in text and "| a |" in text and "![delay](figures/d.png)" in text

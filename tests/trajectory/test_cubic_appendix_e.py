@@ -10,6 +10,7 @@ be terminating decimals with <= 4 decimals (e.g. a0 = 18.3034 exactly), which th
 confirms with Fractions, so nothing in Appendix E is off.
 Axes a leg does not move are printed as constants (e.g. Zd = 5): the solver must give (c, 0, 0, 0).
 """
+
 from fractions import Fraction
 
 import pytest
@@ -20,21 +21,25 @@ FULL, ROUNDED, SHORT = "full", "rounded", "short"
 # (segment index, axis, printed coefficients a0..a3, how printed) — copied from Appendix E
 PRINTED = [
     (0, "z", (0.0, 0.0, 2.4, -0.64), SHORT),
-    (1, "y", (4.9382716049382717, -4.2592592592592596, 1.03703703703703712,
-              -0.0493827160493827116), FULL),
+    (1, "y", (4.9382716049382717, -4.2592592592592596, 1.03703703703703712, -0.0493827160493827116), FULL),
     (2, "x", (18.3034, -3.3948, 0.1752, -0.0016), ROUNDED),
-    (3, "y", (4150.458333333333, -181.08333333333348, 2.6111111111111132,
-              -0.0123456790123456788), FULL),
+    (3, "y", (4150.458333333333, -181.08333333333348, 2.6111111111111132, -0.0123456790123456788), FULL),
     (4, "x", (-1462.3658, 49.4172, -0.5016, 0.0016), ROUNDED),
-    (5, "y", (32455.7793209876544, -707.453703703703664, 5.12962962962962968,
-              -0.0123456790123456788), FULL),
+    (5, "y", (32455.7793209876544, -707.453703703703664, 5.12962962962962968, -0.0123456790123456788), FULL),
     (6, "x", (7745.225, -139.83, 0.828, -0.0016), ROUNDED),
     (7, "z", (-5024000.0, 75840.0, -381.6, 0.64), SHORT),
 ]
 # the constant axes printed for each leg
-CONSTANTS = {0: {"x": 0, "y": 0}, 1: {"x": 0, "z": 5}, 2: {"y": 18, "z": 5},
-             3: {"x": 100, "z": 5}, 4: {"y": 54, "z": 5}, 5: {"x": 0, "z": 5},
-             6: {"y": 90, "z": 5}, 7: {"x": 100, "y": 90}}
+CONSTANTS = {
+    0: {"x": 0, "y": 0},
+    1: {"x": 0, "z": 5},
+    2: {"y": 18, "z": 5},
+    3: {"x": 100, "z": 5},
+    4: {"y": 54, "z": 5},
+    5: {"x": 0, "z": 5},
+    6: {"y": 90, "z": 5},
+    7: {"x": 100, "y": 90},
+}
 AXIS = {"x": 1, "y": 2, "z": 3}
 
 
@@ -65,10 +70,12 @@ def test_against_exact_rational_solution(i, axis, printed, kind):
     t0, tf, p0, pf = (Fraction(v) for v in leg(i, axis))
     T, d = tf - t0, pf - p0
     # p(t) = p0 + d (3 s^2 - 2 s^3), s = (t - t0)/T, expanded in absolute t
-    c = (p0 + d * (3 * t0 ** 2 / T ** 2 + 2 * t0 ** 3 / T ** 3),
-         d * (-6 * t0 / T ** 2 - 6 * t0 ** 2 / T ** 3),
-         d * (3 / T ** 2 + 6 * t0 / T ** 3),
-         d * (-2 / T ** 3))
+    c = (
+        p0 + d * (3 * t0**2 / T**2 + 2 * t0**3 / T**3),
+        d * (-6 * t0 / T**2 - 6 * t0**2 / T**3),
+        d * (3 / T**2 + 6 * t0 / T**3),
+        d * (-2 / T**3),
+    )
     got = cubic_coefficients(float(t0), float(tf), float(p0), float(pf))
     for g, e in zip(got, c):
         assert g == pytest.approx(float(e), rel=1e-12, abs=1e-12)
@@ -87,10 +94,10 @@ def test_boundary_conditions_general():
     a = cubic_coefficients(3.0, 7.0, -2.0, 5.0, v0=1.5, vf=-0.5)
 
     def p(t: float) -> float:
-        return a[0] + a[1] * t + a[2] * t ** 2 + a[3] * t ** 3
+        return a[0] + a[1] * t + a[2] * t**2 + a[3] * t**3
 
     def v(t: float) -> float:
-        return a[1] + 2 * a[2] * t + 3 * a[3] * t ** 2
+        return a[1] + 2 * a[2] * t + 3 * a[3] * t**2
 
     assert (p(3.0), v(3.0), p(7.0), v(7.0)) == pytest.approx((-2.0, 1.5, 5.0, -0.5))
 

@@ -1,6 +1,7 @@
 """The flight stack's own rules: motor policy (stopped / idle / flying, one reset per flight), the
 landed verdict the controller gets, the held reference's extrapolation, the guidance and estimate
 schedules on the caller's clock, the estimators behind the port, and the HIL sample mapping."""
+
 from __future__ import annotations
 
 import math
@@ -10,13 +11,28 @@ import pytest
 from flightcore.commander.geo import LocalFrame
 from flightcore.commander.landing import LANDED_IN_AIR, LANDED_ON_GROUND, LANDED_TAKEOFF
 from flightcore.control.base import ControlOutput
-from flightcore.estimation.samples import (HIL_BARO, HIL_RESET, EscSample, ImuSample, SensorFrame,
-                                           from_hil_sensor, gps_from_hil)
+from flightcore.estimation.samples import (
+    HIL_BARO,
+    HIL_RESET,
+    EscSample,
+    ImuSample,
+    SensorFrame,
+    from_hil_sensor,
+    gps_from_hil,
+)
 from flightcore.params import VehicleParams
 from flightcore.types import Reference, VehicleState
-from flightcore.vehicle import (GROUND_CONTACT_HEIGHT_M, EkfEstimator, Estimator, FlightStack,
-                                MotorState, TrajectoryGuidance, TruthEstimator, extrapolate,
-                                make_estimator)
+from flightcore.vehicle import (
+    GROUND_CONTACT_HEIGHT_M,
+    EkfEstimator,
+    Estimator,
+    FlightStack,
+    MotorState,
+    TrajectoryGuidance,
+    TruthEstimator,
+    extrapolate,
+    make_estimator,
+)
 
 P = VehicleParams()
 FLY = (500.0, 501.0, 502.0, 503.0)
@@ -63,7 +79,9 @@ class FakeGuidance:
 
 
 def state(t: float, z: float = 0.0) -> VehicleState:
-    return VehicleState(t, (0.0, 0.0, z), (0.0,) * 3, (0.0,) * 3, (0.0,) * 3, (0.0,) * 3, (1.0, 2.0, 3.0, 4.0))
+    return VehicleState(
+        t, (0.0, 0.0, z), (0.0,) * 3, (0.0,) * 3, (0.0,) * 3, (0.0,) * 3, (1.0, 2.0, 3.0, 4.0)
+    )
 
 
 def test_motor_policy_stopped_idle_flying_with_one_reset_per_flight():
@@ -107,7 +125,7 @@ def test_guidance_and_estimate_run_at_their_rates_and_the_reference_is_extrapola
         s.step(k * 1e-3, truth=state(k * 1e-3))
     assert [round(x[0], 6) for x in g.calls] == [0.0, 0.02, 0.04]
     ref = c.refs[25]  # 5 ms after the 20 ms guidance tick
-    assert ref.position_m == pytest.approx((0.005, 0.5 * 2.0 * 0.005 ** 2, 1.0))
+    assert ref.position_m == pytest.approx((0.005, 0.5 * 2.0 * 0.005**2, 1.0))
     assert ref.velocity_m_s == pytest.approx((1.0, 0.01, 0.0)) and ref.yaw_rad == pytest.approx(0.105)
     assert extrapolate(g.ref, 0.0) == g.ref
     # estimate refreshed every 2 ms: the guidance at 20 ms saw the truth of 20 ms
@@ -165,6 +183,7 @@ def test_trajectory_guidance_is_armed_in_the_air_and_samples_the_trajectory():
 
         def sample(self, t_s):
             return Reference((t_s, 0.0, 1.0))
+
     g = TrajectoryGuidance(Line())
     assert g.armed and g.landed_state == LANDED_IN_AIR
     assert g.update(0.5, state(0.5)).position_m == (0.5, 0.0, 1.0)
@@ -181,8 +200,9 @@ def test_fault_ticks_and_first_fault_are_counted():
 
 def test_hil_sensor_maps_frd_hpa_and_field_groups():
     full = 0x1BFF
-    f = from_hil_sensor(1.0, 0.004, full, (0.1, 0.2, -9.81), (0.01, 0.02, 0.03), (0.2, 0.01, 0.43),
-                        955.99, 0.0, 20.0)
+    f = from_hil_sensor(
+        1.0, 0.004, full, (0.1, 0.2, -9.81), (0.01, 0.02, 0.03), (0.2, 0.01, 0.43), 955.99, 0.0, 20.0
+    )
     assert f.imu[0].accel_flu_m_s2 == (0.1, -0.2, 9.81) and f.imu[0].gyro_flu_rad_s == (0.01, -0.02, -0.03)
     assert f.mag[0].field_flu_gauss == (0.2, -0.01, -0.43)
     # altitude from the pressure by the ISA, as PX4 (jMAVSim measured 955.99 hPa at 488 m AMSL,
@@ -191,11 +211,17 @@ def test_hil_sensor_maps_frd_hpa_and_field_groups():
     assert f.baro[0].altitude_amsl_m == pytest.approx(488.0, abs=1.0)
     imu_only = from_hil_sensor(1.0, 0.004, 0b111111, (0.0, 0.0, -9.81), (0.0,) * 3, (0.0,) * 3, 0.0, 0.0, 0.0)
     assert imu_only.imu and not imu_only.mag and not imu_only.baro
-    partial_baro = from_hil_sensor(1.0, 0.004, HIL_BARO & ~(1 << 12), (0.0,) * 3, (0.0,) * 3, (0.0,) * 3,
-                                   1000.0, 100.0, 15.0)
+    partial_baro = from_hil_sensor(
+        1.0, 0.004, HIL_BARO & ~(1 << 12), (0.0,) * 3, (0.0,) * 3, (0.0,) * 3, 1000.0, 100.0, 15.0
+    )
     assert partial_baro == SensorFrame()  # a group counts only when every bit of it is set
-    assert from_hil_sensor(1.0, 0.004, HIL_RESET | full, (0.0,) * 3, (0.0,) * 3, (0.0,) * 3, 0, 0, 0) == SensorFrame()
+    assert (
+        from_hil_sensor(1.0, 0.004, HIL_RESET | full, (0.0,) * 3, (0.0,) * 3, (0.0,) * 3, 0, 0, 0)
+        == SensorFrame()
+    )
     g = gps_from_hil(2.0, 473977420, 85455940, 488000, 90, 178, 100, -50, 20, 3, 10)
     assert (g.lat_deg, g.lon_deg, g.alt_amsl_m) == pytest.approx((47.397742, 8.545594, 488.0))
-    assert g.velocity_ned_m_s == pytest.approx((1.0, -0.5, 0.2)) and (g.eph_m, g.epv_m) == pytest.approx((0.9, 1.78))
+    assert g.velocity_ned_m_s == pytest.approx((1.0, -0.5, 0.2)) and (g.eph_m, g.epv_m) == pytest.approx(
+        (0.9, 1.78)
+    )
     assert math.isinf(gps_from_hil(2.0, 0, 0, 0, 65535, 65535, 0, 0, 0, 0, 0).eph_m)

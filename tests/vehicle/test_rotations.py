@@ -1,5 +1,6 @@
 """flightcore.rotations: the one home of rotations, quaternions and angle wrapping, checked at the
 wrap boundary (+-pi) and against scipy's independent Rotation implementation."""
+
 import math
 
 import numpy as np
@@ -8,8 +9,15 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy.spatial.transform import Rotation
 
-from flightcore.rotations import (euler_from_quaternion, euler_from_unit_quaternion, quaternion_from_euler,
-                                  rotation_matrix, wrap_angle, wrap_angle_array, yaw_from_unit_quaternion)
+from flightcore.rotations import (
+    euler_from_quaternion,
+    euler_from_unit_quaternion,
+    quaternion_from_euler,
+    rotation_matrix,
+    wrap_angle,
+    wrap_angle_array,
+    yaw_from_unit_quaternion,
+)
 
 PI = math.pi
 angles = st.floats(-50.0, 50.0, allow_nan=False)
@@ -53,8 +61,11 @@ def test_quaternion_matches_scipy(phi, theta, psi):
     x, y, z, w = Rotation.from_euler("ZYX", [psi, theta, phi]).as_quat()  # scalar last
     ref = np.array([w, x, y, z])
     assert np.allclose(q, ref, atol=1e-12) or np.allclose(q, -ref, atol=1e-12)
-    assert np.allclose(rotation_matrix(phi, theta, psi),
-                       Rotation.from_euler("ZYX", [psi, theta, phi]).as_matrix(), atol=1e-12)
+    assert np.allclose(
+        rotation_matrix(phi, theta, psi),
+        Rotation.from_euler("ZYX", [psi, theta, phi]).as_matrix(),
+        atol=1e-12,
+    )
 
 
 @given(roll_yaw, pitch, roll_yaw)
@@ -82,7 +93,8 @@ def test_any_nonzero_quaternion_is_normalised(q, scale):
         return
     unit = tuple(c / n for c in q)
     assert euler_from_quaternion(tuple(c * scale for c in q)) == pytest.approx(
-        euler_from_unit_quaternion(*unit), abs=1e-9)
+        euler_from_unit_quaternion(*unit), abs=1e-9
+    )
 
 
 def test_half_turns_and_hand_values():
@@ -97,7 +109,9 @@ def test_half_turns_and_hand_values():
     assert euler_from_unit_quaternion(h + 1e-12, 0.0, h + 1e-12, 0.0)[1] == PI / 2
 
 
-@pytest.mark.parametrize("bad", [(0.0, 0.0, 0.0, 0.0), (math.nan, 0.0, 0.0, 1.0), (math.inf, 0, 0, 0), (1.0, 0.0, 0.0)])
+@pytest.mark.parametrize(
+    "bad", [(0.0, 0.0, 0.0, 0.0), (math.nan, 0.0, 0.0, 1.0), (math.inf, 0, 0, 0), (1.0, 0.0, 0.0)]
+)
 def test_bad_quaternion_is_a_clear_error(bad):
     with pytest.raises(ValueError, match="quaternion"):
         euler_from_quaternion(bad)

@@ -33,7 +33,12 @@ class SlowBlobDetector:
 
 if __name__ == "__main__":
     db, port, token, delay, log = sys.argv[1:6]
-    config = ServiceConfig(db_path=Path(db), token=token or None, max_upload_bytes=3_000_000,
-                           kernels_per_head=28, kernel_weight_g=0.034)
+    config = ServiceConfig(
+        db_path=Path(db),
+        token=token or None,
+        max_upload_bytes=3_000_000,
+        kernels_per_head=28,
+        kernel_weight_g=0.034,
+    )
     app = create_app(config, SlowBlobDetector(float(delay), Path(log)))
     uvicorn.run(app, host="127.0.0.1", port=int(port), log_level="warning")

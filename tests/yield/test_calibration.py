@@ -8,8 +8,14 @@ import math
 
 import pytest
 
-from survey.calibration import (CalibrationError, calibrate_against, capture_aliases, fit_ratio, main,
-                                read_hand_counts)
+from survey.calibration import (
+    CalibrationError,
+    calibrate_against,
+    capture_aliases,
+    fit_ratio,
+    main,
+    read_hand_counts,
+)
 from survey.service.store import CaptureStore, NewCapture
 
 
@@ -30,14 +36,17 @@ def _csv(tmp_path, text):
     return p
 
 
-@pytest.mark.parametrize("body,message", [
-    ("capture,hand_heads\n1,-3\n2,40\n", "negative"),
-    ("capture,hand_heads\n1,12.5\n2,40\n", "not a whole number"),
-    ("capture,hand_heads\n1,many\n2,40\n", "not a number"),
-    ("capture,hand_heads\n1,10\n1,40\n", "listed twice"),
-    ("photo,count\n1,10\n", "need a header"),
-    ("capture,hand_heads\n", "no hand counts"),
-])
+@pytest.mark.parametrize(
+    "body,message",
+    [
+        ("capture,hand_heads\n1,-3\n2,40\n", "negative"),
+        ("capture,hand_heads\n1,12.5\n2,40\n", "not a whole number"),
+        ("capture,hand_heads\n1,many\n2,40\n", "not a number"),
+        ("capture,hand_heads\n1,10\n1,40\n", "listed twice"),
+        ("photo,count\n1,10\n", "need a header"),
+        ("capture,hand_heads\n", "no hand counts"),
+    ],
+)
 def test_bad_hand_count_files_are_clear_errors(tmp_path, body, message):
     with pytest.raises(CalibrationError, match=message):
         read_hand_counts(_csv(tmp_path, body))
@@ -57,8 +66,9 @@ def _mission_db(tmp_path, counts=(100, 90, 120, 80)):
     store = CaptureStore(tmp_path / "captures.sqlite")
     ids = []
     for i, heads in enumerate(counts):
-        rec, _ = store.add(f"image {i}".encode(), NewCapture("m1", 800, 600, ".png", capture_index=i,
-                                                              gsd_mm_px=1.7))
+        rec, _ = store.add(
+            f"image {i}".encode(), NewCapture("m1", 800, 600, ".png", capture_index=i, gsd_mm_px=1.7)
+        )
         store.claim_next()
         store.finish(rec["id"], heads)
         ids.append(rec["id"])
@@ -68,7 +78,10 @@ def _mission_db(tmp_path, counts=(100, 90, 120, 80)):
 def test_calibrate_cli_stores_the_ratio_with_the_mission(tmp_path, capsys):
     store, ids = _mission_db(tmp_path)
     csv = _csv(tmp_path, f"capture,hand_heads\n0,110\n{ids[2][:12]},130\n")
-    assert main(["--counts", str(csv), "--db", str(tmp_path / "captures.sqlite"), "--mission", "m1", "--json"]) == 0
+    assert (
+        main(["--counts", str(csv), "--db", str(tmp_path / "captures.sqlite"), "--mission", "m1", "--json"])
+        == 0
+    )
     out = json.loads(capsys.readouterr().out)
     assert out["ratio"] == pytest.approx(240 / 220) and out["n_quadrats"] == 2
     assert store.calibration("m1")["ratio"] == pytest.approx(240 / 220)
@@ -88,9 +101,17 @@ def test_service_uses_the_stored_calibration_for_every_later_yield(tmp_path):
     from survey.service.app import ServiceConfig, create_app
 
     store, _ = _mission_db(tmp_path)
-    app = create_app(ServiceConfig(tmp_path / "captures.sqlite", kernels_per_head=28, kernel_weight_g=0.034,
-                                   kernels_per_head_sd=2.0, kernel_weight_g_sd=0.002), BlobDetector(),
-                     start_worker=False)
+    app = create_app(
+        ServiceConfig(
+            tmp_path / "captures.sqlite",
+            kernels_per_head=28,
+            kernel_weight_g=0.034,
+            kernels_per_head_sd=2.0,
+            kernel_weight_g_sd=0.002,
+        ),
+        BlobDetector(),
+        start_worker=False,
+    )
     with TestClient(app) as client:
         raw = client.get("/missions/m1/yield").json()
         assert "calibrated" not in raw
@@ -112,13 +133,32 @@ def test_service_uses_the_stored_calibration_for_every_later_yield(tmp_path):
 
 
 def test_model_card_sha256_mismatch_is_a_clear_error(tmp_path):
-    from survey.counting.model_card import (InferenceSettings, ModelCard, WeightsChecksumError, card_path_for,
-                                            sha256_file, verified_weights)
+    from survey.counting.model_card import (
+        InferenceSettings,
+        ModelCard,
+        WeightsChecksumError,
+        card_path_for,
+        sha256_file,
+        verified_weights,
+    )
 
     w = tmp_path / "m.pt"
     w.write_bytes(b"weights v1")
-    card = ModelCard("m", "m.pt", sha256_file(w), "YOLOv8n", "survey train --preset smoke", {}, {}, 1, 128, 1.0,
-                     {}, InferenceSettings(conf=0.3), w.stat().st_size)
+    card = ModelCard(
+        "m",
+        "m.pt",
+        sha256_file(w),
+        "YOLOv8n",
+        "survey train --preset smoke",
+        {},
+        {},
+        1,
+        128,
+        1.0,
+        {},
+        InferenceSettings(conf=0.3),
+        w.stat().st_size,
+    )
     card.write(card_path_for(w))
     assert verified_weights(w)[1] == card
     w.write_bytes(b"weights v2 (retrained, card not updated)")

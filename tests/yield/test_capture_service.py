@@ -40,13 +40,24 @@ class Server:
         self.proc: subprocess.Popen | None = None
         self.url = ""
 
-    def start(self) -> "Server":
+    def start(self) -> Server:
         port = _free_port()
         self.url = f"http://127.0.0.1:{port}"
         env = dict(os.environ, PYTHONPATH=os.pathsep.join(sys.path))
         self.proc = subprocess.Popen(
-            [sys.executable, str(HERE / "service_runner.py"), str(self.db), str(port), TOKEN,
-             str(self.delay_s), str(self.log)], env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+            [
+                sys.executable,
+                str(HERE / "service_runner.py"),
+                str(self.db),
+                str(port),
+                TOKEN,
+                str(self.delay_s),
+                str(self.log),
+            ],
+            env=env,
+            stdout=subprocess.DEVNULL,
+            stderr=subprocess.PIPE,
+        )
         deadline = time.monotonic() + 30
         while time.monotonic() < deadline:
             if self.proc.poll() is not None:
@@ -87,15 +98,30 @@ def _png(seed: int, size: int = 384, density: float = 200.0) -> tuple[bytes, int
 
 
 def _meta(i: int, mission: str = "m1") -> str:
-    return json.dumps({"mission_id": mission, "time": f"2026-06-01T10:00:{i:02d}Z", "lat": 10.4233 + i * 1e-4,
-                       "lon": 37.8882, "altitude_m": 5.0, "capture_index": i, "gsd_mm_px": 0.5})
+    return json.dumps(
+        {
+            "mission_id": mission,
+            "time": f"2026-06-01T10:00:{i:02d}Z",
+            "lat": 10.4233 + i * 1e-4,
+            "lon": 37.8882,
+            "altitude_m": 5.0,
+            "capture_index": i,
+            "gsd_mm_px": 0.5,
+        }
+    )
 
 
-def _post(url: str, data: bytes, meta: str, token: str | None = TOKEN, name: str = "x.png",
-          ctype: str = "image/png") -> httpx.Response:
+def _post(
+    url: str, data: bytes, meta: str, token: str | None = TOKEN, name: str = "x.png", ctype: str = "image/png"
+) -> httpx.Response:
     headers = {"Authorization": f"Bearer {token}"} if token else {}
-    return httpx.post(url + "/captures", files={"image": (name, data, ctype)}, data={"metadata": meta},
-                      headers=headers, timeout=30)
+    return httpx.post(
+        url + "/captures",
+        files={"image": (name, data, ctype)},
+        data={"metadata": meta},
+        headers=headers,
+        timeout=30,
+    )
 
 
 def _auth() -> dict:
@@ -118,7 +144,7 @@ def test_upload_count_duplicate_and_mission_results(server):
     assert r.status_code == 201, r.text
     rec = r.json()
     assert rec["duplicate"] is False and rec["status"] in ("queued", "counting", "done")
-    assert rec["width_px"] == 384 and rec["area_m2"] == pytest.approx(384 * 384 * 0.5e-3 ** 2)
+    assert rec["width_px"] == 384 and rec["area_m2"] == pytest.approx(384 * 384 * 0.5e-3**2)
     again = _post(server.url, img, _meta(5))  # same bytes, other metadata: still the same capture
     assert again.status_code == 200 and again.json()["duplicate"] is True
     assert again.json()["id"] == rec["id"]
@@ -139,7 +165,9 @@ def test_upload_count_duplicate_and_mission_results(server):
     assert gj["type"] == "FeatureCollection" and len(gj["features"]) == 2
     assert gj["features"][0]["geometry"]["coordinates"] == [37.8882, 10.4233]
     assert gj["features"][0]["properties"]["heads_per_m2"] == pytest.approx(dens[0])
-    fp = httpx.get(f"{server.url}/missions/m1/map.geojson?footprints=true", headers=_auth(), timeout=10).json()
+    fp = httpx.get(
+        f"{server.url}/missions/m1/map.geojson?footprints=true", headers=_auth(), timeout=10
+    ).json()
     ring = fp["features"][0]["geometry"]["coordinates"][0]
     assert len(ring) == 5 and ring[0] == ring[-1]
     assert (max(p[1] for p in ring) - min(p[1] for p in ring)) * 111_320 == pytest.approx(0.192, rel=1e-3)

@@ -23,7 +23,9 @@ def folder(tmp_path):
         # JPEG changes pixels a little: expectation from the decoded file, as the CLI sees it.
         import numpy as np
 
-        expected[f"p{i}.jpg"] = len(BlobDetector().detect(np.asarray(Image.open(d / f"p{i}.jpg").convert("RGB"))))
+        expected[f"p{i}.jpg"] = len(
+            BlobDetector().detect(np.asarray(Image.open(d / f"p{i}.jpg").convert("RGB")))
+        )
     (d / "empty.png").write_bytes(b"")
     (d / "notes.jpg").write_text("not a photo")
     good = (d / "p0.jpg").read_bytes()
@@ -33,15 +35,28 @@ def folder(tmp_path):
 
 def test_count_folder_json_skips_bad_files(folder, tmp_path, capsys):
     d, expected = folder
-    rc = cli.main([str(d), "--detector", "blob", "--gsd-mm-px", "0.5", "--json", "--no-progress",
-                   "--save-annotated", str(tmp_path / "ann"), "--csv", str(tmp_path / "c.csv")])
+    rc = cli.main(
+        [
+            str(d),
+            "--detector",
+            "blob",
+            "--gsd-mm-px",
+            "0.5",
+            "--json",
+            "--no-progress",
+            "--save-annotated",
+            str(tmp_path / "ann"),
+            "--csv",
+            str(tmp_path / "c.csv"),
+        ]
+    )
     cap = capsys.readouterr()
     out = json.loads(cap.out)
     assert rc == 1  # some files skipped, the rest counted
     by_name = {r["path"].split("/")[-1]: r for r in out["images"]}
     assert {k: by_name[k]["heads"] for k in expected} == expected
     assert out["total_heads"] == sum(expected.values())
-    area = 512 * 384 * 0.5e-3 ** 2
+    area = 512 * 384 * 0.5e-3**2
     assert by_name["p0.jpg"]["heads_per_m2"] == pytest.approx(expected["p0.jpg"] / area)
     assert "empty" in by_name["empty.png"]["error"]
     assert "not an image" in by_name["notes.jpg"]["error"]
@@ -57,8 +72,9 @@ def test_count_folder_json_skips_bad_files(folder, tmp_path, capsys):
 
 def test_count_table_output_and_all_good_exit_zero(folder, capsys):
     d, expected = folder
-    rc = cli.main([str(d / "p0.jpg"), str(d / "p1.jpg"), "--detector", "blob", "--area-m2", "0.05",
-                   "--no-progress"])
+    rc = cli.main(
+        [str(d / "p0.jpg"), str(d / "p1.jpg"), "--detector", "blob", "--area-m2", "0.05", "--no-progress"]
+    )
     out = capsys.readouterr().out
     assert rc == 0
     assert f"total: {sum(expected.values())} heads in 2 images" in out

@@ -9,10 +9,16 @@ from hypothesis import strategies as st
 
 from survey.counting.blob import BlobDetector
 from survey.counting.detections import (
-    Detections, MatchMetric, greedy_nms, match_to_truth, pairwise_iou, pairwise_ios,
+    Detections,
+    MatchMetric,
+    greedy_nms,
+    match_to_truth,
+    pairwise_ios,
+    pairwise_iou,
 )
 from survey.counting.tiling import ResizedDetector, TiledDetector, tile_grid
 from survey.synthetic import CanopySpec, HeadPlacement, generate_canopy
+
 from .yield_helpers import clean_spec
 
 
@@ -40,7 +46,9 @@ def test_nms_with_groups_only_merges_across_groups():
 
 boxes_strategy = st.lists(
     st.tuples(st.floats(0, 500), st.floats(0, 500), st.floats(2, 80), st.floats(2, 80), st.floats(0, 1)),
-    min_size=0, max_size=40)
+    min_size=0,
+    max_size=40,
+)
 
 
 @settings(max_examples=80, deadline=None)
@@ -67,8 +75,8 @@ def test_tile_grid_covers_frame_with_full_size_tiles(w, h, tile, frac):
     cover = np.zeros((h, w), bool)
     for t in tiles:
         assert t.x1 - t.x0 == min(tile, w) and t.y1 - t.y0 == min(tile, h)
-        assert 0 <= t.x0 and t.x1 <= w and 0 <= t.y0 and t.y1 <= h
-        cover[t.y0:t.y1, t.x0:t.x1] = True
+        assert t.x0 >= 0 and t.x1 <= w and t.y0 >= 0 and t.y1 <= h
+        cover[t.y0 : t.y1, t.x0 : t.x1] = True
     assert cover.all()
 
 
@@ -153,8 +161,9 @@ def test_20mp_frame_tiling_vs_1024_crops_vs_single_resized_pass():
     crops = []
     for y in range(0, 3888, 1024):
         for x in range(0, 5184, 1024):
-            crops.append(det.detect(np.ascontiguousarray(canopy.image_rgb[y:y + 1024, x:x + 1024]))
-                         .shifted(x, y))
+            crops.append(
+                det.detect(np.ascontiguousarray(canopy.image_rgb[y : y + 1024, x : x + 1024])).shifted(x, y)
+            )
     crop_dets = Detections.concatenate(crops)
     resized = ResizedDetector(det, long_side_px=1024).detect(canopy.image_rgb)
     r_tiled, r_crops, r_resized = (_recall(d, canopy) for d in (tiled, crop_dets, resized))

@@ -17,9 +17,9 @@ from typing import Any
 import numpy as np
 import pytest
 
-from tools.reports import yield_validation as yv
 from survey.calibration import fit_ratio
 from survey.yield_model import Agronomy, YieldInputError, calibrated_field_yield
+from tools.reports import yield_validation as yv
 
 
 def test_from_samples_is_the_sample_mean_and_its_standard_error() -> None:
@@ -33,16 +33,21 @@ def test_from_samples_is_the_sample_mean_and_its_standard_error() -> None:
     assert (a.kernels_per_head_dof, a.kernel_weight_g_dof) == (7.0, 3.0)
 
 
-@pytest.mark.parametrize("heads,lots,per_lot,match", [
-    ([28], [3.4, 3.5], 100, "at least 2"),
-    ([28, 30], [3.4], 100, "at least 2"),
-    ([28, 30], [3.4, 3.5], 0, "kernels_per_lot"),
-    ([28, 30], [3.4, 3.5], 2.5, "kernels_per_lot"),
-    ([28, -1], [3.4, 3.5], 100, ">= 0"),
-    ([28, 30], [3.4, 0.0], 100, "> 0"),
-    ([0, 0], [3.4, 3.5], 100, "no kernels"),
-])
-def test_from_samples_refuses_bad_samples(heads: list[float], lots: list[float], per_lot: int, match: str) -> None:
+@pytest.mark.parametrize(
+    "heads,lots,per_lot,match",
+    [
+        ([28], [3.4, 3.5], 100, "at least 2"),
+        ([28, 30], [3.4], 100, "at least 2"),
+        ([28, 30], [3.4, 3.5], 0, "kernels_per_lot"),
+        ([28, 30], [3.4, 3.5], 2.5, "kernels_per_lot"),
+        ([28, -1], [3.4, 3.5], 100, ">= 0"),
+        ([28, 30], [3.4, 0.0], 100, "> 0"),
+        ([0, 0], [3.4, 3.5], 100, "no kernels"),
+    ],
+)
+def test_from_samples_refuses_bad_samples(
+    heads: list[float], lots: list[float], per_lot: int, match: str
+) -> None:
     with pytest.raises(YieldInputError, match=match):
         Agronomy.from_samples(heads, lots, per_lot)
 
@@ -60,15 +65,17 @@ def test_measured_agronomy_enters_welch_satterthwaite() -> None:
     measured = calibrated_field_yield(dens, Agronomy(28, 0.034, 1.4, 0.0006, 9.0, 3.0))
     assert measured.yield_t_ha == known.yield_t_ha and measured.yield_t_ha_se == known.yield_t_ha_se
     m = statistics.mean(dens)
-    cv_d2 = statistics.variance(dens) / len(dens) / m ** 2
+    cv_d2 = statistics.variance(dens) / len(dens) / m**2
     cv_k2, cv_w2 = (1.4 / 28) ** 2, (0.0006 / 0.034) ** 2
     total = cv_d2 + cv_k2 + cv_w2
-    assert known.dof == pytest.approx(total ** 2 / (cv_d2 ** 2 / 4))
-    assert measured.dof == pytest.approx(total ** 2 / (cv_d2 ** 2 / 4 + cv_k2 ** 2 / 9 + cv_w2 ** 2 / 3))
+    assert known.dof == pytest.approx(total**2 / (cv_d2**2 / 4))
+    assert measured.dof == pytest.approx(total**2 / (cv_d2**2 / 4 + cv_k2**2 / 9 + cv_w2**2 / 3))
     assert measured.yield_t_ha_ci95[1] > known.yield_t_ha_ci95[1]  # fewer dof, wider interval
 
 
-def _team_measures(rng: np.random.Generator, k: float, w: float, n_heads: int = 30, lots: int = 8) -> Agronomy:
+def _team_measures(
+    rng: np.random.Generator, k: float, w: float, n_heads: int = 30, lots: int = 8
+) -> Agronomy:
     """A field team threshes n_heads heads and weighs lots of 100 kernels, each kernel drawn on its own."""
     heads = np.maximum(0, np.rint(rng.normal(k, 0.2 * k, n_heads)))
     lot_g = [float(rng.gamma(16.0, w / 16.0, 100).sum()) for _ in range(lots)]  # kernel CV 25 %
@@ -78,14 +85,17 @@ def _team_measures(rng: np.random.Generator, k: float, w: float, n_heads: int = 
 def test_interval_with_measured_agronomy_matches_monte_carlo() -> None:
     rng = np.random.default_rng(2026)
     area, d_field, cv = 1.4, 450.0, 0.15
-    sigma = math.sqrt(math.log(1 + cv ** 2))
+    sigma = math.sqrt(math.log(1 + cv**2))
     rel, cover = [], []
     for _ in range(1500):
         k, w = rng.normal(28, 2), rng.normal(0.034, 0.002)
-        true_n = rng.poisson(d_field * rng.lognormal(-sigma ** 2 / 2, sigma, 15) * area)
+        true_n = rng.poisson(d_field * rng.lognormal(-(sigma**2) / 2, sigma, 15) * area)
         detected = rng.binomial(true_n, 0.85) + rng.poisson(0.03 * true_n)
-        est = calibrated_field_yield((detected / area).tolist(), _team_measures(rng, k, w),
-                                     fit_ratio(true_n[:3].tolist(), detected[:3].tolist()))
+        est = calibrated_field_yield(
+            (detected / area).tolist(),
+            _team_measures(rng, k, w),
+            fit_ratio(true_n[:3].tolist(), detected[:3].tolist()),
+        )
         truth = d_field * k * w / 100
         rel.append(est.yield_t_ha / truth - 1)
         lo, hi = est.yield_t_ha_ci95
@@ -100,7 +110,9 @@ def test_validation_sampling_of_the_agronomy_is_unbiased_with_honest_se() -> Non
     for f in yv.field_specs(600, seed0=123_000):
         a = yv.sampled_agronomy(f, 3)
         errs.append(a.kernels_per_head * a.kernel_weight_g / (f.kernels_per_head * f.kernel_weight_g) - 1)
-        cvs.append(math.hypot(a.kernels_per_head_sd / a.kernels_per_head, a.kernel_weight_g_sd / a.kernel_weight_g))
+        cvs.append(
+            math.hypot(a.kernels_per_head_sd / a.kernels_per_head, a.kernel_weight_g_sd / a.kernel_weight_g)
+        )
     errs_a = np.asarray(errs)
     assert abs(errs_a.mean()) < 3 * errs_a.std() / math.sqrt(len(errs_a)) + 0.001
     assert np.sqrt(np.mean(np.square(cvs))) == pytest.approx(errs_a.std(), rel=0.12)
@@ -115,9 +127,17 @@ def _fake_run(fields: range, detect: Callable[[int], int] = lambda n: n) -> dict
         for _ in range(f.n_photos):
             n = int(rng.poisson(f.heads_per_m2 * 1.387))
             images.append({"field": f.index, "true_heads": n, "labelled_heads": n, "detected": detect(n)})
-    st = {"n_fields": len(fields), "photo_px": [800, 600], "gsd_mm_px": yv.GSD_MM_PX, "n_quadrats": 3,
-          "field_seeds": f"{fields.start}..", "kernels_per_head": "28 ± 2", "kernel_weight_g": "0.034 ± 0.002",
-          "seconds": 1.0, "detector": "fake"}
+    st = {
+        "n_fields": len(fields),
+        "photo_px": [800, 600],
+        "gsd_mm_px": yv.GSD_MM_PX,
+        "n_quadrats": 3,
+        "field_seeds": f"{fields.start}..",
+        "kernels_per_head": "28 ± 2",
+        "kernel_weight_g": "0.034 ± 0.002",
+        "seconds": 1.0,
+        "detector": "fake",
+    }
     return {"images": images, "settings": st}
 
 
@@ -128,10 +148,11 @@ def test_analysis_of_a_perfect_detector_leaves_only_the_agronomy() -> None:
         assert fm["ratio"] == 1.0 and fr["ratio"] == 1.0
         # the two protocols differ only in K and W
         assert fm["calibrated_density_error"] == fr["calibrated_density_error"]
-        assert (1 + fm["yield_error"]) == pytest.approx((1 + fm["calibrated_density_error"]) * (1 + fm["agronomy_error"]),
-                                                        abs=2e-4)
+        assert (1 + fm["yield_error"]) == pytest.approx(
+            (1 + fm["calibrated_density_error"]) * (1 + fm["agronomy_error"]), abs=2e-4
+        )
         assert fr["kernels_per_head"] == 28.0
-    assert area == pytest.approx(800 * 600 * 1.7e-3 ** 2)
+    assert area == pytest.approx(800 * 600 * 1.7e-3**2)
     md = yv.to_markdown(res)
     assert "K, W measured on the field's samples" in md and "truth inside the 95 % interval" in md
 

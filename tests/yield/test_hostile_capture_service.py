@@ -8,6 +8,7 @@ the server cannot process); RFC 8259 §6 (only integers in [-(2**53)+1, 2**53-1]
 and §6 (Infinity/NaN are not permitted in JSON); OWASP File Upload Cheat Sheet ("set a file size
 limit", decompression bombs) and OWASP API4:2023 Unrestricted Resource Consumption.
 """
+
 from __future__ import annotations
 
 import asyncio
@@ -52,7 +53,9 @@ def _canopy_png(seed: int) -> bytes:
 
 
 def _chunk(kind: bytes, data: bytes) -> bytes:
-    return struct.pack(">I", len(data)) + kind + data + struct.pack(">I", zlib.crc32(kind + data) & 0xFFFFFFFF)
+    return (
+        struct.pack(">I", len(data)) + kind + data + struct.pack(">I", zlib.crc32(kind + data) & 0xFFFFFFFF)
+    )
 
 
 def black_png_bytes(width: int, height: int) -> bytes:
@@ -66,7 +69,9 @@ def black_png_bytes(width: int, height: int) -> bytes:
         parts.append(z.compress(rows if n == 64 else rows[: n * (width + 1)]))
     parts.append(z.flush())
     ihdr = struct.pack(">IIBBBBB", width, height, 8, 0, 0, 0, 0)
-    return b"\x89PNG\r\n\x1a\n" + _chunk(b"IHDR", ihdr) + _chunk(b"IDAT", b"".join(parts)) + _chunk(b"IEND", b"")
+    return (
+        b"\x89PNG\r\n\x1a\n" + _chunk(b"IHDR", ihdr) + _chunk(b"IDAT", b"".join(parts)) + _chunk(b"IEND", b"")
+    )
 
 
 def _meta(**kw) -> str:
@@ -77,8 +82,9 @@ def _meta(**kw) -> str:
 
 @pytest.fixture
 def service(tmp_path):
-    cfg = ServiceConfig(db_path=tmp_path / "c.sqlite", max_upload_bytes=3_000_000,
-                        kernels_per_head=28, kernel_weight_g=0.034)
+    cfg = ServiceConfig(
+        db_path=tmp_path / "c.sqlite", max_upload_bytes=3_000_000, kernels_per_head=28, kernel_weight_g=0.034
+    )
     app = create_app(cfg, BlobDetector(), start_worker=False)
     with TestClient(app) as client:
         yield client, app
@@ -132,7 +138,7 @@ def test_f11_capture_index_beyond_2_63_is_refused_and_leaves_nothing(service):
     """Finding 11: capture_index >= 2**63 answered 500 and left an orphan image file. A refused
     request leaves nothing behind: 422 (RFC 8259 §6: integers beyond 2**53-1 are not portable)."""
     client, app = service
-    r = _post(client, _png(), _meta(capture_index=2 ** 63))
+    r = _post(client, _png(), _meta(capture_index=2**63))
     assert r.status_code == 422 and "capture_index" in r.text
     assert _stored(app) == (0, 0)
 
@@ -194,8 +200,10 @@ def test_f12_decodes_are_bounded_in_number(tmp_path, monkeypatch):
 
     monkeypatch.setattr(service_app, "decode_image_format", slow_decode)
     with TestClient(app) as client:
-        threads = [threading.Thread(target=_post, args=(client, _png(value=10 + i), _meta(capture_index=i)))
-                   for i in range(4)]
+        threads = [
+            threading.Thread(target=_post, args=(client, _png(value=10 + i), _meta(capture_index=i)))
+            for i in range(4)
+        ]
         for t in threads:
             t.start()
         for t in threads:
@@ -209,10 +217,16 @@ def _asgi_post_chunked(app, total_bytes: int, chunk: int = 64 * 1024) -> tuple[i
     Content-Length (as chunked transfer coding arrives at an ASGI app). Returns (status, bytes
     the app pulled from the client)."""
     boundary = b"XbOuNdArY"
-    head = (b"--" + boundary + b'\r\nContent-Disposition: form-data; name="metadata"\r\n\r\n' +
-            _meta().encode() + b"\r\n--" + boundary +
-            b'\r\nContent-Disposition: form-data; name="image"; filename="x.png"\r\n'
-            b"Content-Type: image/png\r\n\r\n")
+    head = (
+        b"--"
+        + boundary
+        + b'\r\nContent-Disposition: form-data; name="metadata"\r\n\r\n'
+        + _meta().encode()
+        + b"\r\n--"
+        + boundary
+        + b'\r\nContent-Disposition: form-data; name="image"; filename="x.png"\r\n'
+        b"Content-Type: image/png\r\n\r\n"
+    )
     pulled = [0]
     zero = b"\x00" * chunk
 
@@ -231,11 +245,24 @@ def _asgi_post_chunked(app, total_bytes: int, chunk: int = 64 * 1024) -> tuple[i
         if message["type"] == "http.response.start":
             status.append(message["status"])
 
-    scope = {"type": "http", "asgi": {"version": "3.0"}, "http_version": "1.1", "method": "POST",
-             "scheme": "http", "path": "/captures", "raw_path": b"/captures", "query_string": b"",
-             "root_path": "", "server": ("127.0.0.1", 80), "client": ("127.0.0.1", 5),
-             "headers": [(b"host", b"127.0.0.1"), (b"transfer-encoding", b"chunked"),
-                         (b"content-type", b"multipart/form-data; boundary=" + boundary)]}
+    scope = {
+        "type": "http",
+        "asgi": {"version": "3.0"},
+        "http_version": "1.1",
+        "method": "POST",
+        "scheme": "http",
+        "path": "/captures",
+        "raw_path": b"/captures",
+        "query_string": b"",
+        "root_path": "",
+        "server": ("127.0.0.1", 80),
+        "client": ("127.0.0.1", 5),
+        "headers": [
+            (b"host", b"127.0.0.1"),
+            (b"transfer-encoding", b"chunked"),
+            (b"content-type", b"multipart/form-data; boundary=" + boundary),
+        ],
+    }
     asyncio.run(app(scope, receive, send))
     return status[0], pulled[0]
 
@@ -245,8 +272,11 @@ def test_f13_chunked_upload_without_content_length_stops_at_the_limit(tmp_path):
     413. The service stops reading at the limit (here 1 MiB, configurable) and answers 413; the
     400 MiB stream is generated lazily, one 64 kB chunk at a time."""
     limit = 1 << 20
-    app = create_app(ServiceConfig(db_path=tmp_path / "c.sqlite", max_upload_bytes=limit),
-                     BlobDetector(), start_worker=False)
+    app = create_app(
+        ServiceConfig(db_path=tmp_path / "c.sqlite", max_upload_bytes=limit),
+        BlobDetector(),
+        start_worker=False,
+    )
     status, pulled = _asgi_post_chunked(app, 400 << 20)
     assert status == 413
     assert pulled <= limit + 65536 + 2 * 64 * 1024
@@ -275,9 +305,9 @@ _RAW_META = {  # metadata texts (valid JSON, or JSON with the non-standard liter
     "lat_1e309": json.dumps(_GOOD).replace('"lat": 10.4233', '"lat": 1e309'),
     "altitude_-inf": json.dumps(_GOOD | {"altitude_m": float("-inf")}),
     "yaw_nan": json.dumps(_GOOD | {"yaw_deg": float("nan")}),
-    "index_2^63": _meta(capture_index=2 ** 63),
-    "index_2^64": _meta(capture_index=2 ** 64),
-    "index_2^53": _meta(capture_index=2 ** 53),
+    "index_2^63": _meta(capture_index=2**63),
+    "index_2^64": _meta(capture_index=2**64),
+    "index_2^53": _meta(capture_index=2**53),
     "index_-1": _meta(capture_index=-1),
     "index_float_1e20": _meta(capture_index=1e20),
     "mission_traversal": _meta(mission_id="../../etc"),
@@ -359,13 +389,22 @@ def test_exif_rotated_jpeg_reports_its_displayed_size(service, orientation, expe
 @pytest.mark.parametrize("total_mib", [2, 64])
 def test_hostile_oversized_bodies_stop_at_the_limit(tmp_path, declared, total_mib):
     limit = 1 << 20
-    app = create_app(ServiceConfig(db_path=tmp_path / "c.sqlite", max_upload_bytes=limit),
-                     BlobDetector(), start_worker=False)
+    app = create_app(
+        ServiceConfig(db_path=tmp_path / "c.sqlite", max_upload_bytes=limit),
+        BlobDetector(),
+        start_worker=False,
+    )
     if declared == "none":
         status, pulled = _asgi_post_chunked(app, total_mib << 20)
         assert status == 413 and pulled <= limit + 65536 + 2 * 64 * 1024
     else:
         with TestClient(app) as client:
-            r = client.post("/captures", content=b"x" * 10, headers={"content-length": str(total_mib << 20),
-                                                                     "content-type": "multipart/form-data; boundary=b"})
+            r = client.post(
+                "/captures",
+                content=b"x" * 10,
+                headers={
+                    "content-length": str(total_mib << 20),
+                    "content-type": "multipart/form-data; boundary=b",
+                },
+            )
             assert r.status_code == 413

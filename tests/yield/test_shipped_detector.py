@@ -9,10 +9,13 @@ import numpy as np
 import pytest
 
 from survey.counting.model_card import MODELS_DIR, SHIPPED_NAME, shipped_weights
+
 from .yield_helpers import vision_available
 
-pytestmark = [pytest.mark.vision,
-              pytest.mark.skipif(not vision_available(), reason="vision extra not installed")]
+pytestmark = [
+    pytest.mark.vision,
+    pytest.mark.skipif(not vision_available(), reason="vision extra not installed"),
+]
 
 
 def _photo(seed=5, px=(1280, 960), density=450.0):

@@ -7,6 +7,7 @@ import pytest
 
 from survey.synthetic import CanopySpec, HeadPlacement, generate_canopy, write_yolo_dataset
 from survey.synthetic.canopy import CanopySpecError
+
 from .yield_helpers import clean_spec
 
 
@@ -19,8 +20,9 @@ def test_same_seed_same_image_different_seed_different_image():
 
 def test_head_count_follows_density():
     # Poisson count for the frame's area; labelled heads are fewer (occlusion, 30 % rule).
-    spec = CanopySpec(width_px=1024, height_px=1024, heads_per_m2=400, leaf_cover=0.0,
-                      occluding_leaf_fraction=0.0)
+    spec = CanopySpec(
+        width_px=1024, height_px=1024, heads_per_m2=400, leaf_cover=0.0, occluding_leaf_fraction=0.0
+    )
     counts = [generate_canopy(spec, seed=s) for s in range(2)]
     placed = np.mean([len(c.heads) for c in counts])
     assert placed == pytest.approx(400 * spec.area_m2, rel=0.15)
@@ -51,8 +53,11 @@ def test_gsd_scales_head_size():
     coarse = generate_canopy(CanopySpec(width_px=512, height_px=512, gsd_mm_px=1.0), seed=1)
 
     def size(c) -> float:  # median box side, px
-        return float(np.median(np.maximum(c.boxes_xyxy[:, 2] - c.boxes_xyxy[:, 0],
-                                          c.boxes_xyxy[:, 3] - c.boxes_xyxy[:, 1])))
+        return float(
+            np.median(
+                np.maximum(c.boxes_xyxy[:, 2] - c.boxes_xyxy[:, 0], c.boxes_xyxy[:, 3] - c.boxes_xyxy[:, 1])
+            )
+        )
 
     assert size(fine) / size(coarse) == pytest.approx(2.0, rel=0.3)
 
@@ -102,8 +107,12 @@ def test_sun_shadows_jpeg_and_motion_blur_change_pixels_not_labels():
 
     base = CanopySpec(width_px=160, height_px=120, gsd_mm_px=1.7, heads_per_m2=500)
     plain = generate_canopy(base, seed=4)
-    for change in ({"sun_elevation_deg": 30.0, "sun_azimuth_deg": 45.0}, {"jpeg_quality": 40},
-                   {"motion_blur_px": 4.0, "motion_blur_angle_deg": 30.0}, {"colour_cast": (1.1, 1.0, 0.9)}):
+    for change in (
+        {"sun_elevation_deg": 30.0, "sun_azimuth_deg": 45.0},
+        {"jpeg_quality": 40},
+        {"motion_blur_px": 4.0, "motion_blur_angle_deg": 30.0},
+        {"colour_cast": (1.1, 1.0, 0.9)},
+    ):
         other = generate_canopy(dataclasses.replace(base, **change), seed=4)
         assert np.abs(other.image_rgb.astype(int) - plain.image_rgb).mean() > 0.5, change
         np.testing.assert_array_equal(other.boxes_xyxy, plain.boxes_xyxy)

@@ -16,20 +16,27 @@ def test_register_functions_add_subcommands_with_handlers():
     sub = parser.add_subparsers(dest="command", required=True)
     for mod in (training, count_cli, yield_model, serve_cli):
         mod.register(sub)
-    for argv in (["train", "--data", "d.yaml", "--epochs", "1"], ["count", "x.jpg", "--weights", "w.pt"],
-                 ["yield", "--density", "375", "--kernels-per-head", "28", "--kernel-weight-g", "0.034"],
-                 ["serve", "--port", "0", "--detector", "blob"]):
+    for argv in (
+        ["train", "--data", "d.yaml", "--epochs", "1"],
+        ["count", "x.jpg", "--weights", "w.pt"],
+        ["yield", "--density", "375", "--kernels-per-head", "28", "--kernel-weight-g", "0.034"],
+        ["serve", "--port", "0", "--detector", "blob"],
+    ):
         args = parser.parse_args(argv)
         assert callable(args.func)
-    args = parser.parse_args(["yield", "--density", "375", "--kernels-per-head", "28", "--kernel-weight-g", "0.034"])
+    args = parser.parse_args(
+        ["yield", "--density", "375", "--kernels-per-head", "28", "--kernel-weight-g", "0.034"]
+    )
     assert args.func(args) == 0
 
 
 def test_importing_the_cli_modules_does_not_import_torch():
-    code = ("import sys; import survey.training, survey.yield_model, survey.counting.cli, "
-            "survey.service.cli, survey.synthetic, benchmarks.counting; "
-            "bad = [m for m in ('torch', 'ultralytics', 'cv2') if m in sys.modules]; "
-            "assert not bad, bad")
+    code = (
+        "import sys; import survey.training, survey.yield_model, survey.counting.cli, "
+        "survey.service.cli, survey.synthetic, benchmarks.counting; "
+        "bad = [m for m in ('torch', 'ultralytics', 'cv2') if m in sys.modules]; "
+        "assert not bad, bad"
+    )
     subprocess.run([sys.executable, "-c", code], check=True, timeout=60)
 
 

@@ -17,10 +17,19 @@ from survey.yield_model import Agronomy, YieldInputError, calibrated_field_yield
 AGRO = Agronomy(28.0, 0.034, kernels_per_head_sd=2.0, kernel_weight_g_sd=0.002)
 
 
-def _simulate(rng, n_photos=15, n_quadrats=3, d_field=450.0, spatial_cv=0.15, area_m2=1.5,
-              recall=0.85, fp_rate=0.03, agro=AGRO):
-    sigma = math.sqrt(math.log(1 + spatial_cv ** 2))
-    d_i = d_field * rng.lognormal(-sigma ** 2 / 2, sigma, n_photos)  # mean d_field
+def _simulate(
+    rng,
+    n_photos=15,
+    n_quadrats=3,
+    d_field=450.0,
+    spatial_cv=0.15,
+    area_m2=1.5,
+    recall=0.85,
+    fp_rate=0.03,
+    agro=AGRO,
+):
+    sigma = math.sqrt(math.log(1 + spatial_cv**2))
+    d_i = d_field * rng.lognormal(-(sigma**2) / 2, sigma, n_photos)  # mean d_field
     true_n = rng.poisson(d_i * area_m2)
     detected = rng.binomial(true_n, recall) + rng.poisson(fp_rate * true_n)
     cal = fit_ratio(true_n[:n_quadrats], detected[:n_quadrats])
@@ -55,8 +64,9 @@ def test_interval_matches_monte_carlo(n_photos, n_quadrats):
 def test_components_add_in_quadrature():
     rng = np.random.default_rng(3)
     est, _ = _simulate(rng)
-    total = math.sqrt(est.cv_sampling ** 2 + est.cv_calibration ** 2 + est.cv_kernels_per_head ** 2
-                      + est.cv_kernel_weight ** 2)
+    total = math.sqrt(
+        est.cv_sampling**2 + est.cv_calibration**2 + est.cv_kernels_per_head**2 + est.cv_kernel_weight**2
+    )
     assert est.yield_t_ha_se / est.yield_t_ha == pytest.approx(total)
     assert est.cv_kernels_per_head == pytest.approx(2.0 / 28.0)
     assert est.yield_t_ha == pytest.approx(est.raw_yield_t_ha * est.calibration_ratio)

@@ -52,8 +52,12 @@ def test_heads_per_photo_typed_as_density_is_explained():
 
 @pytest.mark.parametrize(
     ("heads", "kpp", "kw", "warn_fragment"),
-    [(150, 28, 0.034, "head density"), (375, 10, 0.034, "kernels per head"),
-     (375, 28, 0.060, "kernel weight"), (900, 28, 0.034, "head density")],
+    [
+        (150, 28, 0.034, "head density"),
+        (375, 10, 0.034, "kernels per head"),
+        (375, 28, 0.060, "kernel weight"),
+        (900, 28, 0.034, "head density"),
+    ],
 )
 def test_values_outside_typical_range_warn(heads, kpp, kw, warn_fragment):
     est = ym.estimate_yield(heads, kpp, kw)
@@ -63,8 +67,16 @@ def test_values_outside_typical_range_warn(heads, kpp, kw, warn_fragment):
 
 @pytest.mark.parametrize(
     ("heads", "kpp", "kw"),
-    [(10, 28, 0.034), (1600, 28, 0.034), (375, 4, 0.034), (375, 101, 0.034), (375, 28, 0.008),
-     (375, 28, 0.08), (float("nan"), 28, 0.034), (375, 28, float("inf"))],
+    [
+        (10, 28, 0.034),
+        (1600, 28, 0.034),
+        (375, 4, 0.034),
+        (375, 101, 0.034),
+        (375, 28, 0.008),
+        (375, 28, 0.08),
+        (float("nan"), 28, 0.034),
+        (375, 28, float("inf")),
+    ],
 )
 def test_values_outside_hard_range_are_errors(heads, kpp, kw):
     with pytest.raises(ym.YieldInputError):
@@ -80,8 +92,7 @@ def test_bad_area_and_counts_rejected():
 
 
 @settings(max_examples=60, deadline=None)
-@given(heads=st.floats(200, 800), kpp=st.floats(15, 65), kw=st.floats(0.025, 0.055),
-       k=st.floats(0.5, 2.0))
+@given(heads=st.floats(200, 800), kpp=st.floats(15, 65), kw=st.floats(0.025, 0.055), k=st.floats(0.5, 2.0))
 def test_yield_is_linear_in_each_factor(heads, kpp, kw, k):
     base = ym.estimate_yield(heads, kpp, kw)
     assert base.yield_t_ha == pytest.approx(base.yield_kg_m2 * 10)
@@ -110,8 +121,21 @@ def test_single_sample_has_no_interval_and_says_so():
 
 
 def test_cli_json_thesis_numbers(capsys):
-    rc = ym.main(["--heads", "52", "--area-m2", "0.16", "--kernels-per-head", "28",
-                  "--sample-kernels", "150", "--sample-weight-g", "5.1", "--json"])
+    rc = ym.main(
+        [
+            "--heads",
+            "52",
+            "--area-m2",
+            "0.16",
+            "--kernels-per-head",
+            "28",
+            "--sample-kernels",
+            "150",
+            "--sample-weight-g",
+            "5.1",
+            "--json",
+        ]
+    )
     out = json.loads(capsys.readouterr().out)
     assert rc == 0
     assert {"heads_per_m2", "yield_kg_m2", "yield_t_ha", "warnings"} <= set(out)
@@ -120,8 +144,22 @@ def test_cli_json_thesis_numbers(capsys):
 
 
 def test_cli_several_photos_gives_interval(capsys):
-    rc = ym.main(["--heads", "60", "52", "58", "49", "--area-m2", "0.16", "--kernels-per-head", "28",
-                  "--tkw-g", "34", "--json"])
+    rc = ym.main(
+        [
+            "--heads",
+            "60",
+            "52",
+            "58",
+            "49",
+            "--area-m2",
+            "0.16",
+            "--kernels-per-head",
+            "28",
+            "--tkw-g",
+            "34",
+            "--json",
+        ]
+    )
     out = json.loads(capsys.readouterr().out)
     assert rc == 0 and out["n_samples"] == 4
     lo, hi = out["yield_t_ha_ci95"]
@@ -129,8 +167,19 @@ def test_cli_several_photos_gives_interval(capsys):
 
 
 def test_cli_unit_confusion_exits_nonzero_with_reason(capsys):
-    rc = ym.main(["--heads", "60", "--area-m2", "0.16", "--kernels-per-head", "28",
-                  "--kernel-weight-g", "34", "--json"])
+    rc = ym.main(
+        [
+            "--heads",
+            "60",
+            "--area-m2",
+            "0.16",
+            "--kernels-per-head",
+            "28",
+            "--kernel-weight-g",
+            "34",
+            "--json",
+        ]
+    )
     captured = capsys.readouterr()
     assert rc == 2
     assert "thousand-kernel" in json.loads(captured.out)["error"]
@@ -138,15 +187,29 @@ def test_cli_unit_confusion_exits_nonzero_with_reason(capsys):
 
 
 def test_cli_needs_exactly_one_kernel_weight(capsys):
-    rc = ym.main(["--heads", "60", "--area-m2", "0.16", "--kernels-per-head", "28",
-                  "--kernel-weight-g", "0.034", "--tkw-g", "34"])
+    rc = ym.main(
+        [
+            "--heads",
+            "60",
+            "--area-m2",
+            "0.16",
+            "--kernels-per-head",
+            "28",
+            "--kernel-weight-g",
+            "0.034",
+            "--tkw-g",
+            "34",
+        ]
+    )
     assert rc == 2 and "exactly one way" in capsys.readouterr().err
 
 
 def test_cli_reads_toml_and_flags_win(tmp_path, capsys):
     cfg = tmp_path / "field.toml"
-    cfg.write_text("[yield]\nheads = [60]\narea_m2 = 0.16\nkernels_per_head = 28\n"
-                   "sample_kernels = 150\nsample_weight_g = 5.1\n")
+    cfg.write_text(
+        "[yield]\nheads = [60]\narea_m2 = 0.16\nkernels_per_head = 28\n"
+        "sample_kernels = 150\nsample_weight_g = 5.1\n"
+    )
     assert ym.main(["--config", str(cfg), "--json"]) == 0
     assert json.loads(capsys.readouterr().out)["yield_kg_m2"] == pytest.approx(0.357, abs=5e-4)
     assert ym.main(["--config", str(cfg), "--heads", "52", "--json"]) == 0

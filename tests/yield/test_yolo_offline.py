@@ -10,10 +10,13 @@ import numpy as np
 import pytest
 
 from survey.counting.detector import WeightsNotFoundError
+
 from .yield_helpers import vision_available
 
-pytestmark = [pytest.mark.vision,
-              pytest.mark.skipif(not vision_available(), reason="vision extra not installed")]
+pytestmark = [
+    pytest.mark.vision,
+    pytest.mark.skipif(not vision_available(), reason="vision extra not installed"),
+]
 
 
 @pytest.fixture(scope="module")
@@ -42,16 +45,35 @@ def test_untrained_model_through_the_tiler_and_count_cli(untrained_weights, tmp_
     from survey.counting import cli
     from survey.synthetic import CanopySpec, generate_canopy, write_image
 
-    write_image(tmp_path / "a.png", generate_canopy(CanopySpec(width_px=700, height_px=500), seed=0).image_rgb)
-    rc = cli.main([str(tmp_path / "a.png"), "--weights", str(untrained_weights), "--tile", "320",
-                   "--overlap", "96", "--conf", "0.001", "--json", "--no-progress", "--gsd-mm-px", "0.5"])
+    write_image(
+        tmp_path / "a.png", generate_canopy(CanopySpec(width_px=700, height_px=500), seed=0).image_rgb
+    )
+    rc = cli.main(
+        [
+            str(tmp_path / "a.png"),
+            "--weights",
+            str(untrained_weights),
+            "--tile",
+            "320",
+            "--overlap",
+            "96",
+            "--conf",
+            "0.001",
+            "--json",
+            "--no-progress",
+            "--gsd-mm-px",
+            "0.5",
+        ]
+    )
     out = json.loads(capsys.readouterr().out)
     assert rc == 0 and out["n_counted"] == 1 and out["images"][0]["width_px"] == 700
     img = out["images"][0]
     # an untrained model counts whatever it counts; the row's arithmetic is checked independently:
     # 700 x 500 px at 0.5 mm/px is 0.0875 m², the density is heads over that area
     assert img["area_m2"] == pytest.approx(700 * 500 * 0.0005**2)
-    assert isinstance(img["heads"], int) and img["heads_per_m2"] == pytest.approx(img["heads"] / img["area_m2"])
+    assert isinstance(img["heads"], int) and img["heads_per_m2"] == pytest.approx(
+        img["heads"] / img["area_m2"]
+    )
     assert no_network == []
 
 
@@ -145,15 +167,19 @@ def test_gwhd_csv_conversion_holds_out_whole_domains(tmp_path):
     for n in ("a.png", "b.png", "c.png"):
         (imgs / n).write_bytes(b"x")
     csv_path = tmp_path / "competition_train.csv"
-    csv_path.write_text("image_name,BoxesString,domain\n"
-                        "a.png,0 0 512 256;100 100 200 300,Arvalis_1\n"
-                        "b.png,no_box,Arvalis_1\n"
-                        "c.png,10 20 30 40,Ethz_1\n")
+    csv_path.write_text(
+        "image_name,BoxesString,domain\n"
+        "a.png,0 0 512 256;100 100 200 300,Arvalis_1\n"
+        "b.png,no_box,Arvalis_1\n"
+        "c.png,10 20 30 40,Ethz_1\n"
+    )
     data = gwhd_to_yolo([csv_path], imgs, tmp_path / "yolo", val_domains=["Ethz_1"])
     out = tmp_path / "yolo"
     assert sorted(p.name for p in (out / "images" / "train").iterdir()) == ["a.png", "b.png"]
     assert [p.name for p in (out / "images" / "val").iterdir()] == ["c.png"]
-    assert (out / "labels" / "train" / "a.txt").read_text().split("\n")[0] == "0 0.250000 0.125000 0.500000 0.250000"
+    assert (out / "labels" / "train" / "a.txt").read_text().split("\n")[
+        0
+    ] == "0 0.250000 0.125000 0.500000 0.250000"
     assert (out / "labels" / "train" / "b.txt").read_text() == ""
     assert "Ethz_1" in data.read_text()
     other = tmp_path / "val.csv"

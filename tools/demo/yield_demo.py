@@ -44,12 +44,20 @@ def main(argv: list[str] | None = None) -> int:
     print(tabulate(rows, headers=("photo", "true heads", "detected", "detected heads/m²")))
     # counted with a GSD: every row has its area and density
     fe = field_estimate([r.heads_per_m2 for r in summary.counted if r.heads_per_m2 is not None], 28, 0.034)
-    true_fe = field_estimate([truth[r.path] / r.area_m2 for r in summary.counted if r.area_m2 is not None], 28, 0.034)
-    result = {"detected": fe.to_dict(), "true_heads": true_fe.to_dict(), "weights": "shipped (survey/models/)"}
+    true_fe = field_estimate(
+        [truth[r.path] / r.area_m2 for r in summary.counted if r.area_m2 is not None], 28, 0.034
+    )
+    result = {
+        "detected": fe.to_dict(),
+        "true_heads": true_fe.to_dict(),
+        "weights": "shipped (survey/models/)",
+    }
     (out / "yield.json").write_text(json.dumps(result, indent=2) + "\n")
     lo, hi = fe.yield_t_ha_ci95 or (float("nan"), float("nan"))
-    print(f"\nyield from detections: {fe.estimate.yield_t_ha:.2f} t/ha (95 % interval {lo:.2f}–{hi:.2f}); "
-          f"from the true heads: {true_fe.estimate.yield_t_ha:.2f} t/ha")
+    print(
+        f"\nyield from detections: {fe.estimate.yield_t_ha:.2f} t/ha (95 % interval {lo:.2f}–{hi:.2f}); "
+        f"from the true heads: {true_fe.estimate.yield_t_ha:.2f} t/ha"
+    )
     print(f"annotated photos in {out / 'annotated'}, results in {out / 'yield.json'}")
     return 0
 

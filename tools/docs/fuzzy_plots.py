@@ -6,11 +6,12 @@ writes, per axis, `fuzzy_<axis>_pid.png` (|e| sets; Kp, Ki, Kd sets; the resulti
 and `fuzzy_<axis>_st.png` (|S| sets; k1, k2 sets; curves). The scheduled gains of a flight
 (Fig. 6.7) are drawn by `flightcore.plots.plot_gains` from the flight's log.
 """
+
 from __future__ import annotations
 
 import argparse
-from typing import TYPE_CHECKING
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import matplotlib
 import matplotlib.pyplot as plt
@@ -45,8 +46,12 @@ def plot_system(spec: MamdaniSpec, cfg: FuzzyConfig, path: Path) -> Path:
     fig, axes = plt.subplots(1, n, figsize=(3.2 * n, 2.8))
     unit = UNITS[spec.axis]
     what = "|e|" if spec.name.endswith("pid") else "|S|"
-    _sets(axes[0], spec.input, cfg.universe_points,
-          f"{spec.axis}: input {what}" + (f" ({unit})" if what == "|e|" else ""))
+    _sets(
+        axes[0],
+        spec.input,
+        cfg.universe_points,
+        f"{spec.axis}: input {what}" + (f" ({unit})" if what == "|e|" else ""),
+    )
     for ax, out in zip(axes[1:], spec.outputs):
         _sets(ax, out, cfg.universe_points, f"{spec.axis}: output {out.name}")
     fast = fast_schedulers(cfg)[spec.name]
@@ -75,8 +80,9 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--ranges", type=Path, default=None, help="ranges TOML (default: shipped)")
     ap.add_argument("--out", type=Path, default=Path("docs/figures"))
-    ap.add_argument("--axis", action="append", choices=AXES,
-                    help="only this axis (repeatable; default: all six)")
+    ap.add_argument(
+        "--axis", action="append", choices=AXES, help="only this axis (repeatable; default: all six)"
+    )
     args = ap.parse_args(argv)
     matplotlib.use("Agg")  # files only: the entry point picks the backend, not the module import
     for p in plot_all(load_config(args.ranges), args.out, tuple(args.axis or AXES)):

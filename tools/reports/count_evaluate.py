@@ -38,10 +38,15 @@ def count_metrics(pred: list[int], true: list[int]) -> dict:
     p, t = np.asarray(pred, float), np.asarray(true, float)
     err = p - t
     ss_tot = float(((t - t.mean()) ** 2).sum())
-    return {"n_images": len(t), "mean_true": round(float(t.mean()), 2), "MAE": round(float(np.abs(err).mean()), 2),
-            "bias": round(float(err.mean()), 2), "RMSE": round(float(math.sqrt((err ** 2).mean())), 2),
-            "rRMSE": round(float(math.sqrt((err ** 2).mean()) / t.mean()), 3),
-            "R2": round(1.0 - float((err ** 2).sum()) / ss_tot, 3) if ss_tot > 0 else None}
+    return {
+        "n_images": len(t),
+        "mean_true": round(float(t.mean()), 2),
+        "MAE": round(float(np.abs(err).mean()), 2),
+        "bias": round(float(err.mean()), 2),
+        "RMSE": round(float(math.sqrt((err**2).mean())), 2),
+        "rRMSE": round(float(math.sqrt((err**2).mean()) / t.mean()), 3),
+        "R2": round(1.0 - float((err**2).sum()) / ss_tot, 3) if ss_tot > 0 else None,
+    }
 
 
 def frame_scores(dets: Detections, truth: np.ndarray) -> dict:
@@ -54,30 +59,53 @@ def frame_scores(dets: Detections, truth: np.ndarray) -> dict:
     order = np.argsort(-dets.scores)
     tp, fp, fn = match_to_truth(dets.boxes_xyxy[order], truth, 0.5)
     frag = count_fragment_pairs(dets.boxes_xyxy, 0.8, 0.5)
-    return {"heads": len(dets), "count_error_pct": round(100.0 * (len(dets) - len(truth)) / len(truth), 1),
-            "recall": round(tp / max(1, len(truth)), 3), "precision": round(tp / max(1, tp + fp), 3),
-            "fragment_pairs": frag}
+    return {
+        "heads": len(dets),
+        "count_error_pct": round(100.0 * (len(dets) - len(truth)) / len(truth), 1),
+        "recall": round(tp / max(1, len(truth)), 3),
+        "precision": round(tp / max(1, tp + fp), 3),
+        "fragment_pairs": frag,
+    }
 
 
 class SahiSlicer:
     """SAHI's sliced prediction over an Ultralytics model (numpy input is RGB for SAHI)."""
 
-    def __init__(self, yolo_model, tile_px: int, overlap_ratio: float, conf: float,
-                 postprocess: str = "GREEDYNMM", metric: str = "IOS") -> None:
+    def __init__(
+        self,
+        yolo_model,
+        tile_px: int,
+        overlap_ratio: float,
+        conf: float,
+        postprocess: str = "GREEDYNMM",
+        metric: str = "IOS",
+    ) -> None:
         from sahi import AutoDetectionModel
 
         self.model = AutoDetectionModel.from_pretrained(
-            model_type="ultralytics", model=yolo_model, confidence_threshold=conf, device="cpu",
-            image_size=tile_px)
+            model_type="ultralytics",
+            model=yolo_model,
+            confidence_threshold=conf,
+            device="cpu",
+            image_size=tile_px,
+        )
         self.tile_px, self.overlap, self.post, self.metric = tile_px, overlap_ratio, postprocess, metric
 
     def detect(self, image_rgb: np.ndarray) -> Detections:
         from sahi.predict import get_sliced_prediction
 
-        res = get_sliced_prediction(image_rgb, self.model, slice_height=self.tile_px, slice_width=self.tile_px,
-                                    overlap_height_ratio=self.overlap, overlap_width_ratio=self.overlap,
-                                    perform_standard_pred=False, postprocess_type=self.post,
-                                    postprocess_match_metric=self.metric, verbose=0)
+        res = get_sliced_prediction(
+            image_rgb,
+            self.model,
+            slice_height=self.tile_px,
+            slice_width=self.tile_px,
+            overlap_height_ratio=self.overlap,
+            overlap_width_ratio=self.overlap,
+            perform_standard_pred=False,
+            postprocess_type=self.post,
+            postprocess_match_metric=self.metric,
+            verbose=0,
+        )
         preds = res.object_prediction_list
         boxes = np.array([p.bbox.to_xyxy() for p in preds]).reshape(-1, 4)
         return Detections(boxes, np.array([p.score.value for p in preds]))
@@ -90,8 +118,14 @@ def _display_path(p: Path) -> str:
         return str(p)
 
 
-def evaluate(weights: Path, n_test: int, gsd_mm_px: float, conf: float, frame_density: float,
-             counting_only: bool = False) -> dict:
+def evaluate(
+    weights: Path,
+    n_test: int,
+    gsd_mm_px: float,
+    conf: float,
+    frame_density: float,
+    counting_only: bool = False,
+) -> dict:
     from survey.counting.blob import BlobDetector
     from survey.counting.yolo import YoloDetector
 
@@ -101,8 +135,9 @@ def evaluate(weights: Path, n_test: int, gsd_mm_px: float, conf: float, frame_de
     truth: list[Any] = []
     by_det: dict[str, list[Any]] = {"YOLOv8n": [], "blob baseline": []}
     for i in range(n_test):
-        spec = CanopySpec(width_px=640, height_px=640, gsd_mm_px=gsd_mm_px,
-                          heads_per_m2=float(rng.uniform(150, 700)))
+        spec = CanopySpec(
+            width_px=640, height_px=640, gsd_mm_px=gsd_mm_px, heads_per_m2=float(rng.uniform(150, 700))
+        )
         c = generate_canopy(spec, seed=TEST_SEED0 + i)
         truth.append(c.count)
         by_det["YOLOv8n"].append(len(yolo.detect(c.image_rgb)))
@@ -114,14 +149,26 @@ def evaluate(weights: Path, n_test: int, gsd_mm_px: float, conf: float, frame_de
     training = json.loads(summary.read_text()) if summary.is_file() else None
     if card_path_for(weights).is_file():
         card = read_card(card_path_for(weights))
-        training = {**card.validation["tiles"], "epochs": card.epochs, "imgsz": card.imgsz,
-                    "seconds": card.train_seconds}
+        training = {
+            **card.validation["tiles"],
+            "epochs": card.epochs,
+            "imgsz": card.imgsz,
+            "seconds": card.train_seconds,
+        }
     if training:
-        training = {k: training[k] for k in ("precision", "recall", "map50", "map50_95", "epochs",
-                                             "imgsz", "seconds") if k in training}
+        training = {
+            k: training[k]
+            for k in ("precision", "recall", "map50", "map50_95", "epochs", "imgsz", "seconds")
+            if k in training
+        }
     if counting_only:
-        return {"weights": _display_path(weights), "gsd_mm_px": gsd_mm_px, "conf": conf, "training": training,
-                "counting": counting}
+        return {
+            "weights": _display_path(weights),
+            "gsd_mm_px": gsd_mm_px,
+            "conf": conf,
+            "training": training,
+            "counting": counting,
+        }
 
     spec = CanopySpec(width_px=5184, height_px=3888, gsd_mm_px=gsd_mm_px, heads_per_m2=frame_density)
     frame = generate_canopy(spec, seed=TEST_SEED0 + 999)
@@ -130,11 +177,14 @@ def evaluate(weights: Path, n_test: int, gsd_mm_px: float, conf: float, frame_de
     slicers: dict[str, Any] = {
         f"ours: tiles 640, overlap {overlap_px} px, edge-drop + NMS": TiledDetector(yolo, 640, overlap_px),
         f"SAHI GREEDYNMM/IOS 0.5 (default), overlap {overlap_px / 640:.2f}": SahiSlicer(
-            yolo.model, 640, overlap_px / 640, conf),
+            yolo.model, 640, overlap_px / 640, conf
+        ),
         f"SAHI NMS/IOU 0.5, overlap {overlap_px / 640:.2f}": SahiSlicer(
-            yolo.model, 640, overlap_px / 640, conf, "NMS", "IOU"),
+            yolo.model, 640, overlap_px / 640, conf, "NMS", "IOU"
+        ),
         f"ours: tiles 1024, overlap {overlap_px} px (same input size as the crops)": TiledDetector(
-            dataclasses.replace(yolo, imgsz=1024), 1024, overlap_px),
+            dataclasses.replace(yolo, imgsz=1024), 1024, overlap_px
+        ),
         "1024-px crops (GWHD size), no overlap, native scale": None,
         "one pass, frame resized to 640": ResizedDetector(dataclasses.replace(yolo), 640),
     }
@@ -143,16 +193,30 @@ def evaluate(weights: Path, n_test: int, gsd_mm_px: float, conf: float, frame_de
     for name, det in slicers.items():
         t0 = time.perf_counter()
         if det is None:
-            parts = [crop_yolo.detect(np.ascontiguousarray(img[y:y + 1024, x:x + 1024])).shifted(x, y)
-                     for y in range(0, img.shape[0], 1024) for x in range(0, img.shape[1], 1024)]
+            parts = [
+                crop_yolo.detect(np.ascontiguousarray(img[y : y + 1024, x : x + 1024])).shifted(x, y)
+                for y in range(0, img.shape[0], 1024)
+                for x in range(0, img.shape[1], 1024)
+            ]
             dets = Detections.concatenate(parts)
         else:
             dets = det.detect(img)
-        frame_rows.append({"method": name, **frame_scores(dets, gt),
-                           "seconds": round(time.perf_counter() - t0, 1)})
-    return {"weights": _display_path(weights), "gsd_mm_px": gsd_mm_px, "conf": conf, "training": training,
-            "counting": counting, "frame": {"size": "5184x3888", "heads_per_m2": frame_density, "true_heads": frame.count,
-                      "rows": frame_rows}}
+        frame_rows.append(
+            {"method": name, **frame_scores(dets, gt), "seconds": round(time.perf_counter() - t0, 1)}
+        )
+    return {
+        "weights": _display_path(weights),
+        "gsd_mm_px": gsd_mm_px,
+        "conf": conf,
+        "training": training,
+        "counting": counting,
+        "frame": {
+            "size": "5184x3888",
+            "heads_per_m2": frame_density,
+            "true_heads": frame.count,
+            "rows": frame_rows,
+        },
+    }
 
 
 def to_markdown(res: dict) -> str:
@@ -162,15 +226,24 @@ def to_markdown(res: dict) -> str:
     md = ""
     if res.get("training"):
         t = {k: round(v, 3) if isinstance(v, float) else v for k, v in res["training"].items()}
-        md += ("Detector, validation split of its synthetic training set (its model card / `survey train`'s "
-               "metrics.json):\n\n" + tabulate([t], headers="keys", tablefmt="github") + "\n\n")
-    md += (f"Held-out synthetic images (640 px, {res['gsd_mm_px']} mm/px, conf {res['conf']}):\n\n"
-          + tabulate(c_rows, headers="keys", tablefmt="github") + "\n")
+        md += (
+            "Detector, validation split of its synthetic training set (its model card / `survey train`'s "
+            "metrics.json):\n\n" + tabulate([t], headers="keys", tablefmt="github") + "\n\n"
+        )
+    md += (
+        f"Held-out synthetic images (640 px, {res['gsd_mm_px']} mm/px, conf {res['conf']}):\n\n"
+        + tabulate(c_rows, headers="keys", tablefmt="github")
+        + "\n"
+    )
     if "frame" not in res:
         return md
     f = res["frame"]
-    return (md + f"\nOne {f['size']} frame, {f['heads_per_m2']:g} heads/m², {f['true_heads']} labelled heads:\n\n"
-            + tabulate(f["rows"], headers="keys", tablefmt="github") + "\n")
+    return (
+        md
+        + f"\nOne {f['size']} frame, {f['heads_per_m2']:g} heads/m², {f['true_heads']} labelled heads:\n\n"
+        + tabulate(f["rows"], headers="keys", tablefmt="github")
+        + "\n"
+    )
 
 
 def replace_between(path: Path, begin: str, end: str, body: str) -> None:
@@ -184,8 +257,12 @@ def replace_between(path: Path, begin: str, end: str, body: str) -> None:
 
 
 def write_docs(path: Path, md: str) -> None:
-    replace_between(path, "<!-- eval:begin -->", "<!-- eval:end -->",
-                    f"<!-- written by `python -m tools.reports.count_evaluate` -->\n\n{md}\n")
+    replace_between(
+        path,
+        "<!-- eval:begin -->",
+        "<!-- eval:end -->",
+        f"<!-- written by `python -m tools.reports.count_evaluate` -->\n\n{md}\n",
+    )
 
 
 def main() -> int:
@@ -195,7 +272,9 @@ def main() -> int:
     p.add_argument("--weights", help="default: the shipped detector (survey/models/)")
     p.add_argument("--n-test", type=int, default=20)
     p.add_argument("--conf", type=float, default=None, help="default: the model card's threshold, else 0.25")
-    p.add_argument("--gsd-mm-px", type=float, default=1.7, help="GSD of the test images (default 1.7, HERO9 at 4 m)")
+    p.add_argument(
+        "--gsd-mm-px", type=float, default=1.7, help="GSD of the test images (default 1.7, HERO9 at 4 m)"
+    )
     p.add_argument("--frame-density", type=float, default=400.0)
     p.add_argument("--json", metavar="FILE", help="also write the results as JSON")
     p.add_argument("--write-docs", metavar="FILE.md")

@@ -8,18 +8,20 @@ object `sitl run` flies on. The table gives RMS errors after the first 6 s
 load on the machine inflates it less) per second of flight (median
 over `--repeat` runs). Targets (issue 4): < 0.5 m horizontal, < 0.3 m vertical, < 2 deg attitude.
 """
+
 from __future__ import annotations
 
 import math
 import time
-from typing import Callable, Iterator, cast
+from collections.abc import Callable, Iterator
+from typing import cast
 
 import numpy as np
 
 from flightcore.commander.geo import LocalFrame
 from flightcore.estimation.ekf import EkfConfig, NavigationEkf
-from flightcore.rotations import body_rates, wrap_angle_array
 from flightcore.params import VehicleParams
+from flightcore.rotations import body_rates, wrap_angle_array
 from flightcore.types import VehicleState
 from flightcore.vehicle import EkfEstimator, FlightStack, NoGuidance
 from sitl.sensors import SensorConfig, SensorSuite
@@ -60,6 +62,7 @@ def circle(speed_m_s: float = 2.0, radius_m: float = 10.0):
         psi, dpsi = 0.3 + ang, dang
         e, de = (phi, th, psi), (dphi, dth, dpsi)
         return VehicleState(t, (x, y, z), (vx, vy, vz), e, de, body_rates(phi, th, de))
+
     return f
 
 
@@ -72,15 +75,17 @@ class Replay:
         self.sensors = SensorSuite(SensorConfig.preset(preset), FRAME, seed=seed)
         # NoGuidance has nothing to do: its tick (which asks the EKF for its health) once a second
         # keeps the measured cost the filter's own.
-        self.stack = FlightStack(None, EkfEstimator(FRAME, config), NoGuidance(), params=VehicleParams(),
-                                 guidance_rate_hz=1.0)
+        self.stack = FlightStack(
+            None, EkfEstimator(FRAME, config), NoGuidance(), params=VehicleParams(), guidance_rate_hz=1.0
+        )
 
     @property
     def ekf(self) -> NavigationEkf:
         return cast(EkfEstimator, self.stack.estimator).ekf  # built with one in __init__
 
-    def run(self, truth: Callable[[float], VehicleState], seconds: float,
-            dt_s: float = 0.004) -> Iterator[tuple[float, VehicleState, float]]:
+    def run(
+        self, truth: Callable[[float], VehicleState], seconds: float, dt_s: float = 0.004
+    ) -> Iterator[tuple[float, VehicleState, float]]:
         """(t, true state, CPU seconds the stack's step took) for t = dt_s, 2 dt_s, ... seconds;
         the estimate is `self.stack.estimate`."""
         step, sample = self.stack.step, self.sensors.sample
@@ -93,32 +98,55 @@ class Replay:
             yield t, s, time.process_time() - t0
 
 
-def record(replay: Replay, truth: Callable[[float], VehicleState], seconds: float, dt_s: float = 0.004,
-           every: int = 1, aligned_only: bool = True) -> dict[str, np.ndarray]:
+def record(
+    replay: Replay,
+    truth: Callable[[float], VehicleState],
+    seconds: float,
+    dt_s: float = 0.004,
+    every: int = 1,
+    aligned_only: bool = True,
+) -> dict[str, np.ndarray]:
     """Run `replay` on `truth` and keep every `every`-th sample of the true and estimated state and
     biases (`aligned_only`: from the EKF's alignment on, before which the estimate is only its
     prior); "cpu_s" is the stack's CPU time over the whole flight, every step counted."""
     sensors, ekf, stack = replay.sensors, replay.ekf, replay.stack
-    cols: dict[str, list] = {k: [] for k in ("t", "p", "p_est", "v", "v_est", "e", "e_est",
-                                             "ba", "ba_est", "bg", "bg_est")}
+    cols: dict[str, list] = {
+        k: [] for k in ("t", "p", "p_est", "v", "v_est", "e", "e_est", "ba", "ba_est", "bg", "bg_est")
+    }
     cpu_s = 0.0
     for k, (t, s, dt_cpu) in enumerate(replay.run(truth, seconds, dt_s), start=1):
         cpu_s += dt_cpu
         if k % every or (aligned_only and not ekf.aligned):
             continue
         est = stack.estimate
-        for key, val in (("t", t), ("p", s.position_m), ("p_est", est.position_m), ("v", s.velocity_m_s),
-                         ("v_est", est.velocity_m_s), ("e", s.euler_rad), ("e_est", est.euler_rad),
-                         ("ba", sensors.accel_bias), ("ba_est", ekf.accel_bias), ("bg", sensors.gyro_bias),
-                         ("bg_est", ekf.gyro_bias)):
+        for key, val in (
+            ("t", t),
+            ("p", s.position_m),
+            ("p_est", est.position_m),
+            ("v", s.velocity_m_s),
+            ("v_est", est.velocity_m_s),
+            ("e", s.euler_rad),
+            ("e_est", est.euler_rad),
+            ("ba", sensors.accel_bias),
+            ("ba_est", ekf.accel_bias),
+            ("bg", sensors.gyro_bias),
+            ("bg_est", ekf.gyro_bias),
+        ):
             cols[key].append(val)
     out = {k: np.asarray(v, dtype=float) for k, v in cols.items()}
     out["cpu_s"] = np.asarray(cpu_s)
     return out
 
 
-def trace(truth: Callable[[float], VehicleState], seconds: float, preset: str = "px4-sitl", seed: int = 2,
-          config: EkfConfig = EkfConfig(), dt_s: float = 0.004, every: int = 1) -> dict[str, np.ndarray]:
+def trace(
+    truth: Callable[[float], VehicleState],
+    seconds: float,
+    preset: str = "px4-sitl",
+    seed: int = 2,
+    config: EkfConfig = EkfConfig(),
+    dt_s: float = 0.004,
+    every: int = 1,
+) -> dict[str, np.ndarray]:
     """The time series of one flight from the EKF's alignment on (`record` on a fresh `Replay`)."""
     return record(Replay(preset, seed, config), truth, seconds, dt_s, every)
 
@@ -128,8 +156,13 @@ def errors(tr: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
     pitch combined) and yaw (deg, wrapped to (-180, 180]), velocity (m/s)."""
     dp = tr["p_est"] - tr["p"]
     de = wrap_angle_array(tr["e_est"] - tr["e"])
-    return {"h_m": np.hypot(dp[:, 0], dp[:, 1]), "v_m": dp[:, 2], "tilt_deg": np.degrees(np.hypot(de[:, 0], de[:, 1])),
-            "yaw_deg": np.degrees(de[:, 2]), "vel_m_s": np.linalg.norm(tr["v_est"] - tr["v"], axis=1)}
+    return {
+        "h_m": np.hypot(dp[:, 0], dp[:, 1]),
+        "v_m": dp[:, 2],
+        "tilt_deg": np.degrees(np.hypot(de[:, 0], de[:, 1])),
+        "yaw_deg": np.degrees(de[:, 2]),
+        "vel_m_s": np.linalg.norm(tr["v_est"] - tr["v"], axis=1),
+    }
 
 
 def rms(tr: dict[str, np.ndarray], skip_s: float = 6.0) -> dict[str, float]:
@@ -138,8 +171,15 @@ def rms(tr: dict[str, np.ndarray], skip_s: float = 6.0) -> dict[str, float]:
     return {k: float(np.sqrt(np.mean(v[keep] ** 2))) for k, v in errors(tr).items()}
 
 
-def fly(truth, seconds: float, preset: str = "px4-sitl", seed: int = 2, config: EkfConfig = EkfConfig(),
-        dt_s: float = 0.004, skip_s: float = 6.0) -> dict:
+def fly(
+    truth,
+    seconds: float,
+    preset: str = "px4-sitl",
+    seed: int = 2,
+    config: EkfConfig = EkfConfig(),
+    dt_s: float = 0.004,
+    skip_s: float = 6.0,
+) -> dict:
     """Replay `truth` through sensors + EKF; RMS errors after `skip_s` and the EKF cost."""
     replay = Replay(preset, seed, config)
     tr = record(replay, truth, seconds, dt_s, aligned_only=False)
@@ -151,8 +191,13 @@ def fly(truth, seconds: float, preset: str = "px4-sitl", seed: int = 2, config: 
 SCENARIOS = {"hover": hover, "circle 2 m/s": circle(2.0), "circle 5 m/s": circle(5.0, 15.0)}
 
 
-def measure(seconds: float = 40.0, presets: tuple[str, ...] = ("px4-sitl", "px4-sitl-biased"),
-            repeat: int = 3, seed: int = 2, progress: bool = True) -> list[dict]:
+def measure(
+    seconds: float = 40.0,
+    presets: tuple[str, ...] = ("px4-sitl", "px4-sitl-biased"),
+    repeat: int = 3,
+    seed: int = 2,
+    progress: bool = True,
+) -> list[dict]:
     from tqdm import tqdm
 
     rows = []
@@ -160,10 +205,18 @@ def measure(seconds: float = 40.0, presets: tuple[str, ...] = ("px4-sitl", "px4-
     for preset, name in tqdm(jobs, desc="EKF flights", disable=not progress):
         runs = [fly(SCENARIOS[name], seconds, preset=preset, seed=seed) for _ in range(repeat)]
         r = runs[0]
-        rows.append({"sensors": preset, "flight": name, "horizontal_rms_m": float(r["h_m"]),
-                     "vertical_rms_m": float(abs(r["v_m"])), "tilt_rms_deg": float(r["tilt_deg"]),
-                     "yaw_rms_deg": float(abs(r["yaw_deg"])), "velocity_rms_m_s": float(r["vel_m_s"]),
-                     "ekf_us_per_s_flight": float(np.median([x["us_per_s"] for x in runs]))})
+        rows.append(
+            {
+                "sensors": preset,
+                "flight": name,
+                "horizontal_rms_m": float(r["h_m"]),
+                "vertical_rms_m": float(abs(r["v_m"])),
+                "tilt_rms_deg": float(r["tilt_deg"]),
+                "yaw_rms_deg": float(abs(r["yaw_deg"])),
+                "velocity_rms_m_s": float(r["vel_m_s"]),
+                "ekf_us_per_s_flight": float(np.median([x["us_per_s"] for x in runs])),
+            }
+        )
     return rows
 
 
@@ -173,7 +226,9 @@ def main(argv: list[str] | None = None) -> int:
 
     from tabulate import tabulate
 
-    ap = argparse.ArgumentParser(prog="python -m tools.reports.estimator_report", description=__doc__.splitlines()[0])
+    ap = argparse.ArgumentParser(
+        prog="python -m tools.reports.estimator_report", description=__doc__.splitlines()[0]
+    )
     ap.add_argument("--seconds", type=float, default=40.0, help="length of each flight (s)")
     ap.add_argument("--repeat", type=int, default=3, help="runs per flight for the cost median")
     ap.add_argument("--seed", type=int, default=2)
@@ -185,12 +240,34 @@ def main(argv: list[str] | None = None) -> int:
     if a.json:
         print(json.dumps(rows, indent=2))
     else:
-        print(tabulate([[r["sensors"], r["flight"], r["horizontal_rms_m"], r["vertical_rms_m"],
-                         r["tilt_rms_deg"], r["yaw_rms_deg"], r["velocity_rms_m_s"],
-                         r["ekf_us_per_s_flight"]] for r in rows],
-                       headers=["sensors", "flight", "horiz. RMS (m)", "vert. RMS (m)", "tilt RMS (deg)",
-                                "yaw RMS (deg)", "vel. RMS (m/s)", "EKF us / s of flight"],
-                       floatfmt=("", "", ".3f", ".3f", ".2f", ".2f", ".3f", ".0f")))
+        print(
+            tabulate(
+                [
+                    [
+                        r["sensors"],
+                        r["flight"],
+                        r["horizontal_rms_m"],
+                        r["vertical_rms_m"],
+                        r["tilt_rms_deg"],
+                        r["yaw_rms_deg"],
+                        r["velocity_rms_m_s"],
+                        r["ekf_us_per_s_flight"],
+                    ]
+                    for r in rows
+                ],
+                headers=[
+                    "sensors",
+                    "flight",
+                    "horiz. RMS (m)",
+                    "vert. RMS (m)",
+                    "tilt RMS (deg)",
+                    "yaw RMS (deg)",
+                    "vel. RMS (m/s)",
+                    "EKF us / s of flight",
+                ],
+                floatfmt=("", "", ".3f", ".3f", ".2f", ".2f", ".3f", ".0f"),
+            )
+        )
     return 0
 
 

@@ -18,6 +18,7 @@ flight in-process, and the numbers docs/hil.md quotes.
 * determinism: two TCP flights with one seed: the autopilot's log and the simulator's truth log
   compared array by array (bit-identical or not).
 """
+
 from __future__ import annotations
 
 import argparse
@@ -65,22 +66,41 @@ class HilFlight:
 SETTLE_S = 5.0  # on the ground, idling, before the trajectory starts (SettledTrajectory)
 
 
-def _vehicle(airframe: Airframe, trajectory: str, seed: int, plant: str,
-             settle_s: float) -> SimulatedVehicle:
-    return SimulatedVehicle(airframe, plant=plant, seed=seed, frame=LocalFrame(*HOME_T),
-                            initial_state=start_state(airframe, trajectory, settle_s == 0.0),
-                            record=True)
+def _vehicle(airframe: Airframe, trajectory: str, seed: int, plant: str, settle_s: float) -> SimulatedVehicle:
+    return SimulatedVehicle(
+        airframe,
+        plant=plant,
+        seed=seed,
+        frame=LocalFrame(*HOME_T),
+        initial_state=start_state(airframe, trajectory, settle_s == 0.0),
+        record=True,
+    )
 
 
-def fly(airframe: Airframe | str, trajectory: str, duration_s: float, *, transport: str = "tcp",
-        controller: str = "fuzzy-stsmc", estimator: str = "ekf", seed: int = 0,
-        plant: str = "full", settle_s: float = SETTLE_S) -> HilFlight:
+def fly(
+    airframe: Airframe | str,
+    trajectory: str,
+    duration_s: float,
+    *,
+    transport: str = "tcp",
+    controller: str = "fuzzy-stsmc",
+    estimator: str = "ekf",
+    seed: int = 0,
+    plant: str = "full",
+    settle_s: float = SETTLE_S,
+) -> HilFlight:
     """One HIL flight of a trajectory (from t = settle_s), over TCP (server thread + client
     here) or in-process (`LoopbackPort`). duration_s: the trajectory's."""
     af = load_airframe(airframe) if isinstance(airframe, str) else airframe
     vehicle = _vehicle(af, trajectory, seed, plant, settle_s)
-    hv = build_hil_vehicle(af, controller=controller, estimator=estimator, home=HOME_T,
-                           trajectory=make_trajectory(trajectory, duration_s), settle_s=settle_s)
+    hv = build_hil_vehicle(
+        af,
+        controller=controller,
+        estimator=estimator,
+        home=HOME_T,
+        trajectory=make_trajectory(trajectory, duration_s),
+        settle_s=settle_s,
+    )
     duration_s = duration_s + settle_s
     server = thread = None
     port: SimulatorPort
@@ -88,8 +108,7 @@ def fly(airframe: Airframe | str, trajectory: str, duration_s: float, *, transpo
         from mavlink_bridge.edges import simulator_client
 
         server = SimulatorApiServer(vehicle, port=0, free_run=False, speed=None)
-        thread = threading.Thread(target=server.serve, kwargs={"duration_s": duration_s + 1.0},
-                                  daemon=True)
+        thread = threading.Thread(target=server.serve, kwargs={"duration_s": duration_s + 1.0}, daemon=True)
         thread.start()
         port = simulator_client(f"tcp:127.0.0.1:{server.address[1]}", LocalFrame(*HOME_T))
     elif transport == "loopback":
@@ -103,8 +122,7 @@ def fly(airframe: Airframe | str, trajectory: str, duration_s: float, *, transpo
         # The autopilot's last reply steps the simulator once more: wait for that step before the
         # link closes, so the truth log never depends on which thread gets there first.
         deadline = time.monotonic() + 5.0
-        while (server.counters.lockstep_steps < hv.autopilot.counters.replies
-               and time.monotonic() < deadline):
+        while server.counters.lockstep_steps < hv.autopilot.counters.replies and time.monotonic() < deadline:
             time.sleep(0.001)
     port.close()
     if server is not None and thread is not None:
@@ -112,9 +130,15 @@ def fly(airframe: Airframe | str, trajectory: str, duration_s: float, *, transpo
         thread.join(5.0)
         server.close()
     assert vehicle.log is not None  # built with record=True
-    return HilFlight(hv.log.arrays(), vehicle.log.arrays(), wall, hv.autopilot.t_s,
-                     hv.autopilot.counters.as_dict(),
-                     server.counters.as_dict() if server is not None else {}, settle_s)
+    return HilFlight(
+        hv.log.arrays(),
+        vehicle.log.arrays(),
+        wall,
+        hv.autopilot.t_s,
+        hv.autopilot.counters.as_dict(),
+        server.counters.as_dict() if server is not None else {},
+        settle_s,
+    )
 
 
 def tracking(f: HilFlight) -> dict[str, np.ndarray]:
@@ -143,13 +167,24 @@ def spiral_study(duration_s: float = 30.0, seed: int = 0) -> dict:
     tcp = fly("thesis", "spiral-cylinder", duration_s, transport="tcp", seed=seed)
     loop = fly("thesis", "spiral-cylinder", duration_s, transport="loopback", seed=seed)
     a, b = itae_by_axis(tcp), itae_by_axis(loop)
-    rows = [{"axis": ax, "itae_tcp": a[ax], "itae_in_process": b[ax],
-             "ratio": a[ax] / b[ax] if b[ax] > 0 else math.nan,
-             "within_10pct": abs(a[ax] / b[ax] - 1.0) <= 0.10 if b[ax] > 0 else False}
-            for ax in TRACK_AXES]
-    return {"rows": rows, "tcp": tcp, "loopback": loop,
-            "tcp_counters": tcp.autopilot_counters, "server_counters": tcp.server_counters,
-            "realtime_factor_tcp": tcp.realtime_factor}
+    rows = [
+        {
+            "axis": ax,
+            "itae_tcp": a[ax],
+            "itae_in_process": b[ax],
+            "ratio": a[ax] / b[ax] if b[ax] > 0 else math.nan,
+            "within_10pct": abs(a[ax] / b[ax] - 1.0) <= 0.10 if b[ax] > 0 else False,
+        }
+        for ax in TRACK_AXES
+    ]
+    return {
+        "rows": rows,
+        "tcp": tcp,
+        "loopback": loop,
+        "tcp_counters": tcp.autopilot_counters,
+        "server_counters": tcp.server_counters,
+        "realtime_factor_tcp": tcp.realtime_factor,
+    }
 
 
 IRIS_CASES = (("fuzzy-stsmc", "truth"), ("pid", "ekf"), ("stsmc", "ekf"), ("fuzzy-stsmc", "ekf"))
@@ -164,20 +199,34 @@ def iris_hover_study(duration_s: float = 20.0, seed: int = 0, cases=IRIS_CASES) 
     implied = (math.sqrt(m * g / 4.0 / 5.84e-6) - 100.0) / 1000.0
     rows = []
     for controller, estimator in cases:
-        f = fly(af, "hover", duration_s, transport="tcp", seed=seed, controller=controller,
-                estimator=estimator, settle_s=0.0)
+        f = fly(
+            af,
+            "hover",
+            duration_s,
+            transport="tcp",
+            seed=seed,
+            controller=controller,
+            estimator=estimator,
+            settle_s=0.0,
+        )
         t, u = f.client["t"], f.client["controls"]
         w = (t >= duration_s / 2.0) & np.all(np.isfinite(u), axis=1)
         thrust = np.vectorize(af.motor.thrust_n)(u[w]).mean(axis=1)
         u_eq = float(np.median([af.motor.u_from_thrust(x) for x in thrust]))  # collective
         tr = tracking(f)
         tail = tr["t"] >= duration_s / 2.0
-        rows.append({"controller": controller, "estimator": estimator,
-                     "hover_u_collective": u_eq, "implied_by_curve": implied,
-                     "relative_error": u_eq / implied - 1.0,
-                     "within_2pct": abs(u_eq / implied - 1.0) <= 0.02,
-                     "u_std_per_rotor": float(u[w].std(axis=0).mean()),
-                     "position_rms_m": float(np.sqrt(np.mean(tr["error"][tail, :3] ** 2)))})
+        rows.append(
+            {
+                "controller": controller,
+                "estimator": estimator,
+                "hover_u_collective": u_eq,
+                "implied_by_curve": implied,
+                "relative_error": u_eq / implied - 1.0,
+                "within_2pct": abs(u_eq / implied - 1.0) <= 0.02,
+                "u_std_per_rotor": float(u[w].std(axis=0).mean()),
+                "position_rms_m": float(np.sqrt(np.mean(tr["error"][tail, :3] ** 2))),
+            }
+        )
     return {"airframe": af.name, "airframe_hover_command": af.hover_command, "rows": rows}
 
 
@@ -194,13 +243,19 @@ def determinism_study(duration_s: float = 10.0, seed: int = 3) -> dict:
     b = fly("thesis", "spiral-cylinder", duration_s, transport="tcp", seed=seed)
     same_client = all(np.array_equal(a.client[k], b.client[k], equal_nan=True) for k in a.client)
     same_truth = all(np.array_equal(a.truth[k], b.truth[k]) for k in a.truth)
-    return {"seed": seed, "duration_s": duration_s, "client_log_identical": same_client,
-            "truth_log_identical": same_truth, "client_digest": [_digest(a.client), _digest(b.client)],
-            "truth_digest": [_digest(a.truth), _digest(b.truth)]}
+    return {
+        "seed": seed,
+        "duration_s": duration_s,
+        "client_log_identical": same_client,
+        "truth_log_identical": same_truth,
+        "client_digest": [_digest(a.client), _digest(b.client)],
+        "truth_digest": [_digest(a.truth), _digest(b.truth)],
+    }
 
 
 def spiral_figure(study: dict, path: Path) -> Path:
     import matplotlib
+
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
@@ -210,8 +265,9 @@ def spiral_figure(study: dict, path: Path) -> Path:
     fig, axes = plt.subplots(2, 1, figsize=(8, 6), sharex=True)
     for i, label in enumerate(("x", "y", "z")):
         axes[0].plot(tcp["t"], tcp["error"][:, i], color=f"C{i}", label=f"{label} over TCP")
-        axes[0].plot(loop["t"], loop["error"][:, i], "--", color=f"C{i}", alpha=0.7,
-                     label=f"{label} in-process")
+        axes[0].plot(
+            loop["t"], loop["error"][:, i], "--", color=f"C{i}", alpha=0.7, label=f"{label} in-process"
+        )
     axes[0].set_ylabel("position error (m)")
     axes[0].legend(ncol=3, fontsize=8)
     axes[1].plot(tcp["t"], np.degrees(tcp["error"][:, 3]), label="psi over TCP")
@@ -224,15 +280,22 @@ def spiral_figure(study: dict, path: Path) -> Path:
 
 def _table(rows: list[dict]) -> str:
     from tabulate import tabulate
+
     return tabulate(rows, headers="keys", tablefmt="github", floatfmt=".4g")
 
 
 def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(prog="python -m tools.reports.hil_study", description=__doc__.split("\n\n")[0])
-    ap.add_argument("--write-docs", action="store_true",
-                    help="write docs/hil_results.md, docs/hil_results.json, docs/figures/hil_spiral.png")
+    ap = argparse.ArgumentParser(
+        prog="python -m tools.reports.hil_study", description=__doc__.split("\n\n")[0]
+    )
+    ap.add_argument(
+        "--write-docs",
+        action="store_true",
+        help="write docs/hil_results.md, docs/hil_results.json, docs/figures/hil_spiral.png",
+    )
     ap.add_argument("--json", action="store_true")
     args = ap.parse_args(argv)
+
     def say(m: str) -> None:
         print(m, file=sys.stderr, flush=True)
 
@@ -242,30 +305,45 @@ def main(argv: list[str] | None = None) -> int:
     hover = iris_hover_study()
     say("determinism, two 10 s flights, seed 3 ...")
     det = determinism_study()
-    result = {"spiral_itae": spiral["rows"], "spiral_counters_tcp": spiral["tcp_counters"],
-              "spiral_server_counters": spiral["server_counters"],
-              "iris_hover": hover,
-              "determinism": det}
+    result = {
+        "spiral_itae": spiral["rows"],
+        "spiral_counters_tcp": spiral["tcp_counters"],
+        "spiral_server_counters": spiral["server_counters"],
+        "iris_hover": hover,
+        "determinism": det,
+    }
     if args.json:
         print(json.dumps(result, indent=2, default=float))
     else:
         print("Spiral cylinder ITAE (fuzzy-stsmc, EKF, full plant):\n" + _table(spiral["rows"]))
-        print("\nIris hover (collective command at hover, median over 10-20 s):\n"
-              + _table(hover["rows"]))
+        print("\nIris hover (collective command at hover, median over 10-20 s):\n" + _table(hover["rows"]))
         print("\nDeterminism:\n" + _table([dict(det)]))
     if args.write_docs:
         docs = REPO / "docs"
         (docs / "hil_results.json").write_text(json.dumps(result, indent=2, default=float) + "\n")
         fig = spiral_figure(spiral, docs / "figures" / "hil_spiral.png")
-        md = ["<!-- generated by `python -m tools.reports.hil_study --write-docs`; do not edit -->",
-              "", "### Spiral cylinder: HIL over TCP vs the same flight in-process", "",
-              _table(spiral["rows"]), "",
-              f"Autopilot counters over TCP: {spiral['tcp_counters']}", "",
-              f"![spiral errors](figures/{fig.name})", "",
-              "### Gazebo-classic iris: hover command", "",
-              f"flightcore.airframe's inverse of the curve at m g / 4: "
-              f"{hover['airframe_hover_command']:.5f}", "", _table(hover["rows"]), "",
-              "### Determinism (two TCP flights, one seed)", "", _table([det]), ""]
+        md = [
+            "<!-- generated by `python -m tools.reports.hil_study --write-docs`; do not edit -->",
+            "",
+            "### Spiral cylinder: HIL over TCP vs the same flight in-process",
+            "",
+            _table(spiral["rows"]),
+            "",
+            f"Autopilot counters over TCP: {spiral['tcp_counters']}",
+            "",
+            f"![spiral errors](figures/{fig.name})",
+            "",
+            "### Gazebo-classic iris: hover command",
+            "",
+            f"flightcore.airframe's inverse of the curve at m g / 4: {hover['airframe_hover_command']:.5f}",
+            "",
+            _table(hover["rows"]),
+            "",
+            "### Determinism (two TCP flights, one seed)",
+            "",
+            _table([det]),
+            "",
+        ]
         (docs / "hil_results.md").write_text("\n".join(md))
         say(f"wrote docs/hil_results.md, docs/hil_results.json, {fig}")
     return 0

@@ -13,6 +13,7 @@
 Writes docs/offboard.md (from docs/templates/offboard.md), docs/figures/offboard_spiral.png and
 docs/figures/offboard_delay.png, and prints the tables.
 """
+
 from __future__ import annotations
 
 import argparse
@@ -92,14 +93,23 @@ def delay_margin(controllers=("fuzzy-stsmc", "stsmc"), duration_s: float = 8.0) 
                 ctrl = DelayedSplit(make_controller(name, p), make_controller("stsmc", p), rate, d)
                 log = simulate(plant_cls(p), ctrl, SpiralCylinder(duration_s))
                 e = log.ref_position - log.position
-                rms = np.sqrt(np.mean(e ** 2, axis=0))
-                rows.append({"controller": name, "rate_hz": rate, "delay_ms": d * 1000.0,
-                             "rms_x_m": float(rms[0]), "rms_y_m": float(rms[1]), "rms_z_m": float(rms[2])})
+                rms = np.sqrt(np.mean(e**2, axis=0))
+                rows.append(
+                    {
+                        "controller": name,
+                        "rate_hz": rate,
+                        "delay_ms": d * 1000.0,
+                        "rms_x_m": float(rms[0]),
+                        "rms_y_m": float(rms[1]),
+                        "rms_z_m": float(rms[2]),
+                    }
+                )
     return rows
 
 
 def plot_spiral(result: OffboardResult, path: Path) -> None:
     import matplotlib
+
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
@@ -122,14 +132,18 @@ def plot_spiral(result: OffboardResult, path: Path) -> None:
 
 def plot_delay(rows: list[dict], path: Path) -> None:
     import matplotlib
+
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
     fig, ax = plt.subplots(figsize=(6.5, 4.2))
     for name, style in (("fuzzy-stsmc", "-"), ("stsmc", "--")):
         for rate, color in zip(RATES_HZ, ("C0", "C1")):
-            pts = [(r["delay_ms"], math.hypot(r["rms_x_m"], r["rms_y_m"])) for r in rows
-                   if r["controller"] == name and r["rate_hz"] == rate]
+            pts = [
+                (r["delay_ms"], math.hypot(r["rms_x_m"], r["rms_y_m"]))
+                for r in rows
+                if r["controller"] == name and r["rate_hz"] == rate
+            ]
             if pts:
                 ax.plot(*zip(*pts), style, color=color, marker="o", label=f"{name}, {rate:.0f} Hz")
     ax.set_yscale("log")
@@ -144,20 +158,53 @@ def _flight_table(flights: dict) -> str:
     rows = []
     for (ctrl, traj), r in flights.items():
         tr = r.tracking()
-        rows.append([ctrl, traj, f"{r.flown_s:.1f}", f"{r.setpoint_rate_hz:.0f}",
-                     *(f"{tr[a]['rms_m']:.3f}" for a in "xyz"),
-                     f"{max(tr[a]['max_abs_m'] for a in 'xyz'):.3f}",
-                     f"{r.hover_throttle:.3f} / {r.hover_throttle_estimate:.3f}", r.end_mode])
-    return tabulate(rows, headers=["controller", "trajectory", "flown s", "setpoints Hz", "RMS x m",
-                                   "RMS y m", "RMS z m", "max abs m", "hover thr. true / est.", "end"],
-                    tablefmt="github")
+        rows.append(
+            [
+                ctrl,
+                traj,
+                f"{r.flown_s:.1f}",
+                f"{r.setpoint_rate_hz:.0f}",
+                *(f"{tr[a]['rms_m']:.3f}" for a in "xyz"),
+                f"{max(tr[a]['max_abs_m'] for a in 'xyz'):.3f}",
+                f"{r.hover_throttle:.3f} / {r.hover_throttle_estimate:.3f}",
+                r.end_mode,
+            ]
+        )
+    return tabulate(
+        rows,
+        headers=[
+            "controller",
+            "trajectory",
+            "flown s",
+            "setpoints Hz",
+            "RMS x m",
+            "RMS y m",
+            "RMS z m",
+            "max abs m",
+            "hover thr. true / est.",
+            "end",
+        ],
+        tablefmt="github",
+    )
 
 
 def _delay_table(rows: list[dict]) -> str:
-    table = [[r["controller"], f"{r['rate_hz']:.0f}", f"{r['delay_ms']:.0f}", f"{r['rms_x_m']:.3f}",
-              f"{r['rms_y_m']:.3f}", f"{r['rms_z_m']:.3f}"] for r in rows]
-    return tabulate(table, headers=["position loop", "rate Hz", "delay ms", "RMS x m", "RMS y m", "RMS z m"],
-                    tablefmt="github")
+    table = [
+        [
+            r["controller"],
+            f"{r['rate_hz']:.0f}",
+            f"{r['delay_ms']:.0f}",
+            f"{r['rms_x_m']:.3f}",
+            f"{r['rms_y_m']:.3f}",
+            f"{r['rms_z_m']:.3f}",
+        ]
+        for r in rows
+    ]
+    return tabulate(
+        table,
+        headers=["position loop", "rate Hz", "delay ms", "RMS x m", "RMS y m", "RMS z m"],
+        tablefmt="github",
+    )
 
 
 def delay_summary(rows: list[dict], factor: float = 2.0) -> str:
@@ -167,8 +214,11 @@ def delay_summary(rows: list[dict], factor: float = 2.0) -> str:
     for name in ("fuzzy-stsmc", "stsmc"):
         per_rate = []
         for rate in RATES_HZ:
-            pts = sorted((r["delay_ms"], math.hypot(r["rms_x_m"], r["rms_y_m"])) for r in rows
-                         if r["controller"] == name and r["rate_hz"] == rate)
+            pts = sorted(
+                (r["delay_ms"], math.hypot(r["rms_x_m"], r["rms_y_m"]))
+                for r in rows
+                if r["controller"] == name and r["rate_hz"] == rate
+            )
             if not pts or pts[0][0] != 0.0:
                 continue
             base, ok = pts[0][1], 0.0
@@ -181,12 +231,16 @@ def delay_summary(rows: list[dict], factor: float = 2.0) -> str:
             parts.append(f"{name} up to {' and '.join(per_rate)}")
     if not parts:
         return ""
-    return (f"Measured: the horizontal RMS error stays within {factor:g}x its undelayed value for "
-            f"{'; '.join(parts)} (of the delays swept, {', '.join(f'{d * 1e3:.0f}' for d in DELAYS_S)} ms).")
+    return (
+        f"Measured: the horizontal RMS error stays within {factor:g}x its undelayed value for "
+        f"{'; '.join(parts)} (of the delays swept, {', '.join(f'{d * 1e3:.0f}' for d in DELAYS_S)} ms)."
+    )
 
 
 def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(prog="python -m tools.reports.offboard_study", description=__doc__.splitlines()[0])
+    ap = argparse.ArgumentParser(
+        prog="python -m tools.reports.offboard_study", description=__doc__.splitlines()[0]
+    )
     ap.add_argument("--quick", action="store_true", help="fuzzy-stsmc only, no delay sweep (a smoke run)")
     ap.add_argument("--root", type=Path, default=ROOT, help=argparse.SUPPRESS)
     a = ap.parse_args(argv)
@@ -208,11 +262,21 @@ def main(argv: list[str] | None = None) -> int:
     plot_spiral(flights[("fuzzy-stsmc", "spiral-cylinder")], a.root / FIG_SPIRAL)
     plot_delay(rows, a.root / FIG_DELAY)
     from tools.templates import render
-    figs = {"fig_spiral": FIG_SPIRAL.relative_to("docs").as_posix(),
-            "fig_delay": FIG_DELAY.relative_to("docs").as_posix()}
-    (a.root / DOC).write_text(render("offboard.md", flight_table=ft, delay_table=dt,
-                                     delay_summary=delay_summary(rows),
-                                     seconds=time.monotonic() - t0, **figs))
+
+    figs = {
+        "fig_spiral": FIG_SPIRAL.relative_to("docs").as_posix(),
+        "fig_delay": FIG_DELAY.relative_to("docs").as_posix(),
+    }
+    (a.root / DOC).write_text(
+        render(
+            "offboard.md",
+            flight_table=ft,
+            delay_table=dt,
+            delay_summary=delay_summary(rows),
+            seconds=time.monotonic() - t0,
+            **figs,
+        )
+    )
     print(f"wrote {DOC}, {FIG_SPIRAL}, {FIG_DELAY} ({time.monotonic() - t0:.0f} s)", file=sys.stderr)
     return 0
 

@@ -8,6 +8,7 @@ or from the thesis constants below (Table 6.2, Section 6.2.3), quoted with their
 
 `--quick` cuts every flight to 12 s (a smoke run of the pipeline, not a result).
 """
+
 from __future__ import annotations
 
 import argparse
@@ -17,9 +18,10 @@ import shutil
 import sys
 import tempfile
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
-from typing import TYPE_CHECKING, Any, Callable
+from typing import TYPE_CHECKING, Any
 
 import matplotlib
 import matplotlib.pyplot as plt
@@ -38,18 +40,21 @@ if TYPE_CHECKING:
 
 CONTROLLERS: tuple[str, ...] = ("smc", "stsmc", "fuzzy-stsmc", "pid")
 PLANTS: tuple[str, ...] = ("thesis", "full")
-SCENARIO_ORDER: tuple[str, ...] = ("spiral-infinity", "square", "square-disturbed",
-                                   "spiral-cylinder", "spiral-cylinder-heavy")
+SCENARIO_ORDER: tuple[str, ...] = (
+    "spiral-infinity",
+    "square",
+    "square-disturbed",
+    "spiral-cylinder",
+    "spiral-cylinder-heavy",
+)
 
 # Table 6.2 of the thesis: ITAE over 30 s on the spiral cylinder.
 THESIS_ITAE = {
     "smc": {"x": 10.43, "y": 10.3, "z": 1.981, "phi": 5.469, "theta": 1.702, "psi": 9.33},
-    "fuzzy-stsmc": {"x": 3.495, "y": 1.868, "z": 0.583, "phi": 4.354, "theta": 1.162,
-                    "psi": 3.023},
+    "fuzzy-stsmc": {"x": 3.495, "y": 1.868, "z": 0.583, "phi": 4.354, "theta": 1.162, "psi": 3.023},
 }
 # Section 6.2.3 (text of Figs 6.8-6.10): effect of the disturbance on the fuzzy STSMC.
-THESIS_DISTURBANCE = {"dip_m": 0.2, "recover_s": 2.5, "x_pitch_pulse_m": 0.02,
-                      "y_roll_pulse_m": 0.1}
+THESIS_DISTURBANCE = {"dip_m": 0.2, "recover_s": 2.5, "x_pitch_pulse_m": 0.02, "y_roll_pulse_m": 0.1}
 # The pulses of the `thesis` disturbance (docs/thesis.md; sitl.plant.disturbance.thesis_disturbance).
 PUSH_S = (15.0, 22.0)
 PITCH_PULSE_S = (65.0, 70.0)
@@ -64,8 +69,9 @@ SEARCHED = ("smc@search", "stsmc@search", "pid@search")  # flightcore.control.tu
 
 
 # -- analysis (pure functions of a log) -----------------------------------------------------
-def disturbance_response(t_s: np.ndarray, position_m: np.ndarray,
-                         ref_position_m: np.ndarray) -> dict[str, float]:
+def disturbance_response(
+    t_s: np.ndarray, position_m: np.ndarray, ref_position_m: np.ndarray
+) -> dict[str, float]:
     """What Section 6.2.3 reports, from a square-disturbed flight.
 
     dip_m: largest z_ref - z during the 0.7 N push (15-22 s);
@@ -109,26 +115,49 @@ class Flight:
     disturbance: dict[str, float] | None = None
 
 
-def _record(label: str, scenario: str, spec: FlightSpec, say: Callable[[str], object], tag: str = "") -> tuple[Flight, SimLog]:
+def _record(
+    label: str, scenario: str, spec: FlightSpec, say: Callable[[str], object], tag: str = ""
+) -> tuple[Flight, SimLog]:
     """Fly `spec` and keep it as the Flight `label` on `scenario`, with one progress line."""
     t0 = time.perf_counter()
     res = fly(spec)
     log = res.log
     k = DECIMATE
-    dist = (disturbance_response(log.t, log.position, log.ref_position)
-            if scenario == "square-disturbed" else None)
-    flight = Flight(label, spec.plant, scenario, res.summary(), log.t[::k],
-                    tracking_error(log.state6, log.ref6)[::k], log.position[::k],
-                    log.ref_position[::k], log.u[::k], log.mass_kg[::k], dist)
-    say(f"{tag or '[  +  ]'} {spec.plant:6s} {scenario:22s} {label:12s} "
+    dist = (
+        disturbance_response(log.t, log.position, log.ref_position)
+        if scenario == "square-disturbed"
+        else None
+    )
+    flight = Flight(
+        label,
+        spec.plant,
+        scenario,
+        res.summary(),
+        log.t[::k],
+        tracking_error(log.state6, log.ref6)[::k],
+        log.position[::k],
+        log.ref_position[::k],
+        log.u[::k],
+        log.mass_kg[::k],
+        dist,
+    )
+    say(
+        f"{tag or '[  +  ]'} {spec.plant:6s} {scenario:22s} {label:12s} "
         f"{log.sim_time_s:5.0f} s simulated in {time.perf_counter() - t0:5.1f} s"
-        f"{'' if log.fault_ticks == 0 else f'  ({log.fault_ticks} fault ticks)'}")
+        f"{'' if log.fault_ticks == 0 else f'  ({log.fault_ticks} fault ticks)'}"
+    )
     return flight, log
 
 
 # -- flying ---------------------------------------------------------------------------------
-def fly_all(plants: tuple[str, ...], controllers: tuple[str, ...], scenarios: tuple[str, ...],
-            duration_s: float | None, fig_dir: Path, say: Callable[[str], object] = print) -> list[Flight]:
+def fly_all(
+    plants: tuple[str, ...],
+    controllers: tuple[str, ...],
+    scenarios: tuple[str, ...],
+    duration_s: float | None,
+    fig_dir: Path,
+    say: Callable[[str], object] = print,
+) -> list[Flight]:
     flights: list[Flight] = []
     median_gains: dict[str, dict[str, StsmcAxisGains]] = {}
     total = len(plants) * len(controllers) * len(scenarios)
@@ -139,50 +168,100 @@ def fly_all(plants: tuple[str, ...], controllers: tuple[str, ...], scenarios: tu
         for scenario in scenarios:
             for controller in controllers:
                 k += 1
-                flight, log = _record(controller, scenario, FlightSpec(
-                    controller=controller, plant=plant, scenario=scenario,
-                    duration_s=duration_s), say,
-                    f"[{k:2d}/{total}] (elapsed {time.perf_counter() - t_start:4.0f} s)")
+                flight, log = _record(
+                    controller,
+                    scenario,
+                    FlightSpec(controller=controller, plant=plant, scenario=scenario, duration_s=duration_s),
+                    say,
+                    f"[{k:2d}/{total}] (elapsed {time.perf_counter() - t_start:4.0f} s)",
+                )
                 flights.append(flight)
                 if controller == "fuzzy-stsmc" and scenario == "spiral-cylinder":
                     median_gains[plant] = _median_gains(log)
                 if controller == "fuzzy-stsmc" and scenario == "square":
-                    _gain_figure(log, fig_dir / f"repro_gains_square_{plant}.png",
-                                 f"fuzzy-stsmc, {plant} plant, square")
+                    _gain_figure(
+                        log,
+                        fig_dir / f"repro_gains_square_{plant}.png",
+                        f"fuzzy-stsmc, {plant} plant, square",
+                    )
                 del log
         if "spiral-cylinder-heavy" in scenarios and "fuzzy-stsmc" in controllers:
             # Diagnostic: the same 1.0 kg vehicle with a controller that KNOWS its mass. What
             # remains of the heavy/nominal ratio then is the airframe's lower thrust/weight,
             # not the controller's robustness.
-            flights.append(_record("fuzzy-stsmc", MASS_KNOWN, FlightSpec(
-                controller="fuzzy-stsmc", plant=plant, scenario="spiral-cylinder",
-                duration_s=duration_s, params=VehicleParams().with_mass(1.0)), say)[0])
+            flights.append(
+                _record(
+                    "fuzzy-stsmc",
+                    MASS_KNOWN,
+                    FlightSpec(
+                        controller="fuzzy-stsmc",
+                        plant=plant,
+                        scenario="spiral-cylinder",
+                        duration_s=duration_s,
+                        params=VehicleParams().with_mass(1.0),
+                    ),
+                    say,
+                )[0]
+            )
             # Ablation: the thesis's laws as written, the nominal 0.65 kg throughout (no
             # in-flight mass estimate): what the estimator contributes to the heavy result.
             for scenario in comparison:
-                flights.append(_record(NO_ESTIMATE, scenario, FlightSpec(
-                    controller="fuzzy-stsmc", plant=plant, scenario=scenario,
-                    duration_s=duration_s, controller_options={"hover_thrust": False}),
-                    say)[0])
+                flights.append(
+                    _record(
+                        NO_ESTIMATE,
+                        scenario,
+                        FlightSpec(
+                            controller="fuzzy-stsmc",
+                            plant=plant,
+                            scenario=scenario,
+                            duration_s=duration_s,
+                            controller_options={"hover_thrust": False},
+                        ),
+                        say,
+                    )[0]
+                )
         if plant in median_gains:
             # Diagnostic: the fixed-gain STSMC at the gains fuzzy-stsmc used most (the median
             # of its logged gains on the spiral cylinder): what does the *scheduling* add?
             for scenario in comparison:
-                flights.append(_record(MEDIAN_FIXED, scenario, FlightSpec(
-                    controller="stsmc", plant=plant, scenario=scenario, duration_s=duration_s,
-                    controller_options={"axis_gains": median_gains[plant]}), say)[0])
+                flights.append(
+                    _record(
+                        MEDIAN_FIXED,
+                        scenario,
+                        FlightSpec(
+                            controller="stsmc",
+                            plant=plant,
+                            scenario=scenario,
+                            duration_s=duration_s,
+                            controller_options={"axis_gains": median_gains[plant]},
+                        ),
+                        say,
+                    )[0]
+                )
         # The baseline gain sets the shared search found, not the defaults (gains.toml step 4
         # says why): flown on the comparison cases so fuzzy-stsmc faces them too.
-        from flightcore.control.tune import SEARCHED as SEARCHED_GAINS, controller_options
+        from flightcore.control.tune import SEARCHED as SEARCHED_GAINS
+        from flightcore.control.tune import controller_options
+
         for label in SEARCHED:
             base = label.split("@")[0]
             if base not in controllers:
                 continue
             for scenario in comparison:
-                flights.append(_record(label, scenario, FlightSpec(
-                    controller=base, plant=plant, scenario=scenario, duration_s=duration_s,
-                    controller_options=controller_options(base, SEARCHED_GAINS[base])),
-                    say)[0])
+                flights.append(
+                    _record(
+                        label,
+                        scenario,
+                        FlightSpec(
+                            controller=base,
+                            plant=plant,
+                            scenario=scenario,
+                            duration_s=duration_s,
+                            controller_options=controller_options(base, SEARCHED_GAINS[base]),
+                        ),
+                        say,
+                    )[0]
+                )
     return flights
 
 
@@ -192,8 +271,7 @@ def _median_gains(log: SimLog) -> dict[str, StsmcAxisGains]:
 
     names = log.gain_names
     med = {n: float(np.median(log.gains[:, i])) for i, n in enumerate(names)}
-    return {a: StsmcAxisGains(*(med[f"{g}_{a}"] for g in ("kp", "ki", "kd", "k1", "k2")))
-            for a in AXES}
+    return {a: StsmcAxisGains(*(med[f"{g}_{a}"] for g in ("kp", "ki", "kd", "k1", "k2"))) for a in AXES}
 
 
 def _gain_figure(log: SimLog, path: Path, title: str) -> None:
@@ -214,11 +292,13 @@ def _say_err(msg: str) -> None:
     print(msg, file=sys.stderr, flush=True)
 
 
-def fly_held_out(controllers: tuple[str, ...], say: Callable[[str], object] = print,
-                 plants: tuple[str, ...] | None = None) -> list[dict[str, Any]]:
+def fly_held_out(
+    controllers: tuple[str, ...], say: Callable[[str], object] = print, plants: tuple[str, ...] | None = None
+) -> list[dict[str, Any]]:
     """Every controller on every `flightcore.evalset.HELD_OUT` case (never flown by a search),
     or on those of `plants`."""
-    from flightcore.control.tune import SEARCHED as SEARCHED_GAINS, controller_options
+    from flightcore.control.tune import SEARCHED as SEARCHED_GAINS
+    from flightcore.control.tune import controller_options
     from flightcore.evalset import HELD_OUT, case_summary, fly_case
 
     rows = []
@@ -232,10 +312,19 @@ def fly_held_out(controllers: tuple[str, ...], say: Callable[[str], object] = pr
             k += 1
             t1 = time.perf_counter()
             s = case_summary(fly_case(base, opts, case))
-            rows.append({"controller": label, "case": case.name, "plant": case.plant,
-                         "describe": case.describe(), **s})
-            say(f"[held-out {k:2d}/{total}] {case.name:32s} {label:12s} "
-                f"{time.perf_counter() - t1:5.1f} s (elapsed {time.perf_counter() - t0:4.0f} s)")
+            rows.append(
+                {
+                    "controller": label,
+                    "case": case.name,
+                    "plant": case.plant,
+                    "describe": case.describe(),
+                    **s,
+                }
+            )
+            say(
+                f"[held-out {k:2d}/{total}] {case.name:32s} {label:12s} "
+                f"{time.perf_counter() - t1:5.1f} s (elapsed {time.perf_counter() - t0:4.0f} s)"
+            )
     return rows
 
 
@@ -247,11 +336,13 @@ def held_out_stats(rows: list[dict[str, Any]], plant: str) -> dict[str, dict[str
         sel = [r for r in rows if r["controller"] == c and r["plant"] == plant]
         if not sel:
             continue
-        out[c] = {"median": {a: float(np.median([r["itae"][a] for r in sel])) for a in AXES},
-                  "p95": {a: float(np.percentile([r["itae"][a] for r in sel], 95)) for a in AXES},
-                  "tv_median": {u: float(np.median([r["tv_per_s"][u] for r in sel]))
-                                for u in INPUTS},
-                  "faults": sum(r["fault_ticks"] for r in sel), "cases": len(sel)}
+        out[c] = {
+            "median": {a: float(np.median([r["itae"][a] for r in sel])) for a in AXES},
+            "p95": {a: float(np.percentile([r["itae"][a] for r in sel], 95)) for a in AXES},
+            "tv_median": {u: float(np.median([r["tv_per_s"][u] for r in sel])) for u in INPUTS},
+            "faults": sum(r["fault_ticks"] for r in sel),
+            "cases": len(sel),
+        }
     return out
 
 
@@ -260,27 +351,46 @@ def _held_out_section(rows: list[dict[str, Any]], plant: str) -> list[str]:
     if "fuzzy-stsmc" not in st:
         return []
     table = tabulate(
-        [[c, *(f"{_g(v['median'][a])} / {_g(v['p95'][a])}" for a in AXES),
-          *(_g(v["tv_median"][u]) for u in INPUTS), v["faults"]] for c, v in st.items()],
+        [
+            [
+                c,
+                *(f"{_g(v['median'][a])} / {_g(v['p95'][a])}" for a in AXES),
+                *(_g(v["tv_median"][u]) for u in INPUTS),
+                v["faults"],
+            ]
+            for c, v in st.items()
+        ],
         headers=["median / p95 ITAE", *AXES, *(f"TV/s {u}" for u in INPUTS), "fault ticks"],
-        tablefmt="github")
+        tablefmt="github",
+    )
     fz = st["fuzzy-stsmc"]
     lines = [table, ""]
     for c, v in st.items():
         if c == "fuzzy-stsmc":
             continue
-        lose = [f"{a} {q} {fz[q][a]:.3g} vs {v[q][a]:.3g}" for q in ("median", "p95")
-                for a in AXES if fz[q][a] > v[q][a]]
-        lines.append(f"- Against {c}: " + (
-            "fuzzy-stsmc's median and p95 ITAE are at or below it on every axis."
-            if not lose else f"fuzzy-stsmc is above it in {len(lose)} of 12 (axis, statistic) "
-            f"cells: {'; '.join(lose)}."))
+        lose = [
+            f"{a} {q} {fz[q][a]:.3g} vs {v[q][a]:.3g}"
+            for q in ("median", "p95")
+            for a in AXES
+            if fz[q][a] > v[q][a]
+        ]
+        lines.append(
+            f"- Against {c}: "
+            + (
+                "fuzzy-stsmc's median and p95 ITAE are at or below it on every axis."
+                if not lose
+                else f"fuzzy-stsmc is above it in {len(lose)} of 12 (axis, statistic) "
+                f"cells: {'; '.join(lose)}."
+            )
+        )
     return lines + [""]
 
 
-def _must_show(flights: list[Flight], held_out: list[dict[str, Any]] | None,
-               ekf: dict[str, Any] | None) -> list[str]:
+def _must_show(
+    flights: list[Flight], held_out: list[dict[str, Any]] | None, ekf: dict[str, Any] | None
+) -> list[str]:
     """Issue 13's must-show points, each HOLDS or NOT MET with the numbers (generated)."""
+
     def verdict(ok: bool) -> str:
         return "HOLDS" if ok else "NOT MET"
 
@@ -290,36 +400,50 @@ def _must_show(flights: list[Flight], held_out: list[dict[str, Any]] | None,
         it = fz.summary["itae"]
         half = {a: 0.5 * THESIS_ITAE["fuzzy-stsmc"][a] for a in AXES}
         bad = [a for a in AXES if it[a] > half[a]]
-        out.append(f"Thesis plant, spiral cylinder, fuzzy-stsmc ITAE <= 1/2 Table 6.2 on every "
-                   f"axis: {verdict(not bad)} ("
-                   + ", ".join(f"{a} {it[a]:.3g} vs {half[a]:.3g}" for a in AXES) + ").")
+        out.append(
+            f"Thesis plant, spiral cylinder, fuzzy-stsmc ITAE <= 1/2 Table 6.2 on every "
+            f"axis: {verdict(not bad)} ("
+            + ", ".join(f"{a} {it[a]:.3g} vs {half[a]:.3g}" for a in AXES)
+            + ")."
+        )
         for base in ("stsmc", "stsmc@search"):
             b = _find(flights, "thesis", "spiral-cylinder", base)
             if b is None:
                 continue
             bi = b.summary["itae"]
             bad = [a for a in AXES if it[a] > bi[a]]
-            out.append(f"... and <= fixed-gain {base}'s on every axis: {verdict(not bad)} ("
-                       + ", ".join(f"{a} {it[a]:.3g} vs {bi[a]:.3g}" for a in AXES) + ").")
+            out.append(
+                f"... and <= fixed-gain {base}'s on every axis: {verdict(not bad)} ("
+                + ", ".join(f"{a} {it[a]:.3g} vs {bi[a]:.3g}" for a in AXES)
+                + ")."
+            )
         smc = _find(flights, "thesis", "spiral-cylinder", "smc")
         if smc is not None:
-            rel = {i: fz.summary["chattering"][i]["tv_per_s"]
-                   / smc.summary["chattering"][i]["tv_per_s"] for i in INPUTS}
-            out.append(f"... chattering TV/s <= 1/10 of SMC's on each of U1-U4: "
-                       f"{verdict(all(r <= 0.1 for r in rel.values()))} ("
-                       + ", ".join(f"{i} {r:.3g}x" for i, r in rel.items()) + ").")
+            rel = {
+                i: fz.summary["chattering"][i]["tv_per_s"] / smc.summary["chattering"][i]["tv_per_s"]
+                for i in INPUTS
+            }
+            out.append(
+                f"... chattering TV/s <= 1/10 of SMC's on each of U1-U4: "
+                f"{verdict(all(r <= 0.1 for r in rel.values()))} ("
+                + ", ".join(f"{i} {r:.3g}x" for i, r in rel.items())
+                + ")."
+            )
     v = (ekf or {}).get("survey_verdict", {})
     if v.get("per_seed"):
         n = len(v["per_seed"])
         rms_ok = v["rms_median"]["fuzzy"] <= v["rms_median"]["stsmc"]
         tv_ok = all(a <= b for a, b in zip(v["tv_median"]["fuzzy"], v["tv_median"]["stsmc"]))
-        out.append(f"Full plant, EKF, px4-sitl noise, Table 6.1 survey, {n} seeds: median RMS "
-                   f"<= fixed STSMC's: {verdict(rms_ok)} ({v['rms_median']['fuzzy']:.3g} vs "
-                   f"{v['rms_median']['stsmc']:.3g} m; lower or equal in {v['rms_wins']} of "
-                   f"{n} seeds); median chattering <= fixed STSMC's on U1-U4: {verdict(tv_ok)} ("
-                   + ", ".join(f"{a:.3g} vs {b:.3g}" for a, b in zip(v["tv_median"]["fuzzy"],
-                                                                    v["tv_median"]["stsmc"]))
-                   + ").")
+        out.append(
+            f"Full plant, EKF, px4-sitl noise, Table 6.1 survey, {n} seeds: median RMS "
+            f"<= fixed STSMC's: {verdict(rms_ok)} ({v['rms_median']['fuzzy']:.3g} vs "
+            f"{v['rms_median']['stsmc']:.3g} m; lower or equal in {v['rms_wins']} of "
+            f"{n} seeds); median chattering <= fixed STSMC's on U1-U4: {verdict(tv_ok)} ("
+            + ", ".join(
+                f"{a:.3g} vs {b:.3g}" for a, b in zip(v["tv_median"]["fuzzy"], v["tv_median"]["stsmc"])
+            )
+            + ")."
+        )
     for plant in PLANTS:
         nominal = _find(flights, plant, "spiral-cylinder", "fuzzy-stsmc")
         h = _find(flights, plant, "spiral-cylinder-heavy", "fuzzy-stsmc")
@@ -327,23 +451,34 @@ def _must_show(flights: list[Flight], held_out: list[dict[str, Any]] | None,
             continue
         r = {a: h.summary["itae"][a] / nominal.summary["itae"][a] for a in AXES}
         ok = all(r[a] <= 2.0 for a in "xyz") and r["psi"] <= 3.0
-        out.append(f"Heavy (1.0 kg), {plant} plant: x, y, z <= 2x and psi <= 3x nominal ITAE: "
-                   f"{verdict(ok)} (" + ", ".join(f"{a} {r[a]:.3g}x" for a in
-                                                  ("x", "y", "z", "psi")) + ").")
+        out.append(
+            f"Heavy (1.0 kg), {plant} plant: x, y, z <= 2x and psi <= 3x nominal ITAE: "
+            f"{verdict(ok)} (" + ", ".join(f"{a} {r[a]:.3g}x" for a in ("x", "y", "z", "psi")) + ")."
+        )
     if held_out:
         for plant in PLANTS:
             st = held_out_stats(held_out, plant)
             if "fuzzy-stsmc" not in st:
                 continue
             fz_st = st.pop("fuzzy-stsmc")
-            cells = [(c, q, a) for c, v in st.items() for q in ("median", "p95") for a in AXES
-                     if fz_st[q][a] > v[q][a]]
-            out.append(f"Held-out, {plant} plant: fuzzy-stsmc's median and p95 ITAE <= every "
-                       f"baseline's ({', '.join(st)}) on every axis: {verdict(not cells)}"
-                       + (f" ({len(cells)} of {len(st) * 12} cells above; by baseline: "
-                          + ", ".join(f"{c} {sum(1 for x in cells if x[0] == c)}"
-                                      for c in st) + "; the cells are listed below)."
-                          if cells else "."))
+            cells = [
+                (c, q, a)
+                for c, v in st.items()
+                for q in ("median", "p95")
+                for a in AXES
+                if fz_st[q][a] > v[q][a]
+            ]
+            out.append(
+                f"Held-out, {plant} plant: fuzzy-stsmc's median and p95 ITAE <= every "
+                f"baseline's ({', '.join(st)}) on every axis: {verdict(not cells)}"
+                + (
+                    f" ({len(cells)} of {len(st) * 12} cells above; by baseline: "
+                    + ", ".join(f"{c} {sum(1 for x in cells if x[0] == c)}" for c in st)
+                    + "; the cells are listed below)."
+                    if cells
+                    else "."
+                )
+            )
     return out
 
 
@@ -364,12 +499,19 @@ def fly_yaw_reserve(plants: tuple[str, ...], say: Callable[[str], object] = prin
                 g = replace(gs, limits=replace(gs.limits, yaw_reserve_frac=f))
                 it = {}
                 for sc in ("spiral-cylinder", "spiral-cylinder-heavy"):
-                    res = fly(FlightSpec(controller=c, plant=plant, scenario=sc,
-                                         controller_options={"gains": g}))
+                    res = fly(
+                        FlightSpec(controller=c, plant=plant, scenario=sc, controller_options={"gains": g})
+                    )
                     it[sc] = dict(res.metrics.itae)
-                rows.append({"plant": plant, "controller": c, "yaw_reserve_frac": f,
-                             "nominal": it["spiral-cylinder"],
-                             "heavy": it["spiral-cylinder-heavy"]})
+                rows.append(
+                    {
+                        "plant": plant,
+                        "controller": c,
+                        "yaw_reserve_frac": f,
+                        "nominal": it["spiral-cylinder"],
+                        "heavy": it["spiral-cylinder-heavy"],
+                    }
+                )
                 say(f"[yaw reserve] {plant:6s} {c:12s} f={f:g}")
     return rows
 
@@ -379,15 +521,41 @@ def _yaw_reserve_section(rows: list[dict[str, Any]]) -> list[str]:
 
     f0 = default_gains().limits.yaw_reserve_frac
     table = tabulate(
-        [[r["plant"], r["controller"], f"{r['yaw_reserve_frac']:g}",
-          *(f"{_g(r['heavy'][a])} ({_g(r['heavy'][a] / r['nominal'][a])}x)"
-            for a in ("x", "y", "z", "psi")), _g(r["nominal"]["psi"])] for r in rows],
-        headers=["plant", "controller", "yaw_reserve_frac", "heavy x (ratio)", "heavy y",
-                 "heavy z", "heavy psi", "nominal psi"], tablefmt="github")
-    return ["### Yaw reserve (the mixer at saturation)", "",
-            "Heavy (1.0 kg) ITAE and its ratio to the same controller at 0.65 kg, for several "
-            "shares of the yaw range the mixer keeps when the collective saturates "
-            f"(`flightcore/mixer.py`; the shipped gains.toml value is {f0:g}).", "", table, ""]
+        [
+            [
+                r["plant"],
+                r["controller"],
+                f"{r['yaw_reserve_frac']:g}",
+                *(
+                    f"{_g(r['heavy'][a])} ({_g(r['heavy'][a] / r['nominal'][a])}x)"
+                    for a in ("x", "y", "z", "psi")
+                ),
+                _g(r["nominal"]["psi"]),
+            ]
+            for r in rows
+        ],
+        headers=[
+            "plant",
+            "controller",
+            "yaw_reserve_frac",
+            "heavy x (ratio)",
+            "heavy y",
+            "heavy z",
+            "heavy psi",
+            "nominal psi",
+        ],
+        tablefmt="github",
+    )
+    return [
+        "### Yaw reserve (the mixer at saturation)",
+        "",
+        "Heavy (1.0 kg) ITAE and its ratio to the same controller at 0.65 kg, for several "
+        "shares of the yaw range the mixer keeps when the collective saturates "
+        f"(`flightcore/mixer.py`; the shipped gains.toml value is {f0:g}).",
+        "",
+        table,
+        "",
+    ]
 
 
 def _cases_table() -> str:
@@ -400,50 +568,80 @@ def _cases_table() -> str:
 
 def ekf_section(ekf: dict[str, Any]) -> list[str]:
     """The `sitl run` EKF flights (tools.reports.controller_report's JSON)."""
-    lines = ["## On the EKF estimate of `sitl run` (full vehicle: px4-sitl sensor noise, EKF, "
-             "commander)", "",
-             "Generated from `python -m tools.reports.controller_report` (its docstring says what is "
-             "flown); tracking error = true position vs the mission reference while flying the "
-             f"mission, chattering = TV/s of U1-U4 logged at {ekf['log_rate_hz']:g} Hz"
-             + (" — QUICK RUN, not a result." if ekf.get("quick") else "."), ""]
+    lines = [
+        "## On the EKF estimate of `sitl run` (full vehicle: px4-sitl sensor noise, EKF, commander)",
+        "",
+        "Generated from `python -m tools.reports.controller_report` (its docstring says what is "
+        "flown); tracking error = true position vs the mission reference while flying the "
+        f"mission, chattering = TV/s of U1-U4 logged at {ekf['log_rate_hz']:g} Hz"
+        + (" — QUICK RUN, not a result." if ekf.get("quick") else "."),
+        "",
+    ]
     v = ekf.get("survey_verdict", {})
     if v.get("per_seed"):
         lines += ["### Table 6.1 survey, full plant, fuzzy-stsmc vs fixed-gain STSMC", ""]
-        rows = [[p["seed"], _g(p["rms_fuzzy"]), _g(p["rms_stsmc"]),
-                 " ".join(_g(x) for x in p["tv_fuzzy"]), " ".join(_g(x) for x in p["tv_stsmc"])]
-                for p in v["per_seed"]]
-        lines += [tabulate(rows, headers=["seed", "RMS fuzzy (m)", "RMS stsmc (m)",
-                                          "TV/s U1-U4 fuzzy", "TV/s U1-U4 stsmc"],
-                           tablefmt="github"), ""]
+        rows = [
+            [
+                p["seed"],
+                _g(p["rms_fuzzy"]),
+                _g(p["rms_stsmc"]),
+                " ".join(_g(x) for x in p["tv_fuzzy"]),
+                " ".join(_g(x) for x in p["tv_stsmc"]),
+            ]
+            for p in v["per_seed"]
+        ]
+        lines += [
+            tabulate(
+                rows,
+                headers=["seed", "RMS fuzzy (m)", "RMS stsmc (m)", "TV/s U1-U4 fuzzy", "TV/s U1-U4 stsmc"],
+                tablefmt="github",
+            ),
+            "",
+        ]
         n = len(v["per_seed"])
         lines.append(
             f"- Over {n} seeds: median RMS {v['rms_median']['fuzzy']:.3g} m (fuzzy-stsmc) vs "
             f"{v['rms_median']['stsmc']:.3g} m (stsmc); fuzzy-stsmc's RMS is at or below "
             f"stsmc's in {v['rms_wins']} of {n} seeds. Chattering, median TV/s U1-U4: "
-            + ", ".join(f"{a:.3g} vs {b:.3g}" for a, b in zip(v["tv_median"]["fuzzy"],
-                                                             v["tv_median"]["stsmc"]))
+            + ", ".join(
+                f"{a:.3g} vs {b:.3g}" for a, b in zip(v["tv_median"]["fuzzy"], v["tv_median"]["stsmc"])
+            )
             + f"; at or below stsmc's in {', '.join(str(w) for w in v['tv_wins'])} of {n} seeds "
-            "(U1-U4).")
+            "(U1-U4)."
+        )
         lines.append("")
     held = [r for r in ekf["flights"] if r["mission"] == "square"]
     if held:
         w = ekf["held_out_wind"]
-        lines += [f"### Held-out: 6 m square at 2 m/s, wind {w['speed_m_s']:g} m/s from "
-                  f"{w['from_deg']:g} deg (gusts {w['gust_m_s']:g} m/s rms), seeds "
-                  f"{', '.join(str(s) for s in ekf['held_out_seeds'])}", ""]
+        lines += [
+            f"### Held-out: 6 m square at 2 m/s, wind {w['speed_m_s']:g} m/s from "
+            f"{w['from_deg']:g} deg (gusts {w['gust_m_s']:g} m/s rms), seeds "
+            f"{', '.join(str(s) for s in ekf['held_out_seeds'])}",
+            "",
+        ]
         rows = []
         for plant in ("thesis", "full"):
             for c in dict.fromkeys(r["controller"] for r in held):
                 sel = [r for r in held if r["controller"] == c and r["plant"] == plant]
                 if not sel:
                     continue
-                rows.append([plant, c, _g(float(np.median([r["rms_m"] for r in sel]))),
-                             _g(float(np.max([r["max_m"] for r in sel]))),
-                             *(_g(float(np.median([r["tv_per_s"][i] for r in sel])))
-                               for i in range(4))])
-        lines += [tabulate(rows, headers=["plant", "controller", "median RMS (m)", "max (m)",
-                                          *(f"TV/s {u}" for u in INPUTS)], tablefmt="github"),
-                  ""]
+                rows.append(
+                    [
+                        plant,
+                        c,
+                        _g(float(np.median([r["rms_m"] for r in sel]))),
+                        _g(float(np.max([r["max_m"] for r in sel]))),
+                        *(_g(float(np.median([r["tv_per_s"][i] for r in sel]))) for i in range(4)),
+                    ]
+                )
+        lines += [
+            tabulate(
+                rows,
+                headers=["plant", "controller", "median RMS (m)", "max (m)", *(f"TV/s {u}" for u in INPUTS)],
+                tablefmt="github",
+            ),
+            "",
+        ]
     return lines
 
 
@@ -499,9 +697,11 @@ def fig_inputs(flights: list[Flight], plant: str, scenario: str, path: Path) -> 
 
 def fig_disturbance(flights: list[Flight], plant: str, path: Path) -> Path:
     """Figs 6.8-6.9: the three pulses and each controller's response."""
-    windows = ((PUSH_S, 2, "z - z_ref (m): 0.7 N push along -Z"),
-               (PITCH_PULSE_S, 0, "x - x_ref (m): -0.099 N m pitch"),
-               (ROLL_PULSE_S, 1, "y - y_ref (m): -0.1 N m roll"))
+    windows = (
+        (PUSH_S, 2, "z - z_ref (m): 0.7 N push along -Z"),
+        (PITCH_PULSE_S, 0, "x - x_ref (m): -0.099 N m pitch"),
+        (ROLL_PULSE_S, 1, "y - y_ref (m): -0.1 N m roll"),
+    )
     fig, axs = plt.subplots(3, 1, figsize=(10, 9))
     for ax, ((a, b), i, label) in zip(axs, windows):
         for c in CONTROLLERS:
@@ -509,8 +709,7 @@ def fig_disturbance(flights: list[Flight], plant: str, path: Path) -> Path:
             if f is None:
                 continue
             w = (f.t >= a - 3.0) & (f.t <= b + 6.0)
-            ax.plot(f.t[w], f.position[w, i] - f.ref_position[w, i], lw=0.9, color=_COLORS[c],
-                    label=c)
+            ax.plot(f.t[w], f.position[w, i] - f.ref_position[w, i], lw=0.9, color=_COLORS[c], label=c)
         ax.axvspan(a, b, color="0.85", label="disturbance on")
         ax.set_ylabel(label, fontsize=9)
         ax.grid(alpha=0.3)
@@ -523,9 +722,11 @@ def fig_heavy(flights: list[Flight], plant: str, path: Path) -> Path:
     """Fig. 6.15: fuzzy-stsmc position errors at the nominal and at the 1.0 kg true mass, with
     and without the in-flight mass estimate, and the estimate itself."""
     fig, axs = plt.subplots(4, 1, figsize=(10, 8.5), sharex=True)
-    cases = (("spiral-cylinder", "fuzzy-stsmc", "-", "0.65 kg (nominal)"),
-             ("spiral-cylinder-heavy", "fuzzy-stsmc", "--", "1.0 kg, mass estimated in flight"),
-             ("spiral-cylinder-heavy", NO_ESTIMATE, ":", "1.0 kg, laws keep 0.65 kg"))
+    cases = (
+        ("spiral-cylinder", "fuzzy-stsmc", "-", "0.65 kg (nominal)"),
+        ("spiral-cylinder-heavy", "fuzzy-stsmc", "--", "1.0 kg, mass estimated in flight"),
+        ("spiral-cylinder-heavy", NO_ESTIMATE, ":", "1.0 kg, laws keep 0.65 kg"),
+    )
     for scenario, controller, style, label in cases:
         f = _find(flights, plant, scenario, controller)
         if f is None:
@@ -577,25 +778,55 @@ def _chatter_table(flights: list[Flight], plant: str, scenario: str) -> str:
             row.append(f"{_g(tv)}{rel if c != 'smc' else ''}")
         row += [_g(ch[i]["hf_power_share"]) for i in INPUTS]
         rows.append(row)
-    return tabulate(rows, headers=["", *(f"TV/s {i}" for i in INPUTS),
-                                   *(f"HF share {i}" for i in INPUTS)], tablefmt="github")
+    return tabulate(
+        rows,
+        headers=["", *(f"TV/s {i}" for i in INPUTS), *(f"HF share {i}" for i in INPUTS)],
+        tablefmt="github",
+    )
 
 
 def _dist_table(flights: list[Flight], plant: str) -> str:
     t = THESIS_DISTURBANCE
-    rows = [["thesis fuzzy-stsmc (Sec. 6.2.3)", _g(t["dip_m"]), _g(t["recover_s"]),
-             _g(t["x_pitch_pulse_m"]), "n/a", "n/a", _g(t["y_roll_pulse_m"])]]
+    rows = [
+        [
+            "thesis fuzzy-stsmc (Sec. 6.2.3)",
+            _g(t["dip_m"]),
+            _g(t["recover_s"]),
+            _g(t["x_pitch_pulse_m"]),
+            "n/a",
+            "n/a",
+            _g(t["y_roll_pulse_m"]),
+        ]
+    ]
     for c in CONTROLLERS:
         f = _find(flights, plant, "square-disturbed", c)
         if f is None or f.disturbance is None:
             continue
         d = f.disturbance
-        rows.append([f"ours {c}", _g(d["dip_m"]), _g(d["recover_s"]), _g(d["x_pitch_pulse_m"]),
-                     _g(d["y_pitch_pulse_m"]), _g(d["x_roll_pulse_m"]), _g(d["y_roll_pulse_m"])])
-    return tabulate(rows, headers=["", "z dip (m)", "back within 0.05 m after (s)",
-                                   "|e_x| pitch pulse (m)", "|e_y| pitch pulse (m)",
-                                   "|e_x| roll pulse (m)", "|e_y| roll pulse (m)"],
-                    tablefmt="github")
+        rows.append(
+            [
+                f"ours {c}",
+                _g(d["dip_m"]),
+                _g(d["recover_s"]),
+                _g(d["x_pitch_pulse_m"]),
+                _g(d["y_pitch_pulse_m"]),
+                _g(d["x_roll_pulse_m"]),
+                _g(d["y_roll_pulse_m"]),
+            ]
+        )
+    return tabulate(
+        rows,
+        headers=[
+            "",
+            "z dip (m)",
+            "back within 0.05 m after (s)",
+            "|e_x| pitch pulse (m)",
+            "|e_y| pitch pulse (m)",
+            "|e_x| roll pulse (m)",
+            "|e_y| roll pulse (m)",
+        ],
+        tablefmt="github",
+    )
 
 
 def _tw(mass_kg: float | None) -> float:
@@ -603,7 +834,7 @@ def _tw(mass_kg: float | None) -> float:
     from flightcore.control.gains import default_gains
 
     p = VehicleParams() if mass_kg is None else VehicleParams().with_mass(mass_kg)
-    t_max = default_gains().limits.thrust_max_frac * 4.0 * p.k_thrust_n_s2 * p.omega_max_rad_s ** 2
+    t_max = default_gains().limits.thrust_max_frac * 4.0 * p.k_thrust_n_s2 * p.omega_max_rad_s**2
     return t_max / p.weight_n
 
 
@@ -614,19 +845,39 @@ def _heavy_table(flights: list[Flight], plant: str) -> str:
         h = _find(flights, plant, "spiral-cylinder-heavy", c)
         if n is None or h is None:
             continue
-        rows.append([c, *(f"{_g(h.summary['itae'][a])} ({_g(h.summary['itae'][a] / n.summary['itae'][a])}x)"
-                          for a in AXES)])
+        rows.append(
+            [
+                c,
+                *(
+                    f"{_g(h.summary['itae'][a])} ({_g(h.summary['itae'][a] / n.summary['itae'][a])}x)"
+                    for a in AXES
+                ),
+            ]
+        )
     for c in (NO_ESTIMATE,) + SEARCHED + (MEDIAN_FIXED,):
         n, h = (_find(flights, plant, sc, c) for sc in ("spiral-cylinder", "spiral-cylinder-heavy"))
         if n is not None and h is not None:
-            rows.append([c, *(f"{_g(h.summary['itae'][a])} ({_g(h.summary['itae'][a] / n.summary['itae'][a])}x)"
-                              for a in AXES)])
+            rows.append(
+                [
+                    c,
+                    *(
+                        f"{_g(h.summary['itae'][a])} ({_g(h.summary['itae'][a] / n.summary['itae'][a])}x)"
+                        for a in AXES
+                    ),
+                ]
+            )
     n = _find(flights, plant, "spiral-cylinder", "fuzzy-stsmc")
     k = _find(flights, plant, MASS_KNOWN, "fuzzy-stsmc")
     if n is not None and k is not None:
-        rows.append(["fuzzy-stsmc, controller told 1.0 kg",
-                     *(f"{_g(k.summary['itae'][a])} ({_g(k.summary['itae'][a] / n.summary['itae'][a])}x)"
-                       for a in AXES)])
+        rows.append(
+            [
+                "fuzzy-stsmc, controller told 1.0 kg",
+                *(
+                    f"{_g(k.summary['itae'][a])} ({_g(k.summary['itae'][a] / n.summary['itae'][a])}x)"
+                    for a in AXES
+                ),
+            ]
+        )
     return tabulate(rows, headers=["heavy ITAE (x nominal)", *AXES], tablefmt="github")
 
 
@@ -638,12 +889,28 @@ def _all_table(flights: list[Flight], plant: str) -> str:
             if f is None:
                 continue
             it = f.summary["itae"]
-            rows.append([s, c, *(_g(it[a]) for a in AXES),
-                         _g(max(f.summary["max_error"][a] for a in ("x", "y", "z"))),
-                         f.summary["fault_ticks"], _g(f.summary["realtime_factor"] or math.nan)])
-    return tabulate(rows, headers=["scenario", "controller", *(f"ITAE {a}" for a in AXES),
-                                   "max pos err (m)", "fault ticks", "x real time"],
-                    tablefmt="github")
+            rows.append(
+                [
+                    s,
+                    c,
+                    *(_g(it[a]) for a in AXES),
+                    _g(max(f.summary["max_error"][a] for a in ("x", "y", "z"))),
+                    f.summary["fault_ticks"],
+                    _g(f.summary["realtime_factor"] or math.nan),
+                ]
+            )
+    return tabulate(
+        rows,
+        headers=[
+            "scenario",
+            "controller",
+            *(f"ITAE {a}" for a in AXES),
+            "max pos err (m)",
+            "fault ticks",
+            "x real time",
+        ],
+        tablefmt="github",
+    )
 
 
 def _verdicts(flights: list[Flight], plant: str) -> list[str]:
@@ -656,8 +923,10 @@ def _verdicts(flights: list[Flight], plant: str) -> list[str]:
     th = THESIS_ITAE["fuzzy-stsmc"]
     better = [a for a in AXES if it[a] <= th[a]]
     worse = [a for a in AXES if it[a] > th[a]]
-    out.append(f"fuzzy-stsmc ITAE is at or below the thesis's fuzzy value in {len(better)} of 6 "
-               f"axes" + (f" (above in: {', '.join(worse)})" if worse else "") + ".")
+    out.append(
+        f"fuzzy-stsmc ITAE is at or below the thesis's fuzzy value in {len(better)} of 6 "
+        f"axes" + (f" (above in: {', '.join(worse)})" if worse else "") + "."
+    )
     for base in ("smc", "stsmc", "pid") + SEARCHED:
         b = _find(flights, plant, "spiral-cylinder", base)
         if b is None:
@@ -666,49 +935,72 @@ def _verdicts(flights: list[Flight], plant: str) -> list[str]:
         lose = [a for a in AXES if it[a] >= bi[a]]
         ratio = [bi[a] / it[a] for a in AXES]
         if lose:
-            out.append(f"Against our {base}: fuzzy-stsmc does NOT beat it in "
-                       f"{', '.join(lose)} (ITAE {', '.join(f'{it[a]:.3g} vs {bi[a]:.3g}' for a in lose)}); "
-                       f"it is lower in the other {6 - len(lose)} axes.")
+            out.append(
+                f"Against our {base}: fuzzy-stsmc does NOT beat it in "
+                f"{', '.join(lose)} (ITAE {', '.join(f'{it[a]:.3g} vs {bi[a]:.3g}' for a in lose)}); "
+                f"it is lower in the other {6 - len(lose)} axes."
+            )
         else:
-            out.append(f"Against our {base}: fuzzy-stsmc ITAE is lower in every axis "
-                       f"({min(ratio):.2g}x to {max(ratio):.2g}x lower).")
+            out.append(
+                f"Against our {base}: fuzzy-stsmc ITAE is lower in every axis "
+                f"({min(ratio):.2g}x to {max(ratio):.2g}x lower)."
+            )
     med = _find(flights, plant, "spiral-cylinder", MEDIAN_FIXED)
     if med is not None:
         mi = med.summary["itae"]
         lower = [a for a in AXES if it[a] < mi[a]]
         rest = [a for a in AXES if a not in lower]
-        out.append(f"Scheduling itself: fixed STSMC gains at fuzzy-stsmc's median gains "
-                   f"({MEDIAN_FIXED}) give a higher ITAE than fuzzy-stsmc in {len(lower)} of 6 "
-                   f"axes ({', '.join(lower) or 'none'})"
-                   + (f"; in {', '.join(rest)} the fixed gains do as well or better, so there "
-                      "fuzzy-stsmc's result comes from the gain levels its ranges reach, not "
-                      "from scheduling them." if rest else "."))
+        out.append(
+            f"Scheduling itself: fixed STSMC gains at fuzzy-stsmc's median gains "
+            f"({MEDIAN_FIXED}) give a higher ITAE than fuzzy-stsmc in {len(lower)} of 6 "
+            f"axes ({', '.join(lower) or 'none'})"
+            + (
+                f"; in {', '.join(rest)} the fixed gains do as well or better, so there "
+                "fuzzy-stsmc's result comes from the gain levels its ranges reach, not "
+                "from scheduling them."
+                if rest
+                else "."
+            )
+        )
     smc = _find(flights, plant, "spiral-cylinder", "smc")
     if smc is not None:
-        rel = [fz.summary["chattering"][i]["tv_per_s"] / smc.summary["chattering"][i]["tv_per_s"]
-               for i in INPUTS]
-        out.append(f"Chattering (total variation per second) of fuzzy-stsmc on U1-U4 is "
-                   f"{', '.join(f'{r:.2g}' for r in rel)} times SMC's.")
+        rel = [
+            fz.summary["chattering"][i]["tv_per_s"] / smc.summary["chattering"][i]["tv_per_s"] for i in INPUTS
+        ]
+        out.append(
+            f"Chattering (total variation per second) of fuzzy-stsmc on U1-U4 is "
+            f"{', '.join(f'{r:.2g}' for r in rel)} times SMC's."
+        )
     h = _find(flights, plant, "spiral-cylinder-heavy", "fuzzy-stsmc")
     if h is not None:
         r = [h.summary["itae"][a] / it[a] for a in "xyz"]
         over = [a for a, v in zip("xyz", r) if v > 2.0]
-        out.append(f"With the 1.0 kg true mass the fuzzy-stsmc position ITAE is "
-                   f"{', '.join(f'{v:.3g}' for v in r)} times its nominal value (x, y, z)"
-                   + (f"; more than twice in {', '.join(over)}." if over else ", within 2x.")
-                   + f" The mass estimate ends at {h.summary['final_mass_used_kg']:.3f} kg.")
-        n0, h0 = (_find(flights, plant, sc, NO_ESTIMATE)
-                  for sc in ("spiral-cylinder", "spiral-cylinder-heavy"))
+        out.append(
+            f"With the 1.0 kg true mass the fuzzy-stsmc position ITAE is "
+            f"{', '.join(f'{v:.3g}' for v in r)} times its nominal value (x, y, z)"
+            + (f"; more than twice in {', '.join(over)}." if over else ", within 2x.")
+            + f" The mass estimate ends at {h.summary['final_mass_used_kg']:.3f} kg."
+        )
+        n0, h0 = (
+            _find(flights, plant, sc, NO_ESTIMATE) for sc in ("spiral-cylinder", "spiral-cylinder-heavy")
+        )
         if n0 is not None and h0 is not None:
             r0 = [h0.summary["itae"][a] / n0.summary["itae"][a] for a in "xyz"]
             over0 = [a for a, v in zip("xyz", r0) if v > 2.0]
-            out.append(f"Without the mass estimate ({NO_ESTIMATE}: the thesis's laws with the "
-                       f"nominal mass) the ratios are {', '.join(f'{v:.3g}' for v in r0)}"
-                       + (f": more than twice in {', '.join(over0)}"
-                          + (", so the 2x result above is the estimator's, not the fuzzy "
-                             "tuning's." if not over else
-                             "; the estimator is what brings them down to the ratios above.")
-                          if over0 else ", also within 2x."))
+            out.append(
+                f"Without the mass estimate ({NO_ESTIMATE}: the thesis's laws with the "
+                f"nominal mass) the ratios are {', '.join(f'{v:.3g}' for v in r0)}"
+                + (
+                    f": more than twice in {', '.join(over0)}"
+                    + (
+                        ", so the 2x result above is the estimator's, not the fuzzy tuning's."
+                        if not over
+                        else "; the estimator is what brings them down to the ratios above."
+                    )
+                    if over0
+                    else ", also within 2x."
+                )
+            )
     return out
 
 
@@ -720,10 +1012,18 @@ def _gains_section() -> str:
     rows = []
     for a in AXES:
         ax = cfg.axes[a]
-        rows.append([a, f"{ax.pid.input.peaks}", *(f"{o.lo:g}..{o.hi:g}" for o in ax.pid.outputs),
-                     f"{ax.st.input.peaks}", *(f"{o.lo:g}..{o.hi:g}" for o in ax.st.outputs)])
-    table = tabulate(rows, headers=["axis", "|e| peaks", "Kp", "Ki", "Kd", "|S| peaks", "k1",
-                                    "k2"], tablefmt="github")
+        rows.append(
+            [
+                a,
+                f"{ax.pid.input.peaks}",
+                *(f"{o.lo:g}..{o.hi:g}" for o in ax.pid.outputs),
+                f"{ax.st.input.peaks}",
+                *(f"{o.lo:g}..{o.hi:g}" for o in ax.st.outputs),
+            ]
+        )
+    table = tabulate(
+        rows, headers=["axis", "|e| peaks", "Kp", "Ki", "Kd", "|S| peaks", "k1", "k2"], tablefmt="github"
+    )
     return (
         "Baselines (`smc`, `stsmc`, `pid`) fly the gains of "
         f"`{GAINS_PATH.relative_to(GAINS_PATH.parents[2])}`, whose header says how each set was "
@@ -737,14 +1037,21 @@ def _gains_section() -> str:
         "fuzzy-stsmc flies the same STSMC law with the gains from the fuzzy schedulers, whose "
         f"ranges are in `{DEFAULT_RANGES_PATH.relative_to(DEFAULT_RANGES_PATH.parents[2])}` "
         f"(digest `{cfg.digest()}`); `docs/fuzzy.md` says how they were chosen and "
-        "`docs/figures/fuzzy_*.png` shows every set. Output universes (the gain ranges):\n\n"
-        + table)
+        "`docs/figures/fuzzy_*.png` shows every set. Output universes (the gain ranges):\n\n" + table
+    )
 
 
-def write_report(flights: list[Flight], plants: tuple[str, ...], out: Path, fig_dir: Path,
-                 wall_s: float, quick: bool, held_out: list[dict[str, Any]] | None = None,
-                 ekf: dict[str, Any] | None = None,
-                 yaw_rows: list[dict[str, Any]] | None = None) -> Path:
+def write_report(
+    flights: list[Flight],
+    plants: tuple[str, ...],
+    out: Path,
+    fig_dir: Path,
+    wall_s: float,
+    quick: bool,
+    held_out: list[dict[str, Any]] | None = None,
+    ekf: dict[str, Any] | None = None,
+    yaw_rows: list[dict[str, Any]] | None = None,
+) -> Path:
     fig_rel = Path(fig_dir.name)
     lines: list[str] = [
         "# Reproduction of the thesis's Chapter 6",
@@ -761,58 +1068,96 @@ def write_report(flights: list[Flight], plants: tuple[str, ...], out: Path, fig_
     lines += ["## Issue 13: what must hold, and whether it does", ""]
     lines += [f"- {v}" for v in _must_show(flights, held_out, ekf)] + [""]
     for plant in plants:
-        lines += [f"## {plant} plant", "",
-                  "### Table 6.2: ITAE over 30 s, spiral cylinder", "",
-                  _itae_table(flights, plant, "spiral-cylinder", True), ""]
+        lines += [
+            f"## {plant} plant",
+            "",
+            "### Table 6.2: ITAE over 30 s, spiral cylinder",
+            "",
+            _itae_table(flights, plant, "spiral-cylinder", True),
+            "",
+        ]
         lines += [f"- {v}" for v in _verdicts(flights, plant)] + [""]
-        lines += ["### Chattering on the spiral cylinder (Fig. 6.14)", "",
-                  "Total variation per second of each input (ratio to SMC's in brackets) and the "
-                  "share of its power above 10 Hz.", "",
-                  _chatter_table(flights, plant, "spiral-cylinder"), "",
-                  f"![errors]({fig_rel}/repro_errors_spiral_cylinder_{plant}.png)", "",
-                  f"![inputs]({fig_rel}/repro_inputs_spiral_cylinder_{plant}.png)", ""]
-        lines += ["### Disturbance rejection (Figs 6.8-6.10, square-disturbed)", "",
-                  _dist_table(flights, plant), "",
-                  f"![disturbance]({fig_rel}/repro_disturbance_{plant}.png)", ""]
-        lines += ["### Mass variation (Figs 6.15-6.16: true mass 1.0 kg, controller 0.65 kg)", "",
-                  "Each cell: ITAE at 1.0 kg (ratio to the same controller at 0.65 kg). Every "
-                  "controller starts from the nominal 0.65 kg and estimates the mass in flight "
-                  "(`flightcore/control/hover_thrust.py`, PX4's hover thrust estimator, "
-                  f"gains.toml [hover_thrust]); the {NO_ESTIMATE} row flies fuzzy-stsmc without "
-                  "it, the thesis's laws with 0.65 kg throughout. The last row flies the 1.0 kg "
-                  "vehicle with a controller that is told its mass: what is left of the ratio "
-                  "there comes from the heavier airframe (thrust/weight "
-                  f"{_tw(1.0):.2g} instead of {_tw(None):.2g} at the thrust limit), not from "
-                  "the unknown mass.", "",
-                  _heavy_table(flights, plant), "",
-                  f"![heavy]({fig_rel}/repro_heavy_{plant}.png)", ""]
-        lines += ["### Every scenario", "", _all_table(flights, plant), "",
-                  f"Fuzzy gains over the square mission (Fig. 6.7): "
-                  f"![gains]({fig_rel}/repro_gains_square_{plant}.png)", ""]
+        lines += [
+            "### Chattering on the spiral cylinder (Fig. 6.14)",
+            "",
+            "Total variation per second of each input (ratio to SMC's in brackets) and the "
+            "share of its power above 10 Hz.",
+            "",
+            _chatter_table(flights, plant, "spiral-cylinder"),
+            "",
+            f"![errors]({fig_rel}/repro_errors_spiral_cylinder_{plant}.png)",
+            "",
+            f"![inputs]({fig_rel}/repro_inputs_spiral_cylinder_{plant}.png)",
+            "",
+        ]
+        lines += [
+            "### Disturbance rejection (Figs 6.8-6.10, square-disturbed)",
+            "",
+            _dist_table(flights, plant),
+            "",
+            f"![disturbance]({fig_rel}/repro_disturbance_{plant}.png)",
+            "",
+        ]
+        lines += [
+            "### Mass variation (Figs 6.15-6.16: true mass 1.0 kg, controller 0.65 kg)",
+            "",
+            "Each cell: ITAE at 1.0 kg (ratio to the same controller at 0.65 kg). Every "
+            "controller starts from the nominal 0.65 kg and estimates the mass in flight "
+            "(`flightcore/control/hover_thrust.py`, PX4's hover thrust estimator, "
+            f"gains.toml [hover_thrust]); the {NO_ESTIMATE} row flies fuzzy-stsmc without "
+            "it, the thesis's laws with 0.65 kg throughout. The last row flies the 1.0 kg "
+            "vehicle with a controller that is told its mass: what is left of the ratio "
+            "there comes from the heavier airframe (thrust/weight "
+            f"{_tw(1.0):.2g} instead of {_tw(None):.2g} at the thrust limit), not from "
+            "the unknown mass.",
+            "",
+            _heavy_table(flights, plant),
+            "",
+            f"![heavy]({fig_rel}/repro_heavy_{plant}.png)",
+            "",
+        ]
+        lines += [
+            "### Every scenario",
+            "",
+            _all_table(flights, plant),
+            "",
+            f"Fuzzy gains over the square mission (Fig. 6.7): "
+            f"![gains]({fig_rel}/repro_gains_square_{plant}.png)",
+            "",
+        ]
     if held_out:
-        lines += ["## Held-out set: fuzzy-stsmc against every baseline (issue 13)", "",
-                  "The searches (`python -m flightcore.fuzzy.tune`, `python -m "
-                  "flightcore.control.tune stsmc --objective evalset`) flew only the training "
-                  "cases; the held-out cases differ in trajectory, mass, wind, estimate-noise "
-                  "seed and disturbance (`flightcore/evalset.py`; 'estimate noise' is the "
-                  "EKF-shaped noise model there, true state otherwise). Each cell: median / 95th "
-                  "percentile over the plant's held-out cases of that axis's ITAE; TV/s: median "
-                  "chattering per input.", "", _cases_table(), ""]
+        lines += [
+            "## Held-out set: fuzzy-stsmc against every baseline (issue 13)",
+            "",
+            "The searches (`python -m flightcore.fuzzy.tune`, `python -m "
+            "flightcore.control.tune stsmc --objective evalset`) flew only the training "
+            "cases; the held-out cases differ in trajectory, mass, wind, estimate-noise "
+            "seed and disturbance (`flightcore/evalset.py`; 'estimate noise' is the "
+            "EKF-shaped noise model there, true state otherwise). Each cell: median / 95th "
+            "percentile over the plant's held-out cases of that axis's ITAE; TV/s: median "
+            "chattering per input.",
+            "",
+            _cases_table(),
+            "",
+        ]
         for plant in plants:
             lines += [f"### {plant} plant", ""] + _held_out_section(held_out, plant)
     lines.append("<!-- EKF section: python -m tools.reports.controller_report -->")
     if ekf:
         lines += ekf_section(ekf)
     else:
-        lines += ["## On the EKF estimate of `sitl run`", "",
-                  "Not flown in this run: `python -m tools.reports.controller_report` flies it and puts "
-                  "its tables here (and in docs/reproduction_ekf.md).", ""]
+        lines += [
+            "## On the EKF estimate of `sitl run`",
+            "",
+            "Not flown in this run: `python -m tools.reports.controller_report` flies it and puts "
+            "its tables here (and in docs/reproduction_ekf.md).",
+            "",
+        ]
     lines.append("<!-- end of EKF section -->")
     if yaw_rows:
         lines += _yaw_reserve_section(yaw_rows)
     lines += ["## How the gains were chosen", "", _gains_section(), ""]
-    lines += ["## Where we differ from the thesis, and why", "",
-              _differences(flights, plants), ""]
+    lines += ["## Where we differ from the thesis, and why", "", _differences(flights, plants), ""]
     path = out / "reproduction.md"
     path.write_text("\n".join(lines))
     return path
@@ -829,16 +1174,19 @@ def _differences(flights: list[Flight], plants: tuple[str, ...]) -> str:
             + ". The thesis does not publish its SMC gains, loop rates or "
             "solver; ours are tuned (gains.toml) and fly with the true state at 1 kHz, so the "
             "absolute ITAE values are not comparable — only the ordering between controllers "
-            "flown here under identical conditions is.")
+            "flown here under identical conditions is."
+        )
     items.append(
         "Attitude ITAE (phi, theta) is measured against the desired roll and pitch that the "
         "outer loop hands the inner loop (as the thesis's Fig. 6.11 plots them), so a controller "
         "whose outer loop chatters is charged for it in phi and theta; the thesis does not say "
         "which reference it used. psi is measured against the trajectory's yaw at every "
-        "plant tick (not the controller's held psi_d, which lags it between inner ticks).")
+        "plant tick (not the controller's held psi_d, which lags it between inner ticks)."
+    )
     items.append(
         "The super-twisting integral is nu = int k2 sign(S) dt (k2 inside the integral, thesis.md "
-        "slip 5), bounded by clamping and conditional integration; the thesis writes k2 outside.")
+        "slip 5), bounded by clamping and conditional integration; the thesis writes k2 outside."
+    )
     items.append(
         "The fuzzy membership ranges are ours (Appendix G's figures are missing, thesis.md), "
         "found by a coordinate search (`python -m flightcore.fuzzy.tune`, docs/fuzzy.md) that "
@@ -853,21 +1201,26 @@ def _differences(flights: list[Flight], plants: tuple[str, ...]) -> str:
         "`sitl run`, the SMC and PID sets exceed tests/control's error bounds). "
         f"The {MEDIAN_FIXED} rows show what a fixed-gain STSMC does at the gain "
         "levels the fuzzy search reached, which separates the search's contribution from the "
-        "scheduling's.")
+        "scheduling's."
+    )
     items.append(
         "The thesis's square survey is flown at 2 m/s (Table 6.1; thesis.md slip 6) and starts "
         "from rest on the ground; every flight here starts at rest on the reference's start "
         "point, so the spiral trajectories (whose reference starts moving at 1 m/s in y and z) "
-        "begin with a velocity error that dominates the early ITAE.")
+        "begin with a velocity error that dominates the early ITAE."
+    )
     n = _find(flights, plants[0], "spiral-cylinder", "fuzzy-stsmc")
     h = _find(flights, plants[0], "spiral-cylinder-heavy", "fuzzy-stsmc")
     n0 = _find(flights, plants[0], "spiral-cylinder", NO_ESTIMATE)
     h0 = _find(flights, plants[0], "spiral-cylinder-heavy", NO_ESTIMATE)
     k = _find(flights, plants[0], MASS_KNOWN, "fuzzy-stsmc")
     if n is not None and h is not None and n0 is not None and h0 is not None and k is not None:
+
         def ratios(heavy: Flight, nominal: Flight) -> str:
-            return ", ".join(f"{a} {heavy.summary['itae'][a] / nominal.summary['itae'][a]:.3g}x"
-                             for a in "xyz")
+            return ", ".join(
+                f"{a} {heavy.summary['itae'][a] / nominal.summary['itae'][a]:.3g}x" for a in "xyz"
+            )
+
         items.append(
             "Mass variation: the thesis shows the 1.0 kg flight only as a figure (Figs 6.15-6.16, "
             "'perfectly handles') and its laws use the nominal mass; issue 3 asks for at most "
@@ -880,34 +1233,56 @@ def _differences(flights: list[Flight], plants: tuple[str, ...]) -> str:
             f"stays like for like: fuzzy-stsmc then reaches {ratios(h, n)}; a controller told "
             f"the true mass gives {ratios(k, n)}. The estimator is the reason the 2x bound "
             "holds, not the fuzzy scheduling; the fixed-gain baselines gain from it as much "
-            "(table above).")
+            "(table above)."
+        )
     if "full" in plants:
         items.append(
             "The full plant adds a 20 ms first-order rotor lag, quaternion attitude and Euler's "
-            "equations (the thesis flies only its 12-state model); the controllers are the same.")
+            "equations (the thesis flies only its 12-state model); the controllers are the same."
+        )
     return "\n".join(f"- {s}" for s in items)
 
 
-def _json_dump(flights: list[Flight], path: Path,
-               held_out: list[dict[str, Any]] | None = None) -> None:
-    data = [{"controller": f.controller, "plant": f.plant, "scenario": f.scenario,
-             "summary": f.summary, "disturbance": f.disturbance} for f in flights]
-    path.write_text(json.dumps({"thesis_itae": THESIS_ITAE,
-                                "thesis_disturbance": THESIS_DISTURBANCE,
-                                "flights": data, "held_out": held_out or []},
-                               indent=1, default=float))
+def _json_dump(flights: list[Flight], path: Path, held_out: list[dict[str, Any]] | None = None) -> None:
+    data = [
+        {
+            "controller": f.controller,
+            "plant": f.plant,
+            "scenario": f.scenario,
+            "summary": f.summary,
+            "disturbance": f.disturbance,
+        }
+        for f in flights
+    ]
+    path.write_text(
+        json.dumps(
+            {
+                "thesis_itae": THESIS_ITAE,
+                "thesis_disturbance": THESIS_DISTURBANCE,
+                "flights": data,
+                "held_out": held_out or [],
+            },
+            indent=1,
+            default=float,
+        )
+    )
 
 
 def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(prog="python -m tools.reports.reproduce",
-                                 description=__doc__.splitlines()[0])
+    ap = argparse.ArgumentParser(
+        prog="python -m tools.reports.reproduce", description=__doc__.splitlines()[0]
+    )
     ap.add_argument("--out", type=Path, default=Path("docs"))
     ap.add_argument("--plants", default=",".join(PLANTS))
     ap.add_argument("--controllers", default=",".join(CONTROLLERS))
     ap.add_argument("--quick", action="store_true", help="12 s flights: a smoke run")
     ap.add_argument("--no-held-out", action="store_true", help="skip the held-out set")
-    ap.add_argument("--ekf", type=Path, default=None,
-                    help="JSON of `python -m tools.reports.controller_report` to report (the EKF flights)")
+    ap.add_argument(
+        "--ekf",
+        type=Path,
+        default=None,
+        help="JSON of `python -m tools.reports.controller_report` to report (the EKF flights)",
+    )
     args = ap.parse_args(argv)
     matplotlib.use("Agg")  # files only: the entry point picks the backend, not the module import
     plants = tuple(p for p in args.plants.split(",") if p)
@@ -924,19 +1299,23 @@ def main(argv: list[str] | None = None) -> int:
         print(msg, file=sys.stderr, flush=True)
 
     t0 = time.perf_counter()
-    say(f"reproduce: {len(plants)} plants x {len(SCENARIO_ORDER)} scenarios x "
-        f"{len(controllers)} controllers")
+    say(f"reproduce: {len(plants)} plants x {len(SCENARIO_ORDER)} scenarios x {len(controllers)} controllers")
     # Independent parts fly in worker processes: each plant's scenarios, each plant's held-out
     # cases, the yaw-reserve comparison (the order of the results does not depend on timing).
     from multiprocessing import get_context
+
     duration = 12.0 if args.quick else None
     with get_context("spawn").Pool(min(5, 2 * len(plants) + 1)) as pool:
-        parts = [pool.apply_async(fly_all, ((p,), controllers, SCENARIO_ORDER, duration, fig_dir,
-                                            _say_err)) for p in plants]
-        ho = [] if args.no_held_out else [
-            pool.apply_async(fly_held_out, (controllers, _say_err, (p,))) for p in plants]
-        yw = None if args.no_held_out or args.quick else pool.apply_async(
-            fly_yaw_reserve, (plants, _say_err))
+        parts = [
+            pool.apply_async(fly_all, ((p,), controllers, SCENARIO_ORDER, duration, fig_dir, _say_err))
+            for p in plants
+        ]
+        ho = (
+            []
+            if args.no_held_out
+            else [pool.apply_async(fly_held_out, (controllers, _say_err, (p,))) for p in plants]
+        )
+        yw = None if args.no_held_out or args.quick else pool.apply_async(fly_yaw_reserve, (plants, _say_err))
         flights = [f for part in parts for f in part.get()]
         held_out = [r for part in ho for r in part.get()] or None
         yaw_rows = None if yw is None else yw.get()
@@ -945,16 +1324,16 @@ def main(argv: list[str] | None = None) -> int:
 
     plot_all(load_config(), fig_dir)
     for plant in plants:
-        fig_errors(flights, plant, "spiral-cylinder",
-                   fig_dir / f"repro_errors_spiral_cylinder_{plant}.png")
-        fig_inputs(flights, plant, "spiral-cylinder",
-                   fig_dir / f"repro_inputs_spiral_cylinder_{plant}.png")
+        fig_errors(flights, plant, "spiral-cylinder", fig_dir / f"repro_errors_spiral_cylinder_{plant}.png")
+        fig_inputs(flights, plant, "spiral-cylinder", fig_dir / f"repro_inputs_spiral_cylinder_{plant}.png")
         fig_disturbance(flights, plant, fig_dir / f"repro_disturbance_{plant}.png")
         fig_heavy(flights, plant, fig_dir / f"repro_heavy_{plant}.png")
     ekf = None  # read after flying: `tools.reports.controller_report` may run alongside
     if args.ekf is not None and not args.ekf.exists():
-        say(f"reproduce: --ekf {args.ekf} does not exist (yet): the report has no EKF section; "
-            "run `python -m tools.reports.controller_report` first")
+        say(
+            f"reproduce: --ekf {args.ekf} does not exist (yet): the report has no EKF section; "
+            "run `python -m tools.reports.controller_report` first"
+        )
     elif args.ekf is not None:
         try:
             ekf = json.loads(args.ekf.read_text())
@@ -962,11 +1341,9 @@ def main(argv: list[str] | None = None) -> int:
             print(f"reproduce: --ekf {args.ekf}: not readable JSON ({exc})", file=sys.stderr)
             return 2
     wall = time.perf_counter() - t0
-    report = write_report(flights, plants, out, fig_dir, wall, args.quick, held_out, ekf,
-                          yaw_rows)
+    report = write_report(flights, plants, out, fig_dir, wall, args.quick, held_out, ekf, yaw_rows)
     _json_dump(flights, out / "reproduction.json", held_out)
-    say(f"wrote {report}, {out / 'reproduction.json'} and figures in {fig_dir} "
-        f"({wall:.0f} s)")
+    say(f"wrote {report}, {out / 'reproduction.json'} and figures in {fig_dir} ({wall:.0f} s)")
     return 0
 
 

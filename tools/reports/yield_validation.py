@@ -74,9 +74,17 @@ def field_specs(n_fields: int, seed0: int = FIELD_SEED0, first: int = 0) -> list
     out = []
     for k in range(first, first + n_fields):
         rng = np.random.default_rng(seed0 + k)
-        out.append(FieldSpec(k, seed0 + k, float(rng.uniform(200, 650)), float(rng.uniform(0.08, 0.25)),
-                             int(rng.integers(9, 31)), float(rng.normal(KERNELS_PER_HEAD, KERNELS_PER_HEAD_SD)),
-                             float(rng.normal(KERNEL_WEIGHT_G, KERNEL_WEIGHT_G_SD))))
+        out.append(
+            FieldSpec(
+                k,
+                seed0 + k,
+                float(rng.uniform(200, 650)),
+                float(rng.uniform(0.08, 0.25)),
+                int(rng.integers(9, 31)),
+                float(rng.normal(KERNELS_PER_HEAD, KERNELS_PER_HEAD_SD)),
+                float(rng.normal(KERNEL_WEIGHT_G, KERNEL_WEIGHT_G_SD)),
+            )
+        )
     return out
 
 
@@ -86,13 +94,16 @@ def field_photos(field: FieldSpec, photo_px: tuple[int, int]) -> Iterator[tuple[
 
     rng = np.random.default_rng([field.seed, 1])
     base = randomized_spec(rng, photo_px[0], photo_px[1], gsd_mm_px=GSD_MM_PX)
-    sigma = math.sqrt(math.log(1 + field.spatial_cv ** 2))
-    for i in range(field.n_photos):
-        d = field.heads_per_m2 * float(rng.lognormal(-sigma ** 2 / 2, sigma))
+    sigma = math.sqrt(math.log(1 + field.spatial_cv**2))
+    for _ in range(field.n_photos):
+        d = field.heads_per_m2 * float(rng.lognormal(-(sigma**2) / 2, sigma))
         # the same field on each photo, with the sun moving a little and the light changing
-        spec = dataclasses.replace(base, heads_per_m2=min(d, 1400.0),
-                                   sun_azimuth_deg=(base.sun_azimuth_deg + rng.uniform(-10, 10)) % 360)
-        c = generate_canopy(spec, seed=int(rng.integers(2 ** 31)))
+        spec = dataclasses.replace(
+            base,
+            heads_per_m2=min(d, 1400.0),
+            sun_azimuth_deg=(base.sun_azimuth_deg + rng.uniform(-10, 10)) % 360,
+        )
+        c = generate_canopy(spec, seed=int(rng.integers(2**31)))
         yield c.image_rgb, len(c.heads), c.count, c.area_m2
 
 
@@ -115,12 +126,17 @@ def sampled_agronomy(field: FieldSpec, n_quadrats: int) -> Agronomy:
 
     rng = np.random.default_rng([field.seed, 2])
     k = field.kernels_per_head
-    heads = np.maximum(0.0, np.rint(rng.normal(k, KERNELS_PER_HEAD_CV_BETWEEN_HEADS * k,
-                                               HEADS_THRESHED_PER_QUADRAT * n_quadrats)))
+    heads = np.maximum(
+        0.0,
+        np.rint(
+            rng.normal(k, KERNELS_PER_HEAD_CV_BETWEEN_HEADS * k, HEADS_THRESHED_PER_QUADRAT * n_quadrats)
+        ),
+    )
     # a lot is the sum of KERNELS_PER_LOT independent kernel weights (normal by the central limit theorem)
     w = field.kernel_weight_g
-    lots = rng.normal(KERNELS_PER_LOT * w, KERNEL_WEIGHT_CV_BETWEEN_KERNELS * w * math.sqrt(KERNELS_PER_LOT),
-                      KERNEL_LOTS)
+    lots = rng.normal(
+        KERNELS_PER_LOT * w, KERNEL_WEIGHT_CV_BETWEEN_KERNELS * w * math.sqrt(KERNELS_PER_LOT), KERNEL_LOTS
+    )
     return Agronomy.from_samples(heads.tolist(), lots.tolist(), KERNELS_PER_LOT)
 
 
@@ -131,8 +147,14 @@ def regional_agronomy() -> Agronomy:
     return Agronomy(KERNELS_PER_HEAD, KERNEL_WEIGHT_G, KERNELS_PER_HEAD_SD, KERNEL_WEIGHT_G_SD)
 
 
-def estimate_field(field: FieldSpec, detected: Sequence[int], true: Sequence[int], area_m2: float,
-                   n_quadrats: int, protocol: str) -> dict[str, Any]:
+def estimate_field(
+    field: FieldSpec,
+    detected: Sequence[int],
+    true: Sequence[int],
+    area_m2: float,
+    n_quadrats: int,
+    protocol: str,
+) -> dict[str, Any]:
     """One field's raw and calibrated estimate against its truth, with the agronomy of ``protocol``."""
     from survey.calibration import fit_ratio
     from survey.yield_model import calibrated_field_yield
@@ -146,20 +168,31 @@ def estimate_field(field: FieldSpec, detected: Sequence[int], true: Sequence[int
     est = calibrated_field_yield([d / area_m2 for d in detected], agro, cal)
     lo, hi = est.yield_t_ha_ci95
     return {
-        "field": field.index, "seed": field.seed, "photos": field.n_photos,
-        "true_heads_per_m2": round(field.heads_per_m2, 1), "spatial_cv": round(field.spatial_cv, 3),
+        "field": field.index,
+        "seed": field.seed,
+        "photos": field.n_photos,
+        "true_heads_per_m2": round(field.heads_per_m2, 1),
+        "spatial_cv": round(field.spatial_cv, 3),
         "raw_heads_per_m2": round(est.detected_heads_per_m2, 1),
         "raw_bias": round(est.detected_heads_per_m2 / field.heads_per_m2 - 1, 4),
         "ratio": round(cal.ratio, 4),
         "calibrated_density_error": round(est.heads_per_m2 / field.heads_per_m2 - 1, 4),
-        "true_kernels_per_head": round(field.kernels_per_head, 2), "kernels_per_head": round(agro.kernels_per_head, 2),
-        "true_kernel_weight_g": round(field.kernel_weight_g, 5), "kernel_weight_g": round(agro.kernel_weight_g, 5),
-        "agronomy_error": round(agro.kernels_per_head * agro.kernel_weight_g
-                                / (field.kernels_per_head * field.kernel_weight_g) - 1, 4),
+        "true_kernels_per_head": round(field.kernels_per_head, 2),
+        "kernels_per_head": round(agro.kernels_per_head, 2),
+        "true_kernel_weight_g": round(field.kernel_weight_g, 5),
+        "kernel_weight_g": round(agro.kernel_weight_g, 5),
+        "agronomy_error": round(
+            agro.kernels_per_head * agro.kernel_weight_g / (field.kernels_per_head * field.kernel_weight_g)
+            - 1,
+            4,
+        ),
         "true_yield_t_ha": round(field.yield_t_ha, 3),
-        "raw_yield_t_ha": round(est.raw_yield_t_ha, 3), "yield_t_ha": round(est.yield_t_ha, 3),
+        "raw_yield_t_ha": round(est.raw_yield_t_ha, 3),
+        "yield_t_ha": round(est.yield_t_ha, 3),
         "yield_error": round(est.yield_t_ha / field.yield_t_ha - 1, 4),
-        "ci95_lo": round(lo, 3), "ci95_hi": round(hi, 3), "dof": round(est.dof, 1),
+        "ci95_lo": round(lo, 3),
+        "ci95_hi": round(hi, 3),
+        "dof": round(est.dof, 1),
         "truth_in_ci95": bool(lo <= field.yield_t_ha <= hi),
     }
 
@@ -186,8 +219,16 @@ def analyse(images: Sequence[dict[str, Any]], n_quadrats: int, area_m2: float) -
     return out
 
 
-def validate(detector: Detector, n_fields: int, photo_px: tuple[int, int], n_quadrats: int, progress: bool = True,
-             first_field: int = 0, checkpoint: Path | None = None, detector_label: str = "?") -> dict[str, Any]:
+def validate(
+    detector: Detector,
+    n_fields: int,
+    photo_px: tuple[int, int],
+    n_quadrats: int,
+    progress: bool = True,
+    first_field: int = 0,
+    checkpoint: Path | None = None,
+    detector_label: str = "?",
+) -> dict[str, Any]:
     """Detect on every photo of the fields; the per-photo counts and the run's settings.
 
     ``checkpoint``: after each field, the fields done so far are saved there (a run stopped early
@@ -203,36 +244,65 @@ def validate(detector: Detector, n_fields: int, photo_px: tuple[int, int], n_qua
         bar = tqdm(total=total, desc="held-out fields", unit="photo", file=sys.stderr)
     for f in specs:
         for img, n_true, n_labelled, _area_m2 in field_photos(f, photo_px):
-            images.append({"field": f.index, "true_heads": n_true, "labelled_heads": n_labelled,
-                           "detected": len(detector.detect(img))})
+            images.append(
+                {
+                    "field": f.index,
+                    "true_heads": n_true,
+                    "labelled_heads": n_labelled,
+                    "detected": len(detector.detect(img)),
+                }
+            )
             if bar is not None:
                 bar.update(1)
         if checkpoint is not None:
             done = f.index - first_field + 1
-            checkpoint.write_text(json.dumps(_run(images, done, photo_px, n_quadrats, first_field, t0, detector_label), indent=1) + "\n")
+            checkpoint.write_text(
+                json.dumps(
+                    _run(images, done, photo_px, n_quadrats, first_field, t0, detector_label), indent=1
+                )
+                + "\n"
+            )
     if bar is not None:
         bar.close()
     return _run(images, n_fields, photo_px, n_quadrats, first_field, t0, detector_label)
 
 
-def _run(images: list[dict[str, Any]], n_fields: int, photo_px: tuple[int, int], n_quadrats: int, first_field: int,
-         t0: float, detector_label: str) -> dict[str, Any]:
-    return {"images": images,
-            "settings": {"n_fields": n_fields, "photo_px": list(photo_px), "gsd_mm_px": GSD_MM_PX,
-                         "n_quadrats": n_quadrats,
-                         "field_seeds": f"{FIELD_SEED0 + first_field}..{FIELD_SEED0 + first_field + n_fields - 1}",
-                         "kernels_per_head": f"{KERNELS_PER_HEAD:g} ± {KERNELS_PER_HEAD_SD:g}",
-                         "kernel_weight_g": f"{KERNEL_WEIGHT_G:g} ± {KERNEL_WEIGHT_G_SD:g}",
-                         "seconds": round(time.perf_counter() - t0, 1), "detector": detector_label}}
+def _run(
+    images: list[dict[str, Any]],
+    n_fields: int,
+    photo_px: tuple[int, int],
+    n_quadrats: int,
+    first_field: int,
+    t0: float,
+    detector_label: str,
+) -> dict[str, Any]:
+    return {
+        "images": images,
+        "settings": {
+            "n_fields": n_fields,
+            "photo_px": list(photo_px),
+            "gsd_mm_px": GSD_MM_PX,
+            "n_quadrats": n_quadrats,
+            "field_seeds": f"{FIELD_SEED0 + first_field}..{FIELD_SEED0 + first_field + n_fields - 1}",
+            "kernels_per_head": f"{KERNELS_PER_HEAD:g} ± {KERNELS_PER_HEAD_SD:g}",
+            "kernel_weight_g": f"{KERNEL_WEIGHT_G:g} ± {KERNEL_WEIGHT_G_SD:g}",
+            "seconds": round(time.perf_counter() - t0, 1),
+            "detector": detector_label,
+        },
+    }
 
 
 def with_analysis(res: dict[str, Any]) -> dict[str, Any]:
     """``res`` (per-photo counts and settings) with the fields and summaries of both protocols."""
     st = res["settings"]
     est = analyse(res["images"], int(st["n_quadrats"]), photo_area_m2(st))
-    return {**res, "fields": est["field"], "fields_regional": est["regional"],
-            "summary": summarise(est["field"], res["images"]),
-            "summary_regional": summarise(est["regional"], res["images"])}
+    return {
+        **res,
+        "fields": est["field"],
+        "fields_regional": est["regional"],
+        "summary": summarise(est["field"], res["images"]),
+        "summary_regional": summarise(est["regional"], res["images"]),
+    }
 
 
 def summarise(fields: Sequence[dict[str, Any]], images: Sequence[dict[str, Any]]) -> dict[str, Any]:
@@ -247,25 +317,33 @@ def summarise(fields: Sequence[dict[str, Any]], images: Sequence[dict[str, Any]]
     def se(x: np.ndarray) -> float:
         return float(x.std(ddof=1) / math.sqrt(len(x))) if len(x) > 1 else float("nan")
 
-    return {"fields": n, "images": len(images),
-            "raw_density_bias_mean": round(float(raw.mean()), 4),
-            "raw_density_bias_min": round(float(raw.min()), 4), "raw_density_bias_max": round(float(raw.max()), 4),
-            "image_mae_heads": round(float(np.abs(det - true).mean()), 2),
-            "image_mean_true_heads": round(float(true.mean()), 1),
-            "image_mae_rel": round(float(np.abs(det - true).mean() / true.mean()), 4),
-            "image_bias_heads": round(float((det - true).mean()), 2),
-            "calibrated_density_error_mean": round(float(dens.mean()), 4),
-            "calibrated_density_error_se": round(se(dens), 4),
-            "agronomy_error_mean": round(float(agro.mean()), 4), "agronomy_error_se": round(se(agro), 4),
-            "calibrated_yield_error_mean": round(float(err.mean()), 4),
-            "calibrated_yield_error_se": round(se(err), 4),
-            "calibrated_yield_error_pooled": round(float(sum(f["yield_t_ha"] for f in fields)
-                                                         / sum(f["true_yield_t_ha"] for f in fields) - 1), 4),
-            "calibrated_yield_error_mean_abs": round(float(np.abs(err).mean()), 4),
-            "calibrated_yield_error_max_abs": round(float(np.abs(err).max()), 4),
-            "raw_yield_error_mean": round(float(np.mean([f["raw_yield_t_ha"] / f["true_yield_t_ha"] - 1
-                                                         for f in fields])), 4),
-            "truth_in_ci95": int(sum(f["truth_in_ci95"] for f in fields)), "n": n}
+    return {
+        "fields": n,
+        "images": len(images),
+        "raw_density_bias_mean": round(float(raw.mean()), 4),
+        "raw_density_bias_min": round(float(raw.min()), 4),
+        "raw_density_bias_max": round(float(raw.max()), 4),
+        "image_mae_heads": round(float(np.abs(det - true).mean()), 2),
+        "image_mean_true_heads": round(float(true.mean()), 1),
+        "image_mae_rel": round(float(np.abs(det - true).mean() / true.mean()), 4),
+        "image_bias_heads": round(float((det - true).mean()), 2),
+        "calibrated_density_error_mean": round(float(dens.mean()), 4),
+        "calibrated_density_error_se": round(se(dens), 4),
+        "agronomy_error_mean": round(float(agro.mean()), 4),
+        "agronomy_error_se": round(se(agro), 4),
+        "calibrated_yield_error_mean": round(float(err.mean()), 4),
+        "calibrated_yield_error_se": round(se(err), 4),
+        "calibrated_yield_error_pooled": round(
+            float(sum(f["yield_t_ha"] for f in fields) / sum(f["true_yield_t_ha"] for f in fields) - 1), 4
+        ),
+        "calibrated_yield_error_mean_abs": round(float(np.abs(err).mean()), 4),
+        "calibrated_yield_error_max_abs": round(float(np.abs(err).max()), 4),
+        "raw_yield_error_mean": round(
+            float(np.mean([f["raw_yield_t_ha"] / f["true_yield_t_ha"] - 1 for f in fields])), 4
+        ),
+        "truth_in_ci95": int(sum(f["truth_in_ci95"] for f in fields)),
+        "n": n,
+    }
 
 
 def write_figures(res: dict[str, Any], out_dir: Path) -> list[Path]:
@@ -287,8 +365,11 @@ def write_figures(res: dict[str, Any], out_dir: Path) -> list[Path]:
     ax.set_xlabel("true heads in the photo's area")
     ax.set_ylabel("heads detected (raw, before calibration)")
     s = res["summary"]
-    ax.set_title(f"{s['images']} photos of {s['fields']} held-out fields: MAE {s['image_mae_heads']:.1f} heads "
-                 f"({100 * s['image_mae_rel']:.1f} %)", fontsize=10)
+    ax.set_title(
+        f"{s['images']} photos of {s['fields']} held-out fields: MAE {s['image_mae_heads']:.1f} heads "
+        f"({100 * s['image_mae_rel']:.1f} %)",
+        fontsize=10,
+    )
     ax.legend(loc="upper left")
     ax.set_aspect("equal")
     p1 = save_figure(fig, out_dir / "yield_pred_vs_true.png")
@@ -305,20 +386,39 @@ def write_figures(res: dict[str, Any], out_dir: Path) -> list[Path]:
     mid = np.array([rel(f["yield_t_ha"], f) for f in fields])
     rawv = np.array([rel(f["raw_yield_t_ha"], f) for f in fields])
     inside = np.array([f["truth_in_ci95"] for f in fields])
-    ax.errorbar(x[inside], mid[inside], yerr=[mid[inside] - lo[inside], hi[inside] - mid[inside]], fmt="o",
-                color="tab:blue", capsize=3, label="calibrated, 95 % interval holds the truth")
+    ax.errorbar(
+        x[inside],
+        mid[inside],
+        yerr=[mid[inside] - lo[inside], hi[inside] - mid[inside]],
+        fmt="o",
+        color="tab:blue",
+        capsize=3,
+        label="calibrated, 95 % interval holds the truth",
+    )
     if (~inside).any():
-        ax.errorbar(x[~inside], mid[~inside], yerr=[mid[~inside] - lo[~inside], hi[~inside] - mid[~inside]],
-                    fmt="o", color="tab:red", capsize=3, label="interval misses the truth")
+        ax.errorbar(
+            x[~inside],
+            mid[~inside],
+            yerr=[mid[~inside] - lo[~inside], hi[~inside] - mid[~inside]],
+            fmt="o",
+            color="tab:red",
+            capsize=3,
+            label="interval misses the truth",
+        )
     ax.plot(x, rawv, "x", color="0.4", label="raw (uncalibrated)")
     regional = [rel(f["yield_t_ha"], f) for f in res["fields_regional"]]
-    ax.plot(x, regional, "d", color="tab:orange", ms=4, label="calibrated, regional K and W instead of measured")
+    ax.plot(
+        x, regional, "d", color="tab:orange", ms=4, label="calibrated, regional K and W instead of measured"
+    )
     ax.axhline(0, color="k", lw=1)
     ax.set_xticks(x)
     ax.set_xlabel("held-out field")
     ax.set_ylabel("yield error vs the field's truth (%)\n(K and W measured on the field's samples)")
-    ax.set_title(f"truth inside the 95 % interval in {s['truth_in_ci95']}/{s['fields']} fields; mean calibrated "
-                 f"error {100 * s['calibrated_yield_error_mean']:+.1f} %", fontsize=10)
+    ax.set_title(
+        f"truth inside the 95 % interval in {s['truth_in_ci95']}/{s['fields']} fields; mean calibrated "
+        f"error {100 * s['calibrated_yield_error_mean']:+.1f} %",
+        fontsize=10,
+    )
     ax.legend(fontsize=8, loc="best")
     p2 = save_figure(fig, out_dir / "yield_interval_coverage.png")
     return [p1, p2]
@@ -330,6 +430,7 @@ def _pct(v: float) -> str:
 
 def _summary_rows(s: dict[str, Any], r: dict[str, Any]) -> list[tuple[str, str, str]]:
     """Rows of (measure, field-measured agronomy, regional agronomy)."""
+
     def both(key: str) -> tuple[str, str]:
         return _pct(s[key]), _pct(r[key])
 
@@ -346,18 +447,37 @@ def _summary_rows(s: dict[str, Any], r: dict[str, Any]) -> list[tuple[str, str, 
     return [
         ("fields / photos", *same(f"{s['fields']} / {s['images']}")),
         ("raw head-density bias, mean over fields", *same(_pct(s["raw_density_bias_mean"]))),
-        ("raw head-density bias, range", *same(f"{_pct(s['raw_density_bias_min'])} … {_pct(s['raw_density_bias_max'])}")),
-        ("per-image MAE (heads)", *same(f"{s['image_mae_heads']:.1f} of {s['image_mean_true_heads']:.0f} "
-                                        f"({100 * s['image_mae_rel']:.1f} %)")),
+        (
+            "raw head-density bias, range",
+            *same(f"{_pct(s['raw_density_bias_min'])} … {_pct(s['raw_density_bias_max'])}"),
+        ),
+        (
+            "per-image MAE (heads)",
+            *same(
+                f"{s['image_mae_heads']:.1f} of {s['image_mean_true_heads']:.0f} "
+                f"({100 * s['image_mae_rel']:.1f} %)"
+            ),
+        ),
         ("per-image bias (heads)", *same(f"{s['image_bias_heads']:+.1f}")),
-        ("calibrated head-density error, mean ± SE", *same(f"{_pct(s['calibrated_density_error_mean'])} ± "
-                                                           f"{100 * s['calibrated_density_error_se']:.1f}")),
+        (
+            "calibrated head-density error, mean ± SE",
+            *same(
+                f"{_pct(s['calibrated_density_error_mean'])} ± {100 * s['calibrated_density_error_se']:.1f}"
+            ),
+        ),
         ("error of the agronomy (K·W given / true), mean ± SE", *pm("agronomy_error")),
         ("raw yield error, mean", *both("raw_yield_error_mean")),
         ("**calibrated yield error, mean ± SE**", *pm("calibrated_yield_error")),
         ("calibrated yield error, pooled (Σ estimate / Σ truth)", *both("calibrated_yield_error_pooled")),
-        ("calibrated yield error, mean absolute / largest", *each(lambda x: f"{100 * x['calibrated_yield_error_mean_abs']:.1f} % / "
-                                                                           f"{100 * x['calibrated_yield_error_max_abs']:.1f} %")),
+        (
+            "calibrated yield error, mean absolute / largest",
+            *each(
+                lambda x: (
+                    f"{100 * x['calibrated_yield_error_mean_abs']:.1f} % / "
+                    f"{100 * x['calibrated_yield_error_max_abs']:.1f} %"
+                )
+            ),
+        ),
         ("**truth inside the 95 % interval**", *each(lambda x: f"{x['truth_in_ci95']} / {x['fields']}")),
     ]
 
@@ -366,8 +486,12 @@ def regional_agronomy_expected_error(n_fields: int = 10_000, seed0: int = 5_000_
     """Mean over many fields (drawn as the held-out ones are; no photos needed) of the error of the
     regional K·W against the field's: not 0, because the mean of 1/(K W) exceeds 1/(E[K] E[W])
     (Jensen; about CV²(K) + CV²(W) = +0.9 %)."""
-    a = np.array([KERNELS_PER_HEAD * KERNEL_WEIGHT_G / (f.kernels_per_head * f.kernel_weight_g)
-                  for f in field_specs(n_fields, seed0=seed0)])
+    a = np.array(
+        [
+            KERNELS_PER_HEAD * KERNEL_WEIGHT_G / (f.kernels_per_head * f.kernel_weight_g)
+            for f in field_specs(n_fields, seed0=seed0)
+        ]
+    )
     return float(a.mean()) - 1.0
 
 
@@ -380,54 +504,89 @@ def regional_note(res: dict[str, Any]) -> str:
     z_k = (k.mean() - KERNELS_PER_HEAD) / (KERNELS_PER_HEAD_SD / math.sqrt(n))
     z_w = (w.mean() - KERNEL_WEIGHT_G) / (KERNEL_WEIGHT_G_SD / math.sqrt(n))
     r = res["summary_regional"]
-    return (f"With the regional values the error of the agronomy is not the estimator's: over 10,000 fields drawn "
-            f"the same way (no photos needed) its mean is {_pct(regional_agronomy_expected_error())} (Jensen: the "
-            f"mean of 1/(K·W) exceeds 1/(mean K · mean W)); over these {n} fields it is "
-            f"{_pct(r['agronomy_error_mean'])} because their true kernels per head average {k.mean():.2f} "
-            f"({z_k:+.1f} standard errors from {KERNELS_PER_HEAD:g}) and their kernel weight {w.mean():.4f} g "
-            f"({z_w:+.1f} SE from {KERNEL_WEIGHT_G:g}). A field's own K·W lies about "
-            f"{100 * math.hypot(KERNELS_PER_HEAD_SD / KERNELS_PER_HEAD, KERNEL_WEIGHT_G_SD / KERNEL_WEIGHT_G):.0f} % "
-            f"from the regional value (one sd), so {n} fields measure the mean error only to ± "
-            f"{100 * r['calibrated_yield_error_se']:.1f} % (SE) and a per-field yield needs the field's own samples.")
+    return (
+        f"With the regional values the error of the agronomy is not the estimator's: over 10,000 fields drawn "
+        f"the same way (no photos needed) its mean is {_pct(regional_agronomy_expected_error())} (Jensen: the "
+        f"mean of 1/(K·W) exceeds 1/(mean K · mean W)); over these {n} fields it is "
+        f"{_pct(r['agronomy_error_mean'])} because their true kernels per head average {k.mean():.2f} "
+        f"({z_k:+.1f} standard errors from {KERNELS_PER_HEAD:g}) and their kernel weight {w.mean():.4f} g "
+        f"({z_w:+.1f} SE from {KERNEL_WEIGHT_G:g}). A field's own K·W lies about "
+        f"{100 * math.hypot(KERNELS_PER_HEAD_SD / KERNELS_PER_HEAD, KERNEL_WEIGHT_G_SD / KERNEL_WEIGHT_G):.0f} % "
+        f"from the regional value (one sd), so {n} fields measure the mean error only to ± "
+        f"{100 * r['calibrated_yield_error_se']:.1f} % (SE) and a per-field yield needs the field's own samples."
+    )
 
 
-def to_markdown(res: dict[str, Any], figures_rel: str = "figures", supplementary: dict[str, Any] | None = None) -> str:
+def to_markdown(
+    res: dict[str, Any], figures_rel: str = "figures", supplementary: dict[str, Any] | None = None
+) -> str:
     from tabulate import tabulate
 
     s, st = res["summary"], res["settings"]
-    heads = ("measure", "K, W measured on the field's samples",
-             f"regional K {st['kernels_per_head']}, W {st['kernel_weight_g']} g")
-    md = (f"Detector: `{st.get('detector', '?')}`. {st['n_fields']} fields (seeds {st['field_seeds']}), photos of "
-          f"{st['photo_px'][0]} × {st['photo_px'][1]} px at {st['gsd_mm_px']} mm/px, {st['n_quadrats']} hand-counted "
-          f"photos per field; each field's true kernels per head and kernel weight drawn from "
-          f"{st['kernels_per_head']} and {st['kernel_weight_g']} g. Field-measured agronomy: "
-          f"{HEADS_THRESHED_PER_QUADRAT * st['n_quadrats']} heads threshed ({HEADS_THRESHED_PER_QUADRAT} per quadrat), "
-          f"{KERNEL_LOTS} lots of {KERNELS_PER_LOT} kernels weighed. Detection took {st['seconds']:.0f} s. "
-          "SE is the standard error of the mean over fields.\n\n"
-          + tabulate(_summary_rows(s, res["summary_regional"]), headers=heads, tablefmt="github") + "\n\n")
+    heads = (
+        "measure",
+        "K, W measured on the field's samples",
+        f"regional K {st['kernels_per_head']}, W {st['kernel_weight_g']} g",
+    )
+    md = (
+        f"Detector: `{st.get('detector', '?')}`. {st['n_fields']} fields (seeds {st['field_seeds']}), photos of "
+        f"{st['photo_px'][0]} × {st['photo_px'][1]} px at {st['gsd_mm_px']} mm/px, {st['n_quadrats']} hand-counted "
+        f"photos per field; each field's true kernels per head and kernel weight drawn from "
+        f"{st['kernels_per_head']} and {st['kernel_weight_g']} g. Field-measured agronomy: "
+        f"{HEADS_THRESHED_PER_QUADRAT * st['n_quadrats']} heads threshed ({HEADS_THRESHED_PER_QUADRAT} per quadrat), "
+        f"{KERNEL_LOTS} lots of {KERNELS_PER_LOT} kernels weighed. Detection took {st['seconds']:.0f} s. "
+        "SE is the standard error of the mean over fields.\n\n"
+        + tabulate(_summary_rows(s, res["summary_regional"]), headers=heads, tablefmt="github")
+        + "\n\n"
+    )
     if supplementary is not None:
         a, b = supplementary["summary"], supplementary["summary_regional"]
-        md += (f"The same measures on {a['fields']} fields (these and seeds {supplementary['settings']['field_seeds']}, "
-               f"{a['images']} photos; `--supplementary`):\n\n"
-               + tabulate(_summary_rows(a, b), headers=heads, tablefmt="github") + "\n\n")
+        md += (
+            f"The same measures on {a['fields']} fields (these and seeds {supplementary['settings']['field_seeds']}, "
+            f"{a['images']} photos; `--supplementary`):\n\n"
+            + tabulate(_summary_rows(a, b), headers=heads, tablefmt="github")
+            + "\n\n"
+        )
     md += regional_note(res) + "\n\n"
     md += "Per field, with the agronomy measured on the field's samples:\n\n"
-    cols = ("field", "photos", "true_heads_per_m2", "raw_heads_per_m2", "raw_bias", "ratio", "kernels_per_head",
-            "true_kernels_per_head", "kernel_weight_g", "true_kernel_weight_g", "true_yield_t_ha", "yield_t_ha",
-            "ci95_lo", "ci95_hi", "truth_in_ci95")
+    cols = (
+        "field",
+        "photos",
+        "true_heads_per_m2",
+        "raw_heads_per_m2",
+        "raw_bias",
+        "ratio",
+        "kernels_per_head",
+        "true_kernels_per_head",
+        "kernel_weight_g",
+        "true_kernel_weight_g",
+        "true_yield_t_ha",
+        "yield_t_ha",
+        "ci95_lo",
+        "ci95_hi",
+        "truth_in_ci95",
+    )
     reg = {f["field"]: f for f in res["fields_regional"]}
-    rows = [[f[c] for c in cols] + [reg[f["field"]]["yield_t_ha"], reg[f["field"]]["truth_in_ci95"]]
-            for f in res["fields"]]
-    md += tabulate(rows, headers=cols + ("regional_yield_t_ha", "regional_in_ci95"), tablefmt="github") + "\n\n"
-    md += (f"![predicted vs true heads per photo]({figures_rel}/yield_pred_vs_true.png)\n\n"
-           f"![interval coverage per field]({figures_rel}/yield_interval_coverage.png)\n")
+    rows = [
+        [f[c] for c in cols] + [reg[f["field"]]["yield_t_ha"], reg[f["field"]]["truth_in_ci95"]]
+        for f in res["fields"]
+    ]
+    md += (
+        tabulate(rows, headers=cols + ("regional_yield_t_ha", "regional_in_ci95"), tablefmt="github") + "\n\n"
+    )
+    md += (
+        f"![predicted vs true heads per photo]({figures_rel}/yield_pred_vs_true.png)\n\n"
+        f"![interval coverage per field]({figures_rel}/yield_interval_coverage.png)\n"
+    )
     return md
 
 
 def write_docs(path: Path, md: str) -> None:
     from tools.reports.count_evaluate import replace_between
 
-    replace_between(path, BEGIN, END, f"<!-- written by `python -m tools.reports.yield_validation` -->\n\n{md}\n")
+    replace_between(
+        path, BEGIN, END, f"<!-- written by `python -m tools.reports.yield_validation` -->\n\n{md}\n"
+    )
 
 
 def load_run(path: Path) -> dict[str, Any]:
@@ -436,7 +595,9 @@ def load_run(path: Path) -> dict[str, Any]:
         raw = json.loads(path.read_text())
         res = {"images": raw["images"], "settings": raw["settings"]}
     except (OSError, ValueError, KeyError, TypeError) as exc:
-        raise SystemExit(f"python -m tools.reports.yield_validation: {path}: not a saved run ({exc})") from None
+        raise SystemExit(
+            f"python -m tools.reports.yield_validation: {path}: not a saved run ({exc})"
+        ) from None
     return with_analysis(res)
 
 
@@ -447,30 +608,51 @@ def merge_runs(runs: Sequence[dict[str, Any]]) -> dict[str, Any]:
     seen: set[int] = set()
     for r in runs:
         if any(r["settings"].get(k) != first.get(k) for k in keys):
-            raise SystemExit(f"python -m tools.reports.yield_validation: runs differ in {keys}: cannot be pooled")
+            raise SystemExit(
+                f"python -m tools.reports.yield_validation: runs differ in {keys}: cannot be pooled"
+            )
         fields = {int(i["field"]) for i in r["images"]}
         if fields & seen:
-            raise SystemExit(f"python -m tools.reports.yield_validation: fields {sorted(fields & seen)} are in two runs")
+            raise SystemExit(
+                f"python -m tools.reports.yield_validation: fields {sorted(fields & seen)} are in two runs"
+            )
         seen |= fields
-    settings = {**first, "n_fields": len(seen), "field_seeds": ", ".join(r["settings"]["field_seeds"] for r in runs[1:]),
-                "seconds": sum(float(r["settings"]["seconds"]) for r in runs)}
+    settings = {
+        **first,
+        "n_fields": len(seen),
+        "field_seeds": ", ".join(r["settings"]["field_seeds"] for r in runs[1:]),
+        "seconds": sum(float(r["settings"]["seconds"]) for r in runs),
+    }
     return with_analysis({"images": [i for r in runs for i in r["images"]], "settings": settings})
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    p = argparse.ArgumentParser(prog="python -m tools.reports.yield_validation", description=__doc__.split("\n\n")[0])
+    p = argparse.ArgumentParser(
+        prog="python -m tools.reports.yield_validation", description=__doc__.split("\n\n")[0]
+    )
     p.add_argument("--weights", help="default: the shipped detector (survey/models/)")
     p.add_argument("--backend", default="auto", choices=("auto", "torch", "onnx"))
     p.add_argument("--fields", type=int, default=20)
-    p.add_argument("--first-field", type=int, default=0, help="index of the first field (seed 900,000 + index)")
+    p.add_argument(
+        "--first-field", type=int, default=0, help="index of the first field (seed 900,000 + index)"
+    )
     p.add_argument("--photo-px", type=int, nargs=2, default=(800, 600), metavar=("W", "H"))
     p.add_argument("--quadrats", type=int, default=3, help="hand-counted photos per field")
     p.add_argument("--json", metavar="FILE")
     p.add_argument("--write-docs", metavar="FILE.md")
-    p.add_argument("--figures", metavar="DIR", help="write the PNG figures here (default: beside --write-docs)")
-    p.add_argument("--from-json", metavar="FILE", help="re-analyse a saved run's per-photo counts (no detection)")
-    p.add_argument("--supplementary", metavar="FILE", nargs="+", default=(),
-                   help="saved runs of further fields (--first-field 20 ...) summarised together with this one")
+    p.add_argument(
+        "--figures", metavar="DIR", help="write the PNG figures here (default: beside --write-docs)"
+    )
+    p.add_argument(
+        "--from-json", metavar="FILE", help="re-analyse a saved run's per-photo counts (no detection)"
+    )
+    p.add_argument(
+        "--supplementary",
+        metavar="FILE",
+        nargs="+",
+        default=(),
+        help="saved runs of further fields (--first-field 20 ...) summarised together with this one",
+    )
     p.add_argument("--no-progress", action="store_true")
     a = p.parse_args(argv)
     if a.from_json:
@@ -480,13 +662,27 @@ def main(argv: Sequence[str] | None = None) -> int:
 
         det = build_detector("yolo", a.weights, backend=a.backend)
         base: Any = getattr(det, "detector", det)  # the YOLO detector, inside its tiling if any
-        label = (f"{Path(a.weights).name if a.weights else 'shipped'} via {type(base).__name__}, "
-                 f"conf {getattr(base, 'conf', '?')}")
-        res = validate(det, a.fields, tuple(a.photo_px), a.quadrats, progress=not a.no_progress,
-                       first_field=a.first_field, checkpoint=Path(a.json) if a.json else None, detector_label=label)
+        label = (
+            f"{Path(a.weights).name if a.weights else 'shipped'} via {type(base).__name__}, "
+            f"conf {getattr(base, 'conf', '?')}"
+        )
+        res = validate(
+            det,
+            a.fields,
+            tuple(a.photo_px),
+            a.quadrats,
+            progress=not a.no_progress,
+            first_field=a.first_field,
+            checkpoint=Path(a.json) if a.json else None,
+            detector_label=label,
+        )
         res = with_analysis(res)
-    supplementary = merge_runs([res] + [load_run(Path(f)) for f in a.supplementary]) if a.supplementary else None
-    fig_dir = Path(a.figures) if a.figures else (Path(a.write_docs).parent / "figures" if a.write_docs else None)
+    supplementary = (
+        merge_runs([res] + [load_run(Path(f)) for f in a.supplementary]) if a.supplementary else None
+    )
+    fig_dir = (
+        Path(a.figures) if a.figures else (Path(a.write_docs).parent / "figures" if a.write_docs else None)
+    )
     if fig_dir is not None:
         write_figures(res, fig_dir)
     md = to_markdown(res, supplementary=supplementary)

@@ -20,19 +20,27 @@ shutter `03:01:01:01` -> `02:01:00`; encoding 10 rises and falls (pushes); GET /
 file. `fetch`: GET /videos/DCIM/<dir>/<file>, size check against the list's "s", temp file, fsync,
 rename. Never on HERO9: the HTTP shutter, /gopro/media/last_captured, USB control, COHN.
 """
+
 from __future__ import annotations
 
 import threading
 import time
+from collections.abc import Callable
 from dataclasses import replace
-from datetime import datetime, timezone
+from datetime import UTC, datetime
 from pathlib import Path
-from typing import Callable, Protocol
+from typing import Protocol
 
 from survey.camera import GOPRO_HERO9_LINEAR, GOPRO_HERO9_WIDE
 from survey.capture.gopro import protocol as gp
-from survey.capture.port import (HERO9_WIDE_IDENTITY, CameraError, CameraIdentity, CameraStatus, Shot,
-                                 write_atomically)
+from survey.capture.port import (
+    HERO9_WIDE_IDENTITY,
+    CameraError,
+    CameraIdentity,
+    CameraStatus,
+    Shot,
+    write_atomically,
+)
 
 KEEP_ALIVE_S = 3.0
 RESPONSE_TIMEOUT_S = 2.0
@@ -53,10 +61,19 @@ class BleTransport(Protocol):
 class GoProCamera:
     """The `Camera` port for a HERO9 Black+ over Open GoPro (BLE commands, Wi-Fi AP HTTP media)."""
 
-    def __init__(self, ble: BleTransport, http_base_url: str = "http://10.5.5.9:8080", lens: str = "wide",
-                 open_timeout_s: float = 30.0, encoding_timeout_s: float = 10.0, http_timeout_s: float = 5.0,
-                 media_wait_s: float = 5.0, min_battery_pct: int = 10, http_client=None,
-                 clock: Callable[[], float] = time.time) -> None:
+    def __init__(
+        self,
+        ble: BleTransport,
+        http_base_url: str = "http://10.5.5.9:8080",
+        lens: str = "wide",
+        open_timeout_s: float = 30.0,
+        encoding_timeout_s: float = 10.0,
+        http_timeout_s: float = 5.0,
+        media_wait_s: float = 5.0,
+        min_battery_pct: int = 10,
+        http_client=None,
+        clock: Callable[[], float] = time.time,
+    ) -> None:
         import httpx
 
         if lens not in ("wide", "linear"):
@@ -70,7 +87,9 @@ class GoProCamera:
         self.clock = clock
         self.http = http_client or httpx.Client(base_url=http_base_url.rstrip("/"), timeout=http_timeout_s)
         geometry = GOPRO_HERO9_WIDE if lens == "wide" else GOPRO_HERO9_LINEAR
-        self.identity: CameraIdentity = replace(HERO9_WIDE_IDENTITY, lens=lens.capitalize(), geometry=geometry)
+        self.identity: CameraIdentity = replace(
+            HERO9_WIDE_IDENTITY, lens=lens.capitalize(), geometry=geometry
+        )
         self.statuses: dict[int, int] = {}
         self.wire: list[str] = []  # every BLE write and HTTP request, in order ("ble GP-0072 03:01:01:01")
         self.keep_alives = 0
@@ -99,14 +118,24 @@ class GoProCamera:
         except ValueError:
             return
         with self._cv:
-            if uuid == gp.QUERY_RESPONSE and r.id in (gp.PUSH_STATUS, gp.QUERY_REGISTER_STATUS, gp.QUERY_GET_STATUS):
+            if uuid == gp.QUERY_RESPONSE and r.id in (
+                gp.PUSH_STATUS,
+                gp.QUERY_REGISTER_STATUS,
+                gp.QUERY_GET_STATUS,
+            ):
                 self.statuses.update(gp.parse_statuses(r.payload))
             if r.id != gp.PUSH_STATUS:
                 self._responses.setdefault(uuid, []).append(r)
             self._cv.notify_all()
 
-    def _request(self, uuid: str, payload: bytes, what: str, timeout_s: float = RESPONSE_TIMEOUT_S,
-                 must_succeed: bool = True) -> gp.Response:
+    def _request(
+        self,
+        uuid: str,
+        payload: bytes,
+        what: str,
+        timeout_s: float = RESPONSE_TIMEOUT_S,
+        must_succeed: bool = True,
+    ) -> gp.Response:
         rsp_uuid = gp.RESPONSE_OF[uuid]
         want_id = payload[0]
         with self._lock:
@@ -115,7 +144,9 @@ class GoProCamera:
                 try:
                     self.ble.write(uuid, pkt)
                 except Exception as exc:
-                    raise CameraError(f"GoPro: BLE write of {what} failed: {exc} (camera asleep or out of range?)") from exc
+                    raise CameraError(
+                        f"GoPro: BLE write of {what} failed: {exc} (camera asleep or out of range?)"
+                    ) from exc
             deadline = time.monotonic() + timeout_s
             with self._cv:
                 while True:
@@ -124,8 +155,11 @@ class GoProCamera:
                         if r.id == want_id:
                             del got[i]
                             if must_succeed and not r.ok:
-                                raise CameraError(f"GoPro refused {what}: {gp.RESULT_NAMES.get(r.status, r.status)} "
-                                                  f"(response {r.id:02x}:{r.status:02x})", retryable=False)
+                                raise CameraError(
+                                    f"GoPro refused {what}: {gp.RESULT_NAMES.get(r.status, r.status)} "
+                                    f"(response {r.id:02x}:{r.status:02x})",
+                                    retryable=False,
+                                )
                             return r
                     if not self.ble.is_connected:
                         raise CameraError(f"GoPro: BLE link dropped waiting for the answer to {what}")
@@ -151,7 +185,9 @@ class GoProCamera:
 
         deadline = time.monotonic() + retry_s
         while True:
-            self.wire.append(f"http GET {path}" + (f"?{'&'.join(f'{k}={v}' for k, v in params.items())}" if params else ""))
+            self.wire.append(
+                f"http GET {path}" + (f"?{'&'.join(f'{k}={v}' for k, v in params.items())}" if params else "")
+            )
             try:
                 r = self.http.get(path, params=params or None)
                 if r.status_code == 200:
@@ -162,7 +198,9 @@ class GoProCamera:
             except httpx.HTTPError as exc:
                 err = f"{type(exc).__name__}: {exc}"
             if time.monotonic() >= deadline:
-                raise CameraError(f"GoPro: {what} failed: {err} (Wi-Fi AP joined? HERO9's server is down while encoding)")
+                raise CameraError(
+                    f"GoPro: {what} failed: {err} (Wi-Fi AP joined? HERO9's server is down while encoding)"
+                )
             time.sleep(0.1)
 
     def _media(self, retry_s: float) -> dict[str, int]:
@@ -190,8 +228,10 @@ class GoProCamera:
         th = threading.Thread(target=opening, name="gopro-open", daemon=True)
         th.start()
         if not done.wait(self.open_timeout_s):
-            raise CameraError(f"GoPro: opening the camera did not finish within {self.open_timeout_s:g} s "
-                              f"(paired? in range? BLE awake?)")
+            raise CameraError(
+                f"GoPro: opening the camera did not finish within {self.open_timeout_s:g} s "
+                f"(paired? in range? BLE awake?)"
+            )
         if error:
             e = error[0]
             raise e if isinstance(e, CameraError) else CameraError(f"GoPro: opening failed: {e!r}")
@@ -205,32 +245,54 @@ class GoProCamera:
             raise CameraError(f"GoPro: BLE connect failed: {exc}") from exc
         for uuid in gp.RESPONSE_OF.values():
             self.ble.start_notify(uuid, self._on_notify)
-        self._request(gp.QUERY, gp.register_status(gp.STATUS_BUSY, gp.STATUS_ENCODING, gp.STATUS_SD,
-                                                   gp.STATUS_REMAINING_PHOTOS, gp.STATUS_BATTERY_PCT),
-                      "register status updates")
+        self._request(
+            gp.QUERY,
+            gp.register_status(
+                gp.STATUS_BUSY,
+                gp.STATUS_ENCODING,
+                gp.STATUS_SD,
+                gp.STATUS_REMAINING_PHOTOS,
+                gp.STATUS_BATTERY_PCT,
+            ),
+            "register status updates",
+        )
         # Best practice (ble_2_0): nothing but status queries while busy or encoding (a reconnect
         # after a drop mid-shot lands here while the photo is still encoding).
-        self._wait_status(lambda st: not st.get(gp.STATUS_BUSY) and not st.get(gp.STATUS_ENCODING),
-                          self.encoding_timeout_s, "camera ready (status 8 and 10 clear)")
-        now = datetime.fromtimestamp(self.clock(), timezone.utc)
+        self._wait_status(
+            lambda st: not st.get(gp.STATUS_BUSY) and not st.get(gp.STATUS_ENCODING),
+            self.encoding_timeout_s,
+            "camera ready (status 8 and 10 clear)",
+        )
+        now = datetime.fromtimestamp(self.clock(), UTC)
         r = self._request(gp.COMMAND, gp.set_date_time(now), "set date/time", must_succeed=False)
         self.clock_offset_s = 0.0 if r.ok else None  # unknown: EXIF times are not used for geotags anyway
         v = self._request(gp.COMMAND, gp.command(gp.CMD_GET_VERSION), "get API version")
         if len(v.payload) >= 4 and (v.payload[1], v.payload[3]) != (2, 0):
-            raise CameraError(f"GoPro: Open GoPro API {v.payload[1]}.{v.payload[3]}, need 2.0 "
-                              f"(HERO9 needs firmware >= v01.70.00)", retryable=False)
+            raise CameraError(
+                f"GoPro: Open GoPro API {v.payload[1]}.{v.payload[3]}, need 2.0 "
+                f"(HERO9 needs firmware >= v01.70.00)",
+                retryable=False,
+            )
         self._request(gp.COMMAND, gp.set_ap(True), "Wi-Fi AP on")
         self._request(gp.COMMAND, gp.load_preset_group(), "photo preset group 1001")
-        self._request(gp.SETTINGS, gp.setting(gp.SETTING_PHOTO_LENS, gp.LENS_OPTIONS[self.lens]),
-                      f"photo lens {self.lens} (setting 122)")
+        self._request(
+            gp.SETTINGS,
+            gp.setting(gp.SETTING_PHOTO_LENS, gp.LENS_OPTIONS[self.lens]),
+            f"photo lens {self.lens} (setting 122)",
+        )
         self._request(gp.SETTINGS, gp.setting(gp.SETTING_GPS, 1), "GPS on (setting 83)")
-        self._request(gp.SETTINGS, gp.setting(gp.SETTING_AUTO_POWER_DOWN, gp.APD_NEVER),
-                      "auto power-down never (setting 59)")
+        self._request(
+            gp.SETTINGS,
+            gp.setting(gp.SETTING_AUTO_POWER_DOWN, gp.APD_NEVER),
+            "auto power-down never (setting 59)",
+        )
         state = self._get("/gopro/camera/state", "camera state", retry_s=5.0).json()
         lens_now = int(state.get("settings", {}).get(str(gp.SETTING_PHOTO_LENS), -1))
         if lens_now != gp.LENS_OPTIONS[self.lens]:
-            raise CameraError(f"GoPro: photo lens reads back {lens_now}, asked {gp.LENS_OPTIONS[self.lens]}",
-                              retryable=False)
+            raise CameraError(
+                f"GoPro: photo lens reads back {lens_now}, asked {gp.LENS_OPTIONS[self.lens]}",
+                retryable=False,
+            )
         with self._cv:
             self.statuses.update({int(k): int(v) for k, v in state.get("status", {}).items()})
         self._check_storage_power()
@@ -242,12 +304,16 @@ class GoProCamera:
         st = self.statuses
         sd = st.get(gp.STATUS_SD, 0)
         if sd != 0:
-            raise CameraError(f"GoPro: SD card {gp.SD_STATUS_NAMES.get(sd, sd)} (status 33 = {sd})", retryable=False)
+            raise CameraError(
+                f"GoPro: SD card {gp.SD_STATUS_NAMES.get(sd, sd)} (status 33 = {sd})", retryable=False
+            )
         if st.get(gp.STATUS_REMAINING_PHOTOS, 1) <= 0:
             raise CameraError("GoPro: SD card full (status 34: 0 photos remaining)", retryable=False)
         batt = st.get(gp.STATUS_BATTERY_PCT)
         if batt is not None and batt < self.min_battery_pct:
-            raise CameraError(f"GoPro: battery low ({batt} % < {self.min_battery_pct} %, status 70)", retryable=False)
+            raise CameraError(
+                f"GoPro: battery low ({batt} % < {self.min_battery_pct} %, status 70)", retryable=False
+            )
 
     def _start_keep_alive(self) -> None:
         self._ka_stop.clear()
@@ -284,8 +350,11 @@ class GoProCamera:
             self._reconnect()
         self._check_storage_power()
         start = len(self.wire)
-        self._wait_status(lambda s: not s.get(gp.STATUS_BUSY) and not s.get(gp.STATUS_ENCODING), 5.0,
-                          "camera ready (status 8 and 10 clear)")
+        self._wait_status(
+            lambda s: not s.get(gp.STATUS_BUSY) and not s.get(gp.STATUS_ENCODING),
+            5.0,
+            "camera ready (status 8 and 10 clear)",
+        )
         with self._cv:
             self.statuses[gp.STATUS_ENCODING] = self.statuses.get(gp.STATUS_ENCODING, 0)
             seen_encoding = [False]
@@ -306,8 +375,10 @@ class GoProCamera:
                 elif seen_encoding[0]:
                     break
                 if not self.ble.is_connected:
-                    raise CameraError("GoPro: BLE link dropped during the shot (the photo may exist: the "
-                                      "next media list shows it)")
+                    raise CameraError(
+                        "GoPro: BLE link dropped during the shot (the photo may exist: the "
+                        "next media list shows it)"
+                    )
                 self._cv.wait(0.05)
             else:
                 if self.statuses.get(gp.STATUS_ENCODING):
@@ -320,8 +391,9 @@ class GoProCamera:
             media = self._media(retry_s=self.media_wait_s)
             new = sorted(set(media) - self._known)
         if not new:
-            raise CameraError("GoPro: no new file on the card after the shot (trigger without a photo)",
-                              retryable=False)
+            raise CameraError(
+                "GoPro: no new file on the card after the shot (trigger without a photo)", retryable=False
+            )
         self._known |= set(new)
         self._sizes.update(media)
         name = new[-1]
@@ -338,13 +410,23 @@ class GoProCamera:
         media = self._media(retry_s=self.media_wait_s)
         new = sorted(set(media) - known_before)
         if not new:
-            raise CameraError(f"GoPro: {exc}; reconnected, and the card has no new file: no photo for "
-                              f"trigger {seq}", retryable=False)
+            raise CameraError(
+                f"GoPro: {exc}; reconnected, and the card has no new file: no photo for trigger {seq}",
+                retryable=False,
+            )
         self._known = known_before | set(new)
         self._sizes.update(media)
         t = time.monotonic()
-        return Shot(seq, new[-1], media[new[-1]], t0, t, t, tuple(self.wire[start:]),
-                    {"recovered": f"BLE dropped mid-shot ({exc}); the file was found after reconnecting"})
+        return Shot(
+            seq,
+            new[-1],
+            media[new[-1]],
+            t0,
+            t,
+            t,
+            tuple(self.wire[start:]),
+            {"recovered": f"BLE dropped mid-shot ({exc}); the file was found after reconnecting"},
+        )
 
     def fetch(self, shot: Shot, dest: Path) -> Path:
         import httpx
@@ -358,17 +440,22 @@ class GoProCamera:
         except httpx.HTTPError as exc:
             raise CameraError(f"GoPro: download of {shot.camera_file} failed: {exc}") from exc
         if r.status_code != 200:
-            raise CameraError(f"GoPro: download of {shot.camera_file}: HTTP {r.status_code}",
-                              retryable=r.status_code != 404)
+            raise CameraError(
+                f"GoPro: download of {shot.camera_file}: HTTP {r.status_code}", retryable=r.status_code != 404
+            )
         return write_atomically(Path(dest), r.content, expected)
 
     def status(self) -> CameraStatus:
         s = self.statuses
-        return CameraStatus(ready=self._configured and self.ble.is_connected and not s.get(gp.STATUS_BUSY),
-                            busy=bool(s.get(gp.STATUS_BUSY)), encoding=bool(s.get(gp.STATUS_ENCODING)),
-                            battery_pct=s.get(gp.STATUS_BATTERY_PCT),
-                            remaining_photos=s.get(gp.STATUS_REMAINING_PHOTOS), sd_ok=s.get(gp.STATUS_SD, 0) == 0,
-                            detail=f"{self.identity.model} {self.identity.lens}")
+        return CameraStatus(
+            ready=self._configured and self.ble.is_connected and not s.get(gp.STATUS_BUSY),
+            busy=bool(s.get(gp.STATUS_BUSY)),
+            encoding=bool(s.get(gp.STATUS_ENCODING)),
+            battery_pct=s.get(gp.STATUS_BATTERY_PCT),
+            remaining_photos=s.get(gp.STATUS_REMAINING_PHOTOS),
+            sd_ok=s.get(gp.STATUS_SD, 0) == 0,
+            detail=f"{self.identity.model} {self.identity.lens}",
+        )
 
     def close(self) -> None:
         self._ka_stop.set()

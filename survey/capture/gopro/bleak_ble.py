@@ -1,10 +1,11 @@
 """`BleTransport` on bleak (installed by the `gopro` extra): an asyncio loop in its own thread, so
 the synchronous backend can call it. Not exercised without a camera (tests use the loopback fake)."""
+
 from __future__ import annotations
 
 import asyncio
 import threading
-from typing import Callable
+from collections.abc import Callable
 
 # imported for its ImportError alone: that tells the CLI the `gopro` extra is missing
 import bleak  # noqa: F401

@@ -15,49 +15,88 @@ Failure switches (each has a test): `drop_ble_on_shutter`, `no_file_after_shot`,
 (no keep-alive for that long -> the camera sleeps: BLE disconnects; a connect wakes it),
 `clock_offset_s` (the camera's clock; set date/time 0x0D corrects it).
 """
+
 from __future__ import annotations
 
 import io
 import json
 import threading
 import time
-from datetime import datetime, timezone
+from collections.abc import Callable
+from datetime import UTC, datetime
 from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
-from typing import Callable
 from urllib.parse import parse_qs, urlparse
 
 from survey.capture.gopro import protocol as gp
 
-HERO9_ONLY_404 = ("/gopro/camera/shutter", "/gopro/media/last_captured", "/gopro/camera/control",
-                  "/gopro/cohn", "/gopro/camera/get_date_time", "/gopro/camera/set_date_time",
-                  "/gopro/camera/setting?setting=227")
-HERO9_SETTING_OPTIONS = {122: {19, 100, 101, 102}, 83: {0, 1}, 59: {0, 4, 6, 7}, 91: {0x42}, 125: {0, 1, 2, 3}}
+HERO9_ONLY_404 = (
+    "/gopro/camera/shutter",
+    "/gopro/media/last_captured",
+    "/gopro/camera/control",
+    "/gopro/cohn",
+    "/gopro/camera/get_date_time",
+    "/gopro/camera/set_date_time",
+    "/gopro/camera/setting?setting=227",
+)
+HERO9_SETTING_OPTIONS = {
+    122: {19, 100, 101, 102},
+    83: {0, 1},
+    59: {0, 4, 6, 7},
+    91: {0x42},
+    125: {0, 1, 2, 3},
+}
 
 
 def _photo_bytes(unix_s: float, n: int) -> bytes:
     import piexif
     from PIL import Image
 
-    t = datetime.fromtimestamp(unix_s, timezone.utc)
+    t = datetime.fromtimestamp(unix_s, UTC)
     img = Image.new("RGB", (320, 240), (80 + n % 100, 120, 40))
-    exif = piexif.dump({"0th": {piexif.ImageIFD.Make: b"GoPro", piexif.ImageIFD.Model: b"HERO9 Black",
-                                piexif.ImageIFD.Software: b"HD9.01.01.72.00"},
-                        "Exif": {piexif.ExifIFD.DateTimeOriginal: t.strftime("%Y:%m:%d %H:%M:%S").encode(),
-                                 piexif.ExifIFD.FocalLength: (2757, 1000)}, "GPS": {}, "1st": {},
-                        "thumbnail": None})
+    exif = piexif.dump(
+        {
+            "0th": {
+                piexif.ImageIFD.Make: b"GoPro",
+                piexif.ImageIFD.Model: b"HERO9 Black",
+                piexif.ImageIFD.Software: b"HD9.01.01.72.00",
+            },
+            "Exif": {
+                piexif.ExifIFD.DateTimeOriginal: t.strftime("%Y:%m:%d %H:%M:%S").encode(),
+                piexif.ExifIFD.FocalLength: (2757, 1000),
+            },
+            "GPS": {},
+            "1st": {},
+            "thumbnail": None,
+        }
+    )
     buf = io.BytesIO()
     img.save(buf, "JPEG", quality=85, exif=exif)
     return buf.getvalue()
 
 
 class FakeHero9:
-    def __init__(self, encoding_s: float = 0.3, battery_pct: int = 80, sd_full: bool = False,
-                 clock_offset_s: float = 0.0, sleep_after_s: float | None = None, files_on_card: int = 2) -> None:
+    def __init__(
+        self,
+        encoding_s: float = 0.3,
+        battery_pct: int = 80,
+        sd_full: bool = False,
+        clock_offset_s: float = 0.0,
+        sleep_after_s: float | None = None,
+        files_on_card: int = 2,
+    ) -> None:
         self.encoding_s = encoding_s
-        self.statuses = {gp.STATUS_BUSY: 0, gp.STATUS_ENCODING: 0, gp.STATUS_READY: 1, gp.STATUS_SD: 0,
-                         gp.STATUS_REMAINING_PHOTOS: 0 if sd_full else 2500, gp.STATUS_TOTAL_PHOTOS: files_on_card,
-                         54: 0 if sd_full else 60_000_000, 68: 0, gp.STATUS_AP_MODE: 0,
-                         gp.STATUS_BATTERY_PCT: battery_pct}
+        self.statuses = {
+            gp.STATUS_BUSY: 0,
+            gp.STATUS_ENCODING: 0,
+            gp.STATUS_READY: 1,
+            gp.STATUS_SD: 0,
+            gp.STATUS_REMAINING_PHOTOS: 0 if sd_full else 2500,
+            gp.STATUS_TOTAL_PHOTOS: files_on_card,
+            54: 0 if sd_full else 60_000_000,
+            68: 0,
+            gp.STATUS_AP_MODE: 0,
+            gp.STATUS_BATTERY_PCT: battery_pct,
+        }
         self.settings = {122: 100, 83: 0, 59: 4, 125: 0}
         self.preset_group = 1000
         self.clock_offset_s = clock_offset_s
@@ -99,7 +138,7 @@ class FakeHero9:
         return bool(self.statuses[gp.STATUS_ENCODING])
 
     # -- lifecycle -------------------------------------------------------------------------------------
-    def start(self) -> "FakeHero9":
+    def start(self) -> FakeHero9:
         fake = self
 
         class Handler(BaseHTTPRequestHandler):
@@ -122,7 +161,7 @@ class FakeHero9:
             self._httpd.shutdown()
             self._httpd.server_close()
 
-    def __enter__(self) -> "FakeHero9":
+    def __enter__(self) -> FakeHero9:
         return self.start()
 
     def __exit__(self, *exc) -> None:
@@ -134,13 +173,16 @@ class FakeHero9:
         return f"http://127.0.0.1:{self._httpd.server_address[1]}"
 
     @property
-    def ble(self) -> "FakeBle":
+    def ble(self) -> FakeBle:
         return self._ble
 
     def _sleep_loop(self) -> None:
         while not self._stop.wait(0.05):
-            if (self.sleep_after_s is not None and self._ble.is_connected
-                    and time.monotonic() - self._last_activity > self.sleep_after_s):
+            if (
+                self.sleep_after_s is not None
+                and self._ble.is_connected
+                and time.monotonic() - self._last_activity > self.sleep_after_s
+            ):
                 self.slept += 1
                 self._ble.drop()
 
@@ -164,10 +206,19 @@ class FakeHero9:
         if p == "/gopro/version":
             return self._reply(h, 200, {"version": "2.0"})
         if p == "/gopro/camera/state":
-            return self._reply(h, 200, {"status": {str(k): v for k, v in self.statuses.items()},
-                                        "settings": {str(k): v for k, v in self.settings.items()}})
-        if p in ("/gopro/camera/keep_alive", "/gopro/camera/analytics/set_client_info",
-                 "/gopro/media/turbo_transfer"):
+            return self._reply(
+                h,
+                200,
+                {
+                    "status": {str(k): v for k, v in self.statuses.items()},
+                    "settings": {str(k): v for k, v in self.settings.items()},
+                },
+            )
+        if p in (
+            "/gopro/camera/keep_alive",
+            "/gopro/camera/analytics/set_client_info",
+            "/gopro/media/turbo_transfer",
+        ):
             return self._reply(h, 200, {})
         if p == "/gopro/camera/presets/set_group":
             if q.get("id") not in ("1000", "1001", "1002"):
@@ -181,20 +232,24 @@ class FakeHero9:
             self.settings[sid] = opt
             return self._reply(h, 200, {})
         if p == "/gopro/media/list":
-            fs = [{"n": n.split("/")[1], "cre": "1700000000", "mod": "1700000000", "s": str(len(b))}
-                  for n, b in sorted(self.media.items())]
+            fs = [
+                {"n": n.split("/")[1], "cre": "1700000000", "mod": "1700000000", "s": str(len(b))}
+                for n, b in sorted(self.media.items())
+            ]
             return self._reply(h, 200, {"id": "fake", "media": [{"d": "100GOPRO", "fs": fs}]})
         if p == "/gopro/media/info":
             b = self.media.get(q.get("path", ""))
             if b is None:
                 return self._reply(h, 404, {"error": "no such file"})
-            return self._reply(h, 200, {"w": "320", "h": "240", "s": str(len(b)), "cre": "1700000000", "raw": "0"})
+            return self._reply(
+                h, 200, {"w": "320", "h": "240", "s": str(len(b)), "cre": "1700000000", "raw": "0"}
+            )
         if p == "/gopro/media/delete/file":
             if self.media.pop(q.get("path", ""), None) is None:
                 return self._reply(h, 404, {"error": "no such file"})
             return self._reply(h, 200, {})
         if p.startswith("/videos/DCIM/"):
-            name = p[len("/videos/DCIM/"):]
+            name = p[len("/videos/DCIM/") :]
             b = self.media.get(name)
             if b is None:
                 return self._reply(h, 404, {"error": "no such file"})
@@ -237,7 +292,7 @@ class FakeHero9:
                 return self._take(answer=True)
             if cid == gp.CMD_SET_DATE_TIME:
                 p = msg[2:]
-                t = datetime(p[0] << 8 | p[1], p[2], p[3], p[4], p[5], p[6], tzinfo=timezone.utc)
+                t = datetime(p[0] << 8 | p[1], p[2], p[3], p[4], p[5], p[6], tzinfo=UTC)
                 self.clock_offset_s = t.timestamp() - time.time()
                 return ble.notify(gp.COMMAND_RESPONSE, bytes([cid, 0]))
             if cid == 0x0F:  # set local date/time: HERO11+

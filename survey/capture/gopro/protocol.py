@@ -9,6 +9,7 @@ one-byte header 0b1000_CCCC (bit 7 = 1, a 4-bit counter). Requests are
 on GP-0074); responses are `<id> <status> <payload>` (status 0 success, 1 error, 2 invalid parameter).
 Query responses and status pushes are `<query id> <status> (<status id> <len> <value>)*`.
 """
+
 from __future__ import annotations
 
 from dataclasses import dataclass
@@ -30,8 +31,16 @@ SETTINGS_RESPONSE = gp_uuid(0x0075)
 QUERY = gp_uuid(0x0076)
 QUERY_RESPONSE = gp_uuid(0x0077)
 RESPONSE_OF = {COMMAND: COMMAND_RESPONSE, SETTINGS: SETTINGS_RESPONSE, QUERY: QUERY_RESPONSE}
-CHAR_NAMES = {COMMAND: "GP-0072", COMMAND_RESPONSE: "GP-0073", SETTINGS: "GP-0074", SETTINGS_RESPONSE: "GP-0075",
-              QUERY: "GP-0076", QUERY_RESPONSE: "GP-0077", WIFI_AP_SSID: "GP-0002", WIFI_AP_PASSWORD: "GP-0003"}
+CHAR_NAMES = {
+    COMMAND: "GP-0072",
+    COMMAND_RESPONSE: "GP-0073",
+    SETTINGS: "GP-0074",
+    SETTINGS_RESPONSE: "GP-0075",
+    QUERY: "GP-0076",
+    QUERY_RESPONSE: "GP-0077",
+    WIFI_AP_SSID: "GP-0002",
+    WIFI_AP_PASSWORD: "GP-0003",
+}
 
 # Command ids (GP-0072)
 CMD_SHUTTER = 0x01
@@ -69,11 +78,11 @@ def packets(payload: bytes) -> list[bytes]:
         raise ValueError(f"Open GoPro message of {n} bytes is too long")
     out, first = [], head + payload[: PACKET_MAX - len(head)]
     out.append(first)
-    rest = payload[PACKET_MAX - len(head):]
+    rest = payload[PACKET_MAX - len(head) :]
     counter = 0
     while rest:
         out.append(bytes([0x80 | (counter & 0x0F)]) + rest[: PACKET_MAX - 1])
-        rest = rest[PACKET_MAX - 1:]
+        rest = rest[PACKET_MAX - 1 :]
         counter += 1
     return out
 
@@ -138,8 +147,9 @@ def set_ap(on: bool) -> bytes:
 
 def set_date_time(t: datetime) -> bytes:
     """0x0D: year (2 bytes), month, day, hour, minute, second (HERO9: no time zone, 1 s)."""
-    return command(CMD_SET_DATE_TIME, bytes([t.year >> 8, t.year & 0xFF, t.month, t.day, t.hour, t.minute,
-                                             t.second]))
+    return command(
+        CMD_SET_DATE_TIME, bytes([t.year >> 8, t.year & 0xFF, t.month, t.day, t.hour, t.minute, t.second])
+    )
 
 
 def register_status(*ids: int) -> bytes:
@@ -172,7 +182,7 @@ def parse_statuses(payload: bytes) -> dict[int, int]:
     out, i = {}, 0
     while i + 2 <= len(payload):
         sid, n = payload[i], payload[i + 1]
-        out[sid] = int.from_bytes(payload[i + 2: i + 2 + n], "big") if n else 0
+        out[sid] = int.from_bytes(payload[i + 2 : i + 2 + n], "big") if n else 0
         i += 2 + n
     return out
 
