@@ -20,3 +20,9 @@ repos:
         language: system
         pass_filenames: false
         types: [python]
+      - id: mypy
+        name: mypy (strict on flightcore and mavlink_bridge, checked on the rest)
+        entry: .venv/bin/python -m mypy
+        language: system
+        pass_filenames: false
+        types: [python]

@@ -48,15 +48,16 @@ demo-yield: $(STAMP_VISION)
 
 # The house rules, executable (CI runs them through `make test`): ruff lint and format (rules in
 # pyproject's [tool.ruff]), the layer contracts of docs/architecture.md (lint-imports,
-# [tool.importlinter]; tests/test_import_contracts.py covers imports by name). One line per tool;
+# [tool.importlinter]; tests/test_import_contracts.py covers imports by name), mypy ([tool.mypy]:
+# strict on flightcore and mavlink_bridge). One line per tool;
 # each must pass. The same tools run as pre-commit hooks (.pre-commit-config.yaml).
-lint: $(STAMP_BASE)
+lint: $(STAMP_VISION)
 	$(PY) -m ruff check .
 	$(PY) -m ruff format --check .
 	$(VENV)/bin/lint-imports
 	$(PY) -m mypy
 
-test: lint $(STAMP_VISION)
+test: $(STAMP_VISION) lint
 	$(PY) -m pytest -n 2 -q
 
 # Flight core and per-package sections, the flight core before/after its compiled kernels
