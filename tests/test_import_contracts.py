@@ -28,10 +28,9 @@ FORBIDDEN: dict[str, frozenset[str]] = {
 # Known by-name imports across the layers in modules that are being moved above the packages
 # (a benchmark of several packages belongs in benchmarks/). An entry whose file is gone fails
 # test_allowlist_is_current, so the list cannot outlive the move.
-ALLOWED: dict[str, str] = {
-    "flightcore/bench.py": "loads sitl.plant.bench, sitl.bench, survey.counting.bench by name; "
-    "moving to benchmarks/ (issue 15, generators and benchmarks out of the runtime packages)",
-}
+# Modules allowed to load a forbidden package by name, each with its reason (none today: the
+# benchmarks that loaded sitl and survey by name moved above them, to benchmarks/).
+ALLOWED: dict[str, str] = {}
 
 _DOTTED = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*(\.[A-Za-z_][A-Za-z0-9_]*)*$")
 _LOADERS = {"import_module", "__import__"}
