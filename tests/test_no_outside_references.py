@@ -3,14 +3,16 @@ reading notes and reference digests the project was built from, their section an
 or paths of the machine the docs were generated on. Thesis facts are cited as docs/thesis.md,
 external facts as docs/references.md (both in the repository).
 
-The patterns are assembled from pieces so that this file does not match itself."""
+This file names the patterns, so it is the one file the scan leaves out (the formatter joins
+adjacent string pieces, so they cannot be split to dodge the scan)."""
 
 from __future__ import annotations
 
 import re
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parents[1]
+SELF = Path(__file__).resolve()
+ROOT = SELF.parents[1]
 
 # The same alternatives as the issue's must-show grep.
 OUTSIDE = re.compile(
@@ -53,6 +55,8 @@ def project_files(root: Path) -> list[Path]:
     for path in sorted(root.rglob("*")):
         rel = path.relative_to(root)
         if any(part in SKIP_DIRS or part.endswith(".egg-info") for part in rel.parts[:-1]):
+            continue
+        if path.resolve() == SELF:
             continue
         if path.is_file() and (path.suffix in SUFFIXES or path.name == "Makefile"):
             found.append(path)
