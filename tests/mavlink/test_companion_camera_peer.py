@@ -4,11 +4,12 @@ frames when it has one (then only the vehicle itself speaks as 1/100)."""
 
 from __future__ import annotations
 
-from fake_backend import FakeBackend
-from mavlink_harness import Harness, command_long, make_links
 from pymavlink.dialects.v20 import common as mavlink
 
 from mavlink_bridge.server import VehicleServer
+
+from .fake_backend import FakeBackend
+from .mavlink_harness import Harness, command_long, make_links
 
 M = mavlink
 

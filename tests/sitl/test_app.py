@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import re
 import signal
 import socket
 import subprocess
@@ -176,7 +177,9 @@ def test_signal_stops_cleanly_and_flushes_both_logs(tmp_path, sig):
         assert v.stop(sig) == 0
     status = v.grep(r"^sitl t=")
     assert "AUTO.LOITER" in status[-1] and "disarmed" in status[-1] and "batt" in status[-1]
-    assert v.grep(r"sitl: stopped at t=")
+    stopped = v.grep(r"sitl: stopped at t=")
+    assert stopped
+    stop_t_s = float(re.search(r"stopped at t=([0-9.]+) s", stopped[-1]).group(1))
     # The .tlog reads back with pymavlink (as MAVExplorer does): heartbeats from 1/1.
     mlog = mavutil.mavlink_connection(str(tlog))
     beats = 0
@@ -184,7 +187,11 @@ def test_signal_stops_cleanly_and_flushes_both_logs(tmp_path, sig):
         beats += m.get_srcSystem() == 1 and m.get_srcComponent() == 1
     assert beats >= 2
     data = load_flight_log(log)
-    assert len(data["t"]) >= 200 and data["t"][1] - data["t"][0] == pytest.approx(0.01)
+    # Flushed: every 10 ms row up to the simulated time the vehicle says it stopped at (printed to
+    # 0.1 s), however far the vehicle got in wall time before the signal.
+    assert data["t"][1] - data["t"][0] == pytest.approx(0.01)
+    assert stop_t_s >= 1.0 and data["t"][-1] == pytest.approx(stop_t_s, abs=0.06)
+    assert len(data["t"]) == pytest.approx((data["t"][-1] - data["t"][0]) / 0.01 + 1, abs=1)
     assert data["meta"]["estimator"] == "ekf" and str(data["controller"]) == AppConfig().controller
 
 

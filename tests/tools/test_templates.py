@@ -32,8 +32,10 @@ def test_filled_offboard_template_keeps_the_numbers() -> None:
         "offboard.md",
         flight_table="| a |",
         delay_table="| b |",
+        delay_summary="Measured: within 2x up to 40 ms.",
         seconds=46.4,
         fig_spiral="figures/s.png",
         fig_delay="figures/d.png",
     )
     assert "(46 s)" in text and "| a |" in text and "![delay](figures/d.png)" in text
+    assert "Measured: within 2x up to 40 ms." in text

@@ -92,9 +92,11 @@ def test_any_nonzero_quaternion_is_normalised(q, scale):
     if n < 1e-3:
         return
     unit = tuple(c / n for c in q)
-    assert euler_from_quaternion(tuple(c * scale for c in q)) == pytest.approx(
-        euler_from_unit_quaternion(*unit), abs=1e-9
-    )
+    # Compared as rotations: at gimbal lock (pitch +-90 deg) roll and yaw are not unique, and a
+    # last-bit difference in the normalisation picks another (roll, yaw) pair for the same rotation.
+    got = rotation_matrix(*euler_from_quaternion(tuple(c * scale for c in q)))
+    want = rotation_matrix(*euler_from_unit_quaternion(*unit))
+    assert np.allclose(got, want, atol=1e-6)
 
 
 def test_half_turns_and_hand_values():
