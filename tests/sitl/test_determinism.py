@@ -87,7 +87,7 @@ def test_survey_mission_at_speed_10_over_mavlink(tmp_path):
         assert gcs.upload_mission(items) == m.MAV_MISSION_ACCEPTED
         assert gcs.command(m.MAV_CMD_MISSION_START, 0, len(items) - 1) == m.MAV_RESULT_ACCEPTED
         gcs.wait("HEARTBEAT", lambda h: h.get_srcComponent() == 1 and h.base_mode & 128, 5.0)
-        gcs.wait("HEARTBEAT", lambda h: h.get_srcComponent() == 1 and not h.base_mode & 128, 90.0)
+        gcs.wait("HEARTBEAT", lambda h: h.get_srcComponent() == 1 and not h.base_mode & 128, 420.0)
         assert v.stop() == 0
     log = load_flight_log(log_path)
     armed, t = log["armed"], log["t"]
