@@ -71,7 +71,7 @@ def probe(cohn_reply: bytes, timeout_s: float) -> dict[str, Any]:
 
     cam.handle = handle  # type: ignore[method-assign]
 
-    class FakeBleAdapter(BLEController):  # type: ignore[misc]
+    class FakeBleAdapter(BLEController):
         def __init__(self, exception_handler: Callable[..., Any] | None = None) -> None:
             super().__init__(exception_handler)
             self._handles: dict[str, int] = {}
@@ -137,7 +137,7 @@ def probe(cohn_reply: bytes, timeout_s: float) -> dict[str, Any]:
             if self._disconnected is not None:
                 self._disconnected(None)
 
-    class JoinedWifi(WifiController):  # type: ignore[misc]
+    class JoinedWifi(WifiController):
         async def connect(self, ssid: str, password: str, timeout: float = 15) -> bool:
             return True
 
@@ -157,7 +157,7 @@ def probe(cohn_reply: bytes, timeout_s: float) -> dict[str, Any]:
         def is_on(self) -> bool:
             return True
 
-    class LoopbackGoPro(WirelessGoPro):  # type: ignore[misc]
+    class LoopbackGoPro(WirelessGoPro):
         @property
         def _base_url(self) -> str:
             return cam.url + "/"

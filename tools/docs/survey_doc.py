@@ -138,18 +138,18 @@ def render(write_figures: bool = False) -> str:
         (f"cover (HERO9 Wide, {COVER_OVERLAP_PCT:g} % overlaps)", cs),
     ]
     crow = []
-    for name, s in compare:
+    for name, summary in compare:
         crow.append(
             (
                 name,
-                s["lanes"],
-                s["captures"],
-                _f(s["path_length_m"], 0),
-                _f(s["flight_time_s"] / 60, 1),
-                _f(s["trigger_interval_s"], 1),
-                f"{s['footprint_m']['width']:.1f} x {s['footprint_m']['height']:.1f}",
-                _f(s["imaged_fraction"] * 100, 1),
-                _f(s["energy_wh"], 1),
+                summary["lanes"],
+                summary["captures"],
+                _f(summary["path_length_m"], 0),
+                _f(summary["flight_time_s"] / 60, 1),
+                _f(summary["trigger_interval_s"], 1),
+                f"{summary['footprint_m']['width']:.1f} x {summary['footprint_m']['height']:.1f}",
+                _f(summary["imaged_fraction"] * 100, 1),
+                _f(summary["energy_wh"], 1),
             )
         )
     v = thesis.options.vehicle

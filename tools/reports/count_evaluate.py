@@ -220,29 +220,38 @@ def evaluate(
 
 
 def to_markdown(res: dict) -> str:
+    """The evaluation section of docs/yield.md from `res` (as `evaluate` returns it or --json saved
+    it); the prose lives in docs/templates/count_evaluation*.md."""
     from tabulate import tabulate
+
+    from tools.templates import render
 
     c_rows = [{"detector": k, **v} for k, v in res["counting"].items()]
     md = ""
     if res.get("training"):
         t = {k: round(v, 3) if isinstance(v, float) else v for k, v in res["training"].items()}
         md += (
-            "Detector, validation split of its synthetic training set (its model card / `survey train`'s "
-            "metrics.json):\n\n" + tabulate([t], headers="keys", tablefmt="github") + "\n\n"
+            render(
+                "count_evaluation_training.md",
+                training_table=tabulate([t], headers="keys", tablefmt="github"),
+            )
+            + "\n"
         )
-    md += (
-        f"Held-out synthetic images (640 px, {res['gsd_mm_px']} mm/px, conf {res['conf']}):\n\n"
-        + tabulate(c_rows, headers="keys", tablefmt="github")
-        + "\n"
+    md += render(
+        "count_evaluation.md",
+        gsd_mm_px=res["gsd_mm_px"],
+        conf=res["conf"],
+        counting_table=tabulate(c_rows, headers="keys", tablefmt="github"),
     )
     if "frame" not in res:
         return md
     f = res["frame"]
-    return (
-        md
-        + f"\nOne {f['size']} frame, {f['heads_per_m2']:g} heads/m², {f['true_heads']} labelled heads:\n\n"
-        + tabulate(f["rows"], headers="keys", tablefmt="github")
-        + "\n"
+    return md + render(
+        "count_evaluation_frame.md",
+        size=f["size"],
+        heads_per_m2=f["heads_per_m2"],
+        true_heads=f["true_heads"],
+        frame_table=tabulate(f["rows"], headers="keys", tablefmt="github"),
     )
 
 

@@ -42,6 +42,8 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from tools.templates import render
+
 if TYPE_CHECKING:
     from survey.counting.detector import Detector
     from survey.yield_model import Agronomy
@@ -504,17 +506,22 @@ def regional_note(res: dict[str, Any]) -> str:
     z_k = (k.mean() - KERNELS_PER_HEAD) / (KERNELS_PER_HEAD_SD / math.sqrt(n))
     z_w = (w.mean() - KERNEL_WEIGHT_G) / (KERNEL_WEIGHT_G_SD / math.sqrt(n))
     r = res["summary_regional"]
-    return (
-        f"With the regional values the error of the agronomy is not the estimator's: over 10,000 fields drawn "
-        f"the same way (no photos needed) its mean is {_pct(regional_agronomy_expected_error())} (Jensen: the "
-        f"mean of 1/(K·W) exceeds 1/(mean K · mean W)); over these {n} fields it is "
-        f"{_pct(r['agronomy_error_mean'])} because their true kernels per head average {k.mean():.2f} "
-        f"({z_k:+.1f} standard errors from {KERNELS_PER_HEAD:g}) and their kernel weight {w.mean():.4f} g "
-        f"({z_w:+.1f} SE from {KERNEL_WEIGHT_G:g}). A field's own K·W lies about "
-        f"{100 * math.hypot(KERNELS_PER_HEAD_SD / KERNELS_PER_HEAD, KERNEL_WEIGHT_G_SD / KERNEL_WEIGHT_G):.0f} % "
-        f"from the regional value (one sd), so {n} fields measure the mean error only to ± "
-        f"{100 * r['calibrated_yield_error_se']:.1f} % (SE) and a per-field yield needs the field's own samples."
-    )
+    # the template is one paragraph and ends with a newline; the caller spaces the paragraphs
+    return render(
+        "yield_regional_note.md",
+        expected_error=_pct(regional_agronomy_expected_error()),
+        n_fields=n,
+        agronomy_error=_pct(r["agronomy_error_mean"]),
+        k_mean=k.mean(),
+        z_k=z_k,
+        kernels_per_head=KERNELS_PER_HEAD,
+        w_mean=w.mean(),
+        z_w=z_w,
+        kernel_weight_g=KERNEL_WEIGHT_G,
+        spread_pct=100
+        * math.hypot(KERNELS_PER_HEAD_SD / KERNELS_PER_HEAD, KERNEL_WEIGHT_G_SD / KERNEL_WEIGHT_G),
+        se_pct=100 * r["calibrated_yield_error_se"],
+    ).rstrip("\n")
 
 
 def to_markdown(
@@ -528,27 +535,19 @@ def to_markdown(
         "K, W measured on the field's samples",
         f"regional K {st['kernels_per_head']}, W {st['kernel_weight_g']} g",
     )
-    md = (
-        f"Detector: `{st.get('detector', '?')}`. {st['n_fields']} fields (seeds {st['field_seeds']}), photos of "
-        f"{st['photo_px'][0]} × {st['photo_px'][1]} px at {st['gsd_mm_px']} mm/px, {st['n_quadrats']} hand-counted "
-        f"photos per field; each field's true kernels per head and kernel weight drawn from "
-        f"{st['kernels_per_head']} and {st['kernel_weight_g']} g. Field-measured agronomy: "
-        f"{HEADS_THRESHED_PER_QUADRAT * st['n_quadrats']} heads threshed ({HEADS_THRESHED_PER_QUADRAT} per quadrat), "
-        f"{KERNEL_LOTS} lots of {KERNELS_PER_LOT} kernels weighed. Detection took {st['seconds']:.0f} s. "
-        "SE is the standard error of the mean over fields.\n\n"
-        + tabulate(_summary_rows(s, res["summary_regional"]), headers=heads, tablefmt="github")
-        + "\n\n"
-    )
+    supplementary_md = ""
     if supplementary is not None:
         a, b = supplementary["summary"], supplementary["summary_regional"]
-        md += (
-            f"The same measures on {a['fields']} fields (these and seeds {supplementary['settings']['field_seeds']}, "
-            f"{a['images']} photos; `--supplementary`):\n\n"
-            + tabulate(_summary_rows(a, b), headers=heads, tablefmt="github")
-            + "\n\n"
+        supplementary_md = (
+            render(
+                "yield_validation_supplementary.md",
+                fields=a["fields"],
+                field_seeds=supplementary["settings"]["field_seeds"],
+                images=a["images"],
+                summary_table=tabulate(_summary_rows(a, b), headers=heads, tablefmt="github"),
+            )
+            + "\n"
         )
-    md += regional_note(res) + "\n\n"
-    md += "Per field, with the agronomy measured on the field's samples:\n\n"
     cols = (
         "field",
         "photos",
@@ -571,14 +570,30 @@ def to_markdown(
         [f[c] for c in cols] + [reg[f["field"]]["yield_t_ha"], reg[f["field"]]["truth_in_ci95"]]
         for f in res["fields"]
     ]
-    md += (
-        tabulate(rows, headers=cols + ("regional_yield_t_ha", "regional_in_ci95"), tablefmt="github") + "\n\n"
+    return render(
+        "yield_validation.md",
+        detector=st.get("detector", "?"),
+        n_fields=st["n_fields"],
+        field_seeds=st["field_seeds"],
+        photo_w=st["photo_px"][0],
+        photo_h=st["photo_px"][1],
+        gsd_mm_px=st["gsd_mm_px"],
+        n_quadrats=st["n_quadrats"],
+        kernels_per_head=st["kernels_per_head"],
+        kernel_weight_g=st["kernel_weight_g"],
+        heads_threshed=HEADS_THRESHED_PER_QUADRAT * st["n_quadrats"],
+        heads_per_quadrat=HEADS_THRESHED_PER_QUADRAT,
+        kernel_lots=KERNEL_LOTS,
+        kernels_per_lot=KERNELS_PER_LOT,
+        seconds=st["seconds"],
+        summary_table=tabulate(_summary_rows(s, res["summary_regional"]), headers=heads, tablefmt="github"),
+        supplementary=supplementary_md,
+        regional_note=regional_note(res),
+        field_table=tabulate(
+            rows, headers=cols + ("regional_yield_t_ha", "regional_in_ci95"), tablefmt="github"
+        ),
+        figures_rel=figures_rel,
     )
-    md += (
-        f"![predicted vs true heads per photo]({figures_rel}/yield_pred_vs_true.png)\n\n"
-        f"![interval coverage per field]({figures_rel}/yield_interval_coverage.png)\n"
-    )
-    return md
 
 
 def write_docs(path: Path, md: str) -> None:
