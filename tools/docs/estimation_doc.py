@@ -382,19 +382,19 @@ def failsafe_tables() -> dict[str, str]:
     of_t = _default("COM_OF_LOSS_T")
     rows = []
     for v in _value_range("COM_OBL_RC_ACT"):
-        seq = [
+        offboard = [
             _fs_inputs(0.0, mode=FlightMode.OFFBOARD, last_offboard_setpoint_s=0.0),
             _fs_inputs(
                 of_t + 0.5, mode=FlightMode.OFFBOARD, last_offboard_setpoint_s=0.0, last_gcs_heartbeat_s=of_t
             ),
         ]
-        rows.append((str(v), _fs_cell(_fire(seq, {"COM_OBL_RC_ACT": v}))))
+        rows.append((str(v), _fs_cell(_fire(offboard, {"COM_OBL_RC_ACT": v}))))
     out["offboard"] = _md(rows, ("`COM_OBL_RC_ACT`", f"in OFFBOARD, last setpoint {_g(of_t + 0.5)} s ago"))
     fence = 100.0
     rows = []
     for v in _value_range("GF_ACTION"):
-        seq = [_fs_inputs(1.0, position_rel_home_m=(fence + 5.0, 0.0, 5.0), last_gcs_heartbeat_s=1.0)]
-        rows.append((str(v), _fs_cell(_fire(seq, {"GF_ACTION": v, "GF_MAX_HOR_DIST": fence}))))
+        outside = [_fs_inputs(1.0, position_rel_home_m=(fence + 5.0, 0.0, 5.0), last_gcs_heartbeat_s=1.0)]
+        rows.append((str(v), _fs_cell(_fire(outside, {"GF_ACTION": v, "GF_MAX_HOR_DIST": fence}))))
     ceiling, height = 20.0, 30.0
     vert = [_fs_inputs(1.0, position_rel_home_m=(0.0, 0.0, height), last_gcs_heartbeat_s=1.0)]
     out["fence"] = (
@@ -423,14 +423,14 @@ def failsafe_tables() -> dict[str, str]:
         rows, ("`COM_LOW_BAT_ACT`", *(f"remaining falls to {r * 100:.0f} %" for r in levels))
     )
     delay = _default("COM_POS_FS_DELAY")
-    seq = [
+    unhealthy = [
         _fs_inputs(0.0, estimator_healthy=False),
         _fs_inputs(delay, estimator_healthy=False, last_gcs_heartbeat_s=delay),
         _fs_inputs(delay + 1.0, last_gcs_heartbeat_s=delay + 1.0),
     ]
     out["position"] = (
         f"Estimate unhealthy from t = 0 (in AUTO_MISSION, flying), healthy again at "
-        f"t = {_g(delay + 1.0)} s: " + _fs_cell(_fire(seq, {})) + "."
+        f"t = {_g(delay + 1.0)} s: " + _fs_cell(_fire(unhealthy, {})) + "."
     )
     return out
 

@@ -119,6 +119,8 @@ def record(
         if k % every or (aligned_only and not ekf.aligned):
             continue
         est = stack.estimate
+        if est is None:  # the stack has not estimated yet: nothing to compare
+            continue
         for key, val in (
             ("t", t),
             ("p", s.position_m),
