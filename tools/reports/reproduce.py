@@ -34,6 +34,7 @@ from flightcore.metrics import AXES, INPUTS, tracking_error
 from flightcore.params import VehicleParams
 from flightcore.plots import save_figure
 from flightcore.scenarios import SCENARIOS
+from tools.templates import render
 
 if TYPE_CHECKING:
     from flightcore.control.gains import StsmcAxisGains
@@ -147,6 +148,17 @@ def _record(
         f"{'' if log.fault_ticks == 0 else f'  ({log.fault_ticks} fault ticks)'}"
     )
     return flight, log
+
+
+def _t(name: str, **values: object) -> str:
+    """docs/templates/`name` filled, without the newline that ends the template file (for a piece
+    that the caller joins)."""
+    return render(name, **values).removesuffix("\n")
+
+
+def _lines(lines: list[str]) -> str:
+    """`lines` as text, each ended by a newline (how the report joins its parts)."""
+    return "".join(f"{line}\n" for line in lines)
 
 
 # -- flying ---------------------------------------------------------------------------------
@@ -516,7 +528,7 @@ def fly_yaw_reserve(plants: tuple[str, ...], say: Callable[[str], object] = prin
     return rows
 
 
-def _yaw_reserve_section(rows: list[dict[str, Any]]) -> list[str]:
+def _yaw_reserve_section(rows: list[dict[str, Any]]) -> str:
     from flightcore.control.gains import default_gains
 
     f0 = default_gains().limits.yaw_reserve_frac
@@ -546,16 +558,7 @@ def _yaw_reserve_section(rows: list[dict[str, Any]]) -> list[str]:
         ],
         tablefmt="github",
     )
-    return [
-        "### Yaw reserve (the mixer at saturation)",
-        "",
-        "Heavy (1.0 kg) ITAE and its ratio to the same controller at 0.65 kg, for several "
-        "shares of the yaw range the mixer keeps when the collective saturates "
-        f"(`flightcore/mixer.py`; the shipped gains.toml value is {f0:g}).",
-        "",
-        table,
-        "",
-    ]
+    return render("reproduction_yaw_reserve.md", shipped_frac=f0, yaw_table=table)
 
 
 def _cases_table() -> str:
@@ -566,20 +569,16 @@ def _cases_table() -> str:
     return tabulate(rows, headers=["set", "case", "what"], tablefmt="github")
 
 
-def ekf_section(ekf: dict[str, Any]) -> list[str]:
-    """The `sitl run` EKF flights (tools.reports.controller_report's JSON)."""
-    lines = [
-        "## On the EKF estimate of `sitl run` (full vehicle: px4-sitl sensor noise, EKF, commander)",
-        "",
-        "Generated from `python -m tools.reports.controller_report` (its docstring says what is "
-        "flown); tracking error = true position vs the mission reference while flying the "
-        f"mission, chattering = TV/s of U1-U4 logged at {ekf['log_rate_hz']:g} Hz"
-        + (" — QUICK RUN, not a result." if ekf.get("quick") else "."),
-        "",
-    ]
+def ekf_markdown(ekf: dict[str, Any]) -> str:
+    """The `sitl run` EKF flights (tools.reports.controller_report's JSON) as a report section,
+    its heading the first line; the prose lives in docs/templates/reproduction_ekf*.md."""
+    text = render(
+        "reproduction_ekf.md",
+        log_rate_hz=ekf["log_rate_hz"],
+        quick_note=" — QUICK RUN, not a result." if ekf.get("quick") else ".",
+    )
     v = ekf.get("survey_verdict", {})
     if v.get("per_seed"):
-        lines += ["### Table 6.1 survey, full plant, fuzzy-stsmc vs fixed-gain STSMC", ""]
         rows = [
             [
                 p["seed"],
@@ -590,35 +589,25 @@ def ekf_section(ekf: dict[str, Any]) -> list[str]:
             ]
             for p in v["per_seed"]
         ]
-        lines += [
-            tabulate(
+        text += render(
+            "reproduction_ekf_survey.md",
+            survey_table=tabulate(
                 rows,
                 headers=["seed", "RMS fuzzy (m)", "RMS stsmc (m)", "TV/s U1-U4 fuzzy", "TV/s U1-U4 stsmc"],
                 tablefmt="github",
             ),
-            "",
-        ]
-        n = len(v["per_seed"])
-        lines.append(
-            f"- Over {n} seeds: median RMS {v['rms_median']['fuzzy']:.3g} m (fuzzy-stsmc) vs "
-            f"{v['rms_median']['stsmc']:.3g} m (stsmc); fuzzy-stsmc's RMS is at or below "
-            f"stsmc's in {v['rms_wins']} of {n} seeds. Chattering, median TV/s U1-U4: "
-            + ", ".join(
+            n_seeds=len(v["per_seed"]),
+            rms_fuzzy=v["rms_median"]["fuzzy"],
+            rms_stsmc=v["rms_median"]["stsmc"],
+            rms_wins=v["rms_wins"],
+            tv_medians=", ".join(
                 f"{a:.3g} vs {b:.3g}" for a, b in zip(v["tv_median"]["fuzzy"], v["tv_median"]["stsmc"])
-            )
-            + f"; at or below stsmc's in {', '.join(str(w) for w in v['tv_wins'])} of {n} seeds "
-            "(U1-U4)."
+            ),
+            tv_wins=", ".join(str(w) for w in v["tv_wins"]),
         )
-        lines.append("")
     held = [r for r in ekf["flights"] if r["mission"] == "square"]
     if held:
         w = ekf["held_out_wind"]
-        lines += [
-            f"### Held-out: 6 m square at 2 m/s, wind {w['speed_m_s']:g} m/s from "
-            f"{w['from_deg']:g} deg (gusts {w['gust_m_s']:g} m/s rms), seeds "
-            f"{', '.join(str(s) for s in ekf['held_out_seeds'])}",
-            "",
-        ]
         rows = []
         for plant in ("thesis", "full"):
             for c in dict.fromkeys(r["controller"] for r in held):
@@ -634,15 +623,19 @@ def ekf_section(ekf: dict[str, Any]) -> list[str]:
                         *(_g(float(np.median([r["tv_per_s"][i] for r in sel]))) for i in range(4)),
                     ]
                 )
-        lines += [
-            tabulate(
+        text += render(
+            "reproduction_ekf_held_out.md",
+            speed_m_s=w["speed_m_s"],
+            from_deg=w["from_deg"],
+            gust_m_s=w["gust_m_s"],
+            seeds=", ".join(str(s) for s in ekf["held_out_seeds"]),
+            held_out_table=tabulate(
                 rows,
                 headers=["plant", "controller", "median RMS (m)", "max (m)", *(f"TV/s {u}" for u in INPUTS)],
                 tablefmt="github",
             ),
-            "",
-        ]
-    return lines
+        )
+    return text
 
 
 # -- figures ----------------------------------------------------------------------------------
@@ -1024,20 +1017,12 @@ def _gains_section() -> str:
     table = tabulate(
         rows, headers=["axis", "|e| peaks", "Kp", "Ki", "Kd", "|S| peaks", "k1", "k2"], tablefmt="github"
     )
-    return (
-        "Baselines (`smc`, `stsmc`, `pid`) fly the gains of "
-        f"`{GAINS_PATH.relative_to(GAINS_PATH.parents[2])}`, whose header says how each set was "
-        "chosen (owned by the control package; the same surface for SMC and STSMC, reaching "
-        "gains sized from the scenario disturbances, PID = PX4 defaults scaled to this "
-        "airframe). The `@search` rows fly the sets that the fuzzy ranges' own search routine "
-        "found for each baseline over its own gains (`python -m flightcore.control.tune "
-        "smc|stsmc|pid --budget 80`: 80 candidates, 240 flights each, summed ITAE of "
-        "spiral-cylinder on both plants and spiral-cylinder-heavy; gains.toml step 4 records "
-        "the budgets and why they are not the defaults yet).\n\n"
-        "fuzzy-stsmc flies the same STSMC law with the gains from the fuzzy schedulers, whose "
-        f"ranges are in `{DEFAULT_RANGES_PATH.relative_to(DEFAULT_RANGES_PATH.parents[2])}` "
-        f"(digest `{cfg.digest()}`); `docs/fuzzy.md` says how they were chosen and "
-        "`docs/figures/fuzzy_*.png` shows every set. Output universes (the gain ranges):\n\n" + table
+    return _t(
+        "reproduction_gains.md",
+        gains_path=GAINS_PATH.relative_to(GAINS_PATH.parents[2]),
+        ranges_path=DEFAULT_RANGES_PATH.relative_to(DEFAULT_RANGES_PATH.parents[2]),
+        digest=cfg.digest(),
+        ranges_table=table,
     )
 
 
@@ -1052,163 +1037,65 @@ def write_report(
     ekf: dict[str, Any] | None = None,
     yaw_rows: list[dict[str, Any]] | None = None,
 ) -> Path:
+    """docs/reproduction.md from the flights' summaries (the traces are for the figures only);
+    the prose lives in docs/templates/reproduction*.md."""
     fig_rel = Path(fig_dir.name)
-    lines: list[str] = [
-        "# Reproduction of the thesis's Chapter 6",
-        "",
-        "Generated by `make reproduce` (`python -m tools.reports.reproduce`); do not edit by hand.",
-        f"{len(flights)} flights, {wall_s:.0f} s wall time"
-        + (" — QUICK RUN (flights cut to 12 s): not a result." if quick else "."),
-        "Controllers see the true state (no state estimator; the mass is estimated in flight, "
-        "see Mass variation), plant at 1 kHz, loop rates from "
-        "`flightcore/control/gains.toml`; thesis numbers are quoted from Table 6.2 and "
-        "Section 6.2.3.",
-        "",
-    ]
-    lines += ["## Issue 13: what must hold, and whether it does", ""]
-    lines += [f"- {v}" for v in _must_show(flights, held_out, ekf)] + [""]
-    for plant in plants:
-        lines += [
-            f"## {plant} plant",
-            "",
-            "### Table 6.2: ITAE over 30 s, spiral cylinder",
-            "",
-            _itae_table(flights, plant, "spiral-cylinder", True),
-            "",
-        ]
-        lines += [f"- {v}" for v in _verdicts(flights, plant)] + [""]
-        lines += [
-            "### Chattering on the spiral cylinder (Fig. 6.14)",
-            "",
-            "Total variation per second of each input (ratio to SMC's in brackets) and the "
-            "share of its power above 10 Hz.",
-            "",
-            _chatter_table(flights, plant, "spiral-cylinder"),
-            "",
-            f"![errors]({fig_rel}/repro_errors_spiral_cylinder_{plant}.png)",
-            "",
-            f"![inputs]({fig_rel}/repro_inputs_spiral_cylinder_{plant}.png)",
-            "",
-        ]
-        lines += [
-            "### Disturbance rejection (Figs 6.8-6.10, square-disturbed)",
-            "",
-            _dist_table(flights, plant),
-            "",
-            f"![disturbance]({fig_rel}/repro_disturbance_{plant}.png)",
-            "",
-        ]
-        lines += [
-            "### Mass variation (Figs 6.15-6.16: true mass 1.0 kg, controller 0.65 kg)",
-            "",
-            "Each cell: ITAE at 1.0 kg (ratio to the same controller at 0.65 kg). Every "
-            "controller starts from the nominal 0.65 kg and estimates the mass in flight "
-            "(`flightcore/control/hover_thrust.py`, PX4's hover thrust estimator, "
-            f"gains.toml [hover_thrust]); the {NO_ESTIMATE} row flies fuzzy-stsmc without "
-            "it, the thesis's laws with 0.65 kg throughout. The last row flies the 1.0 kg "
-            "vehicle with a controller that is told its mass: what is left of the ratio "
-            "there comes from the heavier airframe (thrust/weight "
-            f"{_tw(1.0):.2g} instead of {_tw(None):.2g} at the thrust limit), not from "
-            "the unknown mass.",
-            "",
-            _heavy_table(flights, plant),
-            "",
-            f"![heavy]({fig_rel}/repro_heavy_{plant}.png)",
-            "",
-        ]
-        lines += [
-            "### Every scenario",
-            "",
-            _all_table(flights, plant),
-            "",
-            f"Fuzzy gains over the square mission (Fig. 6.7): "
-            f"![gains]({fig_rel}/repro_gains_square_{plant}.png)",
-            "",
-        ]
+    plant_sections = "".join(
+        render(
+            "reproduction_plant.md",
+            plant=plant,
+            itae_table=_itae_table(flights, plant, "spiral-cylinder", True),
+            verdicts=_lines([f"- {v}" for v in _verdicts(flights, plant)]),
+            chatter_table=_chatter_table(flights, plant, "spiral-cylinder"),
+            disturbance_table=_dist_table(flights, plant),
+            no_estimate=NO_ESTIMATE,
+            tw_heavy=_tw(1.0),
+            tw_nominal=_tw(None),
+            heavy_table=_heavy_table(flights, plant),
+            all_table=_all_table(flights, plant),
+            fig_rel=fig_rel,
+        )
+        for plant in plants
+    )
+    held_out_md = ""
     if held_out:
-        lines += [
-            "## Held-out set: fuzzy-stsmc against every baseline (issue 13)",
-            "",
-            "The searches (`python -m flightcore.fuzzy.tune`, `python -m "
-            "flightcore.control.tune stsmc --objective evalset`) flew only the training "
-            "cases; the held-out cases differ in trajectory, mass, wind, estimate-noise "
-            "seed and disturbance (`flightcore/evalset.py`; 'estimate noise' is the "
-            "EKF-shaped noise model there, true state otherwise). Each cell: median / 95th "
-            "percentile over the plant's held-out cases of that axis's ITAE; TV/s: median "
-            "chattering per input.",
-            "",
-            _cases_table(),
-            "",
-        ]
-        for plant in plants:
-            lines += [f"### {plant} plant", ""] + _held_out_section(held_out, plant)
-    lines.append("<!-- EKF section: python -m tools.reports.controller_report -->")
-    if ekf:
-        lines += ekf_section(ekf)
-    else:
-        lines += [
-            "## On the EKF estimate of `sitl run`",
-            "",
-            "Not flown in this run: `python -m tools.reports.controller_report` flies it and puts "
-            "its tables here (and in docs/reproduction_ekf.md).",
-            "",
-        ]
-    lines.append("<!-- end of EKF section -->")
-    if yaw_rows:
-        lines += _yaw_reserve_section(yaw_rows)
-    lines += ["## How the gains were chosen", "", _gains_section(), ""]
-    lines += ["## Where we differ from the thesis, and why", "", _differences(flights, plants), ""]
+        held_out_md = render("reproduction_held_out.md", cases_table=_cases_table()) + "".join(
+            _t(
+                "reproduction_held_out_plant.md",
+                plant=plant,
+                section=_lines(_held_out_section(held_out, plant)),
+            )
+            for plant in plants
+        )
+    text = render(
+        "reproduction.md",
+        n_flights=len(flights),
+        wall_s=wall_s,
+        quick_note=" — QUICK RUN (flights cut to 12 s): not a result." if quick else ".",
+        must_show=_lines([f"- {v}" for v in _must_show(flights, held_out, ekf)]),
+        plants=plant_sections,
+        held_out=held_out_md,
+        ekf=ekf_markdown(ekf) if ekf else render("reproduction_no_ekf.md"),
+        yaw_reserve=_yaw_reserve_section(yaw_rows) if yaw_rows else "",
+        gains=_gains_section(),
+        differences=_differences(flights, plants),
+    )
     path = out / "reproduction.md"
-    path.write_text("\n".join(lines))
+    path.write_text(text)
     return path
 
 
 def _differences(flights: list[Flight], plants: tuple[str, ...]) -> str:
-    items = []
+    """The differences from the thesis, one bullet each (docs/templates/reproduction_differences*.md)."""
+    smc_item = mass_item = ""
     smc = _find(flights, plants[0], "spiral-cylinder", "smc")
     if smc is not None:
         r = {a: smc.summary["itae"][a] / THESIS_ITAE["smc"][a] for a in AXES}
-        items.append(
-            f"Our SMC's ITAE on the {plants[0]} plant, as a fraction of the thesis's SMC column: "
-            + ", ".join(f"{a} {v:.2g}" for a, v in r.items())
-            + ". The thesis does not publish its SMC gains, loop rates or "
-            "solver; ours are tuned (gains.toml) and fly with the true state at 1 kHz, so the "
-            "absolute ITAE values are not comparable — only the ordering between controllers "
-            "flown here under identical conditions is."
+        smc_item = render(
+            "reproduction_differences_smc.md",
+            plant=plants[0],
+            ratios=", ".join(f"{a} {v:.2g}" for a, v in r.items()),
         )
-    items.append(
-        "Attitude ITAE (phi, theta) is measured against the desired roll and pitch that the "
-        "outer loop hands the inner loop (as the thesis's Fig. 6.11 plots them), so a controller "
-        "whose outer loop chatters is charged for it in phi and theta; the thesis does not say "
-        "which reference it used. psi is measured against the trajectory's yaw at every "
-        "plant tick (not the controller's held psi_d, which lags it between inner ticks)."
-    )
-    items.append(
-        "The super-twisting integral is nu = int k2 sign(S) dt (k2 inside the integral, thesis.md "
-        "slip 5), bounded by clamping and conditional integration; the thesis writes k2 outside."
-    )
-    items.append(
-        "The fuzzy membership ranges are ours (Appendix G's figures are missing, thesis.md), "
-        "found by a coordinate search (`python -m flightcore.fuzzy.tune`, docs/fuzzy.md) that "
-        "flew several hundred candidate range sets over successive runs. The SMC, STSMC and "
-        "PID gains were then searched by the same routine (`coordinate_search`, "
-        "`python -m flightcore.control.tune smc|stsmc|pid`) on the same flights "
-        "(spiral-cylinder on both plants and spiral-cylinder-heavy), scored by their summed "
-        "ITAE, 80 candidates (240 flights) each (flightcore/control/gains.toml, step 4): "
-        "comparable, still smaller than the fuzzy "
-        "search's. Those sets are flown as smc@search, stsmc@search, pid@search; they are not "
-        "the defaults (gains.toml, step 4: the STSMC set misbehaves on the EKF estimate of "
-        "`sitl run`, the SMC and PID sets exceed tests/control's error bounds). "
-        f"The {MEDIAN_FIXED} rows show what a fixed-gain STSMC does at the gain "
-        "levels the fuzzy search reached, which separates the search's contribution from the "
-        "scheduling's."
-    )
-    items.append(
-        "The thesis's square survey is flown at 2 m/s (Table 6.1; thesis.md slip 6) and starts "
-        "from rest on the ground; every flight here starts at rest on the reference's start "
-        "point, so the spiral trajectories (whose reference starts moving at 1 m/s in y and z) "
-        "begin with a velocity error that dominates the early ITAE."
-    )
     n = _find(flights, plants[0], "spiral-cylinder", "fuzzy-stsmc")
     h = _find(flights, plants[0], "spiral-cylinder-heavy", "fuzzy-stsmc")
     n0 = _find(flights, plants[0], "spiral-cylinder", NO_ESTIMATE)
@@ -1221,26 +1108,21 @@ def _differences(flights: list[Flight], plants: tuple[str, ...]) -> str:
                 f"{a} {heavy.summary['itae'][a] / nominal.summary['itae'][a]:.3g}x" for a in "xyz"
             )
 
-        items.append(
-            "Mass variation: the thesis shows the 1.0 kg flight only as a figure (Figs 6.15-6.16, "
-            "'perfectly handles') and its laws use the nominal mass; issue 3 asks for at most "
-            "twice the nominal ITAE in x, y, z. With the laws as the thesis writes them "
-            f"({NO_ESTIMATE}) fuzzy-stsmc reaches {ratios(h0, n0)} on the {plants[0]} plant: "
-            "the 35 % mass error is a 35 % loss of every position loop's gain and feed-forward, "
-            "which the super-twisting integrals can only chase (and the start-from-rest "
-            "transient saturates the rotors while they do). We added what PX4 flies with, an "
-            "in-flight mass (hover-thrust) estimate used by every cascade, so the comparison "
-            f"stays like for like: fuzzy-stsmc then reaches {ratios(h, n)}; a controller told "
-            f"the true mass gives {ratios(k, n)}. The estimator is the reason the 2x bound "
-            "holds, not the fuzzy scheduling; the fixed-gain baselines gain from it as much "
-            "(table above)."
+        mass_item = _t(
+            "reproduction_differences_mass.md",
+            no_estimate=NO_ESTIMATE,
+            ratios_no_estimate=ratios(h0, n0),
+            plant=plants[0],
+            ratios_estimate=ratios(h, n),
+            ratios_known=ratios(k, n),
         )
-    if "full" in plants:
-        items.append(
-            "The full plant adds a 20 ms first-order rotor lag, quaternion attitude and Euler's "
-            "equations (the thesis flies only its 12-state model); the controllers are the same."
-        )
-    return "\n".join(f"- {s}" for s in items)
+    return _t(
+        "reproduction_differences.md",
+        smc_item=smc_item,
+        median_fixed=MEDIAN_FIXED,
+        mass_item=mass_item,
+        full_plant_item=_t("reproduction_differences_full_plant.md") if "full" in plants else "",
+    )
 
 
 def _json_dump(flights: list[Flight], path: Path, held_out: list[dict[str, Any]] | None = None) -> None:
