@@ -1,6 +1,6 @@
 """Lockstep determinism: the same seed gives the same flight log at any --speed, and the 200 s
 thesis survey flown at --speed 10 over MAVLink is the same flight as the lockstep reference. How
-fast sitl run flies it is `make bench`'s measurement (sitl/bench.py), not these tests'."""
+fast sitl run flies it is `make bench`'s measurement (benchmarks/sitl_run.py), not these tests'."""
 
 from __future__ import annotations
 
