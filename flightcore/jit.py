@@ -23,7 +23,9 @@ F = TypeVar("F", bound=Callable[..., object])
 _njit: Any = None
 if os.environ.get("NUMBA_DISABLE_JIT", "0") in ("", "0"):  # off: not even numba's import (~0.3 s)
     try:  # numba is optional: without it every kernel runs as the plain Python it is written in
-        from numba import njit as _njit
+        import numba
+
+        _njit = numba.njit
     except ImportError:  # pragma: no cover - exercised only where numba is not installed
         _njit = None
 

@@ -331,14 +331,14 @@ def _count_on_ray(
     from flightcore.engine import cluster_cpus, ray_session
 
     with ray_session(address, num_cpus=cpus) as ray:
-        import ray.data
+        import ray.data as ray_data
 
-        ctx = ray.data.DataContext.get_current()
+        ctx = ray_data.DataContext.get_current()
         ctx.enable_progress_bars = False  # ours is the one progress bar
         ctx.verbose_progress = False
         threads = max(1, config.threads)
         n = workers or max(1, (cluster_cpus(ray) - 1) // threads)
-        ds = ray.data.from_items(
+        ds = ray_data.from_items(
             [
                 {
                     c: (getattr(r, c) if c != "gsd_mm_px" or r.gsd_mm_px is not None else math.nan)
@@ -354,7 +354,7 @@ def _count_on_ray(
             fn_constructor_args=(config,),
             batch_size=batch_size,
             batch_format="numpy",
-            compute=ray.data.ActorPoolStrategy(size=n),
+            compute=ray_data.ActorPoolStrategy(size=n),
             num_cpus=threads,
             num_gpus=gpus_per_worker or None,
         )
