@@ -76,9 +76,14 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         help="render a centre crop of W x H px at the same GSD (default: the full 5184 x 3888)",
     )
     s.add_argument("--seed", type=int, default=0)
-    g = p.add_argument_group("--camera gopro (HERO9 Black and later; pip install '.[gopro]')")
+    g = p.add_argument_group(
+        "--camera gopro (HERO9 Black and later, through GoPro's open-gopro SDK: its own venv, make setup-gopro)"
+    )
     g.add_argument(
-        "--gopro-ble", metavar="ADDRESS|NAME", help="the camera's BLE address or 'GoPro 1234' name"
+        "--gopro-ble",
+        metavar="DIGITS",
+        help="the last 4 digits of the camera's serial (the SDK scans for 'GoPro DIGITS'); default: the "
+        "first GoPro found",
     )
     g.add_argument(
         "--gopro-http",
@@ -86,9 +91,19 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         metavar="URL",
         help="the camera's Wi-Fi AP HTTP server (default http://10.5.5.9:8080)",
     )
+    g.add_argument(
+        "--gopro-wifi-interface",
+        metavar="IFACE",
+        help="the companion's Wi-Fi interface that joins the camera's AP (default: the SDK's first found)",
+    )
     g.add_argument("--gopro-lens", choices=("wide", "linear"), default="wide")
     g.add_argument(
         "--open-timeout", type=float, default=30.0, metavar="S", help="give up opening after S (30)"
+    )
+    g.add_argument(
+        "--gopro-no-cohn-workaround",
+        action="store_true",
+        help="let the SDK query COHN on opening (HERO12+ only: a HERO9 then never opens)",
     )
     m = p.add_argument_group("--camera mavlink (a Camera Protocol v2 camera on the vehicle's link)")
     m.add_argument(
@@ -175,13 +190,22 @@ def build_camera(args, process_ref: list):
             unix_of_boot=unix_of_boot,
         )
     if args.camera == "gopro":
-        from survey.capture.gopro.backend import GoProCamera, bleak_transport
-
-        return GoProCamera(
-            bleak_transport(args.gopro_ble),
-            args.gopro_http,
+        try:
+            from survey.capture.gopro.sdk_backend import SdkGoProCamera
+        except ImportError as exc:
+            raise ValueError(
+                f"--camera gopro needs GoPro's SDK (the gopro extra: make setup-gopro, then run "
+                f".venv-gopro/bin/survey capture ...): {exc}"
+            ) from None
+        if args.open_timeout <= 0:
+            raise ValueError(f"--open-timeout must be > 0, got {args.open_timeout}")
+        return SdkGoProCamera(
+            target=args.gopro_ble,
+            http_base_url=args.gopro_http,
             lens=args.gopro_lens,
             open_timeout_s=args.open_timeout,
+            cohn_workaround=not args.gopro_no_cohn_workaround,
+            wifi_interface=args.gopro_wifi_interface,
         )
     from survey.capture.mavlink_camera import MavlinkCamera
 

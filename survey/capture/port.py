@@ -120,6 +120,28 @@ def write_atomically(dest: Path, data: bytes, expected_size: int | None = None) 
     return dest
 
 
+def temp_path_for(dest: Path) -> Path:
+    """Where a download to `dest` is written before `commit_file` (same folder: the rename is atomic)."""
+    dest.parent.mkdir(parents=True, exist_ok=True)
+    return dest.with_name(dest.name + f".part{os.getpid()}")
+
+
+def commit_file(tmp: Path, dest: Path, expected_size: int | None = None) -> Path:
+    """A download already written to `tmp` (by a library that streams into a file) becomes `dest`:
+    size check against what the camera declared, fsync, atomic rename, fsync of the folder. A size
+    that does not match removes `tmp` and raises (retryable: download again)."""
+    size = tmp.stat().st_size
+    if expected_size is not None and size != expected_size:
+        tmp.unlink(missing_ok=True)
+        how = "truncated" if size < expected_size else "longer than declared"
+        raise CameraError(f"download of {dest.name} {how}: got {size} of {expected_size} bytes")
+    with open(tmp, "rb+") as fh:
+        os.fsync(fh.fileno())
+    os.replace(tmp, dest)
+    _fsync_dir(dest.parent)
+    return dest
+
+
 def _fsync_dir(path: Path) -> None:
     try:
         fd = os.open(path, os.O_RDONLY)

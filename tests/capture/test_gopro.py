@@ -1,31 +1,16 @@
-"""The GoPro backend against the loopback fake HERO9 (Open GoPro HTTP + BLE behind the transport seam):
-the documented sequence, the HERO9 rules, and each failure scenario of issue 11."""
+"""The loopback fake HERO9 and the Open GoPro packet framing, in the main venv (no SDK): the HERO9 rules
+the fake enforces and the two answers it gives the SDK's opening (pair-finish, COHN status query).
+The `--camera gopro` backend itself (GoPro's SDK) is tested in its own venv: tests/gopro_sdk, run
+from the main suite by tests/capture/test_gopro_sdk_suite.py."""
 
 from __future__ import annotations
-
-import time
 
 import httpx
 import pytest
 
+from survey.capture.gopro import fake as fake_mod
 from survey.capture.gopro import protocol as gp
-from survey.capture.gopro.backend import GoProCamera
 from survey.capture.gopro.fake import FakeHero9
-from survey.capture.port import CameraError
-
-
-@pytest.fixture
-def fake():
-    with FakeHero9(encoding_s=0.2) as cam:
-        yield cam
-
-
-def _camera(fake: FakeHero9, **kw) -> GoProCamera:
-    return GoProCamera(fake.ble, fake.url, open_timeout_s=5.0, media_wait_s=1.0, **kw)
-
-
-def _sent(fake: FakeHero9, uuid: str) -> list[str]:
-    return [gp.hexs(d) for u, d in fake.ble_log if u == uuid]
 
 
 def test_packet_framing_round_trip():
@@ -42,142 +27,55 @@ def test_packet_framing_round_trip():
     assert gp.hexs(gp.packets(gp.setting(122, 101))[0]) == "03:7a:01:65"
 
 
-def test_configure_and_shoot_the_documented_way(fake, tmp_path):
-    cam = _camera(fake)
-    cam.configure()
-    assert (
-        fake.preset_group == 1001
-        and fake.settings[122] == 101
-        and fake.settings[83] == 1
-        and fake.settings[59] == 0
-    )
-    assert fake.statuses[gp.STATUS_AP_MODE] == 1
-    shot = cam.trigger(0)
-    assert shot.camera_file == "100GOPRO/GOPR0003.JPG"  # two files were already on the card
-    assert "03:01:01:01" in _sent(fake, gp.COMMAND)
-    path = cam.fetch(shot, tmp_path / "p.jpg")
-    assert path.read_bytes() == fake.media[shot.camera_file]
-    # HERO9 rules: never the HTTP shutter, last_captured, USB control or COHN
-    assert not [
-        p
-        for p in fake.http_log
-        if p.startswith(
-            ("/gopro/camera/shutter", "/gopro/media/last_captured", "/gopro/camera/control", "/gopro/cohn")
-        )
-    ]
-    cam.close()
+def test_reassembler_takes_a_13_bit_header():
+    """GoPro's SDK writes every request with the 13-bit header (`20:LL`): the fake must read it."""
+    asm = gp.Reassembler()
+    assert asm.feed(bytes.fromhex("2003010101")) == bytes.fromhex("010101")
 
 
-def test_http_down_while_encoding_is_waited_out(tmp_path):
+def test_fake_http_follows_the_hero9_rules():
     with FakeHero9(encoding_s=0.6) as fake:
-        cam = _camera(fake)
-        cam.configure()
-        fake.statuses[gp.STATUS_ENCODING] = 0
-        # the backend waits for the encoding edge; a media list while encoding is refused, then retried
-        shot = cam.trigger(0)
-        assert shot.camera_file.endswith("GOPR0003.JPG")
         r = httpx.Client(base_url=fake.url)
-        fake._set_status(gp.STATUS_ENCODING, 1)
-        with pytest.raises(httpx.HTTPError):
-            r.get("/gopro/media/list", timeout=1.0)
-        fake._set_status(gp.STATUS_ENCODING, 0)
-        assert fake.http_refused_while_encoding >= 1
         assert r.get("/gopro/camera/shutter/start").status_code == 404  # HERO9: no HTTP shutter
         assert r.get("/gopro/media/last_captured").status_code == 404
-        cam.close()
+        assert r.get("/gopro/cohn/status").status_code == 404
+        assert r.get("/gopro/camera/control/wired_usb?p=1").status_code == 404
+        fake._set_status(gp.STATUS_ENCODING, 1)
+        with pytest.raises(httpx.HTTPError):  # the HTTP server is down while encoding
+            r.get("/gopro/media/list", timeout=1.0)
+        fake._set_status(gp.STATUS_ENCODING, 0)
+        assert fake.http_refused_while_encoding == 1
+        assert r.get("/gopro/media/list").json()["media"][0]["fs"][0]["n"] == "GOPR0001.JPG"
+        info = r.get("/gopro/media/info", params={"path": "100GOPRO/GOPR0001.JPG"}).json()
+        assert int(info["s"]) == len(fake.media["100GOPRO/GOPR0001.JPG"])
+        r.close()
 
 
-def test_ble_drop_mid_shot_recovers_the_file_from_the_card(fake, tmp_path):
-    cam = _camera(fake)
-    cam.configure()
-    fake.drop_ble_on_shutter = True
-    shot = cam.trigger(0)
-    assert "recovered" in shot.extra and shot.camera_file.endswith("GOPR0003.JPG")
-    assert fake.connects == 2
-    assert cam.fetch(shot, tmp_path / "p.jpg").stat().st_size == len(fake.media[shot.camera_file])
+@pytest.mark.parametrize("reply", ["error", "status", "none"])
+def test_fake_answers_pair_finish_and_the_cohn_query(reply):
+    with FakeHero9(cohn_reply=reply) as fake:
+        got: list[tuple[str, bytes]] = []
+        fake.ble.connect(1.0)
+        for u in (gp.QUERY_RESPONSE, fake_mod.NET_MGMT_RESPONSE):
+            fake.ble.start_notify(u, lambda uuid, pkt: got.append((uuid, bytes(pkt))))
+        fake.ble.write(fake_mod.NET_MGMT, gp.packets(fake_mod.PAIR_FINISH)[0])
+        assert got.pop(0) == (fake_mod.NET_MGMT_RESPONSE, gp.packets(fake_mod.PAIR_FINISH_OK)[0])
+        fake.ble.write(gp.QUERY, bytes.fromhex("04f56f0801"))  # the SDK's COHN status query
+        want = fake_mod.COHN_REPLIES[reply]
+        assert got == ([(gp.QUERY_RESPONSE, gp.packets(want)[0])] if want else [])
+        assert fake.cohn_queries == 1
 
 
-def test_no_new_file_after_the_shot_is_a_failed_trigger(fake):
-    cam = _camera(fake)
-    cam.configure()
-    fake.no_file_after_shot = True
-    with pytest.raises(CameraError, match="no new file") as e:
-        cam.trigger(0)
-    assert not e.value.retryable
+def test_fake_refuses_an_unknown_cohn_mode():
+    with pytest.raises(ValueError, match="cohn_reply must be one of"):
+        FakeHero9(cohn_reply="maybe")
 
 
-def test_truncated_download_is_refused_then_retried(fake, tmp_path):
-    cam = _camera(fake)
-    cam.configure()
-    shot = cam.trigger(0)
-    fake.truncate_downloads = 1
-    with pytest.raises(CameraError, match="truncated") as e:
-        cam.fetch(shot, tmp_path / "p.jpg")
-    assert e.value.retryable and not (tmp_path / "p.jpg").exists() and not list(tmp_path.glob("*.part*"))
-    assert cam.fetch(shot, tmp_path / "p.jpg").read_bytes() == fake.media[shot.camera_file]
-
-
-def test_sd_full_is_refused_before_take_off():
-    with FakeHero9(sd_full=True) as fake, pytest.raises(CameraError, match="SD card full"):
-        _camera(fake).configure()
-
-
-def test_battery_low_is_refused():
-    with FakeHero9(battery_pct=5) as fake, pytest.raises(CameraError, match="battery low"):
-        _camera(fake).configure()
-
-
-def test_camera_asleep_after_missed_keep_alives_is_woken(monkeypatch):
-    import survey.capture.gopro.backend as backend
-
-    with FakeHero9(encoding_s=0.1, sleep_after_s=0.5) as fake:
-        monkeypatch.setattr(backend, "KEEP_ALIVE_S", 3600.0)  # keep-alives stop: the camera sleeps
-        cam = _camera(fake)
-        cam.configure()
-        time.sleep(0.8)
-        assert fake.slept == 1 and not fake.ble.is_connected
-        shot = cam.trigger(0)  # reconnects (a connect wakes it), configures again, shoots
-        assert shot.camera_file.endswith("GOPR0003.JPG") and fake.connects == 2
-        cam.close()
-    with FakeHero9(encoding_s=0.1, sleep_after_s=0.5) as fake:
-        monkeypatch.setattr(backend, "KEEP_ALIVE_S", 0.2)  # the documented 3 s, scaled to the fake's sleep
-        cam = _camera(fake)
-        cam.configure()
-        time.sleep(1.2)
-        assert fake.slept == 0 and fake.keep_alives >= 4
-        assert "03:5b:01:42" in _sent(fake, gp.SETTINGS)
-        cam.close()
-
-
-def test_clock_far_off_is_set_over_ble():
-    with FakeHero9(clock_offset_s=3 * 86_400.0) as fake:
-        cam = _camera(fake)
-        cam.configure()
-        assert abs(fake.clock_offset_s) < 1.5  # 0x0D has 1 s resolution
-        assert any(h.startswith("09:0d:07") for h in _sent(fake, gp.COMMAND))
-
-
-def test_open_timeout_is_a_clear_error():
-    class Hanging:
-        is_connected = False
-
-        def connect(self, timeout_s):
-            time.sleep(5)
-
-    cam = GoProCamera(Hanging(), "http://127.0.0.1:9", open_timeout_s=0.3)
-    t = time.monotonic()
-    with pytest.raises(CameraError, match=r"did not finish within 0\.3 s"):
-        cam.configure()
-    assert time.monotonic() - t < 2.0
-
-
-def test_shutter_while_busy_waits_for_ready(fake):
-    cam = _camera(fake)
-    cam.configure()
-    fake._set_status(gp.STATUS_BUSY, 1)
-    import threading
-
-    threading.Timer(0.3, lambda: fake._set_status(gp.STATUS_BUSY, 0)).start()
-    t = time.monotonic()
-    cam.trigger(0)
-    assert time.monotonic() - t >= 0.3
+def test_fake_drop_calls_the_disconnect_callback():
+    with FakeHero9() as fake:
+        calls: list[int] = []
+        fake.ble.connect(1.0)
+        fake.ble.on_drop = lambda: calls.append(1)
+        fake.ble.drop()
+        fake.ble.drop()  # already down: no second callback
+        assert calls == [1] and not fake.ble.is_connected

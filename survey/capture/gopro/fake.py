@@ -10,10 +10,17 @@ BLE: answers on GP-0073/0075/0077 in the documented format, pushes status 8/10 c
 keeps a log of every packet written. Shutter: `01:00`, encoding 1 for `encoding_s`, a new
 GOPRxxxx.JPG (a small JPEG with GoPro-like EXIF, camera clock), encoding 0.
 
+Also the two messages GoPro's SDK (`open-gopro`) sends on opening that the backend's own encoders do
+not: pair-finish on GP-0091 (network management, answered ResponseGeneric{SUCCESS}) and the COHN
+status query `f5:6f` on GP-0076, answered as `cohn_reply` says: "error" (default: the bare error
+`f5:02` that gopro/OpenGoPro #927 reports from a camera without COHN, HERO9 included), "status" (a
+NotifyCOHNStatus, as HERO12+ answer) or "none".
+
 Failure switches (each has a test): `drop_ble_on_shutter`, `no_file_after_shot`,
 `truncate_downloads` (first N downloads cut short), `sd_full`, `battery_pct`, `sleep_after_s`
 (no keep-alive for that long -> the camera sleeps: BLE disconnects; a connect wakes it),
-`clock_offset_s` (the camera's clock; set date/time 0x0D corrects it).
+`clock_offset_s` (the camera's clock; set date/time 0x0D corrects it), `http_down_after_encoding_s`
+(the HTTP server comes back this long after encoding has cleared).
 """
 
 from __future__ import annotations
@@ -38,6 +45,18 @@ HERO9_ONLY_404 = (
     "/gopro/camera/set_date_time",
     "/gopro/camera/setting?setting=227",
 )
+# GP-0091 / GP-0092 (camera management): pair-finish request and its ResponseGeneric{result: SUCCESS}
+NET_MGMT = gp.gp_uuid(0x0091)
+NET_MGMT_RESPONSE = gp.gp_uuid(0x0092)
+PAIR_FINISH = bytes([0x03, 0x01])  # feature 0x03 (network management), action 0x01
+PAIR_FINISH_OK = bytes([0x03, 0x81, 0x08, 0x01])  # action 0x81, protobuf field 1 = 1 (SUCCESS)
+# The COHN status query (feature 0xF5, action 0x6F) and the answers a camera may give
+COHN_QUERY = bytes([0xF5, 0x6F])
+COHN_REPLIES = {
+    "error": bytes([0xF5, 0x02]),  # no such feature: the pre-COHN answer (#927)
+    "status": bytes([0xF5, 0xEF, 0x08, 0x00]),  # NotifyCOHNStatus{status: 0}, HERO12+
+    "none": b"",
+}
 HERO9_SETTING_OPTIONS = {
     122: {19, 100, 101, 102},
     83: {0, 1},
@@ -83,7 +102,12 @@ class FakeHero9:
         clock_offset_s: float = 0.0,
         sleep_after_s: float | None = None,
         files_on_card: int = 2,
+        cohn_reply: str = "error",
     ) -> None:
+        if cohn_reply not in COHN_REPLIES:
+            raise ValueError(f"cohn_reply must be one of {sorted(COHN_REPLIES)}, got {cohn_reply!r}")
+        self.cohn_reply = cohn_reply
+        self.cohn_queries = 0
         self.encoding_s = encoding_s
         self.statuses = {
             gp.STATUS_BUSY: 0,
@@ -109,6 +133,8 @@ class FakeHero9:
         self.drop_ble_on_shutter = False
         self.no_file_after_shot = False
         self.truncate_downloads = 0
+        self.http_down_after_encoding_s = 0.0
+        self._encoding_cleared_mono = -1e9
         # logs
         self.ble_log: list[tuple[str, bytes]] = []
         self.http_log: list[str] = []
@@ -191,7 +217,7 @@ class FakeHero9:
         u = urlparse(h.path)
         q = {k: v[0] for k, v in parse_qs(u.query).items()}
         self.http_log.append(h.path)
-        if self.encoding:
+        if self.encoding or time.monotonic() - self._encoding_cleared_mono < self.http_down_after_encoding_s:
             # HERO9: "the HTTP server is not available while the camera is encoding"
             self.http_refused_while_encoding += 1
             h.close_connection = True
@@ -241,9 +267,11 @@ class FakeHero9:
             b = self.media.get(q.get("path", ""))
             if b is None:
                 return self._reply(h, 404, {"error": "no such file"})
-            return self._reply(
-                h, 200, {"w": "320", "h": "240", "s": str(len(b)), "cre": "1700000000", "raw": "0"}
-            )
+            # the photo fields of the openapi's media info (every value a string)
+            info = {"ct": "0", "cre": "1700000000", "s": str(len(b)), "gumi": f"{hash(b) & 0xFFFFFFFF:032x}"}
+            info |= {"h": "240", "w": "320", "hc": "0", "eis": "0", "mp": "1", "rot": "0", "tr": "0"}
+            info |= {"us": "0", "raw": "0", "wdr": "0", "hdr": "0"}
+            return self._reply(h, 200, info)
         if p == "/gopro/media/delete/file":
             if self.media.pop(q.get("path", ""), None) is None:
                 return self._reply(h, 404, {"error": "no such file"})
@@ -277,6 +305,14 @@ class FakeHero9:
     def handle(self, uuid: str, msg: bytes) -> None:
         self._last_activity = time.monotonic()
         ble = self._ble
+        if uuid == NET_MGMT:
+            if msg[:2] == PAIR_FINISH:
+                return ble.notify(NET_MGMT_RESPONSE, PAIR_FINISH_OK)
+            return None
+        if uuid == gp.QUERY and msg[:2] == COHN_QUERY:
+            self.cohn_queries += 1
+            reply = COHN_REPLIES[self.cohn_reply]
+            return ble.notify(gp.QUERY_RESPONSE, reply) if reply else None
         if uuid == gp.COMMAND:
             cid = msg[0]
             if cid == gp.CMD_SHUTTER:
@@ -349,6 +385,7 @@ class FakeHero9:
                     self._add_file()
                     self.statuses[gp.STATUS_TOTAL_PHOTOS] += 1
                     self.statuses[gp.STATUS_REMAINING_PHOTOS] -= 1
+                self._encoding_cleared_mono = time.monotonic()
             self._set_status(gp.STATUS_ENCODING, 0)
 
         threading.Thread(target=encode, daemon=True).start()
@@ -364,6 +401,8 @@ class FakeBle:
         self._reasm: dict[str, gp.Reassembler] = {}
         self.registered: set[int] = set()
         self._lock = threading.Lock()
+        # called when the camera ends the link (drop, sleep): a BLE stack's disconnect callback
+        self.on_drop: Callable[[], None] | None = None
 
     def connect(self, timeout_s: float) -> None:
         self.cam.connects += 1
@@ -394,7 +433,10 @@ class FakeBle:
             cb(uuid, pkt)
 
     def drop(self) -> None:
+        was = self._connected
         self._connected = False
+        if was and self.on_drop is not None:
+            self.on_drop()
 
     def disconnect(self) -> None:
         self._connected = False
