@@ -6,12 +6,18 @@ PY     := $(VENV)/bin/python
 PIP    := $(PY) -m pip
 STAMP_BASE   := $(VENV)/.stamp-base
 STAMP_VISION := $(VENV)/.stamp-vision
+# GoPro's SDK (the `gopro` extra) pins packaging/protobuf/rich/bleak below what the main venv has:
+# it gets its own venv, where `--camera gopro` runs and tests/gopro_sdk are run.
+GOPRO_VENV  := .venv-gopro
+GOPRO_PY    := $(GOPRO_VENV)/bin/python
+STAMP_GOPRO := $(GOPRO_VENV)/.stamp-gopro
 OUT ?= out
 
-.PHONY: demo test lint bench reproduce setup setup-vision clean
+.PHONY: demo test lint bench reproduce setup setup-vision setup-gopro clean
 
 setup: $(STAMP_BASE)
 setup-vision: $(STAMP_VISION)
+setup-gopro: $(STAMP_GOPRO)
 
 $(STAMP_BASE): pyproject.toml
 	@test -x $(PY) || $(PYTHON) -m venv $(VENV)
@@ -29,6 +35,15 @@ $(STAMP_VISION): $(STAMP_BASE) pyproject.toml
 	# SAHI (only for `python -m tools.reports.count_evaluate`'s slicer comparison) pins the GUI
 	# opencv-python: install it without dependencies, plus its two pure-Python needs.
 	$(PIP) install -q --no-deps 'sahi>=0.12.8' && $(PIP) install -q click fire
+	@touch $@
+
+# The project with the `gopro` extra (open-gopro==0.22.0) and the test runner, nothing else: pip
+# resolves it without conflict (pip check). tests/capture/test_gopro_sdk_suite.py runs tests/gopro_sdk here.
+$(STAMP_GOPRO): pyproject.toml
+	@test -x $(GOPRO_PY) || $(PYTHON) -m venv $(GOPRO_VENV)
+	$(GOPRO_PY) -m pip install -q --upgrade pip wheel setuptools
+	$(GOPRO_PY) -m pip install -q -e '.[gopro]' 'pytest>=8' 'pytest-xdist>=3.5'
+	$(GOPRO_PY) -m pip check
 	@touch $@
 
 # The field workflow (docs/demo.md): plan the thesis field, fly it on `sitl run` with `survey fly`,
@@ -57,7 +72,7 @@ lint: $(STAMP_VISION)
 	$(VENV)/bin/lint-imports
 	$(PY) -m mypy
 
-test: $(STAMP_VISION) lint
+test: $(STAMP_VISION) $(STAMP_GOPRO) lint
 	$(PY) -m pytest -n 2 -q
 
 # Flight core and per-package sections, the flight core before/after its compiled kernels
@@ -78,4 +93,4 @@ reproduce: $(STAMP_BASE)
 	$(PY) -m tools.reports.robustness $(ROBUSTNESS_ARGS)
 
 clean:
-	rm -rf $(VENV) $(OUT) .pytest_cache
+	rm -rf $(VENV) $(GOPRO_VENV) $(OUT) .pytest_cache
