@@ -1,13 +1,19 @@
-"""What goes over the wire per photo with a HERO9, and how long a photo takes, against the fake HERO9.
+"""What goes over the wire per photo with a HERO9, and how long a photo takes, through `--camera gopro`
+(GoPro's SDK) against the fake HERO9. Runs in the SDK's venv:
 
-    python -m benchmarks.gopro [--shots 5] [--encoding 0.5] [--json] [--out docs/capture_gopro_bench.md]
+    .venv-gopro/bin/python -m benchmarks.gopro [--shots 5] [--encoding 0.5] [--json] [--out docs/capture_gopro_bench.md]
 
-Drives `GoProCamera` (the `--camera gopro` backend) through `configure` and N shots + downloads on the
-loopback fake (`survey.capture.gopro.fake`). Prints, for one shot, every BLE packet written and
-received (characteristic, hex) and every HTTP request, then the median time per shot split into shutter
--> acknowledged, acknowledged -> new file known (the fake's encoding time is `--encoding`; a real HERO9's
-is unmeasured), and the download. The fake is not a camera: the byte sequence is the documented one,
-the times are this computer's protocol overhead plus the fake's encoding.
+(`--out X.md` also writes X.json, the results the page is rendered from.)
+
+Drives `SdkGoProCamera` through `configure` and N shots + downloads on the loopback fake
+(`survey.capture.gopro.fake`, plugged into the SDK's BLE/Wi-Fi seams by `sdk_loopback`). Reports,
+for one shot, every BLE packet written and notified (characteristic, hex) and every HTTP request;
+the BLE bytes written per shot; the median time per shot split into shutter -> acknowledged,
+acknowledged -> new file known (the fake's encoding time is `--encoding`; a real HERO9's is
+unmeasured), and the download; the opening, with the COHN workaround and without it against the
+pre-COHN answer (bounded by `--cohn-bound`). The fake is not a camera: the byte sequence is the
+SDK's against the documented one, the times are this computer's protocol overhead plus the fake's
+encoding.
 """
 
 from __future__ import annotations
@@ -18,21 +24,43 @@ import statistics
 import sys
 import tempfile
 import time
+from importlib.metadata import version
 from pathlib import Path
 from typing import Any
 
-from survey.capture.gopro.backend import GoProCamera
 from survey.capture.gopro.fake import FakeHero9
+from survey.capture.port import CameraError
+from tools.docs.gopro_bench_doc import to_markdown
+
+KEEP_ALIVE = ("5b:01:42", "02:5b:00")  # left out of the per-shot log (they run on their own clock)
 
 
-def run(shots: int = 5, encoding_s: float = 0.5) -> dict:
-    out: dict[str, Any] = {"shots": [], "encoding_s": encoding_s}
+def _camera(fake: FakeHero9, **kw: Any) -> Any:
+    from survey.capture.gopro.sdk_backend import SdkGoProCamera
+    from survey.capture.gopro.sdk_loopback import JoinedWifi, fake_ble_adapter
+
+    return SdkGoProCamera(
+        http_base_url=fake.url, ble_adapter=fake_ble_adapter(fake), wifi_adapter=JoinedWifi, **kw
+    )
+
+
+def _ble_bytes_written(wire: list[str]) -> int:
+    return sum(len(w.split(" -> ")[1].split(":")) for w in wire if " -> " in w)
+
+
+def run(shots: int = 5, encoding_s: float = 0.5, cohn_bound_s: float = 5.0) -> dict[str, Any]:
+    out: dict[str, Any] = {
+        "shots": [],
+        "encoding_s": encoding_s,
+        "sdk": f"open-gopro {version('open-gopro')}",
+    }
     with FakeHero9(encoding_s=encoding_s) as fake, tempfile.TemporaryDirectory() as tmp:
-        cam = GoProCamera(fake.ble, fake.url, open_timeout_s=10.0)
+        cam = _camera(fake, open_timeout_s=10.0)
         t = time.monotonic()
         cam.configure()
         out["open_s"] = time.monotonic() - t
         out["open_wire"] = list(cam.wire)
+        out["cohn_queries_with_workaround"] = fake.cohn_queries
         for i in range(shots):
             n0 = len(cam.wire)
             t0 = time.monotonic()
@@ -40,14 +68,13 @@ def run(shots: int = 5, encoding_s: float = 0.5) -> dict:
             t1 = time.monotonic()
             cam.fetch(shot, Path(tmp) / f"{i}.jpg")
             t2 = time.monotonic()
-            wire = [
-                w for w in cam.wire[n0:] if "5b:01:42" not in w and "02:5b:00" not in w
-            ]  # not keep-alives
+            wire = [w for w in cam.wire[n0:] if not w.endswith(KEEP_ALIVE)]
             out["shots"].append(
                 {
                     "file": shot.camera_file,
                     "bytes": shot.size_bytes,
                     "wire": wire,
+                    "ble_bytes_written": _ble_bytes_written(wire),
                     "shutter_to_ack_s": shot.ack_mono_s - shot.trigger_mono_s,
                     "ack_to_file_s": shot.taken_mono_s - shot.ack_mono_s,
                     "trigger_s": t1 - t0,
@@ -55,8 +82,19 @@ def run(shots: int = 5, encoding_s: float = 0.5) -> dict:
                     "total_s": t2 - t0,
                 }
             )
-        out["keep_alives"] = cam.keep_alives
+        out["keep_alives"] = fake.keep_alives
         out["http_refused_while_encoding"] = fake.http_refused_while_encoding
+        cam.close()
+    # open() without the COHN workaround, the camera answering the COHN query the pre-COHN way
+    with FakeHero9(encoding_s=encoding_s, cohn_reply="error") as fake:
+        cam = _camera(fake, open_timeout_s=cohn_bound_s, cohn_workaround=False)
+        t = time.monotonic()
+        try:
+            cam.configure()
+            out["no_workaround"] = {"opened": True, "s": time.monotonic() - t, "error": ""}
+        except CameraError as exc:
+            out["no_workaround"] = {"opened": False, "s": time.monotonic() - t, "error": str(exc)}
+        out["no_workaround"]["bound_s"] = cohn_bound_s
         cam.close()
     s = out["shots"]
     out["median"] = {
@@ -66,59 +104,47 @@ def run(shots: int = 5, encoding_s: float = 0.5) -> dict:
     return out
 
 
-def to_markdown(r: dict, command: str) -> str:
-    lines = [
-        f"<!-- written by `{command}`; do not edit -->",
-        "",
-        f"Against the loopback fake HERO9 (encoding {r['encoding_s']:g} s per photo, a fake's setting), "
-        f"{len(r['shots'])} shots. Open (configure): {r['open_s'] * 1000:.0f} ms.",
-        "",
-        "Wire log of one shot (`->` written by the companion, `<-` notified by the camera; keep-alives "
-        "left out):",
-        "",
-        "```",
-    ]
-    lines += r["shots"][-1]["wire"]
-    lines += ["```", "", "| per shot (median) | ms |", "|---|---|"]
-    m = r["median"]
-    for k, label in (
-        ("shutter_to_ack_s", "BLE shutter written -> `02:01:00` acknowledged"),
-        ("ack_to_file_s", "acknowledged -> encoding done, new file in the media list"),
-        ("trigger_s", "trigger() total"),
-        ("download_s", "download + size check + fsync + rename"),
-        ("total_s", "shot + download"),
-    ):
-        lines.append(f"| {label} | {m[k] * 1000:.1f} |")
-    lines += ["", "Once per flight (`configure`), in order:", "", "```"] + r["open_wire"] + ["```"]
-    lines += [
-        "",
-        f"Media-list requests refused while encoding (HERO9: HTTP down): {r['http_refused_while_encoding']}; "
-        f"keep-alives sent: {r['keep_alives']}.",
-        "",
-    ]
-    return "\n".join(lines)
-
-
-def main(argv=None) -> int:
+def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(prog="python -m benchmarks.gopro", description=__doc__.split("\n\n")[0])
     p.add_argument("--shots", type=int, default=5)
     p.add_argument(
         "--encoding", type=float, default=0.5, metavar="S", help="the fake's encoding time (0.5 s)"
     )
+    p.add_argument(
+        "--cohn-bound",
+        type=float,
+        default=5.0,
+        metavar="S",
+        help="open() timeout for the run without the COHN workaround (5 s)",
+    )
     p.add_argument("--json", action="store_true")
-    p.add_argument("--out", metavar="FILE.md", help="also write the Markdown table here")
+    p.add_argument("--out", metavar="FILE.md", help="also write the Markdown page here")
     a = p.parse_args(argv)
-    r = run(a.shots, a.encoding)
+    if a.shots < 1 or a.encoding < 0 or a.cohn_bound <= 0:
+        p.error("--shots must be >= 1, --encoding >= 0 and --cohn-bound > 0")
+    try:
+        import open_gopro  # noqa: F401
+    except ImportError:
+        print(
+            "benchmarks.gopro drives GoPro's SDK: run it in its venv (make setup-gopro; "
+            ".venv-gopro/bin/python -m benchmarks.gopro)",
+            file=sys.stderr,
+        )
+        return 2
+    r = run(a.shots, a.encoding, a.cohn_bound)
     cmd = (
-        "python -m benchmarks.gopro"
+        ".venv-gopro/bin/python -m benchmarks.gopro"
         + (f" --shots {a.shots}" if a.shots != 5 else "")
         + (f" --encoding {a.encoding:g}" if a.encoding != 0.5 else "")
+        + (f" --cohn-bound {a.cohn_bound:g}" if a.cohn_bound != 5.0 else "")
         + (f" --out {a.out}" if a.out else "")
     )
     md = to_markdown(r, cmd)
     if a.out:
-        Path(a.out).write_text(md)
-    print(json.dumps(r, indent=2) if a.json else md, file=sys.stdout)
+        # the page and the results it was written from (tests/tools: the page renders back from them)
+        Path(a.out).write_text(md, encoding="utf-8")
+        Path(a.out).with_suffix(".json").write_text(json.dumps({"command": cmd, **r}, indent=1) + "\n")
+    print(json.dumps(r, indent=2) if a.json else md)
     return 0
 
 

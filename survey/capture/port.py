@@ -5,9 +5,9 @@ size-checked, fsynced), reports its state (`status`) and can be closed. Between 
 camera may still be encoding (a HERO9 takes ~1 s per photo and its HTTP server is down meanwhile),
 so `trigger` returns as soon as the camera has *taken* the photo and knows its name.
 
-Backends: `survey.capture.sim.SimCamera` (renders the synthetic field), `survey.capture.gopro`
-(HERO9 Black and later over Open GoPro), `survey.capture.mavlink_camera.MavlinkCamera` (a Camera
-Protocol v2 component on the vehicle's link).
+Backends: `survey.capture.sim.SimCamera` (renders the synthetic field),
+`survey.capture.gopro.sdk_backend.SdkGoProCamera` (HERO9 Black and later through GoPro's SDK),
+`survey.capture.mavlink_camera.MavlinkCamera` (a Camera Protocol v2 component on the vehicle's link).
 """
 
 from __future__ import annotations

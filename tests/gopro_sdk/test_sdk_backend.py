@@ -17,7 +17,12 @@ from survey.capture.gopro.fake import FakeHero9
 from survey.capture.port import CameraError
 from tests.gopro_sdk.conftest import messages_written, sdk_camera
 
-FORBIDDEN_ON_HERO9 = ("/gopro/camera/shutter", "/gopro/media/last_captured", "/gopro/camera/control", "/gopro/cohn")
+FORBIDDEN_ON_HERO9 = (
+    "/gopro/camera/shutter",
+    "/gopro/media/last_captured",
+    "/gopro/camera/control",
+    "/gopro/cohn",
+)
 
 
 def test_configure_and_shoot_the_documented_way(fake, tmp_path):
@@ -52,7 +57,9 @@ def test_open_against_the_pre_cohn_answer_without_the_workaround_is_a_clear_erro
         with pytest.raises(CameraError) as e:
             cam.configure()
         took = time.monotonic() - t
-        assert "did not finish within 2 s" in str(e.value) and "COHN" in str(e.value) and "#927" in str(e.value)
+        assert (
+            "did not finish within 2 s" in str(e.value) and "COHN" in str(e.value) and "#927" in str(e.value)
+        )
         assert took < 2.0 + 5.0, took  # the bound plus releasing the SDK (its close is bounded too)
         assert fake.cohn_queries >= 1
         cam.close()
@@ -83,8 +90,8 @@ def test_open_with_no_ble_answer_at_all_is_a_clear_error_in_time():
         pass
 
     with FakeHero9() as fake:
-        from survey.capture.gopro.sdk_loopback import JoinedWifi, fake_ble_adapter
         from survey.capture.gopro.sdk_backend import SdkGoProCamera
+        from survey.capture.gopro.sdk_loopback import JoinedWifi, fake_ble_adapter
 
         base = fake_ble_adapter(fake)
 

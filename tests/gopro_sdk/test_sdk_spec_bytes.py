@@ -8,13 +8,21 @@ from __future__ import annotations
 
 from datetime import UTC, datetime
 
-from survey.capture.gopro import protocol as gp
 from survey.capture.gopro import fake as fake_mod
+from survey.capture.gopro import protocol as gp
 from tests.capture.test_gopro_spec_vectors import SPEC_ROWS
 from tests.gopro_sdk.conftest import messages_written, sdk_camera
 
 # the rows of a survey flight (AP off and the video group are not part of one)
-FLIGHT_REQUESTS = {"03:01:01:01", "03:17:01:01", "04:3E:02:03:E9", "01:50", "01:51", "03:5B:01:42", "03:7A:01:65"}
+FLIGHT_REQUESTS = {
+    "03:01:01:01",
+    "03:17:01:01",
+    "04:3E:02:03:E9",
+    "01:50",
+    "01:51",
+    "03:5B:01:42",
+    "03:7A:01:65",
+}
 
 
 def test_sdk_writes_the_published_request_bytes(fake):

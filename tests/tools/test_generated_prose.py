@@ -182,3 +182,12 @@ def test_every_template_is_used_by_a_generator() -> None:
         assert f'"{path.name}"' in sources, path.name
         fields = [f for _, f, _, _ in string.Formatter().parse(path.read_text(encoding="utf-8")) if f]
         assert all(f.isidentifier() for f in fields), path.name
+
+
+def test_gopro_bench_page_renders_from_its_saved_results() -> None:
+    """docs/capture_gopro_bench.md is `benchmarks.gopro`'s page for docs/capture_gopro_bench.json."""
+    from tools.docs import gopro_bench_doc
+
+    saved = json.loads((ROOT / "docs" / "capture_gopro_bench.json").read_text(encoding="utf-8"))
+    page = (ROOT / "docs" / "capture_gopro_bench.md").read_text(encoding="utf-8")
+    assert gopro_bench_doc.to_markdown(saved, saved["command"]) == page

@@ -128,7 +128,7 @@ class _Wire:
 def _recording(adapter: type, wire: _Wire) -> type:
     """The SDK's BLE adapter class with every written and notified packet logged in `wire`."""
 
-    class Recording(adapter):  # type: ignore[valid-type, misc]
+    class Recording(adapter):
         _gatt: Any = None
 
         async def discover_chars(self, handle: Any, uuids: Any = None) -> Any:
@@ -358,7 +358,9 @@ class SdkGoProCamera:
             steps: tuple[tuple[str, Callable[[], Awaitable[Any]]], ...] = (
                 (
                     "photo preset group 1001",
-                    lambda: g.ble_command.load_preset_group(group=proto.EnumPresetGroup.PRESET_GROUP_ID_PHOTO),
+                    lambda: g.ble_command.load_preset_group(
+                        group=proto.EnumPresetGroup.PRESET_GROUP_ID_PHOTO
+                    ),
                 ),
                 (
                     f"photo lens {self.lens} (setting 122)",
@@ -537,9 +539,7 @@ class SdkGoProCamera:
     ) -> Shot:
         if len(new) > 1:
             extra = {**extra, "other_new_files": new[:-1]}
-        return Shot(
-            seq, new[-1], size, t0, t_ack, time.monotonic(), tuple(self._wire.text(start)), extra
-        )
+        return Shot(seq, new[-1], size, t0, t_ack, time.monotonic(), tuple(self._wire.text(start)), extra)
 
     def _recover_after_drop(
         self, seq: int, t0: float, start: int, known_before: set[str], exc: CameraError
@@ -554,9 +554,7 @@ class SdkGoProCamera:
                 f"{exc}; reconnected, and the card has no new file: no photo for trigger {seq}",
                 retryable=False,
             )
-        size = self._call(
-            lambda: self._size_of(new[-1]), self.media_wait_s, f"media info of {new[-1]}"
-        )
+        size = self._call(lambda: self._size_of(new[-1]), self.media_wait_s, f"media info of {new[-1]}")
         return self._shot(
             seq,
             new,
