@@ -79,3 +79,24 @@ def test_fake_drop_calls_the_disconnect_callback():
         fake.ble.drop()
         fake.ble.drop()  # already down: no second callback
         assert calls == [1] and not fake.ble.is_connected
+
+
+def _gopro_args(*extra: str):
+    import argparse
+
+    from survey.capture.cli import add_arguments
+
+    p = argparse.ArgumentParser()
+    add_arguments(p)
+    return p.parse_args(["--camera", "gopro", *extra])
+
+
+def test_camera_gopro_without_the_sdk_says_where_it_lives():
+    import importlib.util
+
+    from survey.capture.cli import build_camera
+
+    if importlib.util.find_spec("open_gopro") is not None:
+        pytest.skip("GoPro's SDK is installed here: tests/gopro_sdk covers --camera gopro")
+    with pytest.raises(ValueError, match=r"make setup-gopro.*\.venv-gopro/bin/survey capture"):
+        build_camera(_gopro_args(), [])

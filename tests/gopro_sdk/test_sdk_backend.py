@@ -264,3 +264,24 @@ def test_a_camera_that_never_clears_busy_is_a_clear_error(fake):
         cam.trigger(0)
     fake._set_status(gp.STATUS_BUSY, 0)
     cam.close()
+
+
+def test_survey_capture_builds_the_sdk_backend_from_its_options():
+    import argparse
+
+    from survey.capture.cli import add_arguments, build_camera
+    from survey.capture.gopro.sdk_backend import SdkGoProCamera
+
+    p = argparse.ArgumentParser()
+    add_arguments(p)
+    args = p.parse_args(
+        ["--camera", "gopro", "--gopro-ble", "4500", "--gopro-lens", "linear", "--open-timeout", "12"]
+        + ["--gopro-wifi-interface", "wlan1", "--gopro-no-cohn-workaround"]
+    )
+    cam = build_camera(args, [])
+    assert isinstance(cam, SdkGoProCamera)
+    assert (cam.target, cam.lens, cam.open_timeout_s, cam.wifi_interface) == ("4500", "linear", 12.0, "wlan1")
+    assert not cam.cohn_workaround and cam.identity.lens == "Linear"
+    cam.close()  # never opened: nothing to release but its temp folder
+    with pytest.raises(ValueError, match="--open-timeout must be > 0"):
+        build_camera(p.parse_args(["--camera", "gopro", "--open-timeout", "0"]), [])
