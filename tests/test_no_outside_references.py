@@ -36,6 +36,7 @@ SUFFIXES = (".py", ".md", ".toml")
 # Folders that are not the project's files: environments, caches, build and run outputs.
 SKIP_DIRS = {
     ".venv",
+    ".venv-gopro",  # GoPro's SDK's own venv (make setup-gopro)
     ".git",
     "__pycache__",
     ".pytest_cache",
