@@ -120,6 +120,7 @@ def fly(
         "camera_opens": cam.opens,
         "ble_connects": fake.connects,
         "failed_why": sorted(failed.values()),
+        "fetch_retries": sum(1 for line in log if line.startswith("capture: fetch of #")),
         "error": outcome.get("error"),
     }
     return report
@@ -133,6 +134,7 @@ def test_no_fault_all_posted_once(tmp_path):
     with FakeHero9(encoding_s=0.2) as fake:
         r = fly(tmp_path, fake)
     _report("none", r)
+    assert r["fetch_retries"] == 0 and r["ble_connects"] == 1
     assert (r["triggers"], r["posted"], r["failed"], r["lost"], r["duplicated"]) == (SHOTS, SHOTS, 0, 0, 0)
 
 
@@ -182,7 +184,9 @@ def test_truncated_download(tmp_path):
 
     with FakeHero9(encoding_s=0.2) as fake:
         r = fly(tmp_path, fake, fault)
+        left = fake.truncate_downloads
     _report("truncated_download", r)
+    assert left == 0 and r["fetch_retries"] == 1  # one download was cut short, refused, fetched again
     assert (r["posted"], r["failed"], r["lost"], r["duplicated"]) == (SHOTS, 0, 0, 0)
 
 
