@@ -27,10 +27,11 @@ rename (`port.commit_file`: the SDK streams straight into the file it is given).
 The COHN workaround (`cohn_workaround=True`, the default): `WirelessGoPro.open()` always opens its
 COHN (camera on the home network, HERO12+) feature and waits for the camera's answer to a COHN status
 query. A camera without COHN answers it with a bare error (gopro/OpenGoPro #927), after which 0.22.0
-routes every response to the wrong request and `open()` never returns; with no answer it gives up
-after ~25 s. The backend replaces the instance's `cohn` feature by `NoCohn` (a feature that is not
-supported and is ready at once) before `open()`: no COHN query goes out. With the workaround off, the
-timeout around `open()` still turns the hang into a clear error that names this cause.
+routes the responses to the wrong requests and `open()` does not complete for minutes (its source:
+each of its 5 opening attempts waits 30 s for the COHN answer). The backend replaces the instance's
+`cohn` feature by `NoCohn` (a feature that is not supported and is ready at once) before `open()`:
+no COHN query goes out. With the workaround off, the timeout around `open()` still turns the hang
+into a clear error that names this cause.
 
 Never on HERO9: the HTTP shutter, /gopro/media/last_captured, USB control, COHN.
 """
@@ -318,7 +319,7 @@ class SdkGoProCamera:
             return (
                 "BLE is connected but the SDK is still waiting for the camera's answer to its COHN "
                 "(camera on the home network) status query; cameras before HERO12, HERO9 included, have "
-                "no COHN and answer with an error after which open-gopro 0.22.0 never completes "
+                "no COHN and answer with an error after which open-gopro 0.22.0 does not complete "
                 "(gopro/OpenGoPro #927): use the COHN workaround (the default; do not pass "
                 "--gopro-no-cohn-workaround)"
             )
