@@ -529,6 +529,16 @@ class NavigationEkf:
         return VehicleState(t_s, p, v, e, de, rate, rotor_speed_rad_s)
 
     @property
+    def x_vector(self) -> tuple[float, ...]:
+        """The 16 states (module docstring's order), a copy."""
+        return tuple(self.kf.x[:, 0].tolist())
+
+    @property
+    def covariance(self) -> np.ndarray:
+        """The 16 x 16 state covariance, a copy."""
+        return np.array(self.kf.P, dtype=float)
+
+    @property
     def gyro_bias(self) -> Vec3:
         xs = self.kf.x[:, 0]
         return (float(xs[_BG]), float(xs[_BG + 1]), float(xs[_BG + 2]))
