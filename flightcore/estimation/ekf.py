@@ -1,7 +1,9 @@
 """Navigation EKF: IMU-driven strapdown prediction with GPS, barometer and magnetometer updates.
 
-Built on filterpy's `ExtendedKalmanFilter` (the sketch in docs/references.md C5.2), in
-our frames: world ENU, body FLU, ZYX Euler angles (the thesis's 12-state attitude, eq. 3.1).
+filterpy's `ExtendedKalmanFilter` (the sketch in docs/references.md C5.2) as compiled kernels
+over preallocated arrays (`ekf_predict`, `ekf_gate`, `ekf_update`; flightcore.jit: numba where
+installed, else the same Python), held to filterpy's own answers by
+tests/estimation/test_ekf_kernels.py; in our frames: world ENU, body FLU, ZYX Euler angles (the thesis's 12-state attitude, eq. 3.1).
 
 State x (16): position p (3, m, ENU from home), velocity v (3, m/s), Euler angles e = (phi,
 theta, psi) (3, rad), accelerometer bias b_a (3, m/s^2, body), gyro bias b_g (3, rad/s, body),
@@ -46,10 +48,10 @@ from collections.abc import Iterable
 from dataclasses import dataclass
 
 import numpy as np
-from filterpy.kalman import ExtendedKalmanFilter
 
 from flightcore.commander.geo import GeoError, LocalFrame
 from flightcore.estimation.samples import BaroSample, GpsSample, ImuSample, MagSample, SensorFrame
+from flightcore.jit import kernel
 from flightcore.params import GRAVITY_M_S2
 from flightcore.rotations import body_to_world, euler_rates, rotation_matrix, wrap_angle
 from flightcore.types import Vec3, Vec4, VehicleState
@@ -103,25 +105,40 @@ class EkfConfig:
     on_ground_rate_hz: float = 50.0  # how often the on-ground constraint is fused
 
 
-class _Filter(ExtendedKalmanFilter):  # type: ignore[misc]  # filterpy ships no type information
-    """filterpy EKF with the strapdown mechanisation as its state transition."""
+# -- compiled kernels (flightcore.jit: numba when installed, else this same Python) ---------------
+# The filter's arithmetic is filterpy's `ExtendedKalmanFilter` (predict: P = F P F' + Q; update:
+# K = P H' (H P H' + R)^-1, x += K y, Joseph form P = (I - K H) P (I - K H)' + K R K'), written
+# as loops over preallocated arrays: on 16 x 16 matrices numpy's per-call overhead was most of
+# the filter's time. tests/estimation/test_ekf_kernels.py holds them to filterpy's own
+# ExtendedKalmanFilter / KalmanFilter on a recorded stream of `sitl run` (1e-9 relative).
+_rotation_matrix = kernel(rotation_matrix)
+_body_to_world = kernel(body_to_world)
+_euler_rates = kernel(euler_rates)
 
-    x: np.ndarray  # the state (15 x 1), filterpy's attribute
 
-    def predict_x(self, u: tuple[float, Vec3, Vec3]) -> None:
-        dt, f, w = u
-        self.x = _propagate(self.x, dt, f, w)
-
-
-def _propagate(x: np.ndarray, dt: float, f: Vec3, w: Vec3) -> np.ndarray:
-    xs = x[:, 0] if x.ndim == 2 else x
-    px, py, pz, vx, vy, vz, phi, th, psi, bax, bay, baz, bgx, bgy, bgz = xs[:15].tolist()
-    fc = (f[0] - bax, f[1] - bay, f[2] - baz)
-    wc = (w[0] - bgx, w[1] - bgy, w[2] - bgz)
-    a = body_to_world(rotation_matrix(phi, th, psi), fc)
+@kernel
+def _propagate_into(
+    out: np.ndarray,
+    x: np.ndarray,
+    dt: float,
+    fx: float,
+    fy: float,
+    fz: float,
+    wx: float,
+    wy: float,
+    wz: float,
+) -> None:
+    """Strapdown step (module docstring) of x into out (out may be x): p, v, e change. The yaw
+    is left unwrapped: the caller wraps it with `wrap_angle` (numba has no math.fmod)."""
+    px, py, pz, vx, vy, vz = x[0], x[1], x[2], x[3], x[4], x[5]
+    phi, th, psi = x[6], x[7], x[8]
+    fc = (fx - x[9], fy - x[10], fz - x[11])
+    wc = (wx - x[12], wy - x[13], wz - x[14])
+    a = _body_to_world(_rotation_matrix(phi, th, psi), fc)
     ax, ay, az = a[0], a[1], a[2] - GRAVITY_M_S2
-    de = euler_rates(phi, th, wc)
-    out = xs.copy()
+    de = _euler_rates(phi, th, wc)
+    for i in range(9, N_STATES):
+        out[i] = x[i]
     out[0] = px + vx * dt + 0.5 * ax * dt * dt
     out[1] = py + vy * dt + 0.5 * ay * dt * dt
     out[2] = pz + vz * dt + 0.5 * az * dt * dt
@@ -130,8 +147,192 @@ def _propagate(x: np.ndarray, dt: float, f: Vec3, w: Vec3) -> np.ndarray:
     out[5] = vz + az * dt
     out[6] = phi + de[0] * dt
     out[7] = th + de[1] * dt
-    out[8] = wrap_angle(psi + de[2] * dt)
-    return out.reshape(x.shape)
+    out[8] = psi + de[2] * dt
+
+
+@kernel
+def _jacobian_into(
+    jac: np.ndarray, x: np.ndarray, dt: float, f0: float, f1: float, f2: float, w1: float, w2: float
+) -> None:
+    """jac = F = d(propagate)/dx at x (16 x 16, written whole), analytic: R = Rz Ry Rx
+    differentiated factor by factor. The roll rate p does not enter F, so only (q, r) = (w1, w2)
+    are passed."""
+    phi, th, psi = x[6], x[7], x[8]
+    fx, fy, fz = f0 - x[9], f1 - x[10], f2 - x[11]
+    q, r_ = w1 - x[13], w2 - x[14]
+    sf, cf, st, ct, sp, cp = (
+        math.sin(phi),
+        math.cos(phi),
+        math.sin(th),
+        math.cos(th),
+        math.sin(psi),
+        math.cos(psi),
+    )
+    if abs(ct) < 1e-6:
+        ct = math.copysign(1e-6, ct)
+    tt = st / ct
+    # u = Rx f, v = Ry u, R f = Rz v
+    ux, uy, uz = fx, cf * fy - sf * fz, sf * fy + cf * fz
+    vx, vy = ct * ux + st * uz, uy  # v = Ry u; its z component does not enter F
+    dux = (0.0, -sf * fy - cf * fz, cf * fy - sf * fz)  # dRx/dphi f
+    d_phi_v = (ct * dux[0] + st * dux[2], dux[1], -st * dux[0] + ct * dux[2])
+    d_phi = (cp * d_phi_v[0] - sp * d_phi_v[1], sp * d_phi_v[0] + cp * d_phi_v[1], d_phi_v[2])
+    d_th_v = (-st * ux + ct * uz, 0.0, -ct * ux - st * uz)
+    d_th = (cp * d_th_v[0] - sp * d_th_v[1], sp * d_th_v[0] + cp * d_th_v[1], d_th_v[2])
+    d_psi = (-sp * vx - cp * vy, cp * vx - sp * vy, 0.0)
+    rm = _rotation_matrix(phi, th, psi)
+    a = sf * q + cf * r_
+    h2 = 0.5 * dt * dt
+    for i in range(N_STATES):
+        for j in range(N_STATES):
+            jac[i, j] = 0.0
+        jac[i, i] = 1.0
+    for i in range(3):
+        jac[i, 3 + i] = dt  # eye(3) dt
+        de_i = (d_phi[i], d_th[i], d_psi[i])  # row i of d(R f)/d(phi, theta, psi)
+        for j in range(3):
+            jac[3 + i, 6 + j] = de_i[j] * dt
+            jac[i, 6 + j] = de_i[j] * h2
+            jac[3 + i, _BA + j] = rm[i][j] * -dt
+            jac[i, _BA + j] = rm[i][j] * -h2
+    # Euler kinematics T(phi, theta) w (eq. 3.3 inverted)
+    jac[6, 6] += (cf * tt * q - sf * tt * r_) * dt
+    jac[6, 7] += a / (ct * ct) * dt
+    jac[7, 6] += (-sf * q - cf * r_) * dt
+    jac[8, 6] += (cf * q - sf * r_) / ct * dt
+    jac[8, 7] += a * st / (ct * ct) * dt
+    jac[6, _BG], jac[6, _BG + 1], jac[6, _BG + 2] = -dt, -sf * tt * dt, -cf * tt * dt
+    jac[7, _BG + 1], jac[7, _BG + 2] = -cf * dt, sf * dt
+    jac[8, _BG + 1], jac[8, _BG + 2] = -sf / ct * dt, -cf / ct * dt
+
+
+@kernel
+def _matmul_into(out: np.ndarray, a: np.ndarray, b: np.ndarray) -> None:
+    """out = a b, each entry summed over k in ascending order (as a dot product); a's exact
+    zeros (most of a Jacobian's) are skipped, which changes no finite sum."""
+    n, m, p = a.shape[0], a.shape[1], b.shape[1]
+    for i in range(n):
+        for j in range(p):
+            out[i, j] = 0.0
+        for k in range(m):
+            aik = a[i, k]
+            if aik != 0.0:
+                for j in range(p):
+                    out[i, j] += aik * b[k, j]
+
+
+@kernel
+def _matmul_bt_into(out: np.ndarray, a: np.ndarray, b: np.ndarray) -> None:
+    """out = a b' (summed over k in ascending order)."""
+    n, m, p = a.shape[0], a.shape[1], b.shape[0]
+    for i in range(n):
+        for j in range(p):
+            out[i, j] = 0.0
+        for k in range(m):
+            aik = a[i, k]
+            for j in range(p):
+                out[i, j] += aik * b[j, k]
+
+
+@kernel
+def ekf_predict(
+    x: np.ndarray,
+    cov: np.ndarray,
+    jac: np.ndarray,
+    work: np.ndarray,
+    q_diag: np.ndarray,
+    dt: float,
+    fx: float,
+    fy: float,
+    fz: float,
+    wx: float,
+    wy: float,
+    wz: float,
+) -> tuple[float, float, float]:
+    """One IMU prediction in place (filterpy's `ExtendedKalmanFilter.predict` with the strapdown
+    `predict_x`) on x and cov = P: F at the prior state (into jac, which keeps it), x propagated
+    (yaw unwrapped: the caller wraps x[8]), P = F P F' + diag(q_diag). Returns the
+    bias-corrected body rate. work is 16 x 16 scratch."""
+    _jacobian_into(jac, x, dt, fx, fy, fz, wy, wz)
+    _propagate_into(x, x, dt, fx, fy, fz, wx, wy, wz)
+    _matmul_into(work, jac, cov)
+    _matmul_bt_into(cov, work, jac)
+    for i in range(N_STATES):
+        cov[i, i] += q_diag[i]
+    return (wx - x[_BG], wy - x[_BG + 1], wz - x[_BG + 2])
+
+
+@kernel
+def ekf_gate(cov: np.ndarray, h_mat: np.ndarray, r_mat: np.ndarray, y: np.ndarray, sigma: float) -> bool:
+    """The innovation y passes the sigma gate: y' (H P H' + R)^-1 y <= sigma^2 dim(y), with
+    cov = P, h_mat = H, r_mat = R; a singular innovation covariance (or a NaN) fails it."""
+    m = h_mat.shape[0]
+    hp = np.empty((m, N_STATES))
+    s = np.empty((m, m))
+    _matmul_into(hp, h_mat, cov)
+    _matmul_bt_into(s, hp, h_mat)
+    for i in range(m):
+        for j in range(m):
+            s[i, j] += r_mat[i, j]
+    try:
+        sol = np.linalg.solve(s, y)
+    except Exception:  # singular: no innovation test possible
+        return False
+    d2 = 0.0
+    for i in range(m):
+        d2 += y[i] * sol[i]
+    return bool(d2 <= sigma * sigma * m)
+
+
+@kernel
+def ekf_update(
+    x: np.ndarray, cov: np.ndarray, corr: np.ndarray, h_mat: np.ndarray, r_mat: np.ndarray, y: np.ndarray
+) -> None:
+    """filterpy's `ExtendedKalmanFilter.update` in place with the innovation y already formed
+    (its `residual(z, Hx(x))`; cov = P, h_mat = H, r_mat = R): K = P H' S^-1, S = H P H' + R;
+    x += K y; Joseph-form P. The change of (p, v) is added to corr (the delayed-fusion offset,
+    NavigationEkf._corr)."""
+    m = h_mat.shape[0]
+    pht = np.empty((N_STATES, m))
+    s = np.empty((m, m))
+    _matmul_bt_into(pht, cov, h_mat)
+    _matmul_into(s, h_mat, pht)
+    for i in range(m):
+        for j in range(m):
+            s[i, j] += r_mat[i, j]
+    k = np.empty((N_STATES, m))
+    _matmul_into(k, pht, np.linalg.inv(s))
+    for i in range(N_STATES):
+        dx = 0.0
+        for j in range(m):
+            dx += k[i, j] * y[j]
+        new = x[i] + dx
+        if i < 6:
+            corr[i] += new - x[i]
+        x[i] = new
+    ikh = np.empty((N_STATES, N_STATES))
+    _matmul_into(ikh, k, h_mat)
+    for i in range(N_STATES):
+        for j in range(N_STATES):
+            ikh[i, j] = (1.0 if i == j else 0.0) - ikh[i, j]
+    work = np.empty((N_STATES, N_STATES))
+    _matmul_into(work, ikh, cov)
+    _matmul_bt_into(cov, work, ikh)
+    kr = np.empty((N_STATES, m))
+    _matmul_into(kr, k, r_mat)
+    krk = np.empty((N_STATES, N_STATES))
+    _matmul_bt_into(krk, kr, k)
+    for i in range(N_STATES):
+        for j in range(N_STATES):
+            cov[i, j] += krk[i, j]
+
+
+def _propagate(x: np.ndarray, dt: float, f: Vec3, w: Vec3) -> np.ndarray:
+    """The strapdown step of a state vector (16, or 16 x 1), as a new array."""
+    xs = np.array(x, dtype=float).reshape(N_STATES)
+    _propagate_into(xs, xs, dt, f[0], f[1], f[2], w[0], w[1], w[2])
+    xs[8] = wrap_angle(float(xs[8]))
+    return xs.reshape(np.shape(x))
 
 
 class NavigationEkf:
@@ -141,9 +342,8 @@ class NavigationEkf:
         self.frame = frame
         self.config = config
         c = config
-        self.kf = _Filter(dim_x=N_STATES, dim_z=1)
-        self.kf.x = np.zeros((N_STATES, 1))
-        self.kf.P = np.diag(
+        self.x = np.zeros(N_STATES)  # the state (module docstring's order)
+        self.P = np.diag(
             [c.init_pos_sigma**2] * 3
             + [c.init_vel_sigma**2] * 3
             + [c.init_att_sigma**2] * 3
@@ -151,11 +351,13 @@ class NavigationEkf:
             + [c.init_gyro_bias_sigma**2] * 3
             + [c.init_baro_bias_sigma**2]
         )
+        self._F = np.eye(N_STATES)  # the last prediction's Jacobian
+        self._work = np.empty((N_STATES, N_STATES))  # the kernels' scratch
         self.aligned = False
         self._t: float | None = None
         # (t, position+velocity minus the cumulative correction at that time): adding the current
         # cumulative correction gives the past state as corrected by every later update.
-        self._history: deque[tuple[float, np.ndarray]] = deque()
+        self._history: deque[tuple[float, tuple[float, ...]]] = deque()
         self._corr = np.zeros(6)
         self._last_mag_t = -math.inf
         self._rate = (0.0, 0.0, 0.0)
@@ -179,17 +381,16 @@ class NavigationEkf:
         self._h_baro[0, _BB] = 1.0
         self._h_yaw = np.zeros((1, N_STATES))
         self._h_yaw[0, 8] = 1.0
-        self._eye = np.eye(N_STATES)
-        self._eye3 = np.eye(3)
         self._q_cache: tuple[float, np.ndarray] | None = None
+        self._gyro_lp_a: tuple[float, float] = (math.nan, 0.0)  # (dt, its low-pass factor)
 
     # -- health ------------------------------------------------------------------------------
     def healthy(self, t_s: float) -> bool:
         """Aligned, GPS fused within the last second, position uncertainty below 2 m."""
         if not self.aligned or self._last_gps_fused_t is None or t_s - self._last_gps_fused_t > 1.0:
             return False
-        p = self.kf.P
-        return bool(max(p[0, 0], p[1, 1], p[2, 2]) < 4.0 and np.all(np.isfinite(self.kf.x)))
+        p = self.P
+        return bool(max(p[0, 0], p[1, 1], p[2, 2]) < 4.0 and bool(np.isfinite(self.x).all()))
 
     # -- input -----------------------------------------------------------------------------
     def process(self, frame: SensorFrame) -> None:
@@ -222,82 +423,46 @@ class NavigationEkf:
             return
         c = self.config
         dt = s.dt_s
-        x = self.kf.x
-        self.kf.F = self._jacobian(x[:, 0], dt, s.accel_flu_m_s2, s.gyro_flu_rad_s)
-        if self._q_cache is None or abs(self._q_cache[0] - dt) > 1e-9:
-            q = np.empty(N_STATES)
-            q[0:3] = (0.5 * c.accel_noise * dt * dt) ** 2
-            q[3:6] = (c.accel_noise * dt) ** 2
-            q[6:9] = (c.gyro_noise * dt) ** 2
-            q[9:12] = (c.accel_bias_noise * dt) ** 2
-            q[12:15] = (c.gyro_bias_noise * dt) ** 2
-            q[15] = (c.baro_bias_noise * dt) ** 2
-            self._q_cache = (dt, np.diag(q))
-        self.kf.Q = self._q_cache[1]
-        self.kf.predict(u=(dt, s.accel_flu_m_s2, s.gyro_flu_rad_s))
+        q = self._q_cache
+        if q is None or abs(q[0] - dt) > 1e-9:
+            qd = np.empty(N_STATES)
+            qd[0:3] = (0.5 * c.accel_noise * dt * dt) ** 2
+            qd[3:6] = (c.accel_noise * dt) ** 2
+            qd[6:9] = (c.gyro_noise * dt) ** 2
+            qd[9:12] = (c.accel_bias_noise * dt) ** 2
+            qd[12:15] = (c.gyro_bias_noise * dt) ** 2
+            qd[15] = (c.baro_bias_noise * dt) ** 2
+            q = self._q_cache = (dt, qd)
+        f, w = s.accel_flu_m_s2, s.gyro_flu_rad_s
+        x = self.x
+        rate = self._rate = ekf_predict(
+            x, self.P, self._F, self._work, q[1], dt, f[0], f[1], f[2], w[0], w[1], w[2]
+        )
+        x[8] = wrap_angle(float(x[8]))
         self._t = s.t_s
-        xs = self.kf.x[:, 0]
-        g = s.gyro_flu_rad_s
-        bg = xs[_BG : _BG + 3].tolist()
-        rate = (g[0] - bg[0], g[1] - bg[1], g[2] - bg[2])
-        self._rate = rate
-        a = math.exp(-2.0 * math.pi * c.gyro_cutoff_hz * dt)
+        lp_dt, a = self._gyro_lp_a
+        if lp_dt != dt:
+            a = math.exp(-2.0 * math.pi * c.gyro_cutoff_hz * dt)
+            self._gyro_lp_a = (dt, a)
         lp = self._rate_lp or rate
         self._rate_lp = (
             a * lp[0] + (1.0 - a) * rate[0],
             a * lp[1] + (1.0 - a) * rate[1],
             a * lp[2] + (1.0 - a) * rate[2],
         )
-        self._history.append((s.t_s, xs[0:6] - self._corr))
-        while self._history and self._history[0][0] < s.t_s - c.buffer_s:
-            self._history.popleft()
+        p0, p1, p2, p3, p4, p5 = x[0:6].tolist()
+        k0, k1, k2, k3, k4, k5 = self._corr.tolist()
+        h = self._history
+        h.append((s.t_s, (p0 - k0, p1 - k1, p2 - k2, p3 - k3, p4 - k4, p5 - k5)))
+        t_old = s.t_s - c.buffer_s
+        while h and h[0][0] < t_old:
+            h.popleft()
         self.fused["imu"] += 1
 
     def _jacobian(self, x: np.ndarray, dt: float, f: Vec3, w: Vec3) -> np.ndarray:
-        """F = d(propagate)/dx, analytic (R = Rz Ry Rx differentiated factor by factor)."""
-        phi, th, psi, bax, bay, baz, bgx, bgy, bgz = x[6:15].tolist()
-        fx, fy, fz = f[0] - bax, f[1] - bay, f[2] - baz
-        q, r_ = w[1] - bgy, w[2] - bgz  # the roll rate p does not enter F
-        sf, cf, st, ct, sp, cp = (
-            math.sin(phi),
-            math.cos(phi),
-            math.sin(th),
-            math.cos(th),
-            math.sin(psi),
-            math.cos(psi),
-        )
-        if abs(ct) < 1e-6:
-            ct = math.copysign(1e-6, ct)
-        tt = st / ct
-        # u = Rx f, v = Ry u, R f = Rz v
-        ux, uy, uz = fx, cf * fy - sf * fz, sf * fy + cf * fz
-        vx, vy = ct * ux + st * uz, uy  # v = Ry u; its z component does not enter F
-        dux = (0.0, -sf * fy - cf * fz, cf * fy - sf * fz)  # dRx/dphi f
-        d_phi_v = (ct * dux[0] + st * dux[2], dux[1], -st * dux[0] + ct * dux[2])
-        d_phi = (cp * d_phi_v[0] - sp * d_phi_v[1], sp * d_phi_v[0] + cp * d_phi_v[1], d_phi_v[2])
-        d_th_v = (-st * ux + ct * uz, 0.0, -ct * ux - st * uz)
-        d_th = (cp * d_th_v[0] - sp * d_th_v[1], sp * d_th_v[0] + cp * d_th_v[1], d_th_v[2])
-        d_psi = (-sp * vx - cp * vy, cp * vx - sp * vy, 0.0)
-        rm = rotation_matrix(phi, th, psi)
-        a = sf * q + cf * r_
-        F = self._eye.copy()
-        h2 = 0.5 * dt * dt
-        de_cols = np.array([d_phi, d_th, d_psi]).T  # d(R f)/d(phi, theta, psi)
-        rmat = np.array(rm)
-        F[0:3, 3:6] = self._eye3 * dt
-        F[3:6, 6:9] = de_cols * dt
-        F[0:3, 6:9] = de_cols * h2
-        F[3:6, _BA : _BA + 3] = rmat * -dt
-        F[0:3, _BA : _BA + 3] = rmat * -h2
-        # Euler kinematics T(phi, theta) w (eq. 3.3 inverted)
-        F[6, 6] += (cf * tt * q - sf * tt * r_) * dt
-        F[6, 7] += a / (ct * ct) * dt
-        F[7, 6] += (-sf * q - cf * r_) * dt
-        F[8, 6] += (cf * q - sf * r_) / ct * dt
-        F[8, 7] += a * st / (ct * ct) * dt
-        F[6, _BG], F[6, _BG + 1], F[6, _BG + 2] = -dt, -sf * tt * dt, -cf * tt * dt
-        F[7, _BG + 1], F[7, _BG + 2] = -cf * dt, sf * dt
-        F[8, _BG + 1], F[8, _BG + 2] = -sf / ct * dt, -cf / ct * dt
+        """F = d(propagate)/dx at x (16), analytic (`_jacobian_into`), as a new array."""
+        F = np.empty((N_STATES, N_STATES))
+        _jacobian_into(F, np.ascontiguousarray(x, dtype=float), dt, f[0], f[1], f[2], w[1], w[2])
         return F
 
     def _align(self, m: MagSample) -> None:
@@ -310,8 +475,8 @@ class NavigationEkf:
         psi = self._heading_from_mag(m.field_flu_gauss, phi, th)
         if psi is None:
             return
-        x = self.kf.x
-        x[6, 0], x[7, 0], x[8, 0] = phi, th, psi
+        x = self.x
+        x[6], x[7], x[8] = phi, th, psi
         self.aligned = True
 
     def _heading_from_mag(self, b: Vec3, phi: float, th: float) -> float | None:
@@ -336,26 +501,19 @@ class NavigationEkf:
         if m.t_s - self._last_mag_t < 1.0 / self.config.mag_fusion_rate_hz - 1e-6:
             return  # EKF2_MAG_RATE: fuse at most this often
         self._last_mag_t = m.t_s
-        x = self.kf.x
-        psi_m = self._heading_from_mag(m.field_flu_gauss, float(x[6, 0]), float(x[7, 0]))
+        x = self.x
+        phi, th, psi = x[6:9].tolist()
+        psi_m = self._heading_from_mag(m.field_flu_gauss, phi, th)
         if psi_m is None:  # NaN, implausible strength, or a vertical field: no heading in it
             self.rejected["mag"] += 1
             return
         r = np.array([[self.config.heading_noise**2]])
-        y = wrap_angle(psi_m - float(x[8, 0]))
-        if not self._gate(np.array([[y]]), self._h_yaw, r, self.config.heading_gate_sigma):
+        y = np.array([wrap_angle(psi_m - psi)])  # the heading residual, wrapped
+        if not ekf_gate(self.P, self._h_yaw, r, y, self.config.heading_gate_sigma):
             self.rejected["mag"] += 1
             return
-        prior = self.kf.x[0:6, 0].copy()
-        self.kf.update(
-            np.array([[psi_m]]),
-            lambda _x: self._h_yaw,
-            lambda _x: np.array([[_x[8, 0]]]),
-            R=r,
-            residual=lambda a, b: np.array([[wrap_angle(float(a[0, 0] - b[0, 0]))]]),
-        )
-        self._corr += self.kf.x[0:6, 0] - prior
-        self.kf.x[8, 0] = wrap_angle(float(self.kf.x[8, 0]))
+        ekf_update(x, self.P, self._corr, self._h_yaw, r, y)
+        x[8] = wrap_angle(float(x[8]))
         self.fused["mag"] += 1
 
     def fuse_baro(self, b: BaroSample) -> None:
@@ -364,24 +522,22 @@ class NavigationEkf:
         if not (math.isfinite(b.altitude_amsl_m) and math.isfinite(b.t_s)):
             self.rejected["baro"] += 1
             return
-        z = np.array([[b.altitude_amsl_m - self.frame.home_alt_m]])
+        z = b.altitude_amsl_m - self.frame.home_alt_m
         r = np.array([[self.config.baro_noise**2]])
-        y = z - self._h_baro @ self.kf.x
-        if not self._gate(y, self._h_baro, r, self.config.gate_sigma):
+        x = self.x
+        y = np.array([z - (float(x[2]) + float(x[_BB]))])  # h x = z + b_baro
+        if not ekf_gate(self.P, self._h_baro, r, y, self.config.gate_sigma):
             self.rejected["baro"] += 1
             if self._timed_out("baro", b.t_s):
                 # Diverged from the baro: height to the baro (offset kept), vertical speed to
                 # the last GPS velocity if there is one (else 0).
-                x = self.kf.x
-                x[2, 0] = float(z[0, 0]) - float(x[_BB, 0])
-                x[5, 0] = self._last_gps_vz
+                x[2] = z - float(x[_BB])
+                x[5] = self._last_gps_vz
                 self._reset_states((2, 5), (self.config.baro_noise**2, self.config.gps_vel_noise**2))
                 self.resets["baro"] += 1
             return
         self._reject_since["baro"] = None
-        prior = self.kf.x[0:6, 0].copy()
-        self.kf.update(z, lambda _x: self._h_baro, lambda _x: self._h_baro @ _x, R=r)
-        self._corr += self.kf.x[0:6, 0] - prior
+        ekf_update(x, self.P, self._corr, self._h_baro, r, y)
         self.fused["baro"] += 1
 
     def fuse_gps(self, g: GpsSample) -> None:
@@ -401,7 +557,7 @@ class NavigationEkf:
             self.rejected["gps"] += 1
             return
         vel = (g.velocity_ned_m_s[1], g.velocity_ned_m_s[0], -g.velocity_ned_m_s[2])
-        z = np.array([[pos[0]], [pos[1]], [pos[2]], [vel[0]], [vel[1]], [vel[2]]])
+        z = np.array([pos[0], pos[1], pos[2], vel[0], vel[1], vel[2]])
         c = self.config
         sh, sv = max(g.eph_m, c.gps_pos_noise), max(g.epv_m, c.gps_pos_noise)
         svel = max(g.speed_accuracy_m_s, c.gps_vel_noise)
@@ -410,7 +566,7 @@ class NavigationEkf:
             self._last_gps_vz = vel[2]
             # First fix: start position and velocity from it (the filter was only aligned in
             # attitude), as EKF2 resets to GNSS when it starts using it.
-            self.kf.x[0:6] = z
+            self.x[0:6] = z
             self._history.clear()
             self._last_gps_fused_t = g.t_s
             self.fused["gps"] += 1
@@ -419,10 +575,10 @@ class NavigationEkf:
         if past is None:
             return
         y = z - past
-        if not self._gate(y, self._h_gps, r, c.gate_sigma):
+        if not ekf_gate(self.P, self._h_gps, r, y, c.gate_sigma):
             self.rejected["gps"] += 1
             if self._timed_out("gps", g.t_s):  # diverged from GNSS: reset to it (EKF2)
-                self.kf.x[0:6] = z
+                self.x[0:6] = z
                 self._reset_states(range(6), np.diag(r).tolist())
                 self._history.clear()
                 self._last_gps_fused_t = g.t_s
@@ -431,12 +587,10 @@ class NavigationEkf:
         self._reject_since["gps"] = None
         self._last_gps_vz = vel[2]
         # Innovation against the buffered past state, correction applied to the current state.
-        prior = self.kf.x[0:6, 0].copy()
-        self.kf.update(z, lambda _x: self._h_gps, lambda _x: past, R=r)
+        # The buffered past moves with the same correction (kept as one cumulative offset, which
+        # the update adds to), so the next delayed fusion compares against corrected past states.
+        ekf_update(self.x, self.P, self._corr, self._h_gps, r, y)
         self._last_gps_fused_t = g.t_s
-        # The buffered past moves with the same correction (kept as one cumulative offset), so the
-        # next delayed fusion compares against corrected past states.
-        self._corr += self.kf.x[0:6, 0] - prior
         self.fused["gps"] += 1
 
     def fuse_on_ground(self, t_s: float, ground_height_m: float = 0.0) -> None:
@@ -456,12 +610,10 @@ class NavigationEkf:
         self._last_ground_t = t_s
         rows = 4
         h = self._h_ground
-        z = np.zeros((rows, 1))
-        z[3, 0] = ground_height_m
+        x = self.x
+        y = np.array([0.0 - x[3], 0.0 - x[4], 0.0 - x[5], ground_height_m - x[2]])  # z - h x
         r = np.diag([c.on_ground_vel_noise**2] * 3 + [c.on_ground_height_noise**2] * (rows - 3))
-        prior = self.kf.x[0:6, 0].copy()
-        self.kf.update(z, lambda _x: h, lambda _x: h @ _x, R=r)
-        self._corr += self.kf.x[0:6, 0] - prior
+        ekf_update(x, self.P, self._corr, h, r, y)
         self.fused["ground"] += 1
 
     def _timed_out(self, sensor: str, t_s: float) -> bool:
@@ -477,7 +629,7 @@ class NavigationEkf:
 
     def _reset_states(self, idx: Iterable[int], variances: Iterable[float]) -> None:
         """Decorrelate states idx from the rest and give them these variances (after a reset)."""
-        P = self.kf.P
+        P = self.P
         for i, var in zip(idx, variances):
             P[i, :] = 0.0
             P[:, i] = 0.0
@@ -488,64 +640,56 @@ class NavigationEkf:
         times); None if the history does not reach back that far."""
         h = self._history
         if not h:
-            return self.kf.x[0:6].copy()
+            return self.x[0:6].copy()
         past: np.ndarray | None
         if t_s <= h[0][0]:
-            past = h[0][1]
+            past = np.array(h[0][1])
         elif t_s >= h[-1][0]:
-            past = h[-1][1]
+            past = np.array(h[-1][1])
         else:
             past = None
             for i in range(len(h) - 1, 0, -1):  # the delay is short: search from the end
                 t0, t1 = h[i - 1][0], h[i][0]
                 if t0 <= t_s <= t1:
                     a = (t_s - t0) / (t1 - t0) if t1 > t0 else 0.0
-                    past = h[i - 1][1] + a * (h[i][1] - h[i - 1][1])
+                    h0, h1 = np.array(h[i - 1][1]), np.array(h[i][1])
+                    past = h0 + a * (h1 - h0)
                     break
             if past is None:
                 return None
-        return (past + self._corr).reshape(6, 1)
-
-    def _gate(self, y: np.ndarray, h: np.ndarray, r: np.ndarray, sigma: float) -> bool:
-        s = h @ self.kf.P @ h.T + r
-        try:
-            d2 = float((y.T @ np.linalg.solve(s, y))[0, 0])
-        except np.linalg.LinAlgError:
-            return False
-        return d2 <= sigma * sigma * int(y.shape[0])
+        return past + self._corr
 
     # -- output ----------------------------------------------------------------------------
     def state(self, t_s: float, rotor_speed_rad_s: Vec4 = (0.0, 0.0, 0.0, 0.0)) -> VehicleState:
         """The estimate at t_s: propagated from the last IMU time with the current velocity and
         rates (at most one IMU period, 4 ms), as a `VehicleState`."""
-        xs = self.kf.x[:, 0]
+        px, py, pz, vx, vy, vz, phi, th, psi = self.x[0:9].tolist()
         dt = 0.0 if self._t is None else min(max(0.0, t_s - self._t), 0.05)
         rate = self._rate_lp or self._rate
-        phi, th, psi = float(xs[6]), float(xs[7]), float(xs[8])
         de = euler_rates(phi, th, rate)
-        v = (float(xs[3]), float(xs[4]), float(xs[5]))
-        p = (float(xs[0]) + v[0] * dt, float(xs[1]) + v[1] * dt, float(xs[2]) + v[2] * dt)
+        v = (vx, vy, vz)
+        p = (px + vx * dt, py + vy * dt, pz + vz * dt)
         e = (phi + de[0] * dt, th + de[1] * dt, wrap_angle(psi + de[2] * dt))
         return VehicleState(t_s, p, v, e, de, rate, rotor_speed_rad_s)
 
     @property
     def x_vector(self) -> tuple[float, ...]:
         """The 16 states (module docstring's order), a copy."""
-        return tuple(self.kf.x[:, 0].tolist())
+        return tuple(self.x.tolist())
 
     @property
     def covariance(self) -> np.ndarray:
         """The 16 x 16 state covariance, a copy."""
-        return np.array(self.kf.P, dtype=float)
+        return np.array(self.P, dtype=float)
 
     @property
     def gyro_bias(self) -> Vec3:
-        xs = self.kf.x[:, 0]
+        xs = self.x
         return (float(xs[_BG]), float(xs[_BG + 1]), float(xs[_BG + 2]))
 
     @property
     def accel_bias(self) -> Vec3:
-        xs = self.kf.x[:, 0]
+        xs = self.x
         return (float(xs[_BA]), float(xs[_BA + 1]), float(xs[_BA + 2]))
 
 

@@ -64,14 +64,14 @@ def test_bad_samples_are_ignored_not_fatal():
     ekf.predict(ImuSample(0.0, 0.004, (0.0, 0.0, 9.81), (0.0, 0.0, 0.0)))
     ekf.fuse_mag(MagSample(0.0, (0.0, 0.36, 0.0)))
     assert ekf.aligned
-    before = ekf.kf.x.copy()
+    before = ekf.x.copy()
     ekf.predict(ImuSample(0.004, 0.004, (math.nan, 0.0, 9.81), (0.0, 0.0, 0.0)))
     ekf.predict(ImuSample(0.008, -1.0, (0.0, 0.0, 9.81), (0.0, 0.0, 0.0)))
     ekf.fuse_mag(MagSample(0.01, (math.inf, 0.0, 0.0)))
     ekf.fuse_baro(BaroSample(0.01, math.nan, math.nan))
     ekf.fuse_gps(GpsSample(0.01, math.nan, 37.0, 2450.0, (0.0, 0.0, 0.0)))
     ekf.fuse_gps(GpsSample(0.01, 10.42, 37.88, 2450.0, (math.nan, 0.0, 0.0)))
-    assert np.array_equal(before, ekf.kf.x)
+    assert np.array_equal(before, ekf.x)
     assert not ekf.healthy(0.01)  # no GPS fused yet
 
 
@@ -87,7 +87,7 @@ def test_heading_alignment_from_mag():
 def test_gps_outlier_is_gated():
     r = fly(hover, 10.0, skip_s=9.0)
     ekf = r["ekf"]
-    x0 = ekf.kf.x.copy()
+    x0 = ekf.x.copy()
     lat, lon, alt = FRAME.to_geodetic((50.0, 0.0, 5.0))
     ekf.fuse_gps(GpsSample(10.0, lat, lon, alt, (0.0, 0.0, 0.0)))
-    assert ekf.rejected["gps"] == 1 and np.array_equal(x0, ekf.kf.x)
+    assert ekf.rejected["gps"] == 1 and np.array_equal(x0, ekf.x)

@@ -47,7 +47,7 @@ def test_hostile_samples_are_rejected_counted_and_never_raise(kind, a, b, c):
         ekf.fuse_mag(MagSample(t + 0.2, (0.0, 0.0, 0.0)))  # zero-norm field
         n = 2
     assert sum(ekf.rejected.values()) - sum(before.values()) == n
-    assert np.isfinite(ekf.kf.x).all() and np.isfinite(ekf.kf.P).all()
+    assert np.isfinite(ekf.x).all() and np.isfinite(ekf.P).all()
     assert math.dist(ekf.state(t).position_m, _BASE.state(t).position_m) < 0.5
 
 
@@ -55,20 +55,20 @@ def test_persistent_rejection_resets_to_the_sensor():
     """A filter that has diverged from the baro (every innovation gated out for 5 s) resets its
     height to it instead of rejecting it forever (the integrators saw +40 m on the ground)."""
     ekf = _copy(_BASE)
-    z_true = float(ekf.kf.x[2, 0] + ekf.kf.x[15, 0])
-    ekf.kf.x[2, 0] += 40.0
-    ekf.kf.P[2, 2] = 1e-4  # over-confident, so the baro is gated out
+    z_true = float(ekf.x[2] + ekf.x[15])
+    ekf.x[2] += 40.0
+    ekf.P[2, 2] = 1e-4  # over-confident, so the baro is gated out
     t = 4.0
     while t < 10.0:
         ekf.fuse_baro(BaroSample(t, 1e5, FRAME.home_alt_m + z_true))
         t += 0.05
     assert ekf.resets["baro"] == 1
-    assert abs(ekf.kf.x[2, 0] + ekf.kf.x[15, 0] - z_true) < 0.05
+    assert abs(ekf.x[2] + ekf.x[15] - z_true) < 0.05
 
 
 def test_on_ground_constraint_stops_the_estimate_sinking():
     ekf = _copy(_BASE)
-    ekf.kf.x[2, 0], ekf.kf.x[5, 0] = -0.6, -0.3  # the report: EKF height -0.6 m on the ground
+    ekf.x[2], ekf.x[5] = -0.6, -0.3  # the report: EKF height -0.6 m on the ground
     for k in range(50):
         ekf.fuse_on_ground(4.0 + 0.02 * k)
     s = ekf.state(5.0)
