@@ -16,6 +16,14 @@ autopilot's process.
 
     python -m benchmarks.sitl_run            # table
     python -m benchmarks.sitl_run --json     # for machines; benchmarks.suite prints these rows too
+    python -m benchmarks.sitl_run --compare  # before / after, side by side (make bench runs it)
+
+`--compare [BASE]` flies the same survey with this tree and with commit BASE (default
+388131f, the last before the EKF kernels; `git archive`d into a temporary folder), each flight
+in its own fresh process, before and after alternating so both see the same load, on the EKF
+and on the true state; medians of `--repeats`. It then times the parts of one tick of this
+tree's EKF flight (`tick_parts`: the controller, the EKF, sensors, commander, MAVLink, plant,
+the rest) so the controller's share is known.
 """
 
 from __future__ import annotations
@@ -27,6 +35,7 @@ import sys
 import time
 from collections.abc import Callable
 from functools import partial
+from pathlib import Path
 from typing import Any
 
 from sitl.config import DEFAULT_CONTROLLER, AppConfig
@@ -156,6 +165,148 @@ def fly_survey_hil(
     return {"sim_s": hv.autopilot.t_s - t0, "wall_s": wall, "cpu_s": cpu, "finished": not cmd.armed}
 
 
+BASE_COMMIT = "388131f"  # the last commit before the EKF kernels (flightcore/estimation/ekf.py)
+
+# Run in each variant's tree (uses only fly_survey, which both trees have).
+_CHILD = r"""
+import json, sys
+from benchmarks.sitl_run import fly_survey
+controller, estimator = sys.argv[1], sys.argv[2]
+fly_survey(controller, estimator, limit_s=3.0)  # warm-up: imports, numba's cache
+print(json.dumps(fly_survey(controller, estimator)))
+"""
+
+
+def _extract(commit: str, dest: Path) -> Path | None:
+    """The packages of `commit` under dest; None if git cannot give it."""
+    import subprocess
+
+    root = Path(__file__).resolve().parent.parent
+    try:
+        archive = subprocess.run(
+            ["git", "-C", str(root), "archive", commit, "flightcore", "sitl", "mavlink_bridge", "benchmarks"],
+            check=True,
+            capture_output=True,
+        ).stdout
+        subprocess.run(["tar", "-x", "-C", str(dest)], input=archive, check=True, capture_output=True)
+    except (OSError, subprocess.CalledProcessError):
+        return None
+    return dest
+
+
+def _fly_in(tree: Path, controller: str, estimator: str) -> dict[str, Any]:
+    import os
+    import subprocess
+
+    env = dict(os.environ, PYTHONPATH=str(tree), OMP_NUM_THREADS="1")
+    proc = subprocess.run(
+        [sys.executable, "-c", _CHILD, controller, estimator],
+        env=env,
+        cwd=str(tree),
+        capture_output=True,
+        text=True,
+        check=False,
+    )
+    if proc.returncode != 0:
+        tail = (proc.stderr.strip().splitlines() or ["no output"])[-1]
+        raise RuntimeError(f"sitl run --controller {controller} --estimator {estimator} in {tree}: {tail}")
+    result: dict[str, Any] = json.loads(proc.stdout.strip().splitlines()[-1])
+    return result
+
+
+def compare(
+    base: str = BASE_COMMIT, repeats: int = 3, controller: str = DEFAULT_CONTROLLER
+) -> list[dict[str, Any]]:
+    """Before (commit `base`) and after (this tree), EKF and true state: one row each."""
+    import tempfile
+
+    root = Path(__file__).resolve().parent.parent
+    rows = []
+    with tempfile.TemporaryDirectory(prefix="sitl-run-base-") as tmp:
+        before = _extract(base, Path(tmp))
+        if before is None:
+            raise RuntimeError(f"git archive {base} failed: no 'before' tree to compare with")
+        for estimator in ("ekf", "truth"):
+            runs: dict[str, list[dict[str, Any]]] = {"before": [], "after": []}
+            for _ in range(repeats):
+                runs["before"].append(_fly_in(before, controller, estimator))
+                runs["after"].append(_fly_in(root, controller, estimator))
+            row: dict[str, Any] = {"vehicle": f"sitl run --controller {controller} --estimator {estimator}"}
+            for name, rs in runs.items():
+                sim = statistics.median(r["sim_s"] for r in rs)
+                row[f"rtf_{name}_wall"] = sim / statistics.median(r["wall_s"] for r in rs)
+                row[f"rtf_{name}_cpu"] = sim / statistics.median(r["cpu_s"] for r in rs)
+            row["speedup_cpu"] = row["rtf_after_cpu"] / row["rtf_before_cpu"]
+            row["finished"] = all(r["finished"] for rs in runs.values() for r in rs)
+            row["goal"] = 30.0 if estimator == "ekf" else ""
+            row["goal_met_cpu"] = row["rtf_after_cpu"] >= 30.0 if estimator == "ekf" else ""
+            rows.append(row)
+    return rows
+
+
+def tick_parts(
+    controller: str = DEFAULT_CONTROLLER, limit_s: float = MISSION_LIMIT_S
+) -> list[dict[str, Any]]:
+    """Where one tick of `sitl run` on the EKF goes (this process; wall time per simulated ms of
+    each part, timed by wrapping the parts' methods, so the total runs ~5 % slow). Parts nest:
+    "stack: the rest" is the flight stack's step minus its estimator, controller and commander."""
+    from flightcore.commander.commander import Commander
+    from flightcore.vehicle import estimator as est_mod
+    from flightcore.vehicle.stack import FlightStack
+    from sitl import app as app_mod
+
+    acc: dict[str, float] = {}
+    targets = [
+        (app_mod.VehicleApp, "_stack_task", "stack"),
+        (FlightStack, "_motors", "controller (+ mixer)"),
+        (est_mod.EkfEstimator, "observe", "EKF"),
+        (est_mod.EkfEstimator, "state", "EKF"),
+        (est_mod.EkfEstimator, "healthy", "EKF"),
+        (Commander, "update", "commander"),
+        (Commander, "observe_estimate", "commander"),
+        (app_mod.VehicleApp, "_mavlink_task", "MAVLink server (telemetry)"),
+        (app_mod.VehicleApp, "_plant_task", "plant"),
+        (app_mod.VehicleApp, "_sensor_task", "sensors"),
+        (app_mod.VehicleApp, "_battery_task", "battery"),
+    ]
+    saved = [(cls, name, cls.__dict__[name]) for cls, name, _ in targets]
+
+    def timed(fn: Callable[..., Any], label: str) -> Callable[..., Any]:
+        clock = time.perf_counter
+
+        def wrapper(*a: Any, **k: Any) -> Any:
+            t0 = clock()
+            try:
+                return fn(*a, **k)
+            finally:
+                acc[label] = acc.get(label, 0.0) + clock() - t0
+
+        return wrapper
+
+    try:
+        for cls, name, label in targets:
+            setattr(cls, name, timed(cls.__dict__[name], label))
+        fly_survey(controller, "ekf", limit_s=3.0)
+        acc.clear()
+        t0 = time.perf_counter()
+        r = fly_survey(controller, "ekf", limit_s=limit_s)
+        total = time.perf_counter() - t0
+    finally:
+        for cls, name, fn in saved:
+            setattr(cls, name, fn)
+    ticks_ms = (r["sim_s"] + 2.0) * 1000.0  # the alignment's 2 s are timed too
+    inner = acc["controller (+ mixer)"] + acc["EKF"] + acc["commander"]
+    parts = {k: v for k, v in acc.items() if k != "stack"}
+    parts["stack: the rest"] = acc["stack"] - inner
+    parts["run loop, the rest"] = total - sum(
+        v for k, v in acc.items() if k not in ("controller (+ mixer)", "EKF", "commander")
+    )
+    return [
+        {"part": k, "us_per_tick": 1e6 * v / ticks_ms, "share": v / total}
+        for k, v in sorted(parts.items(), key=lambda kv: -kv[1])
+    ]
+
+
 def _row(vehicle: str, fly: Callable[[float], dict[str, Any]], quick: bool, repeats: int) -> dict[str, Any]:
     """One table row: the medians of `repeats` flights (one when quick)."""
     runs = [fly(QUICK_S if quick else MISSION_LIMIT_S) for _ in range(1 if quick else repeats)]
@@ -205,7 +356,36 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--quick", action="store_true", help="20 s of the mission, once (smoke run)")
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--json", action="store_true")
+    ap.add_argument(
+        "--compare",
+        nargs="?",
+        const=BASE_COMMIT,
+        metavar="BASE",
+        help=f"before (commit BASE, default {BASE_COMMIT}) / after side by side, and the tick's parts",
+    )
     args = ap.parse_args(argv)
+    if args.compare:
+        import os
+
+        from benchmarks.suite import _table
+
+        load0 = os.getloadavg()[0]
+        rows = compare(args.compare, max(1, args.repeats))
+        parts = tick_parts()
+        load1 = os.getloadavg()[0]
+        if args.json:
+            json.dump(
+                {"rows": rows, "tick_parts": parts, "load_average_1min": [load0, load1]}, sys.stdout, indent=1
+            )
+            print()
+            return 0
+        print(
+            f"sitl run --speed 0, Table 6.1 survey, before ({args.compare}) / after, median of "
+            f"{max(1, args.repeats)} (simulated s per wall s and per CPU s):\n{_table(rows)}"
+        )
+        print(f"\nOne tick of this tree's EKF flight, by part:\n{_table(parts)}")
+        print(f"\n(load average {load0:.1f} at the start, {load1:.1f} at the end, {os.cpu_count()} cores)")
+        return 0
     rows = sitl_benchmark(args.quick, max(1, args.repeats))
     if args.json:
         json.dump(rows, sys.stdout, indent=1)

@@ -137,6 +137,7 @@ class VehicleServer:
             self._param_store(), self._send_on, self.broadcast, self.statustext, param_rate_per_s
         )
         self._snap: VehicleTelemetry | None = None
+        self._wanted_once: set[int] = set()  # one-shot requests waiting for a fresh snapshot
         self.unix_at_boot_usec = int(time.time() * 1e6)
         self._now_s = 0.0
         self._after_ack: list[tuple[Link, object, int]] = []
@@ -448,8 +449,15 @@ class VehicleServer:
             reply = tm.MAVLink_protocol_version_message()
         elif msgid == M.MAVLINK_MSG_ID_HEARTBEAT and t is not None:
             reply = HeartbeatState(t.mode, t.armed, bool(getattr(t, "failsafe", False))).message()
-        elif msgid in tm.BUILDERS and t is not None and tm.available(msgid, t):
-            reply = self._build(msgid, t)
+        elif msgid in tm.BUILDERS and t is not None:
+            if not tm.available(msgid, t):  # perhaps only left out of the snapshot: take a fresh one
+                self._wanted_once.add(msgid)
+                try:
+                    t = self._safe_telemetry()
+                finally:
+                    self._wanted_once.discard(msgid)
+            if t is not None and tm.available(msgid, t):
+                reply = self._build(msgid, t)
         elif msgid in _CAMERA_ONLY_REQUESTS:
             return CommandOutcome.UNSUPPORTED  # component 1 is not a camera (MAVSDK asks every component)
         if reply is None:
@@ -474,6 +482,12 @@ class VehicleServer:
         )
         self._after_ack.append((link, M.MAVLink_message_interval_message(msgid, us), AUTOPILOT_COMPONENT_ID))
         return CommandOutcome.ACCEPTED
+
+    def wants(self, msgid: int) -> bool:
+        """Some link streams `msgid`, or a one-shot request for it is being answered: a backend
+        may leave out of its snapshot what is costly to compute and nobody wants (sitl's ground
+        truth, for example)."""
+        return msgid in self._wanted_once or any(msgid in s.interval_s for s in self._schedules.values())
 
     def stream_interval_us(self, link_name: str, msgid: int) -> int:
         return self._schedules[link_name].interval_us(msgid)

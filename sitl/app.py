@@ -31,6 +31,7 @@ import time
 import traceback
 from collections.abc import Callable
 from dataclasses import dataclass, field, fields, is_dataclass, replace
+from functools import partial
 from pathlib import Path
 from typing import TYPE_CHECKING, TextIO
 
@@ -126,15 +127,26 @@ class GroundTruthBackend:
     (streamed as HIL_STATE_QUATERNION on request, as PX4 SITL streams its ground truth): what a
     simulated camera photographs from (`survey capture --camera sim`)."""
 
-    def __init__(self, commander: Commander, true_state: Callable[[], VehicleState]) -> None:
+    def __init__(
+        self,
+        commander: Commander,
+        true_state: Callable[[], VehicleState],
+        wants_truth: Callable[[], bool] = lambda: True,
+    ) -> None:
         self._commander = commander
         self._true_state = true_state
+        # Whether anyone streams or asked for HIL_STATE_QUATERNION (VehicleServer.wants): the
+        # truth's geodetic conversion and copy of the snapshot were a sixth of the MAVLink
+        # server's time at 100 polls a second, for a stream that is off by default.
+        self.wants_truth = wants_truth
 
     def __getattr__(self, name: str):
         return getattr(self._commander, name)
 
     def telemetry(self):
         snap = self._commander.telemetry()
+        if not self.wants_truth():
+            return snap
         st = self._true_state()
         try:
             lat, lon, alt = self._commander.frame.to_geodetic(st.position_m)
@@ -370,14 +382,18 @@ class VehicleApp:
         )
         links = [replace(links[0], bind_port=c.gcs_local_port), replace(links[1], bind_port=c.api_local_port)]
         from mavlink_bridge.camera import CameraConfig
+        from mavlink_bridge.telemetry import M
 
-        return VehicleServer(
-            GroundTruthBackend(self.commander, lambda: self._true),
+        backend = GroundTruthBackend(self.commander, lambda: self._true)
+        server = VehicleServer(
+            backend,
             links,
             camera=CameraConfig() if c.camera == "hero9" else None,
             tlog=c.tlog_path,
             system_id=c.system_id,
         )
+        backend.wants_truth = partial(server.wants, M.MAVLINK_MSG_ID_HIL_STATE_QUATERNION)
+        return server
 
     def _build_schedule(self) -> None:
         s = self.scheduler
@@ -416,7 +432,12 @@ class VehicleApp:
         frame, self._frame = self._frame, None
         if self.sensors is not None:  # the simulated ESCs report the rotors' speeds every tick
             esc = EscSample(t_s, self._true.rotor_speed_rad_s)
-            frame = SensorFrame(esc=esc) if frame is None else replace(frame, esc=esc)
+            # built directly: dataclasses.replace costs more than the rest of this task
+            frame = (
+                SensorFrame(esc=esc)
+                if frame is None
+                else SensorFrame(frame.imu, frame.gps, frame.baro, frame.mag, esc)
+            )
         self._rotor_cmd = self.stack.step(t_s, frame, self._true)
 
     def _log_task(self, t_s: float) -> None:

@@ -157,24 +157,53 @@ def earth_field_enu(mag: MagNoise) -> Vec3:
     return (h * math.sin(d), h * math.cos(d), -mag.strength_gauss * math.sin(i))
 
 
+class _Normals:
+    """Standard normal draws of one generator, taken in order but drawn in blocks: numpy's
+    per-call cost (~1.5 us) was most of a sensor sample's. Block draws are the same numbers
+    in the same order as draw-by-draw `rng.normal(0, 1, n)` calls (numpy's Generator keeps no
+    state between calls beyond its bit generator), so every sample is what it was."""
+
+    BLOCK = 1024
+
+    def __init__(self, rng: np.random.Generator) -> None:
+        self.rng = rng
+        self._buf: list[float] = []
+        self._i = 0
+
+    def take(self, n: int) -> list[float]:
+        i = self._i
+        if i + n > len(self._buf):
+            self._buf = self._buf[i:] + self.rng.standard_normal(self.BLOCK).tolist()
+            i = 0
+        self._i = i + n
+        return self._buf[i : i + n]
+
+    def one(self) -> float:
+        return self.take(1)[0]
+
+
 class _GaussMarkov:
     """First-order Gauss-Markov bias per axis, exact discretisation (Maybeck 4-114)."""
 
-    def __init__(
-        self, rng: np.random.Generator, turn_on_sigma: float, random_walk: float, tau_s: float
-    ) -> None:
-        self.rng = rng
+    def __init__(self, normals: _Normals, turn_on_sigma: float, random_walk: float, tau_s: float) -> None:
+        self.normals = normals
         self.random_walk = random_walk
         self.tau_s = tau_s
-        self.value = [float(v) for v in rng.normal(0.0, 1.0, 3) * turn_on_sigma]
+        self.value = [v * turn_on_sigma for v in normals.take(3)]
+        self._dt_s = math.nan  # the last step's dt and its (phi, sigma): the IMU's dt is constant
+        self._phi_sigma = (1.0, 0.0)
 
     def step(self, dt_s: float) -> list[float]:
         if self.random_walk > 0.0 and dt_s > 0.0:
-            phi = math.exp(-dt_s / self.tau_s)
-            # steady-state variance of the process = rw^2 tau / 2
-            sigma = self.random_walk * math.sqrt(self.tau_s / 2.0 * (1.0 - phi * phi))
-            draw = self.rng.normal(0.0, 1.0, 3)
-            self.value = [phi * v + sigma * float(d) for v, d in zip(self.value, draw)]
+            if dt_s != self._dt_s:
+                phi = math.exp(-dt_s / self.tau_s)
+                # steady-state variance of the process = rw^2 tau / 2
+                self._phi_sigma = (phi, self.random_walk * math.sqrt(self.tau_s / 2.0 * (1.0 - phi * phi)))
+                self._dt_s = dt_s
+            phi, sigma = self._phi_sigma
+            d = self.normals.take(3)
+            v = self.value
+            self.value = [phi * v[0] + sigma * d[0], phi * v[1] + sigma * d[1], phi * v[2] + sigma * d[2]]
         return self.value
 
 
@@ -186,14 +215,15 @@ class SensorSuite:
         self.config = config
         self.frame = frame
         self.rng = np.random.default_rng(seed)
+        self._normals = n = _Normals(self.rng)
         c = config
         self._gyro_bias = _GaussMarkov(
-            self.rng, c.imu.gyro_turn_on_sigma, c.imu.gyro_bias_random_walk, c.imu.gyro_bias_tau_s
+            n, c.imu.gyro_turn_on_sigma, c.imu.gyro_bias_random_walk, c.imu.gyro_bias_tau_s
         )
         self._accel_bias = _GaussMarkov(
-            self.rng, c.imu.accel_turn_on_sigma, c.imu.accel_bias_random_walk, c.imu.accel_bias_tau_s
+            n, c.imu.accel_turn_on_sigma, c.imu.accel_bias_random_walk, c.imu.accel_bias_tau_s
         )
-        self._mag_bias = _GaussMarkov(self.rng, 0.0, c.mag.bias_random_walk, c.mag.bias_tau_s)
+        self._mag_bias = _GaussMarkov(n, 0.0, c.mag.bias_random_walk, c.mag.bias_tau_s)
         self._field_enu = earth_field_enu(c.mag)
         self._next: dict[str, float | None] = {"imu": None, "gps": None, "baro": None, "mag": None}
         self._imu_prev: VehicleState | None = None
@@ -233,23 +263,28 @@ class SensorSuite:
             prev = self._imu_prev
             if prev is not None and t > prev.t_s:
                 dt = t - prev.t_s
-                acc = tuple((s.velocity_m_s[i] - prev.velocity_m_s[i]) / dt for i in range(3))
+                v1, v0 = s.velocity_m_s, prev.velocity_m_s
                 gb = self._gyro_bias.step(dt)
                 ab = self._accel_bias.step(dt)
-                f_world = (acc[0], acc[1], acc[2] + GRAVITY_M_S2)
+                f_world = ((v1[0] - v0[0]) / dt, (v1[1] - v0[1]) / dt, (v1[2] - v0[2]) / dt + GRAVITY_M_S2)
                 f_body = world_to_body(r, f_world)
                 sg = c.imu.gyro_noise_density * math.sqrt(1.0 / dt)
                 sa = c.imu.accel_noise_density * math.sqrt(1.0 / dt)
-                ng = self.rng.normal(0.0, 1.0, 3)
-                na = self.rng.normal(0.0, 1.0, 3)
-                gyro = tuple(s.body_rate_rad_s[i] + gb[i] + sg * float(ng[i]) for i in range(3))
-                accel = tuple(f_body[i] + ab[i] + sa * float(na[i]) for i in range(3))
-                imu.append(ImuSample(t, dt, accel, gyro))  # type: ignore[arg-type]
+                ng = self._normals.take(3)
+                na = self._normals.take(3)
+                w = s.body_rate_rad_s
+                gyro = (w[0] + gb[0] + sg * ng[0], w[1] + gb[1] + sg * ng[1], w[2] + gb[2] + sg * ng[2])
+                accel = (
+                    f_body[0] + ab[0] + sa * na[0],
+                    f_body[1] + ab[1] + sa * na[1],
+                    f_body[2] + ab[2] + sa * na[2],
+                )
+                imu.append(ImuSample(t, dt, accel, gyro))
             self._imu_prev = s
         # --- GPS (measured now, delivered after the delay) ---------------------------------
         if self._due("gps", t, c.gps.rate_hz):
             g = c.gps
-            n = self.rng.normal(0.0, 1.0, 6)
+            n = self._normals.take(6)
             x = s.position_m[0] + g.horizontal_sigma_m * float(n[0])
             y = s.position_m[1] + g.horizontal_sigma_m * float(n[1])
             z = s.position_m[2] + g.vertical_sigma_m * float(n[2])
@@ -277,15 +312,19 @@ class SensorSuite:
         self._baro_drift_pa += c.baro.drift_pa_s * dt_any
         if self._due("baro", t, c.baro.rate_hz):
             alt = self.frame.home_alt_m + s.position_m[2]
-            p = pressure_at_altitude(alt) + self._baro_drift_pa + c.baro.noise_pa * float(self.rng.normal())
+            p = pressure_at_altitude(alt) + self._baro_drift_pa + c.baro.noise_pa * self._normals.one()
             baro.append(BaroSample(t, p, altitude_at_pressure(p)))
         # --- magnetometer ------------------------------------------------------------------
         if self._due("mag", t, c.mag.rate_hz):
             dtm = 1.0 / c.mag.rate_hz
             mb = self._mag_bias.step(dtm)
             sm = c.mag.noise_density_gauss * math.sqrt(c.mag.rate_hz)
-            nm = self.rng.normal(0.0, 1.0, 3)
+            nm = self._normals.take(3)
             fb = world_to_body(r, self._field_enu)
-            mag.append(MagSample(t, tuple(fb[i] + mb[i] + sm * float(nm[i]) for i in range(3))))  # type: ignore[arg-type]
+            mag.append(
+                MagSample(
+                    t, (fb[0] + mb[0] + sm * nm[0], fb[1] + mb[1] + sm * nm[1], fb[2] + mb[2] + sm * nm[2])
+                )
+            )
         self._last_t = t
         return SensorFrame(tuple(imu), tuple(gps), tuple(baro), tuple(mag))
