@@ -61,11 +61,13 @@ test: $(STAMP_VISION) lint
 	$(PY) -m pytest -n 2 -q
 
 # Flight core and per-package sections, the flight core before/after its compiled kernels
-# (benchmarks/flight_core.py, side by side), then the scale-out engines (benchmarks/scale.py:
-# sweep flights/min and batch-counting images/s, serial vs Ray, peak memory).
+# (benchmarks/flight_core.py, side by side), `sitl run` on the EKF before/after its kernels and
+# the parts of its tick (benchmarks/sitl_run.py --compare), then the scale-out engines
+# (benchmarks/scale.py: sweep flights/min and batch-counting images/s, serial vs Ray, peak memory).
 bench: $(STAMP_VISION)
 	$(PY) -m benchmarks.suite
 	$(PY) -m benchmarks.flight_core
+	$(PY) -m benchmarks.sitl_run --compare
 	$(PY) -m benchmarks.scale
 
 # docs/reproduction.md: the EKF flights of `sitl run` first (JSON), then every flight-core flight,

@@ -227,8 +227,7 @@ class VehicleServer:
             self._counts["telemetry_errors"] += 1
             snap = None
         if snap is not None:
-            # SYSTEM_TIME: the vehicle's UTC is the wall clock at boot plus its own (simulated) time.
-            self._snap = replace(snap, time_unix_usec=self.unix_at_boot_usec + snap.time_boot_ms * 1000)
+            self._snap = snap  # SYSTEM_TIME's UTC is stamped when that message is built (_build)
         self._events(now_s)
         if self._snap is not None:
             self._beat(now_s, self._snap)
@@ -251,7 +250,7 @@ class VehicleServer:
         cache: dict[int, object] = {}
         for link in self.links:
             for msgid in self._schedules[link.name].due(now_s):
-                if not tm.available(msgid, t):
+                if not self._available(msgid, t):
                     continue
                 msg = cache.get(msgid)
                 if msg is None:
@@ -261,10 +260,18 @@ class VehicleServer:
                     cache[msgid] = msg
                 link.send(msg)
 
+    def _available(self, msgid: int, t: VehicleTelemetry) -> bool:
+        # SYSTEM_TIME is always available: _build stamps the time (tm.available asks for it).
+        return msgid == M.MAVLINK_MSG_ID_SYSTEM_TIME or tm.available(msgid, t)
+
     def _build(self, msgid: int, t: VehicleTelemetry) -> MAVLinkMessage | None:
         try:
             if msgid == M.MAVLINK_MSG_ID_SYS_STATUS:
                 return tm.sys_status(t, self.bad_frames)
+            if msgid == M.MAVLINK_MSG_ID_SYSTEM_TIME:
+                # The vehicle's UTC is the wall clock at boot plus its own (simulated) time. Stamped
+                # here, at SYSTEM_TIME's rate, not on every poll's snapshot (a copy of ~40 fields).
+                t = replace(t, time_unix_usec=self.unix_at_boot_usec + t.time_boot_ms * 1000)
             return tm.BUILDERS[msgid](t)
         except Exception:
             self._counts["build_errors"] += 1
@@ -450,13 +457,13 @@ class VehicleServer:
         elif msgid == M.MAVLINK_MSG_ID_HEARTBEAT and t is not None:
             reply = HeartbeatState(t.mode, t.armed, bool(getattr(t, "failsafe", False))).message()
         elif msgid in tm.BUILDERS and t is not None:
-            if not tm.available(msgid, t):  # perhaps only left out of the snapshot: take a fresh one
+            if not self._available(msgid, t):  # perhaps only left out of the snapshot: take a fresh one
                 self._wanted_once.add(msgid)
                 try:
                     t = self._safe_telemetry()
                 finally:
                     self._wanted_once.discard(msgid)
-            if t is not None and tm.available(msgid, t):
+            if t is not None and self._available(msgid, t):
                 reply = self._build(msgid, t)
         elif msgid in _CAMERA_ONLY_REQUESTS:
             return CommandOutcome.UNSUPPORTED  # component 1 is not a camera (MAVSDK asks every component)

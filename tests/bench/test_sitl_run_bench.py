@@ -3,6 +3,8 @@ asserted here)."""
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import pytest
 
 from benchmarks.sitl_run import _row, fly_survey, fly_survey_hil, sitl_benchmark
@@ -48,3 +50,24 @@ def test_fly_survey_reports_an_unfinished_mission_honestly():
 def test_hil_pair_flies_the_same_mission_over_tcp():
     r = fly_survey_hil("stsmc", "ekf", limit_s=5.0, transport="tcp")
     assert not r["finished"] and abs(r["sim_s"] - 3.0) < 0.01
+
+
+def test_tick_parts_add_up_to_the_tick_and_restore_the_methods():
+    from benchmarks.sitl_run import _extract, tick_parts
+    from sitl.app import VehicleApp
+
+    before = VehicleApp.__dict__["_stack_task"]
+    parts = tick_parts("stsmc", limit_s=4.0)
+    assert VehicleApp.__dict__["_stack_task"] is before  # the timers are gone again
+    names = {p["part"] for p in parts}
+    assert {
+        "controller (+ mixer)",
+        "EKF",
+        "MAVLink server (telemetry)",
+        "plant",
+        "sensors",
+        "commander",
+    } <= names
+    assert sum(p["share"] for p in parts) == pytest.approx(1.0, abs=1e-9)
+    assert all(p["us_per_tick"] > 0.0 for p in parts)
+    assert _extract("no-such-commit-0000", Path("/nonexistent")) is None

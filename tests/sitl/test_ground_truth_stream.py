@@ -41,3 +41,22 @@ def test_one_shot_request_takes_a_fresh_snapshot_with_the_truth():
         assert not server.wants(TRUTH)  # only for that request
         server._flush_after_ack()  # the reply goes out after the ACK (poll does this per message)
         assert gcs.counters.messages_out["HIL_STATE_QUATERNION"] == 1
+
+
+def test_system_time_is_stamped_when_built_with_the_wall_clock_at_boot():
+    with _app() as app:
+        app.run_until(0.5)
+        server = app.server
+        snap = server._snap
+        assert snap is not None and snap.time_unix_usec == 0  # the snapshot is the backend's, uncopied
+        msg = server._build(M.MAVLINK_MSG_ID_SYSTEM_TIME, snap)
+        assert msg.time_unix_usec == server.unix_at_boot_usec + snap.time_boot_ms * 1000
+        assert msg.time_boot_ms == snap.time_boot_ms
+        gcs = server.links[0]
+        cmd = Command(
+            M.MAV_CMD_REQUEST_MESSAGE, (float(M.MAVLINK_MSG_ID_SYSTEM_TIME), 0, 0, 0, 0, 0, 0), (255, 190)
+        )
+        assert (
+            server.request_message(gcs, M.MAVLINK_MSG_ID_SYSTEM_TIME, cmd.params, cmd)
+            == CommandOutcome.ACCEPTED
+        )
