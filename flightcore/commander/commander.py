@@ -76,7 +76,16 @@ _FORCE, _YAW_IGN, _YAW_RATE_IGN = 512, 1024, 2048  # afx..afz are a force; ignor
 
 
 def _finite(*values: object) -> bool:
-    return all(isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) for v in values)
+    """Every value is a finite real number (not a bool). Plain floats take the short path: the
+    commander checks a whole state (16 values) per estimate, 500 times a second."""
+    isfinite = math.isfinite
+    for v in values:
+        if type(v) is float:
+            if not isfinite(v):
+                return False
+        elif not (isinstance(v, (int, float)) and not isinstance(v, bool) and isfinite(v)):
+            return False
+    return True
 
 
 def _given(v: object) -> TypeGuard[float]:

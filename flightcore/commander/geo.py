@@ -9,6 +9,7 @@ Altitudes are treated as heights above the WGS-84 ellipsoid; we call them AMSL a
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 
@@ -66,6 +67,19 @@ def ecef_to_geodetic(x_m: float, y_m: float, z_m: float) -> tuple[float, float, 
     return math.degrees(lat), math.degrees(lon), alt
 
 
+@functools.lru_cache(maxsize=16)
+def _basis_at(lat_deg: float, lon_deg: float, alt_m: float) -> tuple[Vec3, Vec3, Vec3, Vec3]:
+    """East, north, up unit vectors and the origin in ECEF of the frame at that home. Cached:
+    a vehicle converts against the same home hundreds of times a second (telemetry, GPS)."""
+    lat, lon = math.radians(lat_deg), math.radians(lon_deg)
+    sl, cl, so, co = math.sin(lat), math.cos(lat), math.sin(lon), math.cos(lon)
+    east = (-so, co, 0.0)
+    north = (-sl * co, -sl * so, cl)
+    up = (cl * co, cl * so, sl)
+    origin = geodetic_to_ecef(lat_deg, lon_deg, alt_m)
+    return east, north, up, origin
+
+
 @dataclass(frozen=True, slots=True)
 class LocalFrame:
     """A local ENU tangent frame anchored at `home` (degrees, metres)."""
@@ -78,13 +92,7 @@ class LocalFrame:
         _check(self.home_lat_deg, self.home_lon_deg, self.home_alt_m)
 
     def _basis(self) -> tuple[Vec3, Vec3, Vec3, Vec3]:
-        lat, lon = math.radians(self.home_lat_deg), math.radians(self.home_lon_deg)
-        sl, cl, so, co = math.sin(lat), math.cos(lat), math.sin(lon), math.cos(lon)
-        east = (-so, co, 0.0)
-        north = (-sl * co, -sl * so, cl)
-        up = (cl * co, cl * so, sl)
-        origin = geodetic_to_ecef(self.home_lat_deg, self.home_lon_deg, self.home_alt_m)
-        return east, north, up, origin
+        return _basis_at(self.home_lat_deg, self.home_lon_deg, self.home_alt_m)
 
     def to_local(self, lat_deg: float, lon_deg: float, alt_m: float) -> Vec3:
         """Geodetic -> (x East, y North, z Up) metres from home. Raises GeoError on bad input."""
