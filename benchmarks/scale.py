@@ -293,8 +293,13 @@ def _table(rows: list[dict]) -> str:
 def render(result: dict) -> str:
     lines = [
         f"Measured by `python -m benchmarks.scale{result['args']}` (part of `make bench`) "
-        f"on {result['cpu_count']} CPUs, load average {result['load_average_1min']:.1f} "
-        f"at the start, Python {result['python']}, ray {result['ray_version']}; "
+        f"on {result['cpu_count']} CPUs, load average {result['load_average_1min']:.1f} at the start"
+        + (
+            f" and {result['load_average_1min_end']:.1f} at the end"
+            if "load_average_1min_end" in result
+            else ""
+        )
+        + f", Python {result['python']}, ray {result['ray_version']}; "
         "wall times include each engine's start-up.",
         "",
     ]
@@ -368,6 +373,7 @@ def main(argv: list[str] | None = None) -> int:
     if args.only in (None, "counting"):
         say(f"scale: batch counting, {images} photos, serial vs Ray ...")
         result["counting"] = counting_rows(args.cpus, images)
+    result["load_average_1min_end"] = os.getloadavg()[0]
     (_work_dir("results") / "last.json").write_text(json.dumps(result, indent=1))
     if args.json:
         print(json.dumps(result, indent=1))
