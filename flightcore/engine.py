@@ -70,7 +70,10 @@ def ray_session(
     if address is None:  # a local cluster: its size is ours to fix
         kwargs.update(num_cpus=num_cpus or os.cpu_count() or 1, num_gpus=num_gpus or 0)
     try:
-        ray.init(address=address, **kwargs)
+        # "local": always a new cluster. With address=None, ray.init attaches to whatever cluster
+        # another process on this machine last started (/tmp/ray/ray_current_cluster) and then
+        # refuses num_cpus; a shared machine's other jobs must never be joined by accident.
+        ray.init(address="local" if address is None else address, **kwargs)
     except Exception as exc:  # ConnectionError, RuntimeError, ValueError from a bad address
         raise EngineError(
             f"cannot start or reach a Ray cluster{f' at {address}' if address else ''}: {exc}"

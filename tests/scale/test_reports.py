@@ -133,3 +133,38 @@ def test_serial_sweep_runs_without_ray_and_flightcore_imports_no_sitl(tmp_path):
     assert proc.returncode == 0, proc.stderr
     out = json.loads(proc.stdout)
     assert out["timing"]["flown"] == 2 and out["summary"][0]["flights"] == 2
+
+
+class _FakeRay:
+    """Records ray.init's arguments (flightcore.engine.ray_session's contract, no cluster)."""
+
+    def __init__(self) -> None:
+        self.init_kwargs: dict = {}
+        self.shut_down = False
+
+    def is_initialized(self) -> bool:
+        return False
+
+    def init(self, **kwargs) -> None:
+        self.init_kwargs = kwargs
+
+    def shutdown(self) -> None:
+        self.shut_down = True
+
+
+def test_ray_session_without_address_starts_its_own_cluster(monkeypatch):
+    """Never the cluster another process on the machine started: ray.init(address=None) would
+    join that one (and refuse num_cpus), so no address means address="local"."""
+    from flightcore import engine
+
+    fake = _FakeRay()
+    monkeypatch.setattr(engine, "import_ray", lambda: fake)
+    monkeypatch.delenv("RAY_ADDRESS", raising=False)
+    with engine.ray_session(num_cpus=2):
+        assert fake.init_kwargs["address"] == "local" and fake.init_kwargs["num_cpus"] == 2
+    assert fake.shut_down
+    fake = _FakeRay()
+    monkeypatch.setattr(engine, "import_ray", lambda: fake)
+    monkeypatch.setenv("RAY_ADDRESS", "ray://head:10001")
+    with engine.ray_session(num_cpus=2):
+        assert fake.init_kwargs["address"] == "ray://head:10001" and "num_cpus" not in fake.init_kwargs
