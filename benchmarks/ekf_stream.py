@@ -25,6 +25,7 @@ from typing import Any
 import numpy as np
 
 from flightcore.estimation.samples import BaroSample, GpsSample, ImuSample, MagSample, SensorFrame
+from flightcore.vehicle.estimator import EkfEstimator
 
 DEFAULT_OUT = Path(__file__).resolve().parent.parent / "tests" / "estimation" / "ekf_stream.npz"
 X_STRIDE = 5  # state vector after every 5th IMU sample
@@ -129,6 +130,8 @@ def record(duration_s: float, seed: int = 0) -> tuple[list[Call], tuple[float, f
     app = VehicleApp(AppConfig(speed=0.0, network=False, estimator="ekf", seed=seed), status_stream=None)
     calls: list[Call] = []
     inner = app.stack.estimator
+    if not isinstance(inner, EkfEstimator):
+        raise RuntimeError(f"sitl run built a {type(inner).__name__}, not the EKF")
 
     class Recorder:
         name = inner.name
@@ -163,14 +166,14 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--duration", type=float, default=30.0, help="simulated seconds (default 30)")
     args = ap.parse_args(argv)
     from flightcore.commander.geo import LocalFrame
-    from flightcore.vehicle.estimator import EkfEstimator
 
     calls, home, live = record(args.duration)
     est = EkfEstimator(LocalFrame(*home))
     answers = replay(decode(encode(calls)), est)
     if not np.array_equal(live, np.array(est.ekf.x_vector)):  # the stream must be what the EKF saw
         raise SystemExit("replaying the recorded stream does not reproduce the live filter's state")
-    np.savez_compressed(args.out, home=np.array(home), **encode(calls), **answers)
+    arrays: dict[str, Any] = {"home": np.array(home), **encode(calls), **answers}
+    np.savez_compressed(args.out, **arrays)
     print(
         f"{args.out}: {len(calls)} calls, {len(answers['x'])} states, {len(answers['p_upper'])} covariances"
     )

@@ -3,7 +3,8 @@
 filterpy's `ExtendedKalmanFilter` (the sketch in docs/references.md C5.2) as compiled kernels
 over preallocated arrays (`ekf_predict`, `ekf_gate`, `ekf_update`; flightcore.jit: numba where
 installed, else the same Python), held to filterpy's own answers by
-tests/estimation/test_ekf_kernels.py; in our frames: world ENU, body FLU, ZYX Euler angles (the thesis's 12-state attitude, eq. 3.1).
+tests/estimation/test_ekf_kernels.py; in our frames: world ENU, body FLU, ZYX Euler angles
+(the thesis's 12-state attitude, eq. 3.1).
 
 State x (16): position p (3, m, ENU from home), velocity v (3, m/s), Euler angles e = (phi,
 theta, psi) (3, rad), accelerometer bias b_a (3, m/s^2, body), gyro bias b_g (3, rad/s, body),
