@@ -17,7 +17,8 @@ workers is not counted three times):
 
 Wall times include each engine's start-up (that is what a user waits for). The machine is
 shared: ratios from one run mean more than absolute numbers. ``--doc docs/scale.md`` rewrites
-the measured section of that page. ``--quick``: small sizes, a smoke run.
+the measured section of that page (``--from-json FILE``: from a result it saved, without
+measuring again). ``--quick``: small sizes, a smoke run.
 """
 
 from __future__ import annotations
@@ -339,10 +340,29 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--only", choices=("sweep", "counting", "ray"))
     ap.add_argument("--json", action="store_true")
     ap.add_argument("--doc", type=Path, help="rewrite the measured section of this page")
+    ap.add_argument(
+        "--from-json",
+        type=Path,
+        metavar="FILE",
+        help="render (and with --doc splice) a result this command saved (--json output or "
+        ".cache/bench-scale/results/last.json) instead of measuring",
+    )
     ap.add_argument("--child", nargs=2, metavar=("KIND", "JSON"), help=argparse.SUPPRESS)
     args = ap.parse_args(argv)
     if args.child:
         print(json.dumps(CHILDREN[args.child[0]](**json.loads(args.child[1]))))
+        return 0
+    if args.from_json:
+        try:
+            saved = json.loads(args.from_json.read_text())
+            text = render(saved)
+        except (OSError, ValueError, KeyError, TypeError) as exc:
+            raise SystemExit(
+                f"--from-json {args.from_json}: not a saved benchmarks.scale result ({exc})"
+            ) from None
+        print(text)
+        if args.doc:
+            splice(args.doc, text)
         return 0
     try:
         import ray
