@@ -17,7 +17,8 @@ workers is not counted three times):
 
 Wall times include each engine's start-up (that is what a user waits for). The machine is
 shared: ratios from one run mean more than absolute numbers. ``--doc docs/scale.md`` rewrites
-the measured section of that page. ``--quick``: small sizes, a smoke run.
+the measured section of that page (``--from-json FILE``: from a result it saved, without
+measuring again). ``--quick``: small sizes, a smoke run.
 """
 
 from __future__ import annotations
@@ -293,8 +294,13 @@ def _table(rows: list[dict]) -> str:
 def render(result: dict) -> str:
     lines = [
         f"Measured by `python -m benchmarks.scale{result['args']}` (part of `make bench`) "
-        f"on {result['cpu_count']} CPUs, load average {result['load_average_1min']:.1f} "
-        f"at the start, Python {result['python']}, ray {result['ray_version']}; "
+        f"on {result['cpu_count']} CPUs, load average {result['load_average_1min']:.1f} at the start"
+        + (
+            f" and {result['load_average_1min_end']:.1f} at the end"
+            if "load_average_1min_end" in result
+            else ""
+        )
+        + f", Python {result['python']}, ray {result['ray_version']}; "
         "wall times include each engine's start-up.",
         "",
     ]
@@ -334,10 +340,29 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--only", choices=("sweep", "counting", "ray"))
     ap.add_argument("--json", action="store_true")
     ap.add_argument("--doc", type=Path, help="rewrite the measured section of this page")
+    ap.add_argument(
+        "--from-json",
+        type=Path,
+        metavar="FILE",
+        help="render (and with --doc splice) a result this command saved (--json output or "
+        ".cache/bench-scale/results/last.json) instead of measuring",
+    )
     ap.add_argument("--child", nargs=2, metavar=("KIND", "JSON"), help=argparse.SUPPRESS)
     args = ap.parse_args(argv)
     if args.child:
         print(json.dumps(CHILDREN[args.child[0]](**json.loads(args.child[1]))))
+        return 0
+    if args.from_json:
+        try:
+            saved = json.loads(args.from_json.read_text())
+            text = render(saved)
+        except (OSError, ValueError, KeyError, TypeError) as exc:
+            raise SystemExit(
+                f"--from-json {args.from_json}: not a saved benchmarks.scale result ({exc})"
+            ) from None
+        print(text)
+        if args.doc:
+            splice(args.doc, text)
         return 0
     try:
         import ray
@@ -368,6 +393,7 @@ def main(argv: list[str] | None = None) -> int:
     if args.only in (None, "counting"):
         say(f"scale: batch counting, {images} photos, serial vs Ray ...")
         result["counting"] = counting_rows(args.cpus, images)
+    result["load_average_1min_end"] = os.getloadavg()[0]
     (_work_dir("results") / "last.json").write_text(json.dumps(result, indent=1))
     if args.json:
         print(json.dumps(result, indent=1))

@@ -137,6 +137,7 @@ class VehicleServer:
             self._param_store(), self._send_on, self.broadcast, self.statustext, param_rate_per_s
         )
         self._snap: VehicleTelemetry | None = None
+        self._wanted_once: set[int] = set()  # one-shot requests waiting for a fresh snapshot
         self.unix_at_boot_usec = int(time.time() * 1e6)
         self._now_s = 0.0
         self._after_ack: list[tuple[Link, object, int]] = []
@@ -226,8 +227,7 @@ class VehicleServer:
             self._counts["telemetry_errors"] += 1
             snap = None
         if snap is not None:
-            # SYSTEM_TIME: the vehicle's UTC is the wall clock at boot plus its own (simulated) time.
-            self._snap = replace(snap, time_unix_usec=self.unix_at_boot_usec + snap.time_boot_ms * 1000)
+            self._snap = snap  # SYSTEM_TIME's UTC is stamped when that message is built (_build)
         self._events(now_s)
         if self._snap is not None:
             self._beat(now_s, self._snap)
@@ -250,7 +250,7 @@ class VehicleServer:
         cache: dict[int, object] = {}
         for link in self.links:
             for msgid in self._schedules[link.name].due(now_s):
-                if not tm.available(msgid, t):
+                if not self._available(msgid, t):
                     continue
                 msg = cache.get(msgid)
                 if msg is None:
@@ -260,10 +260,18 @@ class VehicleServer:
                     cache[msgid] = msg
                 link.send(msg)
 
+    def _available(self, msgid: int, t: VehicleTelemetry) -> bool:
+        # SYSTEM_TIME is always available: _build stamps the time (tm.available asks for it).
+        return msgid == M.MAVLINK_MSG_ID_SYSTEM_TIME or tm.available(msgid, t)
+
     def _build(self, msgid: int, t: VehicleTelemetry) -> MAVLinkMessage | None:
         try:
             if msgid == M.MAVLINK_MSG_ID_SYS_STATUS:
                 return tm.sys_status(t, self.bad_frames)
+            if msgid == M.MAVLINK_MSG_ID_SYSTEM_TIME:
+                # The vehicle's UTC is the wall clock at boot plus its own (simulated) time. Stamped
+                # here, at SYSTEM_TIME's rate, not on every poll's snapshot (a copy of ~40 fields).
+                t = replace(t, time_unix_usec=self.unix_at_boot_usec + t.time_boot_ms * 1000)
             return tm.BUILDERS[msgid](t)
         except Exception:
             self._counts["build_errors"] += 1
@@ -448,8 +456,15 @@ class VehicleServer:
             reply = tm.MAVLink_protocol_version_message()
         elif msgid == M.MAVLINK_MSG_ID_HEARTBEAT and t is not None:
             reply = HeartbeatState(t.mode, t.armed, bool(getattr(t, "failsafe", False))).message()
-        elif msgid in tm.BUILDERS and t is not None and tm.available(msgid, t):
-            reply = self._build(msgid, t)
+        elif msgid in tm.BUILDERS and t is not None:
+            if not self._available(msgid, t):  # perhaps only left out of the snapshot: take a fresh one
+                self._wanted_once.add(msgid)
+                try:
+                    t = self._safe_telemetry()
+                finally:
+                    self._wanted_once.discard(msgid)
+            if t is not None and self._available(msgid, t):
+                reply = self._build(msgid, t)
         elif msgid in _CAMERA_ONLY_REQUESTS:
             return CommandOutcome.UNSUPPORTED  # component 1 is not a camera (MAVSDK asks every component)
         if reply is None:
@@ -474,6 +489,12 @@ class VehicleServer:
         )
         self._after_ack.append((link, M.MAVLink_message_interval_message(msgid, us), AUTOPILOT_COMPONENT_ID))
         return CommandOutcome.ACCEPTED
+
+    def wants(self, msgid: int) -> bool:
+        """Some link streams `msgid`, or a one-shot request for it is being answered: a backend
+        may leave out of its snapshot what is costly to compute and nobody wants (sitl's ground
+        truth, for example)."""
+        return msgid in self._wanted_once or any(msgid in s.interval_s for s in self._schedules.values())
 
     def stream_interval_us(self, link_name: str, msgid: int) -> int:
         return self._schedules[link_name].interval_us(msgid)
