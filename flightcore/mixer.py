@@ -54,6 +54,7 @@ from __future__ import annotations
 
 import math
 
+from flightcore.jit import kernel
 from flightcore.params import VehicleParams
 from flightcore.types import Vec4
 
@@ -71,13 +72,182 @@ def max_torques_nm(params: VehicleParams) -> tuple[float, float]:
     return roll_pitch, yaw
 
 
+@kernel
 def _sanitise(x: float) -> tuple[float, bool]:
     """(value, was_valid): NaN -> 0 (invalid), +-inf -> +-_HUGE (invalid), finite values
     clamped to +-_HUGE (valid: they saturate anyway)."""
     if x != x:
         return 0.0, False
-    valid = x not in (math.inf, -math.inf)
+    valid = x != math.inf and x != -math.inf
     return (_HUGE if x > _HUGE else (-_HUGE if x < -_HUGE else x)), valid
+
+
+@kernel
+def mixer_forward(kt: float, c_rp: float, kd: float, w1: float, w2: float, w3: float, w4: float) -> Vec4:
+    """(U1 N, U2 N m, U3 N m, U4 N m) from rotor speeds (rad/s); eqs 3.5, 3.27-3.29.
+    c_rp = l k_T / sqrt 2."""
+    s1, s2, s3, s4 = w1 * w1, w2 * w2, w3 * w3, w4 * w4
+    return (
+        kt * (s1 + s2 + s3 + s4),
+        c_rp * (s1 + s2 - s3 - s4),
+        c_rp * (s1 - s2 - s3 + s4),
+        -kd * (s1 + s3 - s2 - s4),
+    )
+
+
+@kernel
+def _thrust_interval(
+    s_min: float,
+    s_max: float,
+    ep_min: float,
+    ep_max: float,
+    em_min: float,
+    em_max: float,
+    y_lo: float,
+    y_hi: float,
+) -> tuple[float, float]:
+    """[t_lo, t_hi]: the collectives for which some yaw in [y_lo, y_hi] keeps every rotor in
+    [s_min, s_max] (rotors 2, 4 get t + e + y, rotors 1, 3 get t + e - y)."""
+    return (
+        max(s_min - ep_min - y_hi, s_min - em_min + y_lo, s_min - 0.5 * (ep_min + em_min)),
+        min(s_max - em_max + y_hi, s_max - ep_max - y_lo, s_max - 0.5 * (em_max + ep_max)),
+    )
+
+
+@kernel
+def _desaturate(
+    t: float,
+    r: float,
+    p: float,
+    y: float,
+    s_min: float,
+    s_max: float,
+    allow_thrust_increase: bool,
+    yaw_reserve_frac: float,
+) -> Vec4:
+    """Squared speeds for an infeasible demand, by priority roll/pitch > thrust > yaw."""
+    span = s_max - s_min
+    # 1. roll/pitch: rotors 1, 3 (and 2, 4) differ by 2(r + p) (2(r - p)) whatever t and y
+    #    are, so |r| + |p| <= span/2 is necessary and sufficient: scale both if it fails.
+    half = abs(r) + abs(p)
+    if 2.0 * half > span:
+        k = span / (2.0 * half)
+        r *= k
+        p *= k
+    e1, e2, e3, e4 = r + p, r - p, -r - p, -r + p
+    ep_max, ep_min = (e2, e4) if e2 >= e4 else (e4, e2)  # rotors 2, 4 take +y
+    em_max, em_min = (e1, e3) if e1 >= e3 else (e3, e1)  # rotors 1, 3 take -y
+    y_lo, y_hi = (y, 0.0) if y < 0.0 else (0.0, y)  # yaw may shrink towards 0, not flip
+    # 2. thrust: the nearest t for which some yaw in [y_lo, y_hi] keeps all rotors inside
+    #    (the projection of the feasible (t, y) polygon on t; it contains y = 0 solutions).
+    #    With a yaw reserve, the yaw kept while choosing t is at least min(|y|, reserve).
+    t_lo, t_hi = _thrust_interval(s_min, s_max, ep_min, ep_max, em_min, em_max, y_lo, y_hi)
+    reserve = yaw_reserve_frac * 0.5 * span
+    if reserve > 0.0 and y != 0.0:
+        keep = min(abs(y), reserve)
+        k_lo, k_hi = (y_lo, -keep) if y < 0.0 else (keep, y_hi)
+        r_lo, r_hi = _thrust_interval(s_min, s_max, ep_min, ep_max, em_min, em_max, k_lo, k_hi)
+        if r_lo <= r_hi:  # roll/pitch leave room for the reserve: choose t with it
+            t_lo, t_hi = r_lo, r_hi
+    if t > t_hi:
+        t = t_hi
+    elif t < t_lo and allow_thrust_increase:
+        t = t_lo
+    # 3. yaw: clip to what fits at this thrust (and between 0 and the demand).
+    lo = max(s_min - t - ep_min, t + em_max - s_max, y_lo)
+    hi = min(s_max - t - ep_max, t + em_min - s_min, y_hi)
+    if lo > hi:  # empty only by rounding (or at idle with allow_thrust_increase=False)
+        lo = hi = min(max(0.5 * (lo + hi), y_lo), y_hi)
+    y = lo if y < lo else (hi if y > hi else y)
+    # 4. final clip: rounding, and allow_thrust_increase=False at low throttle.
+    s1, s2, s3, s4 = t + e1 - y, t + e2 + y, t + e3 - y, t + e4 + y
+    return (
+        s_min if s1 < s_min else (s_max if s1 > s_max else s1),
+        s_min if s2 < s_min else (s_max if s2 > s_max else s2),
+        s_min if s3 < s_min else (s_max if s3 > s_max else s3),
+        s_min if s4 < s_min else (s_max if s4 > s_max else s4),
+    )
+
+
+@kernel
+def mixer_inverse(
+    u1_n: float,
+    u2_nm: float,
+    u3_nm: float,
+    u4_nm: float,
+    inv_t: float,
+    inv_rp: float,
+    inv_y: float,
+    s_min: float,
+    s_max: float,
+    w_min: float,
+    w_max: float,
+    kt: float,
+    c_rp: float,
+    kd: float,
+    allow_thrust_increase: bool,
+    yaw_reserve_frac: float,
+) -> tuple[float, float, float, float, bool, bool, float, float, float, float]:
+    """(w1..w4 rad/s in [w_min, w_max], saturated, invalid, achieved U1..U4) for the demand,
+    desaturated (module docstring). The one implementation: `Mixer.inverse` and the compiled
+    flight call it."""
+    valid = True
+    # One chained comparison per input on the fast path: False for NaN, +-inf and values
+    # beyond +-_HUGE (which would overflow the squared-speed arithmetic).
+    if not (
+        -_HUGE <= u1_n <= _HUGE
+        and -_HUGE <= u2_nm <= _HUGE
+        and -_HUGE <= u3_nm <= _HUGE
+        and -_HUGE <= u4_nm <= _HUGE
+    ):
+        u1_n, v1 = _sanitise(u1_n)
+        u2_nm, v2 = _sanitise(u2_nm)
+        u3_nm, v3 = _sanitise(u3_nm)
+        u4_nm, v4 = _sanitise(u4_nm)
+        valid = v1 and v2 and v3 and v4
+    t = u1_n * inv_t
+    r = u2_nm * inv_rp
+    p = u3_nm * inv_rp
+    y = u4_nm * inv_y
+    # A demand that fits is passed through untouched (eqs 3.52-3.55).
+    s1 = t + r + p - y
+    s2 = t + r - p + y
+    s3 = t - r - p - y
+    s4 = t - r + p + y
+    if s_min <= s1 <= s_max and s_min <= s2 <= s_max and s_min <= s3 <= s_max and s_min <= s4 <= s_max:
+        saturated = False
+    else:
+        saturated = True
+        s1, s2, s3, s4 = _desaturate(t, r, p, y, s_min, s_max, allow_thrust_increase, yaw_reserve_frac)
+    w1, w2, w3, w4 = math.sqrt(s1), math.sqrt(s2), math.sqrt(s3), math.sqrt(s4)
+    # sqrt rounding may step a ulp outside the limits: keep the promise exactly.
+    if (
+        w1 < w_min
+        or w2 < w_min
+        or w3 < w_min
+        or w4 < w_min
+        or w1 > w_max
+        or w2 > w_max
+        or w3 > w_max
+        or w4 > w_max
+    ):
+        w1 = min(max(w1, w_min), w_max)
+        w2 = min(max(w2, w_min), w_max)
+        w3 = min(max(w3, w_min), w_max)
+        w4 = min(max(w4, w_min), w_max)
+    # what the squared speeds deliver (eqs 3.5, 3.27-3.29 on s_i = w_i^2), for anti-windup
+    return (
+        w1,
+        w2,
+        w3,
+        w4,
+        saturated,
+        not valid,
+        kt * (s1 + s2 + s3 + s4),
+        c_rp * (s1 + s2 - s3 - s4),
+        c_rp * (s1 - s2 - s3 + s4),
+        -kd * (s1 + s3 - s2 - s4),
+    )
 
 
 class Mixer:
@@ -133,14 +303,7 @@ class Mixer:
     def forward(self, omega_rad_s: Vec4) -> Vec4:
         """(U1 N, U2 N m, U3 N m, U4 N m) from rotor speeds (rad/s); eqs 3.5, 3.27-3.29."""
         w1, w2, w3, w4 = omega_rad_s
-        s1, s2, s3, s4 = w1 * w1, w2 * w2, w3 * w3, w4 * w4
-        c = self._c_rp
-        return (
-            self._kt * (s1 + s2 + s3 + s4),
-            c * (s1 + s2 - s3 - s4),
-            c * (s1 - s2 - s3 + s4),
-            -self._kd * (s1 + s3 - s2 - s4),
-        )
+        return mixer_forward(self._kt, self._c_rp, self._kd, w1, w2, w3, w4)
 
     # -- inverse ---------------------------------------------------------------------------
     def inverse_unclipped(self, u: Vec4) -> Vec4:
@@ -154,115 +317,31 @@ class Mixer:
 
     def inverse(self, u1_n: float, u2_nm: float, u3_nm: float, u4_nm: float) -> Vec4:
         """Rotor speeds (rad/s) in [w_min, w_max] for the demand, desaturated (module docstring)."""
-        valid = True
-        # One chained comparison per input on the fast path: False for NaN, +-inf and values
-        # beyond +-_HUGE (which would overflow the squared-speed arithmetic).
-        if not (
-            -_HUGE <= u1_n <= _HUGE
-            and -_HUGE <= u2_nm <= _HUGE
-            and -_HUGE <= u3_nm <= _HUGE
-            and -_HUGE <= u4_nm <= _HUGE
-        ):
-            u1_n, v1 = _sanitise(u1_n)
-            u2_nm, v2 = _sanitise(u2_nm)
-            u3_nm, v3 = _sanitise(u3_nm)
-            u4_nm, v4 = _sanitise(u4_nm)
-            valid = v1 and v2 and v3 and v4
-        s_min, s_max = self._s_min, self._s_max
-        t = u1_n * self._inv_t
-        r = u2_nm * self._inv_rp
-        p = u3_nm * self._inv_rp
-        y = u4_nm * self._inv_y
-        # A demand that fits is passed through untouched (eqs 3.52-3.55).
-        s1 = t + r + p - y
-        s2 = t + r - p + y
-        s3 = t - r - p - y
-        s4 = t - r + p + y
-        if s_min <= s1 <= s_max and s_min <= s2 <= s_max and s_min <= s3 <= s_max and s_min <= s4 <= s_max:
-            saturated = False
-        else:
-            saturated = True
-            s1, s2, s3, s4 = self._desaturate(t, r, p, y)
-        w1, w2, w3, w4 = math.sqrt(s1), math.sqrt(s2), math.sqrt(s3), math.sqrt(s4)
-        w_min, w_max = self._w_min, self._w_max
-        # sqrt rounding may step a ulp outside the limits: keep the promise exactly.
-        if (
-            w1 < w_min
-            or w2 < w_min
-            or w3 < w_min
-            or w4 < w_min
-            or w1 > w_max
-            or w2 > w_max
-            or w3 > w_max
-            or w4 > w_max
-        ):
-            w1 = min(max(w1, w_min), w_max)
-            w2 = min(max(w2, w_min), w_max)
-            w3 = min(max(w3, w_min), w_max)
-            w4 = min(max(w4, w_min), w_max)
-        self.last_invalid = not valid
-        self.last_saturated = saturated
-        c = self._c_rp
-        self.last_achieved_u = (
-            self._kt * (s1 + s2 + s3 + s4),
-            c * (s1 + s2 - s3 - s4),
-            c * (s1 - s2 - s3 + s4),
-            -self._kd * (s1 + s3 - s2 - s4),
+        w1, w2, w3, w4, saturated, invalid, a1, a2, a3, a4 = mixer_inverse(
+            u1_n,
+            u2_nm,
+            u3_nm,
+            u4_nm,
+            self._inv_t,
+            self._inv_rp,
+            self._inv_y,
+            self._s_min,
+            self._s_max,
+            self._w_min,
+            self._w_max,
+            self._kt,
+            self._c_rp,
+            self._kd,
+            self.allow_thrust_increase,
+            self.yaw_reserve_frac,
         )
+        self.last_invalid = invalid
+        self.last_saturated = saturated
+        self.last_achieved_u = (a1, a2, a3, a4)
         return (w1, w2, w3, w4)
 
     def _desaturate(self, t: float, r: float, p: float, y: float) -> Vec4:
         """Squared speeds for an infeasible demand, by priority roll/pitch > thrust > yaw."""
-        s_min, s_max = self._s_min, self._s_max
-        span = s_max - s_min
-        # 1. roll/pitch: rotors 1, 3 (and 2, 4) differ by 2(r + p) (2(r - p)) whatever t and y
-        #    are, so |r| + |p| <= span/2 is necessary and sufficient: scale both if it fails.
-        half = abs(r) + abs(p)
-        if 2.0 * half > span:
-            k = span / (2.0 * half)
-            r *= k
-            p *= k
-        e1, e2, e3, e4 = r + p, r - p, -r - p, -r + p
-        ep_max, ep_min = (e2, e4) if e2 >= e4 else (e4, e2)  # rotors 2, 4 take +y
-        em_max, em_min = (e1, e3) if e1 >= e3 else (e3, e1)  # rotors 1, 3 take -y
-        y_lo, y_hi = (y, 0.0) if y < 0.0 else (0.0, y)  # yaw may shrink towards 0, not flip
-        # 2. thrust: the nearest t for which some yaw in [y_lo, y_hi] keeps all rotors inside
-        #    (the projection of the feasible (t, y) polygon on t; it contains y = 0 solutions).
-        #    With a yaw reserve, the yaw kept while choosing t is at least min(|y|, reserve).
-        t_lo, t_hi = self._thrust_interval(ep_min, ep_max, em_min, em_max, y_lo, y_hi)
-        reserve = self.yaw_reserve_frac * 0.5 * span
-        if reserve > 0.0 and y != 0.0:
-            keep = min(abs(y), reserve)
-            k_lo, k_hi = (y_lo, -keep) if y < 0.0 else (keep, y_hi)
-            r_lo, r_hi = self._thrust_interval(ep_min, ep_max, em_min, em_max, k_lo, k_hi)
-            if r_lo <= r_hi:  # roll/pitch leave room for the reserve: choose t with it
-                t_lo, t_hi = r_lo, r_hi
-        if t > t_hi:
-            t = t_hi
-        elif t < t_lo and self.allow_thrust_increase:
-            t = t_lo
-        # 3. yaw: clip to what fits at this thrust (and between 0 and the demand).
-        lo = max(s_min - t - ep_min, t + em_max - s_max, y_lo)
-        hi = min(s_max - t - ep_max, t + em_min - s_min, y_hi)
-        if lo > hi:  # empty only by rounding (or at idle with allow_thrust_increase=False)
-            lo = hi = min(max(0.5 * (lo + hi), y_lo), y_hi)
-        y = lo if y < lo else (hi if y > hi else y)
-        # 4. final clip: rounding, and allow_thrust_increase=False at low throttle.
-        s1, s2, s3, s4 = t + e1 - y, t + e2 + y, t + e3 - y, t + e4 + y
-        return (
-            s_min if s1 < s_min else (s_max if s1 > s_max else s1),
-            s_min if s2 < s_min else (s_max if s2 > s_max else s2),
-            s_min if s3 < s_min else (s_max if s3 > s_max else s3),
-            s_min if s4 < s_min else (s_max if s4 > s_max else s4),
-        )
-
-    def _thrust_interval(
-        self, ep_min: float, ep_max: float, em_min: float, em_max: float, y_lo: float, y_hi: float
-    ) -> tuple[float, float]:
-        """[t_lo, t_hi]: the collectives for which some yaw in [y_lo, y_hi] keeps every rotor in
-        [s_min, s_max] (rotors 2, 4 get t + e + y, rotors 1, 3 get t + e - y)."""
-        s_min, s_max = self._s_min, self._s_max
-        return (
-            max(s_min - ep_min - y_hi, s_min - em_min + y_lo, s_min - 0.5 * (ep_min + em_min)),
-            min(s_max - em_max + y_hi, s_max - ep_max - y_lo, s_max - 0.5 * (em_max + ep_max)),
+        return _desaturate(
+            t, r, p, y, self._s_min, self._s_max, self.allow_thrust_increase, self.yaw_reserve_frac
         )

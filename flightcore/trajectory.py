@@ -23,6 +23,7 @@ from typing import Any, Literal
 
 import numpy as np
 
+from flightcore.jit import kernel
 from flightcore.rotations import wrap_angle
 from flightcore.types import Reference, Vec3
 
@@ -40,6 +41,17 @@ def _check_duration(duration_s: float) -> float:
     if duration_s <= 0.0:
         raise ValueError(f"duration_s: must be > 0, got {duration_s!r}")
     return float(duration_s)
+
+
+_Sample = tuple[
+    float, float, float, float, float, float, float, float, float, float, float, float, float, float, float
+]  # position, velocity, acceleration, jerk (3 each), yaw, yaw rate, yaw acceleration
+
+
+def _reference(r: _Sample) -> Reference:
+    return Reference(
+        (r[0], r[1], r[2]), (r[3], r[4], r[5]), (r[6], r[7], r[8]), (r[9], r[10], r[11]), r[12], r[13], r[14]
+    )
 
 
 # -- simple references -------------------------------------------------------------------------
@@ -106,11 +118,15 @@ class SpiralInfinity:
         return self.duration
 
     def sample(self, t_s: float) -> Reference:
-        s, c = math.sin(t_s), math.cos(t_s)
-        s2, c2 = math.sin(2.0 * t_s), math.cos(2.0 * t_s)
-        return Reference(
-            (1.0 - c, 0.5 * s2, t_s), (s, c2, 1.0), (c, -2.0 * s2, 0.0), (-s, -4.0 * c2, 0.0), 0.0, 0.0, 0.0
-        )
+        return _reference(spiral_infinity_sample(t_s))
+
+
+@kernel
+def spiral_infinity_sample(t_s: float) -> _Sample:
+    """`SpiralInfinity.sample` as 15 floats (the one implementation; the compiled flight calls it)."""
+    s, c = math.sin(t_s), math.cos(t_s)
+    s2, c2 = math.sin(2.0 * t_s), math.cos(2.0 * t_s)
+    return (1.0 - c, 0.5 * s2, t_s, s, c2, 1.0, c, -2.0 * s2, 0.0, -s, -4.0 * c2, 0.0, 0.0, 0.0, 0.0)
 
 
 @dataclass(frozen=True, slots=True)
@@ -127,8 +143,14 @@ class SpiralCylinder:
         return self.duration
 
     def sample(self, t_s: float) -> Reference:
-        s, c = math.sin(t_s), math.cos(t_s)
-        return Reference((1.0 - c, s, t_s), (s, c, 1.0), (c, -s, 0.0), (-s, -c, 0.0), s, c, -s)
+        return _reference(spiral_cylinder_sample(t_s))
+
+
+@kernel
+def spiral_cylinder_sample(t_s: float) -> _Sample:
+    """`SpiralCylinder.sample` as 15 floats (the one implementation; the compiled flight calls it)."""
+    s, c = math.sin(t_s), math.cos(t_s)
+    return (1.0 - c, s, t_s, s, c, 1.0, c, -s, 0.0, -s, -c, 0.0, s, c, -s)
 
 
 # -- cubic segments (Appendix E) ---------------------------------------------------------------
@@ -188,7 +210,7 @@ class WaypointTrajectory:
     time measured from its start (same polynomial, no cancellation at t ~ 200 s).
     """
 
-    __slots__ = ("_first", "_last", "_local", "_t0", "segments", "waypoints")
+    __slots__ = ("_first", "_last", "_local", "_t0", "arrays", "segments", "waypoints")
 
     def __init__(self, waypoints: Iterable[Waypoint]) -> None:
         wps = list(waypoints)
@@ -221,6 +243,15 @@ class WaypointTrajectory:
         self._local = local
         self._first = Reference((wps[0].x_m, wps[0].y_m, wps[0].z_m), yaw_rad=yaws[0])
         self._last = Reference((wps[-1].x_m, wps[-1].y_m, wps[-1].z_m), yaw_rad=yaws[-1])
+        # what `waypoint_sample` reads: segment starts, the end time, per-segment local
+        # coefficients (x, y, z, yaw; c0..c3 each), the first and last waypoint (x, y, z, yaw)
+        self.arrays: tuple[np.ndarray, float, np.ndarray, np.ndarray, np.ndarray] = (
+            np.array(self._t0, dtype=np.float64),
+            float(wps[-1].t_s),
+            np.array([[c for axis in seg for c in axis] for seg in local], dtype=np.float64),
+            np.array([wps[0].x_m, wps[0].y_m, wps[0].z_m, yaws[0]], dtype=np.float64),
+            np.array([wps[-1].x_m, wps[-1].y_m, wps[-1].z_m, yaws[-1]], dtype=np.float64),
+        )
 
     @property
     def duration_s(self) -> float:
@@ -231,28 +262,8 @@ class WaypointTrajectory:
             return self._first
         if t_s >= self.waypoints[-1].t_s:
             return self._last
-        i = bisect_right(self._t0, t_s) - 1
-        tau = t_s - self._t0[i]
-        (x0, x1, x2, x3), (y0, y1, y2, y3), (z0, z1, z2, z3), (w0, w1, w2, w3) = self._local[i]
-        t2 = tau * tau
-        # p = c0 + c1 tau + c2 tau^2 + c3 tau^3 and its derivatives, per axis
-        return Reference(
-            (
-                x0 + x1 * tau + x2 * t2 + x3 * t2 * tau,
-                y0 + y1 * tau + y2 * t2 + y3 * t2 * tau,
-                z0 + z1 * tau + z2 * t2 + z3 * t2 * tau,
-            ),
-            (
-                x1 + 2.0 * x2 * tau + 3.0 * x3 * t2,
-                y1 + 2.0 * y2 * tau + 3.0 * y3 * t2,
-                z1 + 2.0 * z2 * tau + 3.0 * z3 * t2,
-            ),
-            (2.0 * x2 + 6.0 * x3 * tau, 2.0 * y2 + 6.0 * y3 * tau, 2.0 * z2 + 6.0 * z3 * tau),
-            (6.0 * x3, 6.0 * y3, 6.0 * z3),
-            w0 + w1 * tau + w2 * t2 + w3 * t2 * tau,
-            w1 + 2.0 * w2 * tau + 3.0 * w3 * t2,
-            2.0 * w2 + 6.0 * w3 * tau,
-        )
+        t0s, t_end, coefs, first, last = self.arrays
+        return _reference(waypoint_sample(t_s, t0s, t_end, coefs, first, last))
 
     @classmethod
     def from_path(
@@ -305,6 +316,44 @@ class WaypointTrajectory:
             t += factor * dur
             wps.append(Waypoint(t, *b, yaw_rad))
         return cls(wps)
+
+
+@kernel
+def waypoint_sample(
+    t_s: float, t0s: np.ndarray, t_end_s: float, coefs: np.ndarray, first: np.ndarray, last: np.ndarray
+) -> _Sample:
+    """`WaypointTrajectory.sample` as 15 floats, from its `arrays` (the one implementation of
+    the cubic segments' evaluation; the compiled flight calls it)."""
+    if t_s <= t0s[0]:
+        return (first[0], first[1], first[2], 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, first[3], 0.0, 0.0)
+    if t_s >= t_end_s:
+        return (last[0], last[1], last[2], 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, last[3], 0.0, 0.0)
+    i = np.searchsorted(t0s, t_s, side="right") - 1  # = bisect_right(t0s, t_s) - 1
+    tau = t_s - t0s[i]
+    c = coefs[i]
+    x0, x1, x2, x3 = c[0], c[1], c[2], c[3]
+    y0, y1, y2, y3 = c[4], c[5], c[6], c[7]
+    z0, z1, z2, z3 = c[8], c[9], c[10], c[11]
+    w0, w1, w2, w3 = c[12], c[13], c[14], c[15]
+    t2 = tau * tau
+    # p = c0 + c1 tau + c2 tau^2 + c3 tau^3 and its derivatives, per axis
+    return (
+        x0 + x1 * tau + x2 * t2 + x3 * t2 * tau,
+        y0 + y1 * tau + y2 * t2 + y3 * t2 * tau,
+        z0 + z1 * tau + z2 * t2 + z3 * t2 * tau,
+        x1 + 2.0 * x2 * tau + 3.0 * x3 * t2,
+        y1 + 2.0 * y2 * tau + 3.0 * y3 * t2,
+        z1 + 2.0 * z2 * tau + 3.0 * z3 * t2,
+        2.0 * x2 + 6.0 * x3 * tau,
+        2.0 * y2 + 6.0 * y3 * tau,
+        2.0 * z2 + 6.0 * z3 * tau,
+        6.0 * x3,
+        6.0 * y3,
+        6.0 * z3,
+        w0 + w1 * tau + w2 * t2 + w3 * t2 * tau,
+        w1 + 2.0 * w2 * tau + 3.0 * w3 * t2,
+        2.0 * w2 + 6.0 * w3 * tau,
+    )
 
 
 # Table 6.1 (Chapter 6.2.2): time (s), X, Y, Z (m). Flown at 2 m/s mean speed (18 m in 9 s,

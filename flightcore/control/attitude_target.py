@@ -26,6 +26,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+from flightcore.jit import kernel
 from flightcore.params import VehicleParams
 from flightcore.types import Vec3
 
@@ -80,6 +81,7 @@ def normalised_from_thrust(thrust_n: float, hover_thrust_n: float, hover_thrust_
     return 0.0 if not t > 0.0 else (1.0 if t > 1.0 else t)
 
 
+@kernel
 def thrust_and_attitude(
     fx_n: float,
     fy_n: float,

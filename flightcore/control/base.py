@@ -28,6 +28,7 @@ from typing import Protocol, runtime_checkable
 from flightcore.control.attitude_target import AttitudeSetpoint
 from flightcore.control.gains import AXES, GainSet, HoverThrustConfig, StsmcAxisGains
 from flightcore.control.hover_thrust import HoverThrustEstimator, resolve_hover_thrust
+from flightcore.jit import kernel
 from flightcore.mixer import Mixer
 from flightcore.params import VehicleParams
 from flightcore.rotations import euler_rates, wrap_angle
@@ -164,6 +165,31 @@ def _nonfinite_input(ref: Reference, state: VehicleState, t_s: float) -> str | N
     if s - s != 0.0:
         return "non-finite reference"
     return None
+
+
+@kernel
+def loop_dt(t_s: float, last_t: float, rate_hz: float) -> float:
+    """The time step a loop due at t_s integrates over (last_t: its previous tick, NaN for
+    none). The one implementation of the loops' schedule, with `loop_advance` (the controllers
+    and the compiled flight call them)."""
+    period = 1.0 / rate_hz
+    if last_t != last_t:
+        return period
+    dt = t_s - last_t
+    # A real-time caller may stall or repeat a time: keep the integrators sane.
+    if not dt > 0.0:
+        return period
+    return dt if dt < 5.0 * period else 5.0 * period
+
+
+@kernel
+def loop_advance(next_t: float, t_s: float, rate_hz: float) -> float:
+    """When a loop that ran at t_s is next due (next_t: when it was due; -inf before its first)."""
+    period = 1.0 / rate_hz
+    nxt = next_t + period if next_t != -math.inf else t_s + period
+    if nxt <= t_s + _EPS_T:  # fell behind (e.g. a stall): skip missed ticks, no burst
+        nxt = t_s + period
+    return nxt
 
 
 def sign(x: float) -> float:
@@ -405,22 +431,11 @@ class ScheduledController:
 
     @staticmethod
     def _dt(t_s: float, last_t: float | None, rate_hz: float) -> float:
-        period = 1.0 / rate_hz
-        if last_t is None:
-            return period
-        dt = t_s - last_t
-        # A real-time caller may stall or repeat a time: keep the integrators sane.
-        if not dt > 0.0:
-            return period
-        return dt if dt < 5.0 * period else 5.0 * period
+        return loop_dt(t_s, math.nan if last_t is None else last_t, rate_hz)
 
     @staticmethod
     def _advance(next_t: float, t_s: float, rate_hz: float) -> float:
-        period = 1.0 / rate_hz
-        nxt = next_t + period if next_t != -math.inf else t_s + period
-        if nxt <= t_s + _EPS_T:  # fell behind (e.g. a stall): skip missed ticks, no burst
-            nxt = t_s + period
-        return nxt
+        return loop_advance(next_t, t_s, rate_hz)
 
     def _hold(self, why: str) -> ControlOutput:
         self.fault_count += 1

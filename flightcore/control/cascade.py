@@ -44,6 +44,7 @@ from flightcore.control.gains import (
 )
 from flightcore.control.smc import SmcAxis
 from flightcore.control.stsmc import StsmcAxis
+from flightcore.jit import kernel
 from flightcore.mixer import max_torques_nm
 from flightcore.params import VehicleParams
 from flightcore.rotations import wrap_angle
@@ -54,7 +55,8 @@ _STSMC_FIELDS = ("kp", "ki", "kd", "k1", "k2")
 _SMC_FIELDS = ("kp", "ki", "kd", "k")
 
 
-def _filtered_derivative(
+@kernel
+def filtered_derivative(
     value: float, prev: float, rate: float, acc: float, dt: float, tau: float, rate_max: float, acc_max: float
 ) -> tuple[float, float]:
     """One step of a first-order low-pass on the difference quotient, for d/dt and d2/dt2."""
@@ -236,10 +238,10 @@ class CascadeController(ScheduledController):
             if self._att_prev is not None:
                 rmax, amax = lim.att_rate_ref_max_rad_s, lim.att_acc_ref_max_rad_s2
                 pp, tp = self._att_prev
-                self._phi_rate, self._phi_acc = _filtered_derivative(
+                self._phi_rate, self._phi_acc = filtered_derivative(
                     phi_d, pp, self._phi_rate, self._phi_acc, dt_s, tau, rmax, amax
                 )
-                self._theta_rate, self._theta_acc = _filtered_derivative(
+                self._theta_rate, self._theta_acc = filtered_derivative(
                     theta_d, tp, self._theta_rate, self._theta_acc, dt_s, tau, rmax, amax
                 )
             self._att_prev = (phi_d, theta_d)

@@ -37,6 +37,58 @@ import math
 from dataclasses import replace
 
 from flightcore.control.gains import GainError, GainSet, HoverThrustConfig
+from flightcore.jit import kernel
+
+
+@kernel
+def hover_thrust_step(
+    theta: float,
+    var: float,
+    vz_f: float,
+    filtering: bool,
+    tz_f: float,
+    warmup_left_s: float,
+    vz_m_s: float,
+    thrust_vertical_n: float,
+    dt_s: float,
+    tau: float,
+    gravity_m_s2: float,
+    min_thrust_frac: float,
+    walk: float,
+    accel_noise_m_s2: float,
+    innovation_clip_sigma: float,
+    theta_lo: float,
+    theta_hi: float,
+) -> tuple[float, float, float, bool, float, float, int]:
+    """One sample of the estimator (module docstring): the new (theta, var, vz_f, filtering,
+    tz_f, warmup_left_s) and what happened: 0 used, 1 rejected (non-finite), 2 filters
+    (re)started, 3 warming up, 4 thrust too low. filtering = False: the filters are not
+    started (vz_f, tz_f are then ignored). The one implementation: `HoverThrustEstimator.update`
+    and the compiled flight call it."""
+    if not (math.isfinite(vz_m_s) and math.isfinite(thrust_vertical_n) and math.isfinite(dt_s) and dt_s > 0.0):
+        return theta, var, vz_f, filtering, tz_f, warmup_left_s, 1
+    if not filtering:  # (re)start the filters at this sample
+        return theta, var, vz_m_s, True, thrust_vertical_n, warmup_left_s, 2
+    a = dt_s / (tau + dt_s)  # backward-Euler step of F(s)
+    vz_f += a * (vz_m_s - vz_f)
+    tz_f += a * (thrust_vertical_n - tz_f)
+    if warmup_left_s > 0.0:  # after a restart_filter(): see there
+        return theta, var, vz_f, True, tz_f, warmup_left_s - dt_s, 3
+    if tz_f < min_thrust_frac * (gravity_m_s2 / theta):
+        return theta, var, vz_f, True, tz_f, warmup_left_s, 4  # idling, cut or in free fall
+    y = (vz_m_s - vz_f) / tau + gravity_m_s2  # F(s) s vz + g
+    h = tz_f
+    var = var + walk * walk * dt_s
+    r = accel_noise_m_s2 * accel_noise_m_s2
+    s = h * h * var + r
+    innov = y - theta * h
+    lim = innovation_clip_sigma * math.sqrt(s)
+    innov = lim if innov > lim else (-lim if innov < -lim else innov)
+    k = var * h / s
+    theta = theta + k * innov
+    var = var * (1.0 - k * h)
+    theta = theta_lo if theta < theta_lo else (theta_hi if theta > theta_hi else theta)
+    return theta, var, vz_f, True, tz_f, warmup_left_s, 0
 
 
 class HoverThrustEstimator:
@@ -106,39 +158,34 @@ class HoverThrustEstimator:
     def update(self, vz_m_s: float, thrust_vertical_n: float, dt_s: float) -> float:
         """One sample: world vertical velocity (m/s, up) and the vertical thrust Tz (N) acting
         now; returns the mass estimate (kg)."""
-        if not (
-            math.isfinite(vz_m_s) and math.isfinite(thrust_vertical_n) and math.isfinite(dt_s) and dt_s > 0.0
-        ):
+        cfg = self.config
+        filtering = self._vz_f is not None
+        theta, var, vz_f, filtering, tz_f, warm, what = hover_thrust_step(
+            self._theta,
+            self._var,
+            self._vz_f if self._vz_f is not None else 0.0,
+            filtering,
+            self._tz_f,
+            self._warmup_left_s,
+            vz_m_s,
+            thrust_vertical_n,
+            dt_s,
+            cfg.filter_tau_s,
+            self.gravity_m_s2,
+            cfg.min_thrust_frac,
+            cfg.inv_mass_walk_per_kg_sqrt_s,
+            cfg.accel_noise_m_s2,
+            cfg.innovation_clip_sigma,
+            self._theta_lo,
+            self._theta_hi,
+        )
+        if what == 1:
             self.rejected += 1
             return self.mass_kg
-        cfg = self.config
-        tau = cfg.filter_tau_s
-        if self._vz_f is None:  # (re)start the filters at this sample
-            self._vz_f, self._tz_f = vz_m_s, thrust_vertical_n
-            return self.mass_kg
-        a = dt_s / (tau + dt_s)  # backward-Euler step of F(s)
-        self._vz_f += a * (vz_m_s - self._vz_f)
-        self._tz_f += a * (thrust_vertical_n - self._tz_f)
-        if self._warmup_left_s > 0.0:  # after a restart_filter(): see there
-            self._warmup_left_s -= dt_s
-            return self.mass_kg
-        if self._tz_f < cfg.min_thrust_frac * self.hover_thrust_n:
-            return self.mass_kg  # idling, cut or in free fall: eq. 3.48 tells nothing useful
-        y = (vz_m_s - self._vz_f) / tau + self.gravity_m_s2  # F(s) s vz + g
-        h = self._tz_f
-        walk = cfg.inv_mass_walk_per_kg_sqrt_s
-        var = self._var + walk * walk * dt_s
-        r = cfg.accel_noise_m_s2 * cfg.accel_noise_m_s2
-        s = h * h * var + r
-        innov = y - self._theta * h
-        lim = cfg.innovation_clip_sigma * math.sqrt(s)
-        innov = lim if innov > lim else (-lim if innov < -lim else innov)
-        k = var * h / s
-        theta = self._theta + k * innov
-        self._var = var * (1.0 - k * h)
-        lo, hi = self._theta_lo, self._theta_hi
-        self._theta = lo if theta < lo else (hi if theta > hi else theta)
-        self.updates += 1
+        self._theta, self._var, self._tz_f, self._warmup_left_s = theta, var, tz_f, warm
+        self._vz_f = vz_f if filtering else None
+        if what == 0:
+            self.updates += 1
         return self.mass_kg
 
 

@@ -20,7 +20,38 @@ measures. boundary_layer > 0 swaps it for sat(S/boundary_layer), documented but 
 from __future__ import annotations
 
 from flightcore.control.gains import AxisLimits, SmcAxisGains
-from flightcore.control.surface import PidSurface
+from flightcore.control.surface import PidSurface, integrate_error
+from flightcore.jit import kernel
+
+
+@kernel
+def smc_law(
+    kp: float,
+    ki: float,
+    kd: float,
+    k: float,
+    boundary_layer: float,
+    e: float,
+    e_dot: float,
+    acc_ref: float,
+    drift: float,
+    inertia: float,
+    dt_s: float,
+    saturation_dir: float,
+    integral: float,
+    integral_limit: float,
+) -> tuple[float, float, float]:
+    """(u, S, new int(e)) of eq. 4.19 and siblings: the one implementation of the SMC axis law
+    (`SmcAxis.update` and the compiled flight call it)."""
+    integral = integrate_error(integral, integral_limit, e, dt_s, saturation_dir)
+    s = kp * e + ki * integral + kd * e_dot  # eq. 4.11
+    if boundary_layer > 0.0:
+        sw = s / boundary_layer
+        sw = 1.0 if sw > 1.0 else (-1.0 if sw < -1.0 else sw)
+    else:
+        sw = 1.0 if s > 0.0 else (-1.0 if s < 0.0 else 0.0)
+    # eq. 4.19: u = m/Kd (-Q sign(S) + Kd qdd_d - Kp e' - Ki e), with -Kd f for the attitude
+    return inertia / kd * (-k * sw + kd * (acc_ref - drift) - kp * e_dot - ki * e), s, integral
 
 
 class SmcAxis:
@@ -49,15 +80,20 @@ class SmcAxis:
     ) -> float:
         """u (N or N m) of eq. 4.19 and siblings; advances the surface integral by dt_s."""
         surf = self.surface
-        surf.integrate(e, dt_s, saturation_dir)
-        s = g.kp * e + g.ki * surf.integral + g.kd * e_dot  # eq. 4.11
-        self.last_s = s
-        phi = g.boundary_layer
-        if phi > 0.0:
-            sw = s / phi
-            sw = 1.0 if sw > 1.0 else (-1.0 if sw < -1.0 else sw)
-        else:
-            sw = 1.0 if s > 0.0 else (-1.0 if s < 0.0 else 0.0)
-        kd = g.kd
-        # eq. 4.19: u = m/Kd (-Q sign(S) + Kd qdd_d - Kp e' - Ki e), with -Kd f for the attitude
-        return inertia / kd * (-g.k * sw + kd * (acc_ref - drift) - g.kp * e_dot - g.ki * e)
+        u, self.last_s, surf.integral = smc_law(
+            g.kp,
+            g.ki,
+            g.kd,
+            g.k,
+            g.boundary_layer,
+            e,
+            e_dot,
+            acc_ref,
+            drift,
+            inertia,
+            dt_s,
+            saturation_dir,
+            surf.integral,
+            surf.integral_limit,
+        )
+        return u

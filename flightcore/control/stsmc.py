@@ -20,7 +20,41 @@ from __future__ import annotations
 import math
 
 from flightcore.control.gains import AxisLimits, StsmcAxisGains
-from flightcore.control.surface import PidSurface
+from flightcore.control.surface import PidSurface, integrate_error
+from flightcore.jit import kernel
+
+
+@kernel
+def stsmc_law(
+    kp: float,
+    ki: float,
+    kd: float,
+    k1: float,
+    k2: float,
+    e: float,
+    e_dot: float,
+    acc_ref: float,
+    drift: float,
+    inertia: float,
+    dt_s: float,
+    saturation_dir: float,
+    integral: float,
+    integral_limit: float,
+    nu: float,
+    nu_limit: float,
+) -> tuple[float, float, float, float]:
+    """(u, S, new int(e), new nu) of eq. 4.111 and siblings: the one implementation of the STSMC
+    axis law (`StsmcAxis.update` and the compiled flight call it)."""
+    integral = integrate_error(integral, integral_limit, e, dt_s, saturation_dir)
+    s = kp * e + ki * integral + kd * e_dot  # eq. 4.11
+    sgn = 1.0 if s > 0.0 else (-1.0 if s < 0.0 else 0.0)
+    # eq. 4.111: u = m/Kd (-k1 |S|^1/2 sign(S) - int k2 sign(S) dt + Kd qdd_d - Kp e' - Ki e)
+    u = inertia / kd * (-k1 * math.sqrt(abs(s)) * sgn - nu + kd * (acc_ref - drift) - kp * e_dot - ki * e)
+    # nu' = k2 sign(S) (docs/thesis.md slip 5), explicit Euler after use; clamped, frozen into saturation.
+    if saturation_dir == 0.0 or saturation_dir * sgn > 0.0:
+        nu += k2 * sgn * dt_s
+        nu = nu_limit if nu > nu_limit else (-nu_limit if nu < -nu_limit else nu)
+    return u, s, integral, nu
 
 
 class StsmcAxis:
@@ -56,21 +90,22 @@ class StsmcAxis:
     ) -> float:
         """u (N or N m) of eq. 4.111 and siblings; advances int(e) and nu by dt_s."""
         surf = self.surface
-        surf.integrate(e, dt_s, saturation_dir)
-        s = g.kp * e + g.ki * surf.integral + g.kd * e_dot  # eq. 4.11
-        self.last_s = s
-        sgn = 1.0 if s > 0.0 else (-1.0 if s < 0.0 else 0.0)
-        nu = self.nu
-        kd = g.kd
-        # eq. 4.111: u = m/Kd (-k1 |S|^1/2 sign(S) - int k2 sign(S) dt + Kd qdd_d - Kp e' - Ki e)
-        u = (
-            inertia
-            / kd
-            * (-g.k1 * math.sqrt(abs(s)) * sgn - nu + kd * (acc_ref - drift) - g.kp * e_dot - g.ki * e)
+        u, self.last_s, surf.integral, self.nu = stsmc_law(
+            g.kp,
+            g.ki,
+            g.kd,
+            g.k1,
+            g.k2,
+            e,
+            e_dot,
+            acc_ref,
+            drift,
+            inertia,
+            dt_s,
+            saturation_dir,
+            surf.integral,
+            surf.integral_limit,
+            self.nu,
+            self.nu_limit,
         )
-        # nu' = k2 sign(S) (docs/thesis.md slip 5), explicit Euler after use; clamped, frozen into saturation.
-        if saturation_dir == 0.0 or saturation_dir * sgn > 0.0:
-            nu += g.k2 * sgn * dt_s
-            lim = self.nu_limit
-            self.nu = lim if nu > lim else (-lim if nu < -lim else nu)
         return u

@@ -14,6 +14,19 @@ Anti-windup on the integral, two ways at once:
 
 from __future__ import annotations
 
+from flightcore.jit import kernel
+
+
+@kernel
+def integrate_error(integral: float, integral_limit: float, e: float, dt_s: float, saturation_dir: float) -> float:
+    """int(e) advanced by e*dt unless frozen by conditional integration, clamped to
+    +-integral_limit (the module docstring's two anti-windup rules). The one implementation:
+    `PidSurface.integrate`, the SMC and STSMC laws and the compiled flight call it."""
+    if saturation_dir == 0.0 or saturation_dir * e > 0.0:
+        i = integral + e * dt_s
+        return integral_limit if i > integral_limit else (-integral_limit if i < -integral_limit else i)
+    return integral
+
 
 class PidSurface:
     """State of one axis's surface: the clamped error integral (m s or rad s)."""
@@ -31,10 +44,7 @@ class PidSurface:
 
     def integrate(self, e: float, dt_s: float, saturation_dir: float = 0.0) -> float:
         """Advance int(e) by e*dt (unless frozen by conditional integration); returns it."""
-        if saturation_dir == 0.0 or saturation_dir * e > 0.0:
-            i = self.integral + e * dt_s
-            lim = self.integral_limit
-            self.integral = lim if i > lim else (-lim if i < -lim else i)
+        self.integral = integrate_error(self.integral, self.integral_limit, e, dt_s, saturation_dir)
         return self.integral
 
     def value(self, e: float, e_dot: float, kp: float, ki: float, kd: float) -> float:

@@ -26,7 +26,10 @@ import math
 from bisect import bisect_right
 from functools import lru_cache
 
+import numpy as np
+
 from flightcore.fuzzy.config import FuzzyConfig, MamdaniSpec, Variable
+from flightcore.jit import kernel
 
 # Grid intervals per input segment: lerp error ~ h^2 f''/8, far below 1e-6 of the output range.
 DEFAULT_SEGMENT_INTERVALS = 256
@@ -112,10 +115,42 @@ def exact_outputs(spec: MamdaniSpec, x: float) -> tuple[float, ...]:
     return tuple(clipped_centroid(out, alphas) for out in spec.outputs)
 
 
+@kernel
+def table_lerp3(x: float, grid: np.ndarray, cols: np.ndarray) -> tuple[float, float, float]:
+    """The tabulated three-output scheduler at x (grid: the nodes; cols: (3, nodes) outputs),
+    saturated beyond the grid; x must not be NaN. The one implementation: `FastScheduler` and
+    the compiled flight call it."""
+    n = grid.shape[0]
+    if x <= grid[0]:
+        return cols[0, 0], cols[1, 0], cols[2, 0]
+    if x >= grid[n - 1]:
+        return cols[0, n - 1], cols[1, n - 1], cols[2, n - 1]
+    j = np.searchsorted(grid, x, side="right") - 1  # = bisect_right(grid, x) - 1
+    g0 = grid[j]
+    f = (x - g0) / (grid[j + 1] - g0)
+    a0, b0, c0 = cols[0, j], cols[1, j], cols[2, j]
+    return (a0 + f * (cols[0, j + 1] - a0), b0 + f * (cols[1, j + 1] - b0), c0 + f * (cols[2, j + 1] - c0))
+
+
+@kernel
+def table_lerp2(x: float, grid: np.ndarray, cols: np.ndarray) -> tuple[float, float]:
+    """`table_lerp3` for the two-output |S| -> (k1, k2) schedulers (cols: (2, nodes))."""
+    n = grid.shape[0]
+    if x <= grid[0]:
+        return cols[0, 0], cols[1, 0]
+    if x >= grid[n - 1]:
+        return cols[0, n - 1], cols[1, n - 1]
+    j = np.searchsorted(grid, x, side="right") - 1
+    g0 = grid[j]
+    f = (x - g0) / (grid[j + 1] - g0)
+    a0, b0 = cols[0, j], cols[1, j]
+    return (a0 + f * (cols[0, j + 1] - a0), b0 + f * (cols[1, j + 1] - b0))
+
+
 class FastScheduler:
     """Tabulated `exact_outputs`; `evaluate(x)` is the per-tick path (pure Python floats)."""
 
-    __slots__ = ("_cols", "_first", "_grid", "_hi", "_last", "_lo", "_n", "name", "spec")
+    __slots__ = ("_cols", "_first", "_grid", "_hi", "_last", "_lo", "_n", "cols_array", "grid_array", "name", "spec")
 
     def __init__(self, spec: MamdaniSpec, segment_intervals: int = DEFAULT_SEGMENT_INTERVALS):
         if segment_intervals < 2:
@@ -134,9 +169,16 @@ class FastScheduler:
         self._lo, self._hi = grid[0], grid[-1]
         self._first, self._last = rows[0], rows[-1]
         self._n = len(grid)
+        # the same table as float64 arrays, for the kernels (table_lerp3 / table_lerp2)
+        self.grid_array = np.array(grid, dtype=np.float64)
+        self.cols_array = np.array(self._cols, dtype=np.float64)
 
     def evaluate(self, x: float) -> tuple[float, ...]:
         """Outputs for input x; beyond the universe the input saturates; NaN raises ValueError."""
+        if len(self._cols) == 3:
+            return self.evaluate3(x)
+        if len(self._cols) == 2:
+            return self.evaluate2(x)
         if x <= self._lo:
             return self._first
         if x >= self._hi:
@@ -152,40 +194,20 @@ class FastScheduler:
         return tuple(c[j] + f * (c[j + 1] - c[j]) for c in self._cols)
 
     def evaluate3(self, x: float) -> tuple[float, float, float]:
-        """Unrolled `evaluate` for the three-output |e| -> (Kp, Ki, Kd) schedulers."""
-        if x <= self._lo:
-            return self._first  # type: ignore[return-value]
-        if x >= self._hi:
-            return self._last  # type: ignore[return-value]
+        """`evaluate` for the three-output |e| -> (Kp, Ki, Kd) schedulers (`table_lerp3`)."""
         if x != x:
             raise ValueError(
                 f"fuzzy scheduler {self.name} (axis {self.spec.axis}): input {self.spec.input.name} is NaN"
             )
-        grid = self._grid
-        j = bisect_right(grid, x) - 1
-        g0 = grid[j]
-        f = (x - g0) / (grid[j + 1] - g0)
-        a, b, c = self._cols
-        a0, b0, c0 = a[j], b[j], c[j]
-        return (a0 + f * (a[j + 1] - a0), b0 + f * (b[j + 1] - b0), c0 + f * (c[j + 1] - c0))
+        return table_lerp3(x, self.grid_array, self.cols_array)
 
     def evaluate2(self, x: float) -> tuple[float, float]:
-        """Unrolled `evaluate` for the two-output |S| -> (k1, k2) schedulers."""
-        if x <= self._lo:
-            return self._first  # type: ignore[return-value]
-        if x >= self._hi:
-            return self._last  # type: ignore[return-value]
+        """`evaluate` for the two-output |S| -> (k1, k2) schedulers (`table_lerp2`)."""
         if x != x:
             raise ValueError(
                 f"fuzzy scheduler {self.name} (axis {self.spec.axis}): input {self.spec.input.name} is NaN"
             )
-        grid = self._grid
-        j = bisect_right(grid, x) - 1
-        g0 = grid[j]
-        f = (x - g0) / (grid[j + 1] - g0)
-        a, b = self._cols
-        a0, b0 = a[j], b[j]
-        return (a0 + f * (a[j + 1] - a0), b0 + f * (b[j + 1] - b0))
+        return table_lerp2(x, self.grid_array, self.cols_array)
 
 
 @lru_cache(maxsize=16)
