@@ -30,6 +30,7 @@ from typing import Any, TextIO, TypeVar
 
 import numpy as np
 
+from flightcore.compiled_flight import ENGINES, engine_from_env, finish, log_columns, prepare
 from flightcore.control.base import Controller, ControlOutput, check_rate_hz
 from flightcore.ports import Disturbance, Plant, Trajectory
 from flightcore.types import Reference, VehicleState
@@ -267,6 +268,7 @@ def simulate(
     on_tick: Callable[[float], None] | None = None,
     on_chunk: Callable[[SimLog], None] | None = None,
     chunk_s: float = 10.0,
+    engine: str | None = None,
 ) -> SimLog:
     """Fly `trajectory` for `duration_s` (default: the trajectory's) and log every tick.
 
@@ -274,7 +276,12 @@ def simulate(
     schedule given to the plant (plants that take one have a `disturbance` attribute).
     progress: None = a progress line on stderr only when stderr is a terminal.
     on_chunk: called with the log of each `chunk_s` of simulated time as soon as it is flown (and
-    the rest at the end), so a long flight's CSV is written while it flies.
+    the rest at the end), so a long flight's CSV is written while it flies (on the compiled
+    path: the same blocks, handed over once the flight is flown).
+    engine: "auto" (default: FLIGHTCORE_ENGINE, else auto) flies the compiled flight
+    (flightcore.compiled_flight) when numba compiles and the configuration is one it supports,
+    else the per-tick path; "python" always the per-tick path; "compiled" the compiled flight
+    whenever supported, even with numba off (its loop then runs as plain Python).
     """
     if duration_s is None:
         duration_s = trajectory.duration_s
@@ -303,6 +310,35 @@ def simulate(
         if progress
         else None
     )
+    engine = engine_from_env() if engine is None else engine
+    if engine not in ENGINES:
+        raise ValueError(f"engine: expected one of {', '.join(ENGINES)}, got {engine!r}")
+    flight = prepare(plant, controller, trajectory, n, dt, state, engine, on_tick is not None)
+    if flight is not None:
+        wall0 = time.perf_counter()
+        if plant.fly_compiled(flight):  # type: ignore[attr-defined]
+            wall = time.perf_counter() - wall0
+            finish(flight, controller)
+            log = SimLog(
+                **log_columns(flight),
+                gain_names=tuple(controller.gain_names),
+                controller=getattr(controller, "name", type(controller).__name__),
+                plant=plant_name,
+                wall_time_s=wall,
+                meta=_loop_meta(controller, rate, n * dt),
+            )
+            if on_chunk is not None:
+                chunk_ticks = max(1, int(round(chunk_s * rate)))
+                for start in range(0, n, chunk_ticks):
+                    end = min(n, start + chunk_ticks)
+                    on_chunk(_slice(log, start, end, _loop_meta(controller, rate, (end - start) / rate)))
+            if bar is not None:
+                bar.done(n * dt)
+            return log
+        # a controller tick faulted: fly it again per tick, from the start (that path holds,
+        # flags and counts faults)
+        plant.reset(state0)
+        state = plant.state
 
     # One row per tick into the flight recorder (flat float buffers; outputs kept by reference).
     rec = FlightRecorder()
@@ -354,6 +390,31 @@ def simulate(
 
 
 _NAN3 = (math.nan,) * 3
+
+
+def _slice(log: SimLog, start: int, end: int, meta: dict[str, Any]) -> SimLog:
+    """Rows start..end-1 of a log as a log of their own (copies)."""
+    rows = {
+        name: getattr(log, name)[start:end].copy()
+        for name in (
+            "t",
+            "position",
+            "velocity",
+            "euler",
+            "euler_rate",
+            "ref_position",
+            "ref_velocity",
+            "ref_euler",
+            "u",
+            "omega_cmd",
+            "omega",
+            "virtual",
+            "gains",
+            "sliding",
+            "mass_kg",
+        )
+    }
+    return SimLog(**rows, gain_names=log.gain_names, controller=log.controller, plant=log.plant, meta=meta)
 
 
 def _loop_meta(controller: Controller, plant_rate_hz: float, duration_s: float) -> dict[str, float]:

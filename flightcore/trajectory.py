@@ -409,3 +409,62 @@ def load_trajectory_file(path: str | os.PathLike[str]) -> WaypointTrajectory:
     except (json.JSONDecodeError, KeyError, TypeError, ValueError) as exc:
         raise ValueError(f"{p}: not a trajectory file: {exc}") from None
     return WaypointTrajectory(wps)
+
+
+# -- the compiled flight's view of the standard trajectories -----------------------------------
+TRAJ_WAYPOINTS, TRAJ_HOLD, TRAJ_SPIRAL_INFINITY, TRAJ_SPIRAL_CYLINDER, TRAJ_STEP = 0, 1, 2, 3, 4
+CompiledTrajectory = tuple[int, np.ndarray, float, np.ndarray, np.ndarray, np.ndarray]
+
+
+def compiled_trajectory(trajectory: object) -> CompiledTrajectory | None:
+    """(kind, t0s, t_end_s, coefs, first, last) for `trajectory_sample`, for exactly the
+    trajectories of this module (a subclass or any other object may sample differently: None,
+    the compiled flight is then not used)."""
+    t = type(trajectory)
+    empty = np.zeros((1, 16))
+    zero = np.zeros(1)
+    if t is WaypointTrajectory:
+        t0s, t_end, coefs, first, last = trajectory.arrays  # type: ignore[attr-defined]
+        return TRAJ_WAYPOINTS, t0s, t_end, coefs, first, last
+    if t is Hover:
+        h: Hover = trajectory  # type: ignore[assignment]
+        pos = np.array([*h.position, h.yaw], dtype=np.float64)
+        return TRAJ_HOLD, zero, 0.0, empty, pos, pos
+    if t is Step:
+        s: Step = trajectory  # type: ignore[assignment]
+        a = np.array([*s.start, s.yaw], dtype=np.float64)
+        b = np.array([*s.end, s.yaw if s.yaw_end is None else s.yaw_end], dtype=np.float64)
+        return TRAJ_STEP, zero, float(s.t_step_s), empty, a, b
+    if t is SpiralInfinity:
+        return TRAJ_SPIRAL_INFINITY, zero, 0.0, empty, np.zeros(4), np.zeros(4)
+    if t is SpiralCylinder:
+        return TRAJ_SPIRAL_CYLINDER, zero, 0.0, empty, np.zeros(4), np.zeros(4)
+    return None
+
+
+@kernel
+def _hold(p: np.ndarray) -> _Sample:
+    return (p[0], p[1], p[2], 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, p[3], 0.0, 0.0)
+
+
+@kernel
+def trajectory_sample(
+    kind: int,
+    t_s: float,
+    t0s: np.ndarray,
+    t_end_s: float,
+    coefs: np.ndarray,
+    first: np.ndarray,
+    last: np.ndarray,
+) -> _Sample:
+    """The sample at t_s of the trajectory `compiled_trajectory` described (each kind's own
+    sample kernel; Hover and Step hold a point exactly as their `sample`)."""
+    if kind == TRAJ_WAYPOINTS:
+        return waypoint_sample(t_s, t0s, t_end_s, coefs, first, last)
+    if kind == TRAJ_SPIRAL_INFINITY:
+        return spiral_infinity_sample(t_s)
+    if kind == TRAJ_SPIRAL_CYLINDER:
+        return spiral_cylinder_sample(t_s)
+    if kind == TRAJ_STEP and not t_s < t_end_s:
+        return _hold(last)
+    return _hold(first)

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import math
 
+from flightcore.jit import kernel
 from flightcore.params import VehicleParams
 from flightcore.types import Vec4
 
@@ -35,6 +36,13 @@ def clip_rotor_command(cmd_rad_s: Vec4, params: VehicleParams) -> Vec4:
                     f"rotor command {i + 1} is {c!r}: the controller must give a "
                     "finite speed (flightcore.mixer.Mixer.inverse never returns NaN)"
                 )
+    return clip_rotor_speeds(c1, c2, c3, c4, lo, hi)
+
+
+@kernel
+def clip_rotor_speeds(c1: float, c2: float, c3: float, c4: float, lo: float, hi: float) -> Vec4:
+    """Finite commands clipped to [lo, hi], exactly 0 kept (stopped): `clip_rotor_command`'s
+    rule, the one implementation (the compiled flight calls it too)."""
     return (
         0.0 if c1 == 0.0 else (lo if c1 < lo else (hi if c1 > hi else c1)),
         0.0 if c2 == 0.0 else (lo if c2 < lo else (hi if c2 > hi else c2)),

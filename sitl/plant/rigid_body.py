@@ -24,6 +24,9 @@ Ground contact: see `sitl.plant._common` (resting keeps the heading, levels the 
 from __future__ import annotations
 
 import math
+from typing import TYPE_CHECKING
+
+import numpy as np
 
 from flightcore.jit import kernel
 from flightcore.mixer import Mixer
@@ -32,6 +35,9 @@ from flightcore.ports import Disturbance
 from flightcore.rotations import euler_from_unit_quaternion, quaternion_from_euler, yaw_from_unit_quaternion
 from flightcore.types import Vec4, VehicleState
 from sitl.plant._common import check_max_step, clip_rotor_command, substeps
+
+if TYPE_CHECKING:
+    from flightcore.compiled_flight import CompiledFlight
 
 
 class RigidBodyPlant:
@@ -92,22 +98,14 @@ class RigidBodyPlant:
     @property
     def state(self) -> VehicleState:
         s = self._s
-        phi, th, psi = euler_from_unit_quaternion(s[6], s[7], s[8], s[9])
-        p, q, r = s[10], s[11], s[12]
-        sp, cp = math.sin(phi), math.cos(phi)
-        ct = math.cos(th)
-        if abs(ct) < 1e-9:
-            ct = 1e-9 if ct >= 0.0 else -1e-9
-        tt = math.sin(th) / ct
-        # eq. 3.3: Euler rates = T * body rates
-        rates = (p + sp * tt * q + cp * tt * r, cp * q - sp * r, (sp * q + cp * r) / ct)
+        phi, th, psi, dphi, dth, dpsi = rigid_body_euler(s[6], s[7], s[8], s[9], s[10], s[11], s[12])
         return VehicleState(
             self._t,
             (s[0], s[1], s[2]),
             (s[3], s[4], s[5]),
             (phi, th, psi),
-            rates,
-            (p, q, r),
+            (dphi, dth, dpsi),
+            (s[10], s[11], s[12]),
             (s[13], s[14], s[15], s[16]),
         )
 
@@ -136,13 +134,28 @@ class RigidBodyPlant:
         s = self._s
         return self._forward((s[13], s[14], s[15], s[16]))
 
+    def fly_compiled(self, flight: CompiledFlight) -> bool:
+        """Fly a whole `flightcore.compiled_flight.CompiledFlight` in one compiled call
+        (sitl.plant.flight.fly_rigid_body); False: a controller tick faulted (this plant's
+        state is then part-way: reset it before flying again)."""
+        from sitl.plant.flight import fly_rigid_body, rigid_body_constants
+
+        nsub, h = substeps(flight.dt_s, self.max_step_s)
+        s = np.array(self._s, dtype=np.float64)
+        done, n_out, t = fly_rigid_body(s, self._t, nsub, h, rigid_body_constants(self, h), *flight.kernel_args())
+        if done < flight.n:
+            return False
+        self._s = [float(v) for v in s]
+        self._t = float(t)
+        flight.n_out = int(n_out)
+        return True
+
     # -- internals --------------------------------------------------------------------------
     def _rest_if_grounded(self) -> None:
         s = self._s
         if s[2] <= 0.0 and s[5] <= 0.0:  # ground contact: _common module docstring
-            psi = yaw_from_unit_quaternion(s[6], s[7], s[8], s[9])
             s[2] = s[3] = s[4] = s[5] = 0.0
-            s[6], s[7], s[8], s[9] = math.cos(0.5 * psi), 0.0, 0.0, math.sin(0.5 * psi)
+            s[6], s[7], s[8], s[9] = rigid_body_resting_attitude(s[6], s[7], s[8], s[9])
             s[10] = s[11] = s[12] = 0.0
 
     def _substep(self, h: float, cmd: Vec4, ext: tuple[float, ...]) -> None:
@@ -195,6 +208,32 @@ class RigidBodyPlant:
                 self._kd,
             )
         )
+
+
+_euler = kernel(euler_from_unit_quaternion)  # the same functions, compiled for the kernels
+_yaw = kernel(yaw_from_unit_quaternion)
+
+
+@kernel
+def rigid_body_euler(
+    qw: float, qx: float, qy: float, qz: float, p: float, q: float, r: float
+) -> tuple[float, float, float, float, float, float]:
+    """(phi, theta, psi, and their rates) of the attitude and body rates: ZYX angles of the
+    quaternion (eq. 3.1), Euler rates = T * body rates (eq. 3.3; cos theta floored at 1e-9)."""
+    phi, th, psi = _euler(qw, qx, qy, qz)
+    sp, cp = math.sin(phi), math.cos(phi)
+    ct = math.cos(th)
+    if abs(ct) < 1e-9:
+        ct = 1e-9 if ct >= 0.0 else -1e-9
+    tt = math.sin(th) / ct
+    return phi, th, psi, p + sp * tt * q + cp * tt * r, cp * q - sp * r, (sp * q + cp * r) / ct
+
+
+@kernel
+def rigid_body_resting_attitude(qw: float, qx: float, qy: float, qz: float) -> tuple[float, float, float, float]:
+    """The level attitude with the quaternion's heading (a resting vehicle: `_common`)."""
+    psi = _yaw(qw, qx, qy, qz)
+    return math.cos(0.5 * psi), 0.0, 0.0, math.sin(0.5 * psi)
 
 
 _State17 = tuple[

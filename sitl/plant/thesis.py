@@ -29,6 +29,9 @@ Pure-Python scalar maths; `benchmarks.plant` measures the step cost.
 from __future__ import annotations
 
 import math
+from typing import TYPE_CHECKING
+
+import numpy as np
 
 from flightcore.jit import kernel
 from flightcore.mixer import Mixer
@@ -36,6 +39,9 @@ from flightcore.params import VehicleParams
 from flightcore.ports import Disturbance
 from flightcore.types import Vec4, VehicleState
 from sitl.plant._common import check_max_step, clip_rotor_command, substeps
+
+if TYPE_CHECKING:
+    from flightcore.compiled_flight import CompiledFlight
 
 
 class ThesisPlant:
@@ -76,12 +82,7 @@ class ThesisPlant:
     @property
     def state(self) -> VehicleState:
         x, vx, y, vy, z, vz, phi, dphi, th, dth, psi, dpsi = self._s
-        sphi, cphi = math.sin(phi), math.cos(phi)
-        sth, cth = math.sin(th), math.cos(th)
-        # eq. 3.3: body rates = T^-1 * Euler rates
-        p = dphi - sth * dpsi
-        q = cphi * dth + sphi * cth * dpsi
-        r = -sphi * dth + cphi * cth * dpsi
+        p, q, r = thesis_body_rates(phi, th, dphi, dth, dpsi)
         return VehicleState(
             self._t,
             (x, y, z),
@@ -115,12 +116,30 @@ class ThesisPlant:
                 self._rest_if_grounded()
         return self.state
 
+    def fly_compiled(self, flight: CompiledFlight) -> bool:
+        """Fly a whole `flightcore.compiled_flight.CompiledFlight` in one compiled call
+        (sitl.plant.flight.fly_thesis); False: a controller tick faulted (this plant's state is
+        then part-way: reset it before flying again)."""
+        from sitl.plant.flight import fly_thesis, thesis_constants
+
+        nsub, h = substeps(flight.dt_s, self.max_step_s)
+        s = np.array(self._s, dtype=np.float64)
+        w = np.array(self._w, dtype=np.float64)
+        done, n_out, t = fly_thesis(s, w, self._t, nsub, h, thesis_constants(self), *flight.kernel_args())
+        if done < flight.n:
+            return False
+        self._s = [float(v) for v in s]
+        self._w = (float(w[0]), float(w[1]), float(w[2]), float(w[3]))
+        self._t = float(t)
+        self.last_u = self._mixer.forward(self._w)
+        flight.n_out = int(n_out)
+        return True
+
     # -- internals --------------------------------------------------------------------------
     def _rest_if_grounded(self) -> None:
         s = self._s
         if s[4] <= 0.0 and s[5] <= 0.0:  # ground contact: _common module docstring
-            psi = s[10]
-            s[:] = [s[0], 0.0, s[2], 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, psi, 0.0]
+            s[:] = thesis_resting(s[0], s[2], s[10])
 
     def _rk4(
         self, h: float, u1: float, u2: float, u3: float, u4: float, wr: float, fx: float, fy: float, fz: float
@@ -155,6 +174,23 @@ class ThesisPlant:
             self._jy * wr,
         )
         self._s = [x, vx, y, vy, z, vz, phi, dphi, th, dth, psi, dpsi]
+
+
+@kernel
+def thesis_body_rates(phi: float, th: float, dphi: float, dth: float, dpsi: float) -> tuple[float, float, float]:
+    """eq. 3.3: body rates (p, q, r) = T^-1 * Euler rates."""
+    sphi, cphi = math.sin(phi), math.cos(phi)
+    sth, cth = math.sin(th), math.cos(th)
+    return dphi - sth * dpsi, cphi * dth + sphi * cth * dpsi, -sphi * dth + cphi * cth * dpsi
+
+
+@kernel
+def thesis_resting(
+    x: float, y: float, psi: float
+) -> tuple[float, float, float, float, float, float, float, float, float, float, float, float]:
+    """The state of a vehicle resting on the ground at (x, y) with heading psi (ground contact:
+    `_common` module docstring): level, still, z = 0."""
+    return (x, 0.0, y, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, psi, 0.0)
 
 
 @kernel

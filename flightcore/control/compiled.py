@@ -1,0 +1,651 @@
+"""The SMC / STSMC / fuzzy-STSMC cascade as one compiled tick, for the compiled flight.
+
+`cascade_tick` is `ScheduledController.update` of a `CascadeController` (or a
+`FuzzyStsmcController` with its `FuzzyGainSchedule`) over float64 arrays instead of attributes:
+the same schedule (`loop_dt`, `loop_advance`), the same non-finite guards, the same outer loop
+(mass estimate `hover_thrust_step`, the axis laws `stsmc_law` / `smc_law`, `thrust_and_attitude`,
+`filtered_derivative`) and inner loop (the attitude laws, torque clamps, `mixer_inverse` and its
+anti-windup), calling the very kernels the classes call. `pack` copies a controller's state into
+the arrays (after its `reset`), `unpack` copies the state after a flight back into it, so the
+object is where the per-tick path would have left it.
+
+Faults are not flown here: a tick that would hold the last output (a non-finite input or output,
+a schedule giving kd <= 0) returns FAULT, and the caller flies the flight again on the per-tick
+path, which knows how to hold, flag and count (flightcore.loop.simulate).
+
+Arrays (index constants below): `cp` the controller's constants, `cs` its scalar state, `ax`
+(6 axes x A_N) the per-axis state, `axp` (6 x X_N) per-axis constants, the fuzzy tables (pid
+|e| -> Kp, Ki, Kd and st |S| -> k1, k2, one row per axis, padded to the longest, with their
+lengths), and `out` the output of the last inner tick (O_* layout, gains of `gain_names`).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from flightcore.control.attitude_target import thrust_and_attitude
+from flightcore.control.base import ControlOutput, loop_advance, loop_dt
+from flightcore.control.cascade import CascadeController, filtered_derivative
+from flightcore.control.gains import AXES, SmcAxisGains, StsmcAxisGains
+from flightcore.control.hover_thrust import hover_thrust_step
+from flightcore.control.smc import smc_law
+from flightcore.control.stsmc import stsmc_law
+from flightcore.fuzzy.fast import table_lerp2, table_lerp3
+from flightcore.jit import kernel
+from flightcore.mixer import mixer_inverse
+
+
+
+@kernel
+def _wrap(a_rad: float) -> float:
+    """`flightcore.rotations.wrap_angle` with np.fmod (numba has no math.fmod; both are C's
+    exact fmod: equal results, tests/speed/test_kernels.py checks it)."""
+    w = np.fmod(a_rad + math.pi, 2.0 * math.pi)
+    if w <= 0.0:
+        w += 2.0 * math.pi
+    return w - math.pi
+
+
+_EPS_T = 1e-9  # base._EPS_T: tolerance when deciding whether a loop is due
+
+HELD, NEW, FAULT = 0, 1, -1  # cascade_tick's answers
+
+# cp: constants
+(
+    P_LAW,  # 0 smc, 1 stsmc
+    P_FUZZY,
+    P_HTE,  # in-flight mass estimate on
+    P_OUTER_HZ,
+    P_INNER_HZ,
+    P_MASS,
+    P_G,
+    P_KT,
+    P_U1MIN,
+    P_U1MAX,
+    P_TANTILT,
+    P_TAU_RP,
+    P_TAU_Y,
+    P_ATT_TAU,
+    P_RMAX,
+    P_AMAX,
+    P_A1,
+    P_A3,
+    P_A5,
+    P_JX,
+    P_JY,
+    P_IXX,
+    P_IYY,
+    P_IZZ,
+    P_INV_T,
+    P_INV_RP,
+    P_INV_Y,
+    P_SMIN,
+    P_SMAX,
+    P_WMIN,
+    P_WMAX,
+    P_MKT,
+    P_CRP,
+    P_MKD,
+    P_ALLOW_INC,
+    P_YAW_RES,
+    P_H_TAU,
+    P_H_G,
+    P_H_MINTHR,
+    P_H_WALK,
+    P_H_NOISE,
+    P_H_CLIP,
+    P_H_TLO,
+    P_H_THI,
+    P_N,
+) = range(45)
+# cs: scalar state
+(
+    S_NEXT_OUTER,
+    S_NEXT_INNER,
+    S_LAST_OUTER,  # NaN: none yet
+    S_LAST_INNER,
+    S_LAST_THRUST,
+    S_THETA,
+    S_VAR,
+    S_VZF,
+    S_FILTERING,
+    S_TZF,
+    S_WARM,
+    S_UPDATES,
+    S_REJECTED,
+    S_M,
+    S_MG,
+    S_VIRT_X,
+    S_VIRT_Y,
+    S_VIRT_Z,
+    S_U1,
+    S_PHI_D,
+    S_THETA_D,
+    S_ATT_VALID,
+    S_ATT_PP,
+    S_ATT_TP,
+    S_PHI_RATE,
+    S_PHI_ACC,
+    S_TH_RATE,
+    S_TH_ACC,
+    S_N,
+) = range(29)
+# ax: per-axis state; A_G0.. the gains in force (stsmc kp ki kd k1 k2; smc kp ki kd k bl)
+A_INT, A_NU, A_LAST_S, A_SAT, A_ELP, A_ELP_VALID, A_SLP, A_G0, A_N = 0, 1, 2, 3, 4, 5, 6, 7, 12
+# axp: per-axis constants; X_B0.. the base gains (same order as A_G0..)
+X_INT_LIM, X_NU_LIM, X_ALPHA, X_B0, X_N = 0, 1, 2, 3, 8
+# out: the output of the last inner tick
+O_U, O_W, O_DES, O_VIRT, O_MASS, O_SLIDE, O_GAINS = 0, 4, 8, 11, 14, 15, 21
+_FIELDS = {"stsmc": ("kp", "ki", "kd", "k1", "k2"), "smc": ("kp", "ki", "kd", "k", "boundary_layer")}
+
+
+@kernel
+def _axis_u(
+    i: int,
+    e: float,
+    e_dot: float,
+    acc_ref: float,
+    drift: float,
+    inertia: float,
+    dt_s: float,
+    cp: np.ndarray,
+    ax: np.ndarray,
+    axp: np.ndarray,
+    pid_grid: np.ndarray,
+    pid_cols: np.ndarray,
+    pid_len: np.ndarray,
+    st_grid: np.ndarray,
+    st_cols: np.ndarray,
+    st_len: np.ndarray,
+) -> tuple[float, bool]:
+    """(u, ok) of axis i: its gains (fixed, or the fuzzy schedule's from |LP(e)| and |LP(S)|:
+    FuzzyStsmcController._axis_gains) and its law. ok False: the schedule gave kd <= 0."""
+    a = ax[i]
+    if cp[P_FUZZY] != 0.0:
+        s = a[A_G0] * e + a[A_G0 + 1] * a[A_INT] + a[A_G0 + 2] * e_dot  # StsmcAxis.surface_preview
+        if a[A_ELP_VALID] == 0.0:
+            e_lp, s_lp = e, s
+            a[A_ELP_VALID] = 1.0
+        else:
+            alpha = axp[i, X_ALPHA]
+            e_lp = a[A_ELP] + alpha * (e - a[A_ELP])
+            s_lp = a[A_SLP] + alpha * (s - a[A_SLP])
+        a[A_ELP], a[A_SLP] = e_lp, s_lp
+        n = pid_len[i]
+        kp, ki, kd = table_lerp3(abs(e_lp), pid_grid[i, :n], pid_cols[i, :, :n])
+        n = st_len[i]
+        k1, k2 = table_lerp2(abs(s_lp), st_grid[i, :n], st_cols[i, :, :n])
+        if not kd > 0.0:  # docs/thesis.md slip 4: every law divides by Kd
+            return 0.0, False
+        a[A_G0], a[A_G0 + 1], a[A_G0 + 2], a[A_G0 + 3], a[A_G0 + 4] = kp, ki, kd, k1, k2
+    if cp[P_LAW] == 1.0:
+        u, s, integral, nu = stsmc_law(
+            a[A_G0],
+            a[A_G0 + 1],
+            a[A_G0 + 2],
+            a[A_G0 + 3],
+            a[A_G0 + 4],
+            e,
+            e_dot,
+            acc_ref,
+            drift,
+            inertia,
+            dt_s,
+            a[A_SAT],
+            a[A_INT],
+            axp[i, X_INT_LIM],
+            a[A_NU],
+            axp[i, X_NU_LIM],
+        )
+        a[A_NU] = nu
+    else:
+        u, s, integral = smc_law(
+            a[A_G0],
+            a[A_G0 + 1],
+            a[A_G0 + 2],
+            a[A_G0 + 3],
+            a[A_G0 + 4],
+            e,
+            e_dot,
+            acc_ref,
+            drift,
+            inertia,
+            dt_s,
+            a[A_SAT],
+            a[A_INT],
+            axp[i, X_INT_LIM],
+        )
+    a[A_INT], a[A_LAST_S] = integral, s
+    return u, True
+
+
+@kernel
+def _track_attitude_reference(cp: np.ndarray, cs: np.ndarray, phi_d: float, theta_d: float, dt_s: float) -> None:
+    """CascadeController._track_attitude_reference."""
+    tau = cp[P_ATT_TAU]
+    if tau > 0.0:
+        if cs[S_ATT_VALID] != 0.0:
+            rmax, amax = cp[P_RMAX], cp[P_AMAX]
+            cs[S_PHI_RATE], cs[S_PHI_ACC] = filtered_derivative(
+                phi_d, cs[S_ATT_PP], cs[S_PHI_RATE], cs[S_PHI_ACC], dt_s, tau, rmax, amax
+            )
+            cs[S_TH_RATE], cs[S_TH_ACC] = filtered_derivative(
+                theta_d, cs[S_ATT_TP], cs[S_TH_RATE], cs[S_TH_ACC], dt_s, tau, rmax, amax
+            )
+        cs[S_ATT_VALID], cs[S_ATT_PP], cs[S_ATT_TP] = 1.0, phi_d, theta_d
+    cs[S_PHI_D], cs[S_THETA_D] = phi_d, theta_d
+
+
+@kernel
+def cascade_tick(
+    t_s: float,
+    st: np.ndarray,
+    ref: np.ndarray,
+    cp: np.ndarray,
+    cs: np.ndarray,
+    ax: np.ndarray,
+    axp: np.ndarray,
+    pid_grid: np.ndarray,
+    pid_cols: np.ndarray,
+    pid_len: np.ndarray,
+    st_grid: np.ndarray,
+    st_cols: np.ndarray,
+    st_len: np.ndarray,
+    out: np.ndarray,
+) -> int:
+    """One `update(ref, state, t_s)` of the cascade: HELD (no new output), NEW (`out` holds
+    it) or FAULT (the per-tick path would hold and flag: module docstring).
+
+    st: the state (position 3, velocity 3, Euler 3, Euler rates 3, body rates 3, rotors 4);
+    ref: the reference (`flightcore.trajectory` sample order: position, velocity,
+    acceleration, jerk, yaw, yaw rate, yaw acceleration)."""
+    due_outer = t_s + _EPS_T >= cs[S_NEXT_OUTER]
+    due_inner = t_s + _EPS_T >= cs[S_NEXT_INNER]
+    if not (due_outer or due_inner):
+        return HELD
+    # base._nonfinite_input: one sum per group (NaN and +-inf survive addition)
+    s = 0.0
+    for k in range(15):
+        s += st[k]
+    s += t_s
+    if s - s != 0.0:
+        return FAULT
+    if (st[15] + st[16] + st[17] + st[18]) - (st[15] + st[16] + st[17] + st[18]) != 0.0:
+        return FAULT
+    s = 0.0
+    for k in range(9):
+        s += ref[k]
+    s += ref[12] + ref[13] + ref[14]
+    if s - s != 0.0:
+        return FAULT
+    if due_outer:
+        dt = loop_dt(t_s, cs[S_LAST_OUTER], cp[P_OUTER_HZ])
+        # -- outer loop: position -> U1, phi_d, theta_d (CascadeController._outer)
+        if cp[P_HTE] != 0.0:  # ScheduledController._outer_mass_kg, in the air
+            w2 = st[15] * st[15] + st[16] * st[16] + st[17] * st[17] + st[18] * st[18]
+            u1 = cp[P_KT] * w2 if w2 > 0.0 else cs[S_LAST_THRUST]
+            theta, var, vz_f, filtering, tz_f, warm, what = hover_thrust_step(
+                cs[S_THETA],
+                cs[S_VAR],
+                cs[S_VZF],
+                cs[S_FILTERING] != 0.0,
+                cs[S_TZF],
+                cs[S_WARM],
+                st[5],
+                u1 * math.cos(st[6]) * math.cos(st[7]),
+                dt,
+                cp[P_H_TAU],
+                cp[P_H_G],
+                cp[P_H_MINTHR],
+                cp[P_H_WALK],
+                cp[P_H_NOISE],
+                cp[P_H_CLIP],
+                cp[P_H_TLO],
+                cp[P_H_THI],
+            )
+            if what == 1:
+                cs[S_REJECTED] += 1.0
+            else:
+                cs[S_THETA], cs[S_VAR], cs[S_TZF], cs[S_WARM] = theta, var, tz_f, warm
+                cs[S_VZF], cs[S_FILTERING] = vz_f, 1.0 if filtering else 0.0
+                if what == 0:
+                    cs[S_UPDATES] += 1.0
+            m = 1.0 / cs[S_THETA]
+        else:
+            m = cp[P_MASS]
+        mg = m * cp[P_G]
+        cs[S_M], cs[S_MG] = m, mg
+        ex, ey, ez = st[0] - ref[0], st[1] - ref[1], st[2] - ref[2]  # eq. 4.8, 4.25, 4.42
+        evx, evy, evz = st[3] - ref[3], st[4] - ref[4], st[5] - ref[5]  # eq. 4.9, 4.26, 4.43
+        ux, ok = _axis_u(0, ex, evx, ref[6], 0.0, m, dt, cp, ax, axp, pid_grid, pid_cols, pid_len, st_grid, st_cols, st_len)
+        if not ok:
+            return FAULT
+        uy, ok = _axis_u(1, ey, evy, ref[7], 0.0, m, dt, cp, ax, axp, pid_grid, pid_cols, pid_len, st_grid, st_cols, st_len)
+        if not ok:
+            return FAULT
+        uz, ok = _axis_u(2, ez, evz, ref[8], 0.0, m, dt, cp, ax, axp, pid_grid, pid_cols, pid_len, st_grid, st_cols, st_len)
+        if not ok:
+            return FAULT
+        cs[S_VIRT_X], cs[S_VIRT_Y], cs[S_VIRT_Z] = ux, uy, uz
+        u1, phi_d, theta_d, sx, sy, sz = thrust_and_attitude(
+            ux, uy, uz + mg, st[8], cp[P_U1MIN], cp[P_U1MAX], cp[P_TANTILT]
+        )
+        ax[0, A_SAT], ax[1, A_SAT], ax[2, A_SAT] = sx, sy, sz
+        cs[S_U1] = u1
+        _track_attitude_reference(cp, cs, phi_d, theta_d, dt)
+        cs[S_LAST_OUTER] = t_s
+        cs[S_NEXT_OUTER] = loop_advance(cs[S_NEXT_OUTER], t_s, cp[P_OUTER_HZ])
+    if not due_inner:
+        return HELD
+    dt = loop_dt(t_s, cs[S_LAST_INNER], cp[P_INNER_HZ])
+    # -- inner loop: attitude -> U2, U3, U4 -> mixer (CascadeController._inner)
+    phi, th, psi = st[6], st[7], st[8]
+    dphi, dth, dpsi = st[9], st[10], st[11]
+    wr = -st[15] + st[16] - st[17] + st[18]  # eq. 3.33/3.34, as the plants use it
+    phi_d, theta_d, psi_d = cs[S_PHI_D], cs[S_THETA_D], ref[12]
+    e_phi = phi - phi_d  # eq. 4.59
+    e_th = th - theta_d  # eq. 4.76
+    e_psi = _wrap(psi - psi_d)  # eq. 4.93, the short way round
+    ed_phi = dphi - cs[S_PHI_RATE]  # eq. 4.60
+    ed_th = dth - cs[S_TH_RATE]  # eq. 4.77
+    ed_psi = dpsi - ref[13]  # eq. 4.94
+    f_phi = cp[P_A1] * dth * dpsi + cp[P_JX] * wr * dth  # eq. 4.58
+    f_th = cp[P_A3] * dphi * dpsi - cp[P_JY] * wr * dphi  # eq. 4.75
+    f_psi = cp[P_A5] * dphi * dth  # eq. 4.92
+    u2, ok = _axis_u(3, e_phi, ed_phi, cs[S_PHI_ACC], f_phi, cp[P_IXX], dt, cp, ax, axp, pid_grid, pid_cols, pid_len, st_grid, st_cols, st_len)
+    if not ok:
+        return FAULT
+    u3, ok = _axis_u(4, e_th, ed_th, cs[S_TH_ACC], f_th, cp[P_IYY], dt, cp, ax, axp, pid_grid, pid_cols, pid_len, st_grid, st_cols, st_len)
+    if not ok:
+        return FAULT
+    u4, ok = _axis_u(5, e_psi, ed_psi, ref[14], f_psi, cp[P_IZZ], dt, cp, ax, axp, pid_grid, pid_cols, pid_len, st_grid, st_cols, st_len)
+    if not ok:
+        return FAULT
+    rp, ry = cp[P_TAU_RP], cp[P_TAU_Y]
+    s2 = s3 = s4 = 0.0
+    if u2 > rp or u2 < -rp:
+        u2, s2 = (rp, 1.0) if u2 > 0.0 else (-rp, -1.0)
+    if u3 > rp or u3 < -rp:
+        u3, s3 = (rp, 1.0) if u3 > 0.0 else (-rp, -1.0)
+    if u4 > ry or u4 < -ry:
+        u4, s4 = (ry, 1.0) if u4 > 0.0 else (-ry, -1.0)
+    u1 = cs[S_U1]
+    w1, w2_, w3, w4, saturated, invalid, a1, a2, a3, a4 = mixer_inverse(
+        u1,
+        u2,
+        u3,
+        u4,
+        cp[P_INV_T],
+        cp[P_INV_RP],
+        cp[P_INV_Y],
+        cp[P_SMIN],
+        cp[P_SMAX],
+        cp[P_WMIN],
+        cp[P_WMAX],
+        cp[P_MKT],
+        cp[P_CRP],
+        cp[P_MKD],
+        cp[P_ALLOW_INC] != 0.0,
+        cp[P_YAW_RES],
+    )
+    if saturated:  # what the rotors could not deliver, for anti-windup
+        tol = 1e-9
+        if a1 < u1 - tol * u1:
+            ax[2, A_SAT] = 1.0
+        if abs(a2 - u2) > tol + tol * abs(u2):
+            s2 = 1.0 if u2 > a2 else -1.0
+        if abs(a3 - u3) > tol + tol * abs(u3):
+            s3 = 1.0 if u3 > a3 else -1.0
+        if abs(a4 - u4) > tol + tol * abs(u4):
+            s4 = 1.0 if u4 > a4 else -1.0
+    ax[3, A_SAT], ax[4, A_SAT], ax[5, A_SAT] = s2, s3, s4
+    # base.update: a non-finite output is held (a fault)
+    s = u1 + u2 + u3 + u4 + w1 + w2_ + w3 + w4
+    if s - s != 0.0:
+        return FAULT
+    cs[S_LAST_INNER] = t_s
+    cs[S_NEXT_INNER] = loop_advance(cs[S_NEXT_INNER], t_s, cp[P_INNER_HZ])
+    out[O_U], out[O_U + 1], out[O_U + 2], out[O_U + 3] = u1, u2, u3, u4
+    out[O_W], out[O_W + 1], out[O_W + 2], out[O_W + 3] = w1, w2_, w3, w4
+    out[O_DES], out[O_DES + 1], out[O_DES + 2] = phi_d, theta_d, psi_d
+    out[O_VIRT], out[O_VIRT + 1], out[O_VIRT + 2] = cs[S_VIRT_X], cs[S_VIRT_Y], cs[S_VIRT_Z]
+    out[O_MASS] = cs[S_M]
+    nf = 5 if cp[P_LAW] == 1.0 else 4  # the logged gains: stsmc kp..k2, smc kp..k
+    for i in range(6):
+        out[O_SLIDE + i] = ax[i, A_LAST_S]
+        for j in range(nf):
+            out[O_GAINS + nf * i + j] = ax[i, A_G0 + j]
+    cs[S_LAST_THRUST] = u1
+    return NEW
+
+
+@dataclass
+class CascadeArrays:
+    """A controller's state and constants as `cascade_tick` reads them (`pack`)."""
+
+    cp: np.ndarray
+    cs: np.ndarray
+    ax: np.ndarray
+    axp: np.ndarray
+    pid_grid: np.ndarray
+    pid_cols: np.ndarray
+    pid_len: np.ndarray
+    st_grid: np.ndarray
+    st_cols: np.ndarray
+    st_len: np.ndarray
+    out: np.ndarray
+    n_gains: int
+
+    def args(self) -> tuple[np.ndarray, ...]:
+        return (
+            self.cp,
+            self.cs,
+            self.ax,
+            self.axp,
+            self.pid_grid,
+            self.pid_cols,
+            self.pid_len,
+            self.st_grid,
+            self.st_cols,
+            self.st_len,
+            self.out,
+        )
+
+
+def supports(controller: object) -> bool:
+    """Whether `cascade_tick` flies this controller: exactly a `CascadeController` without a
+    gain schedule, or exactly a `FuzzyStsmcController` with exactly a `FuzzyGainSchedule` (any
+    subclass, wrapper or other schedule may change what a tick does: per-tick path)."""
+    from flightcore.fuzzy.controller import FuzzyStsmcController
+    from flightcore.fuzzy.schedule import FuzzyGainSchedule
+
+    t = type(controller)
+    if t is CascadeController:
+        return controller.gain_schedule is None  # type: ignore[attr-defined]
+    if t is FuzzyStsmcController:
+        return type(controller.gain_schedule) is FuzzyGainSchedule  # type: ignore[attr-defined]
+    return False
+
+
+def _tables(controller: Any, kind: str, width: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(grids, cols, lengths) of the fuzzy schedulers of `kind` ("pid" or "st"), one per axis."""
+    if controller.gain_schedule is None:
+        return np.zeros((6, 2)), np.zeros((6, width, 2)), np.full(6, 2, dtype=np.int64)
+    from flightcore.fuzzy.fast import fast_schedulers
+
+    fast = fast_schedulers(controller.gain_schedule.config)
+    scheds = [fast[f"{a}-{kind}"] for a in AXES]
+    nmax = max(s.grid_array.shape[0] for s in scheds)
+    grid = np.zeros((6, nmax))
+    cols = np.zeros((6, width, nmax))
+    lens = np.zeros(6, dtype=np.int64)
+    for i, s in enumerate(scheds):
+        n = s.grid_array.shape[0]
+        grid[i, :n] = s.grid_array
+        cols[i, :, :n] = s.cols_array
+        lens[i] = n
+    return grid, cols, lens
+
+
+def pack(controller: Any) -> CascadeArrays:
+    """The arrays of a (reset) controller that `supports` accepts."""
+    c = controller
+    p = c.params
+    mx = c.mixer
+    law = c.law
+    fields = _FIELDS[law]
+    cp = np.zeros(P_N)
+    cp[P_LAW] = 1.0 if law == "stsmc" else 0.0
+    cp[P_FUZZY] = 1.0 if c.gain_schedule is not None else 0.0
+    est = c.hover_thrust
+    cp[P_HTE] = 1.0 if est is not None else 0.0
+    cp[P_OUTER_HZ], cp[P_INNER_HZ] = c.outer_rate_hz, c.inner_rate_hz
+    cp[P_MASS], cp[P_G], cp[P_KT] = p.mass_kg, p.gravity_m_s2, p.k_thrust_n_s2
+    cp[P_U1MIN], cp[P_U1MAX], cp[P_TANTILT] = c._u1_min, c._u1_max, c._tan_tilt
+    cp[P_TAU_RP], cp[P_TAU_Y] = c._tau_rp_max, c._tau_y_max
+    lim = c.limits
+    cp[P_ATT_TAU], cp[P_RMAX], cp[P_AMAX] = lim.att_ref_tau_s, lim.att_rate_ref_max_rad_s, lim.att_acc_ref_max_rad_s2
+    cp[P_A1], cp[P_A3], cp[P_A5], cp[P_JX], cp[P_JY] = c._a1, c._a3, c._a5, c._jx, c._jy
+    cp[P_IXX], cp[P_IYY], cp[P_IZZ] = c._ixx, c._iyy, c._izz
+    cp[P_INV_T], cp[P_INV_RP], cp[P_INV_Y] = mx._inv_t, mx._inv_rp, mx._inv_y
+    cp[P_SMIN], cp[P_SMAX], cp[P_WMIN], cp[P_WMAX] = mx._s_min, mx._s_max, mx._w_min, mx._w_max
+    cp[P_MKT], cp[P_CRP], cp[P_MKD] = mx._kt, mx._c_rp, mx._kd
+    cp[P_ALLOW_INC] = 1.0 if mx.allow_thrust_increase else 0.0
+    cp[P_YAW_RES] = mx.yaw_reserve_frac
+    cs = np.zeros(S_N)
+    cs[S_NEXT_OUTER], cs[S_NEXT_INNER] = c._next_outer, c._next_inner
+    cs[S_LAST_OUTER] = math.nan if c._last_outer_t is None else c._last_outer_t
+    cs[S_LAST_INNER] = math.nan if c._last_inner_t is None else c._last_inner_t
+    cs[S_LAST_THRUST] = c._last_thrust_n
+    if est is not None:
+        cfg = est.config
+        cp[P_H_TAU], cp[P_H_G], cp[P_H_MINTHR] = cfg.filter_tau_s, est.gravity_m_s2, cfg.min_thrust_frac
+        cp[P_H_WALK], cp[P_H_NOISE] = cfg.inv_mass_walk_per_kg_sqrt_s, cfg.accel_noise_m_s2
+        cp[P_H_CLIP], cp[P_H_TLO], cp[P_H_THI] = cfg.innovation_clip_sigma, est._theta_lo, est._theta_hi
+        cs[S_THETA], cs[S_VAR] = est._theta, est._var
+        cs[S_FILTERING] = 0.0 if est._vz_f is None else 1.0
+        cs[S_VZF] = 0.0 if est._vz_f is None else est._vz_f
+        cs[S_TZF], cs[S_WARM] = est._tz_f, est._warmup_left_s
+        cs[S_UPDATES], cs[S_REJECTED] = est.updates, est.rejected
+    cs[S_M], cs[S_MG] = c._m, c._mg
+    cs[S_VIRT_X], cs[S_VIRT_Y], cs[S_VIRT_Z] = c._virtual
+    cs[S_U1], cs[S_PHI_D], cs[S_THETA_D] = c._u1, c._phi_d, c._theta_d
+    if c._att_prev is not None:
+        cs[S_ATT_VALID] = 1.0
+        cs[S_ATT_PP], cs[S_ATT_TP] = c._att_prev
+    cs[S_PHI_RATE], cs[S_PHI_ACC], cs[S_TH_RATE], cs[S_TH_ACC] = (
+        c._phi_rate,
+        c._phi_acc,
+        c._theta_rate,
+        c._theta_acc,
+    )
+    ax = np.zeros((6, A_N))
+    axp = np.zeros((6, X_N))
+    fuzzy = c.gain_schedule is not None
+    for i, a in enumerate(AXES):
+        axis = c._axes[i]
+        ax[i, A_INT] = axis.surface.integral
+        ax[i, A_NU] = getattr(axis, "nu", 0.0)
+        ax[i, A_LAST_S] = axis.last_s
+        ax[i, A_SAT] = c._sat[i]
+        g, base = c._g[i], c.base_gains[a]
+        for j, f in enumerate(fields):
+            ax[i, A_G0 + j] = getattr(g, f)
+            axp[i, X_B0 + j] = getattr(base, f)
+        axp[i, X_INT_LIM] = axis.surface.integral_limit
+        axp[i, X_NU_LIM] = getattr(axis, "nu_limit", 0.0)
+        if fuzzy:
+            e_lp = c._e_lp[i]
+            ax[i, A_ELP_VALID] = 0.0 if e_lp is None else 1.0
+            ax[i, A_ELP] = 0.0 if e_lp is None else e_lp
+            ax[i, A_SLP] = c._s_lp[i]
+            axp[i, X_ALPHA] = c._alpha[i]
+    pid_grid, pid_cols, pid_len = _tables(c, "pid", 3)
+    st_grid, st_cols, st_len = _tables(c, "st", 2)
+    n_gains = len(c.gain_names)
+    out = np.zeros(O_GAINS + n_gains)
+    last = c.last_output
+    out[O_U : O_U + 4] = last.u
+    out[O_W : O_W + 4] = last.rotor_cmd_rad_s
+    out[O_DES : O_DES + 3] = last.desired_euler_rad
+    out[O_VIRT : O_VIRT + 3] = last.virtual_n
+    out[O_MASS] = last.mass_kg
+    out[O_SLIDE : O_SLIDE + 6] = last.sliding
+    out[O_GAINS : O_GAINS + n_gains] = last.gains
+    return CascadeArrays(cp, cs, ax, axp, pid_grid, pid_cols, pid_len, st_grid, st_cols, st_len, out, n_gains)
+
+
+def output_of(a: CascadeArrays, t_s: float) -> ControlOutput:
+    """The `out` array as the ControlOutput the per-tick path would have returned at t_s."""
+    o = [float(v) for v in a.out]
+    return ControlOutput(
+        t_s,
+        (o[0], o[1], o[2], o[3]),
+        (o[4], o[5], o[6], o[7]),
+        (o[8], o[9], o[10]),
+        (o[11], o[12], o[13]),
+        tuple(o[O_GAINS : O_GAINS + a.n_gains]),
+        tuple(o[O_SLIDE : O_SLIDE + 6]),
+        mass_kg=o[O_MASS],
+    )
+
+
+def unpack(controller: Any, a: CascadeArrays, last_output_t_s: float) -> None:
+    """Copy the state after a compiled flight back into the controller object (the inverse of
+    `pack`): it is then where `update` on every tick would have left it."""
+    from flightcore.fuzzy.schedule import make_gains
+
+    c = controller
+    cs, ax = a.cs, a.ax
+    f = lambda v: float(v)  # noqa: E731 - numpy scalars back to Python floats
+    c._next_outer, c._next_inner = f(cs[S_NEXT_OUTER]), f(cs[S_NEXT_INNER])
+    c._last_outer_t = None if math.isnan(cs[S_LAST_OUTER]) else f(cs[S_LAST_OUTER])
+    c._last_inner_t = None if math.isnan(cs[S_LAST_INNER]) else f(cs[S_LAST_INNER])
+    c._last_thrust_n = f(cs[S_LAST_THRUST])
+    est = c.hover_thrust
+    if est is not None:
+        est._theta, est._var = f(cs[S_THETA]), f(cs[S_VAR])
+        est._vz_f = f(cs[S_VZF]) if cs[S_FILTERING] != 0.0 else None
+        est._tz_f, est._warmup_left_s = f(cs[S_TZF]), f(cs[S_WARM])
+        est.updates, est.rejected = int(cs[S_UPDATES]), int(cs[S_REJECTED])
+    c._m, c._mg = f(cs[S_M]), f(cs[S_MG])
+    c._virtual = (f(cs[S_VIRT_X]), f(cs[S_VIRT_Y]), f(cs[S_VIRT_Z]))
+    c._u1, c._phi_d, c._theta_d = f(cs[S_U1]), f(cs[S_PHI_D]), f(cs[S_THETA_D])
+    c._att_prev = (f(cs[S_ATT_PP]), f(cs[S_ATT_TP])) if cs[S_ATT_VALID] != 0.0 else None
+    c._phi_rate, c._phi_acc = f(cs[S_PHI_RATE]), f(cs[S_PHI_ACC])
+    c._theta_rate, c._theta_acc = f(cs[S_TH_RATE]), f(cs[S_TH_ACC])
+    fuzzy = c.gain_schedule is not None
+    for i in range(6):
+        axis = c._axes[i]
+        axis.surface.integral = f(ax[i, A_INT])
+        if hasattr(axis, "nu"):
+            axis.nu = f(ax[i, A_NU])
+        axis.last_s = f(ax[i, A_LAST_S])
+        c._sat[i] = f(ax[i, A_SAT])
+        if fuzzy:
+            g = ax[i, A_G0 : A_G0 + 5]
+            c._g[i] = make_gains(f(g[0]), f(g[1]), f(g[2]), f(g[3]), f(g[4]))
+            c._e_lp[i] = f(ax[i, A_ELP]) if ax[i, A_ELP_VALID] != 0.0 else None
+            c._s_lp[i] = f(ax[i, A_SLP])
+    if fuzzy:
+        c._flat = c._flatten(c._g)
+    c._last = output_of(a, last_output_t_s)
+
+
+__all__ = [
+    "FAULT",
+    "HELD",
+    "NEW",
+    "CascadeArrays",
+    "StsmcAxisGains",
+    "SmcAxisGains",
+    "cascade_tick",
+    "output_of",
+    "pack",
+    "supports",
+    "unpack",
+]
