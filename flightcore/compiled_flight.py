@@ -117,7 +117,7 @@ def finish(flight: CompiledFlight, controller: Any) -> None:
     cc.unpack(controller, flight.controller, float(flight.controller.cs[cc.S_LAST_INNER]))
 
 
-def log_columns(flight: CompiledFlight) -> dict[str, np.ndarray]:
+def log_columns(flight: CompiledFlight) -> dict[str, Any]:
     """The SimLog arrays of the flight (SimLog's field names)."""
     n, dt = flight.n, flight.dt_s
     st, rf = flight.log_state, flight.log_ref

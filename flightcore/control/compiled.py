@@ -39,7 +39,6 @@ from flightcore.jit import kernel
 from flightcore.mixer import mixer_inverse
 
 
-
 @kernel
 def _wrap(a_rad: float) -> float:
     """`flightcore.rotations.wrap_angle` with np.fmod (numba has no math.fmod; both are C's
@@ -47,7 +46,7 @@ def _wrap(a_rad: float) -> float:
     w = np.fmod(a_rad + math.pi, 2.0 * math.pi)
     if w <= 0.0:
         w += 2.0 * math.pi
-    return w - math.pi
+    return float(w - math.pi)
 
 
 _EPS_T = 1e-9  # base._EPS_T: tolerance when deciding whether a loop is due
@@ -224,7 +223,9 @@ def _axis_u(
 
 
 @kernel
-def _track_attitude_reference(cp: np.ndarray, cs: np.ndarray, phi_d: float, theta_d: float, dt_s: float) -> None:
+def _track_attitude_reference(
+    cp: np.ndarray, cs: np.ndarray, phi_d: float, theta_d: float, dt_s: float
+) -> None:
     """CascadeController._track_attitude_reference."""
     tau = cp[P_ATT_TAU]
     if tau > 0.0:
@@ -321,13 +322,19 @@ def cascade_tick(
         cs[S_M], cs[S_MG] = m, mg
         ex, ey, ez = st[0] - ref[0], st[1] - ref[1], st[2] - ref[2]  # eq. 4.8, 4.25, 4.42
         evx, evy, evz = st[3] - ref[3], st[4] - ref[4], st[5] - ref[5]  # eq. 4.9, 4.26, 4.43
-        ux, ok = _axis_u(0, ex, evx, ref[6], 0.0, m, dt, cp, ax, axp, pid_grid, pid_cols, pid_len, st_grid, st_cols, st_len)
+        ux, ok = _axis_u(
+            0, ex, evx, ref[6], 0.0, m, dt, cp, ax, axp, pid_grid, pid_cols, pid_len, st_grid, st_cols, st_len
+        )
         if not ok:
             return FAULT
-        uy, ok = _axis_u(1, ey, evy, ref[7], 0.0, m, dt, cp, ax, axp, pid_grid, pid_cols, pid_len, st_grid, st_cols, st_len)
+        uy, ok = _axis_u(
+            1, ey, evy, ref[7], 0.0, m, dt, cp, ax, axp, pid_grid, pid_cols, pid_len, st_grid, st_cols, st_len
+        )
         if not ok:
             return FAULT
-        uz, ok = _axis_u(2, ez, evz, ref[8], 0.0, m, dt, cp, ax, axp, pid_grid, pid_cols, pid_len, st_grid, st_cols, st_len)
+        uz, ok = _axis_u(
+            2, ez, evz, ref[8], 0.0, m, dt, cp, ax, axp, pid_grid, pid_cols, pid_len, st_grid, st_cols, st_len
+        )
         if not ok:
             return FAULT
         cs[S_VIRT_X], cs[S_VIRT_Y], cs[S_VIRT_Z] = ux, uy, uz
@@ -356,13 +363,64 @@ def cascade_tick(
     f_phi = cp[P_A1] * dth * dpsi + cp[P_JX] * wr * dth  # eq. 4.58
     f_th = cp[P_A3] * dphi * dpsi - cp[P_JY] * wr * dphi  # eq. 4.75
     f_psi = cp[P_A5] * dphi * dth  # eq. 4.92
-    u2, ok = _axis_u(3, e_phi, ed_phi, cs[S_PHI_ACC], f_phi, cp[P_IXX], dt, cp, ax, axp, pid_grid, pid_cols, pid_len, st_grid, st_cols, st_len)
+    u2, ok = _axis_u(
+        3,
+        e_phi,
+        ed_phi,
+        cs[S_PHI_ACC],
+        f_phi,
+        cp[P_IXX],
+        dt,
+        cp,
+        ax,
+        axp,
+        pid_grid,
+        pid_cols,
+        pid_len,
+        st_grid,
+        st_cols,
+        st_len,
+    )
     if not ok:
         return FAULT
-    u3, ok = _axis_u(4, e_th, ed_th, cs[S_TH_ACC], f_th, cp[P_IYY], dt, cp, ax, axp, pid_grid, pid_cols, pid_len, st_grid, st_cols, st_len)
+    u3, ok = _axis_u(
+        4,
+        e_th,
+        ed_th,
+        cs[S_TH_ACC],
+        f_th,
+        cp[P_IYY],
+        dt,
+        cp,
+        ax,
+        axp,
+        pid_grid,
+        pid_cols,
+        pid_len,
+        st_grid,
+        st_cols,
+        st_len,
+    )
     if not ok:
         return FAULT
-    u4, ok = _axis_u(5, e_psi, ed_psi, ref[14], f_psi, cp[P_IZZ], dt, cp, ax, axp, pid_grid, pid_cols, pid_len, st_grid, st_cols, st_len)
+    u4, ok = _axis_u(
+        5,
+        e_psi,
+        ed_psi,
+        ref[14],
+        f_psi,
+        cp[P_IZZ],
+        dt,
+        cp,
+        ax,
+        axp,
+        pid_grid,
+        pid_cols,
+        pid_len,
+        st_grid,
+        st_cols,
+        st_len,
+    )
     if not ok:
         return FAULT
     rp, ry = cp[P_TAU_RP], cp[P_TAU_Y]
@@ -508,7 +566,11 @@ def pack(controller: Any) -> CascadeArrays:
     cp[P_U1MIN], cp[P_U1MAX], cp[P_TANTILT] = c._u1_min, c._u1_max, c._tan_tilt
     cp[P_TAU_RP], cp[P_TAU_Y] = c._tau_rp_max, c._tau_y_max
     lim = c.limits
-    cp[P_ATT_TAU], cp[P_RMAX], cp[P_AMAX] = lim.att_ref_tau_s, lim.att_rate_ref_max_rad_s, lim.att_acc_ref_max_rad_s2
+    cp[P_ATT_TAU], cp[P_RMAX], cp[P_AMAX] = (
+        lim.att_ref_tau_s,
+        lim.att_rate_ref_max_rad_s,
+        lim.att_acc_ref_max_rad_s2,
+    )
     cp[P_A1], cp[P_A3], cp[P_A5], cp[P_JX], cp[P_JY] = c._a1, c._a3, c._a5, c._jx, c._jy
     cp[P_IXX], cp[P_IYY], cp[P_IZZ] = c._ixx, c._iyy, c._izz
     cp[P_INV_T], cp[P_INV_RP], cp[P_INV_Y] = mx._inv_t, mx._inv_rp, mx._inv_y
@@ -594,6 +656,11 @@ def output_of(a: CascadeArrays, t_s: float) -> ControlOutput:
     )
 
 
+def _float(v: Any) -> float:
+    """A numpy scalar back to a Python float."""
+    return float(v)
+
+
 def unpack(controller: Any, a: CascadeArrays, last_output_t_s: float) -> None:
     """Copy the state after a compiled flight back into the controller object (the inverse of
     `pack`): it is then where `update` on every tick would have left it."""
@@ -601,7 +668,7 @@ def unpack(controller: Any, a: CascadeArrays, last_output_t_s: float) -> None:
 
     c = controller
     cs, ax = a.cs, a.ax
-    f = lambda v: float(v)  # noqa: E731 - numpy scalars back to Python floats
+    f = _float
     c._next_outer, c._next_inner = f(cs[S_NEXT_OUTER]), f(cs[S_NEXT_INNER])
     c._last_outer_t = None if math.isnan(cs[S_LAST_OUTER]) else f(cs[S_LAST_OUTER])
     c._last_inner_t = None if math.isnan(cs[S_LAST_INNER]) else f(cs[S_LAST_INNER])
@@ -641,8 +708,8 @@ __all__ = [
     "HELD",
     "NEW",
     "CascadeArrays",
-    "StsmcAxisGains",
     "SmcAxisGains",
+    "StsmcAxisGains",
     "cascade_tick",
     "output_of",
     "pack",

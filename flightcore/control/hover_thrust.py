@@ -65,7 +65,9 @@ def hover_thrust_step(
     (re)started, 3 warming up, 4 thrust too low. filtering = False: the filters are not
     started (vz_f, tz_f are then ignored). The one implementation: `HoverThrustEstimator.update`
     and the compiled flight call it."""
-    if not (math.isfinite(vz_m_s) and math.isfinite(thrust_vertical_n) and math.isfinite(dt_s) and dt_s > 0.0):
+    if not (
+        math.isfinite(vz_m_s) and math.isfinite(thrust_vertical_n) and math.isfinite(dt_s) and dt_s > 0.0
+    ):
         return theta, var, vz_f, filtering, tz_f, warmup_left_s, 1
     if not filtering:  # (re)start the filters at this sample
         return theta, var, vz_m_s, True, thrust_vertical_n, warmup_left_s, 2

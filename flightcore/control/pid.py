@@ -40,6 +40,7 @@ from flightcore.control.gains import (
     PidGains,
     default_gains,
 )
+from flightcore.jit import kernel
 from flightcore.mixer import max_torques_nm
 from flightcore.params import VehicleParams
 from flightcore.rotations import wrap_angle
@@ -49,8 +50,90 @@ _VEL_D_CUTOFF_HZ = 5.0  # PX4 MPC_VELD_LP
 _RATE_D_CUTOFF_HZ = 30.0  # PX4 IMU_DGYRO_CUTOFF default
 
 
+@kernel
 def _clamp(x: float, lim: float) -> float:
     return lim if x > lim else (-lim if x < -lim else x)
+
+
+@kernel
+def pid_velocity_setpoint(
+    xy_p: float,
+    z_p: float,
+    xy_vel_max: float,
+    z_vel_max_dn: float,
+    z_vel_max_up: float,
+    ex: float,
+    ey: float,
+    ez: float,
+    rvx: float,
+    rvy: float,
+    rvz: float,
+) -> tuple[float, float, float]:
+    """v_sp = P (p_d - p) + v_d, horizontal norm <= MPC_XY_VEL_MAX, vertical in
+    [-MPC_Z_VEL_MAX_DN, MPC_Z_VEL_MAX_UP] (module docstring)."""
+    vx = xy_p * ex + rvx
+    vy = xy_p * ey + rvy
+    vz = z_p * ez + rvz
+    h = math.sqrt(vx * vx + vy * vy)
+    if h > xy_vel_max:
+        vx, vy = vx * xy_vel_max / h, vy * xy_vel_max / h
+    vz = min(max(vz, -z_vel_max_dn), z_vel_max_up)
+    return vx, vy, vz
+
+
+@kernel
+def derivative_lowpass(prev: float, value: float, prev_value: float, dt_s: float, cutoff_hz: float) -> float:
+    """One step of the difference quotient through a first-order low-pass at cutoff_hz."""
+    a = dt_s / (dt_s + 1.0 / (2.0 * math.pi * cutoff_hz))
+    return prev + a * ((value - prev_value) / dt_s - prev)
+
+
+@kernel
+def pid_axis(
+    kp: float,
+    ki: float,
+    kd: float,
+    e: float,
+    integral: float,
+    sat: float,
+    int_lim: float,
+    d_meas: float,
+    dt_s: float,
+) -> tuple[float, float]:
+    """(new integral, P e + I - D d_meas) of one PID axis; the integral is clamped to
+    +-int_lim and frozen while the axis is saturated the way e pushes (u rises with e)."""
+    if sat == 0.0 or sat * e < 0.0:
+        integral = _clamp(integral + ki * e * dt_s, int_lim)
+    return integral, kp * e + integral - kd * d_meas
+
+
+@kernel
+def pid_rate_setpoint(
+    roll_p: float,
+    pitch_p: float,
+    yaw_p: float,
+    e_phi: float,
+    e_th: float,
+    e_psi: float,
+    yaw_rate_ff: float,
+    phi: float,
+    th: float,
+    max_p: float,
+    max_q: float,
+    max_r: float,
+) -> tuple[float, float, float]:
+    """The attitude P loop: Euler-rate set-point (+ yaw-rate feed-forward) mapped to body
+    rates by eq. 3.3's T^-1, clipped to MC_*RATE_MAX (rad/s)."""
+    dphi = roll_p * e_phi
+    dth = pitch_p * e_th
+    dpsi = yaw_p * e_psi + yaw_rate_ff
+    sp, cp = math.sin(phi), math.cos(phi)
+    st, ct = math.sin(th), math.cos(th)
+    return (
+        _clamp(dphi - st * dpsi, max_p),
+        _clamp(cp * dth + sp * ct * dpsi, max_q),
+        _clamp(-sp * dth + cp * ct * dpsi, max_r),
+    )
 
 
 class CascadePid(ScheduledController):
@@ -110,33 +193,27 @@ class CascadePid(ScheduledController):
         p, v = state.position_m, state.velocity_m_s
         rp, rv, ra = ref.position_m, ref.velocity_m_s, ref.acceleration_m_s2
         ex, ey, ez = rp[0] - p[0], rp[1] - p[1], rp[2] - p[2]
-        vx = g.mpc_xy_p * ex + rv[0]
-        vy = g.mpc_xy_p * ey + rv[1]
-        vz = g.mpc_z_p * ez + rv[2]
-        h = math.sqrt(vx * vx + vy * vy)
-        if h > g.mpc_xy_vel_max:
-            vx, vy = vx * g.mpc_xy_vel_max / h, vy * g.mpc_xy_vel_max / h
-        vz = min(max(vz, -g.mpc_z_vel_max_dn), g.mpc_z_vel_max_up)
+        vx, vy, vz = pid_velocity_setpoint(
+            g.mpc_xy_p, g.mpc_z_p, g.mpc_xy_vel_max, g.mpc_z_vel_max_dn, g.mpc_z_vel_max_up, ex, ey, ez, *rv
+        )
         # measured acceleration: velocity difference through PX4's 5 Hz low-pass (MPC_VELD_LP)
+        am = self._acc_meas
         if self._v_prev is not None:
-            a = dt_s / (dt_s + 1.0 / (2.0 * math.pi * _VEL_D_CUTOFF_HZ))
-            am = self._acc_meas
+            vp = self._v_prev
             for i in range(3):
-                am[i] += a * ((v[i] - self._v_prev[i]) / dt_s - am[i])
+                am[i] = derivative_lowpass(am[i], v[i], vp[i], dt_s, _VEL_D_CUTOFF_HZ)
         self._v_prev = v
         ev = (vx - v[0], vy - v[1], vz - v[2])
         gains_pid = ((g.mpc_xy_vel_p_acc, g.mpc_xy_vel_i_acc, g.mpc_xy_vel_d_acc),) * 2 + (
             (g.mpc_z_vel_p_acc, g.mpc_z_vel_i_acc, g.mpc_z_vel_d_acc),
         )
         acc = [0.0, 0.0, 0.0]
-        vi, sat, am, glim = self._vel_int, self._sat, self._acc_meas, self._g
+        vi, sat, glim = self._vel_int, self._sat, self._g
         for i in range(3):
             kp, ki, kd = gains_pid[i]
-            e = ev[i]
             # conditional integration: u rises with e here, so freeze when sat * e > 0
-            if sat[i] == 0.0 or sat[i] * e < 0.0:
-                vi[i] = _clamp(vi[i] + ki * e * dt_s, glim)
-            acc[i] = kp * e + vi[i] - kd * am[i] + ra[i]
+            vi[i], a_pid = pid_axis(kp, ki, kd, ev[i], vi[i], sat[i], glim, am[i], dt_s)
+            acc[i] = a_pid + ra[i]
         m = self._mass = self._outer_mass_kg(state, dt_s)  # in-flight estimate, or nominal
         ux, uy, uz = m * acc[0], m * acc[1], m * acc[2]
         self._virtual = (ux, uy, uz)
@@ -165,23 +242,26 @@ class CascadePid(ScheduledController):
         phi, th, psi = state.euler_rad
         phi_d, th_d, psi_d = self._att_sp
         e_phi, e_th, e_psi = phi_d - phi, th_d - th, wrap_angle(psi_d - psi)
-        dphi = g.mc_roll_p * e_phi
-        dth = g.mc_pitch_p * e_th
-        dpsi = g.mc_yaw_p * e_psi + ref.yaw_rate_rad_s
-        sp, cp = math.sin(phi), math.cos(phi)
-        st, ct = math.sin(th), math.cos(th)
-        # eq. 3.3: body rates from Euler rates
-        r_sp = (
-            _clamp(dphi - st * dpsi, math.radians(g.mc_rollrate_max_deg_s)),
-            _clamp(cp * dth + sp * ct * dpsi, math.radians(g.mc_pitchrate_max_deg_s)),
-            _clamp(-sp * dth + cp * ct * dpsi, math.radians(g.mc_yawrate_max_deg_s)),
+        r_sp = pid_rate_setpoint(
+            g.mc_roll_p,
+            g.mc_pitch_p,
+            g.mc_yaw_p,
+            e_phi,
+            e_th,
+            e_psi,
+            ref.yaw_rate_rad_s,
+            phi,
+            th,
+            math.radians(g.mc_rollrate_max_deg_s),
+            math.radians(g.mc_pitchrate_max_deg_s),
+            math.radians(g.mc_yawrate_max_deg_s),
         )
         w = state.body_rate_rad_s
+        rd = self._rate_d
         if self._rate_prev is not None:
-            a = dt_s / (dt_s + 1.0 / (2.0 * math.pi * _RATE_D_CUTOFF_HZ))
-            rd = self._rate_d
+            wp = self._rate_prev
             for i in range(3):
-                rd[i] += a * ((w[i] - self._rate_prev[i]) / dt_s - rd[i])
+                rd[i] = derivative_lowpass(rd[i], w[i], wp[i], dt_s, _RATE_D_CUTOFF_HZ)
         self._rate_prev = w
         pid = (
             (g.mc_rollrate_p, g.mc_rollrate_i, g.mc_rollrate_d, g.mc_rr_int_lim, self._roll_unit_nm),
@@ -189,13 +269,11 @@ class CascadePid(ScheduledController):
             (g.mc_yawrate_p, g.mc_yawrate_i, g.mc_yawrate_d, g.mc_yr_int_lim, self._yaw_unit_nm),
         )
         tau = [0.0, 0.0, 0.0]
-        ri, sat, rd = self._rate_int, self._sat, self._rate_d
+        ri, sat = self._rate_int, self._sat
         for i in range(3):
             kp, ki, kd, ilim, unit = pid[i]
-            e = r_sp[i] - w[i]
-            if sat[3 + i] == 0.0 or sat[3 + i] * e < 0.0:
-                ri[i] = _clamp(ri[i] + ki * e * dt_s, ilim)
-            tau[i] = unit * (kp * e + ri[i] - kd * rd[i])
+            ri[i], t_pid = pid_axis(kp, ki, kd, r_sp[i] - w[i], ri[i], sat[3 + i], ilim, rd[i], dt_s)
+            tau[i] = unit * t_pid
         u2 = _clamp(tau[0], self._tau_rp_max)
         u3 = _clamp(tau[1], self._tau_rp_max)
         u4 = _clamp(tau[2], self._tau_y_max)

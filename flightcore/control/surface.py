@@ -18,7 +18,9 @@ from flightcore.jit import kernel
 
 
 @kernel
-def integrate_error(integral: float, integral_limit: float, e: float, dt_s: float, saturation_dir: float) -> float:
+def integrate_error(
+    integral: float, integral_limit: float, e: float, dt_s: float, saturation_dir: float
+) -> float:
     """int(e) advanced by e*dt unless frozen by conditional integration, clamped to
     +-integral_limit (the module docstring's two anti-windup rules). The one implementation:
     `PidSurface.integrate`, the SMC and STSMC laws and the compiled flight call it."""

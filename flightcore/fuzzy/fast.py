@@ -150,7 +150,19 @@ def table_lerp2(x: float, grid: np.ndarray, cols: np.ndarray) -> tuple[float, fl
 class FastScheduler:
     """Tabulated `exact_outputs`; `evaluate(x)` is the per-tick path (pure Python floats)."""
 
-    __slots__ = ("_cols", "_first", "_grid", "_hi", "_last", "_lo", "_n", "cols_array", "grid_array", "name", "spec")
+    __slots__ = (
+        "_cols",
+        "_first",
+        "_grid",
+        "_hi",
+        "_last",
+        "_lo",
+        "_n",
+        "cols_array",
+        "grid_array",
+        "name",
+        "spec",
+    )
 
     def __init__(self, spec: MamdaniSpec, segment_intervals: int = DEFAULT_SEGMENT_INTERVALS):
         if segment_intervals < 2:

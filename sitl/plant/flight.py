@@ -163,21 +163,69 @@ def fly_thesis(
         st[12], st[13], st[14] = thesis_body_rates(s[6], s[8], s[7], s[9], s[11])
         st[15], st[16], st[17], st[18] = w[0], w[1], w[2], w[3]
         n_out = _tick(
-            k, t, st, kind, t0s, t_end, coefs, first, last, cp, cs, ax, axp, pg, pcl, pl, sg, scl, sl, out,
-            refa, log_state, log_ref, log_out, log_idx, n_out,
+            k,
+            t,
+            st,
+            kind,
+            t0s,
+            t_end,
+            coefs,
+            first,
+            last,
+            cp,
+            cs,
+            ax,
+            axp,
+            pg,
+            pcl,
+            pl,
+            sg,
+            scl,
+            sl,
+            out,
+            refa,
+            log_state,
+            log_ref,
+            log_out,
+            log_idx,
+            n_out,
         )
         if n_out < 0:
             return k, 0, t_plant
         # ThesisPlant.step with the controller's rotor commands (held between its ticks)
-        w1, w2, w3, w4 = clip_rotor_speeds(out[O_W], out[O_W + 1], out[O_W + 2], out[O_W + 3], pc[T_WMIN], pc[T_WMAX])
+        w1, w2, w3, w4 = clip_rotor_speeds(
+            out[O_W], out[O_W + 1], out[O_W + 2], out[O_W + 3], pc[T_WMIN], pc[T_WMAX]
+        )
         w[0], w[1], w[2], w[3] = w1, w2, w3, w4
         u1, u2, u3, u4 = mixer_forward(pc[T_KT], pc[T_CRP], pc[T_KD], w1, w2, w3, w4)  # eqs 3.5, 3.27-3.29
         wr = -w1 + w2 - w3 + w4  # eq. 3.33/3.34
         for _ in range(nsub):
             r = rk4_step(
-                h, s[0], s[1], s[2], s[3], s[4], s[5], s[6], s[7], s[8], s[9], s[10], s[11],
-                u1 * m1, 0.0 * m1, 0.0 * m1, 0.0 * m1 - g, pc[T_A1], pc[T_A3], pc[T_A5],
-                (u2 + 0.0) * pc[T_B1], (u3 + 0.0) * pc[T_B2], (u4 + 0.0) * pc[T_B3], pc[T_JX] * wr, pc[T_JY] * wr,
+                h,
+                s[0],
+                s[1],
+                s[2],
+                s[3],
+                s[4],
+                s[5],
+                s[6],
+                s[7],
+                s[8],
+                s[9],
+                s[10],
+                s[11],
+                u1 * m1,
+                0.0 * m1,
+                0.0 * m1,
+                0.0 * m1 - g,
+                pc[T_A1],
+                pc[T_A3],
+                pc[T_A5],
+                (u2 + 0.0) * pc[T_B1],
+                (u3 + 0.0) * pc[T_B2],
+                (u4 + 0.0) * pc[T_B3],
+                pc[T_JX] * wr,
+                pc[T_JY] * wr,
             )
             for i in range(12):
                 s[i] = r[i]
@@ -234,19 +282,82 @@ def fly_rigid_body(
         st[12], st[13], st[14] = s[10], s[11], s[12]
         st[15], st[16], st[17], st[18] = s[13], s[14], s[15], s[16]
         n_out = _tick(
-            k, t, st, kind, t0s, t_end, coefs, first, last, cp, cs, ax, axp, pg, pcl, pl, sg, scl, sl, out,
-            refa, log_state, log_ref, log_out, log_idx, n_out,
+            k,
+            t,
+            st,
+            kind,
+            t0s,
+            t_end,
+            coefs,
+            first,
+            last,
+            cp,
+            cs,
+            ax,
+            axp,
+            pg,
+            pcl,
+            pl,
+            sg,
+            scl,
+            sl,
+            out,
+            refa,
+            log_state,
+            log_ref,
+            log_out,
+            log_idx,
+            n_out,
         )
         if n_out < 0:
             return k, 0, t_plant
         # RigidBodyPlant.step
-        c1, c2, c3, c4 = clip_rotor_speeds(out[O_W], out[O_W + 1], out[O_W + 2], out[O_W + 3], pc[R_WMIN], pc[R_WMAX])
+        c1, c2, c3, c4 = clip_rotor_speeds(
+            out[O_W], out[O_W + 1], out[O_W + 2], out[O_W + 3], pc[R_WMIN], pc[R_WMAX]
+        )
         for _ in range(nsub):
             r = rigid_body_substep(
-                h, s[0], s[1], s[2], s[3], s[4], s[5], s[6], s[7], s[8], s[9], s[10], s[11], s[12],
-                s[13], s[14], s[15], s[16], c1, c2, c3, c4, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0,
-                pc[R_DH], pc[R_DF], pc[R_INV_M], pc[R_G], pc[R_IXX], pc[R_IYY], pc[R_IZZ], pc[R_J],
-                pc[R_CLIN], pc[R_CROT], pc[R_KT], pc[R_CRP], pc[R_KD],
+                h,
+                s[0],
+                s[1],
+                s[2],
+                s[3],
+                s[4],
+                s[5],
+                s[6],
+                s[7],
+                s[8],
+                s[9],
+                s[10],
+                s[11],
+                s[12],
+                s[13],
+                s[14],
+                s[15],
+                s[16],
+                c1,
+                c2,
+                c3,
+                c4,
+                0.0,
+                0.0,
+                0.0,
+                0.0,
+                0.0,
+                0.0,
+                pc[R_DH],
+                pc[R_DF],
+                pc[R_INV_M],
+                pc[R_G],
+                pc[R_IXX],
+                pc[R_IYY],
+                pc[R_IZZ],
+                pc[R_J],
+                pc[R_CLIN],
+                pc[R_CROT],
+                pc[R_KT],
+                pc[R_CRP],
+                pc[R_KD],
             )
             for i in range(17):
                 s[i] = r[i]

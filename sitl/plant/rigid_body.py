@@ -142,7 +142,9 @@ class RigidBodyPlant:
 
         nsub, h = substeps(flight.dt_s, self.max_step_s)
         s = np.array(self._s, dtype=np.float64)
-        done, n_out, t = fly_rigid_body(s, self._t, nsub, h, rigid_body_constants(self, h), *flight.kernel_args())
+        done, n_out, t = fly_rigid_body(
+            s, self._t, nsub, h, rigid_body_constants(self, h), *flight.kernel_args()
+        )
         if done < flight.n:
             return False
         self._s = [float(v) for v in s]
@@ -230,7 +232,9 @@ def rigid_body_euler(
 
 
 @kernel
-def rigid_body_resting_attitude(qw: float, qx: float, qy: float, qz: float) -> tuple[float, float, float, float]:
+def rigid_body_resting_attitude(
+    qw: float, qx: float, qy: float, qz: float
+) -> tuple[float, float, float, float]:
     """The level attitude with the quaternion's heading (a resting vehicle: `_common`)."""
     psi = _yaw(qw, qx, qy, qz)
     return math.cos(0.5 * psi), 0.0, 0.0, math.sin(0.5 * psi)

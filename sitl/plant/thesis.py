@@ -177,7 +177,9 @@ class ThesisPlant:
 
 
 @kernel
-def thesis_body_rates(phi: float, th: float, dphi: float, dth: float, dpsi: float) -> tuple[float, float, float]:
+def thesis_body_rates(
+    phi: float, th: float, dphi: float, dth: float, dpsi: float
+) -> tuple[float, float, float]:
     """eq. 3.3: body rates (p, q, r) = T^-1 * Euler rates."""
     sphi, cphi = math.sin(phi), math.cos(phi)
     sth, cth = math.sin(th), math.cos(th)
