@@ -6,7 +6,7 @@ When the configuration is one it supports (`prepare`: a cascade that
 callback) `simulate` hands the plant a `CompiledFlight`: the controller's arrays, the
 trajectory's arrays and preallocated log arrays. The plant's `fly_compiled` runs its own loop
 kernel (sitl.plant.flight), which per tick does what the per-tick path does: sample the
-reference (`trajectory_sample`), run the controller (`cascade_tick`), log the row, step the plant
+reference (`trajectory_sample`), run the controller (`controller_tick`), log the row, step the plant
 (its RK4 kernel) — calling the same kernels the classes call, so the two paths give the same
 numbers (tests/speed/test_reference_logs.py flies both against the pre-kernel logs).
 

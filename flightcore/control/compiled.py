@@ -32,6 +32,16 @@ from flightcore.control.base import ControlOutput, loop_advance, loop_dt
 from flightcore.control.cascade import CascadeController, filtered_derivative
 from flightcore.control.gains import AXES, SmcAxisGains, StsmcAxisGains
 from flightcore.control.hover_thrust import hover_thrust_step
+from flightcore.control.pid import (
+    _RATE_D_CUTOFF_HZ,
+    _VEL_D_CUTOFF_HZ,
+    CascadePid,
+    derivative_lowpass,
+    pid_axis,
+    pid_rate_setpoint,
+    pid_velocity_setpoint,
+)
+from flightcore.control.pid import _clamp as pid_clamp
 from flightcore.control.smc import smc_law
 from flightcore.control.stsmc import stsmc_law
 from flightcore.fuzzy.fast import table_lerp2, table_lerp3
@@ -99,8 +109,40 @@ HELD, NEW, FAULT = 0, 1, -1  # cascade_tick's answers
     P_H_CLIP,
     P_H_TLO,
     P_H_THI,
+    P_KIND,  # 0 the SMC/STSMC cascade, 1 the PID cascade
+    # the PID cascade's gains (flightcore.control.pid, PX4's names)
+    K_XY_P,
+    K_Z_P,
+    K_XY_VMAX,
+    K_Z_VDN,
+    K_Z_VUP,
+    K_XYV_P,
+    K_XYV_I,
+    K_XYV_D,
+    K_ZV_P,
+    K_ZV_I,
+    K_ZV_D,
+    K_ROLL_P,
+    K_PITCH_P,
+    K_YAW_P,
+    K_RR_P,
+    K_RR_I,
+    K_RR_D,
+    K_PR_P,
+    K_PR_I,
+    K_PR_D,
+    K_YR_P,
+    K_YR_I,
+    K_YR_D,
+    K_RR_LIM,
+    K_YR_LIM,
+    K_ROLL_UNIT,
+    K_YAW_UNIT,
+    K_RMAX_P,
+    K_RMAX_Q,
+    K_RMAX_R,
     P_N,
-) = range(45)
+) = range(76)
 # cs: scalar state
 (
     S_NEXT_OUTER,
@@ -131,8 +173,39 @@ HELD, NEW, FAULT = 0, 1, -1  # cascade_tick's answers
     S_PHI_ACC,
     S_TH_RATE,
     S_TH_ACC,
+    # the PID cascade's state: velocity integrals, measured acceleration, previous velocity,
+    # rate integrals, filtered rate derivative, previous body rates, attitude set-point, errors
+    Q_VI,
+    Q_VI1,
+    Q_VI2,
+    Q_AM,
+    Q_AM1,
+    Q_AM2,
+    Q_VP,
+    Q_VP1,
+    Q_VP2,
+    Q_VP_VALID,
+    Q_RI,
+    Q_RI1,
+    Q_RI2,
+    Q_RD,
+    Q_RD1,
+    Q_RD2,
+    Q_RP,
+    Q_RP1,
+    Q_RP2,
+    Q_RP_VALID,
+    Q_ATT,
+    Q_ATT1,
+    Q_ATT2,
+    Q_ERR,
+    Q_ERR1,
+    Q_ERR2,
+    Q_ERR3,
+    Q_ERR4,
+    Q_ERR5,
     S_N,
-) = range(29)
+) = range(58)
 # ax: per-axis state; A_G0.. the gains in force (stsmc kp ki kd k1 k2; smc kp ki kd k bl)
 A_INT, A_NU, A_LAST_S, A_SAT, A_ELP, A_ELP_VALID, A_SLP, A_G0, A_N = 0, 1, 2, 3, 4, 5, 6, 7, 12
 # axp: per-axis constants; X_B0.. the base gains (same order as A_G0..)
@@ -242,6 +315,63 @@ def _track_attitude_reference(
 
 
 @kernel
+def _nonfinite(t_s: float, st: np.ndarray, ref: np.ndarray) -> bool:
+    """base._nonfinite_input: one sum per group (NaN and +-inf survive addition)."""
+    s = 0.0
+    for k in range(15):
+        s += st[k]
+    s += t_s
+    if s - s != 0.0:
+        return True
+    if (st[15] + st[16] + st[17] + st[18]) - (st[15] + st[16] + st[17] + st[18]) != 0.0:
+        return True
+    s = 0.0
+    for k in range(9):
+        s += ref[k]
+    s += ref[12] + ref[13] + ref[14]
+    return bool(s - s != 0.0)
+
+
+@kernel
+def _outer_mass(cp: np.ndarray, cs: np.ndarray, st: np.ndarray, dt: float) -> float:
+    """ScheduledController._outer_mass_kg (in the air): the mass estimate advanced one outer
+    tick, or the nominal mass."""
+    if cp[P_HTE] != 0.0:
+        w2 = st[15] * st[15] + st[16] * st[16] + st[17] * st[17] + st[18] * st[18]
+        u1 = cp[P_KT] * w2 if w2 > 0.0 else cs[S_LAST_THRUST]
+        theta, var, vz_f, filtering, tz_f, warm, what = hover_thrust_step(
+            cs[S_THETA],
+            cs[S_VAR],
+            cs[S_VZF],
+            cs[S_FILTERING] != 0.0,
+            cs[S_TZF],
+            cs[S_WARM],
+            st[5],
+            u1 * math.cos(st[6]) * math.cos(st[7]),
+            dt,
+            cp[P_H_TAU],
+            cp[P_H_G],
+            cp[P_H_MINTHR],
+            cp[P_H_WALK],
+            cp[P_H_NOISE],
+            cp[P_H_CLIP],
+            cp[P_H_TLO],
+            cp[P_H_THI],
+        )
+        if what == 1:
+            cs[S_REJECTED] += 1.0
+        else:
+            cs[S_THETA], cs[S_VAR], cs[S_TZF], cs[S_WARM] = theta, var, tz_f, warm
+            cs[S_VZF], cs[S_FILTERING] = vz_f, 1.0 if filtering else 0.0
+            if what == 0:
+                cs[S_UPDATES] += 1.0
+        m = 1.0 / cs[S_THETA]
+    else:
+        m = cp[P_MASS]
+    return float(m)
+
+
+@kernel
 def cascade_tick(
     t_s: float,
     st: np.ndarray,
@@ -268,56 +398,12 @@ def cascade_tick(
     due_inner = t_s + _EPS_T >= cs[S_NEXT_INNER]
     if not (due_outer or due_inner):
         return HELD
-    # base._nonfinite_input: one sum per group (NaN and +-inf survive addition)
-    s = 0.0
-    for k in range(15):
-        s += st[k]
-    s += t_s
-    if s - s != 0.0:
-        return FAULT
-    if (st[15] + st[16] + st[17] + st[18]) - (st[15] + st[16] + st[17] + st[18]) != 0.0:
-        return FAULT
-    s = 0.0
-    for k in range(9):
-        s += ref[k]
-    s += ref[12] + ref[13] + ref[14]
-    if s - s != 0.0:
+    if _nonfinite(t_s, st, ref):
         return FAULT
     if due_outer:
         dt = loop_dt(t_s, cs[S_LAST_OUTER], cp[P_OUTER_HZ])
         # -- outer loop: position -> U1, phi_d, theta_d (CascadeController._outer)
-        if cp[P_HTE] != 0.0:  # ScheduledController._outer_mass_kg, in the air
-            w2 = st[15] * st[15] + st[16] * st[16] + st[17] * st[17] + st[18] * st[18]
-            u1 = cp[P_KT] * w2 if w2 > 0.0 else cs[S_LAST_THRUST]
-            theta, var, vz_f, filtering, tz_f, warm, what = hover_thrust_step(
-                cs[S_THETA],
-                cs[S_VAR],
-                cs[S_VZF],
-                cs[S_FILTERING] != 0.0,
-                cs[S_TZF],
-                cs[S_WARM],
-                st[5],
-                u1 * math.cos(st[6]) * math.cos(st[7]),
-                dt,
-                cp[P_H_TAU],
-                cp[P_H_G],
-                cp[P_H_MINTHR],
-                cp[P_H_WALK],
-                cp[P_H_NOISE],
-                cp[P_H_CLIP],
-                cp[P_H_TLO],
-                cp[P_H_THI],
-            )
-            if what == 1:
-                cs[S_REJECTED] += 1.0
-            else:
-                cs[S_THETA], cs[S_VAR], cs[S_TZF], cs[S_WARM] = theta, var, tz_f, warm
-                cs[S_VZF], cs[S_FILTERING] = vz_f, 1.0 if filtering else 0.0
-                if what == 0:
-                    cs[S_UPDATES] += 1.0
-            m = 1.0 / cs[S_THETA]
-        else:
-            m = cp[P_MASS]
+        m = _outer_mass(cp, cs, st, dt)
         mg = m * cp[P_G]
         cs[S_M], cs[S_MG] = m, mg
         ex, ey, ez = st[0] - ref[0], st[1] - ref[1], st[2] - ref[2]  # eq. 4.8, 4.25, 4.42
@@ -481,6 +567,171 @@ def cascade_tick(
     return NEW
 
 
+@kernel
+def pid_tick(
+    t_s: float,
+    st: np.ndarray,
+    ref: np.ndarray,
+    cp: np.ndarray,
+    cs: np.ndarray,
+    ax: np.ndarray,
+    out: np.ndarray,
+) -> int:
+    """`cascade_tick` for the PID cascade (flightcore.control.pid.CascadePid: _outer, _inner)."""
+    due_outer = t_s + _EPS_T >= cs[S_NEXT_OUTER]
+    due_inner = t_s + _EPS_T >= cs[S_NEXT_INNER]
+    if not (due_outer or due_inner):
+        return HELD
+    if _nonfinite(t_s, st, ref):
+        return FAULT
+    g = cp[P_G]
+    if due_outer:
+        dt = loop_dt(t_s, cs[S_LAST_OUTER], cp[P_OUTER_HZ])
+        # -- position P + velocity PID (CascadePid._outer)
+        ex, ey, ez = ref[0] - st[0], ref[1] - st[1], ref[2] - st[2]
+        vx, vy, vz = pid_velocity_setpoint(
+            cp[K_XY_P], cp[K_Z_P], cp[K_XY_VMAX], cp[K_Z_VDN], cp[K_Z_VUP], ex, ey, ez, ref[3], ref[4], ref[5]
+        )
+        if cs[Q_VP_VALID] != 0.0:  # measured acceleration through PX4's 5 Hz low-pass
+            for i in range(3):
+                cs[Q_AM + i] = derivative_lowpass(cs[Q_AM + i], st[3 + i], cs[Q_VP + i], dt, _VEL_D_CUTOFF_HZ)
+        cs[Q_VP], cs[Q_VP1], cs[Q_VP2], cs[Q_VP_VALID] = st[3], st[4], st[5], 1.0
+        ev0, ev1, ev2 = vx - st[3], vy - st[4], vz - st[5]
+        cs[Q_VI], a0 = pid_axis(
+            cp[K_XYV_P], cp[K_XYV_I], cp[K_XYV_D], ev0, cs[Q_VI], ax[0, A_SAT], g, cs[Q_AM], dt
+        )
+        cs[Q_VI1], a1 = pid_axis(
+            cp[K_XYV_P], cp[K_XYV_I], cp[K_XYV_D], ev1, cs[Q_VI1], ax[1, A_SAT], g, cs[Q_AM1], dt
+        )
+        cs[Q_VI2], a2 = pid_axis(
+            cp[K_ZV_P], cp[K_ZV_I], cp[K_ZV_D], ev2, cs[Q_VI2], ax[2, A_SAT], g, cs[Q_AM2], dt
+        )
+        acc0, acc1, acc2 = a0 + ref[6], a1 + ref[7], a2 + ref[8]
+        m = _outer_mass(cp, cs, st, dt)  # in-flight estimate, or nominal
+        cs[S_M] = m
+        ux, uy, uz = m * acc0, m * acc1, m * acc2
+        cs[S_VIRT_X], cs[S_VIRT_Y], cs[S_VIRT_Z] = ux, uy, uz
+        u1, phi_d, theta_d, sx, sy, sz = thrust_and_attitude(
+            ux, uy, uz + m * g, st[8], cp[P_U1MIN], cp[P_U1MAX], cp[P_TANTILT]
+        )
+        ax[0, A_SAT], ax[1, A_SAT], ax[2, A_SAT] = sx, sy, sz
+        cs[S_U1] = u1
+        cs[Q_ATT], cs[Q_ATT1], cs[Q_ATT2] = phi_d, theta_d, ref[12]
+        cs[Q_ERR], cs[Q_ERR1], cs[Q_ERR2] = -ex, -ey, -ez
+        cs[S_LAST_OUTER] = t_s
+        cs[S_NEXT_OUTER] = loop_advance(cs[S_NEXT_OUTER], t_s, cp[P_OUTER_HZ])
+    if not due_inner:
+        return HELD
+    dt = loop_dt(t_s, cs[S_LAST_INNER], cp[P_INNER_HZ])
+    # -- attitude P + rate PID (CascadePid._inner)
+    phi, th, psi = st[6], st[7], st[8]
+    phi_d, th_d, psi_d = cs[Q_ATT], cs[Q_ATT1], cs[Q_ATT2]
+    e_phi, e_th, e_psi = phi_d - phi, th_d - th, _wrap(psi_d - psi)
+    r0, r1, r2 = pid_rate_setpoint(
+        cp[K_ROLL_P],
+        cp[K_PITCH_P],
+        cp[K_YAW_P],
+        e_phi,
+        e_th,
+        e_psi,
+        ref[13],
+        phi,
+        th,
+        cp[K_RMAX_P],
+        cp[K_RMAX_Q],
+        cp[K_RMAX_R],
+    )
+    if cs[Q_RP_VALID] != 0.0:
+        for i in range(3):
+            cs[Q_RD + i] = derivative_lowpass(cs[Q_RD + i], st[12 + i], cs[Q_RP + i], dt, _RATE_D_CUTOFF_HZ)
+    cs[Q_RP], cs[Q_RP1], cs[Q_RP2], cs[Q_RP_VALID] = st[12], st[13], st[14], 1.0
+    cs[Q_RI], t0 = pid_axis(
+        cp[K_RR_P], cp[K_RR_I], cp[K_RR_D], r0 - st[12], cs[Q_RI], ax[3, A_SAT], cp[K_RR_LIM], cs[Q_RD], dt
+    )
+    cs[Q_RI1], t1 = pid_axis(
+        cp[K_PR_P], cp[K_PR_I], cp[K_PR_D], r1 - st[13], cs[Q_RI1], ax[4, A_SAT], cp[K_RR_LIM], cs[Q_RD1], dt
+    )
+    cs[Q_RI2], t2 = pid_axis(
+        cp[K_YR_P], cp[K_YR_I], cp[K_YR_D], r2 - st[14], cs[Q_RI2], ax[5, A_SAT], cp[K_YR_LIM], cs[Q_RD2], dt
+    )
+    tau0, tau1, tau2 = cp[K_ROLL_UNIT] * t0, cp[K_ROLL_UNIT] * t1, cp[K_YAW_UNIT] * t2
+    u2 = pid_clamp(tau0, cp[P_TAU_RP])
+    u3 = pid_clamp(tau1, cp[P_TAU_RP])
+    u4 = pid_clamp(tau2, cp[P_TAU_Y])
+    s2 = 0.0 if u2 == tau0 else math.copysign(1.0, tau0)
+    s3 = 0.0 if u3 == tau1 else math.copysign(1.0, tau1)
+    s4 = 0.0 if u4 == tau2 else math.copysign(1.0, tau2)
+    u1 = cs[S_U1]
+    w1, w2, w3, w4, saturated, invalid, a1, a2, a3, a4 = mixer_inverse(
+        u1,
+        u2,
+        u3,
+        u4,
+        cp[P_INV_T],
+        cp[P_INV_RP],
+        cp[P_INV_Y],
+        cp[P_SMIN],
+        cp[P_SMAX],
+        cp[P_WMIN],
+        cp[P_WMAX],
+        cp[P_MKT],
+        cp[P_CRP],
+        cp[P_MKD],
+        cp[P_ALLOW_INC] != 0.0,
+        cp[P_YAW_RES],
+    )
+    if saturated:  # CascadePid's anti-windup from what the rotors could not deliver
+        if abs(a2 - u2) > 1e-9 + 1e-9 * abs(u2):
+            s2 = 1.0 if u2 > a2 else -1.0
+        if abs(a3 - u3) > 1e-9 + 1e-9 * abs(u3):
+            s3 = 1.0 if u3 > a3 else -1.0
+        if abs(a4 - u4) > 1e-9 + 1e-9 * abs(u4):
+            s4 = 1.0 if u4 > a4 else -1.0
+        if a1 < u1 * (1.0 - 1e-9):
+            ax[2, A_SAT] = 1.0
+    ax[3, A_SAT], ax[4, A_SAT], ax[5, A_SAT] = s2, s3, s4
+    cs[Q_ERR + 3], cs[Q_ERR + 4], cs[Q_ERR + 5] = -e_phi, -e_th, -e_psi
+    s = u1 + u2 + u3 + u4 + w1 + w2 + w3 + w4
+    if s - s != 0.0:
+        return FAULT
+    cs[S_LAST_INNER] = t_s
+    cs[S_NEXT_INNER] = loop_advance(cs[S_NEXT_INNER], t_s, cp[P_INNER_HZ])
+    out[O_U], out[O_U + 1], out[O_U + 2], out[O_U + 3] = u1, u2, u3, u4
+    out[O_W], out[O_W + 1], out[O_W + 2], out[O_W + 3] = w1, w2, w3, w4
+    out[O_DES], out[O_DES + 1], out[O_DES + 2] = phi_d, th_d, psi_d
+    out[O_VIRT], out[O_VIRT + 1], out[O_VIRT + 2] = cs[S_VIRT_X], cs[S_VIRT_Y], cs[S_VIRT_Z]
+    out[O_MASS] = cs[S_M]
+    for i in range(6):
+        out[O_SLIDE + i] = cs[Q_ERR + i]
+    cs[S_LAST_THRUST] = u1
+    return NEW
+
+
+@kernel
+def controller_tick(
+    t_s: float,
+    st: np.ndarray,
+    ref: np.ndarray,
+    cp: np.ndarray,
+    cs: np.ndarray,
+    ax: np.ndarray,
+    axp: np.ndarray,
+    pid_grid: np.ndarray,
+    pid_cols: np.ndarray,
+    pid_len: np.ndarray,
+    st_grid: np.ndarray,
+    st_cols: np.ndarray,
+    st_len: np.ndarray,
+    out: np.ndarray,
+) -> int:
+    """`cascade_tick` or `pid_tick`, as the arrays' P_KIND says (what the flight loops call)."""
+    if cp[P_KIND] == 1.0:
+        return pid_tick(t_s, st, ref, cp, cs, ax, out)
+    return cascade_tick(
+        t_s, st, ref, cp, cs, ax, axp, pid_grid, pid_cols, pid_len, st_grid, st_cols, st_len, out
+    )
+
+
 @dataclass
 class CascadeArrays:
     """A controller's state and constants as `cascade_tick` reads them (`pack`)."""
@@ -515,13 +766,16 @@ class CascadeArrays:
 
 
 def supports(controller: object) -> bool:
-    """Whether `cascade_tick` flies this controller: exactly a `CascadeController` without a
-    gain schedule, or exactly a `FuzzyStsmcController` with exactly a `FuzzyGainSchedule` (any
-    subclass, wrapper or other schedule may change what a tick does: per-tick path)."""
+    """Whether `controller_tick` flies this controller: exactly a `CascadePid`, exactly a
+    `CascadeController` without a gain schedule, or exactly a `FuzzyStsmcController` with
+    exactly a `FuzzyGainSchedule` (any subclass, wrapper or other schedule may change what a
+    tick does: per-tick path)."""
     from flightcore.fuzzy.controller import FuzzyStsmcController
     from flightcore.fuzzy.schedule import FuzzyGainSchedule
 
     t = type(controller)
+    if t is CascadePid:
+        return True
     if t is CascadeController:
         return controller.gain_schedule is None  # type: ignore[attr-defined]
     if t is FuzzyStsmcController:
@@ -529,13 +783,14 @@ def supports(controller: object) -> bool:
     return False
 
 
-def _tables(controller: Any, kind: str, width: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """(grids, cols, lengths) of the fuzzy schedulers of `kind` ("pid" or "st"), one per axis."""
-    if controller.gain_schedule is None:
+def _tables(schedule: Any, kind: str, width: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(grids, cols, lengths) of the fuzzy schedulers of `kind` ("pid" or "st"), one per axis
+    (placeholders without a schedule)."""
+    if schedule is None:
         return np.zeros((6, 2)), np.zeros((6, width, 2)), np.full(6, 2, dtype=np.int64)
     from flightcore.fuzzy.fast import fast_schedulers
 
-    fast = fast_schedulers(controller.gain_schedule.config)
+    fast = fast_schedulers(schedule.config)
     scheds = [fast[f"{a}-{kind}"] for a in AXES]
     nmax = max(s.grid_array.shape[0] for s in scheds)
     grid = np.zeros((6, nmax))
@@ -549,36 +804,19 @@ def _tables(controller: Any, kind: str, width: int) -> tuple[np.ndarray, np.ndar
     return grid, cols, lens
 
 
-def pack(controller: Any) -> CascadeArrays:
-    """The arrays of a (reset) controller that `supports` accepts."""
-    c = controller
-    p = c.params
-    mx = c.mixer
-    law = c.law
-    fields = _FIELDS[law]
-    cp = np.zeros(P_N)
-    cp[P_LAW] = 1.0 if law == "stsmc" else 0.0
-    cp[P_FUZZY] = 1.0 if c.gain_schedule is not None else 0.0
-    est = c.hover_thrust
+def _pack_common(c: Any, cp: np.ndarray, cs: np.ndarray) -> None:
+    """What every ScheduledController has: schedule, mass estimate, mixer, limits."""
+    p, mx, est = c.params, c.mixer, c.hover_thrust
     cp[P_HTE] = 1.0 if est is not None else 0.0
     cp[P_OUTER_HZ], cp[P_INNER_HZ] = c.outer_rate_hz, c.inner_rate_hz
     cp[P_MASS], cp[P_G], cp[P_KT] = p.mass_kg, p.gravity_m_s2, p.k_thrust_n_s2
     cp[P_U1MIN], cp[P_U1MAX], cp[P_TANTILT] = c._u1_min, c._u1_max, c._tan_tilt
     cp[P_TAU_RP], cp[P_TAU_Y] = c._tau_rp_max, c._tau_y_max
-    lim = c.limits
-    cp[P_ATT_TAU], cp[P_RMAX], cp[P_AMAX] = (
-        lim.att_ref_tau_s,
-        lim.att_rate_ref_max_rad_s,
-        lim.att_acc_ref_max_rad_s2,
-    )
-    cp[P_A1], cp[P_A3], cp[P_A5], cp[P_JX], cp[P_JY] = c._a1, c._a3, c._a5, c._jx, c._jy
-    cp[P_IXX], cp[P_IYY], cp[P_IZZ] = c._ixx, c._iyy, c._izz
     cp[P_INV_T], cp[P_INV_RP], cp[P_INV_Y] = mx._inv_t, mx._inv_rp, mx._inv_y
     cp[P_SMIN], cp[P_SMAX], cp[P_WMIN], cp[P_WMAX] = mx._s_min, mx._s_max, mx._w_min, mx._w_max
     cp[P_MKT], cp[P_CRP], cp[P_MKD] = mx._kt, mx._c_rp, mx._kd
     cp[P_ALLOW_INC] = 1.0 if mx.allow_thrust_increase else 0.0
     cp[P_YAW_RES] = mx.yaw_reserve_frac
-    cs = np.zeros(S_N)
     cs[S_NEXT_OUTER], cs[S_NEXT_INNER] = c._next_outer, c._next_inner
     cs[S_LAST_OUTER] = math.nan if c._last_outer_t is None else c._last_outer_t
     cs[S_LAST_INNER] = math.nan if c._last_inner_t is None else c._last_inner_t
@@ -593,9 +831,57 @@ def pack(controller: Any) -> CascadeArrays:
         cs[S_VZF] = 0.0 if est._vz_f is None else est._vz_f
         cs[S_TZF], cs[S_WARM] = est._tz_f, est._warmup_left_s
         cs[S_UPDATES], cs[S_REJECTED] = est.updates, est.rejected
-    cs[S_M], cs[S_MG] = c._m, c._mg
     cs[S_VIRT_X], cs[S_VIRT_Y], cs[S_VIRT_Z] = c._virtual
-    cs[S_U1], cs[S_PHI_D], cs[S_THETA_D] = c._u1, c._phi_d, c._theta_d
+    cs[S_U1] = c._u1
+
+
+def _pack_pid(c: Any, cp: np.ndarray, cs: np.ndarray, ax: np.ndarray) -> None:
+    g = c.gains
+    cp[P_KIND] = 1.0
+    cp[K_XY_P], cp[K_Z_P] = g.mpc_xy_p, g.mpc_z_p
+    cp[K_XY_VMAX], cp[K_Z_VDN], cp[K_Z_VUP] = g.mpc_xy_vel_max, g.mpc_z_vel_max_dn, g.mpc_z_vel_max_up
+    cp[K_XYV_P], cp[K_XYV_I], cp[K_XYV_D] = g.mpc_xy_vel_p_acc, g.mpc_xy_vel_i_acc, g.mpc_xy_vel_d_acc
+    cp[K_ZV_P], cp[K_ZV_I], cp[K_ZV_D] = g.mpc_z_vel_p_acc, g.mpc_z_vel_i_acc, g.mpc_z_vel_d_acc
+    cp[K_ROLL_P], cp[K_PITCH_P], cp[K_YAW_P] = g.mc_roll_p, g.mc_pitch_p, g.mc_yaw_p
+    cp[K_RR_P], cp[K_RR_I], cp[K_RR_D] = g.mc_rollrate_p, g.mc_rollrate_i, g.mc_rollrate_d
+    cp[K_PR_P], cp[K_PR_I], cp[K_PR_D] = g.mc_pitchrate_p, g.mc_pitchrate_i, g.mc_pitchrate_d
+    cp[K_YR_P], cp[K_YR_I], cp[K_YR_D] = g.mc_yawrate_p, g.mc_yawrate_i, g.mc_yawrate_d
+    cp[K_RR_LIM], cp[K_YR_LIM] = g.mc_rr_int_lim, g.mc_yr_int_lim
+    cp[K_ROLL_UNIT], cp[K_YAW_UNIT] = c._roll_unit_nm, c._yaw_unit_nm
+    # CascadePid._inner's math.radians of the rate limits, once
+    cp[K_RMAX_P] = math.radians(g.mc_rollrate_max_deg_s)
+    cp[K_RMAX_Q] = math.radians(g.mc_pitchrate_max_deg_s)
+    cp[K_RMAX_R] = math.radians(g.mc_yawrate_max_deg_s)
+    cs[S_M] = c._mass
+    cs[Q_VI : Q_VI + 3] = c._vel_int
+    cs[Q_AM : Q_AM + 3] = c._acc_meas
+    if c._v_prev is not None:
+        cs[Q_VP : Q_VP + 3], cs[Q_VP_VALID] = c._v_prev, 1.0
+    cs[Q_RI : Q_RI + 3] = c._rate_int
+    cs[Q_RD : Q_RD + 3] = c._rate_d
+    if c._rate_prev is not None:
+        cs[Q_RP : Q_RP + 3], cs[Q_RP_VALID] = c._rate_prev, 1.0
+    cs[Q_ATT : Q_ATT + 3] = c._att_sp
+    cs[Q_ERR : Q_ERR + 6] = c._err
+    ax[:, A_SAT] = c._sat
+
+
+def _pack_cascade(c: Any, cp: np.ndarray, cs: np.ndarray, ax: np.ndarray, axp: np.ndarray) -> None:
+    law = c.law
+    fields = _FIELDS[law]
+    cp[P_KIND] = 0.0
+    cp[P_LAW] = 1.0 if law == "stsmc" else 0.0
+    cp[P_FUZZY] = 1.0 if c.gain_schedule is not None else 0.0
+    lim = c.limits
+    cp[P_ATT_TAU], cp[P_RMAX], cp[P_AMAX] = (
+        lim.att_ref_tau_s,
+        lim.att_rate_ref_max_rad_s,
+        lim.att_acc_ref_max_rad_s2,
+    )
+    cp[P_A1], cp[P_A3], cp[P_A5], cp[P_JX], cp[P_JY] = c._a1, c._a3, c._a5, c._jx, c._jy
+    cp[P_IXX], cp[P_IYY], cp[P_IZZ] = c._ixx, c._iyy, c._izz
+    cs[S_M], cs[S_MG] = c._m, c._mg
+    cs[S_PHI_D], cs[S_THETA_D] = c._phi_d, c._theta_d
     if c._att_prev is not None:
         cs[S_ATT_VALID] = 1.0
         cs[S_ATT_PP], cs[S_ATT_TP] = c._att_prev
@@ -605,8 +891,6 @@ def pack(controller: Any) -> CascadeArrays:
         c._theta_rate,
         c._theta_acc,
     )
-    ax = np.zeros((6, A_N))
-    axp = np.zeros((6, X_N))
     fuzzy = c.gain_schedule is not None
     for i, a in enumerate(AXES):
         axis = c._axes[i]
@@ -626,8 +910,22 @@ def pack(controller: Any) -> CascadeArrays:
             ax[i, A_ELP] = 0.0 if e_lp is None else e_lp
             ax[i, A_SLP] = c._s_lp[i]
             axp[i, X_ALPHA] = c._alpha[i]
-    pid_grid, pid_cols, pid_len = _tables(c, "pid", 3)
-    st_grid, st_cols, st_len = _tables(c, "st", 2)
+
+
+def pack(controller: Any) -> CascadeArrays:
+    """The arrays of a (reset) controller that `supports` accepts."""
+    c = controller
+    cp, cs = np.zeros(P_N), np.zeros(S_N)
+    ax, axp = np.zeros((6, A_N)), np.zeros((6, X_N))
+    _pack_common(c, cp, cs)
+    schedule = None
+    if type(c) is CascadePid:
+        _pack_pid(c, cp, cs, ax)
+    else:
+        _pack_cascade(c, cp, cs, ax, axp)
+        schedule = c.gain_schedule
+    pid_grid, pid_cols, pid_len = _tables(schedule, "pid", 3)
+    st_grid, st_cols, st_len = _tables(schedule, "st", 2)
     n_gains = len(c.gain_names)
     out = np.zeros(O_GAINS + n_gains)
     last = c.last_output
@@ -679,9 +977,23 @@ def unpack(controller: Any, a: CascadeArrays, last_output_t_s: float) -> None:
         est._vz_f = f(cs[S_VZF]) if cs[S_FILTERING] != 0.0 else None
         est._tz_f, est._warmup_left_s = f(cs[S_TZF]), f(cs[S_WARM])
         est.updates, est.rejected = int(cs[S_UPDATES]), int(cs[S_REJECTED])
-    c._m, c._mg = f(cs[S_M]), f(cs[S_MG])
     c._virtual = (f(cs[S_VIRT_X]), f(cs[S_VIRT_Y]), f(cs[S_VIRT_Z]))
-    c._u1, c._phi_d, c._theta_d = f(cs[S_U1]), f(cs[S_PHI_D]), f(cs[S_THETA_D])
+    c._u1 = f(cs[S_U1])
+    if type(c) is CascadePid:
+        c._mass = f(cs[S_M])
+        c._vel_int = [f(v) for v in cs[Q_VI : Q_VI + 3]]
+        c._acc_meas = [f(v) for v in cs[Q_AM : Q_AM + 3]]
+        c._v_prev = (f(cs[Q_VP]), f(cs[Q_VP1]), f(cs[Q_VP2])) if cs[Q_VP_VALID] != 0.0 else None
+        c._rate_int = [f(v) for v in cs[Q_RI : Q_RI + 3]]
+        c._rate_d = [f(v) for v in cs[Q_RD : Q_RD + 3]]
+        c._rate_prev = (f(cs[Q_RP]), f(cs[Q_RP1]), f(cs[Q_RP2])) if cs[Q_RP_VALID] != 0.0 else None
+        c._att_sp = (f(cs[Q_ATT]), f(cs[Q_ATT1]), f(cs[Q_ATT2]))
+        c._err = [f(v) for v in cs[Q_ERR : Q_ERR + 6]]
+        c._sat = [f(v) for v in ax[:, A_SAT]]
+        c._last = output_of(a, last_output_t_s)
+        return
+    c._m, c._mg = f(cs[S_M]), f(cs[S_MG])
+    c._phi_d, c._theta_d = f(cs[S_PHI_D]), f(cs[S_THETA_D])
     c._att_prev = (f(cs[S_ATT_PP]), f(cs[S_ATT_TP])) if cs[S_ATT_VALID] != 0.0 else None
     c._phi_rate, c._phi_acc = f(cs[S_PHI_RATE]), f(cs[S_PHI_ACC])
     c._theta_rate, c._theta_acc = f(cs[S_TH_RATE]), f(cs[S_TH_ACC])
@@ -711,8 +1023,10 @@ __all__ = [
     "SmcAxisGains",
     "StsmcAxisGains",
     "cascade_tick",
+    "controller_tick",
     "output_of",
     "pack",
+    "pid_tick",
     "supports",
     "unpack",
 ]

@@ -2,7 +2,7 @@
 
 Per tick k (t = k dt), as `flightcore.loop.simulate` on the per-tick path: the plant's state at t
 (its `state` property's kernel), the reference (`trajectory_sample`), the controller
-(`cascade_tick`), the log row, then the plant's `step` (`clip_rotor_speeds`, and the plant's RK4
+(`controller_tick`), the log row, then the plant's `step` (`clip_rotor_speeds`, and the plant's RK4
 kernel over its substeps with ground contact) with the controller's (possibly held) rotor
 commands. Every piece is the kernel the Python classes call; only this loop is new.
 A controller tick that would fault stops the loop (its tick is returned: the caller then flies
@@ -16,7 +16,7 @@ from typing import Any
 
 import numpy as np
 
-from flightcore.control.compiled import FAULT, NEW, O_W, cascade_tick
+from flightcore.control.compiled import FAULT, NEW, O_W, controller_tick
 from flightcore.jit import kernel
 from flightcore.mixer import mixer_forward
 from flightcore.trajectory import trajectory_sample
@@ -98,7 +98,7 @@ def _tick(
     r = trajectory_sample(kind, t, t0s, t_end, coefs, first, last)
     for i in range(15):
         refa[i] = r[i]
-    code = cascade_tick(t, st, refa, cp, cs, ax, axp, pg, pcl, pl, sg, scl, sl, out)
+    code = controller_tick(t, st, refa, cp, cs, ax, axp, pg, pcl, pl, sg, scl, sl, out)
     if code == FAULT:
         return -1
     if code == NEW or n_out == 0:

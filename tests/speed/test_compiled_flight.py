@@ -75,6 +75,8 @@ CASES = [
     ("stsmc", "thesis", SpiralInfinity(1.0), 1.0),
     ("smc", "thesis", Step((0.0, 0.0, 1.0), (0.5, -0.5, 1.5), 0.3, 1.0, 0.0, 0.4), 1.0),
     ("smc", "full", Hover((1.0, 2.0, 3.0), 0.2, 1.0), 1.0),
+    ("pid", "thesis", square_survey(), 3.0),
+    ("pid", "full", SpiralCylinder(1.0), 1.0),
 ]
 
 
@@ -94,8 +96,21 @@ def test_compiled_flight_equals_per_tick(
     )
     assert c_fast.last_output == c_slow.last_output
     assert c_fast.mass_kg == c_slow.mass_kg
-    assert c_fast.current_gains() == c_slow.current_gains()
-    assert [a.surface.integral for a in c_fast._axes] == [a.surface.integral for a in c_slow._axes]
+    if controller == "pid":
+        for name in (
+            "_vel_int",
+            "_acc_meas",
+            "_v_prev",
+            "_rate_int",
+            "_rate_d",
+            "_rate_prev",
+            "_err",
+            "_sat",
+        ):
+            assert getattr(c_fast, name) == getattr(c_slow, name), name
+    else:
+        assert c_fast.current_gains() == c_slow.current_gains()
+        assert [a.surface.integral for a in c_fast._axes] == [a.surface.integral for a in c_slow._axes]
     assert c_fast.hover_thrust.updates == c_slow.hover_thrust.updates > 0
     # and the next tick of each controller gives the same output
     ref = trajectory.sample(duration_s)
@@ -140,9 +155,9 @@ def test_what_falls_back_to_the_per_tick_path() -> None:
         pass
 
     assert prepare(p, c, Custom(traj.waypoints), 10, 1e-3, st, "compiled", False) is None
-    pid_p, pid = _built("pid", "thesis")
-    fuzzy_p, fuzzy = _built("fuzzy-stsmc", "thesis")
-    assert cc.supports(fuzzy) and cc.supports(c)
+    _, pid = _built("pid", "thesis")
+    _, fuzzy = _built("fuzzy-stsmc", "thesis")
+    assert cc.supports(fuzzy) and cc.supports(c) and cc.supports(pid)
 
     class Schedule:
         def gains(self, axis: str, abs_error: float, abs_surface: float, base: Any) -> Any:
