@@ -12,9 +12,12 @@ its own fresh process, one case after another so they see the same load:
   kernels), extracted with `git archive` into a temporary folder; skipped if git or that
   commit is not available;
 * nojit: this tree with NUMBA_DISABLE_JIT=1 (the kernels run as the plain Python they are
-  written in: the same code, not a second copy);
-* after: this tree, kernels compiled by numba (a 0.2 s warm-up flight first, in every variant,
-  so a first-time compile is never timed).
+  written in: the same code, not a second copy; `simulate` flies the per-tick path);
+* pertick: this tree, kernels compiled, FLIGHTCORE_ENGINE=python: the per-tick path (what
+  `sitl run`, HIL, offboard and the commander fly: the classes calling the compiled kernels);
+* after: this tree, kernels compiled, `simulate`'s compiled flight (flightcore.compiled_flight:
+  the whole loop in one compiled call). A 0.2 s warm-up flight first, in every variant, so a
+  first-time compile is never timed.
 
 `same_state` says whether all variants ended the flight in the same state (to 1e-9 relative;
 tests/speed/test_reference_logs.py checks whole logs). Goals (issue 14): fuzzy-stsmc >= 100x
@@ -74,11 +77,12 @@ def extract_base(commit: str, dest: Path) -> Path | None:
 
 
 def run_case(
-    tree: Path, controller: str, plant: str, duration_s: float, repeats: int, jit: bool
+    tree: Path, controller: str, plant: str, duration_s: float, repeats: int, jit: bool, engine: str = "auto"
 ) -> dict[str, Any]:
     """One variant of one case in a fresh interpreter whose imports come from `tree`."""
     env = dict(os.environ, PYTHONPATH=str(tree), OMP_NUM_THREADS="1")
     env["NUMBA_DISABLE_JIT"] = "0" if jit else "1"
+    env["FLIGHTCORE_ENGINE"] = engine
     proc = subprocess.run(
         [sys.executable, "-c", _CHILD, controller, plant, str(duration_s), str(repeats)],
         env=env,
@@ -109,15 +113,19 @@ def measure(
     rows: list[dict[str, Any]] = []
     with tempfile.TemporaryDirectory(prefix="flight-core-base-") as tmp:
         base_tree = extract_base(base, Path(tmp)) if base else None
-        variants: list[tuple[str, Path, bool]] = []
+        variants: list[tuple[str, Path, bool, str]] = []
         if base_tree is not None:
-            variants.append(("before", base_tree, False))
-        variants += [("nojit", ROOT, False), ("after", ROOT, True)]
+            variants.append(("before", base_tree, False, "auto"))
+        variants += [
+            ("nojit", ROOT, False, "auto"),
+            ("pertick", ROOT, True, "python"),
+            ("after", ROOT, True, "auto"),
+        ]
         for plant in plants:
             for controller in controllers:
                 res = {
-                    name: run_case(tree, controller, plant, duration_s, repeats, jit)
-                    for name, tree, jit in variants
+                    name: run_case(tree, controller, plant, duration_s, repeats, jit, engine)
+                    for name, tree, jit, engine in variants
                 }
                 row: dict[str, Any] = {
                     "controller": controller,
@@ -170,7 +178,7 @@ def main(argv: list[str] | None = None) -> int:
 
     print(
         f"flight core: {args.duration:g} s square mission at 1 kHz, before ({args.base or 'skipped'})"
-        " / nojit / after ...",
+        " / nojit / pertick / after ...",
         file=sys.stderr,
         flush=True,
     )

@@ -44,6 +44,7 @@ JIT_ENABLED: bool = _njit is not None
 _ROOT = Path(__file__).resolve().parent.parent
 # Every module that defines a kernel or compiles another module's function (module docstring).
 KERNEL_SOURCES: tuple[str, ...] = (
+    "flightcore/jit.py",
     "flightcore/control/attitude_target.py",
     "flightcore/control/base.py",
     "flightcore/control/cascade.py",
@@ -113,3 +114,17 @@ def kernel(fn: F) -> F:
     if not JIT_ENABLED or _njit is None:
         return fn
     return cast(F, _njit(cache=True, fastmath=False, nogil=True)(fn))
+
+
+@kernel
+def bisect_right(a: Any, x: float) -> int:
+    """`bisect.bisect_right(a, x)` for a sorted 1-D array (compiled) or list (plain Python):
+    the index after the last element <= x."""
+    lo, hi = 0, len(a)
+    while lo < hi:
+        mid = (lo + hi) // 2
+        if x < a[mid]:
+            hi = mid
+        else:
+            lo = mid + 1
+    return lo

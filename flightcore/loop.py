@@ -11,8 +11,14 @@ accumulated float), so two runs with the same inputs give bit-identical logs.
 Per tick, in this order: sample the reference at t, the controller computes from the state at t,
 the log records (t, state, reference, output), the plant integrates from t to t + dt.
 
-Logging appends references to the tuples the state and the output already hold (no copies, no
-numpy in the tick) and converts to arrays once at the end: the 1 kHz loop stays in pure Python.
+Two paths fly this loop. The compiled flight (flightcore.compiled_flight): when numba compiles
+and the configuration is one it supports (the SMC, STSMC, fuzzy-STSMC and PID cascades, the thesis
+and rigid-body plants without a disturbance schedule, the trajectories of flightcore.trajectory,
+the true state, no on_tick callback) the whole loop runs in one compiled call, calling the same
+kernels as the per-tick path, and writes the log into preallocated arrays. Anything else flies
+the per-tick path below: FlightStack (TruthEstimator, TrajectoryGuidance) and plant.step each
+tick. Logging there appends references to the tuples the state and the output already hold (no
+copies, no numpy in the tick) and converts to arrays once at the end.
 """
 
 from __future__ import annotations

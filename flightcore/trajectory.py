@@ -22,7 +22,7 @@ from typing import Any, Literal
 
 import numpy as np
 
-from flightcore.jit import kernel
+from flightcore.jit import JIT_ENABLED, bisect_right, kernel
 from flightcore.rotations import wrap_angle
 from flightcore.types import Reference, Vec3
 
@@ -209,7 +209,7 @@ class WaypointTrajectory:
     time measured from its start (same polynomial, no cancellation at t ~ 200 s).
     """
 
-    __slots__ = ("_first", "_last", "_local", "_t0", "arrays", "segments", "waypoints")
+    __slots__ = ("_first", "_last", "_local", "_sample_args", "_t0", "arrays", "segments", "waypoints")
 
     def __init__(self, waypoints: Iterable[Waypoint]) -> None:
         wps = list(waypoints)
@@ -251,6 +251,13 @@ class WaypointTrajectory:
             np.array([wps[0].x_m, wps[0].y_m, wps[0].z_m, yaws[0]], dtype=np.float64),
             np.array([wps[-1].x_m, wps[-1].y_m, wps[-1].z_m, yaws[-1]], dtype=np.float64),
         )
+        # what `sample` hands the kernel: the arrays when compiled, the same as lists when not
+        t0s, t_end, coefs, first, last = self.arrays
+        self._sample_args: tuple[Any, ...] = (
+            self.arrays
+            if JIT_ENABLED
+            else (t0s.tolist(), t_end, [tuple(r) for r in coefs.tolist()], first.tolist(), last.tolist())
+        )
 
     @property
     def duration_s(self) -> float:
@@ -261,7 +268,7 @@ class WaypointTrajectory:
             return self._first
         if t_s >= self.waypoints[-1].t_s:
             return self._last
-        t0s, t_end, coefs, first, last = self.arrays
+        t0s, t_end, coefs, first, last = self._sample_args
         return _reference(waypoint_sample(t_s, t0s, t_end, coefs, first, last))
 
     @classmethod
@@ -318,16 +325,15 @@ class WaypointTrajectory:
 
 
 @kernel
-def waypoint_sample(
-    t_s: float, t0s: np.ndarray, t_end_s: float, coefs: np.ndarray, first: np.ndarray, last: np.ndarray
-) -> _Sample:
-    """`WaypointTrajectory.sample` as 15 floats, from its `arrays` (the one implementation of
-    the cubic segments' evaluation; the compiled flight calls it)."""
+def waypoint_sample(t_s: float, t0s: Any, t_end_s: float, coefs: Any, first: Any, last: Any) -> _Sample:
+    """`WaypointTrajectory.sample` as 15 floats, from its `arrays` (compiled) or the same as
+    lists (plain Python): the one implementation of the cubic segments' evaluation (the
+    compiled flight calls it too)."""
     if t_s <= t0s[0]:
         return (first[0], first[1], first[2], 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, first[3], 0.0, 0.0)
     if t_s >= t_end_s:
         return (last[0], last[1], last[2], 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, last[3], 0.0, 0.0)
-    i = np.searchsorted(t0s, t_s, side="right") - 1  # = bisect_right(t0s, t_s) - 1
+    i = bisect_right(t0s, t_s) - 1
     tau = t_s - t0s[i]
     c = coefs[i]
     x0, x1, x2, x3 = c[0], c[1], c[2], c[3]

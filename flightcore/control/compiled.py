@@ -248,9 +248,11 @@ def _axis_u(
             s_lp = a[A_SLP] + alpha * (s - a[A_SLP])
         a[A_ELP], a[A_SLP] = e_lp, s_lp
         n = pid_len[i]
-        kp, ki, kd = table_lerp3(abs(e_lp), pid_grid[i, :n], pid_cols[i, :, :n])
+        kp, ki, kd = table_lerp3(
+            abs(e_lp), pid_grid[i, :n], pid_cols[i, 0, :n], pid_cols[i, 1, :n], pid_cols[i, 2, :n]
+        )
         n = st_len[i]
-        k1, k2 = table_lerp2(abs(s_lp), st_grid[i, :n], st_cols[i, :, :n])
+        k1, k2 = table_lerp2(abs(s_lp), st_grid[i, :n], st_cols[i, 0, :n], st_cols[i, 1, :n])
         if not kd > 0.0:  # docs/thesis.md slip 4: every law divides by Kd
             return 0.0, False
         a[A_G0], a[A_G0 + 1], a[A_G0 + 2], a[A_G0 + 3], a[A_G0 + 4] = kp, ki, kd, k1, k2

@@ -23,13 +23,14 @@ digest, so no disk cache is needed.
 from __future__ import annotations
 
 import math
-from bisect import bisect_right
+from bisect import bisect_right as _bisect_right
 from functools import lru_cache
+from typing import Any
 
 import numpy as np
 
 from flightcore.fuzzy.config import FuzzyConfig, MamdaniSpec, Variable
-from flightcore.jit import kernel
+from flightcore.jit import JIT_ENABLED, bisect_right, kernel
 
 # Grid intervals per input segment: lerp error ~ h^2 f''/8, far below 1e-6 of the output range.
 DEFAULT_SEGMENT_INTERVALS = 256
@@ -46,7 +47,7 @@ def input_memberships(var: Variable, x: float) -> list[float]:
     if x >= p[-1]:
         mu[-1] = 1.0
         return mu
-    k = bisect_right(p, x) - 1  # p[k] <= x < p[k+1]
+    k = _bisect_right(p, x) - 1  # p[k] <= x < p[k+1]
     w = (x - p[k]) / (p[k + 1] - p[k])
     mu[k] = 1.0 - w
     mu[k + 1] = w
@@ -116,35 +117,35 @@ def exact_outputs(spec: MamdaniSpec, x: float) -> tuple[float, ...]:
 
 
 @kernel
-def table_lerp3(x: float, grid: np.ndarray, cols: np.ndarray) -> tuple[float, float, float]:
-    """The tabulated three-output scheduler at x (grid: the nodes; cols: (3, nodes) outputs),
-    saturated beyond the grid; x must not be NaN. The one implementation: `FastScheduler` and
-    the compiled flight call it."""
-    n = grid.shape[0]
+def table_lerp3(x: float, grid: Any, c0: Any, c1: Any, c2: Any) -> tuple[float, float, float]:
+    """The tabulated three-output scheduler at x (grid: the nodes; c0..c2: the outputs there;
+    float64 arrays compiled, lists in plain Python), saturated beyond the grid; x must not be
+    NaN. The one implementation: `FastScheduler` and the compiled flight call it."""
+    n = len(grid)
     if x <= grid[0]:
-        return cols[0, 0], cols[1, 0], cols[2, 0]
+        return c0[0], c1[0], c2[0]
     if x >= grid[n - 1]:
-        return cols[0, n - 1], cols[1, n - 1], cols[2, n - 1]
-    j = np.searchsorted(grid, x, side="right") - 1  # = bisect_right(grid, x) - 1
+        return c0[n - 1], c1[n - 1], c2[n - 1]
+    j = bisect_right(grid, x) - 1
     g0 = grid[j]
     f = (x - g0) / (grid[j + 1] - g0)
-    a0, b0, c0 = cols[0, j], cols[1, j], cols[2, j]
-    return (a0 + f * (cols[0, j + 1] - a0), b0 + f * (cols[1, j + 1] - b0), c0 + f * (cols[2, j + 1] - c0))
+    a0, b0, d0 = c0[j], c1[j], c2[j]
+    return (a0 + f * (c0[j + 1] - a0), b0 + f * (c1[j + 1] - b0), d0 + f * (c2[j + 1] - d0))
 
 
 @kernel
-def table_lerp2(x: float, grid: np.ndarray, cols: np.ndarray) -> tuple[float, float]:
-    """`table_lerp3` for the two-output |S| -> (k1, k2) schedulers (cols: (2, nodes))."""
-    n = grid.shape[0]
+def table_lerp2(x: float, grid: Any, c0: Any, c1: Any) -> tuple[float, float]:
+    """`table_lerp3` for the two-output |S| -> (k1, k2) schedulers."""
+    n = len(grid)
     if x <= grid[0]:
-        return cols[0, 0], cols[1, 0]
+        return c0[0], c1[0]
     if x >= grid[n - 1]:
-        return cols[0, n - 1], cols[1, n - 1]
-    j = np.searchsorted(grid, x, side="right") - 1
+        return c0[n - 1], c1[n - 1]
+    j = bisect_right(grid, x) - 1
     g0 = grid[j]
     f = (x - g0) / (grid[j + 1] - g0)
-    a0, b0 = cols[0, j], cols[1, j]
-    return (a0 + f * (cols[0, j + 1] - a0), b0 + f * (cols[1, j + 1] - b0))
+    a0, b0 = c0[j], c1[j]
+    return (a0 + f * (c0[j + 1] - a0), b0 + f * (c1[j + 1] - b0))
 
 
 class FastScheduler:
@@ -158,6 +159,7 @@ class FastScheduler:
         "_last",
         "_lo",
         "_n",
+        "_tables",
         "cols_array",
         "grid_array",
         "name",
@@ -181,9 +183,13 @@ class FastScheduler:
         self._lo, self._hi = grid[0], grid[-1]
         self._first, self._last = rows[0], rows[-1]
         self._n = len(grid)
-        # the same table as float64 arrays, for the kernels (table_lerp3 / table_lerp2)
+        # the same table as float64 arrays, for the kernels (table_lerp3 / table_lerp2); the
+        # per-tick calls pass the arrays to the compiled kernels, the lists to plain Python
         self.grid_array = np.array(grid, dtype=np.float64)
         self.cols_array = np.array(self._cols, dtype=np.float64)
+        self._tables: tuple[Any, Any] = (
+            (self.grid_array, list(self.cols_array)) if JIT_ENABLED else (grid, self._cols)
+        )
 
     def evaluate(self, x: float) -> tuple[float, ...]:
         """Outputs for input x; beyond the universe the input saturates; NaN raises ValueError."""
@@ -200,7 +206,7 @@ class FastScheduler:
                 f"fuzzy scheduler {self.name} (axis {self.spec.axis}): input {self.spec.input.name} is NaN"
             )
         grid = self._grid
-        j = bisect_right(grid, x) - 1
+        j = _bisect_right(grid, x) - 1
         g0 = grid[j]
         f = (x - g0) / (grid[j + 1] - g0)
         return tuple(c[j] + f * (c[j + 1] - c[j]) for c in self._cols)
@@ -211,7 +217,8 @@ class FastScheduler:
             raise ValueError(
                 f"fuzzy scheduler {self.name} (axis {self.spec.axis}): input {self.spec.input.name} is NaN"
             )
-        return table_lerp3(x, self.grid_array, self.cols_array)
+        g, c = self._tables
+        return table_lerp3(x, g, c[0], c[1], c[2])
 
     def evaluate2(self, x: float) -> tuple[float, float]:
         """`evaluate` for the two-output |S| -> (k1, k2) schedulers (`table_lerp2`)."""
@@ -219,7 +226,8 @@ class FastScheduler:
             raise ValueError(
                 f"fuzzy scheduler {self.name} (axis {self.spec.axis}): input {self.spec.input.name} is NaN"
             )
-        return table_lerp2(x, self.grid_array, self.cols_array)
+        g, c = self._tables
+        return table_lerp2(x, g, c[0], c[1])
 
 
 @lru_cache(maxsize=16)

@@ -3,6 +3,7 @@ implementation, compiled or not), over wide inputs."""
 
 from __future__ import annotations
 
+import bisect
 import math
 from collections.abc import Callable
 from typing import Any
@@ -18,7 +19,7 @@ from flightcore.control.hover_thrust import hover_thrust_step
 from flightcore.control.smc import smc_law
 from flightcore.control.stsmc import stsmc_law
 from flightcore.fuzzy.fast import table_lerp2, table_lerp3
-from flightcore.jit import JIT_ENABLED
+from flightcore.jit import JIT_ENABLED, bisect_right
 from flightcore.mixer import mixer_inverse
 from flightcore.rotations import wrap_angle
 from sitl.plant.rigid_body import rigid_body_euler, rigid_body_substep
@@ -108,8 +109,16 @@ def test_mixer_kernel_equals_its_python(u: list[float], reserve: float) -> None:
 def test_table_and_estimator_kernels_equal_their_python(x: float, vz: float, tz: float) -> None:
     grid = np.linspace(0.0, 25.0, 101)
     cols3 = np.vstack([np.sin(grid), np.cos(grid), grid**2])
-    assert _close(table_lerp3(x, grid, cols3), _python(table_lerp3)(x, grid, cols3))
-    assert _close(table_lerp2(x, grid, cols3[:2]), _python(table_lerp2)(x, grid, cols3[:2]))
+    c = list(cols3)
+    assert _close(table_lerp3(x, grid, *c), _python(table_lerp3)(x, grid, *c))
+    assert _close(table_lerp2(x, grid, *c[:2]), _python(table_lerp2)(x, grid, *c[:2]))
+    # plain Python on lists gives the same as on the arrays
+    assert _close(_python(table_lerp3)(x, grid.tolist(), *(r.tolist() for r in c)), table_lerp3(x, grid, *c))
+    assert (
+        _python(bisect_right)(grid.tolist(), x)
+        == bisect.bisect_right(grid.tolist(), x)
+        == bisect_right(grid, x)
+    )
     args = (1.5, 0.1, 0.2, True, 6.0, 0.0, vz, tz, 0.005, 0.05, 9.81, 0.3, 0.01, 0.22, 3.0, 0.75, 3.0)
     assert _close(hover_thrust_step(*args), _python(hover_thrust_step)(*args))
     q = (1.0, 0.1 * vz, 0.01 * tz, 0.05 * x)
