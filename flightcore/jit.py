@@ -6,8 +6,11 @@ NUMBA_DISABLE_JIT=1 (numba's own switch). So the pure-Python path is the same co
 compiled one, never a second copy: `benchmarks/flight_core.py` flies both side by side and
 tests/speed/test_reference_logs.py checks either against logs of the code before the kernels.
 
-Kernels take and return floats and tuples of floats only (no arrays, no objects): numba's
-call overhead for that is well under a microsecond, and the bodies stay readable Python.
+Kernels take floats, ints, bools and float64 arrays and return those or tuples of them (the
+table and waypoint kernels also take lists, in plain Python, where they are faster than arrays).
+Called from Python, a scalar kernel costs about a microsecond of dispatch, so the per-tick path
+(the classes calling kernels) is about as fast as before; the multiples come from the compiled
+flight (flightcore.compiled_flight), which calls the same kernels from inside one compiled loop.
 Compiled code is cached next to the module (`__pycache__`), so only the first process on a
 machine pays the compile (the whole-flight kernels: tens of seconds, once).
 

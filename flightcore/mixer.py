@@ -47,7 +47,8 @@ A demand whose squared speeds all lie inside the limits is passed through unchan
 Never NaN: a NaN input component is replaced by 0, +-inf by +-1e9 (full saturation that way);
 ``last_invalid`` then reads True. ``last_saturated`` says whether the achieved U differs from the
 demand; ``last_achieved_u`` is the U1..U4 the clipped speeds deliver (for anti-windup).
-Pure-Python scalar maths: about 2 us per call (a 1 kHz loop calls it every tick).
+The maths is the `mixer_inverse` / `mixer_forward` kernels (flightcore.jit: compiled when numba
+is there, the same Python otherwise), called by `Mixer` and by the compiled flight.
 """
 
 from __future__ import annotations

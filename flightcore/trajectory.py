@@ -9,7 +9,8 @@
 
 Positions in m (world ENU, the thesis's X, Y, Z), times in s, yaw in rad. Yaw between
 waypoints is joined along the shorter way round and NOT wrapped: the reference yaw is continuous
-(it may leave (-pi, pi]); controllers wrap the yaw error. Per-tick `sample` is pure Python.
+(it may leave (-pi, pi]); controllers wrap the yaw error. `sample` calls
+the trajectories' sample kernels (flightcore.jit), which the compiled flight calls too.
 """
 
 from __future__ import annotations

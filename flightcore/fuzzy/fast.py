@@ -11,7 +11,8 @@ Method (exact, then tabulated):
 2. In one input segment between two neighbouring set peaks the output is a smooth function of the
    input, so `FastScheduler` tabulates `exact_outputs` on a uniform grid per segment (the peaks are
    grid points, so the kinks of the curve lie on nodes) and interpolates linearly. The per-tick
-   path is pure Python: one `bisect` and a lerp per output (well under a microsecond).
+   path is the `table_lerp3` / `table_lerp2` kernels (flightcore.jit): one bisection and a lerp
+   per output, compiled when numba is there, the same Python otherwise.
 
 scikit-fuzzy's `ControlSystemSimulation` does the same sums on a sampled universe with the cut
 points inserted, so it agrees with the exact value up to its sampling of the crossings;
@@ -149,7 +150,7 @@ def table_lerp2(x: float, grid: Any, c0: Any, c1: Any) -> tuple[float, float]:
 
 
 class FastScheduler:
-    """Tabulated `exact_outputs`; `evaluate(x)` is the per-tick path (pure Python floats)."""
+    """Tabulated `exact_outputs`; `evaluate(x)` is the per-tick path (the table kernels)."""
 
     __slots__ = (
         "_cols",

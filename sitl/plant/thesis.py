@@ -23,7 +23,7 @@ accelerations (its small-angle step after eq. 3.45), so the torque is added the 
 Integration: classical RK4 with equal substeps <= max_step_s; the disturbance is sampled at the
 start of each substep and held over it. Ground contact: see `sitl.plant._common`.
 Body rates in the returned state are T^-1 (eq. 3.3) times the Euler rates.
-Pure-Python scalar maths; `benchmarks.plant` measures the step cost.
+The maths is the `rk4_step` kernel (flightcore.jit); `benchmarks.plant` measures the step cost.
 """
 
 from __future__ import annotations
