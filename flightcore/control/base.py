@@ -28,7 +28,7 @@ from typing import Protocol, runtime_checkable
 from flightcore.control.attitude_target import AttitudeSetpoint
 from flightcore.control.gains import AXES, GainSet, HoverThrustConfig, StsmcAxisGains
 from flightcore.control.hover_thrust import HoverThrustEstimator, resolve_hover_thrust
-from flightcore.jit import kernel
+from flightcore.jit import JIT_ENABLED, kernel
 from flightcore.mixer import Mixer
 from flightcore.params import VehicleParams
 from flightcore.rotations import euler_rates, wrap_angle
@@ -236,6 +236,27 @@ class ScheduledController:
         self.set_mass_estimation(self._hover_thrust_config.enabled)
         self.landed = False
         self.reset()
+        self._warm_up()
+
+    def _warm_up(self) -> None:
+        """One tick at hover, then everything back as it was: loads this controller's kernels
+        now rather than in flight (a process's first call of a compiled kernel starts numba,
+        ~1 s: an offboard companion stalled that long in its first flying tick)."""
+        if not JIT_ENABLED:
+            return
+        p = self.params
+        w = min(max(p.hover_omega_rad_s, p.omega_min_rad_s), p.omega_max_rad_s)
+        mixer = self.mixer
+        kept = (self.fault_count, mixer.last_saturated, mixer.last_invalid, mixer.last_achieved_u)
+        try:
+            self.update(
+                Reference((0.0, 0.0, 1.0)), VehicleState.at_rest((0.0, 0.0, 1.0), 0.0, 0.0, (w,) * 4), 0.0
+            )
+        except Exception:  # a warm-up only: a subclass not built yet flies all the same
+            pass
+        finally:
+            self.fault_count, mixer.last_saturated, mixer.last_invalid, mixer.last_achieved_u = kept
+            self.reset()
 
     # -- configuration --------------------------------------------------------------------
     def set_rates(self, outer_rate_hz: float | None = None, inner_rate_hz: float | None = None) -> None:
