@@ -2,9 +2,10 @@
 
 When the configuration is one it supports (`prepare`: a cascade that
 `flightcore.control.compiled.supports`, a trajectory of `flightcore.trajectory` that
-`compiled_trajectory` describes, a plant with `fly_compiled` and no disturbance, no per-tick
-callback) `simulate` hands the plant a `CompiledFlight`: the controller's arrays, the
-trajectory's arrays and preallocated log arrays. The plant's `fly_compiled` runs its own loop
+`compiled_trajectory` describes, a plant whose `supports_compiled_flight()` says so: the
+thesis or rigid-body plant itself without a disturbance, no per-tick callback) `simulate`
+hands the plant a `CompiledFlight`: the controller's arrays, the trajectory's arrays and
+preallocated log arrays. The plant's `fly_compiled` runs its own loop
 kernel (sitl.plant.flight), which per tick does what the per-tick path does: sample the
 reference (`trajectory_sample`), run the controller (`controller_tick`), log the row, step the plant
 (its RK4 kernel) — calling the same kernels the classes call, so the two paths give the same
@@ -89,7 +90,8 @@ def prepare(
     the controller from state0 as the flight stack does on the first tick (take-off)."""
     if engine == "python" or per_tick_callbacks or (engine == "auto" and not JIT_ENABLED):
         return None
-    if getattr(plant, "fly_compiled", None) is None or getattr(plant, "disturbance", None) is not None:
+    supported = getattr(plant, "supports_compiled_flight", None)
+    if supported is None or not supported():
         return None
     if not cc.supports(controller):
         return None

@@ -134,6 +134,11 @@ class RigidBodyPlant:
         s = self._s
         return self._forward((s[13], s[14], s[15], s[16]))
 
+    def supports_compiled_flight(self) -> bool:
+        """Whether `fly_compiled` flies what `step` would: exactly this class (a subclass may
+        step differently) and no disturbance schedule (a Python callable)."""
+        return type(self) is RigidBodyPlant and self.disturbance is None
+
     def fly_compiled(self, flight: CompiledFlight) -> bool:
         """Fly a whole `flightcore.compiled_flight.CompiledFlight` in one compiled call
         (sitl.plant.flight.fly_rigid_body); False: a controller tick faulted (this plant's

@@ -116,6 +116,11 @@ class ThesisPlant:
                 self._rest_if_grounded()
         return self.state
 
+    def supports_compiled_flight(self) -> bool:
+        """Whether `fly_compiled` flies what `step` would: exactly this class (a subclass may
+        step differently) and no disturbance schedule (a Python callable)."""
+        return type(self) is ThesisPlant and self.disturbance is None
+
     def fly_compiled(self, flight: CompiledFlight) -> bool:
         """Fly a whole `flightcore.compiled_flight.CompiledFlight` in one compiled call
         (sitl.plant.flight.fly_thesis); False: a controller tick faulted (this plant's state is

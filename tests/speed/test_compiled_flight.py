@@ -151,6 +151,11 @@ def test_what_falls_back_to_the_per_tick_path() -> None:
     assert prepare(p, c, traj, 10, 1e-3, st, "compiled", False) is None
     p.disturbance = None
 
+    class SteppedDifferently(type(p)):  # type: ignore[misc]
+        pass
+
+    assert prepare(SteppedDifferently(p.params), c, traj, 10, 1e-3, st, "compiled", False) is None
+
     class Custom(type(traj)):  # type: ignore[misc]
         pass
 
