@@ -25,11 +25,11 @@ import math
 from dataclasses import dataclass, replace
 from typing import Protocol, runtime_checkable
 
-from flightcore.control.attitude_target import AttitudeSetpoint
+from flightcore.control.attitude_target import AttitudeSetpoint, thrust_and_attitude
 from flightcore.control.gains import AXES, GainSet, HoverThrustConfig, StsmcAxisGains
-from flightcore.control.hover_thrust import HoverThrustEstimator, resolve_hover_thrust
+from flightcore.control.hover_thrust import HoverThrustEstimator, hover_thrust_step, resolve_hover_thrust
 from flightcore.jit import JIT_ENABLED, kernel
-from flightcore.mixer import Mixer
+from flightcore.mixer import Mixer, mixer_forward
 from flightcore.params import VehicleParams
 from flightcore.rotations import euler_rates, wrap_angle
 from flightcore.types import Reference, Vec3, Vec4, VehicleState
@@ -239,24 +239,28 @@ class ScheduledController:
         self._warm_up()
 
     def _warm_up(self) -> None:
-        """One tick at hover, then everything back as it was: loads this controller's kernels
-        now rather than in flight (a process's first call of a compiled kernel starts numba,
-        ~1 s: an offboard companion stalled that long in its first flying tick)."""
+        """Call this controller's kernels once, on throwaway values (no state is touched, no
+        schedule asked): they load now rather than in flight (a process's first call of a
+        compiled kernel starts numba, ~1 s: an offboard companion stalled that long in its
+        first flying tick, past the autopilot's COM_OF_LOSS_T)."""
         if not JIT_ENABLED:
             return
         p = self.params
-        w = min(max(p.hover_omega_rad_s, p.omega_min_rad_s), p.omega_max_rad_s)
-        mixer = self.mixer
-        kept = (self.fault_count, mixer.last_saturated, mixer.last_invalid, mixer.last_achieved_u)
-        try:
-            self.update(
-                Reference((0.0, 0.0, 1.0)), VehicleState.at_rest((0.0, 0.0, 1.0), 0.0, 0.0, (w,) * 4), 0.0
-            )
-        except Exception:  # a warm-up only: a subclass not built yet flies all the same
-            pass
-        finally:
-            self.fault_count, mixer.last_saturated, mixer.last_invalid, mixer.last_achieved_u = kept
-            self.reset()
+        loop_advance(-math.inf, loop_dt(0.0, math.nan, self.inner_rate_hz), self.inner_rate_hz)
+        thrust_and_attitude(0.0, 0.0, p.weight_n, 0.0, 0.1 * p.weight_n, 2.0 * p.weight_n, 1.0)
+        hover_thrust_step(
+            1.0, 0.1, 0.0, False, 0.0, 0.0, 0.0, 1.0, 0.01, 0.05, 9.81, 0.3, 0.01, 0.2, 3.0, 0.5, 2.0
+        )
+        w = p.hover_omega_rad_s
+        mixer_forward(1.0, 1.0, 1.0, w, w, w, w)
+        mx = self.mixer
+        kept = (mx.last_saturated, mx.last_invalid, mx.last_achieved_u)
+        mx.inverse(p.weight_n, 0.0, 0.0, 0.0)
+        mx.last_saturated, mx.last_invalid, mx.last_achieved_u = kept
+        self._warm_laws()
+
+    def _warm_laws(self) -> None:
+        """The subclass's own law kernels, once on throwaway values (`_warm_up`)."""
 
     # -- configuration --------------------------------------------------------------------
     def set_rates(self, outer_rate_hz: float | None = None, inner_rate_hz: float | None = None) -> None:

@@ -42,8 +42,8 @@ from flightcore.control.gains import (
     StsmcAxisGains,
     default_gains,
 )
-from flightcore.control.smc import SmcAxis
-from flightcore.control.stsmc import StsmcAxis
+from flightcore.control.smc import SmcAxis, smc_law
+from flightcore.control.stsmc import StsmcAxis, stsmc_law
 from flightcore.jit import kernel
 from flightcore.mixer import max_torques_nm
 from flightcore.params import VehicleParams
@@ -143,6 +143,11 @@ class CascadeController(ScheduledController):
         self._tan_tilt = math.tan(math.radians(lim.tilt_max_deg))
         self._tau_rp_max, self._tau_y_max = max_torques_nm(p)
         super().__init__(params, gs, outer_rate_hz, inner_rate_hz, hover_thrust)
+
+    def _warm_laws(self) -> None:
+        stsmc_law(1.0, 1.0, 1.0, 1.0, 1.0, 0.1, 0.0, 0.0, 0.0, 1.0, 0.01, 0.0, 0.0, 1.0, 0.0, 1.0)
+        smc_law(1.0, 1.0, 1.0, 1.0, 0.0, 0.1, 0.0, 0.0, 0.0, 1.0, 0.01, 0.0, 0.0, 1.0)
+        filtered_derivative(0.1, 0.0, 0.0, 0.0, 0.01, 0.02, 4.0, 60.0)
 
     # -- state ----------------------------------------------------------------------------
     def _reset_laws(self) -> None:

@@ -173,6 +173,13 @@ class CascadePid(ScheduledController):
         self._tau_rp_max, self._tau_y_max = max_torques_nm(p)
         super().__init__(params, gs, outer_rate_hz, inner_rate_hz, hover_thrust)
 
+    def _warm_laws(self) -> None:
+        pid_velocity_setpoint(1.0, 1.0, 1.0, 1.0, 1.0, 0.1, 0.1, 0.1, 0.0, 0.0, 0.0)
+        derivative_lowpass(0.0, 0.1, 0.0, 0.01, 5.0)
+        pid_axis(1.0, 1.0, 1.0, 0.1, 0.0, 0.0, 1.0, 0.0, 0.01)
+        pid_rate_setpoint(1.0, 1.0, 1.0, 0.1, 0.1, 0.1, 0.0, 0.0, 0.0, 1.0, 1.0, 1.0)
+        _clamp(0.5, 1.0)
+
     def _reset_laws(self) -> None:
         self._vel_int = [0.0, 0.0, 0.0]
         self._acc_meas = [0.0, 0.0, 0.0]

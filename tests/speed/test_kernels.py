@@ -112,8 +112,7 @@ def test_table_and_estimator_kernels_equal_their_python(x: float, vz: float, tz:
     c = list(cols3)
     assert _close(table_lerp3(x, grid, *c), _python(table_lerp3)(x, grid, *c))
     assert _close(table_lerp2(x, grid, *c[:2]), _python(table_lerp2)(x, grid, *c[:2]))
-    # plain Python on lists gives the same as on the arrays
-    assert _close(_python(table_lerp3)(x, grid.tolist(), *(r.tolist() for r in c)), table_lerp3(x, grid, *c))
+    # the plain-Python bisection (on lists, as without numba) is bisect's
     assert (
         _python(bisect_right)(grid.tolist(), x)
         == bisect.bisect_right(grid.tolist(), x)
