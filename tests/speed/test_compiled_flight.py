@@ -215,3 +215,13 @@ def test_engine_setting(monkeypatch: pytest.MonkeyPatch) -> None:
     p, c = _built("stsmc", "thesis")
     with pytest.raises(ValueError, match="engine"):
         simulate(p, c, square_survey(), 0.1, 1000.0, engine="numba")
+
+
+@pytest.mark.parametrize("rate_hz", [500.0, 2000.0])  # 500 Hz: two RK4 substeps per tick
+def test_other_plant_rates(rate_hz: float) -> None:
+    logs = []
+    for engine in ("compiled", "python"):
+        p, c = _built("fuzzy-stsmc", "full")
+        logs.append(simulate(p, c, square_survey(), 1.0, rate_hz, engine=engine))
+    _same_logs(*logs)
+    assert len(logs[0].t) == int(rate_hz)
