@@ -25,10 +25,11 @@ import math
 from dataclasses import dataclass, replace
 from typing import Protocol, runtime_checkable
 
-from flightcore.control.attitude_target import AttitudeSetpoint
+from flightcore.control.attitude_target import AttitudeSetpoint, thrust_and_attitude
 from flightcore.control.gains import AXES, GainSet, HoverThrustConfig, StsmcAxisGains
-from flightcore.control.hover_thrust import HoverThrustEstimator, resolve_hover_thrust
-from flightcore.mixer import Mixer
+from flightcore.control.hover_thrust import HoverThrustEstimator, hover_thrust_step, resolve_hover_thrust
+from flightcore.jit import JIT_ENABLED, kernel
+from flightcore.mixer import Mixer, mixer_forward
 from flightcore.params import VehicleParams
 from flightcore.rotations import euler_rates, wrap_angle
 from flightcore.types import Reference, Vec3, Vec4, VehicleState
@@ -166,6 +167,31 @@ def _nonfinite_input(ref: Reference, state: VehicleState, t_s: float) -> str | N
     return None
 
 
+@kernel
+def loop_dt(t_s: float, last_t: float, rate_hz: float) -> float:
+    """The time step a loop due at t_s integrates over (last_t: its previous tick, NaN for
+    none). The one implementation of the loops' schedule, with `loop_advance` (the controllers
+    and the compiled flight call them)."""
+    period = 1.0 / rate_hz
+    if last_t != last_t:
+        return period
+    dt = t_s - last_t
+    # A real-time caller may stall or repeat a time: keep the integrators sane.
+    if not dt > 0.0:
+        return period
+    return dt if dt < 5.0 * period else 5.0 * period
+
+
+@kernel
+def loop_advance(next_t: float, t_s: float, rate_hz: float) -> float:
+    """When a loop that ran at t_s is next due (next_t: when it was due; -inf before its first)."""
+    period = 1.0 / rate_hz
+    nxt = next_t + period if next_t != -math.inf else t_s + period
+    if nxt <= t_s + _EPS_T:  # fell behind (e.g. a stall): skip missed ticks, no burst
+        nxt = t_s + period
+    return nxt
+
+
 def sign(x: float) -> float:
     """sign() of the thesis's reaching laws, with sign(0) = 0."""
     return 1.0 if x > 0.0 else (-1.0 if x < 0.0 else 0.0)
@@ -210,6 +236,31 @@ class ScheduledController:
         self.set_mass_estimation(self._hover_thrust_config.enabled)
         self.landed = False
         self.reset()
+        self._warm_up()
+
+    def _warm_up(self) -> None:
+        """Call this controller's kernels once, on throwaway values (no state is touched, no
+        schedule asked): they load now rather than in flight (a process's first call of a
+        compiled kernel starts numba, ~1 s: an offboard companion stalled that long in its
+        first flying tick, past the autopilot's COM_OF_LOSS_T)."""
+        if not JIT_ENABLED:
+            return
+        p = self.params
+        loop_advance(-math.inf, loop_dt(0.0, math.nan, self.inner_rate_hz), self.inner_rate_hz)
+        thrust_and_attitude(0.0, 0.0, p.weight_n, 0.0, 0.1 * p.weight_n, 2.0 * p.weight_n, 1.0)
+        hover_thrust_step(
+            1.0, 0.1, 0.0, False, 0.0, 0.0, 0.0, 1.0, 0.01, 0.05, 9.81, 0.3, 0.01, 0.2, 3.0, 0.5, 2.0
+        )
+        w = p.hover_omega_rad_s
+        mixer_forward(1.0, 1.0, 1.0, w, w, w, w)
+        mx = self.mixer
+        kept = (mx.last_saturated, mx.last_invalid, mx.last_achieved_u)
+        mx.inverse(p.weight_n, 0.0, 0.0, 0.0)
+        mx.last_saturated, mx.last_invalid, mx.last_achieved_u = kept
+        self._warm_laws()
+
+    def _warm_laws(self) -> None:
+        """The subclass's own law kernels, once on throwaway values (`_warm_up`)."""
 
     # -- configuration --------------------------------------------------------------------
     def set_rates(self, outer_rate_hz: float | None = None, inner_rate_hz: float | None = None) -> None:
@@ -405,22 +456,11 @@ class ScheduledController:
 
     @staticmethod
     def _dt(t_s: float, last_t: float | None, rate_hz: float) -> float:
-        period = 1.0 / rate_hz
-        if last_t is None:
-            return period
-        dt = t_s - last_t
-        # A real-time caller may stall or repeat a time: keep the integrators sane.
-        if not dt > 0.0:
-            return period
-        return dt if dt < 5.0 * period else 5.0 * period
+        return loop_dt(t_s, math.nan if last_t is None else last_t, rate_hz)
 
     @staticmethod
     def _advance(next_t: float, t_s: float, rate_hz: float) -> float:
-        period = 1.0 / rate_hz
-        nxt = next_t + period if next_t != -math.inf else t_s + period
-        if nxt <= t_s + _EPS_T:  # fell behind (e.g. a stall): skip missed ticks, no burst
-            nxt = t_s + period
-        return nxt
+        return loop_advance(next_t, t_s, rate_hz)
 
     def _hold(self, why: str) -> ControlOutput:
         self.fault_count += 1

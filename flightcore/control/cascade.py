@@ -42,8 +42,9 @@ from flightcore.control.gains import (
     StsmcAxisGains,
     default_gains,
 )
-from flightcore.control.smc import SmcAxis
-from flightcore.control.stsmc import StsmcAxis
+from flightcore.control.smc import SmcAxis, smc_law
+from flightcore.control.stsmc import StsmcAxis, stsmc_law
+from flightcore.jit import kernel
 from flightcore.mixer import max_torques_nm
 from flightcore.params import VehicleParams
 from flightcore.rotations import wrap_angle
@@ -54,7 +55,8 @@ _STSMC_FIELDS = ("kp", "ki", "kd", "k1", "k2")
 _SMC_FIELDS = ("kp", "ki", "kd", "k")
 
 
-def _filtered_derivative(
+@kernel
+def filtered_derivative(
     value: float, prev: float, rate: float, acc: float, dt: float, tau: float, rate_max: float, acc_max: float
 ) -> tuple[float, float]:
     """One step of a first-order low-pass on the difference quotient, for d/dt and d2/dt2."""
@@ -141,6 +143,11 @@ class CascadeController(ScheduledController):
         self._tan_tilt = math.tan(math.radians(lim.tilt_max_deg))
         self._tau_rp_max, self._tau_y_max = max_torques_nm(p)
         super().__init__(params, gs, outer_rate_hz, inner_rate_hz, hover_thrust)
+
+    def _warm_laws(self) -> None:
+        stsmc_law(1.0, 1.0, 1.0, 1.0, 1.0, 0.1, 0.0, 0.0, 0.0, 1.0, 0.01, 0.0, 0.0, 1.0, 0.0, 1.0)
+        smc_law(1.0, 1.0, 1.0, 1.0, 0.0, 0.1, 0.0, 0.0, 0.0, 1.0, 0.01, 0.0, 0.0, 1.0)
+        filtered_derivative(0.1, 0.0, 0.0, 0.0, 0.01, 0.02, 4.0, 60.0)
 
     # -- state ----------------------------------------------------------------------------
     def _reset_laws(self) -> None:
@@ -236,10 +243,10 @@ class CascadeController(ScheduledController):
             if self._att_prev is not None:
                 rmax, amax = lim.att_rate_ref_max_rad_s, lim.att_acc_ref_max_rad_s2
                 pp, tp = self._att_prev
-                self._phi_rate, self._phi_acc = _filtered_derivative(
+                self._phi_rate, self._phi_acc = filtered_derivative(
                     phi_d, pp, self._phi_rate, self._phi_acc, dt_s, tau, rmax, amax
                 )
-                self._theta_rate, self._theta_acc = _filtered_derivative(
+                self._theta_rate, self._theta_acc = filtered_derivative(
                     theta_d, tp, self._theta_rate, self._theta_acc, dt_s, tau, rmax, amax
                 )
             self._att_prev = (phi_d, theta_d)

@@ -11,7 +11,8 @@ Method (exact, then tabulated):
 2. In one input segment between two neighbouring set peaks the output is a smooth function of the
    input, so `FastScheduler` tabulates `exact_outputs` on a uniform grid per segment (the peaks are
    grid points, so the kinks of the curve lie on nodes) and interpolates linearly. The per-tick
-   path is pure Python: one `bisect` and a lerp per output (well under a microsecond).
+   path is the `table_lerp3` / `table_lerp2` kernels (flightcore.jit): one bisection and a lerp
+   per output, compiled when numba is there, the same Python otherwise.
 
 scikit-fuzzy's `ControlSystemSimulation` does the same sums on a sampled universe with the cut
 points inserted, so it agrees with the exact value up to its sampling of the crossings;
@@ -23,10 +24,14 @@ digest, so no disk cache is needed.
 from __future__ import annotations
 
 import math
-from bisect import bisect_right
+from bisect import bisect_right as _bisect_right
 from functools import lru_cache
+from typing import Any
+
+import numpy as np
 
 from flightcore.fuzzy.config import FuzzyConfig, MamdaniSpec, Variable
+from flightcore.jit import JIT_ENABLED, bisect_right, kernel
 
 # Grid intervals per input segment: lerp error ~ h^2 f''/8, far below 1e-6 of the output range.
 DEFAULT_SEGMENT_INTERVALS = 256
@@ -43,7 +48,7 @@ def input_memberships(var: Variable, x: float) -> list[float]:
     if x >= p[-1]:
         mu[-1] = 1.0
         return mu
-    k = bisect_right(p, x) - 1  # p[k] <= x < p[k+1]
+    k = _bisect_right(p, x) - 1  # p[k] <= x < p[k+1]
     w = (x - p[k]) / (p[k + 1] - p[k])
     mu[k] = 1.0 - w
     mu[k + 1] = w
@@ -112,10 +117,55 @@ def exact_outputs(spec: MamdaniSpec, x: float) -> tuple[float, ...]:
     return tuple(clipped_centroid(out, alphas) for out in spec.outputs)
 
 
-class FastScheduler:
-    """Tabulated `exact_outputs`; `evaluate(x)` is the per-tick path (pure Python floats)."""
+@kernel
+def table_lerp3(x: float, grid: Any, c0: Any, c1: Any, c2: Any) -> tuple[float, float, float]:
+    """The tabulated three-output scheduler at x (grid: the nodes; c0..c2: the outputs there;
+    float64 arrays compiled, lists in plain Python), saturated beyond the grid; x must not be
+    NaN. The one implementation: `FastScheduler` and the compiled flight call it."""
+    n = len(grid)
+    if x <= grid[0]:
+        return c0[0], c1[0], c2[0]
+    if x >= grid[n - 1]:
+        return c0[n - 1], c1[n - 1], c2[n - 1]
+    j = bisect_right(grid, x) - 1
+    g0 = grid[j]
+    f = (x - g0) / (grid[j + 1] - g0)
+    a0, b0, d0 = c0[j], c1[j], c2[j]
+    return (a0 + f * (c0[j + 1] - a0), b0 + f * (c1[j + 1] - b0), d0 + f * (c2[j + 1] - d0))
 
-    __slots__ = ("_cols", "_first", "_grid", "_hi", "_last", "_lo", "_n", "name", "spec")
+
+@kernel
+def table_lerp2(x: float, grid: Any, c0: Any, c1: Any) -> tuple[float, float]:
+    """`table_lerp3` for the two-output |S| -> (k1, k2) schedulers."""
+    n = len(grid)
+    if x <= grid[0]:
+        return c0[0], c1[0]
+    if x >= grid[n - 1]:
+        return c0[n - 1], c1[n - 1]
+    j = bisect_right(grid, x) - 1
+    g0 = grid[j]
+    f = (x - g0) / (grid[j + 1] - g0)
+    a0, b0 = c0[j], c1[j]
+    return (a0 + f * (c0[j + 1] - a0), b0 + f * (c1[j + 1] - b0))
+
+
+class FastScheduler:
+    """Tabulated `exact_outputs`; `evaluate(x)` is the per-tick path (the table kernels)."""
+
+    __slots__ = (
+        "_cols",
+        "_first",
+        "_grid",
+        "_hi",
+        "_last",
+        "_lo",
+        "_n",
+        "_tables",
+        "cols_array",
+        "grid_array",
+        "name",
+        "spec",
+    )
 
     def __init__(self, spec: MamdaniSpec, segment_intervals: int = DEFAULT_SEGMENT_INTERVALS):
         if segment_intervals < 2:
@@ -134,9 +184,20 @@ class FastScheduler:
         self._lo, self._hi = grid[0], grid[-1]
         self._first, self._last = rows[0], rows[-1]
         self._n = len(grid)
+        # the same table as float64 arrays, for the kernels (table_lerp3 / table_lerp2); the
+        # per-tick calls pass the arrays to the compiled kernels, the lists to plain Python
+        self.grid_array = np.array(grid, dtype=np.float64)
+        self.cols_array = np.array(self._cols, dtype=np.float64)
+        self._tables: tuple[Any, Any] = (
+            (self.grid_array, list(self.cols_array)) if JIT_ENABLED else (grid, self._cols)
+        )
 
     def evaluate(self, x: float) -> tuple[float, ...]:
         """Outputs for input x; beyond the universe the input saturates; NaN raises ValueError."""
+        if len(self._cols) == 3:
+            return self.evaluate3(x)
+        if len(self._cols) == 2:
+            return self.evaluate2(x)
         if x <= self._lo:
             return self._first
         if x >= self._hi:
@@ -146,46 +207,28 @@ class FastScheduler:
                 f"fuzzy scheduler {self.name} (axis {self.spec.axis}): input {self.spec.input.name} is NaN"
             )
         grid = self._grid
-        j = bisect_right(grid, x) - 1
+        j = _bisect_right(grid, x) - 1
         g0 = grid[j]
         f = (x - g0) / (grid[j + 1] - g0)
         return tuple(c[j] + f * (c[j + 1] - c[j]) for c in self._cols)
 
     def evaluate3(self, x: float) -> tuple[float, float, float]:
-        """Unrolled `evaluate` for the three-output |e| -> (Kp, Ki, Kd) schedulers."""
-        if x <= self._lo:
-            return self._first  # type: ignore[return-value]
-        if x >= self._hi:
-            return self._last  # type: ignore[return-value]
+        """`evaluate` for the three-output |e| -> (Kp, Ki, Kd) schedulers (`table_lerp3`)."""
         if x != x:
             raise ValueError(
                 f"fuzzy scheduler {self.name} (axis {self.spec.axis}): input {self.spec.input.name} is NaN"
             )
-        grid = self._grid
-        j = bisect_right(grid, x) - 1
-        g0 = grid[j]
-        f = (x - g0) / (grid[j + 1] - g0)
-        a, b, c = self._cols
-        a0, b0, c0 = a[j], b[j], c[j]
-        return (a0 + f * (a[j + 1] - a0), b0 + f * (b[j + 1] - b0), c0 + f * (c[j + 1] - c0))
+        g, c = self._tables
+        return table_lerp3(x, g, c[0], c[1], c[2])
 
     def evaluate2(self, x: float) -> tuple[float, float]:
-        """Unrolled `evaluate` for the two-output |S| -> (k1, k2) schedulers."""
-        if x <= self._lo:
-            return self._first  # type: ignore[return-value]
-        if x >= self._hi:
-            return self._last  # type: ignore[return-value]
+        """`evaluate` for the two-output |S| -> (k1, k2) schedulers (`table_lerp2`)."""
         if x != x:
             raise ValueError(
                 f"fuzzy scheduler {self.name} (axis {self.spec.axis}): input {self.spec.input.name} is NaN"
             )
-        grid = self._grid
-        j = bisect_right(grid, x) - 1
-        g0 = grid[j]
-        f = (x - g0) / (grid[j + 1] - g0)
-        a, b = self._cols
-        a0, b0 = a[j], b[j]
-        return (a0 + f * (a[j + 1] - a0), b0 + f * (b[j + 1] - b0))
+        g, c = self._tables
+        return table_lerp2(x, g, c[0], c[1])
 
 
 @lru_cache(maxsize=16)
