@@ -57,6 +57,7 @@ KERNEL_SOURCES: tuple[str, ...] = (
     "flightcore/control/smc.py",
     "flightcore/control/stsmc.py",
     "flightcore/control/surface.py",
+    "flightcore/estimation/ekf.py",
     "flightcore/fuzzy/fast.py",
     "flightcore/mixer.py",
     "flightcore/rotations.py",
