@@ -243,8 +243,10 @@ def tune(
     step: float = 1.4,
     say: Callable[[str], None] = print,
     objective: str = "sum-itae",
+    start: Mapping[str, float] | None = None,
 ) -> dict[str, Any]:
-    start = start_point(controller)
+    """Search `controller`'s gains from `start` (default: the gains.toml values)."""
+    start = dict(start_point(controller) if start is None else start)
     if objective == "evalset":
         from flightcore.evalset import reference_summaries, training_score
 
@@ -275,6 +277,32 @@ def tune(
     }
 
 
+def start_arg(controller: str, value: str) -> Flat | None:
+    """The --start point: None (gains.toml), SEARCHED's set, or a JSON file's; ValueError names
+    what is wrong with a file (unreadable, other names than `start_point(controller)`'s, a value
+    that is not a positive number)."""
+    if value == "gains":
+        return None
+    if value == "searched":
+        return dict(SEARCHED[controller])
+    try:
+        raw = json.loads(open(value).read())
+    except (OSError, ValueError) as exc:
+        raise ValueError(f"not a readable JSON file ({exc})") from None
+    if isinstance(raw, dict) and isinstance(raw.get("best"), dict):
+        raw = raw["best"]
+    want = set(start_point(controller))
+    if not isinstance(raw, dict) or set(raw) != want:
+        got = sorted(raw) if isinstance(raw, dict) else type(raw).__name__
+        raise ValueError(f"expected the {controller} names {sorted(want)}, got {got}")
+    out: Flat = {}
+    for k, v in raw.items():
+        if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or v <= 0.0:
+            raise ValueError(f"{k} must be a positive finite number, got {v!r}")
+        out[k] = float(v)
+    return out
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="python -m flightcore.control.tune", description=__doc__.split("\n")[0])
     ap.add_argument("controller", choices=("smc", "stsmc", "pid"))
@@ -286,10 +314,22 @@ def main(argv: list[str] | None = None) -> int:
         default="sum-itae",
         help="sum-itae: the issue-3 objective; evalset: flightcore.evalset's",
     )
+    ap.add_argument(
+        "--start",
+        default="gains",
+        help="gains: the gains.toml values; searched: continue from the set in SEARCHED; or a "
+        "JSON file (the 'best' of a --json result, or a flat {name: value} of the same names) "
+        "(a further round, with the budget the fuzzy ranges' round had)",
+    )
     ap.add_argument("--json", action="store_true")
     args = ap.parse_args(argv)
     if args.budget < 1:
         print("tune: --budget must be >= 1", file=sys.stderr)
+        return 2
+    try:
+        start = start_arg(args.controller, args.start)
+    except ValueError as exc:
+        print(f"tune: --start {args.start}: {exc}", file=sys.stderr)
         return 2
     res = tune(
         args.controller,
@@ -297,6 +337,7 @@ def main(argv: list[str] | None = None) -> int:
         args.step,
         say=lambda m: print(m, file=sys.stderr, flush=True),
         objective=args.objective,
+        start=start,
     )
     if args.json:
         print(json.dumps(res, indent=1))
@@ -304,7 +345,7 @@ def main(argv: list[str] | None = None) -> int:
         print(
             tabulate(
                 [[k, f"{res['start'][k]:.4g}", f"{v:.4g}"] for k, v in res["best"].items()],
-                headers=["gain", "gains.toml", "best"],
+                headers=["gain", "start", "best"],
                 tablefmt="github",
             )
         )
