@@ -103,3 +103,24 @@ def test_baseline_parameter_vectors_round_trip_into_controller_options():
             g = opts["axis_gains"]
             assert g["y"].kp == g["x"].kp == start["pos.kp"] and g["z"].kd == 1.0
         assert set(ctune.SEARCHED[c]) == set(start)
+
+
+def test_baseline_search_start_point_from_searched_or_a_file(tmp_path, capsys):
+    """A later round continues from the previous one (`--start searched|FILE`); a file with the
+    wrong names or a non-positive gain is refused with a message naming it."""
+    from flightcore.control import tune as ctune
+
+    assert ctune.start_arg("stsmc", "gains") is None
+    assert ctune.start_arg("stsmc", "searched") == ctune.SEARCHED["stsmc"]
+    good = tmp_path / "round.json"
+    good.write_text(json.dumps({"best": {k: 2.0 * v for k, v in ctune.SEARCHED["stsmc"].items()}}))
+    got = ctune.start_arg("stsmc", str(good))
+    assert got is not None and got["pos.kp"] == 2.0 * ctune.SEARCHED["stsmc"]["pos.kp"]
+    bad = tmp_path / "bad.json"
+    bad.write_text(json.dumps({**ctune.SEARCHED["stsmc"], "z.k1": -1.0}))
+    with pytest.raises(ValueError, match="z.k1"):
+        ctune.start_arg("stsmc", str(bad))
+    with pytest.raises(ValueError, match="names"):
+        ctune.start_arg("smc", str(good))
+    assert ctune.main(["stsmc", "--start", str(tmp_path / "missing.json")]) == 2
+    assert "not a readable JSON file" in capsys.readouterr().err

@@ -494,7 +494,7 @@ def _must_show(
     return out
 
 
-YAW_RESERVES = (0.0, 0.3)  # gains.toml [cascade] yaw_reserve_frac values compared
+YAW_RESERVES = (0.0, 0.1, 0.2, 0.3)  # gains.toml [cascade] yaw_reserve_frac values compared
 
 
 def fly_yaw_reserve(plants: tuple[str, ...], say: Callable[[str], object] = print) -> list[dict[str, Any]]:
