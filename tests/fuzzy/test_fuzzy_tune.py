@@ -118,7 +118,7 @@ def test_baseline_search_start_point_from_searched_or_a_file(tmp_path, capsys):
     assert got is not None and got["pos.kp"] == 2.0 * ctune.SEARCHED["stsmc"]["pos.kp"]
     bad = tmp_path / "bad.json"
     bad.write_text(json.dumps({**ctune.SEARCHED["stsmc"], "z.k1": -1.0}))
-    with pytest.raises(ValueError, match="z.k1"):
+    with pytest.raises(ValueError, match=r"z\.k1"):
         ctune.start_arg("stsmc", str(bad))
     with pytest.raises(ValueError, match="names"):
         ctune.start_arg("smc", str(good))
