@@ -76,11 +76,13 @@ PID_KEYS = (
 
 
 # The sets the search found, from gains.toml. smc, pid: `python -m flightcore.control.tune C
-# --budget 80` (issue 3's sum-of-ITAE objective: smc 336.6 -> 68.6, pid 128.9 -> 44.9). stsmc:
-# `python -m flightcore.control.tune stsmc --objective evalset --budget 48` (issue 13: the
-# objective, training set, start and budget of the fuzzy ranges' search; 0 -> -4.70, where the
-# fuzzy ranges reached -5.84). NOT the defaults (gains.toml step 4); `make reproduce` flies them
-# as "C@search".
+# --budget 80` (issue 3's sum-of-ITAE objective: smc 336.6 -> 68.6, pid 128.9 -> 44.9). stsmc
+# (issue 13: the objective, training set and start of the fuzzy ranges' search): round 1
+# `python -m flightcore.control.tune stsmc --objective evalset --budget 48` (0 -> -4.70; fuzzy
+# round 1: 19.4 -> -5.84), round 2 `... --start searched --budget 100` (-4.70 -> -16.19; fuzzy
+# round 2 -5.84 -> -14.47, then -15.50 after its hand-flown changes, docs/fuzzy.md), round 3
+# `... --start ROUND2.json --budget 60`, stopped after 31 candidates for CPU time (-16.19 ->
+# -17.89). NOT the defaults (gains.toml step 4); `make reproduce` flies them as "C@search".
 SEARCHED: dict[str, Flat] = {
     "smc": {
         "pos.kp": 10.976,
@@ -99,20 +101,20 @@ SEARCHED: dict[str, Flat] = {
     "stsmc": {
         "pos.kp": 2.857143,
         "pos.ki": 5.6,
-        "pos.k1": 0.3,
-        "pos.k2": 0.153061,
-        "z.kp": 6.0,
-        "z.ki": 6.428571,
-        "z.k1": 1.0,
-        "z.k2": 1.0,
-        "att.kp": 20.0,
-        "att.ki": 71.428571,
-        "att.k1": 4.5,
-        "att.k2": 7.142857,
-        "psi.kp": 12.0,
-        "psi.ki": 36.0,
+        "pos.k1": 0.2142857,
+        "pos.k2": 0.02845931,
+        "z.kp": 4.285714,
+        "z.ki": 12.6,
+        "z.k1": 1.4,
+        "z.k2": 0.5102041,
+        "att.kp": 5.206164,
+        "att.ki": 71.42857,
+        "att.k1": 6.3,
+        "att.k2": 2.603082,
+        "psi.kp": 12,
+        "psi.ki": 138.2976,
         "psi.k1": 3.4,
-        "psi.k2": 3.571429,
+        "psi.k2": 2.551021,
     },
     "pid": {
         "mpc_xy_p": 3.92,
