@@ -1165,6 +1165,13 @@ def main(argv: list[str] | None = None) -> int:
         default=None,
         help="JSON of `python -m tools.reports.controller_report` to report (the EKF flights)",
     )
+    ap.add_argument(
+        "--ekf-wait-s",
+        type=float,
+        default=0.0,
+        help="wait up to this long, after flying, for --ekf to be rewritten after this run "
+        "started (controller_report running alongside); 0: read it as it is",
+    )
     args = ap.parse_args(argv)
     matplotlib.use("Agg")  # files only: the entry point picks the backend, not the module import
     plants = tuple(p for p in args.plants.split(",") if p)
@@ -1211,6 +1218,23 @@ def main(argv: list[str] | None = None) -> int:
         fig_disturbance(flights, plant, fig_dir / f"repro_disturbance_{plant}.png")
         fig_heavy(flights, plant, fig_dir / f"repro_heavy_{plant}.png")
     ekf = None  # read after flying: `tools.reports.controller_report` may run alongside
+    started = time.time() - (time.perf_counter() - t0)
+    deadline = time.monotonic() + max(args.ekf_wait_s, 0.0)
+    while (
+        args.ekf is not None
+        and args.ekf_wait_s > 0.0
+        and not (args.ekf.exists() and args.ekf.stat().st_mtime > started)
+        and time.monotonic() < deadline
+    ):
+        time.sleep(5.0)
+    if (
+        args.ekf is not None
+        and args.ekf_wait_s > 0.0
+        and not (args.ekf.exists() and args.ekf.stat().st_mtime > started)
+    ):
+        say(
+            f"reproduce: --ekf {args.ekf} was not rewritten within {args.ekf_wait_s:g} s; reporting it as it is"
+        )
     if args.ekf is not None and not args.ekf.exists():
         say(
             f"reproduce: --ekf {args.ekf} does not exist (yet): the report has no EKF section; "
