@@ -97,6 +97,14 @@ def _saved_flights() -> tuple[list[reproduce.Flight], list[dict[str, Any]]]:
     return flights, saved["held_out"]
 
 
+def _unmarked(part: str) -> str:
+    """A report part without the EKF section's trailing markers (the template writes them; a
+    report generated before the template had none)."""
+    return part.removesuffix(
+        "<!-- EKF section: python -m tools.reports.controller_report -->\n"
+    ).removesuffix("<!-- end of EKF section -->\n")
+
+
 def test_reproduction_report_from_the_saved_flights(tmp_path: Path) -> None:
     """Everything the report takes from docs/reproduction.json is the committed text; the wall
     time, the EKF section's markers and the yaw-reserve rows (not saved) aside."""
@@ -123,9 +131,7 @@ def test_reproduction_report_from_the_saved_flights(tmp_path: Path) -> None:
         ("## Where we differ from the thesis", "\n<!-- robustness:start -->"),
     ):
         part = _between(text + "\n<!-- robustness:start -->", begin, end)
-        assert part.removesuffix(
-            "<!-- EKF section: python -m tools.reports.controller_report -->\n"
-        ).removesuffix("<!-- end of EKF section -->\n") == _between(committed, begin, end), begin
+        assert _unmarked(part) == _unmarked(_between(committed, begin, end)), begin
     assert "| thesis  | stsmc        |                0.3 | 2 (2x)" in text and "heavy psi" in text
 
 
