@@ -76,11 +76,13 @@ PID_KEYS = (
 
 
 # The sets the search found, from gains.toml. smc, pid: `python -m flightcore.control.tune C
-# --budget 80` (issue 3's sum-of-ITAE objective: smc 336.6 -> 68.6, pid 128.9 -> 44.9). stsmc:
-# `python -m flightcore.control.tune stsmc --objective evalset --budget 48` (issue 13: the
-# objective, training set, start and budget of the fuzzy ranges' search; 0 -> -4.70, where the
-# fuzzy ranges reached -5.84). NOT the defaults (gains.toml step 4); `make reproduce` flies them
-# as "C@search".
+# --budget 80` (issue 3's sum-of-ITAE objective: smc 336.6 -> 68.6, pid 128.9 -> 44.9). stsmc
+# (issue 13: the objective, training set and start of the fuzzy ranges' search): round 1
+# `python -m flightcore.control.tune stsmc --objective evalset --budget 48` (0 -> -4.70; fuzzy
+# round 1: 19.4 -> -5.84), round 2 `... --start searched --budget 100` (-4.70 -> -16.19; fuzzy
+# round 2 -5.84 -> -14.47, then -15.50 after its hand-flown changes, docs/fuzzy.md), round 3
+# `... --start ROUND2.json --budget 60`, stopped after 31 candidates for CPU time (-16.19 ->
+# -17.89). NOT the defaults (gains.toml step 4); `make reproduce` flies them as "C@search".
 SEARCHED: dict[str, Flat] = {
     "smc": {
         "pos.kp": 10.976,
@@ -99,20 +101,20 @@ SEARCHED: dict[str, Flat] = {
     "stsmc": {
         "pos.kp": 2.857143,
         "pos.ki": 5.6,
-        "pos.k1": 0.3,
-        "pos.k2": 0.153061,
-        "z.kp": 6.0,
-        "z.ki": 6.428571,
-        "z.k1": 1.0,
-        "z.k2": 1.0,
-        "att.kp": 20.0,
-        "att.ki": 71.428571,
-        "att.k1": 4.5,
-        "att.k2": 7.142857,
-        "psi.kp": 12.0,
-        "psi.ki": 36.0,
+        "pos.k1": 0.2142857,
+        "pos.k2": 0.02845931,
+        "z.kp": 4.285714,
+        "z.ki": 12.6,
+        "z.k1": 1.4,
+        "z.k2": 0.5102041,
+        "att.kp": 5.206164,
+        "att.ki": 71.42857,
+        "att.k1": 6.3,
+        "att.k2": 2.603082,
+        "psi.kp": 12,
+        "psi.ki": 138.2976,
         "psi.k1": 3.4,
-        "psi.k2": 3.571429,
+        "psi.k2": 2.551021,
     },
     "pid": {
         "mpc_xy_p": 3.92,
@@ -243,8 +245,10 @@ def tune(
     step: float = 1.4,
     say: Callable[[str], None] = print,
     objective: str = "sum-itae",
+    start: Mapping[str, float] | None = None,
 ) -> dict[str, Any]:
-    start = start_point(controller)
+    """Search `controller`'s gains from `start` (default: the gains.toml values)."""
+    start = dict(start_point(controller) if start is None else start)
     if objective == "evalset":
         from flightcore.evalset import reference_summaries, training_score
 
@@ -275,6 +279,32 @@ def tune(
     }
 
 
+def start_arg(controller: str, value: str) -> Flat | None:
+    """The --start point: None (gains.toml), SEARCHED's set, or a JSON file's; ValueError names
+    what is wrong with a file (unreadable, other names than `start_point(controller)`'s, a value
+    that is not a positive number)."""
+    if value == "gains":
+        return None
+    if value == "searched":
+        return dict(SEARCHED[controller])
+    try:
+        raw = json.loads(open(value).read())
+    except (OSError, ValueError) as exc:
+        raise ValueError(f"not a readable JSON file ({exc})") from None
+    if isinstance(raw, dict) and isinstance(raw.get("best"), dict):
+        raw = raw["best"]
+    want = set(start_point(controller))
+    if not isinstance(raw, dict) or set(raw) != want:
+        got = sorted(raw) if isinstance(raw, dict) else type(raw).__name__
+        raise ValueError(f"expected the {controller} names {sorted(want)}, got {got}")
+    out: Flat = {}
+    for k, v in raw.items():
+        if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or v <= 0.0:
+            raise ValueError(f"{k} must be a positive finite number, got {v!r}")
+        out[k] = float(v)
+    return out
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="python -m flightcore.control.tune", description=__doc__.split("\n")[0])
     ap.add_argument("controller", choices=("smc", "stsmc", "pid"))
@@ -286,10 +316,22 @@ def main(argv: list[str] | None = None) -> int:
         default="sum-itae",
         help="sum-itae: the issue-3 objective; evalset: flightcore.evalset's",
     )
+    ap.add_argument(
+        "--start",
+        default="gains",
+        help="gains: the gains.toml values; searched: continue from the set in SEARCHED; or a "
+        "JSON file (the 'best' of a --json result, or a flat {name: value} of the same names) "
+        "(a further round, with the budget the fuzzy ranges' round had)",
+    )
     ap.add_argument("--json", action="store_true")
     args = ap.parse_args(argv)
     if args.budget < 1:
         print("tune: --budget must be >= 1", file=sys.stderr)
+        return 2
+    try:
+        start = start_arg(args.controller, args.start)
+    except ValueError as exc:
+        print(f"tune: --start {args.start}: {exc}", file=sys.stderr)
         return 2
     res = tune(
         args.controller,
@@ -297,6 +339,7 @@ def main(argv: list[str] | None = None) -> int:
         args.step,
         say=lambda m: print(m, file=sys.stderr, flush=True),
         objective=args.objective,
+        start=start,
     )
     if args.json:
         print(json.dumps(res, indent=1))
@@ -304,7 +347,7 @@ def main(argv: list[str] | None = None) -> int:
         print(
             tabulate(
                 [[k, f"{res['start'][k]:.4g}", f"{v:.4g}"] for k, v in res["best"].items()],
-                headers=["gain", "gains.toml", "best"],
+                headers=["gain", "start", "best"],
                 tablefmt="github",
             )
         )
