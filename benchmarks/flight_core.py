@@ -9,8 +9,9 @@ figure also counts the other processes' share, so both are printed) for three va
 its own fresh process, one case after another so they see the same load:
 
 * before: the flight core at commit `--base` (default 53f28c6, the last commit before the
-  kernels), extracted with `git archive` into a temporary folder; skipped if git or that
-  commit is not available;
+  kernels), extracted with `git archive` into a temporary folder, flying this tree's gains,
+  fuzzy ranges and airframes (CONFIG_DATA: data re-tuned since, not code); skipped if git or
+  that commit is not available;
 * nojit: this tree with NUMBA_DISABLE_JIT=1 (the kernels run as the plain Python they are
   written in: the same code, not a second copy; `simulate` flies the per-tick path);
 * pertick: this tree, kernels compiled, FLIGHTCORE_ENGINE=python: the per-tick path (what
@@ -29,6 +30,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import shutil
 import subprocess
 import sys
 import tempfile
@@ -37,6 +39,13 @@ from typing import Any
 
 ROOT = Path(__file__).resolve().parent.parent
 BASE_COMMIT = "53f28c6"
+CONFIG_DATA: tuple[str, ...] = (
+    "flightcore/control/gains.toml",
+    "flightcore/fuzzy/ranges.toml",
+    "flightcore/fuzzy/tuned_params.json",
+    "flightcore/airframes/thesis.toml",
+    "flightcore/airframes/gazebo-classic-iris.toml",
+)
 CONTROLLERS: tuple[str, ...] = ("fuzzy-stsmc", "stsmc", "smc", "pid")
 PLANTS: tuple[str, ...] = ("thesis", "full")
 GOALS: dict[tuple[str, str], float] = {("fuzzy-stsmc", "thesis"): 100.0, ("fuzzy-stsmc", "full"): 60.0}
@@ -73,6 +82,10 @@ def extract_base(commit: str, dest: Path) -> Path | None:
         subprocess.run(["tar", "-x", "-C", str(dest)], input=archive, check=True, capture_output=True)
     except (OSError, subprocess.CalledProcessError):
         return None
+    # The gains, fuzzy ranges and airframes are data, re-tuned since the base commit: the base
+    # flies this tree's data so that before and after differ only in code (and same_state holds).
+    for name in CONFIG_DATA:
+        shutil.copyfile(ROOT / name, dest / name)
     return dest
 
 
