@@ -374,6 +374,65 @@ def _outer_mass(cp: np.ndarray, cs: np.ndarray, st: np.ndarray, dt: float) -> fl
 
 
 @kernel
+def _mix(
+    cp: np.ndarray, u1: float, u2: float, u3: float, u4: float
+) -> tuple[float, float, float, float, bool, bool, float, float, float, float]:
+    """`mixer_inverse` with the controller's packed mixer constants (Mixer.inverse)."""
+    return mixer_inverse(
+        u1,
+        u2,
+        u3,
+        u4,
+        cp[P_INV_T],
+        cp[P_INV_RP],
+        cp[P_INV_Y],
+        cp[P_SMIN],
+        cp[P_SMAX],
+        cp[P_WMIN],
+        cp[P_WMAX],
+        cp[P_MKT],
+        cp[P_CRP],
+        cp[P_MKD],
+        cp[P_ALLOW_INC] != 0.0,
+        cp[P_YAW_RES],
+    )
+
+
+@kernel
+def _finish_inner(
+    t_s: float,
+    cp: np.ndarray,
+    cs: np.ndarray,
+    out: np.ndarray,
+    u1: float,
+    u2: float,
+    u3: float,
+    u4: float,
+    w1: float,
+    w2: float,
+    w3: float,
+    w4: float,
+    phi_d: float,
+    theta_d: float,
+    psi_d: float,
+) -> bool:
+    """The end of an inner tick shared by both cascades (ScheduledController.update): False
+    for a non-finite output (held: a fault), else the inner schedule advanced and the output
+    written (the caller adds its sliding/gain columns)."""
+    s = u1 + u2 + u3 + u4 + w1 + w2 + w3 + w4
+    if s - s != 0.0:
+        return False
+    cs[S_LAST_INNER] = t_s
+    cs[S_NEXT_INNER] = loop_advance(cs[S_NEXT_INNER], t_s, cp[P_INNER_HZ])
+    out[O_U], out[O_U + 1], out[O_U + 2], out[O_U + 3] = u1, u2, u3, u4
+    out[O_W], out[O_W + 1], out[O_W + 2], out[O_W + 3] = w1, w2, w3, w4
+    out[O_DES], out[O_DES + 1], out[O_DES + 2] = phi_d, theta_d, psi_d
+    out[O_VIRT], out[O_VIRT + 1], out[O_VIRT + 2] = cs[S_VIRT_X], cs[S_VIRT_Y], cs[S_VIRT_Z]
+    out[O_MASS] = cs[S_M]
+    return True
+
+
+@kernel
 def cascade_tick(
     t_s: float,
     st: np.ndarray,
@@ -520,24 +579,7 @@ def cascade_tick(
     if u4 > ry or u4 < -ry:
         u4, s4 = (ry, 1.0) if u4 > 0.0 else (-ry, -1.0)
     u1 = cs[S_U1]
-    w1, w2_, w3, w4, saturated, invalid, a1, a2, a3, a4 = mixer_inverse(
-        u1,
-        u2,
-        u3,
-        u4,
-        cp[P_INV_T],
-        cp[P_INV_RP],
-        cp[P_INV_Y],
-        cp[P_SMIN],
-        cp[P_SMAX],
-        cp[P_WMIN],
-        cp[P_WMAX],
-        cp[P_MKT],
-        cp[P_CRP],
-        cp[P_MKD],
-        cp[P_ALLOW_INC] != 0.0,
-        cp[P_YAW_RES],
-    )
+    w1, w2_, w3, w4, saturated, invalid, a1, a2, a3, a4 = _mix(cp, u1, u2, u3, u4)
     if saturated:  # what the rotors could not deliver, for anti-windup
         tol = 1e-9
         if a1 < u1 - tol * u1:
@@ -549,17 +591,8 @@ def cascade_tick(
         if abs(a4 - u4) > tol + tol * abs(u4):
             s4 = 1.0 if u4 > a4 else -1.0
     ax[3, A_SAT], ax[4, A_SAT], ax[5, A_SAT] = s2, s3, s4
-    # base.update: a non-finite output is held (a fault)
-    s = u1 + u2 + u3 + u4 + w1 + w2_ + w3 + w4
-    if s - s != 0.0:
+    if not _finish_inner(t_s, cp, cs, out, u1, u2, u3, u4, w1, w2_, w3, w4, phi_d, theta_d, psi_d):
         return FAULT
-    cs[S_LAST_INNER] = t_s
-    cs[S_NEXT_INNER] = loop_advance(cs[S_NEXT_INNER], t_s, cp[P_INNER_HZ])
-    out[O_U], out[O_U + 1], out[O_U + 2], out[O_U + 3] = u1, u2, u3, u4
-    out[O_W], out[O_W + 1], out[O_W + 2], out[O_W + 3] = w1, w2_, w3, w4
-    out[O_DES], out[O_DES + 1], out[O_DES + 2] = phi_d, theta_d, psi_d
-    out[O_VIRT], out[O_VIRT + 1], out[O_VIRT + 2] = cs[S_VIRT_X], cs[S_VIRT_Y], cs[S_VIRT_Z]
-    out[O_MASS] = cs[S_M]
     nf = 5 if cp[P_LAW] == 1.0 else 4  # the logged gains: stsmc kp..k2, smc kp..k
     for i in range(6):
         out[O_SLIDE + i] = ax[i, A_LAST_S]
@@ -664,24 +697,7 @@ def pid_tick(
     s3 = 0.0 if u3 == tau1 else math.copysign(1.0, tau1)
     s4 = 0.0 if u4 == tau2 else math.copysign(1.0, tau2)
     u1 = cs[S_U1]
-    w1, w2, w3, w4, saturated, invalid, a1, a2, a3, a4 = mixer_inverse(
-        u1,
-        u2,
-        u3,
-        u4,
-        cp[P_INV_T],
-        cp[P_INV_RP],
-        cp[P_INV_Y],
-        cp[P_SMIN],
-        cp[P_SMAX],
-        cp[P_WMIN],
-        cp[P_WMAX],
-        cp[P_MKT],
-        cp[P_CRP],
-        cp[P_MKD],
-        cp[P_ALLOW_INC] != 0.0,
-        cp[P_YAW_RES],
-    )
+    w1, w2, w3, w4, saturated, invalid, a1, a2, a3, a4 = _mix(cp, u1, u2, u3, u4)
     if saturated:  # CascadePid's anti-windup from what the rotors could not deliver
         if abs(a2 - u2) > 1e-9 + 1e-9 * abs(u2):
             s2 = 1.0 if u2 > a2 else -1.0
@@ -693,16 +709,8 @@ def pid_tick(
             ax[2, A_SAT] = 1.0
     ax[3, A_SAT], ax[4, A_SAT], ax[5, A_SAT] = s2, s3, s4
     cs[Q_ERR + 3], cs[Q_ERR + 4], cs[Q_ERR + 5] = -e_phi, -e_th, -e_psi
-    s = u1 + u2 + u3 + u4 + w1 + w2 + w3 + w4
-    if s - s != 0.0:
+    if not _finish_inner(t_s, cp, cs, out, u1, u2, u3, u4, w1, w2, w3, w4, phi_d, th_d, psi_d):
         return FAULT
-    cs[S_LAST_INNER] = t_s
-    cs[S_NEXT_INNER] = loop_advance(cs[S_NEXT_INNER], t_s, cp[P_INNER_HZ])
-    out[O_U], out[O_U + 1], out[O_U + 2], out[O_U + 3] = u1, u2, u3, u4
-    out[O_W], out[O_W + 1], out[O_W + 2], out[O_W + 3] = w1, w2, w3, w4
-    out[O_DES], out[O_DES + 1], out[O_DES + 2] = phi_d, th_d, psi_d
-    out[O_VIRT], out[O_VIRT + 1], out[O_VIRT + 2] = cs[S_VIRT_X], cs[S_VIRT_Y], cs[S_VIRT_Z]
-    out[O_MASS] = cs[S_M]
     for i in range(6):
         out[O_SLIDE + i] = cs[Q_ERR + i]
     cs[S_LAST_THRUST] = u1
