@@ -158,6 +158,27 @@ class SimLog:
         return stream.path
 
 
+# SimLog's per-tick arrays (one row per plant tick), in field order: what a slice, a saved log
+# or a comparison of two logs goes through.
+SIMLOG_ARRAYS: tuple[str, ...] = (
+    "t",
+    "position",
+    "velocity",
+    "euler",
+    "euler_rate",
+    "ref_position",
+    "ref_velocity",
+    "ref_euler",
+    "u",
+    "omega_cmd",
+    "omega",
+    "virtual",
+    "gains",
+    "sliding",
+    "mass_kg",
+)
+
+
 class _Progress:
     """A one-line progress report on stderr, rewritten in place at most every 0.5 s."""
 
@@ -400,26 +421,7 @@ _NAN3 = (math.nan,) * 3
 
 def _slice(log: SimLog, start: int, end: int, meta: dict[str, Any]) -> SimLog:
     """Rows start..end-1 of a log as a log of their own (copies)."""
-    rows = {
-        name: getattr(log, name)[start:end].copy()
-        for name in (
-            "t",
-            "position",
-            "velocity",
-            "euler",
-            "euler_rate",
-            "ref_position",
-            "ref_velocity",
-            "ref_euler",
-            "u",
-            "omega_cmd",
-            "omega",
-            "virtual",
-            "gains",
-            "sliding",
-            "mass_kg",
-        )
-    }
+    rows = {name: getattr(log, name)[start:end].copy() for name in SIMLOG_ARRAYS}
     return SimLog(**rows, gain_names=log.gain_names, controller=log.controller, plant=log.plant, meta=meta)
 
 

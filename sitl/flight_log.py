@@ -17,25 +17,8 @@ from typing import Any
 import numpy as np
 
 from flightcore.api.vehicle import FlightMode
-from flightcore.loop import SimLog
+from flightcore.loop import SIMLOG_ARRAYS, SimLog
 
-SIMLOG_ARRAYS = (
-    "t",
-    "position",
-    "velocity",
-    "euler",
-    "euler_rate",
-    "ref_position",
-    "ref_velocity",
-    "ref_euler",
-    "u",
-    "omega_cmd",
-    "omega",
-    "virtual",
-    "gains",
-    "sliding",
-    "mass_kg",
-)
 MODE_NAMES = tuple(m.name for m in FlightMode)
 
 

@@ -19,27 +19,9 @@ import pytest
 from flightcore.compiled_flight import engine_from_env, prepare
 from flightcore.control import compiled as cc
 from flightcore.experiment import FlightSpec, build
-from flightcore.loop import SimLog, initial_state_for, simulate
+from flightcore.loop import SIMLOG_ARRAYS, SimLog, initial_state_for, simulate
 from flightcore.trajectory import Hover, SpiralCylinder, SpiralInfinity, Step, square_survey
 from flightcore.types import Wrench
-
-ARRAYS = (
-    "t",
-    "position",
-    "velocity",
-    "euler",
-    "euler_rate",
-    "ref_position",
-    "ref_velocity",
-    "ref_euler",
-    "u",
-    "omega_cmd",
-    "omega",
-    "virtual",
-    "gains",
-    "sliding",
-    "mass_kg",
-)
 
 
 def _built(controller: str, plant: str, **options: Any) -> tuple[Any, Any]:
@@ -51,7 +33,7 @@ def _built(controller: str, plant: str, **options: Any) -> tuple[Any, Any]:
 
 
 def _same_logs(a: SimLog, b: SimLog) -> None:
-    for name in ARRAYS:
+    for name in SIMLOG_ARRAYS:
         x, y = getattr(a, name), getattr(b, name)
         assert x.shape == y.shape, name
         assert np.allclose(x, y, rtol=1e-12, atol=1e-15, equal_nan=True), name
@@ -135,7 +117,7 @@ def test_chunks_are_the_log() -> None:
     chunks: list[SimLog] = []
     log = simulate(p, c, square_survey(), 2.5, 1000.0, engine="compiled", on_chunk=chunks.append, chunk_s=1.0)
     assert [len(ch.t) for ch in chunks] == [1000, 1000, 500]
-    for name in ARRAYS:
+    for name in SIMLOG_ARRAYS:
         assert np.array_equal(np.concatenate([getattr(ch, name) for ch in chunks]), getattr(log, name))
     assert chunks[-1].meta["duration_s"] == pytest.approx(0.5)
 
