@@ -31,13 +31,13 @@ import argparse
 import json
 import os
 import shutil
-import subprocess
 import sys
 import tempfile
 from pathlib import Path
 from typing import Any
 
-ROOT = Path(__file__).resolve().parent.parent
+from benchmarks.trees import ROOT, extract_commit, run_json_child
+
 BASE_COMMIT = "53f28c6"
 CONFIG_DATA: tuple[str, ...] = (
     "flightcore/control/gains.toml",
@@ -75,12 +75,7 @@ print(json.dumps({"sim_s": log.sim_time_s, "wall_s": statistics.median(walls),
 
 def extract_base(commit: str, dest: Path) -> Path | None:
     """The packages of `commit` under dest (git archive | tar); None if git cannot give it."""
-    try:
-        archive = subprocess.run(
-            ["git", "-C", str(ROOT), "archive", commit, "flightcore", "sitl"], check=True, capture_output=True
-        ).stdout
-        subprocess.run(["tar", "-x", "-C", str(dest)], input=archive, check=True, capture_output=True)
-    except (OSError, subprocess.CalledProcessError):
+    if extract_commit(commit, dest, ("flightcore", "sitl")) is None:
         return None
     # The gains, fuzzy ranges and airframes are data, re-tuned since the base commit: the base
     # flies this tree's data so that before and after differ only in code (and same_state holds).
@@ -93,22 +88,13 @@ def run_case(
     tree: Path, controller: str, plant: str, duration_s: float, repeats: int, jit: bool, engine: str = "auto"
 ) -> dict[str, Any]:
     """One variant of one case in a fresh interpreter whose imports come from `tree`."""
-    env = dict(os.environ, PYTHONPATH=str(tree), OMP_NUM_THREADS="1")
-    env["NUMBA_DISABLE_JIT"] = "0" if jit else "1"
-    env["FLIGHTCORE_ENGINE"] = engine
-    proc = subprocess.run(
-        [sys.executable, "-c", _CHILD, controller, plant, str(duration_s), str(repeats)],
-        env=env,
-        cwd=str(tree),
-        capture_output=True,
-        text=True,
-        check=False,
+    return run_json_child(
+        tree,
+        _CHILD,
+        (controller, plant, str(duration_s), str(repeats)),
+        f"{controller} on {plant}",
+        {"NUMBA_DISABLE_JIT": "0" if jit else "1", "FLIGHTCORE_ENGINE": engine},
     )
-    if proc.returncode != 0:
-        tail = (proc.stderr.strip().splitlines() or ["no output"])[-1]
-        raise RuntimeError(f"{controller} on {plant} in {tree}: {tail}")
-    result: dict[str, Any] = json.loads(proc.stdout.strip().splitlines()[-1])
-    return result
 
 
 def _same(a: list[float], b: list[float]) -> bool:

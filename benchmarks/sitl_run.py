@@ -38,6 +38,7 @@ from functools import partial
 from pathlib import Path
 from typing import Any
 
+from benchmarks.trees import extract_commit, run_json_child
 from sitl.config import DEFAULT_CONTROLLER, AppConfig
 
 MISSION_LIMIT_S = 260.0  # the Table 6.1 mission takes ~215 s with take-off and landing
@@ -179,39 +180,13 @@ print(json.dumps(fly_survey(controller, estimator)))
 
 def _extract(commit: str, dest: Path) -> Path | None:
     """The packages of `commit` under dest; None if git cannot give it."""
-    import subprocess
-
-    root = Path(__file__).resolve().parent.parent
-    try:
-        archive = subprocess.run(
-            ["git", "-C", str(root), "archive", commit, "flightcore", "sitl", "mavlink_bridge", "benchmarks"],
-            check=True,
-            capture_output=True,
-        ).stdout
-        subprocess.run(["tar", "-x", "-C", str(dest)], input=archive, check=True, capture_output=True)
-    except (OSError, subprocess.CalledProcessError):
-        return None
-    return dest
+    return extract_commit(commit, dest, ("flightcore", "sitl", "mavlink_bridge", "benchmarks"))
 
 
 def _fly_in(tree: Path, controller: str, estimator: str) -> dict[str, Any]:
-    import os
-    import subprocess
-
-    env = dict(os.environ, PYTHONPATH=str(tree), OMP_NUM_THREADS="1")
-    proc = subprocess.run(
-        [sys.executable, "-c", _CHILD, controller, estimator],
-        env=env,
-        cwd=str(tree),
-        capture_output=True,
-        text=True,
-        check=False,
+    return run_json_child(
+        tree, _CHILD, (controller, estimator), f"sitl run --controller {controller} --estimator {estimator}"
     )
-    if proc.returncode != 0:
-        tail = (proc.stderr.strip().splitlines() or ["no output"])[-1]
-        raise RuntimeError(f"sitl run --controller {controller} --estimator {estimator} in {tree}: {tail}")
-    result: dict[str, Any] = json.loads(proc.stdout.strip().splitlines()[-1])
-    return result
 
 
 def compare(
